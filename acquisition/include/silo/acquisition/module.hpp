@@ -1,0 +1,5 @@
+#pragma once
+namespace silo::acquisition {
+// Name of the module, for diagnostics.
+const char* module_name();
+}  // namespace silo::acquisition

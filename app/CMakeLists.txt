@@ -1,0 +1,9 @@
+# The silo CLI: one subcommand per file, thin over the libraries.
+add_executable(silo
+  src/main.cpp
+  src/cmd_info.cpp
+  src/cmd_export.cpp
+)
+target_include_directories(silo PRIVATE src)
+target_link_libraries(silo PRIVATE silo::core silo::acquisition silo::simulation silo::analysis
+                      silo::calibration CLI11::CLI11 silo::build_flags)

@@ -1,0 +1,19 @@
+#pragma once
+// Each subcommand lives in its own cmd_<name>.cpp and registers itself here.
+#include <CLI/CLI.hpp>
+
+namespace silo::app {
+
+// Exit codes of silo (docs/cli.md).
+enum ExitCode : int {
+  exit_ok = 0,
+  exit_error = 1,         // a silo::Error: bad input, unreadable file, failed numerics
+  exit_usage = 2,         // bad command line
+  exit_device_silent = 3, // acquisition: the device went silent or was unplugged
+  exit_interrupted = 4,   // stopped by a signal before the job completed
+};
+
+void add_info_command(CLI::App& app);
+void add_export_command(CLI::App& app);
+
+}  // namespace silo::app

@@ -1,0 +1,35 @@
+// silo: the command line of the silo suite. Subcommands are registered in commands.hpp.
+#include <cstdio>
+#include <exception>
+#include <string>
+
+#include "commands.hpp"
+#include "silo/core/error.hpp"
+#include "silo/core/version.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"silo: granular silo discharge - record, analyse, simulate, fit and plot"};
+  app.set_version_flag("--version", std::string("silo ") + silo::version + " (" + silo::git_revision + ")");
+  app.require_subcommand(1);
+  app.fallthrough(false);
+
+  silo::app::add_info_command(app);
+  silo::app::add_export_command(app);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    // --help and --version are "errors" with exit code 0 in CLI11.
+    return app.exit(e) == 0 ? silo::app::exit_ok : silo::app::exit_usage;
+  } catch (const silo::DeviceError& e) {
+    std::fprintf(stderr, "silo: error: %s\n", e.what());
+    return silo::app::exit_device_silent;
+  } catch (const silo::Error& e) {
+    std::fprintf(stderr, "silo: error: %s\n", e.what());
+    return silo::app::exit_error;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "silo: internal error: %s\n", e.what());
+    return silo::app::exit_error;
+  }
+  return silo::app::exit_ok;
+}

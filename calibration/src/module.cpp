@@ -1,0 +1,4 @@
+#include "silo/calibration/module.hpp"
+namespace silo::calibration {
+const char* module_name() { return "calibration"; }
+}  // namespace silo::calibration

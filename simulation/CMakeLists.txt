@@ -1,0 +1,6 @@
+# silo::simulation (docs/architecture.md for what it may link).
+silo_add_module(simulation
+  SOURCES
+    src/module.cpp
+  PUBLIC_DEPS silo::core Eigen3::Eigen
+  PRIVATE_DEPS OpenMP::OpenMP_CXX tomlplusplus::tomlplusplus)

@@ -1,0 +1,15 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+# Debian's python3 (with numpy, scipy, h5py from scripts/setup.sh), not a pyenv shim.
+find_program(SILO_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(NOT SILO_PYTHON3)
+  find_program(SILO_PYTHON3 python3)
+endif()
+
+add_subdirectory(core)
+add_subdirectory(cli)
+foreach(m acquisition simulation analysis calibration)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${m}/CMakeLists.txt)
+    add_subdirectory(${m})
+  endif()
+endforeach()
