@@ -1,6 +1,10 @@
-# silo::acquisition (docs/architecture.md for what it may link).
+# silo::acquisition: wire protocol, frame parser, byte sources, the recorder and CSV/TSV import
+# (docs/acquisition-protocol.md, docs/acquisition.md).
 silo_add_module(acquisition
   SOURCES
-    src/module.cpp
+    src/protocol.cpp
+    src/parser.cpp
+    src/source.cpp
+    src/simulated_device.cpp
   PUBLIC_DEPS silo::core
   PRIVATE_DEPS PkgConfig::SERIALPORT tomlplusplus::tomlplusplus Threads::Threads)

@@ -1,0 +1,217 @@
+#include "silo/acquisition/simulated_device.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <thread>
+
+#include "silo/core/error.hpp"
+#include "silo/core/units.hpp"
+
+namespace silo::acquisition {
+
+std::optional<std::string> DischargeModel::validate() const {
+  if (!(silo_mass > 0)) return "silo_mass must be > 0 kg";
+  if (!(flow_rate > 0)) return "flow_rate must be > 0 kg/s";
+  if (!(flow_rate_end > 0) || flow_rate_end > flow_rate) return "flow_rate_end must be in (0, flow_rate]";
+  if (!(open_time >= 0)) return "open_time must be >= 0 s";
+  if (!(janssen_mass > 0)) return "janssen_mass must be > 0 kg";
+  if (!(grain_mass > 0)) return "grain_mass must be > 0 kg";
+  if (!(fall_speed >= 0)) return "fall_speed must be >= 0 m/s";
+  return std::nullopt;
+}
+
+std::optional<std::string> SimulationOptions::validate() const {
+  if (!(rate_hz > 0 && rate_hz <= 1e6)) return "rate_hz must be in (0, 1e6]";
+  if (!(duration_s >= 0)) return "duration_s must be >= 0";
+  if (!(basal.gain != 0) || !(scale.gain != 0)) return "load-cell gains must be non-zero";
+  return discharge.validate();
+}
+
+SimulatedRig::SimulatedRig(const SimulationOptions& options)
+    : options_(options), rng_(options.seed), silo_mass_(options.discharge.silo_mass) {
+  std::uniform_real_distribution<double> phase(0.0, 2 * pi);
+  mains_phase_basal_ = phase(rng_);
+  mains_phase_scale_ = phase(rng_);
+  // Free fall from the orifice to the scale takes v / g.
+  const double fall_time = options_.discharge.fall_speed / standard_gravity;
+  fall_queue_.assign(static_cast<std::size_t>(std::ceil(fall_time * options_.rate_hz)) + 1, 0.0);
+}
+
+Frame SimulatedRig::next() {
+  const DischargeModel& d = options_.discharge;
+  const double dt = 1.0 / options_.rate_hz;
+  const double t = time();
+  const bool flowing = t >= d.open_time && silo_mass_ > 0;
+
+  // Mass leaving the orifice in this sample.
+  double out = 0;
+  if (flowing) {
+    const double w = d.flow_rate_end + (d.flow_rate - d.flow_rate_end) * silo_mass_ / d.silo_mass;
+    out = std::min(silo_mass_, w * dt);
+    silo_mass_ -= out;
+  }
+  // It lands on the scale a fall time later, as whole grains (Poisson).
+  fall_queue_[fall_head_] += out;
+  fall_head_ = (fall_head_ + 1) % fall_queue_.size();
+  const double arriving = fall_queue_[fall_head_];
+  fall_queue_[fall_head_] = 0;
+  double impact_kg = 0;
+  if (arriving > 0) {
+    std::poisson_distribution<int> grains(arriving / d.grain_mass);
+    const int n = grains(rng_);
+    const double landed_now = n * d.grain_mass;
+    landed_ += landed_now;
+    // Impulse m v within one sample, read as a mass: m v / (g dt).
+    impact_kg = landed_now * d.fall_speed / (standard_gravity * dt);
+  }
+  landed_ = std::min(landed_, d.silo_mass);
+  scale_mass_ = landed_ + impact_kg;
+
+  // Janssen saturation of the basal force; a first-order fluctuation while flowing.
+  double fb = standard_gravity * d.janssen_mass * (1 - std::exp(-silo_mass_ / d.janssen_mass));
+  if (flowing) {
+    const double tau = 0.02;  // s, correlation time of the force fluctuations
+    const double a = std::exp(-dt / tau);
+    fluctuation_ = a * fluctuation_ + std::sqrt(1 - a * a) * d.basal_fluctuation * normal_(rng_);
+    fb *= d.dynamic_factor * (1 + fluctuation_);
+  }
+  basal_force_ = fb;
+
+  auto counts = [&](const LoadCellModel& m, double value, double phase) {
+    const double c = (value - m.offset) / m.gain + m.drift_counts_per_s * t +
+                     m.mains_counts * std::sin(2 * pi * m.mains_hz * t + phase) + m.noise_counts * normal_(rng_);
+    return static_cast<std::int32_t>(std::clamp(std::round(c), -8388608.0, 8388607.0));
+  };
+  Frame f;
+  f.sequence = sequence_;
+  f.t_us = static_cast<std::uint32_t>(static_cast<std::uint64_t>(std::llround(t * 1e6)));
+  f.channels = 2;
+  f.counts[0] = counts(options_.basal, basal_force_, mains_phase_basal_);
+  f.counts[1] = counts(options_.scale, scale_mass_, mains_phase_scale_);
+  ++sequence_;
+  return f;
+}
+
+namespace {
+calibration_record::LoadCell make_calibration(const LoadCellModel& m, const char* channel, const char* quantity,
+                                              const char* unit) {
+  calibration_record::LoadCell c;
+  c.id = std::string("simulated-") + channel;
+  c.channel = channel;
+  c.date = "2026-01-01";
+  c.quantity = quantity;
+  c.unit = unit;
+  c.gain = m.gain;
+  c.offset = m.offset;
+  c.gain_se = 0;
+  c.offset_se = 0;
+  c.gain_offset_cov = 0;
+  c.points = 0;
+  c.notes = "exact inverse of the simulated ADC (no calibration measurement)";
+  return c;
+}
+}  // namespace
+
+calibration_record::LoadCell SimulatedRig::basal_calibration() const {
+  return make_calibration(options_.basal, "basal_force", "force", units::newton);
+}
+calibration_record::LoadCell SimulatedRig::scale_calibration() const {
+  return make_calibration(options_.scale, "discharged_mass", "mass", units::kilogram);
+}
+
+FaultInjector::FaultInjector(FaultOptions options) : options_(options), rng_(options.seed) {}
+
+void FaultInjector::emit(const Frame& frame, std::vector<std::uint8_t>& out, bool ascii) {
+  if (options_.skip_count > 0 && frame.sequence - options_.skip_from < options_.skip_count) {
+    ++tally_.skipped;
+    return;
+  }
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  if (options_.garbage_probability > 0 && u(rng_) < options_.garbage_probability) {
+    const auto n = std::uniform_int_distribution<int>(1, 64)(rng_);
+    for (int i = 0; i < n; ++i) {
+      out.push_back(static_cast<std::uint8_t>(std::uniform_int_distribution<int>(0, 255)(rng_)));
+    }
+    ++tally_.garbage_bursts;
+    tally_.garbage_bytes += static_cast<std::uint64_t>(n);
+  }
+  scratch_.clear();
+  if (ascii) {
+    encode_line(frame, scratch_);
+  } else {
+    encode_frame(frame, scratch_);
+  }
+  if (options_.bitflip_probability > 0 && u(rng_) < options_.bitflip_probability) {
+    const auto bit = std::uniform_int_distribution<std::size_t>(0, scratch_.size() * 8 - 1)(rng_);
+    scratch_[bit / 8] ^= static_cast<std::uint8_t>(1u << (bit % 8));
+    ++tally_.bitflips;
+  } else if (options_.truncate_probability > 0 && u(rng_) < options_.truncate_probability) {
+    scratch_.resize(std::uniform_int_distribution<std::size_t>(3, scratch_.size() - 1)(rng_));
+    ++tally_.truncations;
+  }
+  out.insert(out.end(), scratch_.begin(), scratch_.end());
+  ++tally_.frames_sent;
+}
+
+namespace {
+class SimulatedSource : public ByteSource {
+ public:
+  SimulatedSource(const SimulationOptions& options, const FaultOptions& faults)
+      : options_(options), rig_(options), faults_(faults), start_(std::chrono::steady_clock::now()) {
+    if (auto e = options.validate()) throw ConfigError("simulated device: " + *e);
+    last_frames_ = options.duration_s > 0 ? static_cast<std::uint64_t>(options.duration_s * options.rate_hz)
+                                          : UINT64_MAX;
+  }
+  ReadResult read(std::span<std::uint8_t> buffer, std::chrono::milliseconds timeout) override {
+    while (pending_.size() - head_ < buffer.size()) {
+      if (produced_ >= last_frames_) break;
+      if (options_.realtime) {
+        const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+        if (static_cast<double>(produced_) >= elapsed * options_.rate_hz) break;
+      }
+      faults_.emit(rig_.next(), pending_, options_.ascii);
+      ++produced_;
+    }
+    if (pending_.size() == head_) {
+      if (produced_ >= last_frames_ && !options_.silent_after_duration) {
+        return {ReadStatus::end, 0, "simulated run finished"};
+      }
+      // Nothing due yet: sleep until the next frame (or the timeout).
+      const double next_at = static_cast<double>(produced_ + 1) / options_.rate_hz;
+      const auto wake = start_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                     std::chrono::duration<double>(next_at));
+      const auto limit = std::chrono::steady_clock::now() + timeout;
+      std::this_thread::sleep_until(produced_ >= last_frames_ ? limit : std::min(wake, limit));
+      return {ReadStatus::timeout, 0, {}};
+    }
+    const std::size_t n = std::min(buffer.size(), pending_.size() - head_);
+    std::copy_n(pending_.begin() + static_cast<std::ptrdiff_t>(head_), n, buffer.begin());
+    head_ += n;
+    if (head_ == pending_.size()) {
+      pending_.clear();
+      head_ = 0;
+    }
+    return {ReadStatus::data, n, {}};
+  }
+  std::string describe() const override {
+    return "simulated rig (" + std::to_string(options_.rate_hz) + " Hz, seed " + std::to_string(options_.seed) + ")";
+  }
+
+ private:
+  SimulationOptions options_;
+  SimulatedRig rig_;
+  FaultInjector faults_;
+  std::chrono::steady_clock::time_point start_;
+  std::vector<std::uint8_t> pending_;
+  std::size_t head_ = 0;
+  std::uint64_t produced_ = 0;
+  std::uint64_t last_frames_ = 0;
+};
+}  // namespace
+
+std::unique_ptr<ByteSource> open_simulated(const SimulationOptions& options, const FaultOptions& faults) {
+  return std::make_unique<SimulatedSource>(options, faults);
+}
+
+}  // namespace silo::acquisition
