@@ -6,5 +6,6 @@ silo_add_module(acquisition
     src/parser.cpp
     src/source.cpp
     src/simulated_device.cpp
+    src/import.cpp
   PUBLIC_DEPS silo::core
   PRIVATE_DEPS PkgConfig::SERIALPORT tomlplusplus::tomlplusplus Threads::Threads)

@@ -1,5 +1,6 @@
 silo_add_test(acquisition_tests
   SOURCES
     parser_test.cpp
+    import_test.cpp
   LIBS silo::acquisition
   LABELS acquisition)

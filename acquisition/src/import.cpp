@@ -1,0 +1,712 @@
+#include "silo/acquisition/import.hpp"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <numeric>
+#include <set>
+#include <sstream>
+
+#include "silo/core/error.hpp"
+#include "silo/core/names.hpp"
+#include "silo/core/units.hpp"
+
+namespace silo::acquisition {
+
+namespace {
+
+constexpr std::uintmax_t max_file_bytes = 1ull << 30;
+
+struct Line {
+  std::size_t number;  // 1-based line number in the file
+  std::string text;
+};
+
+std::string trim(std::string_view s) {
+  std::size_t a = 0, b = s.size();
+  while (a < b && (s[a] == ' ' || s[a] == '\t' || s[a] == '\r')) ++a;
+  while (b > a && (s[b - 1] == ' ' || s[b - 1] == '\t' || s[b - 1] == '\r')) --b;
+  std::string out(s.substr(a, b - a));
+  if (out.size() >= 2 && out.front() == '"' && out.back() == '"') out = out.substr(1, out.size() - 2);
+  return out;
+}
+
+std::vector<std::string> split(const std::string& line, char delim) {
+  std::vector<std::string> out;
+  if (delim == ' ') {
+    std::istringstream in(line);
+    std::string f;
+    while (in >> f) out.push_back(trim(f));
+    return out;
+  }
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t pos = line.find(delim, start);
+    out.push_back(trim(std::string_view(line).substr(start, pos == std::string::npos ? std::string::npos : pos - start)));
+    if (pos == std::string::npos) break;
+    start = pos + 1;
+  }
+  return out;
+}
+
+std::optional<double> parse_number(const std::string& s) {
+  if (s.empty()) return std::nullopt;
+  const char* b = s.data();
+  const char* e = b + s.size();
+  if (*b == '+') ++b;
+  double v = 0;
+  auto r = std::from_chars(b, e, v);
+  if (r.ec != std::errc{} || r.ptr != e) return std::nullopt;
+  return v;
+}
+
+// Days from 1970-01-01 of a proleptic Gregorian date (H. Hinnant's algorithm).
+long days_from_civil(long y, unsigned m, unsigned d) {
+  y -= m <= 2;
+  const long era = (y >= 0 ? y : y - 399) / 400;
+  const auto yoe = static_cast<unsigned>(y - era * 400);
+  const unsigned doy = (153 * (m + (m > 2 ? -3 : 9)) + 2) / 5 + d - 1;
+  const unsigned doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+  return era * 146097 + static_cast<long>(doe) - 719468;
+}
+
+struct WallClock {
+  double seconds = 0;  // since midnight, or since the epoch when has_date
+  bool has_date = false;
+};
+
+// "HH:MM:SS[.fff]" or "YYYY-MM-DD[ T]HH:MM:SS[.fff][Z]".
+std::optional<WallClock> parse_wall_clock(const std::string& s) {
+  auto digits = [&](std::size_t at, std::size_t n, int& out) {
+    if (at + n > s.size()) return false;
+    out = 0;
+    for (std::size_t i = at; i < at + n; ++i) {
+      if (s[i] < '0' || s[i] > '9') return false;
+      out = out * 10 + (s[i] - '0');
+    }
+    return true;
+  };
+  WallClock wc;
+  std::size_t p = 0;
+  int y = 0, mo = 0, d = 0, h = 0, mi = 0, sec = 0;
+  if (s.size() >= 10 && s[4] == '-' && s[7] == '-') {
+    if (!digits(0, 4, y) || !digits(5, 2, mo) || !digits(8, 2, d) || mo < 1 || mo > 12 || d < 1 || d > 31) {
+      return std::nullopt;
+    }
+    if (s.size() < 11 || (s[10] != ' ' && s[10] != 'T')) return std::nullopt;
+    p = 11;
+    wc.has_date = true;
+  }
+  if (!digits(p, 2, h) || p + 2 >= s.size() || s[p + 2] != ':' || !digits(p + 3, 2, mi) || p + 5 >= s.size() ||
+      s[p + 5] != ':' || !digits(p + 6, 2, sec) || h > 23 || mi > 59 || sec > 60) {
+    return std::nullopt;
+  }
+  p += 8;
+  double frac = 0;
+  if (p < s.size() && (s[p] == '.' || s[p] == ',')) {
+    double scale = 0.1;
+    ++p;
+    if (p >= s.size() || s[p] < '0' || s[p] > '9') return std::nullopt;
+    while (p < s.size() && s[p] >= '0' && s[p] <= '9') {
+      frac += (s[p] - '0') * scale;
+      scale /= 10;
+      ++p;
+    }
+  }
+  if (p < s.size() && s[p] == 'Z') ++p;
+  if (p != s.size()) return std::nullopt;
+  wc.seconds = h * 3600.0 + mi * 60.0 + sec + frac;
+  if (wc.has_date) {
+    wc.seconds += 86400.0 * static_cast<double>(days_from_civil(y, static_cast<unsigned>(mo), static_cast<unsigned>(d)));
+  }
+  return wc;
+}
+
+enum class Kind { numeric, wall_clock, text };
+
+struct ColumnData {
+  std::string name;  // header text, or "column <i>"
+  Kind kind = Kind::numeric;
+  std::vector<std::string> cells;
+};
+
+std::string delimiter_name(char d) {
+  switch (d) {
+    case '\t': return "tab";
+    case ' ': return "whitespace";
+    default: return std::string("'") + d + "'";
+  }
+}
+
+std::string channel_name_from(const std::string& header) {
+  std::string out;
+  for (char c : header) {
+    if (c == '(' || c == '[') break;
+    const auto u = static_cast<unsigned char>(c);
+    if (std::isalnum(u)) {
+      out += static_cast<char>(std::tolower(u));
+    } else if (!out.empty() && out.back() != '_') {
+      out += '_';
+    }
+  }
+  while (!out.empty() && out.back() == '_') out.pop_back();
+  return out.empty() ? "value" : out;
+}
+
+std::string unit_from_header(const std::string& header) {
+  for (auto [open, close] : {std::pair{'(', ')'}, std::pair{'[', ']'}}) {
+    const auto a = header.find(open);
+    const auto b = header.find(close, a == std::string::npos ? 0 : a);
+    if (a != std::string::npos && b != std::string::npos && b > a + 1) {
+      std::string u = header.substr(a + 1, b - a - 1);
+      if (u != "%") return u;
+      return "%";
+    }
+  }
+  return {};
+}
+
+bool looks_like_time_name(const std::string& name) {
+  std::string l;
+  for (char c : name) l += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return l == "t" || l.find("time") != std::string::npos || l.find("date") != std::string::npos ||
+         l == "timestamp" || l == "seconds" || l == "s";
+}
+
+std::string fmt(double v, int precision = 6) {
+  std::ostringstream o;
+  o.precision(precision);
+  o << v;
+  return o.str();
+}
+
+}  // namespace
+
+ColumnMap parse_column_map(const std::string& text) {
+  const auto eq = text.find('=');
+  if (eq == std::string::npos || eq == 0 || eq + 1 == text.size()) {
+    throw ConfigError("column mapping '" + text + "' is not CHANNEL=COLUMN[:UNIT[:SCALE]]");
+  }
+  ColumnMap m;
+  m.channel = text.substr(0, eq);
+  std::string rest = text.substr(eq + 1);
+  std::vector<std::string> parts;
+  std::size_t start = 0;
+  while (true) {
+    const auto c = rest.find(':', start);
+    parts.push_back(rest.substr(start, c == std::string::npos ? std::string::npos : c - start));
+    if (c == std::string::npos) break;
+    start = c + 1;
+  }
+  if (parts.size() > 3 || parts[0].empty()) {
+    throw ConfigError("column mapping '" + text + "' is not CHANNEL=COLUMN[:UNIT[:SCALE]]");
+  }
+  m.column = parts[0];
+  if (parts.size() > 1) m.unit = parts[1];
+  if (parts.size() > 2) {
+    const auto s = parse_number(parts[2]);
+    if (!s || *s == 0) throw ConfigError("column mapping '" + text + "': scale '" + parts[2] + "' is not a non-zero number");
+    m.scale = *s;
+  }
+  return m;
+}
+
+std::optional<std::string> ImportOptions::validate() const {
+  if (delimiter != 0 && delimiter != ',' && delimiter != ';' && delimiter != '\t' && delimiter != ' ') {
+    return "delimiter must be ',', ';', tab or space";
+  }
+  if (!(gap_factor > 1)) return "gap_factor must be > 1";
+  if (!(max_backwards_fraction >= 0 && max_backwards_fraction <= 1)) return "max_backwards_fraction must be in [0, 1]";
+  for (const auto& c : columns) {
+    if (c.channel.empty() || c.column.empty()) return "a column mapping needs a channel and a column";
+  }
+  return std::nullopt;
+}
+
+ImportResult import_table(const std::filesystem::path& file, const ImportOptions& options) {
+  if (auto e = options.validate()) throw ConfigError("import: " + *e);
+  const std::string where = file.string();
+  std::error_code ec;
+  const auto size = std::filesystem::file_size(file, ec);
+  if (ec) throw InputError(where + ": cannot read: " + ec.message());
+  if (size > max_file_bytes) throw InputError(where + ": larger than 1 GiB; split it first");
+  std::ifstream in(file, std::ios::binary);
+  if (!in) throw InputError(where + ": cannot open");
+  std::string content((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (content.empty()) throw InputError(where + ": empty file");
+  if (const auto nul = content.find('\0'); nul != std::string::npos) {
+    throw InputError(where + ": binary file (NUL byte at offset " + std::to_string(nul) + "), not a text table");
+  }
+  const bool ends_with_newline = content.back() == '\n';
+
+  ImportResult result;
+  ImportReport& rep = result.report;
+  rep.file = file;
+  std::vector<results::Event> events;
+
+  // Lines, without comments and blank lines; numbers kept for messages.
+  std::vector<Line> lines;
+  {
+    std::size_t number = 1, start = 0;
+    while (start < content.size()) {
+      auto end = content.find('\n', start);
+      if (end == std::string::npos) end = content.size();
+      std::string text = content.substr(start, end - start);
+      if (!text.empty() && text.back() == '\r') text.pop_back();
+      const std::string t = trim(text);
+      if (!t.empty() && t[0] != '#') lines.push_back(Line{number, text});
+      start = end + 1;
+      ++number;
+    }
+  }
+  if (lines.empty()) throw InputError(where + ": no data lines (only blank or '#' lines)");
+
+  // The delimiter: the one giving the same field count (>= 2) on most lines.
+  char delim = options.delimiter;
+  std::size_t modal = 0;
+  {
+    std::size_t best_score = 0;
+    for (char d : {'\t', ';', ',', ' '}) {
+      if (options.delimiter != 0 && d != options.delimiter) continue;
+      std::map<std::size_t, std::size_t> histogram;
+      for (const auto& l : lines) ++histogram[split(l.text, d).size()];
+      std::size_t count = 0, score = 0;
+      for (auto [n, k] : histogram) {
+        if (n >= 2 && k > score) {
+          score = k;
+          count = n;
+        }
+      }
+      if (score > best_score) {
+        best_score = score;
+        delim = d;
+        modal = count;
+      }
+    }
+    if (best_score < 2 || 2 * best_score < lines.size()) {
+      throw InputError(where + ": not a delimited table: no delimiter (tab, ';', ',', whitespace) gives the same "
+                       "number of columns (>= 2) on at least half of its " +
+                       std::to_string(lines.size()) + " non-blank lines");
+    }
+  }
+  rep.delimiter = delim;
+
+  // Table lines: from the first line with the modal count that is followed by another one.
+  std::size_t first = 0;
+  while (first < lines.size() && split(lines[first].text, delim).size() != modal) ++first;
+  rep.banner_lines = first;
+  std::vector<std::vector<std::string>> rows;
+  std::vector<std::size_t> row_line;
+  for (std::size_t i = first; i < lines.size(); ++i) {
+    auto fields = split(lines[i].text, delim);
+    if (fields.size() != modal) {
+      if (i + 1 == lines.size() && fields.size() < modal) {
+        rep.truncated_last_line = true;
+        events.push_back({not_given, -1, "truncated_line", 1,
+                          "line " + std::to_string(lines[i].number) + " has " + std::to_string(fields.size()) +
+                              " of " + std::to_string(modal) + " fields (file cut?); dropped"});
+      } else {
+        ++rep.malformed_lines;
+        events.push_back({not_given, -1, "malformed_line", 1,
+                          "line " + std::to_string(lines[i].number) + " has " + std::to_string(fields.size()) +
+                              " fields, expected " + std::to_string(modal) + "; skipped"});
+      }
+      continue;
+    }
+    rows.push_back(std::move(fields));
+    row_line.push_back(lines[i].number);
+  }
+
+  auto is_value = [](const std::string& s) { return parse_number(s) || parse_wall_clock(s); };
+
+  // Transposed: few very long lines, one series per line.
+  const bool transposed = options.transposed.value_or(rows.size() <= 16 && modal >= 32 && modal >= 4 * rows.size());
+  rep.transposed = transposed;
+  std::vector<ColumnData> columns;
+  if (transposed) {
+    const bool names = std::all_of(rows.begin(), rows.end(), [&](const auto& r) { return !is_value(r[0]); });
+    rep.header = names;
+    for (std::size_t r = 0; r < rows.size(); ++r) {
+      ColumnData c;
+      c.name = names ? rows[r][0] : "row " + std::to_string(r);
+      c.cells.assign(rows[r].begin() + (names ? 1 : 0), rows[r].end());
+      columns.push_back(std::move(c));
+    }
+    if (rep.truncated_last_line) {
+      rep.notes.push_back("transposed file: the last series line is short and was dropped");
+    }
+  } else {
+    // Header: the last non-numeric line before the first row of values; earlier ones are banner.
+    std::size_t data_start = 0;
+    while (data_start < rows.size() && std::none_of(rows[data_start].begin(), rows[data_start].end(), is_value)) {
+      ++data_start;
+    }
+    if (data_start == rows.size()) {
+      throw InputError(where + ": no numeric data (every line is text); not a recording");
+    }
+    std::vector<std::string> header;
+    if (data_start > 0) {
+      header = rows[data_start - 1];
+      rep.header = true;
+      rep.banner_lines += data_start - 1;
+    }
+    for (std::size_t c = 0; c < modal; ++c) {
+      ColumnData col;
+      col.name = header.empty() || header[c].empty() ? "column " + std::to_string(c) : header[c];
+      for (std::size_t r = data_start; r < rows.size(); ++r) col.cells.push_back(rows[r][c]);
+      columns.push_back(std::move(col));
+    }
+    row_line.erase(row_line.begin(), row_line.begin() + static_cast<std::ptrdiff_t>(data_start));
+  }
+  std::size_t nrows = columns.front().cells.size();
+  if (transposed) {
+    // Lines of a transposed file are series, not rows; number the samples instead.
+    row_line.resize(nrows);
+    std::iota(row_line.begin(), row_line.end(), 1);
+  }
+
+  // Column kinds from their cells (empty cells are allowed in numeric columns).
+  for (auto& c : columns) {
+    std::size_t num = 0, wall = 0, empty = 0;
+    for (const auto& s : c.cells) {
+      if (s.empty()) ++empty;
+      else if (parse_number(s)) ++num;
+      else if (parse_wall_clock(s)) ++wall;
+    }
+    const std::size_t filled = c.cells.size() - empty;
+    c.kind = num == filled && filled > 0 ? Kind::numeric : wall == filled && filled > 0 ? Kind::wall_clock : Kind::text;
+    // A few unparsable cells in an otherwise numeric column are malformed rows, not text.
+    if (c.kind == Kind::text && num + 20 * (filled - num - wall) >= 20 * filled && num > 0) c.kind = Kind::numeric;
+  }
+
+  auto find_column = [&](const std::string& key, const char* what) -> std::size_t {
+    if (!key.empty() && std::all_of(key.begin(), key.end(), [](char ch) { return ch >= '0' && ch <= '9'; })) {
+      const auto idx = std::stoul(key);
+      if (idx >= columns.size()) {
+        throw InputError(where + ": " + what + " index " + key + " out of range (" + std::to_string(columns.size()) +
+                         " columns)");
+      }
+      return idx;
+    }
+    for (std::size_t i = 0; i < columns.size(); ++i) {
+      if (columns[i].name == key) return i;
+    }
+    std::string names;
+    for (const auto& c : columns) names += (names.empty() ? "" : ", ") + c.name;
+    throw InputError(where + ": no " + what + " named '" + key + "' (columns: " + names + ")");
+  };
+
+  // Row selection on text columns (several series in one file).
+  std::vector<bool> keep(nrows, true);
+  std::set<std::size_t> selected_text;
+  for (const auto& [key, value] : options.where) {
+    const std::size_t c = find_column(key, "column");
+    selected_text.insert(c);
+    std::size_t kept = 0;
+    for (std::size_t r = 0; r < nrows; ++r) {
+      keep[r] = keep[r] && columns[c].cells[r] == value;
+      kept += keep[r];
+    }
+    if (kept == 0) throw InputError(where + ": no row has " + key + "=" + value);
+  }
+  for (std::size_t c = 0; c < columns.size(); ++c) {
+    if (columns[c].kind != Kind::text || selected_text.count(c)) continue;
+    std::set<std::string> distinct;
+    for (std::size_t r = 0; r < nrows; ++r) {
+      if (keep[r]) distinct.insert(columns[c].cells[r]);
+    }
+    if (distinct.size() > 1 && distinct.size() <= 20) {
+      std::string list;
+      for (const auto& v : distinct) list += (list.empty() ? "" : ", ") + v;
+      throw InputError(where + ": column '" + columns[c].name + "' holds " + std::to_string(distinct.size()) +
+                       " different series (" + list + "); choose one with --where '" + columns[c].name + "=" +
+                       *distinct.begin() + "'");
+    }
+  }
+
+  // The time column.
+  std::size_t tcol = 0;
+  if (!options.time_column.empty()) {
+    tcol = find_column(options.time_column, "time column");
+  } else if (transposed) {
+    tcol = 0;
+  } else {
+    auto it = std::find_if(columns.begin(), columns.end(), [](const ColumnData& c) {
+      return c.kind != Kind::text && looks_like_time_name(c.name);
+    });
+    if (it == columns.end()) {
+      it = std::find_if(columns.begin(), columns.end(), [](const ColumnData& c) { return c.kind != Kind::text; });
+    }
+    tcol = static_cast<std::size_t>(it - columns.begin());
+  }
+  const ColumnData& tc = columns[tcol];
+  rep.time_column = tc.name;
+  if (tc.kind == Kind::text) throw InputError(where + ": time column '" + tc.name + "' is neither numbers nor wall-clock times");
+  TimeFormat tf = options.time_format;
+  if (tf == TimeFormat::automatic) {
+    if (tc.kind == Kind::wall_clock) {
+      tf = TimeFormat::wall_clock;
+    } else {
+      const std::string u = unit_from_header(tc.name);
+      tf = (u == "ms" || tc.name.find("_ms") != std::string::npos) ? TimeFormat::milliseconds : TimeFormat::seconds;
+    }
+  }
+  if (tf == TimeFormat::wall_clock && tc.kind != Kind::wall_clock) {
+    throw InputError(where + ": time column '" + tc.name + "' does not hold wall-clock times (HH:MM:SS[.fff])");
+  }
+  if (tf != TimeFormat::wall_clock && tc.kind != Kind::numeric) {
+    throw InputError(where + ": time column '" + tc.name + "' holds wall-clock times; use the wall-clock format");
+  }
+
+  // Parse rows: time and the channel columns.
+  std::vector<ColumnMap> maps = options.columns;
+  if (maps.empty()) {
+    for (std::size_t c = 0; c < columns.size(); ++c) {
+      if (c == tcol) continue;
+      if (columns[c].kind == Kind::numeric) {
+        maps.push_back(ColumnMap{channel_name_from(columns[c].name), std::to_string(c), {}, 1.0});
+      } else if (!selected_text.count(c)) {
+        rep.notes.push_back("column '" + columns[c].name + "' skipped: " +
+                            (columns[c].kind == Kind::wall_clock ? "wall-clock times" : "text"));
+      }
+    }
+    if (maps.empty()) throw InputError(where + ": no numeric column besides the time column '" + tc.name + "'");
+  }
+  std::vector<std::size_t> map_col;
+  std::set<std::string> channel_names;
+  for (auto& m : maps) {
+    const std::size_t c = find_column(m.column, "column");
+    if (columns[c].kind != Kind::numeric) {
+      throw InputError(where + ": column '" + columns[c].name + "' is not numeric; it cannot be a channel");
+    }
+    if (!channel_names.insert(m.channel).second) {
+      throw InputError(where + ": channel '" + m.channel + "' mapped twice");
+    }
+    map_col.push_back(c);
+  }
+
+  std::vector<double> time;
+  std::vector<std::vector<double>> values(maps.size());
+  std::vector<std::size_t> source_line;
+  bool has_date = false;
+  double day_offset = 0, last_wall = -1;
+  for (std::size_t r = 0; r < nrows; ++r) {
+    if (!keep[r]) continue;
+    double t = 0;
+    bool ok = true;
+    if (tf == TimeFormat::wall_clock) {
+      const auto wc = parse_wall_clock(tc.cells[r]);
+      ok = wc.has_value();
+      if (ok) {
+        has_date = wc->has_date;
+        t = wc->seconds;
+        if (!has_date) {
+          // A clock without a date rolls over at midnight.
+          if (last_wall >= 0 && t + day_offset < last_wall - 43200) {
+            day_offset += 86400;
+            rep.notes.push_back("midnight rollover at line " + std::to_string(row_line[r]));
+          }
+          t += day_offset;
+          last_wall = t;
+        }
+      }
+    } else {
+      const auto v = parse_number(tc.cells[r]);
+      ok = v.has_value() && std::isfinite(*v);
+      if (ok) t = tf == TimeFormat::milliseconds ? *v * 1e-3 : *v;
+    }
+    std::vector<double> row(maps.size());
+    for (std::size_t k = 0; ok && k < maps.size(); ++k) {
+      const auto& cell = columns[map_col[k]].cells[r];
+      const auto v = cell.empty() ? std::optional<double>(not_given) : parse_number(cell);
+      ok = v.has_value();
+      if (ok) row[k] = *v * maps[k].scale;
+    }
+    if (!ok) {
+      if (!transposed && r + 1 == nrows && !ends_with_newline) {
+        rep.truncated_last_line = true;
+        events.push_back({not_given, -1, "truncated_line", 1,
+                          "line " + std::to_string(row_line[r]) + " is cut (file does not end with a newline); dropped"});
+      } else {
+        ++rep.malformed_lines;
+        events.push_back({not_given, -1, "malformed_line", 1,
+                          (transposed ? "sample " : "line ") + std::to_string(row_line[r]) + ": unparsable value; skipped"});
+      }
+      continue;
+    }
+    time.push_back(t);
+    source_line.push_back(row_line[r]);
+    for (std::size_t k = 0; k < maps.size(); ++k) values[k].push_back(row[k]);
+  }
+  if (time.size() < 2) {
+    throw InputError(where + ": " + std::to_string(time.size()) + " usable row(s); at least 2 are needed to measure a rate");
+  }
+  if (std::size_t bad = rep.malformed_lines; bad * 20 > time.size()) {
+    throw InputError(where + ": " + std::to_string(bad) + " malformed lines of " + std::to_string(time.size() + bad) +
+                     " (> 5 %); wrong delimiter or not one table");
+  }
+
+  // Time going backwards: kept when rare (reported), sorted on request, refused otherwise.
+  std::size_t backwards = 0, first_back = 0;
+  for (std::size_t i = 1; i < time.size(); ++i) {
+    if (time[i] < time[i - 1]) {
+      if (backwards++ == 0) first_back = i;
+    }
+  }
+  rep.backwards = backwards;
+  if (backwards > 0 && options.sort_by_time) {
+    std::vector<std::size_t> order(time.size());
+    std::iota(order.begin(), order.end(), 0);
+    std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return time[a] < time[b]; });
+    auto permute = [&](auto& v) {
+      auto copy = v;
+      for (std::size_t i = 0; i < order.size(); ++i) v[i] = copy[order[i]];
+    };
+    permute(time);
+    permute(source_line);
+    for (auto& v : values) permute(v);
+    rep.sorted = true;
+    rep.notes.push_back("rows sorted by time (" + std::to_string(backwards) + " backward steps in the file)");
+    events.push_back({not_given, -1, "sorted_by_time", static_cast<std::int64_t>(backwards),
+                      "rows sorted by time on request; the file went backwards " + std::to_string(backwards) + " times"});
+  } else if (static_cast<double>(backwards) > options.max_backwards_fraction * static_cast<double>(time.size() - 1)) {
+    throw InputError(where + ": time column '" + tc.name + "' goes backwards in " + std::to_string(backwards) + " of " +
+                     std::to_string(time.size() - 1) + " intervals (first at line " +
+                     std::to_string(source_line[first_back]) + ": " + fmt(time[first_back - 1]) + " -> " +
+                     fmt(time[first_back]) + "); not in recording order (a digitized curve?); --sort-time orders it");
+  }
+
+  const double t0 = time.front();
+  if (has_date) {
+    // ISO date-time of the first row.
+    const double secs = t0;
+    const auto days = static_cast<long>(std::floor(secs / 86400));
+    // civil_from_days
+    long z = days + 719468;
+    const long era = (z >= 0 ? z : z - 146096) / 146097;
+    const auto doe = static_cast<unsigned>(z - era * 146097);
+    const unsigned yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
+    long y = static_cast<long>(yoe) + era * 400;
+    const unsigned doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    const unsigned mp = (5 * doy + 2) / 153;
+    const unsigned d = doy - (153 * mp + 2) / 5 + 1;
+    const unsigned m = mp < 10 ? mp + 3 : mp - 9;
+    y += m <= 2;
+    const double sod = secs - 86400.0 * static_cast<double>(days);
+    char buf[512];
+    std::snprintf(buf, sizeof buf, "%04ld-%02u-%02uT%02d:%02d:%06.3f", y, m, d, static_cast<int>(sod / 3600),
+                  static_cast<int>(std::fmod(sod, 3600) / 60), std::fmod(sod, 60));
+    rep.start = buf;
+  }
+  for (double& t : time) t -= t0;
+  rep.time_format = tf == TimeFormat::wall_clock ? (has_date ? "wall clock with date" : "wall clock")
+                    : tf == TimeFormat::milliseconds ? "milliseconds"
+                                                     : "seconds";
+
+  // Intervals: duplicates, gaps, the measured rate.
+  std::vector<double> positive;
+  for (std::size_t i = 1; i < time.size(); ++i) {
+    const double dt = time[i] - time[i - 1];
+    if (dt > 0) positive.push_back(dt);
+    rep.max_interval_s = std::max(rep.max_interval_s, dt);
+  }
+  if (positive.empty()) throw InputError(where + ": all " + std::to_string(time.size()) + " time stamps are equal");
+  std::nth_element(positive.begin(), positive.begin() + static_cast<std::ptrdiff_t>(positive.size() / 2), positive.end());
+  const double median = positive[positive.size() / 2];
+  rep.median_interval_s = median;
+  rep.measured_rate_hz = 1.0 / median;
+  rep.duration_s = time.back() - time.front();
+  rep.row_rate_hz = rep.duration_s > 0 ? static_cast<double>(time.size() - 1) / rep.duration_s : 0;
+  for (std::size_t i = 1; i < time.size(); ++i) {
+    const double dt = time[i] - time[i - 1];
+    const auto idx = static_cast<std::int64_t>(i);
+    if (dt == 0) {
+      std::size_t j = i;
+      while (j + 1 < time.size() && time[j + 1] == time[i]) ++j;
+      const std::size_t n = j - i + 1;
+      rep.duplicate_stamps += n;
+      ++rep.duplicate_runs;
+      events.push_back({time[i], idx, "duplicate_time", static_cast<std::int64_t>(n),
+                        std::to_string(n) + " row(s) repeat the time stamp " + fmt(time[i] + 0.0, 9) + " s (line " +
+                            std::to_string(source_line[i]) + "); kept, not averaged"});
+      i = j;
+    } else if (dt < 0) {
+      events.push_back({time[i], idx, "time_backwards", 1,
+                        "time goes back by " + fmt(-dt) + " s at line " + std::to_string(source_line[i]) + "; kept"});
+    } else if (dt > options.gap_factor * median) {
+      ++rep.gaps;
+      rep.gap_time_s += dt;
+      const auto missing = static_cast<std::int64_t>(std::llround(dt / median)) - 1;
+      events.push_back({time[i - 1], idx, "gap", missing,
+                        "gap of " + fmt(dt * 1e3, 4) + " ms before line " + std::to_string(source_line[i]) + " (" +
+                            fmt(dt / median, 3) + " x the median interval)"});
+    }
+  }
+  rep.rows = time.size();
+
+  // The run.
+  results::Run& run = result.run;
+  run.metadata.source = results::Source::import;
+  run.metadata.title = file.filename().string();
+  run.metadata.date = rep.start;
+  run.metadata.derived_from.push_back(std::filesystem::absolute(file).lexically_normal().string());
+  run.metadata.extra.set("import_time_column", rep.time_column);
+  run.metadata.extra.set("import_time_format", rep.time_format);
+  run.metadata.extra.set("import_delimiter", delimiter_name(delim));
+  run.metadata.extra.set("import_transposed", rep.transposed ? "true" : "false");
+  results::RawRecording raw;
+  raw.nominal_rate_hz = rep.measured_rate_hz;
+  raw.device = "import " + file.filename().string();
+  raw.time = std::move(time);
+  for (std::size_t k = 0; k < maps.size(); ++k) {
+    results::RawChannel ch;
+    ch.name = maps[k].channel;
+    const std::string header_unit = unit_from_header(columns[map_col[k]].name);
+    if (ch.name == names::basal_force_channel) {
+      ch.quantity = "force";
+      ch.unit = maps[k].unit.empty() ? units::newton : maps[k].unit;
+    } else if (ch.name == names::discharged_mass_channel) {
+      ch.quantity = "mass";
+      ch.unit = maps[k].unit.empty() ? units::kilogram : maps[k].unit;
+    } else {
+      ch.quantity = columns[map_col[k]].name;
+      ch.unit = !maps[k].unit.empty() ? maps[k].unit : !header_unit.empty() ? header_unit : "unknown";
+    }
+    ch.values = std::move(values[k]);
+    rep.channels.push_back(ch.name + " <- '" + columns[map_col[k]].name + "' [" + ch.unit + "]" +
+                           (maps[k].scale != 1 ? " x " + fmt(maps[k].scale) : ""));
+    raw.channels.push_back(std::move(ch));
+  }
+  raw.attributes.set("measured_rate", rep.measured_rate_hz, units::hertz);
+  raw.attributes.set("median_interval", rep.median_interval_s, units::second);
+  raw.attributes.set("duplicate_stamps", static_cast<double>(rep.duplicate_stamps), units::dimensionless);
+  raw.attributes.set("gaps", static_cast<double>(rep.gaps), units::dimensionless);
+  run.raw = std::move(raw);
+  run.events = std::move(events);
+  return result;
+}
+
+std::string format_report(const ImportReport& r) {
+  std::ostringstream o;
+  o << r.file.string() << ": " << r.rows << " rows, delimiter " << delimiter_name(r.delimiter)
+    << (r.transposed ? ", transposed" : "") << (r.header ? ", header" : ", no header");
+  if (r.banner_lines) o << ", " << r.banner_lines << " banner line(s)";
+  o << "\n  time: '" << r.time_column << "' (" << r.time_format << ")";
+  if (!r.start.empty()) o << ", starts " << r.start;
+  o << ", duration " << fmt(r.duration_s) << " s\n";
+  o << "  measured rate " << fmt(r.measured_rate_hz, 5) << " Hz (median interval " << fmt(r.median_interval_s * 1e3, 5)
+    << " ms), rows per second " << fmt(r.row_rate_hz, 5) << "\n";
+  o << "  duplicate stamps " << r.duplicate_stamps << " (in " << r.duplicate_runs << " runs), gaps " << r.gaps
+    << " (total " << fmt(r.gap_time_s, 4) << " s, longest interval " << fmt(r.max_interval_s * 1e3, 5) << " ms)"
+    << ", backward steps " << r.backwards << (r.sorted ? " (sorted)" : "") << "\n";
+  o << "  malformed lines " << r.malformed_lines << ", truncated last line " << (r.truncated_last_line ? "yes" : "no")
+    << "\n";
+  for (const auto& c : r.channels) o << "  channel " << c << "\n";
+  for (const auto& n : r.notes) o << "  note: " << n << "\n";
+  return o.str();
+}
+
+}  // namespace silo::acquisition
