@@ -35,7 +35,9 @@ function(silo_add_test name)
   target_compile_definitions(${name} PRIVATE
     SILO_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     SILO_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
-    SILO_CLI="$<TARGET_FILE:silo>")
+    SILO_CLI="$<TARGET_FILE:silo>"
+    SILO_PYTHON3="${SILO_PYTHON3}")
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 120)
   endif()

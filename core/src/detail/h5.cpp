@@ -108,6 +108,14 @@ Handle string_type(std::size_t length) {
   return t;
 }
 
+// Variable-length UTF-8: what h5py and most foreign readers turn into native strings.
+Handle vlen_string_type() {
+  Handle t(H5Tcopy(H5T_C_S1));
+  H5Tset_size(t, H5T_VARIABLE);
+  H5Tset_cset(t, H5T_CSET_UTF8);
+  return t;
+}
+
 void replace_attr(hid_t obj, const std::string& name) {
   if (H5Aexists(obj, name.c_str()) > 0) H5Adelete(obj, name.c_str());
 }
@@ -116,10 +124,11 @@ void replace_attr(hid_t obj, const std::string& name) {
 void write_attr(hid_t obj, const std::string& name, const std::string& value, const Where& w) {
   QuietErrors quiet;
   replace_attr(obj, name);
-  Handle type = string_type(value.size() + 1);
+  Handle type = vlen_string_type();
   Handle space(H5Screate(H5S_SCALAR));
   Handle a(H5Acreate2(obj, name.c_str(), type, space, H5P_DEFAULT, H5P_DEFAULT));
-  if (!a.valid() || H5Awrite(a, type, value.c_str()) < 0) w.fail("cannot write attribute '" + name + "'");
+  const char* p = value.c_str();
+  if (!a.valid() || H5Awrite(a, type, &p) < 0) w.fail("cannot write attribute '" + name + "'");
 }
 
 void write_attr(hid_t obj, const std::string& name, long long value, const Where& w) {
@@ -141,15 +150,13 @@ void write_attr(hid_t obj, const std::string& name, double value, const Where& w
 void write_attr(hid_t obj, const std::string& name, const std::vector<std::string>& values, const Where& w) {
   QuietErrors quiet;
   replace_attr(obj, name);
-  std::size_t len = 1;
-  for (const auto& v : values) len = std::max(len, v.size() + 1);
-  std::vector<char> buf(len * std::max<std::size_t>(values.size(), 1), '\0');
-  for (std::size_t i = 0; i < values.size(); ++i) std::memcpy(&buf[i * len], values[i].data(), values[i].size());
-  Handle type = string_type(len);
+  std::vector<const char*> ptrs;
+  for (const auto& v : values) ptrs.push_back(v.c_str());
+  Handle type = vlen_string_type();
   hsize_t n = values.size();
   Handle space(n == 0 ? H5Screate(H5S_NULL) : H5Screate_simple(1, &n, nullptr));
   Handle a(H5Acreate2(obj, name.c_str(), type, space, H5P_DEFAULT, H5P_DEFAULT));
-  if (!a.valid() || (n > 0 && H5Awrite(a, type, buf.data()) < 0))
+  if (!a.valid() || (n > 0 && H5Awrite(a, type, ptrs.data()) < 0))
     w.fail("cannot write attribute '" + name + "'");
 }
 
@@ -172,6 +179,7 @@ std::vector<std::string> read_string_object(hid_t obj, hid_t type, hid_t space, 
     std::vector<char*> ptrs(static_cast<std::size_t>(n), nullptr);
     Handle mem(H5Tcopy(H5T_C_S1));
     H5Tset_size(mem, H5T_VARIABLE);
+    H5Tset_cset(mem, H5Tget_cset(type));
     herr_t st = is_attr ? H5Aread(obj, mem, ptrs.data())
                         : H5Dread(obj, mem, H5S_ALL, H5S_ALL, H5P_DEFAULT, ptrs.data());
     if (st < 0) w.fail("cannot read '" + name + "'");
@@ -183,6 +191,7 @@ std::vector<std::string> read_string_object(hid_t obj, hid_t type, hid_t space, 
     std::vector<char> buf(len * static_cast<std::size_t>(n) + 1, '\0');
     Handle mem(H5Tcopy(H5T_C_S1));
     H5Tset_size(mem, len);
+    H5Tset_cset(mem, H5Tget_cset(type));
     herr_t st = is_attr ? H5Aread(obj, mem, buf.data())
                         : H5Dread(obj, mem, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data());
     if (st < 0) w.fail("cannot read '" + name + "'");
