@@ -8,7 +8,7 @@
 #include "silo/core/version.hpp"
 
 int main(int argc, char** argv) {
-  CLI::App app{"silo: granular silo discharge - record, analyse, simulate, fit and plot"};
+  CLI::App app{"silo: granular silo discharge - record, analyse, simulate, fit and plot", "silo"};
   app.set_version_flag("--version", std::string("silo ") + silo::version + " (" + silo::git_revision + ")");
   app.require_subcommand(1);
   app.fallthrough(false);

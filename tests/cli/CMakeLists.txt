@@ -1,9 +1,11 @@
-# CLI smoke tests: the executable as a user runs it.
+# The executable as a user runs it: help, version, info, export, bad arguments and bad files.
 add_test(NAME cli.help COMMAND silo --help)
 add_test(NAME cli.version COMMAND silo --version)
 set_tests_properties(cli.version PROPERTIES PASS_REGULAR_EXPRESSION "^silo [0-9]+\\.[0-9]+\\.[0-9]+")
-add_test(NAME cli.no_subcommand COMMAND silo)
-set_tests_properties(cli.no_subcommand PROPERTIES WILL_FAIL TRUE)
-add_test(NAME cli.unknown_option COMMAND silo info --no-such-option)
-set_tests_properties(cli.unknown_option PROPERTIES WILL_FAIL TRUE)
-set_tests_properties(cli.help cli.version cli.no_subcommand cli.unknown_option PROPERTIES LABELS cli)
+set_tests_properties(cli.help cli.version PROPERTIES LABELS cli)
+
+silo_add_test(cli_tests
+  SOURCES cli_test.cpp
+  LIBS silo::core
+  LABELS cli)
+add_dependencies(cli_tests silo)
