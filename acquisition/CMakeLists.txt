@@ -7,5 +7,6 @@ silo_add_module(acquisition
     src/source.cpp
     src/simulated_device.cpp
     src/import.cpp
+    src/recorder.cpp
   PUBLIC_DEPS silo::core
   PRIVATE_DEPS PkgConfig::SERIALPORT tomlplusplus::tomlplusplus Threads::Threads)
