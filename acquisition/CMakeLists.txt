@@ -8,5 +8,6 @@ silo_add_module(acquisition
     src/simulated_device.cpp
     src/import.cpp
     src/recorder.cpp
+    src/run_metadata.cpp
   PUBLIC_DEPS silo::core
   PRIVATE_DEPS PkgConfig::SERIALPORT tomlplusplus::tomlplusplus Threads::Threads)

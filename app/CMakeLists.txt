@@ -3,6 +3,8 @@ add_executable(silo
   src/main.cpp
   src/cmd_info.cpp
   src/cmd_export.cpp
+  src/cmd_acquire.cpp
+  src/cmd_import.cpp
 )
 target_include_directories(silo PRIVATE src)
 target_link_libraries(silo PRIVATE silo::core silo::acquisition silo::simulation silo::analysis

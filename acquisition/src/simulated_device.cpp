@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <thread>
 
 #include "silo/core/error.hpp"
@@ -195,7 +196,10 @@ class SimulatedSource : public ByteSource {
     return {ReadStatus::data, n, {}};
   }
   std::string describe() const override {
-    return "simulated rig (" + std::to_string(options_.rate_hz) + " Hz, seed " + std::to_string(options_.seed) + ")";
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "simulated rig (%g Hz, seed %llu)", options_.rate_hz,
+                  static_cast<unsigned long long>(options_.seed));
+    return buf;
   }
 
  private:

@@ -15,6 +15,8 @@ int main(int argc, char** argv) {
 
   silo::app::add_info_command(app);
   silo::app::add_export_command(app);
+  silo::app::add_acquire_command(app);
+  silo::app::add_import_command(app);
 
   try {
     app.parse(argc, argv);

@@ -1,0 +1,254 @@
+// silo acquire: record the rig's two load cells into a results file (docs/acquisition.md).
+#include <unistd.h>
+
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "commands.hpp"
+#include "format.hpp"
+#include "silo/acquisition/recorder.hpp"
+#include "silo/acquisition/run_metadata.hpp"
+#include "silo/acquisition/simulated_device.hpp"
+#include "silo/acquisition/source.hpp"
+#include "silo/core/calibration_record.hpp"
+#include "silo/core/error.hpp"
+
+namespace silo::app {
+
+namespace fs = std::filesystem;
+namespace acq = silo::acquisition;
+
+namespace {
+
+std::atomic<bool> stop_requested{false};
+
+extern "C" void on_stop_signal(int) { stop_requested.store(true); }
+
+struct AcquireArgs {
+  std::string output;
+  std::string port, tcp, replay;
+  bool simulate = false, list_ports = false;
+  unsigned baud = 921600;
+  double replay_rate = 0;
+  std::string format = "binary";
+  double rate = 1000;
+  std::vector<std::string> calibrations;
+  std::string metadata_file;
+  std::string material, fill_protocol, operator_name, notes, title;
+  double grain_diameter = not_given, orifice_diameter = not_given, silo_diameter = not_given;
+  std::string trigger = "now";
+  double threshold = 0.02, pre_trigger = 2;
+  double duration = 0, end_of_flow = 0, end_of_flow_tolerance = 0.005;
+  double silence_timeout = 2, flush_interval = 0.5;
+  std::string raw_log;
+  bool quiet = false, status = false;
+  // simulated rig
+  double sim_mass = 3, sim_flow = 0.25, sim_flow_end = -1, sim_open = 2, sim_duration = 0;
+  std::uint64_t sim_seed = 1;
+  bool sim_fast = false;
+  double sim_garbage = 0, sim_bitflips = 0;
+};
+
+void run_acquire(const AcquireArgs& a) {
+  if (a.list_ports) {
+    const auto ports = acq::list_serial_ports();
+    if (ports.empty()) std::printf("no serial ports found\n");
+    for (const auto& p : ports) std::printf("%s\t%s\n", p.name.c_str(), p.description.c_str());
+    return;
+  }
+  const int sources = !a.port.empty() + !a.tcp.empty() + !a.replay.empty() + a.simulate;
+  if (sources != 1) throw ConfigError("acquire: give exactly one of --port, --tcp, --replay, --simulate");
+  if (a.output.empty()) throw ConfigError("acquire: an output file is required (-o FILE.h5)");
+
+  acq::RecorderOptions o;
+  o.output = a.output;
+  if (!a.metadata_file.empty()) o.metadata = acq::read_run_metadata(a.metadata_file);
+  o.metadata.source = results::Source::experiment;
+  auto set_text = [](std::string& field, const std::string& v) {
+    if (!v.empty()) field = v;
+  };
+  set_text(o.metadata.material, a.material);
+  set_text(o.metadata.fill_protocol, a.fill_protocol);
+  set_text(o.metadata.operator_name, a.operator_name);
+  set_text(o.metadata.notes, a.notes);
+  set_text(o.metadata.title, a.title);
+  if (is_given(a.grain_diameter)) o.metadata.grain_diameter = a.grain_diameter;
+  if (is_given(a.orifice_diameter)) o.metadata.orifice_diameter = a.orifice_diameter;
+  if (is_given(a.silo_diameter)) o.metadata.silo_diameter = a.silo_diameter;
+
+  o.parser.format = a.format == "ascii" ? acq::WireFormat::ascii : acq::WireFormat::binary;
+  o.parser.nominal_rate_hz = a.rate;
+  o.calibrations.resize(o.channel_names.size());
+  o.calibration_files.resize(o.channel_names.size());
+  for (const auto& file : a.calibrations) {
+    const auto cal = calibration_record::read_load_cell(file);
+    bool placed = false;
+    for (std::size_t c = 0; c < o.channel_names.size(); ++c) {
+      if (o.channel_names[c] == cal.channel) {
+        o.calibrations[c] = cal;
+        o.calibration_files[c] = file;
+        placed = true;
+      }
+    }
+    if (!placed) {
+      throw ConfigError(file + ": calibration for channel '" + cal.channel +
+                        "', but the recording has basal_force and discharged_mass");
+    }
+  }
+  o.trigger.mode = a.trigger == "threshold" ? acq::TriggerOptions::Mode::threshold : acq::TriggerOptions::Mode::immediate;
+  o.trigger.threshold = a.threshold;
+  o.trigger.pre_trigger_s = a.pre_trigger;
+  o.stop.duration_s = a.duration;
+  o.stop.end_of_flow_s = a.end_of_flow;
+  o.stop.end_of_flow_tolerance = a.end_of_flow_tolerance;
+  o.silence_timeout_s = a.silence_timeout;
+  o.flush_interval_s = a.flush_interval;
+  o.raw_log = a.raw_log;
+
+  std::unique_ptr<acq::ByteSource> source;
+  if (a.simulate) {
+    acq::SimulationOptions sim;
+    sim.rate_hz = a.rate;
+    sim.discharge.silo_mass = a.sim_mass;
+    sim.discharge.flow_rate = a.sim_flow;
+    sim.discharge.flow_rate_end = a.sim_flow_end > 0 ? a.sim_flow_end : a.sim_flow;
+    sim.discharge.open_time = a.sim_open;
+    sim.duration_s = a.sim_duration;
+    sim.seed = a.sim_seed;
+    sim.realtime = !a.sim_fast;
+    sim.ascii = o.parser.format == acq::WireFormat::ascii;
+    acq::FaultOptions faults;
+    faults.garbage_probability = a.sim_garbage;
+    faults.bitflip_probability = a.sim_bitflips;
+    // Without calibration files, apply the simulated rig's exact inverse (its identity says so).
+    acq::SimulatedRig rig(sim);
+    if (!o.calibrations[0]) o.calibrations[0] = rig.basal_calibration();
+    if (!o.calibrations[1]) o.calibrations[1] = rig.scale_calibration();
+    if (o.metadata.material.empty()) o.metadata.material = "simulated";
+    source = acq::open_simulated(sim, faults);
+  } else if (!a.port.empty()) {
+    source = acq::open_serial({a.port, a.baud});
+  } else if (!a.tcp.empty()) {
+    const auto colon = a.tcp.rfind(':');
+    if (colon == std::string::npos) throw ConfigError("acquire: --tcp wants HOST:PORT, got '" + a.tcp + "'");
+    source = acq::open_tcp(a.tcp.substr(0, colon), static_cast<unsigned>(std::stoul(a.tcp.substr(colon + 1))));
+  } else {
+    source = acq::open_replay(a.replay, a.replay_rate);
+  }
+
+  acq::Recorder recorder(o);  // validates the options
+  stop_requested = false;
+  struct sigaction sa{};
+  sa.sa_handler = on_stop_signal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+
+  const bool tty = ::isatty(2) != 0;
+  const bool show = !a.quiet && (tty || a.status);
+  std::function<void(const acq::LiveStatus&)> on_status;
+  if (show) {
+    on_status = [tty](const acq::LiveStatus& s) {
+      const std::string line = acq::format_status(s);
+      if (tty) {
+        std::fprintf(stderr, "\r%s\033[K", line.c_str());
+      } else {
+        std::fprintf(stderr, "%s\n", line.c_str());
+      }
+      std::fflush(stderr);
+    };
+    std::fprintf(stderr, "recording from %s to %s (Ctrl-C stops cleanly)\n", source->describe().c_str(),
+                 results::partial_path_for(o.output).string().c_str());
+  }
+  const auto summary = recorder.run(*source, stop_requested, on_status);
+  signal(SIGINT, SIG_DFL);
+  signal(SIGTERM, SIG_DFL);
+  if (show && tty) std::fprintf(stderr, "\n");
+
+  const auto& c = summary.counters;
+  if (!a.quiet) {
+    std::printf("%s: %llu frames, %s s, %s Hz measured (nominal %s); stop: %s (%s)\n",
+                summary.file.empty() ? "(no file)" : summary.file.string().c_str(),
+                static_cast<unsigned long long>(summary.frames_written), fmt(summary.device_time_s, 6).c_str(),
+                fmt(summary.measured_rate_hz, 6).c_str(), fmt(a.rate, 6).c_str(), acq::to_string(summary.reason).c_str(),
+                summary.message.c_str());
+    std::printf("  frames missing %llu in %llu gaps, CRC errors %llu, truncated %llu, resyncs %llu, duplicates %llu, "
+                "timestamp jumps %llu\n",
+                static_cast<unsigned long long>(c.frames_missing), static_cast<unsigned long long>(c.sequence_gaps),
+                static_cast<unsigned long long>(c.crc_errors), static_cast<unsigned long long>(c.truncated_frames),
+                static_cast<unsigned long long>(c.resyncs), static_cast<unsigned long long>(c.duplicates),
+                static_cast<unsigned long long>(c.timestamp_jumps));
+  }
+  if (summary.reason == acq::StopReason::device_silent || summary.reason == acq::StopReason::device_error) {
+    throw DeviceError(summary.message + (summary.file.empty() ? std::string("; nothing was recorded")
+                                                               : "; the recording up to then is closed in " +
+                                                                     summary.file.string()));
+  }
+}
+
+}  // namespace
+
+void add_acquire_command(CLI::App& app) {
+  auto args = std::make_shared<AcquireArgs>();
+  auto* cmd = app.add_subcommand("acquire", "Record the rig's load cells (basal force, discharged mass) to a results file");
+  cmd->footer(
+      "Exit codes: 0 recorded (also after Ctrl-C), 1 bad input/options, 3 the device went silent or failed\n"
+      "(the file is closed cleanly with everything received). Protocol: docs/acquisition-protocol.md.\n"
+      "Example: silo acquire --simulate --sim-duration 10 -o demo.h5");
+  cmd->add_option("-o,--output", args->output, "Results file to write (<file>.partial while recording)");
+  auto* src = cmd->add_option_group("source", "Where the frames come from (one of)");
+  src->add_option("--port", args->port, "Serial device: /dev/ttyACM0, /dev/ttyUSB0, a pty");
+  src->add_option("--tcp", args->tcp, "TCP stream HOST:PORT");
+  src->add_option("--replay", args->replay, "Replay a raw byte log (from --raw-log)");
+  src->add_flag("--simulate", args->simulate, "Built-in simulated rig (no hardware)");
+  src->add_flag("--list-ports", args->list_ports, "List serial ports and exit");
+  cmd->add_option("--baud", args->baud, "Baud rate of --port (ignored by USB CDC and ptys)")->capture_default_str();
+  cmd->add_option("--replay-rate", args->replay_rate, "Replay pace in bytes/s (0: as fast as possible)");
+  cmd->add_option("--format", args->format, "Wire format")->check(CLI::IsMember({"binary", "ascii"}))->capture_default_str();
+  cmd->add_option("--rate", args->rate, "Nominal sample rate (Hz)")->check(CLI::PositiveNumber)->capture_default_str();
+  cmd->add_option("--calibration", args->calibrations, "Load-cell calibration record (TOML), per channel; repeatable")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--metadata", args->metadata_file, "Run metadata (TOML, SI units)")->check(CLI::ExistingFile);
+  cmd->add_option("--material", args->material, "Grains, e.g. peas, hydrogel");
+  cmd->add_option("--grain-diameter", args->grain_diameter, "d (m)");
+  cmd->add_option("--orifice-diameter", args->orifice_diameter, "D (m)");
+  cmd->add_option("--silo-diameter", args->silo_diameter, "D_silo (m)");
+  cmd->add_option("--fill-protocol", args->fill_protocol, "fast | slow | ...");
+  cmd->add_option("--operator", args->operator_name, "Who ran the experiment");
+  cmd->add_option("--title", args->title, "Title of the run");
+  cmd->add_option("--notes", args->notes, "Free notes");
+  cmd->add_option("--trigger", args->trigger, "Start now, or when the discharged mass rises")
+      ->check(CLI::IsMember({"now", "threshold"}))
+      ->capture_default_str();
+  cmd->add_option("--threshold", args->threshold, "Trigger: mass rise (kg; counts if uncalibrated)")->capture_default_str();
+  cmd->add_option("--pre-trigger", args->pre_trigger, "Seconds kept from before the trigger")->capture_default_str();
+  cmd->add_option("--duration", args->duration, "Stop after this many seconds of device time (0: no limit)");
+  cmd->add_option("--end-of-flow", args->end_of_flow,
+                  "Stop when the mass is steady for this many seconds (0: off; longer than the pauses of soft grains)");
+  cmd->add_option("--end-of-flow-tolerance", args->end_of_flow_tolerance, "Steady means within this (kg)")
+      ->capture_default_str();
+  cmd->add_option("--silence-timeout", args->silence_timeout, "Watchdog: seconds without a valid frame")
+      ->capture_default_str();
+  cmd->add_option("--flush-interval", args->flush_interval, "Seconds between flushes to disk (<= 1)")->capture_default_str();
+  cmd->add_option("--raw-log", args->raw_log, "Also keep every received byte in this file (for --replay)");
+  cmd->add_flag("-q,--quiet", args->quiet, "No status line, no summary");
+  cmd->add_flag("--status", args->status, "Status lines on stderr even when it is not a terminal");
+  auto* sim = cmd->add_option_group("simulated rig", "With --simulate");
+  sim->add_option("--sim-mass", args->sim_mass, "Mass filled (kg)");
+  sim->add_option("--sim-flow-rate", args->sim_flow, "Flow rate at the start (kg/s)");
+  sim->add_option("--sim-flow-rate-end", args->sim_flow_end, "Flow rate when empty (kg/s; soft grains: lower)");
+  sim->add_option("--sim-open-time", args->sim_open, "Orifice opens after (s)");
+  sim->add_option("--sim-duration", args->sim_duration, "The device stops after (s; 0: never)");
+  sim->add_option("--sim-seed", args->sim_seed, "Random seed");
+  sim->add_flag("--sim-fast", args->sim_fast, "Faster than real time");
+  sim->add_option("--sim-garbage", args->sim_garbage, "Probability per frame of a garbage burst");
+  sim->add_option("--sim-bitflips", args->sim_bitflips, "Probability per frame of a flipped bit");
+  cmd->callback([args] { run_acquire(*args); });
+}
+
+}  // namespace silo::app

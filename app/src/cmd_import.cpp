@@ -1,0 +1,118 @@
+// silo import: foreign CSV/TSV recordings into the results format (docs/acquisition.md).
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "commands.hpp"
+#include "silo/acquisition/import.hpp"
+#include "silo/core/error.hpp"
+#include "silo/core/results.hpp"
+
+namespace silo::app {
+
+namespace fs = std::filesystem;
+namespace acq = silo::acquisition;
+
+namespace {
+
+struct ImportArgs {
+  std::vector<std::string> inputs;
+  std::string output, output_dir;
+  bool dry_run = false;
+  std::vector<std::string> maps, where;
+  std::string time_column, time_format = "auto", delimiter = "auto";
+  bool transposed = false, not_transposed = false, sort_time = false;
+  double gap_factor = 3;
+  std::string material, notes;
+};
+
+void run_import(const ImportArgs& a) {
+  if (a.inputs.size() > 1 && !a.output.empty()) {
+    throw ConfigError("import: -o takes one input; use --output-dir for several");
+  }
+  if (a.output.empty() && a.output_dir.empty() && !a.dry_run) {
+    throw ConfigError("import: give -o FILE.h5, --output-dir DIR, or --dry-run to only report");
+  }
+  acq::ImportOptions o;
+  if (a.delimiter == "tab") o.delimiter = '\t';
+  else if (a.delimiter == "space") o.delimiter = ' ';
+  else if (a.delimiter != "auto") o.delimiter = a.delimiter[0];
+  if (a.transposed) o.transposed = true;
+  if (a.not_transposed) o.transposed = false;
+  o.time_column = a.time_column;
+  o.time_format = a.time_format == "s" ? acq::TimeFormat::seconds
+                  : a.time_format == "ms" ? acq::TimeFormat::milliseconds
+                  : a.time_format == "clock" ? acq::TimeFormat::wall_clock
+                                              : acq::TimeFormat::automatic;
+  for (const auto& m : a.maps) o.columns.push_back(acq::parse_column_map(m));
+  for (const auto& w : a.where) {
+    const auto eq = w.find('=');
+    if (eq == std::string::npos || eq == 0) throw ConfigError("import: --where wants COLUMN=VALUE, got '" + w + "'");
+    o.where.emplace_back(w.substr(0, eq), w.substr(eq + 1));
+  }
+  o.sort_by_time = a.sort_time;
+  o.gap_factor = a.gap_factor;
+
+  std::size_t refused = 0;
+  std::string first_error;
+  for (const auto& input : a.inputs) {
+    try {
+      auto result = acq::import_table(input, o);
+      if (!a.material.empty()) result.run.metadata.material = a.material;
+      if (!a.notes.empty()) result.run.metadata.notes = a.notes;
+      std::printf("%s", acq::format_report(result.report).c_str());
+      if (!a.dry_run) {
+        const fs::path out = !a.output.empty() ? fs::path(a.output)
+                                               : fs::path(a.output_dir) / fs::path(input).filename().replace_extension(".h5");
+        results::write(out, result.run);
+        std::printf("  -> %s (%zu events)\n", out.string().c_str(), result.run.events.size());
+      }
+    } catch (const InputError& e) {
+      // Several inputs: report each refusal and go on; the exit code says something was refused.
+      if (a.inputs.size() == 1) throw;
+      std::printf("%s: refused: %s\n", input.c_str(), e.what());
+      if (refused++ == 0) first_error = e.what();
+    }
+  }
+  if (refused > 0) {
+    throw InputError(std::to_string(refused) + " of " + std::to_string(a.inputs.size()) +
+                     " files refused (first: " + first_error + ")");
+  }
+}
+
+}  // namespace
+
+void add_import_command(CLI::App& app) {
+  auto args = std::make_shared<ImportArgs>();
+  auto* cmd = app.add_subcommand("import", "Import CSV/TSV recordings into results files (source \"import\", /raw values)");
+  cmd->footer(
+      "Defects are reported and logged as events, never averaged: duplicate time stamps, gaps (> gap factor x\n"
+      "median interval), banner lines, a truncated last line, time going backwards.\n"
+      "Example: silo import log.csv --map discharged_mass=Load:kg:0.001 -o run.h5");
+  cmd->add_option("inputs", args->inputs, "CSV/TSV files")->required()->check(CLI::ExistingFile);
+  cmd->add_option("-o,--output", args->output, "Results file (one input)");
+  cmd->add_option("--output-dir", args->output_dir, "Folder for one results file per input")->check(CLI::ExistingDirectory);
+  cmd->add_flag("-n,--dry-run", args->dry_run, "Only report (rate, gaps, duplicate stamps); write nothing");
+  cmd->add_option("--map", args->maps,
+                  "CHANNEL=COLUMN[:UNIT[:SCALE]], column by header name or 0-based index; repeatable. "
+                  "Default: every numeric column");
+  cmd->add_option("--time", args->time_column, "Time column (name or index); default: one named *time*, else the first");
+  cmd->add_option("--time-format", args->time_format, "auto | s | ms | clock (HH:MM:SS.fff, optional date)")
+      ->check(CLI::IsMember({"auto", "s", "ms", "clock"}))
+      ->capture_default_str();
+  cmd->add_option("--delimiter", args->delimiter, "auto | , | ; | tab | space")
+      ->check(CLI::IsMember({"auto", ",", ";", "tab", "space"}))
+      ->capture_default_str();
+  cmd->add_flag("--transposed", args->transposed, "One series per line (detected when lines are few and long)");
+  cmd->add_flag("--not-transposed", args->not_transposed, "Never treat the file as transposed");
+  cmd->add_option("--where", args->where, "Keep rows whose text column equals a value (COLUMN=VALUE); repeatable");
+  cmd->add_flag("--sort-time", args->sort_time, "Order rows by time (digitized curves)");
+  cmd->add_option("--gap-factor", args->gap_factor, "A gap is an interval above this x the median")->capture_default_str();
+  cmd->add_option("--material", args->material, "Material, into the metadata");
+  cmd->add_option("--notes", args->notes, "Notes, into the metadata");
+  cmd->callback([args] { run_import(*args); });
+}
+
+}  // namespace silo::app
