@@ -3,5 +3,7 @@ silo_add_test(acquisition_tests
     parser_test.cpp
     import_test.cpp
     recorder_test.cpp
-  LIBS silo::acquisition
+    pty_test.cpp
+  LIBS silo::acquisition silo::core
   LABELS acquisition)
+add_dependencies(acquisition_tests silo)
