@@ -72,7 +72,7 @@ void run_import(const ImportArgs& a) {
     } catch (const InputError& e) {
       // Several inputs: report each refusal and go on; the exit code says something was refused.
       if (a.inputs.size() == 1) throw;
-      std::printf("%s: refused: %s\n", input.c_str(), e.what());
+      std::printf("refused: %s\n", e.what());
       if (refused++ == 0) first_error = e.what();
     }
   }
