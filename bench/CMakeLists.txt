@@ -1,2 +1,8 @@
 # Benchmarks: physics validation and performance, never part of the timed test suite (bench/README.md).
 find_package(benchmark QUIET)
+
+# Acquisition through a pty pair with `silo acquire` as the recorder (bench/README-acquisition.md).
+add_executable(acquisition_pty_bench acquisition_pty_bench.cpp)
+target_link_libraries(acquisition_pty_bench PRIVATE silo::acquisition silo::core silo::build_flags)
+target_compile_definitions(acquisition_pty_bench PRIVATE SILO_CLI="$<TARGET_FILE:silo>")
+add_dependencies(acquisition_pty_bench silo)
