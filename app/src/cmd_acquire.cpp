@@ -110,9 +110,9 @@ void run_acquire(const AcquireArgs& a) {
   o.flush_interval_s = a.flush_interval;
   o.raw_log = a.raw_log;
 
-  std::unique_ptr<acq::ByteSource> source;
+  acq::SimulationOptions sim;
+  acq::FaultOptions faults;
   if (a.simulate) {
-    acq::SimulationOptions sim;
     sim.rate_hz = a.rate;
     sim.discharge.silo_mass = a.sim_mass;
     sim.discharge.flow_rate = a.sim_flow;
@@ -122,26 +122,38 @@ void run_acquire(const AcquireArgs& a) {
     sim.seed = a.sim_seed;
     sim.realtime = !a.sim_fast;
     sim.ascii = o.parser.format == acq::WireFormat::ascii;
-    acq::FaultOptions faults;
     faults.garbage_probability = a.sim_garbage;
     faults.bitflip_probability = a.sim_bitflips;
+    if (auto e = sim.validate()) throw ConfigError("acquire: simulated rig: " + *e);
     // Without calibration files, apply the simulated rig's exact inverse (its identity says so).
     acq::SimulatedRig rig(sim);
     if (!o.calibrations[0]) o.calibrations[0] = rig.basal_calibration();
     if (!o.calibrations[1]) o.calibrations[1] = rig.scale_calibration();
     if (o.metadata.material.empty()) o.metadata.material = "simulated";
+  }
+  acq::Recorder recorder(o);  // validates the options before any device is opened
+
+  std::unique_ptr<acq::ByteSource> source;
+  if (a.simulate) {
     source = acq::open_simulated(sim, faults);
   } else if (!a.port.empty()) {
     source = acq::open_serial({a.port, a.baud});
   } else if (!a.tcp.empty()) {
     const auto colon = a.tcp.rfind(':');
-    if (colon == std::string::npos) throw ConfigError("acquire: --tcp wants HOST:PORT, got '" + a.tcp + "'");
-    source = acq::open_tcp(a.tcp.substr(0, colon), static_cast<unsigned>(std::stoul(a.tcp.substr(colon + 1))));
+    if (colon == std::string::npos || colon + 1 == a.tcp.size()) {
+      throw ConfigError("acquire: --tcp wants HOST:PORT, got '" + a.tcp + "'");
+    }
+    unsigned long port = 0;
+    try {
+      port = std::stoul(a.tcp.substr(colon + 1));
+    } catch (const std::exception&) {
+      throw ConfigError("acquire: --tcp wants HOST:PORT, got '" + a.tcp + "'");
+    }
+    source = acq::open_tcp(a.tcp.substr(0, colon), static_cast<unsigned>(port));
   } else {
     source = acq::open_replay(a.replay, a.replay_rate);
   }
 
-  acq::Recorder recorder(o);  // validates the options
   stop_requested = false;
   struct sigaction sa{};
   sa.sa_handler = on_stop_signal;

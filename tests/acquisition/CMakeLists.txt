@@ -5,6 +5,7 @@ silo_add_test(acquisition_tests
     recorder_test.cpp
     pty_test.cpp
     firmware_test.cpp
+    sources_test.cpp
   LIBS silo::acquisition silo::core
   LABELS acquisition)
 add_dependencies(acquisition_tests silo)
