@@ -8,6 +8,7 @@ endif()
 
 add_subdirectory(core)
 add_subdirectory(cli)
+add_subdirectory(architecture)
 foreach(m acquisition simulation analysis calibration)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${m}/CMakeLists.txt)
     add_subdirectory(${m})
