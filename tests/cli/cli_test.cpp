@@ -152,3 +152,57 @@ TEST(Cli, BadArgumentsAreUsageErrors) {
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("is not a folder"), std::string::npos) << r.err;
 }
+
+TEST(Cli, InfoReadsALiveRecordingWhileItGrows) {
+  TempDir dir;
+  const fs::path p = dir.path / "live.h5";
+  results::StreamLayout l;
+  l.channel_names = {"basal_force", "discharged_mass"};
+  l.channel_quantities = {"force", "mass"};
+  l.channel_units = {"N", "kg"};
+  l.calibrated = {false, false};
+  l.calibration_ids = {"", ""};
+  results::Metadata md;
+  md.material = "hydrogel";
+  results::StreamWriter w(p, md, l);
+  std::vector<double> t(500);
+  std::vector<std::uint32_t> seq(500);
+  std::vector<std::uint8_t> st(500, 0);
+  std::vector<std::int32_t> counts(1000, 7);
+  for (std::uint32_t i = 0; i < 500; ++i) {
+    t[i] = i * 1e-3;
+    seq[i] = i;
+  }
+  w.append(t, seq, st, counts, {});
+  w.flush();
+  auto r = silo_cli("info " + w.partial_path().string(), dir.path);
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("partial"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("raw         500 frames"), std::string::npos) << r.out;
+  auto folder = silo_cli("info " + dir.path.string(), dir.path);
+  EXPECT_EQ(folder.code, 0) << folder.err;
+  EXPECT_NE(folder.out.find("live.h5.partial"), std::string::npos) << folder.out;
+  w.close();
+}
+
+TEST(Cli, InfoRejectsFutureAndTruncatedFiles) {
+  TempDir dir;
+  auto p = write_discharge(dir.path, "future.h5", 0.1, results::Source::experiment);
+  ASSERT_EQ(std::system((std::string(SILO_PYTHON3) + " -c \"import h5py; f = h5py.File('" + p.string() +
+                         "', 'r+'); f.attrs['format_version_major'] = 3\"")
+                            .c_str()),
+            0);
+  auto r = silo_cli("info " + p.string(), dir.path);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("results format version 3."), std::string::npos) << r.err;
+
+  auto good = write_discharge(dir.path, "good.h5", 0.1, results::Source::experiment);
+  std::ifstream in(good, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), {});
+  const fs::path cut = dir.path / "cut.h5";
+  std::ofstream(cut, std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+  auto t = silo_cli("info " + cut.string(), dir.path);
+  EXPECT_EQ(t.code, 1);
+  EXPECT_EQ(t.err.rfind("silo: error: " + cut.string() + ": ", 0), 0u) << t.err;
+  EXPECT_EQ(std::count(t.err.begin(), t.err.end(), '\n'), 1) << t.err;
+}
