@@ -54,6 +54,9 @@ struct Pty {
       std::exit(1);
     }
     name = buf;
+    // Not inherited by the recorder process: its only end must be the slave it opens itself.
+    ::fcntl(master, F_SETFD, FD_CLOEXEC);
+    ::fcntl(slave, F_SETFD, FD_CLOEXEC);
     termios t{};
     ::tcgetattr(slave, &t);
     ::cfmakeraw(&t);

@@ -9,15 +9,15 @@
 
 #include "silo/acquisition/import.hpp"
 #include "silo/core/error.hpp"
+#include "test_util.hpp"
 
 namespace fs = std::filesystem;
 namespace sa = silo::acquisition;
 
 namespace {
 fs::path write_file(const std::string& name, const std::string& text) {
-  const fs::path dir = fs::temp_directory_path() / "silo_import_test";
-  fs::create_directories(dir);
-  const fs::path p = dir / name;
+  static TempDir dir;  // removed at exit
+  const fs::path p = dir.path / name;
   std::ofstream(p, std::ios::binary) << text;
   return p;
 }

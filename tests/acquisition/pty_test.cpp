@@ -23,6 +23,7 @@
 #include "silo/acquisition/protocol.hpp"
 #include "silo/acquisition/simulated_device.hpp"
 #include "silo/core/results.hpp"
+#include "test_util.hpp"
 
 extern char** environ;
 
@@ -50,6 +51,9 @@ struct Pty {
     char buf[128];
     if (::openpty(&master, &slave, buf, nullptr, nullptr) != 0) throw std::runtime_error("openpty failed");
     name = buf;
+    // Not inherited by the recorder process: its only end must be the slave it opens itself.
+    ::fcntl(master, F_SETFD, FD_CLOEXEC);
+    ::fcntl(slave, F_SETFD, FD_CLOEXEC);
     termios t{};
     ::tcgetattr(slave, &t);
     ::cfmakeraw(&t);
@@ -154,13 +158,6 @@ void emit(const Pty& pty, std::uint32_t n, double rate_hz, sa::FaultInjector& fa
   }
 }
 
-fs::path fresh_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("silo_pty_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
-
 const sr::RawChannel& channel(const sr::Run& run, const char* name) {
   const auto* c = run.raw->find(name);
   if (!c) throw std::runtime_error(std::string("no channel ") + name);
@@ -190,7 +187,8 @@ std::size_t count_kind(const sr::Run& run, const std::string& kind) {
 }  // namespace
 
 TEST(Pty, OneKilohertzEndToEndFrameByFrame) {
-  const fs::path dir = fresh_dir("clean");
+  TempDir tmp;
+  const fs::path dir = tmp.path;
   const fs::path out = dir / "run.h5";
   Pty pty;
   auto child = spawn_acquire(dir, {"--port", pty.name, "-o", out.string(), "--silence-timeout", "2", "--quiet",
@@ -214,7 +212,8 @@ TEST(Pty, OneKilohertzEndToEndFrameByFrame) {
 }
 
 TEST(Pty, InjectedFaultsAreCountedAndNothingElseIsLost) {
-  const fs::path dir = fresh_dir("faults");
+  TempDir tmp;
+  const fs::path dir = tmp.path;
   const fs::path out = dir / "run.h5";
   Pty pty;
   auto child = spawn_acquire(dir, {"--port", pty.name, "-o", out.string(), "--rate", "5000", "--quiet"});
@@ -264,7 +263,8 @@ TEST(Pty, InjectedFaultsAreCountedAndNothingElseIsLost) {
 }
 
 TEST(Pty, EmitterKilledMidRunLeavesACompleteFileAndExitCode3) {
-  const fs::path dir = fresh_dir("unplug");
+  TempDir tmp;
+  const fs::path dir = tmp.path;
   const fs::path out = dir / "run.h5";
   Pty pty;
   auto child = spawn_acquire(dir, {"--port", pty.name, "-o", out.string(), "--silence-timeout", "0.5", "--quiet"});
@@ -276,6 +276,7 @@ TEST(Pty, EmitterKilledMidRunLeavesACompleteFileAndExitCode3) {
   EXPECT_EQ(code, 3) << slurp(child.err);
   const std::string err = slurp(child.err);
   EXPECT_NE(err.find("silo: error: no valid frame from serial " + pty.name), std::string::npos) << err;
+  EXPECT_NE(err.find("hung up"), std::string::npos) << err;
   ASSERT_TRUE(fs::exists(out)) << "closed cleanly under its final name";
   const auto run = sr::read(out);
   ASSERT_EQ(run.raw->frames(), 1500u);  // everything received
@@ -287,7 +288,8 @@ TEST(Pty, EmitterKilledMidRunLeavesACompleteFileAndExitCode3) {
 }
 
 TEST(Pty, RecorderKilledWithSigkillLeavesAReadablePartialFile) {
-  const fs::path dir = fresh_dir("sigkill");
+  TempDir tmp;
+  const fs::path dir = tmp.path;
   const fs::path out = dir / "run.h5";
   Pty pty;
   auto child = spawn_acquire(dir, {"--port", pty.name, "-o", out.string(), "--flush-interval", "0.2", "--quiet"});
@@ -310,7 +312,8 @@ TEST(Pty, RecorderKilledWithSigkillLeavesAReadablePartialFile) {
 }
 
 TEST(Pty, SigkillMidStreamKeepsAPrefixUpToTheLastFlush) {
-  const fs::path dir = fresh_dir("sigkill2");
+  TempDir tmp;
+  const fs::path dir = tmp.path;
   const fs::path out = dir / "run.h5";
   Pty pty;
   auto child = spawn_acquire(dir, {"--port", pty.name, "-o", out.string(), "--flush-interval", "0.25", "--quiet"});

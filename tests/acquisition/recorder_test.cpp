@@ -10,16 +10,17 @@
 #include "silo/acquisition/simulated_device.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/results.hpp"
+#include "test_util.hpp"
 
 namespace fs = std::filesystem;
 namespace sa = silo::acquisition;
 namespace sr = silo::results;
 
 namespace {
+// One folder for the whole test program, removed at exit.
 fs::path temp_dir() {
-  const fs::path d = fs::temp_directory_path() / ("silo_recorder_test_" + std::to_string(::getpid()));
-  fs::create_directories(d);
-  return d;
+  static TempDir dir;
+  return dir.path;
 }
 
 sa::SimulationOptions fast_sim(double duration_s) {

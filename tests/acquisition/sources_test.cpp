@@ -18,19 +18,13 @@
 #include "silo/acquisition/simulated_device.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/results.hpp"
+#include "test_util.hpp"
 
 namespace fs = std::filesystem;
 namespace sa = silo::acquisition;
 namespace sr = silo::results;
 
 namespace {
-fs::path temp_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("silo_sources_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
-
 struct Cli {
   int code = 0;
   std::string out, err;
@@ -81,7 +75,8 @@ TEST(Sources, TcpStreamIntoTheRecorder) {
     while (done < bytes.size()) done += static_cast<std::size_t>(::write(c, bytes.data() + done, bytes.size() - done));
     ::close(c);
   });
-  const fs::path out = temp_dir("tcp") / "tcp.h5";
+  TempDir tmp;
+  const fs::path out = tmp.path / "tcp.h5";
   sa::RecorderOptions o;
   o.output = out;
   sa::Recorder rec(o);
@@ -151,7 +146,8 @@ TEST(SimulatedRig, CountsAre24BitAndCarryMainsPickup) {
 }
 
 TEST(RunMetadata, FromTomlWithUnknownKeysRefused) {
-  const fs::path dir = temp_dir("meta");
+  TempDir tmp;
+  const fs::path dir = tmp.path;
   std::ofstream(dir / "run.toml") << "material = \"peas\"\ngrain_diameter = 6.92e-3\noperator = \"me\"\n";
   const auto m = sa::read_run_metadata(dir / "run.toml");
   EXPECT_EQ(m.material, "peas");
@@ -167,7 +163,8 @@ TEST(RunMetadata, FromTomlWithUnknownKeysRefused) {
 }
 
 TEST(Cli, AcquireSimulatedWithThresholdTriggerAndMetadata) {
-  const fs::path dir = temp_dir("cli_acq");
+  TempDir tmp;
+  const fs::path dir = tmp.path;
   std::ofstream(dir / "run.toml") << "material = \"peas\"\norifice_diameter = 0.03\n";
   const auto r = silo_cli("acquire --simulate --sim-fast --sim-duration 5 --trigger threshold --pre-trigger 1 "
                           "--metadata run.toml --operator tester -o run.h5 --status",
@@ -185,7 +182,8 @@ TEST(Cli, AcquireSimulatedWithThresholdTriggerAndMetadata) {
 }
 
 TEST(Cli, AcquireRefusesBadOptionsWithOneLine) {
-  const fs::path dir = temp_dir("cli_bad");
+  TempDir tmp;
+  const fs::path dir = tmp.path;
   auto r = silo_cli("acquire -o x.h5", dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_EQ(r.err, "silo: error: acquire: give exactly one of --port, --tcp, --replay, --simulate\n");
@@ -199,7 +197,8 @@ TEST(Cli, AcquireRefusesBadOptionsWithOneLine) {
 }
 
 TEST(Cli, ImportRealFileWritesAnImportRun) {
-  const fs::path dir = temp_dir("cli_imp");
+  TempDir tmp;
+  const fs::path dir = tmp.path;
   const fs::path in = fs::path(SILO_SHARED_DIR) / "realdata/dropletdetective/example_load_cell_data.csv";
   const auto r = silo_cli("import '" + in.string() + "' --map discharged_mass=Load:kg -o drop.h5", dir);
   ASSERT_EQ(r.code, 0) << r.err;
