@@ -22,6 +22,7 @@
 #include "silo/acquisition/parser.hpp"
 #include "silo/acquisition/protocol.hpp"
 #include "silo/acquisition/simulated_device.hpp"
+#include "silo/core/calibration_record.hpp"
 #include "silo/core/results.hpp"
 #include "test_util.hpp"
 
@@ -340,4 +341,68 @@ TEST(Pty, SigkillMidStreamKeepsAPrefixUpToTheLastFlush) {
   EXPECT_LT(run.raw->frames(), 1600u);
   for (std::uint32_t i = 0; i < run.raw->frames(); ++i) ASSERT_EQ(run.raw->sequence[i], i);
   expect_frames_match(run, 1000);
+}
+
+TEST(Pty, AsciiLinesWithCalibrationFiles) {
+  TempDir tmp;
+  const fs::path dir = tmp.path;
+  // Two load-cell records, as `silo calibrate` would write them.
+  silo::calibration_record::LoadCell basal;
+  basal.id = "basal-test-a";
+  basal.channel = "basal_force";
+  basal.date = "2026-12-13";
+  basal.quantity = "force";
+  basal.unit = "N";
+  basal.gain = 2.5e-5;
+  basal.offset = -0.125;
+  basal.gain_se = 1e-8;
+  basal.offset_se = 1e-3;
+  basal.points = 5;
+  auto scale = basal;
+  scale.id = "scale-test-b";
+  scale.channel = "discharged_mass";
+  scale.quantity = "mass";
+  scale.unit = "kg";
+  scale.gain = 1e-6;
+  scale.offset = 0.01;
+  silo::calibration_record::write(dir / "basal.toml", basal);
+  silo::calibration_record::write(dir / "scale.toml", scale);
+
+  const fs::path out = dir / "ascii.h5";
+  Pty pty;
+  auto child = spawn_acquire(dir, {"--port", pty.name, "--format", "ascii", "-o", out.string(), "--quiet",
+                                   "--calibration", (dir / "basal.toml").string(), "--calibration",
+                                   (dir / "scale.toml").string()});
+  ASSERT_TRUE(wait_for_file(sr::partial_path_for(out))) << slurp(child.err);
+  std::vector<std::uint8_t> bytes;
+  const std::string banner = "# silo_ads1220 ascii mode\r\n";
+  bytes.insert(bytes.end(), banner.begin(), banner.end());
+  for (std::uint32_t i = 0; i < 500; ++i) {
+    if (i == 250) {
+      const std::string junk = "251,2510X0,1,2\n";  // a corrupted line
+      bytes.insert(bytes.end(), junk.begin(), junk.end());
+      continue;
+    }
+    sa::encode_line(make_frame(i, 1000), bytes);
+  }
+  ASSERT_TRUE(pty.write_all(bytes));
+  std::this_thread::sleep_for(300ms);
+  ::kill(child.pid, SIGINT);
+  ASSERT_EQ(wait_child(child), 0) << slurp(child.err);
+  const auto run = sr::read(out);
+  ASSERT_EQ(run.raw->frames(), 499u);
+  expect_frames_match(run, 1000);
+  EXPECT_EQ(count_kind(run, "malformed_line"), 1u);
+  EXPECT_EQ(count_kind(run, "sequence_gap"), 1u);
+  const auto& fb = channel(run, "basal_force");
+  const auto& m = channel(run, "discharged_mass");
+  EXPECT_EQ(fb.calibration_id, "basal-test-a");
+  EXPECT_EQ(m.calibration_id, "scale-test-b");
+  EXPECT_EQ(fb.unit, "N");
+  for (std::size_t i = 0; i < run.raw->frames(); ++i) {
+    ASSERT_DOUBLE_EQ(fb.values[i], 2.5e-5 * fb.counts[i] - 0.125);
+    ASSERT_DOUBLE_EQ(m.values[i], 1e-6 * m.counts[i] + 0.01);
+  }
+  ASSERT_EQ(run.metadata.calibrations.size(), 2u);
+  EXPECT_EQ(run.metadata.calibrations[0].id, "basal-test-a");
 }
