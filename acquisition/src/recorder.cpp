@@ -159,6 +159,15 @@ Recorder::Recorder(RecorderOptions options) : options_(std::move(options)) {
   if (options_.parser.expected_channels == 0) options_.parser.expected_channels = options_.channel_names.size();
   if (options_.calibrations.empty()) options_.calibrations.resize(options_.channel_names.size());
   if (auto e = options_.validate()) throw ConfigError("acquire: " + *e);
+  // A previous run, or the .partial of an interrupted one, is data: never replace it silently.
+  if (!options_.overwrite) {
+    for (const auto& p : {options_.output, results::partial_path_for(options_.output)}) {
+      if (std::filesystem::exists(p)) {
+        throw ConfigError("acquire: " + p.string() + " exists (a previous or interrupted recording); choose another "
+                          "name, move it away, or pass --overwrite");
+      }
+    }
+  }
   if (options_.parser.expected_channels != options_.channel_names.size()) {
     throw ConfigError("acquire: the parser expects " + std::to_string(options_.parser.expected_channels) +
                       " channels, the recording names " + std::to_string(options_.channel_names.size()));

@@ -46,7 +46,7 @@ struct AcquireArgs {
   double duration = 0, end_of_flow = 0, end_of_flow_tolerance = 0.005;
   double silence_timeout = 2, flush_interval = 0.5;
   std::string raw_log;
-  bool quiet = false, status = false;
+  bool quiet = false, status = false, overwrite = false;
   // simulated rig
   double sim_mass = 3, sim_flow = 0.25, sim_flow_end = -1, sim_open = 2, sim_duration = 0;
   std::uint64_t sim_seed = 1;
@@ -109,6 +109,7 @@ void run_acquire(const AcquireArgs& a) {
   o.silence_timeout_s = a.silence_timeout;
   o.flush_interval_s = a.flush_interval;
   o.raw_log = a.raw_log;
+  o.overwrite = a.overwrite;
 
   acq::SimulationOptions sim;
   acq::FaultOptions faults;
@@ -248,15 +249,16 @@ void add_acquire_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--flush-interval", args->flush_interval, "Seconds between flushes to disk (<= 1)")->capture_default_str();
   cmd->add_option("--raw-log", args->raw_log, "Also keep every received byte in this file (for --replay)");
+  cmd->add_flag("--overwrite", args->overwrite, "Replace an existing output file (and its .partial)");
   cmd->add_flag("-q,--quiet", args->quiet, "No status line, no summary");
   cmd->add_flag("--status", args->status, "Status lines on stderr even when it is not a terminal");
   auto* sim = cmd->add_option_group("simulated rig", "With --simulate");
-  sim->add_option("--sim-mass", args->sim_mass, "Mass filled (kg)");
-  sim->add_option("--sim-flow-rate", args->sim_flow, "Flow rate at the start (kg/s)");
+  sim->add_option("--sim-mass", args->sim_mass, "Mass filled (kg)")->capture_default_str();
+  sim->add_option("--sim-flow-rate", args->sim_flow, "Flow rate at the start (kg/s)")->capture_default_str();
   sim->add_option("--sim-flow-rate-end", args->sim_flow_end, "Flow rate when empty (kg/s; soft grains: lower)");
-  sim->add_option("--sim-open-time", args->sim_open, "Orifice opens after (s)");
+  sim->add_option("--sim-open-time", args->sim_open, "Orifice opens after (s)")->capture_default_str();
   sim->add_option("--sim-duration", args->sim_duration, "The device stops after (s; 0: never)");
-  sim->add_option("--sim-seed", args->sim_seed, "Random seed");
+  sim->add_option("--sim-seed", args->sim_seed, "Random seed")->capture_default_str();
   sim->add_flag("--sim-fast", args->sim_fast, "Faster than real time");
   sim->add_option("--sim-garbage", args->sim_garbage, "Probability per frame of a garbage burst");
   sim->add_option("--sim-bitflips", args->sim_bitflips, "Probability per frame of a flipped bit");

@@ -135,6 +135,8 @@ TEST(Recorder, EndOfFlowAndDuration) {
   }
   o.stop = {};
   o.stop.duration_s = 1.5;
+  EXPECT_THROW(sa::Recorder{o}, silo::ConfigError);  // the first run is not replaced silently
+  o.overwrite = true;
   {
     sa::Recorder rec(o);
     auto src = sa::open_simulated(sim);

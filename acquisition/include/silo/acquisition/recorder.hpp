@@ -56,6 +56,7 @@ struct RecorderOptions {
   double flush_interval_s = 0.5;   // <= 1 s: a crash loses at most this much
   double status_interval_s = 0.5;
   std::filesystem::path raw_log;   // if set, every byte received is also written here (for replay)
+  bool overwrite = false;          // replace an existing output (and its .partial); else refuse
 
   std::optional<std::string> validate() const;
 };
