@@ -136,10 +136,11 @@ bool wait_for_file(const fs::path& p, std::chrono::milliseconds timeout = 10s) {
 
 // Emits frames [0, n) at `rate_hz` (paced in 1 ms slots), through `faults`.
 void emit(const Pty& pty, std::uint32_t n, double rate_hz, sa::FaultInjector& faults, std::vector<std::uint8_t>* sent,
-          std::size_t cut_last_frame_at = 0) {
-  const auto start = std::chrono::steady_clock::now();
+          std::size_t cut_last_frame_at = 0, std::uint32_t first = 0) {
+  const auto start = std::chrono::steady_clock::now() - std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                            std::chrono::duration<double>(first / rate_hz));
   std::vector<std::uint8_t> bytes;
-  std::uint32_t next = 0;
+  std::uint32_t next = first;
   while (next < n) {
     const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const auto due = std::min<std::uint32_t>(n, static_cast<std::uint32_t>(elapsed * rate_hz) + 1);
@@ -197,7 +198,15 @@ TEST(Pty, OneKilohertzEndToEndFrameByFrame) {
   ASSERT_GT(child.pid, 0);
   ASSERT_TRUE(wait_for_file(sr::partial_path_for(out))) << slurp(child.err);
   sa::FaultInjector clean;
-  emit(pty, 2000, 1000, clean, nullptr);
+  emit(pty, 1000, 1000, clean, nullptr);
+  // Another process (this one) reads the growing file meanwhile (SWMR): flushed every 0.5 s.
+  std::this_thread::sleep_for(700ms);
+  {
+    const auto live = sr::read(sr::partial_path_for(out));
+    EXPECT_EQ(live.raw->frames(), 1000u);
+    expect_frames_match(live, 1000);
+  }
+  emit(pty, 2000, 1000, clean, nullptr, 0, 1000);
   std::this_thread::sleep_for(300ms);
   ::kill(child.pid, SIGINT);  // Ctrl-C: a clean stop
   EXPECT_EQ(wait_child(child), 0) << slurp(child.err);
