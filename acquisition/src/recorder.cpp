@@ -175,7 +175,10 @@ Recorder::Recorder(RecorderOptions options) : options_(std::move(options)) {
 }
 
 RecordSummary Recorder::run(ByteSource& source, const std::atomic<bool>& stop,
-                            const std::function<void(const LiveStatus&)>& on_status) {
+                            const std::function<void(const LiveStatus&)>& on_status, const std::atomic<bool>* start) {
+  if (options_.trigger.mode == TriggerOptions::Mode::external && start == nullptr) {
+    throw ConfigError("acquire: an external trigger needs a start flag");
+  }
   const RecorderOptions& o = options_;
   const std::size_t nch = o.channel_names.size();
   const double nominal = o.parser.nominal_rate_hz > 0 ? o.parser.nominal_rate_hz : 1000.0;
@@ -202,7 +205,9 @@ RecordSummary Recorder::run(ByteSource& source, const std::atomic<bool>& stop,
       metadata.calibrations.push_back(std::move(ref));
     }
   }
-  metadata.extra.set("trigger", o.trigger.mode == TriggerOptions::Mode::threshold ? "threshold" : "immediate");
+  metadata.extra.set("trigger", o.trigger.mode == TriggerOptions::Mode::threshold  ? "threshold"
+                                : o.trigger.mode == TriggerOptions::Mode::external ? "command"
+                                                                                   : "immediate");
 
   Shared shared;
   shared.last_frame = t_start;
@@ -362,7 +367,14 @@ RecordSummary Recorder::run(ByteSource& source, const std::atomic<bool>& stop,
           t0_us = s.time_us;
         }
         bool fire = false;
-        if (!baseline_done) {
+        if (o.trigger.mode == TriggerOptions::Mode::external) {
+          if (start->load()) {
+            fire_trigger(s, "started on command");
+            write_sample(s);
+            ++received;
+            continue;
+          }
+        } else if (!baseline_done) {
           baseline_sum += m;
           ++baseline_n;
           if (static_cast<double>(s.time_us - t0_us) * 1e-6 >= o.trigger.baseline_s) {

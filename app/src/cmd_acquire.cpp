@@ -5,6 +5,8 @@
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
+#include <iostream>
+#include <thread>
 #include <memory>
 #include <string>
 #include <vector>
@@ -100,7 +102,9 @@ void run_acquire(const AcquireArgs& a) {
                         "', but the recording has basal_force and discharged_mass");
     }
   }
-  o.trigger.mode = a.trigger == "threshold" ? acq::TriggerOptions::Mode::threshold : acq::TriggerOptions::Mode::immediate;
+  o.trigger.mode = a.trigger == "threshold" ? acq::TriggerOptions::Mode::threshold
+                   : a.trigger == "enter"   ? acq::TriggerOptions::Mode::external
+                                            : acq::TriggerOptions::Mode::immediate;
   o.trigger.threshold = a.threshold;
   o.trigger.pre_trigger_s = a.pre_trigger;
   o.stop.duration_s = a.duration;
@@ -178,7 +182,19 @@ void run_acquire(const AcquireArgs& a) {
     std::fprintf(stderr, "recording from %s to %s (Ctrl-C stops cleanly)\n", source->describe().c_str(),
                  results::partial_path_for(o.output).string().c_str());
   }
-  const auto summary = recorder.run(*source, stop_requested, on_status);
+  // --trigger enter: the operator presses Enter as the orifice opens (the pre-trigger buffer keeps
+  // the seconds before). The reading thread is detached: it may stay blocked on stdin until exit.
+  static std::atomic<bool> start_requested{false};
+  start_requested = false;
+  if (o.trigger.mode == acq::TriggerOptions::Mode::external) {
+    std::fprintf(stderr, "press Enter to start recording\n");
+    std::thread([] {
+      std::string line;
+      std::getline(std::cin, line);
+      start_requested = true;
+    }).detach();
+  }
+  const auto summary = recorder.run(*source, stop_requested, on_status, &start_requested);
   signal(SIGINT, SIG_DFL);
   signal(SIGTERM, SIG_DFL);
   if (show && tty) std::fprintf(stderr, "\n");
@@ -235,8 +251,8 @@ void add_acquire_command(CLI::App& app) {
   cmd->add_option("--operator", args->operator_name, "Who ran the experiment");
   cmd->add_option("--title", args->title, "Title of the run");
   cmd->add_option("--notes", args->notes, "Free notes");
-  cmd->add_option("--trigger", args->trigger, "Start now, or when the discharged mass rises")
-      ->check(CLI::IsMember({"now", "threshold"}))
+  cmd->add_option("--trigger", args->trigger, "Start now, on Enter, or when the discharged mass rises")
+      ->check(CLI::IsMember({"now", "enter", "threshold"}))
       ->capture_default_str();
   cmd->add_option("--threshold", args->threshold, "Trigger: mass rise (kg; counts if uncalibrated)")->capture_default_str();
   cmd->add_option("--pre-trigger", args->pre_trigger, "Seconds kept from before the trigger")->capture_default_str();

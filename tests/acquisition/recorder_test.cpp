@@ -5,6 +5,7 @@
 #include <atomic>
 #include <filesystem>
 #include <fstream>
+#include <thread>
 
 #include "silo/acquisition/recorder.hpp"
 #include "silo/acquisition/simulated_device.hpp"
@@ -234,4 +235,57 @@ TEST(Recorder, StatusLine) {
   s.calibrated = true;
   s.triggered = true;
   EXPECT_EQ(sa::format_status(s), "12.3 s | 12301 frames | 1000.1/1000 Hz | drops 0 | crc 0 | F_b 12.35 N | m 0.532 kg");
+}
+
+namespace {
+// Hands out a byte stream in small pieces and raises `start` once `at` bytes have gone out.
+class StartingSource : public sa::ByteSource {
+ public:
+  StartingSource(std::vector<std::uint8_t> bytes, std::size_t at, std::atomic<bool>& start)
+      : bytes_(std::move(bytes)), at_(at), start_(start) {}
+  sa::ReadResult read(std::span<std::uint8_t> buf, std::chrono::milliseconds) override {
+    if (pos_ >= bytes_.size()) return {sa::ReadStatus::end, 0, "end"};
+    if (pos_ >= at_ && !start_) {
+      start_ = true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));  // let the recorder see it
+    }
+    const std::size_t n = std::min<std::size_t>({buf.size(), 200, bytes_.size() - pos_});
+    std::copy_n(bytes_.begin() + static_cast<std::ptrdiff_t>(pos_), n, buf.begin());
+    pos_ += n;
+    return {sa::ReadStatus::data, n, {}};
+  }
+  std::string describe() const override { return "test stream"; }
+
+ private:
+  std::vector<std::uint8_t> bytes_;
+  std::size_t pos_ = 0, at_;
+  std::atomic<bool>& start_;
+};
+}  // namespace
+
+TEST(Recorder, StartOnCommandKeepsThePreTriggerBuffer) {
+  std::vector<std::uint8_t> bytes;
+  sa::SimulatedRig rig(fast_sim(3.0));
+  for (int i = 0; i < 3000; ++i) sa::encode_frame(rig.next(), bytes);
+  std::atomic<bool> start{false}, stop{false};
+  StartingSource src(bytes, 1500 * 20, start);
+  const fs::path out = temp_dir() / "command.h5";
+  auto o = recorder_options(out, fast_sim(3.0));
+  o.trigger.mode = sa::TriggerOptions::Mode::external;
+  o.trigger.pre_trigger_s = 0.25;
+  sa::Recorder rec(o);
+  EXPECT_THROW(rec.run(src, stop), silo::ConfigError);  // no start flag
+  const auto s = rec.run(src, stop, {}, &start);
+  ASSERT_TRUE(s.triggered);
+  const auto run = sr::read(out);
+  const sr::Event* trig = nullptr;
+  for (const auto& e : run.events)
+    if (e.kind == "trigger") trig = &e;
+  ASSERT_TRUE(trig);
+  EXPECT_EQ(trig->sample_index, 250);
+  const std::uint32_t at = run.raw->sequence[250];
+  EXPECT_GE(at, 1490u);  // the flag went up when frame 1500 was handed out
+  EXPECT_LE(at, 1520u);
+  EXPECT_EQ(run.raw->sequence.front(), at - 250);
+  EXPECT_EQ(run.raw->sequence.back(), 2999u);
 }

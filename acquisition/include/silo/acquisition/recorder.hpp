@@ -23,6 +23,7 @@ struct TriggerOptions {
   enum class Mode {
     immediate,  // record from the first frame (start on command)
     threshold,  // record when the discharged mass rises by `threshold` above its baseline
+    external,   // record when the `start` flag passed to run() is set (the operator's command)
   };
   Mode mode = Mode::immediate;
   std::size_t channel = 1;   // the discharged-mass channel
@@ -103,8 +104,10 @@ class Recorder {
   explicit Recorder(RecorderOptions options);  // throws ConfigError for invalid options
   // Records until a stop condition; never throws for device trouble (see the summary), throws
   // FormatError when the file cannot be written. `stop` is polled (set it from a signal handler).
+  // With TriggerOptions::Mode::external, recording starts at the first frame after `start` is set.
   RecordSummary run(ByteSource& source, const std::atomic<bool>& stop,
-                    const std::function<void(const LiveStatus&)>& on_status = {});
+                    const std::function<void(const LiveStatus&)>& on_status = {},
+                    const std::atomic<bool>* start = nullptr);
 
  private:
   RecorderOptions options_;
