@@ -36,11 +36,15 @@ struct Shared {
   bool any_frame = false;
   bool hangup = false;
   bool ended = false;
+  // External trigger: the parser index of the first frame read after the start flag was seen.
+  std::uint64_t start_at = UINT64_MAX;
   ReadStatus end_status = ReadStatus::end;
   std::string end_message;
 };
 
-void reader_loop(ByteSource& source, const RecorderOptions& options, Shared& shared, const std::atomic<bool>& quit) {
+void reader_loop(ByteSource& source, const RecorderOptions& options, Shared& shared, const std::atomic<bool>& quit,
+                 const std::atomic<bool>* start) {
+  bool start_seen = false;
   FrameParser parser(options.parser);
   std::vector<std::uint8_t> buffer(1 << 16);
   std::vector<Sample> local;
@@ -57,11 +61,18 @@ void reader_loop(ByteSource& source, const RecorderOptions& options, Shared& sha
           last_log_flush = Clock::now();
         }
       }
+      // The start command applies from the first frame read after it (not to frames already queued).
+      const bool start_now = !start_seen && start != nullptr && start->load();
+      const std::uint64_t frames_before = parser.counters().frames;
       local.clear();
       parser.feed(std::span<const std::uint8_t>(buffer.data(), r.bytes), local);
       auto events = parser.take_events();
       {
         std::lock_guard lock(shared.mutex);
+        if (start_now) {
+          start_seen = true;
+          shared.start_at = frames_before;
+        }
         shared.samples.insert(shared.samples.end(), local.begin(), local.end());
         shared.events.insert(shared.events.end(), std::make_move_iterator(events.begin()),
                              std::make_move_iterator(events.end()));
@@ -212,7 +223,7 @@ RecordSummary Recorder::run(ByteSource& source, const std::atomic<bool>& stop,
   Shared shared;
   shared.last_frame = t_start;
   std::atomic<bool> quit{false};
-  std::thread reader([&] { reader_loop(source, o, shared, quit); });
+  std::thread reader([&] { reader_loop(source, o, shared, quit, start); });
   struct Joiner {
     std::thread& t;
     std::atomic<bool>& q;
@@ -330,6 +341,7 @@ RecordSummary Recorder::run(ByteSource& source, const std::atomic<bool>& stop,
     ReadStatus end_status = ReadStatus::end;
     std::string end_message;
     Clock::time_point last_frame;
+    std::uint64_t start_at = UINT64_MAX;
     {
       std::unique_lock lock(shared.mutex);
       if (!draining && shared.samples.empty() && !shared.ended) {
@@ -344,6 +356,7 @@ RecordSummary Recorder::run(ByteSource& source, const std::atomic<bool>& stop,
       hangup = shared.hangup;
       last_frame = shared.last_frame;
       any_frame = shared.any_frame;
+      start_at = shared.start_at;
     }
     summary.counters = counters;
     for (auto& e : events) {
@@ -368,7 +381,7 @@ RecordSummary Recorder::run(ByteSource& source, const std::atomic<bool>& stop,
         }
         bool fire = false;
         if (o.trigger.mode == TriggerOptions::Mode::external) {
-          if (start->load()) {
+          if (received >= start_at) {
             fire_trigger(s, "started on command");
             write_sample(s);
             ++received;

@@ -245,10 +245,7 @@ class StartingSource : public sa::ByteSource {
       : bytes_(std::move(bytes)), at_(at), start_(start) {}
   sa::ReadResult read(std::span<std::uint8_t> buf, std::chrono::milliseconds) override {
     if (pos_ >= bytes_.size()) return {sa::ReadStatus::end, 0, "end"};
-    if (pos_ >= at_ && !start_) {
-      start_ = true;
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));  // let the recorder see it
-    }
+    if (pos_ >= at_ && !start_) start_ = true;  // the operator presses Enter now
     const std::size_t n = std::min<std::size_t>({buf.size(), 200, bytes_.size() - pos_});
     std::copy_n(bytes_.begin() + static_cast<std::ptrdiff_t>(pos_), n, buf.begin());
     pos_ += n;
@@ -284,8 +281,7 @@ TEST(Recorder, StartOnCommandKeepsThePreTriggerBuffer) {
   ASSERT_TRUE(trig);
   EXPECT_EQ(trig->sample_index, 250);
   const std::uint32_t at = run.raw->sequence[250];
-  EXPECT_GE(at, 1490u);  // the flag went up when frame 1500 was handed out
-  EXPECT_LE(at, 1520u);
+  EXPECT_EQ(at, 1500u);  // the flag went up as frame 1500 was handed out: not earlier frames already queued
   EXPECT_EQ(run.raw->sequence.front(), at - 250);
   EXPECT_EQ(run.raw->sequence.back(), 2999u);
 }
