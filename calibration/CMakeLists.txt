@@ -1,6 +1,11 @@
-# silo::calibration (docs/architecture.md for what it may link).
+# silo::calibration (docs/architecture.md for what it may link; docs/calibration.md for what it does).
 silo_add_module(calibration
   SOURCES
-    src/module.cpp
+    src/csv.cpp
+    src/fit.cpp
+    src/grain_mass.cpp
+    src/load_cell.cpp
+    src/mass_height.cpp
+    src/uncertainty.cpp
   PUBLIC_DEPS silo::core silo::analysis silo::acquisition silo::simulation
   PRIVATE_DEPS Ceres::ceres PkgConfig::GSL tomlplusplus::tomlplusplus)
