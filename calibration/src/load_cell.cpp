@@ -91,7 +91,8 @@ LoadCellPoints parse_load_cell_csv(std::istream& in, const std::string& source, 
       const std::string what = mass_empty ? "mass_kg" : "counts";
       if (!options.skip_incomplete_rows)
         throw InputError(detail::where(table, row.line) + what +
-                         ": empty cell (a reading not taken? fill it in, delete the row, or skip incomplete rows)");
+                         ": empty cell (a reading not taken? fill it in, delete the row, or skip incomplete rows "
+                         "with --skip-incomplete)");
       out.warnings.push_back(detail::where(table, row.line) + "row skipped: empty " + what + " cell");
       continue;
     }
@@ -101,7 +102,8 @@ LoadCellPoints parse_load_cell_csv(std::istream& in, const std::string& source, 
     p.counts = detail::parse_number(table, row, *counts_col);
     if (p.mass < 0.0 && !options.allow_negative_masses)
       throw InputError(detail::where(table, row.line) + "mass_kg: negative mass " + fmt(p.mass) +
-                       " kg (the cells are calibrated in compression: a sign error, or a tare in the mass column?)");
+                       " kg (the cells are calibrated in compression: a sign error, or a tare in the mass column? "
+                       "--allow-negative-masses accepts it)");
     if (p.counts == 0.0 && p.mass != 0.0) {
       if (!options.skip_incomplete_rows)
         throw InputError(detail::where(table, row.line) + "counts: exactly 0 at mass " + fmt(p.mass) +

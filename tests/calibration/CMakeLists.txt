@@ -4,6 +4,7 @@ silo_add_test(calibration_tests
     grain_mass_test.cpp
     mass_height_test.cpp
     uncertainty_test.cpp
+    cli_test.cpp
   LIBS silo::calibration PkgConfig::GSL
   LABELS calibration)
 # numpy.polyfit is the independent implementation the fits are checked against.

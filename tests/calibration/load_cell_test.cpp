@@ -243,7 +243,7 @@ std::string error_of(const std::string& text, const LoadCellReadOptions& options
 TEST(LoadCellRead, RefusesDefectsNamingFileAndLine) {
   EXPECT_EQ(error_of("mass_kg,counts\n0,10\n-0.5,20\n"),
             "points.csv:3: mass_kg: negative mass -0.5 kg (the cells are calibrated in compression: a sign error, "
-            "or a tare in the mass column?)");
+            "or a tare in the mass column? --allow-negative-masses accepts it)");
   EXPECT_NE(error_of("mass_kg,counts\n0,10\n0.5,\n").find("points.csv:3: counts: empty cell"), std::string::npos);
   EXPECT_NE(error_of("mass_kg,counts\n0,10\n,20\n").find("points.csv:3: mass_kg: empty cell"), std::string::npos);
   EXPECT_EQ(error_of("mass_kg,counts\n0,10\n1,12o4\n"), "points.csv:3: counts: '12o4' is not a number");

@@ -1,0 +1,345 @@
+// silo calibrate load-cell | grain-mass | mass-height: fit a calibration, print a short report and
+// write the calibration record (TOML, docs/calibration.md). Thin over silo::calibration.
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "commands.hpp"
+#include "silo/calibration/grain_mass.hpp"
+#include "silo/calibration/load_cell.hpp"
+#include "silo/calibration/mass_height.hpp"
+#include "silo/calibration/uncertainty.hpp"
+#include "silo/core/calibration_record.hpp"
+#include "silo/core/error.hpp"
+
+namespace silo::app {
+namespace {
+
+namespace cal = silo::calibration;
+namespace fs = std::filesystem;
+
+// Output handling shared by the three: refuse to overwrite a record unless --force (a record is
+// cited by results files), write atomically (calibration_record::write).
+struct Output {
+  std::string path;
+  bool force = false;
+
+  void add_to(CLI::App* cmd, const std::string& example) {
+    cmd->add_option("-o,--output", path, "Calibration record to write (TOML), e.g. " + example +
+                                             "; without it only the report is printed");
+    cmd->add_flag("--force", force, "Overwrite an existing record");
+  }
+  void check() const {
+    if (path.empty()) return;
+    std::error_code ec;
+    if (fs::exists(path, ec) && !force)
+      throw ConfigError(path + ": exists; a calibration record may be cited by results files (use --force to "
+                        "overwrite it, or choose another name)");
+    const fs::path parent = fs::path(path).parent_path();
+    if (!parent.empty() && !fs::is_directory(parent, ec))
+      throw ConfigError(path + ": cannot write: folder '" + parent.string() + "' does not exist");
+  }
+  void write(const calibration_record::Record& record) const {
+    if (path.empty()) {
+      std::printf("record not written (no -o)\n");
+      return;
+    }
+    calibration_record::write(path, record);
+    std::printf("wrote %s\n", path.c_str());
+  }
+};
+
+void print_warnings(const std::vector<std::string>& warnings) {
+  for (const auto& w : warnings) std::printf("warning: %s\n", w.c_str());
+}
+
+void require_file(const std::string& path) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) throw InputError(path + ": no such file");
+  if (fs::is_directory(path, ec)) throw InputError(path + ": is a folder, not a CSV file");
+}
+
+// ---------------------------------------------------------------------------------------------
+struct LoadCellArgs {
+  std::string csv;
+  cal::LoadCellReadOptions read;
+  cal::LoadCellFitOptions fit;
+  std::optional<double> tare_counts;
+  double tare_sigma = 0.0;
+  bool residuals = false;
+  Output out;
+};
+
+void run_load_cell(const LoadCellArgs& a) {
+  a.out.check();
+  require_file(a.csv);
+  auto opts = a.fit;
+  if (opts.id.empty()) opts.id = opts.channel + "-" + (opts.date.empty() ? cal::today_utc() : opts.date);
+  if (auto err = opts.validate()) throw ConfigError(*err);
+  const auto points = cal::read_load_cell_csv(a.csv, a.read);
+  const auto fit = cal::fit_load_cell(points, opts);
+  auto record = fit.record;
+  const auto& r = fit.record;
+  const char* u = r.unit.c_str();
+  const double corr = r.gain_offset_cov / (r.gain_se * r.offset_se);
+
+  std::printf("load-cell calibration '%s': channel %s, %s in %s, %s\n", r.id.c_str(), r.channel.c_str(),
+              r.quantity.c_str(), u, r.date.c_str());
+  std::printf("  %d readings at %zu masses (0 to %g kg) from %s\n", r.points, fit.levels.size(),
+              fit.levels.back().mass, a.csv.c_str());
+  std::printf("  %s = gain * counts + offset  (%s)\n", r.quantity == "force" ? "F" : "m", fit.termination.c_str());
+  std::printf("    gain    %.7g +- %.2g %s/count (1 sigma, %.2g %%)\n", r.gain, r.gain_se, u,
+              100.0 * r.gain_se / std::abs(r.gain));
+  std::printf("    offset  %.7g +- %.2g %s, correlation with gain %.3f\n", r.offset, r.offset_se, u, corr);
+  std::printf("    zero load at %.2f counts\n", fit.zero_counts);
+  std::printf("  residual sd %.3g %s = %.3g %% of full scale (%.5g %s)\n", r.residual_sd, u,
+              100.0 * r.residual_sd / r.full_scale, r.full_scale, u);
+  std::printf("  nonlinearity %.3g %% FS, hysteresis ", r.nonlinearity_pct_fs);
+  if (is_given(r.hysteresis_pct_fs))
+    std::printf("%.3g %% FS", r.hysteresis_pct_fs);
+  else
+    std::printf("not measured");
+  if (is_given(fit.zero_return)) std::printf(", zero return %.3g %% FS", 100.0 * fit.zero_return / r.full_scale);
+  std::printf("\n  per mass (deviation = indicated - known, %s):\n", u);
+  std::printf("    %10s %10s %3s %11s %11s %11s\n", "mass_kg", "load", "n", "mean_dev", "loading", "unloading");
+  const auto cell = [](double x) {
+    char buf[32];
+    if (is_given(x))
+      std::snprintf(buf, sizeof buf, "%11.3g", x);
+    else
+      std::snprintf(buf, sizeof buf, "%11s", "-");
+    return std::string(buf);
+  };
+  for (const auto& lv : fit.levels)
+    std::printf("    %10.5g %10.5g %3d %11.3g %s %s\n", lv.mass, lv.load, lv.points, lv.mean_deviation,
+                cell(lv.loading_mean).c_str(), cell(lv.unloading_mean).c_str());
+  if (a.residuals) {
+    std::printf("  residuals per reading:\n    %6s %10s %12s %10s %11s\n", "line", "mass_kg", "counts", "direction",
+                "residual");
+    for (std::size_t i = 0; i < fit.points.size(); ++i)
+      std::printf("    %6d %10.5g %12.6g %10s %11.3g\n", fit.points[i].line, fit.points[i].mass, fit.points[i].counts,
+                  cal::to_string(fit.points[i].direction), fit.residuals[i]);
+  }
+  if (a.tare_counts) {
+    record = cal::tare(record, *a.tare_counts, a.tare_sigma);
+    std::printf("  tared at %.2f counts: offset %.7g +- %.2g %s\n", *a.tare_counts, record.offset, record.offset_se, u);
+  }
+  print_warnings(fit.warnings);
+  a.out.write(record);
+}
+
+void add_load_cell(CLI::App* parent) {
+  auto args = std::make_shared<LoadCellArgs>();
+  auto* cmd = parent->add_subcommand("load-cell", "Fit counts -> newtons (basal force) or kg (discharge scale) "
+                                                  "from known masses");
+  cmd->add_option("points", args->csv,
+                  "CSV of the calibration readings: header mass_kg,counts[,direction][,note]; one row per reading, "
+                  "loading and unloading, repeated (docs/calibration.md)")
+      ->required();
+  cmd->add_option("--channel", args->fit.channel,
+                  "Raw channel calibrated: basal_force (record in N, masses times g) or discharged_mass (record in kg)")
+      ->required();
+  cmd->add_option("--id", args->fit.id, "Identity of the record, cited by results files (default <channel>-<date>)");
+  cmd->add_option("--date", args->fit.date, "Date of the calibration, ISO 8601 (default today, UTC)");
+  cmd->add_option("--gravity", args->fit.gravity, "Local g in m/s^2 for masses -> forces")->capture_default_str();
+  cmd->add_option("--warn-nonlinearity", args->fit.warn_nonlinearity_pct_fs,
+                  "Warn above this nonlinearity, % of full scale")
+      ->capture_default_str();
+  cmd->add_option("--warn-hysteresis", args->fit.warn_hysteresis_pct_fs, "Warn above this hysteresis, % of full scale")
+      ->capture_default_str();
+  cmd->add_flag("--allow-negative-masses", args->read.allow_negative_masses,
+                "Accept negative masses (cells loaded in tension); refused by default as sign errors");
+  cmd->add_flag("--skip-incomplete", args->read.skip_incomplete_rows,
+                "Drop rows with an empty mass/counts cell or counts of exactly 0, with a warning (default: refuse)");
+  cmd->add_option("--tare-counts", args->tare_counts,
+                  "Re-zero the record to this no-load reading (counts): offset = -gain * counts");
+  cmd->add_option("--tare-sigma", args->tare_sigma, "Standard error of the tare reading (counts)")
+      ->capture_default_str();
+  cmd->add_option("--notes", args->fit.notes, "Free text kept in the record");
+  cmd->add_flag("--residuals", args->residuals, "Print the residual of every reading");
+  args->out.add_to(cmd, "basal.toml");
+  cmd->footer(
+      "Reading the counts live from the rig is not available yet (it will go through the acquisition sources);\n"
+      "record the mean counts of each step into the CSV.\n"
+      "Example: silo calibrate load-cell points.csv --channel basal_force --id basal-2026-12-13 -o basal.toml");
+  cmd->callback([args] { run_load_cell(*args); });
+}
+
+// ---------------------------------------------------------------------------------------------
+struct GrainMassArgs {
+  std::vector<double> weighings;
+  cal::GrainMassOptions opts;
+  Output out;
+};
+
+void run_grain_mass(GrainMassArgs a) {
+  a.out.check();
+  if (a.opts.id.empty()) a.opts.id = "grain-mass-" + (a.opts.date.empty() ? cal::today_utc() : a.opts.date);
+  const auto res = cal::estimate_grain_mass(a.weighings, a.opts);
+  const auto& r = res.record;
+  std::printf("grain-mass calibration '%s'%s%s, %s\n", r.id.c_str(), r.material.empty() ? "" : ": ",
+              r.material.c_str(), r.date.c_str());
+  std::printf("  %d weighing(s) of %d grains:", r.weighings, r.grains_per_weighing);
+  for (double w : res.weighings) std::printf(" %.6g", w);
+  std::printf(" kg\n");
+  if (is_given(res.weighing_sd)) std::printf("  sd of the weighings %.3g kg\n", res.weighing_sd);
+  std::printf("  mass per grain %.6g kg", r.mass);
+  if (is_given(r.sem))
+    std::printf(" +- %.2g kg (standard error, %.2g %%)\n", r.sem, 100.0 * r.sem / r.mass);
+  else
+    std::printf(" (standard error unknown)\n");
+  print_warnings(res.warnings);
+  a.out.write(r);
+}
+
+void add_grain_mass(CLI::App* parent) {
+  auto args = std::make_shared<GrainMassArgs>();
+  auto* cmd = parent->add_subcommand("grain-mass", "Mass per grain from weighings of N grains (N = 200 in the paper)");
+  cmd->add_option("--weighing", args->weighings, "Mass of one weighing of N grains, in kg (repeat the option)")
+      ->required()
+      ->take_all();
+  cmd->add_option("--grains", args->opts.grains_per_weighing, "Grains per weighing")->capture_default_str();
+  cmd->add_option("--material", args->opts.material, "Material, e.g. hydrogel or glass");
+  cmd->add_option("--balance-sigma", args->opts.balance_sigma,
+                  "Standard uncertainty of one weighing, kg (used for a single weighing)");
+  cmd->add_option("--id", args->opts.id, "Identity of the record (default grain-mass-<date>)");
+  cmd->add_option("--date", args->opts.date, "Date, ISO 8601 (default today, UTC)");
+  cmd->add_option("--notes", args->opts.notes, "Free text kept in the record");
+  args->out.add_to(cmd, "grain.toml");
+  cmd->footer("Example: silo calibrate grain-mass --grains 200 --weighing 0.0351 --weighing 0.0349 "
+              "--weighing 0.0352 -o grain.toml");
+  cmd->callback([args] { run_grain_mass(*args); });
+}
+
+// ---------------------------------------------------------------------------------------------
+struct MassHeightArgs {
+  std::string csv;
+  bool cubic = false, linear = false;
+  double total_mass = not_given;
+  cal::LinearMassHeightOptions lin;
+  std::string id, date, notes;
+  std::vector<double> at;
+  bool allow_extrapolation = false;
+  bool residuals = false;
+  Output out;
+};
+
+void print_at(const calibration_record::MassHeight& r, const MassHeightArgs& a) {
+  for (double m : a.at) {
+    const bool inside = cal::in_calibrated_range(r, m);
+    if (!inside && !a.allow_extrapolation)
+      throw ConfigError("--at " + std::to_string(m) + " kg is outside the calibrated range [" +
+                        std::to_string(r.mass_min) + ", " + std::to_string(r.mass_max) +
+                        "] kg (add --allow-extrapolation to evaluate it anyway)");
+    const auto h = cal::fill_height_estimate(r, m, 0.0, {}, true);
+    std::printf("  h(%.5g kg) = %.5g m", m, h.value);
+    if (r.kind == "cubic") std::printf(" +- %.2g m (fit)", h.sigma);
+    std::printf("%s\n", inside ? "" : "  (extrapolated)");
+  }
+}
+
+void run_mass_height(MassHeightArgs a) {
+  a.out.check();
+  const std::string date = a.date.empty() ? cal::today_utc() : a.date;
+  if (a.linear) {
+    if (!a.csv.empty()) throw ConfigError("--linear takes no pairs file (it is computed from D_silo, rho_p and phi)");
+    a.lin.id = a.id.empty() ? "mass-height-linear-" + date : a.id;
+    a.lin.date = date;
+    a.lin.notes = a.notes;
+    const auto r = cal::linear_mass_height(a.lin);
+    const double per_metre = r.particle_density * r.packing_fraction * pi * r.silo_diameter * r.silo_diameter / 4;
+    std::printf("mass-height relation '%s': linear, %s\n", r.id.c_str(), r.date.c_str());
+    std::printf("  h = m / (rho_p phi pi D^2/4): D_silo %.5g m, rho_p %.5g kg/m^3, phi %.4g\n", r.silo_diameter,
+                r.particle_density, r.packing_fraction);
+    std::printf("  %.5g kg per metre of fill (%.4g m per kg)\n", per_metre, 1 / per_metre);
+    print_at(r, a);
+    a.out.write(r);
+    return;
+  }
+  if (a.csv.empty()) throw ConfigError("--cubic needs the pairs file (CSV: mass_in_silo_kg or discharged_mass_kg, "
+                                       "fill_height_m or fill_height_mm)");
+  require_file(a.csv);
+  cal::CubicMassHeightOptions opts;
+  opts.id = a.id.empty() ? "mass-height-cubic-" + date : a.id;
+  opts.date = date;
+  opts.notes = a.notes;
+  if (auto err = opts.validate()) throw ConfigError(*err);
+  const auto pairs = cal::read_mass_height_csv(a.csv, a.total_mass);
+  const auto fit = cal::fit_cubic_mass_height(pairs, opts);
+  const auto& r = fit.record;
+  std::printf("mass-height relation '%s': cubic, %s\n", r.id.c_str(), r.date.c_str());
+  std::printf("  %zu pairs from %s; m = mass in the silo\n", fit.pairs.size(), a.csv.c_str());
+  std::printf("  h(m) = c0 + c1 m + c2 m^2 + c3 m^3  (%s)\n", fit.termination.c_str());
+  const char* units[4] = {"m", "m/kg", "m/kg^2", "m/kg^3"};
+  for (int k = 0; k < 4; ++k)
+    std::printf("    c%d = %.6g +- %.2g %s\n", k, r.coefficients[static_cast<std::size_t>(k)],
+                std::sqrt(r.covariance[static_cast<std::size_t>(5 * k)]), units[k]);
+  std::printf("  calibrated range %.5g to %.5g kg; dh/dm >= %.4g m/kg there (at %.4g kg): monotonic\n", r.mass_min,
+              r.mass_max, fit.min_slope, fit.min_slope_at);
+  double max_abs = 0;
+  for (double e : fit.residuals) max_abs = std::max(max_abs, std::abs(e));
+  std::printf("  residual sd %.3g m, largest residual %.3g m\n", r.residual_sd, max_abs);
+  if (a.residuals) {
+    std::printf("  residuals (fitted - read):\n    %6s %10s %10s %11s\n", "line", "mass_kg", "height_m", "residual_m");
+    for (std::size_t i = 0; i < fit.pairs.size(); ++i)
+      std::printf("    %6d %10.5g %10.5g %11.3g\n", fit.pairs[i].line, fit.pairs[i].mass, fit.pairs[i].height,
+                  fit.residuals[i]);
+  }
+  print_at(r, a);
+  print_warnings(fit.warnings);
+  a.out.write(r);
+}
+
+void add_mass_height(CLI::App* parent) {
+  auto args = std::make_shared<MassHeightArgs>();
+  auto* cmd = parent->add_subcommand("mass-height", "Fill height from the mass in the silo: linear (hard grains) or "
+                                                    "a cubic fitted to pairs (soft grains)");
+  cmd->add_option("pairs", args->csv,
+                  "CSV of calibration pairs for --cubic: mass_in_silo_kg or discharged_mass_kg, and fill_height_m or "
+                  "fill_height_mm (docs/calibration.md)");
+  auto* cubic = cmd->add_flag("--cubic", args->cubic, "Fit h(m) = c0 + c1 m + c2 m^2 + c3 m^3 to the pairs");
+  auto* linear = cmd->add_flag("--linear", args->linear, "h = m / (rho_p phi pi D^2 / 4) from the three options below");
+  cubic->excludes(linear);
+  linear->excludes(cubic);
+  cmd->add_option("--total-mass", args->total_mass,
+                  "Mass of the full silo, kg: turns a discharged_mass_kg column into the mass in the silo");
+  auto* d = cmd->add_option("--silo-diameter", args->lin.silo_diameter, "Inner silo diameter, m (0.144 in the paper)");
+  auto* rho = cmd->add_option("--density", args->lin.particle_density, "Particle density rho_p, kg/m^3");
+  auto* phi = cmd->add_option("--packing-fraction", args->lin.packing_fraction, "Packing fraction phi of the fill");
+  for (auto* o : {d, rho, phi}) {
+    o->needs(linear);
+  }
+  cmd->add_option("--id", args->id, "Identity of the record (default mass-height-<kind>-<date>)");
+  cmd->add_option("--date", args->date, "Date, ISO 8601 (default today, UTC)");
+  cmd->add_option("--notes", args->notes, "Free text kept in the record");
+  cmd->add_option("--at", args->at, "Print h at this mass in the silo, kg (repeatable)");
+  cmd->add_flag("--allow-extrapolation", args->allow_extrapolation, "Allow --at outside the calibrated range");
+  cmd->add_flag("--residuals", args->residuals, "Print the residual of every pair");
+  args->out.add_to(cmd, "mh.toml");
+  cmd->footer(
+      "Examples:\n"
+      "  silo calibrate mass-height pairs.csv --cubic -o mh.toml\n"
+      "  silo calibrate mass-height --linear --silo-diameter 0.144 --density 2500 --packing-fraction 0.62 -o mh.toml");
+  cmd->callback([args, d, rho, phi] {
+    if (!args->cubic && !args->linear) throw ConfigError("choose --cubic (fit to pairs) or --linear");
+    if (args->linear && (d->count() == 0 || rho->count() == 0 || phi->count() == 0))
+      throw ConfigError("--linear needs --silo-diameter, --density and --packing-fraction");
+    run_mass_height(*args);
+  });
+}
+
+}  // namespace
+
+void add_calibrate_command(CLI::App& app) {
+  auto* cmd = app.add_subcommand("calibrate", "Lab calibrations: load cells, unit grain mass, mass-height relation");
+  cmd->require_subcommand(1);
+  add_load_cell(cmd);
+  add_grain_mass(cmd);
+  add_mass_height(cmd);
+}
+
+}  // namespace silo::app
