@@ -194,6 +194,31 @@ double fill_height(const calibration_record::MassHeight& r, double m, bool allow
   return c[0] + m * (c[1] + m * (c[2] + m * c[3]));
 }
 
+double mass_at_height(const calibration_record::MassHeight& r, double h, bool allow_extrapolation) {
+  require_kind(r);
+  if (r.kind == "linear") return h * cross_section_mass_per_height(r);
+  const double h_lo = fill_height(r, r.mass_min), h_hi = fill_height(r, r.mass_max);
+  const bool inside = h >= h_lo && h <= h_hi;
+  if (!inside && !allow_extrapolation)
+    throw ConfigError("mass-height relation '" + r.id + "': height " + fmt(h) + " m is outside the calibrated range [" +
+                      fmt(h_lo) + ", " + fmt(h_hi) + "] m (extrapolation not allowed)");
+  // Newton from the chord, safeguarded by bisection on the bracket [mass_min, mass_max] when inside.
+  double lo = r.mass_min, hi = r.mass_max;
+  double m = r.mass_min + (h - h_lo) / (h_hi - h_lo) * (r.mass_max - r.mass_min);
+  for (int it = 0; it < 100; ++it) {
+    const double f = fill_height(r, m, true) - h;
+    if (inside) (f > 0 ? hi : lo) = m;
+    const double slope = fill_height_slope(r, m);
+    double next = slope > 0 ? m - f / slope : 0.5 * (lo + hi);
+    if (inside && !(next > lo && next < hi)) next = 0.5 * (lo + hi);
+    if (std::abs(next - m) <= 1e-14 * std::max(1.0, std::abs(m))) return next;
+    m = next;
+  }
+  if (inside) return m;
+  throw NumericalError("mass-height relation '" + r.id + "': no mass found for height " + fmt(h) +
+                       " m outside the calibrated range");
+}
+
 double fill_height_slope(const calibration_record::MassHeight& r, double m) {
   require_kind(r);
   if (r.kind == "linear") return 1.0 / cross_section_mass_per_height(r);

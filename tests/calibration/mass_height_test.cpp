@@ -162,6 +162,22 @@ TEST(CubicMassHeight, RefusesExtrapolationUnlessAllowed) {
   EXPECT_TRUE(in_calibrated_range(fit.record, 1.0));
 }
 
+TEST(CubicMassHeight, MassAtHeightInvertsTheCubic) {
+  std::mt19937_64 rng(3);
+  const auto fit = fit_cubic_mass_height(synthetic_pairs(rng), cubic_options());
+  for (double m : {0.3, 0.31, 2.0, 5.5, 7.3}) EXPECT_NEAR(mass_at_height(fit.record, fill_height(fit.record, m)), m, 1e-12);
+  EXPECT_THROW(mass_at_height(fit.record, 2.0), ConfigError);
+  const double h_out = fill_height(fit.record, 7.6, true);
+  EXPECT_NEAR(mass_at_height(fit.record, h_out, true), 7.6, 1e-12);
+  LinearMassHeightOptions o;
+  o.id = "lin";
+  o.silo_diameter = 0.144;
+  o.particle_density = 1000;
+  o.packing_fraction = 0.6;
+  const auto lin = linear_mass_height(o);
+  EXPECT_NEAR(mass_at_height(lin, 0.144), 1000 * 0.6 * pi * 0.144 * 0.144 / 4 * 0.144, 1e-14);
+}
+
 TEST(LinearMassHeight, HeightIsMassOverDensityPackingAndCrossSection) {
   LinearMassHeightOptions o;
   o.id = "glass-mh";

@@ -76,6 +76,11 @@ bool in_calibrated_range(const calibration_record::MassHeight& relation, double 
 // allow_extrapolation; the linear relation has no range. Same rule as MassHeight::height in core.
 double fill_height(const calibration_record::MassHeight& relation, double mass_in_silo,
                    bool allow_extrapolation = false);
+// The inverse: the mass in the silo at fill height h (e.g. W(D_silo) = g m(h = D_silo) for soft
+// grains, docs/notation.md). Unique because the cubic is monotonic on its range; refuses (ConfigError)
+// heights outside [h(mass_min), h(mass_max)] of a cubic unless allow_extrapolation.
+double mass_at_height(const calibration_record::MassHeight& relation, double fill_height,
+                      bool allow_extrapolation = false);
 // dh/dm (m/kg) at m.
 double fill_height_slope(const calibration_record::MassHeight& relation, double mass_in_silo);
 
