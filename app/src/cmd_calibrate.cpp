@@ -95,7 +95,8 @@ void run_load_cell(const LoadCellArgs& a) {
   std::printf("    gain    %.7g +- %.2g %s/count (1 sigma, %.2g %%)\n", r.gain, r.gain_se, u,
               100.0 * r.gain_se / std::abs(r.gain));
   std::printf("    offset  %.7g +- %.2g %s, correlation with gain %.3f\n", r.offset, r.offset_se, u, corr);
-  std::printf("    zero load at %.2f counts\n", fit.zero_counts);
+  std::printf("    zero load at %.2f counts; for 95 %% intervals multiply the sigmas by %.3g (Student t, %d dof)\n",
+              fit.zero_counts, cal::coverage_factor(r.points - 2), r.points - 2);
   std::printf("  residual sd %.3g %s = %.3g %% of full scale (%.5g %s)\n", r.residual_sd, u,
               100.0 * r.residual_sd / r.full_scale, r.full_scale, u);
   std::printf("  nonlinearity %.3g %% FS, hysteresis ", r.nonlinearity_pct_fs);
@@ -188,8 +189,11 @@ void run_grain_mass(GrainMassArgs a) {
   std::printf(" kg\n");
   if (is_given(res.weighing_sd)) std::printf("  sd of the weighings %.3g kg\n", res.weighing_sd);
   std::printf("  mass per grain %.6g kg", r.mass);
-  if (is_given(r.sem))
-    std::printf(" +- %.2g kg (standard error, %.2g %%)\n", r.sem, 100.0 * r.sem / r.mass);
+  if (is_given(r.sem) && r.weighings >= 2)
+    std::printf(" +- %.2g kg (standard error, %.2g %%; x %.3g for 95 %%, Student t, %d dof)\n", r.sem,
+                100.0 * r.sem / r.mass, cal::coverage_factor(r.weighings - 1), r.weighings - 1);
+  else if (is_given(r.sem))
+    std::printf(" +- %.2g kg (balance sigma / N, %.2g %%)\n", r.sem, 100.0 * r.sem / r.mass);
   else
     std::printf(" (standard error unknown)\n");
   print_warnings(res.warnings);
@@ -282,7 +286,9 @@ void run_mass_height(MassHeightArgs a) {
               r.mass_max, fit.min_slope, fit.min_slope_at);
   double max_abs = 0;
   for (double e : fit.residuals) max_abs = std::max(max_abs, std::abs(e));
-  std::printf("  residual sd %.3g m, largest residual %.3g m\n", r.residual_sd, max_abs);
+  std::printf("  residual sd %.3g m, largest residual %.3g m; x %.3g for 95 %% intervals (Student t, %zu dof)\n",
+              r.residual_sd, max_abs, cal::coverage_factor(static_cast<int>(fit.pairs.size()) - 4),
+              fit.pairs.size() - 4);
   if (a.residuals) {
     std::printf("  residuals (fitted - read):\n    %6s %10s %10s %11s\n", "line", "mass_kg", "height_m", "residual_m");
     for (std::size_t i = 0; i < fit.pairs.size(); ++i)

@@ -1,6 +1,9 @@
 #include "silo/calibration/uncertainty.hpp"
 
+#include <gsl/gsl_cdf.h>
+
 #include <cmath>
+#include <string>
 
 #include "silo/calibration/mass_height.hpp"
 #include "silo/core/error.hpp"
@@ -9,6 +12,12 @@ namespace silo::calibration {
 namespace {
 double zero_if_missing(double x) { return is_given(x) ? x : 0.0; }
 }  // namespace
+
+double coverage_factor(int dof, double probability) {
+  if (dof < 1) throw ConfigError("coverage factor: " + std::to_string(dof) + " degrees of freedom (need >= 1)");
+  if (!(probability > 0.0 && probability < 1.0)) throw ConfigError("coverage factor: probability must be in (0, 1)");
+  return gsl_cdf_tdist_Pinv(0.5 + 0.5 * probability, dof);
+}
 
 double calibrated_sigma(const calibration_record::LoadCell& cell, double counts, double counts_sigma) {
   const double vg = cell.gain_se * cell.gain_se;

@@ -45,6 +45,14 @@ TEST(Uncertainty, CalibratedSigmaMatchesMonteCarloOfTheCovariance) {
   EXPECT_NEAR(calibrated(c, counts).value, c.gain * counts + c.offset, 1e-12);
 }
 
+TEST(Uncertainty, CoverageFactorIsStudentT) {
+  EXPECT_NEAR(coverage_factor(4), 2.776445, 1e-6);    // tables of Student's t
+  EXPECT_NEAR(coverage_factor(40), 2.021075, 1e-6);
+  EXPECT_NEAR(coverage_factor(1000000, 0.6826894921), 1.0, 1e-5);
+  EXPECT_THROW(coverage_factor(0), ConfigError);
+  EXPECT_THROW(coverage_factor(5, 1.0), ConfigError);
+}
+
 TEST(Uncertainty, RatesAndDifferencesCarryOnlyTheGain) {
   const auto c = cell();
   EXPECT_NEAR(rate_sigma(c, 0.2), 0.2 * 2e-7 / 2.5e-4, 1e-15);

@@ -15,6 +15,12 @@ struct Estimate {
   double sigma = not_given;  // 1 sigma
 };
 
+// Coverage factor k for a two-sided interval +-k sigma holding `probability` when sigma was estimated
+// from a fit with `dof` degrees of freedom (Student's t): 2.02 for 95 % at 40 dof, 2.78 at 4. The
+// record gives dof: LoadCell points - 2, cubic pairs - 4, GrainMass weighings - 1. Throws
+// ConfigError for dof < 1 or a probability outside (0, 1).
+double coverage_factor(int dof, double probability = 0.95);
+
 // Load cell, value = gain * counts + offset:
 //   var = counts^2 var(gain) + var(offset) + 2 counts cov(gain, offset) + gain^2 counts_sigma^2.
 // counts_sigma is the reading's own noise (0 to get the calibration part only).
