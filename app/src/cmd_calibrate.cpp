@@ -203,8 +203,9 @@ void run_grain_mass(GrainMassArgs a) {
 void add_grain_mass(CLI::App* parent) {
   auto args = std::make_shared<GrainMassArgs>();
   auto* cmd = parent->add_subcommand("grain-mass", "Mass per grain from weighings of N grains (N = 200 in the paper)");
-  cmd->add_option("--weighing", args->weighings, "Mass of one weighing of N grains, in kg (repeat the option)")
+  cmd->add_option("--weighing", args->weighings, "Mass of one weighing of N grains, in kg (repeat the option, or list them: 0.0351,0.0349)")
       ->required()
+      ->delimiter(',')
       ->take_all();
   cmd->add_option("--grains", args->opts.grains_per_weighing, "Grains per weighing")->capture_default_str();
   cmd->add_option("--material", args->opts.material, "Material, e.g. hydrogel or glass");

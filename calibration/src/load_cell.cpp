@@ -127,7 +127,7 @@ LoadCellPoints parse_load_cell_csv(std::istream& in, const std::string& source, 
       else
         p.direction = previous_direction;
     }
-    if (have_previous && p.mass == previous_mass && p.counts == previous_counts)
+    if (have_previous && p.mass == previous_mass && p.counts == previous_counts && p.counts != 0.0)
       out.warnings.push_back(detail::where(table, row.line) +
                              "repeats the previous row exactly (a copied row? kept as a reading)");
     previous_mass = p.mass;
@@ -135,6 +135,22 @@ LoadCellPoints parse_load_cell_csv(std::istream& in, const std::string& source, 
     previous_direction = p.direction;
     have_previous = true;
     out.points.push_back(p);
+  }
+  // Rows "0,0" beside real zero-load readings (say 7000 counts) are unfilled template rows, not a
+  // tared zero: they would pull the line's offset to 0.
+  const auto blank = [](const LoadCellPoint& p) { return p.mass == 0.0 && p.counts == 0.0; };
+  const auto real_zero = std::find_if(out.points.begin(), out.points.end(),
+                                      [](const LoadCellPoint& p) { return p.mass == 0.0 && p.counts != 0.0; });
+  if (real_zero != out.points.end()) {
+    for (const auto& p : out.points)
+      if (blank(p)) {
+        if (!options.skip_incomplete_rows)
+          throw InputError(detail::where(table, p.line) + "mass 0 and counts exactly 0, while the zero-load reading at line " +
+                           std::to_string(real_zero->line) + " is " + fmt(real_zero->counts) +
+                           " counts (an unfilled row? delete it, or skip incomplete rows with --skip-incomplete)");
+        out.warnings.push_back(detail::where(table, p.line) + "row skipped: mass 0 and counts exactly 0");
+      }
+    out.points.erase(std::remove_if(out.points.begin(), out.points.end(), blank), out.points.end());
   }
   if (inferred)
     out.warnings.push_back(source + ": loading/unloading inferred from the row order (no direction given)");

@@ -261,6 +261,21 @@ TEST(LoadCellRead, RefusesDefectsNamingFileAndLine) {
   EXPECT_NE(error_of("mass_kg,counts,counts\n").find("duplicate column"), std::string::npos);
 }
 
+// Template rows "0,0" left at the end of a sheet, beside a real zero of ~7000 counts.
+TEST(LoadCellRead, RefusesUnfilledZeroRowsButAcceptsATaredZero) {
+  const std::string sheet = "mass_kg,counts\n0,7003\n1,47001\n2,87002\n0,7004\n0,0\n0,0\n";
+  EXPECT_EQ(error_of(sheet),
+            "points.csv:6: mass 0 and counts exactly 0, while the zero-load reading at line 2 is 7003 counts (an "
+            "unfilled row? delete it, or skip incomplete rows with --skip-incomplete)");
+  LoadCellReadOptions skip;
+  skip.skip_incomplete_rows = true;
+  const auto pts = parse(sheet, skip);
+  EXPECT_EQ(pts.points.size(), 4u);
+  EXPECT_NE(pts.warnings.at(1).find("points.csv:7: row skipped"), std::string::npos);
+  // An amplifier tared to read 0 at no load: every zero-load reading is 0, and that is kept.
+  EXPECT_EQ(parse("mass_kg,counts\n0,0\n1,40001\n2,80002\n0,0\n").points.size(), 4u);
+}
+
 TEST(LoadCellRead, OptionsAdmitNegativeMassesAndSkipIncompleteRows) {
   LoadCellReadOptions o;
   o.allow_negative_masses = true;
