@@ -43,6 +43,8 @@ TEST(Uncertainty, CalibratedSigmaMatchesMonteCarloOfTheCovariance) {
   const double mean = sum / n, sd = std::sqrt(sum2 / n - mean * mean);
   EXPECT_NEAR(calibrated_sigma(c, counts, counts_sigma), sd, 0.01 * sd);
   EXPECT_NEAR(calibrated(c, counts).value, c.gain * counts + c.offset, 1e-12);
+  // core's LoadCell::apply_sigma is the same propagation without the reading's own noise.
+  EXPECT_NEAR(calibrated_sigma(c, counts), c.apply_sigma(counts), 1e-15);
 }
 
 TEST(Uncertainty, CoverageFactorIsStudentT) {

@@ -84,6 +84,7 @@ struct LoadCellFit {
 };
 
 // Fits value = gain * counts + offset, value = mass * g (basal_force) or mass (discharged_mass).
+// Points of unknown direction count as loading for the hysteresis.
 // Refuses (InputError) fewer than two distinct masses, fewer than three points (no degree of freedom
 // left for the uncertainty) and counts that do not change with the load.
 LoadCellFit fit_load_cell(const LoadCellPoints& points, const LoadCellFitOptions& options);
