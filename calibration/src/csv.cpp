@@ -60,6 +60,11 @@ CsvTable parse_csv(std::istream& in, const std::string& source) {
     if (line.empty() || line[0] == '#') continue;
     auto cells = split(line);
     if (!have_header) {
+      if (std::any_of(line.begin(), line.end(), [](char c) {
+            const auto u = static_cast<unsigned char>(c);
+            return u < 0x20 && c != '\t';
+          }))
+        throw InputError(where(table, line_no) + "not a text CSV file (binary data in the header line)");
       std::set<std::string> seen;
       for (auto& c : cells) {
         c = lower(c);

@@ -259,6 +259,7 @@ TEST(LoadCellRead, RefusesDefectsNamingFileAndLine) {
   EXPECT_NE(error_of("mass_kg;counts\n0;10\n").find("separator"), std::string::npos);
   EXPECT_NE(error_of("# only a comment\n").find("no header"), std::string::npos);
   EXPECT_NE(error_of("mass_kg,counts,counts\n").find("duplicate column"), std::string::npos);
+  EXPECT_NE(error_of("\x7f" "ELF\x02\x01\x01\n").find("points.csv:1: not a text CSV file"), std::string::npos);
 }
 
 // Template rows "0,0" left at the end of a sheet, beside a real zero of ~7000 counts.
