@@ -12,7 +12,7 @@
 #include "silo/calibration/mass_height.hpp"
 #include "silo/calibration/uncertainty.hpp"
 #include "silo/core/calibration_record.hpp"
-#include "test_util.hpp"
+#include "calibration_test_util.hpp"
 
 namespace silo::calibration {
 namespace {

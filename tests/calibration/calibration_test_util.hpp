@@ -9,14 +9,16 @@
 #include <fstream>
 #include <sstream>
 #include <string>
-#include <unistd.h>
+
+#include "test_util.hpp"  // tests/support: TempDir
 
 namespace silo::calibration::test {
 
+// A fresh path inside one temporary folder per test process, removed at exit (TempDir).
 inline std::filesystem::path temp_path(const std::string& name) {
+  static TempDir root;
   static std::atomic<int> counter{0};
-  const auto dir = std::filesystem::temp_directory_path() /
-                   ("silo_calibration_test_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
+  const auto dir = root.path / std::to_string(counter++);
   std::filesystem::create_directories(dir);
   return dir / name;
 }
