@@ -6,6 +6,7 @@
 #include <cmath>
 #include <fstream>
 #include <set>
+#include <sstream>
 
 #include "silo/core/error.hpp"
 
@@ -42,6 +43,13 @@ std::optional<std::size_t> CsvTable::column(const std::string& name) const {
   for (std::size_t i = 0; i < header.size(); ++i)
     if (header[i] == name) return i;
   return std::nullopt;
+}
+
+std::string number_text(double x) {
+  std::ostringstream s;
+  s.precision(6);
+  s << x;
+  return s.str();
 }
 
 std::string where(const CsvTable& table, int line) { return table.source + ":" + std::to_string(line) + ": "; }

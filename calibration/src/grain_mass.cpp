@@ -2,19 +2,14 @@
 
 #include <algorithm>
 #include <cmath>
-#include <sstream>
 
+#include "detail/csv.hpp"
 #include "silo/calibration/load_cell.hpp"  // today_utc
 #include "silo/core/error.hpp"
 
 namespace silo::calibration {
 namespace {
-std::string fmt(double x) {
-  std::ostringstream s;
-  s.precision(6);
-  s << x;
-  return s.str();
-}
+std::string fmt(double x) { return detail::number_text(x); }
 }  // namespace
 
 std::optional<std::string> GrainMassOptions::validate() const {

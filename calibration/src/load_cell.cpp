@@ -4,7 +4,6 @@
 #include <cmath>
 #include <ctime>
 #include <fstream>
-#include <sstream>
 
 #include "detail/csv.hpp"
 #include "detail/fit.hpp"
@@ -15,12 +14,7 @@
 namespace silo::calibration {
 namespace {
 
-std::string fmt(double x) {
-  std::ostringstream s;
-  s.precision(6);
-  s << x;
-  return s.str();
-}
+std::string fmt(double x) { return detail::number_text(x); }
 
 std::optional<Direction> parse_direction(const std::string& cell) {
   std::string s;

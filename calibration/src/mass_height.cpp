@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
-#include <sstream>
 
 #include "detail/csv.hpp"
 #include "detail/fit.hpp"
@@ -13,12 +12,7 @@
 namespace silo::calibration {
 namespace {
 
-std::string fmt(double x) {
-  std::ostringstream s;
-  s.precision(6);
-  s << x;
-  return s.str();
-}
+std::string fmt(double x) { return detail::number_text(x); }
 
 double cross_section_mass_per_height(const calibration_record::MassHeight& r) {
   return r.particle_density * r.packing_fraction * pi * r.silo_diameter * r.silo_diameter / 4.0;  // kg/m

@@ -35,6 +35,9 @@ CsvTable read_csv(const std::filesystem::path& path);
 // not a number, or not finite.
 double parse_number(const CsvTable& table, const CsvRow& row, std::size_t column);
 
+// A number for a message: 6 significant digits.
+std::string number_text(double x);
+
 // "<source>:<line>: " for messages.
 std::string where(const CsvTable& table, int line);
 
