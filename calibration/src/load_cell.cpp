@@ -1,6 +1,7 @@
 #include "silo/calibration/load_cell.hpp"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <ctime>
 #include <fstream>
