@@ -1,4 +1,4 @@
-// Calibration records in TOML (docs/calibration-records.md). Keys are the struct fields' names.
+// Calibration records in TOML (docs/calibration.md). Keys are the struct fields' names.
 #include "silo/core/calibration_record.hpp"
 
 #include <unistd.h>
@@ -312,7 +312,7 @@ void write(const fs::path& path, const Record& record) {
   {
     std::ofstream out(tmp);
     if (!out) throw InputError(path.string() + ": cannot write (permission?)");
-    out << "# silo calibration record (docs/calibration-records.md)\n" << t << "\n";
+    out << "# silo calibration record (docs/calibration.md)\n" << t << "\n";
     out.flush();
     if (!out) {
       out.close();
