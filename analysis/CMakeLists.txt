@@ -2,5 +2,9 @@
 silo_add_module(analysis
   SOURCES
     src/module.cpp
+    src/cg/kernel.cpp
+    src/cg/coarse_grain.cpp
+    src/cg/orifice.cpp
+    src/cg/vtk.cpp
   PUBLIC_DEPS silo::core Eigen3::Eigen
   PRIVATE_DEPS PkgConfig::FFTW3 PkgConfig::GSL Ceres::ceres)

@@ -1,0 +1,57 @@
+#pragma once
+// The paper's derived quantities from rz fields (docs/coarse-graining.md, "Derived quantities"):
+// sigma_zz above the orifice normalised by p_h, axial profiles phi(z,h) and p(z,h), their 6th-order
+// polynomial fits, the pressure maximum p_m(h) at height L(h), dp/L = (p_m - p(0,h))/L, and the
+// flow-rate model Q = rho_p phi(0,h) pi D^2/4 K(D) (dp/L + rho_p phi(0,h) g) with K fitted by Ceres.
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "silo/core/results.hpp"
+#include "silo/core/units.hpp"
+
+namespace silo::analysis::cg {
+
+struct OrificeOptions {
+  double orifice_diameter = not_given;  // D (m), required
+  double silo_diameter = not_given;     // D_silo (m), required for p_h
+  double grain_diameter = not_given;    // d (m); default: field-set attribute mean_diameter
+  double particle_density = not_given;  // rho_p; default: field-set attribute particle_density
+  double gravity = standard_gravity;    // g (m/s^2)
+  double orifice_z = 0;                 // height of the orifice plane (m)
+  double cylinder_height = not_given;   // height of the sigma_zz cylinder above the orifice; default D
+  double profile_radius = not_given;    // radius of the axial averaging cylinder; default d/2
+  int polynomial_order = 6;
+  // phi in W(D_silo) = rho_p phi g pi D_silo^3/4 (so p_h = rho_p phi g D_silo); default: the mean
+  // packing fraction of the first frame between the orifice and its fill height.
+  double reference_packing_fraction = not_given;
+
+  std::optional<std::string> validate() const;
+};
+
+struct OrificeAnalysis {
+  results::Table orifice;        // one row per frame (columns in docs/coarse-graining.md)
+  results::Table axial_profile;  // long format: frame, z, packing_fraction, pressure, pressure_fit
+  double hydrostatic_pressure = not_given;  // p_h (Pa)
+  std::optional<results::FitRecord> flow_rate_model;  // when flow rates were given
+};
+
+// flow_rate: Q per frame (kg/s, NaN where unknown), or empty. Throws ConfigError on bad options and
+// InputError when the field set is not an rz set with packing_fraction, pressure and stress_zz.
+OrificeAnalysis analyse_orifice(const results::FieldSet& fields, const OrificeOptions& options,
+                                const std::vector<double>& flow_rate = {});
+
+// Least-squares fit of Q_k = K a_k with a_k = rho_p phi_k pi D^2/4 (dpL_k + rho_p phi_k g), by Ceres.
+// std_error from Ceres' covariance scaled by the residual variance 2 cost/(N - 1). Samples with a
+// non-finite entry are skipped; fewer than two usable samples give termination "failure".
+results::FitRecord fit_hydraulic_coefficient(const std::vector<double>& fill_height,
+                                             const std::vector<double>& flow_rate,
+                                             const std::vector<double>& phi_orifice,
+                                             const std::vector<double>& dp_over_L, double orifice_diameter,
+                                             double particle_density, double gravity);
+
+// Least-squares polynomial p(x) = sum c_k x^k (GSL); returns coefficients, empty if too few points.
+std::vector<double> polynomial_fit(const std::vector<double>& x, const std::vector<double>& y, int order);
+double polynomial_value(const std::vector<double>& c, double x);
+
+}  // namespace silo::analysis::cg

@@ -1,0 +1,348 @@
+#include "silo/analysis/cg/orifice.hpp"
+
+#include <ceres/ceres.h>
+#include <gsl/gsl_fit.h>
+#include <gsl/gsl_multifit.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <string>
+
+#include "silo/core/error.hpp"
+
+namespace silo::analysis::cg {
+
+namespace {
+
+constexpr double pi = std::numbers::pi;
+
+// Volume weight of radial node R (spacing h) inside a cylinder of radius rmax: the annulus it stands for.
+double annulus(double R, double h, double rmax) {
+  const double lo = std::max(R - h / 2, 0.0), hi = std::min(R + h / 2, rmax);
+  return hi > lo ? pi * (hi * hi - lo * lo) : 0.0;
+}
+
+struct ZR {
+  const std::vector<double>& z;
+  const std::vector<double>& r;
+};
+
+const results::Field& need(const results::FieldSet& fs, const std::string& name) {
+  const results::Field* f = fs.find(name);
+  if (!f) throw InputError("field set '" + fs.name + "' has no field '" + name + "'");
+  return *f;
+}
+
+struct LinearModel {
+  double a, q;
+  template <typename T>
+  bool operator()(const T* kappa, T* residual) const {
+    residual[0] = T(q) - kappa[0] * T(a);
+    return true;
+  }
+};
+
+}  // namespace
+
+std::optional<std::string> OrificeOptions::validate() const {
+  if (!(orifice_diameter > 0)) return "the orifice diameter D must be given and positive";
+  if (!(silo_diameter > 0)) return "the silo diameter D_silo must be given and positive";
+  if (is_given(grain_diameter) && !(grain_diameter > 0)) return "the grain diameter must be positive";
+  if (is_given(particle_density) && !(particle_density > 0)) return "the particle density must be positive";
+  if (!(gravity > 0)) return "gravity must be positive";
+  if (is_given(cylinder_height) && !(cylinder_height > 0)) return "the cylinder height must be positive";
+  if (is_given(profile_radius) && !(profile_radius > 0)) return "the profile radius must be positive";
+  if (polynomial_order < 1 || polynomial_order > 12) return "the polynomial order must be in 1..12";
+  return std::nullopt;
+}
+
+std::vector<double> polynomial_fit(const std::vector<double>& x, const std::vector<double>& y, int order) {
+  const std::size_t n = x.size(), p = static_cast<std::size_t>(order) + 1;
+  if (n != y.size() || n < p + 1) return {};
+  gsl_matrix* X = gsl_matrix_alloc(n, p);
+  gsl_vector* Y = gsl_vector_alloc(n);
+  gsl_vector* c = gsl_vector_alloc(p);
+  gsl_matrix* cov = gsl_matrix_alloc(p, p);
+  gsl_multifit_linear_workspace* work = gsl_multifit_linear_alloc(n, p);
+  for (std::size_t i = 0; i < n; ++i) {
+    double xi = 1;
+    for (std::size_t k = 0; k < p; ++k, xi *= x[i]) gsl_matrix_set(X, i, k, xi);
+    gsl_vector_set(Y, i, y[i]);
+  }
+  double chisq = 0;
+  const int status = gsl_multifit_linear(X, Y, c, cov, &chisq, work);
+  std::vector<double> out;
+  if (status == 0)
+    for (std::size_t k = 0; k < p; ++k) out.push_back(gsl_vector_get(c, k));
+  gsl_multifit_linear_free(work);
+  gsl_matrix_free(cov);
+  gsl_vector_free(c);
+  gsl_vector_free(Y);
+  gsl_matrix_free(X);
+  return out;
+}
+
+double polynomial_value(const std::vector<double>& c, double x) {
+  double s = 0;
+  for (std::size_t k = c.size(); k-- > 0;) s = s * x + c[k];
+  return s;
+}
+
+results::FitRecord fit_hydraulic_coefficient(const std::vector<double>& fill_height,
+                                             const std::vector<double>& flow_rate,
+                                             const std::vector<double>& phi_orifice,
+                                             const std::vector<double>& dp_over_L, double D, double rho_p,
+                                             double g) {
+  results::FitRecord fit;
+  fit.name = "flow_rate_model";
+  fit.model = "Q = rho_p phi(0,h) pi D^2/4 K(D) (dp/L(h) + rho_p phi(0,h) g)";
+  fit.attributes.set("orifice_diameter", D, units::metre);
+  fit.attributes.set("particle_density", rho_p, units::kg_per_m3);
+  std::vector<double> h, q, a;
+  for (std::size_t k = 0; k < flow_rate.size(); ++k) {
+    const double ak = rho_p * phi_orifice[k] * pi * D * D / 4 * (dp_over_L[k] + rho_p * phi_orifice[k] * g);
+    if (!std::isfinite(ak) || !std::isfinite(flow_rate[k])) continue;
+    h.push_back(k < fill_height.size() ? fill_height[k] : not_given);
+    q.push_back(flow_rate[k]);
+    a.push_back(ak);
+  }
+  results::FitParameter K{"K", "m^3 s/kg"};
+  fit.num_residuals = static_cast<int>(q.size());
+  double sa = 0, sq = 0;
+  for (std::size_t k = 0; k < q.size(); ++k) {
+    sa += std::abs(a[k]);
+    sq += std::abs(q[k]);
+  }
+  if (q.size() < 2 || !(sa > 0)) {
+    fit.termination = "failure";
+    fit.message = "fewer than two frames with a flow rate, phi(0,h) and dp/L";
+    fit.parameters.push_back(K);
+    return fit;
+  }
+  // K = kappa * scale, so that Ceres works on a number of order one.
+  const double scale = sq > 0 ? sq / sa : 1.0;
+  double kappa = 1.0;
+  ceres::Problem problem;
+  for (std::size_t k = 0; k < q.size(); ++k)
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<LinearModel, 1, 1>(new LinearModel{a[k] * scale, q[k]}),
+                             nullptr, &kappa);
+  ceres::Solver::Options opts;
+  opts.linear_solver_type = ceres::DENSE_QR;
+  opts.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(opts, &problem, &summary);
+  fit.termination = summary.termination_type == ceres::CONVERGENCE      ? "converged"
+                    : summary.termination_type == ceres::NO_CONVERGENCE ? "no_convergence"
+                                                                        : "failure";
+  fit.message = summary.message;
+  fit.iterations = static_cast<int>(summary.iterations.size());
+  fit.initial_cost = summary.initial_cost;
+  fit.final_cost = summary.final_cost;
+  K.value = kappa * scale;
+  // Ceres' covariance is (J^T J)^{-1}, unscaled: multiply by the residual variance 2 cost/(N - p).
+  ceres::Covariance::Options copts;
+  ceres::Covariance cov(copts);
+  std::vector<std::pair<const double*, const double*>> blocks{{&kappa, &kappa}};
+  double var = not_given;
+  if (cov.Compute(blocks, &problem) && cov.GetCovarianceBlock(&kappa, &kappa, &var)) {
+    const double dof = static_cast<double>(q.size()) - 1.0;
+    K.std_error = std::sqrt(var * 2 * summary.final_cost / dof) * scale;
+  }
+  fit.parameters.push_back(K);
+  fit.correlation = {1.0};
+  std::vector<double> model(q.size()), resid(q.size());
+  for (std::size_t k = 0; k < q.size(); ++k) {
+    model[k] = K.value * a[k];
+    resid[k] = q[k] - model[k];
+  }
+  fit.residuals.set("fill_height", units::metre, h);
+  fit.residuals.set("data", units::kg_per_s, q);
+  fit.residuals.set("model", units::kg_per_s, model);
+  fit.residuals.set("residual", units::kg_per_s, resid);
+  fit.residuals.attributes.set("abscissa", "fill_height");
+  return fit;
+}
+
+OrificeAnalysis analyse_orifice(const results::FieldSet& fs, const OrificeOptions& o,
+                                const std::vector<double>& flow_rate) {
+  if (auto e = o.validate()) throw ConfigError(*e);
+  if (fs.geometry != "rz" || fs.axes.size() != 2 || fs.axes[0].name != "z" || fs.axes[1].name != "r")
+    throw InputError("field set '" + fs.name + "' is not an (z, r) azimuthal average");
+  const auto& Z = fs.axes[0].values;
+  const auto& R = fs.axes[1].values;
+  if (Z.size() < 2 || R.size() < 2) throw InputError("field set '" + fs.name + "' has a degenerate grid");
+  const double hz = Z[1] - Z[0], hr = R[1] - R[0];
+  const auto& phi = need(fs, "packing_fraction").data;
+  const auto& p = need(fs, "pressure").data;
+  const auto& szz = need(fs, "stress_zz").data;
+  const double d = is_given(o.grain_diameter) ? o.grain_diameter : fs.attributes.get("mean_diameter").value_or(not_given);
+  const double rho_p =
+      is_given(o.particle_density) ? o.particle_density : fs.attributes.get("particle_density").value_or(not_given);
+  if (!(d > 0)) throw ConfigError("the grain diameter is unknown: give it");
+  if (!(rho_p > 0)) throw ConfigError("the particle density is unknown: give it");
+  const double D = o.orifice_diameter;
+  const double cyl_h = is_given(o.cylinder_height) ? o.cylinder_height : D;
+  const double prof_r = is_given(o.profile_radius) ? o.profile_radius : d / 2;
+  const std::size_t nz = Z.size(), nr = R.size(), np = nz * nr, nf = fs.frames();
+  const auto z0_node = static_cast<std::size_t>(
+      std::clamp(std::lround((o.orifice_z - Z[0]) / hz), 0L, static_cast<long>(nz) - 1));
+
+  OrificeAnalysis out;
+  std::vector<double> col_t, col_h, col_s, col_sn, col_phi0, col_p0, col_p0d, col_pm, col_L, col_grad;
+  std::vector<double> pf_frame, pf_z, pf_phi, pf_p, pf_fit;
+  for (std::size_t f = 0; f < nf; ++f) {
+    const std::size_t base = f * np;
+    // sigma_zz, volume average over the cylinder r < D/2, z0 <= z <= z0 + cyl_h.
+    double sw = 0, ss = 0;
+    for (std::size_t iz = 0; iz < nz; ++iz) {
+      if (Z[iz] < o.orifice_z - 1e-12 || Z[iz] > o.orifice_z + cyl_h + 1e-12) continue;
+      for (std::size_t ir = 0; ir < nr; ++ir) {
+        const double w = annulus(R[ir], hr, D / 2);
+        const double v = szz[base + iz * nr + ir];
+        if (w > 0 && std::isfinite(v)) {
+          sw += w;
+          ss += w * v;
+        }
+      }
+    }
+    // Axial profiles averaged over r < prof_r.
+    std::vector<double> aphi(nz, not_given), ap(nz, not_given);
+    for (std::size_t iz = 0; iz < nz; ++iz) {
+      double w_sum = 0, f_sum = 0, p_sum = 0;
+      for (std::size_t ir = 0; ir < nr; ++ir) {
+        const double w = annulus(R[ir], hr, prof_r);
+        if (w <= 0) continue;
+        w_sum += w;
+        f_sum += w * phi[base + iz * nr + ir];
+        p_sum += w * p[base + iz * nr + ir];
+      }
+      if (w_sum > 0) {
+        aphi[iz] = f_sum / w_sum;
+        ap[iz] = p_sum / w_sum;
+      }
+    }
+    // Top of the column: the frame's fill height, else where the axial phi falls below half its maximum.
+    double top = fs.frame_fill_height.size() > f ? fs.frame_fill_height[f] : not_given;
+    if (!is_given(top)) {
+      double pmax = 0;
+      for (double v : aphi)
+        if (std::isfinite(v)) pmax = std::max(pmax, v);
+      for (std::size_t iz = z0_node; iz < nz; ++iz)
+        if (std::isfinite(aphi[iz]) && aphi[iz] > 0.5 * pmax) top = Z[iz];
+    }
+    std::vector<double> xs, ys;
+    const double span = top - o.orifice_z;
+    for (std::size_t iz = z0_node; iz < nz && span > 0; ++iz)
+      if (Z[iz] <= top + 1e-12 && std::isfinite(ap[iz])) {
+        xs.push_back((Z[iz] - o.orifice_z) / span);
+        ys.push_back(ap[iz]);
+      }
+    const std::vector<double> c = polynomial_fit(xs, ys, o.polynomial_order);
+    double pm = not_given, L = not_given, p0 = not_given;
+    if (!c.empty()) {
+      double best = -1e300, xbest = 0;
+      for (int k = 0; k <= 4000; ++k) {
+        const double x = k / 4000.0, v = polynomial_value(c, x);
+        if (v > best) {
+          best = v;
+          xbest = x;
+        }
+      }
+      pm = best;
+      L = xbest * span;
+      p0 = polynomial_value(c, 0.0);
+    }
+    col_t.push_back(fs.frame_time.size() > f ? fs.frame_time[f] : not_given);
+    col_h.push_back(top);
+    col_s.push_back(sw > 0 ? ss / sw : not_given);
+    col_phi0.push_back(aphi[z0_node]);
+    col_p0.push_back(p0);
+    col_p0d.push_back(ap[z0_node]);
+    col_pm.push_back(pm);
+    col_L.push_back(L);
+    col_grad.push_back(L > 0 ? (pm - p0) / L : not_given);
+    for (std::size_t iz = 0; iz < nz; ++iz) {
+      pf_frame.push_back(static_cast<double>(f));
+      pf_z.push_back(Z[iz]);
+      pf_phi.push_back(aphi[iz]);
+      pf_p.push_back(ap[iz]);
+      const double x = span > 0 ? (Z[iz] - o.orifice_z) / span : not_given;
+      pf_fit.push_back(!c.empty() && x >= 0 && x <= 1 + 1e-9 ? polynomial_value(c, x) : not_given);
+    }
+  }
+  // p_h = 4 W(D_silo) / (pi D_silo^2) = rho_p phi g D_silo.
+  double phi_ref = o.reference_packing_fraction;
+  if (!is_given(phi_ref) && nf > 0) {
+    double w_sum = 0, f_sum = 0;
+    for (std::size_t iz = z0_node; iz < nz; ++iz) {
+      if (Z[iz] > col_h[0]) break;
+      for (std::size_t ir = 0; ir < nr; ++ir) {
+        const double w = annulus(R[ir], hr, o.silo_diameter / 2);
+        w_sum += w;
+        f_sum += w * phi[iz * nr + ir];
+      }
+    }
+    phi_ref = w_sum > 0 ? f_sum / w_sum : not_given;
+  }
+  const double p_h = rho_p * phi_ref * o.gravity * o.silo_diameter;
+  out.hydrostatic_pressure = p_h;
+  for (double s : col_s) col_sn.push_back(s / p_h);
+
+  auto& t = out.orifice;
+  t.set("time", units::second, col_t);
+  t.set("fill_height", units::metre, col_h);
+  t.set("sigma_zz_orifice", units::pascal, col_s);
+  t.set("sigma_zz_normalized", units::dimensionless, col_sn);
+  t.set("packing_fraction_orifice", units::dimensionless, col_phi0);
+  t.set("pressure_orifice", units::pascal, col_p0);
+  t.set("pressure_orifice_data", units::pascal, col_p0d);
+  t.set("pressure_max", units::pascal, col_pm);
+  t.set("pressure_max_height", units::metre, col_L);
+  t.set("pressure_gradient", units::pa_per_m, col_grad);
+  t.attributes.set("hydrostatic_pressure", p_h, units::pascal);
+  t.attributes.set("reference_packing_fraction", phi_ref, units::dimensionless);
+  t.attributes.set("orifice_diameter", D, units::metre);
+  t.attributes.set("silo_diameter", o.silo_diameter, units::metre);
+  t.attributes.set("cylinder_radius", D / 2, units::metre);
+  t.attributes.set("cylinder_height", cyl_h, units::metre);
+  t.attributes.set("profile_radius", prof_r, units::metre);
+  t.attributes.set("polynomial_order", o.polynomial_order, units::dimensionless);
+  t.attributes.set("abscissa", "fill_height");
+
+  if (!flow_rate.empty()) {
+    if (flow_rate.size() != nf) throw ConfigError("flow rates must be given per frame");
+    results::FitRecord fit =
+        fit_hydraulic_coefficient(col_h, flow_rate, col_phi0, col_grad, D, rho_p, o.gravity);
+    const double K = fit.parameters.empty() ? not_given : fit.parameters[0].value;
+    std::vector<double> model(nf);
+    for (std::size_t f = 0; f < nf; ++f)
+      model[f] = rho_p * col_phi0[f] * pi * D * D / 4 * K * (col_grad[f] + rho_p * col_phi0[f] * o.gravity);
+    t.set("flow_rate", units::kg_per_s, flow_rate);
+    t.set("flow_rate_model", units::kg_per_s, model);
+    // Net gradient <dQ/d sigma~_zz>: a straight line through (sigma~_zz, Q).
+    std::vector<double> xs, ys;
+    for (std::size_t f = 0; f < nf; ++f)
+      if (std::isfinite(col_sn[f]) && std::isfinite(flow_rate[f])) {
+        xs.push_back(col_sn[f]);
+        ys.push_back(flow_rate[f]);
+      }
+    if (xs.size() >= 2) {
+      double c0 = 0, c1 = 0, c00 = 0, c01 = 0, c11 = 0, sumsq = 0;
+      gsl_fit_linear(xs.data(), 1, ys.data(), 1, xs.size(), &c0, &c1, &c00, &c01, &c11, &sumsq);
+      t.attributes.set("flow_rate_per_normalized_stress", c1, units::kg_per_s);
+    }
+    out.flow_rate_model = std::move(fit);
+  }
+
+  auto& ap_t = out.axial_profile;
+  ap_t.set("frame", units::dimensionless, pf_frame);
+  ap_t.set("z", units::metre, pf_z);
+  ap_t.set("packing_fraction", units::dimensionless, pf_phi);
+  ap_t.set("pressure", units::pascal, pf_p);
+  ap_t.set("pressure_fit", units::pascal, pf_fit);
+  ap_t.attributes.set("profile_radius", prof_r, units::metre);
+  return out;
+}
+
+}  // namespace silo::analysis::cg
