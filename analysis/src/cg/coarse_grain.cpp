@@ -89,8 +89,8 @@ CgSettings resolve(const CgOptions& options, const results::Snapshot& first) {
   s.spacing = is_given(options.spacing) ? options.spacing : s.mean_diameter / 4;
   s.particle_density = is_given(options.particle_density) ? options.particle_density : rho_p_num / rho_p_den;
   const double r_max = is_given(options.r_max) ? options.r_max : rmax + s.mean_diameter / 2;
-  const double z_min = is_given(options.z_min) ? options.z_min : zlo;
-  const double z_max = is_given(options.z_max) ? options.z_max : zhi;
+  const double z_min = is_given(options.z_min) ? options.z_min : zlo - s.mean_diameter / 2;
+  const double z_max = is_given(options.z_max) ? options.z_max : zhi + s.mean_diameter / 2;
   if (!(z_max > z_min)) throw ConfigError("coarse-graining grid: z_max must exceed z_min");
   const std::size_t nodes_estimate =
       static_cast<std::size_t>((r_max / s.spacing + 1) * ((z_max - z_min) / s.spacing + 1) *

@@ -24,7 +24,7 @@ struct CgOptions {
   double cutoff = not_given;   // kernel cutoff (m); default 3 w
   double spacing = not_given;  // grid spacing (m); default d/4
   // Grid extent (m). rz: r in [0, r_max], z in [z_min, z_max]; xyz: also x, y in [-r_max, r_max].
-  // Defaults: the particle centres of the first snapshot (r_max: largest rho plus d/2).
+  // Defaults: the particle centres of the first snapshot, padded by d/2.
   double r_max = not_given;
   double z_min = not_given, z_max = not_given;
   int line_points = 4;                 // Gauss-Legendre points along a branch vector (rz geometry)

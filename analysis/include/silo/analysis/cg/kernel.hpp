@@ -8,8 +8,8 @@
 namespace silo::analysis::cg {
 
 // Exponentially scaled modified Bessel functions e^{-x} I_n(x), x >= 0, by the polynomial
-// approximations of Abramowitz & Stegun 9.8.1-9.8.4 (relative error < 2.5e-7; I2 from the
-// recurrence, absolute error < 5e-7 * e^{-x} I0). The hot path of the ring kernel uses these; tests
+// approximations of Abramowitz & Stegun 9.8.1-9.8.4 (relative error < 6e-7 against GSL; I2 from
+// the recurrence, absolute error < 5e-7 * e^{-x} I0). The hot path of the ring kernel uses these; tests
 // compare them with GSL's gsl_sf_bessel_In_scaled.
 double bessel_i0_scaled(double x);
 double bessel_i1_scaled(double x);
