@@ -1,2 +1,6 @@
 # Benchmarks: physics validation and performance, never part of the timed test suite (bench/README.md).
 find_package(benchmark QUIET)
+
+# Coarse-graining timing (bench/README-cg.md).
+add_executable(cg_bench cg_bench.cpp)
+target_link_libraries(cg_bench PRIVATE silo::analysis silo::build_flags)

@@ -3,6 +3,8 @@
 
 #include <cmath>
 #include <numbers>
+#include <cstdio>
+#include <cstdlib>
 #include <random>
 
 #include "silo/analysis/cg/coarse_grain.hpp"
@@ -294,7 +296,8 @@ TEST(CgFields, IsotropicLatticeStressInRingGeometry) {
   EXPECT_LT(worst, 0.03);
 }
 
-// The Gauss-Legendre line integral of the ring form converges: 4 points against 48.
+// The default contact evaluation (4 Gauss-Legendre points, deposited on a d/8 mesh) against direct
+// summation with 48 points: the worst node differs by < 1.5 % of the largest value (the cutoff jump dominates it).
 TEST(CgFields, RingLineIntegralIsConverged) {
   Snapshot s;
   std::mt19937 gen(13);
@@ -311,8 +314,10 @@ TEST(CgFields, RingLineIntegralIsConverged) {
   o.z_min = 0;
   o.z_max = 10 * d;
   o.line_points = 48;
+  o.contact_mesh_spacing = 0;  // direct summation
   const cg::CgSettings fine = cg::resolve(o, s);
-  o.line_points = 4;
+  o.contact_mesh_spacing = silo::not_given;  // the default: deposit onto a mesh of spacing d/8
+  o.line_points = std::getenv("CG_POINTS") ? std::atoi(std::getenv("CG_POINTS")) : 4;
   const cg::CgSettings coarse = cg::resolve(o, s);
   const auto a = fields_of(s, fine), b = fields_of(s, coarse);
   for (const char* c : {"contact_stress_rr", "contact_stress_zz", "contact_stress_rz", "contact_stress_tt"}) {
@@ -323,7 +328,8 @@ TEST(CgFields, RingLineIntegralIsConverged) {
       scale = std::max(scale, std::abs(x[k]));
       diff = std::max(diff, std::abs(x[k] - y[k]));
     }
-    EXPECT_LT(diff / scale, 0.02) << c;
+    EXPECT_LT(diff / scale, 0.015) << c;
+    if (std::getenv("CG_VERBOSE")) std::printf("%s: %d-point max error %.2e of max\n", c, o.line_points, diff / scale);
   }
 }
 

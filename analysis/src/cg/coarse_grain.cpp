@@ -54,6 +54,7 @@ std::optional<std::string> CgOptions::validate() const {
   if (!positive_or_default(particle_density)) return "--particle-density must be positive";
   if (is_given(z_min) && is_given(z_max) && !(z_max > z_min)) return "--z-max must exceed --z-min";
   if (line_points < 1 || line_points > 64) return "--line-points must be in 1..64";
+  if (!(std::isnan(contact_mesh_spacing) || contact_mesh_spacing >= 0)) return "--contact-mesh must be >= 0";
   if (!(min_packing_fraction >= 0)) return "min_packing_fraction must be >= 0";
   return std::nullopt;
 }
@@ -87,6 +88,9 @@ CgSettings resolve(const CgOptions& options, const results::Snapshot& first) {
   s.width = is_given(options.width) ? options.width : s.mean_diameter / 2;
   s.cutoff = is_given(options.cutoff) ? options.cutoff : 3 * s.width;
   s.spacing = is_given(options.spacing) ? options.spacing : s.mean_diameter / 4;
+  s.contact_mesh_spacing = is_given(options.contact_mesh_spacing) ? options.contact_mesh_spacing : s.spacing / 2;
+  if (s.contact_mesh_spacing * s.contact_mesh_spacing >= 3 * s.width * s.width)
+    throw ConfigError("--contact-mesh must be below 1.7 w");
   s.particle_density = is_given(options.particle_density) ? options.particle_density : rho_p_num / rho_p_den;
   const double r_max = is_given(options.r_max) ? options.r_max : rmax + s.mean_diameter / 2;
   const double z_min = is_given(options.z_min) ? options.z_min : zlo - s.mean_diameter / 2;
@@ -128,19 +132,38 @@ struct CoarseGrainer::Impl {
   RingKernel ring;
   GaussianKernel kernel;
   Quadrature line;
-  double inv_2w2;
+  // Contact deposit (rz): the line-integral points are first spread bilinearly onto a source mesh of
+  // spacing hs, whose cells are then scattered with a ring kernel of width sqrt(w^2 - hs^2/6), so that
+  // the bilinear spread (variance hs^2/6 per direction) plus that kernel has the variance w^2.
+  bool deposit;
+  double hs = 0;
+  std::vector<double> src_r, src_z;
+  std::optional<RingKernel> ring_dep;
 
   explicit Impl(CgSettings settings)
       : s(std::move(settings)),
         ring(s.width, s.cutoff),
         kernel(s.width, s.cutoff),
         line(gauss_legendre_unit(s.line_points)),
-        inv_2w2(1.0 / (2 * s.width * s.width)) {}
+        deposit(s.geometry == Geometry::rz && s.contact_mesh_spacing > 0) {
+    if (deposit) {
+      hs = s.contact_mesh_spacing;
+      const double c = s.cutoff;
+      src_r = axis(0, s.grid.r.back() + c + 2 * hs, hs);
+      src_z = axis(s.grid.z.front() - c - 2 * hs, s.grid.z.back() + c + 2 * hs, hs);
+      ring_dep.emplace(std::sqrt(s.width * s.width - hs * hs / 6), s.cutoff);
+    }
+  }
 
   // Adds sum_n coef[q][n] a_n(R) exp(-(Z - z)^2 / 2w^2) to components first..first+count-1 over the
   // nodes within the meridional cutoff of (rho, z). a_n are the ring weights (kernel.hpp).
   void scatter_rz(double rho, double z, const std::array<double, 3>* coef, std::size_t first,
                   std::size_t count, std::vector<double>& data) const {
+    scatter_rz(ring, rho, z, coef, first, count, data);
+  }
+  void scatter_rz(const RingKernel& kern, double rho, double z, const std::array<double, 3>* coef,
+                  std::size_t first, std::size_t count, std::vector<double>& data) const {
+    const double inv_2w2 = 1.0 / (2 * kern.width() * kern.width());
     const Grid& g = s.grid;
     const double c = s.cutoff;
     const Range rr = nodes_within(g.r, rho - c, rho + c);
@@ -150,39 +173,54 @@ struct CoarseGrainer::Impl {
     const auto span = static_cast<std::size_t>(rr.last - rr.first + 1);
     // Per radial node and component: sum_n coef a_n (at most 2c/h + 1 nodes).
     thread_local std::vector<double> val;
-    val.assign(span * count, 0.0);
-    const double amp = ring.amplitude(rho);
-    const double w2 = s.width * s.width;
-    for (std::size_t k = 0; k < span; ++k) {
+    if (val.size() < span * count) val.resize(span * count);
+    const double amp = kern.amplitude(rho);
+    const double inv_w2 = 2 * inv_2w2;
+    const double r0 = g.r[0], inv_h = g.r.size() > 1 ? 1.0 / (g.r[1] - g.r[0]) : 1.0;
+    // exp(-(R_k - rho)^2 / 2w^2) on uniform nodes by the recurrence e_{k+1} = e_k q_k, q_{k+1} = q_k C.
+    const double h = g.r.size() > 1 ? g.r[1] - g.r[0] : 0.0;
+    const double C = std::exp(-h * h * inv_w2);
+    const double dr0 = g.r[static_cast<std::size_t>(rr.first)] - rho;
+    double er = amp * std::exp(-dr0 * dr0 * inv_2w2), qk = std::exp(-(2 * dr0 * h + h * h) * inv_2w2);
+    for (std::size_t k = 0; k < span; ++k, er *= qk, qk *= C) {
       const double R = g.r[static_cast<std::size_t>(rr.first) + k];
-      const double dr = R - rho;
-      const double a = amp * std::exp(-dr * dr * inv_2w2);
-      const ScaledBessel b = bessel_i012_scaled(R * rho / w2);
+      const double a = er;
+      const ScaledBessel b = bessel_i012_scaled(R * rho * inv_w2);
       const double a0 = a * b.i0, a1 = a * b.i1, a2 = a * b.i2;
       for (std::size_t q = 0; q < count; ++q)
         val[q * span + k] = coef[q][0] * a0 + coef[q][1] * a1 + coef[q][2] * a2;
     }
     const double c2 = c * c;
-    for (long iz = zr.first; iz <= zr.last; ++iz) {
+    const double hz = g.z.size() > 1 ? g.z[1] - g.z[0] : 0.0;
+    const double Cz = std::exp(-hz * hz * inv_w2);
+    const double dz0 = g.z[static_cast<std::size_t>(zr.first)] - z;
+    double gz = std::exp(-dz0 * dz0 * inv_2w2), qz = std::exp(-(2 * dz0 * hz + hz * hz) * inv_2w2);
+    for (long iz = zr.first; iz <= zr.last; ++iz, gz *= qz, qz *= Cz) {
       const double dz = g.z[static_cast<std::size_t>(iz)] - z;
       const double rest = c2 - dz * dz;
       if (rest <= 0) continue;
       const double half = std::sqrt(rest);
-      const Range sub = nodes_within(g.r, std::max(rho - half, g.r[static_cast<std::size_t>(rr.first)]),
-                                     std::min(rho + half, g.r[static_cast<std::size_t>(rr.last)]));
-      if (sub.first > sub.last) continue;
-      // Strict cutoff: drop a node exactly on the circle.
-      long a0 = sub.first, a1 = sub.last;
-      while (a0 <= a1 && std::pow(g.r[static_cast<std::size_t>(a0)] - rho, 2) + dz * dz >= c2) ++a0;
-      while (a1 >= a0 && std::pow(g.r[static_cast<std::size_t>(a1)] - rho, 2) + dz * dz >= c2) --a1;
+      // Nodes with |R - rho| < half (strict cutoff), within the radial range above.
+      long a0 = std::max(rr.first, static_cast<long>(std::ceil((rho - half - r0) * inv_h)));
+      long a1 = std::min(rr.last, static_cast<long>(std::floor((rho + half - r0) * inv_h)));
+      while (a0 <= a1) {
+        const double e = g.r[static_cast<std::size_t>(a0)] - rho;
+        if (e * e + dz * dz < c2) break;
+        ++a0;
+      }
+      while (a1 >= a0) {
+        const double e = g.r[static_cast<std::size_t>(a1)] - rho;
+        if (e * e + dz * dz < c2) break;
+        --a1;
+      }
       if (a0 > a1) continue;
-      const double gz = std::exp(-dz * dz * inv_2w2);
       const std::size_t off = static_cast<std::size_t>(iz) * nr;
+      const auto len = static_cast<std::size_t>(a1 - a0 + 1);
+      const auto shift = static_cast<std::size_t>(a0 - rr.first);
       for (std::size_t q = 0; q < count; ++q) {
-        double* row = data.data() + (first + q) * np + off;
-        const double* v = val.data() + q * span;
-        for (long ir = a0; ir <= a1; ++ir)
-          row[ir] += gz * v[static_cast<std::size_t>(ir - rr.first)];
+        double* __restrict row = data.data() + (first + q) * np + off + static_cast<std::size_t>(a0);
+        const double* __restrict v = val.data() + q * span + shift;
+        for (std::size_t t = 0; t < len; ++t) row[t] += gz * v[t];
       }
     }
   }
@@ -200,7 +238,41 @@ struct CoarseGrainer::Impl {
     scatter_rz(rho, p[2], coef, 0, 10, data);
   }
 
-  void contact_rz(const Vec3& xi, const Vec3& f, const Vec3& b, std::vector<double>& data) const {
+  // Bilinear deposit of 6 coefficient triples at (rho, z) onto the source mesh mesh[(q*3+n)*cells + cell].
+  void deposit_rz(double rho, double z, const std::array<double, 3>* coef, std::vector<double>& mesh) const {
+    const double fr = rho / hs, fz = (z - src_z[0]) / hs;
+    if (fz < 0 || fr >= static_cast<double>(src_r.size() - 1) || fz >= static_cast<double>(src_z.size() - 1))
+      return;  // too far to reach the grid
+    const auto ir = static_cast<std::size_t>(fr), iz = static_cast<std::size_t>(fz);
+    const double tr = fr - static_cast<double>(ir), tz = fz - static_cast<double>(iz);
+    const std::size_t nr = src_r.size(), cells = nr * src_z.size();
+    const std::size_t cell[4] = {iz * nr + ir, iz * nr + ir + 1, (iz + 1) * nr + ir, (iz + 1) * nr + ir + 1};
+    const double wgt[4] = {(1 - tr) * (1 - tz), tr * (1 - tz), (1 - tr) * tz, tr * tz};
+    for (std::size_t q = 0; q < 6; ++q)
+      for (std::size_t n = 0; n < 3; ++n) {
+        const double v = coef[q][n];
+        if (v == 0) continue;
+        double* m = mesh.data() + (q * 3 + n) * cells;
+        for (int k = 0; k < 4; ++k) m[cell[k]] += wgt[k] * v;
+      }
+  }
+
+  void scatter_mesh(const std::vector<double>& mesh, std::vector<double>& data) const {
+    const std::size_t nr = src_r.size(), cells = nr * src_z.size();
+    std::array<double, 3> coef[6];
+    for (std::size_t cell = 0; cell < cells; ++cell) {
+      bool any = false;
+      for (std::size_t q = 0; q < 6; ++q)
+        for (std::size_t n = 0; n < 3; ++n) {
+          coef[q][n] = mesh[(q * 3 + n) * cells + cell];
+          any = any || coef[q][n] != 0;
+        }
+      if (any) scatter_rz(*ring_dep, src_r[cell % nr], src_z[cell / nr], coef, FrameSums::contact, 6, data);
+    }
+  }
+
+  void contact_rz(const Vec3& xi, const Vec3& f, const Vec3& b, std::vector<double>& data,
+                  std::vector<double>* mesh) const {
     for (std::size_t k = 0; k < line.nodes.size(); ++k) {
       const double sk = line.nodes[k], wk = line.weights[k];
       const Vec3 x{xi[0] - sk * b[0], xi[1] - sk * b[1], xi[2] - sk * b[2]};
@@ -216,7 +288,10 @@ struct CoarseGrainer::Impl {
           {0, 0, wk * 0.5 * (fr * bt + ft * br)},        // rt (symmetric part)
           {0, wk * 0.5 * (fr * bz + fz * br), 0},        // rz
           {0, wk * 0.5 * (ft * bz + fz * bt), 0}};       // tz
-      scatter_rz(rho, x[2], coef, FrameSums::contact, 6, data);
+      if (mesh)
+        deposit_rz(rho, x[2], coef, *mesh);
+      else
+        scatter_rz(rho, x[2], coef, FrameSums::contact, 6, data);
     }
   }
 
@@ -307,6 +382,8 @@ FrameSums CoarseGrainer::accumulate(const results::Snapshot& snap, const std::st
     else
       impl_->particle_xyz(p, v, snap.mass[i], out.data);
   }
+  std::vector<double> mesh;
+  if (rz && impl_->deposit) mesh.assign(18 * impl_->src_r.size() * impl_->src_z.size(), 0.0);
   for (std::size_t c = 0; c < nc; ++c) {
     const std::int64_t i = snap.contact_i[c], j = snap.contact_j[c];
     if (i < 0 || static_cast<std::size_t>(i) >= n || (j >= 0 && static_cast<std::size_t>(j) >= n))
@@ -316,10 +393,11 @@ FrameSums CoarseGrainer::accumulate(const results::Snapshot& snap, const std::st
       throw InputError(where + ": contact " + std::to_string(c) + " has a non-finite force or branch vector");
     const Vec3 xi = at3(snap.position, static_cast<std::size_t>(i));
     if (rz)
-      impl_->contact_rz(xi, f, b, out.data);
+      impl_->contact_rz(xi, f, b, out.data, impl_->deposit ? &mesh : nullptr);
     else
       impl_->contact_xyz(xi, f, b, out.data);
   }
+  if (rz && impl_->deposit && nc > 0) impl_->scatter_mesh(mesh, out.data);
   return out;
 }
 
@@ -399,6 +477,7 @@ results::FieldSet make_field_set(const CgSettings& s, const std::vector<FrameSum
   fs.attributes.set("stress_sign_convention", stress_sign_convention);
   fs.attributes.set("line_integral", rz ? "gauss_legendre_" + std::to_string(s.line_points) + "_points"
                                         : "exact_erf");
+  if (rz) fs.attributes.set("contact_mesh_spacing", s.contact_mesh_spacing, units::metre);
   if (rz) fs.attributes.set("azimuthal_average", "closed form with Bessel I0, I1, I2; meridional cutoff");
   return fs;
 }

@@ -28,6 +28,9 @@ struct CgOptions {
   double r_max = not_given;
   double z_min = not_given, z_max = not_given;
   int line_points = 4;                 // Gauss-Legendre points along a branch vector (rz geometry)
+  // rz: spacing of the mesh onto which the contact line points are deposited before the ring kernel is
+  // applied (docs/coarse-graining.md); default spacing/2; 0 = direct summation (exact, ~3x slower).
+  double contact_mesh_spacing = not_given;
   double particle_density = not_given; // rho_p (kg/m^3); default from the masses and radii
   double min_packing_fraction = 1e-3;  // velocity is NaN where phi is below this (no grains there)
 
@@ -46,6 +49,7 @@ struct CgSettings {
   Geometry geometry = Geometry::rz;
   double width = 0, cutoff = 0, spacing = 0, particle_density = 0, mean_diameter = 0;
   int line_points = 4;
+  double contact_mesh_spacing = 0;
   double min_packing_fraction = 1e-3;
   Grid grid;
 };
