@@ -90,14 +90,14 @@ double best_ms(const cg::CoarseGrainer& g, const silo::results::Snapshot& s, int
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::vector<std::size_t> sizes{3750, 7500, 15000, 30000};
+  std::vector<std::size_t> sizes{3750, 15000, 60000};
   if (argc > 1) {
     sizes.clear();
     for (int k = 1; k < argc; ++k) sizes.push_back(static_cast<std::size_t>(std::atol(argv[k])));
   }
   std::printf("# coarse-graining one snapshot, rz, w = d/2, cutoff 3w, spacing d/4, 4 line points, 1 core, thread CPU time, best of 5\n");
-  std::printf("%8s %9s %9s %10s %10s %10s %12s %12s\n", "grains", "contacts", "nodes", "total_ms", "grains_ms",
-              "contact_ms", "ns/grain", "ns/contact");
+  std::printf("%8s %9s %9s %10s %10s %10s %12s %12s %11s\n", "grains", "contacts", "nodes", "total_ms", "grains_ms",
+              "contact_ms", "ns/grain", "ns/contact", "direct_ms");
   for (std::size_t n : sizes) {
     const auto full = make_snapshot(n, true);
     const auto bare = make_snapshot(n, false);
@@ -107,10 +107,14 @@ int main(int argc, char** argv) {
     const cg::CoarseGrainer grainer(cg::resolve(o, full));
     const double t_full = best_ms(grainer, full, 5), t_bare = best_ms(grainer, bare, 5);
     const double t_contacts = t_full - t_bare;
-    std::printf("%8zu %9zu %9zu %10.1f %10.1f %10.1f %12.0f %12.0f\n", full.particles(), full.contacts(),
+    // The same with direct summation of the contact line points (no deposit mesh).
+    o.contact_mesh_spacing = 0;
+    const cg::CoarseGrainer direct(cg::resolve(o, full));
+    const double t_direct = best_ms(direct, full, 3);
+    std::printf("%8zu %9zu %9zu %10.1f %10.1f %10.1f %12.0f %12.0f %11.1f\n", full.particles(), full.contacts(),
                 grainer.settings().grid.points(), t_full, t_bare, t_contacts,
                 1e6 * t_bare / static_cast<double>(full.particles()),
-                1e6 * t_contacts / static_cast<double>(full.contacts()));
+                1e6 * t_contacts / static_cast<double>(full.contacts()), t_direct);
   }
   return 0;
 }

@@ -2,6 +2,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <numbers>
 
@@ -82,6 +84,7 @@ TEST(CgCli, CoarseGrainsARunAndFitsK) {
                                           " --vtk " + vtk.string() + " 2>&1",
                                       &code);
   ASSERT_EQ(code, 0) << log;
+  if (std::getenv("CG_VERBOSE")) std::printf("%s", log.c_str());
   EXPECT_NE(log.find("K(D) ="), std::string::npos) << log;
   const auto res = silo::results::read(out);
   ASSERT_EQ(res.fields.size(), 1u);
@@ -114,6 +117,7 @@ TEST(CgCli, CoarseGrainsARunAndFitsK) {
   silo::results::write(none, empty);
   const std::string err = run_command(std::string(SILO_CLI) + " cg " + none.string() + " -o " + out2.string() + " 2>&1", &code);
   EXPECT_EQ(code, 1);
+  if (std::getenv("CG_VERBOSE")) std::printf("%s", err.c_str());
   EXPECT_EQ(err.rfind("silo: error: ", 0), 0u) << err;
   EXPECT_NE(err.find("no snapshots"), std::string::npos) << err;
   EXPECT_FALSE(fs::exists(out2));
