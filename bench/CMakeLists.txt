@@ -4,3 +4,7 @@ find_package(benchmark QUIET)
 # Coarse-graining timing (bench/README-cg.md).
 add_executable(cg_bench cg_bench.cpp)
 target_link_libraries(cg_bench PRIVATE silo::analysis silo::build_flags)
+
+# Calibration: coverage of the reported uncertainties over many draws (bench/README-calibration.md).
+add_executable(calibration_coverage calibration_coverage.cpp)
+target_link_libraries(calibration_coverage PRIVATE silo::calibration PkgConfig::GSL silo::build_flags)
