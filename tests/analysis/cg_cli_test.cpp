@@ -121,7 +121,30 @@ TEST(CgCli, CoarseGrainsARunAndFitsK) {
   EXPECT_EQ(err.rfind("silo: error: ", 0), 0u) << err;
   EXPECT_NE(err.find("no snapshots"), std::string::npos) << err;
   EXPECT_FALSE(fs::exists(out2));
-  // Height windows without fill heights in time windows work; bad window size is a usage error.
+  // A height window needs its size.
   run_command(std::string(SILO_CLI) + " cg " + in.string() + " -o " + out2.string() + " --window height 2>&1", &code);
   EXPECT_EQ(code, 1);
+
+  // Two runs averaged in height windows: source average, both cited.
+  run.metadata.run_id = "synthetic-2";
+  const fs::path in2 = tmp.path / "run2.h5", avg = tmp.path / "avg.h5";
+  silo::results::write(in2, run);
+  run_command(std::string(SILO_CLI) + " cg " + in.string() + " " + in2.string() + " -o " + avg.string() +
+                  " --window height --window-size 0.024 --no-orifice 2>&1",
+              &code);
+  ASSERT_EQ(code, 0);
+  const auto a = silo::results::read(avg);
+  EXPECT_EQ(a.metadata.source, silo::results::Source::average);
+  EXPECT_EQ(a.metadata.derived_from.size(), 2u);
+  ASSERT_EQ(a.fields.size(), 1u);
+  EXPECT_EQ(a.fields[0].frames(), 3u);  // h = 0.16, 0.148 | 0.136, 0.124 | 0.112 in windows of 0.024 m
+  EXPECT_EQ(a.tables.count("orifice"), 0u);
+  // Runs of different orifice sizes are not averaged.
+  run.metadata.orifice_diameter = 4 * d;
+  silo::results::write(in2, run);
+  const std::string e2 = run_command(std::string(SILO_CLI) + " cg " + in.string() + " " + in2.string() + " -o " +
+                                         (tmp.path / "x.h5").string() + " 2>&1",
+                                     &code);
+  EXPECT_EQ(code, 1);
+  EXPECT_NE(e2.find("differs"), std::string::npos) << e2;
 }
