@@ -369,6 +369,36 @@ TEST(CgFields, KineticStressOfAGas) {
   EXPECT_NEAR(off / (rho_sum * sigma_v * sigma_v), 0.0, 0.03);
 }
 
+// The same in Cartesian geometry, with a drift in x (here it is a uniform mean velocity) and
+// anisotropic temperatures: sigma^k = rho diag(Tx, Ty, Tz).
+TEST(CgFields, KineticStressOfAnAnisotropicGasCartesian) {
+  Snapshot s;
+  std::mt19937 gen(19);
+  std::uniform_real_distribution<double> u(-3 * d, 3 * d);
+  const double sv[3] = {0.1, 0.2, 0.3};
+  std::normal_distribution<double> vx(0.4, sv[0]), vy(0, sv[1]), vz(-0.2, sv[2]);
+  for (int i = 0; i < 20000; ++i) add_particle(s, u(gen), u(gen), 3 * d + u(gen), vx(gen), vy(gen), vz(gen));
+  const cg::CgSettings st = settings_for(s, cg::Geometry::xyz, 3 * d, 0, 6 * d, d / 2);
+  const auto fs = fields_of(s, st);
+  const auto& g = st.grid;
+  double sum[3] = {0, 0, 0}, rho_sum = 0, off = 0;
+  const char* names[3] = {"kinetic_stress_xx", "kinetic_stress_yy", "kinetic_stress_zz"};
+  for (std::size_t iz = 0; iz < g.z.size(); ++iz)
+    for (std::size_t iy = 0; iy < g.y.size(); ++iy)
+      for (std::size_t ix = 0; ix < g.x.size(); ++ix) {
+        if (std::abs(g.x[ix]) > 1.5 * d || std::abs(g.y[iy]) > 1.5 * d || std::abs(g.z[iz] - 3 * d) > 1.5 * d) continue;
+        const std::size_t k = (iz * g.y.size() + iy) * g.x.size() + ix;
+        rho_sum += field(fs, "density").data[k];
+        for (int a = 0; a < 3; ++a) sum[a] += field(fs, names[a]).data[k];
+        off += field(fs, "kinetic_stress_xz").data[k];
+      }
+  for (int a = 0; a < 3; ++a) {
+    EXPECT_NEAR(sum[a] / (rho_sum * sv[a] * sv[a]), 1.0, 0.04) << names[a];
+    if (std::getenv("CG_VERBOSE")) std::printf("%s / (rho T): %.4f\n", names[a], sum[a] / (rho_sum * sv[a] * sv[a]));
+  }
+  EXPECT_NEAR(off / (rho_sum * sv[0] * sv[2]), 0.0, 0.04);
+}
+
 TEST(CgFields, WindowsAverageSnapshotsAndRuns) {
   Snapshot s;
   for (int i = 0; i < 50; ++i) add_particle(s, 0.001 * i, 0, 0.01);
