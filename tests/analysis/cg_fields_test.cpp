@@ -222,6 +222,7 @@ TEST(CgFields, StaticColumnRecoversHydrostaticStress) {
     }
   }
   EXPECT_LT(worst, 0.03) << "sigma_zz relative error";
+  if (std::getenv("CG_VERBOSE")) std::printf("column rz: sigma_zz worst %.2e, phi worst %.2e\n", worst, worst_phi);
   EXPECT_LT(worst_phi, 0.03) << "packing fraction relative error";
   EXPECT_EQ(*fs.attributes.get_text("stress_sign_convention"), "compression_positive");
 }
@@ -250,6 +251,7 @@ TEST(CgFields, StaticColumnInCartesianGeometry) {
       }
   }
   EXPECT_LT(worst, 0.03);
+  if (std::getenv("CG_VERBOSE")) std::printf("column xyz: sigma_zz worst %.2e\n", worst);
 }
 
 // Isotropic compression of a simple cubic lattice: bonds along x, y, z with repulsive force F give
@@ -294,6 +296,7 @@ TEST(CgFields, IsotropicLatticeStressInRingGeometry) {
     }
   }
   EXPECT_LT(worst, 0.03);
+  if (std::getenv("CG_VERBOSE")) std::printf("isotropic lattice rz: worst %.2e\n", worst);
 }
 
 // The default contact evaluation (4 Gauss-Legendre points, deposited on a d/8 mesh) against direct

@@ -70,6 +70,7 @@ CgSettings resolve(const CgOptions& options, const results::Snapshot& first) {
   CgSettings s;
   s.geometry = options.geometry;
   s.line_points = options.line_points;
+  s.conserve_source_mass = options.conserve_source_mass;
   s.min_packing_fraction = options.min_packing_fraction;
   double dsum = 0, rho_p_num = 0, rho_p_den = 0, rmax = 0;
   double zlo = std::numeric_limits<double>::infinity(), zhi = -zlo;
@@ -139,6 +140,7 @@ struct CoarseGrainer::Impl {
   double hs = 0;
   std::vector<double> src_r, src_z;
   std::optional<RingKernel> ring_dep;
+  std::vector<double> amp_ring, amp_dep;  // A'(R) at the radial grid nodes
 
   explicit Impl(CgSettings settings)
       : s(std::move(settings)),
@@ -152,6 +154,10 @@ struct CoarseGrainer::Impl {
       src_r = axis(0, s.grid.r.back() + c + 2 * hs, hs);
       src_z = axis(s.grid.z.front() - c - 2 * hs, s.grid.z.back() + c + 2 * hs, hs);
       ring_dep.emplace(std::sqrt(s.width * s.width - hs * hs / 6), s.cutoff);
+    }
+    for (double R : s.grid.r) {
+      amp_ring.push_back(ring.amplitude(R));
+      if (ring_dep) amp_dep.push_back(ring_dep->amplitude(R));
     }
   }
 
@@ -174,7 +180,9 @@ struct CoarseGrainer::Impl {
     // Per radial node and component: sum_n coef a_n (at most 2c/h + 1 nodes).
     thread_local std::vector<double> val;
     if (val.size() < span * count) val.resize(span * count);
-    const double amp = kern.amplitude(rho);
+    // Normalisation A' at the field ring (partition of unity) or at the source (mass of each source).
+    const std::vector<double>* amp_nodes = !s.conserve_source_mass ? (&kern == &ring ? &amp_ring : &amp_dep) : nullptr;
+    const double amp = amp_nodes ? 1.0 : kern.amplitude(rho);
     const double inv_w2 = 2 * inv_2w2;
     const double r0 = g.r[0], inv_h = g.r.size() > 1 ? 1.0 / (g.r[1] - g.r[0]) : 1.0;
     // exp(-(R_k - rho)^2 / 2w^2) on uniform nodes by the recurrence e_{k+1} = e_k q_k, q_{k+1} = q_k C.
@@ -184,7 +192,7 @@ struct CoarseGrainer::Impl {
     double er = amp * std::exp(-dr0 * dr0 * inv_2w2), qk = std::exp(-(2 * dr0 * h + h * h) * inv_2w2);
     for (std::size_t k = 0; k < span; ++k, er *= qk, qk *= C) {
       const double R = g.r[static_cast<std::size_t>(rr.first) + k];
-      const double a = er;
+      const double a = amp_nodes ? er * (*amp_nodes)[static_cast<std::size_t>(rr.first) + k] : er;
       const ScaledBessel b = bessel_i012_scaled(R * rho * inv_w2);
       const double a0 = a * b.i0, a1 = a * b.i1, a2 = a * b.i2;
       for (std::size_t q = 0; q < count; ++q)
@@ -478,6 +486,7 @@ results::FieldSet make_field_set(const CgSettings& s, const std::vector<FrameSum
   fs.attributes.set("line_integral", rz ? "gauss_legendre_" + std::to_string(s.line_points) + "_points"
                                         : "exact_erf");
   if (rz) fs.attributes.set("contact_mesh_spacing", s.contact_mesh_spacing, units::metre);
+  if (rz) fs.attributes.set("ring_normalisation", s.conserve_source_mass ? "source" : "field");
   if (rz) fs.attributes.set("azimuthal_average", "closed form with Bessel I0, I1, I2; meridional cutoff");
   return fs;
 }

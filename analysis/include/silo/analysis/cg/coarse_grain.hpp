@@ -31,6 +31,12 @@ struct CgOptions {
   // rz: spacing of the mesh onto which the contact line points are deposited before the ring kernel is
   // applied (docs/coarse-graining.md); default spacing/2; 0 = direct summation (exact, ~3x slower).
   double contact_mesh_spacing = not_given;
+  // rz: the ring kernel's cutoff acts on the meridional distance, so its normalisation A' depends on the
+  // radius (kernel.hpp). false (default): A' at the field ring, a partition of unity (a homogeneous
+  // packing gives exact homogeneous fields, also on the axis; an isolated grain within c of the axis
+  // keeps its mass to ~2 %). true: A' at the source, each grain's mass exact (fields on the axis of a
+  // homogeneous packing ~2 % low).
+  bool conserve_source_mass = false;
   double particle_density = not_given; // rho_p (kg/m^3); default from the masses and radii
   double min_packing_fraction = 1e-3;  // velocity is NaN where phi is below this (no grains there)
 
@@ -50,6 +56,7 @@ struct CgSettings {
   double width = 0, cutoff = 0, spacing = 0, particle_density = 0, mean_diameter = 0;
   int line_points = 4;
   double contact_mesh_spacing = 0;
+  bool conserve_source_mass = false;
   double min_packing_fraction = 1e-3;
   Grid grid;
 };
