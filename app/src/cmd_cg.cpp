@@ -41,6 +41,7 @@ struct CgArgs {
   double cylinder_height = not_given, profile_radius = not_given;
   int polynomial_order = 6;
   bool no_orifice = false;
+  bool conserve_source_mass = false;
   std::string vtk_dir;
 };
 
@@ -88,6 +89,7 @@ void run_cg(const CgArgs& a) {
   o.z_max = a.z_max;
   o.line_points = a.line_points;
   o.contact_mesh_spacing = a.contact_mesh;
+  o.conserve_source_mass = a.conserve_source_mass;
   o.particle_density = is_given(a.particle_density) ? a.particle_density : m0.particle_density;
   if (auto e = o.validate()) throw ConfigError(*e);
 
@@ -236,6 +238,8 @@ void add_cg_command(CLI::App& app) {
   cmd->add_option("--z-max", a->z_max, "Grid top (m); default the highest grain + d/2");
   cmd->add_option("--line-points", a->line_points, "Gauss-Legendre points along a branch (rz)")->capture_default_str();
   cmd->add_option("--contact-mesh", a->contact_mesh, "Contact deposit mesh spacing (m); default spacing/2, 0 = direct");
+  cmd->add_flag("--conserve-source-mass", a->conserve_source_mass,
+               "rz: normalise the ring kernel per grain (exact mass) instead of per field ring (exact homogeneous fields)");
   cmd->add_option("--particle-density", a->particle_density, "rho_p (kg/m^3); default metadata or the grains'");
   cmd->add_option("--orifice-diameter", a->orifice_diameter, "D (m); default from the metadata");
   cmd->add_option("--silo-diameter", a->silo_diameter, "D_silo (m); default from the metadata");

@@ -156,6 +156,33 @@ TEST(CgFields, RingFieldsConserveMass) {
   EXPECT_NEAR(mass / (3000 * m), 1.0, 1e-3);
 }
 
+// With conserve_source_mass, a single grain near the axis keeps its mass exactly (the default
+// normalisation at the field ring loses up to ~2 % for such an isolated grain).
+TEST(CgFields, SourceNormalisationConservesAnIsolatedGrain) {
+  for (double rho0 : {0.0, 0.3 * d, 1.0 * d, 4.0 * d}) {
+    Snapshot s;
+    add_particle(s, rho0, 0, 0);
+    cg::CgOptions o;
+    o.r_max = 7 * d;
+    o.z_min = -3 * d;
+    o.z_max = 3 * d;
+    o.spacing = d / 16;
+    o.conserve_source_mass = true;
+    const cg::CgSettings st = cg::resolve(o, s);
+    const auto fs = fields_of(s, st);
+    const auto& rho = field(fs, "density").data;
+    const double h = st.spacing;
+    double mass = 0;
+    for (std::size_t iz = 0; iz < st.grid.z.size(); ++iz)
+      for (std::size_t ir = 0; ir < st.grid.r.size(); ++ir) {
+        const double R = st.grid.r[ir];
+        mass += pi * (std::pow(R + h / 2, 2) - std::pow(std::max(R - h / 2, 0.0), 2)) * h *
+                rho[iz * st.grid.r.size() + ir];
+      }
+    EXPECT_NEAR(mass / m, 1.0, 3e-3) << "rho0 = " << rho0;
+  }
+}
+
 TEST(CgFields, UniformVelocityIsRecoveredExactly) {
   Snapshot s;
   std::mt19937 gen(11);
