@@ -23,11 +23,6 @@ double annulus(double R, double h, double rmax) {
   return hi > lo ? pi * (hi * hi - lo * lo) : 0.0;
 }
 
-struct ZR {
-  const std::vector<double>& z;
-  const std::vector<double>& r;
-};
-
 const results::Field& need(const results::FieldSet& fs, const std::string& name) {
   const results::Field* f = fs.find(name);
   if (!f) throw InputError("field set '" + fs.name + "' has no field '" + name + "'");

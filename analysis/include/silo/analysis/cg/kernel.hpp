@@ -47,9 +47,11 @@ class GaussianKernel {
 // source at cylindrical radius rho, height z, azimuth alpha:
 //   <phi>(R, Z) = A' exp(-((R - rho)^2 + (Z - z)^2) / (2 w^2)) e^{-k} I0(k),  k = R rho / w^2,
 // the exact average of the untruncated Gaussian (also on the axis, where k = 0). The cutoff acts on
-// the meridional distance sqrt((R-rho)^2 + (Z-z)^2) < c, and A'(rho) renormalises so that the ring
-// kernel integrates to one over the half plane R >= 0 (with the volume element 2 pi R dR dZ) for every
-// source radius rho (a table in u = rho/(rho + w), filled by Gauss-Legendre quadrature).
+// the meridional distance sqrt((R-rho)^2 + (Z-z)^2) < c, and A'(r) renormalises so that the ring
+// kernel of a source at radius r integrates to one over the half plane R >= 0 (with the volume element
+// 2 pi R dR dZ); a table in u = r/(r + w), filled by Gauss-Legendre quadrature. The coarse-grainer
+// evaluates A' at the field ring by default (a partition of unity) or at the source
+// (CgOptions::conserve_source_mass); docs/coarse-graining.md.
 // Tensor and vector components in the local (r, theta, z) frame need the weights I1 and I2 as well:
 // <cos(theta - alpha) ...> = I1, <cos 2(theta - alpha) ...> = I2 (docs/coarse-graining.md).
 class RingKernel {
