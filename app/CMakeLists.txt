@@ -5,6 +5,7 @@ add_executable(silo
   src/cmd_export.cpp
   src/cmd_acquire.cpp
   src/cmd_import.cpp
+  src/cmd_cg.cpp
   src/cmd_calibrate.cpp
 )
 target_include_directories(silo PRIVATE src)

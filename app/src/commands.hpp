@@ -17,6 +17,7 @@ void add_info_command(CLI::App& app);
 void add_export_command(CLI::App& app);
 void add_acquire_command(CLI::App& app);
 void add_import_command(CLI::App& app);
+void add_cg_command(CLI::App& app);
 void add_calibrate_command(CLI::App& app);
 
 }  // namespace silo::app
