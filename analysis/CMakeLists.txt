@@ -2,5 +2,10 @@
 silo_add_module(analysis
   SOURCES
     src/module.cpp
+    src/plot/gnuplot.cpp
+    src/plot/common.cpp
+    src/plot/discharge.cpp
+    src/plot/fields.cpp
+    src/plot/fit_report.cpp
   PUBLIC_DEPS silo::core Eigen3::Eigen
   PRIVATE_DEPS PkgConfig::FFTW3 PkgConfig::GSL Ceres::ceres)

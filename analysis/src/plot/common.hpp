@@ -1,0 +1,55 @@
+#pragma once
+// Shared pieces of the figure kinds: reading files, labels from metadata, scaling, data blocks.
+#include <cmath>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "silo/analysis/plot/figures.hpp"
+#include "silo/analysis/plot/gnuplot.hpp"
+#include "silo/core/results.hpp"
+
+namespace silo::analysis::plot::detail {
+
+namespace fs = std::filesystem;
+
+// Reads a results file without the bulk it does not need.
+results::Run load(const fs::path& path, bool with_fields = false);
+
+// D_silo from the metadata; throws InputError naming the file when absent (needed for h/D_silo).
+double silo_diameter(const results::Run& run, const fs::path& path);
+
+// A legend entry from the metadata: material or "DEM", D/d (or D), mu for simulations, runs averaged.
+std::string legend_label(const results::Metadata& m);
+
+// The column or nullptr; `band` is "std" | "sem" | "err" | "none".
+const results::Column* band_column(const results::Table& t, const std::string& column, const std::string& band);
+
+std::vector<double> scaled(const std::vector<double>& v, double factor);
+std::vector<double> nan_column(std::size_t n);
+double finite_max(const std::vector<double>& v);
+double finite_min(const std::vector<double>& v);
+
+// "plot a, \\\n     b" from the elements.
+std::string plot_command(const std::vector<std::string>& elements, const std::string& verb = "plot");
+
+// `datafile index N`
+std::string data_ref(int index);
+
+// Least-squares polynomial coefficients c0..cn of y(x) (x rescaled internally for conditioning).
+std::vector<double> polynomial_fit(const std::vector<double>& x, const std::vector<double>& y, int order);
+double polynomial_value(const std::vector<double>& c, double x);
+
+// An upper range end with room above the data: 1.15 * max, or 1 when there is nothing.
+double headroom(double max);
+
+// "5·10^{8}" for enhanced text
+std::string sci_label(double x);
+
+// Output height or a default.
+inline double height_or(const Output& out, double fallback) { return out.height_cm > 0 ? out.height_cm : fallback; }
+
+// Throws ConfigError when an options validate() says so.
+void check(const std::optional<std::string>& problem);
+
+}  // namespace silo::analysis::plot::detail

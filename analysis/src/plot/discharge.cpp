@@ -1,0 +1,431 @@
+// Discharge, filling and friction-sweep figures: curves of the /discharge and /filling tables.
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+#include "common.hpp"
+#include "silo/core/error.hpp"
+#include "silo/core/names.hpp"
+
+namespace silo::analysis::plot {
+
+using detail::data_ref;
+using detail::plot_command;
+
+std::optional<std::string> DischargeOptions::validate() const {
+  if (files.empty()) return "no results files given";
+  if (!labels.empty() && labels.size() != files.size()) return "give one --label per file, or none";
+  if (abscissa != names::fill_height && abscissa != names::time)
+    return "abscissa must be 'fill_height' or 'time', not '" + abscissa + "'";
+  if (band != "std" && band != "sem" && band != "err" && band != "none")
+    return "band must be 'std', 'sem', 'err' or 'none', not '" + band + "'";
+  return std::nullopt;
+}
+
+std::optional<std::string> FillingOptions::validate() const {
+  if (files.empty()) return "no results files given";
+  if (!labels.empty() && labels.size() != files.size()) return "give one --label per file, or none";
+  return std::nullopt;
+}
+
+std::optional<std::string> FrictionSweepOptions::validate() const {
+  if (files.size() < 2) return "a friction sweep needs at least two results files";
+  if (!(steady_window > 0.1)) return "steady window must exceed 0.1 D_silo";
+  return std::nullopt;
+}
+
+namespace {
+
+// One discharge curve in plotting units.
+struct DischargeCurve {
+  std::string label;
+  double silo_diameter = not_given;
+  std::vector<double> x, h_over_silo, q, q_band, fb, fb_band;
+  double h0_over_silo = not_given;
+  std::string steady_attr_q;  // unused marker
+  double steady_q_attr = not_given;
+};
+
+const results::Table& discharge_table(const results::Run& run, const fs::path& p) {
+  if (!run.discharge || run.discharge->rows() == 0)
+    throw InputError(p.string() + ": no /discharge table (this figure plots discharge curves; run the analysis first)");
+  return *run.discharge;
+}
+
+DischargeCurve read_discharge(const fs::path& p, const std::string& abscissa, const std::string& band) {
+  const auto run = detail::load(p);
+  const auto& t = discharge_table(run, p);
+  DischargeCurve c;
+  c.label = detail::legend_label(run.metadata);
+  const std::size_t n = t.rows();
+  const auto* h = t.find(names::fill_height);
+  if (abscissa == names::fill_height || h) c.silo_diameter = detail::silo_diameter(run, p);
+  if (abscissa == names::fill_height) {
+    if (!h) throw InputError(p.string() + ": /discharge has no fill_height column (plot against time instead)");
+    c.x = detail::scaled(h->values, 1 / c.silo_diameter);
+  } else {
+    c.x = t.at(names::time).values;
+  }
+  c.h_over_silo = h ? detail::scaled(h->values, 1 / c.silo_diameter) : detail::nan_column(n);
+  c.h0_over_silo = is_given(run.metadata.fill_height) && is_given(c.silo_diameter)
+                       ? run.metadata.fill_height / c.silo_diameter
+                       : detail::finite_max(c.h_over_silo);
+  // Q in grains per second, directly or from kg/s and the unit grain mass.
+  const double m_g = run.metadata.unit_grain_mass;
+  if (const auto* qg = t.find(names::flow_rate_grains)) {
+    c.q = qg->values;
+    const auto* b = detail::band_column(t, names::flow_rate_grains, band);
+    c.q_band = b ? b->values : detail::nan_column(n);
+  } else if (const auto* qm = t.find(names::flow_rate); qm && is_given(m_g) && m_g > 0) {
+    c.q = detail::scaled(qm->values, 1 / m_g);
+    const auto* b = detail::band_column(t, names::flow_rate, band);
+    c.q_band = b ? detail::scaled(b->values, 1 / m_g) : detail::nan_column(n);
+  } else {
+    throw InputError(p.string() + ": /discharge has neither flow_rate_grains nor flow_rate with a unit_grain_mass");
+  }
+  if (auto q0 = t.attributes.get("steady_flow_rate_grains")) c.steady_q_attr = *q0;
+  if (const auto* fb = t.find(names::basal_force_normalized)) {
+    c.fb = fb->values;
+    const auto* b = detail::band_column(t, names::basal_force_normalized, band);
+    c.fb_band = b ? b->values : detail::nan_column(n);
+  } else if (const auto* f = t.find(names::basal_force); f && t.attributes.get("weight_of_column")) {
+    const double w = *t.attributes.get("weight_of_column");
+    c.fb = detail::scaled(f->values, 1 / w);
+    const auto* b = detail::band_column(t, names::basal_force, band);
+    c.fb_band = b ? detail::scaled(b->values, 1 / w) : detail::nan_column(n);
+  } else {
+    c.fb = detail::nan_column(n);  // a curve without the basal force (some imports): Q only
+    c.fb_band = detail::nan_column(n);
+  }
+  return c;
+}
+
+bool any_finite(const std::vector<double>& v) {
+  return std::any_of(v.begin(), v.end(), [](double x) { return std::isfinite(x); });
+}
+
+// The finite rows of (x, y - e, y + e) for filledcurves.
+DataBlock band_block(const std::string& what, const std::vector<double>& x, const std::vector<double>& y,
+                             const std::vector<double>& e) {
+  DataBlock b;
+  b.comment = what;
+  b.columns = {"x", "lower", "upper"};
+  b.values.resize(3);
+  for (std::size_t i = 0; i < x.size(); ++i)
+    if (std::isfinite(x[i]) && std::isfinite(y[i]) && std::isfinite(e[i])) {
+      b.values[0].push_back(x[i]);
+      b.values[1].push_back(y[i] - e[i]);
+      b.values[2].push_back(y[i] + e[i]);
+    }
+  return b;
+}
+
+const std::string fb_label = "F_{b}/W(D_{silo})";
+const std::string q_label = "Q (grains/s)";
+const std::string h_label = "h/D_{silo}";
+
+}  // namespace
+
+// Shared with the friction sweep: plots Q (top) or F_b (bottom) of several curves into one panel.
+namespace detail {
+struct CurvePlots {
+  std::vector<std::string> q, fb;
+  double q_max = 0, fb_max = 0, x_max = 0;
+};
+}  // namespace detail
+
+namespace {
+
+detail::CurvePlots add_curves(Figure& fig, const std::vector<DischargeCurve>& curves,
+                              const std::vector<int>& colours, bool by_height, bool hydrostatic_per_curve) {
+  detail::CurvePlots p;
+  for (std::size_t i = 0; i < curves.size(); ++i) {
+    const auto& c = curves[i];
+    const std::string lt = "lt " + std::to_string(colours[i]);
+    DataBlock blk;
+    blk.comment = c.label;
+    blk.columns = {by_height ? "h/D_silo" : "t[s]", "Q[grains/s]", "Q_band", "F_b/W(D_silo)", "F_b_band",
+                   "h/D_silo(hydrostatic)"};
+    blk.values = {c.x, c.q, c.q_band, c.fb, c.fb_band, c.h_over_silo};
+    const int idx = fig.add_data(blk);
+    if (any_finite(c.q_band))
+      p.q.push_back(data_ref(fig.add_data(band_block(c.label + ": Q band", c.x, c.q, c.q_band))) +
+                    " using 1:2:3 with filledcurves " + lt);
+    if (any_finite(c.fb_band))
+      p.fb.push_back(data_ref(fig.add_data(band_block(c.label + ": F_b band", c.x, c.fb, c.fb_band))) +
+                     " using 1:2:3 with filledcurves " + lt);
+    p.q.push_back(data_ref(idx) + " using 1:2 with lines " + lt);
+    if (any_finite(c.fb)) {
+      p.fb.push_back(data_ref(idx) + " using 1:4 with lines " + lt + " title " + quote_label(c.label));
+      if (hydrostatic_per_curve && any_finite(c.h_over_silo))
+        p.fb.push_back(data_ref(idx) + " using 1:6 with lines " + lt + " dt 2 lw 1");
+    }
+    p.q_max = std::max(p.q_max, detail::finite_max(c.q));
+    p.fb_max = std::max(p.fb_max, detail::finite_max(c.fb));
+    p.x_max = std::max(p.x_max, detail::finite_max(c.x));
+  }
+  return p;
+}
+
+}  // namespace
+
+void discharge(const DischargeOptions& o, const Output& out) {
+  detail::check(o.validate());
+  detail::check(out.validate());
+  std::vector<DischargeCurve> curves;
+  for (std::size_t i = 0; i < o.files.size(); ++i) {
+    curves.push_back(read_discharge(o.files[i], o.abscissa, o.band));
+    if (!o.labels.empty()) curves.back().label = o.labels[i];
+  }
+  const bool by_height = o.abscissa == names::fill_height;
+  Figure fig("discharge", out.width, detail::height_or(out, 8.5));
+  fig.set_command(out.command);
+  std::vector<int> colours;
+  for (std::size_t i = 0; i < curves.size(); ++i) colours.push_back(static_cast<int>(i + 1));
+  auto p = add_curves(fig, curves, colours, by_height, o.hydrostatic && !by_height);
+  if (p.fb.empty()) throw InputError("plot: none of the files has basal_force_normalized in /discharge");
+  const double fb_top = detail::headroom(p.fb_max) * 1.05;
+  if (by_height && o.hydrostatic) {
+    // F_b = W(h): the weight of the column above the plate, h/D_silo in units of W(D_silo).
+    p.fb.push_back("x with lines lt -1 lw 1 dt 2 title \"hydrostatic\"");
+  }
+  const double lm = out.width == Width::single ? 0.14 : 0.08;
+  fig.add("set multiplot layout 2,1 margins " + num(lm) + ",0.97,0.11,0.98 spacing 0,0.02");
+  fig.add("set xrange [0:" + num(p.x_max * 1.02) + "]");
+  fig.add("set format x \"\"\nset ylabel " + quote(q_label) + "\nset yrange [0:" +
+          num(detail::headroom(p.q_max)) + "]");
+  fig.add(plot_command(p.q));
+  fig.add("set format x \"%g\"\nset xlabel " + quote(by_height ? h_label : "t (s)"));
+  fig.add("set ylabel " + quote(fb_label) + "\nset yrange [0:" + num(fb_top) + "]");
+  fig.add(std::string("set key ") + (by_height ? "top left" : "top right") + " reverse Left");
+  fig.add(plot_command(p.fb));
+  fig.render(out.path);
+}
+
+void filling(const FillingOptions& o, const Output& out) {
+  detail::check(o.validate());
+  detail::check(out.validate());
+  Figure fig("filling", out.width, detail::height_or(out, 6.5));
+  fig.set_command(out.command);
+  std::vector<std::string> elems;
+  double x_max = 0, y_max = 0;
+  bool hydro_drawn = false;
+  for (std::size_t i = 0; i < o.files.size(); ++i) {
+    const auto& path = o.files[i];
+    const auto run = detail::load(path);
+    if (!run.filling || run.filling->rows() == 0)
+      throw InputError(path.string() + ": no /filling table (the filling figure needs one)");
+    const auto& t = *run.filling;
+    const double ds = detail::silo_diameter(run, path);
+    const auto& h = t.at(names::fill_height).values;
+    const double h_full = detail::finite_max(h);  // H: the filled column
+    // W(H): the weight of the full column, from the table or from W(D_silo) H/D_silo.
+    double w_full = not_given;
+    if (auto w = t.attributes.get("weight_full")) w_full = *w;
+    else if (auto wd = t.attributes.get("weight_of_column")) w_full = *wd * h_full / ds;
+    std::vector<double> y;
+    if (const auto* yn = t.find(names::basal_force_normalized)) y = yn->values;
+    else if (is_given(w_full)) y = detail::scaled(t.at(names::basal_force).values, 1 / w_full);
+    else
+      throw InputError(path.string() + ": /filling has no basal_force_normalized and no weight_full or "
+                       "weight_of_column attribute to normalise F_b");
+    const std::string label = o.labels.empty() ? detail::legend_label(run.metadata) : o.labels[i];
+    const std::string lt = "lt " + std::to_string(i + 1);
+    DataBlock blk{label, {"h/D_silo", "F_b/W(H)", "h/H"}, {detail::scaled(h, 1 / ds), y,
+                                                                  detail::scaled(h, 1 / h_full)}, 0};
+    const int idx = fig.add_data(blk);
+    elems.push_back(data_ref(idx) + " using 1:2 with lines " + lt + " title " + quote_label(label));
+    x_max = std::max(x_max, h_full / ds);
+    y_max = std::max(y_max, detail::finite_max(y));
+    if (o.hydrostatic) {
+      elems.push_back(data_ref(idx) + " using 1:3 with lines " +
+                      (o.files.size() == 1 ? std::string("lt -1") : lt) + " lw 1 dt 2" +
+                      (hydro_drawn ? "" : " title \"hydrostatic\""));
+      hydro_drawn = true;
+    }
+    // The Janssen fit: its model curve from the fit's residual table, or from lambda.
+    for (const auto& fit : run.fits) {
+      if (fit.name != "janssen") continue;
+      std::vector<double> fx, fy;
+      const auto* model = fit.residuals.find("model");
+      if (model && !fit.residuals.columns.empty()) {
+        const auto& ax = fit.residuals.columns.front();
+        fx = detail::scaled(ax.values, ax.unit == "m" ? 1 / ds : 1.0);
+        fy = detail::scaled(model->values, model->unit == "N" && is_given(w_full) ? 1 / w_full : 1.0);
+      } else {
+        double lambda = not_given;
+        for (const auto& par : fit.parameters)
+          if (par.name == "janssen_length" || par.name == "lambda") lambda = par.value;
+        if (!is_given(lambda)) continue;
+        for (int k = 0; k <= 100; ++k) {
+          const double hh = h_full * k / 100.0;
+          fx.push_back(hh / ds);
+          fy.push_back(lambda / h_full * (1 - std::exp(-hh / lambda)));
+        }
+      }
+      std::vector<std::size_t> order(fx.size());
+      for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
+      std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return fx[a] < fx[b]; });
+      DataBlock fb{label + ": Janssen fit", {"h/D_silo", "model"}, {{}, {}}, 0};
+      for (std::size_t k : order) {
+        fb.values[0].push_back(fx[k]);
+        fb.values[1].push_back(fy[k]);
+      }
+      std::string title = "Janssen fit";
+      for (const auto& par : fit.parameters)
+        if (par.name == "janssen_length" || par.name == "lambda")
+          title += ", λ/D_{silo} = " + detail::sci_label(par.value / ds);
+      elems.push_back(data_ref(fig.add_data(fb)) + " using 1:2 with lines " + lt + " lw 1 dt 4 title " +
+                      quote(title));
+    }
+  }
+  fig.add("set xlabel " + quote(h_label) + "\nset ylabel \"F_{b}/W(H)\"");
+  fig.add("set xrange [0:" + num(x_max * 1.02) + "]\nset yrange [0:" + num(std::max(1.05, y_max * 1.1)) + "]");
+  fig.add("set key top left reverse Left");
+  fig.add(plot_command(elems));
+  fig.render(out.path);
+}
+
+void friction_sweep(const FrictionSweepOptions& o, const Output& out) {
+  detail::check(o.validate());
+  detail::check(out.validate());
+  struct Member {
+    DischargeCurve curve;
+    double mu;
+  };
+  std::map<double, std::vector<Member>, std::greater<>> groups;  // by Young's modulus, hard first
+  std::vector<double> mus;
+  std::map<double, std::string> group_title;
+  for (const auto& f : o.files) {
+    const auto run = detail::load(f);
+    const auto& m = run.metadata;
+    if (!is_given(m.friction)) throw InputError(f.string() + ": metadata has no friction (mu) for the sweep");
+    if (!is_given(m.youngs_modulus))
+      throw InputError(f.string() + ": metadata has no youngs_modulus (needed to tell hard from soft)");
+    auto c = read_discharge(f, names::fill_height, "none");
+    groups[m.youngs_modulus].push_back({std::move(c), m.friction});
+    mus.push_back(m.friction);
+    std::string title = (m.youngs_modulus >= 1e7 ? "hard: " : "soft: ") + std::string("Y_{m} = ") +
+                        detail::sci_label(m.youngs_modulus) + " Pa";
+    if (is_given(m.restitution)) title += ", e_{n} = " + detail::sci_label(m.restitution);
+    group_title[m.youngs_modulus] = title;
+  }
+  if (groups.size() > 3) throw InputError("plot: a friction sweep takes at most 3 Young's moduli, got " +
+                                          std::to_string(groups.size()));
+  std::sort(mus.begin(), mus.end());
+  mus.erase(std::unique(mus.begin(), mus.end()), mus.end());
+  auto colour_of = [&](double mu) {
+    return static_cast<int>(std::lower_bound(mus.begin(), mus.end(), mu) - mus.begin()) + 1;
+  };
+
+  Figure fig("friction sweep", out.width == Width::single ? Width::double_column : out.width,
+             detail::height_or(out, 9.5));
+  fig.set_command(out.command);
+  const int ncol = static_cast<int>(groups.size()) + 1;
+  struct Summary {
+    std::string title;
+    std::vector<double> mu, q0, gradient;
+  };
+  std::vector<Summary> summaries;
+  std::vector<detail::CurvePlots> plots;
+  double q_max = 0, fb_max = 0, x_max = 0;
+  for (auto& [ym, members] : groups) {
+    std::sort(members.begin(), members.end(), [](const Member& a, const Member& b) { return a.mu < b.mu; });
+    std::vector<DischargeCurve> curves;
+    std::vector<int> colours;
+    Summary s;
+    s.title = group_title[ym];
+    for (auto& mem : members) {
+      auto& c = mem.curve;
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "μ = %.2g", mem.mu);
+      c.label = buf;
+      curves.push_back(c);
+      colours.push_back(colour_of(mem.mu));
+      // Q_0 at the start of the discharge, and the net gradient over D_silo < h < h0 (least squares).
+      const double h0 = c.h0_over_silo;
+      double q0 = c.steady_q_attr, sum = 0;
+      std::size_t n = 0;
+      double sx = 0, sy = 0, sxx = 0, sxy = 0;
+      std::size_t m = 0;
+      for (std::size_t i = 0; i < c.q.size(); ++i) {
+        const double hh = c.h_over_silo[i], q = c.q[i];
+        if (!std::isfinite(hh) || !std::isfinite(q)) continue;
+        if (hh > h0 - o.steady_window && hh < h0 - 0.1) {
+          sum += q;
+          ++n;
+        }
+        if (hh > 1 && hh < h0) {
+          sx += hh, sy += q, sxx += hh * hh, sxy += hh * q;
+          ++m;
+        }
+      }
+      if (!is_given(q0) && n > 0) q0 = sum / static_cast<double>(n);
+      const double dm = static_cast<double>(m);
+      const double denom = dm * sxx - sx * sx;
+      // dQ/d(h/D_silo) = <dQ/dh> D_silo, in grains/s.
+      const double grad = m > 2 && denom > 0 ? (dm * sxy - sx * sy) / denom : not_given;
+      s.mu.push_back(mem.mu);
+      s.q0.push_back(q0);
+      s.gradient.push_back(grad);
+    }
+    auto p = add_curves(fig, curves, colours, true, false);
+    q_max = std::max(q_max, p.q_max);
+    fb_max = std::max(fb_max, p.fb_max);
+    x_max = std::max(x_max, p.x_max);
+    plots.push_back(std::move(p));
+    summaries.push_back(std::move(s));
+  }
+  std::vector<int> summary_blocks;
+  for (const auto& s : summaries)
+    summary_blocks.push_back(fig.add_data({s.title, {"mu", "Q_0[grains/s]", "<dQ/dh>D_silo[grains/s]"},
+                                           {s.mu, s.q0, s.gradient}, 0}));
+  double q0_max = 0, g_min = 0, g_max = 0;
+  for (const auto& s : summaries) {
+    q0_max = std::max(q0_max, detail::finite_max(s.q0));
+    g_min = std::min(g_min, detail::finite_min(s.gradient));
+    g_max = std::max(g_max, detail::finite_max(s.gradient));
+  }
+  // Panels in a grid: curves per group in the first columns, the summaries against mu in the last.
+  const double left = 0.065, right = 0.99, bottom = 0.1, top = 0.93, hgap = 0.075, vgap = 0.02;
+  const double pw = (right - left - hgap * (ncol - 1)) / ncol, ph = (top - bottom - vgap) / 2;
+  auto place = [&](int col, int row) {
+    const double l = left + col * (pw + hgap), b = bottom + (1 - row) * (ph + vgap);
+    return "set lmargin at screen " + num(l) + "; set rmargin at screen " + num(l + pw) +
+           "; set bmargin at screen " + num(b) + "; set tmargin at screen " + num(b + ph) + "\n";
+  };
+  fig.add("set multiplot");
+  const double fb_top = detail::headroom(fb_max) * 1.05;
+  for (std::size_t g = 0; g < plots.size(); ++g) {
+    const int col = static_cast<int>(g);
+    fig.add(place(col, 0) + "set title " + quote(summaries[g].title) + "\nset xrange [0:" + num(x_max * 1.02) +
+            "]\nset yrange [0:" + num(detail::headroom(q_max)) + "]\nset format x \"\"\nunset xlabel\n" +
+            "set ylabel " + quote(q_label) + "\nunset key");
+    fig.add(plot_command(plots[g].q));
+    fig.add(place(col, 1) + "unset title\nset format x \"%g\"\nset xlabel " + quote(h_label) +
+            "\nset yrange [0:" + num(fb_top) + "]\nset ylabel " + quote(fb_label) + "\nset key top left reverse Left");
+    fig.add(plot_command(plots[g].fb));
+  }
+  std::vector<std::string> q0_elems, g_elems;
+  for (std::size_t g = 0; g < summaries.size(); ++g) {
+    const std::string style = " with linespoints lt -1 dt " + std::to_string(g + 1) + " pt " +
+                              std::to_string(g == 0 ? 7 : (g == 1 ? 6 : 5)) + " ps 0.8 lw 1";
+    const std::string name = summaries[g].title.substr(0, summaries[g].title.find(':'));
+    q0_elems.push_back(data_ref(summary_blocks[g]) + " using 1:2" + style + " title " + quote(name));
+    g_elems.push_back(data_ref(summary_blocks[g]) + " using 1:3" + style + " title " + quote(name));
+  }
+  const double mu_max = mus.back() * 1.08, mu_min = std::min(0.0, mus.front());
+  fig.add(place(ncol - 1, 0) + "set title \"start of the discharge\"\nset xrange [" + num(mu_min) + ":" +
+          num(mu_max) + "]\nset format x \"\"\nunset xlabel\nset yrange [0:" + num(detail::headroom(q0_max)) +
+          "]\nset ylabel \"Q_{0} (grains/s)\"\nset key bottom left reverse Left");
+  fig.add(plot_command(q0_elems));
+  const double span = std::max(g_max - g_min, 1.0);
+  fig.add(place(ncol - 1, 1) + "unset title\nset format x \"%g\"\nset xlabel \"μ\"\nset yrange [" +
+          num(g_min - 0.15 * span) + ":" + num(g_max + 0.15 * span) +
+          "]\nset ylabel \"〈dQ/dh〉 D_{silo} (grains/s)\"\nset key bottom right reverse Left");
+  fig.add("set arrow from graph 0, first 0 to graph 1, first 0 nohead lt -1 lw 0.5 dt 3");
+  fig.add(plot_command(g_elems));
+  fig.render(out.path);
+}
+
+}  // namespace silo::analysis::plot

@@ -1,0 +1,422 @@
+// Continuum-field figures: colour maps and vertical profiles of coarse-grained fields, and the
+// orifice quantities derived from them (/tables/orifice, /fits/hydraulic_coefficient).
+#include <algorithm>
+#include <cmath>
+
+#include "common.hpp"
+#include "silo/core/error.hpp"
+#include "silo/core/names.hpp"
+
+namespace silo::analysis::plot {
+
+using detail::data_ref;
+using detail::plot_command;
+
+std::optional<std::string> FieldMapOptions::validate() const {
+  if (file.empty()) return "no results file given";
+  if (!(empty_below >= 0 && empty_below < 1)) return "the empty threshold of phi must be in [0, 1)";
+  return std::nullopt;
+}
+
+std::optional<std::string> ProfileOptions::validate() const {
+  if (file.empty()) return "no results file given";
+  if (order < 1 || order > 10) return "the polynomial order must be between 1 and 10";
+  if (!(empty_below >= 0 && empty_below < 1)) return "the empty threshold of phi must be in [0, 1)";
+  return std::nullopt;
+}
+
+std::optional<std::string> OrificeOptions::validate() const {
+  if (files.empty()) return "no results files given";
+  if (!labels.empty() && labels.size() != files.size()) return "give one --label per file, or none";
+  return std::nullopt;
+}
+
+std::optional<std::string> HydraulicOptions::validate() const {
+  if (files.empty()) return "no results files given";
+  if (fit.empty()) return "the fit name is empty";
+  return std::nullopt;
+}
+
+namespace {
+
+// An rz field set on a (z, r) grid, with accessors independent of the storage order.
+struct RzGrid {
+  const results::FieldSet* set = nullptr;
+  std::vector<double> r, z;
+  bool z_first = true;
+  std::size_t at(std::size_t frame, std::size_t iz, std::size_t ir) const {
+    const std::size_t per = r.size() * z.size();
+    return frame * per + (z_first ? iz * r.size() + ir : ir * z.size() + iz);
+  }
+  const std::vector<double>* field(const std::string& name) const {
+    const auto* f = set->find(name);
+    return f ? &f->data : nullptr;
+  }
+};
+
+RzGrid rz_grid(const results::Run& run, const fs::path& p, const std::string& name) {
+  RzGrid g;
+  for (const auto& fs_ : run.fields)
+    if ((name.empty() && fs_.geometry == "rz" && fs_.find("packing_fraction")) || fs_.name == name) {
+      g.set = &fs_;
+      break;
+    }
+  if (!g.set)
+    throw InputError(p.string() + (name.empty() ? ": no rz field set with packing_fraction under /fields"
+                                                : ": no field set /fields/" + name) +
+                     " (these figures need coarse-grained fields)");
+  if (g.set->geometry != "rz" || g.set->axes.size() != 2)
+    throw InputError(p.string() + ": /fields/" + g.set->name + " is not an rz field set");
+  const auto& a0 = g.set->axes[0];
+  const auto& a1 = g.set->axes[1];
+  if (a0.name == "z" && a1.name == "r") {
+    g.z = a0.values, g.r = a1.values, g.z_first = true;
+  } else if (a0.name == "r" && a1.name == "z") {
+    g.r = a0.values, g.z = a1.values, g.z_first = false;
+  } else {
+    throw InputError(p.string() + ": /fields/" + g.set->name + " has axes other than r and z");
+  }
+  if (!g.set->find("packing_fraction"))
+    throw InputError(p.string() + ": /fields/" + g.set->name + " has no packing_fraction");
+  for (const auto& f : g.set->fields)
+    if (f.data.size() != g.set->frames() * g.r.size() * g.z.size())
+      throw FormatError(p.string() + ": /fields/" + g.set->name + "/" + f.name + " does not match its grid");
+  if (g.set->frames() == 0) throw InputError(p.string() + ": /fields/" + g.set->name + " has no frames");
+  return g;
+}
+
+std::size_t choose_frame(const RzGrid& g, const FrameChoice& c, double ds, const fs::path& p) {
+  const std::size_t n = g.set->frames();
+  if (c.frame) {
+    if (*c.frame >= n)
+      throw InputError(p.string() + ": frame " + std::to_string(*c.frame) + " out of range (field set has " +
+                       std::to_string(n) + ")");
+    return *c.frame;
+  }
+  const auto& hf = g.set->frame_fill_height;
+  const bool heights = std::any_of(hf.begin(), hf.end(), [](double h) { return std::isfinite(h); });
+  if (!heights) {
+    if (c.height_over_silo) throw InputError(p.string() + ": the frames have no fill heights; choose --frame");
+    return 0;
+  }
+  const double target = c.height_over_silo.value_or(3.0) * ds;
+  std::size_t best = 0;
+  double best_d = INFINITY;
+  for (std::size_t i = 0; i < hf.size(); ++i)
+    if (std::isfinite(hf[i]) && std::abs(hf[i] - target) < best_d) best_d = std::abs(hf[i] - target), best = i;
+  return best;
+}
+
+// The unit prefix that keeps tic labels short.
+struct Scale {
+  double factor;
+  std::string unit;
+};
+Scale pressure_scale(double max) { return max >= 2e3 ? Scale{1e-3, "kPa"} : Scale{1, "Pa"}; }
+Scale velocity_scale(double max) { return max < 0.2 ? Scale{100, "cm/s"} : Scale{1, "m/s"}; }
+
+}  // namespace
+
+void field_maps(const FieldMapOptions& o, const Output& out) {
+  detail::check(o.validate());
+  detail::check(out.validate());
+  const auto run = detail::load(o.file, true);
+  const double ds = detail::silo_diameter(run, o.file);
+  const auto g = rz_grid(run, o.file, o.choice.field_set);
+  const std::size_t f = choose_frame(g, o.choice, ds, o.file);
+  const auto& phi = *g.field("packing_fraction");
+  const auto* vr = g.field("velocity_r");
+  const auto* vz = g.field("velocity_z");
+  const auto* pr = g.field("pressure");
+
+  struct Panel {
+    std::string title;
+    std::vector<double> value;  // per (iz, ir) of this frame
+  };
+  std::vector<Panel> panels;
+  const std::size_t nz = g.z.size(), nr = g.r.size();
+  auto collect = [&](auto&& value_at) {
+    std::vector<double> v(nz * nr);
+    for (std::size_t iz = 0; iz < nz; ++iz)
+      for (std::size_t ir = 0; ir < nr; ++ir) {
+        const std::size_t k = g.at(f, iz, ir);
+        v[iz * nr + ir] = phi[k] < o.empty_below ? not_given : value_at(k);
+      }
+    return v;
+  };
+  panels.push_back({"φ", collect([&](std::size_t k) { return phi[k]; })});
+  if (vr && vz) {
+    auto speed = collect([&](std::size_t k) { return std::hypot((*vr)[k], (*vz)[k]); });
+    const Scale s = velocity_scale(detail::finite_max(speed));
+    panels.push_back({"|v| (" + s.unit + ")", detail::scaled(speed, s.factor)});
+  }
+  if (pr) {
+    auto p = collect([&](std::size_t k) { return (*pr)[k]; });
+    const Scale s = pressure_scale(detail::finite_max(p));
+    panels.push_back({"p (" + s.unit + ")", detail::scaled(p, s.factor)});
+  }
+
+  // Mirror about the axis: -r ... r (r = 0 once when on the grid).
+  std::vector<std::size_t> cols;
+  std::vector<double> xr;
+  for (std::size_t k = nr; k-- > 0;)
+    if (g.r[k] > 0) cols.push_back(k), xr.push_back(-g.r[k] / ds);
+  for (std::size_t k = 0; k < nr; ++k) cols.push_back(k), xr.push_back(g.r[k] / ds);
+
+  double z_top = 0;  // top of the material, to crop the empty part of the grid
+  for (std::size_t iz = 0; iz < nz; ++iz)
+    for (std::size_t ir = 0; ir < nr; ++ir)
+      if (phi[g.at(f, iz, ir)] >= o.empty_below) z_top = std::max(z_top, g.z[iz]);
+  const double z_max = std::min(detail::finite_max(g.z), z_top + 0.15 * ds) / ds;
+
+  Figure fig("field maps", out.width, detail::height_or(out, out.width == Width::single ? 9.0 : 12.0));
+  fig.set_command(out.command);
+  const auto np = static_cast<double>(panels.size());
+  const double left = 0.1, right = 0.98, gap = 0.05, bottom = 0.08, top = 0.83;
+  const double pw = (right - left - gap * (np - 1)) / np;
+  std::string heading = "t = " + num(g.set->frame_time[f]) + " s";
+  if (f < g.set->frame_fill_height.size() && std::isfinite(g.set->frame_fill_height[f]))
+    heading = "h/D_{silo} = " + num(std::round(g.set->frame_fill_height[f] / ds * 100) / 100) + ", " + heading;
+  fig.add("set multiplot title " + quote(heading));
+  fig.add("set palette defined (0 '#440154', 1 '#3b528b', 2 '#21918c', 3 '#5ec962', 4 '#fde725')");
+  fig.add("set size ratio -1\nset xrange [" + num(xr.front() - 0.01) + ":" + num(xr.back() + 0.01) +
+          "]\nset yrange [0:" + num(z_max) + "]\nset xtics 0.5\nset mxtics 5\nset xlabel \"r/D_{silo}\"");
+  for (std::size_t i = 0; i < panels.size(); ++i) {
+    DataBlock b;
+    b.comment = panels[i].title + " at frame " + std::to_string(f);
+    b.columns = {"r/D_silo", "z/D_silo", "value"};
+    b.values.resize(3);
+    b.scan_length = cols.size();
+    for (std::size_t iz = 0; iz < nz; ++iz)
+      for (std::size_t c = 0; c < cols.size(); ++c) {
+        b.values[0].push_back(xr[c]);
+        b.values[1].push_back(g.z[iz] / ds);
+        b.values[2].push_back(panels[i].value[iz * nr + cols[c]]);
+      }
+    const int idx = fig.add_data(b);
+    const double l = left + static_cast<double>(i) * (pw + gap);
+    fig.add("set lmargin at screen " + num(l) + "; set rmargin at screen " + num(l + pw) +
+            "; set bmargin at screen " + num(bottom) + "; set tmargin at screen " + num(top));
+    fig.add("set colorbox horizontal user origin screen " + num(l + 0.1 * pw) + ", screen " + num(top + 0.035) +
+            " size screen " + num(0.8 * pw) + ", screen 0.018\nset cbtics offset 0,0.6 scale 0.5\nset format cb \"%g\"");
+    fig.add("set label 1 " + quote_label(panels[i].title) + " at screen " + num(l + 0.5 * pw) + ", screen " +
+            num(top + 0.09) + " center");
+    fig.add(i == 0 ? "set ylabel \"z/D_{silo}\"\nset format y \"%g\"" : "unset ylabel\nset format y \"\"");
+    fig.add("set cbrange [" + num(i == 0 ? 0.0 : std::min(0.0, detail::finite_min(panels[i].value))) + ":*]");
+    fig.add("plot " + data_ref(idx) + " using 1:2:3 with image pixels");
+  }
+  fig.render(out.path);
+}
+
+void profiles(const ProfileOptions& o, const Output& out) {
+  detail::check(o.validate());
+  detail::check(out.validate());
+  const auto run = detail::load(o.file, true);
+  const double ds = detail::silo_diameter(run, o.file);
+  const auto g = rz_grid(run, o.file, o.field_set);
+  const auto& phi = *g.field("packing_fraction");
+  const auto* pr = g.field("pressure");
+  if (!pr) throw InputError(o.file.string() + ": /fields/" + g.set->name + " has no pressure field");
+  std::size_t axis = 0;  // the r column nearest the axis: the middle vertical slice
+  for (std::size_t k = 0; k < g.r.size(); ++k)
+    if (std::abs(g.r[k]) < std::abs(g.r[axis])) axis = k;
+  const std::size_t nf = g.set->frames();
+  double p_max = 0;
+  for (std::size_t f = 0; f < nf; ++f)
+    for (std::size_t iz = 0; iz < g.z.size(); ++iz)
+      if (phi[g.at(f, iz, axis)] >= o.empty_below) p_max = std::max(p_max, (*pr)[g.at(f, iz, axis)]);
+  const Scale ps = pressure_scale(p_max);
+
+  Figure fig("vertical profiles", out.width, detail::height_or(out, 9.0));
+  fig.set_command(out.command);
+  std::vector<int> profile_blocks, fit_blocks;
+  DataBlock maxima{"maxima of the polynomial fits", {"z_m/D_silo", "p_m", "h/D_silo"}, {{}, {}, {}}, 0};
+  double x_max = 0, h_min = INFINITY, h_max = -INFINITY;
+  for (std::size_t f = 0; f < nf; ++f) {
+    double h = f < g.set->frame_fill_height.size() ? g.set->frame_fill_height[f] / ds : not_given;
+    if (!std::isfinite(h)) h = static_cast<double>(f);  // colour by frame when heights are unknown
+    h_min = std::min(h_min, h), h_max = std::max(h_max, h);
+    std::size_t last = 0;  // the column ends at the last z with material
+    bool any = false;
+    for (std::size_t iz = 0; iz < g.z.size(); ++iz)
+      if (phi[g.at(f, iz, axis)] >= o.empty_below) last = iz, any = true;
+    if (!any) continue;
+    DataBlock b{"frame " + std::to_string(f), {"z/D_silo", "phi", "p[" + ps.unit + "]", "h/D_silo"}, {{}, {}, {}, {}}, 0};
+    for (std::size_t iz = 0; iz <= last; ++iz) {
+      b.values[0].push_back(g.z[iz] / ds);
+      b.values[1].push_back(phi[g.at(f, iz, axis)]);
+      b.values[2].push_back((*pr)[g.at(f, iz, axis)] * ps.factor);
+      b.values[3].push_back(h);
+    }
+    x_max = std::max(x_max, b.values[0].back());
+    const auto coef = detail::polynomial_fit(b.values[0], b.values[2], o.order);
+    profile_blocks.push_back(fig.add_data(b));
+    if (coef.empty()) continue;
+    DataBlock fb{"polynomial fit of order " + std::to_string(o.order) + ", frame " + std::to_string(f),
+                 {"z/D_silo", "p_fit", "h/D_silo"}, {{}, {}, {}}, 0};
+    const double z0 = b.values[0].front(), z1 = b.values[0].back();
+    double best = -INFINITY, best_z = z0;
+    for (int k = 0; k <= 200; ++k) {
+      const double z = z0 + (z1 - z0) * k / 200.0, v = detail::polynomial_value(coef, z);
+      fb.values[0].push_back(z), fb.values[1].push_back(v), fb.values[2].push_back(h);
+      if (v > best) best = v, best_z = z;
+    }
+    fit_blocks.push_back(fig.add_data(fb));
+    maxima.values[0].push_back(best_z), maxima.values[1].push_back(best), maxima.values[2].push_back(h);
+  }
+  if (profile_blocks.empty()) throw InputError(o.file.string() + ": no frame has material on the axis");
+  const int max_idx = fig.add_data(maxima);
+  auto range_of = [](const std::vector<int>& v) {
+    return "[k=" + std::to_string(v.front()) + ":" + std::to_string(v.back()) + "]";
+  };
+  const bool heights = std::isfinite(g.set->frame_fill_height.empty() ? not_given : g.set->frame_fill_height[0]);
+  fig.add("set palette defined (0 '#440154', 1 '#3b528b', 2 '#21918c', 3 '#5ec962', 4 '#e0c000')");
+  fig.add("set cbrange [" + num(h_min) + ":" + num(h_max > h_min ? h_max : h_min + 1) + "]");
+  fig.add("set colorbox user origin screen 0.86, screen 0.12 size screen 0.025, screen 0.84");
+  fig.add(std::string("set cblabel ") + (heights ? "\"h/D_{silo}\"" : "\"frame\"") + " offset -0.5,0");
+  fig.add("set multiplot layout 2,1 margins 0.14,0.83,0.12,0.96 spacing 0,0.02");
+  fig.add("set xrange [0:" + num(x_max * 1.02) + "]\nset format x \"\"\nset ylabel \"〈φ〉\"\nunset colorbox");
+  fig.add("plot for " + range_of(profile_blocks) + " datafile index k using 1:2:4 with lines lc palette lw 1.2");
+  fig.add("set format x \"%g\"\nset xlabel \"z/D_{silo}\"\nset ylabel " + quote("〈p〉 (" + ps.unit + ")") +
+          "\nset yrange [0:*]\nset colorbox\nset key top right");
+  std::vector<std::string> elems{"for " + range_of(profile_blocks) +
+                                 " datafile index k using 1:3:4 with lines lc palette lw 1.2"};
+  if (!fit_blocks.empty()) {
+    elems.push_back("for " + range_of(fit_blocks) + " datafile index k using 1:2:3 with lines lc palette dt 2 lw 1");
+    elems.push_back(data_ref(max_idx) + " using 1:2 with points pt 7 ps 0.5 lc rgb \"#E00000\" title " +
+                    quote("maxima of the order-" + std::to_string(o.order) + " fits (dashed)"));
+  }
+  fig.add(plot_command(elems));
+  fig.render(out.path);
+}
+
+namespace {
+
+const results::Table& orifice_table(const results::Run& run, const fs::path& p) {
+  auto it = run.tables.find("orifice");
+  if (it == run.tables.end() || it->second.rows() == 0)
+    throw InputError(p.string() + ": no /tables/orifice (these figures need the orifice quantities)");
+  return it->second;
+}
+
+}  // namespace
+
+void flow_rate_stress(const OrificeOptions& o, const Output& out) {
+  detail::check(o.validate());
+  detail::check(out.validate());
+  Figure fig("flow rate against stress", out.width, detail::height_or(out, 6.5));
+  fig.set_command(out.command);
+  std::vector<results::Run> runs;
+  bool grains = true;
+  for (const auto& f : o.files) {
+    runs.push_back(detail::load(f));
+    orifice_table(runs.back(), f).at(names::flow_rate);
+    orifice_table(runs.back(), f).at("stress_zz_normalized");
+    grains = grains && is_given(runs.back().metadata.unit_grain_mass);
+  }
+  std::vector<std::string> elems;
+  double x_max = 0, y_max = 0;
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    const auto& t = orifice_table(runs[i], o.files[i]);
+    const double factor = grains ? 1 / runs[i].metadata.unit_grain_mass : 1.0;
+    auto q = detail::scaled(t.at(names::flow_rate).values, factor);
+    const auto& s = t.at("stress_zz_normalized").values;
+    const std::string label = o.labels.empty() ? detail::legend_label(runs[i].metadata) : o.labels[i];
+    const int idx = fig.add_data({label, {"sigma_zz_normalized", grains ? "Q[grains/s]" : "Q[kg/s]"}, {s, q}, 0});
+    elems.push_back(data_ref(idx) + " using 1:2 with linespoints lt " + std::to_string(i + 1) + " pt " +
+                    std::to_string(4 + 2 * static_cast<int>(i % 4)) + " ps 0.6 lw 1 title " + quote_label(label));
+    x_max = std::max(x_max, detail::finite_max(s));
+    y_max = std::max(y_max, detail::finite_max(q));
+  }
+  fig.add("set xlabel \"σ̃_{zz} = σ_{zz}/p_{h}\"\nset ylabel " +
+          quote(grains ? "Q (grains/s)" : "Q (kg/s)") + "\nset xrange [0:" + num(detail::headroom(x_max)) +
+          "]\nset yrange [0:" + num(detail::headroom(y_max) * 1.1) + "]\nset key bottom right reverse Left");
+  fig.add(plot_command(elems));
+  fig.render(out.path);
+}
+
+void pressure_gradient(const OrificeOptions& o, const Output& out) {
+  detail::check(o.validate());
+  detail::check(out.validate());
+  Figure fig("pressure gradient", out.width, detail::height_or(out, 8.0));
+  fig.set_command(out.command);
+  std::vector<std::string> top, bottom;
+  double x_max = 0, g_max = 0, l_max = 0;
+  std::vector<results::Run> runs;
+  for (const auto& f : o.files) {
+    runs.push_back(detail::load(f));
+    const auto& t = orifice_table(runs.back(), f);
+    t.at(names::fill_height), t.at("pressure_gradient");
+    g_max = std::max(g_max, detail::finite_max(t.at("pressure_gradient").values));
+  }
+  const Scale s = g_max >= 2e3 ? Scale{1e-3, "kPa/m"} : Scale{1, "Pa/m"};
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    const auto& t = orifice_table(runs[i], o.files[i]);
+    const double ds = detail::silo_diameter(runs[i], o.files[i]);
+    const auto* l = t.find("pressure_max_height");
+    const std::string label = o.labels.empty() ? detail::legend_label(runs[i].metadata) : o.labels[i];
+    auto h = detail::scaled(t.at(names::fill_height).values, 1 / ds);
+    const int idx = fig.add_data({label, {"h/D_silo", "dp/L[" + s.unit + "]", "L/D_silo"},
+                                  {h, detail::scaled(t.at("pressure_gradient").values, s.factor),
+                                   l ? detail::scaled(l->values, 1 / ds) : detail::nan_column(h.size())}, 0});
+    const std::string st = " with linespoints lt " + std::to_string(i + 1) + " pt " +
+                           std::to_string(4 + 2 * static_cast<int>(i % 4)) + " ps 0.6 lw 1";
+    top.push_back(data_ref(idx) + " using 1:2" + st + " title " + quote_label(label));
+    if (l) bottom.push_back(data_ref(idx) + " using 1:3" + st);
+    x_max = std::max(x_max, detail::finite_max(h));
+    if (l) l_max = std::max(l_max, detail::finite_max(l->values) / ds);
+  }
+  fig.add("set xrange [0:" + num(x_max * 1.05) + "]");
+  if (bottom.empty()) {
+    fig.add("set xlabel \"h/D_{silo}\"\nset ylabel " + quote("Δp/L (" + s.unit + ")") +
+            "\nset yrange [0:" + num(detail::headroom(g_max * s.factor)) + "]\nset key top left reverse Left");
+    fig.add(plot_command(top));
+  } else {
+    fig.add("set multiplot layout 2,1 margins 0.15,0.97,0.12,0.98 spacing 0,0.02");
+    fig.add("set format x \"\"\nset ylabel " + quote("Δp/L (" + s.unit + ")") + "\nset yrange [0:" +
+            num(detail::headroom(g_max * s.factor)) + "]\nset key top left reverse Left");
+    fig.add(plot_command(top));
+    fig.add("set format x \"%g\"\nset xlabel \"h/D_{silo}\"\nset ylabel \"L/D_{silo}\"\nset yrange [0:" +
+            num(detail::headroom(l_max)) + "]");
+    fig.add(plot_command(bottom));
+  }
+  fig.render(out.path);
+}
+
+void hydraulic_coefficient(const HydraulicOptions& o, const Output& out) {
+  detail::check(o.validate());
+  detail::check(out.validate());
+  DataBlock b{"hydraulic coefficient per file", {"D/d", "K", "K_std_error"}, {{}, {}, {}}, 0};
+  std::string unit;
+  for (const auto& f : o.files) {
+    const auto run = detail::load(f);
+    const results::FitRecord* fit = nullptr;
+    for (const auto& r : run.fits)
+      if (r.name == o.fit) fit = &r;
+    if (!fit) throw InputError(f.string() + ": no /fits/" + o.fit);
+    if (fit->parameters.empty()) throw InputError(f.string() + ": /fits/" + o.fit + " has no parameters");
+    const results::FitParameter* k = &fit->parameters.front();
+    for (const auto& par : fit->parameters)
+      if (par.name == "hydraulic_coefficient" || par.name == "K") k = &par;
+    const auto& m = run.metadata;
+    if (!is_given(m.orifice_diameter) || !is_given(m.grain_diameter))
+      throw InputError(f.string() + ": metadata needs orifice_diameter and grain_diameter for D/d");
+    b.values[0].push_back(m.orifice_diameter / m.grain_diameter);
+    b.values[1].push_back(k->value);
+    b.values[2].push_back(is_given(k->std_error) ? k->std_error : 0.0);
+    unit = k->unit;
+  }
+  Figure fig("hydraulic coefficient", out.width, detail::height_or(out, 6.0));
+  fig.set_command(out.command);
+  const int idx = fig.add_data(b);
+  const double x_max = detail::finite_max(b.values[0]);
+  double y_max = 0;
+  for (std::size_t i = 0; i < b.values[1].size(); ++i) y_max = std::max(y_max, b.values[1][i] + b.values[2][i]);
+  fig.add("set xlabel \"D/d\"\nset ylabel " + quote(unit.empty() || unit == "1" ? "K" : "K (" + unit + ")") +
+          "\nset xrange [0:" + num(x_max * 1.15) + "]\nset yrange [0:" + num(detail::headroom(y_max)) + "]");
+  fig.add("plot " + data_ref(idx) + " using 1:2:3 with yerrorbars lt 1 pt 7 ps 0.7 lw 1, " + data_ref(idx) +
+          " using 1:2 with lines lt 1 lw 1 dt 3");
+  fig.render(out.path);
+}
+
+}  // namespace silo::analysis::plot

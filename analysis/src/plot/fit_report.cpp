@@ -1,0 +1,143 @@
+// The fit report: data and best-fit model, residuals, parameters with their standard errors.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "common.hpp"
+#include "silo/core/error.hpp"
+#include "silo/core/names.hpp"
+
+namespace silo::analysis::plot {
+
+using detail::data_ref;
+
+std::optional<std::string> FitReportOptions::validate() const {
+  if (file.empty()) return "no results file given";
+  return std::nullopt;
+}
+
+namespace {
+
+// "1.234(56)"-free, plain: value ± error with 2 significant digits of the error.
+std::string with_error(double v, double e) {
+  char buf[96];
+  if (!std::isfinite(e) || e <= 0) {
+    std::snprintf(buf, sizeof buf, "%.4g", v);
+    return buf;
+  }
+  const int digits = std::max(0, 1 - static_cast<int>(std::floor(std::log10(e))));
+  const double mag = std::abs(v) > 0 ? std::floor(std::log10(std::abs(v))) : 0;
+  if (mag > 4 || mag < -3) {
+    std::snprintf(buf, sizeof buf, "%.*e ± %.1e", std::max(1, static_cast<int>(mag) + digits), v, e);
+    return buf;
+  }
+  std::snprintf(buf, sizeof buf, "%.*f ± %.*f", digits, v, digits, e);
+  return buf;
+}
+
+std::string ordinate_label(const results::FitRecord& fit, const results::Column& data) {
+  if (auto o = fit.residuals.attributes.get_text("ordinate")) return *o;
+  if (data.unit == "1/s") return "Q (grains/s)";
+  if (data.unit == "kg/s") return "Q (kg/s)";
+  if (data.unit == "N") return "F_{b} (N)";
+  if (data.unit == "Pa") return "p (Pa)";
+  return data.unit.empty() || data.unit == "1" ? "data" : "data (" + data.unit + ")";
+}
+
+}  // namespace
+
+void fit_report(const FitReportOptions& o, const Output& out) {
+  detail::check(o.validate());
+  detail::check(out.validate());
+  const auto run = detail::load(o.file);
+  if (run.fits.empty()) throw InputError(o.file.string() + ": no fits under /fits");
+  const results::FitRecord* fit = nullptr;
+  if (o.fit.empty()) {
+    if (run.fits.size() > 1) {
+      std::string names;
+      for (const auto& f : run.fits) names += (names.empty() ? "" : ", ") + f.name;
+      throw InputError(o.file.string() + ": several fits (" + names + "); choose one with --fit");
+    }
+    fit = &run.fits.front();
+  } else {
+    for (const auto& f : run.fits)
+      if (f.name == o.fit) fit = &f;
+    if (!fit) throw InputError(o.file.string() + ": no /fits/" + o.fit);
+  }
+  const auto& t = fit->residuals;
+  const auto* data = t.find("data");
+  const auto* model = t.find("model");
+  if (t.rows() == 0 || !data || !model)
+    throw InputError(o.file.string() + ": /fits/" + fit->name + " has no residuals table with data and model");
+  const results::Column* ax = t.find("abscissa");
+  if (!ax) ax = &t.columns.front();
+  // Abscissa in the paper's reduced units where the metadata allow.
+  const auto& m = run.metadata;
+  double xf = 1;
+  std::string xlabel = ax->name + (ax->unit.empty() || ax->unit == "1" ? "" : " (" + ax->unit + ")");
+  if (ax->name == names::fill_height && is_given(m.silo_diameter)) {
+    xf = 1 / m.silo_diameter, xlabel = "h/D_{silo}";
+  } else if (ax->name == "orifice_diameter" && is_given(m.grain_diameter)) {
+    xf = 1 / m.grain_diameter, xlabel = "D/d";
+  } else if (ax->name == names::time) {
+    xlabel = "t (s)";
+  } else {
+    xlabel = quote_label(xlabel).substr(1, quote_label(xlabel).size() - 2);
+  }
+  std::vector<double> res(t.rows());
+  const auto* r = t.find("residual");
+  for (std::size_t i = 0; i < res.size(); ++i) res[i] = r ? r->values[i] : data->values[i] - model->values[i];
+  // Sorted by abscissa so the model is one line.
+  std::vector<std::size_t> idx(t.rows());
+  for (std::size_t i = 0; i < idx.size(); ++i) idx[i] = i;
+  std::sort(idx.begin(), idx.end(), [&](std::size_t a, std::size_t b) { return ax->values[a] < ax->values[b]; });
+  DataBlock b{"fit " + fit->name + ": " + fit->model, {"x", "data", "model", "residual"}, {{}, {}, {}, {}}, 0};
+  for (std::size_t i : idx) {
+    b.values[0].push_back(ax->values[i] * xf);
+    b.values[1].push_back(data->values[i]);
+    b.values[2].push_back(model->values[i]);
+    b.values[3].push_back(res[i]);
+  }
+
+  // The parameter lines, above the panels.
+  std::vector<std::string> lines;
+  lines.push_back(fit->name + (fit->model.empty() ? "" : ": " + fit->model));
+  for (const auto& p : fit->parameters) {
+    std::string u = p.unit.empty() || p.unit == "1" ? "" : " " + p.unit;
+    lines.push_back(p.name + " = " + with_error(p.value, p.std_error) + u + (p.fixed ? " (fixed)" : ""));
+  }
+  char tail[160];
+  std::snprintf(tail, sizeof tail, "%s after %d iterations, %d residuals, cost %.3g", fit->termination.c_str(),
+                fit->iterations, fit->num_residuals, fit->final_cost);
+  lines.push_back(tail);
+
+  const double line_cm = 0.36;
+  const double text_cm = line_cm * static_cast<double>(lines.size()) + 0.2;
+  Figure fig("fit report", out.width, detail::height_or(out, 7.0 + text_cm));
+  fig.set_command(out.command);
+  const int bi = fig.add_data(b);
+  const double h = fig.height_cm();
+  const double top = 1 - (text_cm + 0.1) / h;
+  for (std::size_t i = 0; i < lines.size(); ++i)
+    fig.add("set label " + std::to_string(i + 1) + " " + quote_label(lines[i]) + " at screen 0.03, screen " +
+            num(1 - (0.3 + line_cm * static_cast<double>(i)) / h) + " left");
+  const double lm = out.width == Width::single ? 0.16 : 0.09;
+  const double split = 0.11 + (top - 0.11) * 0.32;  // residual panel: a third of the height
+  const double xmin = detail::finite_min(b.values[0]), xmax = detail::finite_max(b.values[0]);
+  const double pad = 0.03 * (xmax - xmin > 0 ? xmax - xmin : 1);
+  fig.add("set multiplot\nset xrange [" + num(xmin - pad) + ":" + num(xmax + pad) + "]");
+  fig.add("set lmargin at screen " + num(lm) + "; set rmargin at screen 0.97; set bmargin at screen " +
+          num(split + 0.01) + "; set tmargin at screen " + num(top));
+  fig.add("set format x \"\"\nset ylabel " + quote(ordinate_label(*fit, *data)) + "\nset key top right reverse Left opaque");
+  fig.add("plot " + data_ref(bi) + " using 1:2 with points lt 1 pt 6 ps 0.5 title \"data\", " + data_ref(bi) +
+          " using 1:3 with lines lt 2 lw 1.5 title \"best fit\"");
+  fig.add("unset label\nset lmargin at screen " + num(lm) + "; set rmargin at screen 0.97; set bmargin at screen 0.11; set tmargin at screen " +
+          num(split));
+  fig.add("set format x \"%g\"\nset xlabel " + quote(xlabel) + "\nset ylabel \"residual\"\nset ytics 3\nset autoscale y\n"
+          "set ytics autofreq\nset ytics format \"%.2g\"\nunset key");
+  fig.add("plot " + data_ref(bi) + " using 1:4 with impulses lt 1 lw 0.7, " + data_ref(bi) +
+          " using 1:4 with points lt 1 pt 7 ps 0.3, 0 with lines lt -1 lw 0.5");
+  fig.render(out.path);
+}
+
+}  // namespace silo::analysis::plot
