@@ -1,0 +1,207 @@
+// silo plot <kind> ...: publication figures from results files (docs/plotting.md). Each kind writes
+// <out>.pdf, <out>.png and the retouchable <out>.gp with its <out>.dat.
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "commands.hpp"
+#include "silo/analysis/plot/figures.hpp"
+
+namespace silo::app {
+
+namespace fs = std::filesystem;
+namespace plot = silo::analysis::plot;
+
+namespace {
+
+// The command line as typed, for the header of the .gp script (Linux: /proc/self/cmdline).
+std::string command_line() {
+  std::ifstream in("/proc/self/cmdline", std::ios::binary);
+  std::string all((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::string out;
+  std::string arg;
+  bool first = true;
+  auto flush = [&] {
+    if (first) {
+      arg = fs::path(arg).filename().string();
+      first = false;
+    }
+    if (arg.find_first_of(" \t\"'") != std::string::npos) arg = "'" + arg + "'";
+    out += (out.empty() ? "" : " ") + arg;
+    arg.clear();
+  };
+  for (char c : all) {
+    if (c == '\0') flush();
+    else arg += c;
+  }
+  if (!arg.empty()) flush();
+  return out;
+}
+
+struct OutputArgs {
+  std::string path;
+  std::string width = "single";
+  double height_cm = 0;
+  plot::Output make() const {
+    plot::Output o;
+    o.path = path;
+    o.width = plot::width_from_string(width);
+    o.height_cm = height_cm;
+    o.command = command_line();
+    return o;
+  }
+};
+
+CLI::App* kind(CLI::App& parent, const std::string& name, const std::string& what,
+               const std::shared_ptr<OutputArgs>& out, const std::string& default_width = "single") {
+  auto* cmd = parent.add_subcommand(name, what);
+  out->width = default_width;
+  cmd->add_option("-o,--output", out->path, "Output name: writes NAME.pdf, NAME.png, NAME.gp, NAME.dat")
+      ->required();
+  cmd->add_option("--width", out->width, "Journal width: single (8.6 cm) or double (17.8 cm)")
+      ->check(CLI::IsMember({"single", "double"}))
+      ->capture_default_str();
+  cmd->add_option("--height", out->height_cm, "Figure height in cm (default: per kind)")
+      ->check(CLI::Range(1.0, 30.0));
+  return cmd;
+}
+
+std::vector<fs::path> paths(const std::vector<std::string>& v) { return {v.begin(), v.end()}; }
+
+}  // namespace
+
+void add_plot_command(CLI::App& app) {
+  auto* plot_cmd = app.add_subcommand("plot", "Publication figures (PDF + PNG + retouchable gnuplot script)");
+  plot_cmd->require_subcommand(1);
+
+  {  // discharge
+    auto out = std::make_shared<OutputArgs>();
+    auto files = std::make_shared<std::vector<std::string>>();
+    auto opt = std::make_shared<plot::DischargeOptions>();
+    auto* cmd = kind(*plot_cmd, "discharge",
+                     "Q (grains/s) on top, F_b/W(D_silo) below, against h/D_silo or t; files overlaid", out);
+    cmd->add_option("files", *files, "Results files with /discharge (runs or averages)")->required();
+    cmd->add_option("--label", opt->labels, "Legend entry per file (default: from the metadata)");
+    cmd->add_option("--abscissa", opt->abscissa, "fill_height (h/D_silo) or time (t)")
+        ->check(CLI::IsMember({"fill_height", "time"}))
+        ->capture_default_str();
+    cmd->add_option("--band", opt->band, "Error band of averages: std, sem, err or none")
+        ->check(CLI::IsMember({"std", "sem", "err", "none"}))
+        ->capture_default_str();
+    cmd->add_flag("!--no-hydrostatic", opt->hydrostatic, "Leave out the dashed hydrostatic line");
+    cmd->callback([=] {
+      opt->files = paths(*files);
+      plot::discharge(*opt, out->make());
+    });
+  }
+  {  // filling
+    auto out = std::make_shared<OutputArgs>();
+    auto files = std::make_shared<std::vector<std::string>>();
+    auto opt = std::make_shared<plot::FillingOptions>();
+    auto* cmd = kind(*plot_cmd, "filling", "F_b/W(H) against h/D_silo with the Janssen fit", out);
+    cmd->add_option("files", *files, "Results files with /filling (and /fits/janssen)")->required();
+    cmd->add_option("--label", opt->labels, "Legend entry per file");
+    cmd->add_flag("!--no-hydrostatic", opt->hydrostatic, "Leave out the dashed hydrostatic line");
+    cmd->callback([=] {
+      opt->files = paths(*files);
+      plot::filling(*opt, out->make());
+    });
+  }
+  {  // friction sweep
+    auto out = std::make_shared<OutputArgs>();
+    auto files = std::make_shared<std::vector<std::string>>();
+    auto opt = std::make_shared<plot::FrictionSweepOptions>();
+    auto* cmd = kind(*plot_cmd, "friction",
+                     "Friction sweep: Q(h), F_b(h) per mu for hard and soft grains, Q_0 and <dQ/dh> D_silo vs mu",
+                     out, "double");
+    cmd->add_option("files", *files, "DEM results files (metadata friction and youngs_modulus)")->required();
+    cmd->add_option("--steady-window", opt->steady_window,
+                    "Q_0 is the mean Q over h0 - W D_silo < h < h0 - 0.1 D_silo")
+        ->capture_default_str();
+    cmd->callback([=] {
+      opt->files = paths(*files);
+      plot::friction_sweep(*opt, out->make());
+    });
+  }
+  {  // field maps
+    auto out = std::make_shared<OutputArgs>();
+    auto file = std::make_shared<std::string>();
+    auto opt = std::make_shared<plot::FieldMapOptions>();
+    auto frame = std::make_shared<long>(-1);
+    auto height = std::make_shared<double>(-1);
+    auto* cmd = kind(*plot_cmd, "fields", "Colour maps of phi, |v| and p in the (r, z) plane", out);
+    cmd->add_option("file", *file, "Results file with an rz field set under /fields")->required();
+    cmd->add_option("--field-set", opt->choice.field_set, "Field set name (default: the first rz one)");
+    auto* fr = cmd->add_option("--frame", *frame, "Frame index")->check(CLI::NonNegativeNumber);
+    cmd->add_option("--height", *height, "Frame nearest this h/D_silo (default 3)")
+        ->check(CLI::PositiveNumber)
+        ->excludes(fr);
+    cmd->add_option("--empty-below", opt->empty_below, "White where phi is below this")->capture_default_str();
+    cmd->callback([=] {
+      opt->file = *file;
+      if (*frame >= 0) opt->choice.frame = static_cast<std::size_t>(*frame);
+      if (*height > 0) opt->choice.height_over_silo = *height;
+      plot::field_maps(*opt, out->make());
+    });
+  }
+  {  // vertical profiles
+    auto out = std::make_shared<OutputArgs>();
+    auto file = std::make_shared<std::string>();
+    auto opt = std::make_shared<plot::ProfileOptions>();
+    auto* cmd = kind(*plot_cmd, "profiles",
+                     "Axial profiles of phi and p per frame, polynomial fits of p and their maxima", out);
+    cmd->add_option("file", *file, "Results file with an rz field set")->required();
+    cmd->add_option("--field-set", opt->field_set, "Field set name (default: the first rz one)");
+    cmd->add_option("--order", opt->order, "Order of the polynomial fits of p(z)")->capture_default_str();
+    cmd->add_option("--empty-below", opt->empty_below, "The column ends where phi drops below this")
+        ->capture_default_str();
+    cmd->callback([=] {
+      opt->file = *file;
+      plot::profiles(*opt, out->make());
+    });
+  }
+  for (const std::string which : {"stress", "pressure-gradient"}) {
+    auto out = std::make_shared<OutputArgs>();
+    auto files = std::make_shared<std::vector<std::string>>();
+    auto opt = std::make_shared<plot::OrificeOptions>();
+    auto* cmd = kind(*plot_cmd, which,
+                     which == "stress" ? "Q against the normalised vertical stress above the orifice"
+                                       : "dp/L against h/D_silo (with L/D_silo below)",
+                     out);
+    cmd->add_option("files", *files, "Results files with /tables/orifice")->required();
+    cmd->add_option("--label", opt->labels, "Legend entry per file");
+    cmd->callback([=] {
+      opt->files = paths(*files);
+      if (which == "stress") plot::flow_rate_stress(*opt, out->make());
+      else plot::pressure_gradient(*opt, out->make());
+    });
+  }
+  {  // K(D)
+    auto out = std::make_shared<OutputArgs>();
+    auto files = std::make_shared<std::vector<std::string>>();
+    auto opt = std::make_shared<plot::HydraulicOptions>();
+    auto* cmd = kind(*plot_cmd, "hydraulic", "The hydraulic coefficient K against D/d, one point per file", out);
+    cmd->add_option("files", *files, "Results files with /fits/hydraulic_coefficient")->required();
+    cmd->add_option("--fit", opt->fit, "Fit name")->capture_default_str();
+    cmd->callback([=] {
+      opt->files = paths(*files);
+      plot::hydraulic_coefficient(*opt, out->make());
+    });
+  }
+  {  // fit report
+    auto out = std::make_shared<OutputArgs>();
+    auto file = std::make_shared<std::string>();
+    auto opt = std::make_shared<plot::FitReportOptions>();
+    auto* cmd = kind(*plot_cmd, "fit", "Fit report: data, best fit, residuals and the parameters", out);
+    cmd->add_option("file", *file, "Results file with /fits/<name>")->required();
+    cmd->add_option("--fit", opt->fit, "Fit name (default: the only one)");
+    cmd->callback([=] {
+      opt->file = *file;
+      plot::fit_report(*opt, out->make());
+    });
+  }
+}
+
+}  // namespace silo::app

@@ -1,0 +1,298 @@
+// Figure tests: each kind is made from small synthetic files; its PNG is decoded (zlib, by
+// png_stats.py) and must be the journal size and non-trivial; the .gp alone remakes the same pixels.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+
+#include "plot_samples.hpp"
+#include "silo/analysis/plot/figures.hpp"
+#include "silo/core/error.hpp"
+#include "test_util.hpp"
+
+namespace fs = std::filesystem;
+namespace plot = silo::analysis::plot;
+using namespace plot_samples;
+
+namespace {
+
+struct PngStats {
+  long width = 0, height = 0, nonwhite = 0, colours = 0;
+  std::string hash;
+};
+
+PngStats png_stats(const fs::path& png) {
+  int code = 0;
+  const std::string out = run_command(std::string(SILO_PYTHON3) + " " + SILO_SOURCE_DIR +
+                                          "/tests/analysis/png_stats.py '" + png.string() + "'",
+                                      &code);
+  EXPECT_EQ(code, 0) << out;
+  PngStats s;
+  std::istringstream in(out);
+  in >> s.width >> s.height >> s.nonwhite >> s.colours >> s.hash;
+  return s;
+}
+
+long px(double cm) { return std::lround(cm / 2.54 * plot::house_style().png_dpi); }
+
+class PlotTest : public ::testing::Test {
+ protected:
+  TempDir dir;
+  fs::path file(const std::string& name, const silo::results::Run& run) {
+    const fs::path p = dir.path / name;
+    silo::results::write(p, run);
+    return p;
+  }
+  plot::Output output(const std::string& name, plot::Width w = plot::Width::single) {
+    plot::Output o;
+    o.path = dir.path / name;
+    o.width = w;
+    o.command = "plot_tests";
+    return o;
+  }
+  // The four outputs exist, the PNG is the journal width and has ink and colour; the .gp alone
+  // remakes the same picture.
+  void expect_figure(const std::string& name, double width_cm, long min_colours = 8) {
+    for (const char* ext : {".pdf", ".png", ".gp", ".dat"})
+      ASSERT_TRUE(fs::exists(dir.path / (name + ext))) << name << ext;
+    std::ifstream pdf(dir.path / (name + ".pdf"), std::ios::binary);
+    std::string magic(4, '\0');
+    pdf.read(magic.data(), 4);
+    EXPECT_EQ(magic, "%PDF");
+    EXPECT_GT(fs::file_size(dir.path / (name + ".pdf")), 3000u);
+    EXPECT_GT(fs::file_size(dir.path / (name + ".png")), 5000u);
+    const auto s = png_stats(dir.path / (name + ".png"));
+    EXPECT_EQ(s.width, px(width_cm));
+    EXPECT_GT(s.height, 200);
+    const double ink = static_cast<double>(s.nonwhite) / static_cast<double>(s.width * s.height);
+    EXPECT_GT(ink, 0.02) << name << ": almost blank";
+    EXPECT_LT(ink, 0.9) << name << ": almost all ink";
+    EXPECT_GE(s.colours, min_colours) << name << ": too few colours for a figure with curves";
+    // No temporary files left behind.
+    for (const auto& e : fs::directory_iterator(dir.path))
+      EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
+    // Retouchable: remove the figure, run gnuplot on the script alone, get the same pixels.
+    fs::remove(dir.path / (name + ".png"));
+    fs::remove(dir.path / (name + ".pdf"));
+    plot::run_gnuplot(dir.path, name + ".gp");
+    ASSERT_TRUE(fs::exists(dir.path / (name + ".pdf")));
+    const auto again = png_stats(dir.path / (name + ".png"));
+    EXPECT_EQ(again.hash, s.hash) << name << ": the .gp alone does not reproduce the figure";
+  }
+};
+
+void expect_one_line_error(const std::function<void()>& f, const std::string& needle) {
+  try {
+    f();
+    ADD_FAILURE() << "no error; expected one mentioning " << needle;
+  } catch (const silo::Error& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find(needle), std::string::npos) << msg;
+    EXPECT_EQ(msg.find('\n'), std::string::npos) << msg;
+  }
+}
+
+}  // namespace
+
+TEST_F(PlotTest, DischargeOverlaysExperimentsWithBandsAgainstHeight) {
+  plot::DischargeOptions o;
+  o.files = {file("hard.h5", hard_discharge(0.02, 150)), file("soft.h5", soft_discharge(0.028, 150))};
+  plot::discharge(o, output("discharge"));
+  expect_figure("discharge", 8.6);
+  std::ifstream gp(dir.path / "discharge.gp");
+  const std::string script((std::istreambuf_iterator<char>(gp)), std::istreambuf_iterator<char>());
+  EXPECT_NE(script.find("filledcurves"), std::string::npos);  // error bands of the averages
+  EXPECT_NE(script.find("hydrostatic"), std::string::npos);
+  EXPECT_NE(script.find("peas, D/d = 2.89 (4 runs)"), std::string::npos);
+  EXPECT_NE(script.find("8.6cm"), std::string::npos);
+}
+
+TEST_F(PlotTest, DischargeAgainstTimeDoubleWidth) {
+  plot::DischargeOptions o;
+  o.files = {file("hard.h5", hard_discharge(0.02, 150))};
+  o.abscissa = "time";
+  o.labels = {"peas_1 {x}"};  // enhanced-text specials are escaped
+  plot::discharge(o, output("discharge_t", plot::Width::double_column));
+  expect_figure("discharge_t", 17.8);
+}
+
+TEST_F(PlotTest, DischargeDataFileHoldsTheCurvesInPlottingUnits) {
+  auto run = hard_discharge(0.02, 100);
+  plot::DischargeOptions o;
+  o.files = {file("hard.h5", run)};
+  plot::discharge(o, output("d"));
+  std::ifstream dat(dir.path / "d.dat");
+  std::string line;
+  while (std::getline(dat, line) && (line.empty() || line[0] == '#')) {
+  }
+  std::istringstream row(line);
+  double x = 0, q = 0;
+  row >> x >> q;
+  const auto& t = *run.discharge;
+  EXPECT_NEAR(x, t.at("fill_height").values[0] / silo_diameter, 1e-5);
+  EXPECT_NEAR(q, t.at("flow_rate_grains").values[0], 1e-4 * q);
+}
+
+TEST_F(PlotTest, FillingWithJanssenFit) {
+  plot::FillingOptions o;
+  o.files = {file("filling.h5", filling(80))};
+  plot::filling(o, output("filling"));
+  expect_figure("filling", 8.6);
+  std::ifstream gp(dir.path / "filling.gp");
+  const std::string script((std::istreambuf_iterator<char>(gp)), std::istreambuf_iterator<char>());
+  EXPECT_NE(script.find("Janssen fit, λ/D_{silo} = 0.55"), std::string::npos);
+}
+
+TEST_F(PlotTest, FrictionSweepHardAndSoft) {
+  plot::FrictionSweepOptions o;
+  for (double mu : {0.03, 0.3, 0.9}) {
+    o.files.push_back(file("h" + std::to_string(mu) + ".h5", sweep_run(5e8, mu, 120)));
+    o.files.push_back(file("s" + std::to_string(mu) + ".h5", sweep_run(1.25e5, mu, 120)));
+  }
+  plot::friction_sweep(o, output("sweep", plot::Width::double_column));
+  expect_figure("sweep", 17.8);
+  // The summary block: Q_0 of the hard runs is 260/(1+1.2 mu) and the hard gradient ~0.
+  std::ifstream dat(dir.path / "sweep.dat");
+  std::string all((std::istreambuf_iterator<char>(dat)), std::istreambuf_iterator<char>());
+  const auto at = all.find("# index ", all.find("hard: Y_{m}"));
+  ASSERT_NE(at, std::string::npos);
+  std::istringstream rows(all.substr(all.find('\n', all.find('\n', at) + 1) + 1));
+  double mu = 0, q0 = 0, grad = 0;
+  rows >> mu >> q0 >> grad;
+  EXPECT_NEAR(mu, 0.03, 1e-9);
+  EXPECT_NEAR(q0, 260 / (1 + 1.2 * 0.03), 0.02 * q0);
+  EXPECT_NEAR(grad, 0, 0.05 * q0);
+}
+
+TEST_F(PlotTest, FieldColourMapsMirroredAndBlankWhereEmpty) {
+  plot::FieldMapOptions o;
+  o.file = file("fields.h5", fields(true, 8, 40));
+  plot::field_maps(o, output("maps"));
+  expect_figure("maps", 8.6, 30);
+  // Mirrored: the data holds -r and +r; empty cells (phi < 1 %) are NaN, drawn white.
+  std::ifstream dat(dir.path / "maps.dat");
+  std::string all((std::istreambuf_iterator<char>(dat)), std::istreambuf_iterator<char>());
+  EXPECT_NE(all.find("-0.46875 "), std::string::npos);
+  EXPECT_NE(all.find("0.46875 "), std::string::npos);
+  EXPECT_NE(all.find(" NaN\n"), std::string::npos);
+}
+
+TEST_F(PlotTest, FieldMapsChooseFrameByHeight) {
+  plot::FieldMapOptions o;
+  o.file = file("fields.h5", fields(false, 8, 40));
+  o.choice.height_over_silo = 2.0;
+  plot::field_maps(o, output("maps_h2"));
+  std::ifstream gp(dir.path / "maps_h2.gp");
+  const std::string script((std::istreambuf_iterator<char>(gp)), std::istreambuf_iterator<char>());
+  EXPECT_NE(script.find("h/D_{silo} = 2,"), std::string::npos);
+  o.choice.frame = 9;
+  expect_one_line_error([&] { plot::field_maps(o, output("bad")); }, "frame 9 out of range");
+}
+
+TEST_F(PlotTest, VerticalProfilesWithPolynomialMaxima) {
+  plot::ProfileOptions o;
+  o.file = file("fields.h5", fields(true, 8, 60));
+  plot::profiles(o, output("profiles"));
+  expect_figure("profiles", 8.6, 30);
+  // The maxima block: each maximum lies inside its column, above the orifice.
+  std::ifstream dat(dir.path / "profiles.dat");
+  std::string all((std::istreambuf_iterator<char>(dat)), std::istreambuf_iterator<char>());
+  const auto at = all.find("maxima of the polynomial fits");
+  ASSERT_NE(at, std::string::npos);
+  std::istringstream rows(all.substr(all.find('\n', all.find('\n', at) + 1) + 1));
+  double z = 0, p = 0, h = 0;
+  int n = 0;
+  while (rows >> z >> p >> h) {
+    EXPECT_GT(z, 0.0);
+    EXPECT_LT(z, h);
+    EXPECT_GT(p, 0.0);
+    ++n;
+  }
+  EXPECT_EQ(n, 4);
+}
+
+TEST_F(PlotTest, FlowRateAgainstStressAndPressureGradient) {
+  plot::OrificeOptions o;
+  o.files = {file("soft.h5", fields(true, 4, 20)), file("hard.h5", fields(false, 4, 20))};
+  plot::flow_rate_stress(o, output("stress"));
+  expect_figure("stress", 8.6);
+  plot::pressure_gradient(o, output("gradient"));
+  expect_figure("gradient", 8.6);
+}
+
+TEST_F(PlotTest, HydraulicCoefficientAgainstOrificeSize) {
+  plot::HydraulicOptions o;
+  o.files = {file("a.h5", hydraulic(3.04, 6.2e-4, 3e-5)), file("b.h5", hydraulic(5, 7.6e-4, 3e-5)),
+             file("c.h5", hydraulic(6.5, 8e-4, 3e-5))};
+  plot::hydraulic_coefficient(o, output("k"));
+  expect_figure("k", 8.6, 6);
+}
+
+TEST_F(PlotTest, FitReportWithResidualsAndParameters) {
+  plot::FitReportOptions o;
+  o.file = file("bev.h5", beverloo(10));
+  plot::fit_report(o, output("fit"));
+  expect_figure("fit", 8.6);
+  std::ifstream gp(dir.path / "fit.gp");
+  const std::string script((std::istreambuf_iterator<char>(gp)), std::istreambuf_iterator<char>());
+  EXPECT_NE(script.find("beverloo\\\\_c = 0.580 ± 0.021"), std::string::npos);
+  EXPECT_NE(script.find("converged after 9 iterations"), std::string::npos);
+}
+
+TEST_F(PlotTest, BadInputGivesOneLineErrors) {
+  const auto empty = file("empty.h5", silo::results::Run{});
+  plot::DischargeOptions d;
+  expect_one_line_error([&] { plot::discharge(d, output("x")); }, "no results files");
+  d.files = {empty};
+  expect_one_line_error([&] { plot::discharge(d, output("x")); }, "empty.h5: no /discharge table");
+  d.files = {dir.path / "missing.h5"};
+  expect_one_line_error([&] { plot::discharge(d, output("x")); }, "missing.h5");
+  plot::FillingOptions f;
+  f.files = {empty};
+  expect_one_line_error([&] { plot::filling(f, output("x")); }, "no /filling table");
+  plot::FieldMapOptions m;
+  m.file = empty;
+  expect_one_line_error([&] { plot::field_maps(m, output("x")); }, "no rz field set");
+  plot::OrificeOptions s;
+  s.files = {empty};
+  expect_one_line_error([&] { plot::flow_rate_stress(s, output("x")); }, "no /tables/orifice");
+  plot::FitReportOptions r;
+  r.file = empty;
+  expect_one_line_error([&] { plot::fit_report(r, output("x")); }, "no fits");
+  plot::FrictionSweepOptions w;
+  w.files = {file("hard.h5", hard_discharge(0.02, 50)), file("hard2.h5", hard_discharge(0.02, 50))};
+  expect_one_line_error([&] { plot::friction_sweep(w, output("x")); }, "no friction");
+  EXPECT_TRUE(fs::is_empty(dir.path / "..") || !fs::exists(dir.path / "x.png"));
+}
+
+TEST_F(PlotTest, MissingOrFailingGnuplotIsAOneLineErrorAndLeavesNothing) {
+  plot::DischargeOptions o;
+  o.files = {file("hard.h5", hard_discharge(0.02, 50))};
+  ::setenv("SILO_GNUPLOT", "/nonexistent/gnuplot", 1);
+  expect_one_line_error([&] { plot::discharge(o, output("nognuplot")); }, "cannot run gnuplot");
+  ::unsetenv("SILO_GNUPLOT");
+  plot::Figure fig("broken", plot::Width::single, 5);
+  fig.add("plot undefined_variable_here");
+  expect_one_line_error([&] { fig.render(dir.path / "broken"); }, "undefined_variable_here");
+  for (const auto& e : fs::directory_iterator(dir.path)) EXPECT_EQ(e.path().extension(), ".h5") << e.path();
+}
+
+TEST_F(PlotTest, CommandLine) {
+  const auto hard = file("hard.h5", hard_discharge(0.02, 60));
+  int code = 0;
+  const std::string out = run_command(std::string(SILO_CLI) + " plot discharge '" + hard.string() + "' -o '" +
+                                          (dir.path / "cli").string() + "' --abscissa time 2>&1",
+                                      &code);
+  EXPECT_EQ(code, 0) << out;
+  EXPECT_TRUE(fs::exists(dir.path / "cli.png"));
+  std::ifstream gp(dir.path / "cli.gp");
+  const std::string script((std::istreambuf_iterator<char>(gp)), std::istreambuf_iterator<char>());
+  EXPECT_NE(script.find("# made by: silo plot discharge"), std::string::npos);
+  const std::string bad =
+      run_command(std::string(SILO_CLI) + " plot filling '" + hard.string() + "' -o '" +
+                      (dir.path / "bad").string() + "' 2>&1",
+                  &code);
+  EXPECT_EQ(code, 1);
+  EXPECT_EQ(bad, "silo: error: " + hard.string() + ": no /filling table (the filling figure needs one)\n");
+}
