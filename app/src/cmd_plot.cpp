@@ -135,7 +135,7 @@ void add_plot_command(CLI::App& app) {
     cmd->add_option("file", *file, "Results file with an rz field set under /fields")->required();
     cmd->add_option("--field-set", opt->choice.field_set, "Field set name (default: the first rz one)");
     auto* fr = cmd->add_option("--frame", *frame, "Frame index")->check(CLI::NonNegativeNumber);
-    cmd->add_option("--height", *height, "Frame nearest this h/D_silo (default 3)")
+    cmd->add_option("--at-height", *height, "Frame nearest this h/D_silo (default 3)")
         ->check(CLI::PositiveNumber)
         ->excludes(fr);
     cmd->add_option("--empty-below", opt->empty_below, "White where phi is below this")->capture_default_str();

@@ -57,7 +57,7 @@ inline double column_weight(const Grains& gr) {  // W(D_silo)
 // A discharge on a time grid. q_of_h: grains/s as a function of h/D_silo; fb_of_h: F_b/W(D_silo).
 template <class Q, class F>
 Run discharge(const Grains& gr, double orifice, double h0_over, int rows, Q q_of_h, F fb_of_h, int runs,
-              unsigned seed, double noise = 0.03) {
+              unsigned seed, double noise = 0.012) {
   Run run;
   const double h0 = h0_over * silo_diameter;
   fill_metadata(run, gr, orifice, h0, runs);

@@ -155,7 +155,7 @@ TEST_F(PlotTest, FrictionSweepHardAndSoft) {
   // The summary block: Q_0 of the hard runs is 260/(1+1.2 mu) and the hard gradient ~0.
   std::ifstream dat(dir.path / "sweep.dat");
   std::string all((std::istreambuf_iterator<char>(dat)), std::istreambuf_iterator<char>());
-  const auto at = all.find("# index ", all.find("hard: Y_{m}"));
+  const auto at = all.find(": hard: Y_{m}");  // the comment line of the hard summary block
   ASSERT_NE(at, std::string::npos);
   std::istringstream rows(all.substr(all.find('\n', all.find('\n', at) + 1) + 1));
   double mu = 0, q0 = 0, grad = 0;

@@ -139,6 +139,22 @@ std::string sci_label(double x) {
   return (m == "1" ? std::string() : m + "·") + "10^{" + std::to_string(e) + "}";
 }
 
+std::string place(const Figure& fig, const Box& b) {
+  const double w = fig.width_cm(), h = fig.height_cm();
+  return "set lmargin at screen " + num(b.left / w) + "; set rmargin at screen " + num(b.right / w) +
+         "; set bmargin at screen " + num(b.bottom / h) + "; set tmargin at screen " + num(b.top / h) + "\n";
+}
+
+double nice_step(double lo, double hi, int max_labels) {
+  const double span = hi - lo;
+  if (!(span > 0)) return 1;
+  const double raw = span / std::max(1, max_labels - 1);
+  const double mag = std::pow(10.0, std::floor(std::log10(raw)));
+  for (double m : {1.0, 2.0, 2.5, 5.0, 10.0})
+    if (m * mag >= raw) return m * mag;
+  return 10 * mag;
+}
+
 void check(const std::optional<std::string>& problem) {
   if (problem) throw ConfigError("plot: " + *problem);
 }

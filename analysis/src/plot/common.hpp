@@ -49,6 +49,18 @@ std::string sci_label(double x);
 // Output height or a default.
 inline double height_or(const Output& out, double fallback) { return out.height_cm > 0 ? out.height_cm : fallback; }
 
+// Panel placement in cm from the figure's edges (left, right edge, bottom, top edge), as gnuplot
+// margins at screen coordinates, so labels keep their room whatever the figure size.
+struct Box {
+  double left, right, bottom, top;  // cm; right and top measured from the left and bottom edges
+};
+std::string place(const Figure& fig, const Box& box);
+// The house margins: room for tic labels and an axis label on the left and at the bottom.
+inline constexpr double left_margin_cm = 1.7, bottom_margin_cm = 1.3, edge_margin_cm = 0.3;
+inline constexpr double key_line_cm = 0.42;  // one key entry at 8 pt
+// Tics with at most `max_labels` labels over [lo, hi] (a 1-2-5 step), for narrow colour boxes.
+double nice_step(double lo, double hi, int max_labels);
+
 // Throws ConfigError when an options validate() says so.
 void check(const std::optional<std::string>& problem);
 

@@ -150,10 +150,10 @@ detail::CurvePlots add_curves(Figure& fig, const std::vector<DischargeCurve>& cu
     const int idx = fig.add_data(blk);
     if (any_finite(c.q_band))
       p.q.push_back(data_ref(fig.add_data(band_block(c.label + ": Q band", c.x, c.q, c.q_band))) +
-                    " using 1:2:3 with filledcurves " + lt);
+                    " using 1:2:3 with filledcurves fs transparent solid 0.25 noborder " + lt);
     if (any_finite(c.fb_band))
       p.fb.push_back(data_ref(fig.add_data(band_block(c.label + ": F_b band", c.x, c.fb, c.fb_band))) +
-                     " using 1:2:3 with filledcurves " + lt);
+                     " using 1:2:3 with filledcurves fs transparent solid 0.25 noborder " + lt);
     p.q.push_back(data_ref(idx) + " using 1:2 with lines " + lt);
     if (any_finite(c.fb)) {
       p.fb.push_back(data_ref(idx) + " using 1:4 with lines " + lt + " title " + quote_label(c.label));
@@ -178,7 +178,13 @@ void discharge(const DischargeOptions& o, const Output& out) {
     if (!o.labels.empty()) curves.back().label = o.labels[i];
   }
   const bool by_height = o.abscissa == names::fill_height;
-  Figure fig("discharge", out.width, detail::height_or(out, 8.5));
+  // The key goes in a strip above the panels: inside, it would cover curves of some data set.
+  std::size_t entries = o.hydrostatic && by_height ? 1 : 0;
+  for (const auto& c : curves) entries += any_finite(c.fb) ? 1 : 0;
+  const std::size_t key_cols = out.width == Width::single ? 1 : 2;
+  const std::size_t key_rows = std::max<std::size_t>(1, (entries + key_cols - 1) / key_cols);
+  const double key_h = static_cast<double>(key_rows) * detail::key_line_cm + 0.35;
+  Figure fig("discharge", out.width, out.height_cm > 0 ? out.height_cm : 8.0 + key_h);
   fig.set_command(out.command);
   std::vector<int> colours;
   for (std::size_t i = 0; i < curves.size(); ++i) colours.push_back(static_cast<int>(i + 1));
@@ -189,15 +195,19 @@ void discharge(const DischargeOptions& o, const Output& out) {
     // F_b = W(h): the weight of the column above the plate, h/D_silo in units of W(D_silo).
     p.fb.push_back("x with lines lt -1 lw 1 dt 2 title \"hydrostatic\"");
   }
-  const double lm = out.width == Width::single ? 0.14 : 0.08;
-  fig.add("set multiplot layout 2,1 margins " + num(lm) + ",0.97,0.11,0.98 spacing 0,0.02");
-  fig.add("set xrange [0:" + num(p.x_max * 1.02) + "]");
-  fig.add("set format x \"\"\nset ylabel " + quote(q_label) + "\nset yrange [0:" +
-          num(detail::headroom(p.q_max)) + "]");
+  const double w = fig.width_cm(), h = fig.height_cm();
+  const double top = h - key_h - 0.1, bottom = detail::bottom_margin_cm, gap = 0.15;
+  const double mid = bottom + (top - bottom - gap) / 2;
+  const double left = detail::left_margin_cm, right = w - detail::edge_margin_cm;
+  fig.add("set multiplot\nset xrange [0:" + num(p.x_max * 1.02) + "]");
+  fig.add(detail::place(fig, {left, right, mid + gap, top}) + "set format x \"\"\nset ylabel " + quote(q_label) +
+          "\nset yrange [0:" + num(detail::headroom(p.q_max)) + "]");
   fig.add(plot_command(p.q));
-  fig.add("set format x \"%g\"\nset xlabel " + quote(by_height ? h_label : "t (s)"));
+  fig.add(detail::place(fig, {left, right, bottom, mid}) + "set format x \"%g\"\nset xlabel " +
+          quote(by_height ? h_label : "t (s)"));
   fig.add("set ylabel " + quote(fb_label) + "\nset yrange [0:" + num(fb_top) + "]");
-  fig.add(std::string("set key ") + (by_height ? "top left" : "top right") + " reverse Left");
+  fig.add("set key at screen " + num(left / w) + ", screen " + num((h - 0.1) / h) +
+          " left top Left reverse vertical maxrows " + std::to_string(key_rows) + " width 2");
   fig.add(plot_command(p.fb));
   fig.render(out.path);
 }
@@ -279,7 +289,9 @@ void filling(const FillingOptions& o, const Output& out) {
                       quote(title));
     }
   }
-  fig.add("set xlabel " + quote(h_label) + "\nset ylabel \"F_{b}/W(H)\"");
+  fig.add(detail::place(fig, {detail::left_margin_cm, fig.width_cm() - detail::edge_margin_cm,
+                              detail::bottom_margin_cm, fig.height_cm() - detail::edge_margin_cm}) +
+          "set xlabel " + quote(h_label) + "\nset ylabel \"F_{b}/W(H)\"");
   fig.add("set xrange [0:" + num(x_max * 1.02) + "]\nset yrange [0:" + num(std::max(1.05, y_max * 1.1)) + "]");
   fig.add("set key top left reverse Left");
   fig.add(plot_command(elems));
@@ -307,7 +319,6 @@ void friction_sweep(const FrictionSweepOptions& o, const Output& out) {
     mus.push_back(m.friction);
     std::string title = (m.youngs_modulus >= 1e7 ? "hard: " : "soft: ") + std::string("Y_{m} = ") +
                         detail::sci_label(m.youngs_modulus) + " Pa";
-    if (is_given(m.restitution)) title += ", e_{n} = " + detail::sci_label(m.restitution);
     group_title[m.youngs_modulus] = title;
   }
   if (groups.size() > 3) throw InputError("plot: a friction sweep takes at most 3 Young's moduli, got " +
@@ -319,7 +330,7 @@ void friction_sweep(const FrictionSweepOptions& o, const Output& out) {
   };
 
   Figure fig("friction sweep", out.width == Width::single ? Width::double_column : out.width,
-             detail::height_or(out, 9.5));
+             detail::height_or(out, 11.0));
   fig.set_command(out.command);
   const int ncol = static_cast<int>(groups.size()) + 1;
   struct Summary {
@@ -386,24 +397,34 @@ void friction_sweep(const FrictionSweepOptions& o, const Output& out) {
     g_min = std::min(g_min, detail::finite_min(s.gradient));
     g_max = std::max(g_max, detail::finite_max(s.gradient));
   }
-  // Panels in a grid: curves per group in the first columns, the summaries against mu in the last.
-  const double left = 0.065, right = 0.99, bottom = 0.1, top = 0.93, hgap = 0.075, vgap = 0.02;
-  const double pw = (right - left - hgap * (ncol - 1)) / ncol, ph = (top - bottom - vgap) / 2;
+  // Panels in a grid (cm): curves per group in the first columns, the summaries against mu in the last.
+  const double fw = fig.width_cm(), fh = fig.height_cm();
+  const double left = detail::left_margin_cm, hgap = 1.75, bottom = detail::bottom_margin_cm, top = fh - 0.55,
+               vgap = 0.15;
+  const double pw = (fw - left - detail::edge_margin_cm - hgap * (ncol - 1)) / ncol, ph = (top - bottom - vgap) / 2;
   auto place = [&](int col, int row) {
     const double l = left + col * (pw + hgap), b = bottom + (1 - row) * (ph + vgap);
-    return "set lmargin at screen " + num(l) + "; set rmargin at screen " + num(l + pw) +
-           "; set bmargin at screen " + num(b) + "; set tmargin at screen " + num(b + ph) + "\n";
+    return detail::place(fig, {l, l + pw, b, b + ph});
   };
   fig.add("set multiplot");
   const double fb_top = detail::headroom(fb_max) * 1.05;
+  // Colours follow mu across the groups, so one key serves all when the groups share their mu values.
+  bool same_mus = true;
+  for (const auto& s : summaries) same_mus = same_mus && s.mu == summaries.front().mu;
+  // Panel titles as screen labels (gnuplot's titles need automatic margins).
+  auto title = [&](int col, const std::string& text) {
+    const double x = (left + col * (pw + hgap) + 0.5 * pw) / fw;
+    return "set label 50 " + quote(text) + " at screen " + num(x) + ", screen " + num((fh - 0.3) / fh) + " center\n";
+  };
   for (std::size_t g = 0; g < plots.size(); ++g) {
     const int col = static_cast<int>(g);
-    fig.add(place(col, 0) + "set title " + quote(summaries[g].title) + "\nset xrange [0:" + num(x_max * 1.02) +
-            "]\nset yrange [0:" + num(detail::headroom(q_max)) + "]\nset format x \"\"\nunset xlabel\n" +
+    fig.add(place(col, 0) + title(col, summaries[g].title) + "set xrange [0:" + num(x_max * 1.02) +
+            "]\nset xtics 1\nset yrange [0:" + num(detail::headroom(q_max)) + "]\nset format x \"\"\nunset xlabel\n" +
             "set ylabel " + quote(q_label) + "\nunset key");
-    fig.add(plot_command(plots[g].q));
-    fig.add(place(col, 1) + "unset title\nset format x \"%g\"\nset xlabel " + quote(h_label) +
-            "\nset yrange [0:" + num(fb_top) + "]\nset ylabel " + quote(fb_label) + "\nset key top left reverse Left");
+    fig.add(plot_command(plots[g].q) + "unset label 50");
+    fig.add(place(col, 1) + "set format x \"%g\"\nset xlabel " + quote(h_label) +
+            "\nset yrange [0:" + num(fb_top) + "]\nset ylabel " + quote(fb_label) +
+            (g == 0 || !same_mus ? "\nset key top left reverse Left" : "\nunset key"));
     fig.add(plot_command(plots[g].fb));
   }
   std::vector<std::string> q0_elems, g_elems;
@@ -415,15 +436,15 @@ void friction_sweep(const FrictionSweepOptions& o, const Output& out) {
     g_elems.push_back(data_ref(summary_blocks[g]) + " using 1:3" + style + " title " + quote(name));
   }
   const double mu_max = mus.back() * 1.08, mu_min = std::min(0.0, mus.front());
-  fig.add(place(ncol - 1, 0) + "set title \"start of the discharge\"\nset xrange [" + num(mu_min) + ":" +
+  fig.add(place(ncol - 1, 0) + title(ncol - 1, "start of the discharge") + "set xtics 0.2\nset xrange [" + num(mu_min) + ":" +
           num(mu_max) + "]\nset format x \"\"\nunset xlabel\nset yrange [0:" + num(detail::headroom(q0_max)) +
           "]\nset ylabel \"Q_{0} (grains/s)\"\nset key bottom left reverse Left");
-  fig.add(plot_command(q0_elems));
+  fig.add(plot_command(q0_elems) + "unset label 50");
   const double span = std::max(g_max - g_min, 1.0);
-  fig.add(place(ncol - 1, 1) + "unset title\nset format x \"%g\"\nset xlabel \"μ\"\nset yrange [" +
+  fig.add(place(ncol - 1, 1) + "set format x \"%g\"\nset xlabel \"μ\"\nset yrange [" +
           num(g_min - 0.15 * span) + ":" + num(g_max + 0.15 * span) +
-          "]\nset ylabel \"〈dQ/dh〉 D_{silo} (grains/s)\"\nset key bottom right reverse Left");
-  fig.add("set arrow from graph 0, first 0 to graph 1, first 0 nohead lt -1 lw 0.5 dt 3");
+          "]\nset ylabel \"D_{silo}<dQ/dh> (grains/s)\"\nset key top right reverse Left");
+  g_elems.push_back("0 with lines lt -1 lw 0.5 dt 3");
   fig.add(plot_command(g_elems));
   fig.render(out.path);
 }

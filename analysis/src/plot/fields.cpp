@@ -121,8 +121,8 @@ void field_maps(const FieldMapOptions& o, const Output& out) {
   detail::check(o.validate());
   detail::check(out.validate());
   const auto run = detail::load(o.file, true);
-  const double ds = detail::silo_diameter(run, o.file);
   const auto g = rz_grid(run, o.file, o.choice.field_set);
+  const double ds = detail::silo_diameter(run, o.file);
   const std::size_t f = choose_frame(g, o.choice, ds, o.file);
   const auto& phi = *g.field("packing_fraction");
   const auto* vr = g.field("velocity_r");
@@ -169,18 +169,27 @@ void field_maps(const FieldMapOptions& o, const Output& out) {
       if (phi[g.at(f, iz, ir)] >= o.empty_below) z_top = std::max(z_top, g.z[iz]);
   const double z_max = std::min(detail::finite_max(g.z), z_top + 0.15 * ds) / ds;
 
-  Figure fig("field maps", out.width, detail::height_or(out, out.width == Width::single ? 9.0 : 12.0));
+  // Layout in cm: heading and panel titles above, x tics, x label and a horizontal colour box below
+  // each panel. The figure height follows from the panel width so that r and z share one scale.
+  const double fw = width_cm(out.width), left = 1.45, gap = 0.5, right = 0.25;
+  const double top_room = 1.25, bottom_room = 2.1;
+  const double np = static_cast<double>(panels.size());
+  const double pw = (fw - left - right - gap * (np - 1)) / np;
+  const double r_half = 0.5;  // the wall, in units of D_silo
+  const double ph_natural = pw * z_max / (2 * r_half);
+  const bool fixed = out.height_cm > 0;
+  Figure fig("field maps", out.width, fixed ? out.height_cm : ph_natural + top_room + bottom_room);
   fig.set_command(out.command);
-  const auto np = static_cast<double>(panels.size());
-  const double left = 0.1, right = 0.98, gap = 0.05, bottom = 0.08, top = 0.83;
-  const double pw = (right - left - gap * (np - 1)) / np;
+  const double fh = fig.height_cm(), ph = fh - top_room - bottom_room;
   std::string heading = "t = " + num(g.set->frame_time[f]) + " s";
   if (f < g.set->frame_fill_height.size() && std::isfinite(g.set->frame_fill_height[f]))
     heading = "h/D_{silo} = " + num(std::round(g.set->frame_fill_height[f] / ds * 100) / 100) + ", " + heading;
-  fig.add("set multiplot title " + quote(heading));
+  fig.add("set multiplot\nset label 10 " + quote(heading) + " at screen 0.5, screen " + num((fh - 0.35) / fh) + " center");
   fig.add("set palette defined (0 '#440154', 1 '#3b528b', 2 '#21918c', 3 '#5ec962', 4 '#fde725')");
-  fig.add("set size ratio -1\nset xrange [" + num(xr.front() - 0.01) + ":" + num(xr.back() + 0.01) +
-          "]\nset yrange [0:" + num(z_max) + "]\nset xtics 0.5\nset mxtics 5\nset xlabel \"r/D_{silo}\"");
+  fig.add("set style fill solid 1 noborder");  // an opaque colour box
+  if (fixed) fig.add("set size ratio -1");
+  fig.add("set xrange [" + num(-r_half) + ":" + num(r_half) + "]\nset yrange [0:" + num(z_max) +
+          "]\nset xtics (\"-0.3\" -0.3, \"0\" 0, \"0.3\" 0.3)\nset xtics add (\"\" -0.5 1, \"\" 0.5 1)\nset xlabel \"r/D_{silo}\" offset 0,0.3");
   for (std::size_t i = 0; i < panels.size(); ++i) {
     DataBlock b;
     b.comment = panels[i].title + " at frame " + std::to_string(f);
@@ -195,15 +204,21 @@ void field_maps(const FieldMapOptions& o, const Output& out) {
       }
     const int idx = fig.add_data(b);
     const double l = left + static_cast<double>(i) * (pw + gap);
-    fig.add("set lmargin at screen " + num(l) + "; set rmargin at screen " + num(l + pw) +
-            "; set bmargin at screen " + num(bottom) + "; set tmargin at screen " + num(top));
-    fig.add("set colorbox horizontal user origin screen " + num(l + 0.1 * pw) + ", screen " + num(top + 0.035) +
-            " size screen " + num(0.8 * pw) + ", screen 0.018\nset cbtics offset 0,0.6 scale 0.5\nset format cb \"%g\"");
-    fig.add("set label 1 " + quote_label(panels[i].title) + " at screen " + num(l + 0.5 * pw) + ", screen " +
-            num(top + 0.09) + " center");
+    // phi spans its own range (the dilation near the orifice is a few per cent); |v| and p start at 0.
+    const double lo = i == 0 ? std::floor(detail::finite_min(panels[i].value) * 50) / 50
+                             : std::min(0.0, detail::finite_min(panels[i].value));
+    const double hi = detail::finite_max(panels[i].value);
+    const double step = detail::nice_step(lo, hi, 3);
+    fig.add(detail::place(fig, {l, l + pw, bottom_room, bottom_room + ph}));
+    fig.add("set colorbox horizontal user origin screen " + num((l + 0.1 * pw) / fw) + ", screen " + num(0.62 / fh) +
+            " size screen " + num(0.8 * pw / fw) + ", screen " + num(0.18 / fh) +
+            "\nset cbtics " + num(step) + " offset 0,0.4 scale 0.5\nset mcbtics 2\nset format cb \"%g\"");
+    fig.add("set cbrange [" + num(lo) + ":" + num(hi > lo ? hi : lo + 1) + "]");
+    fig.add("set label 1 " + quote_label(panels[i].title) + " at screen " + num((l + 0.5 * pw) / fw) + ", screen " +
+            num((fh - 0.9) / fh) + " center");
     fig.add(i == 0 ? "set ylabel \"z/D_{silo}\"\nset format y \"%g\"" : "unset ylabel\nset format y \"\"");
-    fig.add("set cbrange [" + num(i == 0 ? 0.0 : std::min(0.0, detail::finite_min(panels[i].value))) + ":*]");
-    fig.add("plot " + data_ref(idx) + " using 1:2:3 with image pixels");
+    fig.add("plot " + data_ref(idx) + " using 1:2:3 with image");
+    if (i == 0) fig.add("unset label 10");
   }
   fig.render(out.path);
 }
@@ -212,8 +227,8 @@ void profiles(const ProfileOptions& o, const Output& out) {
   detail::check(o.validate());
   detail::check(out.validate());
   const auto run = detail::load(o.file, true);
-  const double ds = detail::silo_diameter(run, o.file);
   const auto g = rz_grid(run, o.file, o.field_set);
+  const double ds = detail::silo_diameter(run, o.file);
   const auto& phi = *g.field("packing_fraction");
   const auto* pr = g.field("pressure");
   if (!pr) throw InputError(o.file.string() + ": /fields/" + g.set->name + " has no pressure field");
@@ -272,19 +287,26 @@ void profiles(const ProfileOptions& o, const Output& out) {
   const bool heights = std::isfinite(g.set->frame_fill_height.empty() ? not_given : g.set->frame_fill_height[0]);
   fig.add("set palette defined (0 '#440154', 1 '#3b528b', 2 '#21918c', 3 '#5ec962', 4 '#e0c000')");
   fig.add("set cbrange [" + num(h_min) + ":" + num(h_max > h_min ? h_max : h_min + 1) + "]");
-  fig.add("set colorbox user origin screen 0.86, screen 0.12 size screen 0.025, screen 0.84");
-  fig.add(std::string("set cblabel ") + (heights ? "\"h/D_{silo}\"" : "\"frame\"") + " offset -0.5,0");
-  fig.add("set multiplot layout 2,1 margins 0.14,0.83,0.12,0.96 spacing 0,0.02");
-  fig.add("set xrange [0:" + num(x_max * 1.02) + "]\nset format x \"\"\nset ylabel \"〈φ〉\"\nunset colorbox");
+  const double fw = fig.width_cm(), fh = fig.height_cm();
+  const double left = detail::left_margin_cm, right = fw - 2.0, bottom = detail::bottom_margin_cm, top = fh - 0.6;
+  const double mid = bottom + (top - bottom - 0.15) * 0.58;
+  fig.add("set colorbox user origin screen " + num((right + 0.2) / fw) + ", screen " + num(bottom / fh) +
+          " size screen " + num(0.2 / fw) + ", screen " + num((top - bottom) / fh));
+  fig.add(std::string("set cblabel ") + (heights ? "\"h/D_{silo}\"" : "\"frame\"") + " offset -0.6,0");
+  fig.add("set label 20 " + quote("dashed: order-" + std::to_string(o.order) + " fits; dots: their maxima") +
+          " at screen 0.5, screen " + num((fh - 0.3) / fh) + " center");
+  fig.add("set multiplot\nset xrange [0:" + num(x_max * 1.02) + "]");
+  fig.add(detail::place(fig, {left, right, mid + 0.15, top}) + "set format x \"\"\nset ylabel \"<φ>\"\nunset colorbox");
   fig.add("plot for " + range_of(profile_blocks) + " datafile index k using 1:2:4 with lines lc palette lw 1.2");
-  fig.add("set format x \"%g\"\nset xlabel \"z/D_{silo}\"\nset ylabel " + quote("〈p〉 (" + ps.unit + ")") +
-          "\nset yrange [0:*]\nset colorbox\nset key top right");
+  fig.add("unset label 20\n" + detail::place(fig, {left, right, bottom, mid}) +
+          "set format x \"%g\"\nset xlabel \"z/D_{silo}\"\nset ylabel " + quote("<p> (" + ps.unit + ")") +
+          "\nset yrange [0:" + num(detail::headroom(p_max * ps.factor)) + "]\nset ytics " +
+          num(detail::nice_step(0, p_max * ps.factor, 5)) + "\nset colorbox");
   std::vector<std::string> elems{"for " + range_of(profile_blocks) +
                                  " datafile index k using 1:3:4 with lines lc palette lw 1.2"};
   if (!fit_blocks.empty()) {
     elems.push_back("for " + range_of(fit_blocks) + " datafile index k using 1:2:3 with lines lc palette dt 2 lw 1");
-    elems.push_back(data_ref(max_idx) + " using 1:2 with points pt 7 ps 0.5 lc rgb \"#E00000\" title " +
-                    quote("maxima of the order-" + std::to_string(o.order) + " fits (dashed)"));
+    elems.push_back(data_ref(max_idx) + " using 1:2 with points pt 7 ps 0.5 lc rgb \"#E00000\"");
   }
   fig.add(plot_command(elems));
   fig.render(out.path);
@@ -328,7 +350,8 @@ void flow_rate_stress(const OrificeOptions& o, const Output& out) {
     x_max = std::max(x_max, detail::finite_max(s));
     y_max = std::max(y_max, detail::finite_max(q));
   }
-  fig.add("set xlabel \"σ̃_{zz} = σ_{zz}/p_{h}\"\nset ylabel " +
+  fig.add(detail::place(fig, {detail::left_margin_cm, fig.width_cm() - detail::edge_margin_cm, detail::bottom_margin_cm,
+                                fig.height_cm() - detail::edge_margin_cm}) + "set xlabel \"σ̃_{zz} = σ_{zz}/p_{h}\"\nset ylabel " +
           quote(grains ? "Q (grains/s)" : "Q (kg/s)") + "\nset xrange [0:" + num(detail::headroom(x_max)) +
           "]\nset yrange [0:" + num(detail::headroom(y_max) * 1.1) + "]\nset key bottom right reverse Left");
   fig.add(plot_command(elems));
@@ -368,15 +391,19 @@ void pressure_gradient(const OrificeOptions& o, const Output& out) {
   }
   fig.add("set xrange [0:" + num(x_max * 1.05) + "]");
   if (bottom.empty()) {
-    fig.add("set xlabel \"h/D_{silo}\"\nset ylabel " + quote("Δp/L (" + s.unit + ")") +
+    fig.add(detail::place(fig, {detail::left_margin_cm, fig.width_cm() - detail::edge_margin_cm, detail::bottom_margin_cm,
+                                fig.height_cm() - detail::edge_margin_cm}) + "set xlabel \"h/D_{silo}\"\nset ylabel " + quote("Δp/L (" + s.unit + ")") +
             "\nset yrange [0:" + num(detail::headroom(g_max * s.factor)) + "]\nset key top left reverse Left");
     fig.add(plot_command(top));
   } else {
-    fig.add("set multiplot layout 2,1 margins 0.15,0.97,0.12,0.98 spacing 0,0.02");
+    const double fw = fig.width_cm(), fh = fig.height_cm(), b0 = detail::bottom_margin_cm, t0 = fh - 0.3;
+    const double mid = b0 + (t0 - b0 - 0.15) * 0.4;
+    fig.add("set multiplot\n" + detail::place(fig, {detail::left_margin_cm, fw - detail::edge_margin_cm, mid + 0.15, t0}));
     fig.add("set format x \"\"\nset ylabel " + quote("Δp/L (" + s.unit + ")") + "\nset yrange [0:" +
             num(detail::headroom(g_max * s.factor)) + "]\nset key top left reverse Left");
     fig.add(plot_command(top));
-    fig.add("set format x \"%g\"\nset xlabel \"h/D_{silo}\"\nset ylabel \"L/D_{silo}\"\nset yrange [0:" +
+    fig.add(detail::place(fig, {detail::left_margin_cm, fw - detail::edge_margin_cm, b0, mid}) +
+            "set format x \"%g\"\nset xlabel \"h/D_{silo}\"\nset ylabel \"L/D_{silo}\"\nset yrange [0:" +
             num(detail::headroom(l_max)) + "]");
     fig.add(plot_command(bottom));
   }
@@ -412,7 +439,8 @@ void hydraulic_coefficient(const HydraulicOptions& o, const Output& out) {
   const double x_max = detail::finite_max(b.values[0]);
   double y_max = 0;
   for (std::size_t i = 0; i < b.values[1].size(); ++i) y_max = std::max(y_max, b.values[1][i] + b.values[2][i]);
-  fig.add("set xlabel \"D/d\"\nset ylabel " + quote(unit.empty() || unit == "1" ? "K" : "K (" + unit + ")") +
+  fig.add(detail::place(fig, {detail::left_margin_cm, fig.width_cm() - detail::edge_margin_cm, detail::bottom_margin_cm,
+                                fig.height_cm() - detail::edge_margin_cm}) + "set xlabel \"D/d\"\nset ylabel " + quote(unit.empty() || unit == "1" ? "K" : "K (" + unit + ")") +
           "\nset xrange [0:" + num(x_max * 1.15) + "]\nset yrange [0:" + num(detail::headroom(y_max)) + "]");
   fig.add("plot " + data_ref(idx) + " using 1:2:3 with yerrorbars lt 1 pt 7 ps 0.7 lw 1, " + data_ref(idx) +
           " using 1:2 with lines lt 1 lw 1 dt 3");

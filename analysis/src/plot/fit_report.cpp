@@ -99,42 +99,58 @@ void fit_report(const FitReportOptions& o, const Output& out) {
     b.values[3].push_back(res[i]);
   }
 
-  // The parameter lines, above the panels.
+  // The parameter lines, above the panels, wrapped to the figure width (about 2 characters per cm at 8 pt).
+  const std::size_t wrap = static_cast<std::size_t>(width_cm(out.width) * 5.2);
   std::vector<std::string> lines;
-  lines.push_back(fit->name + (fit->model.empty() ? "" : ": " + fit->model));
+  auto add_wrapped = [&](const std::string& text) {
+    std::string rest = text;
+    while (rest.size() > wrap) {
+      std::size_t cut = rest.rfind(' ', wrap);
+      if (cut == std::string::npos || cut < wrap / 2) cut = wrap;
+      lines.push_back(rest.substr(0, cut));
+      rest = "    " + rest.substr(rest[cut] == ' ' ? cut + 1 : cut);
+    }
+    lines.push_back(rest);
+  };
+  add_wrapped("fit " + fit->name + (fit->model.empty() ? "" : ": " + fit->model));
+  std::string params;
   for (const auto& p : fit->parameters) {
     std::string u = p.unit.empty() || p.unit == "1" ? "" : " " + p.unit;
-    lines.push_back(p.name + " = " + with_error(p.value, p.std_error) + u + (p.fixed ? " (fixed)" : ""));
+    add_wrapped(p.name + " = " + with_error(p.value, p.std_error) + u + (p.fixed ? " (fixed)" : ""));
   }
   char tail[160];
-  std::snprintf(tail, sizeof tail, "%s after %d iterations, %d residuals, cost %.3g", fit->termination.c_str(),
+  std::snprintf(tail, sizeof tail, "%s after %d iterations, %d residuals, final cost %.3g", fit->termination.c_str(),
                 fit->iterations, fit->num_residuals, fit->final_cost);
-  lines.push_back(tail);
+  add_wrapped(tail);
 
   const double line_cm = 0.36;
-  const double text_cm = line_cm * static_cast<double>(lines.size()) + 0.2;
+  const double text_cm = line_cm * static_cast<double>(lines.size()) + 0.25;
   Figure fig("fit report", out.width, detail::height_or(out, 7.0 + text_cm));
   fig.set_command(out.command);
   const int bi = fig.add_data(b);
-  const double h = fig.height_cm();
-  const double top = 1 - (text_cm + 0.1) / h;
+  const double fw = fig.width_cm(), fh = fig.height_cm();
+  const double left = detail::left_margin_cm + 0.25, right = fw - detail::edge_margin_cm;
+  const double top = fh - text_cm - 0.1, bottom = detail::bottom_margin_cm;
+  const double split = bottom + (top - bottom - 0.15) * 0.3;  // residual panel: under a third of the height
   for (std::size_t i = 0; i < lines.size(); ++i)
-    fig.add("set label " + std::to_string(i + 1) + " " + quote_label(lines[i]) + " at screen 0.03, screen " +
-            num(1 - (0.3 + line_cm * static_cast<double>(i)) / h) + " left");
-  const double lm = out.width == Width::single ? 0.16 : 0.09;
-  const double split = 0.11 + (top - 0.11) * 0.32;  // residual panel: a third of the height
+    fig.add("set label " + std::to_string(i + 1) + " " + quote_label(lines[i]) + " at screen " + num(0.15 / fw) +
+            ", screen " + num((fh - 0.3 - line_cm * static_cast<double>(i)) / fh) + " left");
   const double xmin = detail::finite_min(b.values[0]), xmax = detail::finite_max(b.values[0]);
   const double pad = 0.03 * (xmax - xmin > 0 ? xmax - xmin : 1);
   fig.add("set multiplot\nset xrange [" + num(xmin - pad) + ":" + num(xmax + pad) + "]");
-  fig.add("set lmargin at screen " + num(lm) + "; set rmargin at screen 0.97; set bmargin at screen " +
-          num(split + 0.01) + "; set tmargin at screen " + num(top));
-  fig.add("set format x \"\"\nset ylabel " + quote(ordinate_label(*fit, *data)) + "\nset key top right reverse Left opaque");
-  fig.add("plot " + data_ref(bi) + " using 1:2 with points lt 1 pt 6 ps 0.5 title \"data\", " + data_ref(bi) +
+  fig.add(detail::place(fig, {left, right, split + 0.15, top}));
+  fig.add("set format x \"\"\nset ylabel " + quote(ordinate_label(*fit, *data)) +
+          "\nset key top left reverse Left\nset yrange [*:*]\nset offsets 0, 0, graph 0.1, 0");
+  fig.add("plot " + data_ref(bi) + " using 1:2 with points lt 1 pt 6 ps 0.6 title \"data\", " + data_ref(bi) +
           " using 1:3 with lines lt 2 lw 1.5 title \"best fit\"");
-  fig.add("unset label\nset lmargin at screen " + num(lm) + "; set rmargin at screen 0.97; set bmargin at screen 0.11; set tmargin at screen " +
-          num(split));
-  fig.add("set format x \"%g\"\nset xlabel " + quote(xlabel) + "\nset ylabel \"residual\"\nset ytics 3\nset autoscale y\n"
-          "set ytics autofreq\nset ytics format \"%.2g\"\nunset key");
+  double rmax = 0;
+  for (double v : b.values[3])
+    if (std::isfinite(v)) rmax = std::max(rmax, std::abs(v));
+  if (rmax == 0) rmax = 1;
+  fig.add("unset label\nset offsets 0, 0, 0, 0\n" + detail::place(fig, {left, right, bottom, split}));
+  fig.add("set format x \"%g\"\nset xlabel " + quote(xlabel) + "\nset ylabel \"residual\"\nset yrange [" +
+          num(-1.25 * rmax) + ":" + num(1.25 * rmax) + "]\nset ytics " + num(detail::nice_step(-rmax, rmax, 3)) +
+          "\nset format y \"%.2g\"\nunset key");
   fig.add("plot " + data_ref(bi) + " using 1:4 with impulses lt 1 lw 0.7, " + data_ref(bi) +
           " using 1:4 with points lt 1 pt 7 ps 0.3, 0 with lines lt -1 lw 0.5");
   fig.render(out.path);

@@ -133,7 +133,9 @@ std::string Figure::script(const std::string& data_file, const std::string& outp
   g << "set linetype cycle " << s.colours.size() << "\n"
     << "set border lw 1\nset tics scale 0.75 front\nset mxtics\nset mytics\n"
     << "set key samplen 2 spacing 1.1 noautotitle\n"
-    << "set style fill transparent solid 0.25 noborder\n"
+    // Axis labels close to their tic labels: the panels are placed with explicit margins (in cm).
+    << "set ylabel offset 1.2,0\nset xlabel offset 0,0.35\n"
+    << "set style fill solid 1 noborder\n"
     << body_ << "unset multiplot\nset output\n}\n";
   return g.str();
 }
