@@ -41,6 +41,7 @@ int main(int argc, char** argv) {
       s.push_back((0.35 + 0.1 * i) * (1 - std::exp(-x / 2.5)) + 0.05);
     }
     t.set("flow_rate", "kg/s", q);
+    for (auto& v : t.find("pressure_gradient")->values) v *= 1 + 0.25 * i;  // larger orifices, steeper drop
     t.set("stress_zz_normalized", "1", s);
     char buf[64];
     std::snprintf(buf, sizeof buf, "soft_D%.2fd.h5", dd[i]);

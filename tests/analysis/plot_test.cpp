@@ -237,7 +237,8 @@ TEST_F(PlotTest, FitReportWithResidualsAndParameters) {
   std::ifstream gp(dir.path / "fit.gp");
   const std::string script((std::istreambuf_iterator<char>(gp)), std::istreambuf_iterator<char>());
   EXPECT_NE(script.find("beverloo\\\\_c = 0.580 ± 0.021"), std::string::npos);
-  EXPECT_NE(script.find("converged after 9 iterations"), std::string::npos);
+  EXPECT_NE(script.find("fit beverloo (converged)"), std::string::npos);
+  EXPECT_NE(script.find("9 iterations, 10 residuals"), std::string::npos);
 }
 
 TEST_F(PlotTest, BadInputGivesOneLineErrors) {

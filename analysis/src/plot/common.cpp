@@ -61,6 +61,61 @@ std::string legend_label(const results::Metadata& m) {
   return s;
 }
 
+namespace {
+std::vector<std::string> split_parts(const std::string& s) {
+  std::vector<std::string> parts;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t at = s.find(", ", start);
+    parts.push_back(s.substr(start, at == std::string::npos ? std::string::npos : at - start));
+    if (at == std::string::npos) break;
+    start = at + 2;
+  }
+  return parts;
+}
+std::string join_parts(const std::vector<std::string>& parts) {
+  std::string s;
+  for (const auto& p : parts) s += (s.empty() ? "" : ", ") + p;
+  return s;
+}
+}  // namespace
+
+Legend factor_legend(const std::vector<std::string>& labels) {
+  Legend l{"", labels};
+  if (labels.size() < 2) return l;
+  std::vector<std::vector<std::string>> parts;
+  for (const auto& s : labels) parts.push_back(split_parts(s));
+  std::vector<std::string> common;
+  for (const auto& p : parts.front()) {
+    bool everywhere = true;
+    for (const auto& other : parts) everywhere = everywhere && std::find(other.begin(), other.end(), p) != other.end();
+    if (everywhere) common.push_back(p);
+  }
+  std::vector<std::string> rest;
+  for (const auto& ps : parts) {
+    std::vector<std::string> r;
+    for (const auto& p : ps)
+      if (std::find(common.begin(), common.end(), p) == common.end()) r.push_back(p);
+    if (r.empty()) return l;  // two identical labels: keep them whole
+    rest.push_back(join_parts(r));
+  }
+  l.common = join_parts(common);
+  l.entries = rest;
+  return l;
+}
+
+double key_strip_cm(std::size_t entries, std::size_t columns, bool titled) {
+  const std::size_t rows = std::max<std::size_t>(1, (entries + columns - 1) / columns) + (titled ? 1 : 0);
+  return static_cast<double>(rows) * key_line_cm + 0.35;
+}
+
+std::string key_strip(const Figure& fig, std::size_t entries, std::size_t columns, const std::string& title) {
+  const std::size_t rows = std::max<std::size_t>(1, (entries + columns - 1) / columns);
+  return "set key at screen " + num(left_margin_cm / fig.width_cm()) + ", screen " +
+         num((fig.height_cm() - 0.1) / fig.height_cm()) + " left top Left reverse vertical maxrows " +
+         std::to_string(rows) + " width 2" + (title.empty() ? "" : " title " + quote_label(title) + " left") + "\n";
+}
+
 const results::Column* band_column(const results::Table& t, const std::string& column, const std::string& band) {
   if (band == "none") return nullptr;
   return t.find(column + "_" + band);

@@ -22,6 +22,18 @@ double silo_diameter(const results::Run& run, const fs::path& path);
 // A legend entry from the metadata: material or "DEM", D/d (or D), mu for simulations, runs averaged.
 std::string legend_label(const results::Metadata& m);
 
+// Legend entries without what all of them share: the shared parts (", "-separated) go to the key title.
+struct Legend {
+  std::string common;                 // empty when nothing is shared or there is one entry
+  std::vector<std::string> entries;
+};
+Legend factor_legend(const std::vector<std::string>& labels);
+
+// A key in a strip above the panels, `rows` lines high (plus the title line): its height in cm and the
+// gnuplot command placing it there.
+double key_strip_cm(std::size_t entries, std::size_t columns, bool titled);
+std::string key_strip(const Figure& fig, std::size_t entries, std::size_t columns, const std::string& title);
+
 // The column or nullptr; `band` is "std" | "sem" | "err" | "none".
 const results::Column* band_column(const results::Table& t, const std::string& column, const std::string& band);
 

@@ -178,12 +178,18 @@ void discharge(const DischargeOptions& o, const Output& out) {
     if (!o.labels.empty()) curves.back().label = o.labels[i];
   }
   const bool by_height = o.abscissa == names::fill_height;
+  detail::Legend legend;
+  if (o.labels.empty()) {
+    std::vector<std::string> full;
+    for (const auto& c : curves) full.push_back(c.label);
+    legend = detail::factor_legend(full);
+    for (std::size_t i = 0; i < curves.size(); ++i) curves[i].label = legend.entries[i];
+  }
   // The key goes in a strip above the panels: inside, it would cover curves of some data set.
   std::size_t entries = o.hydrostatic && by_height ? 1 : 0;
   for (const auto& c : curves) entries += any_finite(c.fb) ? 1 : 0;
   const std::size_t key_cols = out.width == Width::single ? 1 : 2;
-  const std::size_t key_rows = std::max<std::size_t>(1, (entries + key_cols - 1) / key_cols);
-  const double key_h = static_cast<double>(key_rows) * detail::key_line_cm + 0.35;
+  const double key_h = detail::key_strip_cm(entries, key_cols, !legend.common.empty());
   Figure fig("discharge", out.width, out.height_cm > 0 ? out.height_cm : 8.0 + key_h);
   fig.set_command(out.command);
   std::vector<int> colours;
@@ -206,8 +212,7 @@ void discharge(const DischargeOptions& o, const Output& out) {
   fig.add(detail::place(fig, {left, right, bottom, mid}) + "set format x \"%g\"\nset xlabel " +
           quote(by_height ? h_label : "t (s)"));
   fig.add("set ylabel " + quote(fb_label) + "\nset yrange [0:" + num(fb_top) + "]");
-  fig.add("set key at screen " + num(left / w) + ", screen " + num((h - 0.1) / h) +
-          " left top Left reverse vertical maxrows " + std::to_string(key_rows) + " width 2");
+  fig.add(detail::key_strip(fig, entries, key_cols, legend.common));
   fig.add(plot_command(p.fb));
   fig.render(out.path);
 }
@@ -239,7 +244,10 @@ void filling(const FillingOptions& o, const Output& out) {
     else
       throw InputError(path.string() + ": /filling has no basal_force_normalized and no weight_full or "
                        "weight_of_column attribute to normalise F_b");
-    const std::string label = o.labels.empty() ? detail::legend_label(run.metadata) : o.labels[i];
+    // The orifice is closed while filling: the legend names the grains and the filling protocol.
+    std::string label = run.metadata.material.empty() ? results::to_string(run.metadata.source) : run.metadata.material;
+    if (!run.metadata.fill_protocol.empty()) label += ", " + run.metadata.fill_protocol + " filling";
+    if (!o.labels.empty()) label = o.labels[i];
     const std::string lt = "lt " + std::to_string(i + 1);
     DataBlock blk{label, {"h/D_silo", "F_b/W(H)", "h/H"}, {detail::scaled(h, 1 / ds), y,
                                                                   detail::scaled(h, 1 / h_full)}, 0};
@@ -249,7 +257,7 @@ void filling(const FillingOptions& o, const Output& out) {
     y_max = std::max(y_max, detail::finite_max(y));
     if (o.hydrostatic) {
       elems.push_back(data_ref(idx) + " using 1:3 with lines " +
-                      (o.files.size() == 1 ? std::string("lt -1") : lt) + " lw 1 dt 2" +
+                      (o.files.size() == 1 ? std::string("lc rgb \"#666666\"") : lt) + " lw 1 dt 2" +
                       (hydro_drawn ? "" : " title \"hydrostatic\""));
       hydro_drawn = true;
     }
@@ -285,7 +293,9 @@ void filling(const FillingOptions& o, const Output& out) {
       for (const auto& par : fit.parameters)
         if (par.name == "janssen_length" || par.name == "lambda")
           title += ", λ/D_{silo} = " + detail::sci_label(par.value / ds);
-      elems.push_back(data_ref(fig.add_data(fb)) + " using 1:2 with lines " + lt + " lw 1 dt 4 title " +
+      // One file: the fit in black over the coloured data; several: the file's colour, dash-dotted.
+      elems.push_back(data_ref(fig.add_data(fb)) + " using 1:2 with lines " +
+                      (o.files.size() == 1 ? std::string("lt 7 lw 1.2 dt 4") : lt + " lw 1 dt 4") + " title " +
                       quote(title));
     }
   }

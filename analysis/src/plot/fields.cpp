@@ -326,16 +326,22 @@ const results::Table& orifice_table(const results::Run& run, const fs::path& p) 
 void flow_rate_stress(const OrificeOptions& o, const Output& out) {
   detail::check(o.validate());
   detail::check(out.validate());
-  Figure fig("flow rate against stress", out.width, detail::height_or(out, 6.5));
-  fig.set_command(out.command);
   std::vector<results::Run> runs;
   bool grains = true;
-  for (const auto& f : o.files) {
+  std::vector<std::string> full;
+  for (std::size_t i = 0; i < o.files.size(); ++i) {
+    const auto& f = o.files[i];
     runs.push_back(detail::load(f));
     orifice_table(runs.back(), f).at(names::flow_rate);
     orifice_table(runs.back(), f).at("stress_zz_normalized");
     grains = grains && is_given(runs.back().metadata.unit_grain_mass);
+    full.push_back(o.labels.empty() ? detail::legend_label(runs.back().metadata) : o.labels[i]);
   }
+  const auto legend = o.labels.empty() ? detail::factor_legend(full) : detail::Legend{"", full};
+  const std::size_t key_cols = out.width == Width::single ? 1 : 2;
+  const double key_h = detail::key_strip_cm(runs.size(), key_cols, !legend.common.empty());
+  Figure fig("flow rate against stress", out.width, out.height_cm > 0 ? out.height_cm : 6.0 + key_h);
+  fig.set_command(out.command);
   std::vector<std::string> elems;
   double x_max = 0, y_max = 0;
   for (std::size_t i = 0; i < runs.size(); ++i) {
@@ -343,17 +349,18 @@ void flow_rate_stress(const OrificeOptions& o, const Output& out) {
     const double factor = grains ? 1 / runs[i].metadata.unit_grain_mass : 1.0;
     auto q = detail::scaled(t.at(names::flow_rate).values, factor);
     const auto& s = t.at("stress_zz_normalized").values;
-    const std::string label = o.labels.empty() ? detail::legend_label(runs[i].metadata) : o.labels[i];
+    const std::string& label = legend.entries[i];
     const int idx = fig.add_data({label, {"sigma_zz_normalized", grains ? "Q[grains/s]" : "Q[kg/s]"}, {s, q}, 0});
     elems.push_back(data_ref(idx) + " using 1:2 with linespoints lt " + std::to_string(i + 1) + " pt " +
-                    std::to_string(4 + 2 * static_cast<int>(i % 4)) + " ps 0.6 lw 1 title " + quote_label(label));
+                    std::to_string(4 + 2 * static_cast<int>(i % 4)) + " ps 0.9 lw 1 title " + quote_label(label));
     x_max = std::max(x_max, detail::finite_max(s));
     y_max = std::max(y_max, detail::finite_max(q));
   }
+  fig.add(detail::key_strip(fig, runs.size(), key_cols, legend.common));
   fig.add(detail::place(fig, {detail::left_margin_cm, fig.width_cm() - detail::edge_margin_cm, detail::bottom_margin_cm,
-                                fig.height_cm() - detail::edge_margin_cm}) + "set xlabel \"σ̃_{zz} = σ_{zz}/p_{h}\"\nset ylabel " +
+                                fig.height_cm() - key_h - 0.1}) + "set xlabel \"σ̃_{zz} = σ_{zz}/p_{h}\"\nset ylabel " +
           quote(grains ? "Q (grains/s)" : "Q (kg/s)") + "\nset xrange [0:" + num(detail::headroom(x_max)) +
-          "]\nset yrange [0:" + num(detail::headroom(y_max) * 1.1) + "]\nset key bottom right reverse Left");
+          "]\nset yrange [0:" + num(detail::headroom(y_max)) + "]");
   fig.add(plot_command(elems));
   fig.render(out.path);
 }
@@ -361,29 +368,36 @@ void flow_rate_stress(const OrificeOptions& o, const Output& out) {
 void pressure_gradient(const OrificeOptions& o, const Output& out) {
   detail::check(o.validate());
   detail::check(out.validate());
-  Figure fig("pressure gradient", out.width, detail::height_or(out, 8.0));
-  fig.set_command(out.command);
   std::vector<std::string> top, bottom;
   double x_max = 0, g_max = 0, l_max = 0;
   std::vector<results::Run> runs;
-  for (const auto& f : o.files) {
+  std::vector<std::string> full;
+  for (std::size_t i = 0; i < o.files.size(); ++i) {
+    const auto& f = o.files[i];
     runs.push_back(detail::load(f));
     const auto& t = orifice_table(runs.back(), f);
     t.at(names::fill_height), t.at("pressure_gradient");
     g_max = std::max(g_max, detail::finite_max(t.at("pressure_gradient").values));
+    full.push_back(o.labels.empty() ? detail::legend_label(runs.back().metadata) : o.labels[i]);
   }
+  const auto legend = o.labels.empty() ? detail::factor_legend(full) : detail::Legend{"", full};
+  const std::size_t key_cols = out.width == Width::single ? 1 : 2;
+  const double key_h = detail::key_strip_cm(runs.size(), key_cols, !legend.common.empty());
+  Figure fig("pressure gradient", out.width, out.height_cm > 0 ? out.height_cm : 7.5 + key_h);
+  fig.set_command(out.command);
+  fig.add(detail::key_strip(fig, runs.size(), key_cols, legend.common));
   const Scale s = g_max >= 2e3 ? Scale{1e-3, "kPa/m"} : Scale{1, "Pa/m"};
   for (std::size_t i = 0; i < runs.size(); ++i) {
     const auto& t = orifice_table(runs[i], o.files[i]);
     const double ds = detail::silo_diameter(runs[i], o.files[i]);
     const auto* l = t.find("pressure_max_height");
-    const std::string label = o.labels.empty() ? detail::legend_label(runs[i].metadata) : o.labels[i];
+    const std::string& label = legend.entries[i];
     auto h = detail::scaled(t.at(names::fill_height).values, 1 / ds);
     const int idx = fig.add_data({label, {"h/D_silo", "dp/L[" + s.unit + "]", "L/D_silo"},
                                   {h, detail::scaled(t.at("pressure_gradient").values, s.factor),
                                    l ? detail::scaled(l->values, 1 / ds) : detail::nan_column(h.size())}, 0});
     const std::string st = " with linespoints lt " + std::to_string(i + 1) + " pt " +
-                           std::to_string(4 + 2 * static_cast<int>(i % 4)) + " ps 0.6 lw 1";
+                           std::to_string(4 + 2 * static_cast<int>(i % 4)) + " ps 0.9 lw 1";
     top.push_back(data_ref(idx) + " using 1:2" + st + " title " + quote_label(label));
     if (l) bottom.push_back(data_ref(idx) + " using 1:3" + st);
     x_max = std::max(x_max, detail::finite_max(h));
@@ -392,19 +406,19 @@ void pressure_gradient(const OrificeOptions& o, const Output& out) {
   fig.add("set xrange [0:" + num(x_max * 1.05) + "]");
   if (bottom.empty()) {
     fig.add(detail::place(fig, {detail::left_margin_cm, fig.width_cm() - detail::edge_margin_cm, detail::bottom_margin_cm,
-                                fig.height_cm() - detail::edge_margin_cm}) + "set xlabel \"h/D_{silo}\"\nset ylabel " + quote("Δp/L (" + s.unit + ")") +
-            "\nset yrange [0:" + num(detail::headroom(g_max * s.factor)) + "]\nset key top left reverse Left");
+                                fig.height_cm() - key_h - 0.1}) + "set xlabel \"h/D_{silo}\"\nset ylabel " + quote("Δp/L (" + s.unit + ")") +
+            "\nset yrange [0:" + num(detail::headroom(g_max * s.factor)) + "]");
     fig.add(plot_command(top));
   } else {
-    const double fw = fig.width_cm(), fh = fig.height_cm(), b0 = detail::bottom_margin_cm, t0 = fh - 0.3;
+    const double fw = fig.width_cm(), fh = fig.height_cm(), b0 = detail::bottom_margin_cm, t0 = fh - key_h - 0.1;
     const double mid = b0 + (t0 - b0 - 0.15) * 0.4;
     fig.add("set multiplot\n" + detail::place(fig, {detail::left_margin_cm, fw - detail::edge_margin_cm, mid + 0.15, t0}));
     fig.add("set format x \"\"\nset ylabel " + quote("Δp/L (" + s.unit + ")") + "\nset yrange [0:" +
-            num(detail::headroom(g_max * s.factor)) + "]\nset key top left reverse Left");
+            num(detail::headroom(g_max * s.factor)) + "]");
     fig.add(plot_command(top));
     fig.add(detail::place(fig, {detail::left_margin_cm, fw - detail::edge_margin_cm, b0, mid}) +
             "set format x \"%g\"\nset xlabel \"h/D_{silo}\"\nset ylabel \"L/D_{silo}\"\nset yrange [0:" +
-            num(detail::headroom(l_max)) + "]");
+            num(detail::headroom(l_max)) + "]\nset ytics " + num(detail::nice_step(0, l_max, 4)));
     fig.add(plot_command(bottom));
   }
   fig.render(out.path);

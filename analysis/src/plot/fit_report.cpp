@@ -112,15 +112,17 @@ void fit_report(const FitReportOptions& o, const Output& out) {
     }
     lines.push_back(rest);
   };
-  add_wrapped("fit " + fit->name + (fit->model.empty() ? "" : ": " + fit->model));
+  add_wrapped("fit " + fit->name + (fit->termination.empty() ? "" : " (" + fit->termination + ")") +
+              (fit->model.empty() ? "" : ":"));
+  if (!fit->model.empty()) add_wrapped("    " + fit->model);
   std::string params;
   for (const auto& p : fit->parameters) {
     std::string u = p.unit.empty() || p.unit == "1" ? "" : " " + p.unit;
     add_wrapped(p.name + " = " + with_error(p.value, p.std_error) + u + (p.fixed ? " (fixed)" : ""));
   }
   char tail[160];
-  std::snprintf(tail, sizeof tail, "%s after %d iterations, %d residuals, final cost %.3g", fit->termination.c_str(),
-                fit->iterations, fit->num_residuals, fit->final_cost);
+  std::snprintf(tail, sizeof tail, "%d iterations, %d residuals, final cost %.3g", fit->iterations,
+                fit->num_residuals, fit->final_cost);
   add_wrapped(tail);
 
   const double line_cm = 0.36;
@@ -131,7 +133,7 @@ void fit_report(const FitReportOptions& o, const Output& out) {
   const double fw = fig.width_cm(), fh = fig.height_cm();
   const double left = detail::left_margin_cm + 0.25, right = fw - detail::edge_margin_cm;
   const double top = fh - text_cm - 0.1, bottom = detail::bottom_margin_cm;
-  const double split = bottom + (top - bottom - 0.15) * 0.3;  // residual panel: under a third of the height
+  const double split = bottom + (top - bottom - 0.15) * 0.36;  // residual panel: under a third of the height
   for (std::size_t i = 0; i < lines.size(); ++i)
     fig.add("set label " + std::to_string(i + 1) + " " + quote_label(lines[i]) + " at screen " + num(0.15 / fw) +
             ", screen " + num((fh - 0.3 - line_cm * static_cast<double>(i)) / fh) + " left");
@@ -148,9 +150,11 @@ void fit_report(const FitReportOptions& o, const Output& out) {
     if (std::isfinite(v)) rmax = std::max(rmax, std::abs(v));
   if (rmax == 0) rmax = 1;
   fig.add("unset label\nset offsets 0, 0, 0, 0\n" + detail::place(fig, {left, right, bottom, split}));
-  fig.add("set format x \"%g\"\nset xlabel " + quote(xlabel) + "\nset ylabel \"residual\"\nset yrange [" +
-          num(-1.25 * rmax) + ":" + num(1.25 * rmax) + "]\nset ytics " + num(detail::nice_step(-rmax, rmax, 3)) +
-          "\nset format y \"%.2g\"\nunset key");
+  const double step = detail::nice_step(-rmax, rmax, 3);
+  const std::string res_unit = data->unit.empty() || data->unit == "1" ? "" : " (" + data->unit + ")";
+  fig.add("set format x \"%g\"\nset xlabel " + quote(xlabel) + "\nset ylabel " + quote("resid." + res_unit) +
+          "\nset yrange [" + num(-1.3 * step) + ":" + num(1.3 * step) + "]\nset ytics (" + quote(num(-step)) + " " +
+          num(-step) + ", \"0\" 0, " + quote(num(step)) + " " + num(step) + ")\nset mytics 2\nunset key");
   fig.add("plot " + data_ref(bi) + " using 1:4 with impulses lt 1 lw 0.7, " + data_ref(bi) +
           " using 1:4 with points lt 1 pt 7 ps 0.3, 0 with lines lt -1 lw 0.5");
   fig.render(out.path);
