@@ -15,16 +15,16 @@ int main(int argc, char** argv) {
   fs::create_directories(dir);
   using namespace plot_samples;
   auto w = [&](const std::string& name, const silo::results::Run& run) { silo::results::write(dir / name, run); };
-  w("peas_D20.h5", hard_discharge(0.020, 600, 1));
-  w("peas_D16.h5", hard_discharge(0.016, 600, 7));
-  w("hydrogel_D28.h5", soft_discharge(0.028, 600, 2));
+  w("peas_D20.h5", hard_discharge(0.020, 400, 1));
+  w("peas_D16.h5", hard_discharge(0.016, 400, 7));
+  w("hydrogel_D28.h5", soft_discharge(0.028, 400, 2));
   w("filling.h5", filling(300));
   for (double mu : {0.03, 0.1, 0.3, 0.5, 0.9}) {
     char buf[64];
     std::snprintf(buf, sizeof buf, "sweep_hard_mu%.2f.h5", mu);
-    w(buf, sweep_run(5e8, mu, 400));
+    w(buf, sweep_run(5e8, mu, 200));
     std::snprintf(buf, sizeof buf, "sweep_soft_mu%.2f.h5", mu);
-    w(buf, sweep_run(1.25e5, mu, 400));
+    w(buf, sweep_run(1.25e5, mu, 200));
   }
   w("fields_soft.h5", fields(true, 20, 100));
   w("fields_hard.h5", fields(false, 20, 100));

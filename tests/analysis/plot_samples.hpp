@@ -134,7 +134,7 @@ inline Run sweep_run(double youngs, double mu, int rows = 300) {
   return discharge(
       gr, 6.5 * gr.d, 4.17, rows, [=](double x) { return q0 - slope * (4.17 - x); },
       [=](double x, double) { return hard ? sat * (1 - std::exp(-x / sat)) : 0.95 * x / (1 + 0.3 * mu * x); }, 4,
-      static_cast<unsigned>(mu * 1000 + youngs / 1e5), 0.02);
+      static_cast<unsigned>(mu * 1000 + youngs / 1e5), 0.008);
 }
 
 // The filling curve with its Janssen fit: F_b = W(H) (lambda/H)(1 - exp(-h/lambda)).

@@ -186,7 +186,9 @@ void discharge(const DischargeOptions& o, const Output& out) {
     for (std::size_t i = 0; i < curves.size(); ++i) curves[i].label = legend.entries[i];
   }
   // The key goes in a strip above the panels: inside, it would cover curves of some data set.
-  std::size_t entries = o.hydrostatic && by_height ? 1 : 0;
+  bool hydro_in_time = false;
+  for (const auto& c : curves) hydro_in_time = hydro_in_time || (!by_height && o.hydrostatic && any_finite(c.h_over_silo));
+  std::size_t entries = (o.hydrostatic && by_height) || hydro_in_time ? 1 : 0;
   for (const auto& c : curves) entries += any_finite(c.fb) ? 1 : 0;
   const std::size_t key_cols = out.width == Width::single ? 1 : 2;
   const double key_h = detail::key_strip_cm(entries, key_cols, !legend.common.empty());
@@ -201,6 +203,8 @@ void discharge(const DischargeOptions& o, const Output& out) {
     // F_b = W(h): the weight of the column above the plate, h/D_silo in units of W(D_silo).
     p.fb.push_back("x with lines lt -1 lw 1 dt 2 title \"hydrostatic\"");
   }
+  if (hydro_in_time)  // per curve, h(t)/D_silo in the curve's colour: one key entry says what the dashes are
+    p.fb.push_back("keyentry with lines lt -1 lw 1 dt 2 title \"hydrostatic, h(t)/D_{silo}\"");
   const double w = fig.width_cm(), h = fig.height_cm();
   const double top = h - key_h - 0.1, bottom = detail::bottom_margin_cm, gap = 0.15;
   const double mid = bottom + (top - bottom - gap) / 2;

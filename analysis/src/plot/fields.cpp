@@ -288,7 +288,7 @@ void profiles(const ProfileOptions& o, const Output& out) {
   fig.add("set palette defined (0 '#440154', 1 '#3b528b', 2 '#21918c', 3 '#5ec962', 4 '#e0c000')");
   fig.add("set cbrange [" + num(h_min) + ":" + num(h_max > h_min ? h_max : h_min + 1) + "]");
   const double fw = fig.width_cm(), fh = fig.height_cm();
-  const double left = detail::left_margin_cm, right = fw - 2.0, bottom = detail::bottom_margin_cm, top = fh - 0.6;
+  const double left = detail::left_margin_cm + 0.2, right = fw - 2.0, bottom = detail::bottom_margin_cm, top = fh - 0.6;
   const double mid = bottom + (top - bottom - 0.15) * 0.58;
   fig.add("set colorbox user origin screen " + num((right + 0.2) / fw) + ", screen " + num(bottom / fh) +
           " size screen " + num(0.2 / fw) + ", screen " + num((top - bottom) / fh));
@@ -447,6 +447,14 @@ void hydraulic_coefficient(const HydraulicOptions& o, const Output& out) {
     b.values[2].push_back(is_given(k->std_error) ? k->std_error : 0.0);
     unit = k->unit;
   }
+  // Values like 8e-4: scale by a power of ten so that the tic labels stay short; the label says so.
+  double k_max = detail::finite_max(b.values[1]);
+  int exponent = std::isfinite(k_max) && k_max > 0 ? static_cast<int>(std::floor(std::log10(k_max))) : 0;
+  if (exponent >= -2 && exponent <= 3) exponent = 0;
+  const double k_scale = std::pow(10.0, -exponent);
+  for (int c : {1, 2}) b.values[static_cast<std::size_t>(c)] = detail::scaled(b.values[static_cast<std::size_t>(c)], k_scale);
+  b.columns[1] = exponent ? "K[1e" + std::to_string(exponent) + " " + unit + "]" : "K[" + unit + "]";
+  const std::string unit_text = (exponent ? "10^{" + std::to_string(exponent) + "} " : "") + (unit == "1" ? "" : unit);
   Figure fig("hydraulic coefficient", out.width, detail::height_or(out, 6.0));
   fig.set_command(out.command);
   const int idx = fig.add_data(b);
@@ -454,7 +462,7 @@ void hydraulic_coefficient(const HydraulicOptions& o, const Output& out) {
   double y_max = 0;
   for (std::size_t i = 0; i < b.values[1].size(); ++i) y_max = std::max(y_max, b.values[1][i] + b.values[2][i]);
   fig.add(detail::place(fig, {detail::left_margin_cm, fig.width_cm() - detail::edge_margin_cm, detail::bottom_margin_cm,
-                                fig.height_cm() - detail::edge_margin_cm}) + "set xlabel \"D/d\"\nset ylabel " + quote(unit.empty() || unit == "1" ? "K" : "K (" + unit + ")") +
+                                fig.height_cm() - detail::edge_margin_cm}) + "set xlabel \"D/d\"\nset ylabel " + quote(unit_text.empty() ? "K" : "K (" + unit_text + ")") +
           "\nset xrange [0:" + num(x_max * 1.15) + "]\nset yrange [0:" + num(detail::headroom(y_max)) + "]");
   fig.add("plot " + data_ref(idx) + " using 1:2:3 with yerrorbars lt 1 pt 7 ps 0.7 lw 1, " + data_ref(idx) +
           " using 1:2 with lines lt 1 lw 1 dt 3");
