@@ -297,3 +297,40 @@ TEST_F(PlotTest, CommandLine) {
   EXPECT_EQ(code, 1);
   EXPECT_EQ(bad, "silo: error: " + hard.string() + ": no /filling table (the filling figure needs one)\n");
 }
+
+TEST_F(PlotTest, ProfileMaximumOfAKnownParabola) {
+  // p(z) = 1000 Pa - 4e4 Pa/m^2 (z - 0.1 m)^2 on the axis: the order-6 fit is exact, its maximum at
+  // z = 0.1 m = 0.694 D_silo with p_m = 1000 Pa (up to the 200-point search grid over the column).
+  silo::results::Run run;
+  run.metadata.silo_diameter = silo_diameter;
+  silo::results::FieldSet fs;
+  fs.name = "parabola";
+  fs.geometry = "rz";
+  const int nz = 40;
+  const double h = 0.3;
+  silo::results::Axis az{"z", "m", {}}, ar{"r", "m", {0.01, 0.03}};
+  for (int i = 0; i < nz; ++i) az.values.push_back(0.4 * (i + 0.5) / nz);
+  fs.axes = {az, ar};
+  fs.frame_time = {0};
+  fs.frame_fill_height = {h};
+  std::vector<double> phi, p;
+  for (double z : az.values)
+    for (int k = 0; k < 2; ++k) {
+      phi.push_back(z < h ? 0.6 : 0);
+      p.push_back(z < h ? 1000 - 4e4 * (z - 0.1) * (z - 0.1) : 0);
+    }
+  fs.fields = {{"packing_fraction", "1", phi}, {"pressure", "Pa", p}};
+  run.fields.push_back(fs);
+  plot::ProfileOptions o;
+  o.file = file("parabola.h5", run);
+  plot::profiles(o, output("parabola"));
+  std::ifstream dat(dir.path / "parabola.dat");
+  std::string all((std::istreambuf_iterator<char>(dat)), std::istreambuf_iterator<char>());
+  const auto at = all.find("maxima of the polynomial fits");
+  ASSERT_NE(at, std::string::npos);
+  std::istringstream rows(all.substr(all.find('\n', all.find('\n', at) + 1) + 1));
+  double z = 0, pm = 0;
+  rows >> z >> pm;
+  EXPECT_NEAR(z, 0.1 / silo_diameter, 0.3 / 200 / silo_diameter);
+  EXPECT_NEAR(pm, 1000, 0.1);
+}
