@@ -104,7 +104,7 @@ TEST_F(PlotTest, DischargeOverlaysExperimentsWithBandsAgainstHeight) {
   const std::string script((std::istreambuf_iterator<char>(gp)), std::istreambuf_iterator<char>());
   EXPECT_NE(script.find("filledcurves"), std::string::npos);  // error bands of the averages
   EXPECT_NE(script.find("hydrostatic"), std::string::npos);
-  EXPECT_NE(script.find("peas, D/d = 2.89 (4 runs)"), std::string::npos);
+  EXPECT_NE(script.find("peas, D/d = 2.89, 4 runs"), std::string::npos);
   EXPECT_NE(script.find("8.6cm"), std::string::npos);
 }
 

@@ -57,7 +57,7 @@ std::string legend_label(const results::Metadata& m) {
   }
   if (m.source == results::Source::simulation && is_given(m.friction)) s += ", μ = " + short_num(m.friction, 2);
   if (!m.fill_protocol.empty()) s += ", " + m.fill_protocol;
-  if (m.derived_from.size() > 1) s += " (" + std::to_string(m.derived_from.size()) + " runs)";
+  if (m.derived_from.size() > 1) s += ", " + std::to_string(m.derived_from.size()) + " runs";
   return s;
 }
 
