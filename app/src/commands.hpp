@@ -18,6 +18,7 @@ void add_export_command(CLI::App& app);
 void add_acquire_command(CLI::App& app);
 void add_import_command(CLI::App& app);
 void add_cg_command(CLI::App& app);
+void add_plot_command(CLI::App& app);
 void add_calibrate_command(CLI::App& app);
 
 }  // namespace silo::app

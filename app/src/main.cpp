@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   silo::app::add_acquire_command(app);
   silo::app::add_import_command(app);
   silo::app::add_cg_command(app);
+  silo::app::add_plot_command(app);
   silo::app::add_calibrate_command(app);
 
   try {
