@@ -1,6 +1,7 @@
 # silo::simulation (docs/architecture.md for what it may link).
 silo_add_module(simulation
   SOURCES
-    src/module.cpp
+    src/contact_model.cpp
+    src/dem.cpp
   PUBLIC_DEPS silo::core Eigen3::Eigen
   PRIVATE_DEPS OpenMP::OpenMP_CXX tomlplusplus::tomlplusplus)

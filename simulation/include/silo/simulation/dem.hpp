@@ -1,0 +1,143 @@
+#pragma once
+// The DEM engine: spheres in a cylindrical silo with a flat bottom plate and a circular orifice,
+// Hertz-Mindlin contacts (contact_model.hpp), velocity-Verlet with rotation, Verlet-skin neighbour
+// lists from cell lists, structure-of-arrays storage, OpenMP. Results are bit-identical for a given
+// input whatever the thread count: pair forces go to per-pair slots and every particle sums its
+// slots in a fixed order (docs/dem-model.md).
+#include <array>
+#include <cstdint>
+#include <iosfwd>
+#include <limits>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "silo/simulation/contact_model.hpp"
+
+namespace silo::simulation {
+
+// Wall numbers as written to snapshots (contact_j = -(wall + 1)).
+enum Wall : int {
+  side_wall = 0,     // cylinder x^2 + y^2 = R_silo^2
+  bottom_plate = 1,  // plane z = bottom_z, both faces, minus the orifice when it is open
+  orifice_rim = 2,   // the rim circle of the orifice (radius R_orifice at z = bottom_z)
+  lid = 3,           // optional plane z = lid_z facing down (closed boxes in tests)
+  wall_count = 4
+};
+const char* wall_name(Wall w);
+
+struct Geometry {
+  bool side = true;
+  double silo_radius = 0.05;  // m
+  bool bottom = true;
+  double bottom_z = 0;          // m
+  double orifice_radius = 0;    // m; the hole exists only while orifice_open
+  bool orifice_open = false;
+  bool has_lid = false;
+  double lid_z = 0;  // m
+
+  std::optional<std::string> validate() const;
+};
+
+struct DemOptions {
+  Material particle;
+  Material wall;  // same as the particles unless configured
+  double density = 1000;          // rho_p (kg/m^3)
+  double restitution = 0.5;       // e_n particle-particle
+  double friction = 0.3;          // mu particle-particle
+  double wall_restitution = 0.5;  // e_n particle-wall
+  double wall_friction = 0.3;     // mu particle-wall
+  std::array<double, 3> gravity{0, 0, -9.81};  // m/s^2
+  double dt = 1e-5;           // s
+  double skin = 0.0;          // m, Verlet skin; 0: 0.2 * largest diameter
+  int threads = 1;            // OpenMP threads (0: all)
+  int resort_every = 50;      // spatial re-sort every so many neighbour rebuilds (0: never)
+
+  std::optional<std::string> validate() const;
+};
+
+// One contact of the current state, for snapshots: force on i from j (j < 0: wall -(j+1)).
+struct ContactRecord {
+  std::int64_t i = 0, j = 0;  // particle indices (j < 0: wall)
+  std::array<double, 3> force{};  // N, on i
+  std::array<double, 3> branch{};  // r_i - r_j (wall: r_i - contact point)
+  std::array<double, 3> point{};   // contact point (pairs: middle of the overlap; walls: on the wall)
+  double overlap = 0;
+};
+
+// Counters the engine keeps for the time-step check and the performance report.
+struct DemStats {
+  std::int64_t neighbour_builds = 0;
+  std::int64_t resorts = 0;
+  double max_impact_speed = 0;        // largest normal approach speed at the first step of a contact
+  double max_relative_overlap = 0;    // max delta / R* seen
+};
+
+class Dem {
+ public:
+  Dem(const DemOptions& options, const Geometry& geometry);
+  ~Dem();
+  Dem(const Dem&) = delete;
+  Dem& operator=(const Dem&) = delete;
+
+  // Adds a sphere; returns its id (ids are never reused).
+  std::uint64_t add_particle(const std::array<double, 3>& position, double radius,
+                             const std::array<double, 3>& velocity = {},
+                             const std::array<double, 3>& angular_velocity = {});
+
+  void step(std::int64_t steps = 1);
+
+  // Removes the particles whose centre is below z; returns how many and their mass.
+  struct Removed {
+    std::size_t count = 0;
+    double mass = 0;
+  };
+  Removed remove_below(double z);
+
+  std::size_t size() const;
+  double time() const;
+  std::int64_t steps_done() const;
+  const DemOptions& options() const;
+  const Geometry& geometry() const;
+  const DemStats& stats() const;
+
+  std::array<double, 3> position(std::size_t i) const;
+  std::array<double, 3> velocity(std::size_t i) const;
+  std::array<double, 3> angular_velocity(std::size_t i) const;
+  double radius(std::size_t i) const;
+  double mass(std::size_t i) const;
+  std::uint64_t id(std::size_t i) const;
+  void set_velocity(std::size_t i, const std::array<double, 3>& v);
+  void set_angular_velocity(std::size_t i, const std::array<double, 3>& w);
+
+  // Changes the particle-particle friction (filling protocol mu_F) or the orifice.
+  void set_friction(double mu);
+  void set_orifice_open(bool open);
+  void set_gravity(const std::array<double, 3>& g);
+
+  // Translational plus rotational kinetic energy (J), and the gravitational potential energy (J).
+  double kinetic_energy() const;
+  double potential_energy() const;
+  double max_speed() const;
+
+  // Total force (N) the particles exert on a wall in the last force evaluation.
+  std::array<double, 3> wall_force(Wall w) const;
+  // Vertical force on the bottom plate including its rim, positive downwards (the basal force F_b).
+  double basal_force() const;
+
+  std::vector<ContactRecord> contacts() const;
+  std::size_t contact_count() const;
+
+  // The whole state, bit for bit (positions, velocities, forces, neighbour lists and contact
+  // history), so that a restarted run continues exactly as the uninterrupted one.
+  void save(std::ostream& out) const;
+  static std::unique_ptr<Dem> load(std::istream& in);  // throws FormatError
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  explicit Dem(std::unique_ptr<Impl> impl);
+};
+
+}  // namespace silo::simulation

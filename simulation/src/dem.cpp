@@ -1,0 +1,744 @@
+#include "silo/simulation/dem.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <istream>
+#include <numbers>
+#include <numeric>
+#include <ostream>
+
+#include <omp.h>
+
+#include "hertz_mindlin.hpp"
+#include "silo/core/error.hpp"
+
+namespace silo::simulation {
+
+const char* wall_name(Wall w) {
+  switch (w) {
+    case side_wall: return "side_wall";
+    case bottom_plate: return "bottom_plate";
+    case orifice_rim: return "orifice_rim";
+    case lid: return "lid";
+    default: return "unknown";
+  }
+}
+
+std::optional<std::string> Geometry::validate() const {
+  if (side && !(silo_radius > 0)) return "silo radius must be positive";
+  if (orifice_radius < 0) return "orifice radius must be >= 0";
+  if (side && orifice_radius >= silo_radius) return "the orifice must be smaller than the silo";
+  if (has_lid && bottom && !(lid_z > bottom_z)) return "the lid must lie above the bottom plate";
+  return std::nullopt;
+}
+
+std::optional<std::string> DemOptions::validate() const {
+  if (auto e = particle.validate()) return "particle material: " + *e;
+  if (auto e = wall.validate()) return "wall material: " + *e;
+  if (!(density > 0)) return "particle density must be positive";
+  for (double e : {restitution, wall_restitution})
+    if (!(e > 0 && e <= 1)) return "restitution e_n must lie in (0, 1]";
+  for (double mu : {friction, wall_friction})
+    if (!(mu >= 0) || !std::isfinite(mu)) return "friction mu must be >= 0";
+  if (!(dt > 0) || !std::isfinite(dt)) return "time step dt must be positive";
+  if (skin < 0) return "skin must be >= 0";
+  if (threads < 0) return "threads must be >= 0";
+  return std::nullopt;
+}
+
+namespace {
+constexpr std::uint64_t magic = 0x314d454f4c495301ull;  // "\x01SILOEM1"
+
+struct HistoryEntry {
+  std::uint64_t key;  // (min id << 32) | max id
+  double xi[3];       // oriented from the smaller id to the larger one
+};
+
+inline std::uint64_t pair_key(std::uint64_t a, std::uint64_t b) {
+  return a < b ? (a << 32) | b : (b << 32) | a;
+}
+}  // namespace
+
+struct Dem::Impl {
+  DemOptions opt;
+  Geometry geo;
+  DemStats stats;
+  ContactConstants cc_pp, cc_pw;
+  double time = 0;
+  std::int64_t steps = 0;
+  std::uint64_t next_id = 0;
+  double skin = 0;
+  int threads = 1;
+
+  // Particles (structure of arrays)
+  std::vector<double> x, y, z, vx, vy, vz, wx, wy, wz, fx, fy, fz, tx, ty, tz, rad, m;
+  std::vector<std::uint64_t> ids;
+  std::vector<double> x0, y0, z0;  // positions at the last neighbour build
+  // Wall contacts per particle: [i * wall_count + w]
+  std::vector<double> wall_xi, wall_f;  // 3 per slot
+  std::vector<double> wall_delta;       // 1 per slot
+
+  // Pairs (half list, owner i < j in index order); rows by owner, CSR of incoming pairs per j.
+  std::vector<std::uint32_t> pair_i, pair_j;
+  std::vector<std::uint32_t> own_start, in_start, in_pairs;
+  std::vector<double> pxi, pf, pc, pdel;
+  std::vector<std::uint8_t> touching;
+
+  bool lists_valid = false;
+  bool forces_valid = false;
+  bool history_pending = false;
+  std::vector<HistoryEntry> pending;
+  std::int64_t builds_since_resort = 0;
+
+  std::size_t n() const { return rad.size(); }
+  void set_threads() {
+    threads = opt.threads > 0 ? opt.threads : omp_get_max_threads();
+  }
+
+  void capture_history() {
+    pending.clear();
+    for (std::size_t p = 0; p < pair_i.size(); ++p) {
+      if (!touching[p]) continue;
+      const std::uint64_t a = ids[pair_i[p]], b = ids[pair_j[p]];
+      HistoryEntry h{pair_key(a, b), {pxi[3 * p], pxi[3 * p + 1], pxi[3 * p + 2]}};
+      if (a > b)
+        for (double& v : h.xi) v = -v;
+      pending.push_back(h);
+    }
+    std::sort(pending.begin(), pending.end(),
+              [](const HistoryEntry& l, const HistoryEntry& r) { return l.key < r.key; });
+    history_pending = true;
+  }
+
+  template <class T>
+  static void permute(std::vector<T>& v, const std::vector<std::uint32_t>& order, std::size_t stride) {
+    std::vector<T> out(order.size() * stride);
+    for (std::size_t k = 0; k < order.size(); ++k)
+      for (std::size_t s = 0; s < stride; ++s) out[k * stride + s] = v[order[k] * stride + s];
+    v.swap(out);
+  }
+
+  // Keeps the particles listed in `order`, in that order (re-sort or removal).
+  void reorder(const std::vector<std::uint32_t>& order) {
+    for (auto* v : {&x, &y, &z, &vx, &vy, &vz, &wx, &wy, &wz, &fx, &fy, &fz, &tx, &ty, &tz, &rad, &m})
+      permute(*v, order, 1);
+    permute(ids, order, 1);
+    permute(wall_xi, order, 3 * wall_count);
+    permute(wall_f, order, 3 * wall_count);
+    permute(wall_delta, order, wall_count);
+  }
+
+  struct Grid {
+    double ox, oy, oz, h;
+    std::int64_t nx, ny, nz;
+    std::int64_t cell(double px, double py, double pz) const {
+      auto c = [&](double v, double o, std::int64_t nmax) {
+        auto k = static_cast<std::int64_t>(std::floor((v - o) / h));
+        return std::clamp<std::int64_t>(k, 0, nmax - 1);
+      };
+      return (c(pz, oz, nz) * ny + c(py, oy, ny)) * nx + c(px, ox, nx);
+    }
+  };
+
+  Grid make_grid() const {
+    Grid g{};
+    double rmax = 0;
+    double lo[3] = {1e300, 1e300, 1e300}, hi[3] = {-1e300, -1e300, -1e300};
+    for (std::size_t i = 0; i < n(); ++i) {
+      rmax = std::max(rmax, rad[i]);
+      lo[0] = std::min(lo[0], x[i]); hi[0] = std::max(hi[0], x[i]);
+      lo[1] = std::min(lo[1], y[i]); hi[1] = std::max(hi[1], y[i]);
+      lo[2] = std::min(lo[2], z[i]); hi[2] = std::max(hi[2], z[i]);
+    }
+    g.h = 2 * rmax + skin;
+    const double max_cells = std::max(1000.0, 4.0 * static_cast<double>(n()));
+    for (;;) {
+      double cells = 1;
+      for (int a = 0; a < 3; ++a) cells *= std::floor((hi[a] - lo[a]) / g.h) + 1;
+      if (cells <= max_cells) break;
+      g.h *= 1.26;
+    }
+    g.ox = lo[0]; g.oy = lo[1]; g.oz = lo[2];
+    g.nx = static_cast<std::int64_t>(std::floor((hi[0] - lo[0]) / g.h)) + 1;
+    g.ny = static_cast<std::int64_t>(std::floor((hi[1] - lo[1]) / g.h)) + 1;
+    g.nz = static_cast<std::int64_t>(std::floor((hi[2] - lo[2]) / g.h)) + 1;
+    return g;
+  }
+
+  void rebuild() {
+    if (!history_pending) capture_history();
+    const std::size_t np = n();
+    if (np == 0) {
+      pair_i.clear(); pair_j.clear(); pxi.clear(); pf.clear(); pc.clear(); pdel.clear(); touching.clear();
+      own_start.assign(1, 0); in_start.assign(1, 0); in_pairs.clear();
+      x0.clear(); y0.clear(); z0.clear();
+      lists_valid = true; history_pending = false; pending.clear();
+      return;
+    }
+    Grid g = make_grid();
+    std::vector<std::int64_t> cell_of(np);
+    for (std::size_t i = 0; i < np; ++i) cell_of[i] = g.cell(x[i], y[i], z[i]);
+    // Spatial re-sort now and then, so that neighbours sit close in memory.
+    if (opt.resort_every > 0 && ++builds_since_resort >= opt.resort_every) {
+      builds_since_resort = 0;
+      std::vector<std::uint32_t> order(np);
+      std::iota(order.begin(), order.end(), 0u);
+      std::stable_sort(order.begin(), order.end(),
+                       [&](std::uint32_t a, std::uint32_t b) { return cell_of[a] < cell_of[b]; });
+      reorder(order);
+      for (std::size_t i = 0; i < np; ++i) cell_of[i] = g.cell(x[i], y[i], z[i]);
+      ++stats.resorts;
+    }
+    const auto ncell = static_cast<std::size_t>(g.nx * g.ny * g.nz);
+    std::vector<std::uint32_t> cstart(ncell + 1, 0), cpart(np);
+    for (std::size_t i = 0; i < np; ++i) ++cstart[static_cast<std::size_t>(cell_of[i]) + 1];
+    for (std::size_t c = 0; c < ncell; ++c) cstart[c + 1] += cstart[c];
+    {
+      std::vector<std::uint32_t> fill(cstart.begin(), cstart.end() - 1);
+      for (std::size_t i = 0; i < np; ++i)
+        cpart[fill[static_cast<std::size_t>(cell_of[i])]++] = static_cast<std::uint32_t>(i);
+    }
+    // Two passes over the particles: count the pairs of each owner, then fill its row.
+    std::vector<std::uint32_t> count(np + 1, 0);
+    auto visit = [&](std::size_t i, auto&& emit) {
+      const std::int64_t c = cell_of[i];
+      const std::int64_t cx = c % g.nx, cy = (c / g.nx) % g.ny, cz = c / (g.nx * g.ny);
+      for (std::int64_t dz = -1; dz <= 1; ++dz) {
+        const std::int64_t kz = cz + dz;
+        if (kz < 0 || kz >= g.nz) continue;
+        for (std::int64_t dy = -1; dy <= 1; ++dy) {
+          const std::int64_t ky = cy + dy;
+          if (ky < 0 || ky >= g.ny) continue;
+          for (std::int64_t dx = -1; dx <= 1; ++dx) {
+            const std::int64_t kx = cx + dx;
+            if (kx < 0 || kx >= g.nx) continue;
+            const auto cc = static_cast<std::size_t>((kz * g.ny + ky) * g.nx + kx);
+            for (std::uint32_t q = cstart[cc]; q < cstart[cc + 1]; ++q) {
+              const std::uint32_t j = cpart[q];
+              if (j <= i) continue;
+              const double ddx = x[i] - x[j], ddy = y[i] - y[j], ddz = z[i] - z[j];
+              const double cut = rad[i] + rad[j] + skin;
+              if (ddx * ddx + ddy * ddy + ddz * ddz < cut * cut) emit(j);
+            }
+          }
+        }
+      }
+    };
+    const auto sn = static_cast<std::int64_t>(np);
+#pragma omp parallel for schedule(dynamic, 64) num_threads(threads)
+    for (std::int64_t ii = 0; ii < sn; ++ii) {
+      const auto i = static_cast<std::size_t>(ii);
+      std::uint32_t k = 0;
+      visit(i, [&](std::uint32_t) { ++k; });
+      count[i + 1] = k;
+    }
+    own_start.assign(np + 1, 0);
+    for (std::size_t i = 0; i < np; ++i) own_start[i + 1] = own_start[i] + count[i + 1];
+    const std::size_t npairs = own_start[np];
+    pair_i.resize(npairs); pair_j.resize(npairs);
+#pragma omp parallel for schedule(dynamic, 64) num_threads(threads)
+    for (std::int64_t ii = 0; ii < sn; ++ii) {
+      const auto i = static_cast<std::size_t>(ii);
+      std::uint32_t k = own_start[i];
+      visit(i, [&](std::uint32_t j) {
+        pair_i[k] = static_cast<std::uint32_t>(i);
+        pair_j[k] = j;
+        ++k;
+      });
+    }
+    // Incoming pairs of each particle, in pair order.
+    in_start.assign(np + 1, 0);
+    for (std::size_t p = 0; p < npairs; ++p) ++in_start[pair_j[p] + 1];
+    for (std::size_t i = 0; i < np; ++i) in_start[i + 1] += in_start[i];
+    in_pairs.resize(npairs);
+    {
+      std::vector<std::uint32_t> fill(in_start.begin(), in_start.end() - 1);
+      for (std::size_t p = 0; p < npairs; ++p) in_pairs[fill[pair_j[p]]++] = static_cast<std::uint32_t>(p);
+    }
+    // Contact history follows the pair by particle ids, whatever the new indices.
+    pxi.assign(3 * npairs, 0.0);
+    pf.assign(3 * npairs, 0.0);
+    pc.assign(3 * npairs, 0.0);
+    pdel.assign(npairs, 0.0);
+    touching.assign(npairs, 0);
+    const auto snp = static_cast<std::int64_t>(npairs);
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (std::int64_t pp = 0; pp < snp; ++pp) {
+      const auto p = static_cast<std::size_t>(pp);
+      const std::uint64_t a = ids[pair_i[p]], b = ids[pair_j[p]];
+      const std::uint64_t key = pair_key(a, b);
+      auto it = std::lower_bound(pending.begin(), pending.end(), key,
+                                 [](const HistoryEntry& h, std::uint64_t k) { return h.key < k; });
+      if (it != pending.end() && it->key == key) {
+        const double s = a < b ? 1.0 : -1.0;
+        for (int c = 0; c < 3; ++c) pxi[3 * p + static_cast<std::size_t>(c)] = s * it->xi[c];
+        touching[p] = 1;
+      }
+    }
+    x0 = x; y0 = y; z0 = z;
+    pending.clear();
+    history_pending = false;
+    lists_valid = true;
+    ++stats.neighbour_builds;
+  }
+
+  bool need_rebuild() const {
+    if (!lists_valid) return true;
+    const double lim = 0.25 * skin * skin;
+    const auto sn = static_cast<std::int64_t>(n());
+    int moved = 0;
+#pragma omp parallel for schedule(static) reduction(max : moved) num_threads(threads)
+    for (std::int64_t ii = 0; ii < sn; ++ii) {
+      const auto i = static_cast<std::size_t>(ii);
+      const double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];
+      if (dx * dx + dy * dy + dz * dz > lim) moved = 1;
+    }
+    return moved != 0;
+  }
+
+  // Nearest wall point of wall w for particle i: overlap, unit normal (wall -> particle), point.
+  bool wall_contact(std::size_t i, int w, double& delta, double nrm[3], double q[3]) const {
+    const double px = x[i], py = y[i], pz = z[i], r = rad[i];
+    switch (w) {
+      case side_wall: {
+        if (!geo.side) return false;
+        const double rho = std::sqrt(px * px + py * py);
+        delta = rho + r - geo.silo_radius;
+        if (delta <= 0 || rho == 0) return false;
+        nrm[0] = -px / rho; nrm[1] = -py / rho; nrm[2] = 0;
+        q[0] = px / rho * geo.silo_radius; q[1] = py / rho * geo.silo_radius; q[2] = pz;
+        return true;
+      }
+      case bottom_plate: {
+        if (!geo.bottom) return false;
+        const double rho2 = px * px + py * py;
+        if (geo.orifice_open && rho2 < geo.orifice_radius * geo.orifice_radius) return false;
+        const double dz = pz - geo.bottom_z;
+        delta = r - std::fabs(dz);
+        if (delta <= 0) return false;
+        nrm[0] = 0; nrm[1] = 0; nrm[2] = dz >= 0 ? 1.0 : -1.0;
+        q[0] = px; q[1] = py; q[2] = geo.bottom_z;
+        return true;
+      }
+      case orifice_rim: {
+        if (!geo.bottom || !geo.orifice_open) return false;
+        const double rho = std::sqrt(px * px + py * py);
+        if (rho >= geo.orifice_radius) return false;
+        // The rim is a circle: contact with its point nearest to the centre.
+        if (rho > 0) {
+          q[0] = px / rho * geo.orifice_radius; q[1] = py / rho * geo.orifice_radius;
+        } else {
+          q[0] = geo.orifice_radius; q[1] = 0;
+        }
+        q[2] = geo.bottom_z;
+        const double d[3] = {px - q[0], py - q[1], pz - q[2]};
+        const double dist = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+        delta = r - dist;
+        if (delta <= 0 || dist == 0) return false;
+        for (int a = 0; a < 3; ++a) nrm[a] = d[a] / dist;
+        return true;
+      }
+      case lid: {
+        if (!geo.has_lid) return false;
+        delta = r - (geo.lid_z - pz);
+        if (delta <= 0) return false;
+        nrm[0] = 0; nrm[1] = 0; nrm[2] = -1;
+        q[0] = px; q[1] = py; q[2] = geo.lid_z;
+        return true;
+      }
+      default: return false;
+    }
+  }
+
+  void compute_forces() {
+    if (!lists_valid) rebuild();
+    const double dt = opt.dt;
+    const auto snp = static_cast<std::int64_t>(pair_i.size());
+    double max_impact = stats.max_impact_speed, max_ovl = stats.max_relative_overlap;
+#pragma omp parallel num_threads(threads)
+    {
+#pragma omp for schedule(static) reduction(max : max_impact, max_ovl)
+      for (std::int64_t pp = 0; pp < snp; ++pp) {
+        const auto p = static_cast<std::size_t>(pp);
+        const std::size_t i = pair_i[p], j = pair_j[p];
+        const double d[3] = {x[i] - x[j], y[i] - y[j], z[i] - z[j]};
+        const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        const double rs = rad[i] + rad[j];
+        double* xi = &pxi[3 * p];
+        if (r2 >= rs * rs) {
+          if (touching[p]) {
+            touching[p] = 0;
+            xi[0] = xi[1] = xi[2] = 0;  // the spring is zeroed at separation
+            pf[3 * p] = pf[3 * p + 1] = pf[3 * p + 2] = 0;
+            pc[3 * p] = pc[3 * p + 1] = pc[3 * p + 2] = 0;
+            pdel[p] = 0;
+          }
+          continue;
+        }
+        const double dist = std::sqrt(r2);
+        const double delta = rs - dist;
+        const double nrm[3] = {d[0] / dist, d[1] / dist, d[2] / dist};
+        const double ci = rad[i] - 0.5 * delta, cj = rad[j] - 0.5 * delta;
+        const double vrel[3] = {vx[i] - vx[j], vy[i] - vy[j], vz[i] - vz[j]};
+        const double wr[3] = {ci * wx[i] + cj * wx[j], ci * wy[i] + cj * wy[j], ci * wz[i] + cj * wz[j]};
+        const double r_eff = effective(rad[i], rad[j]);
+        const double m_eff = effective(m[i], m[j]);
+        const auto res = detail::hertz_mindlin(cc_pp, r_eff, m_eff, delta, nrm, vrel, wr, dt, xi);
+        if (!touching[p]) max_impact = std::max(max_impact, -res.normal_speed);
+        max_ovl = std::max(max_ovl, delta / r_eff);
+        touching[p] = 1;
+        for (int a = 0; a < 3; ++a) {
+          pf[3 * p + static_cast<std::size_t>(a)] = res.force[a];
+          pc[3 * p + static_cast<std::size_t>(a)] = res.n_cross_ft[a];
+        }
+        pdel[p] = delta;
+      }
+      // Per particle: gravity, its pair slots in a fixed order, then the walls.
+      const auto sn = static_cast<std::int64_t>(n());
+#pragma omp for schedule(static) reduction(max : max_impact, max_ovl)
+      for (std::int64_t ii = 0; ii < sn; ++ii) {
+        const auto i = static_cast<std::size_t>(ii);
+        double f[3] = {m[i] * opt.gravity[0], m[i] * opt.gravity[1], m[i] * opt.gravity[2]};
+        double t[3] = {0, 0, 0};
+        for (std::uint32_t p = own_start[i]; p < own_start[i + 1]; ++p) {
+          if (!touching[p]) continue;
+          const double c = rad[i] - 0.5 * pdel[p];
+          for (int a = 0; a < 3; ++a) {
+            f[a] += pf[3 * p + static_cast<std::uint32_t>(a)];
+            t[a] -= c * pc[3 * p + static_cast<std::uint32_t>(a)];
+          }
+        }
+        for (std::uint32_t q = in_start[i]; q < in_start[i + 1]; ++q) {
+          const std::uint32_t p = in_pairs[q];
+          if (!touching[p]) continue;
+          const double c = rad[i] - 0.5 * pdel[p];
+          for (int a = 0; a < 3; ++a) {
+            f[a] -= pf[3 * p + static_cast<std::uint32_t>(a)];
+            t[a] -= c * pc[3 * p + static_cast<std::uint32_t>(a)];
+          }
+        }
+        for (int w = 0; w < wall_count; ++w) {
+          const std::size_t slot = i * wall_count + static_cast<std::size_t>(w);
+          double* xi = &wall_xi[3 * slot];
+          double* fw = &wall_f[3 * slot];
+          double delta = 0, nrm[3], q[3];
+          if (!wall_contact(i, w, delta, nrm, q)) {
+            if (wall_delta[slot] != 0 || xi[0] != 0 || xi[1] != 0 || xi[2] != 0) {
+              xi[0] = xi[1] = xi[2] = 0;
+              fw[0] = fw[1] = fw[2] = 0;
+              wall_delta[slot] = 0;
+            }
+            continue;
+          }
+          const double c = rad[i] - 0.5 * delta;
+          const double vrel[3] = {vx[i], vy[i], vz[i]};
+          const double wr[3] = {c * wx[i], c * wy[i], c * wz[i]};
+          const auto res = detail::hertz_mindlin(cc_pw, rad[i], m[i], delta, nrm, vrel, wr, dt, xi);
+          if (wall_delta[slot] == 0) max_impact = std::max(max_impact, -res.normal_speed);
+          max_ovl = std::max(max_ovl, delta / rad[i]);
+          for (int a = 0; a < 3; ++a) {
+            fw[a] = res.force[a];
+            f[a] += res.force[a];
+            t[a] -= c * res.n_cross_ft[a];
+          }
+          wall_delta[slot] = delta;
+        }
+        fx[i] = f[0]; fy[i] = f[1]; fz[i] = f[2];
+        tx[i] = t[0]; ty[i] = t[1]; tz[i] = t[2];
+      }
+    }
+    stats.max_impact_speed = max_impact;
+    stats.max_relative_overlap = max_ovl;
+    forces_valid = true;
+  }
+
+  void kick(double h) {
+    const auto sn = static_cast<std::int64_t>(n());
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (std::int64_t ii = 0; ii < sn; ++ii) {
+      const auto i = static_cast<std::size_t>(ii);
+      const double a = h / m[i];
+      vx[i] += a * fx[i]; vy[i] += a * fy[i]; vz[i] += a * fz[i];
+      const double b = h / (0.4 * m[i] * rad[i] * rad[i]);  // solid sphere, I = 2/5 m R^2
+      wx[i] += b * tx[i]; wy[i] += b * ty[i]; wz[i] += b * tz[i];
+    }
+  }
+
+  void drift(double h) {
+    const auto sn = static_cast<std::int64_t>(n());
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (std::int64_t ii = 0; ii < sn; ++ii) {
+      const auto i = static_cast<std::size_t>(ii);
+      x[i] += h * vx[i]; y[i] += h * vy[i]; z[i] += h * vz[i];
+    }
+  }
+};
+
+Dem::Dem(const DemOptions& options, const Geometry& geometry) : impl_(std::make_unique<Impl>()) {
+  if (auto e = options.validate()) throw ConfigError("dem: " + *e);
+  if (auto e = geometry.validate()) throw ConfigError("dem geometry: " + *e);
+  impl_->opt = options;
+  impl_->geo = geometry;
+  impl_->cc_pp = contact_constants(options.particle, options.particle, options.restitution, options.friction);
+  impl_->cc_pw = contact_constants(options.particle, options.wall, options.wall_restitution,
+                                   options.wall_friction);
+  impl_->set_threads();
+}
+Dem::Dem(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Dem::~Dem() = default;
+
+std::uint64_t Dem::add_particle(const std::array<double, 3>& position, double radius,
+                                const std::array<double, 3>& velocity,
+                                const std::array<double, 3>& angular_velocity) {
+  if (!(radius > 0)) throw ConfigError("dem: particle radius must be positive");
+  auto& d = *impl_;
+  if (d.next_id >= (1ull << 32)) throw ConfigError("dem: too many particles");
+  const double mass = d.opt.density * 4.0 / 3.0 * std::numbers::pi * radius * radius * radius;
+  d.x.push_back(position[0]); d.y.push_back(position[1]); d.z.push_back(position[2]);
+  d.vx.push_back(velocity[0]); d.vy.push_back(velocity[1]); d.vz.push_back(velocity[2]);
+  d.wx.push_back(angular_velocity[0]); d.wy.push_back(angular_velocity[1]); d.wz.push_back(angular_velocity[2]);
+  // Until the next force evaluation a new grain feels gravity only (it is placed without overlap).
+  d.fx.push_back(mass * d.opt.gravity[0]); d.fy.push_back(mass * d.opt.gravity[1]);
+  d.fz.push_back(mass * d.opt.gravity[2]);
+  d.tx.push_back(0); d.ty.push_back(0); d.tz.push_back(0);
+  d.rad.push_back(radius);
+  d.m.push_back(mass);
+  d.ids.push_back(d.next_id);
+  d.wall_xi.resize(d.wall_xi.size() + 3 * wall_count, 0.0);
+  d.wall_f.resize(d.wall_f.size() + 3 * wall_count, 0.0);
+  d.wall_delta.resize(d.wall_delta.size() + wall_count, 0.0);
+  if (d.lists_valid && !d.history_pending) d.capture_history();
+  d.lists_valid = false;
+  if (d.skin == 0) d.skin = d.opt.skin > 0 ? d.opt.skin : 0.4 * radius;
+  return d.next_id++;
+}
+
+void Dem::step(std::int64_t steps) {
+  auto& d = *impl_;
+  if (!d.forces_valid) d.compute_forces();
+  const double h = 0.5 * d.opt.dt;
+  for (std::int64_t s = 0; s < steps; ++s) {
+    d.kick(h);
+    d.drift(d.opt.dt);
+    if (d.need_rebuild()) d.rebuild();
+    d.compute_forces();
+    d.kick(h);
+    ++d.steps;
+    d.time = static_cast<double>(d.steps) * d.opt.dt;
+  }
+}
+
+Dem::Removed Dem::remove_below(double zcut) {
+  auto& d = *impl_;
+  Removed r;
+  std::vector<std::uint32_t> keep;
+  keep.reserve(d.n());
+  for (std::size_t i = 0; i < d.n(); ++i) {
+    if (d.z[i] < zcut) {
+      ++r.count;
+      r.mass += d.m[i];
+    } else {
+      keep.push_back(static_cast<std::uint32_t>(i));
+    }
+  }
+  if (r.count == 0) return r;
+  if (!d.history_pending) d.capture_history();
+  d.reorder(keep);
+  d.lists_valid = false;
+  return r;
+}
+
+std::size_t Dem::size() const { return impl_->n(); }
+double Dem::time() const { return impl_->time; }
+std::int64_t Dem::steps_done() const { return impl_->steps; }
+const DemOptions& Dem::options() const { return impl_->opt; }
+const Geometry& Dem::geometry() const { return impl_->geo; }
+const DemStats& Dem::stats() const { return impl_->stats; }
+std::array<double, 3> Dem::position(std::size_t i) const { return {impl_->x[i], impl_->y[i], impl_->z[i]}; }
+std::array<double, 3> Dem::velocity(std::size_t i) const { return {impl_->vx[i], impl_->vy[i], impl_->vz[i]}; }
+std::array<double, 3> Dem::angular_velocity(std::size_t i) const {
+  return {impl_->wx[i], impl_->wy[i], impl_->wz[i]};
+}
+double Dem::radius(std::size_t i) const { return impl_->rad[i]; }
+double Dem::mass(std::size_t i) const { return impl_->m[i]; }
+std::uint64_t Dem::id(std::size_t i) const { return impl_->ids[i]; }
+void Dem::set_velocity(std::size_t i, const std::array<double, 3>& v) {
+  impl_->vx[i] = v[0]; impl_->vy[i] = v[1]; impl_->vz[i] = v[2];
+}
+void Dem::set_angular_velocity(std::size_t i, const std::array<double, 3>& w) {
+  impl_->wx[i] = w[0]; impl_->wy[i] = w[1]; impl_->wz[i] = w[2];
+}
+void Dem::set_friction(double mu) {
+  impl_->opt.friction = mu;
+  impl_->cc_pp = contact_constants(impl_->opt.particle, impl_->opt.particle, impl_->opt.restitution, mu);
+}
+void Dem::set_orifice_open(bool open) { impl_->geo.orifice_open = open; }
+void Dem::set_gravity(const std::array<double, 3>& g) { impl_->opt.gravity = g; impl_->forces_valid = false; }
+
+double Dem::kinetic_energy() const {
+  const auto& d = *impl_;
+  double e = 0;
+  for (std::size_t i = 0; i < d.n(); ++i) {
+    e += 0.5 * d.m[i] * (d.vx[i] * d.vx[i] + d.vy[i] * d.vy[i] + d.vz[i] * d.vz[i]);
+    e += 0.5 * 0.4 * d.m[i] * d.rad[i] * d.rad[i] * (d.wx[i] * d.wx[i] + d.wy[i] * d.wy[i] + d.wz[i] * d.wz[i]);
+  }
+  return e;
+}
+double Dem::potential_energy() const {
+  const auto& d = *impl_;
+  double e = 0;
+  for (std::size_t i = 0; i < d.n(); ++i)
+    e -= d.m[i] * (d.opt.gravity[0] * d.x[i] + d.opt.gravity[1] * d.y[i] + d.opt.gravity[2] * d.z[i]);
+  return e;
+}
+double Dem::max_speed() const {
+  const auto& d = *impl_;
+  double v2 = 0;
+  for (std::size_t i = 0; i < d.n(); ++i)
+    v2 = std::max(v2, d.vx[i] * d.vx[i] + d.vy[i] * d.vy[i] + d.vz[i] * d.vz[i]);
+  return std::sqrt(v2);
+}
+
+std::array<double, 3> Dem::wall_force(Wall w) const {
+  const auto& d = *impl_;
+  std::array<double, 3> f{0, 0, 0};
+  for (std::size_t i = 0; i < d.n(); ++i)
+    for (std::size_t a = 0; a < 3; ++a) f[a] -= d.wall_f[3 * (i * wall_count + static_cast<std::size_t>(w)) + a];
+  return f;
+}
+double Dem::basal_force() const {
+  return -(wall_force(bottom_plate)[2] + wall_force(orifice_rim)[2]);
+}
+
+std::size_t Dem::contact_count() const {
+  const auto& d = *impl_;
+  std::size_t c = 0;
+  for (auto t : d.touching) c += t;
+  for (double v : d.wall_delta) c += v > 0;
+  return c;
+}
+
+std::vector<ContactRecord> Dem::contacts() const {
+  const auto& d = *impl_;
+  std::vector<ContactRecord> out;
+  if (d.lists_valid)
+    for (std::size_t p = 0; p < d.pair_i.size(); ++p) {
+      if (!d.touching[p]) continue;
+      const std::size_t i = d.pair_i[p], j = d.pair_j[p];
+      ContactRecord c;
+      c.i = static_cast<std::int64_t>(i);
+      c.j = static_cast<std::int64_t>(j);
+      c.branch = {d.x[i] - d.x[j], d.y[i] - d.y[j], d.z[i] - d.z[j]};
+      const double dist = std::sqrt(c.branch[0] * c.branch[0] + c.branch[1] * c.branch[1] + c.branch[2] * c.branch[2]);
+      const double lever = (d.rad[i] - 0.5 * d.pdel[p]) / dist;
+      c.point = {d.x[i] - lever * c.branch[0], d.y[i] - lever * c.branch[1], d.z[i] - lever * c.branch[2]};
+      c.force = {d.pf[3 * p], d.pf[3 * p + 1], d.pf[3 * p + 2]};
+      c.overlap = d.pdel[p];
+      out.push_back(c);
+    }
+  for (std::size_t i = 0; i < d.n(); ++i)
+    for (int w = 0; w < wall_count; ++w) {
+      const std::size_t slot = i * wall_count + static_cast<std::size_t>(w);
+      if (d.wall_delta[slot] <= 0) continue;
+      double delta = 0, nrm[3], q[3];
+      if (!d.wall_contact(i, w, delta, nrm, q)) continue;
+      ContactRecord c;
+      c.i = static_cast<std::int64_t>(i);
+      c.j = -(w + 1);
+      c.point = {q[0], q[1], q[2]};
+      c.branch = {d.x[i] - q[0], d.y[i] - q[1], d.z[i] - q[2]};
+      c.force = {d.wall_f[3 * slot], d.wall_f[3 * slot + 1], d.wall_f[3 * slot + 2]};
+      c.overlap = d.wall_delta[slot];
+      out.push_back(c);
+    }
+  return out;
+}
+
+// ---- checkpoint -----------------------------------------------------------------------------
+namespace {
+template <class T>
+void put(std::ostream& o, const T& v) {
+  o.write(reinterpret_cast<const char*>(&v), sizeof(T));
+}
+template <class T>
+void put_vec(std::ostream& o, const std::vector<T>& v) {
+  put<std::uint64_t>(o, v.size());
+  o.write(reinterpret_cast<const char*>(v.data()), static_cast<std::streamsize>(v.size() * sizeof(T)));
+}
+template <class T>
+void get(std::istream& in, T& v) {
+  in.read(reinterpret_cast<char*>(&v), sizeof(T));
+  if (!in) throw FormatError("dem checkpoint: truncated");
+}
+template <class T>
+void get_vec(std::istream& in, std::vector<T>& v) {
+  std::uint64_t n = 0;
+  get(in, n);
+  if (n > (1ull << 34)) throw FormatError("dem checkpoint: corrupt array length");
+  v.resize(n);
+  in.read(reinterpret_cast<char*>(v.data()), static_cast<std::streamsize>(n * sizeof(T)));
+  if (!in) throw FormatError("dem checkpoint: truncated");
+}
+}  // namespace
+
+void Dem::save(std::ostream& o) const {
+  const auto& d = *impl_;
+  put(o, magic);
+  put(o, d.opt.particle); put(o, d.opt.wall); put(o, d.opt.density); put(o, d.opt.restitution);
+  put(o, d.opt.friction); put(o, d.opt.wall_restitution); put(o, d.opt.wall_friction);
+  put(o, d.opt.gravity); put(o, d.opt.dt); put(o, d.opt.skin); put(o, d.opt.threads);
+  put(o, d.opt.resort_every);
+  put(o, d.geo.side); put(o, d.geo.silo_radius); put(o, d.geo.bottom); put(o, d.geo.bottom_z);
+  put(o, d.geo.orifice_radius); put(o, d.geo.orifice_open); put(o, d.geo.has_lid); put(o, d.geo.lid_z);
+  put(o, d.stats); put(o, d.time); put(o, d.steps); put(o, d.next_id); put(o, d.skin);
+  for (const auto* v : {&d.x, &d.y, &d.z, &d.vx, &d.vy, &d.vz, &d.wx, &d.wy, &d.wz, &d.fx, &d.fy, &d.fz,
+                        &d.tx, &d.ty, &d.tz, &d.rad, &d.m, &d.x0, &d.y0, &d.z0, &d.wall_xi, &d.wall_f,
+                        &d.wall_delta, &d.pxi, &d.pf, &d.pc, &d.pdel})
+    put_vec(o, *v);
+  put_vec(o, d.ids);
+  for (const auto* v : {&d.pair_i, &d.pair_j, &d.own_start, &d.in_start, &d.in_pairs}) put_vec(o, *v);
+  put_vec(o, d.touching);
+  put(o, d.lists_valid); put(o, d.forces_valid); put(o, d.history_pending);
+  put_vec(o, d.pending);
+  put(o, d.builds_since_resort);
+  put(o, magic);
+  if (!o) throw FormatError("dem checkpoint: write failed");
+}
+
+std::unique_ptr<Dem> Dem::load(std::istream& in) {
+  auto d = std::make_unique<Impl>();
+  std::uint64_t mg = 0;
+  get(in, mg);
+  if (mg != magic) throw FormatError("dem checkpoint: not a silo DEM checkpoint");
+  get(in, d->opt.particle); get(in, d->opt.wall); get(in, d->opt.density); get(in, d->opt.restitution);
+  get(in, d->opt.friction); get(in, d->opt.wall_restitution); get(in, d->opt.wall_friction);
+  get(in, d->opt.gravity); get(in, d->opt.dt); get(in, d->opt.skin); get(in, d->opt.threads);
+  get(in, d->opt.resort_every);
+  get(in, d->geo.side); get(in, d->geo.silo_radius); get(in, d->geo.bottom); get(in, d->geo.bottom_z);
+  get(in, d->geo.orifice_radius); get(in, d->geo.orifice_open); get(in, d->geo.has_lid); get(in, d->geo.lid_z);
+  get(in, d->stats); get(in, d->time); get(in, d->steps); get(in, d->next_id); get(in, d->skin);
+  for (auto* v : {&d->x, &d->y, &d->z, &d->vx, &d->vy, &d->vz, &d->wx, &d->wy, &d->wz, &d->fx, &d->fy, &d->fz,
+                  &d->tx, &d->ty, &d->tz, &d->rad, &d->m, &d->x0, &d->y0, &d->z0, &d->wall_xi, &d->wall_f,
+                  &d->wall_delta, &d->pxi, &d->pf, &d->pc, &d->pdel})
+    get_vec(in, *v);
+  get_vec(in, d->ids);
+  for (auto* v : {&d->pair_i, &d->pair_j, &d->own_start, &d->in_start, &d->in_pairs}) get_vec(in, *v);
+  get_vec(in, d->touching);
+  get(in, d->lists_valid); get(in, d->forces_valid); get(in, d->history_pending);
+  get_vec(in, d->pending);
+  get(in, d->builds_since_resort);
+  get(in, mg);
+  if (mg != magic) throw FormatError("dem checkpoint: corrupt trailer");
+  const std::size_t n = d->rad.size();
+  if (d->x.size() != n || d->ids.size() != n || d->wall_delta.size() != n * wall_count ||
+      d->pair_i.size() != d->pair_j.size() || d->pdel.size() != d->pair_i.size() || d->touching.size() != d->pair_i.size())
+    throw FormatError("dem checkpoint: inconsistent array sizes");
+  if (auto e = d->opt.validate()) throw FormatError("dem checkpoint: " + *e);
+  d->cc_pp = contact_constants(d->opt.particle, d->opt.particle, d->opt.restitution, d->opt.friction);
+  d->cc_pw = contact_constants(d->opt.particle, d->opt.wall, d->opt.wall_restitution, d->opt.wall_friction);
+  d->set_threads();
+  return std::unique_ptr<Dem>(new Dem(std::move(d)));
+}
+
+}  // namespace silo::simulation

@@ -1,0 +1,7 @@
+silo_add_test(simulation_tests
+  SOURCES
+    collision_test.cpp
+    static_test.cpp
+    engine_test.cpp
+  LIBS silo::simulation
+  LABELS simulation)
