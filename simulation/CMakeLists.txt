@@ -3,5 +3,6 @@ silo_add_module(simulation
   SOURCES
     src/contact_model.cpp
     src/dem.cpp
+    src/deposition.cpp
   PUBLIC_DEPS silo::core Eigen3::Eigen
   PRIVATE_DEPS OpenMP::OpenMP_CXX tomlplusplus::tomlplusplus)
