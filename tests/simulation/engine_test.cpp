@@ -1,0 +1,153 @@
+// Engine properties: determinism over thread counts, bit-identical restart, history across
+// re-sorting, removal of grains through the orifice.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <map>
+#include <sstream>
+
+#include "silo/core/error.hpp"
+#include "silo/simulation/contact_model.hpp"
+#include "silo/simulation/deposition.hpp"
+#include "silo/simulation/dem.hpp"
+
+namespace sim = silo::simulation;
+
+namespace {
+std::unique_ptr<sim::Dem> small_silo(int threads, int resort_every, double skin = 0) {
+  const double d = 0.01;
+  sim::DemOptions o;
+  o.particle.youngs_modulus = 1.25e5;
+  o.wall = o.particle;
+  o.restitution = o.wall_restitution = 0.5;
+  o.friction = o.wall_friction = 0.5;
+  const auto cc = sim::contact_constants(o.particle, o.particle, 1.0, 0.0);
+  const double m = 1000 * M_PI / 6 * d * d * d;
+  o.dt = sim::hertz_contact_time(m / 2, d / 4, cc.effective_youngs, 1.0) / 40;
+  o.threads = threads;
+  o.resort_every = resort_every;
+  o.skin = skin;
+  sim::Geometry geo;
+  geo.silo_radius = 3.0 * d;
+  geo.orifice_radius = 1.6 * d;
+  auto dem = std::make_unique<sim::Dem>(o, geo);
+  sim::DepositionOptions dep;
+  dep.count = 150;
+  dep.mean_diameter = d;
+  dep.polydispersity = 0.1;
+  dep.silo_radius = geo.silo_radius;
+  dep.seed = 11;
+  deposit_random_sequential(*dem, dep);
+  return dem;
+}
+
+// Bitwise equality of the dynamic state, by particle id.
+void expect_identical(const sim::Dem& a, const sim::Dem& b) {
+  ASSERT_EQ(a.size(), b.size());
+  ASSERT_EQ(a.steps_done(), b.steps_done());
+  std::vector<std::size_t> index_b(b.size() * 2 + 1000, 0);
+  std::map<std::uint64_t, std::size_t> by_id;
+  for (std::size_t i = 0; i < b.size(); ++i) by_id[b.id(i)] = i;
+  std::size_t differ = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    const auto j = by_id.at(a.id(i));
+    const auto pa = a.position(i), pb = b.position(j), va = a.velocity(i), vb = b.velocity(j);
+    const auto wa = a.angular_velocity(i), wb = b.angular_velocity(j);
+    differ += std::memcmp(pa.data(), pb.data(), sizeof pa) != 0 || std::memcmp(va.data(), vb.data(), sizeof va) != 0 ||
+              std::memcmp(wa.data(), wb.data(), sizeof wa) != 0;
+  }
+  EXPECT_EQ(differ, 0u);
+  EXPECT_EQ(a.basal_force(), b.basal_force());
+}
+
+void run_with_discharge(sim::Dem& dem, std::int64_t settle_steps, std::int64_t flow_steps) {
+  dem.step(settle_steps);
+  dem.set_orifice_open(true);
+  for (std::int64_t s = 0; s < flow_steps; s += 50) {
+    dem.step(50);
+    dem.remove_below(-0.02);
+  }
+}
+}  // namespace
+
+TEST(Engine, SameResultForOneAndTwoThreads) {
+  auto a = small_silo(1, 5);
+  auto b = small_silo(2, 5);
+  run_with_discharge(*a, 1500, 1500);
+  run_with_discharge(*b, 1500, 1500);
+  EXPECT_LT(a->size(), 150u);  // some grains left through the orifice
+  expect_identical(*a, *b);
+}
+
+TEST(Engine, RestartContinuesBitIdentically) {
+  auto a = small_silo(2, 5);
+  run_with_discharge(*a, 2500, 2000);
+  std::stringstream checkpoint;
+  a->save(checkpoint);
+  auto b = sim::Dem::load(checkpoint);
+  for (auto* d : {a.get(), b.get()}) {
+    for (int s = 0; s < 30; ++s) {
+      d->step(50);
+      d->remove_below(-0.02);
+    }
+  }
+  EXPECT_GT(a->stats().neighbour_builds, 10);
+  expect_identical(*a, *b);
+}
+
+TEST(Engine, CorruptCheckpointIsRejected) {
+  std::stringstream junk("not a checkpoint at all");
+  EXPECT_THROW(sim::Dem::load(junk), silo::FormatError);
+  auto a = small_silo(1, 5);
+  a->step(10);
+  std::stringstream full;
+  a->save(full);
+  std::stringstream cut(full.str().substr(0, full.str().size() / 2));
+  EXPECT_THROW(sim::Dem::load(cut), silo::FormatError);
+}
+
+// Re-sorting at every rebuild with a tiny skin (rebuilds every few steps) must give the same
+// packing as never re-sorting, up to round-off in the force sums: the tangential springs follow
+// the pairs by particle id. Losing them would let the frictional packing slip.
+TEST(Engine, ContactHistorySurvivesResortAndRebuild) {
+  auto a = small_silo(1, 0);
+  auto b = small_silo(1, 1, 1e-4);
+  a->step(6000);
+  b->step(6000);
+  EXPECT_GT(b->stats().resorts, 100);
+  // With the history kept, the difference stays at round-off level over this settling run.
+  double worst = 0;
+  std::map<std::uint64_t, std::size_t> by_id;
+  for (std::size_t i = 0; i < b->size(); ++i) by_id[b->id(i)] = i;
+  for (std::size_t i = 0; i < a->size(); ++i) {
+    const auto pa = a->position(i), pb = b->position(by_id.at(a->id(i)));
+    for (int k = 0; k < 3; ++k) worst = std::max(worst, std::fabs(pa[k] - pb[k]));
+  }
+  std::printf("largest position difference %.3e m, F_b %.6f vs %.6f N\n", worst, a->basal_force(),
+              b->basal_force());
+  EXPECT_LT(worst, 1e-6);
+  EXPECT_NEAR(a->basal_force(), b->basal_force(), 1e-6 * std::fabs(a->basal_force()));
+}
+
+TEST(Engine, GrainsFallThroughTheOpenOrificeOnly) {
+  auto a = small_silo(1, 5);
+  a->step(3000);
+  EXPECT_EQ(a->remove_below(-0.005).count, 0u);  // closed plate holds everything
+  double m0 = 0;
+  for (std::size_t i = 0; i < a->size(); ++i) m0 += a->mass(i);
+  a->set_orifice_open(true);
+  double removed_mass = 0;
+  std::size_t removed = 0;
+  for (int s = 0; s < 40; ++s) {
+    a->step(100);
+    const auto r = a->remove_below(-0.02);
+    removed += r.count;
+    removed_mass += r.mass;
+  }
+  double m1 = 0;
+  for (std::size_t i = 0; i < a->size(); ++i) m1 += a->mass(i);
+  EXPECT_GT(removed, 5u);
+  EXPECT_EQ(a->size() + removed, 150u);
+  EXPECT_NEAR(m0 - m1, removed_mass, 1e-12);
+}
