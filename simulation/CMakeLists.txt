@@ -4,5 +4,7 @@ silo_add_module(simulation
     src/contact_model.cpp
     src/dem.cpp
     src/deposition.cpp
+    src/silo_run.cpp
+    src/silo_config.cpp
   PUBLIC_DEPS silo::core Eigen3::Eigen
   PRIVATE_DEPS OpenMP::OpenMP_CXX tomlplusplus::tomlplusplus)

@@ -76,7 +76,7 @@ struct Dem::Impl {
   std::vector<std::uint64_t> ids;
   std::vector<double> x0, y0, z0;  // positions at the last neighbour build
   // Wall contacts per particle: [i * wall_count + w]
-  std::vector<double> wall_xi, wall_f;  // 3 per slot
+  std::vector<double> wall_xi, wall_f, wall_n;  // 3 per slot (spring, force on i, normal)
   std::vector<double> wall_delta;       // 1 per slot
 
   // Pairs (half list, owner i < j in index order); rows by owner, CSR of incoming pairs per j.
@@ -126,6 +126,7 @@ struct Dem::Impl {
     permute(ids, order, 1);
     permute(wall_xi, order, 3 * wall_count);
     permute(wall_f, order, 3 * wall_count);
+    permute(wall_n, order, 3 * wall_count);
     permute(wall_delta, order, wall_count);
   }
 
@@ -439,6 +440,7 @@ struct Dem::Impl {
           max_ovl = std::max(max_ovl, delta / rad[i]);
           for (int a = 0; a < 3; ++a) {
             fw[a] = res.force[a];
+            wall_n[3 * slot + static_cast<std::size_t>(a)] = nrm[a];
             f[a] += res.force[a];
             t[a] -= c * res.n_cross_ft[a];
           }
@@ -452,6 +454,8 @@ struct Dem::Impl {
     stats.max_relative_overlap = max_ovl;
     forces_valid = true;
   }
+
+  Removed remove_where(double zcut, bool below);
 
   void kick(double h) {
     const auto sn = static_cast<std::int64_t>(n());
@@ -507,6 +511,7 @@ std::uint64_t Dem::add_particle(const std::array<double, 3>& position, double ra
   d.ids.push_back(d.next_id);
   d.wall_xi.resize(d.wall_xi.size() + 3 * wall_count, 0.0);
   d.wall_f.resize(d.wall_f.size() + 3 * wall_count, 0.0);
+  d.wall_n.resize(d.wall_n.size() + 3 * wall_count, 0.0);
   d.wall_delta.resize(d.wall_delta.size() + wall_count, 0.0);
   if (d.lists_valid && !d.history_pending) d.capture_history();
   d.lists_valid = false;
@@ -529,13 +534,16 @@ void Dem::step(std::int64_t steps) {
   }
 }
 
-Dem::Removed Dem::remove_below(double zcut) {
-  auto& d = *impl_;
+Dem::Removed Dem::remove_below(double zcut) { return impl_->remove_where(zcut, true); }
+Dem::Removed Dem::remove_above(double zcut) { return impl_->remove_where(zcut, false); }
+
+Dem::Removed Dem::Impl::remove_where(double zcut, bool below) {
+  auto& d = *this;
   Removed r;
   std::vector<std::uint32_t> keep;
   keep.reserve(d.n());
   for (std::size_t i = 0; i < d.n(); ++i) {
-    if (d.z[i] < zcut) {
+    if (below ? d.z[i] < zcut : d.z[i] > zcut) {
       ++r.count;
       r.mass += d.m[i];
     } else {
@@ -641,13 +649,14 @@ std::vector<ContactRecord> Dem::contacts() const {
     for (int w = 0; w < wall_count; ++w) {
       const std::size_t slot = i * wall_count + static_cast<std::size_t>(w);
       if (d.wall_delta[slot] <= 0) continue;
-      double delta = 0, nrm[3], q[3];
-      if (!d.wall_contact(i, w, delta, nrm, q)) continue;
+      // From the state of the last force evaluation (the geometry may have changed since).
+      const double* nrm = &d.wall_n[3 * slot];
+      const double lever = d.rad[i] - d.wall_delta[slot];
       ContactRecord c;
       c.i = static_cast<std::int64_t>(i);
       c.j = -(w + 1);
-      c.point = {q[0], q[1], q[2]};
-      c.branch = {d.x[i] - q[0], d.y[i] - q[1], d.z[i] - q[2]};
+      c.point = {d.x[i] - lever * nrm[0], d.y[i] - lever * nrm[1], d.z[i] - lever * nrm[2]};
+      c.branch = {lever * nrm[0], lever * nrm[1], lever * nrm[2]};
       c.force = {d.wall_f[3 * slot], d.wall_f[3 * slot + 1], d.wall_f[3 * slot + 2]};
       c.overlap = d.wall_delta[slot];
       out.push_back(c);
@@ -693,7 +702,7 @@ void Dem::save(std::ostream& o) const {
   put(o, d.geo.orifice_radius); put(o, d.geo.orifice_open); put(o, d.geo.has_lid); put(o, d.geo.lid_z);
   put(o, d.stats); put(o, d.time); put(o, d.steps); put(o, d.next_id); put(o, d.skin);
   for (const auto* v : {&d.x, &d.y, &d.z, &d.vx, &d.vy, &d.vz, &d.wx, &d.wy, &d.wz, &d.fx, &d.fy, &d.fz,
-                        &d.tx, &d.ty, &d.tz, &d.rad, &d.m, &d.x0, &d.y0, &d.z0, &d.wall_xi, &d.wall_f,
+                        &d.tx, &d.ty, &d.tz, &d.rad, &d.m, &d.x0, &d.y0, &d.z0, &d.wall_xi, &d.wall_f, &d.wall_n,
                         &d.wall_delta, &d.pxi, &d.pf, &d.pc, &d.pdel})
     put_vec(o, *v);
   put_vec(o, d.ids);
@@ -719,7 +728,7 @@ std::unique_ptr<Dem> Dem::load(std::istream& in) {
   get(in, d->geo.orifice_radius); get(in, d->geo.orifice_open); get(in, d->geo.has_lid); get(in, d->geo.lid_z);
   get(in, d->stats); get(in, d->time); get(in, d->steps); get(in, d->next_id); get(in, d->skin);
   for (auto* v : {&d->x, &d->y, &d->z, &d->vx, &d->vy, &d->vz, &d->wx, &d->wy, &d->wz, &d->fx, &d->fy, &d->fz,
-                  &d->tx, &d->ty, &d->tz, &d->rad, &d->m, &d->x0, &d->y0, &d->z0, &d->wall_xi, &d->wall_f,
+                  &d->tx, &d->ty, &d->tz, &d->rad, &d->m, &d->x0, &d->y0, &d->z0, &d->wall_xi, &d->wall_f, &d->wall_n,
                   &d->wall_delta, &d->pxi, &d->pf, &d->pc, &d->pdel})
     get_vec(in, *v);
   get_vec(in, d->ids);

@@ -3,5 +3,6 @@ silo_add_test(simulation_tests
     collision_test.cpp
     static_test.cpp
     engine_test.cpp
+    silo_run_test.cpp
   LIBS silo::simulation
   LABELS simulation)

@@ -94,6 +94,7 @@ class Dem {
     double mass = 0;
   };
   Removed remove_below(double z);
+  Removed remove_above(double z);
 
   std::size_t size() const;
   double time() const;

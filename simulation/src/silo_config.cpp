@@ -1,0 +1,128 @@
+// The TOML face of SiloConfig: keys, units and checks (docs/dem-model.md, "Configuration").
+#include <cmath>
+#include <map>
+#include <set>
+
+#include <toml++/toml.h>
+
+#include "silo/core/error.hpp"
+#include "silo/simulation/silo_run.hpp"
+
+namespace silo::simulation {
+
+std::optional<std::string> SiloConfig::validate() const {
+  auto positive = [](double v) { return v > 0 && std::isfinite(v); };
+  if (!positive(silo_diameter)) return "silo.diameter must be positive (m)";
+  if (!positive(silo_height)) return "silo.height must be positive (m)";
+  if (!positive(orifice_diameter) || orifice_diameter >= silo_diameter)
+    return "silo.orifice_diameter must be positive and smaller than silo.diameter";
+  if (!positive(grain_diameter)) return "grains.diameter must be positive (m)";
+  if (grain_diameter * (1 + polydispersity) >= silo_diameter / 2) return "grains.diameter is too large for the silo";
+  if (!(polydispersity >= 0 && polydispersity < 0.5)) return "grains.polydispersity must lie in [0, 0.5)";
+  if (!positive(particle_density)) return "grains.density must be positive (kg/m^3)";
+  if (!positive(youngs_modulus)) return "grains.youngs_modulus must be positive (Pa)";
+  if (!(poisson_ratio > -1 && poisson_ratio < 0.5)) return "grains.poisson_ratio must lie in (-1, 0.5)";
+  if (!(restitution > 0 && restitution <= 1)) return "grains.restitution must lie in (0, 1]";
+  if (!(friction >= 0 && std::isfinite(friction))) return "grains.friction must be >= 0";
+  if (is_given(wall_youngs_modulus) && !positive(wall_youngs_modulus)) return "walls.youngs_modulus must be positive";
+  if (is_given(wall_poisson_ratio) && !(wall_poisson_ratio > -1 && wall_poisson_ratio < 0.5))
+    return "walls.poisson_ratio must lie in (-1, 0.5)";
+  if (is_given(wall_restitution) && !(wall_restitution > 0 && wall_restitution <= 1))
+    return "walls.restitution must lie in (0, 1]";
+  if (is_given(wall_friction) && !(wall_friction >= 0)) return "walls.friction must be >= 0";
+  if ((grains > 0) == is_given(fill_height)) return "give exactly one of filling.grains and filling.fill_height";
+  if (is_given(fill_height) && !(fill_height > 2 * grain_diameter && fill_height < silo_height))
+    return "filling.fill_height must lie between 2 d and silo.height";
+  if (!(filling_friction >= 0)) return "filling.friction (mu_F) must be >= 0";
+  if (fill_batches < 1 || fill_batches > 1000) return "filling.batches must lie in [1, 1000]";
+  if (!positive(settle_energy)) return "filling.settle_energy must be positive";
+  if (!positive(max_settle_time)) return "filling.max_settle_time must be positive (s)";
+  if (!positive(gravity)) return "run.gravity must be positive (m/s^2)";
+  if (!(dt_factor > 0 && dt_factor <= 0.2)) return "run.dt_factor must lie in (0, 0.2]";
+  if (is_given(dt) && !positive(dt)) return "run.dt must be positive (s)";
+  if (!positive(sample_interval)) return "run.sample_interval must be positive (s)";
+  if (is_given(snapshot_interval) && !positive(snapshot_interval)) return "run.snapshot_interval must be positive (s)";
+  if (!positive(max_discharge_time)) return "run.max_time must be positive (s)";
+  if (!positive(clog_time)) return "run.clog_time must be positive (s)";
+  if (threads < 0) return "run.threads must be >= 0";
+  if (is_given(checkpoint_interval) && !positive(checkpoint_interval))
+    return "run.checkpoint_interval must be positive (s)";
+  return std::nullopt;
+}
+
+SiloConfig load_silo_config(const std::filesystem::path& path) {
+  toml::table root;
+  try {
+    root = toml::parse_file(path.string());
+  } catch (const toml::parse_error& e) {
+    throw ConfigError(path.string() + ":" + std::to_string(e.source().begin.line) + ": " +
+                      std::string(e.description()));
+  }
+  SiloConfig c;
+  const std::string file = path.string();
+  // table -> key -> where the value goes
+  std::map<std::string, std::map<std::string, double*>> reals = {
+      {"silo", {{"diameter", &c.silo_diameter}, {"height", &c.silo_height}, {"orifice_diameter", &c.orifice_diameter}}},
+      {"grains",
+       {{"diameter", &c.grain_diameter}, {"polydispersity", &c.polydispersity}, {"density", &c.particle_density},
+        {"youngs_modulus", &c.youngs_modulus}, {"poisson_ratio", &c.poisson_ratio},
+        {"restitution", &c.restitution}, {"friction", &c.friction}}},
+      {"walls",
+       {{"youngs_modulus", &c.wall_youngs_modulus}, {"poisson_ratio", &c.wall_poisson_ratio},
+        {"restitution", &c.wall_restitution}, {"friction", &c.wall_friction}}},
+      {"filling",
+       {{"fill_height", &c.fill_height}, {"friction", &c.filling_friction}, {"settle_energy", &c.settle_energy},
+        {"max_settle_time", &c.max_settle_time}}},
+      {"run",
+       {{"gravity", &c.gravity}, {"dt_factor", &c.dt_factor}, {"dt", &c.dt}, {"sample_interval", &c.sample_interval},
+        {"snapshot_interval", &c.snapshot_interval}, {"max_time", &c.max_discharge_time},
+        {"clog_time", &c.clog_time}, {"checkpoint_interval", &c.checkpoint_interval}}}};
+  std::int64_t grains = 0, batches = c.fill_batches, threads = c.threads, seed = static_cast<std::int64_t>(c.seed);
+  std::map<std::string, std::map<std::string, std::int64_t*>> ints = {
+      {"filling", {{"grains", &grains}, {"batches", &batches}, {"seed", &seed}}}, {"run", {{"threads", &threads}}}};
+  std::string protocol;
+
+  for (auto&& [tkey, node] : root) {
+    const std::string tname(tkey.str());
+    const auto* tbl = node.as_table();
+    if (!tbl || (!reals.count(tname) && !ints.count(tname)))
+      throw ConfigError(file + ":" + std::to_string(node.source().begin.line) + ": unknown table [" + tname +
+                        "] (silo, grains, walls, filling, run)");
+    for (auto&& [k, v] : *tbl) {
+      const std::string key(k.str());
+      const std::string where = file + ":" + std::to_string(v.source().begin.line) + ": " + tname + "." + key;
+      if (tname == "filling" && key == "protocol") {
+        auto s = v.value<std::string>();
+        if (!s || (*s != "fast" && *s != "slow")) throw ConfigError(where + " must be \"fast\" or \"slow\"");
+        protocol = *s;
+        continue;
+      }
+      if (reals.count(tname) && reals[tname].count(key)) {
+        auto x = v.value<double>();
+        if (!x) throw ConfigError(where + " must be a number");
+        *reals[tname][key] = *x;
+      } else if (ints.count(tname) && ints[tname].count(key)) {
+        auto x = v.value<std::int64_t>();
+        if (!x || !v.is_integer()) throw ConfigError(where + " must be an integer");
+        *ints[tname][key] = *x;
+      } else {
+        throw ConfigError(where + ": unknown key");
+      }
+    }
+  }
+  if (grains < 0) throw ConfigError(file + ": filling.grains must be positive");
+  if (seed < 0) throw ConfigError(file + ": filling.seed must be >= 0");
+  c.grains = static_cast<std::size_t>(grains);
+  c.fill_batches = static_cast<int>(batches);
+  c.threads = static_cast<int>(threads);
+  c.seed = static_cast<std::uint64_t>(seed);
+  if (!protocol.empty()) {
+    const bool has_mu = root["filling"]["friction"].is_value();
+    if (has_mu) throw ConfigError(file + ": give filling.protocol or filling.friction, not both");
+    c.filling_friction = protocol == "fast" ? 0.5 : 0.0;
+  }
+  if (auto e = c.validate()) throw ConfigError(file + ": " + *e);
+  return c;
+}
+
+}  // namespace silo::simulation

@@ -1,0 +1,490 @@
+#include "silo/simulation/silo_run.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <numbers>
+#include <sstream>
+
+#include "checkpoint_io.hpp"
+#include "silo/core/error.hpp"
+#include "silo/core/names.hpp"
+#include "silo/simulation/contact_model.hpp"
+#include "silo/simulation/deposition.hpp"
+#include "silo/simulation/dem.hpp"
+
+namespace silo::simulation {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+constexpr std::uint64_t run_magic = 0x314e55524f4c4953ull;  // "SILORUN1"
+
+double or_default(double v, double fallback) { return is_given(v) ? v : fallback; }
+
+DemOptions dem_options(const SiloConfig& c, double dt) {
+  DemOptions o;
+  o.particle = {c.youngs_modulus, c.poisson_ratio};
+  o.wall = {or_default(c.wall_youngs_modulus, c.youngs_modulus), or_default(c.wall_poisson_ratio, c.poisson_ratio)};
+  o.density = c.particle_density;
+  o.restitution = c.restitution;
+  o.friction = c.friction;
+  o.wall_restitution = or_default(c.wall_restitution, c.restitution);
+  o.wall_friction = or_default(c.wall_friction, c.friction);
+  o.gravity = {0, 0, -c.gravity};
+  o.dt = dt;
+  o.skin = 0.2 * c.grain_diameter * (1 + c.polydispersity);
+  o.threads = c.threads;
+  return o;
+}
+
+double grain_volume(double d) { return std::numbers::pi / 6 * d * d * d; }
+
+// Fill height estimate for a number of grains (random packing ~0.6), for dt and batch sizes.
+double estimated_fill_height(const SiloConfig& c, std::size_t n) {
+  const double area = std::numbers::pi * c.silo_diameter * c.silo_diameter / 4;
+  return static_cast<double>(n) * grain_volume(c.grain_diameter) * (1 + c.polydispersity * c.polydispersity) /
+         (0.6 * area);
+}
+
+std::size_t target_grains(const SiloConfig& c) {
+  if (c.grains > 0) return c.grains;
+  const double area = std::numbers::pi * c.silo_diameter * c.silo_diameter / 4;
+  // 15 % more than a dense packing needs; the excess above h0 is removed after settling.
+  return static_cast<std::size_t>(std::ceil(1.15 * 0.64 * area * c.fill_height / grain_volume(c.grain_diameter)));
+}
+
+// Mean over 8 equal radial bins of the highest grain top in each bin (the paper's column height).
+double column_height(const Dem& dem, double silo_radius, double bottom_z) {
+  std::array<double, 8> top;
+  top.fill(-1e300);
+  for (std::size_t i = 0; i < dem.size(); ++i) {
+    const auto p = dem.position(i);
+    if (p[2] < bottom_z) continue;
+    const double r = std::hypot(p[0], p[1]);
+    const auto bin = std::min<std::size_t>(7, static_cast<std::size_t>(8 * r / silo_radius));
+    top[bin] = std::max(top[bin], p[2] + dem.radius(i) - bottom_z);
+  }
+  double sum = 0;
+  int used = 0;
+  for (double t : top)
+    if (t > -1e299) {
+      sum += t;
+      ++used;
+    }
+  return used ? sum / used : 0.0;
+}
+
+double top_surface(const Dem& dem) {
+  double t = 0;
+  for (std::size_t i = 0; i < dem.size(); ++i) t = std::max(t, dem.position(i)[2] + dem.radius(i));
+  return t;
+}
+
+results::Snapshot make_snapshot(const Dem& dem, double time, double fill_height) {
+  results::Snapshot s;
+  s.time = time;
+  s.step = dem.steps_done();
+  s.fill_height = fill_height;
+  const std::size_t n = dem.size();
+  s.id.resize(n);
+  s.radius.resize(n);
+  s.mass.resize(n);
+  s.position.resize(3 * n);
+  s.velocity.resize(3 * n);
+  s.angular_velocity.resize(3 * n);
+  for (std::size_t i = 0; i < n; ++i) {
+    s.id[i] = dem.id(i);
+    s.radius[i] = dem.radius(i);
+    s.mass[i] = dem.mass(i);
+    const auto p = dem.position(i), v = dem.velocity(i), w = dem.angular_velocity(i);
+    for (std::size_t a = 0; a < 3; ++a) {
+      s.position[3 * i + a] = p[a];
+      s.velocity[3 * i + a] = v[a];
+      s.angular_velocity[3 * i + a] = w[a];
+    }
+  }
+  for (const auto& c : dem.contacts()) {
+    s.contact_i.push_back(c.i);
+    s.contact_j.push_back(c.j);
+    for (std::size_t a = 0; a < 3; ++a) {
+      s.contact_force.push_back(c.force[a]);
+      s.branch_vector.push_back(c.branch[a]);
+      s.contact_point.push_back(c.point[a]);
+    }
+    s.contact_overlap.push_back(c.overlap);
+  }
+  return s;
+}
+
+// Everything of the run besides the engine, so that a checkpoint resumes exactly.
+struct RunState {
+  // filling
+  std::vector<double> fill_time, fill_force, fill_height, fill_grains;
+  double packing_fraction = 0, h0 = 0, total_mass = 0, t_open = 0;
+  std::uint64_t grains_total = 0;
+  // discharge
+  std::vector<double> time, mass, rate, rate_grains, force, height, grains;
+  std::uint64_t discharged = 0;
+  double discharged_mass = 0, last_outflow = 0, next_snapshot = 0, next_checkpoint = 0;
+  std::uint64_t windows = 0;
+  std::vector<results::Snapshot> snapshots;
+  bool discharging = false;
+
+  void save(std::ostream& o) const {
+    using namespace detail;
+    put(o, run_magic);
+    for (const auto* v : {&fill_time, &fill_force, &fill_height, &fill_grains, &time, &mass, &rate, &rate_grains,
+                          &force, &height, &grains})
+      put_vec(o, *v);
+    put(o, packing_fraction); put(o, h0); put(o, total_mass); put(o, t_open); put(o, grains_total);
+    put(o, discharged); put(o, discharged_mass); put(o, last_outflow); put(o, next_snapshot);
+    put(o, next_checkpoint); put(o, windows); put(o, discharging);
+    put<std::uint64_t>(o, snapshots.size());
+    for (const auto& s : snapshots) put_snapshot(o, s);
+    put(o, run_magic);
+  }
+  void load(std::istream& in) {
+    using namespace detail;
+    std::uint64_t m = 0;
+    get(in, m);
+    if (m != run_magic) throw FormatError("silo checkpoint: not a silo run checkpoint");
+    for (auto* v : {&fill_time, &fill_force, &fill_height, &fill_grains, &time, &mass, &rate, &rate_grains,
+                    &force, &height, &grains})
+      get_vec(in, *v);
+    get(in, packing_fraction); get(in, h0); get(in, total_mass); get(in, t_open); get(in, grains_total);
+    get(in, discharged); get(in, discharged_mass); get(in, last_outflow); get(in, next_snapshot);
+    get(in, next_checkpoint); get(in, windows); get(in, discharging);
+    std::uint64_t ns = 0;
+    get(in, ns);
+    if (ns > (1u << 20)) throw FormatError("silo checkpoint: corrupt snapshot count");
+    snapshots.resize(ns);
+    for (auto& s : snapshots) get_snapshot(in, s);
+    get(in, m);
+    if (m != run_magic) throw FormatError("silo checkpoint: corrupt trailer");
+  }
+};
+
+void write_atomically(const std::filesystem::path& path, const std::function<void(std::ostream&)>& body) {
+  auto tmp = path;
+  tmp += ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw FormatError("cannot write " + tmp.string());
+    body(out);
+    out.flush();
+    if (!out) throw FormatError("write failed: " + tmp.string());
+  }
+  std::filesystem::rename(tmp, path);
+}
+
+std::unique_ptr<Dem> read_state(const std::filesystem::path& path, RunState& st) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw FormatError("cannot open " + path.string());
+  try {
+    st.load(in);
+    return Dem::load(in);
+  } catch (const FormatError& e) {
+    throw FormatError(path.string() + ": " + e.what());
+  }
+}
+
+void check_same_material(const Dem& dem, const SiloConfig& c, const std::filesystem::path& from) {
+  const auto& o = dem.options();
+  auto differs = [](double a, double b) { return std::fabs(a - b) > 1e-12 * std::fabs(b); };
+  if (differs(o.particle.youngs_modulus, c.youngs_modulus) || differs(o.particle.poisson_ratio, c.poisson_ratio) ||
+      differs(o.density, c.particle_density) || differs(o.restitution, c.restitution) ||
+      differs(dem.geometry().silo_radius, c.silo_diameter / 2) ||
+      differs(dem.geometry().orifice_radius, c.orifice_diameter / 2))
+    throw ConfigError(from.string() +
+                      ": the packing was made with other grains or another silo (Y, nu, rho_p, e_n, D_silo, D)");
+}
+
+}  // namespace
+
+TimeStepReport time_step(const SiloConfig& c) {
+  TimeStepReport r;
+  const double d_min = c.grain_diameter * (1 - c.polydispersity);
+  const double m = c.particle_density * grain_volume(d_min);
+  const Material mp{c.youngs_modulus, c.poisson_ratio};
+  const Material mw{or_default(c.wall_youngs_modulus, c.youngs_modulus), or_default(c.wall_poisson_ratio, c.poisson_ratio)};
+  const auto pp = contact_constants(mp, mp, c.restitution, c.friction);
+  const auto pw = contact_constants(mp, mw, or_default(c.wall_restitution, c.restitution), or_default(c.wall_friction, c.friction));
+  const double h0 = is_given(c.fill_height) ? c.fill_height : estimated_fill_height(c, c.grains);
+  // The fastest impacts: a grain falling through the fill height (or the silo diameter).
+  r.impact_speed = std::sqrt(2 * c.gravity * std::max(h0, c.silo_diameter));
+  r.contact_time = std::min(hertz_contact_time(m / 2, d_min / 4, pp.effective_youngs, r.impact_speed),
+                            hertz_contact_time(m, d_min / 2, pw.effective_youngs, r.impact_speed));
+  if (is_given(c.dt)) {
+    r.dt = c.dt;
+  } else {
+    // At most dt_factor * t_c, and a whole number of steps per sample window.
+    r.dt = c.sample_interval / std::ceil(c.sample_interval / (c.dt_factor * r.contact_time));
+  }
+  return r;
+}
+
+results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
+  if (auto e = c.validate()) throw ConfigError(*e);
+  const auto wall_start = Clock::now();
+  auto wall_seconds = [&] { return std::chrono::duration<double>(Clock::now() - wall_start).count(); };
+  const TimeStepReport ts = time_step(c);
+  const double silo_radius = c.silo_diameter / 2;
+  const double d_max = c.grain_diameter * (1 + c.polydispersity);
+  const double mean_mass = c.particle_density * grain_volume(c.grain_diameter);
+  RunState st;
+  std::unique_ptr<Dem> dem;
+  std::int64_t steps_at_open = 0;
+
+  auto progress = [&](const char* phase, double t, double q) {
+    if (!control.on_progress) return;
+    SiloProgress p;
+    p.phase = phase;
+    p.time = t;
+    p.grains_left = dem->size();
+    p.grains_total = st.grains_total;
+    p.flow_rate = q;
+    p.wall_seconds = wall_seconds();
+    control.on_progress(p);
+  };
+  // Settles to rest: kinetic energy below settle_energy * N m g d for 5 checks in a row.
+  auto settle = [&](double max_time) {
+    const auto chunk = std::max<std::int64_t>(1, std::llround(0.01 / dem->options().dt));
+    const double t_end = dem->time() + max_time;
+    int quiet = 0;
+    double last_report = wall_seconds();
+    while (dem->time() < t_end && quiet < 5) {
+      dem->step(chunk);
+      const double limit = c.settle_energy * static_cast<double>(dem->size()) * mean_mass * c.gravity * c.grain_diameter;
+      quiet = dem->kinetic_energy() < limit ? quiet + 1 : 0;
+      if (wall_seconds() - last_report > 1) {
+        last_report = wall_seconds();
+        progress("filling", dem->time(), 0);
+      }
+    }
+  };
+
+  if (control.resume) {
+    dem = read_state(control.checkpoint, st);
+    if (!st.discharging) throw FormatError(control.checkpoint.string() + ": checkpoint is not of a discharge");
+  } else if (!control.packing_in.empty()) {
+    dem = read_state(control.packing_in, st);
+    check_same_material(*dem, c, control.packing_in);
+  } else {
+    // ---- filling: random sequential deposition in batches, each settled to rest ----
+    Geometry geo;
+    geo.silo_radius = silo_radius;
+    geo.orifice_radius = c.orifice_diameter / 2;
+    geo.orifice_open = false;
+    DemOptions o = dem_options(c, ts.dt);
+    o.friction = c.filling_friction;
+    dem = std::make_unique<Dem>(o, geo);
+    const std::size_t n = target_grains(c);
+    const auto batches = static_cast<std::size_t>(std::max(1, c.fill_batches));
+    for (std::size_t b = 0; b < batches; ++b) {
+      DepositionOptions dep;
+      dep.count = n * (b + 1) / batches - n * b / batches;
+      dep.mean_diameter = c.grain_diameter;
+      dep.polydispersity = c.polydispersity;
+      dep.silo_radius = silo_radius;
+      dep.z_min = top_surface(*dem) + 0.01 * c.grain_diameter;
+      dep.seed = c.seed * 1000003ull + b;
+      deposit_random_sequential(*dem, dep);
+      settle(c.max_settle_time);
+      if (b + 1 == batches && is_given(c.fill_height)) {
+        dem->remove_above(c.fill_height - 0.5 * c.grain_diameter);
+        settle(c.max_settle_time);
+      }
+      st.fill_time.push_back(dem->time());
+      st.fill_force.push_back(dem->basal_force());
+      st.fill_height.push_back(column_height(*dem, silo_radius, 0));
+      st.fill_grains.push_back(static_cast<double>(dem->size()));
+    }
+    st.h0 = column_height(*dem, silo_radius, 0);
+    double volume = 0, mass = 0;
+    for (std::size_t i = 0; i < dem->size(); ++i) {
+      volume += 4.0 / 3.0 * std::numbers::pi * std::pow(dem->radius(i), 3);
+      mass += dem->mass(i);
+    }
+    st.packing_fraction = volume / (std::numbers::pi * silo_radius * silo_radius * st.h0);
+    st.total_mass = mass;
+    st.grains_total = dem->size();
+    if (!control.packing_out.empty())
+      write_atomically(control.packing_out, [&](std::ostream& out) {
+        st.save(out);
+        dem->save(out);
+      });
+  }
+
+  const double weight_scale = c.particle_density * st.packing_fraction * std::numbers::pi * c.silo_diameter *
+                              c.silo_diameter / 4 * c.silo_diameter * c.gravity;  // W(D_silo)
+  std::string termination = "filled";
+  if (!control.fill_only) {
+    // ---- discharge ----
+    const auto window = std::max<std::int64_t>(1, std::llround(c.sample_interval / dem->options().dt));
+    const std::int64_t chunk = std::max<std::int64_t>(1, window / 20);
+    if (!st.discharging) {
+      dem->set_friction(c.friction);
+      dem->set_orifice_open(true);
+      st.discharging = true;
+      st.t_open = dem->time();
+      st.last_outflow = 0;
+      st.next_snapshot = 0;
+      st.next_checkpoint = or_default(c.checkpoint_interval, 0);
+    }
+    (void)steps_at_open;
+    const double z_remove = -2 * d_max;
+    double last_report = wall_seconds();
+    std::size_t windows_this_call = 0;
+    termination = "max_time";
+    for (;;) {
+      const double t_rel = dem->time() - st.t_open;
+      if (is_given(c.snapshot_interval) && t_rel >= st.next_snapshot - 1e-12) {
+        auto snap = make_snapshot(*dem, t_rel, column_height(*dem, silo_radius, 0));
+        if (control.on_snapshot) control.on_snapshot(snap);
+        else st.snapshots.push_back(std::move(snap));
+        st.next_snapshot += c.snapshot_interval;
+      }
+      if (dem->size() == 0) { termination = "empty"; break; }
+      if (t_rel - st.last_outflow > c.clog_time) { termination = "flow_stopped"; break; }
+      if (static_cast<double>(st.windows) * c.sample_interval >= c.max_discharge_time * (1 - 1e-12)) break;
+      if (control.stop_after_windows && windows_this_call == control.stop_after_windows) {
+        termination = "interrupted";
+        break;
+      }
+      // One sample window: F_b and the column height averaged over its chunks.
+      const double m_before = st.discharged_mass;
+      const std::uint64_t n_before = st.discharged;
+      double f_sum = 0, h_sum = 0;
+      int samples = 0;
+      for (std::int64_t s = 0; s < window; s += chunk) {
+        dem->step(std::min(chunk, window - s));
+        const auto r = dem->remove_below(z_remove);
+        st.discharged += r.count;
+        st.discharged_mass += r.mass;
+        if (r.count) st.last_outflow = dem->time() - st.t_open;
+        f_sum += dem->basal_force();
+        h_sum += column_height(*dem, silo_radius, 0);
+        ++samples;
+      }
+      const double dt_window = static_cast<double>(window) * dem->options().dt;
+      const double t_end = dem->time() - st.t_open;
+      st.time.push_back(t_end - dt_window / 2);
+      st.mass.push_back(0.5 * (m_before + st.discharged_mass));
+      st.rate.push_back((st.discharged_mass - m_before) / dt_window);
+      st.rate_grains.push_back(static_cast<double>(st.discharged - n_before) / dt_window);
+      st.force.push_back(f_sum / samples);
+      st.height.push_back(h_sum / samples);
+      st.grains.push_back(0.5 * static_cast<double>(n_before + st.discharged));
+      ++st.windows;
+      ++windows_this_call;
+      if (wall_seconds() - last_report > 1) {
+        last_report = wall_seconds();
+        progress("discharge", t_end, st.rate.back());
+      }
+      if (is_given(c.checkpoint_interval) && !control.checkpoint.empty() && t_end >= st.next_checkpoint) {
+        st.next_checkpoint += c.checkpoint_interval;
+        write_atomically(control.checkpoint, [&](std::ostream& out) {
+          st.save(out);
+          dem->save(out);
+        });
+      }
+    }
+    if (termination == "interrupted" && !control.checkpoint.empty())
+      write_atomically(control.checkpoint, [&](std::ostream& out) {
+        st.save(out);
+        dem->save(out);
+      });
+  }
+
+  // ---- the results ----
+  results::Run run;
+  auto& md = run.metadata;
+  md.source = results::Source::simulation;
+  md.title = "DEM silo discharge";
+  md.material = "dem spheres";
+  md.grain_diameter = c.grain_diameter;
+  md.polydispersity = c.polydispersity;
+  md.particle_density = c.particle_density;
+  md.unit_grain_mass = st.grains_total ? st.total_mass / static_cast<double>(st.grains_total) : not_given;
+  md.youngs_modulus = c.youngs_modulus;
+  md.poisson_ratio = c.poisson_ratio;
+  md.restitution = c.restitution;
+  md.friction = c.friction;
+  md.silo_diameter = c.silo_diameter;
+  md.orifice_diameter = c.orifice_diameter;
+  md.silo_height = c.silo_height;
+  md.fill_protocol = c.filling_friction > 0 ? "fast" : "slow";
+  md.fill_height = st.h0;
+  md.packing_fraction = st.packing_fraction;
+  md.filling_friction = c.filling_friction;
+  auto& dm = md.dem;
+  const auto& o = dem->options();
+  dm.set("engine", "silo built-in DEM, LIGGGHTS 3.8 model hertz tangential history (docs/dem-model.md)");
+  dm.set("integrator", "velocity Verlet with rotation");
+  dm.set("termination", termination);
+  dm.set("walls", "contact_j = -(wall+1): 0 side_wall, 1 bottom_plate, 2 orifice_rim, 3 lid");
+  dm.set("time_step", o.dt, units::second);
+  dm.set("dt_factor", is_given(c.dt) ? o.dt / ts.contact_time : c.dt_factor, units::dimensionless);
+  dm.set("contact_time", ts.contact_time, units::second);
+  dm.set("contact_time_impact_speed", ts.impact_speed, units::m_per_s);
+  const double v_seen = dem->stats().max_impact_speed;
+  if (v_seen > 0) {
+    const double d_min = c.grain_diameter * (1 - c.polydispersity);
+    const Material mp{c.youngs_modulus, c.poisson_ratio};
+    const double t_seen = hertz_contact_time(c.particle_density * grain_volume(d_min) / 2, d_min / 4,
+                                             contact_constants(mp, mp, c.restitution, c.friction).effective_youngs, v_seen);
+    dm.set("max_impact_speed_seen", v_seen, units::m_per_s);
+    dm.set("contact_time_at_max_impact", t_seen, units::second);
+    dm.set("dt_over_contact_time_seen", o.dt / t_seen, units::dimensionless);
+  }
+  dm.set("max_relative_overlap_seen", dem->stats().max_relative_overlap, units::dimensionless);
+  dm.set("seed", static_cast<double>(c.seed), units::dimensionless);
+  dm.set("grains_total", static_cast<double>(st.grains_total), units::dimensionless);
+  dm.set("wall_youngs_modulus", o.wall.youngs_modulus, units::pascal);
+  dm.set("wall_poisson_ratio", o.wall.poisson_ratio, units::dimensionless);
+  dm.set("wall_restitution", o.wall_restitution, units::dimensionless);
+  dm.set("wall_friction", o.wall_friction, units::dimensionless);
+  dm.set("filling_friction", c.filling_friction, units::dimensionless);
+  dm.set("fill_batches", static_cast<double>(c.fill_batches), units::dimensionless);
+  dm.set("settle_energy", c.settle_energy, units::dimensionless);
+  dm.set("gravity", c.gravity, "m/s^2");
+  dm.set("skin", o.skin, units::metre);
+  dm.set("sample_interval", c.sample_interval, units::second);
+  dm.set("removal_depth", 2 * d_max, units::metre);
+  dm.set("weight_scale", weight_scale, units::newton);
+  dm.set("threads", static_cast<double>(c.threads), units::dimensionless);
+  dm.set("neighbour_builds", static_cast<double>(dem->stats().neighbour_builds), units::dimensionless);
+  dm.set("wall_seconds", wall_seconds(), units::second);
+
+  results::Table filling;
+  filling.set(names::time, units::second, st.fill_time);
+  filling.set(names::fill_height, units::metre, st.fill_height);
+  filling.set(names::basal_force, units::newton, st.fill_force);
+  std::vector<double> fill_norm;
+  for (double f : st.fill_force) fill_norm.push_back(f / weight_scale);
+  filling.set(names::basal_force_normalized, units::dimensionless, fill_norm);
+  filling.set("grains", units::dimensionless, st.fill_grains);
+  run.filling = std::move(filling);
+
+  if (!st.time.empty() || st.discharging) {
+    results::Table t;
+    t.set(names::time, units::second, st.time);
+    t.set(names::discharged_mass, units::kilogram, st.mass);
+    t.set(names::flow_rate, units::kg_per_s, st.rate);
+    t.set(names::flow_rate_grains, units::grains_per_s, st.rate_grains);
+    t.set(names::basal_force, units::newton, st.force);
+    std::vector<double> norm;
+    for (double f : st.force) norm.push_back(f / weight_scale);
+    t.set(names::basal_force_normalized, units::dimensionless, norm);
+    t.set(names::fill_height, units::metre, st.height);
+    t.set(names::grains_discharged, units::dimensionless, st.grains);
+    run.discharge = std::move(t);
+  }
+  run.snapshots = std::move(st.snapshots);
+  return run;
+}
+
+}  // namespace silo::simulation

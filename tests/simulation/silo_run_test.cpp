@@ -1,0 +1,165 @@
+// The silo run end to end on a tiny silo: filling, discharge, monitoring, packing reuse, restart,
+// and the TOML configuration.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <numeric>
+#include <unistd.h>
+
+#include "silo/core/error.hpp"
+#include "silo/core/names.hpp"
+#include "silo/simulation/silo_run.hpp"
+
+namespace sim = silo::simulation;
+namespace fs = std::filesystem;
+
+namespace {
+fs::path temp_dir() {
+  auto p = fs::temp_directory_path() / ("silo_sim_test_" + std::to_string(::getpid()));
+  fs::create_directories(p);
+  return p;
+}
+
+sim::SiloConfig tiny() {
+  sim::SiloConfig c;
+  c.silo_diameter = 0.06;
+  c.orifice_diameter = 0.03;
+  c.silo_height = 0.3;
+  c.grain_diameter = 0.01;
+  c.youngs_modulus = 1.25e5;
+  c.restitution = 0.5;
+  c.friction = 0.3;
+  c.grains = 160;
+  c.fill_batches = 2;
+  c.settle_energy = 1e-5;
+  c.max_discharge_time = 0.6;
+  c.threads = 1;
+  return c;
+}
+
+const std::vector<double>& col(const silo::results::Run& r, const char* name) {
+  return r.discharge->at(name).values;
+}
+}  // namespace
+
+TEST(SiloRun, FillsDischargesAndRestartsExactly) {
+  const auto dir = temp_dir();
+  auto c = tiny();
+  sim::SiloControl fill;
+  fill.fill_only = true;
+  fill.packing_out = dir / "packing.bin";
+  const auto filled = sim::run_silo(c, fill);
+  ASSERT_TRUE(fs::exists(fill.packing_out));
+  const auto& md = filled.metadata;
+  EXPECT_EQ(md.source, silo::results::Source::simulation);
+  EXPECT_GT(md.packing_fraction, 0.45);
+  EXPECT_LT(md.packing_fraction, 0.68);
+  EXPECT_GT(md.fill_height, 0.03);
+  ASSERT_TRUE(filled.filling.has_value());
+  ASSERT_EQ(filled.filling->rows(), 2u);
+  // At rest the plate carries the weight minus what friction hangs on the side wall.
+  const double weight = 160 * 1000 * M_PI / 6 * 1e-6 * c.gravity;
+  const double fb = filled.filling->at(silo::names::basal_force).values.back();
+  EXPECT_GT(fb, 0.5 * weight);
+  EXPECT_LT(fb, 1.05 * weight);
+
+  // Uninterrupted discharge from the packing, and one interrupted after 2 windows and resumed.
+  sim::SiloControl whole;
+  whole.packing_in = fill.packing_out;
+  const auto a = sim::run_silo(c, whole);
+  sim::SiloControl part = whole;
+  part.checkpoint = dir / "run.ckpt";
+  part.stop_after_windows = 2;
+  const auto first = sim::run_silo(c, part);
+  EXPECT_EQ(first.metadata.dem.get_text("termination"), "interrupted");
+  sim::SiloControl rest;
+  rest.checkpoint = part.checkpoint;
+  rest.resume = true;
+  const auto b = sim::run_silo(c, rest);
+
+  ASSERT_TRUE(a.discharge && b.discharge);
+  EXPECT_EQ(a.discharge->rows(), 6u);
+  for (const char* name : {silo::names::time, silo::names::discharged_mass, silo::names::flow_rate,
+                           silo::names::flow_rate_grains, silo::names::basal_force, silo::names::fill_height,
+                           silo::names::grains_discharged, silo::names::basal_force_normalized})
+    EXPECT_EQ(col(a, name), col(b, name)) << name;  // bit for bit
+  // Grains came out, the flow rate integrates to the discharged mass, F_b drops below its rest value.
+  const auto& q = col(a, silo::names::flow_rate);
+  const double integral = std::accumulate(q.begin(), q.end(), 0.0) * c.sample_interval;
+  EXPECT_GT(integral, 0.005);
+  const double m_last = col(a, silo::names::discharged_mass).back();
+  EXPECT_NEAR(integral, m_last + 0.5 * q.back() * c.sample_interval, 1e-12);
+  EXPECT_NEAR(col(a, silo::names::flow_rate_grains)[1] * md.unit_grain_mass, q[1], 1e-9);
+  EXPECT_LT(col(a, silo::names::basal_force).back(), fb);
+  fs::remove_all(dir);
+}
+
+TEST(SiloRun, SnapshotsCarryContactsWithWallNumbers) {
+  auto c = tiny();
+  c.grains = 60;
+  c.fill_batches = 1;
+  c.snapshot_interval = 0.2;
+  c.max_discharge_time = 0.3;
+  const auto run = sim::run_silo(c);
+  ASSERT_EQ(run.snapshots.size(), 2u);
+  const auto& s = run.snapshots.front();
+  EXPECT_EQ(s.particles(), 60u);
+  EXPECT_NO_THROW(s.validate("snapshot"));
+  bool plate = false;
+  for (std::size_t k = 0; k < s.contacts(); ++k) {
+    if (s.contact_j[k] == -2) plate = true;  // wall 1, the bottom plate
+    if (s.contact_j[k] >= 0) {
+      // branch vector r_i - r_j, overlap = R_i + R_j - |branch|
+      const auto i = static_cast<std::size_t>(s.contact_i[k]), j = static_cast<std::size_t>(s.contact_j[k]);
+      double b2 = 0;
+      for (std::size_t a = 0; a < 3; ++a) {
+        const double b = s.position[3 * i + a] - s.position[3 * j + a];
+        EXPECT_DOUBLE_EQ(s.branch_vector[3 * k + a], b);
+        b2 += b * b;
+      }
+      EXPECT_NEAR(s.contact_overlap[k], s.radius[i] + s.radius[j] - std::sqrt(b2), 1e-12);
+    }
+  }
+  EXPECT_TRUE(plate);
+  // Newton's third law over the snapshot: contact forces on grains balance gravity at rest.
+  double fz = 0;
+  for (std::size_t k = 0; k < s.contacts(); ++k)
+    if (s.contact_j[k] < 0) fz += s.contact_force[3 * k + 2];
+  double mg = 0;
+  for (double m : s.mass) mg += m * c.gravity;
+  EXPECT_NEAR(fz / mg, 1.0, 1e-3);
+}
+
+TEST(SiloConfig, ReadsTomlAndNamesBadKeys) {
+  const auto dir = temp_dir();
+  const auto good = dir / "silo.toml";
+  std::ofstream(good) << "[silo]\ndiameter = 0.1\nheight = 0.5\norifice_diameter = 0.045\n"
+                         "[grains]\ndiameter = 0.01\nyoungs_modulus = 5e8\nfriction = 0.3\npolydispersity = 0.1\n"
+                         "[filling]\nfill_height = 0.3\nprotocol = \"slow\"\nseed = 4\n"
+                         "[run]\nthreads = 2\ndt_factor = 0.02\n";
+  const auto c = sim::load_silo_config(good);
+  EXPECT_DOUBLE_EQ(c.youngs_modulus, 5e8);
+  EXPECT_DOUBLE_EQ(c.fill_height, 0.3);
+  EXPECT_DOUBLE_EQ(c.filling_friction, 0.0);
+  EXPECT_EQ(c.seed, 4u);
+  EXPECT_EQ(c.threads, 2);
+  const auto ts = sim::time_step(c);
+  EXPECT_LE(ts.dt, 0.02 * ts.contact_time);
+  EXPECT_GT(ts.dt, 0.0199 * ts.contact_time);
+
+  const auto bad = dir / "bad.toml";
+  std::ofstream(bad) << "[silo]\ndiameter = 0.1\n[grains]\nfriciton = 0.3\n";
+  try {
+    sim::load_silo_config(bad);
+    ADD_FAILURE() << "no error";
+  } catch (const silo::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.toml:4: grains.friciton"), std::string::npos) << e.what();
+  }
+  std::ofstream(bad) << "[silo]\ndiameter = 0.1\n[filling]\ngrains = 100\nfill_height = 0.2\n";
+  EXPECT_THROW(sim::load_silo_config(bad), silo::ConfigError);
+  std::ofstream(bad) << "[silo\n";
+  EXPECT_THROW(sim::load_silo_config(bad), silo::ConfigError);
+  fs::remove_all(dir);
+}
