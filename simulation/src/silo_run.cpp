@@ -350,7 +350,8 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
       if (dem->size() == 0) { termination = "empty"; break; }
       if (t_rel - st.last_outflow > c.clog_time) { termination = "flow_stopped"; break; }
       if (static_cast<double>(st.windows) * c.sample_interval >= c.max_discharge_time * (1 - 1e-12)) break;
-      if (control.stop_after_windows && windows_this_call == control.stop_after_windows) {
+      if ((control.stop_after_windows && windows_this_call == control.stop_after_windows) ||
+          (control.should_stop && control.should_stop())) {
         termination = "interrupted";
         break;
       }

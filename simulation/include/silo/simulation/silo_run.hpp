@@ -69,6 +69,8 @@ struct SiloControl {
   bool fill_only = false;             // stop after the filling
   std::function<void(const SiloProgress&)> on_progress;        // about once per second
   std::function<void(const results::Snapshot&)> on_snapshot;   // streamed; else kept in Run
+  // Asked once per sample window; true ends the run as "interrupted" (checkpoint written if set).
+  std::function<bool()> should_stop;
   // Stops the run after this many discharge windows (tests: interrupt and resume). 0: no limit.
   std::size_t stop_after_windows = 0;
 };
