@@ -284,20 +284,6 @@ struct Dem::Impl {
     ++stats.neighbour_builds;
   }
 
-  bool need_rebuild() const {
-    if (!lists_valid) return true;
-    const double lim = 0.25 * skin * skin;
-    const auto sn = static_cast<std::int64_t>(n());
-    int moved = 0;
-#pragma omp parallel for schedule(static) reduction(max : moved) num_threads(threads)
-    for (std::int64_t ii = 0; ii < sn; ++ii) {
-      const auto i = static_cast<std::size_t>(ii);
-      const double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];
-      if (dx * dx + dy * dy + dz * dz > lim) moved = 1;
-    }
-    return moved != 0;
-  }
-
   // Nearest wall point of wall w for particle i: overlap, unit normal (wall -> particle), point.
   bool wall_contact(std::size_t i, int w, double& delta, double nrm[3], double q[3]) const {
     const double px = x[i], py = y[i], pz = z[i], r = rad[i];
@@ -352,8 +338,10 @@ struct Dem::Impl {
     }
   }
 
-  void compute_forces() {
+  // kick_after: finish the velocity-Verlet step (second half kick) in the same pass.
+  void compute_forces(bool kick_after = false) {
     if (!lists_valid) rebuild();
+    const double h = 0.5 * opt.dt;
     const double dt = opt.dt;
     const auto snp = static_cast<std::int64_t>(pair_i.size());
     double max_impact = stats.max_impact_speed, max_ovl = stats.max_relative_overlap;
@@ -448,6 +436,11 @@ struct Dem::Impl {
         }
         fx[i] = f[0]; fy[i] = f[1]; fz[i] = f[2];
         tx[i] = t[0]; ty[i] = t[1]; tz[i] = t[2];
+        if (kick_after) {
+          const double a = h / m[i], b = h / (0.4 * m[i] * rad[i] * rad[i]);
+          vx[i] += a * f[0]; vy[i] += a * f[1]; vz[i] += a * f[2];
+          wx[i] += b * t[0]; wy[i] += b * t[1]; wz[i] += b * t[2];
+        }
       }
     }
     stats.max_impact_speed = max_impact;
@@ -457,26 +450,27 @@ struct Dem::Impl {
 
   Removed remove_where(double zcut, bool below);
 
-  void kick(double h) {
+  // First half kick and drift in one pass; returns whether a grain moved more than skin/2.
+  bool kick_drift(double h, double dt) {
     const auto sn = static_cast<std::int64_t>(n());
-#pragma omp parallel for schedule(static) num_threads(threads)
+    const double lim = 0.25 * skin * skin;
+    int moved = 0;
+#pragma omp parallel for schedule(static) reduction(max : moved) num_threads(threads)
     for (std::int64_t ii = 0; ii < sn; ++ii) {
       const auto i = static_cast<std::size_t>(ii);
       const double a = h / m[i];
       vx[i] += a * fx[i]; vy[i] += a * fy[i]; vz[i] += a * fz[i];
       const double b = h / (0.4 * m[i] * rad[i] * rad[i]);  // solid sphere, I = 2/5 m R^2
       wx[i] += b * tx[i]; wy[i] += b * ty[i]; wz[i] += b * tz[i];
+      x[i] += dt * vx[i]; y[i] += dt * vy[i]; z[i] += dt * vz[i];
+      if (lists_valid) {
+        const double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];
+        if (dx * dx + dy * dy + dz * dz > lim) moved = 1;
+      }
     }
+    return moved != 0 || !lists_valid;
   }
 
-  void drift(double h) {
-    const auto sn = static_cast<std::int64_t>(n());
-#pragma omp parallel for schedule(static) num_threads(threads)
-    for (std::int64_t ii = 0; ii < sn; ++ii) {
-      const auto i = static_cast<std::size_t>(ii);
-      x[i] += h * vx[i]; y[i] += h * vy[i]; z[i] += h * vz[i];
-    }
-  }
 };
 
 Dem::Dem(const DemOptions& options, const Geometry& geometry) : impl_(std::make_unique<Impl>()) {
@@ -524,11 +518,8 @@ void Dem::step(std::int64_t steps) {
   if (!d.forces_valid) d.compute_forces();
   const double h = 0.5 * d.opt.dt;
   for (std::int64_t s = 0; s < steps; ++s) {
-    d.kick(h);
-    d.drift(d.opt.dt);
-    if (d.need_rebuild()) d.rebuild();
-    d.compute_forces();
-    d.kick(h);
+    if (d.kick_drift(h, d.opt.dt)) d.rebuild();
+    d.compute_forces(true);
     ++d.steps;
     d.time = static_cast<double>(d.steps) * d.opt.dt;
   }
