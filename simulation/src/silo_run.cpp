@@ -282,6 +282,7 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
     o.friction = c.filling_friction;
     dem = std::make_unique<Dem>(o, geo);
     const std::size_t n = target_grains(c);
+    st.grains_total = n;
     const auto batches = static_cast<std::size_t>(std::max(1, c.fill_batches));
     for (std::size_t b = 0; b < batches; ++b) {
       DepositionOptions dep;
@@ -321,6 +322,7 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   const double weight_scale = c.particle_density * st.packing_fraction * std::numbers::pi * c.silo_diameter *
                               c.silo_diameter / 4 * c.silo_diameter * c.gravity;  // W(D_silo)
   std::string termination = "filled";
+  double particle_steps = 0, discharge_wall = 0;  // performance of this call's discharge
   if (!control.fill_only) {
     // ---- discharge ----
     const auto window = std::max<std::int64_t>(1, std::llround(c.sample_interval / dem->options().dt));
@@ -360,8 +362,11 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
       const std::uint64_t n_before = st.discharged;
       double f_sum = 0, h_sum = 0;
       int samples = 0;
+      const double wall_window = wall_seconds();
       for (std::int64_t s = 0; s < window; s += chunk) {
-        dem->step(std::min(chunk, window - s));
+        const std::int64_t k = std::min(chunk, window - s);
+        particle_steps += static_cast<double>(k) * static_cast<double>(dem->size());
+        dem->step(k);
         const auto r = dem->remove_below(z_remove);
         st.discharged += r.count;
         st.discharged_mass += r.mass;
@@ -370,6 +375,7 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
         h_sum += column_height(*dem, silo_radius, 0);
         ++samples;
       }
+      discharge_wall += wall_seconds() - wall_window;
       const double dt_window = static_cast<double>(window) * dem->options().dt;
       const double t_end = dem->time() - st.t_open;
       st.time.push_back(t_end - dt_window / 2);
@@ -459,6 +465,11 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   dm.set("threads", static_cast<double>(c.threads), units::dimensionless);
   dm.set("neighbour_builds", static_cast<double>(dem->stats().neighbour_builds), units::dimensionless);
   dm.set("wall_seconds", wall_seconds(), units::second);
+  if (discharge_wall > 0) {
+    dm.set("discharge_particle_steps", particle_steps, units::dimensionless);
+    dm.set("discharge_wall_seconds", discharge_wall, units::second);
+    dm.set("particle_steps_per_second", particle_steps / discharge_wall, "1/s");
+  }
 
   results::Table filling;
   filling.set(names::time, units::second, st.fill_time);
