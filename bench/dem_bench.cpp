@@ -101,10 +101,11 @@ int main(int argc, char** argv) try {
   }
   // Hook for the LIGGGHTS comparison (issue: LIGGGHTS side by side): run bench/dem_liggghts.sh on
   // the same case when `liggghts` is on PATH and print its particle-steps/s and Q next to these.
+  // The comparison itself is a separate issue; this is where its figures go.
   if (std::system("command -v liggghts >/dev/null 2>&1") == 0)
-    std::printf("# liggghts found: run bench/dem_liggghts.sh %s for the side-by-side comparison\n", config_path.c_str());
+    std::printf("# LIGGGHTS: installed, side-by-side run not implemented yet (hook: bench/dem_liggghts.sh)\n");
   else
-    std::printf("# LIGGGHTS not installed: comparison skipped (hook: bench/dem_liggghts.sh)\n");
+    std::printf("# LIGGGHTS: not installed, comparison skipped (hook: bench/dem_liggghts.sh)\n");
 
   if (!full) return 0;
   auto c = config;

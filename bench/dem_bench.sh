@@ -22,6 +22,8 @@ done
 # same two cases and prints its particle-steps/s and Q(h) beside the figures above.
 if command -v liggghts >/dev/null 2>&1 && [ -x "$here/dem_liggghts.sh" ]; then
   "$here/dem_liggghts.sh" "$work"
+elif command -v liggghts >/dev/null 2>&1; then
+  echo "LIGGGHTS comparison: liggghts is installed, bench/dem_liggghts.sh not written yet (separate issue)"
 else
   echo "LIGGGHTS comparison: skipped (liggghts not installed; hook bench/dem_liggghts.sh)"
 fi

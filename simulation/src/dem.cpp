@@ -572,6 +572,11 @@ void Dem::set_friction(double mu) {
   impl_->opt.friction = mu;
   impl_->cc_pp = contact_constants(impl_->opt.particle, impl_->opt.particle, impl_->opt.restitution, mu);
 }
+void Dem::set_threads(int threads) {
+  if (threads < 0) throw ConfigError("dem: threads must be >= 0");
+  impl_->opt.threads = threads;
+  impl_->set_threads();
+}
 void Dem::set_orifice_open(bool open) { impl_->geo.orifice_open = open; }
 void Dem::set_gravity(const std::array<double, 3>& g) { impl_->opt.gravity = g; impl_->forces_valid = false; }
 

@@ -319,6 +319,8 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
       });
   }
 
+  dem->set_threads(c.threads);  // a packing or checkpoint was saved with its own thread count
+
   const double weight_scale = c.particle_density * st.packing_fraction * std::numbers::pi * c.silo_diameter *
                               c.silo_diameter / 4 * c.silo_diameter * c.gravity;  // W(D_silo)
   std::string termination = "filled";

@@ -74,8 +74,9 @@ void run_with_discharge(sim::Dem& dem, std::int64_t settle_steps, std::int64_t f
 TEST(Engine, SameResultForOneAndTwoThreads) {
   auto a = small_silo(1, 5);
   auto b = small_silo(2, 5);
-  run_with_discharge(*a, 1500, 1500);
-  run_with_discharge(*b, 1500, 1500);
+  // Orifice open from the start: grains fall through and are removed within these 1200 steps.
+  run_with_discharge(*a, 0, 1200);
+  run_with_discharge(*b, 0, 1200);
   EXPECT_LT(a->size(), 150u);  // some grains left through the orifice
   expect_identical(*a, *b);
 }

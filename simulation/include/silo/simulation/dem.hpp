@@ -116,6 +116,8 @@ class Dem {
   void set_friction(double mu);
   void set_orifice_open(bool open);
   void set_gravity(const std::array<double, 3>& g);
+  // OpenMP threads (0: all cores); the results do not depend on it.
+  void set_threads(int threads);
 
   // Translational plus rotational kinetic energy (J), and the gravitational potential energy (J).
   double kinetic_energy() const;
