@@ -4,5 +4,7 @@ silo_add_test(simulation_tests
     static_test.cpp
     engine_test.cpp
     silo_run_test.cpp
+    simulate_cli_test.cpp
   LIBS silo::simulation
   LABELS simulation)
+add_dependencies(simulation_tests silo)
