@@ -1,4 +1,5 @@
-// dem_bench CONFIG.toml [--threads 1,2] [--perf-time 0.3] [--full] [--packing FILE]
+// dem_bench CONFIG.toml [--threads 1,2] [--perf-time 0.3] [--full] [--packing FILE] [--orifice D]
+//           [--max-time s]
 // The reduced-silo benchmark of the built-in DEM (bench/README-simulation.md):
 //  1. fills the silo once (or reuses --packing),
 //  2. measures particle-steps per second of the discharge for each thread count,
@@ -53,16 +54,21 @@ int main(int argc, char** argv) try {
   std::vector<int> threads{1, 2};
   double perf_time = 0.3;
   bool full = false;
+  double orifice = 0, max_time = 0;  // overrides of silo.orifice_diameter and run.max_time
   std::filesystem::path packing;
   for (int i = 2; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--threads" && i + 1 < argc) threads = parse_list(argv[++i]);
     else if (a == "--perf-time" && i + 1 < argc) perf_time = std::atof(argv[++i]);
     else if (a == "--full") full = true;
+    else if (a == "--orifice" && i + 1 < argc) orifice = std::atof(argv[++i]);
+    else if (a == "--max-time" && i + 1 < argc) max_time = std::atof(argv[++i]);
     else if (a == "--packing" && i + 1 < argc) packing = argv[++i];
     else throw silo::ConfigError("unknown argument " + a);
   }
   auto config = sim::load_silo_config(config_path);
+  if (orifice > 0) config.orifice_diameter = orifice;
+  if (max_time > 0) config.max_discharge_time = max_time;
   const auto ts = sim::time_step(config);
   if (packing.empty()) packing = config_path.stem().string() + ".packing";
   std::printf("# %s: D_silo/d = %.3g, D/d = %.3g, Y = %.3g Pa, e_n = %.2f, mu = %.3g, mu_F = %.2f\n",

@@ -5,7 +5,11 @@
 #include <atomic>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <vector>
 #include <memory>
 #include <string>
 
@@ -28,6 +32,29 @@ struct SimulateArgs {
   int threads = -1;
   bool resume = false, fill_only = false, quiet = false, dry_run = false;
 };
+
+// Idle OpenMP threads spin by default, which on a shared machine (more runnable threads than cores)
+// costs far more than it saves. libgomp reads OMP_WAIT_POLICY when it is loaded, so when the user did
+// not choose, set PASSIVE and execute this command once more (Linux: /proc/self).
+void prefer_passive_openmp() {
+  if (std::getenv("OMP_WAIT_POLICY")) return;
+  std::ifstream in("/proc/self/cmdline", std::ios::binary);
+  const std::string all((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (all.empty()) return;
+  std::vector<std::string> parts;
+  std::size_t p = 0;
+  while (p < all.size()) {
+    const auto q = all.find('\0', p);
+    parts.push_back(all.substr(p, q == std::string::npos ? std::string::npos : q - p));
+    if (q == std::string::npos) break;
+    p = q + 1;
+  }
+  std::vector<char*> argv;
+  for (auto& a : parts) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  ::setenv("OMP_WAIT_POLICY", "PASSIVE", 1);
+  ::execv("/proc/self/exe", argv.data());  // returns only on failure: carry on as we are
+}
 
 std::string duration(double s) {
   if (!(s >= 0) || s > 1e7) return "?";
@@ -74,6 +101,7 @@ void add_simulate_command(CLI::App& app) {
       if (!fs::is_directory(dir)) throw InputError(args->output + ": folder does not exist");
       if (::access(dir.c_str(), W_OK) != 0) throw InputError(args->output + ": folder is not writable");
     }
+    if (!args->dry_run && config.threads != 1) prefer_passive_openmp();
     const auto ts = simulation::time_step(config);
     std::fprintf(stderr, "silo simulate: dt = %.4g s (t_c = %.4g s at %.3g m/s, dt/t_c = 1/%.1f)\n", ts.dt,
                  ts.contact_time, ts.impact_speed, ts.contact_time / ts.dt);

@@ -577,6 +577,11 @@ void Dem::set_threads(int threads) {
   impl_->opt.threads = threads;
   impl_->set_threads();
 }
+void Dem::set_orifice_radius(double radius) {
+  if (!(radius >= 0) || (impl_->geo.side && radius >= impl_->geo.silo_radius))
+    throw ConfigError("dem: the orifice radius must lie in [0, R_silo)");
+  impl_->geo.orifice_radius = radius;
+}
 void Dem::set_orifice_open(bool open) { impl_->geo.orifice_open = open; }
 void Dem::set_gravity(const std::array<double, 3>& g) { impl_->opt.gravity = g; impl_->forces_valid = false; }
 

@@ -196,10 +196,9 @@ void check_same_material(const Dem& dem, const SiloConfig& c, const std::filesys
   auto differs = [](double a, double b) { return std::fabs(a - b) > 1e-12 * std::fabs(b); };
   if (differs(o.particle.youngs_modulus, c.youngs_modulus) || differs(o.particle.poisson_ratio, c.poisson_ratio) ||
       differs(o.density, c.particle_density) || differs(o.restitution, c.restitution) ||
-      differs(dem.geometry().silo_radius, c.silo_diameter / 2) ||
-      differs(dem.geometry().orifice_radius, c.orifice_diameter / 2))
+      differs(dem.geometry().silo_radius, c.silo_diameter / 2))
     throw ConfigError(from.string() +
-                      ": the packing was made with other grains or another silo (Y, nu, rho_p, e_n, D_silo, D)");
+                      ": the packing was made with other grains or another silo (Y, nu, rho_p, e_n, D_silo)");
 }
 
 }  // namespace
@@ -331,6 +330,7 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
     const std::int64_t chunk = std::max<std::int64_t>(1, window / 20);
     if (!st.discharging) {
       dem->set_friction(c.friction);
+      dem->set_orifice_radius(c.orifice_diameter / 2);  // a packing may be discharged through any orifice
       dem->set_orifice_open(true);
       st.discharging = true;
       st.t_open = dem->time();

@@ -115,6 +115,7 @@ class Dem {
   // Changes the particle-particle friction (filling protocol mu_F) or the orifice.
   void set_friction(double mu);
   void set_orifice_open(bool open);
+  void set_orifice_radius(double radius);  // m, smaller than the silo
   void set_gravity(const std::array<double, 3>& g);
   // OpenMP threads (0: all cores); the results do not depend on it.
   void set_threads(int threads);
