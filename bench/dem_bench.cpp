@@ -1,5 +1,5 @@
 // dem_bench CONFIG.toml [--threads 1,2] [--perf-time 0.3] [--full] [--packing FILE] [--orifice D]
-//           [--max-time s]
+//           [--max-time s] [--save OUT.h5]
 // The reduced-silo benchmark of the built-in DEM (bench/README-simulation.md):
 //  1. fills the silo once (or reuses --packing),
 //  2. measures particle-steps per second of the discharge for each thread count,
@@ -16,6 +16,7 @@
 
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
+#include "silo/core/results.hpp"
 #include "silo/simulation/silo_run.hpp"
 
 namespace sim = silo::simulation;
@@ -33,15 +34,22 @@ std::vector<int> parse_list(const std::string& s) {
   return v;
 }
 
-// Least-squares slope and intercept of y(x).
-std::pair<double, double> line_fit(const std::vector<double>& x, const std::vector<double>& y) {
+// Least-squares line y = a + b x: slope b, intercept a and the standard error of b from the scatter.
+struct Line {
+  double slope, intercept, slope_error;
+};
+Line line_fit(const std::vector<double>& x, const std::vector<double>& y) {
   const double n = static_cast<double>(x.size());
   double sx = 0, sy = 0, sxx = 0, sxy = 0;
   for (std::size_t i = 0; i < x.size(); ++i) {
     sx += x[i]; sy += y[i]; sxx += x[i] * x[i]; sxy += x[i] * y[i];
   }
-  const double slope = (n * sxy - sx * sy) / (n * sxx - sx * sx);
-  return {slope, (sy - slope * sx) / n};
+  const double var_x = sxx - sx * sx / n;
+  const double slope = (sxy - sx * sy / n) / var_x;
+  const double icpt = (sy - slope * sx) / n;
+  double ss = 0;
+  for (std::size_t i = 0; i < x.size(); ++i) ss += std::pow(y[i] - icpt - slope * x[i], 2);
+  return {slope, icpt, std::sqrt(ss / (n - 2) / var_x)};
 }
 }  // namespace
 
@@ -55,12 +63,13 @@ int main(int argc, char** argv) try {
   double perf_time = 0.3;
   bool full = false;
   double orifice = 0, max_time = 0;  // overrides of silo.orifice_diameter and run.max_time
-  std::filesystem::path packing;
+  std::filesystem::path packing, save;  // save: results file of the full discharge
   for (int i = 2; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--threads" && i + 1 < argc) threads = parse_list(argv[++i]);
     else if (a == "--perf-time" && i + 1 < argc) perf_time = std::atof(argv[++i]);
     else if (a == "--full") full = true;
+    else if (a == "--save" && i + 1 < argc) save = argv[++i];
     else if (a == "--orifice" && i + 1 < argc) orifice = std::atof(argv[++i]);
     else if (a == "--max-time" && i + 1 < argc) max_time = std::atof(argv[++i]);
     else if (a == "--packing" && i + 1 < argc) packing = argv[++i];
@@ -119,6 +128,7 @@ int main(int argc, char** argv) try {
   sim::SiloControl ctl;
   ctl.packing_in = packing;
   const auto r = sim::run_silo(c, ctl);
+  if (!save.empty()) silo::results::write(save, r);
   const auto& tab = *r.discharge;
   const auto& t = tab.at(silo::names::time).values;
   const auto& q = tab.at(silo::names::flow_rate).values;
@@ -149,12 +159,14 @@ int main(int argc, char** argv) try {
       qy.push_back(q[i]);
     }
   if (hx.size() >= 3) {
-    const auto [slope, icpt] = line_fit(hx, qy);
+    const auto fit = line_fit(hx, qy);
     double qmean = 0;
     for (double v : qy) qmean += v;
     qmean /= static_cast<double>(qy.size());
-    std::printf("# <dQ/dh> D_silo = %.5f kg/s  (relative to <Q> = %.5f kg/s: %.3f) over %zu windows, 1 <= h/D_silo <= %.2f\n",
-                slope * dsilo, qmean, slope * dsilo / qmean, hx.size(), h_start - 0.25);
+    std::printf("# <dQ/dh> D_silo = %.4f +- %.4f kg/s; relative to <Q> = %.4f kg/s: %.3f +- %.3f"
+                " (%zu windows, 1 <= h/D_silo <= %.2f)\n",
+                fit.slope * dsilo, fit.slope_error * dsilo, qmean, fit.slope * dsilo / qmean,
+                fit.slope_error * dsilo / qmean, hx.size(), h_start - 0.25);
   }
   return 0;
 } catch (const silo::Error& e) {

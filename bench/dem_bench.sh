@@ -15,7 +15,8 @@ mkdir -p "$work"
 export OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}
 for case in reduced_soft reduced_hard; do
   echo "=== $case ==="
-  "$bench" "$here/dem_configs/$case.toml" --threads 1,2 --perf-time 0.3 --full --packing "$work/$case.packing"
+  "$bench" "$here/dem_configs/$case.toml" --threads 1,2 --perf-time 0.3 --full --packing "$work/$case.packing" \
+    --save "$work/$case.h5"
   echo
 done
 # LIGGGHTS side by side (another issue): when `liggghts` is installed, bench/dem_liggghts.sh runs the

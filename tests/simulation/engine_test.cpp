@@ -82,7 +82,7 @@ TEST(Engine, SameResultForOneAndTwoThreads) {
 }
 
 TEST(Engine, RestartContinuesBitIdentically) {
-  auto a = small_silo(2, 5);
+  auto a = small_silo(1, 5);  // thread count does not matter (previous test)
   run_with_discharge(*a, 2500, 2000);
   std::stringstream checkpoint;
   a->save(checkpoint);
