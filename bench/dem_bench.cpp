@@ -6,6 +6,8 @@
 //  3. with --full: the whole discharge, and Q at several fill heights with the slope <dQ/dh> D_silo
 //     (the paper's central finding: constant Q for hard frictional grains, Q falling with h for soft
 //     low-friction ones).
+#include <sys/resource.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -22,6 +24,14 @@
 namespace sim = silo::simulation;
 
 namespace {
+// CPU seconds of this process (all threads): on a shared machine wall time says little.
+double cpu_seconds() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+         1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
 std::vector<int> parse_list(const std::string& s) {
   std::vector<int> v;
   std::size_t p = 0;
@@ -101,17 +111,21 @@ int main(int argc, char** argv) try {
   }
   std::fflush(stdout);
 
-  std::printf("\n%-8s %14s %14s %12s\n", "threads", "particle-steps", "wall [s]", "p-steps/s");
+  std::printf("\n%-8s %14s %10s %12s %10s %16s\n", "threads", "particle-steps", "wall [s]", "p-steps/s",
+              "cpu [s]", "p-steps/cpu-s");
   for (int t : threads) {
     auto c = config;
     c.threads = t;
     c.max_discharge_time = perf_time;
     sim::SiloControl ctl;
     ctl.packing_in = packing;
+    const double cpu0 = cpu_seconds();
     const auto r = sim::run_silo(c, ctl);
+    const double cpu = cpu_seconds() - cpu0;
     const auto& d = r.metadata.dem;
-    std::printf("%-8d %14.4g %14.3f %12.4g\n", t, d.get("discharge_particle_steps").value_or(0),
-                d.get("discharge_wall_seconds").value_or(0), d.get("particle_steps_per_second").value_or(0));
+    const double ps = d.get("discharge_particle_steps").value_or(0);
+    std::printf("%-8d %14.4g %10.3f %12.4g %10.3f %16.4g\n", t, ps, d.get("discharge_wall_seconds").value_or(0),
+                d.get("particle_steps_per_second").value_or(0), cpu, ps / cpu);
     std::fflush(stdout);
   }
   // Hook for the LIGGGHTS comparison (issue: LIGGGHTS side by side): run bench/dem_liggghts.sh on
