@@ -631,8 +631,9 @@ std::size_t Dem::contact_count() const {
 std::vector<ContactRecord> Dem::contacts() const {
   const auto& d = *impl_;
   std::vector<ContactRecord> out;
-  if (d.lists_valid)
-    for (std::size_t p = 0; p < d.pair_i.size(); ++p) {
+  if (!d.lists_valid)
+    throw NumericalError("dem: contacts are known only after a step (grains were added or removed since)");
+  for (std::size_t p = 0; p < d.pair_i.size(); ++p) {
       if (!d.touching[p]) continue;
       const std::size_t i = d.pair_i[p], j = d.pair_j[p];
       ContactRecord c;

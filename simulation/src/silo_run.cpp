@@ -340,17 +340,21 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
     }
     (void)steps_at_open;
     const double z_remove = -2 * d_max;
+    // Snapshots are taken right after steps, before grains are removed (the pair list is then valid).
+    auto maybe_snapshot = [&] {
+      const double t_rel = dem->time() - st.t_open;
+      if (!is_given(c.snapshot_interval) || t_rel < st.next_snapshot - 1e-9) return;
+      auto snap = make_snapshot(*dem, t_rel, column_height(*dem, silo_radius, 0));
+      if (control.on_snapshot) control.on_snapshot(snap);
+      else st.snapshots.push_back(std::move(snap));
+      st.next_snapshot += c.snapshot_interval;
+    };
     double last_report = wall_seconds();
     std::size_t windows_this_call = 0;
     termination = "max_time";
     for (;;) {
       const double t_rel = dem->time() - st.t_open;
-      if (is_given(c.snapshot_interval) && t_rel >= st.next_snapshot - 1e-12) {
-        auto snap = make_snapshot(*dem, t_rel, column_height(*dem, silo_radius, 0));
-        if (control.on_snapshot) control.on_snapshot(snap);
-        else st.snapshots.push_back(std::move(snap));
-        st.next_snapshot += c.snapshot_interval;
-      }
+      maybe_snapshot();
       if (dem->size() == 0) { termination = "empty"; break; }
       if (t_rel - st.last_outflow > c.clog_time) { termination = "flow_stopped"; break; }
       if (static_cast<double>(st.windows) * c.sample_interval >= c.max_discharge_time * (1 - 1e-12)) break;
@@ -369,6 +373,7 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
         const std::int64_t k = std::min(chunk, window - s);
         particle_steps += static_cast<double>(k) * static_cast<double>(dem->size());
         dem->step(k);
+        maybe_snapshot();
         const auto r = dem->remove_below(z_remove);
         st.discharged += r.count;
         st.discharged_mass += r.mass;

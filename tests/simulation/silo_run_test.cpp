@@ -123,6 +123,10 @@ TEST(SiloRun, SnapshotsCarryContactsWithWallNumbers) {
     }
   }
   EXPECT_TRUE(plate);
+  // Later snapshots (grains removed in between) still list the grain-grain contacts.
+  std::size_t pairs_last = 0;
+  for (auto j : run.snapshots.back().contact_j) pairs_last += j >= 0;
+  EXPECT_GT(pairs_last, 20u);
   // Newton's third law over the snapshot: contact forces on grains balance gravity at rest.
   double fz = 0;
   for (std::size_t k = 0; k < s.contacts(); ++k)

@@ -130,6 +130,7 @@ class Dem {
   // Vertical force on the bottom plate including its rim, positive downwards (the basal force F_b).
   double basal_force() const;
 
+  // The contacts of the last force evaluation; throws NumericalError after add/remove until step().
   std::vector<ContactRecord> contacts() const;
   std::size_t contact_count() const;
 
