@@ -235,7 +235,6 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   const double mean_mass = c.particle_density * grain_volume(c.grain_diameter);
   RunState st;
   std::unique_ptr<Dem> dem;
-  std::int64_t steps_at_open = 0;
 
   auto progress = [&](const char* phase, double t, double q) {
     if (!control.on_progress) return;
@@ -338,7 +337,6 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
       st.next_snapshot = 0;
       st.next_checkpoint = or_default(c.checkpoint_interval, 0);
     }
-    (void)steps_at_open;
     const double z_remove = -2 * d_max;
     // Snapshots are taken right after steps, before grains are removed (the pair list is then valid).
     auto maybe_snapshot = [&] {
