@@ -16,5 +16,8 @@ enum ExitCode : int {
 void add_info_command(CLI::App& app);
 void add_export_command(CLI::App& app);
 void add_simulate_command(CLI::App& app);
+void add_acquire_command(CLI::App& app);
+void add_import_command(CLI::App& app);
+void add_calibrate_command(CLI::App& app);
 
 }  // namespace silo::app
