@@ -1,6 +1,9 @@
 # silo::analysis (docs/architecture.md for what it may link).
 silo_add_module(analysis
   SOURCES
+    src/discharge.cpp
+    src/fill_height.cpp
+    src/repair.cpp
     src/smoothing.cpp
   PUBLIC_DEPS silo::core Eigen3::Eigen
   PRIVATE_DEPS PkgConfig::FFTW3 PkgConfig::GSL Ceres::ceres)

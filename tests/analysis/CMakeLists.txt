@@ -1,5 +1,6 @@
 silo_add_test(analysis_tests
   SOURCES
+    discharge_test.cpp
     smoothing_test.cpp
   LIBS silo::analysis
   LABELS analysis)
