@@ -1,6 +1,7 @@
 # silo::analysis (docs/architecture.md for what it may link).
 silo_add_module(analysis
   SOURCES
+    src/analyze_run.cpp
     src/discharge.cpp
     src/fill_height.cpp
     src/repair.cpp

@@ -1,0 +1,73 @@
+// silo analyze: /raw -> /discharge (smoothing, flow rate, fill height, normalised basal force).
+#include <cstdio>
+#include <memory>
+
+#include "commands.hpp"
+#include "silo/analysis/analyze_run.hpp"
+#include "silo/core/error.hpp"
+#include "silo/core/names.hpp"
+
+namespace silo::app {
+
+void add_analyze_command(CLI::App& app) {
+  struct Args {
+    std::string input, output;
+    std::vector<std::string> calibrations;
+    double width = 1.0;
+    std::string method = "triangle";
+    double grain_mass = not_given, initial_mass = not_given, silo_diameter = not_given;
+    double max_gap = 0.25;
+    bool drop_raw = false, quiet = false;
+  };
+  auto args = std::make_shared<Args>();
+  auto* cmd = app.add_subcommand(
+      "analyze",
+      "Discharge curves from a raw recording: Bartlett smoothing, flow rate Q (kg/s, grains/s), fill height h, "
+      "F_b/W(D_silo), start and end of the discharge (docs/analysis.md)");
+  cmd->add_option("input", args->input, "results file with a /raw recording")->required()->check(CLI::ExistingFile);
+  cmd->add_option("-o,--output", args->output, "results file to write (with /discharge)")->required();
+  cmd->add_option("-c,--calibration", args->calibrations,
+                  "calibration record (TOML): load cell (for counts and _err columns), grain mass, mass-height; "
+                  "repeatable");
+  cmd->add_option("-w,--width", args->width, "Bartlett window width (s)")->capture_default_str();
+  cmd->add_option("--method", args->method, "smoothing implementation")
+      ->check(CLI::IsMember({"triangle", "fft"}))
+      ->capture_default_str();
+  cmd->add_option("--grain-mass", args->grain_mass, "unit grain mass (kg), overrides records and metadata");
+  cmd->add_option("--initial-mass", args->initial_mass,
+                  "mass in the silo at the start (kg); default: the total discharged mass");
+  cmd->add_option("--silo-diameter", args->silo_diameter, "D_silo (m), for W(D_silo) with a cubic mass-height record");
+  cmd->add_option("--max-gap", args->max_gap, "longest gap or NaN run to interpolate (s)")->capture_default_str();
+  cmd->add_flag("--drop-raw", args->drop_raw, "do not copy /raw into the output");
+  cmd->add_flag("-q,--quiet", args->quiet, "no summary on stdout");
+  cmd->callback([args] {
+    analysis::AnalyzeOptions o;
+    o.discharge.smoothing.width_s = args->width;
+    o.discharge.smoothing.method = args->method == "fft" ? analysis::Method::fft : analysis::Method::triangle;
+    o.discharge.repair.max_gap_s = args->max_gap;
+    o.discharge.initial_mass = args->initial_mass;
+    o.discharge.silo_diameter = args->silo_diameter;
+    o.keep_raw = !args->drop_raw;
+    for (const auto& f : args->calibrations) o.calibrations.emplace_back(calibration_record::read(f), f);
+    if (is_given(args->grain_mass)) {  // after the records, so that it wins
+      calibration_record::GrainMass gm;
+      gm.id = "command-line";
+      gm.mass = args->grain_mass;
+      o.calibrations.emplace_back(gm, "");
+    }
+    const auto input = results::read(args->input);
+    auto out = analysis::analyze_run(input, o);
+    results::write(args->output, out);
+    if (args->quiet) return;
+    const auto& extra = out.metadata.extra;
+    std::printf("%s: %zu samples at %.6g Hz, discharge from t = %.3f s to %.3f s, %.6g kg\n", args->output.c_str(),
+                out.discharge->rows(), extra.get("sample_rate").value_or(0), extra.get("discharge_start").value_or(0),
+                extra.get("discharge_end").value_or(0), extra.get("total_discharged_mass").value_or(0));
+    std::size_t repairs = 0;
+    for (const auto& e : out.events)
+      if (e.kind == "duplicate_time" || e.kind == "nan_value" || e.kind == "gap_interpolated") ++repairs;
+    if (repairs > 0) std::printf("  %zu repairs logged as events (silo info %s)\n", repairs, args->output.c_str());
+  });
+}
+
+}  // namespace silo::app
