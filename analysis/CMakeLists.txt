@@ -2,6 +2,7 @@
 silo_add_module(analysis
   SOURCES
     src/analyze_run.cpp
+    src/average.cpp
     src/discharge.cpp
     src/fill_height.cpp
     src/repair.cpp

@@ -1,6 +1,7 @@
 silo_add_test(analysis_tests
   SOURCES
     analyze_cli_test.cpp
+    average_test.cpp
     discharge_test.cpp
     smoothing_test.cpp
   LIBS silo::analysis

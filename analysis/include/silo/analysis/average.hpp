@@ -1,0 +1,30 @@
+#pragma once
+// Averages of repeated runs (the paper averages 4 or 10) on a common grid of fill height or time.
+#include <cstddef>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "silo/core/results.hpp"
+
+namespace silo::analysis {
+
+enum class Grid { fill_height, time };
+
+struct AverageOptions {
+  Grid grid = Grid::fill_height;
+  std::size_t points = 1000;  // grid points over the range every run covers
+  std::optional<std::string> validate() const;
+};
+
+// Every /discharge column all runs share (except flags and uncertainty columns) is interpolated
+// (GSL, linear) onto the grid and averaged: <x>, x_std (n - 1 in the denominator), x_sem =
+// x_std / sqrt(n). Grid h: only samples of the discharge itself (start..end flags), h
+// decreasing in time; grid t: time since the detected start (metadata extra discharge_start).
+// The result has source "average" and derived_from = the runs' ids (or `labels` where empty).
+// Throws InputError for fewer than two runs, a run without /discharge or without the grid
+// column, and runs whose ranges do not overlap.
+results::Run average_runs(const std::vector<results::Run>& runs, const std::vector<std::string>& labels,
+                          const AverageOptions& options = {});
+
+}  // namespace silo::analysis

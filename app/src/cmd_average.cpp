@@ -1,0 +1,44 @@
+// silo average: mean, standard deviation and standard error of repeated runs on a common grid.
+#include <cstdio>
+#include <memory>
+
+#include "commands.hpp"
+#include "silo/analysis/average.hpp"
+#include "silo/core/error.hpp"
+
+namespace silo::app {
+
+void add_average_command(CLI::App& app) {
+  struct Args {
+    std::vector<std::string> inputs;
+    std::string output, grid = "h";
+    std::size_t points = 1000;
+  };
+  auto args = std::make_shared<Args>();
+  auto* cmd = app.add_subcommand("average",
+                                 "Average repeated runs (analysed with silo analyze) on a common grid of fill height "
+                                 "or time: mean, _std and _sem columns, source 'average'");
+  cmd->add_option("runs", args->inputs, "results files with /discharge (at least two)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  cmd->add_option("-o,--output", args->output, "results file to write")->required();
+  cmd->add_option("--grid", args->grid, "h: fill height (discharge samples only); t: time since the start")
+      ->check(CLI::IsMember({"h", "t"}))
+      ->capture_default_str();
+  cmd->add_option("--points", args->points, "grid points over the common range")->capture_default_str();
+  cmd->callback([args] {
+    analysis::AverageOptions o;
+    o.grid = args->grid == "h" ? analysis::Grid::fill_height : analysis::Grid::time;
+    o.points = args->points;
+    std::vector<results::Run> runs;
+    for (const auto& f : args->inputs) {
+      runs.push_back(results::read(f, results::ReadOptions{.raw = false, .snapshots = false, .fields = false}));
+    }
+    const auto out = analysis::average_runs(runs, args->inputs, o);
+    results::write(args->output, out);
+    std::printf("%s: average of %zu runs on %zu points of %s\n", args->output.c_str(), runs.size(),
+                out.discharge->rows(), args->grid == "h" ? "fill height" : "time");
+  });
+}
+
+}  // namespace silo::app

@@ -1,0 +1,104 @@
+// Averages on a grid of h and of t: exact means, standard deviations and standard errors of
+// known curves, source and provenance, and the error paths; plus silo average end to end.
+#include "silo/analysis/average.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "silo/core/error.hpp"
+#include "silo/core/names.hpp"
+#include "test_util.hpp"
+
+namespace sa = silo::analysis;
+namespace sn = silo::names;
+
+namespace {
+
+// h falls linearly from h0 to 0 over [start, start + 40 s]; Q constant q.
+silo::results::Run curve(double q, double h0, double start, const std::string& id) {
+  silo::results::Run run;
+  run.metadata.run_id = id;
+  run.metadata.extra.set("discharge_start", start, "s");
+  std::vector<double> t, h, Q, F, fl;
+  for (int i = 0; i <= 5000; ++i) {
+    const double ti = 0.01 * i;
+    const double tau = std::clamp(ti - start, 0.0, 40.0);
+    t.push_back(ti);
+    h.push_back(h0 * (1 - tau / 40));
+    Q.push_back(q);
+    F.push_back(10 * h.back());
+    unsigned f = 0;
+    if (ti < start) f |= silo::flag_before_start;
+    if (ti > start + 40) f |= silo::flag_after_end;
+    fl.push_back(f);
+  }
+  silo::results::Table d;
+  d.set(sn::time, "s", t);
+  d.set(sn::fill_height, "m", h);
+  d.set(sn::flow_rate, "kg/s", Q);
+  d.set(sn::basal_force, "N", F);
+  d.set(sn::flags, "1", fl);
+  run.discharge = d;
+  return run;
+}
+
+}  // namespace
+
+TEST(Average, OnFillHeightGrid) {
+  const std::vector<silo::results::Run> runs{curve(0.10, 0.8, 2.0, "a"), curve(0.12, 0.8, 3.0, "b"),
+                                             curve(0.11, 0.7, 4.0, "c")};
+  const auto out = sa::average_runs(runs, {}, {.grid = sa::Grid::fill_height, .points = 200});
+  EXPECT_EQ(out.metadata.source, silo::results::Source::average);
+  EXPECT_EQ(out.metadata.derived_from, (std::vector<std::string>{"a", "b", "c"}));
+  const auto& d = *out.discharge;
+  EXPECT_EQ(d.rows(), 200u);
+  EXPECT_NEAR(d.at(sn::fill_height).values.back(), 0.7, 1e-12);  // common range
+  for (std::size_t g = 0; g < d.rows(); ++g) {
+    EXPECT_NEAR(d.at(sn::flow_rate).values[g], 0.11, 1e-12);
+    EXPECT_NEAR(d.at("flow_rate_std").values[g], 0.01, 1e-12);
+    EXPECT_NEAR(d.at("flow_rate_sem").values[g], 0.01 / std::sqrt(3.0), 1e-12);
+    EXPECT_NEAR(d.at(sn::basal_force).values[g], 10 * d.at(sn::fill_height).values[g], 1e-9);
+  }
+  // time is averaged too: t(h) differs by the start offsets 2, 3, 4 s -> std 1 s at h = 0.7.
+  EXPECT_TRUE(d.has(sn::time));
+}
+
+TEST(Average, OnTimeGridSinceTheStart) {
+  const std::vector<silo::results::Run> runs{curve(0.10, 0.8, 2.0, "a"), curve(0.12, 0.8, 3.0, "b")};
+  const auto out = sa::average_runs(runs, {}, {.grid = sa::Grid::time, .points = 101});
+  const auto& d = *out.discharge;
+  const auto& t = d.at(sn::time).values;
+  EXPECT_NEAR(t.front(), -2.0, 1e-12);
+  EXPECT_NEAR(t.back(), 47.0, 1e-12);
+  for (std::size_t g = 0; g < d.rows(); ++g)
+    if (t[g] > 0 && t[g] < 40) {
+      EXPECT_NEAR(d.at(sn::fill_height).values[g], 0.8 * (1 - t[g] / 40), 1e-9);
+    }
+}
+
+TEST(Average, BadInput) {
+  EXPECT_THROW(sa::average_runs({curve(0.1, 0.8, 2, "a")}, {}), silo::InputError);
+  auto b = curve(0.1, 0.8, 2, "b");
+  b.discharge->columns.erase(b.discharge->columns.begin() + 1);  // no fill_height
+  EXPECT_THROW(sa::average_runs({curve(0.1, 0.8, 2, "a"), b}, {}), silo::InputError);
+  auto c = curve(0.1, 0.8, 2, "c");
+  c.discharge.reset();
+  EXPECT_THROW(sa::average_runs({curve(0.1, 0.8, 2, "a"), c}, {}), silo::InputError);
+}
+
+TEST(AverageCli, WritesAnAverageFile) {
+  TempDir dir;
+  silo::results::write(dir.path / "a.h5", curve(0.10, 0.8, 2.0, "a"));
+  silo::results::write(dir.path / "b.h5", curve(0.12, 0.8, 3.0, "b"));
+  int rc = -1;
+  const auto log = run_command(std::string(SILO_CLI) + " average " + (dir.path / "a.h5").string() + " " +
+                                   (dir.path / "b.h5").string() + " -o " + (dir.path / "avg.h5").string() +
+                                   " --grid h --points 50 2>&1",
+                               &rc);
+  ASSERT_EQ(rc, 0) << log;
+  const auto avg = silo::results::read(dir.path / "avg.h5");
+  EXPECT_EQ(avg.metadata.source, silo::results::Source::average);
+  EXPECT_EQ(avg.metadata.derived_from.size(), 2u);
+  EXPECT_NEAR(avg.discharge->at(sn::flow_rate).values[10], 0.11, 1e-12);
+}
