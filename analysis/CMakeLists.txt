@@ -4,6 +4,7 @@ silo_add_module(analysis
     src/analyze_run.cpp
     src/average.cpp
     src/discharge.cpp
+    src/fits.cpp
     src/fill_height.cpp
     src/repair.cpp
     src/smoothing.cpp
