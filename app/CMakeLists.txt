@@ -5,6 +5,7 @@ add_executable(silo
   src/cmd_export.cpp
   src/cmd_analyze.cpp
   src/cmd_average.cpp
+  src/cmd_fit.cpp
 )
 target_include_directories(silo PRIVATE src)
 target_link_libraries(silo PRIVATE silo::core silo::acquisition silo::simulation silo::analysis

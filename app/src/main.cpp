@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
   silo::app::add_export_command(app);
   silo::app::add_analyze_command(app);
   silo::app::add_average_command(app);
+  silo::app::add_fit_command(app);
 
   try {
     app.parse(argc, argv);

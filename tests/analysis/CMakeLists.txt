@@ -3,6 +3,7 @@ silo_add_test(analysis_tests
     analyze_cli_test.cpp
     average_test.cpp
     discharge_test.cpp
+    fit_cli_test.cpp
     fits_test.cpp
     smoothing_test.cpp
   LIBS silo::analysis
