@@ -8,5 +8,6 @@ silo_add_module(analysis
     src/fill_height.cpp
     src/repair.cpp
     src/smoothing.cpp
+    src/spectrum.cpp
   PUBLIC_DEPS silo::core Eigen3::Eigen
   PRIVATE_DEPS PkgConfig::FFTW3 PkgConfig::GSL Ceres::ceres)

@@ -6,6 +6,7 @@ silo_add_test(analysis_tests
     fit_cli_test.cpp
     fits_test.cpp
     smoothing_test.cpp
+    spectrum_test.cpp
   LIBS silo::analysis
   LABELS analysis)
 target_compile_definitions(analysis_tests PRIVATE
