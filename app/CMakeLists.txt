@@ -6,6 +6,7 @@ add_executable(silo
   src/cmd_analyze.cpp
   src/cmd_average.cpp
   src/cmd_fit.cpp
+  src/cmd_inspect.cpp
 )
 target_include_directories(silo PRIVATE src)
 target_link_libraries(silo PRIVATE silo::core silo::acquisition silo::simulation silo::analysis

@@ -1,2 +1,9 @@
 # Benchmarks: physics validation and performance, never part of the timed test suite (bench/README.md).
 find_package(benchmark QUIET)
+
+# analysis: the processing chain against numpy/scipy (bench/README-analysis.md)
+add_executable(analysis_bench analysis_bench.cpp)
+target_link_libraries(analysis_bench PRIVATE silo::analysis silo::build_flags)
+find_program(SILO_BENCH_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+target_compile_definitions(analysis_bench PRIVATE SILO_PYTHON3="${SILO_BENCH_PYTHON3}"
+                           SILO_BENCH_DIR="${CMAKE_CURRENT_SOURCE_DIR}")

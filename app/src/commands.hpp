@@ -18,5 +18,6 @@ void add_export_command(CLI::App& app);
 void add_analyze_command(CLI::App& app);
 void add_average_command(CLI::App& app);
 void add_fit_command(CLI::App& app);
+void add_inspect_command(CLI::App& app);
 
 }  // namespace silo::app

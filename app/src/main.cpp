@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   silo::app::add_analyze_command(app);
   silo::app::add_average_command(app);
   silo::app::add_fit_command(app);
+  silo::app::add_inspect_command(app);
 
   try {
     app.parse(argc, argv);
