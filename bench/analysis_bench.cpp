@@ -1,7 +1,8 @@
 // The analysis chain on a 2-channel 1 kHz recording of 100 s and of 1 h, against the same steps
-// in numpy/scipy in the same run: times, ratio, time per sample (linearity), agreement of Q.
+// in numpy/scipy in the same run: CPU times (best of 3), ratio, time per sample (linearity), and
+// the agreement of the two Q curves.
 #include <algorithm>
-#include <chrono>
+#include <ctime>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -26,6 +27,13 @@ std::vector<double> read_bin(const std::filesystem::path& p, std::size_t n) {
   return v;
 }
 
+// CPU time of this process (user + system): the machine is shared, wall time is not meaningful.
+double cpu_seconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -33,7 +41,7 @@ int main(int argc, char** argv) {
   const std::string script = std::string(SILO_BENCH_DIR) + "/analysis_chain.py";
   const auto dir = std::filesystem::temp_directory_path() / ("silo-analysis-bench-" + std::to_string(std::random_device{}()));
   std::filesystem::create_directories(dir);
-  std::printf("%-10s %10s %12s %12s %8s %14s %12s\n", "length", "samples", "silo (s)", "scipy (s)", "ratio",
+  std::printf("%-10s %10s %12s %12s %8s %14s %12s\n", "length", "samples", "silo cpu s", "scipy cpu s", "ratio",
               "silo ns/sample", "max |dQ|/Q");
   silo::calibration_record::MassHeight mh;
   mh.kind = "linear";
@@ -59,9 +67,9 @@ int main(int argc, char** argv) {
     double best = 1e300;
     silo::analysis::DischargeResult r;
     for (int rep = 0; rep < 3; ++rep) {
-      const auto a = std::chrono::steady_clock::now();
+      const double a = cpu_seconds();
       r = silo::analysis::analyze_discharge(t, m, f, o);
-      best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count());
+      best = std::min(best, cpu_seconds() - a);
     }
     write_bin(dir / "t.bin", t);
     write_bin(dir / "m.bin", m);

@@ -16,7 +16,7 @@ t = np.fromfile(f"{d}/t.bin", dtype="<f8")
 m = np.fromfile(f"{d}/m.bin", dtype="<f8")
 F = np.fromfile(f"{d}/f.bin", dtype="<f8")
 
-t0 = time.perf_counter()
+t0 = time.process_time()  # CPU time: the machine is shared
 w = signal.windows.bartlett(taps)
 norm = signal.convolve(np.ones_like(t), w, mode="same")      # renormalised ends
 
@@ -34,6 +34,6 @@ base, top = np.median(ms[:n0]), np.median(ms[-n0:])
 discharged = ms - base
 h = (top - base - discharged) / (1000 * 0.6 * np.pi * 0.144**2 / 4)
 fn = fs / (9.80665 * 1000 * 0.6 * np.pi * 0.144**2 / 4 * 0.144)
-elapsed = time.perf_counter() - t0
+elapsed = time.process_time() - t0
 q.astype("<f8").tofile(f"{d}/q_scipy.bin")
 print(f"{elapsed:.6f}")

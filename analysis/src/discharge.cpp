@@ -154,8 +154,11 @@ DischargeResult analyze_discharge(std::span<const double> time, std::span<const 
 
   // Smoothed mass, its noise (robust: MAD of the residual), start and end.
   const auto ms = smooth(rec.channels[0], window, method);
-  std::vector<double> resid(n);
-  for (std::size_t i = 0; i < n; ++i) resid[i] = std::fabs(rec.channels[0][i] - ms[i]);
+  // (every k-th sample is plenty for a median over hours of data)
+  const std::size_t stride = std::max<std::size_t>(1, n / 100000);
+  std::vector<double> resid;
+  resid.reserve(n / stride + 1);
+  for (std::size_t i = 0; i < n; i += stride) resid.push_back(std::fabs(rec.channels[0][i] - ms[i]));
   const double L = static_cast<double>(window.half_length);
   const double noise_raw = 1.4826 * median_of(resid);
   const double noise_smoothed = noise_raw * std::sqrt((2 * L * L + 1) / (3 * L * L * L));  // sqrt(sum w^2)

@@ -40,6 +40,28 @@ std::vector<results::Event> repair(Recording& rec, const RepairOptions& options)
                        " samples for " + std::to_string(n0) + " time stamps");
   if (n0 < 3) throw InputError("recording has " + std::to_string(n0) + " samples, too few to analyse");
 
+  // Fast path, the usual case: finite increasing time stamps without gaps, finite values.
+  {
+    bool clean = std::isfinite(rec.time[0]);
+    std::vector<double> dts(n0 - 1);
+    double max_dt = 0;
+    for (std::size_t i = 1; i < n0 && clean; ++i) {
+      dts[i - 1] = rec.time[i] - rec.time[i - 1];
+      clean = std::isfinite(rec.time[i]) && dts[i - 1] > 0;
+      max_dt = std::max(max_dt, dts[i - 1]);
+    }
+    for (const auto& c : rec.channels)
+      for (std::size_t i = 0; i < n0 && clean; ++i) clean = std::isfinite(c[i]);
+    if (clean) {
+      const double dt = median(std::move(dts));
+      if (max_dt <= options.gap_factor * dt) {
+        rec.interval = dt;
+        rec.gap.assign(n0, false);
+        return events;
+      }
+    }
+  }
+
   // Time stamps: finite, non-decreasing; equal consecutive stamps are duplicates (dropped).
   std::vector<std::size_t> keep;
   keep.reserve(n0);
