@@ -114,7 +114,7 @@ std::vector<results::Event> repair(Recording& rec, const RepairOptions& options)
       const double t0 = rec.time[keep[k - 1]], t1 = rec.time[i];
       if (t1 - t0 > options.gap_factor * dt) {
         if (t1 - t0 > options.max_gap_s)
-          throw InputError("gap of " + fmt("%.6g s at t = %.9g s (sample %.0f)", t1 - t0, t0, static_cast<double>(i)) +
+          throw InputError("gap of " + fmt("%.6g s at t = %.9g s (frame %.0f)", t1 - t0, t0, static_cast<double>(i)) +
                            " is longer than the maximal gap to interpolate (" + fmt("%.6g s)", options.max_gap_s));
         const auto missing = static_cast<std::size_t>(std::llround((t1 - t0) / dt)) - 1;
         for (std::size_t q = 1; q <= missing; ++q) {
