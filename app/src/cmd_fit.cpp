@@ -53,6 +53,11 @@ void add_run_metric(CLI::App* fit, const char* name, const char* help, bool grad
     auto rec = gradient ? analysis::net_gradient(*run.discharge, D, range)
                         : analysis::steady_flow_rate(*run.discharge, D, range);
     print_fit(rec);
+    if (!gradient) {  // the quick look of silo info reads these table attributes
+      run.discharge->attributes.set("steady_flow_rate", rec.parameters[0].value, units::kg_per_s);
+      if (rec.parameters.size() > 1)
+        run.discharge->attributes.set("steady_flow_rate_grains", rec.parameters[1].value, units::grains_per_s);
+    }
     store(run, std::move(rec));
     results::write(args->output.empty() ? args->input : args->output, run);
   });

@@ -65,6 +65,7 @@ TEST(FitCli, SteadyAndBeverlooRecoverTheInput) {
   ASSERT_EQ(run0.fits.size(), 1u);
   EXPECT_EQ(run0.fits[0].name, "steady_flow_rate");
   EXPECT_NEAR(run0.fits[0].parameters[0].value, beverloo_q(0.04), 1e-4 * beverloo_q(0.04));
+  EXPECT_NEAR(*run0.discharge->attributes.get("steady_flow_rate"), beverloo_q(0.04), 1e-4 * beverloo_q(0.04));
 
   log = run_command(std::string(SILO_CLI) + " fit beverloo" + files + " -o " + (dir.path / "bev.h5").string() + " 2>&1",
                     &rc);
