@@ -260,6 +260,11 @@ DischargeResult analyze_discharge(std::span<const double> time, std::span<const 
       if (ex) flags[i] = static_cast<double>(static_cast<unsigned>(flags[i]) | flag_extrapolated), ++n_extra;
     }
     tab.set(names::fill_height, units::metre, std::move(h));
+    if (model->record().covariance.size() == 16) {
+      std::vector<double> eh(n);
+      for (std::size_t i = 0; i < n; ++i) eh[i] = model->height_sigma(m_in[i]);
+      tab.set(std::string(names::fill_height) + names::err_suffix, units::metre, std::move(eh));
+    }
     if (n_extra > 0) {
       results::Event e;
       e.kind = "height_extrapolated";

@@ -43,6 +43,16 @@ double HeightModel::height(double m, bool* extrapolated) const {
   return h;
 }
 
+double HeightModel::height_sigma(double m) const {
+  const auto& C = record_.covariance;
+  if (linear_ || C.size() != 16) return 0;
+  const double p[4] = {1, m, m * m, m * m * m};
+  double var = 0;
+  for (int a = 0; a < 4; ++a)
+    for (int b = 0; b < 4; ++b) var += p[a] * C[static_cast<std::size_t>(4 * a + b)] * p[b];
+  return std::sqrt(std::max(var, 0.0));
+}
+
 double HeightModel::mass(double h) const {
   if (linear_) return h * area_density_;
   // Bracket on the calibrated range, widened until it contains h (the cubic is increasing there).

@@ -216,3 +216,25 @@ TEST(Repair, BadInputIsAClearError) {
     EXPECT_THROW(sa::analyze_discharge(s.t, m, {}, o), silo::InputError);
   }
 }
+
+TEST(HeightModel, AgreesWithTheCalibrationRecord) {
+  // silo::core's MassHeight::height() is an independent implementation of the same relation.
+  silo::calibration_record::MassHeight lin;
+  lin.kind = "linear";
+  lin.silo_diameter = 0.144;
+  lin.particle_density = 1030;
+  lin.packing_fraction = 0.62;
+  silo::calibration_record::MassHeight cub;
+  cub.kind = "cubic";
+  cub.coefficients = {0.01, 0.09, -0.001, 2e-5};
+  cub.mass_min = 0;
+  cub.mass_max = 15;
+  cub.covariance.assign(16, 0.0);
+  cub.covariance[0] = 1e-6;   // var c0 only: sigma_h = 1 mm everywhere
+  const sa::HeightModel hl(lin), hc(cub);
+  for (double m = 0.5; m < 15; m += 0.5) {
+    EXPECT_NEAR(hl.height(m), lin.height(m), 1e-15);
+    EXPECT_NEAR(hc.height(m), cub.height(m), 1e-15);
+  }
+  EXPECT_NEAR(hc.height_sigma(7.0), 1e-3, 1e-15);
+}

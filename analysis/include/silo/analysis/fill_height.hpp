@@ -14,6 +14,9 @@ class HeightModel {
   // h for a mass in the silo (kg). *extrapolated is set when m is outside the calibrated range
   // (cubic) or negative (linear); the height is then the polynomial's value (clamped at h >= 0).
   double height(double mass_in_silo, bool* extrapolated = nullptr) const;
+  // 1-sigma of height(m) from the cubic's coefficient covariance (0 when the record has none, or
+  // for the linear relation, whose record carries no uncertainties).
+  double height_sigma(double mass_in_silo) const;
   // The mass in the silo for a fill height (inverse of height(); bisection for the cubic).
   double mass(double fill_height) const;
   // W(D_silo) = g m(h = D_silo): the weight of a column one silo diameter high. Needs D_silo
