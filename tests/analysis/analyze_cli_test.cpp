@@ -130,3 +130,24 @@ TEST(AnalyzeRun, RepairsAreInTheEventLog) {
   EXPECT_TRUE(out.discharge->has(silo::names::fill_height));  // linear relation from the metadata
   EXPECT_EQ(*out.metadata.extra.get_text("mass_height"), "linear, from the run metadata (rho_p, phi, D_silo)");
 }
+
+TEST(InspectCli, ShowsRateGapsAndThe50HzLine) {
+  TempDir dir;
+  auto run = synthetic_raw(false);
+  auto& raw = *run.raw;
+  for (std::size_t i = 0; i < raw.frames(); ++i)
+    raw.channels[1].values[i] += 0.5 * std::sin(2 * silo::pi * 50 * raw.time[i]);
+  // a 10-frame gap
+  raw.time.erase(raw.time.begin() + 1000, raw.time.begin() + 1010);
+  for (auto& c : raw.channels) c.values.erase(c.values.begin() + 1000, c.values.begin() + 1010);
+  silo::results::write(dir.path / "raw.h5", run);
+  int rc = -1;
+  const auto out = run_command(std::string(SILO_CLI) + " inspect " + (dir.path / "raw.h5").string() + " --csv " +
+                                   (dir.path / "psd.csv").string() + " 2>&1",
+                               &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_NE(out.find("measured 1000 Hz"), std::string::npos) << out;
+  EXPECT_NE(out.find("gaps: 1 (longest 0.011 s)"), std::string::npos) << out;
+  EXPECT_NE(out.find("50.049 Hz"), std::string::npos) << out;  // the 4096-point bin nearest 50 Hz
+  EXPECT_TRUE(std::filesystem::exists(dir.path / "psd.csv"));
+}

@@ -238,3 +238,14 @@ TEST(HeightModel, AgreesWithTheCalibrationRecord) {
   }
   EXPECT_NEAR(hc.height_sigma(7.0), 1e-3, 1e-15);
 }
+
+TEST(Discharge, StartAndEndRobustAgainstNoiseAndSpikes) {
+  // 20 g white noise (twenty times the rig's) and a few 5 kg single-sample spikes (a knock on
+  // the scale): the start and end stay within a tenth of a second.
+  auto s = make_discharge(0.1, 0, 6.0, 5.0, 65.0, 0.02, 9);
+  for (std::size_t i : {1000u, 3000u, 30000u, 60000u}) s.m[i] += 5.0;
+  const auto r = sa::analyze_discharge(s.t, s.m, {}, sa::DischargeOptions{});
+  EXPECT_NEAR(r.start_time, 6.0, 0.1);
+  EXPECT_NEAR(r.end_time, 56.0, 0.1);
+  EXPECT_NEAR(at(r.table, silo::names::flow_rate, 20.0), 0.1, 0.01);
+}
