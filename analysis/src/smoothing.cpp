@@ -70,14 +70,16 @@ std::vector<double> smooth_triangle(std::span<const double> x, const BartlettWin
     b[j] = s.value();
   }
   // Box 2 (anti-causal): z[i] = sum_{j=i..i+L-1} b[j]; together a triangle with weights L - |k|.
-  std::vector<double> z(n);
+  // In place: z[i] overwrites b[i] only after b[i] has left the running sum's future.
   detail::CompensatedSum t;
   for (std::size_t j = 0; j < L; ++j) t.add(b[j]);
   for (std::size_t i = 0; i < n; ++i) {
-    z[i] = t.value();
+    const double leaving = b[i];
+    b[i] = t.value();
     if (i + L < b.size()) t.add(b[i + L]);
-    t.add(-b[i]);
+    t.add(-leaving);
   }
+  b.resize(n);
   // Renormalise by the weight inside the recording: S(a) = sum_{k=0..a} (L - k).
   const auto Ld = static_cast<double>(L);
   const auto S = [Ld](double a) { return (a + 1) * Ld - a * (a + 1) / 2; };
@@ -86,9 +88,9 @@ std::vector<double> smooth_triangle(std::span<const double> x, const BartlettWin
     const std::size_t a = std::min(i, L - 1), c = std::min(n - 1 - i, L - 1);
     const double den = (a == L - 1 && c == L - 1) ? full
                                                   : S(static_cast<double>(a)) + S(static_cast<double>(c)) - Ld;
-    z[i] /= den;
+    b[i] /= den;
   }
-  return z;
+  return b;
 }
 
 std::vector<double> convolve_fft(std::span<const double> x, std::span<const double> kernel) {
