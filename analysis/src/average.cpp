@@ -107,7 +107,7 @@ results::Run average_runs(const std::vector<results::Run>& runs, const std::vect
 
   results::Table table;
   table.set(grid_col, options.grid == Grid::time ? units::second : units::metre, grid);
-  if (options.grid == Grid::time) table.attributes.set("time_origin", "start of the discharge in each run");
+  table.attributes.set("time_origin", "start of the discharge in each run (metadata discharge_start)");
   gsl_error_handler_t* old = gsl_set_error_handler_off();
   std::vector<double> ys;
   std::vector<std::vector<double>> per_run(nr, std::vector<double>(ng));
@@ -115,7 +115,9 @@ results::Run average_runs(const std::vector<results::Run>& runs, const std::vect
     for (std::size_t r = 0; r < nr; ++r) {
       const auto& src = runs[r].discharge->at(name).values;
       ys.resize(prep[r].rows.size());
-      for (std::size_t k = 0; k < ys.size(); ++k) ys[k] = src[prep[r].rows[k]];
+      // time (on the h grid) counts from each run's own start, like the t grid
+      const double shift = name == names::time ? runs[r].metadata.extra.get("discharge_start").value_or(0.0) : 0.0;
+      for (std::size_t k = 0; k < ys.size(); ++k) ys[k] = src[prep[r].rows[k]] - shift;
       std::unique_ptr<gsl_interp, InterpFree> it(gsl_interp_alloc(gsl_interp_linear, ys.size()));
       std::unique_ptr<gsl_interp_accel, AccelFree> acc(gsl_interp_accel_alloc());
       if (gsl_interp_init(it.get(), prep[r].x.data(), ys.data(), ys.size()) != GSL_SUCCESS) {

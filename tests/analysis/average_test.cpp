@@ -60,8 +60,9 @@ TEST(Average, OnFillHeightGrid) {
     EXPECT_NEAR(d.at("flow_rate_sem").values[g], 0.01 / std::sqrt(3.0), 1e-12);
     EXPECT_NEAR(d.at(sn::basal_force).values[g], 10 * d.at(sn::fill_height).values[g], 1e-9);
   }
-  // time is averaged too: t(h) differs by the start offsets 2, 3, 4 s -> std 1 s at h = 0.7.
-  EXPECT_TRUE(d.has(sn::time));
+  // time counts from each run's start: at h = 0.7 the runs are 5 s, 5 s and 0 s into the discharge.
+  EXPECT_NEAR(d.at(sn::time).values.back(), (5.0 + 5.0 + 0.0) / 3, 0.02);
+  EXPECT_NEAR(d.at(sn::time).values.front(), 40.0, 0.02);  // h = 0 at the end of every run
 }
 
 TEST(Average, OnTimeGridSinceTheStart) {

@@ -21,6 +21,7 @@ struct AverageOptions {
 // (GSL, linear) onto the grid and averaged: <x>, x_std (n - 1 in the denominator), x_sem =
 // x_std / sqrt(n). Grid h: only samples of the discharge itself (start..end flags), h
 // decreasing in time; grid t: time since the detected start (metadata extra discharge_start).
+// The time column always counts from each run's start.
 // The result has source "average" and derived_from = the runs' ids (or `labels` where empty).
 // Throws InputError for fewer than two runs, a run without /discharge or without the grid
 // column, and runs whose ranges do not overlap.
