@@ -1,6 +1,7 @@
 # silo::analysis (docs/architecture.md for what it may link).
 silo_add_module(analysis
   SOURCES
+    src/module.cpp
     src/analyze_run.cpp
     src/average.cpp
     src/discharge.cpp

@@ -1,0 +1,5 @@
+#pragma once
+namespace silo::analysis {
+// Name of the module, for diagnostics.
+const char* module_name();
+}  // namespace silo::analysis
