@@ -16,3 +16,9 @@ target_link_libraries(cg_bench PRIVATE silo::analysis silo::build_flags)
 # Calibration: coverage of the reported uncertainties over many draws (bench/README-calibration.md).
 add_executable(calibration_coverage calibration_coverage.cpp)
 target_link_libraries(calibration_coverage PRIVATE silo::calibration PkgConfig::GSL silo::build_flags)
+# analysis: the processing chain against numpy/scipy (bench/README-analysis.md)
+add_executable(analysis_bench analysis_bench.cpp)
+target_link_libraries(analysis_bench PRIVATE silo::analysis silo::build_flags)
+find_program(SILO_BENCH_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+target_compile_definitions(analysis_bench PRIVATE SILO_PYTHON3="${SILO_BENCH_PYTHON3}"
+                           SILO_BENCH_DIR="${CMAKE_CURRENT_SOURCE_DIR}")

@@ -21,5 +21,9 @@ void add_import_command(CLI::App& app);
 void add_cg_command(CLI::App& app);
 void add_plot_command(CLI::App& app);
 void add_calibrate_command(CLI::App& app);
+void add_analyze_command(CLI::App& app);
+void add_average_command(CLI::App& app);
+void add_fit_command(CLI::App& app);
+void add_inspect_command(CLI::App& app);
 
 }  // namespace silo::app

@@ -21,6 +21,10 @@ int main(int argc, char** argv) {
   silo::app::add_cg_command(app);
   silo::app::add_plot_command(app);
   silo::app::add_calibrate_command(app);
+  silo::app::add_analyze_command(app);
+  silo::app::add_average_command(app);
+  silo::app::add_fit_command(app);
+  silo::app::add_inspect_command(app);
 
   try {
     app.parse(argc, argv);

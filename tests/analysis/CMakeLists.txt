@@ -9,3 +9,17 @@ silo_add_test(plot_tests
 add_dependencies(plot_tests silo)
 add_executable(plot_gallery_data plot_gallery_data.cpp)
 target_link_libraries(plot_gallery_data PRIVATE silo::core silo::build_flags)
+silo_add_test(analysis_tests
+  SOURCES
+    analyze_cli_test.cpp
+    average_test.cpp
+    discharge_test.cpp
+    fit_cli_test.cpp
+    fits_test.cpp
+    smoothing_test.cpp
+    spectrum_test.cpp
+  LIBS silo::analysis
+  LABELS analysis)
+target_compile_definitions(analysis_tests PRIVATE
+  SILO_ANALYSIS_TEST_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+add_dependencies(analysis_tests silo)
