@@ -1,7 +1,14 @@
-# silo::analysis (docs/architecture.md for what it may link).
+# silo::analysis: signal processing, discharge curves, averages, fits, coarse-graining, figures.
 silo_add_module(analysis
   SOURCES
-    src/module.cpp
+    src/analyze_run.cpp
+    src/average.cpp
+    src/discharge.cpp
+    src/fits.cpp
+    src/fill_height.cpp
+    src/repair.cpp
+    src/smoothing.cpp
+    src/spectrum.cpp
     src/cg/kernel.cpp
     src/cg/coarse_grain.cpp
     src/cg/orifice.cpp
@@ -11,13 +18,5 @@ silo_add_module(analysis
     src/plot/discharge.cpp
     src/plot/fields.cpp
     src/plot/fit_report.cpp
-    src/analyze_run.cpp
-    src/average.cpp
-    src/discharge.cpp
-    src/fits.cpp
-    src/fill_height.cpp
-    src/repair.cpp
-    src/smoothing.cpp
-    src/spectrum.cpp
   PUBLIC_DEPS silo::core Eigen3::Eigen
   PRIVATE_DEPS PkgConfig::FFTW3 PkgConfig::GSL Ceres::ceres)
