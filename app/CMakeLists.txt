@@ -3,6 +3,7 @@ add_executable(silo
   src/main.cpp
   src/cmd_info.cpp
   src/cmd_export.cpp
+  src/cmd_liggghts.cpp
 )
 target_include_directories(silo PRIVATE src)
 target_link_libraries(silo PRIVATE silo::core silo::acquisition silo::simulation silo::analysis

@@ -6,5 +6,9 @@ silo_add_module(simulation
     src/deposition.cpp
     src/silo_run.cpp
     src/silo_config.cpp
+    src/liggghts/config.cpp
+    src/liggghts/deck.cpp
+    src/liggghts/import.cpp
+    src/liggghts/run.cpp
   PUBLIC_DEPS silo::core Eigen3::Eigen
   PRIVATE_DEPS OpenMP::OpenMP_CXX tomlplusplus::tomlplusplus)

@@ -15,5 +15,6 @@ enum ExitCode : int {
 
 void add_info_command(CLI::App& app);
 void add_export_command(CLI::App& app);
+void add_liggghts_command(CLI::App& app);
 
 }  // namespace silo::app

@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
 
   silo::app::add_info_command(app);
   silo::app::add_export_command(app);
+  silo::app::add_liggghts_command(app);
 
   try {
     app.parse(argc, argv);
