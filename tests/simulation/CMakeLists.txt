@@ -6,3 +6,8 @@ silo_add_test(simulation_tests
     silo_run_test.cpp
   LIBS silo::simulation
   LABELS simulation)
+silo_add_test(liggghts_tests
+  SOURCES liggghts_test.cpp
+  LIBS silo::simulation
+  LABELS liggghts
+  TIMEOUT 300)

@@ -141,9 +141,9 @@ int segments_for(double radius, double grain_diameter, double tolerance) {
 }
 
 std::vector<Triangle> annulus_mesh(double r_in, double r_out, double z, int segments) {
-  // Radial rings spaced like the arc length at the hole, so the triangles stay near equilateral.
+  // Radial rings about 4 arc lengths apart: moderate aspect ratios, few triangles.
   const double arc = 2 * pi * r_in / segments;
-  const int rings = std::max(1, static_cast<int>(std::ceil((r_out - r_in) / arc)));
+  const int rings = std::max(1, static_cast<int>(std::ceil((r_out - r_in) / (4 * arc))));
   std::vector<Triangle> mesh;
   for (int j = 0; j < rings; ++j) {
     const double a = r_in + (r_out - r_in) * j / rings, b = r_in + (r_out - r_in) * (j + 1) / rings;
@@ -166,7 +166,8 @@ std::vector<Triangle> disk_mesh(double r, double z, int segments) {
 
 std::vector<Triangle> cylinder_mesh(double r, double z0, double z1, int segments) {
   const double arc = 2 * pi * r / segments;
-  const int layers = std::max(1, static_cast<int>(std::ceil((z1 - z0) / (4 * arc))));
+  // Tall triangles: the wall is straight along z, and LIGGGHTS' cost grows with the triangle count.
+  const int layers = std::max(1, static_cast<int>(std::ceil((z1 - z0) / (40 * arc))));
   std::vector<Triangle> mesh;
   for (int j = 0; j < layers; ++j) {
     const double a = z0 + (z1 - z0) * j / layers, b = z0 + (z1 - z0) * (j + 1) / layers;
@@ -243,8 +244,8 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   sum.soft_particles = std::find(materials.begin(), materials.end(), "soft_particles yes") != materials.end();
   sum.hard_particles = std::find(materials.begin(), materials.end(), "hard_particles yes") != materials.end();
   sum.mesh_segments = options.mesh_segments > 0 ? options.mesh_segments
-                                                : std::max(segments_for(l.orifice_radius, c.grain_diameter, 0.005),
-                                                           segments_for(l.silo_radius, c.grain_diameter, 0.005));
+                                                : std::max(segments_for(l.orifice_radius, c.grain_diameter, 0.01),
+                                                           segments_for(l.silo_radius, c.grain_diameter, 0.01));
   const int n_seg = sum.mesh_segments;
   const double mean_mass = c.particle_density * grain_volume(c.grain_diameter);
   const double mu_wall = or_default(c.wall_friction, c.friction);
@@ -259,7 +260,7 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   fs::remove_all(tmp);
   fs::create_directories(tmp / "dump");
 
-  write_stl(tmp / "side_wall.stl", "side_wall", cylinder_mesh(l.silo_radius, 0, l.side_top, segments_for(l.silo_radius, c.grain_diameter, 0.005)));
+  write_stl(tmp / "side_wall.stl", "side_wall", cylinder_mesh(l.silo_radius, 0, l.side_top, segments_for(l.silo_radius, c.grain_diameter, 0.01)));
   write_stl(tmp / "bottom_plate.stl", "bottom_plate", annulus_mesh(l.orifice_radius, l.plate_radius, 0, n_seg));
   write_stl(tmp / "plug.stl", "plug", disk_mesh(l.orifice_radius, 0, n_seg));
   // The outlet counter must cover the whole cross-section: add its centre.
@@ -301,7 +302,8 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   line("fix plate all mesh/surface/stress file bottom_plate.stl type 2");
   line("fix plug all mesh/surface file plug.stl type 2");
   line("fix outlet all mesh/surface/planar file outlet.stl type 2");
-  line("# Only one mesh wall/gran may exist: the plug is part of it until the orifice opens.");
+  line("# Only one mesh wall/gran may exist, and a wall/gran/local compute (defined before the first run) pins it:");
+  line("# the plug stays in it and is pulled down out of the way to open the orifice.");
   line("fix walls all wall/gran model hertz tangential history mesh n_meshes 3 meshes side plate plug");
   line("");
   line("# Grains: " + std::to_string(sum.radii.size()) + " discrete radii, equal number fractions (d (1 +- " +
@@ -320,21 +322,28 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   line("# Monitors: the plate force, the kinetic energy, the grain volume and the tops of 8 radial bins.");
   line("compute rad all property/atom radius");
   line("compute kin all ke");
-  line("variable vol atom 4.0/3.0*PI*c_rad^3");
+  line("variable vol atom 4.18879020478639*c_rad^3");
   line("compute vsum all reduce sum v_vol");
   line("variable top atom z+c_rad");
   for (int k = 0; k < 8; ++k) {
     const double r_lo = l.silo_radius * k / 8, r_hi = k == 7 ? l.box_half : l.silo_radius * (k + 1) / 8;
     const std::string id = std::to_string(k + 1);
-    line("region rin" + id + " cylinder z 0 0 " + num(r_hi) + " 0 INF units box");
+    // Only grains above the plate count; LIGGGHTS 3.8 takes no -INF bounds and no 1-region intersect.
+    line("region rin" + id + " cylinder z 0 0 " + num(r_hi) + " 0 " + num(l.box_z_hi) + " units box");
     if (k == 0) {
-      line("region ring" + id + " intersect 1 rin" + id);
+      line("region ring" + id + " cylinder z 0 0 " + num(r_hi) + " 0 " + num(l.box_z_hi) + " units box");
     } else {
-      line("region rout" + id + " cylinder z 0 0 " + num(r_lo) + " -INF INF side out units box");
+      line("region rout" + id + " cylinder z 0 0 " + num(r_lo) + " " + num(l.box_z_lo) + " " + num(l.box_z_hi) +
+           " side out units box");
       line("region ring" + id + " intersect 2 rin" + id + " rout" + id);
     }
     line("compute top" + id + " all reduce/region ring" + id + " max v_top");
     line("variable h" + id + " equal c_top" + id);
+  }
+  if (sum.snapshot_steps > 0) {
+    line("# Contact computes must exist before the first run (dumped from the opening on).");
+    line("compute pc all pair/gran/local pos id force delta");
+    line("compute wc all wall/gran/local pos id force delta");
   }
   line("variable t equal step*" + num(ts.dt));
   line("variable stepv equal step");
@@ -351,8 +360,8 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   line("");
 
   const std::string tops = "${h1} ${h2} ${h3} ${h4} ${h5} ${h6} ${h7} ${h8}";
-  const auto check_steps = std::max<std::int64_t>(1, std::llround(0.01 / ts.dt));
-  const auto max_checks = std::max<std::int64_t>(1, std::llround(c.max_settle_time / 0.01));
+  const auto check_steps = std::max<std::int64_t>(1, std::llround(0.05 / ts.dt));
+  const auto max_checks = std::max<std::int64_t>(1, std::llround(c.max_settle_time / 0.05));
   const auto fall_steps = std::max<std::int64_t>(
       1, std::llround(1.2 * std::sqrt(2 * l.insert_z_hi / c.gravity) / ts.dt));
   auto settle = [&](const std::string& tag) {
@@ -384,14 +393,12 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
     line("print \"SILO_FILL ${stepv} ${t} ${fz} ${natoms} " + tops + "\"");
   }
   line("");
-  line("# ---- Opening: align to the dump interval, switch to mu, re-create the wall without the plug ----");
+  line("# ---- Opening: align to the dump interval, switch to mu, pull the plug down below the outlet ----");
   line("variable pad equal " + std::to_string(align) + "-step+floor(step/" + std::to_string(align) + ")*" +
        std::to_string(align));
   line("run ${pad}");
   line("print \"SILO_OPEN ${stepv} ${t} ${natoms} ${mtot} ${gvol} ${fz} " + tops + "\"");
   line(detail::friction_command(c.friction, mu_wall));
-  line("unfix walls");
-  line("fix walls all wall/gran model hertz tangential history mesh n_meshes 2 meshes side plate");
   line("fix outflow all massflow/mesh mesh outlet vec_side 0.0 0.0 -1.0 count once delete_atoms yes screen no");
   line("variable mout equal f_outflow[1]");
   line("variable nout equal f_outflow[2]");
@@ -402,8 +409,6 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
     const std::string every = std::to_string(sum.snapshot_steps);
     line("# Snapshots: particles and contacts (pair/gran/local, wall/gran/local) every " + every + " steps.");
     line("dump parts all custom " + every + " dump/particles.*.txt id type x y z vx vy vz omegax omegay omegaz radius mass");
-    line("compute pc all pair/gran/local pos id force delta");
-    line("compute wc all wall/gran/local pos id force delta");
     line("dump pairs all local " + every + " dump/pairs.*.txt c_pc[1] c_pc[2] c_pc[3] c_pc[4] c_pc[5] c_pc[6] c_pc[7] "
          "c_pc[8] c_pc[9] c_pc[10] c_pc[11] c_pc[12] c_pc[13]");
     line("dump walls all local " + every + " dump/walls.*.txt c_wc[1] c_wc[2] c_wc[3] c_wc[4] c_wc[5] c_wc[6] c_wc[7] "
@@ -416,9 +421,17 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   line("variable reason string max_time");
   line("variable tlast equal ${t}");
   line("variable nprev equal 0");
-  line("variable w loop " + std::to_string(windows));
+  // The plug drops 3 d_max at 2 m/s, faster than grains can follow (g t << 2 m/s), to below the
+  // outlet plane where every grain is deleted before it could reach the plug.
+  const double plug_speed = 2.0;
+  const auto plug_steps = std::min<std::int64_t>(
+      sum.window_steps - 1, std::max<std::int64_t>(1, std::llround(3 * l.d_max / plug_speed / ts.dt)));
+  line("fix opening all move/mesh mesh plug linear 0.0 0.0 " + num(-plug_speed));
+  line("run " + std::to_string(plug_steps));
+  line("unfix opening");
+  line("run " + std::to_string(sum.window_steps - plug_steps));
+  line("variable w loop " + std::to_string(std::max<std::int64_t>(1, windows - 1)));
   line("label window");
-  line("run " + std::to_string(sum.window_steps));
   line("variable nnow equal ${nout}");
   line("if \"${nnow} > ${nprev}\" then \"variable tlast equal ${t}\"");
   line("variable nprev equal ${nnow}");
@@ -426,6 +439,7 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   line("if \"${natoms} == 0\" then \"variable reason string empty\" \"jump SELF finished\"");
   line("if \"${quiet} > " + num(c.clog_time) + "\" then \"variable reason string flow_stopped\" \"jump SELF finished\"");
   line("next w");
+  line("run " + std::to_string(sum.window_steps));
   line("jump SELF window");
   line("label finished");
   line("print \"SILO_END ${stepv} ${t} ${natoms} ${nout} ${reason}\"");

@@ -18,7 +18,7 @@ namespace silo::simulation::liggghts {
 struct DeckOptions {
   int processes = 2;              // MPI ranks of the job scripts; grid "processors P 1 1"
   int size_classes = 5;           // discrete radii for polydispersity (LIGGGHTS radii are discrete)
-  int mesh_segments = 0;          // triangles around the circumference; 0: automatic (hole round to 0.5 % of d)
+  int mesh_segments = 0;          // triangles around the circumference; 0: automatic (hole and wall round to 1 % of d)
   std::string executable = "liggghts";
   std::string slurm_time = "24:00:00";  // #SBATCH --time
   std::string slurm_partition;          // #SBATCH --partition, omitted when empty

@@ -1,0 +1,567 @@
+// LIGGGHTS decks, import and the engine comparison: deck generator on several configurations, the
+// importer on hand-made dumps (also malformed ones), a head-on collision in LIGGGHTS against Hertz
+// theory and the built-in DEM, and a tiny silo in both engines. The LIGGGHTS runs are skipped with a
+// visible reason when liggghts is not installed (scripts/setup.sh installs it).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "silo/core/error.hpp"
+#include "silo/core/names.hpp"
+#include "silo/simulation/contact_model.hpp"
+#include "silo/simulation/dem.hpp"
+#include "silo/simulation/liggghts.hpp"
+#include "silo/simulation/silo_run.hpp"
+
+namespace sim = silo::simulation;
+namespace lg = silo::simulation::liggghts;
+namespace fs = std::filesystem;
+
+namespace {
+
+fs::path scratch(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("silo_liggghts_test_" + std::to_string(::getpid())) / name;
+  fs::remove_all(p);
+  fs::create_directories(p.parent_path());
+  return p;
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+void write(const fs::path& p, const std::string& text) {
+  fs::create_directories(p.parent_path());
+  std::ofstream(p) << text;
+}
+
+bool has_line(const std::string& text, const std::string& line) {
+  std::istringstream in(text);
+  for (std::string l; std::getline(in, l);)
+    if (l == line) return true;
+  return false;
+}
+
+sim::SiloConfig small_config() {
+  sim::SiloConfig c;
+  c.silo_diameter = 0.05;
+  c.silo_height = 0.2;
+  c.orifice_diameter = 0.0225;
+  c.grain_diameter = 0.005;
+  c.polydispersity = 0.1;
+  c.youngs_modulus = 1e6;
+  c.restitution = 0.5;
+  c.friction = 0.3;
+  c.grains = 200;
+  c.fill_batches = 2;
+  c.snapshot_interval = 0.1;
+  return c;
+}
+
+#define SKIP_WITHOUT_LIGGGHTS()                                                                         \
+  if (!lg::available()) GTEST_SKIP() << "liggghts is not installed (scripts/setup.sh installs it: "    \
+                                        "apt-get install --no-install-recommends liggghts openmpi-bin)"
+
+}  // namespace
+
+// ---------------------------------------------------------------- the deck generator
+
+TEST(LiggghtsDeck, SoftAndHardFlagsFollowYoungsModulus) {
+  struct Case {
+    double y_grain, y_wall;
+    bool soft, hard;
+  };
+  for (const Case& k : {Case{1.25e5, silo::not_given, true, false}, Case{5e8, silo::not_given, false, false},
+                        Case{2e9, silo::not_given, false, true}, Case{1.25e5, 1e10, true, true},
+                        Case{4.9e6, 1e9, true, false}, Case{5e6, 1.01e9, false, true}}) {
+    auto c = small_config();
+    c.youngs_modulus = k.y_grain;
+    c.wall_youngs_modulus = k.y_wall;
+    const auto dir = scratch("flags");
+    const auto s = lg::write_deck(c, dir);
+    const std::string in = slurp(dir / "in.silo");
+    EXPECT_EQ(s.soft_particles, k.soft) << k.y_grain << " " << k.y_wall;
+    EXPECT_EQ(s.hard_particles, k.hard) << k.y_grain << " " << k.y_wall;
+    EXPECT_EQ(has_line(in, "soft_particles yes"), k.soft);
+    EXPECT_EQ(has_line(in, "hard_particles yes"), k.hard);
+  }
+}
+
+TEST(LiggghtsDeck, RefusesRestitutionAtOrBelowFivePercent) {
+  auto c = small_config();
+  c.restitution = 0.05;
+  EXPECT_THROW(lg::write_deck(c, scratch("e1")), silo::ConfigError);
+  c.restitution = 0.06;
+  EXPECT_NO_THROW(lg::write_deck(c, scratch("e2")));
+  c.wall_restitution = 0.04;
+  try {
+    lg::write_deck(c, scratch("e3"));
+    FAIL() << "no error for walls.restitution = 0.04";
+  } catch (const silo::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("walls.restitution"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(scratch("e3"))) << "no half-written deck";
+}
+
+TEST(LiggghtsDeck, HasTheModelWallsFillingOpeningAndOutputs) {
+  auto c = small_config();
+  c.filling_friction = 0.0;  // slow filling protocol
+  c.friction = 0.4;
+  const auto dir = scratch("deck");
+  const auto s = lg::write_deck(c, dir);
+  const std::string in = slurp(dir / "in.silo");
+  EXPECT_TRUE(has_line(in, "pair_style gran model hertz tangential history"));
+  EXPECT_TRUE(has_line(in, "processors * 1 1"));
+  EXPECT_TRUE(has_line(in, "fix walls all wall/gran model hertz tangential history mesh n_meshes 3 meshes side plate plug"));
+  EXPECT_TRUE(has_line(in, "unfix walls"));
+  EXPECT_TRUE(has_line(in, "fix walls all wall/gran model hertz tangential history mesh n_meshes 2 meshes side plate"));
+  // mu_F = 0 while filling, mu after: particle-particle first, then particle-wall (= mu).
+  EXPECT_TRUE(has_line(in, "fix m4 all property/global coefficientFriction peratomtypepair 2 0 0.4 0.4 0.4"));
+  EXPECT_TRUE(has_line(in, "fix m4 all property/global coefficientFriction peratomtypepair 2 0.4 0.4 0.4 0.4"));
+  EXPECT_LT(in.find("peratomtypepair 2 0 0.4"), in.find("unfix walls"));
+  EXPECT_TRUE(has_line(in, "fix ts all check/timestep/gran " + std::to_string(s.window_steps) + " 0.1 0.1"));
+  EXPECT_TRUE(has_line(in, "thermo " + std::to_string(s.window_steps)));
+  EXPECT_LT(in.find("thermo_style"), in.find("thermo_modify lost ignore"));
+  EXPECT_NE(in.find("massflow/mesh mesh outlet vec_side 0.0 0.0 -1.0"), std::string::npos);
+  EXPECT_NE(in.find("fix outlet all mesh/surface/planar"), std::string::npos);
+  EXPECT_NE(in.find("dump pairs all local"), std::string::npos);
+  EXPECT_EQ(s.radii.size(), 5u);
+  EXPECT_NEAR(s.dt, sim::time_step(c).dt, 1e-15) << "the same time step as the built-in DEM";
+  EXPECT_EQ(s.window_steps, std::llround(0.1 / s.dt));
+  for (const char* f : {"side_wall.stl", "bottom_plate.stl", "plug.stl", "outlet.stl", "silo.toml", "deck.toml",
+                        "run_mpi.sh", "run_slurm.sh"})
+    EXPECT_TRUE(fs::exists(dir / f)) << f;
+  EXPECT_NE(slurp(dir / "run_slurm.sh").find("#SBATCH --ntasks=2"), std::string::npos);
+  EXPECT_NE(slurp(dir / "run_mpi.sh").find("mpirun"), std::string::npos);
+}
+
+TEST(LiggghtsDeck, ConfigurationRoundTripsThroughTheDeck) {
+  auto c = small_config();
+  c.wall_friction = 0.7;
+  c.filling_friction = 0.0;
+  c.seed = 42;
+  c.dt = 1.234567890123e-5;
+  const auto dir = scratch("roundtrip");
+  lg::write_deck(c, dir);
+  const auto back = sim::load_silo_config(dir / "silo.toml");
+  EXPECT_EQ(back.grains, c.grains);
+  EXPECT_EQ(back.seed, 42u);
+  EXPECT_EQ(back.dt, c.dt);
+  EXPECT_EQ(back.wall_friction, 0.7);
+  EXPECT_EQ(back.filling_friction, 0.0);
+  EXPECT_EQ(back.polydispersity, c.polydispersity);
+  EXPECT_EQ(back.snapshot_interval, c.snapshot_interval);
+  EXPECT_TRUE(std::isnan(back.wall_youngs_modulus));
+}
+
+TEST(LiggghtsDeck, OrificeMeshIsRoundAndCoversThePlate) {
+  const double r0 = 0.0225, R = 0.055, d = 0.01;
+  const int n = lg::segments_for(r0, d, 0.005);
+  const auto plate = lg::annulus_mesh(r0, R, 0, n);
+  double area = 0, r_min = 1, r_max = 0;
+  for (const auto& t : plate) {
+    const double ux = t[1][0] - t[0][0], uy = t[1][1] - t[0][1], vx = t[2][0] - t[0][0], vy = t[2][1] - t[0][1];
+    area += 0.5 * std::abs(ux * vy - uy * vx);
+    for (const auto& v : t) {
+      r_min = std::min(r_min, std::hypot(v[0], v[1]));
+      r_max = std::max(r_max, std::hypot(v[0], v[1]));
+    }
+  }
+  // The hole's edge midpoints lie at r0 cos(pi/n): within 0.5 % of d of the circle.
+  EXPECT_LE(r0 * (1 - std::cos(silo::pi / n)), 0.005 * d);
+  EXPECT_NEAR(r_min, r0, 1e-12);
+  EXPECT_NEAR(r_max, R, 1e-12);
+  const double polygon = 0.5 * n * std::sin(2 * silo::pi / n);
+  EXPECT_NEAR(area, polygon * (R * R - r0 * r0), 1e-9 * area);
+  EXPECT_NEAR(area, silo::pi * (R * R - r0 * r0), 0.002 * area);
+  // The plug fills the hole exactly.
+  double plug = 0;
+  for (const auto& t : lg::disk_mesh(r0, 0, n))
+    plug += 0.5 * std::abs((t[1][0] - t[0][0]) * (t[2][1] - t[0][1]) - (t[1][1] - t[0][1]) * (t[2][0] - t[0][0]));
+  EXPECT_NEAR(plug, polygon * r0 * r0, 1e-12);
+  // The STL has one facet per triangle.
+  const auto stl = scratch("plate.stl");
+  lg::write_stl(stl, "plate", plate);
+  const std::string text = slurp(stl);
+  std::size_t facets = 0;
+  for (auto p = text.find("facet normal"); p != std::string::npos; p = text.find("facet normal", p + 1)) ++facets;
+  EXPECT_EQ(facets, plate.size());
+}
+
+TEST(LiggghtsDeck, SizeClassesSpanThePolydispersity) {
+  const auto r = lg::size_classes(0.01, 0.1, 5);
+  ASSERT_EQ(r.size(), 5u);
+  double mean = 0;
+  for (double x : r) mean += x / 5;
+  EXPECT_NEAR(mean, 0.005, 1e-15);
+  EXPECT_NEAR(r.front(), 0.005 * 0.92, 1e-15);
+  EXPECT_NEAR(r.back(), 0.005 * 1.08, 1e-15);
+  EXPECT_EQ(lg::size_classes(0.01, 0, 5).size(), 1u);
+}
+
+TEST(LiggghtsDeck, SweepWritesOneDeckPerPointWithDistinctSeeds) {
+  auto c = small_config();
+  c.seed = 7;
+  const auto points = lg::expand_sweep(c, {"friction=0.1,0.3,0.5"}, 4);
+  ASSERT_EQ(points.size(), 12u);
+  EXPECT_EQ(points[0].name, "friction=0.1_rep0");
+  EXPECT_EQ(points[11].name, "friction=0.5_rep3");
+  EXPECT_EQ(points[5].config.friction, 0.3);
+  EXPECT_EQ(points[5].config.seed, 8u);
+  EXPECT_NE(points[4].config.seed, points[5].config.seed);
+  EXPECT_EQ(lg::expand_sweep(c, {"friction=0.1,0.3", "youngs_modulus=1e5,5e8"}, 1).size(), 4u);
+  EXPECT_THROW(lg::expand_sweep(c, {"frction=0.1"}, 1), silo::ConfigError);
+  EXPECT_THROW(lg::expand_sweep(c, {"friction=0.1,abc"}, 1), silo::ConfigError);
+  EXPECT_THROW(lg::expand_sweep(c, {"restitution=2"}, 1), silo::ConfigError);
+  // Different seeds give different decks.
+  const auto a = scratch("sweep_a"), b = scratch("sweep_b");
+  lg::write_deck(points[0].config, a);
+  lg::write_deck(points[1].config, b);
+  EXPECT_NE(slurp(a / "in.silo"), slurp(b / "in.silo"));
+}
+
+// ---------------------------------------------------------------- the importer on hand-made files
+
+namespace {
+
+// A deck folder as a finished run leaves it: W = 10 steps per window, dt = 0.01 s, chunk 5 steps.
+fs::path fake_run(const std::string& name) {
+  auto c = small_config();
+  c.sample_interval = 0.1;
+  const auto dir = scratch(name);
+  lg::write_deck(c, dir);
+  write(dir / "deck.toml",
+        "[deck]\nformat = 1\ndt = 0.01\ncontact_time = 0.4\nimpact_speed = 1.0\nwindow_steps = 10\nchunk_steps = 5\n"
+        "snapshot_steps = 10\nthermo_steps = 10\ngrains = 3\nprocesses = 2\nmesh_segments = 48\noutlet_z = -0.01\n"
+        "radii = [0.0025]\n");
+  const std::string tops = " 0.02 0.02 -1e+20 -1e+20 -1e+20 -1e+20 -1e+20 0.03";
+  write(dir / "log.liggghts",
+        "LIGGGHTS (Version LIGGGHTS-PUBLIC 3.8.0, compiled 2022-01-26)\n  1 by 1 by 1 MPI processor grid\n"
+        "print \"SILO_FILL ${stepv} ...\"\n"
+        "SILO_FILL 50 0.5 -0.2 2 " + tops.substr(1) + "\n"
+        "SILO_FILL 90 0.9 -0.3 3" + tops + "\n"
+        "SILO_OPEN 100 1.0 3 0.003 1.5e-5 -0.3" + tops + "\n"
+        "WARNING: something harmless\n"
+        "SILO_END 120 1.2 1 2 empty\n");
+  write(dir / "discharge.txt",
+        "# step discharged_mass grains_out plate_force_z atoms top1 top2 top3 top4 top5 top6 top7 top8\n"
+        "105 0 0 -0.3 3" + tops + "\n"
+        "110 0.001 1 -0.2 2" + tops + "\n"
+        "115 0.001 1 -0.2 2" + tops + "\n"
+        "120 0.002 2 -0.0 1" + tops + "\n");
+  // Two grains at the opening step: 1 on the plate beside the orifice, 2 in the orifice (rim), touching 1.
+  write(dir / "dump/particles.100.txt",
+        "ITEM: TIMESTEP\n100\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS ff ff ff\n-0.03 0.03\n-0.03 0.03\n-0.02 0.3\n"
+        "ITEM: ATOMS id type x y z vx vy vz omegax omegay omegaz radius mass\n"
+        "1 1 0.015 0 0.0024 0 0 0 0 0 0 0.0025 6.5e-5\n"
+        "2 1 0.010 0 0.0040 0 0 -0.1 0 1 0 0.0025 6.5e-5\n");
+  write(dir / "dump/pairs.100.txt",
+        "ITEM: TIMESTEP\n100\nITEM: NUMBER OF ENTRIES\n1\nITEM: BOX BOUNDS ff ff ff\n-0.03 0.03\n-0.03 0.03\n-0.02 0.3\n"
+        "ITEM: ENTRIES c_pc[1] c_pc[2] c_pc[3] c_pc[4] c_pc[5] c_pc[6] c_pc[7] c_pc[8] c_pc[9] c_pc[10] c_pc[11] c_pc[12] c_pc[13]\n"
+        "0.015 0 0.0024 0.010 0 0.0040 1 2 0 0.01 0 -0.003 0.00025\n");
+  write(dir / "dump/walls.100.txt",
+        "ITEM: TIMESTEP\n100\nITEM: NUMBER OF ENTRIES\n2\nITEM: BOX BOUNDS ff ff ff\n-0.03 0.03\n-0.03 0.03\n-0.02 0.3\n"
+        "ITEM: ENTRIES c_wc[1] c_wc[2] c_wc[3] c_wc[4] c_wc[5] c_wc[6] c_wc[7] c_wc[8] c_wc[9] c_wc[10] c_wc[11] c_wc[12] c_wc[13]\n"
+        "0.015 0 0.0024 0.015 0 0 1 17 1 0 0 0.2 0.0001\n"
+        "0.010 0 0.0040 0.01125 0 0 1 3 2 -0.01 0 0.05 0.00002\n");
+  return dir;
+}
+
+}  // namespace
+
+TEST(LiggghtsImport, HandMadeRunGivesTheSharedTables) {
+  const auto dir = fake_run("import");
+  const auto run = lg::import_deck(dir);
+  EXPECT_EQ(run.metadata.source, silo::results::Source::simulation);
+  EXPECT_EQ(run.metadata.dem.get_text("engine"), "liggghts");
+  EXPECT_EQ(run.metadata.dem.get_text("termination"), "empty");
+  EXPECT_EQ(run.metadata.dem.get("mpi_processes"), 1.0);
+  EXPECT_EQ(run.metadata.friction, 0.3);
+  ASSERT_TRUE(run.discharge.has_value());
+  const auto& t = *run.discharge;
+  ASSERT_EQ(t.rows(), 2u);
+  for (const char* col : {silo::names::time, silo::names::discharged_mass, silo::names::flow_rate,
+                          silo::names::flow_rate_grains, silo::names::basal_force, silo::names::basal_force_normalized,
+                          silo::names::fill_height, silo::names::grains_discharged})
+    EXPECT_TRUE(t.has(col)) << col;
+  // Window 1: steps 101..110, ends at 0.1 s; mass 0 -> 0.001 kg.
+  EXPECT_NEAR(t.at(silo::names::time).values[0], 0.05, 1e-12);
+  EXPECT_NEAR(t.at(silo::names::flow_rate).values[0], 0.01, 1e-12);
+  EXPECT_NEAR(t.at(silo::names::flow_rate_grains).values[1], 10, 1e-9);
+  EXPECT_NEAR(t.at(silo::names::discharged_mass).values[1], 0.0015, 1e-12);
+  EXPECT_NEAR(t.at(silo::names::basal_force).values[0], 0.25, 1e-12) << "mean of -f_z over the window";
+  // Fill height: mean of the three non-empty bins (0.02, 0.02, 0.03).
+  EXPECT_NEAR(t.at(silo::names::fill_height).values[0], 0.07 / 3, 1e-12);
+  ASSERT_TRUE(run.filling.has_value());
+  EXPECT_EQ(run.filling->rows(), 2u);
+  EXPECT_NEAR(run.filling->at(silo::names::basal_force).values[1], 0.3, 1e-12);
+  EXPECT_EQ(run.events.size(), 1u);
+
+  ASSERT_EQ(run.snapshots.size(), 1u);
+  const auto& s = run.snapshots[0];
+  EXPECT_EQ(s.time, 0.0);
+  EXPECT_EQ(s.particles(), 2u);
+  ASSERT_EQ(s.contacts(), 3u);
+  EXPECT_EQ(s.contact_i[0], 0);
+  EXPECT_EQ(s.contact_j[0], 1);
+  EXPECT_NEAR(s.branch_vector[0], 0.005, 1e-12);  // r_1 - r_2
+  EXPECT_EQ(s.contact_j[1], -2) << "grain 1 on the plate: wall 1";
+  EXPECT_NEAR(s.branch_vector[3 * 1 + 2], 0.0024, 1e-12);
+  EXPECT_EQ(s.contact_j[2], -3) << "grain 2 in the orifice: the rim, wall 2";
+  EXPECT_NEAR(s.contact_point[3 * 2], 0.01125, 1e-12);
+  EXPECT_NEAR(s.contact_force[3 * 2 + 2], 0.05, 1e-12);
+  EXPECT_NEAR(s.fill_height, (0.0049 + 0.0065) / 2, 1e-12);
+}
+
+TEST(LiggghtsImport, MalformedFilesGiveOneLineErrorsNamingFileAndLine) {
+  auto expect_error = [](const fs::path& dir, const std::string& where) {
+    try {
+      lg::import_deck(dir);
+      ADD_FAILURE() << "no error, expected one naming " << where;
+    } catch (const silo::InputError& e) {
+      const std::string m = e.what();
+      EXPECT_NE(m.find(where), std::string::npos) << m;
+      EXPECT_EQ(m.find('\n'), std::string::npos) << m;
+    }
+  };
+  {
+    const auto dir = fake_run("bad_row");
+    std::string p = slurp(dir / "dump/particles.100.txt");
+    p.replace(p.rfind("0.0025 6.5e-5"), 13, "0.0025");
+    write(dir / "dump/particles.100.txt", p);
+    expect_error(dir, "particles.100.txt:11");
+  }
+  {
+    const auto dir = fake_run("truncated");
+    std::string p = slurp(dir / "dump/particles.100.txt");
+    write(dir / "dump/particles.100.txt", p.substr(0, p.rfind("2 1 0.010")));
+    expect_error(dir, "particles.100.txt:10: truncated");
+  }
+  {
+    const auto dir = fake_run("bad_number");
+    std::string p = slurp(dir / "dump/pairs.100.txt");
+    p.replace(p.find("0.00025"), 7, "0.0x025");
+    write(dir / "dump/pairs.100.txt", p);
+    expect_error(dir, "pairs.100.txt:10");
+  }
+  {
+    const auto dir = fake_run("unknown_particle");
+    std::string p = slurp(dir / "dump/walls.100.txt");
+    p.replace(p.find(" 1 17 1 "), 8, " 1 17 9 ");
+    write(dir / "dump/walls.100.txt", p);
+    expect_error(dir, "walls.100.txt: contact names particle 9");
+  }
+  {
+    const auto dir = fake_run("bad_discharge");
+    std::string p = slurp(dir / "discharge.txt");
+    write(dir / "discharge.txt", p + "125 0.002 2\n");
+    expect_error(dir, "discharge.txt:6");
+  }
+  {
+    const auto dir = fake_run("no_open");
+    std::string p = slurp(dir / "log.liggghts");
+    p.erase(p.find("SILO_OPEN"), p.find("WARNING") - p.find("SILO_OPEN"));
+    write(dir / "log.liggghts", p);
+    expect_error(dir, "no SILO_OPEN line");
+  }
+  {
+    const auto dir = fake_run("liggghts_error");
+    write(dir / "log.liggghts", slurp(dir / "log.liggghts") + "ERROR: Lost atoms: original 3 current 2\n");
+    expect_error(dir, "log.liggghts:9: LIGGGHTS stopped with ERROR: Lost atoms");
+  }
+}
+
+TEST(LiggghtsImport, DumpReaderReadsColumnsByName) {
+  const auto p = scratch("one.txt");
+  write(p, "ITEM: TIMESTEP\n7\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS ff ff ff\n0 1\n0 1\n0 1\nITEM: ATOMS id x radius\n5 0.5 0.1\n");
+  const auto f = lg::read_dump(p);
+  EXPECT_EQ(f.step, 7);
+  EXPECT_EQ(f.column("radius"), 2);
+  EXPECT_EQ(f.column("mass"), -1);
+  ASSERT_EQ(f.rows.size(), 1u);
+  EXPECT_EQ(f.rows[0][1], 0.5);
+}
+
+// ---------------------------------------------------------------- LIGGGHTS against theory and the built-in DEM
+
+namespace {
+
+struct Collision {
+  double restitution = 0, duration = 0;
+};
+
+// Gap trace t, gap, relative normal speed -> contact duration (interpolated zero crossings) and e_n.
+Collision analyse(const std::vector<std::array<double, 3>>& trace, double v_in) {
+  Collision c;
+  double t_start = -1;
+  for (std::size_t k = 1; k < trace.size(); ++k) {
+    const auto& a = trace[k - 1];
+    const auto& b = trace[k];
+    if (a[1] > 0 && b[1] <= 0) t_start = a[0] + (b[0] - a[0]) * a[1] / (a[1] - b[1]);
+    if (a[1] <= 0 && b[1] > 0 && t_start >= 0) {
+      c.duration = a[0] + (b[0] - a[0]) * (-a[1]) / (b[1] - a[1]) - t_start;
+      c.restitution = trace.back()[2] / v_in;
+      return c;
+    }
+  }
+  ADD_FAILURE() << "no collision in the trace";
+  return c;
+}
+
+constexpr double radius = 0.005, density = 1000, youngs = 1e7, poisson = 0.45;
+
+double grain_mass() { return density * 4.0 / 3.0 * silo::pi * radius * radius * radius; }
+
+double theory_time(double v) {
+  const auto cc = sim::contact_constants({youngs, poisson}, {youngs, poisson}, 1.0, 0.0);
+  return sim::hertz_contact_time(grain_mass() / 2, radius / 2, cc.effective_youngs, v);
+}
+
+Collision liggghts_collision(double e, double v, double dt, const std::string& name) {
+  sim::SiloConfig c;
+  c.youngs_modulus = youngs;
+  c.poisson_ratio = poisson;
+  c.restitution = e;
+  const auto dir = scratch(name);
+  fs::create_directories(dir);
+  const double t_c = theory_time(v), gap0 = 0.3 * v * t_c;
+  const auto steps = std::llround(4 * t_c / dt);
+  std::ostringstream in;
+  in << "atom_style granular\natom_modify map array\nboundary f f f\nnewton off\ncommunicate single vel yes\nunits si\n"
+        "region domain block -0.05 0.05 -0.05 0.05 -0.05 0.05 units box\ncreate_box 2 domain\n"
+        "neighbor 0.001 bin\nneigh_modify delay 0\n";
+  for (const auto& m : lg::material_commands(c, 0.3)) in << m << "\n";  // the deck writer's material lines
+  char buf[512];
+  std::snprintf(buf, sizeof buf,
+                "pair_style gran model hertz tangential history\npair_coeff * *\ntimestep %.12g\n"
+                "create_atoms 1 single %.12g 0 0 units box\ncreate_atoms 1 single %.12g 0 0 units box\n"
+                "set atom 1 diameter %.12g density %.12g vx %.12g\nset atom 2 diameter %.12g density %.12g vx %.12g\n",
+                dt, -(radius + gap0 / 2), radius + gap0 / 2, 2 * radius, density, v / 2, 2 * radius, density, -v / 2);
+  in << buf;
+  std::snprintf(buf, sizeof buf, "variable gap equal x[2]-x[1]-%.12g\n", 2 * radius);
+  in << buf
+     << "variable t equal step*" << dt << "\nvariable vrel equal vx[2]-vx[1]\nfix integr all nve/sphere\n"
+     << "fix trace all print 1 \"${t} ${gap} ${vrel}\" file trace.txt screen no\nthermo 100000\nrun " << steps << "\n";
+  write(dir / "in.coll", in.str());
+  const std::string cmd = "cd '" + dir.string() + "' && liggghts -in in.coll -log log.txt -screen screen.txt > /dev/null 2>&1";
+  EXPECT_EQ(std::system(cmd.c_str()), 0) << slurp(dir / "log.txt");
+  std::vector<std::array<double, 3>> trace;
+  std::ifstream tr(dir / "trace.txt");
+  for (std::string l; std::getline(tr, l);) {
+    if (l.empty() || l[0] == '#') continue;
+    std::array<double, 3> x{};
+    std::istringstream(l) >> x[0] >> x[1] >> x[2];
+    trace.push_back(x);
+  }
+  return analyse(trace, v);
+}
+
+Collision dem_collision(double e, double v, double dt) {
+  sim::DemOptions o;
+  o.particle = {youngs, poisson};
+  o.wall = o.particle;
+  o.density = density;
+  o.restitution = o.wall_restitution = e;
+  o.friction = o.wall_friction = 0.3;
+  o.gravity = {0, 0, 0};
+  o.dt = dt;
+  sim::Geometry geo;
+  geo.side = geo.bottom = false;
+  sim::Dem dem(o, geo);
+  const double t_c = theory_time(v), gap0 = 0.3 * v * t_c;
+  dem.add_particle({-(radius + gap0 / 2), 0, 0}, radius, {v / 2, 0, 0});
+  dem.add_particle({radius + gap0 / 2, 0, 0}, radius, {-v / 2, 0, 0});
+  std::vector<std::array<double, 3>> trace;
+  const auto steps = std::llround(4 * t_c / dt);
+  for (std::int64_t k = 0; k < steps; ++k) {
+    dem.step();
+    trace.push_back({dem.time(), dem.position(1)[0] - dem.position(0)[0] - 2 * radius,
+                     dem.velocity(1)[0] - dem.velocity(0)[0]});
+  }
+  return analyse(trace, v);
+}
+
+}  // namespace
+
+TEST(LiggghtsEngine, HeadOnCollisionMatchesHertzTheoryAndTheBuiltInDem) {
+  SKIP_WITHOUT_LIGGGHTS();
+  const double v = 1.0, t_c = theory_time(v), dt = t_c / 200;
+  // Elastic: the contact time of Hertz theory.
+  const Collision elastic = liggghts_collision(1.0, v, dt, "coll_e1");
+  EXPECT_NEAR(elastic.duration / t_c, 1.0, 0.015) << "t_c LIGGGHTS " << elastic.duration << " s, theory " << t_c;
+  EXPECT_NEAR(elastic.restitution, 1.0, 0.005);
+  // Damped: e_n as promised, and the same collision in the built-in DEM.
+  const Collision damped = liggghts_collision(0.5, v, dt, "coll_e05");
+  EXPECT_NEAR(damped.restitution, 0.5, 0.005) << "1 % of e_n";
+  const Collision dem = dem_collision(0.5, v, dt);
+  EXPECT_NEAR(dem.restitution / damped.restitution, 1.0, 0.01);
+  EXPECT_NEAR(dem.duration / damped.duration, 1.0, 0.01);
+  const Collision dem_elastic = dem_collision(1.0, v, dt);
+  EXPECT_NEAR(dem_elastic.duration / elastic.duration, 1.0, 0.01);
+  std::printf("[ collision ] t_c theory %.4e s, LIGGGHTS %.4e s, DEM %.4e s; e_n LIGGGHTS %.4f, DEM %.4f\n", t_c,
+              elastic.duration, dem_elastic.duration, damped.restitution, dem.restitution);
+}
+
+TEST(LiggghtsEngine, TinySiloDischargesLikeTheBuiltInDem) {
+  SKIP_WITHOUT_LIGGGHTS();
+  // A few hundred soft grains, D_silo/d = 10, D/d = 4.5, 1 s of discharge.
+  sim::SiloConfig c;
+  c.silo_diameter = 0.05;
+  c.silo_height = 0.1;
+  c.orifice_diameter = 0.0225;
+  c.grain_diameter = 0.005;
+  c.youngs_modulus = 1e5;
+  c.restitution = 0.5;
+  c.friction = 0.3;
+  c.grains = 250;
+  c.fill_batches = 1;
+  c.settle_energy = 1e-4;
+  c.max_settle_time = 1.0;
+  c.max_discharge_time = 0.6;
+  c.clog_time = 0.5;
+  c.snapshot_interval = 0.3;
+  const auto dir = scratch("tiny_silo");
+  lg::write_deck(c, dir);
+  lg::RunOptions ro;
+  ro.processes = 1;  // the machine running ctest is shared: one rank
+  const double seconds = lg::run_deck(dir, ro);
+  const auto lig = lg::import_deck(dir);
+  const auto dem = sim::run_silo(c);
+  ASSERT_TRUE(lig.discharge && dem.discharge);
+  const auto& gl = lig.discharge->at(silo::names::grains_discharged).values;
+  const auto& gd = dem.discharge->at(silo::names::grains_discharged).values;
+  ASSERT_FALSE(gl.empty());
+  ASSERT_FALSE(gd.empty());
+  const auto rows = std::min(gl.size(), gd.size());
+  const double out_l = gl[rows - 1], out_d = gd[rows - 1];
+  std::printf("[ tiny silo ] LIGGGHTS %.1f s: %.0f of %.0f grains out by t = %.2f s; built-in DEM %.0f\n", seconds,
+              out_l, *lig.metadata.dem.get("grains_total"), lig.discharge->at(silo::names::time).values[rows - 1], out_d);
+  EXPECT_GT(out_l, 30) << "the orifice opened and grains flowed";
+  EXPECT_NEAR(out_l / out_d, 1.0, 0.25) << "grains out: LIGGGHTS " << out_l << ", built-in DEM " << out_d;
+  // The snapshots carry contacts, among them wall contacts, with forces that push grains apart.
+  ASSERT_FALSE(lig.snapshots.empty());
+  const auto& s = lig.snapshots.front();
+  std::size_t walls = 0, repulsive = 0, pairs = 0;
+  for (std::size_t k = 0; k < s.contacts(); ++k) {
+    if (s.contact_j[k] < 0) {
+      ++walls;
+      continue;
+    }
+    ++pairs;
+    double dot = 0;
+    for (int a = 0; a < 3; ++a) dot += s.contact_force[3 * k + a] * s.branch_vector[3 * k + a];
+    repulsive += dot > 0;
+  }
+  EXPECT_GT(walls, 10u);
+  EXPECT_GT(pairs, s.particles());
+  EXPECT_GT(static_cast<double>(repulsive), 0.95 * static_cast<double>(pairs)) << "force on i from j along r_i - r_j";
+  // The LIGGGHTS-side column height agrees with the one from the particle dump.
+  EXPECT_NEAR(lig.metadata.fill_height, s.fill_height, 0.2 * c.grain_diameter);
+}
