@@ -120,12 +120,15 @@ TEST(LiggghtsDeck, HasTheModelWallsFillingOpeningAndOutputs) {
   EXPECT_TRUE(has_line(in, "pair_style gran model hertz tangential history"));
   EXPECT_TRUE(has_line(in, "processors * 1 1"));
   EXPECT_TRUE(has_line(in, "fix walls all wall/gran model hertz tangential history mesh n_meshes 3 meshes side plate plug"));
-  EXPECT_TRUE(has_line(in, "unfix walls"));
-  EXPECT_TRUE(has_line(in, "fix walls all wall/gran model hertz tangential history mesh n_meshes 2 meshes side plate"));
+  // The one mesh wall keeps the plug; opening pulls the plug down out of the way.
+  EXPECT_TRUE(has_line(in, "fix opening all move/mesh mesh plug linear 0.0 0.0 -2"));
+  EXPECT_TRUE(has_line(in, "unfix opening"));
+  EXPECT_LT(in.find("compute wc all wall/gran/local"), in.find("\nrun "));
   // mu_F = 0 while filling, mu after: particle-particle first, then particle-wall (= mu).
   EXPECT_TRUE(has_line(in, "fix m4 all property/global coefficientFriction peratomtypepair 2 0 0.4 0.4 0.4"));
   EXPECT_TRUE(has_line(in, "fix m4 all property/global coefficientFriction peratomtypepair 2 0.4 0.4 0.4 0.4"));
-  EXPECT_LT(in.find("peratomtypepair 2 0 0.4"), in.find("unfix walls"));
+  EXPECT_LT(in.find("peratomtypepair 2 0 0.4"), in.find("peratomtypepair 2 0.4 0.4"));
+  EXPECT_LT(in.find("peratomtypepair 2 0.4 0.4"), in.find("fix opening"));
   EXPECT_TRUE(has_line(in, "fix ts all check/timestep/gran " + std::to_string(s.window_steps) + " 0.1 0.1"));
   EXPECT_TRUE(has_line(in, "thermo " + std::to_string(s.window_steps)));
   EXPECT_LT(in.find("thermo_style"), in.find("thermo_modify lost ignore"));
@@ -180,7 +183,7 @@ TEST(LiggghtsDeck, OrificeMeshIsRoundAndCoversThePlate) {
   EXPECT_NEAR(r_max, R, 1e-12);
   const double polygon = 0.5 * n * std::sin(2 * silo::pi / n);
   EXPECT_NEAR(area, polygon * (R * R - r0 * r0), 1e-9 * area);
-  EXPECT_NEAR(area, silo::pi * (R * R - r0 * r0), 0.002 * area);
+  EXPECT_NEAR(area, silo::pi * (R * R - r0 * r0), 0.005 * area);  // polygon: 1 - 2 pi^2 / (3 n^2)
   // The plug fills the hole exactly.
   double plug = 0;
   for (const auto& t : lg::disk_mesh(r0, 0, n))
