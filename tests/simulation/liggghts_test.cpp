@@ -530,6 +530,7 @@ TEST(LiggghtsEngine, TinySiloDischargesLikeTheBuiltInDem) {
   c.max_discharge_time = 0.6;
   c.clog_time = 0.5;
   c.snapshot_interval = 0.3;
+  c.threads = 1;  // ctest runs tests side by side on a shared machine
   const auto dir = scratch("tiny_silo");
   lg::write_deck(c, dir);
   lg::RunOptions ro;
