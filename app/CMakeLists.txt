@@ -3,6 +3,7 @@ add_executable(silo
   src/main.cpp
   src/cmd_info.cpp
   src/cmd_export.cpp
+  src/cmd_simulate.cpp
   src/cmd_liggghts.cpp
 )
 target_include_directories(silo PRIVATE src)

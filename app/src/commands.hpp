@@ -15,6 +15,7 @@ enum ExitCode : int {
 
 void add_info_command(CLI::App& app);
 void add_export_command(CLI::App& app);
+void add_simulate_command(CLI::App& app);
 void add_liggghts_command(CLI::App& app);
 
 }  // namespace silo::app

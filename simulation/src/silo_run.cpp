@@ -196,10 +196,9 @@ void check_same_material(const Dem& dem, const SiloConfig& c, const std::filesys
   auto differs = [](double a, double b) { return std::fabs(a - b) > 1e-12 * std::fabs(b); };
   if (differs(o.particle.youngs_modulus, c.youngs_modulus) || differs(o.particle.poisson_ratio, c.poisson_ratio) ||
       differs(o.density, c.particle_density) || differs(o.restitution, c.restitution) ||
-      differs(dem.geometry().silo_radius, c.silo_diameter / 2) ||
-      differs(dem.geometry().orifice_radius, c.orifice_diameter / 2))
+      differs(dem.geometry().silo_radius, c.silo_diameter / 2))
     throw ConfigError(from.string() +
-                      ": the packing was made with other grains or another silo (Y, nu, rho_p, e_n, D_silo, D)");
+                      ": the packing was made with other grains or another silo (Y, nu, rho_p, e_n, D_silo)");
 }
 
 }  // namespace
@@ -282,6 +281,7 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
     o.friction = c.filling_friction;
     dem = std::make_unique<Dem>(o, geo);
     const std::size_t n = target_grains(c);
+    st.grains_total = n;
     const auto batches = static_cast<std::size_t>(std::max(1, c.fill_batches));
     for (std::size_t b = 0; b < batches; ++b) {
       DepositionOptions dep;
@@ -318,15 +318,19 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
       });
   }
 
+  dem->set_threads(c.threads);  // a packing or checkpoint was saved with its own thread count
+
   const double weight_scale = c.particle_density * st.packing_fraction * std::numbers::pi * c.silo_diameter *
                               c.silo_diameter / 4 * c.silo_diameter * c.gravity;  // W(D_silo)
   std::string termination = "filled";
+  double particle_steps = 0, discharge_wall = 0;  // performance of this call's discharge
   if (!control.fill_only) {
     // ---- discharge ----
     const auto window = std::max<std::int64_t>(1, std::llround(c.sample_interval / dem->options().dt));
     const std::int64_t chunk = std::max<std::int64_t>(1, window / 20);
     if (!st.discharging) {
       dem->set_friction(c.friction);
+      dem->set_orifice_radius(c.orifice_diameter / 2);  // a packing may be discharged through any orifice
       dem->set_orifice_open(true);
       st.discharging = true;
       st.t_open = dem->time();
@@ -350,7 +354,8 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
       if (dem->size() == 0) { termination = "empty"; break; }
       if (t_rel - st.last_outflow > c.clog_time) { termination = "flow_stopped"; break; }
       if (static_cast<double>(st.windows) * c.sample_interval >= c.max_discharge_time * (1 - 1e-12)) break;
-      if (control.stop_after_windows && windows_this_call == control.stop_after_windows) {
+      if ((control.stop_after_windows && windows_this_call == control.stop_after_windows) ||
+          (control.should_stop && control.should_stop())) {
         termination = "interrupted";
         break;
       }
@@ -359,8 +364,11 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
       const std::uint64_t n_before = st.discharged;
       double f_sum = 0, h_sum = 0;
       int samples = 0;
+      const double wall_window = wall_seconds();
       for (std::int64_t s = 0; s < window; s += chunk) {
-        dem->step(std::min(chunk, window - s));
+        const std::int64_t k = std::min(chunk, window - s);
+        particle_steps += static_cast<double>(k) * static_cast<double>(dem->size());
+        dem->step(k);
         const auto r = dem->remove_below(z_remove);
         st.discharged += r.count;
         st.discharged_mass += r.mass;
@@ -369,6 +377,7 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
         h_sum += column_height(*dem, silo_radius, 0);
         ++samples;
       }
+      discharge_wall += wall_seconds() - wall_window;
       const double dt_window = static_cast<double>(window) * dem->options().dt;
       const double t_end = dem->time() - st.t_open;
       st.time.push_back(t_end - dt_window / 2);
@@ -458,6 +467,11 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   dm.set("threads", static_cast<double>(c.threads), units::dimensionless);
   dm.set("neighbour_builds", static_cast<double>(dem->stats().neighbour_builds), units::dimensionless);
   dm.set("wall_seconds", wall_seconds(), units::second);
+  if (discharge_wall > 0) {
+    dm.set("discharge_particle_steps", particle_steps, units::dimensionless);
+    dm.set("discharge_wall_seconds", discharge_wall, units::second);
+    dm.set("particle_steps_per_second", particle_steps / discharge_wall, "1/s");
+  }
 
   results::Table filling;
   filling.set(names::time, units::second, st.fill_time);
