@@ -5,6 +5,7 @@ add_executable(silo
   src/cmd_export.cpp
   src/cmd_simulate.cpp
   src/cmd_liggghts.cpp
+  src/cmd_calibrate.cpp
 )
 target_include_directories(silo PRIVATE src)
 target_link_libraries(silo PRIVATE silo::core silo::acquisition silo::simulation silo::analysis

@@ -17,5 +17,6 @@ void add_info_command(CLI::App& app);
 void add_export_command(CLI::App& app);
 void add_simulate_command(CLI::App& app);
 void add_liggghts_command(CLI::App& app);
+void add_calibrate_command(CLI::App& app);
 
 }  // namespace silo::app
