@@ -1,5 +1,6 @@
 // silo liggghts deck|run|import: LIGGGHTS with MPI as the large-scale engine (docs/liggghts.md).
 // Thin over silo::simulation::liggghts.
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
