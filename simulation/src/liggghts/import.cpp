@@ -516,6 +516,9 @@ results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
           if (mesh == 0) {  // side wall: the nearest point of the cylinder
             wall = 0;
             point = {x[0] * silo_radius / r, x[1] * silo_radius / r, x[2]};
+          } else if (mesh == 2) {  // the plug (closed orifice, before it is pulled away): part of the bottom
+            wall = 1;
+            point = {x[0], x[1], x[2] - (s.radius[i] - row[12])};
           } else if (r >= r0) {  // the plate's face
             wall = 1;
             point = {x[0], x[1], 0};
