@@ -59,7 +59,7 @@ void add_liggghts_command(CLI::App& app) {
     const auto c = simulation::load_silo_config(*config);
     if (sweep->empty() && *repeats == 1) {
       const auto s = lg::write_deck(c, *out, *opts);
-      std::printf("%s: %zu grains, dt = %.3g s (t_c/%.0f), %lld steps per %.3g s window, %zu radii%s%s\n", out->c_str(),
+      std::printf("%s: %zu grains, dt = %.3g s (t_c/%.0f), %lld steps per %.3g s window, %zu size classes%s%s\n", out->c_str(),
                   s.grains, s.dt, s.contact_time / s.dt, static_cast<long long>(s.window_steps),
                   static_cast<double>(s.window_steps) * s.dt, s.radii.size(), s.soft_particles ? ", soft_particles" : "",
                   s.hard_particles ? ", hard_particles" : "");

@@ -230,6 +230,22 @@ TEST(LiggghtsDeck, SweepWritesOneDeckPerPointWithDistinctSeeds) {
   EXPECT_NE(slurp(a / "in.silo"), slurp(b / "in.silo"));
 }
 
+TEST(LiggghtsRun, MissingExecutableIsAOneLineError) {
+  const auto dir = scratch("norun");
+  lg::write_deck(small_config(), dir);
+  lg::RunOptions o;
+  o.executable = "liggghts-not-installed-here";
+  try {
+    lg::run_deck(dir, o);
+    FAIL() << "no error";
+  } catch (const silo::ConfigError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("LIGGGHTS is not installed"), std::string::npos) << m;
+    EXPECT_EQ(m.find('\n'), std::string::npos) << m;
+  }
+  EXPECT_THROW(lg::run_deck(scratch("no_deck_here"), {}), silo::InputError);
+}
+
 // ---------------------------------------------------------------- the importer on hand-made files
 
 namespace {
