@@ -7,6 +7,8 @@ add_executable(silo
   src/cmd_liggghts.cpp
   src/cmd_acquire.cpp
   src/cmd_import.cpp
+  src/cmd_cg.cpp
+  src/cmd_plot.cpp
   src/cmd_calibrate.cpp
 )
 target_include_directories(silo PRIVATE src)

@@ -19,6 +19,8 @@ int main(int argc, char** argv) {
   silo::app::add_liggghts_command(app);
   silo::app::add_acquire_command(app);
   silo::app::add_import_command(app);
+  silo::app::add_cg_command(app);
+  silo::app::add_plot_command(app);
   silo::app::add_calibrate_command(app);
 
   try {
