@@ -4,6 +4,7 @@ add_executable(silo
   src/cmd_info.cpp
   src/cmd_export.cpp
   src/cmd_simulate.cpp
+  src/cmd_liggghts.cpp
   src/cmd_acquire.cpp
   src/cmd_import.cpp
   src/cmd_cg.cpp

@@ -8,3 +8,8 @@ silo_add_test(simulation_tests
   LIBS silo::simulation
   LABELS simulation)
 add_dependencies(simulation_tests silo)
+silo_add_test(liggghts_tests
+  SOURCES liggghts_test.cpp
+  LIBS silo::simulation
+  LABELS liggghts
+  TIMEOUT 300)
