@@ -16,6 +16,10 @@ int main(int argc, char** argv) {
   silo::app::add_info_command(app);
   silo::app::add_export_command(app);
   silo::app::add_calibrate_command(app);
+  silo::app::add_analyze_command(app);
+  silo::app::add_average_command(app);
+  silo::app::add_fit_command(app);
+  silo::app::add_inspect_command(app);
 
   try {
     app.parse(argc, argv);
