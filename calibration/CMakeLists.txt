@@ -2,6 +2,8 @@
 silo_add_module(calibration
   SOURCES
     src/csv.cpp
+    src/dem_fit.cpp
+    src/dem_fit_run.cpp
     src/fit.cpp
     src/grain_mass.cpp
     src/load_cell.cpp

@@ -1,0 +1,177 @@
+#pragma once
+// Calibration of the DEM's soft-grain parameters against a measured discharge (docs/dem-calibration.md):
+// Y_m (fitted in log10), e_n and mu, chosen by name, within bounds. The objective compares the measured
+// and simulated Q(h) and F_b/W(D_silo)(h) on a common grid of fill height h, weighted by the measured
+// error bands. Two paths: a quadratic response surface over a seeded design of DEM runs (fast, the
+// design can be split across machines), and Ceres with the DEM in the loop (common random numbers).
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "silo/core/results.hpp"
+#include "silo/core/units.hpp"
+#include "silo/simulation/silo_run.hpp"
+
+namespace silo::calibration {
+
+// One parameter to fit: "youngs_modulus" (Pa, fitted as log10 Y_m), "restitution", "friction".
+struct DemParameter {
+  std::string name;
+  double lower = not_given, upper = not_given;  // bounds in the parameter's own unit
+  double start = not_given;                     // direct path: start value (default: the config's)
+};
+
+// Parses "youngs_modulus,restitution[,friction]" with optional bounds "name=lo:hi". Default bounds:
+// Y_m 1e4..1e9 Pa, e_n 0.05..0.95, mu 0.005..1. Throws InputError for unknown names, repeats, and
+// bounds that are not lo < hi (Y_m > 0, e_n in (0, 1), mu >= 0).
+std::vector<DemParameter> parse_dem_parameters(const std::string& list);
+
+// The configuration with the parameters set to `values` (same order). Throws InputError naming the
+// parameter when a value lies outside its bounds.
+simulation::SiloConfig with_parameters(const simulation::SiloConfig& base, const std::vector<DemParameter>& parameters,
+                                       const std::vector<double>& values);
+
+struct DemObjectiveOptions {
+  std::size_t grid_points = 20;  // bins of h over the overlap of experiment and simulation
+  double h_min = not_given, h_max = not_given;  // m, restrict the grid further
+  bool use_flow_rate = true;     // Q(h), column flow_rate (kg/s)
+  bool use_basal_force = true;   // F_b/W(D_silo)(h), column basal_force_normalized
+  // Error band floor: the band of a curve is at least relative_floor * rms of the measured curve, so
+  // a single run (no bands) or a zero band does not give an infinite weight.
+  double relative_floor = 0.02;
+  std::optional<std::string> validate() const;
+};
+
+// The measured curves on the grid and the residual map sim -> (sim - measured) / band.
+// Residual order: every grid point of Q, then every grid point of F_b/W.
+class DemObjective {
+ public:
+  // The grid spans the overlap of the experiment's h range and those of `simulations` (any number,
+  // e.g. the design runs). Bands: <column>_sem, else <column>_std, else none; then the floor.
+  // Throws InputError when a curve column is missing or the h ranges do not overlap.
+  DemObjective(const results::Run& experiment, const std::vector<const results::Run*>& simulations,
+               const DemObjectiveOptions& options = {});
+
+  const std::vector<double>& grid() const { return grid_; }  // m, increasing
+  const std::vector<double>& measured() const { return measured_; }
+  const std::vector<double>& band() const { return band_; }
+  std::vector<std::string> curve_names() const;
+  std::size_t size() const { return measured_.size(); }
+
+  // The simulated curves on the grid (same order as measured()). Grid points outside the run's h
+  // range take the run's nearest value (the direct path needs a fixed residual count).
+  std::vector<double> simulated(const results::Run& simulation) const;
+  std::vector<double> residuals(const results::Run& simulation) const;
+
+ private:
+  std::vector<double> grid_, measured_, band_;
+  std::vector<std::string> curves_;
+};
+
+// A design run that cannot be used: "clogged" (no outflow, or the flow stopped with the column still
+// above the grid), or "missing" (results file absent). Reported by name, never used.
+struct ExcludedRun {
+  std::size_t index = 0;
+  std::filesystem::path file;
+  std::string reason;
+};
+
+// Quadratic response surface per output: y_k(x) = c0 + sum c_i x_i + sum_{i<=j} c_ij x_i x_j in the
+// fit coordinates (log10 Y_m, e_n, mu), by linear least squares (Eigen, column-pivoted QR).
+class ResponseSurface {
+ public:
+  // x: n points of p coordinates; y: n rows of m outputs. Needs n >= (p+1)(p+2)/2.
+  ResponseSurface(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y);
+  std::size_t dimension() const { return p_; }
+  std::size_t outputs() const { return m_; }
+  std::vector<double> evaluate(const std::vector<double>& x) const;
+  // d y_k / d x_i, row-major [k][i].
+  std::vector<double> jacobian(const std::vector<double>& x) const;
+  double rms_residual(std::size_t output) const { return rms_[output]; }  // fit quality per output
+
+ private:
+  std::vector<double> features(const std::vector<double>& x) const;
+  std::size_t p_ = 0, m_ = 0, terms_ = 0;
+  std::vector<double> coef_;  // [k][term]
+  std::vector<double> rms_;
+};
+
+// The outcome of a least-squares fit in the fit coordinates.
+struct CoordinateFit {
+  std::vector<double> x;          // best fit (coordinates)
+  std::vector<double> covariance; // [p][p], scaled by 2 cost / (N - p); empty if not available
+  std::string termination, message;
+  int iterations = 0;
+  double initial_cost = 0, final_cost = 0;  // Ceres cost: half the sum of squared residuals
+};
+
+// Minimises sum_k ((surface_k(x) - measured_k) / band_k)^2 / 2 with Ceres within [lower, upper].
+CoordinateFit fit_surface(const ResponseSurface& surface, const std::vector<double>& measured,
+                          const std::vector<double>& band, const std::vector<double>& lower,
+                          const std::vector<double>& upper, const std::vector<double>& start, int max_iterations = 100);
+
+// Fit coordinate of a parameter value (log10 for youngs_modulus) and back.
+double to_coordinate(const DemParameter& p, double value);
+double from_coordinate(const DemParameter& p, double coordinate);
+
+struct DemFitOptions {
+  std::vector<DemParameter> parameters;
+  DemObjectiveOptions objective;
+  // Surrogate design: "lhs" (Latin hypercube, seeded) or "grid" (levels^p points).
+  std::string design = "lhs";
+  std::size_t design_points = 0;  // lhs: 0 means 2 (p+1)(p+2)/2; grid: 0 means 3 levels
+  std::uint64_t design_seed = 1;
+  std::filesystem::path work_dir = "demfit_runs";  // point_NNNN.h5 of the design, direct_NNNN.h5
+  int jobs = 0;                   // DEM runs at once (each single-threaded); 0: the cores available
+  bool confirm = true;            // surrogate: one DEM run at the optimum
+  int max_iterations = 30;
+  // Direct path: central-difference step in the fit coordinates (log10 Y_m: 0.05, e_n, mu: 0.02).
+  double step_log_youngs = 0.05, step_linear = 0.02;
+  std::function<void(const std::string&)> on_message;  // progress lines
+  std::optional<std::string> validate() const;
+};
+
+struct DesignPoint {
+  std::size_t index = 0;
+  std::vector<double> values;  // parameter values, same order as DemFitOptions::parameters
+  std::filesystem::path file;  // work_dir/point_NNNN.h5
+};
+
+// The design (deterministic for the options, so every machine computes the same one).
+std::vector<DesignPoint> make_design(const DemFitOptions& options);
+
+// Runs design points [first, last) not yet on disk, `jobs` at once, each written to its file.
+// Returns the number of runs made.
+std::size_t run_design(const simulation::SiloConfig& base, const DemFitOptions& options, std::size_t first,
+                       std::size_t last);
+
+struct DemFitResult {
+  results::FitRecord fit;           // name "dem"; parameters, correlation, termination, residuals
+  results::Run best;                // the confirming run (or the direct path's best), fit in /fits/dem
+  std::vector<ExcludedRun> excluded;
+  std::size_t runs_used = 0;
+  double wall_seconds = 0;
+};
+
+// Surrogate path: reads the design files (run_design first), excludes clogged ones (reported),
+// fits the response surface and minimises it, then confirms with one DEM run at the optimum.
+// Throws InputError when a design file is missing or too few usable runs remain.
+DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation::SiloConfig& base,
+                               const DemFitOptions& options);
+
+// Direct path: Ceres with the DEM in the loop (central differences, the same seed for every run).
+DemFitResult fit_dem_direct(const results::Run& experiment, const simulation::SiloConfig& base,
+                            const DemFitOptions& options);
+
+// Whether a simulated run clogged before reaching h_min (no outflow at all, or the flow stopped with
+// the column above h_min); the reason in words, or nullopt.
+std::optional<std::string> clog_reason(const results::Run& simulation, double h_min);
+
+// A few lines: parameters with errors, correlations, termination, excluded runs.
+std::string summarize(const DemFitResult& result);
+
+}  // namespace silo::calibration

@@ -1,0 +1,421 @@
+// The DEM-calibration objective, the response surface and its Ceres fit (docs/dem-calibration.md).
+#include "silo/calibration/dem_fit.hpp"
+
+#include <ceres/ceres.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <sstream>
+
+#include "silo/core/error.hpp"
+#include "silo/core/names.hpp"
+#include "detail/dem_fit.hpp"
+
+namespace silo::calibration {
+namespace {
+
+std::string num(double v) {
+  std::ostringstream s;
+  s.precision(4);
+  s << v;
+  return s.str();
+}
+
+struct Known {
+  const char* name;
+  double lower, upper;
+};
+constexpr Known known_parameters[] = {
+    {"youngs_modulus", 1e4, 1e9}, {"restitution", 0.05, 0.95}, {"friction", 0.005, 1.0}};
+
+// (h, y) samples of one curve, finite, sorted by h.
+struct Curve {
+  std::vector<double> h, y, band;
+};
+
+Curve curve_of(const results::Table& t, const std::string& column, bool with_band, const std::string& what) {
+  if (!t.has(names::fill_height)) throw InputError(what + ": no fill_height column in /discharge");
+  if (!t.has(column)) throw InputError(what + ": no " + column + " column in /discharge");
+  const auto& h = t.at(names::fill_height).values;
+  const auto& y = t.at(column).values;
+  const results::Column* b = nullptr;
+  if (with_band) {
+    b = t.find(column + "_sem");
+    if (!b) b = t.find(column + "_std");
+  }
+  std::vector<std::size_t> idx;
+  for (std::size_t i = 0; i < h.size(); ++i)
+    if (std::isfinite(h[i]) && std::isfinite(y[i])) idx.push_back(i);
+  std::stable_sort(idx.begin(), idx.end(), [&](std::size_t a, std::size_t c) { return h[a] < h[c]; });
+  Curve c;
+  for (auto i : idx) {
+    c.h.push_back(h[i]);
+    c.y.push_back(y[i]);
+    const double bi = b ? b->values[i] : 0.0;
+    c.band.push_back(std::isfinite(bi) ? std::fabs(bi) : 0.0);
+  }
+  if (c.h.size() < 2) throw InputError(what + ": fewer than two samples of " + column + " with a fill height");
+  return c;
+}
+
+double interpolate(const std::vector<double>& x, const std::vector<double>& y, double at) {
+  if (at <= x.front()) return y.front();
+  if (at >= x.back()) return y.back();
+  const auto it = std::upper_bound(x.begin(), x.end(), at);
+  const auto j = static_cast<std::size_t>(it - x.begin());
+  const double t = (at - x[j - 1]) / (x[j] - x[j - 1]);
+  return x[j] > x[j - 1] ? y[j - 1] + t * (y[j] - y[j - 1]) : y[j];
+}
+
+// Mean of the samples in each bin [edges[i], edges[i+1]); an empty bin takes the interpolation at
+// its centre (outside the range: the nearest sample).
+std::vector<double> bin_means(const std::vector<double>& x, const std::vector<double>& y, const std::vector<double>& edges) {
+  const std::size_t n = edges.size() - 1;
+  std::vector<double> sum(n, 0.0), out(n);
+  std::vector<std::size_t> count(n, 0);
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    if (x[i] < edges.front() || x[i] >= edges.back()) continue;
+    auto k = static_cast<std::size_t>(std::upper_bound(edges.begin(), edges.end(), x[i]) - edges.begin()) - 1;
+    k = std::min(k, n - 1);
+    sum[k] += y[i];
+    ++count[k];
+  }
+  for (std::size_t k = 0; k < n; ++k)
+    out[k] = count[k] ? sum[k] / static_cast<double>(count[k]) : interpolate(x, y, 0.5 * (edges[k] + edges[k + 1]));
+  return out;
+}
+
+std::vector<std::string> curve_columns(const DemObjectiveOptions& o) {
+  std::vector<std::string> c;
+  if (o.use_flow_rate) c.emplace_back(names::flow_rate);
+  if (o.use_basal_force) c.emplace_back(names::basal_force_normalized);
+  return c;
+}
+
+std::vector<double> edges_of(const std::vector<double>& grid) {
+  // grid points are bin centres of equal bins
+  const double w = grid.size() > 1 ? grid[1] - grid[0] : 0.0;
+  std::vector<double> e;
+  for (double g : grid) e.push_back(g - w / 2);
+  e.push_back(grid.back() + w / 2);
+  return e;
+}
+
+}  // namespace
+
+std::vector<DemParameter> parse_dem_parameters(const std::string& list) {
+  std::vector<DemParameter> out;
+  std::stringstream ss(list);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    if (item.empty()) continue;
+    DemParameter p;
+    std::string bounds;
+    if (const auto eq = item.find('='); eq != std::string::npos) {
+      p.name = item.substr(0, eq);
+      bounds = item.substr(eq + 1);
+    } else {
+      p.name = item;
+    }
+    const Known* k = nullptr;
+    for (const auto& kp : known_parameters)
+      if (p.name == kp.name) k = &kp;
+    if (!k)
+      throw InputError("unknown DEM parameter '" + p.name + "' (known: youngs_modulus, restitution, friction)");
+    for (const auto& q : out)
+      if (q.name == p.name) throw InputError("DEM parameter '" + p.name + "' given twice");
+    p.lower = k->lower;
+    p.upper = k->upper;
+    if (!bounds.empty()) {
+      const auto colon = bounds.find(':');
+      try {
+        if (colon == std::string::npos) throw std::invalid_argument("no colon");
+        std::size_t used = 0;
+        p.lower = std::stod(bounds.substr(0, colon), &used);
+        p.upper = std::stod(bounds.substr(colon + 1));
+      } catch (const std::exception&) {
+        throw InputError("bounds of " + p.name + " must read lo:hi, got '" + bounds + "'");
+      }
+    }
+    const bool ok = p.lower < p.upper && (p.name != "youngs_modulus" || p.lower > 0) &&
+                    (p.name != "restitution" || (p.lower > 0 && p.upper < 1)) && (p.name != "friction" || p.lower >= 0);
+    if (!ok) throw InputError("bounds of " + p.name + " are not valid: " + num(p.lower) + ":" + num(p.upper));
+    out.push_back(p);
+  }
+  if (out.empty()) throw InputError("no DEM parameter to fit (youngs_modulus, restitution, friction)");
+  return out;
+}
+
+simulation::SiloConfig with_parameters(const simulation::SiloConfig& base, const std::vector<DemParameter>& parameters,
+                                       const std::vector<double>& values) {
+  if (values.size() != parameters.size()) throw InputError("DEM fit: parameter count and value count differ");
+  auto c = base;
+  for (std::size_t i = 0; i < parameters.size(); ++i) {
+    const auto& p = parameters[i];
+    const double v = values[i];
+    // a tiny tolerance: the optimiser's bounds are the same numbers after log10 and back
+    const double tol = 1e-9 * std::max(std::fabs(p.lower), std::fabs(p.upper));
+    if (!(v >= p.lower - tol && v <= p.upper + tol))
+      throw InputError(p.name + " = " + num(v) + " is outside its bounds [" + num(p.lower) + ", " + num(p.upper) + "]");
+    if (p.name == "youngs_modulus") c.youngs_modulus = v;
+    else if (p.name == "restitution") c.restitution = v;
+    else if (p.name == "friction") c.friction = v;
+    else throw InputError("unknown DEM parameter '" + p.name + "'");
+  }
+  return c;
+}
+
+double to_coordinate(const DemParameter& p, double value) {
+  return p.name == "youngs_modulus" ? std::log10(value) : value;
+}
+double from_coordinate(const DemParameter& p, double coordinate) {
+  return p.name == "youngs_modulus" ? std::pow(10.0, coordinate) : coordinate;
+}
+
+std::optional<std::string> DemObjectiveOptions::validate() const {
+  if (grid_points < 2) return "the h grid needs at least 2 points";
+  if (!use_flow_rate && !use_basal_force) return "neither the flow rate nor the basal force is compared";
+  if (!(relative_floor > 0)) return "relative_floor must be positive";
+  if (is_given(h_min) && is_given(h_max) && !(h_min < h_max)) return "h_min must be below h_max";
+  return std::nullopt;
+}
+
+DemObjective::DemObjective(const results::Run& experiment, const std::vector<const results::Run*>& simulations,
+                           const DemObjectiveOptions& options) {
+  if (auto e = options.validate()) throw InputError("DEM objective: " + *e);
+  if (!experiment.discharge) throw InputError("experiment: no /discharge table");
+  curves_ = curve_columns(options);
+  double lo = -std::numeric_limits<double>::infinity(), hi = std::numeric_limits<double>::infinity();
+  std::vector<Curve> measured;
+  double elo = lo, ehi = hi;
+  for (const auto& col : curves_) {
+    measured.push_back(curve_of(*experiment.discharge, col, true, "experiment"));
+    ehi = std::min(ehi, measured.back().h.back());
+    elo = std::max(elo, measured.back().h.front());
+  }
+  lo = elo, hi = ehi;
+  double slo = -std::numeric_limits<double>::infinity(), shi = std::numeric_limits<double>::infinity();
+  for (std::size_t s = 0; s < simulations.size(); ++s) {
+    if (!simulations[s]->discharge) throw InputError("simulation " + std::to_string(s) + ": no /discharge table");
+    for (const auto& col : curves_) {
+      const auto c = curve_of(*simulations[s]->discharge, col, false, "simulation");
+      slo = std::max(slo, c.h.front());
+      shi = std::min(shi, c.h.back());
+    }
+  }
+  lo = std::max(lo, slo);
+  hi = std::min(hi, shi);
+  if (is_given(options.h_min)) lo = std::max(lo, options.h_min);
+  if (is_given(options.h_max)) hi = std::min(hi, options.h_max);
+  if (!(lo < hi)) {
+    std::string msg = "experiment and simulation do not overlap in h: experiment " + num(elo) + ".." + num(ehi) + " m";
+    if (!simulations.empty()) msg += ", simulation " + num(slo) + ".." + num(shi) + " m";
+    if (is_given(options.h_min) || is_given(options.h_max))
+      msg += ", requested " + num(options.h_min) + ".." + num(options.h_max) + " m";
+    throw InputError(msg);
+  }
+  const double w = (hi - lo) / static_cast<double>(options.grid_points);
+  for (std::size_t i = 0; i < options.grid_points; ++i) grid_.push_back(lo + (static_cast<double>(i) + 0.5) * w);
+  const auto edges = edges_of(grid_);
+  for (const auto& m : measured) {
+    const auto y = bin_means(m.h, m.y, edges);
+    const auto b = bin_means(m.h, m.band, edges);
+    double ss = 0;
+    for (double v : y) ss += v * v;
+    const double floor = options.relative_floor * std::sqrt(ss / static_cast<double>(y.size()));
+    for (std::size_t k = 0; k < y.size(); ++k) {
+      measured_.push_back(y[k]);
+      band_.push_back(std::max(b[k], floor > 0 ? floor : options.relative_floor));
+    }
+  }
+}
+
+std::vector<std::string> DemObjective::curve_names() const { return curves_; }
+
+std::vector<double> DemObjective::simulated(const results::Run& simulation) const {
+  if (!simulation.discharge) throw InputError("simulation: no /discharge table");
+  const auto edges = edges_of(grid_);
+  std::vector<double> out;
+  for (const auto& col : curves_) {
+    const auto c = curve_of(*simulation.discharge, col, false, "simulation");
+    const auto y = bin_means(c.h, c.y, edges);
+    out.insert(out.end(), y.begin(), y.end());
+  }
+  return out;
+}
+
+std::vector<double> DemObjective::residuals(const results::Run& simulation) const {
+  auto s = simulated(simulation);
+  for (std::size_t k = 0; k < s.size(); ++k) s[k] = (s[k] - measured_[k]) / band_[k];
+  return s;
+}
+
+// ---- response surface ----
+
+ResponseSurface::ResponseSurface(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y) {
+  if (x.empty() || x.size() != y.size()) throw InputError("response surface: design and responses differ in count");
+  p_ = x.front().size();
+  m_ = y.front().size();
+  terms_ = (p_ + 1) * (p_ + 2) / 2;
+  if (x.size() < terms_)
+    throw InputError("response surface: " + std::to_string(x.size()) + " usable design points, a quadratic in " +
+                     std::to_string(p_) + " parameters needs at least " + std::to_string(terms_));
+  const auto n = x.size();
+  Eigen::MatrixXd a(static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(terms_));
+  for (std::size_t i = 0; i < n; ++i) {
+    if (x[i].size() != p_ || y[i].size() != m_) throw InputError("response surface: ragged design");
+    const auto f = features(x[i]);
+    for (std::size_t t = 0; t < terms_; ++t) a(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(t)) = f[t];
+  }
+  const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(a);
+  if (qr.rank() < static_cast<Eigen::Index>(terms_))
+    throw NumericalError("response surface: the design points do not determine a quadratic (rank " +
+                         std::to_string(qr.rank()) + " of " + std::to_string(terms_) + ")");
+  coef_.assign(m_ * terms_, 0.0);
+  rms_.assign(m_, 0.0);
+  Eigen::VectorXd b(static_cast<Eigen::Index>(n));
+  for (std::size_t k = 0; k < m_; ++k) {
+    for (std::size_t i = 0; i < n; ++i) b(static_cast<Eigen::Index>(i)) = y[i][k];
+    const Eigen::VectorXd c = qr.solve(b);
+    for (std::size_t t = 0; t < terms_; ++t) coef_[k * terms_ + t] = c(static_cast<Eigen::Index>(t));
+    const Eigen::VectorXd r = a * c - b;
+    const double dof = static_cast<double>(n) - static_cast<double>(terms_);
+    rms_[k] = dof > 0 ? std::sqrt(r.squaredNorm() / dof) : 0.0;
+  }
+}
+
+std::vector<double> ResponseSurface::features(const std::vector<double>& x) const {
+  std::vector<double> f;
+  f.reserve(terms_);
+  f.push_back(1.0);
+  for (std::size_t i = 0; i < p_; ++i) f.push_back(x[i]);
+  for (std::size_t i = 0; i < p_; ++i)
+    for (std::size_t j = i; j < p_; ++j) f.push_back(x[i] * x[j]);
+  return f;
+}
+
+std::vector<double> ResponseSurface::evaluate(const std::vector<double>& x) const {
+  const auto f = features(x);
+  std::vector<double> y(m_, 0.0);
+  for (std::size_t k = 0; k < m_; ++k)
+    for (std::size_t t = 0; t < terms_; ++t) y[k] += coef_[k * terms_ + t] * f[t];
+  return y;
+}
+
+std::vector<double> ResponseSurface::jacobian(const std::vector<double>& x) const {
+  std::vector<double> jac(m_ * p_, 0.0);
+  for (std::size_t k = 0; k < m_; ++k) {
+    const double* c = &coef_[k * terms_];
+    for (std::size_t i = 0; i < p_; ++i) jac[k * p_ + i] = c[1 + i];
+    std::size_t t = 1 + p_;
+    for (std::size_t i = 0; i < p_; ++i)
+      for (std::size_t j = i; j < p_; ++j, ++t) {
+        jac[k * p_ + i] += c[t] * x[j];
+        jac[k * p_ + j] += c[t] * x[i];
+      }
+  }
+  return jac;
+}
+
+namespace {
+
+class SurfaceCost final : public ceres::CostFunction {
+ public:
+  SurfaceCost(const ResponseSurface& s, const std::vector<double>& m, const std::vector<double>& b)
+      : s_(s), m_(m), b_(b) {
+    set_num_residuals(static_cast<int>(m.size()));
+    mutable_parameter_block_sizes()->push_back(static_cast<int>(s.dimension()));
+  }
+  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
+    const std::vector<double> x(params[0], params[0] + s_.dimension());
+    const auto y = s_.evaluate(x);
+    for (std::size_t k = 0; k < y.size(); ++k) residuals[k] = (y[k] - m_[k]) / b_[k];
+    if (jacobians && jacobians[0]) {
+      const auto j = s_.jacobian(x);
+      const auto p = s_.dimension();
+      for (std::size_t k = 0; k < y.size(); ++k)
+        for (std::size_t i = 0; i < p; ++i) jacobians[0][k * p + i] = j[k * p + i] / b_[k];
+    }
+    return true;
+  }
+
+ private:
+  const ResponseSurface& s_;
+  const std::vector<double>& m_;
+  const std::vector<double>& b_;
+};
+
+}  // namespace
+
+namespace detail {
+std::string termination_of(const ceres::Solver::Summary& s) {
+  switch (s.termination_type) {
+    case ceres::CONVERGENCE: return "converged";
+    case ceres::NO_CONVERGENCE: return "no_convergence";
+    case ceres::USER_SUCCESS: return "converged";
+    default: return "failure";
+  }
+}
+
+// Solves, then the covariance scaled by 2 cost / (N - p) (Ceres' covariance is unscaled).
+CoordinateFit solve_bounded(ceres::Problem& problem, std::vector<double>& x, const std::vector<double>& lower,
+                            const std::vector<double>& upper, int max_iterations, int num_residuals,
+                            ceres::IterationCallback* callback) {
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    problem.SetParameterLowerBound(x.data(), static_cast<int>(i), lower[i]);
+    problem.SetParameterUpperBound(x.data(), static_cast<int>(i), upper[i]);
+  }
+  ceres::Solver::Options opt;
+  opt.linear_solver_type = ceres::DENSE_QR;
+  opt.max_num_iterations = max_iterations;
+  opt.logging_type = ceres::SILENT;
+  opt.function_tolerance = 1e-10;
+  opt.parameter_tolerance = 1e-10;
+  if (callback) opt.callbacks.push_back(callback);
+  ceres::Solver::Summary summary;
+  ceres::Solve(opt, &problem, &summary);
+  CoordinateFit f;
+  f.x = x;
+  f.termination = termination_of(summary);
+  f.message = summary.message;
+  f.iterations = static_cast<int>(summary.iterations.size());
+  f.initial_cost = summary.initial_cost;
+  f.final_cost = summary.final_cost;
+  const auto p = x.size();
+  ceres::Covariance::Options copt;
+  copt.algorithm_type = ceres::DENSE_SVD;
+  copt.null_space_rank = -1;
+  ceres::Covariance cov(copt);
+  std::vector<std::pair<const double*, const double*>> blocks{{x.data(), x.data()}};
+  std::vector<double> c(p * p, not_given);
+  const double dof = static_cast<double>(num_residuals) - static_cast<double>(p);
+  if (dof > 0 && cov.Compute(blocks, &problem) && cov.GetCovarianceBlock(x.data(), x.data(), c.data())) {
+    const double scale = 2 * summary.final_cost / dof;
+    for (auto& v : c) v *= scale;
+    f.covariance = c;
+  } else {
+    f.message += "; covariance not computable";
+  }
+  return f;
+}
+}  // namespace detail
+
+CoordinateFit fit_surface(const ResponseSurface& surface, const std::vector<double>& measured,
+                          const std::vector<double>& band, const std::vector<double>& lower,
+                          const std::vector<double>& upper, const std::vector<double>& start, int max_iterations) {
+  if (measured.size() != surface.outputs() || band.size() != measured.size())
+    throw InputError("surface fit: measured curve and surface outputs differ in size");
+  const auto p = surface.dimension();
+  if (lower.size() != p || upper.size() != p || start.size() != p)
+    throw InputError("surface fit: bounds or start of the wrong size");
+  std::vector<double> x = start;
+  for (std::size_t i = 0; i < p; ++i) x[i] = std::clamp(x[i], lower[i], upper[i]);
+  ceres::Problem problem;
+  problem.AddResidualBlock(new SurfaceCost(surface, measured, band), nullptr, x.data());
+  return detail::solve_bounded(problem, x, lower, upper, max_iterations, static_cast<int>(measured.size()), nullptr);
+}
+
+}  // namespace silo::calibration

@@ -1,0 +1,493 @@
+// The DEM in the calibration: the design, its parallel runs, the surrogate and direct fits.
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <mutex>
+#include <random>
+#include <sstream>
+#include <thread>
+
+#include "detail/dem_fit.hpp"
+#include "silo/calibration/dem_fit.hpp"
+#include "silo/core/error.hpp"
+#include "silo/core/names.hpp"
+
+namespace silo::calibration {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::mutex& hdf5_mutex() {  // the HDF5 library is not built thread-safe
+  static std::mutex m;
+  return m;
+}
+
+std::string num(double v) {
+  std::ostringstream s;
+  s.precision(4);
+  s << v;
+  return s.str();
+}
+
+std::string point_name(const char* prefix, std::size_t i) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%s_%04zu.h5", prefix, i);
+  return buf;
+}
+
+unsigned job_count(int jobs) {
+  if (jobs > 0) return static_cast<unsigned>(jobs);
+  return std::max(1u, std::thread::hardware_concurrency());
+}
+
+void say(const DemFitOptions& o, const std::string& line) {
+  if (o.on_message) o.on_message(line);
+}
+
+std::string describe(const std::vector<DemParameter>& ps, const std::vector<double>& v) {
+  std::string s;
+  for (std::size_t i = 0; i < ps.size(); ++i) s += (i ? ", " : "") + ps[i].name + " = " + num(v[i]);
+  return s;
+}
+
+results::Run run_point(const simulation::SiloConfig& base, const std::vector<DemParameter>& ps,
+                       const std::vector<double>& values, int threads) {
+  auto c = with_parameters(base, ps, values);
+  c.threads = threads;
+  return simulation::run_silo(c);
+}
+
+// Runs f(i) for i in [0, n) on `jobs` threads; the first exception is rethrown.
+template <class F>
+void parallel_for(std::size_t n, unsigned jobs, F f) {
+  std::atomic<std::size_t> next{0};
+  std::exception_ptr error;
+  std::mutex em;
+  auto worker = [&] {
+    for (std::size_t i; (i = next++) < n;) {
+      try {
+        f(i);
+      } catch (...) {
+        std::lock_guard<std::mutex> l(em);
+        if (!error) error = std::current_exception();
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (unsigned j = 1; j < std::min<std::size_t>(jobs, n); ++j) pool.emplace_back(worker);
+  worker();
+  for (auto& t : pool) t.join();
+  if (error) std::rethrow_exception(error);
+}
+
+std::pair<double, double> h_range(const results::Run& r) {
+  double lo = INFINITY, hi = -INFINITY;
+  if (r.discharge && r.discharge->has(names::fill_height))
+    for (double h : r.discharge->at(names::fill_height).values)
+      if (std::isfinite(h)) lo = std::min(lo, h), hi = std::max(hi, h);
+  return {lo, hi};
+}
+
+// The h above which a design run must have drained: h_min if given, else the middle of the
+// experiment's range.
+double clog_height(const results::Run& experiment, const DemObjectiveOptions& o) {
+  if (is_given(o.h_min)) return o.h_min;
+  const auto [lo, hi] = h_range(experiment);
+  if (!std::isfinite(lo)) throw InputError("experiment: no fill_height in /discharge");
+  return 0.5 * (lo + hi);
+}
+
+std::vector<double> lower_coordinates(const std::vector<DemParameter>& ps) {
+  std::vector<double> v;
+  for (const auto& p : ps) v.push_back(to_coordinate(p, p.lower));
+  return v;
+}
+std::vector<double> upper_coordinates(const std::vector<DemParameter>& ps) {
+  std::vector<double> v;
+  for (const auto& p : ps) v.push_back(to_coordinate(p, p.upper));
+  return v;
+}
+
+results::FitRecord make_record(const DemFitOptions& o, const CoordinateFit& f, const DemObjective& obj,
+                               const std::vector<double>& model, const std::string& path) {
+  results::FitRecord rec;
+  rec.name = "dem";
+  rec.model = "DEM Q(h) and F_b/W(D_silo)(h) against the measured curves, weighted by their bands (" + path + ")";
+  rec.termination = f.termination;
+  rec.message = f.message;
+  rec.iterations = f.iterations;
+  rec.num_residuals = static_cast<int>(obj.size());
+  rec.initial_cost = f.initial_cost;
+  rec.final_cost = f.final_cost;
+  const auto p = o.parameters.size();
+  const bool cov = !f.covariance.empty();
+  for (std::size_t i = 0; i < p; ++i) {
+    const auto& dp = o.parameters[i];
+    results::FitParameter fp;
+    fp.name = dp.name;
+    fp.unit = dp.name == "youngs_modulus" ? units::pascal : units::dimensionless;
+    fp.value = from_coordinate(dp, f.x[i]);
+    fp.lower = dp.lower;
+    fp.upper = dp.upper;
+    const double se = cov ? std::sqrt(f.covariance[i * p + i]) : not_given;
+    // Y_m is fitted in log10: its error by the delta method, the log10 error kept beside it
+    fp.std_error = dp.name == "youngs_modulus" ? fp.value * std::log(10.0) * se : se;
+    if (dp.name == "youngs_modulus") {
+      rec.attributes.set("log10_youngs_modulus", f.x[i], units::dimensionless);
+      rec.attributes.set("log10_youngs_modulus_std_error", se, units::dimensionless);
+    }
+    rec.parameters.push_back(fp);
+  }
+  if (cov) {
+    rec.correlation.resize(p * p);
+    for (std::size_t a = 0; a < p; ++a)
+      for (std::size_t b = 0; b < p; ++b) {
+        const double d = std::sqrt(f.covariance[a * p + a] * f.covariance[b * p + b]);
+        rec.correlation[a * p + b] = d > 0 ? f.covariance[a * p + b] / d : 0.0;
+      }
+  }
+  rec.attributes.set("path", path);
+  rec.attributes.set("covariance", "Ceres covariance in (log10 Y_m, e_n, mu) scaled by 2 cost / (N - p)");
+  const auto curves = obj.curve_names();
+  for (std::size_t c = 0; c < curves.size(); ++c) rec.attributes.set("curve_" + std::to_string(c), curves[c]);
+  const auto n = obj.grid().size();
+  std::vector<double> h, curve, data, mod, band, res;
+  for (std::size_t c = 0; c < curves.size(); ++c)
+    for (std::size_t k = 0; k < n; ++k) {
+      const auto j = c * n + k;
+      h.push_back(obj.grid()[k]);
+      curve.push_back(static_cast<double>(c));
+      data.push_back(obj.measured()[j]);
+      mod.push_back(model[j]);
+      band.push_back(obj.band()[j]);
+      res.push_back((model[j] - obj.measured()[j]) / obj.band()[j]);
+    }
+  rec.residuals.set(names::fill_height, units::metre, std::move(h));
+  rec.residuals.set("curve", units::dimensionless, std::move(curve));
+  rec.residuals.set("data", "mixed", std::move(data));  // curve 0: kg/s, curve 1: F_b/W (attributes)
+  rec.residuals.set("model", "mixed", std::move(mod));
+  rec.residuals.set("band", "mixed", std::move(band));
+  rec.residuals.set("residual", units::dimensionless, std::move(res));
+  return rec;
+}
+
+double chi2_of(const std::vector<double>& r) {
+  double s = 0;
+  for (double v : r) s += v * v;
+  return s;
+}
+
+}  // namespace
+
+std::optional<std::string> DemFitOptions::validate() const {
+  if (parameters.empty()) return "no DEM parameter to fit";
+  if (auto e = objective.validate()) return e;
+  if (design != "lhs" && design != "grid") return "design must be lhs or grid, got '" + design + "'";
+  if (work_dir.empty()) return "no work directory for the design runs";
+  if (max_iterations < 1) return "max_iterations must be at least 1";
+  if (!(step_log_youngs > 0) || !(step_linear > 0)) return "finite-difference steps must be positive";
+  return std::nullopt;
+}
+
+std::vector<DesignPoint> make_design(const DemFitOptions& o) {
+  if (auto e = o.validate()) throw InputError("DEM fit: " + *e);
+  const auto p = o.parameters.size();
+  const auto lo = lower_coordinates(o.parameters), hi = upper_coordinates(o.parameters);
+  std::vector<std::vector<double>> u;  // unit cube
+  if (o.design == "grid") {
+    const std::size_t levels = o.design_points ? o.design_points : 3;
+    if (levels < 3) throw InputError("a grid design needs at least 3 levels for a quadratic");
+    std::size_t total = 1;
+    for (std::size_t i = 0; i < p; ++i) total *= levels;
+    for (std::size_t k = 0; k < total; ++k) {
+      std::vector<double> x(p);
+      for (std::size_t i = 0, r = k; i < p; ++i, r /= levels)
+        x[i] = static_cast<double>(r % levels) / static_cast<double>(levels - 1);
+      u.push_back(x);
+    }
+  } else {
+    const std::size_t n = o.design_points ? o.design_points : (p + 1) * (p + 2);
+    std::mt19937_64 gen(o.design_seed);
+    auto uniform = [&] { return static_cast<double>(gen() >> 11) * 0x1.0p-53; };
+    u.assign(n, std::vector<double>(p));
+    for (std::size_t i = 0; i < p; ++i) {
+      std::vector<std::size_t> perm(n);
+      for (std::size_t k = 0; k < n; ++k) perm[k] = k;
+      for (std::size_t k = n; k > 1; --k) std::swap(perm[k - 1], perm[gen() % k]);  // Fisher-Yates
+      for (std::size_t k = 0; k < n; ++k) u[k][i] = (static_cast<double>(perm[k]) + uniform()) / static_cast<double>(n);
+    }
+  }
+  std::vector<DesignPoint> d;
+  for (std::size_t k = 0; k < u.size(); ++k) {
+    DesignPoint pt;
+    pt.index = k;
+    for (std::size_t i = 0; i < p; ++i)
+      pt.values.push_back(from_coordinate(o.parameters[i], lo[i] + u[k][i] * (hi[i] - lo[i])));
+    pt.file = o.work_dir / point_name("point", k);
+    d.push_back(pt);
+  }
+  return d;
+}
+
+std::size_t run_design(const simulation::SiloConfig& base, const DemFitOptions& o, std::size_t first, std::size_t last) {
+  const auto design = make_design(o);
+  last = std::min(last, design.size());
+  if (first >= last)
+    throw InputError("design points " + std::to_string(first) + ".." + std::to_string(last) + " are empty (the design has " +
+                     std::to_string(design.size()) + " points, 0.." + std::to_string(design.size() - 1) + ")");
+  fs::create_directories(o.work_dir);
+  std::vector<DesignPoint> todo;
+  for (std::size_t k = first; k < last; ++k)
+    if (!fs::exists(design[k].file)) todo.push_back(design[k]);
+  std::atomic<std::size_t> done{0};
+  parallel_for(todo.size(), job_count(o.jobs), [&](std::size_t i) {
+    const auto& pt = todo[i];
+    const auto t0 = std::chrono::steady_clock::now();
+    auto run = run_point(base, o.parameters, pt.values, 1);
+    run.metadata.extra.set("dem_fit_design_point", static_cast<double>(pt.index), units::dimensionless);
+    {
+      std::lock_guard<std::mutex> l(hdf5_mutex());
+      results::write(pt.file, run);
+    }
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    say(o, "design point " + std::to_string(pt.index) + " (" + describe(o.parameters, pt.values) + "): " +
+               std::to_string(++done) + "/" + std::to_string(todo.size()) + ", " + num(s) + " s");
+  });
+  return todo.size();
+}
+
+std::optional<std::string> clog_reason(const results::Run& sim, double h_min) {
+  if (!sim.discharge || !sim.discharge->has(names::flow_rate)) return "no /discharge flow rate";
+  bool any = false;
+  for (double q : sim.discharge->at(names::flow_rate).values) any = any || (std::isfinite(q) && q > 0);
+  if (!any) return "clogged: no outflow";
+  const auto term = sim.metadata.dem.get_text("termination");
+  const auto [lo, hi] = h_range(sim);
+  if (term && *term == "flow_stopped" && lo > h_min)
+    return "clogged: the flow stopped at h = " + num(lo) + " m, above h = " + num(h_min) + " m";
+  return std::nullopt;
+}
+
+DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation::SiloConfig& base, const DemFitOptions& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto design = make_design(o);
+  std::string missing;
+  for (const auto& pt : design)
+    if (!fs::exists(pt.file)) missing += (missing.empty() ? "" : ", ") + std::to_string(pt.index);
+  if (!missing.empty())
+    throw InputError(o.work_dir.string() + ": design points missing: " + missing + " (run them with --design-only)");
+  DemFitResult out;
+  const double h_clog = clog_height(experiment, o.objective);
+  std::vector<results::Run> runs;
+  std::vector<const DesignPoint*> used;
+  for (const auto& pt : design) {
+    results::Run r;
+    {
+      std::lock_guard<std::mutex> l(hdf5_mutex());
+      r = results::read(pt.file, {.raw = false, .snapshots = false, .fields = false});
+    }
+    if (auto why = clog_reason(r, h_clog)) {
+      out.excluded.push_back({pt.index, pt.file, *why});
+      say(o, "excluded design point " + std::to_string(pt.index) + " (" + describe(o.parameters, pt.values) + ", " +
+                 pt.file.string() + "): " + *why);
+      continue;
+    }
+    runs.push_back(std::move(r));
+    used.push_back(&pt);
+  }
+  const auto p = o.parameters.size();
+  const std::size_t need = (p + 1) * (p + 2) / 2;
+  if (runs.size() < need)
+    throw InputError("only " + std::to_string(runs.size()) + " usable design runs of " + std::to_string(design.size()) +
+                     " (" + std::to_string(out.excluded.size()) + " clogged), a quadratic surface needs " +
+                     std::to_string(need));
+  std::vector<const results::Run*> ptrs;
+  for (const auto& r : runs) ptrs.push_back(&r);
+  const DemObjective obj(experiment, ptrs, o.objective);
+  std::vector<std::vector<double>> x, y;
+  std::size_t best = 0;
+  double best_chi2 = INFINITY;
+  for (std::size_t k = 0; k < runs.size(); ++k) {
+    std::vector<double> c;
+    for (std::size_t i = 0; i < p; ++i) c.push_back(to_coordinate(o.parameters[i], used[k]->values[i]));
+    x.push_back(c);
+    y.push_back(obj.simulated(runs[k]));
+    const double chi2 = chi2_of(obj.residuals(runs[k]));
+    if (chi2 < best_chi2) best_chi2 = chi2, best = k;
+  }
+  const ResponseSurface surface(x, y);
+  auto f = fit_surface(surface, obj.measured(), obj.band(), lower_coordinates(o.parameters),
+                       upper_coordinates(o.parameters), x[best], o.max_iterations);
+  out.runs_used = runs.size();
+  std::vector<double> values;
+  for (std::size_t i = 0; i < p; ++i) values.push_back(from_coordinate(o.parameters[i], f.x[i]));
+  say(o, "surrogate optimum: " + describe(o.parameters, values) + " (" + f.termination + ")");
+  std::vector<double> model = surface.evaluate(f.x);
+  if (o.confirm) {
+    out.best = run_point(base, o.parameters, values, static_cast<int>(job_count(o.jobs)));
+    model = obj.simulated(out.best);
+    const double chi2 = chi2_of(obj.residuals(out.best));
+    say(o, "confirming DEM run: chi2 = " + num(chi2) + " (surrogate " + num(2 * f.final_cost) + ", best design point " +
+               num(best_chi2) + ")");
+    auto rec = make_record(o, f, obj, model, "surrogate");
+    rec.attributes.set("confirm_chi2", chi2, units::dimensionless);
+    rec.attributes.set("surrogate_chi2", 2 * f.final_cost, units::dimensionless);
+    rec.attributes.set("design_points", static_cast<double>(design.size()), units::dimensionless);
+    rec.attributes.set("design_runs_excluded", static_cast<double>(out.excluded.size()), units::dimensionless);
+    out.fit = std::move(rec);
+  } else {
+    out.best = runs[best];
+    out.fit = make_record(o, f, obj, model, "surrogate");
+  }
+  out.best.fits.push_back(out.fit);
+  out.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return out;
+}
+
+namespace {
+
+// The DEM in the loop: residuals at x, central differences on `jobs` threads, the same seed always.
+class DirectCost final : public ceres::CostFunction {
+ public:
+  DirectCost(const results::Run& experiment, const simulation::SiloConfig& base, const DemFitOptions& o,
+             const DemObjective& obj, std::vector<double> lower, std::vector<double> upper)
+      : exp_(experiment), base_(base), o_(o), obj_(obj), lo_(std::move(lower)), hi_(std::move(upper)) {
+    set_num_residuals(static_cast<int>(obj.size()));
+    mutable_parameter_block_sizes()->push_back(static_cast<int>(o.parameters.size()));
+    h_clog_ = clog_height(experiment, o.objective);
+  }
+
+  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
+    const auto p = o_.parameters.size();
+    const std::vector<double> x(params[0], params[0] + p);
+    std::vector<std::vector<double>> pts{x};
+    std::vector<double> steps(p, 0.0);
+    const bool jac = jacobians && jacobians[0];
+    if (jac)
+      for (std::size_t i = 0; i < p; ++i) {
+        const double h = o_.parameters[i].name == "youngs_modulus" ? o_.step_log_youngs : o_.step_linear;
+        auto a = x, b = x;
+        a[i] = std::min(x[i] + h, hi_[i]);
+        b[i] = std::max(x[i] - h, lo_[i]);
+        pts.push_back(a);
+        pts.push_back(b);
+      }
+    std::vector<std::optional<std::vector<double>>> r(pts.size());
+    parallel_for(pts.size(), job_count(o_.jobs), [&](std::size_t k) { r[k] = residuals_at(pts[k]); });
+    for (const auto& rk : r)
+      if (!rk) return false;  // a clogged run: Ceres rejects the step
+    const auto m = obj_.size();
+    for (std::size_t k = 0; k < m; ++k) residuals[k] = (*r[0])[k];
+    if (jac)
+      for (std::size_t i = 0; i < p; ++i) {
+        const double d = pts[1 + 2 * i][i] - pts[2 + 2 * i][i];
+        for (std::size_t k = 0; k < m; ++k) jacobians[0][k * p + i] = ((*r[1 + 2 * i])[k] - (*r[2 + 2 * i])[k]) / d;
+      }
+    return true;
+  }
+
+  mutable std::vector<ExcludedRun> excluded;
+  mutable results::Run best;
+  mutable double best_chi2 = INFINITY;
+  mutable std::size_t runs = 0;
+
+ private:
+  std::optional<std::vector<double>> residuals_at(const std::vector<double>& x) const {
+    {
+      std::lock_guard<std::mutex> l(m_);
+      if (auto it = cache_.find(x); it != cache_.end()) return it->second;
+    }
+    std::vector<double> v;
+    for (std::size_t i = 0; i < x.size(); ++i) v.push_back(from_coordinate(o_.parameters[i], std::clamp(x[i], lo_[i], hi_[i])));
+    auto run = run_point(base_, o_.parameters, v, 1);
+    std::lock_guard<std::mutex> l(m_);
+    const auto index = runs++;
+    std::optional<std::vector<double>> res;
+    if (auto why = clog_reason(run, h_clog_)) {
+      excluded.push_back({index, {}, *why + " (" + describe(o_.parameters, v) + ")"});
+      if (o_.on_message) o_.on_message("direct run " + std::to_string(index) + " " + excluded.back().reason);
+    } else {
+      res = obj_.residuals(run);
+      const double c = chi2_of(*res);
+      if (o_.on_message) o_.on_message("direct run " + std::to_string(index) + " (" + describe(o_.parameters, v) + "): chi2 = " + num(c));
+      if (c < best_chi2) best_chi2 = c, best = std::move(run);
+    }
+    cache_[x] = res;
+    return res;
+  }
+
+  const results::Run& exp_;
+  const simulation::SiloConfig& base_;
+  const DemFitOptions& o_;
+  const DemObjective& obj_;
+  std::vector<double> lo_, hi_;
+  double h_clog_ = 0;
+  mutable std::mutex m_;
+  mutable std::map<std::vector<double>, std::optional<std::vector<double>>> cache_;
+};
+
+}  // namespace
+
+DemFitResult fit_dem_direct(const results::Run& experiment, const simulation::SiloConfig& base, const DemFitOptions& o) {
+  if (auto e = o.validate()) throw InputError("DEM fit: " + *e);
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto p = o.parameters.size();
+  std::vector<double> start;
+  for (const auto& dp : o.parameters) {
+    double v = dp.start;
+    if (!is_given(v)) v = dp.name == "youngs_modulus" ? base.youngs_modulus : dp.name == "restitution" ? base.restitution : base.friction;
+    start.push_back(v);
+  }
+  // the start must lie within the bounds (a clear message, not a silent clamp)
+  (void)with_parameters(base, o.parameters, start);
+  say(o, "direct fit: first DEM run at " + describe(o.parameters, start));
+  const auto first = run_point(base, o.parameters, start, static_cast<int>(job_count(o.jobs)));
+  if (auto why = clog_reason(first, clog_height(experiment, o.objective)))
+    throw InputError("the start point " + describe(o.parameters, start) + " " + *why);
+  const DemObjective obj(experiment, {&first}, o.objective);
+  std::vector<double> x;
+  for (std::size_t i = 0; i < p; ++i) x.push_back(to_coordinate(o.parameters[i], start[i]));
+  auto* cost = new DirectCost(experiment, base, o, obj, lower_coordinates(o.parameters), upper_coordinates(o.parameters));
+  ceres::Problem problem;
+  problem.AddResidualBlock(cost, nullptr, x.data());
+  auto f = detail::solve_bounded(problem, x, lower_coordinates(o.parameters), upper_coordinates(o.parameters),
+                                 o.max_iterations, static_cast<int>(obj.size()), nullptr);
+  DemFitResult out;
+  out.excluded = cost->excluded;
+  out.runs_used = cost->runs;
+  out.best = cost->best;
+  const auto model = obj.simulated(out.best);
+  out.fit = make_record(o, f, obj, model, "direct");
+  out.fit.attributes.set("dem_runs", static_cast<double>(cost->runs), units::dimensionless);
+  out.best.fits.push_back(out.fit);
+  out.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return out;
+}
+
+std::string summarize(const DemFitResult& r) {
+  std::ostringstream s;
+  const auto& f = r.fit;
+  s << "DEM fit (" << f.attributes.get_text("path").value_or("?") << "): " << f.termination << ", " << f.iterations
+    << " iterations, " << f.num_residuals << " residuals, chi2 = " << num(2 * f.final_cost) << ", " << r.runs_used
+    << " DEM runs used, " << num(r.wall_seconds) << " s\n";
+  for (const auto& p : f.parameters)
+    s << "  " << p.name << " = " << num(p.value) << " +- " << num(p.std_error) << " " << p.unit << "  [" << num(p.lower)
+      << ", " << num(p.upper) << "]\n";
+  const auto n = f.parameters.size();
+  if (f.correlation.size() == n * n && n > 1) {
+    s << "  correlation:";
+    for (std::size_t a = 0; a < n; ++a)
+      for (std::size_t b = a + 1; b < n; ++b)
+        s << " " << f.parameters[a].name << "/" << f.parameters[b].name << " = " << num(f.correlation[a * n + b]);
+    s << "\n";
+  }
+  if (auto c = f.attributes.get("confirm_chi2")) s << "  confirming DEM run: chi2 = " << num(*c) << "\n";
+  for (const auto& e : r.excluded)
+    s << "  excluded run " << e.index << (e.file.empty() ? "" : " (" + e.file.string() + ")") << ": " << e.reason << "\n";
+  if (f.termination != "converged") s << "  " << f.message << "\n";
+  return s.str();
+}
+
+}  // namespace silo::calibration

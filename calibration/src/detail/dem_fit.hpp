@@ -1,0 +1,19 @@
+#pragma once
+// Internals shared by dem_fit.cpp and dem_fit_run.cpp.
+#include <ceres/ceres.h>
+
+#include <string>
+#include <vector>
+
+#include "silo/calibration/dem_fit.hpp"
+
+namespace silo::calibration::detail {
+
+std::string termination_of(const ceres::Solver::Summary& s);
+
+// Solves within [lower, upper], then the covariance scaled by 2 cost / (N - p).
+CoordinateFit solve_bounded(ceres::Problem& problem, std::vector<double>& x, const std::vector<double>& lower,
+                            const std::vector<double>& upper, int max_iterations, int num_residuals,
+                            ceres::IterationCallback* callback);
+
+}  // namespace silo::calibration::detail

@@ -1,0 +1,269 @@
+// The DEM calibration: objective and bad input, the surrogate machinery on an analytic stand-in
+// (recovery and coverage), a clogged design point, and the twin test with the DEM.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <random>
+
+#include "calibration_test_util.hpp"
+#include "silo/calibration/dem_fit.hpp"
+#include "silo/core/error.hpp"
+#include "silo/core/names.hpp"
+
+namespace cal = silo::calibration;
+namespace res = silo::results;
+using silo::InputError;
+
+namespace {
+
+std::string message_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "(no InputError)";
+}
+
+// The analytic stand-in: Q(h) and F_b/W(h) as smooth functions of (log10 Y_m, e_n), the paper's
+// trend (both stiffer and less elastic grains flow slower, Y_m the stronger effect).
+double stand_in_q(double h, double u, double e) { return 0.05 * (1 + h) * std::exp(-0.25 * (u - 5)) * (1 + 0.15 * e); }
+double stand_in_f(double h, double u, double e) { return (1 - std::exp(-3 * h)) * (1 + 0.1 * (u - 5)) * (1 - 0.2 * e * e); }
+
+res::Run curve_run(double u, double e, double h_lo, double h_hi, double sigma_q, double sigma_f, std::mt19937_64* noise) {
+  std::normal_distribution<double> g(0, 1);
+  std::vector<double> h, q, f, qs, fs;
+  for (int i = 0; i < 200; ++i) {
+    const double hi = h_hi - (h_hi - h_lo) * i / 199.0;
+    h.push_back(hi);
+    q.push_back(stand_in_q(hi, u, e) + (noise ? sigma_q * g(*noise) : 0.0));
+    f.push_back(stand_in_f(hi, u, e) + (noise ? sigma_f * g(*noise) : 0.0));
+    qs.push_back(sigma_q);
+    fs.push_back(sigma_f);
+  }
+  res::Run r;
+  r.metadata.source = res::Source::simulation;
+  r.discharge.emplace();
+  r.discharge->set(silo::names::fill_height, "m", h);
+  r.discharge->set(silo::names::flow_rate, "kg/s", q);
+  r.discharge->set(silo::names::basal_force_normalized, "1", f);
+  if (noise) {
+    r.discharge->set(std::string(silo::names::flow_rate) + "_sem", "kg/s", qs);
+    r.discharge->set(std::string(silo::names::basal_force_normalized) + "_sem", "1", fs);
+  }
+  return r;
+}
+
+cal::DemFitOptions two_parameter_options() {
+  cal::DemFitOptions o;
+  o.parameters = cal::parse_dem_parameters("youngs_modulus=5e4:5e5,restitution=0.2:0.8");
+  o.objective.grid_points = 10;
+  o.confirm = false;
+  return o;
+}
+
+}  // namespace
+
+TEST(DemFitInput, ParametersByNameWithBounds) {
+  const auto ps = cal::parse_dem_parameters("restitution,youngs_modulus=1e5:1e6");
+  ASSERT_EQ(ps.size(), 2u);
+  EXPECT_EQ(ps[0].name, "restitution");
+  EXPECT_DOUBLE_EQ(ps[1].lower, 1e5);
+  EXPECT_DOUBLE_EQ(ps[1].upper, 1e6);
+  EXPECT_NEAR(cal::to_coordinate(ps[1], 1e5), 5.0, 1e-12);
+  EXPECT_NEAR(cal::from_coordinate(ps[1], 5.5), std::pow(10, 5.5), 1e-6);
+  EXPECT_NE(message_of([] { cal::parse_dem_parameters("stiffness"); }).find("unknown DEM parameter 'stiffness'"),
+            std::string::npos);
+  EXPECT_NE(message_of([] { cal::parse_dem_parameters("restitution=0.5:1.5"); }).find("not valid"), std::string::npos);
+  EXPECT_NE(message_of([] { cal::parse_dem_parameters("friction,friction"); }).find("twice"), std::string::npos);
+}
+
+TEST(DemFitInput, ParameterOutsideItsBounds) {
+  const auto ps = cal::parse_dem_parameters("youngs_modulus=1e5:1e6,restitution=0.2:0.8");
+  silo::simulation::SiloConfig base;
+  const auto c = cal::with_parameters(base, ps, {2e5, 0.3});
+  EXPECT_DOUBLE_EQ(c.youngs_modulus, 2e5);
+  EXPECT_DOUBLE_EQ(c.restitution, 0.3);
+  const auto msg = message_of([&] { cal::with_parameters(base, ps, {2e5, 0.9}); });
+  EXPECT_NE(msg.find("restitution = 0.9 is outside its bounds [0.2, 0.8]"), std::string::npos) << msg;
+  // the direct path refuses a start outside the bounds before any DEM run
+  auto o = two_parameter_options();
+  o.parameters[0].start = 1e7;
+  const auto exp = curve_run(5, 0.5, 0, 0.2, 1e-3, 1e-2, nullptr);
+  const auto m2 = message_of([&] { cal::fit_dem_direct(exp, base, o); });
+  EXPECT_NE(m2.find("youngs_modulus = 1e+07 is outside its bounds"), std::string::npos) << m2;
+}
+
+TEST(DemFitInput, NoOverlapInFillHeight) {
+  const auto exp = curve_run(5, 0.5, 0.10, 0.20, 1e-3, 1e-2, nullptr);
+  const auto sim = curve_run(5, 0.5, 0.25, 0.40, 0, 0, nullptr);
+  const auto msg = message_of([&] { cal::DemObjective(exp, {&sim}); });
+  EXPECT_NE(msg.find("do not overlap in h"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("experiment 0.1..0.2 m"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("simulation 0.25..0.4 m"), std::string::npos) << msg;
+}
+
+TEST(DemFitObjective, GridOverlapBandsAndFloor) {
+  auto exp = curve_run(5, 0.5, 0.0, 0.30, 1e-3, 0.0, nullptr);
+  exp.discharge->set(std::string(silo::names::flow_rate) + "_sem", "kg/s",
+                     std::vector<double>(exp.discharge->rows(), 1e-3));
+  const auto sim = curve_run(5.2, 0.5, 0.05, 0.40, 0, 0, nullptr);
+  const cal::DemObjective obj(exp, {&sim});
+  ASSERT_EQ(obj.grid().size(), 20u);
+  const double w = (0.30 - 0.05) / 20;
+  EXPECT_NEAR(obj.grid().front(), 0.05 + w / 2, 1e-12);
+  EXPECT_NEAR(obj.grid().back(), 0.30 - w / 2, 1e-12);
+  ASSERT_EQ(obj.size(), 40u);
+  EXPECT_NEAR(obj.band()[0], 1e-3, 1e-12);  // the measured sem
+  // no band for F_b/W: the floor, 2 % of the curve's rms
+  double ss = 0;
+  for (std::size_t k = 20; k < 40; ++k) ss += obj.measured()[k] * obj.measured()[k];
+  EXPECT_NEAR(obj.band()[25], 0.02 * std::sqrt(ss / 20), 1e-12);
+  // residuals: the bin mean of a line is the line at the centre
+  const auto r = obj.residuals(sim);
+  const double h = obj.grid()[3];
+  EXPECT_NEAR(r[3], (stand_in_q(h, 5.2, 0.5) - stand_in_q(h, 5, 0.5)) / 1e-3, 0.05);
+}
+
+TEST(DemFitSurrogate, RecoversAnalyticStandInWithHonestCoverage) {
+  auto o = two_parameter_options();
+  o.design_points = 16;
+  const auto design = cal::make_design(o);
+  ASSERT_EQ(design.size(), 16u);
+  // Latin hypercube: one point in each of the 16 strata of every coordinate
+  for (std::size_t i = 0; i < 2; ++i) {
+    std::vector<int> seen(16, 0);
+    for (const auto& pt : design) {
+      const double u = (cal::to_coordinate(o.parameters[i], pt.values[i]) - cal::to_coordinate(o.parameters[i], o.parameters[i].lower)) /
+                       (cal::to_coordinate(o.parameters[i], o.parameters[i].upper) - cal::to_coordinate(o.parameters[i], o.parameters[i].lower));
+      ++seen[static_cast<std::size_t>(u * 16)];
+    }
+    for (int s : seen) EXPECT_EQ(s, 1);
+  }
+  const double u_true = std::log10(1.6e5), e_true = 0.45;
+  std::mt19937_64 rng(7);
+  int covered_u = 0, covered_e = 0, converged = 0;
+  const int trials = 200;
+  double mean_u = 0, mean_e = 0;
+  const auto noiseless = curve_run(u_true, e_true, 0.02, 0.3, 0, 0, nullptr);
+  // the surrogate from the (noise-free) design
+  std::vector<std::vector<double>> x, y;
+  const auto exp0 = curve_run(u_true, e_true, 0.02, 0.3, 2e-4, 2e-3, &rng);
+  std::vector<res::Run> runs;
+  for (const auto& pt : design) runs.push_back(curve_run(std::log10(pt.values[0]), pt.values[1], 0.0, 0.35, 0, 0, nullptr));
+  std::vector<const res::Run*> ptrs;
+  for (const auto& r : runs) ptrs.push_back(&r);
+  const cal::DemObjective obj0(exp0, ptrs, o.objective);
+  for (std::size_t k = 0; k < design.size(); ++k) {
+    x.push_back({std::log10(design[k].values[0]), design[k].values[1]});
+    y.push_back(obj0.simulated(runs[k]));
+  }
+  const cal::ResponseSurface surface(x, y);
+  for (int t = 0; t < trials; ++t) {
+    const auto exp = curve_run(u_true, e_true, 0.02, 0.3, 2e-4, 2e-3, &rng);
+    const cal::DemObjective obj(exp, ptrs, o.objective);
+    const auto f = cal::fit_surface(surface, obj.measured(), obj.band(), {std::log10(5e4), 0.2}, {std::log10(5e5), 0.8},
+                                    {5.0, 0.5});
+    converged += f.termination == "converged";
+    ASSERT_EQ(f.covariance.size(), 4u);
+    mean_u += f.x[0] / trials;
+    mean_e += f.x[1] / trials;
+    covered_u += std::fabs(f.x[0] - u_true) < std::sqrt(f.covariance[0]);
+    covered_e += std::fabs(f.x[1] - e_true) < std::sqrt(f.covariance[3]);
+  }
+  EXPECT_EQ(converged, trials);
+  EXPECT_NEAR(mean_u, u_true, 0.01);
+  EXPECT_NEAR(mean_e, e_true, 0.02);
+  // 1-sigma coverage 68.3 %; 200 trials: +-3.3 % binomial
+  EXPECT_GT(covered_u, 0.58 * trials);
+  EXPECT_LT(covered_u, 0.78 * trials);
+  EXPECT_GT(covered_e, 0.58 * trials);
+  EXPECT_LT(covered_e, 0.78 * trials);
+  (void)noiseless;
+}
+
+TEST(DemFitSurrogate, ClampedDesignFilesMergedAndClogReported) {
+  // the design files written as another machine would, one of them a clogged run
+  auto o = two_parameter_options();
+  o.work_dir = silo::calibration::test::temp_path("design");
+  std::filesystem::create_directories(o.work_dir);
+  const auto design = cal::make_design(o);
+  for (const auto& pt : design) {
+    auto r = curve_run(std::log10(pt.values[0]), pt.values[1], 0.0, 0.35, 0, 0, nullptr);
+    if (pt.index == 3) {
+      r.discharge->set(silo::names::flow_rate, "kg/s", std::vector<double>(r.discharge->rows(), 0.0));
+      r.metadata.dem.set("termination", "flow_stopped");
+    }
+    res::write(pt.file, r);
+  }
+  std::mt19937_64 rng(3);
+  const auto exp = curve_run(std::log10(2e5), 0.6, 0.02, 0.3, 2e-4, 2e-3, &rng);
+  std::vector<std::string> messages;
+  o.on_message = [&](const std::string& m) { messages.push_back(m); };
+  const auto r = cal::fit_dem_surrogate(exp, {}, o);
+  ASSERT_EQ(r.excluded.size(), 1u);
+  EXPECT_EQ(r.excluded[0].index, 3u);
+  EXPECT_NE(r.excluded[0].reason.find("clogged: no outflow"), std::string::npos);
+  EXPECT_EQ(r.runs_used, design.size() - 1);
+  const auto text = cal::summarize(r);
+  EXPECT_NE(text.find("excluded run 3"), std::string::npos) << text;
+  EXPECT_NE(text.find("point_0003.h5"), std::string::npos) << text;
+  EXPECT_EQ(r.fit.termination, "converged");
+  EXPECT_NEAR(r.fit.parameters[0].value, 2e5, 3 * r.fit.parameters[0].std_error);
+  EXPECT_NEAR(r.fit.parameters[1].value, 0.6, 3 * r.fit.parameters[1].std_error);
+  // a missing design file is named
+  std::filesystem::remove(design[5].file);
+  const auto msg = message_of([&] { cal::fit_dem_surrogate(exp, {}, o); });
+  EXPECT_NE(msg.find("design points missing: 5"), std::string::npos) << msg;
+}
+
+namespace {
+silo::simulation::SiloConfig tiny_silo() {
+  silo::simulation::SiloConfig c;
+  c.silo_diameter = 0.06;
+  c.orifice_diameter = 0.03;
+  c.silo_height = 0.3;
+  c.grain_diameter = 0.01;
+  c.youngs_modulus = 1.25e5;
+  c.restitution = 0.5;
+  c.friction = 0.3;
+  c.grains = 200;
+  c.fill_batches = 2;
+  c.settle_energy = 1e-5;
+  c.max_discharge_time = 0.8;
+  c.sample_interval = 0.05;
+  c.threads = 1;
+  return c;
+}
+}  // namespace
+
+TEST(DemFitTwin, RecoversYoungsModulusAndRestitution) {
+  const auto t0 = std::chrono::steady_clock::now();
+  auto base = tiny_silo();
+  const double y_true = 2e5, e_true = 0.5;
+  auto truth = base;
+  truth.youngs_modulus = y_true;
+  truth.restitution = e_true;
+  const auto experiment = silo::simulation::run_silo(truth);
+  auto o = two_parameter_options();
+  o.parameters = cal::parse_dem_parameters("youngs_modulus=5e4:8e5,restitution=0.2:0.8");
+  o.work_dir = silo::calibration::test::temp_path("twin");
+  o.confirm = true;
+  o.jobs = 2;
+  o.objective.grid_points = 8;
+  EXPECT_GT(cal::run_design(base, o, 0, 1000), 0u);
+  const auto r = cal::fit_dem_surrogate(experiment, base, o);
+  std::printf("%s", cal::summarize(r).c_str());
+  EXPECT_TRUE(r.excluded.empty());
+  const auto& y = r.fit.parameters[0];
+  const auto& e = r.fit.parameters[1];
+  EXPECT_TRUE(std::isfinite(y.std_error) && std::isfinite(e.std_error));
+  EXPECT_NEAR(y.value, y_true, 2 * y.std_error);
+  EXPECT_NEAR(e.value, e_true, 2 * e.std_error);
+  ASSERT_TRUE(r.best.discharge.has_value());
+  ASSERT_EQ(r.best.fits.size(), 1u);
+  EXPECT_EQ(r.best.fits[0].name, "dem");
+  std::printf("twin test wall time %.1f s\n",
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+}
