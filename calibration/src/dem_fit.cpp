@@ -70,21 +70,33 @@ double interpolate(const std::vector<double>& x, const std::vector<double>& y, d
   return x[j] > x[j - 1] ? y[j - 1] + t * (y[j] - y[j - 1]) : y[j];
 }
 
-// Mean of the samples in each bin [edges[i], edges[i+1]); an empty bin takes the interpolation at
-// its centre (outside the range: the nearest sample).
+// Each bin [edges[i], edges[i+1]) by a straight line through its samples, taken at the bin centre:
+// it averages the noise like a bin mean but is not biased by where in the bin the samples lie (the
+// experiment and the DEM sample h differently). One sample: its value; none: the interpolation at
+// the centre (outside the range: the nearest sample).
 std::vector<double> bin_means(const std::vector<double>& x, const std::vector<double>& y, const std::vector<double>& edges) {
   const std::size_t n = edges.size() - 1;
-  std::vector<double> sum(n, 0.0), out(n);
+  std::vector<double> sx(n, 0.0), sy(n, 0.0), sxx(n, 0.0), sxy(n, 0.0), out(n);
   std::vector<std::size_t> count(n, 0);
   for (std::size_t i = 0; i < x.size(); ++i) {
     if (x[i] < edges.front() || x[i] >= edges.back()) continue;
     auto k = static_cast<std::size_t>(std::upper_bound(edges.begin(), edges.end(), x[i]) - edges.begin()) - 1;
     k = std::min(k, n - 1);
-    sum[k] += y[i];
+    const double c = 0.5 * (edges[k] + edges[k + 1]), dx = x[i] - c;
+    sx[k] += dx, sy[k] += y[i], sxx[k] += dx * dx, sxy[k] += dx * y[i];
     ++count[k];
   }
-  for (std::size_t k = 0; k < n; ++k)
-    out[k] = count[k] ? sum[k] / static_cast<double>(count[k]) : interpolate(x, y, 0.5 * (edges[k] + edges[k + 1]));
+  for (std::size_t k = 0; k < n; ++k) {
+    const double m = static_cast<double>(count[k]);
+    if (count[k] == 0) {
+      out[k] = interpolate(x, y, 0.5 * (edges[k] + edges[k + 1]));
+      continue;
+    }
+    const double xbar = sx[k] / m, ybar = sy[k] / m, var = sxx[k] / m - xbar * xbar;
+    const double w = edges[k + 1] - edges[k];
+    // a line needs samples spread over the bin; else the mean
+    out[k] = count[k] >= 3 && var > 1e-4 * w * w ? ybar - (sxy[k] / m - xbar * ybar) / var * xbar : ybar;
+  }
   return out;
 }
 

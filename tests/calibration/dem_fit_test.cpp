@@ -107,7 +107,7 @@ TEST(DemFitInput, NoOverlapInFillHeight) {
 TEST(DemFitObjective, GridOverlapBandsAndFloor) {
   auto exp = curve_run(5, 0.5, 0.0, 0.30, 1e-3, 0.0, nullptr);
   exp.discharge->set(std::string(silo::names::flow_rate) + "_sem", "kg/s",
-                     std::vector<double>(exp.discharge->rows(), 1e-3));
+                     std::vector<double>(exp.discharge->rows(), 5e-3));
   const auto sim = curve_run(5.2, 0.5, 0.05, 0.40, 0, 0, nullptr);
   const cal::DemObjective obj(exp, {&sim});
   ASSERT_EQ(obj.grid().size(), 20u);
@@ -115,20 +115,21 @@ TEST(DemFitObjective, GridOverlapBandsAndFloor) {
   EXPECT_NEAR(obj.grid().front(), 0.05 + w / 2, 1e-12);
   EXPECT_NEAR(obj.grid().back(), 0.30 - w / 2, 1e-12);
   ASSERT_EQ(obj.size(), 40u);
-  EXPECT_NEAR(obj.band()[0], 1e-3, 1e-12);  // the measured sem
-  // no band for F_b/W: the floor, 2 % of the curve's rms
+  EXPECT_NEAR(obj.band()[0], 5e-3, 1e-12);  // the measured sem
+  // no band for F_b/W: the floor, 1 % of the curve's rms
   double ss = 0;
   for (std::size_t k = 20; k < 40; ++k) ss += obj.measured()[k] * obj.measured()[k];
-  EXPECT_NEAR(obj.band()[25], 0.02 * std::sqrt(ss / 20), 1e-12);
+  EXPECT_NEAR(obj.band()[25], 0.01 * std::sqrt(ss / 20), 1e-12);
   // residuals: the bin mean of a line is the line at the centre
   const auto r = obj.residuals(sim);
   const double h = obj.grid()[3];
-  EXPECT_NEAR(r[3], (stand_in_q(h, 5.2, 0.5) - stand_in_q(h, 5, 0.5)) / 1e-3, 0.05);
+  EXPECT_NEAR(r[3], (stand_in_q(h, 5.2, 0.5) - stand_in_q(h, 5, 0.5)) / 5e-3, 0.01);
 }
 
 TEST(DemFitSurrogate, RecoversAnalyticStandInWithHonestCoverage) {
   auto o = two_parameter_options();
   o.design_points = 16;
+  o.objective.relative_floor = 1e-4;  // the bands given are the truth: no floor
   const auto design = cal::make_design(o);
   ASSERT_EQ(design.size(), 16u);
   // Latin hypercube: one point in each of the 16 strata of every coordinate
@@ -172,6 +173,7 @@ TEST(DemFitSurrogate, RecoversAnalyticStandInWithHonestCoverage) {
     covered_u += std::fabs(f.x[0] - u_true) < std::sqrt(f.covariance[0]);
     covered_e += std::fabs(f.x[1] - e_true) < std::sqrt(f.covariance[3]);
   }
+  std::printf("coverage of +-1 se: log10 Y_m %d/%d, e_n %d/%d\n", covered_u, trials, covered_e, trials);
   EXPECT_EQ(converged, trials);
   EXPECT_NEAR(mean_u, u_true, 0.01);
   EXPECT_NEAR(mean_e, e_true, 0.02);

@@ -42,7 +42,7 @@ struct DemObjectiveOptions {
   bool use_basal_force = true;   // F_b/W(D_silo)(h), column basal_force_normalized
   // Error band floor: the band of a curve is at least relative_floor * rms of the measured curve, so
   // a single run (no bands) or a zero band does not give an infinite weight.
-  double relative_floor = 0.02;
+  double relative_floor = 0.01;
   std::optional<std::string> validate() const;
 };
 
