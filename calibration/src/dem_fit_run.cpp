@@ -111,7 +111,8 @@ std::vector<double> upper_coordinates(const std::vector<DemParameter>& ps) {
 }
 
 results::FitRecord make_record(const DemFitOptions& o, const CoordinateFit& f, const DemObjective& obj,
-                               const std::vector<double>& model, const std::string& path) {
+                               const std::vector<double>& model, const std::vector<double>& bands,
+                               const std::string& path) {
   results::FitRecord rec;
   rec.name = "dem";
   rec.model = "DEM Q(h) and F_b/W(D_silo)(h) against the measured curves, weighted by their bands (" + path + ")";
@@ -161,8 +162,8 @@ results::FitRecord make_record(const DemFitOptions& o, const CoordinateFit& f, c
       curve.push_back(static_cast<double>(c));
       data.push_back(obj.measured()[j]);
       mod.push_back(model[j]);
-      band.push_back(obj.band()[j]);
-      res.push_back((model[j] - obj.measured()[j]) / obj.band()[j]);
+      band.push_back(bands[j]);
+      res.push_back((model[j] - obj.measured()[j]) / bands[j]);
     }
   rec.residuals.set(names::fill_height, units::metre, std::move(h));
   rec.residuals.set("curve", units::dimensionless, std::move(curve));
@@ -318,7 +319,12 @@ DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation:
     if (chi2 < best_chi2) best_chi2 = chi2, best = k;
   }
   const ResponseSurface surface(x, y);
-  auto f = fit_surface(surface, obj.measured(), obj.band(), lower_coordinates(o.parameters),
+  // The DEM's run-to-run scatter (what the quadratic does not follow) enters the band: the surface
+  // predicts a mean curve, a single run scatters about it like the design runs do.
+  std::vector<double> band = obj.band();
+  if (o.surface_scatter_in_band)
+    for (std::size_t k = 0; k < band.size(); ++k) band[k] = std::hypot(band[k], surface.rms_residual(k));
+  auto f = fit_surface(surface, obj.measured(), band, lower_coordinates(o.parameters),
                        upper_coordinates(o.parameters), x[best], o.max_iterations);
   out.runs_used = runs.size();
   std::vector<double> values;
@@ -328,10 +334,11 @@ DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation:
   if (o.confirm) {
     out.best = run_point(base, o.parameters, values, static_cast<int>(job_count(o.jobs)));
     model = obj.simulated(out.best);
-    const double chi2 = chi2_of(obj.residuals(out.best));
+    double chi2 = 0;
+    for (std::size_t k = 0; k < model.size(); ++k) chi2 += std::pow((model[k] - obj.measured()[k]) / band[k], 2);
     say(o, "confirming DEM run: chi2 = " + num(chi2) + " (surrogate " + num(2 * f.final_cost) + ", best design point " +
                num(best_chi2) + ")");
-    auto rec = make_record(o, f, obj, model, "surrogate");
+    auto rec = make_record(o, f, obj, model, band, "surrogate");
     rec.attributes.set("confirm_chi2", chi2, units::dimensionless);
     rec.attributes.set("surrogate_chi2", 2 * f.final_cost, units::dimensionless);
     rec.attributes.set("design_points", static_cast<double>(design.size()), units::dimensionless);
@@ -339,7 +346,7 @@ DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation:
     out.fit = std::move(rec);
   } else {
     out.best = runs[best];
-    out.fit = make_record(o, f, obj, model, "surrogate");
+    out.fit = make_record(o, f, obj, model, band, "surrogate");
   }
   out.best.fits.push_back(out.fit);
   out.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -459,7 +466,7 @@ DemFitResult fit_dem_direct(const results::Run& experiment, const simulation::Si
   out.runs_used = cost->runs;
   out.best = cost->best;
   const auto model = obj.simulated(out.best);
-  out.fit = make_record(o, f, obj, model, "direct");
+  out.fit = make_record(o, f, obj, model, obj.band(), "direct");
   out.fit.attributes.set("dem_runs", static_cast<double>(cost->runs), units::dimensionless);
   out.best.fits.push_back(out.fit);
   out.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

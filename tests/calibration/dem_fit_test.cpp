@@ -223,17 +223,17 @@ TEST(DemFitSurrogate, ClampedDesignFilesMergedAndClogReported) {
 namespace {
 silo::simulation::SiloConfig tiny_silo() {
   silo::simulation::SiloConfig c;
-  c.silo_diameter = 0.06;
-  c.orifice_diameter = 0.03;
+  c.silo_diameter = 0.08;
+  c.orifice_diameter = 0.04;
   c.silo_height = 0.3;
   c.grain_diameter = 0.01;
   c.youngs_modulus = 1.25e5;
   c.restitution = 0.5;
   c.friction = 0.3;
-  c.grains = 200;
+  c.grains = 400;
   c.fill_batches = 2;
   c.settle_energy = 1e-5;
-  c.max_discharge_time = 0.8;
+  c.max_discharge_time = 1.5;
   c.sample_interval = 0.05;
   c.threads = 1;
   return c;

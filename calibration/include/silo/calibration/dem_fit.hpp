@@ -128,6 +128,9 @@ struct DemFitOptions {
   std::filesystem::path work_dir = "demfit_runs";  // point_NNNN.h5 of the design, direct_NNNN.h5
   int jobs = 0;                   // DEM runs at once (each single-threaded); 0: the cores available
   bool confirm = true;            // surrogate: one DEM run at the optimum
+  // Surrogate: band^2 + (rms scatter of the design runs about the surface)^2 per bin, so the DEM's
+  // run-to-run noise is in the weights and the errors (a single DEM run scatters like that too).
+  bool surface_scatter_in_band = true;
   int max_iterations = 30;
   // Direct path: central-difference step in the fit coordinates (log10 Y_m: 0.05, e_n, mu: 0.02).
   double step_log_youngs = 0.05, step_linear = 0.02;
