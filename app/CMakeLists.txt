@@ -9,6 +9,7 @@ add_executable(silo
   src/cmd_fit.cpp
   src/cmd_inspect.cpp
   src/cmd_simulate.cpp
+  src/cmd_fit_dem.cpp
 )
 target_include_directories(silo PRIVATE src)
 target_link_libraries(silo PRIVATE silo::core silo::acquisition silo::simulation silo::analysis

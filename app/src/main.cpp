@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   silo::app::add_fit_command(app);
   silo::app::add_inspect_command(app);
   silo::app::add_simulate_command(app);
+  silo::app::add_fit_dem_command(app);
 
   try {
     app.parse(argc, argv);

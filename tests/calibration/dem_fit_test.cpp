@@ -254,6 +254,7 @@ TEST(DemFitTwin, RecoversYoungsModulusAndRestitution) {
   o.confirm = true;
   o.jobs = 2;
   o.objective.grid_points = 8;
+  o.design_points = 20;
   EXPECT_GT(cal::run_design(base, o, 0, 1000), 0u);
   const auto r = cal::fit_dem_surrogate(experiment, base, o);
   std::printf("%s", cal::summarize(r).c_str());
