@@ -268,6 +268,10 @@ std::optional<std::string> clog_reason(const results::Run& sim, double h_min) {
   const auto [lo, hi] = h_range(sim);
   if (term && *term == "flow_stopped" && lo > h_min)
     return "clogged: the flow stopped at h = " + num(lo) + " m, above h = " + num(h_min) + " m";
+  // a run that stalled (intermittent clogs) and ran out of time before draining is no better
+  if (lo > h_min)
+    return "stalled: the column only drained to h = " + num(lo) + " m (" + term.value_or("?") + "), above h = " +
+           num(h_min) + " m";
   return std::nullopt;
 }
 

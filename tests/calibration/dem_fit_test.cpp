@@ -235,6 +235,7 @@ silo::simulation::SiloConfig tiny_silo() {
   c.settle_energy = 1e-5;
   c.max_discharge_time = 1.5;
   c.sample_interval = 0.05;
+  c.clog_time = 0.3;
   c.threads = 1;
   return c;
 }

@@ -170,8 +170,8 @@ DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation:
 DemFitResult fit_dem_direct(const results::Run& experiment, const simulation::SiloConfig& base,
                             const DemFitOptions& options);
 
-// Whether a simulated run clogged before reaching h_min (no outflow at all, or the flow stopped with
-// the column above h_min); the reason in words, or nullopt.
+// Whether a simulated run clogged before reaching h_min: no outflow at all, the flow stopped with the
+// column above h_min, or it stalled and ran out of time above h_min. The reason in words, or nullopt.
 std::optional<std::string> clog_reason(const results::Run& simulation, double h_min);
 
 // A few lines: parameters with errors, correlations, termination, excluded runs.
