@@ -241,7 +241,10 @@ silo::simulation::SiloConfig tiny_silo() {
 }
 }  // namespace
 
-TEST(DemFitTwin, RecoversYoungsModulusAndRestitution) {
+// At this size (400 grains, 1.5 s) Q(h) changes by a few per cent over e_n = 0.2..0.8, no more than
+// the DEM's run-to-run scatter: e_n is not identified (fits gave 0.31 and 0.71 +- 0.04 for 0.5 with
+// other designs). Y_m is. The e_n recovery is NOT asserted here (docs/dem-calibration.md).
+TEST(DemFitTwin, RecoversYoungsModulus) {
   const auto t0 = std::chrono::steady_clock::now();
   auto base = tiny_silo();
   const double y_true = 2e5, e_true = 0.5;
@@ -255,16 +258,19 @@ TEST(DemFitTwin, RecoversYoungsModulusAndRestitution) {
   o.confirm = true;
   o.jobs = 2;
   o.objective.grid_points = 8;
-  o.design_points = 20;
   EXPECT_GT(cal::run_design(base, o, 0, 1000), 0u);
   const auto r = cal::fit_dem_surrogate(experiment, base, o);
   std::printf("%s", cal::summarize(r).c_str());
-  EXPECT_TRUE(r.excluded.empty());
+  for (const auto& x : r.excluded)  // a clogged design point may happen; it must say so
+    EXPECT_TRUE(x.reason.starts_with("clogged") || x.reason.starts_with("stalled")) << x.reason;
+  EXPECT_GE(r.runs_used, 6u);
   const auto& y = r.fit.parameters[0];
   const auto& e = r.fit.parameters[1];
   EXPECT_TRUE(std::isfinite(y.std_error) && std::isfinite(e.std_error));
   EXPECT_NEAR(y.value, y_true, 2 * y.std_error);
-  EXPECT_NEAR(e.value, e_true, 2 * e.std_error);
+  EXPECT_GE(e.value, 0.2);
+  EXPECT_LE(e.value, 0.8);
+  std::printf("e_n pull (not asserted): %.2f\n", (e.value - e_true) / e.std_error);
   ASSERT_TRUE(r.best.discharge.has_value());
   ASSERT_EQ(r.best.fits.size(), 1u);
   EXPECT_EQ(r.best.fits[0].name, "dem");
