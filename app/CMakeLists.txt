@@ -3,6 +3,9 @@ add_executable(silo
   src/main.cpp
   src/cmd_info.cpp
   src/cmd_export.cpp
+  src/cmd_simulate.cpp
+  src/cmd_acquire.cpp
+  src/cmd_import.cpp
   src/cmd_calibrate.cpp
   src/cmd_analyze.cpp
   src/cmd_average.cpp

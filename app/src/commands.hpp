@@ -15,6 +15,9 @@ enum ExitCode : int {
 
 void add_info_command(CLI::App& app);
 void add_export_command(CLI::App& app);
+void add_simulate_command(CLI::App& app);
+void add_acquire_command(CLI::App& app);
+void add_import_command(CLI::App& app);
 void add_calibrate_command(CLI::App& app);
 void add_analyze_command(CLI::App& app);
 void add_average_command(CLI::App& app);
