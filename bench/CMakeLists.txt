@@ -18,9 +18,6 @@ target_link_libraries(analysis_bench PRIVATE silo::analysis silo::build_flags)
 find_program(SILO_BENCH_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
 target_compile_definitions(analysis_bench PRIVATE SILO_PYTHON3="${SILO_BENCH_PYTHON3}"
                            SILO_BENCH_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
-# The built-in DEM on a reduced silo (bench/README-simulation.md).
-add_executable(dem_bench dem_bench.cpp)
-target_link_libraries(dem_bench PRIVATE silo::simulation silo::build_flags)
 # The DEM calibration: the twin experiment (bench/README-demfit.md).
 add_executable(demfit_twin demfit_twin.cpp)
 target_link_libraries(demfit_twin PRIVATE silo::calibration silo::build_flags)
