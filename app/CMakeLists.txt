@@ -11,7 +11,6 @@ add_executable(silo
   src/cmd_average.cpp
   src/cmd_fit.cpp
   src/cmd_inspect.cpp
-  src/cmd_simulate.cpp
   src/cmd_fit_dem.cpp
 )
 target_include_directories(silo PRIVATE src)

@@ -23,7 +23,6 @@ int main(int argc, char** argv) {
   silo::app::add_average_command(app);
   silo::app::add_fit_command(app);
   silo::app::add_inspect_command(app);
-  silo::app::add_simulate_command(app);
   silo::app::add_fit_dem_command(app);
 
   try {
