@@ -26,7 +26,6 @@ void add_analyze_command(CLI::App& app);
 void add_average_command(CLI::App& app);
 void add_fit_command(CLI::App& app);
 void add_inspect_command(CLI::App& app);
-void add_simulate_command(CLI::App& app);
 void add_fit_dem_command(CLI::App& app);
 
 }  // namespace silo::app
