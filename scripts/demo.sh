@@ -40,7 +40,7 @@ done
 
 step "4. Average the repeats on a common grid of fill height"
 "$silo" average "$out"/curves/hydrogel_*.h5 -o "$out/hydrogel_average.h5" --grid h
-"$silo" fit gradient "$out/curves/hydrogel_1.h5" -o "$out/curves/hydrogel_1_gradient.h5" | tee "$out/gradient.txt"
+"$silo" fit gradient "$out/hydrogel_average.h5" | tee "$out/gradient.txt"
 
 step "5. Simulate a small silo of soft low-friction grains with the built-in DEM (about a minute)"
 "$silo" simulate "$samples/dem/demo_soft.toml" -o "$out/dem_soft.h5"

@@ -153,7 +153,9 @@ std::vector<std::size_t> select(const results::Table& d, double silo_diameter, H
   // Leave out the smoothed opening transient at the top of the range.
   if (!is_given(range.h_max) && range.margin_s > 0 && d.has(names::time) && !idx.empty()) {
     const auto& t = d.at(names::time).values;
-    const double t_first = t[idx.front()];
+    // The earliest selected sample, not the first row: an average on an h grid runs backwards in time.
+    double t_first = INFINITY;
+    for (std::size_t i : idx) t_first = std::min(t_first, t[i]);
     std::erase_if(idx, [&](std::size_t i) { return t[i] < t_first + range.margin_s; });
   }
   if (idx.size() < 3)

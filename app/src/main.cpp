@@ -13,20 +13,21 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   app.fallthrough(false);
 
+  // In the order of the workflow: look, record, calibrate, analyse, simulate, compare.
   silo::app::add_info_command(app);
   silo::app::add_export_command(app);
-  silo::app::add_simulate_command(app);
-  silo::app::add_liggghts_command(app);
   silo::app::add_acquire_command(app);
   silo::app::add_import_command(app);
-  silo::app::add_cg_command(app);
-  silo::app::add_plot_command(app);
   silo::app::add_calibrate_command(app);
   silo::app::add_analyze_command(app);
   silo::app::add_average_command(app);
   silo::app::add_fit_command(app);
   silo::app::add_inspect_command(app);
+  silo::app::add_simulate_command(app);
+  silo::app::add_liggghts_command(app);
+  silo::app::add_cg_command(app);
   silo::app::add_fit_dem_command(app);
+  silo::app::add_plot_command(app);
 
   try {
     app.parse(argc, argv);

@@ -2,6 +2,7 @@
 // true value lies within one standard error in about 68 % of the fits (binomial sd ~2.6 % for 300).
 #include "silo/analysis/fits.hpp"
 
+#include <algorithm>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -193,4 +194,24 @@ TEST(SteadyFlowRate, OfAnAnalysedDischargeWithHonestCoverage) {
   }
   std::printf("steady flow rate coverage: %.3f\n", inside / double(draws));
   EXPECT_NEAR(inside / double(draws), 0.68, 0.16);  // 40 draws: binomial sd 7 %
+}
+
+// An average on an h grid has h increasing along the rows and time running backwards; the opening
+// margin must be measured from the earliest sample, not the first row (regression).
+TEST(NetGradient, OnAnAverageWhoseTimeRunsBackwards) {
+  std::mt19937_64 rng(5);
+  auto tab = gradient_table(0.08, 0.02, rng);
+  auto h = tab.at(silo::names::fill_height).values;
+  std::reverse(h.begin(), h.end());
+  auto q = tab.at(silo::names::flow_rate).values;
+  std::reverse(q.begin(), q.end());
+  std::vector<double> t(h.size());
+  for (std::size_t i = 0; i < h.size(); ++i) t[i] = 100.0 * (1 - h[i] / 0.8);  // h falls with time
+  silo::results::Table avg;
+  avg.set(silo::names::fill_height, "m", h);
+  avg.set(silo::names::time, "s", t);
+  avg.set(silo::names::flow_rate, "kg/s", q);
+  const auto r = sa::net_gradient(avg, 0.144);
+  const auto& p = param(r, "net_gradient");
+  EXPECT_NEAR(p.value, 0.02 * 0.144, 4 * p.std_error);
 }

@@ -14,6 +14,8 @@ inline constexpr const char* flow_rate = "flow_rate";                        // 
 inline constexpr const char* flow_rate_grains = "flow_rate_grains";          // grains/s ("1/s")
 inline constexpr const char* basal_force = "basal_force";                    // N
 inline constexpr const char* basal_force_normalized = "basal_force_normalized";  // F_b/W(D_silo)
+inline constexpr const char* basal_force_hydrostatic_normalized =
+    "basal_force_hydrostatic_normalized";  // g m_in / W(D_silo): the hydrostatic reference
 inline constexpr const char* fill_height = "fill_height";                    // m
 inline constexpr const char* grains_discharged = "grains_discharged";        // 1 (simulations)
 inline constexpr const char* flags = "flags";                                // bit set, see SampleFlag
