@@ -281,6 +281,9 @@ TEST(Pty, EmitterKilledMidRunLeavesACompleteFileAndExitCode3) {
   ASSERT_TRUE(wait_for_file(sr::partial_path_for(out))) << slurp(child.err);
   sa::FaultInjector clean;
   emit(pty, 1500, 1000, clean, nullptr, 9);  // ...and the cable is pulled 9 bytes into frame 1500
+  // Let the recorder drain the pty first: a hangup flushes the kernel's unread input queue, which
+  // would lose the last frames at random (a real device's bytes are on the wire long before).
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
   pty.close_master();
   const int code = wait_child(child);
   EXPECT_EQ(code, 3) << slurp(child.err);
