@@ -10,6 +10,7 @@
 
 #include <omp.h>
 
+#include "checkpoint_io.hpp"
 #include "hertz_mindlin.hpp"
 #include "silo/core/error.hpp"
 
@@ -667,31 +668,10 @@ std::vector<ContactRecord> Dem::contacts() const {
 }
 
 // ---- checkpoint -----------------------------------------------------------------------------
-namespace {
-template <class T>
-void put(std::ostream& o, const T& v) {
-  o.write(reinterpret_cast<const char*>(&v), sizeof(T));
-}
-template <class T>
-void put_vec(std::ostream& o, const std::vector<T>& v) {
-  put<std::uint64_t>(o, v.size());
-  o.write(reinterpret_cast<const char*>(v.data()), static_cast<std::streamsize>(v.size() * sizeof(T)));
-}
-template <class T>
-void get(std::istream& in, T& v) {
-  in.read(reinterpret_cast<char*>(&v), sizeof(T));
-  if (!in) throw FormatError("dem checkpoint: truncated");
-}
-template <class T>
-void get_vec(std::istream& in, std::vector<T>& v) {
-  std::uint64_t n = 0;
-  get(in, n);
-  if (n > (1ull << 34)) throw FormatError("dem checkpoint: corrupt array length");
-  v.resize(n);
-  in.read(reinterpret_cast<char*>(v.data()), static_cast<std::streamsize>(n * sizeof(T)));
-  if (!in) throw FormatError("dem checkpoint: truncated");
-}
-}  // namespace
+using detail::get;
+using detail::get_vec;
+using detail::put;
+using detail::put_vec;
 
 void Dem::save(std::ostream& o) const {
   const auto& d = *impl_;

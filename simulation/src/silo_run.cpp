@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "checkpoint_io.hpp"
+#include "column_height.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
 #include "silo/simulation/contact_model.hpp"
@@ -57,24 +58,10 @@ std::size_t target_grains(const SiloConfig& c) {
 }
 
 // Mean over 8 equal radial bins of the highest grain top in each bin (the paper's column height).
-double column_height(const Dem& dem, double silo_radius, double bottom_z) {
-  std::array<double, 8> top;
-  top.fill(-1e300);
-  for (std::size_t i = 0; i < dem.size(); ++i) {
-    const auto p = dem.position(i);
-    if (p[2] < bottom_z) continue;
-    const double r = std::hypot(p[0], p[1]);
-    const auto bin = std::min<std::size_t>(7, static_cast<std::size_t>(8 * r / silo_radius));
-    top[bin] = std::max(top[bin], p[2] + dem.radius(i) - bottom_z);
-  }
-  double sum = 0;
-  int used = 0;
-  for (double t : top)
-    if (t > -1e299) {
-      sum += t;
-      ++used;
-    }
-  return used ? sum / used : 0.0;
+double column_height(const Dem& dem, double silo_radius) {
+  return detail::column_height(
+      dem.size(), [&](std::size_t i) { return dem.position(i); }, [&](std::size_t i) { return dem.radius(i); },
+      silo_radius);
 }
 
 double top_surface(const Dem& dem) {
@@ -298,10 +285,10 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
       }
       st.fill_time.push_back(dem->time());
       st.fill_force.push_back(dem->basal_force());
-      st.fill_height.push_back(column_height(*dem, silo_radius, 0));
+      st.fill_height.push_back(column_height(*dem, silo_radius));
       st.fill_grains.push_back(static_cast<double>(dem->size()));
     }
-    st.h0 = column_height(*dem, silo_radius, 0);
+    st.h0 = column_height(*dem, silo_radius);
     double volume = 0, mass = 0;
     for (std::size_t i = 0; i < dem->size(); ++i) {
       volume += 4.0 / 3.0 * std::numbers::pi * std::pow(dem->radius(i), 3);
@@ -342,7 +329,7 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
     auto maybe_snapshot = [&] {
       const double t_rel = dem->time() - st.t_open;
       if (!is_given(c.snapshot_interval) || t_rel < st.next_snapshot - 1e-9) return;
-      auto snap = make_snapshot(*dem, t_rel, column_height(*dem, silo_radius, 0));
+      auto snap = make_snapshot(*dem, t_rel, column_height(*dem, silo_radius));
       if (control.on_snapshot) control.on_snapshot(snap);
       else st.snapshots.push_back(std::move(snap));
       st.next_snapshot += c.snapshot_interval;
@@ -377,7 +364,7 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
         st.discharged_mass += r.mass;
         if (r.count) st.last_outflow = dem->time() - st.t_open;
         f_sum += dem->basal_force();
-        h_sum += column_height(*dem, silo_radius, 0);
+        h_sum += column_height(*dem, silo_radius);
         ++samples;
       }
       discharge_wall += wall_seconds() - wall_window;

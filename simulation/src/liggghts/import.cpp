@@ -11,6 +11,7 @@
 
 #include <toml++/toml.h>
 
+#include "column_height.hpp"
 #include "liggghts_detail.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
@@ -269,23 +270,9 @@ DumpFrame read_dump(const fs::path& file) {
 }
 
 double column_height(const std::vector<double>& position, const std::vector<double>& radius, double silo_radius) {
-  std::array<double, 8> top;
-  top.fill(-1e300);
-  for (std::size_t i = 0; i < radius.size(); ++i) {
-    const double z = position[3 * i + 2];
-    if (z < 0) continue;
-    const double r = std::hypot(position[3 * i], position[3 * i + 1]);
-    const auto bin = std::min<std::size_t>(7, static_cast<std::size_t>(8 * r / silo_radius));
-    top[bin] = std::max(top[bin], z + radius[i]);
-  }
-  double sum = 0;
-  int used = 0;
-  for (double t : top)
-    if (t > -1e299) {
-      sum += t;
-      ++used;
-    }
-  return used ? sum / used : 0.0;
+  return simulation::detail::column_height(
+      radius.size(), [&](std::size_t i) { return &position[3 * i]; }, [&](std::size_t i) { return radius[i]; },
+      silo_radius);
 }
 
 results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
