@@ -23,3 +23,9 @@ silo_add_test(analysis_tests
 target_compile_definitions(analysis_tests PRIVATE
   SILO_ANALYSIS_TEST_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 add_dependencies(analysis_tests silo)
+# The whole chain on a tiny real DEM silo (silo simulate + silo cg): p(z) grows with depth, peaks above z = 0.
+silo_add_test(cg_dem_tests
+  SOURCES cg_dem_silo_test.cpp
+  LIBS silo::core
+  LABELS cg)
+add_dependencies(cg_dem_tests silo)

@@ -1,0 +1,98 @@
+#!/bin/sh
+# The paper's orifice analysis on a reduced soft low-friction DEM silo (bench/README-cg.md):
+# fill once, discharge with 2-3 orifice sizes writing snapshots every 0.1 s, coarse-grain them in
+# windows of the column height with `silo cg`, print per window p_m, L, p(0), dp/L, phi(0), the measured
+# and the model Q, the fitted K(D), and a verdict (peak above the orifice, model vs measured). Figures
+# with `silo plot` in WORK_DIR/fig.
+# Usage: bench/cg_silo.sh [BUILD_DIR] [WORK_DIR] [D1 D2 ...]   (D in m; default 0.045 0.055 0.065)
+#        CG_SILO_GRAINS=2500 CG_SILO_WINDOW=0.02 CG_SILO_RERUN=1 change the grains, the h window, rerun
+set -eu
+build=${1:-build/ci}
+work=${2:-${TMPDIR:-/tmp}/silo-cg-silo}
+[ $# -ge 2 ] && shift 2 || shift $#
+orifices=${*:-0.045 0.055 0.065}
+grains=${CG_SILO_GRAINS:-2500}
+window=${CG_SILO_WINDOW:-0.02}
+silo="$build/app/silo"
+report="$build/bench/cg_silo_report"
+for exe in "$silo" "$report"; do
+  [ -x "$exe" ] || { echo "$exe not built: cmake --build $build --target silo cg_silo_report" >&2; exit 1; }
+done
+mkdir -p "$work/fig"
+export OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}
+timed() {  # CPU (user+sys) and wall seconds of a command, appended to $work/times.txt
+  label=$1; shift
+  /usr/bin/time -f "$label %U %S %e" -a -o "$work/times.txt" "$@"
+}
+
+# The reduced soft silo: D_silo/d = 10, mu = 0.03, Y_m = 1.25e5 Pa, e_n = 0.5 (the paper's hydrogel-like
+# grains), monodisperse, fast filling. One packing, discharged through each orifice.
+config() {  # config D
+  cat <<EOF
+[silo]
+diameter = 0.1
+height = 0.6
+orifice_diameter = $1
+
+[grains]
+diameter = 0.01
+polydispersity = 0.0
+density = 1000
+youngs_modulus = 1.25e5
+poisson_ratio = 0.45
+restitution = 0.5
+friction = 0.03
+
+[filling]
+grains = $grains
+protocol = "fast"
+batches = 4
+seed = 1
+
+[run]
+dt_factor = 0.025
+sample_interval = 0.1
+snapshot_interval = 0.1
+max_time = 20
+clog_time = 1
+EOF
+}
+
+[ -n "${CG_SILO_RERUN:-}" ] && : >"$work/times.txt"
+first=$(echo "$orifices" | awk '{print $1}')
+if [ ! -f "$work/packing.h5" ] || [ -n "${CG_SILO_RERUN:-}" ]; then
+  config "$first" >"$work/fill.toml"
+  echo "filling $grains grains ..."
+  timed fill "$silo" simulate "$work/fill.toml" --fill-only --packing-out "$work/packing.h5" -q
+fi
+cgs=""
+for D in $orifices; do
+  tag=$(awk -v D="$D" 'BEGIN { printf "%02.0f", D / 0.001 }')
+  config "$D" >"$work/D$tag.toml"
+  if [ ! -f "$work/run_D$tag.h5" ] || [ -n "${CG_SILO_RERUN:-}" ]; then
+    echo "discharging through D = $D m ..."
+    timed "simulate_D$tag" "$silo" simulate "$work/D$tag.toml" --packing-in "$work/packing.h5" \
+      -o "$work/run_D$tag.h5" -q >/dev/null
+  fi
+  rm -f "$work/cg_D$tag.h5"
+  timed "cg_D$tag" "$silo" cg "$work/run_D$tag.h5" --window height --window-size "$window" \
+    -o "$work/cg_D$tag.h5" >"$work/cg_D$tag.log"
+  cgs="$cgs $work/cg_D$tag.h5"
+done
+
+# The table and the verdict.
+"$report" $cgs
+
+# Figures: colour maps and axial profiles per orifice, dp/L(h) and K(D) over the orifices, and the fit
+# report (measured and model Q against h) per orifice.
+for f in $cgs; do
+  b=$(basename "$f" .h5)
+  "$silo" plot fields "$f" --at-height 2 -o "$work/fig/${b}_fields" >/dev/null
+  "$silo" plot profiles "$f" -o "$work/fig/${b}_profiles" >/dev/null
+  "$silo" plot fit "$f" --fit flow_rate_model -o "$work/fig/${b}_flow_rate_model" >/dev/null
+done
+"$silo" plot pressure-gradient $cgs -o "$work/fig/pressure_gradient" >/dev/null
+"$silo" plot hydraulic $cgs --fit flow_rate_model -o "$work/fig/hydraulic_coefficient" >/dev/null
+echo "figures: $work/fig/*.png"
+echo "CPU user, sys, wall (s):"
+sed 's/^/  /' "$work/times.txt"
