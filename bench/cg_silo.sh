@@ -75,7 +75,7 @@ for D in $orifices; do
       -o "$work/run_D$tag.h5" -q >/dev/null
   fi
   rm -f "$work/cg_D$tag.h5"
-  timed "cg_D$tag" "$silo" cg "$work/run_D$tag.h5" --window height --window-size "$window" \
+  timed "cg_D$tag" "$silo" cg "$work/run_D$tag.h5" --window height --window-size "$window" --fit-min-height 0.1 \
     -o "$work/cg_D$tag.h5" >"$work/cg_D$tag.log"
   cgs="$cgs $work/cg_D$tag.h5"
 done

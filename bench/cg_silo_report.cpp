@@ -38,7 +38,7 @@ Line fit_line(const std::vector<double>& x, const std::vector<double>& y) {
 }
 
 struct Summary {
-  double d = not_given, D_over_d = not_given, K = not_given, K_err = not_given, rms = not_given;
+  double d = not_given, D_over_d = not_given, K = not_given, K_err = not_given, rms = not_given, rms_tall = not_given;
   std::size_t frames = 0, peaked = 0, growing = 0, judged = 0;
   double L_min = 1e300, L_max = -1e300;
 };
@@ -69,7 +69,7 @@ Summary report(const std::string& path) {
   const double rho_b_g = rho_p * phi_ref * silo::standard_gravity;
 
   std::printf("=== D = %.4g m (D/d = %.3g, D_silo/d = %.3g, %s grains) ===\n", D, D / d, Ds / d,
-              m.dem.get("grains") ? std::to_string(static_cast<long>(*m.dem.get("grains"))).c_str() : "?");
+              m.dem.get("grains_total") ? std::to_string(static_cast<long>(*m.dem.get("grains_total"))).c_str() : "?");
   std::printf("%8s %8s %9s %7s %9s %10s %7s %8s %8s %7s %9s %8s\n", "h/Dsilo", "p_m[Pa]", "L[m]", "L/d", "p(0)[Pa]",
               "dp/L[Pa/m]", "phi(0)", "Q[kg/s]", "Q_model", "rel_err", "-dp/dz/", "growth");
   std::printf("%8s %8s %9s %7s %9s %10s %7s %8s %8s %7s %9s %8s\n", "", "", "", "", "", "", "", "", "", "", "rho_b g", "");
@@ -85,41 +85,41 @@ Summary report(const std::string& path) {
   const auto& pf_frame = prof.at("frame").values;
   const auto& pf_z = prof.at("z").values;
   const auto& pf_p = prof.at("pressure").values;
-  double sum_sq = 0;
-  std::size_t n_err = 0;
+  double sum_sq = 0, sum_sq_tall = 0;
+  std::size_t n_err = 0, n_tall = 0;
   for (std::size_t f = 0; f < t.rows(); ++f) {
-    // Growth with depth: the raw axial p between L + d and h - d (above the maximum, below the free
-    // surface), a straight line; its slope against the hydrostatic rho_b g, and whether the 1-d bin
-    // means fall monotonically with height (at most one bin out of order).
-    std::vector<double> zs, ps;
+    // Growth with depth: the raw axial p between the maximum L and the top of the column on the axis
+    // (highest node with phi > 0.3; the surface dips over the orifice, so it lies below h), in thirds:
+    // each third's mean p must exceed that of the third above it. The slope of a straight line
+    // through the same points, against the hydrostatic rho_b g, says how steep.
+    const auto& pf_phi = prof.at("packing_fraction").values;
+    double top = 0;
     for (std::size_t k = 0; k < pf_frame.size(); ++k)
-      if (static_cast<std::size_t>(pf_frame[k]) == f && pf_z[k] >= L[f] + d && pf_z[k] <= h[f] - d &&
+      if (static_cast<std::size_t>(pf_frame[k]) == f && pf_phi[k] > 0.3) top = std::max(top, pf_z[k]);
+    std::vector<double> zs, ps;
+    double mean[3] = {0, 0, 0};
+    int count[3] = {0, 0, 0};
+    for (std::size_t k = 0; k < pf_frame.size(); ++k)
+      if (static_cast<std::size_t>(pf_frame[k]) == f && top > L[f] && pf_z[k] >= L[f] && pf_z[k] <= top &&
           std::isfinite(pf_p[k])) {
         zs.push_back(pf_z[k]);
         ps.push_back(pf_p[k]);
+        const int third = std::min(2, static_cast<int>(3 * (pf_z[k] - L[f]) / (top - L[f])));
+        mean[third] += pf_p[k];
+        ++count[third];
       }
     const Line line = fit_line(zs, ps);
-    std::vector<double> bins;
-    for (double z0 = L[f] + d; z0 + d <= h[f] - d + 1e-12; z0 += d) {
-      double sum = 0;
-      int n = 0;
-      for (std::size_t k = 0; k < zs.size(); ++k)
-        if (zs[k] >= z0 && zs[k] < z0 + d) {
-          sum += ps[k];
-          ++n;
-        }
-      if (n) bins.push_back(sum / n);
-    }
-    int out_of_order = 0;
-    for (std::size_t k = 1; k < bins.size(); ++k) out_of_order += bins[k] >= bins[k - 1];
-    const bool judged = bins.size() >= 3 && std::isfinite(line.b);
-    const bool grows = judged && line.b < 0 && out_of_order <= 1;
+    const bool judged = top - L[f] >= 3 * d && count[0] > 1 && count[1] > 1 && count[2] > 1;
+    const bool grows = judged && mean[0] / count[0] > mean[1] / count[1] && mean[1] / count[1] > mean[2] / count[2];
     const bool peak = L[f] > 0 && std::isfinite(grad[f]) && grad[f] > 0;
-    s.frames++;
-    s.judged += judged;
-    s.growing += grows;
-    s.peaked += peak;
-    if (peak) {
+    // Judged over the frames with a column of at least D_silo (below it the flow dies out on the flat
+    // bottom: dead zones, a crater over the orifice).
+    const bool tall = h[f] >= Ds;
+    s.frames += tall;
+    s.judged += tall && judged;
+    s.growing += tall && grows;
+    s.peaked += tall && peak;
+    if (tall && peak) {
       s.L_min = std::min(s.L_min, L[f]);
       s.L_max = std::max(s.L_max, L[f]);
     }
@@ -127,16 +127,23 @@ Summary report(const std::string& path) {
     if (std::isfinite(rel)) {
       sum_sq += rel * rel;
       ++n_err;
+      if (h[f] >= Ds) {
+        sum_sq_tall += rel * rel;
+        ++n_tall;
+      }
     }
     std::printf("%8.3f %8.1f %9.4f %7.2f %9.1f %10.0f %7.3f %8.4f %8.4f %+7.3f %9.2f %8s\n", h[f] / Ds, pm[f], L[f],
                 L[f] / d, p0[f], grad[f], phi0[f], q[f], qm[f], rel, -line.b / rho_b_g,
                 !judged ? "short" : grows ? "yes" : "no");
   }
   s.rms = n_err ? std::sqrt(sum_sq / static_cast<double>(n_err)) : not_given;
-  std::printf("K(D) = %.4g +- %.2g m^3 s/kg (%s, %d frames); model vs measured Q: rms relative error %.3f\n",
-              s.K, s.K_err, fit ? fit->termination.c_str() : "no fit", fit ? fit->num_residuals : 0, s.rms);
-  std::printf("p grows with depth above the maximum: %zu of %zu frames (%zu long enough to judge); "
-              "peak above the orifice (L > 0, p_m > p(0)): %zu of %zu frames",
+  s.rms_tall = n_tall ? std::sqrt(sum_sq_tall / static_cast<double>(n_tall)) : not_given;
+  std::printf("K(D) = %.4g +- %.2g m^3 s/kg (%s, %d frames); model vs measured Q: rms relative error %.3f "
+              "(%zu frames), %.3f over h >= D_silo (%zu frames)\n",
+              s.K, s.K_err, fit ? fit->termination.c_str() : "no fit", fit ? fit->num_residuals : 0, s.rms, n_err,
+              s.rms_tall, n_tall);
+  std::printf("frames with h >= D_silo: p grows with depth above the maximum in %zu of %zu (%zu long enough to judge); "
+              "peak above the orifice (L > 0, p_m > p(0)) in %zu of %zu",
               s.growing, s.frames, s.judged, s.peaked, s.frames);
   if (s.peaked) std::printf(", L = %.3g-%.3g m = %.2g-%.2g d", s.L_min, s.L_max, s.L_min / d, s.L_max / d);
   std::printf("\n\n");
@@ -153,26 +160,28 @@ int main(int argc, char** argv) {
   try {
     std::vector<Summary> all;
     for (int i = 1; i < argc; ++i) all.push_back(report(argv[i]));
-    std::printf("%6s %12s %10s %10s %12s %14s %14s\n", "D/d", "K[m^3s/kg]", "K_err", "Q_rms_err", "peak_above",
+    std::printf("%6s %12s %10s %10s %10s %12s %14s %14s\n", "D/d", "K[m^3s/kg]", "K_err", "Q_rms_err", "rms_h>=Ds", "peak_above",
                 "L/d range", "p_grows_depth");
     bool all_peak = true, all_grow = true;
-    double worst = 0;
+    double worst = 0, worst_tall = 0;
     for (const auto& s : all) {
       char range[32] = "-";
       if (s.peaked) std::snprintf(range, sizeof range, "%.2g-%.2g", s.L_min / s.d, s.L_max / s.d);
-      std::printf("%6.2f %12.4g %10.2g %10.3f %8zu/%-3zu %14s %10zu/%-3zu\n", s.D_over_d, s.K, s.K_err, s.rms, s.peaked,
+      std::printf("%6.2f %12.4g %10.2g %10.3f %10.3f %8zu/%-3zu %14s %10zu/%-3zu\n", s.D_over_d, s.K, s.K_err, s.rms,
+                  s.rms_tall, s.peaked,
                   s.frames, range, s.growing, s.judged);
       all_peak = all_peak && s.peaked * 10 >= s.frames * 8;
       all_grow = all_grow && s.growing * 10 >= s.judged * 8;
       worst = std::max(worst, std::isfinite(s.rms) ? s.rms : 1e300);
+      worst_tall = std::max(worst_tall, std::isfinite(s.rms_tall) ? s.rms_tall : 1e300);
     }
     bool k_rises = true;
     for (std::size_t i = 1; i < all.size(); ++i) k_rises = k_rises && all[i].K > all[i - 1].K;
     std::printf("verdict: p on the axis grows with depth (>= 80%% of judged frames, every D): %s; "
                 "peak above the orifice (>= 80%% of frames, every D): %s; K(D) increases with D: %s; "
-                "model vs measured Q: worst rms relative error %.3f\n",
+                "model vs measured Q: worst rms relative error %.3f (%.3f over h >= D_silo)\n",
                 all_grow ? "yes" : "no", all_peak ? "yes" : "no", all.size() < 2 ? "n/a" : k_rises ? "yes" : "no",
-                worst);
+                worst, worst_tall);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "cg_silo_report: error: %s\n", e.what());
     return 1;

@@ -40,6 +40,7 @@ struct CgArgs {
   double orifice_diameter = not_given, silo_diameter = not_given;
   double cylinder_height = not_given, profile_radius = not_given;
   int polynomial_order = 6;
+  double fit_min_height = not_given;
   bool no_orifice = false;
   bool conserve_source_mass = false;
   std::string vtk_dir;
@@ -151,6 +152,7 @@ void run_cg(const CgArgs& a) {
       oo.cylinder_height = a.cylinder_height;
       oo.profile_radius = a.profile_radius;
       oo.polynomial_order = a.polynomial_order;
+      oo.fit_min_fill_height = a.fit_min_height;
       oo.reference_packing_fraction = m0.packing_fraction;
       // Q at each frame's time, averaged over the runs' discharge curves (when every run has one).
       std::vector<double> q;
@@ -246,6 +248,8 @@ void add_cg_command(CLI::App& app) {
   cmd->add_option("--cylinder-height", a->cylinder_height, "Height of the sigma_zz cylinder above the orifice (m); default D");
   cmd->add_option("--profile-radius", a->profile_radius, "Radius of the axial-profile cylinder (m); default d/2");
   cmd->add_option("--polynomial-order", a->polynomial_order, "Order of the p(z) fit")->capture_default_str();
+  cmd->add_option("--fit-min-height", a->fit_min_height,
+                  "Fit K only to frames with a fill height of at least this (m); default all frames");
   cmd->add_flag("--no-orifice", a->no_orifice, "Skip the orifice quantities and the K(D) fit");
   cmd->add_option("--vtk", a->vtk_dir, "Also write VTK files (fields per frame, first snapshot's particles) here");
   cmd->footer("Stresses are compression positive. Example:\n"

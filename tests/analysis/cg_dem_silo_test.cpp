@@ -21,8 +21,8 @@ namespace fs = std::filesystem;
 TEST(CgDemSilo, AxialPressureGrowsWithDepthAndPeaksAboveTheOrifice) {
   TempDir tmp;
   const fs::path cfg = tmp.path / "tiny.toml", run = tmp.path / "run.h5", cg = tmp.path / "cg.h5";
-  // D_silo/d = 6, D/d = 3.5, 300 soft grains (h0 ~ 2 D_silo): the paper's hydrogel-like grains
-  // (Y_m = 1.25e5 Pa, e_n = 0.5, mu = 0.03), 0.6 s of discharge with snapshots every 0.1 s.
+  // D_silo/d = 6, D/d = 3.5, 500 soft grains (h0 ~ 2.3 D_silo): the paper's hydrogel-like grains
+  // (Y_m = 1.25e5 Pa, e_n = 0.5, mu = 0.03), 0.5 s of discharge with snapshots every 0.1 s.
   std::ofstream(cfg) << R"([silo]
 diameter = 0.06
 height = 0.3
@@ -38,7 +38,7 @@ restitution = 0.5
 friction = 0.03
 
 [filling]
-grains = 300
+grains = 500
 protocol = "fast"
 batches = 2
 seed = 3
@@ -49,7 +49,7 @@ max_settle_time = 1.5
 dt_factor = 0.025
 sample_interval = 0.1
 snapshot_interval = 0.1
-max_time = 0.6
+max_time = 0.5
 threads = 1
 )";
   int code = -1;
@@ -67,40 +67,48 @@ threads = 1
   ASSERT_GE(t.rows(), 1u);
   const std::size_t f = t.rows() - 1;  // the window of the flowing silo (not the start-up)
   const double d = 0.01, h = t.at("fill_height").values[f];
-  std::vector<double> z, p;
+  std::vector<double> z, p, phi;
   for (std::size_t k = 0; k < prof.rows(); ++k)
     if (static_cast<std::size_t>(prof.at("frame").values[k]) == f && std::isfinite(prof.at("pressure").values[k])) {
       z.push_back(prof.at("z").values[k]);
       p.push_back(prof.at("pressure").values[k]);
+      phi.push_back(prof.at("packing_fraction").values[k]);
     }
-  ASSERT_GT(h, 6 * d);
+  // The column on the axis ends lower than the mean fill height h (the surface dips over the orifice):
+  // its top is the highest node with phi > 0.3.
+  double top = 0;
+  for (std::size_t k = 0; k < z.size(); ++k)
+    if (phi[k] > 0.3) top = z[k];
+  ASSERT_GT(top, 6 * d) << "h = " << h;
   // The raw axial maximum (not the fit): above the orifice, at least half a grain up, and clearly
   // above the pressure at the orifice.
   std::size_t imax = 0;
   for (std::size_t k = 0; k < z.size(); ++k)
-    if (z[k] <= h && p[k] > p[imax]) imax = k;
+    if (z[k] <= top && p[k] > p[imax]) imax = k;
   const double p0 = p.front(), pm = p[imax], zm = z[imax];
   if (std::getenv("CG_VERBOSE"))
-    for (std::size_t k = 0; k < z.size(); k += 2) std::printf("z = %.4f  p = %.2f\n", z[k], p[k]);
+    for (std::size_t k = 0; k < z.size(); k += 2) std::printf("z = %.4f  p = %.2f  phi = %.3f\n", z[k], p[k], phi[k]);
   EXPECT_GT(zm, 0.5 * d) << "p_m = " << pm << " Pa at z = " << zm;
-  EXPECT_LT(zm, h / 2);
+  EXPECT_LT(zm, top / 2);
   EXPECT_GT(pm, 1.2 * p0) << "p(0) = " << p0 << " Pa, p_m = " << pm;
-  // Growth with depth: from the maximum to one grain below the surface, the mean p of each 1-d slab
-  // exceeds that of the slab above it, and the top slab carries far less than the maximum.
-  std::vector<double> slab;
-  for (double z0 = zm; z0 + d <= h - d; z0 += d) {
-    double s = 0;
-    int n = 0;
-    for (std::size_t k = 0; k < z.size(); ++k)
-      if (z[k] >= z0 && z[k] < z0 + d) {
-        s += p[k];
-        ++n;
-      }
-    slab.push_back(s / n);
+  // Growth with depth: the column between the maximum and the top in thirds; the mean p of each third
+  // exceeds that of the third above it (a narrow silo has a Janssen-like plateau in the middle, so
+  // slab-by-slab monotony is not asked), and the surface carries little.
+  double mean[3] = {0, 0, 0};
+  int count[3] = {0, 0, 0};
+  for (std::size_t k = 0; k < z.size(); ++k)
+    if (z[k] >= zm && z[k] <= top) {
+      const int third = std::min(2, static_cast<int>(3 * (z[k] - zm) / (top - zm)));
+      mean[third] += p[k];
+      ++count[third];
+    }
+  for (int k = 0; k < 3; ++k) {
+    ASSERT_GT(count[k], 1);
+    mean[k] /= count[k];
   }
-  ASSERT_GE(slab.size(), 3u);
-  for (std::size_t k = 1; k < slab.size(); ++k) EXPECT_LT(slab[k], slab[k - 1]) << "slab " << k;
-  EXPECT_LT(slab.back(), 0.5 * pm);
+  EXPECT_GT(mean[0], mean[1]);
+  EXPECT_GT(mean[1], mean[2]);
+  EXPECT_LT(p[static_cast<std::size_t>(std::lround(top / (z[1] - z[0])))], 0.3 * pm);
   // The fitted quantities agree: L > 0 and dp/L > 0.
   EXPECT_GT(t.at("pressure_max_height").values[f], 0);
   EXPECT_GT(t.at("pressure_gradient").values[f], 0);

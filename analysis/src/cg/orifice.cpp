@@ -49,6 +49,7 @@ std::optional<std::string> OrificeOptions::validate() const {
   if (is_given(cylinder_height) && !(cylinder_height > 0)) return "the cylinder height must be positive";
   if (is_given(profile_radius) && !(profile_radius > 0)) return "the profile radius must be positive";
   if (polynomial_order < 1 || polynomial_order > 12) return "the polynomial order must be in 1..12";
+  if (is_given(fit_min_fill_height) && !(fit_min_fill_height >= 0)) return "the fit's minimum fill height must be >= 0";
   return std::nullopt;
 }
 
@@ -307,8 +308,12 @@ OrificeAnalysis analyse_orifice(const results::FieldSet& fs, const OrificeOption
 
   if (!flow_rate.empty()) {
     if (flow_rate.size() != nf) throw ConfigError("flow rates must be given per frame");
-    results::FitRecord fit =
-        fit_hydraulic_coefficient(col_h, flow_rate, col_phi0, col_grad, D, rho_p, o.gravity);
+    std::vector<double> fit_q = flow_rate;
+    if (is_given(o.fit_min_fill_height))
+      for (std::size_t f = 0; f < nf; ++f)
+        if (!(col_h[f] >= o.fit_min_fill_height)) fit_q[f] = not_given;
+    results::FitRecord fit = fit_hydraulic_coefficient(col_h, fit_q, col_phi0, col_grad, D, rho_p, o.gravity);
+    if (is_given(o.fit_min_fill_height)) fit.attributes.set("min_fill_height", o.fit_min_fill_height, units::metre);
     const double K = fit.parameters.empty() ? not_given : fit.parameters[0].value;
     std::vector<double> model(nf);
     for (std::size_t f = 0; f < nf; ++f)

@@ -22,6 +22,9 @@ struct OrificeOptions {
   double cylinder_height = not_given;   // height of the sigma_zz cylinder above the orifice; default D
   double profile_radius = not_given;    // radius of the axial averaging cylinder; default d/2
   int polynomial_order = 6;
+  // Frames with a fill height below this are left out of the K fit (the model column is still filled):
+  // late in the discharge the flow dies out on the flat bottom (dead zones, a crater over the orifice).
+  double fit_min_fill_height = not_given;  // m; default: all frames
   // phi in W(D_silo) = rho_p phi g pi D_silo^3/4 (so p_h = rho_p phi g D_silo); default: the mean
   // packing fraction of the first frame between the orifice and its fill height.
   double reference_packing_fraction = not_given;
