@@ -5,7 +5,8 @@
 # and the model Q, the fitted K(D), and a verdict (peak above the orifice, model vs measured). Figures
 # with `silo plot` in WORK_DIR/fig.
 # Usage: bench/cg_silo.sh [BUILD_DIR] [WORK_DIR] [D1 D2 ...]   (D in m; default 0.045 0.055 0.065)
-#        CG_SILO_GRAINS=2500 CG_SILO_WINDOW=0.02 CG_SILO_RERUN=1 change the grains, the h window, rerun
+#        CG_SILO_GRAINS=2500 CG_SILO_WINDOW=0.02 (m) CG_SILO_SNAPSHOT=0.025 (s) set the grains, the h window and
+#        the snapshot interval; CG_SILO_RERUN=1 reruns the discharges (delete WORK_DIR to refill)
 set -eu
 build=${1:-build/ci}
 work=${2:-${TMPDIR:-/tmp}/silo-cg-silo}
@@ -13,6 +14,7 @@ work=${2:-${TMPDIR:-/tmp}/silo-cg-silo}
 orifices=${*:-0.045 0.055 0.065}
 grains=${CG_SILO_GRAINS:-2500}
 window=${CG_SILO_WINDOW:-0.02}
+snapshot=${CG_SILO_SNAPSHOT:-0.025}
 silo="$build/app/silo"
 report="$build/bench/cg_silo_report"
 for exe in "$silo" "$report"; do
@@ -52,7 +54,7 @@ seed = 1
 [run]
 dt_factor = 0.025
 sample_interval = 0.1
-snapshot_interval = 0.1
+snapshot_interval = $snapshot
 max_time = 20
 clog_time = 1
 EOF
@@ -60,7 +62,7 @@ EOF
 
 [ -n "${CG_SILO_RERUN:-}" ] && : >"$work/times.txt"
 first=$(echo "$orifices" | awk '{print $1}')
-if [ ! -f "$work/packing.h5" ] || [ -n "${CG_SILO_RERUN:-}" ]; then
+if [ ! -f "$work/packing.h5" ]; then
   config "$first" >"$work/fill.toml"
   echo "filling $grains grains ..."
   timed fill "$silo" simulate "$work/fill.toml" --fill-only --packing-out "$work/packing.h5" -q

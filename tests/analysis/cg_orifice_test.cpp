@@ -78,6 +78,27 @@ TEST(CgOrifice, PressureMaximumGradientAndStress) {
   EXPECT_THROW(cg::analyse_orifice(fs, o), silo::ConfigError);
 }
 
+TEST(CgOrifice, FitMinimumHeightLeavesLateFramesOutOfTheFit) {
+  const std::vector<double> h{0.1, 0.09, 0.08, 0.07};
+  const auto fs = synthetic(h, 1000, 2e5, 2e6, 50);
+  cg::OrificeOptions o;
+  o.orifice_diameter = 0.012;
+  o.silo_diameter = 0.08;
+  const std::vector<double> q{0.02, 0.019, 0.018, 1.0};  // the last frame is far off
+  const auto all = cg::analyse_orifice(fs, o, q);
+  o.fit_min_fill_height = 0.075;
+  const auto tall = cg::analyse_orifice(fs, o, q);
+  ASSERT_TRUE(all.flow_rate_model && tall.flow_rate_model);
+  EXPECT_EQ(all.flow_rate_model->num_residuals, 4);
+  EXPECT_EQ(tall.flow_rate_model->num_residuals, 3);
+  EXPECT_NEAR(*tall.flow_rate_model->attributes.get("min_fill_height"), 0.075, 1e-15);
+  // Without the outlier K is smaller, and the model column is still filled for every frame.
+  EXPECT_LT(tall.flow_rate_model->parameters[0].value, all.flow_rate_model->parameters[0].value);
+  for (double m : tall.orifice.at("flow_rate_model").values) EXPECT_TRUE(std::isfinite(m));
+  o.fit_min_fill_height = -1;
+  EXPECT_THROW(cg::analyse_orifice(fs, o, q), silo::ConfigError);
+}
+
 TEST(CgOrifice, HydraulicCoefficientFitRecoversK) {
   const double D = 0.012, rho_p = 1000, g = 9.81, K_true = 3e-6;
   std::mt19937 gen(1);
