@@ -95,6 +95,7 @@ for f in $cgs; do
 done
 "$silo" plot pressure-gradient $cgs -o "$work/fig/pressure_gradient" >/dev/null
 "$silo" plot hydraulic $cgs --fit flow_rate_model -o "$work/fig/hydraulic_coefficient" >/dev/null
+"$silo" plot stress $cgs -o "$work/fig/flow_rate_stress" >/dev/null
 echo "figures: $work/fig/*.png"
 echo "CPU user, sys, wall (s):"
 sed 's/^/  /' "$work/times.txt"

@@ -71,7 +71,7 @@ TEST(CgOrifice, PressureMaximumGradientAndStress) {
   }
   // p_h = rho_p phi g D_silo with the mean phi of the first frame.
   EXPECT_NEAR(res.hydrostatic_pressure, 1000 * 0.6 * silo::standard_gravity * 0.08, 1e-9);
-  EXPECT_NEAR(t.at("sigma_zz_normalized").values[0], 5.0 / res.hydrostatic_pressure, 1e-12);
+  EXPECT_NEAR(t.at("stress_zz_normalized").values[0], 5.0 / res.hydrostatic_pressure, 1e-12);
   EXPECT_EQ(res.axial_profile.rows(), 4u * 121u);
   EXPECT_FALSE(res.flow_rate_model.has_value());
   o.orifice_diameter = silo::not_given;

@@ -289,7 +289,7 @@ OrificeAnalysis analyse_orifice(const results::FieldSet& fs, const OrificeOption
   t.set("time", units::second, col_t);
   t.set("fill_height", units::metre, col_h);
   t.set("sigma_zz_orifice", units::pascal, col_s);
-  t.set("sigma_zz_normalized", units::dimensionless, col_sn);
+  t.set("stress_zz_normalized", units::dimensionless, col_sn);  // sigma~_zz (docs/notation.md)
   t.set("packing_fraction_orifice", units::dimensionless, col_phi0);
   t.set("pressure_orifice", units::pascal, col_p0);
   t.set("pressure_orifice_data", units::pascal, col_p0d);
