@@ -1,7 +1,8 @@
 #!/bin/sh
 # The paper's orifice analysis on a reduced soft low-friction DEM silo (bench/README-cg.md):
-# fill once, discharge with 2-3 orifice sizes writing snapshots every 0.1 s, coarse-grain them in
-# windows of the column height with `silo cg`, print per window p_m, L, p(0), dp/L, phi(0), the measured
+# fill once per seed (CG_SILO_SEEDS, default "1 2"), discharge each packing through 2-3 orifice sizes
+# writing snapshots every 0.025 s, coarse-grain them in windows of the column height with `silo cg`
+# (the runs of one orifice averaged), print per window p_m, L, p(0), dp/L, phi(0), the measured
 # and the model Q, the fitted K(D), and a verdict (peak above the orifice, model vs measured). Figures
 # with `silo plot` in WORK_DIR/fig.
 # Usage: bench/cg_silo.sh [BUILD_DIR] [WORK_DIR] [D1 D2 ...]   (D in m; default 0.045 0.055 0.065)
@@ -15,6 +16,7 @@ orifices=${*:-0.045 0.055 0.065}
 grains=${CG_SILO_GRAINS:-2500}
 window=${CG_SILO_WINDOW:-0.02}
 snapshot=${CG_SILO_SNAPSHOT:-0.025}
+seeds=${CG_SILO_SEEDS:-1 2}
 silo="$build/app/silo"
 report="$build/bench/cg_silo_report"
 for exe in "$silo" "$report"; do
@@ -29,7 +31,7 @@ timed() {  # CPU (user+sys) and wall seconds of a command, appended to $work/tim
 
 # The reduced soft silo: D_silo/d = 10, mu = 0.03, Y_m = 1.25e5 Pa, e_n = 0.5 (the paper's hydrogel-like
 # grains), monodisperse, fast filling. One packing, discharged through each orifice.
-config() {  # config D
+config() {  # config D seed
   cat <<EOF
 [silo]
 diameter = 0.1
@@ -49,7 +51,7 @@ friction = 0.03
 grains = $grains
 protocol = "fast"
 batches = 4
-seed = 1
+seed = $2
 
 [run]
 dt_factor = 0.025
@@ -62,22 +64,30 @@ EOF
 
 [ -n "${CG_SILO_RERUN:-}" ] && : >"$work/times.txt"
 first=$(echo "$orifices" | awk '{print $1}')
-if [ ! -f "$work/packing.h5" ]; then
-  config "$first" >"$work/fill.toml"
-  echo "filling $grains grains ..."
-  timed fill "$silo" simulate "$work/fill.toml" --fill-only --packing-out "$work/packing.h5" -q
-fi
+for seed in $seeds; do
+  if [ ! -f "$work/packing_s$seed.h5" ]; then
+    config "$first" "$seed" >"$work/fill_s$seed.toml"
+    echo "filling $grains grains (seed $seed) ..."
+    timed "fill_s$seed" "$silo" simulate "$work/fill_s$seed.toml" --fill-only --packing-out "$work/packing_s$seed.h5" -q
+  fi
+done
 cgs=""
 for D in $orifices; do
   tag=$(awk -v D="$D" 'BEGIN { printf "%02.0f", D / 0.001 }')
-  config "$D" >"$work/D$tag.toml"
-  if [ ! -f "$work/run_D$tag.h5" ] || [ -n "${CG_SILO_RERUN:-}" ]; then
-    echo "discharging through D = $D m ..."
-    timed "simulate_D$tag" "$silo" simulate "$work/D$tag.toml" --packing-in "$work/packing.h5" \
-      -o "$work/run_D$tag.h5" -q >/dev/null
-  fi
+  runs=""
+  for seed in $seeds; do
+    run="$work/run_D${tag}_s$seed.h5"
+    config "$D" "$seed" >"$work/D${tag}_s$seed.toml"
+    if [ ! -f "$run" ] || [ -n "${CG_SILO_RERUN:-}" ]; then
+      echo "discharging through D = $D m (seed $seed) ..."
+      timed "simulate_D${tag}_s$seed" "$silo" simulate "$work/D${tag}_s$seed.toml" --packing-in "$work/packing_s$seed.h5" \
+        -o "$run" -q >/dev/null
+    fi
+    runs="$runs $run"
+  done
+  # The runs of one orifice (one per seed) averaged window by window, as the paper averages four.
   rm -f "$work/cg_D$tag.h5"
-  timed "cg_D$tag" "$silo" cg "$work/run_D$tag.h5" --window height --window-size "$window" --fit-min-height 0.1 \
+  timed "cg_D$tag" "$silo" cg $runs --window height --window-size "$window" --fit-min-height 0.1 \
     -o "$work/cg_D$tag.h5" >"$work/cg_D$tag.log"
   cgs="$cgs $work/cg_D$tag.h5"
 done

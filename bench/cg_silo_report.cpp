@@ -85,6 +85,8 @@ Summary report(const std::string& path) {
   const auto& pf_frame = prof.at("frame").values;
   const auto& pf_z = prof.at("z").values;
   const auto& pf_p = prof.at("pressure").values;
+  // The rms error over the frames the K fit used (h >= its min_fill_height), and over h >= 1.25 D_silo.
+  const double fit_min = fit ? fit->attributes.get("min_fill_height").value_or(0.0) : 0.0;
   double sum_sq = 0, sum_sq_tall = 0;
   std::size_t n_err = 0, n_tall = 0;
   for (std::size_t f = 0; f < t.rows(); ++f) {
@@ -124,10 +126,10 @@ Summary report(const std::string& path) {
       s.L_max = std::max(s.L_max, L[f]);
     }
     const double rel = (qm[f] - q[f]) / q[f];
-    if (std::isfinite(rel)) {
+    if (std::isfinite(rel) && h[f] >= fit_min) {
       sum_sq += rel * rel;
       ++n_err;
-      if (h[f] >= Ds) {
+      if (h[f] >= 1.25 * Ds) {
         sum_sq_tall += rel * rel;
         ++n_tall;
       }
@@ -139,7 +141,7 @@ Summary report(const std::string& path) {
   s.rms = n_err ? std::sqrt(sum_sq / static_cast<double>(n_err)) : not_given;
   s.rms_tall = n_tall ? std::sqrt(sum_sq_tall / static_cast<double>(n_tall)) : not_given;
   std::printf("K(D) = %.4g +- %.2g m^3 s/kg (%s, %d frames); model vs measured Q: rms relative error %.3f "
-              "(%zu frames), %.3f over h >= D_silo (%zu frames)\n",
+              "over the %zu fitted frames, %.3f over h >= 1.25 D_silo (%zu frames)\n",
               s.K, s.K_err, fit ? fit->termination.c_str() : "no fit", fit ? fit->num_residuals : 0, s.rms, n_err,
               s.rms_tall, n_tall);
   std::printf("frames with h >= D_silo: p grows with depth above the maximum in %zu of %zu (%zu long enough to judge); "
@@ -160,14 +162,14 @@ int main(int argc, char** argv) {
   try {
     std::vector<Summary> all;
     for (int i = 1; i < argc; ++i) all.push_back(report(argv[i]));
-    std::printf("%6s %12s %10s %10s %10s %12s %14s %14s\n", "D/d", "K[m^3s/kg]", "K_err", "Q_rms_err", "rms_h>=Ds", "peak_above",
+    std::printf("%6s %12s %10s %10s %11s %12s %14s %14s\n", "D/d", "K[m^3s/kg]", "K_err", "Q_rms_fit", "rms_h>1.25Ds", "peak_above",
                 "L/d range", "p_grows_depth");
     bool all_peak = true, all_grow = true;
     double worst = 0, worst_tall = 0;
     for (const auto& s : all) {
       char range[32] = "-";
       if (s.peaked) std::snprintf(range, sizeof range, "%.2g-%.2g", s.L_min / s.d, s.L_max / s.d);
-      std::printf("%6.2f %12.4g %10.2g %10.3f %10.3f %8zu/%-3zu %14s %10zu/%-3zu\n", s.D_over_d, s.K, s.K_err, s.rms,
+      std::printf("%6.2f %12.4g %10.2g %10.3f %11.3f %8zu/%-3zu %14s %10zu/%-3zu\n", s.D_over_d, s.K, s.K_err, s.rms,
                   s.rms_tall, s.peaked,
                   s.frames, range, s.growing, s.judged);
       all_peak = all_peak && s.peaked * 10 >= s.frames * 8;
@@ -179,7 +181,7 @@ int main(int argc, char** argv) {
     for (std::size_t i = 1; i < all.size(); ++i) k_rises = k_rises && all[i].K > all[i - 1].K;
     std::printf("verdict: p on the axis grows with depth (>= 80%% of judged frames, every D): %s; "
                 "peak above the orifice (>= 80%% of frames, every D): %s; K(D) increases with D: %s; "
-                "model vs measured Q: worst rms relative error %.3f (%.3f over h >= D_silo)\n",
+                "model vs measured Q: worst rms relative error %.3f over the fitted frames (%.3f over h >= 1.25 D_silo)\n",
                 all_grow ? "yes" : "no", all_peak ? "yes" : "no", all.size() < 2 ? "n/a" : k_rises ? "yes" : "no",
                 worst, worst_tall);
   } catch (const std::exception& e) {
