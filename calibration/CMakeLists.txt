@@ -6,6 +6,7 @@ silo_add_module(calibration
     src/dem_fit_run.cpp
     src/fit.cpp
     src/grain_mass.cpp
+    src/live_load_cell.cpp
     src/load_cell.cpp
     src/mass_height.cpp
     src/uncertainty.cpp

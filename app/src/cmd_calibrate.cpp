@@ -3,24 +3,30 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <iostream>
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "commands.hpp"
+#include "silo/acquisition/parser.hpp"
+#include "silo/acquisition/source.hpp"
 #include "silo/calibration/grain_mass.hpp"
+#include "silo/calibration/live_load_cell.hpp"
 #include "silo/calibration/load_cell.hpp"
 #include "silo/calibration/mass_height.hpp"
 #include "silo/calibration/uncertainty.hpp"
 #include "silo/core/calibration_record.hpp"
 #include "silo/core/error.hpp"
+#include "silo/core/names.hpp"
 
 namespace silo::app {
 namespace {
 
 namespace cal = silo::calibration;
 namespace fs = std::filesystem;
+namespace acq = silo::acquisition;
 
 // Output handling shared by the three: refuse to overwrite a record unless --force (a record is
 // cited by results files), write atomically (calibration_record::write).
@@ -72,25 +78,164 @@ struct LoadCellArgs {
   double tare_sigma = 0.0;
   bool residuals = false;
   Output out;
+  // live from the rig
+  std::string device, tcp, replay;
+  bool simulate = false;
+  std::vector<double> masses;
+  std::optional<std::size_t> adc_channel;
+  std::string format = "binary";
+  unsigned baud = 921600;
+  double replay_rate = 20000;
+  cal::SettleOptions settle;
+  std::string save_points;
+  // simulated bench
+  double sim_gain = 2.5e-5, sim_offset = -0.2, sim_noise = 30, sim_vibration = 0, sim_speed = 1;
+  double sim_garbage = 0, sim_bitflips = 0;
+  std::uint64_t sim_seed = 1;
 };
+
+// "basal" and "scale" are accepted for the record's channel names.
+std::string channel_name(const std::string& c) {
+  if (c == "basal" || c == "basal-force" || c == "F_b") return names::basal_force_channel;
+  if (c == "scale" || c == "discharged-mass" || c == "mass") return names::discharged_mass_channel;
+  return c;
+}
+
+std::string default_points_path(const std::string& record) {
+  fs::path p(record);
+  if (p.extension() == ".toml") p.replace_extension();
+  return p.string() + ".points.csv";
+}
+
+bool live(const LoadCellArgs& a) { return !a.device.empty() || !a.tcp.empty() || !a.replay.empty() || a.simulate; }
+
+// Reads the points from the rig: prompts on stderr, go-ahead lines from stdin, one settled average per mass.
+cal::LoadCellPoints read_points_live(const LoadCellArgs& a, const std::string& channel, const std::string& points_file,
+                                     std::vector<std::string>& notes, std::string& device) {
+  const bool force = channel == names::basal_force_channel;
+  cal::LiveLoadCellOptions lo;
+  lo.masses = a.masses;
+  lo.cell_name = force ? "basal" : "scale";
+  lo.settle = a.settle;
+  lo.settle.channel = a.adc_channel ? *a.adc_channel : (force ? 0u : 1u);
+  if (auto e = lo.validate()) throw ConfigError("calibrate load-cell: " + *e);
+  acq::ParserOptions po;
+  po.format = a.format == "ascii" ? acq::WireFormat::ascii : acq::WireFormat::binary;
+  po.nominal_rate_hz = a.settle.rate_hz;
+
+  std::unique_ptr<acq::ByteSource> source;
+  cal::SimulatedBench* bench = nullptr;
+  if (a.simulate) {
+    cal::BenchOptions bo;
+    bo.channel = lo.settle.channel;
+    bo.force = force;
+    bo.gravity = a.fit.gravity;
+    bo.gain = a.sim_gain;
+    bo.offset = a.sim_offset;
+    bo.noise_counts = a.sim_noise;
+    bo.vibration_counts = a.sim_vibration;
+    bo.rate_hz = a.settle.rate_hz;
+    bo.speed = a.sim_speed;
+    bo.seed = a.sim_seed;
+    bo.ascii = po.format == acq::WireFormat::ascii;
+    bo.faults.garbage_probability = a.sim_garbage;
+    bo.faults.bitflip_probability = a.sim_bitflips;
+    auto b = std::make_unique<cal::SimulatedBench>(bo);
+    bench = b.get();
+    source = std::move(b);
+  } else if (!a.device.empty()) {
+    source = acq::open_serial({a.device, a.baud});
+  } else if (!a.tcp.empty()) {
+    const auto colon = a.tcp.rfind(':');
+    unsigned long port = 0;
+    try {
+      if (colon == std::string::npos) throw std::invalid_argument("no port");
+      std::size_t used = 0;
+      port = std::stoul(a.tcp.substr(colon + 1), &used);
+      if (used != a.tcp.size() - colon - 1 || port == 0 || port > 65535) throw std::invalid_argument("port");
+    } catch (const std::exception&) {
+      throw ConfigError("calibrate load-cell: --tcp wants HOST:PORT, got '" + a.tcp + "'");
+    }
+    source = acq::open_tcp(a.tcp.substr(0, colon), static_cast<unsigned>(port));
+  } else {
+    if (!(a.replay_rate > 0)) throw ConfigError("calibrate load-cell: --replay needs a pace, --replay-rate > 0 bytes/s");
+    source = acq::open_replay(a.replay, a.replay_rate);
+  }
+  device = source->describe();
+  cal::SettledReader reader(*source, po, lo.settle);
+  std::fprintf(stderr, "reading ADC channel %zu from %s; %zu masses, each settled (sd of %g s below %g counts) and "
+               "averaged over %zu samples\n", lo.settle.channel, device.c_str(), lo.masses.size(), lo.settle.window_s,
+               lo.settle.max_sd_counts, lo.settle.samples);
+  const cal::GoAhead go = [bench](double mass, const std::string& prompt) {
+    std::fprintf(stderr, "%s ", prompt.c_str());
+    std::fflush(stderr);
+    std::string line;
+    if (!std::getline(std::cin, line)) {
+      std::fprintf(stderr, "\n");
+      return false;
+    }
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line == "q" || line == "quit") return false;
+    if (bench) bench->place(mass);  // the simulated operator places the mass on the go-ahead
+    return true;
+  };
+  const cal::OnReading on = [&notes](const cal::LoadCellPoint& p, const cal::SettledReading& r) {
+    std::printf("  %8.3f kg  %14.2f counts  (sd %.3g counts over %zu samples, settled after %.2f s)\n", p.mass,
+                p.counts, r.sd_counts, r.samples, r.settle_s);
+    std::fflush(stdout);
+    char buf[128];
+    std::snprintf(buf, sizeof buf, "%zu samples; sd %.4g counts; settled after %.3f s", r.samples, r.sd_counts,
+                  r.settle_s);
+    notes.push_back(buf);
+  };
+  return cal::read_live_points(reader, lo, go, on, points_file.empty() ? "live readings" : fs::path(points_file).filename().string());
+}
 
 void run_load_cell(const LoadCellArgs& a) {
   a.out.check();
-  require_file(a.csv);
+  const bool from_device = live(a);
+  const int sources = !a.device.empty() + !a.tcp.empty() + !a.replay.empty() + a.simulate;
+  if (sources > 1) throw ConfigError("calibrate load-cell: give one of --device, --tcp, --replay, --simulate");
+  if (from_device && !a.csv.empty())
+    throw ConfigError("calibrate load-cell: give either a points CSV or a live source (--device, --tcp, --replay, "
+                      "--simulate), not both");
+  if (!from_device && a.csv.empty())
+    throw ConfigError("calibrate load-cell: give a points CSV, or read live with --device PORT, --tcp HOST:PORT, "
+                      "--replay FILE or --simulate (with --masses)");
+  if (!from_device && !a.masses.empty()) throw ConfigError("calibrate load-cell: --masses needs a live source");
+  if (from_device && a.masses.empty())
+    throw ConfigError("calibrate load-cell: --masses is required when reading live, e.g. --masses 0,0.2,0.5,1,0.5,0.2,0");
   auto opts = a.fit;
+  opts.channel = channel_name(opts.channel);
   if (opts.id.empty()) opts.id = opts.channel + "-" + (opts.date.empty() ? cal::today_utc() : opts.date);
   if (auto err = opts.validate()) throw ConfigError(*err);
-  const auto points = cal::read_load_cell_csv(a.csv, a.read);
+
+  std::string points_file = a.save_points;
+  if (from_device && points_file.empty() && !a.out.path.empty()) points_file = default_points_path(a.out.path);
+  std::error_code ec;
+  if (!points_file.empty() && fs::exists(points_file, ec) && !a.out.force)
+    throw ConfigError(points_file + ": exists (the raw points of an earlier calibration; use --force or --save-points)");
+  std::vector<std::string> notes;
+  std::string device;
+  cal::LoadCellPoints points;
+  if (from_device) {
+    points = read_points_live(a, opts.channel, points_file, notes, device);
+    opts.notes += std::string(opts.notes.empty() ? "" : "; ") + "read live from " + device;
+  } else {
+    require_file(a.csv);
+    points = cal::read_load_cell_csv(a.csv, a.read);
+  }
   const auto fit = cal::fit_load_cell(points, opts);
   auto record = fit.record;
   const auto& r = fit.record;
   const char* u = r.unit.c_str();
   const double corr = r.gain_offset_cov / (r.gain_se * r.offset_se);
+  const std::string from = from_device ? device : a.csv;
 
   std::printf("load-cell calibration '%s': channel %s, %s in %s, %s\n", r.id.c_str(), r.channel.c_str(),
               r.quantity.c_str(), u, r.date.c_str());
   std::printf("  %d readings at %zu masses (0 to %g kg) from %s\n", r.points, fit.levels.size(),
-              fit.levels.back().mass, a.csv.c_str());
+              fit.levels.back().mass, from.c_str());
   std::printf("  %s = gain * counts + offset  (%s)\n", r.quantity == "force" ? "F" : "m", fit.termination.c_str());
   std::printf("    gain    %.7g +- %.2g %s/count (1 sigma, %.2g %%)\n", r.gain, r.gain_se, u,
               100.0 * r.gain_se / std::abs(r.gain));
@@ -130,6 +275,12 @@ void run_load_cell(const LoadCellArgs& a) {
     std::printf("  tared at %.2f counts: offset %.7g +- %.2g %s\n", *a.tare_counts, record.offset, record.offset_se, u);
   }
   print_warnings(fit.warnings);
+  if (from_device && !points_file.empty()) {
+    cal::write_load_cell_csv(points_file, fit.points, notes,
+                             "load-cell calibration readings, " + r.channel + ", " + r.date + ", read live from " + device + "\nrefit: silo calibrate load-cell " +
+                                 fs::path(points_file).filename().string() + " --channel " + opts.channel);
+    std::printf("wrote %s (the raw points: the same fit from the CSV path)\n", points_file.c_str());
+  }
   a.out.write(record);
 }
 
@@ -139,10 +290,10 @@ void add_load_cell(CLI::App* parent) {
                                                   "from known masses");
   cmd->add_option("points", args->csv,
                   "CSV of the calibration readings: header mass_kg,counts[,direction][,note]; one row per reading, "
-                  "loading and unloading, repeated (docs/calibration.md)")
-      ->required();
+                  "loading and unloading, repeated (docs/calibration.md). Or read live: --device/--tcp/--replay/--simulate");
   cmd->add_option("--channel", args->fit.channel,
-                  "Raw channel calibrated: basal_force (record in N, masses times g) or discharged_mass (record in kg)")
+                  "Raw channel calibrated: basal_force or basal (record in N, masses times g), discharged_mass or "
+                  "scale (record in kg)")
       ->required();
   cmd->add_option("--id", args->fit.id, "Identity of the record, cited by results files (default <channel>-<date>)");
   cmd->add_option("--date", args->fit.date, "Date of the calibration, ISO 8601 (default today, UTC)");
@@ -163,10 +314,50 @@ void add_load_cell(CLI::App* parent) {
   cmd->add_option("--notes", args->fit.notes, "Free text kept in the record");
   cmd->add_flag("--residuals", args->residuals, "Print the residual of every reading");
   args->out.add_to(cmd, "basal.toml");
+  auto* src = cmd->add_option_group("live", "Read the counts live from the rig instead of a CSV (one source)");
+  src->add_option("--device", args->device, "Serial device of the ADC board: /dev/ttyUSB0, /dev/ttyACM0, a pty");
+  src->add_option("--tcp", args->tcp, "TCP stream of the ADC board, HOST:PORT");
+  src->add_option("--replay", args->replay, "A raw byte log (silo acquire --raw-log), paced by --replay-rate");
+  src->add_flag("--simulate", args->simulate, "A simulated bench with a known gain and offset (--sim-*), no hardware");
+  src->add_option("--masses", args->masses,
+                  "Masses to place, kg, in order: load and unload, e.g. 0,0.2,0.5,1,0.5,0.2,0 (repeat cycles to "
+                  "see the scatter)")
+      ->delimiter(',')
+      ->take_all();
+  src->add_option("--adc-channel", args->adc_channel,
+                  "ADC channel of the frames (default 0 for basal_force, 1 for discharged_mass)");
+  src->add_option("--format", args->format, "Wire format")->check(CLI::IsMember({"binary", "ascii"}))->capture_default_str();
+  src->add_option("--baud", args->baud, "Baud rate of --device (ignored by USB CDC and ptys)")->capture_default_str();
+  src->add_option("--replay-rate", args->replay_rate, "Pace of --replay, bytes/s")->capture_default_str();
+  src->add_option("--rate", args->settle.rate_hz, "Nominal sample rate of the board, Hz")->capture_default_str();
+  src->add_option("--settle-window", args->settle.window_s, "Stability window, s")->capture_default_str();
+  src->add_option("--settle-sd", args->settle.max_sd_counts,
+                  "Settled when the sd of the window and the drift between its halves are below this, counts")
+      ->capture_default_str();
+  src->add_option("--settle-timeout", args->settle.timeout_s, "Per mass: error when not settled within this, s")
+      ->capture_default_str();
+  src->add_option("--samples", args->settle.samples, "Samples averaged per mass once settled")->capture_default_str();
+  src->add_option("--silence-timeout", args->settle.silence_timeout_s, "Error after this long without a valid frame, s")
+      ->capture_default_str();
+  src->add_option("--save-points", args->save_points,
+                  "CSV of the live readings (default <record>.points.csv beside -o): refit it with the CSV path");
+  auto* sim = cmd->add_option_group("simulated bench", "With --simulate");
+  sim->add_option("--sim-gain", args->sim_gain, "True gain, record unit per count")->capture_default_str();
+  sim->add_option("--sim-offset", args->sim_offset, "True offset, record unit")->capture_default_str();
+  sim->add_option("--sim-noise", args->sim_noise, "White noise sd, counts")->capture_default_str();
+  sim->add_option("--sim-vibration", args->sim_vibration, "Extra noise that never settles, counts sd")
+      ->capture_default_str();
+  sim->add_option("--sim-speed", args->sim_speed, "Device time per wall time (> 1: faster than real time)")
+      ->capture_default_str();
+  sim->add_option("--sim-garbage", args->sim_garbage, "Probability per frame of a garbage burst");
+  sim->add_option("--sim-bitflips", args->sim_bitflips, "Probability per frame of a flipped bit");
+  sim->add_option("--sim-seed", args->sim_seed, "Random seed")->capture_default_str();
   cmd->footer(
-      "Reading the counts live from the rig is not available yet (it will go through the acquisition sources);\n"
-      "record the mean counts of each step into the CSV.\n"
-      "Example: silo calibrate load-cell points.csv --channel basal_force --id basal-2026-12-13 -o basal.toml");
+      "From a CSV of mean counts per step:\n"
+      "  silo calibrate load-cell points.csv --channel basal_force --id basal-2026-12-13 -o basal.toml\n"
+      "Live: prompts (stderr) for each mass, Enter (a line on stdin) when placed; q or end of input aborts:\n"
+      "  silo calibrate load-cell --device /dev/ttyUSB0 --channel basal --masses 0,0.2,0.5,1,0.5,0.2,0 -o basal.toml\n"
+      "  writes basal.toml and basal.points.csv (the averaged readings; the CSV path refits them).");
   cmd->callback([args] { run_load_cell(*args); });
 }
 

@@ -334,3 +334,77 @@ TEST_F(PlotTest, ProfileMaximumOfAKnownParabola) {
   EXPECT_NEAR(z, 0.1 / silo_diameter, 0.3 / 200 / silo_diameter);
   EXPECT_NEAR(pm, 1000, 0.1);
 }
+
+// Long key entries (and a long shared key title) are wrapped, not clipped at the right edge, in every
+// kind with a key, at both journal widths: no ink in the rightmost 0.12 cm nor the top 0.05 cm of the
+// PNG (text running off the canvas would leave some), and every word of the label is in the script.
+TEST_F(PlotTest, LongKeyEntriesWrapInsideTheCanvasAtBothWidths) {
+  const std::string long_label = "experiment (simulated rig, 2 runs averaged), orifice D = 28 mm, slow filling, hydrogel";
+  const auto edge_ink = [&](const std::string& name) {
+    int code = 0;
+    const std::string out = run_command(std::string(SILO_PYTHON3) + " " + SILO_SOURCE_DIR +
+                                            "/tests/analysis/png_stats.py '" + (dir.path / (name + ".png")).string() +
+                                            "' " + std::to_string(px(0.12)),
+                                        &code);
+    EXPECT_EQ(code, 0) << out;
+    std::istringstream in(out);
+    long w = 0, h = 0, ink = 0, colours = 0, right = -1, top = -1;
+    std::string hash;
+    in >> w >> h >> ink >> colours >> hash >> right >> top;
+    return std::pair<long, long>{right, top};
+  };
+  const auto script = [&](const std::string& name) {
+    std::ifstream gp(dir.path / (name + ".gp"));
+    return std::string((std::istreambuf_iterator<char>(gp)), std::istreambuf_iterator<char>());
+  };
+  const auto hard = file("hard.h5", hard_discharge(0.02, 150));
+  const auto soft = file("soft.h5", soft_discharge(0.028, 150));
+  const auto fsoft = file("fsoft.h5", fields(true, 4, 20));
+  const auto fhard = file("fhard.h5", fields(false, 4, 20));
+  const auto fill = file("filling.h5", filling(80));
+  for (const auto width : {plot::Width::single, plot::Width::double_column}) {
+    const std::string w = width == plot::Width::single ? "_single" : "_double";
+    std::vector<std::string> names;
+    {
+      plot::DischargeOptions o;
+      o.files = {hard, soft};
+      o.labels = {long_label, "DEM, μ = 0.03"};
+      plot::discharge(o, output("discharge" + w, width));
+      names.push_back("discharge" + w);
+      // A long shared part goes to the key title, which wraps too.
+      plot::DischargeOptions t;
+      auto a = hard_discharge(0.02, 150), b = hard_discharge(0.028, 150);
+      for (auto* r : {&a, &b}) r->metadata.fill_protocol = "slow filling from a hopper through a sieve, 10 cm above the top";
+      t.files = {file("a.h5", a), file("b.h5", b)};
+      plot::discharge(t, output("discharge_title" + w, width));
+      names.push_back("discharge_title" + w);
+      EXPECT_NE(script("discharge_title" + w).find("title \"slow filling"), std::string::npos);
+    }
+    {
+      plot::FillingOptions o;
+      o.files = {fill};
+      o.labels = {long_label};
+      plot::filling(o, output("filling" + w, width));
+      names.push_back("filling" + w);
+    }
+    {
+      plot::OrificeOptions o;
+      o.files = {fsoft, fhard};
+      o.labels = {long_label, "hard"};
+      plot::flow_rate_stress(o, output("stress" + w, width));
+      plot::pressure_gradient(o, output("gradient" + w, width));
+      names.push_back("stress" + w);
+      names.push_back("gradient" + w);
+    }
+    for (const auto& name : names) {
+      const auto [right, top] = edge_ink(name);
+      EXPECT_EQ(right, 0) << name << ": ink at the right edge (a clipped key entry?)";
+      EXPECT_EQ(top, 0) << name << ": ink at the top edge";
+      const std::string gp = script(name);
+      if (name.rfind("discharge_title", 0) == 0) continue;
+      for (const char* word : {"experiment", "averaged),", "28", "hydrogel"})
+        EXPECT_NE(gp.find(word), std::string::npos) << name << ": " << word;
+      EXPECT_NE(gp.find("keyentry with lines lc bgnd"), std::string::npos) << name << ": not wrapped";
+    }
+  }
+}

@@ -5,6 +5,7 @@ silo_add_test(calibration_tests
     mass_height_test.cpp
     uncertainty_test.cpp
     cli_test.cpp
+    live_load_cell_test.cpp
   LIBS silo::calibration PkgConfig::GSL
   LABELS calibration)
 # numpy.polyfit is the independent implementation the fits are checked against.

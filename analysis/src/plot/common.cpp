@@ -104,16 +104,138 @@ Legend factor_legend(const std::vector<std::string>& labels) {
   return l;
 }
 
-double key_strip_cm(std::size_t entries, std::size_t columns, bool titled) {
-  const std::size_t rows = std::max<std::size_t>(1, (entries + columns - 1) / columns) + (titled ? 1 : 0);
-  return static_cast<double>(rows) * key_line_cm + 0.35;
+namespace {
+// Helvetica at 8 pt: about 0.55 em per character on average for mixed text (an em is 8 pt = 0.282 cm).
+constexpr double char_cm = 0.55 * 8 * 2.54 / 72;
+// Room a key entry needs besides its text: the sample (samplen 2), the gap and `width 2`.
+constexpr double key_entry_extra_cm = 5 * char_cm;
+
+// A title clause " title \"...\"" ending an element: the position of the opening quote, or npos.
+std::size_t title_quote(const std::string& e) {
+  const std::string clause = " title \"";
+  const std::size_t at = e.rfind(clause);
+  if (at == std::string::npos || e.size() < at + clause.size() + 1 || e.back() != '"') return std::string::npos;
+  return at + clause.size() - 1;
+}
+}  // namespace
+
+double text_width_cm(const std::string& t) {
+  double n = 0;
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    const auto c = static_cast<unsigned char>(t[i]);
+    if (c == '\\' || c == '{' || c == '}' || c == '_' || c == '^') continue;  // escapes and markup
+    if ((c & 0xC0) == 0x80) continue;  // UTF-8 continuation byte: one glyph per character
+    n += 1;
+  }
+  return n * char_cm;
 }
 
-std::string key_strip(const Figure& fig, std::size_t entries, std::size_t columns, const std::string& title) {
-  const std::size_t rows = std::max<std::size_t>(1, (entries + columns - 1) / columns);
+std::vector<std::string> wrap_text(const std::string& text, double max_cm) {
+  std::vector<std::string> lines;
+  if (text_width_cm(text) <= max_cm) return {text};
+  // Break points: after ", " (preferred) or at a space outside {...} markup.
+  std::vector<std::string> words;
+  std::size_t start = 0;
+  int depth = 0;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    if (text[i] == '{' && (i == 0 || text[i - 1] != '\\')) ++depth;
+    if (text[i] == '}' && (i == 0 || text[i - 1] != '\\')) --depth;
+    if (text[i] == ' ' && depth <= 0) {
+      words.push_back(text.substr(start, i + 1 - start));  // keeps the space
+      start = i + 1;
+    }
+  }
+  words.push_back(text.substr(start));
+  std::string line;
+  for (const auto& w : words) {
+    if (!line.empty() && text_width_cm(line + w) > max_cm) {
+      while (!line.empty() && line.back() == ' ') line.pop_back();
+      lines.push_back(line);
+      line.clear();
+    }
+    line += w;
+  }
+  while (!line.empty() && line.back() == ' ') line.pop_back();
+  if (!line.empty()) lines.push_back(line);
+  return lines;
+}
+
+KeyLayout layout_key(std::vector<std::string>& elements, double column_cm, std::size_t columns) {
+  columns = std::max<std::size_t>(1, columns);
+  const double text_cm = std::max(1.0, column_cm - key_entry_extra_cm);
+  struct Entry {
+    std::size_t element;
+    std::vector<std::string> lines;  // quoted-string contents (escaped as in the script)
+  };
+  std::vector<Entry> entries;
+  for (std::size_t i = 0; i < elements.size(); ++i) {
+    const std::size_t q = title_quote(elements[i]);
+    if (q == std::string::npos) continue;
+    const std::string content = elements[i].substr(q + 1, elements[i].size() - q - 2);
+    if (content.empty()) continue;
+    entries.push_back({i, wrap_text(content, text_cm)});
+  }
+  KeyLayout k;
+  std::size_t total = 0;
+  for (const auto& e : entries) {
+    total += e.lines.size();
+    k.wrapped += e.lines.size() > 1;
+  }
+  // The fewest rows for which the entries, each kept in one column, fit into `columns` columns.
+  std::size_t rows = std::max<std::size_t>(1, (total + columns - 1) / columns);
+  std::vector<std::size_t> pad_before(entries.size(), 0);
+  for (;; ++rows) {
+    std::size_t col = 0, used = 0;
+    bool fits = true;
+    std::fill(pad_before.begin(), pad_before.end(), 0);
+    for (std::size_t j = 0; j < entries.size() && fits; ++j) {
+      const std::size_t n = entries[j].lines.size();
+      if (used + n > rows) {  // starts the next column
+        pad_before[j] = rows - used;
+        ++col;
+        used = 0;
+      }
+      used += n;
+      fits = n <= rows && col < columns;
+    }
+    if (fits || rows >= total) break;
+  }
+  if (columns == 1) std::fill(pad_before.begin(), pad_before.end(), 0);
+  k.rows = rows;
+  // Rewrite the elements, back to front so that the indices stay valid.
+  for (std::size_t j = entries.size(); j-- > 0;) {
+    const auto& e = entries[j];
+    std::string& el = elements[e.element];
+    const std::size_t q = title_quote(el);
+    el = el.substr(0, q) + "\"" + e.lines.front() + "\"";
+    std::vector<std::string> extra;
+    for (std::size_t l = 1; l < e.lines.size(); ++l)
+      extra.push_back("keyentry with lines lc bgnd lw 0 title \"" + e.lines[l] + "\"");
+    elements.insert(elements.begin() + static_cast<std::ptrdiff_t>(e.element) + 1, extra.begin(), extra.end());
+    std::vector<std::string> pads(pad_before[j], "keyentry with lines lc bgnd lw 0 title \" \"");
+    elements.insert(elements.begin() + static_cast<std::ptrdiff_t>(e.element), pads.begin(), pads.end());
+  }
+  return k;
+}
+
+double key_column_cm(double figure_width_cm, std::size_t columns) {
+  return (figure_width_cm - left_margin_cm - edge_margin_cm) / static_cast<double>(std::max<std::size_t>(1, columns));
+}
+
+double key_strip_cm(std::size_t rows, const std::string& title, double figure_width_cm) {
+  const std::size_t title_lines = title.empty() ? 0 : wrap_text(title, key_column_cm(figure_width_cm, 1)).size();
+  return static_cast<double>(std::max<std::size_t>(1, rows) + title_lines) * key_line_cm + 0.35;
+}
+
+std::string key_strip(const Figure& fig, std::size_t rows, const std::string& title) {
+  std::string t;
+  if (!title.empty()) {
+    for (const auto& line : wrap_text(title, key_column_cm(fig.width_cm(), 1))) t += (t.empty() ? "" : "\n") + line;
+  }
   return "set key at screen " + num(left_margin_cm / fig.width_cm()) + ", screen " +
          num((fig.height_cm() - 0.1) / fig.height_cm()) + " left top Left reverse vertical maxrows " +
-         std::to_string(rows) + " width 2" + (title.empty() ? "" : " title " + quote_label(title) + " left") + "\n";
+         std::to_string(std::max<std::size_t>(1, rows)) + " width 2" +
+         (t.empty() ? "" : " title " + quote_label(t) + " left") + "\n";
 }
 
 const results::Column* band_column(const results::Table& t, const std::string& column, const std::string& band) {

@@ -29,10 +29,28 @@ struct Legend {
 };
 Legend factor_legend(const std::vector<std::string>& labels);
 
-// A key in a strip above the panels, `rows` lines high (plus the title line): its height in cm and the
-// gnuplot command placing it there.
-double key_strip_cm(std::size_t entries, std::size_t columns, bool titled);
-std::string key_strip(const Figure& fig, std::size_t entries, std::size_t columns, const std::string& title);
+// Key entries that fit their room. gnuplot 5.4 does not make room for multi-line key entries, so a
+// title wider than `column_cm` (estimated at the house font) is split at ", " or spaces: its first line
+// stays on the element, each further line becomes an invisible `keyentry` right after it. With several
+// columns (filled top to bottom) an entry is never split across columns: blank entries pad a column.
+// The titles are the ` title "..."` clauses ending the elements; `rows` is the key's rows.
+struct KeyLayout {
+  std::size_t rows = 1;     // entry rows per column (at least 1)
+  std::size_t wrapped = 0;  // entries that needed more than one line
+};
+KeyLayout layout_key(std::vector<std::string>& elements, double column_cm, std::size_t columns);
+// Estimated width of enhanced text at the house font size (markup and escapes not counted).
+double text_width_cm(const std::string& enhanced_text);
+// Splits text at ", " (kept on the first line) or spaces into lines of at most max_cm (a single word
+// wider than that stays whole).
+std::vector<std::string> wrap_text(const std::string& text, double max_cm);
+
+// A key in a strip above the panels: `rows` entry rows below a title wrapped to the strip's width.
+// key_strip_cm: its height; key_strip: the gnuplot command placing it. Entries should be laid out with
+// key_column_cm(fig width, columns).
+double key_column_cm(double figure_width_cm, std::size_t columns);
+double key_strip_cm(std::size_t rows, const std::string& title, double figure_width_cm);
+std::string key_strip(const Figure& fig, std::size_t rows, const std::string& title);
 
 // The column or nullptr; `band` is "std" | "sem" | "err" | "none".
 const results::Column* band_column(const results::Table& t, const std::string& column, const std::string& band);

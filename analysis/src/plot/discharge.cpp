@@ -188,11 +188,8 @@ void discharge(const DischargeOptions& o, const Output& out) {
   // The key goes in a strip above the panels: inside, it would cover curves of some data set.
   bool hydro_in_time = false;
   for (const auto& c : curves) hydro_in_time = hydro_in_time || (!by_height && o.hydrostatic && any_finite(c.h_over_silo));
-  std::size_t entries = (o.hydrostatic && by_height) || hydro_in_time ? 1 : 0;
-  for (const auto& c : curves) entries += any_finite(c.fb) ? 1 : 0;
   const std::size_t key_cols = out.width == Width::single ? 1 : 2;
-  const double key_h = detail::key_strip_cm(entries, key_cols, !legend.common.empty());
-  Figure fig("discharge", out.width, out.height_cm > 0 ? out.height_cm : 8.0 + key_h);
+  Figure fig("discharge", out.width, out.height_cm > 0 ? out.height_cm : 8.0);
   fig.set_command(out.command);
   std::vector<int> colours;
   for (std::size_t i = 0; i < curves.size(); ++i) colours.push_back(static_cast<int>(i + 1));
@@ -205,6 +202,9 @@ void discharge(const DischargeOptions& o, const Output& out) {
   }
   if (hydro_in_time)  // per curve, h(t)/D_silo in the curve's colour: one key entry says what the dashes are
     p.fb.push_back("keyentry with lines lt -1 lw 1 dt 2 title \"hydrostatic, h(t)/D_{silo}\"");
+  const auto key = detail::layout_key(p.fb, detail::key_column_cm(fig.width_cm(), key_cols), key_cols);
+  const double key_h = detail::key_strip_cm(key.rows, legend.common, fig.width_cm());
+  if (out.height_cm <= 0) fig.set_height_cm(8.0 + key_h);
   const double w = fig.width_cm(), h = fig.height_cm();
   const double top = h - key_h - 0.1, bottom = detail::bottom_margin_cm, gap = 0.15;
   const double mid = bottom + (top - bottom - gap) / 2;
@@ -216,7 +216,7 @@ void discharge(const DischargeOptions& o, const Output& out) {
   fig.add(detail::place(fig, {left, right, bottom, mid}) + "set format x \"%g\"\nset xlabel " +
           quote(by_height ? h_label : "t (s)"));
   fig.add("set ylabel " + quote(fb_label) + "\nset yrange [0:" + num(fb_top) + "]");
-  fig.add(detail::key_strip(fig, entries, key_cols, legend.common));
+  fig.add(detail::key_strip(fig, key.rows, legend.common));
   fig.add(plot_command(p.fb));
   fig.render(out.path);
 }
@@ -308,6 +308,8 @@ void filling(const FillingOptions& o, const Output& out) {
           "set xlabel " + quote(h_label) + "\nset ylabel \"F_{b}/W(H)\"");
   fig.add("set xrange [0:" + num(x_max * 1.02) + "]\nset yrange [0:" + num(std::max(1.05, y_max * 1.1)) + "]");
   fig.add("set key top left reverse Left");
+  // Inside the panel: long titles wrap to the panel's width.
+  detail::layout_key(elems, fig.width_cm() - detail::left_margin_cm - detail::edge_margin_cm - 0.3, 1);
   fig.add(plot_command(elems));
   fig.render(out.path);
 }
@@ -430,6 +432,7 @@ void friction_sweep(const FrictionSweepOptions& o, const Output& out) {
     const double x = (left + col * (pw + hgap) + 0.5 * pw) / fw;
     return "set label 50 " + quote(text) + " at screen " + num(x) + ", screen " + num((fh - 0.3) / fh) + " center\n";
   };
+  for (auto& pl : plots) detail::layout_key(pl.fb, pw - 0.3, 1);  // keys inside the panels
   for (std::size_t g = 0; g < plots.size(); ++g) {
     const int col = static_cast<int>(g);
     fig.add(place(col, 0) + title(col, summaries[g].title) + "set xrange [0:" + num(x_max * 1.02) +

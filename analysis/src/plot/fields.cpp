@@ -339,8 +339,7 @@ void flow_rate_stress(const OrificeOptions& o, const Output& out) {
   }
   const auto legend = o.labels.empty() ? detail::factor_legend(full) : detail::Legend{"", full};
   const std::size_t key_cols = out.width == Width::single ? 1 : 2;
-  const double key_h = detail::key_strip_cm(runs.size(), key_cols, !legend.common.empty());
-  Figure fig("flow rate against stress", out.width, out.height_cm > 0 ? out.height_cm : 6.0 + key_h);
+  Figure fig("flow rate against stress", out.width, out.height_cm > 0 ? out.height_cm : 6.0);
   fig.set_command(out.command);
   std::vector<std::string> elems;
   double x_max = 0, y_max = 0;
@@ -356,7 +355,10 @@ void flow_rate_stress(const OrificeOptions& o, const Output& out) {
     x_max = std::max(x_max, detail::finite_max(s));
     y_max = std::max(y_max, detail::finite_max(q));
   }
-  fig.add(detail::key_strip(fig, runs.size(), key_cols, legend.common));
+  const auto key = detail::layout_key(elems, detail::key_column_cm(fig.width_cm(), key_cols), key_cols);
+  const double key_h = detail::key_strip_cm(key.rows, legend.common, fig.width_cm());
+  if (out.height_cm <= 0) fig.set_height_cm(6.0 + key_h);
+  fig.add(detail::key_strip(fig, key.rows, legend.common));
   fig.add(detail::place(fig, {detail::left_margin_cm, fig.width_cm() - detail::edge_margin_cm, detail::bottom_margin_cm,
                                 fig.height_cm() - key_h - 0.1}) + "set xlabel \"σ̃_{zz} = σ_{zz}/p_{h}\"\nset ylabel " +
           quote(grains ? "Q (grains/s)" : "Q (kg/s)") + "\nset xrange [0:" + num(detail::headroom(x_max)) +
@@ -382,10 +384,8 @@ void pressure_gradient(const OrificeOptions& o, const Output& out) {
   }
   const auto legend = o.labels.empty() ? detail::factor_legend(full) : detail::Legend{"", full};
   const std::size_t key_cols = out.width == Width::single ? 1 : 2;
-  const double key_h = detail::key_strip_cm(runs.size(), key_cols, !legend.common.empty());
-  Figure fig("pressure gradient", out.width, out.height_cm > 0 ? out.height_cm : 7.5 + key_h);
+  Figure fig("pressure gradient", out.width, out.height_cm > 0 ? out.height_cm : 7.5);
   fig.set_command(out.command);
-  fig.add(detail::key_strip(fig, runs.size(), key_cols, legend.common));
   const Scale s = g_max >= 2e3 ? Scale{1e-3, "kPa/m"} : Scale{1, "Pa/m"};
   for (std::size_t i = 0; i < runs.size(); ++i) {
     const auto& t = orifice_table(runs[i], o.files[i]);
@@ -403,6 +403,10 @@ void pressure_gradient(const OrificeOptions& o, const Output& out) {
     x_max = std::max(x_max, detail::finite_max(h));
     if (l) l_max = std::max(l_max, detail::finite_max(l->values) / ds);
   }
+  const auto key = detail::layout_key(top, detail::key_column_cm(fig.width_cm(), key_cols), key_cols);
+  const double key_h = detail::key_strip_cm(key.rows, legend.common, fig.width_cm());
+  if (out.height_cm <= 0) fig.set_height_cm(7.5 + key_h);
+  fig.add(detail::key_strip(fig, key.rows, legend.common));
   fig.add("set xrange [0:" + num(x_max * 1.05) + "]");
   if (bottom.empty()) {
     fig.add(detail::place(fig, {detail::left_margin_cm, fig.width_cm() - detail::edge_margin_cm, detail::bottom_margin_cm,

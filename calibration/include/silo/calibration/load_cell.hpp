@@ -3,8 +3,8 @@
 // at each, and a straight line counts -> newtons (basal force) or kilograms (discharge scale) fitted
 // by least squares, with its uncertainty, residuals, nonlinearity and hysteresis (docs/calibration.md).
 //
-// Counts read live from a device will come through silo::acquisition's sources; this module only
-// takes points already measured (CSV, or a LoadCellPoints list built by the caller).
+// The points come from a CSV, from a LoadCellPoints list built by the caller, or live from the rig
+// through silo::acquisition's sources (live_load_cell.hpp: read_live_points).
 #include <filesystem>
 #include <istream>
 #include <optional>

@@ -47,6 +47,8 @@ class Figure {
 
   double width_cm() const { return width_cm_; }
   double height_cm() const { return height_cm_; }
+  // For figures whose height depends on what was added (a key strip sized by its entries).
+  void set_height_cm(double height_cm) { height_cm_ = height_cm; }
 
   // The complete script, as written to <out>.gp (data file and output base as given).
   std::string script(const std::string& data_file, const std::string& output_base) const;
