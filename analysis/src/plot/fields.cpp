@@ -247,6 +247,7 @@ void profiles(const ProfileOptions& o, const Output& out) {
   std::vector<int> profile_blocks, fit_blocks;
   DataBlock maxima{"maxima of the polynomial fits", {"z_m/D_silo", "p_m", "h/D_silo"}, {{}, {}, {}}, 0};
   double x_max = 0, h_min = INFINITY, h_max = -INFINITY;
+  double phi_lo = INFINITY, phi_hi = -INFINITY;  // the <phi> panel's range, with room above the plateau
   for (std::size_t f = 0; f < nf; ++f) {
     double h = f < g.set->frame_fill_height.size() ? g.set->frame_fill_height[f] / ds : not_given;
     if (!std::isfinite(h)) h = static_cast<double>(f);  // colour by frame when heights are unknown
@@ -260,6 +261,8 @@ void profiles(const ProfileOptions& o, const Output& out) {
     for (std::size_t iz = 0; iz <= last; ++iz) {
       b.values[0].push_back(g.z[iz] / ds);
       b.values[1].push_back(phi[g.at(f, iz, axis)]);
+      phi_lo = std::min(phi_lo, b.values[1].back());
+      phi_hi = std::max(phi_hi, b.values[1].back());
       b.values[2].push_back((*pr)[g.at(f, iz, axis)] * ps.factor);
       b.values[3].push_back(h);
     }
@@ -296,7 +299,12 @@ void profiles(const ProfileOptions& o, const Output& out) {
   fig.add("set label 20 " + quote("dashed: order-" + std::to_string(o.order) + " fits; dots: their maxima") +
           " at screen 0.5, screen " + num((fh - 0.3) / fh) + " center");
   fig.add("set multiplot\nset xrange [0:" + num(x_max * 1.02) + "]");
-  fig.add(detail::place(fig, {left, right, mid + 0.15, top}) + "set format x \"\"\nset ylabel \"<φ>\"\nunset colorbox");
+  // <phi> has a plateau at its maximum: autoscaling would put it on the panel's top border.
+  const double phi_span = phi_hi > phi_lo ? phi_hi - phi_lo : 0.1;
+  const double phi_step = detail::nice_step(phi_lo, phi_hi, 4);
+  fig.add(detail::place(fig, {left, right, mid + 0.15, top}) + "set format x \"\"\nset ylabel \"<φ>\"\nunset colorbox" +
+          "\nset yrange [" + num(std::max(0.0, phi_lo - 0.08 * phi_span)) + ":" + num(phi_hi + 0.15 * phi_span) +
+          "]\nset ytics " + num(phi_step));
   fig.add("plot for " + range_of(profile_blocks) + " datafile index k using 1:2:4 with lines lc palette lw 1.2");
   fig.add("unset label 20\n" + detail::place(fig, {left, right, bottom, mid}) +
           "set format x \"%g\"\nset xlabel \"z/D_{silo}\"\nset ylabel " + quote("<p> (" + ps.unit + ")") +
