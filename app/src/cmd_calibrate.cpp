@@ -1,5 +1,7 @@
 // silo calibrate load-cell | grain-mass | mass-height: fit a calibration, print a short report and
 // write the calibration record (TOML, docs/calibration.md). Thin over silo::calibration.
+#include <unistd.h>
+
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -174,6 +176,7 @@ cal::LoadCellPoints read_points_live(const LoadCellArgs& a, const std::string& c
       std::fprintf(stderr, "\n");
       return false;
     }
+    if (!::isatty(0)) std::fprintf(stderr, "\n");  // scripted: the go-ahead is not echoed
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line == "q" || line == "quit") return false;
     if (bench) bench->place(mass);  // the simulated operator places the mass on the go-ahead

@@ -12,6 +12,9 @@ cd "$data"
 run() { echo "+ $*"; "$@"; }
 run "$silo" plot discharge peas_D20.h5 peas_D16.h5 -o discharge_hard
 run "$silo" plot discharge hydrogel_D28.h5 --abscissa time -o discharge_soft_time
+run "$silo" plot discharge peas_D20.h5 hydrogel_D28.h5 --width double \
+  --label "experiment (simulated rig, 2 runs averaged), peas, D = 20 mm, fast filling" \
+  --label "experiment, hydrogel spheres, D = 28 mm, slow filling from a hopper" -o discharge_long_labels
 run "$silo" plot filling filling.h5 -o filling
 run "$silo" plot friction sweep_hard_mu*.h5 sweep_soft_mu*.h5 -o friction
 run "$silo" plot fields fields_soft.h5 --at-height 3 -o fields_soft
@@ -22,3 +25,5 @@ run "$silo" plot pressure-gradient soft_D3.04d.h5 soft_D6.50d.h5 -o pressure_gra
 run "$silo" plot hydraulic soft_D*.h5 -o hydraulic
 run "$silo" plot fit beverloo.h5 -o fit_beverloo
 cp ./*.png "$here/"
+# Palette PNGs (<= 256 colours): a third of the size, the same look (friction.png 137 KB -> 46 KB).
+/usr/bin/python3 "$here/shrink_png.py" "$here"/*.png

@@ -378,7 +378,12 @@ TEST_F(PlotTest, LongKeyEntriesWrapInsideTheCanvasAtBothWidths) {
       t.files = {file("a.h5", a), file("b.h5", b)};
       plot::discharge(t, output("discharge_title" + w, width));
       names.push_back("discharge_title" + w);
-      EXPECT_NE(script("discharge_title" + w).find("title \"slow filling"), std::string::npos);
+      const std::string gp = script("discharge_title" + w);
+      const auto key_at = gp.find("set key at screen");
+      ASSERT_NE(key_at, std::string::npos);
+      const std::string key_line = gp.substr(key_at, gp.find('\n', key_at) - key_at);
+      EXPECT_NE(key_line.find("slow filling"), std::string::npos) << key_line;
+      EXPECT_NE(key_line.find("\\n"), std::string::npos) << "the long key title is not wrapped: " << key_line;
     }
     {
       plot::FillingOptions o;

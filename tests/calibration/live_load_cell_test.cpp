@@ -282,7 +282,8 @@ TEST(LiveLoadCellCli, ScriptedSessionWritesTheRecordAndPointsTheCsvPathRefitsIde
                       std::string(SILO_CLI) + live_args + "-o " + rec.string());
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_NE(r.output.find("place 0.500 kg on the basal cell and press Enter"), std::string::npos) << r.output;
-  EXPECT_NE(r.output.find("read live from simulated calibration bench"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("7 readings at 4 masses (0 to 1 kg) from simulated calibration bench"), std::string::npos)
+      << r.output;
   const auto points = rec.parent_path() / "basal.points.csv";
   ASSERT_TRUE(fs::exists(points)) << r.output;
   const auto live = calibration_record::read_load_cell(rec);
@@ -309,23 +310,23 @@ TEST(LiveLoadCellCli, FailuresAreOneLineAndWriteNothing) {
   REQUIRE_CLI();
   const auto dir = test::temp_path("x").parent_path();
   const std::string rec = (dir / "r.toml").string();
-  // Unplugged adapter.
+  // Unplugged adapter: a device error (exit code 3, as for silo acquire).
   auto r = silo("calibrate load-cell --device /dev/ttyUSB-not-there --channel basal --masses 0,1,0 -o " + rec +
                 " </dev/null");
-  EXPECT_EQ(r.status, 1) << r.output;
+  EXPECT_EQ(r.status, 3) << r.output;
   EXPECT_NE(r.output.find("silo: error: "), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("/dev/ttyUSB-not-there"), std::string::npos) << r.output;
-  // Input ends after three of seven go-aheads.
+  // Input ends after three of seven go-aheads: an input error (exit code 1).
   r = shell("printf '\\n\\n\\n' | " + std::string(SILO_CLI) + live_args + "-o " + rec);
   EXPECT_EQ(r.status, 1) << r.output;
-  EXPECT_NE(r.output.find("silo: error: calibration aborted before the reading at 0.500 kg (reading 4 of 7); nothing "
+  EXPECT_NE(r.output.find("silo: error: calibration aborted before the reading at 1.000 kg (reading 4 of 7); nothing "
                           "written"),
             std::string::npos)
       << r.output;
   // A reading that never settles.
   r = shell("yes '' | " + std::string(SILO_CLI) + live_args +
            "--sim-vibration 500 --settle-timeout 1 -o " + rec);
-  EXPECT_EQ(r.status, 1) << r.output;
+  EXPECT_EQ(r.status, 3) << r.output;
   EXPECT_NE(r.output.find("did not settle within 1 s"), std::string::npos) << r.output;
   // Neither the record nor the points, nor a temporary.
   EXPECT_TRUE(fs::is_empty(dir)) << fs::directory_iterator(dir)->path();

@@ -105,8 +105,10 @@ Legend factor_legend(const std::vector<std::string>& labels) {
 }
 
 namespace {
-// Helvetica at 8 pt: about 0.55 em per character on average for mixed text (an em is 8 pt = 0.282 cm).
-constexpr double char_cm = 0.55 * 8 * 2.54 / 72;
+// The house font at 8 pt: fontconfig gives DejaVu Sans for Helvetica here, about 0.66 em per character
+// of mixed text (measured on the PNGs: 31 characters of a key entry over 5.8 cm); 0.68 em leaves a
+// margin for a wider substitute. An em is 8 pt = 0.282 cm.
+constexpr double char_cm = 0.68 * 8 * 2.54 / 72;
 // Room a key entry needs besides its text: the sample (samplen 2), the gap and `width 2`.
 constexpr double key_entry_extra_cm = 5 * char_cm;
 
