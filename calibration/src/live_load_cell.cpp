@@ -47,6 +47,14 @@ Stats stats(It first, It last) {
   return s;
 }
 
+// Settled: small scatter and no significant trend. The trend is the difference of the halves' means;
+// for white noise of sd s over n samples it has a standard error 2 s / sqrt(n), so a difference above
+// 4 of those (or above the threshold) is a reading still moving (a decaying transient, creep).
+bool steady(const Stats& s, std::size_t n, double max_sd) {
+  const double trend_limit = std::min(max_sd, 4 * 2 * s.sd / std::sqrt(static_cast<double>(n)));
+  return s.sd <= max_sd && std::abs(s.drift) <= trend_limit;
+}
+
 // The 24-bit ADC's clamp values: a reading there is saturated, not a load.
 constexpr std::int32_t adc_max = (1 << 23) - 1, adc_min = -(1 << 23);
 
@@ -164,7 +172,7 @@ SettledReading SettledReader::read(const std::string& what) {
                         " counts, --settle-sd); is the bench vibrating or the mass swinging?");
     if (window.size() < w || n % check_every != 0) continue;
     last = stats(window.begin(), window.end());
-    if (last.sd > options_.max_sd_counts || std::abs(last.drift) > options_.max_sd_counts) continue;
+    if (!steady(last, window.size(), options_.max_sd_counts)) continue;
     // Settled: average the next N samples, and start over if the reading moved meanwhile.
     const double settle_s = static_cast<double>(n) / options_.rate_hz;
     block.clear();
@@ -174,8 +182,7 @@ SettledReading SettledReader::read(const std::string& what) {
     }
     n += block.size();
     const Stats s = stats(block.begin(), block.end());
-    if (s.sd <= options_.max_sd_counts && std::abs(s.drift) <= options_.max_sd_counts)
-      return {s.mean, s.sd, block.size(), settle_s};
+    if (steady(s, block.size(), options_.max_sd_counts)) return {s.mean, s.sd, block.size(), settle_s};
     last = s;
     window.assign(block.end() - static_cast<std::ptrdiff_t>(std::min(w, block.size())), block.end());
     if (n > limit)

@@ -109,6 +109,8 @@ namespace {
 // of mixed text (measured on the PNGs: 31 characters of a key entry over 5.8 cm); 0.68 em leaves a
 // margin for a wider substitute. An em is 8 pt = 0.282 cm.
 constexpr double char_cm = 0.68 * 8 * 2.54 / 72;
+// gnuplot's own character width for key spacing (measured: a column pitch of 9.4 cm for 33 characters).
+constexpr double gnuplot_char_cm = 0.235;
 // Room a key entry needs besides its text: the sample (samplen 2), the gap and `width 2`.
 constexpr double key_entry_extra_cm = 5 * char_cm;
 
@@ -176,6 +178,25 @@ KeyLayout layout_key(std::vector<std::string>& elements, double column_cm, std::
     const std::string content = elements[i].substr(q + 1, elements[i].size() - q - 2);
     if (content.empty()) continue;
     entries.push_back({i, wrap_text(content, text_cm)});
+  }
+  // gnuplot spaces key columns by its own estimate of the widest title, (characters + ~8) times its
+  // character width (about 0.23 cm at 8 pt here, wider than the glyphs): when that pitch does not fit,
+  // the entries go into one column, where only the real glyph widths count.
+  if (columns > 1) {
+    std::size_t longest = 0;
+    for (const auto& e : entries) longest = std::max(longest, static_cast<std::size_t>(text_width_cm(e.lines.front()) / char_cm));
+    const double pitch_cm = static_cast<double>(longest + 8) * gnuplot_char_cm;
+    bool wrapped = false;
+    for (const auto& e : entries) wrapped = wrapped || e.lines.size() > 1;
+    if (wrapped || pitch_cm > column_cm) {
+      column_cm *= static_cast<double>(columns);
+      columns = 1;
+      for (auto& e : entries) {
+        std::string whole;
+        for (const auto& l : e.lines) whole += (whole.empty() ? "" : " ") + l;
+        e.lines = wrap_text(whole, std::max(1.0, column_cm - key_entry_extra_cm));
+      }
+    }
   }
   KeyLayout k;
   std::size_t total = 0;

@@ -30,7 +30,9 @@ struct SettleOptions {
   std::size_t channel = 0;       // ADC channel of the frame (0: basal force, 1: discharged mass)
   double rate_hz = 1000;         // nominal sample rate: turns the windows below into sample counts
   double window_s = 0.5;         // sliding window watched for stability
-  double max_sd_counts = 100;    // settled: sd of the window and |mean(2nd half) - mean(1st half)| below this
+  // Settled: the window's sd at most this, and the trend |mean(2nd half) - mean(1st half)| at most this
+  // and at most 4 of its standard errors (4 * 2 sd / sqrt(n)): no significant movement left.
+  double max_sd_counts = 100;
   double timeout_s = 30;         // per mass: no settled reading within this is an error
   std::size_t samples = 1000;    // samples averaged once settled
   double silence_timeout_s = 2;  // no valid frame for this long is an error (unplugged, wrong format)
