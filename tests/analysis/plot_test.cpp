@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <sstream>
+#include <tuple>
 
 #include "plot_samples.hpp"
 #include "silo/analysis/plot/figures.hpp"
@@ -336,8 +337,9 @@ TEST_F(PlotTest, ProfileMaximumOfAKnownParabola) {
 }
 
 // Long key entries (and a long shared key title) are wrapped, not clipped at the right edge, in every
-// kind with a key, at both journal widths: no ink in the rightmost 0.12 cm nor the top 0.05 cm of the
-// PNG (text running off the canvas would leave some), and every word of the label is in the script.
+// kind with a key, at both journal widths: no ink in the rightmost, top or bottom 0.12 cm of the PNG
+// (text running off the canvas would leave some), and every word of the label is in the script. The
+// friction sweep's grid of panels is checked at its edges too.
 TEST_F(PlotTest, LongKeyEntriesWrapInsideTheCanvasAtBothWidths) {
   const std::string long_label = "experiment (simulated rig, 2 runs averaged), orifice D = 28 mm, slow filling, hydrogel";
   const auto edge_ink = [&](const std::string& name) {
@@ -348,10 +350,10 @@ TEST_F(PlotTest, LongKeyEntriesWrapInsideTheCanvasAtBothWidths) {
                                         &code);
     EXPECT_EQ(code, 0) << out;
     std::istringstream in(out);
-    long w = 0, h = 0, ink = 0, colours = 0, right = -1, top = -1;
+    long w = 0, h = 0, ink = 0, colours = 0, right = -1, top = -1, bottom = -1;
     std::string hash;
-    in >> w >> h >> ink >> colours >> hash >> right >> top;
-    return std::pair<long, long>{right, top};
+    in >> w >> h >> ink >> colours >> hash >> right >> top >> bottom;
+    return std::tuple<long, long, long>{right, top, bottom};
   };
   const auto script = [&](const std::string& name) {
     std::ifstream gp(dir.path / (name + ".gp"));
@@ -402,10 +404,21 @@ TEST_F(PlotTest, LongKeyEntriesWrapInsideTheCanvasAtBothWidths) {
       names.push_back("stress" + w);
       names.push_back("gradient" + w);
     }
+    if (width == plot::Width::double_column) {  // friction is always double; labels of its grid of panels
+      plot::FrictionSweepOptions o;
+      for (double mu : {0.03, 0.9}) {
+        o.files.push_back(file("h" + std::to_string(mu) + ".h5", sweep_run(5e8, mu, 60)));
+        o.files.push_back(file("s" + std::to_string(mu) + ".h5", sweep_run(1.25e5, mu, 60)));
+      }
+      plot::friction_sweep(o, output("friction" + w, width));
+      const auto [right, top, bottom] = edge_ink("friction" + w);
+      EXPECT_EQ(right + top + bottom, 0) << "friction: ink at an edge (a clipped label?)";
+    }
     for (const auto& name : names) {
-      const auto [right, top] = edge_ink(name);
+      const auto [right, top, bottom] = edge_ink(name);
       EXPECT_EQ(right, 0) << name << ": ink at the right edge (a clipped key entry?)";
       EXPECT_EQ(top, 0) << name << ": ink at the top edge";
+      EXPECT_EQ(bottom, 0) << name << ": ink at the bottom edge (a clipped axis label?)";
       const std::string gp = script(name);
       if (name.rfind("discharge_title", 0) == 0) continue;
       for (const char* word : {"experiment", "averaged),", "28", "hydrogel"})

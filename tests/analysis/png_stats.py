@@ -2,7 +2,7 @@
 """Decodes a PNG (8-bit RGB/RGBA, as pngcairo writes) with zlib alone and prints
 "width height nonwhite_pixels distinct_colours pixel_sha1" for the figure tests. With a second
 argument N, also the non-white pixels in the N pixel columns at the right edge and the N rows at
-the top edge (text running off the canvas leaves ink there)."""
+the top and at the bottom edge (text running off the canvas leaves ink there)."""
 import hashlib
 import struct
 import sys
@@ -63,5 +63,6 @@ if len(sys.argv) > 2:
     n = int(sys.argv[2])
     right = sum(1 for line in rows for x in range((w - n) * bpp, w * bpp, bpp) if line[x:x + 3] != b"\xff\xff\xff")
     top = sum(1 for line in rows[:n] for x in range(0, w * bpp, bpp) if line[x:x + 3] != b"\xff\xff\xff")
-    extra = [right, top]
+    bottom = sum(1 for line in rows[-n:] for x in range(0, w * bpp, bpp) if line[x:x + 3] != b"\xff\xff\xff")
+    extra = [right, top, bottom]
 print(w, h, nonwhite, len(colours), hashlib.sha1(b"".join(rows)).hexdigest(), *extra)

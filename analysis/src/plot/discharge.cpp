@@ -415,7 +415,7 @@ void friction_sweep(const FrictionSweepOptions& o, const Output& out) {
   }
   // Panels in a grid (cm): curves per group in the first columns, the summaries against mu in the last.
   const double fw = fig.width_cm(), fh = fig.height_cm();
-  const double left = detail::left_margin_cm, hgap = 1.75, bottom = detail::bottom_margin_cm, top = fh - 0.55,
+  const double left = detail::left_margin_cm, hgap = 1.75, bottom = detail::bottom_margin_cm, top = fh - 0.62,
                vgap = 0.15;
   const double pw = (fw - left - detail::edge_margin_cm - hgap * (ncol - 1)) / ncol, ph = (top - bottom - vgap) / 2;
   auto place = [&](int col, int row) {
@@ -430,13 +430,13 @@ void friction_sweep(const FrictionSweepOptions& o, const Output& out) {
   // Panel titles as screen labels (gnuplot's titles need automatic margins).
   auto title = [&](int col, const std::string& text) {
     const double x = (left + col * (pw + hgap) + 0.5 * pw) / fw;
-    return "set label 50 " + quote(text) + " at screen " + num(x) + ", screen " + num((fh - 0.3) / fh) + " center\n";
+    return "set label 50 " + quote(text) + " at screen " + num(x) + ", screen " + num((fh - 0.36) / fh) + " center\n";
   };
   for (auto& pl : plots) detail::layout_key(pl.fb, pw - 0.3, 1);  // keys inside the panels
   for (std::size_t g = 0; g < plots.size(); ++g) {
     const int col = static_cast<int>(g);
     fig.add(place(col, 0) + title(col, summaries[g].title) + "set xrange [0:" + num(x_max * 1.02) +
-            "]\nset xtics 1\nset yrange [0:" + num(detail::headroom(q_max)) + "]\nset format x \"\"\nunset xlabel\n" +
+            "]\nset xtics 1\nset yrange [0:" + num(detail::headroom(q_max)) + "]\nset format x \"\"\nset xlabel \"\"\n" +
             "set ylabel " + quote(q_label) + "\nunset key");
     fig.add(plot_command(plots[g].q) + "unset label 50");
     fig.add(place(col, 1) + "set format x \"%g\"\nset xlabel " + quote(h_label) +
@@ -454,7 +454,7 @@ void friction_sweep(const FrictionSweepOptions& o, const Output& out) {
   }
   const double mu_max = mus.back() * 1.08, mu_min = std::min(0.0, mus.front());
   fig.add(place(ncol - 1, 0) + title(ncol - 1, "start of the discharge") + "set xtics 0.2\nset xrange [" + num(mu_min) + ":" +
-          num(mu_max) + "]\nset format x \"\"\nunset xlabel\nset yrange [0:" + num(detail::headroom(q0_max)) +
+          num(mu_max) + "]\nset format x \"\"\nset xlabel \"\"\nset yrange [0:" + num(detail::headroom(q0_max)) +
           "]\nset ylabel \"Q_{0} (grains/s)\"\nset key bottom left reverse Left");
   fig.add(plot_command(q0_elems) + "unset label 50");
   const double span = std::max(g_max - g_min, 1.0);

@@ -216,7 +216,7 @@ void field_maps(const FieldMapOptions& o, const Output& out) {
     fig.add("set cbrange [" + num(lo) + ":" + num(hi > lo ? hi : lo + 1) + "]");
     fig.add("set label 1 " + quote_label(panels[i].title) + " at screen " + num((l + 0.5 * pw) / fw) + ", screen " +
             num((fh - 0.9) / fh) + " center");
-    fig.add(i == 0 ? "set ylabel \"z/D_{silo}\"\nset format y \"%g\"" : "unset ylabel\nset format y \"\"");
+    fig.add(i == 0 ? "set ylabel \"z/D_{silo}\"\nset format y \"%g\"" : "set ylabel \"\"\nset format y \"\"");
     fig.add("plot " + data_ref(idx) + " using 1:2:3 with image");
     if (i == 0) fig.add("unset label 10");
   }
