@@ -385,8 +385,9 @@ TEST_F(PlotTest, LongKeyEntriesWrapInsideTheCanvasAtBothWidths) {
       ASSERT_NE(key_at, std::string::npos);
       const std::string key_line = gp.substr(key_at, gp.find('\n', key_at) - key_at);
       EXPECT_NE(key_line.find("slow filling"), std::string::npos) << key_line;
-      if (width == plot::Width::single)  // 79 characters fit in one line at 17.8 cm
+      if (width == plot::Width::single) {  // 79 characters fit in one line at 17.8 cm
         EXPECT_NE(key_line.find("\\n"), std::string::npos) << "the long key title is not wrapped: " << key_line;
+      }
     }
     {
       plot::FillingOptions o;
