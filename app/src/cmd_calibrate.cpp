@@ -335,7 +335,7 @@ void add_load_cell(CLI::App* parent) {
   src->add_option("--rate", args->settle.rate_hz, "Nominal sample rate of the board, Hz")->capture_default_str();
   src->add_option("--settle-window", args->settle.window_s, "Stability window, s")->capture_default_str();
   src->add_option("--settle-sd", args->settle.max_sd_counts,
-                  "Settled when the sd of the window and the drift between its halves are below this, counts")
+                  "Settled when the sd of the window and the trend between its halves are below this (and the trend below 4 of its standard errors), counts")
       ->capture_default_str();
   src->add_option("--settle-timeout", args->settle.timeout_s, "Per mass: error when not settled within this, s")
       ->capture_default_str();

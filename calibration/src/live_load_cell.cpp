@@ -256,7 +256,8 @@ void write_load_cell_csv(const std::filesystem::path& path, const std::vector<Lo
     out << "mass_kg,counts,direction,note\n";
     char buf[64];
     for (std::size_t i = 0; i < points.size(); ++i) {
-      std::snprintf(buf, sizeof buf, "%.17g,%.17g", points[i].mass, points[i].counts);
+      // masses as typed (15 digits give back the same double), counts exactly (17 digits)
+      std::snprintf(buf, sizeof buf, "%.15g,%.17g", points[i].mass, points[i].counts);
       std::string note = i < notes.size() ? notes[i] : "";
       std::replace(note.begin(), note.end(), ',', ';');
       out << buf << "," << to_string(points[i].direction) << "," << note << "\n";

@@ -303,13 +303,16 @@ void filling(const FillingOptions& o, const Output& out) {
                       quote(title));
     }
   }
+  // The key in a strip above the panel: inside, the Janssen entry crossed the hydrostatic diagonal.
+  const std::size_t key_cols = out.width == Width::single ? 1 : 2;
+  const auto key = detail::layout_key(elems, detail::key_column_cm(fig.width_cm(), key_cols), key_cols);
+  const double key_h = detail::key_strip_cm(key.rows, "", fig.width_cm());
+  if (out.height_cm <= 0) fig.set_height_cm(5.5 + key_h);
+  fig.add(detail::key_strip(fig, key.rows, ""));
   fig.add(detail::place(fig, {detail::left_margin_cm, fig.width_cm() - detail::edge_margin_cm,
-                              detail::bottom_margin_cm, fig.height_cm() - detail::edge_margin_cm}) +
+                              detail::bottom_margin_cm, fig.height_cm() - key_h - 0.1}) +
           "set xlabel " + quote(h_label) + "\nset ylabel \"F_{b}/W(H)\"");
   fig.add("set xrange [0:" + num(x_max * 1.02) + "]\nset yrange [0:" + num(std::max(1.05, y_max * 1.1)) + "]");
-  fig.add("set key top left reverse Left");
-  // Inside the panel: long titles wrap to the panel's width.
-  detail::layout_key(elems, fig.width_cm() - detail::left_margin_cm - detail::edge_margin_cm - 0.3, 1);
   fig.add(plot_command(elems));
   fig.render(out.path);
 }
