@@ -188,11 +188,8 @@ void discharge(const DischargeOptions& o, const Output& out) {
   // The key goes in a strip above the panels: inside, it would cover curves of some data set.
   bool hydro_in_time = false;
   for (const auto& c : curves) hydro_in_time = hydro_in_time || (!by_height && o.hydrostatic && any_finite(c.h_over_silo));
-  std::size_t entries = (o.hydrostatic && by_height) || hydro_in_time ? 1 : 0;
-  for (const auto& c : curves) entries += any_finite(c.fb) ? 1 : 0;
   const std::size_t key_cols = out.width == Width::single ? 1 : 2;
-  const double key_h = detail::key_strip_cm(entries, key_cols, !legend.common.empty());
-  Figure fig("discharge", out.width, out.height_cm > 0 ? out.height_cm : 8.0 + key_h);
+  Figure fig("discharge", out.width, out.height_cm > 0 ? out.height_cm : 8.0);
   fig.set_command(out.command);
   std::vector<int> colours;
   for (std::size_t i = 0; i < curves.size(); ++i) colours.push_back(static_cast<int>(i + 1));
@@ -205,6 +202,9 @@ void discharge(const DischargeOptions& o, const Output& out) {
   }
   if (hydro_in_time)  // per curve, h(t)/D_silo in the curve's colour: one key entry says what the dashes are
     p.fb.push_back("keyentry with lines lt -1 lw 1 dt 2 title \"hydrostatic, h(t)/D_{silo}\"");
+  const auto key = detail::layout_key(p.fb, detail::key_column_cm(fig.width_cm(), key_cols), key_cols);
+  const double key_h = detail::key_strip_cm(key.rows, legend.common, fig.width_cm());
+  if (out.height_cm <= 0) fig.set_height_cm(8.0 + key_h);
   const double w = fig.width_cm(), h = fig.height_cm();
   const double top = h - key_h - 0.1, bottom = detail::bottom_margin_cm, gap = 0.15;
   const double mid = bottom + (top - bottom - gap) / 2;
@@ -216,7 +216,7 @@ void discharge(const DischargeOptions& o, const Output& out) {
   fig.add(detail::place(fig, {left, right, bottom, mid}) + "set format x \"%g\"\nset xlabel " +
           quote(by_height ? h_label : "t (s)"));
   fig.add("set ylabel " + quote(fb_label) + "\nset yrange [0:" + num(fb_top) + "]");
-  fig.add(detail::key_strip(fig, entries, key_cols, legend.common));
+  fig.add(detail::key_strip(fig, key.rows, legend.common));
   fig.add(plot_command(p.fb));
   fig.render(out.path);
 }
@@ -303,11 +303,16 @@ void filling(const FillingOptions& o, const Output& out) {
                       quote(title));
     }
   }
+  // The key in a strip above the panel: inside, the Janssen entry crossed the hydrostatic diagonal.
+  const std::size_t key_cols = out.width == Width::single ? 1 : 2;
+  const auto key = detail::layout_key(elems, detail::key_column_cm(fig.width_cm(), key_cols), key_cols);
+  const double key_h = detail::key_strip_cm(key.rows, "", fig.width_cm());
+  if (out.height_cm <= 0) fig.set_height_cm(5.5 + key_h);
+  fig.add(detail::key_strip(fig, key.rows, ""));
   fig.add(detail::place(fig, {detail::left_margin_cm, fig.width_cm() - detail::edge_margin_cm,
-                              detail::bottom_margin_cm, fig.height_cm() - detail::edge_margin_cm}) +
+                              detail::bottom_margin_cm, fig.height_cm() - key_h - 0.1}) +
           "set xlabel " + quote(h_label) + "\nset ylabel \"F_{b}/W(H)\"");
   fig.add("set xrange [0:" + num(x_max * 1.02) + "]\nset yrange [0:" + num(std::max(1.05, y_max * 1.1)) + "]");
-  fig.add("set key top left reverse Left");
   fig.add(plot_command(elems));
   fig.render(out.path);
 }
@@ -413,7 +418,7 @@ void friction_sweep(const FrictionSweepOptions& o, const Output& out) {
   }
   // Panels in a grid (cm): curves per group in the first columns, the summaries against mu in the last.
   const double fw = fig.width_cm(), fh = fig.height_cm();
-  const double left = detail::left_margin_cm, hgap = 1.75, bottom = detail::bottom_margin_cm, top = fh - 0.55,
+  const double left = detail::left_margin_cm, hgap = 1.75, bottom = detail::bottom_margin_cm, top = fh - 0.62,
                vgap = 0.15;
   const double pw = (fw - left - detail::edge_margin_cm - hgap * (ncol - 1)) / ncol, ph = (top - bottom - vgap) / 2;
   auto place = [&](int col, int row) {
@@ -428,12 +433,13 @@ void friction_sweep(const FrictionSweepOptions& o, const Output& out) {
   // Panel titles as screen labels (gnuplot's titles need automatic margins).
   auto title = [&](int col, const std::string& text) {
     const double x = (left + col * (pw + hgap) + 0.5 * pw) / fw;
-    return "set label 50 " + quote(text) + " at screen " + num(x) + ", screen " + num((fh - 0.3) / fh) + " center\n";
+    return "set label 50 " + quote(text) + " at screen " + num(x) + ", screen " + num((fh - 0.36) / fh) + " center\n";
   };
+  for (auto& pl : plots) detail::layout_key(pl.fb, pw - 0.3, 1);  // keys inside the panels
   for (std::size_t g = 0; g < plots.size(); ++g) {
     const int col = static_cast<int>(g);
     fig.add(place(col, 0) + title(col, summaries[g].title) + "set xrange [0:" + num(x_max * 1.02) +
-            "]\nset xtics 1\nset yrange [0:" + num(detail::headroom(q_max)) + "]\nset format x \"\"\nunset xlabel\n" +
+            "]\nset xtics 1\nset yrange [0:" + num(detail::headroom(q_max)) + "]\nset format x \"\"\nset xlabel \"\"\n" +
             "set ylabel " + quote(q_label) + "\nunset key");
     fig.add(plot_command(plots[g].q) + "unset label 50");
     fig.add(place(col, 1) + "set format x \"%g\"\nset xlabel " + quote(h_label) +
@@ -451,7 +457,7 @@ void friction_sweep(const FrictionSweepOptions& o, const Output& out) {
   }
   const double mu_max = mus.back() * 1.08, mu_min = std::min(0.0, mus.front());
   fig.add(place(ncol - 1, 0) + title(ncol - 1, "start of the discharge") + "set xtics 0.2\nset xrange [" + num(mu_min) + ":" +
-          num(mu_max) + "]\nset format x \"\"\nunset xlabel\nset yrange [0:" + num(detail::headroom(q0_max)) +
+          num(mu_max) + "]\nset format x \"\"\nset xlabel \"\"\nset yrange [0:" + num(detail::headroom(q0_max)) +
           "]\nset ylabel \"Q_{0} (grains/s)\"\nset key bottom left reverse Left");
   fig.add(plot_command(q0_elems) + "unset label 50");
   const double span = std::max(g_max - g_min, 1.0);

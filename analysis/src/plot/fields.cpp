@@ -216,7 +216,7 @@ void field_maps(const FieldMapOptions& o, const Output& out) {
     fig.add("set cbrange [" + num(lo) + ":" + num(hi > lo ? hi : lo + 1) + "]");
     fig.add("set label 1 " + quote_label(panels[i].title) + " at screen " + num((l + 0.5 * pw) / fw) + ", screen " +
             num((fh - 0.9) / fh) + " center");
-    fig.add(i == 0 ? "set ylabel \"z/D_{silo}\"\nset format y \"%g\"" : "unset ylabel\nset format y \"\"");
+    fig.add(i == 0 ? "set ylabel \"z/D_{silo}\"\nset format y \"%g\"" : "set ylabel \"\"\nset format y \"\"");
     fig.add("plot " + data_ref(idx) + " using 1:2:3 with image");
     if (i == 0) fig.add("unset label 10");
   }
@@ -247,6 +247,7 @@ void profiles(const ProfileOptions& o, const Output& out) {
   std::vector<int> profile_blocks, fit_blocks;
   DataBlock maxima{"maxima of the polynomial fits", {"z_m/D_silo", "p_m", "h/D_silo"}, {{}, {}, {}}, 0};
   double x_max = 0, h_min = INFINITY, h_max = -INFINITY;
+  double phi_lo = INFINITY, phi_hi = -INFINITY;  // the <phi> panel's range, with room above the plateau
   for (std::size_t f = 0; f < nf; ++f) {
     double h = f < g.set->frame_fill_height.size() ? g.set->frame_fill_height[f] / ds : not_given;
     if (!std::isfinite(h)) h = static_cast<double>(f);  // colour by frame when heights are unknown
@@ -260,6 +261,8 @@ void profiles(const ProfileOptions& o, const Output& out) {
     for (std::size_t iz = 0; iz <= last; ++iz) {
       b.values[0].push_back(g.z[iz] / ds);
       b.values[1].push_back(phi[g.at(f, iz, axis)]);
+      phi_lo = std::min(phi_lo, b.values[1].back());
+      phi_hi = std::max(phi_hi, b.values[1].back());
       b.values[2].push_back((*pr)[g.at(f, iz, axis)] * ps.factor);
       b.values[3].push_back(h);
     }
@@ -296,7 +299,12 @@ void profiles(const ProfileOptions& o, const Output& out) {
   fig.add("set label 20 " + quote("dashed: order-" + std::to_string(o.order) + " fits; dots: their maxima") +
           " at screen 0.5, screen " + num((fh - 0.3) / fh) + " center");
   fig.add("set multiplot\nset xrange [0:" + num(x_max * 1.02) + "]");
-  fig.add(detail::place(fig, {left, right, mid + 0.15, top}) + "set format x \"\"\nset ylabel \"<φ>\"\nunset colorbox");
+  // <phi> has a plateau at its maximum: autoscaling would put it on the panel's top border.
+  const double phi_span = phi_hi > phi_lo ? phi_hi - phi_lo : 0.1;
+  const double phi_step = detail::nice_step(phi_lo, phi_hi, 4);
+  fig.add(detail::place(fig, {left, right, mid + 0.15, top}) + "set format x \"\"\nset ylabel \"<φ>\"\nunset colorbox" +
+          "\nset yrange [" + num(std::max(0.0, phi_lo - 0.08 * phi_span)) + ":" + num(phi_hi + 0.15 * phi_span) +
+          "]\nset ytics " + num(phi_step));
   fig.add("plot for " + range_of(profile_blocks) + " datafile index k using 1:2:4 with lines lc palette lw 1.2");
   fig.add("unset label 20\n" + detail::place(fig, {left, right, bottom, mid}) +
           "set format x \"%g\"\nset xlabel \"z/D_{silo}\"\nset ylabel " + quote("<p> (" + ps.unit + ")") +
@@ -339,8 +347,7 @@ void flow_rate_stress(const OrificeOptions& o, const Output& out) {
   }
   const auto legend = o.labels.empty() ? detail::factor_legend(full) : detail::Legend{"", full};
   const std::size_t key_cols = out.width == Width::single ? 1 : 2;
-  const double key_h = detail::key_strip_cm(runs.size(), key_cols, !legend.common.empty());
-  Figure fig("flow rate against stress", out.width, out.height_cm > 0 ? out.height_cm : 6.0 + key_h);
+  Figure fig("flow rate against stress", out.width, out.height_cm > 0 ? out.height_cm : 6.0);
   fig.set_command(out.command);
   std::vector<std::string> elems;
   double x_max = 0, y_max = 0;
@@ -356,7 +363,10 @@ void flow_rate_stress(const OrificeOptions& o, const Output& out) {
     x_max = std::max(x_max, detail::finite_max(s));
     y_max = std::max(y_max, detail::finite_max(q));
   }
-  fig.add(detail::key_strip(fig, runs.size(), key_cols, legend.common));
+  const auto key = detail::layout_key(elems, detail::key_column_cm(fig.width_cm(), key_cols), key_cols);
+  const double key_h = detail::key_strip_cm(key.rows, legend.common, fig.width_cm());
+  if (out.height_cm <= 0) fig.set_height_cm(6.0 + key_h);
+  fig.add(detail::key_strip(fig, key.rows, legend.common));
   fig.add(detail::place(fig, {detail::left_margin_cm, fig.width_cm() - detail::edge_margin_cm, detail::bottom_margin_cm,
                                 fig.height_cm() - key_h - 0.1}) + "set xlabel \"σ̃_{zz} = σ_{zz}/p_{h}\"\nset ylabel " +
           quote(grains ? "Q (grains/s)" : "Q (kg/s)") + "\nset xrange [0:" + num(detail::headroom(x_max)) +
@@ -382,10 +392,8 @@ void pressure_gradient(const OrificeOptions& o, const Output& out) {
   }
   const auto legend = o.labels.empty() ? detail::factor_legend(full) : detail::Legend{"", full};
   const std::size_t key_cols = out.width == Width::single ? 1 : 2;
-  const double key_h = detail::key_strip_cm(runs.size(), key_cols, !legend.common.empty());
-  Figure fig("pressure gradient", out.width, out.height_cm > 0 ? out.height_cm : 7.5 + key_h);
+  Figure fig("pressure gradient", out.width, out.height_cm > 0 ? out.height_cm : 7.5);
   fig.set_command(out.command);
-  fig.add(detail::key_strip(fig, runs.size(), key_cols, legend.common));
   const Scale s = g_max >= 2e3 ? Scale{1e-3, "kPa/m"} : Scale{1, "Pa/m"};
   for (std::size_t i = 0; i < runs.size(); ++i) {
     const auto& t = orifice_table(runs[i], o.files[i]);
@@ -403,6 +411,10 @@ void pressure_gradient(const OrificeOptions& o, const Output& out) {
     x_max = std::max(x_max, detail::finite_max(h));
     if (l) l_max = std::max(l_max, detail::finite_max(l->values) / ds);
   }
+  const auto key = detail::layout_key(top, detail::key_column_cm(fig.width_cm(), key_cols), key_cols);
+  const double key_h = detail::key_strip_cm(key.rows, legend.common, fig.width_cm());
+  if (out.height_cm <= 0) fig.set_height_cm(7.5 + key_h);
+  fig.add(detail::key_strip(fig, key.rows, legend.common));
   fig.add("set xrange [0:" + num(x_max * 1.05) + "]");
   if (bottom.empty()) {
     fig.add(detail::place(fig, {detail::left_margin_cm, fig.width_cm() - detail::edge_margin_cm, detail::bottom_margin_cm,
