@@ -101,10 +101,10 @@ for f in $cgs; do
   b=$(basename "$f" .h5)
   "$silo" plot fields "$f" --at-height 2 -o "$work/fig/${b}_fields" >/dev/null
   "$silo" plot profiles "$f" -o "$work/fig/${b}_profiles" >/dev/null
-  "$silo" plot fit "$f" --fit flow_rate_model -o "$work/fig/${b}_flow_rate_model" >/dev/null
+  "$silo" plot fit "$f" -o "$work/fig/${b}_flow_rate_model" >/dev/null
 done
 "$silo" plot pressure-gradient $cgs -o "$work/fig/pressure_gradient" >/dev/null
-"$silo" plot hydraulic $cgs --fit flow_rate_model -o "$work/fig/hydraulic_coefficient" >/dev/null
+"$silo" plot hydraulic $cgs -o "$work/fig/hydraulic_coefficient" >/dev/null
 "$silo" plot stress $cgs -o "$work/fig/flow_rate_stress" >/dev/null
 echo "figures: $work/fig/*.png"
 echo "CPU user, sys, wall (s):"

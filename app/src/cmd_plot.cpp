@@ -183,8 +183,8 @@ void add_plot_command(CLI::App& app) {
     auto files = std::make_shared<std::vector<std::string>>();
     auto opt = std::make_shared<plot::HydraulicOptions>();
     auto* cmd = kind(*plot_cmd, "hydraulic", "The hydraulic coefficient K against D/d, one point per file", out);
-    cmd->add_option("files", *files, "Results files with /fits/hydraulic_coefficient")->required();
-    cmd->add_option("--fit", opt->fit, "Fit name")->capture_default_str();
+    cmd->add_option("files", *files, "Results files of `silo cg` (/fits/flow_rate_model)")->required();
+    cmd->add_option("--fit", opt->fit, "Fit name (default: flow_rate_model, else hydraulic_coefficient)");
     cmd->callback([=] {
       opt->files = paths(*files);
       plot::hydraulic_coefficient(*opt, out->make());

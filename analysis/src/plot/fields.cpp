@@ -33,7 +33,6 @@ std::optional<std::string> OrificeOptions::validate() const {
 
 std::optional<std::string> HydraulicOptions::validate() const {
   if (files.empty()) return "no results files given";
-  if (fit.empty()) return "the fit name is empty";
   return std::nullopt;
 }
 
@@ -444,10 +443,17 @@ void hydraulic_coefficient(const HydraulicOptions& o, const Output& out) {
   for (const auto& f : o.files) {
     const auto run = detail::load(f);
     const results::FitRecord* fit = nullptr;
-    for (const auto& r : run.fits)
-      if (r.name == o.fit) fit = &r;
-    if (!fit) throw InputError(f.string() + ": no /fits/" + o.fit);
-    if (fit->parameters.empty()) throw InputError(f.string() + ": /fits/" + o.fit + " has no parameters");
+    const std::vector<std::string> names =
+        o.fit.empty() ? std::vector<std::string>{"flow_rate_model", "hydraulic_coefficient"} : std::vector<std::string>{o.fit};
+    for (const auto& name : names) {
+      for (const auto& r : run.fits)
+        if (r.name == name) fit = &r;
+      if (fit) break;
+    }
+    if (!fit)
+      throw InputError(f.string() + ": no /fits/" + names.front() + (names.size() > 1 ? " or /fits/" + names.back() : "") +
+                       " (coarse-grain it with `silo cg` first, or name the fit with --fit)");
+    if (fit->parameters.empty()) throw InputError(f.string() + ": /fits/" + fit->name + " has no parameters");
     const results::FitParameter* k = &fit->parameters.front();
     for (const auto& par : fit->parameters)
       if (par.name == "hydraulic_coefficient" || par.name == "K") k = &par;

@@ -93,10 +93,11 @@ void flow_rate_stress(const OrificeOptions& options, const Output& out);
 // 4d. dp/L against h/D_silo, with L/D_silo below (/tables/orifice).
 void pressure_gradient(const OrificeOptions& options, const Output& out);
 
-// 4e. The hydraulic coefficient K against D/d, one point per file (/fits/hydraulic_coefficient).
+// 4e. The hydraulic coefficient K against D/d, one point per file: the fit `silo cg` writes
+// (/fits/flow_rate_model, parameter K) or a fit named hydraulic_coefficient.
 struct HydraulicOptions {
   std::vector<fs::path> files;
-  std::string fit = "hydraulic_coefficient";
+  std::string fit;  // empty: flow_rate_model, else hydraulic_coefficient, whichever the file has
   std::optional<std::string> validate() const;
 };
 void hydraulic_coefficient(const HydraulicOptions& options, const Output& out);
