@@ -1,30 +1,100 @@
 #!/bin/sh
-# The built-in DEM benchmark (bench/README-simulation.md): particle-steps per second on the reduced
-# silo (D_silo/d = 10, D/d = 4.5) for soft and hard grains, and the paper's central finding from full
-# discharges: Q(h) constant for hard frictional grains, falling with h for soft low-friction ones.
+# The built-in DEM benchmark (bench/README-simulation.md).
+#  1. Speed at the issue's geometry (D_silo/d = 10, D/d = 4.5, soft and hard grains): particle-steps per
+#     wall and per CPU second for 1 and 2 threads, where the time goes, and LIGGGHTS 3.8 on the same
+#     packing in the same run (2 MPI ranks): its particle-steps per wall and CPU second, the ratio, and
+#     Q of both with its standard error over the same windows.
+#  2. The paper's central finding from whole discharges: Q(h) constant for hard frictional grains
+#     (tall_hard: D/d = 5.5, h0 ~ 4 D_silo; at D/d = 4.5 they clog), falling with h for soft low-friction
+#     ones (reduced_soft), as slope dQ/dh D_silo / <Q> with its error over a window of h/D_silo.
+#  3. The paper's soft case at full size (paper_soft, ~14,000 grains, the whole discharge) with FULL_SIZE=1.
 # Usage: bench/dem_bench.sh [BUILD_DIR] [WORK_DIR]     (e.g. build/release /tmp/dem_bench)
+#   env: PERF_TIME (s of discharge for the speed runs, 0.3), LIGGGHTS=0 (skip it), NP (ranks, 2),
+#        CENTRAL=0 (skip the whole discharges), FULL_SIZE=1 (add the full-size soft case)
 set -eu
 here=$(cd "$(dirname "$0")" && pwd)
 build=${1:-build/release}
 work=${2:-${TMPDIR:-/tmp}/silo-dem-bench}
 bench="$build/bench/dem_bench"
+silo="$build/app/silo"
+perf=${PERF_TIME:-0.3}
+np=${NP:-2}
 [ -x "$bench" ] || { echo "dem_bench not built: cmake --build $build --target dem_bench" >&2; exit 1; }
 mkdir -p "$work"
 # Idle OpenMP threads sleep instead of spinning: on a shared 2-core machine spinning barriers
 # cost more than they save.
 export OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}
-for case in reduced_soft reduced_hard; do
-  echo "=== $case ==="
-  "$bench" "$here/dem_configs/$case.toml" --threads 1,2 --perf-time 0.3 --full --packing "$work/$case.packing" \
-    --save "$work/$case.h5"
+echo "# $(date -u '+%Y-%m-%d %H:%M UTC'), $(nproc) cores, load: $(cut -d' ' -f1-3 /proc/loadavg)"
+
+have_liggghts=0
+if [ "${LIGGGHTS:-1}" != 0 ] && command -v liggghts >/dev/null 2>&1 && command -v mpirun >/dev/null 2>&1 && [ -x "$silo" ]; then
+  have_liggghts=1
+fi
+root_flag=""
+[ "$(id -u)" = 0 ] && root_flag=--allow-run-as-root
+
+# LIGGGHTS from the same packing: deck, restart from the packing, run, import, Q over the same windows.
+liggghts_case() {  # case config packing skip
+  case=$1 cfg=$2 packing=$3 skip=$4
+  deck="$work/liggghts_$case"
+  sed "s/^max_time *=.*/max_time = $perf/" "$cfg" > "$work/liggghts_$case.toml"
+  "$silo" liggghts deck "$work/liggghts_$case.toml" -o "$deck" --np "$np" > /dev/null
+  "$bench" "$work/liggghts_$case.toml" --packing "$packing" --liggghts-deck "$deck" > /dev/null
+  times=$( (cd "$deck" && /usr/bin/time -f '%U %S %e' mpirun $root_flag -np "$np" liggghts -in in.silo \
+            -log log.liggghts -screen screen.txt) 2>&1 | tail -1)
+  "$silo" liggghts import "$deck" -o "$work/liggghts_$case.h5" --no-snapshots > /dev/null
+  # particle-steps from LIGGGHTS' own loop accounting: sum of steps x atoms after the opening
+  lps=$(awk '/^SILO_OPEN/ {open=1} open && /^Loop time of/ {ps+=$9*$12} END {printf "%.6g", ps}' "$deck/log.liggghts")
+  lq=$("$bench" --analyze "$work/liggghts_$case.h5" --skip "$skip" | awk '/^RESULT Q/ {print $3, $4, $6}')
+  echo "$lps $times $lq"
+}
+
+speed_case() {  # case config [orifice]
+  case=$1 cfg=$2
+  shift 2
+  echo "=== speed: $case $* ==="
+  out="$work/$case.speed.txt"
+  "$bench" "$cfg" --threads 1,2 --perf-time "$perf" --skip 0.1 --packing "$work/$case.packing" "$@" | tee "$out"
+  if [ "$have_liggghts" = 1 ]; then
+    set -- $(liggghts_case "$case" "$cfg" "$work/$case.packing" 0.1)
+    lps=$1 lu=$2 ls=$3 lwall=$4 lq=$5 lqe=$6
+    awk -v lps="$lps" -v lu="$lu" -v ls="$ls" -v lwall="$lwall" -v lq="$lq" -v lqe="$lqe" -v np="$np" '
+      /^RESULT perf threads 2 / {ps=$6; wall=$8; cpu=$10; q=$12; qe=$13}
+      END {
+        lcpu = lu + ls
+        printf "\n%-26s %12s %12s %14s %12s %12s\n", "engine (2 cores)", "p-steps/s", "p-steps/cpu-s", "Q [kg/s]", "+-", "p-steps"
+        printf "%-26s %12.4g %12.4g %14.5f %12.5f %12.4g\n", "silo DEM, 2 threads", ps / wall, ps / cpu, q, qe, ps
+        printf "%-26s %12.4g %12.4g %14.5f %12.5f %12.4g\n", "LIGGGHTS 3.8, " np " ranks", lps / lwall, lps / lcpu, lq, lqe, lps
+        printf "ratio silo/LIGGGHTS: %.2f per wall second, %.2f per CPU second; Q difference %.5f +- %.5f kg/s\n",
+               (ps / wall) / (lps / lwall), (ps / cpu) / (lps / lcpu), q - lq, sqrt(qe * qe + lqe * lqe)
+      }' "$out"
+  else
+    echo "LIGGGHTS comparison: skipped (needs liggghts, mpirun and $silo)"
+  fi
   echo
-done
-# LIGGGHTS side by side (another issue): when `liggghts` is installed, bench/dem_liggghts.sh runs the
-# same two cases and prints its particle-steps/s and Q(h) beside the figures above.
-if command -v liggghts >/dev/null 2>&1 && [ -x "$here/dem_liggghts.sh" ]; then
-  "$here/dem_liggghts.sh" "$work"
-elif command -v liggghts >/dev/null 2>&1; then
-  echo "LIGGGHTS comparison: liggghts is installed, bench/dem_liggghts.sh not written yet (separate issue)"
-else
-  echo "LIGGGHTS comparison: skipped (liggghts not installed; hook bench/dem_liggghts.sh)"
+}
+
+# 1. Speed at the issue's geometry (the hard grains clog D/d = 4.5 after about 0.4 s, but flow during
+#    the first PERF_TIME seconds).
+speed_case reduced_soft "$here/dem_configs/reduced_soft.toml"
+speed_case reduced_hard "$here/dem_configs/reduced_hard.toml"
+
+# 2. The central finding: whole discharges.
+if [ "${CENTRAL:-1}" != 0 ]; then
+  echo "=== central finding: soft, mu = 0.03 (Q falls with h) ==="
+  "$bench" "$here/dem_configs/reduced_soft.toml" --threads 2 --perf-time 0.1 --full --packing "$work/reduced_soft.packing" \
+    --fit 1.0,2.75 --save "$work/reduced_soft.h5"
+  echo
+  echo "=== central finding: hard, mu = 0.3, D/d = 5.5, h0 ~ 4 D_silo (Q constant) ==="
+  "$bench" "$here/dem_configs/tall_hard.toml" --threads 2 --perf-time 0.1 --full --packing "$work/tall_hard.packing" \
+    --save "$work/tall_hard.h5"
+  echo
+fi
+
+# 3. The paper's soft case at full size.
+if [ "${FULL_SIZE:-0}" != 0 ]; then
+  echo "=== paper_soft: D_silo/d = 15.65, h0/D_silo = 4.17, D/d = 6.5, the whole discharge ==="
+  /usr/bin/time -f '# whole run (filling + discharge): %U s user, %S s sys, %e s wall' \
+    "$bench" "$here/dem_configs/paper_soft.toml" --threads 2 --perf-time 0.1 --full --packing "$work/paper_soft.packing" \
+    --fit 1.0,3.5 --save "$work/paper_soft.h5"
 fi

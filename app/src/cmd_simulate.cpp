@@ -142,7 +142,9 @@ void add_simulate_command(CLI::App& app) {
       };
     results::Run run;
     try {
-      run = simulation::run_silo(config, control);
+      // With an output file the snapshots go to it as they are taken (bounded memory).
+      run = args->output.empty() ? simulation::run_silo(config, control)
+                                 : simulation::run_silo_streaming(config, control, args->output);
     } catch (...) {
       std::signal(SIGINT, old_int);
       std::signal(SIGTERM, old_term);
@@ -153,15 +155,20 @@ void add_simulate_command(CLI::App& app) {
     if (!args->quiet && tty) std::fprintf(stderr, "\n");
     const auto termination = run.metadata.dem.get_text("termination").value_or("?");
     if (termination == "interrupted") {
-      std::fprintf(stderr, "silo simulate: interrupted%s; no results file written\n",
-                   args->checkpoint.empty() ? "" : ", checkpoint saved (continue with --resume)");
+      if (args->checkpoint.empty() || args->output.empty())
+        std::fprintf(stderr, "silo simulate: interrupted%s; no results file written\n",
+                     args->checkpoint.empty() ? "" : ", checkpoint saved (continue with --resume)");
+      else
+        std::fprintf(stderr,
+                     "silo simulate: interrupted, checkpoint saved (continue with --resume -o %s); the run so far is in %s\n",
+                     args->output.c_str(), args->output.c_str());
       std::exit(exit_interrupted);
     }
-    if (!args->output.empty()) results::write(args->output, run);
     const auto& md = run.metadata;
     std::fprintf(stderr, "silo simulate: %s; phi = %.4f, h0 = %.4g m, %zu discharge rows, %zu snapshots, %s wall%s%s\n",
                  termination.c_str(), md.packing_fraction, md.fill_height,
-                 run.discharge ? run.discharge->rows() : std::size_t{0}, run.snapshots.size(),
+                 run.discharge ? run.discharge->rows() : std::size_t{0},
+                 static_cast<std::size_t>(md.dem.get("snapshots_written").value_or(static_cast<double>(run.snapshots.size()))),
                  duration(md.dem.get("wall_seconds").value_or(0)).c_str(), args->output.empty() ? "" : " -> ",
                  args->output.c_str());
     if (auto r = md.dem.get("dt_over_contact_time_seen"); r && *r > config.dt_factor * 1.25)

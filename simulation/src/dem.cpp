@@ -65,6 +65,7 @@ struct Dem::Impl {
   DemOptions opt;
   Geometry geo;
   DemStats stats;
+  DemProfile prof;
   ContactConstants cc_pp, cc_pw;
   double time = 0;
   std::int64_t steps = 0;
@@ -346,6 +347,8 @@ struct Dem::Impl {
     const double dt = opt.dt;
     const auto snp = static_cast<std::int64_t>(pair_i.size());
     double max_impact = stats.max_impact_speed, max_ovl = stats.max_relative_overlap;
+    const double t_start = omp_get_wtime();
+    double t_pairs = t_start;
 #pragma omp parallel num_threads(threads)
     {
 #pragma omp for schedule(static) reduction(max : max_impact, max_ovl)
@@ -385,6 +388,8 @@ struct Dem::Impl {
         pdel[p] = delta;
       }
       // Per particle: gravity, its pair slots in a fixed order, then the walls.
+#pragma omp master
+      t_pairs = omp_get_wtime();  // after the implicit barrier of the pair loop
       const auto sn = static_cast<std::int64_t>(n());
 #pragma omp for schedule(static) reduction(max : max_impact, max_ovl)
       for (std::int64_t ii = 0; ii < sn; ++ii) {
@@ -444,6 +449,9 @@ struct Dem::Impl {
         }
       }
     }
+    const double t_end = omp_get_wtime();
+    prof.pair_seconds += t_pairs - t_start;
+    prof.sum_seconds += t_end - t_pairs;
     stats.max_impact_speed = max_impact;
     stats.max_relative_overlap = max_ovl;
     forces_valid = true;
@@ -519,7 +527,14 @@ void Dem::step(std::int64_t steps) {
   if (!d.forces_valid) d.compute_forces();
   const double h = 0.5 * d.opt.dt;
   for (std::int64_t s = 0; s < steps; ++s) {
-    if (d.kick_drift(h, d.opt.dt)) d.rebuild();
+    const double t0 = omp_get_wtime();
+    const bool moved = d.kick_drift(h, d.opt.dt);
+    d.prof.integrate_seconds += omp_get_wtime() - t0;
+    if (moved) {
+      const double t1 = omp_get_wtime();
+      d.rebuild();
+      d.prof.rebuild_seconds += omp_get_wtime() - t1;
+    }
     d.compute_forces(true);
     ++d.steps;
     d.time = static_cast<double>(d.steps) * d.opt.dt;
@@ -555,6 +570,12 @@ std::int64_t Dem::steps_done() const { return impl_->steps; }
 const DemOptions& Dem::options() const { return impl_->opt; }
 const Geometry& Dem::geometry() const { return impl_->geo; }
 const DemStats& Dem::stats() const { return impl_->stats; }
+void Dem::reset_phase_stats() {
+  impl_->stats.max_impact_speed = 0;
+  impl_->stats.max_relative_overlap = 0;
+  impl_->prof = DemProfile{};
+}
+const DemProfile& Dem::profile() const { return impl_->prof; }
 std::array<double, 3> Dem::position(std::size_t i) const { return {impl_->x[i], impl_->y[i], impl_->z[i]}; }
 std::array<double, 3> Dem::velocity(std::size_t i) const { return {impl_->vx[i], impl_->vy[i], impl_->vz[i]}; }
 std::array<double, 3> Dem::angular_velocity(std::size_t i) const {

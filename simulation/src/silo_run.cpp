@@ -7,6 +7,8 @@
 #include <fstream>
 #include <numbers>
 #include <sstream>
+#include <tuple>
+#include <utility>
 
 #include "checkpoint_io.hpp"
 #include "column_height.hpp"
@@ -21,7 +23,8 @@ namespace silo::simulation {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-constexpr std::uint64_t run_magic = 0x314e55524f4c4953ull;  // "SILORUN1"
+constexpr std::uint64_t run_magic = 0x324e55524f4c4953ull;     // "SILORUN2"
+constexpr std::uint64_t run_magic_v1 = 0x314e55524f4c4953ull;  // "SILORUN1": no overlap statistics
 
 double or_default(double v, double fallback) { return is_given(v) ? v : fallback; }
 
@@ -119,6 +122,8 @@ struct RunState {
   std::uint64_t windows = 0;
   std::vector<results::Snapshot> snapshots;
   bool discharging = false;
+  // Overlap statistics: peaks during the filling, and the settled packing at the opening.
+  double fill_max_overlap = 0, fill_max_impact = 0, open_mean_overlap = 0, open_max_overlap = 0;
 
   void save(std::ostream& o) const {
     using namespace detail;
@@ -129,6 +134,7 @@ struct RunState {
     put(o, packing_fraction); put(o, h0); put(o, total_mass); put(o, t_open); put(o, grains_total);
     put(o, discharged); put(o, discharged_mass); put(o, last_outflow); put(o, next_snapshot);
     put(o, next_checkpoint); put(o, windows); put(o, discharging);
+    put(o, fill_max_overlap); put(o, fill_max_impact); put(o, open_mean_overlap); put(o, open_max_overlap);
     put<std::uint64_t>(o, snapshots.size());
     for (const auto& s : snapshots) put_snapshot(o, s);
     put(o, run_magic);
@@ -137,20 +143,24 @@ struct RunState {
     using namespace detail;
     std::uint64_t m = 0;
     get(in, m);
-    if (m != run_magic) throw FormatError("silo checkpoint: not a silo run checkpoint");
+    if (m != run_magic && m != run_magic_v1) throw FormatError("silo checkpoint: not a silo run checkpoint");
+    const std::uint64_t version = m;
     for (auto* v : {&fill_time, &fill_force, &fill_height, &fill_grains, &time, &mass, &rate, &rate_grains,
                     &force, &height, &grains})
       get_vec(in, *v);
     get(in, packing_fraction); get(in, h0); get(in, total_mass); get(in, t_open); get(in, grains_total);
     get(in, discharged); get(in, discharged_mass); get(in, last_outflow); get(in, next_snapshot);
     get(in, next_checkpoint); get(in, windows); get(in, discharging);
+    if (version == run_magic) {
+      get(in, fill_max_overlap); get(in, fill_max_impact); get(in, open_mean_overlap); get(in, open_max_overlap);
+    }
     std::uint64_t ns = 0;
     get(in, ns);
     if (ns > (1u << 20)) throw FormatError("silo checkpoint: corrupt snapshot count");
     snapshots.resize(ns);
     for (auto& s : snapshots) get_snapshot(in, s);
     get(in, m);
-    if (m != run_magic) throw FormatError("silo checkpoint: corrupt trailer");
+    if (m != version) throw FormatError("silo checkpoint: corrupt trailer");
   }
 };
 
@@ -186,6 +196,20 @@ void check_same_material(const Dem& dem, const SiloConfig& c, const std::filesys
       differs(dem.geometry().silo_radius, c.silo_diameter / 2))
     throw ConfigError(from.string() +
                       ": the packing was made with other grains or another silo (Y, nu, rho_p, e_n, D_silo)");
+}
+
+// Mean and largest delta / R* over the grain-grain and grain-wall contacts of the last step.
+std::pair<double, double> contact_overlaps(const Dem& dem) {
+  double sum = 0, worst = 0;
+  std::size_t n = 0;
+  for (const auto& c : dem.contacts()) {
+    const double ri = dem.radius(static_cast<std::size_t>(c.i));
+    const double r_eff = c.j >= 0 ? effective(ri, dem.radius(static_cast<std::size_t>(c.j))) : ri;
+    sum += c.overlap / r_eff;
+    worst = std::max(worst, c.overlap / r_eff);
+    ++n;
+  }
+  return {n ? sum / static_cast<double>(n) : 0.0, worst};
 }
 
 }  // namespace
@@ -254,6 +278,12 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   if (control.resume) {
     dem = read_state(control.checkpoint, st);
     if (!st.discharging) throw FormatError(control.checkpoint.string() + ": checkpoint is not of a discharge");
+    if (control.on_snapshot) {
+      // A checkpoint written without streaming holds the snapshots so far: stream them first.
+      if (control.on_resume) control.on_resume(st.snapshots.empty() ? st.next_snapshot : st.snapshots.front().time);
+      for (const auto& s : st.snapshots) control.on_snapshot(s);
+      st.snapshots.clear();
+    }
   } else if (!control.packing_in.empty()) {
     dem = read_state(control.packing_in, st);
     check_same_material(*dem, c, control.packing_in);
@@ -315,6 +345,12 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
     const auto window = std::max<std::int64_t>(1, std::llround(c.sample_interval / dem->options().dt));
     const std::int64_t chunk = std::max<std::int64_t>(1, window / 20);
     if (!st.discharging) {
+      // Filling and discharge are reported apart: impacts of the deposited batches dominate the
+      // filling's peaks (docs/dem-model.md, "Overlaps").
+      st.fill_max_overlap = dem->stats().max_relative_overlap;
+      st.fill_max_impact = dem->stats().max_impact_speed;
+      std::tie(st.open_mean_overlap, st.open_max_overlap) = contact_overlaps(*dem);
+      dem->reset_phase_stats();
       dem->set_friction(c.friction);
       dem->set_orifice_radius(c.orifice_diameter / 2);  // a packing may be discharged through any orifice
       dem->set_orifice_open(true);
@@ -429,7 +465,11 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   dm.set("dt_factor", is_given(c.dt) ? o.dt / ts.contact_time : c.dt_factor, units::dimensionless);
   dm.set("contact_time", ts.contact_time, units::second);
   dm.set("contact_time_impact_speed", ts.impact_speed, units::m_per_s);
-  const double v_seen = dem->stats().max_impact_speed;
+  // During the discharge (or the filling, for --fill-only) the engine's peaks are this phase's.
+  const bool opened = st.discharging;
+  const double fill_overlap = opened ? st.fill_max_overlap : dem->stats().max_relative_overlap;
+  const double fill_impact = opened ? st.fill_max_impact : dem->stats().max_impact_speed;
+  const double v_seen = std::max(fill_impact, opened ? dem->stats().max_impact_speed : 0.0);
   if (v_seen > 0) {
     const double d_min = c.grain_diameter * (1 - c.polydispersity);
     const Material mp{c.youngs_modulus, c.poisson_ratio};
@@ -439,7 +479,16 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
     dm.set("contact_time_at_max_impact", t_seen, units::second);
     dm.set("dt_over_contact_time_seen", o.dt / t_seen, units::dimensionless);
   }
-  dm.set("max_relative_overlap_seen", dem->stats().max_relative_overlap, units::dimensionless);
+  dm.set("max_relative_overlap_seen", std::max(fill_overlap, opened ? dem->stats().max_relative_overlap : 0.0),
+         units::dimensionless);
+  dm.set("max_relative_overlap_filling", fill_overlap, units::dimensionless);
+  dm.set("max_impact_speed_filling", fill_impact, units::m_per_s);
+  if (opened) {
+    dm.set("max_relative_overlap_discharge", dem->stats().max_relative_overlap, units::dimensionless);
+    dm.set("max_impact_speed_discharge", dem->stats().max_impact_speed, units::m_per_s);
+    dm.set("mean_relative_overlap_at_opening", st.open_mean_overlap, units::dimensionless);
+    dm.set("max_relative_overlap_at_opening", st.open_max_overlap, units::dimensionless);
+  }
   dm.set("seed", static_cast<double>(c.seed), units::dimensionless);
   dm.set("grains_total", static_cast<double>(st.grains_total), units::dimensionless);
   dm.set("wall_youngs_modulus", o.wall.youngs_modulus, units::pascal);
@@ -457,6 +506,11 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   dm.set("threads", static_cast<double>(c.threads), units::dimensionless);
   dm.set("neighbour_builds", static_cast<double>(dem->stats().neighbour_builds), units::dimensionless);
   dm.set("wall_seconds", wall_seconds(), units::second);
+  // Where the engine's time went in the discharge (wall-clock seconds; the filling when not opened).
+  dm.set("profile_rebuild_seconds", dem->profile().rebuild_seconds, units::second);
+  dm.set("profile_pair_force_seconds", dem->profile().pair_seconds, units::second);
+  dm.set("profile_sum_wall_kick_seconds", dem->profile().sum_seconds, units::second);
+  dm.set("profile_kick_drift_seconds", dem->profile().integrate_seconds, units::second);
   if (discharge_wall > 0) {
     dm.set("discharge_particle_steps", particle_steps, units::dimensionless);
     dm.set("discharge_wall_seconds", discharge_wall, units::second);
@@ -488,6 +542,43 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
     run.discharge = std::move(t);
   }
   run.snapshots = std::move(st.snapshots);
+  return run;
+}
+
+results::Run run_silo_streaming(const SiloConfig& c, SiloControl control, const std::filesystem::path& output) {
+  results::Writer writer(output);
+  std::size_t written = 0;
+  auto user_snapshot = control.on_snapshot;
+  control.on_snapshot = [&](const results::Snapshot& s) {
+    writer.append_snapshot(s);
+    ++written;
+    if (user_snapshot) user_snapshot(s);
+  };
+  if (control.resume) {
+    auto user_resume = control.on_resume;
+    control.on_resume = [&](double before) {
+      // The interrupted run committed `output` with its snapshots; copy those the checkpoint precedes.
+      if (std::filesystem::exists(output)) {
+        const std::size_t n = results::snapshot_count(output);
+        for (std::size_t k = 0; k < n; ++k) {
+          auto s = results::read_snapshot(output, k);
+          if (s.time >= before - 1e-9) break;
+          writer.append_snapshot(s);
+          ++written;
+        }
+      }
+      if (user_resume) user_resume(before);
+    };
+  }
+  auto run = run_silo(c, control);
+  const auto termination = run.metadata.dem.get_text("termination").value_or("");
+  if (termination == "interrupted" && control.checkpoint.empty()) return run;  // the writer discards its file
+  run.metadata.dem.set("snapshots_written", static_cast<double>(written), units::dimensionless);
+  writer.write_metadata(run.metadata);
+  if (run.discharge) writer.write_table("discharge", *run.discharge);
+  if (run.filling) writer.write_table("filling", *run.filling);
+  writer.write_events(run.events);
+  writer.commit();
   return run;
 }
 

@@ -2,6 +2,7 @@
 // and the TOML configuration.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -10,6 +11,7 @@
 
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
+#include "silo/core/results.hpp"
 #include "silo/simulation/silo_run.hpp"
 
 namespace sim = silo::simulation;
@@ -134,6 +136,84 @@ TEST(SiloRun, SnapshotsCarryContactsWithWallNumbers) {
   double mg = 0;
   for (double m : s.mass) mg += m * c.gravity;
   EXPECT_NEAR(fz / mg, 1.0, 1e-3);
+}
+
+namespace {
+void expect_same_snapshot(const silo::results::Snapshot& a, const silo::results::Snapshot& b) {
+  EXPECT_EQ(a.time, b.time);
+  EXPECT_EQ(a.step, b.step);
+  EXPECT_EQ(a.fill_height, b.fill_height);
+  EXPECT_EQ(a.id, b.id);
+  EXPECT_EQ(a.position, b.position);
+  EXPECT_EQ(a.velocity, b.velocity);
+  EXPECT_EQ(a.angular_velocity, b.angular_velocity);
+  EXPECT_EQ(a.radius, b.radius);
+  EXPECT_EQ(a.mass, b.mass);
+  EXPECT_EQ(a.contact_i, b.contact_i);
+  EXPECT_EQ(a.contact_j, b.contact_j);
+  EXPECT_EQ(a.contact_force, b.contact_force);
+  EXPECT_EQ(a.branch_vector, b.branch_vector);
+  EXPECT_EQ(a.contact_point, b.contact_point);
+  EXPECT_EQ(a.contact_overlap, b.contact_overlap);
+}
+}  // namespace
+
+// Snapshots streamed to the file as they are taken (bounded memory) read back equal to those the
+// in-memory run keeps, also across an interruption and a resume; the overlaps of the filling and
+// of the discharge are reported apart.
+TEST(SiloRun, StreamedSnapshotsReadBackEqualAcrossAResume) {
+  const auto dir = temp_dir() / "stream";
+  fs::create_directories(dir);
+  auto c = tiny();
+  c.grains = 60;
+  c.fill_batches = 1;
+  c.snapshot_interval = 0.1;
+  c.max_discharge_time = 0.5;
+  sim::SiloControl fill;
+  fill.fill_only = true;
+  fill.packing_out = dir / "packing.bin";
+  sim::run_silo(c, fill);
+  sim::SiloControl whole;
+  whole.packing_in = fill.packing_out;
+  const auto memory = sim::run_silo(c, whole);
+  ASSERT_EQ(memory.snapshots.size(), 5u);
+
+  const auto out = dir / "streamed.h5";
+  const auto streamed = sim::run_silo_streaming(c, whole, out);
+  EXPECT_TRUE(streamed.snapshots.empty());
+  EXPECT_EQ(streamed.metadata.dem.get("snapshots_written"), 5.0);
+  ASSERT_EQ(silo::results::snapshot_count(out), 5u);
+  for (std::size_t k = 0; k < 5; ++k) expect_same_snapshot(silo::results::read_snapshot(out, k), memory.snapshots[k]);
+  const auto back = silo::results::read(out);
+  ASSERT_TRUE(back.discharge.has_value());
+  EXPECT_EQ(back.discharge->at(silo::names::flow_rate).values, col(memory, silo::names::flow_rate));
+
+  // Interrupted after 2 windows with a checkpoint: the file holds the run so far; the resume
+  // continues it and the result equals the uninterrupted run.
+  const auto out2 = dir / "resumed.h5";
+  sim::SiloControl part = whole;
+  part.checkpoint = dir / "run.ckpt";
+  part.stop_after_windows = 2;
+  const auto first = sim::run_silo_streaming(c, part, out2);
+  EXPECT_EQ(first.metadata.dem.get_text("termination"), "interrupted");
+  ASSERT_TRUE(fs::exists(out2));
+  EXPECT_EQ(silo::results::snapshot_count(out2), 2u);
+  sim::SiloControl rest;
+  rest.checkpoint = part.checkpoint;
+  rest.resume = true;
+  sim::run_silo_streaming(c, rest, out2);
+  ASSERT_EQ(silo::results::snapshot_count(out2), 5u);
+  for (std::size_t k = 0; k < 5; ++k) expect_same_snapshot(silo::results::read_snapshot(out2, k), memory.snapshots[k]);
+
+  const auto& dm = memory.metadata.dem;
+  for (const char* key : {"max_relative_overlap_filling", "max_relative_overlap_discharge",
+                          "mean_relative_overlap_at_opening", "max_relative_overlap_at_opening"})
+    EXPECT_TRUE(dm.get(key).has_value()) << key;
+  EXPECT_GT(*dm.get("max_relative_overlap_at_opening"), *dm.get("mean_relative_overlap_at_opening"));
+  EXPECT_GE(*dm.get("max_relative_overlap_filling"), *dm.get("max_relative_overlap_at_opening"));
+  EXPECT_EQ(*dm.get("max_relative_overlap_seen"),
+            std::max(*dm.get("max_relative_overlap_filling"), *dm.get("max_relative_overlap_discharge")));
+  fs::remove_all(dir);
 }
 
 TEST(SiloConfig, ReadsTomlAndNamesBadKeys) {

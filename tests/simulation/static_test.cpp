@@ -128,6 +128,54 @@ TEST(Static, ElasticFrictionlessGasConservesEnergy) {
   EXPECT_LT(worst, 1e-4);
 }
 
+// The energy error of velocity Verlet over one elastic Hertz collision scales as dt^2 (and a little
+// faster: the Hertz force ~ delta^(3/2) is not smooth where the contact begins). Two grains meet
+// head-on at 1 m/s with e = 1; the error |E_out/E_in - 1| is averaged over 16 phases of the first
+// contact within a step (one phase alone can cancel by chance), at dt = t_c/20 and t_c/40.
+double mean_collision_energy_error(double youngs, double r, double dt_over_tc) {
+  const double dt40 = hertz_dt(youngs, r, 1.0);  // t_c / 40
+  const double dt = dt40 * 40 * dt_over_tc;
+  double sum = 0;
+  const int phases = 16;
+  for (int k = 0; k < phases; ++k) {
+    sim::Geometry geo;
+    geo.side = false;
+    geo.bottom = false;
+    sim::DemOptions o = options(youngs, 1.0, 0.0, dt);
+    o.gravity = {0, 0, 0};
+    sim::Dem dem(o, geo);
+    const double gap = 0.5 * r + (k + 0.5) / phases * dt;  // shifts the first contact within a step
+    dem.add_particle({-r - gap / 2, 0, 0}, r, {0.5, 0, 0});
+    dem.add_particle({r + gap / 2, 0, 0}, r, {-0.5, 0, 0});
+    const double e0 = dem.kinetic_energy();
+    bool touched = false;
+    for (int s = 0; s < 100000; ++s) {
+      dem.step(1);
+      const bool c = dem.contact_count() != 0;
+      if (c) touched = true;
+      if (touched && !c) break;
+    }
+    EXPECT_TRUE(touched);
+    EXPECT_EQ(dem.contact_count(), 0u);
+    sum += std::fabs(dem.kinetic_energy() / e0 - 1);
+  }
+  return sum / phases;
+}
+
+TEST(Static, CollisionEnergyErrorScalesAsDtSquared) {
+  const double r = 0.005;
+  for (double youngs : {1.25e5, 5e8}) {
+    const double e20 = mean_collision_energy_error(youngs, r, 1.0 / 20);
+    const double e40 = mean_collision_energy_error(youngs, r, 1.0 / 40);
+    const double order = std::log2(e20 / e40);
+    std::printf("Y = %.3g Pa: <|dE/E|> per collision %.3e at t_c/20, %.3e at t_c/40: order %.2f\n", youngs, e20,
+                e40, order);
+    EXPECT_GT(order, 1.7);
+    EXPECT_LT(order, 3.0);
+    EXPECT_LT(e40, 1e-3);
+  }
+}
+
 // A sphere launched sliding without spin on the plate: Coulomb friction mu m g decelerates it and
 // spins it up until it rolls at v = 5/7 v0 (solid sphere, I = 2/5 m R^2), after t = 2 v0 / (7 mu g).
 TEST(Static, SlidingSphereRollsAtFiveSeventh) {

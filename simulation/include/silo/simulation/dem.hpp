@@ -74,6 +74,14 @@ struct DemStats {
   double max_relative_overlap = 0;    // max delta / R* seen
 };
 
+// Wall-clock seconds per phase of step() (the profile of bench/dem_bench.cpp); not checkpointed.
+struct DemProfile {
+  double rebuild_seconds = 0;    // neighbour lists, re-sorts, contact-history transfer
+  double pair_seconds = 0;       // particle-particle contact forces
+  double sum_seconds = 0;        // per-particle sums, walls and the second half kick
+  double integrate_seconds = 0;  // first half kick and drift
+};
+
 class Dem {
  public:
   Dem(const DemOptions& options, const Geometry& geometry);
@@ -102,6 +110,10 @@ class Dem {
   const DemOptions& options() const;
   const Geometry& geometry() const;
   const DemStats& stats() const;
+  const DemProfile& profile() const;
+  // Zeroes the peaks (max_impact_speed, max_relative_overlap) and the phase timers, so that the
+  // filling and the discharge are reported separately; the counters go on.
+  void reset_phase_stats();
 
   std::array<double, 3> position(std::size_t i) const;
   std::array<double, 3> velocity(std::size_t i) const;

@@ -69,6 +69,9 @@ struct SiloControl {
   bool fill_only = false;             // stop after the filling
   std::function<void(const SiloProgress&)> on_progress;        // about once per second
   std::function<void(const results::Snapshot&)> on_snapshot;   // streamed; else kept in Run
+  // With resume: called once after the checkpoint is read, with the discharge time before which the
+  // snapshots are neither in the checkpoint nor to be taken again (they were streamed elsewhere).
+  std::function<void(double)> on_resume;
   // Asked once per sample window; true ends the run as "interrupted" (checkpoint written if set).
   std::function<bool()> should_stop;
   // Stops the run after this many discharge windows (tests: interrupt and resume). 0: no limit.
@@ -78,6 +81,14 @@ struct SiloControl {
 // Runs the whole simulation; the returned Run has metadata, /discharge, /filling and (without
 // on_snapshot) the snapshots.
 results::Run run_silo(const SiloConfig& config, const SiloControl& control = {});
+
+// Runs the simulation writing `output` as it goes: every snapshot is appended to the file
+// (results::Writer) when it is taken, so memory stays bounded however many there are; the returned
+// Run has no snapshots (metadata.dem snapshots_written counts them). The file appears (by rename)
+// when the run ends; interrupted with a checkpoint it is committed as it stands (termination
+// "interrupted"), and the resumed run copies from it the snapshots taken before the checkpoint.
+// Interrupted without a checkpoint nothing is written.
+results::Run run_silo_streaming(const SiloConfig& config, SiloControl control, const std::filesystem::path& output);
 
 // The time step the configuration leads to, with its contact time and characteristic speed.
 struct TimeStepReport {
