@@ -1,7 +1,7 @@
 // dem_bench CONFIG.toml [--threads 1,2] [--perf-time 0.3] [--full] [--packing FILE] [--orifice D]
 //           [--max-time s] [--save OUT.h5] [--fit LO,HI] [--skip s]
-// dem_bench --analyze RESULTS.h5 [--fit LO,HI] [--skip s]        (a saved discharge, DEM or LIGGGHTS)
-// dem_bench CONFIG.toml --packing FILE --liggghts-deck DIR        (start a LIGGGHTS deck from the packing)
+// dem_bench --analyze RESULTS.h5|DECK_DIR [--full] [--fit LO,HI] [--skip s]   (a saved or LIGGGHTS discharge)
+// dem_bench CONFIG.toml --packing FILE --liggghts-deck DIR [--np 2]  (a LIGGGHTS deck starting from the packing)
 // The reduced-silo benchmark of the built-in DEM (bench/README-simulation.md):
 //  1. fills the silo once (or reuses --packing),
 //  2. measures particle-steps per wall and per CPU second of the discharge for each thread count,
@@ -25,6 +25,7 @@
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
 #include "silo/core/results.hpp"
+#include "silo/simulation/liggghts.hpp"
 #include "silo/simulation/silo_run.hpp"
 
 namespace sim = silo::simulation;
@@ -144,10 +145,14 @@ void analyze(const silo::results::Run& r, double dsilo, std::vector<double> fit,
               fitl.slope_error * dsilo / qm.mean, qm.mean, qm.error, hx.size());
 }
 
-// Writes DIR/packing.data (LIGGGHTS atom_style granular: id type diameter density x y z) from the
-// packing and rewrites DIR/in.silo to start from it: create_box becomes read_data, the filling
+// Writes the LIGGGHTS deck of the configuration to DIR (simulation/liggghts, `silo liggghts deck`),
+// DIR/packing.data (LIGGGHTS atom_style granular: id type diameter density x y z) from the
+// packing, and rewrites DIR/in.silo to start from it: create_box becomes read_data, the filling
 // section goes (one SILO_FILL line stays for the importer). The original is kept as in.silo.orig.
-void liggghts_from_packing(const sim::SiloConfig& config, const fs::path& packing, const fs::path& dir) {
+void liggghts_from_packing(const sim::SiloConfig& config, const fs::path& packing, const fs::path& dir, int ranks) {
+  sim::liggghts::DeckOptions deck;
+  deck.processes = ranks;
+  sim::liggghts::write_deck(config, dir, deck);
   std::ifstream in(dir / "in.silo");
   if (!in) throw silo::InputError((dir / "in.silo").string() + ": cannot open (write it with `silo liggghts deck`)");
   std::vector<std::string> lines;
@@ -216,7 +221,7 @@ void liggghts_from_packing(const sim::SiloConfig& config, const fs::path& packin
       << " " << snap.angular_velocity[3 * i] << " " << snap.angular_velocity[3 * i + 1] << " "
       << snap.angular_velocity[3 * i + 2] << "\n";
   std::ofstream(dir / "packing.data") << d.str();
-  if (!fs::exists(dir / "in.silo.orig")) fs::copy_file(dir / "in.silo", dir / "in.silo.orig");
+  fs::copy_file(dir / "in.silo", dir / "in.silo.orig", fs::copy_options::overwrite_existing);
   std::ofstream o(dir / "in.silo");
   for (const auto& l : out) o << l << "\n";
   std::printf("# %s: LIGGGHTS starts from %s (%zu grains)\n", (dir / "in.silo").c_str(), packing.c_str(), n);
@@ -232,6 +237,7 @@ int main(int argc, char** argv) try {
   }
   std::vector<int> threads{1, 2};
   double perf_time = 0.3, skip = 0.3;
+  int ranks = 2;  // MPI ranks of the LIGGGHTS deck
   bool full = false;
   double orifice = 0, max_time = 0;  // overrides of silo.orifice_diameter and run.max_time
   std::vector<double> fit;
@@ -251,12 +257,17 @@ int main(int argc, char** argv) try {
     else if (a == "--fit" && i + 1 < argc) fit = parse_list(argv[++i]);
     else if (a == "--skip" && i + 1 < argc) skip = std::atof(argv[++i]);
     else if (a == "--liggghts-deck" && i + 1 < argc) liggghts_deck = argv[++i];
+    else if (a == "--np" && i + 1 < argc) ranks = std::atoi(argv[++i]);
     else if (a == "--analyze" && i + 1 < argc) analyze_file = argv[++i];
     else if (config_arg.empty() && a.rfind("--", 0) != 0) config_arg = a;
     else throw silo::ConfigError("unknown argument " + a);
   }
   if (!analyze_file.empty()) {
-    const auto r = silo::results::read(analyze_file);
+    // A results file, or a LIGGGHTS deck folder that has been run (imported here).
+    sim::liggghts::ImportOptions io;
+    io.snapshots = false;
+    const auto r = fs::is_directory(analyze_file) ? sim::liggghts::import_deck(analyze_file, io)
+                                                  : silo::results::read(analyze_file);
     if (!r.discharge) throw silo::InputError(analyze_file.string() + ": no discharge table");
     const auto q = flow_rate(r, skip);
     std::printf("# %s: Q = %.5f +- %.5f kg/s over %zu windows after %.2f s\n", analyze_file.c_str(), q.mean, q.error,
@@ -272,7 +283,7 @@ int main(int argc, char** argv) try {
   const auto ts = sim::time_step(config);
   if (packing.empty()) packing = config_path.stem().string() + ".packing";
   if (!liggghts_deck.empty()) {
-    liggghts_from_packing(config, packing, liggghts_deck);
+    liggghts_from_packing(config, packing, liggghts_deck, ranks);
     return 0;
   }
   std::printf("# %s: D_silo/d = %.3g, D/d = %.3g, Y = %.3g Pa, e_n = %.2f, mu = %.3g, mu_F = %.2f\n",

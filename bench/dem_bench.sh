@@ -16,7 +16,6 @@ here=$(cd "$(dirname "$0")" && pwd)
 build=${1:-build/release}
 work=${2:-${TMPDIR:-/tmp}/silo-dem-bench}
 bench="$build/bench/dem_bench"
-silo="$build/app/silo"
 perf=${PERF_TIME:-0.3}
 np=${NP:-2}
 [ -x "$bench" ] || { echo "dem_bench not built: cmake --build $build --target dem_bench" >&2; exit 1; }
@@ -27,7 +26,7 @@ export OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}
 echo "# $(date -u '+%Y-%m-%d %H:%M UTC'), $(nproc) cores, load: $(cut -d' ' -f1-3 /proc/loadavg)"
 
 have_liggghts=0
-if [ "${LIGGGHTS:-1}" != 0 ] && command -v liggghts >/dev/null 2>&1 && command -v mpirun >/dev/null 2>&1 && [ -x "$silo" ]; then
+if [ "${LIGGGHTS:-1}" != 0 ] && command -v liggghts >/dev/null 2>&1 && command -v mpirun >/dev/null 2>&1; then
   have_liggghts=1
 fi
 root_flag=""
@@ -38,14 +37,12 @@ liggghts_case() {  # case config packing skip
   case=$1 cfg=$2 packing=$3 skip=$4
   deck="$work/liggghts_$case"
   sed "s/^max_time *=.*/max_time = $perf/" "$cfg" > "$work/liggghts_$case.toml"
-  "$silo" liggghts deck "$work/liggghts_$case.toml" -o "$deck" --np "$np" > /dev/null
-  "$bench" "$work/liggghts_$case.toml" --packing "$packing" --liggghts-deck "$deck" > /dev/null
-  times=$( (cd "$deck" && /usr/bin/time -f '%U %S %e' mpirun $root_flag -np "$np" liggghts -in in.silo \
+  "$bench" "$work/liggghts_$case.toml" --packing "$packing" --liggghts-deck "$deck" --np "$np" > /dev/null
+  times=$( (cd "$deck" && /usr/bin/time -f '%U %S %e' mpirun $root_flag --mca mpi_yield_when_idle 1 -np "$np" liggghts -in in.silo \
             -log log.liggghts -screen screen.txt) 2>&1 | tail -1)
-  "$silo" liggghts import "$deck" -o "$work/liggghts_$case.h5" --no-snapshots > /dev/null
   # particle-steps from LIGGGHTS' own loop accounting: sum of steps x atoms after the opening
   lps=$(awk '/^SILO_OPEN/ {open=1} open && /^Loop time of/ {ps+=$9*$12} END {printf "%.6g", ps}' "$deck/log.liggghts")
-  lq=$("$bench" --analyze "$work/liggghts_$case.h5" --skip "$skip" | awk '/^RESULT Q/ {print $3, $4, $6}')
+  lq=$("$bench" --analyze "$deck" --skip "$skip" | awk '/^RESULT Q/ {print $3, $4, $6}')
   echo "$lps $times $lq"
 }
 
@@ -69,7 +66,7 @@ speed_case() {  # case config [orifice]
                (ps / wall) / (lps / lwall), (ps / cpu) / (lps / lcpu), q - lq, sqrt(qe * qe + lqe * lqe)
       }' "$out"
   else
-    echo "LIGGGHTS comparison: skipped (needs liggghts, mpirun and $silo)"
+    echo "LIGGGHTS comparison: skipped (needs liggghts and mpirun)"
   fi
   echo
 }
