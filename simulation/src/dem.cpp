@@ -292,6 +292,9 @@ struct Dem::Impl {
     switch (w) {
       case side_wall: {
         if (!geo.side) return false;
+        // Cheap rejection of the grains well inside (the test below decides at the boundary).
+        const double inner = geo.silo_radius - r;
+        if (inner > 0 && px * px + py * py < inner * inner * (1 - 1e-9)) return false;
         const double rho = std::sqrt(px * px + py * py);
         delta = rho + r - geo.silo_radius;
         if (delta <= 0 || rho == 0) return false;
@@ -312,6 +315,8 @@ struct Dem::Impl {
       }
       case orifice_rim: {
         if (!geo.bottom || !geo.orifice_open) return false;
+        // The rim is at least |z - bottom_z| away: nothing to do for grains off the plate's level.
+        if (std::fabs(pz - geo.bottom_z) >= r) return false;
         const double rho = std::sqrt(px * px + py * py);
         if (rho >= geo.orifice_radius) return false;
         // The rim is a circle: contact with its point nearest to the centre.

@@ -176,14 +176,15 @@ TEST(SiloRun, StreamedSnapshotsReadBackEqualAcrossAResume) {
   sim::SiloControl whole;
   whole.packing_in = fill.packing_out;
   const auto memory = sim::run_silo(c, whole);
-  ASSERT_EQ(memory.snapshots.size(), 5u);
+  const std::size_t n = memory.snapshots.size();  // t = 0, 0.1, ..., 0.5
+  ASSERT_EQ(n, 6u);
 
   const auto out = dir / "streamed.h5";
   const auto streamed = sim::run_silo_streaming(c, whole, out);
   EXPECT_TRUE(streamed.snapshots.empty());
-  EXPECT_EQ(streamed.metadata.dem.get("snapshots_written"), 5.0);
-  ASSERT_EQ(silo::results::snapshot_count(out), 5u);
-  for (std::size_t k = 0; k < 5; ++k) expect_same_snapshot(silo::results::read_snapshot(out, k), memory.snapshots[k]);
+  EXPECT_EQ(streamed.metadata.dem.get("snapshots_written"), static_cast<double>(n));
+  ASSERT_EQ(silo::results::snapshot_count(out), n);
+  for (std::size_t k = 0; k < n; ++k) expect_same_snapshot(silo::results::read_snapshot(out, k), memory.snapshots[k]);
   const auto back = silo::results::read(out);
   ASSERT_TRUE(back.discharge.has_value());
   EXPECT_EQ(back.discharge->at(silo::names::flow_rate).values, col(memory, silo::names::flow_rate));
@@ -197,13 +198,13 @@ TEST(SiloRun, StreamedSnapshotsReadBackEqualAcrossAResume) {
   const auto first = sim::run_silo_streaming(c, part, out2);
   EXPECT_EQ(first.metadata.dem.get_text("termination"), "interrupted");
   ASSERT_TRUE(fs::exists(out2));
-  EXPECT_EQ(silo::results::snapshot_count(out2), 2u);
+  EXPECT_EQ(silo::results::snapshot_count(out2), 3u);  // t = 0, 0.1, 0.2
   sim::SiloControl rest;
   rest.checkpoint = part.checkpoint;
   rest.resume = true;
   sim::run_silo_streaming(c, rest, out2);
-  ASSERT_EQ(silo::results::snapshot_count(out2), 5u);
-  for (std::size_t k = 0; k < 5; ++k) expect_same_snapshot(silo::results::read_snapshot(out2, k), memory.snapshots[k]);
+  ASSERT_EQ(silo::results::snapshot_count(out2), n);
+  for (std::size_t k = 0; k < n; ++k) expect_same_snapshot(silo::results::read_snapshot(out2, k), memory.snapshots[k]);
 
   const auto& dm = memory.metadata.dem;
   for (const char* key : {"max_relative_overlap_filling", "max_relative_overlap_discharge",
