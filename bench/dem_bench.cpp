@@ -1,7 +1,7 @@
 // dem_bench CONFIG.toml [--threads 1,2] [--perf-time 0.3] [--full] [--packing FILE] [--orifice D]
 //           [--max-time s] [--save OUT.h5] [--fit LO,HI] [--skip s]
 // dem_bench --analyze RESULTS.h5|DECK_DIR [--full] [--fit LO,HI] [--skip s]   (a saved or LIGGGHTS discharge)
-// dem_bench CONFIG.toml --packing FILE --liggghts-deck DIR [--np 2]  (a LIGGGHTS deck starting from the packing)
+// dem_bench CONFIG.toml --packing FILE --liggghts-deck DIR [--np 2] [--thermo N]  (a LIGGGHTS deck from the packing)
 // The reduced-silo benchmark of the built-in DEM (bench/README-simulation.md):
 //  1. fills the silo once (or reuses --packing),
 //  2. measures particle-steps per wall and per CPU second of the discharge for each thread count,
@@ -149,9 +149,11 @@ void analyze(const silo::results::Run& r, double dsilo, std::vector<double> fit,
 // DIR/packing.data (LIGGGHTS atom_style granular: id type diameter density x y z) from the
 // packing, and rewrites DIR/in.silo to start from it: create_box becomes read_data, the filling
 // section goes (one SILO_FILL line stays for the importer). The original is kept as in.silo.orig.
-void liggghts_from_packing(const sim::SiloConfig& config, const fs::path& packing, const fs::path& dir, int ranks) {
+void liggghts_from_packing(const sim::SiloConfig& config, const fs::path& packing, const fs::path& dir, int ranks,
+                           int thermo) {
   sim::liggghts::DeckOptions deck;
   deck.processes = ranks;
+  deck.thermo_steps = thermo;
   sim::liggghts::write_deck(config, dir, deck);
   std::ifstream in(dir / "in.silo");
   if (!in) throw silo::InputError((dir / "in.silo").string() + ": cannot open (write it with `silo liggghts deck`)");
@@ -237,7 +239,8 @@ int main(int argc, char** argv) try {
   }
   std::vector<int> threads{1, 2};
   double perf_time = 0.3, skip = 0.3;
-  int ranks = 2;  // MPI ranks of the LIGGGHTS deck
+  int ranks = 2;   // MPI ranks of the LIGGGHTS deck
+  int thermo = 0;  // its thermo interval (steps; 0: one line per sample window)
   bool full = false;
   double orifice = 0, max_time = 0;  // overrides of silo.orifice_diameter and run.max_time
   std::vector<double> fit;
@@ -258,6 +261,7 @@ int main(int argc, char** argv) try {
     else if (a == "--skip" && i + 1 < argc) skip = std::atof(argv[++i]);
     else if (a == "--liggghts-deck" && i + 1 < argc) liggghts_deck = argv[++i];
     else if (a == "--np" && i + 1 < argc) ranks = std::atoi(argv[++i]);
+    else if (a == "--thermo" && i + 1 < argc) thermo = std::atoi(argv[++i]);
     else if (a == "--analyze" && i + 1 < argc) analyze_file = argv[++i];
     else if (config_arg.empty() && a.rfind("--", 0) != 0) config_arg = a;
     else throw silo::ConfigError("unknown argument " + a);
@@ -283,7 +287,7 @@ int main(int argc, char** argv) try {
   const auto ts = sim::time_step(config);
   if (packing.empty()) packing = config_path.stem().string() + ".packing";
   if (!liggghts_deck.empty()) {
-    liggghts_from_packing(config, packing, liggghts_deck, ranks);
+    liggghts_from_packing(config, packing, liggghts_deck, ranks, thermo);
     return 0;
   }
   std::printf("# %s: D_silo/d = %.3g, D/d = %.3g, Y = %.3g Pa, e_n = %.2f, mu = %.3g, mu_F = %.2f\n",
