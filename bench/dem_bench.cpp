@@ -331,7 +331,7 @@ int main(int argc, char** argv) try {
     const double wall = d.get("discharge_wall_seconds").value_or(0);
     // Shares of the discharge's wall time per phase of the engine.
     auto share = [&](const char* key) { return d.get(key).value_or(0) / wall; };
-    const auto q = flow_rate(r, std::min(skip, 0.5 * perf_time));
+    const auto q = flow_rate(r, skip);  // the same windows as a LIGGGHTS run of the same length
     std::printf("%-8d %12.4g %9.3f %11.4g %9.3f %13.4g %8.0f%% %8.0f%% %8.0f%% %8.0f%% %10.5f %9.5f\n", t, ps, wall,
                 d.get("particle_steps_per_second").value_or(0), cpu, ps / cpu,
                 100 * share("profile_rebuild_seconds"), 100 * share("profile_pair_force_seconds"),

@@ -9,14 +9,15 @@
 #     ones (reduced_soft), as slope dQ/dh D_silo / <Q> with its error over a window of h/D_silo.
 #  3. The paper's soft case at full size (paper_soft, ~14,000 grains, the whole discharge) with FULL_SIZE=1.
 # Usage: bench/dem_bench.sh [BUILD_DIR] [WORK_DIR]     (e.g. build/release /tmp/dem_bench)
-#   env: PERF_TIME (s of discharge for the speed runs, 0.3), LIGGGHTS=0 (skip it), NP (ranks, 2),
-#        CENTRAL=0 (skip the whole discharges), FULL_SIZE=1 (add the full-size soft case)
+#   env: PERF_TIME (s of discharge for the speed runs, >= 0.2; default 1.0 soft, 0.3 hard),
+#        LIGGGHTS=0 (skip it), NP (ranks, 2),
+#        CENTRAL=0 (skip the whole discharges), FULL_SIZE=1 (add the full-size soft case),
+#        SPEED_CASES (default "reduced_soft reduced_hard")
 set -eu
 here=$(cd "$(dirname "$0")" && pwd)
 build=${1:-build/release}
 work=${2:-${TMPDIR:-/tmp}/silo-dem-bench}
 bench="$build/bench/dem_bench"
-perf=${PERF_TIME:-0.3}
 np=${NP:-2}
 [ -x "$bench" ] || { echo "dem_bench not built: cmake --build $build --target dem_bench" >&2; exit 1; }
 mkdir -p "$work"
@@ -46,9 +47,9 @@ liggghts_case() {  # case config packing skip
   echo "$lps $times $lq"
 }
 
-speed_case() {  # case config [orifice]
-  case=$1 cfg=$2
-  shift 2
+speed_case() {  # case config perf_time
+  case=$1 cfg=$2 perf=$3
+  shift 3
   echo "=== speed: $case $* ==="
   out="$work/$case.speed.txt"
   "$bench" "$cfg" --threads 1,2 --perf-time "$perf" --skip 0.1 --packing "$work/$case.packing" "$@" | tee "$out"
@@ -73,8 +74,11 @@ speed_case() {  # case config [orifice]
 
 # 1. Speed at the issue's geometry (the hard grains clog D/d = 4.5 after about 0.4 s, but flow during
 #    the first PERF_TIME seconds).
-speed_case reduced_soft "$here/dem_configs/reduced_soft.toml"
-speed_case reduced_hard "$here/dem_configs/reduced_hard.toml"
+for case in ${SPEED_CASES:-reduced_soft reduced_hard}; do
+  t=0.3
+  [ "$case" = reduced_soft ] && t=1.0
+  speed_case "$case" "$here/dem_configs/$case.toml" "${PERF_TIME:-$t}"
+done
 
 # 2. The central finding: whole discharges.
 if [ "${CENTRAL:-1}" != 0 ]; then
