@@ -202,7 +202,7 @@ struct Dem::Impl {
       for (std::size_t i = 0; i < np; ++i)
         cpart[fill[static_cast<std::size_t>(cell_of[i])]++] = static_cast<std::uint32_t>(i);
     }
-    // Two passes over the particles: count the pairs of each owner, then fill its row.
+    // The pairs of each owner i (j > i within the cut-off), rows in owner order.
     std::vector<std::uint32_t> count(np + 1, 0);
     auto visit = [&](std::size_t i, auto&& emit) {
       const std::int64_t c = cell_of[i];
@@ -228,28 +228,34 @@ struct Dem::Impl {
         }
       }
     };
-    const auto sn = static_cast<std::int64_t>(np);
-#pragma omp parallel for schedule(dynamic, 64) num_threads(threads)
-    for (std::int64_t ii = 0; ii < sn; ++ii) {
-      const auto i = static_cast<std::size_t>(ii);
-      std::uint32_t k = 0;
-      visit(i, [&](std::uint32_t) { ++k; });
-      count[i + 1] = k;
+    // One pass: each thread visits a contiguous block of owners into its own buffer; the blocks are
+    // joined in owner order, so the list is the same whatever the thread count.
+    std::vector<std::vector<std::uint32_t>> block_j(static_cast<std::size_t>(threads));
+    std::vector<std::size_t> block_lo(static_cast<std::size_t>(threads) + 1, np);
+#pragma omp parallel num_threads(threads)
+    {
+      const auto t = static_cast<std::size_t>(omp_get_thread_num());
+      const auto nt = static_cast<std::size_t>(omp_get_num_threads());
+      const std::size_t lo = np * t / nt, hi = np * (t + 1) / nt;
+      block_lo[t] = lo;
+      auto& js = block_j[t];
+      js.clear();
+      for (std::size_t i = lo; i < hi; ++i) {
+        const std::size_t before = js.size();
+        visit(i, [&](std::uint32_t j) { js.push_back(j); });
+        count[i + 1] = static_cast<std::uint32_t>(js.size() - before);
+      }
     }
     own_start.assign(np + 1, 0);
     for (std::size_t i = 0; i < np; ++i) own_start[i + 1] = own_start[i] + count[i + 1];
     const std::size_t npairs = own_start[np];
     pair_i.resize(npairs); pair_j.resize(npairs);
-#pragma omp parallel for schedule(dynamic, 64) num_threads(threads)
-    for (std::int64_t ii = 0; ii < sn; ++ii) {
-      const auto i = static_cast<std::size_t>(ii);
-      std::uint32_t k = own_start[i];
-      visit(i, [&](std::uint32_t j) {
-        pair_i[k] = static_cast<std::uint32_t>(i);
-        pair_j[k] = j;
-        ++k;
-      });
+    for (std::size_t t = 0; t < block_j.size(); ++t) {
+      if (block_j[t].empty()) continue;
+      std::copy(block_j[t].begin(), block_j[t].end(), pair_j.begin() + static_cast<std::ptrdiff_t>(own_start[block_lo[t]]));
     }
+    for (std::size_t i = 0; i < np; ++i)
+      for (std::uint32_t k = own_start[i]; k < own_start[i + 1]; ++k) pair_i[k] = static_cast<std::uint32_t>(i);
     // Incoming pairs of each particle, in pair order.
     in_start.assign(np + 1, 0);
     for (std::size_t p = 0; p < npairs; ++p) ++in_start[pair_j[p] + 1];
