@@ -65,6 +65,7 @@ struct Dem::Impl {
   DemOptions opt;
   Geometry geo;
   DemStats stats;
+  DemProfile prof;
   ContactConstants cc_pp, cc_pw;
   double time = 0;
   std::int64_t steps = 0;
@@ -201,7 +202,7 @@ struct Dem::Impl {
       for (std::size_t i = 0; i < np; ++i)
         cpart[fill[static_cast<std::size_t>(cell_of[i])]++] = static_cast<std::uint32_t>(i);
     }
-    // Two passes over the particles: count the pairs of each owner, then fill its row.
+    // The pairs of each owner i (j > i within the cut-off), rows in owner order.
     std::vector<std::uint32_t> count(np + 1, 0);
     auto visit = [&](std::size_t i, auto&& emit) {
       const std::int64_t c = cell_of[i];
@@ -227,28 +228,34 @@ struct Dem::Impl {
         }
       }
     };
-    const auto sn = static_cast<std::int64_t>(np);
-#pragma omp parallel for schedule(dynamic, 64) num_threads(threads)
-    for (std::int64_t ii = 0; ii < sn; ++ii) {
-      const auto i = static_cast<std::size_t>(ii);
-      std::uint32_t k = 0;
-      visit(i, [&](std::uint32_t) { ++k; });
-      count[i + 1] = k;
+    // One pass: each thread visits a contiguous block of owners into its own buffer; the blocks are
+    // joined in owner order, so the list is the same whatever the thread count.
+    std::vector<std::vector<std::uint32_t>> block_j(static_cast<std::size_t>(threads));
+    std::vector<std::size_t> block_lo(static_cast<std::size_t>(threads) + 1, np);
+#pragma omp parallel num_threads(threads)
+    {
+      const auto t = static_cast<std::size_t>(omp_get_thread_num());
+      const auto nt = static_cast<std::size_t>(omp_get_num_threads());
+      const std::size_t lo = np * t / nt, hi = np * (t + 1) / nt;
+      block_lo[t] = lo;
+      auto& js = block_j[t];
+      js.clear();
+      for (std::size_t i = lo; i < hi; ++i) {
+        const std::size_t before = js.size();
+        visit(i, [&](std::uint32_t j) { js.push_back(j); });
+        count[i + 1] = static_cast<std::uint32_t>(js.size() - before);
+      }
     }
     own_start.assign(np + 1, 0);
     for (std::size_t i = 0; i < np; ++i) own_start[i + 1] = own_start[i] + count[i + 1];
     const std::size_t npairs = own_start[np];
     pair_i.resize(npairs); pair_j.resize(npairs);
-#pragma omp parallel for schedule(dynamic, 64) num_threads(threads)
-    for (std::int64_t ii = 0; ii < sn; ++ii) {
-      const auto i = static_cast<std::size_t>(ii);
-      std::uint32_t k = own_start[i];
-      visit(i, [&](std::uint32_t j) {
-        pair_i[k] = static_cast<std::uint32_t>(i);
-        pair_j[k] = j;
-        ++k;
-      });
+    for (std::size_t t = 0; t < block_j.size(); ++t) {
+      if (block_j[t].empty()) continue;
+      std::copy(block_j[t].begin(), block_j[t].end(), pair_j.begin() + static_cast<std::ptrdiff_t>(own_start[block_lo[t]]));
     }
+    for (std::size_t i = 0; i < np; ++i)
+      for (std::uint32_t k = own_start[i]; k < own_start[i + 1]; ++k) pair_i[k] = static_cast<std::uint32_t>(i);
     // Incoming pairs of each particle, in pair order.
     in_start.assign(np + 1, 0);
     for (std::size_t p = 0; p < npairs; ++p) ++in_start[pair_j[p] + 1];
@@ -291,6 +298,9 @@ struct Dem::Impl {
     switch (w) {
       case side_wall: {
         if (!geo.side) return false;
+        // Cheap rejection of the grains well inside (the test below decides at the boundary).
+        const double inner = geo.silo_radius - r;
+        if (inner > 0 && px * px + py * py < inner * inner * (1 - 1e-9)) return false;
         const double rho = std::sqrt(px * px + py * py);
         delta = rho + r - geo.silo_radius;
         if (delta <= 0 || rho == 0) return false;
@@ -311,6 +321,8 @@ struct Dem::Impl {
       }
       case orifice_rim: {
         if (!geo.bottom || !geo.orifice_open) return false;
+        // The rim is at least |z - bottom_z| away: nothing to do for grains off the plate's level.
+        if (std::fabs(pz - geo.bottom_z) >= r) return false;
         const double rho = std::sqrt(px * px + py * py);
         if (rho >= geo.orifice_radius) return false;
         // The rim is a circle: contact with its point nearest to the centre.
@@ -346,6 +358,8 @@ struct Dem::Impl {
     const double dt = opt.dt;
     const auto snp = static_cast<std::int64_t>(pair_i.size());
     double max_impact = stats.max_impact_speed, max_ovl = stats.max_relative_overlap;
+    const double t_start = omp_get_wtime();
+    double t_pairs = t_start;
 #pragma omp parallel num_threads(threads)
     {
 #pragma omp for schedule(static) reduction(max : max_impact, max_ovl)
@@ -385,6 +399,8 @@ struct Dem::Impl {
         pdel[p] = delta;
       }
       // Per particle: gravity, its pair slots in a fixed order, then the walls.
+#pragma omp master
+      t_pairs = omp_get_wtime();  // after the implicit barrier of the pair loop
       const auto sn = static_cast<std::int64_t>(n());
 #pragma omp for schedule(static) reduction(max : max_impact, max_ovl)
       for (std::int64_t ii = 0; ii < sn; ++ii) {
@@ -444,6 +460,9 @@ struct Dem::Impl {
         }
       }
     }
+    const double t_end = omp_get_wtime();
+    prof.pair_seconds += t_pairs - t_start;
+    prof.sum_seconds += t_end - t_pairs;
     stats.max_impact_speed = max_impact;
     stats.max_relative_overlap = max_ovl;
     forces_valid = true;
@@ -519,7 +538,14 @@ void Dem::step(std::int64_t steps) {
   if (!d.forces_valid) d.compute_forces();
   const double h = 0.5 * d.opt.dt;
   for (std::int64_t s = 0; s < steps; ++s) {
-    if (d.kick_drift(h, d.opt.dt)) d.rebuild();
+    const double t0 = omp_get_wtime();
+    const bool moved = d.kick_drift(h, d.opt.dt);
+    d.prof.integrate_seconds += omp_get_wtime() - t0;
+    if (moved) {
+      const double t1 = omp_get_wtime();
+      d.rebuild();
+      d.prof.rebuild_seconds += omp_get_wtime() - t1;
+    }
     d.compute_forces(true);
     ++d.steps;
     d.time = static_cast<double>(d.steps) * d.opt.dt;
@@ -555,6 +581,12 @@ std::int64_t Dem::steps_done() const { return impl_->steps; }
 const DemOptions& Dem::options() const { return impl_->opt; }
 const Geometry& Dem::geometry() const { return impl_->geo; }
 const DemStats& Dem::stats() const { return impl_->stats; }
+void Dem::reset_phase_stats() {
+  impl_->stats.max_impact_speed = 0;
+  impl_->stats.max_relative_overlap = 0;
+  impl_->prof = DemProfile{};
+}
+const DemProfile& Dem::profile() const { return impl_->prof; }
 std::array<double, 3> Dem::position(std::size_t i) const { return {impl_->x[i], impl_->y[i], impl_->z[i]}; }
 std::array<double, 3> Dem::velocity(std::size_t i) const { return {impl_->vx[i], impl_->vy[i], impl_->vz[i]}; }
 std::array<double, 3> Dem::angular_velocity(std::size_t i) const {
