@@ -28,9 +28,8 @@ for case in $cases; do
   else
     cp "$here/dem_configs/$case.toml" "$cfg"
   fi
-  "$SILO" liggghts deck "$cfg" -o "$deck" --np "$np" > /dev/null
-  "$SILO" liggghts run "$deck" --np "$np" > /dev/null
-  "$SILO" liggghts import "$deck" -o "$work/liggghts_$case.h5" --no-snapshots > /dev/null
+  "$SILO" simulate --engine liggghts "$cfg" -o "$deck" --np "$np" --force --run -q > /dev/null
+  "$SILO" import liggghts "$deck" -o "$work/liggghts_$case.h5" --no-snapshots > /dev/null
   rm -rf "$work/liggghts_$case.csv" && mkdir -p "$work/liggghts_$case.csv"
   "$SILO" export "$work/liggghts_$case.h5" --csv "$work/liggghts_$case.csv" > /dev/null
   # Discharge rate: sum of particle-steps over sum of loop time, from the opening on.

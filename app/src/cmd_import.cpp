@@ -1,4 +1,5 @@
-// silo import: foreign CSV/TSV recordings into the results format (docs/acquisition.md).
+// silo import: foreign CSV/TSV recordings into the results format (docs/acquisition.md);
+// silo import liggghts: a LIGGGHTS run (cmd_liggghts.cpp, docs/liggghts.md).
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -6,6 +7,7 @@
 #include <vector>
 
 #include "commands.hpp"
+#include "liggghts_cli.hpp"
 #include "silo/acquisition/import.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/results.hpp"
@@ -90,8 +92,10 @@ void add_import_command(CLI::App& app) {
   cmd->footer(
       "Defects are reported and logged as events, never averaged: duplicate time stamps, gaps (> gap factor x\n"
       "median interval), banner lines, a truncated last line, time going backwards.\n"
-      "Example: silo import log.csv --map discharged_mass=Load:kg:0.001 -o run.h5");
-  cmd->add_option("inputs", args->inputs, "CSV/TSV files")->required()->check(CLI::ExistingFile);
+      "Example: silo import log.csv --map discharged_mass=Load:kg:0.001 -o run.h5\n"
+      "LIGGGHTS runs: silo import liggghts DECK [-o RUN.h5] (silo import liggghts --help).");
+  cmd->add_option("inputs", args->inputs, "CSV/TSV files")->check(CLI::ExistingFile);
+  auto* liggghts = liggghts_cli::add_import_subcommand(*cmd);
   cmd->add_option("-o,--output", args->output, "Results file (one input)");
   cmd->add_option("--output-dir", args->output_dir, "Folder for one results file per input")->check(CLI::ExistingDirectory);
   cmd->add_flag("-n,--dry-run", args->dry_run, "Only report (rate, gaps, duplicate stamps); write nothing");
@@ -112,7 +116,14 @@ void add_import_command(CLI::App& app) {
   cmd->add_option("--gap-factor", args->gap_factor, "A gap is an interval above this x the median")->capture_default_str();
   cmd->add_option("--material", args->material, "Material, into the metadata");
   cmd->add_option("--notes", args->notes, "Notes, into the metadata");
-  cmd->callback([args] { run_import(*args); });
+  cmd->callback([args, liggghts] {
+    if (liggghts->parsed()) {
+      if (!args->inputs.empty()) throw ConfigError("import: CSV files and `liggghts` exclude each other");
+      return;
+    }
+    if (args->inputs.empty()) throw CLI::RequiredError("inputs");
+    run_import(*args);
+  });
 }
 
 }  // namespace silo::app

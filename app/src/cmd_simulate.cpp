@@ -1,5 +1,6 @@
 // silo simulate CONFIG.toml -o OUT.h5: the built-in DEM silo discharge (docs/dem-model.md), written in
-// the shared results format. Thin over silo::simulation::run_silo.
+// the shared results format. Thin over silo::simulation::run_silo. With --engine liggghts the same
+// configuration becomes a LIGGGHTS deck (cmd_liggghts.cpp, docs/liggghts.md).
 #include <unistd.h>
 
 #include <atomic>
@@ -15,6 +16,7 @@
 
 #include "commands.hpp"
 #include "format.hpp"
+#include "liggghts_cli.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/results.hpp"
 #include "silo/simulation/silo_run.hpp"
@@ -28,6 +30,7 @@ std::atomic<bool> interrupted{false};
 extern "C" void on_signal(int) { interrupted = true; }
 
 struct SimulateArgs {
+  std::string engine = "builtin";
   std::string config, output, packing_in, packing_out, checkpoint;
   int threads = -1;
   bool resume = false, fill_only = false, quiet = false, dry_run = false;
@@ -68,27 +71,54 @@ std::string duration(double s) {
 
 void add_simulate_command(CLI::App& app) {
   auto args = std::make_shared<SimulateArgs>();
-  auto* cmd = app.add_subcommand("simulate", "Simulate a silo discharge with the built-in DEM (Hertz-Mindlin, as LIGGGHTS)");
-  cmd->add_option("config", args->config, "TOML configuration (docs/dem-model.md lists the keys)")
-      ->required()
-      ->check(CLI::ExistingFile);
-  cmd->add_option("-o,--output", args->output, "Results file to write (HDF5, the shared results format)");
-  cmd->add_option("--threads", args->threads, "OpenMP threads (overrides run.threads; 0: all cores)")
-      ->check(CLI::Range(0, 1024));
-  cmd->add_option("--packing-out", args->packing_out, "Save the filled packing here (reuse with --packing-in)");
-  cmd->add_option("--packing-in", args->packing_in, "Start from a saved packing instead of filling")
-      ->check(CLI::ExistingFile);
-  cmd->add_flag("--fill-only", args->fill_only, "Stop after the filling (with --packing-out)");
-  cmd->add_option("--checkpoint", args->checkpoint,
-                  "Checkpoint file, written every run.checkpoint_interval and on Ctrl-C");
-  cmd->add_flag("--resume", args->resume, "Continue from --checkpoint exactly where it stopped");
+  auto engine_args = std::make_shared<liggghts_cli::EngineArgs>();
+  auto* cmd = app.add_subcommand("simulate", "Simulate a silo discharge: the built-in DEM, or a LIGGGHTS (MPI) deck");
+  cmd->add_option("config", args->config,
+                  "TOML configuration (docs/dem-model.md lists the keys); liggghts --run: also a deck folder")
+      ->required();
+  cmd->add_option("--engine", args->engine, "builtin (this machine, OpenMP) or liggghts (write a deck for MPI)")
+      ->check(CLI::IsMember({"builtin", "liggghts"}))
+      ->capture_default_str();
+  cmd->add_option("-o,--output", args->output,
+                  "Results file to write (HDF5, the shared results format); liggghts: the deck folder");
+  const std::string builtin = "Built-in DEM (--engine builtin)";
+  std::vector<CLI::Option*> builtin_only;
+  builtin_only.push_back(cmd->add_option("--threads", args->threads, "OpenMP threads (overrides run.threads; 0: all cores)")
+                             ->check(CLI::Range(0, 1024))
+                             ->group(builtin));
+  builtin_only.push_back(
+      cmd->add_option("--packing-out", args->packing_out, "Save the filled packing here (reuse with --packing-in)")
+          ->group(builtin));
+  builtin_only.push_back(cmd->add_option("--packing-in", args->packing_in, "Start from a saved packing instead of filling")
+                             ->check(CLI::ExistingFile)
+                             ->group(builtin));
+  builtin_only.push_back(
+      cmd->add_flag("--fill-only", args->fill_only, "Stop after the filling (with --packing-out)")->group(builtin));
+  builtin_only.push_back(cmd->add_option("--checkpoint", args->checkpoint,
+                                         "Checkpoint file, written every run.checkpoint_interval and on Ctrl-C")
+                             ->group(builtin));
+  builtin_only.push_back(
+      cmd->add_flag("--resume", args->resume, "Continue from --checkpoint exactly where it stopped")->group(builtin));
   cmd->add_flag("-q,--quiet", args->quiet, "No progress line");
   cmd->add_flag("--dry-run", args->dry_run, "Check the configuration, print the time step and exit");
+  const auto liggghts_only = liggghts_cli::add_engine_options(*cmd, *engine_args);
   cmd->footer(
       "The time step is run.dt_factor (default 1/40) times the Hertz contact time at the impact speed of\n"
       "a grain falling the fill height; it is printed at the start and checked against the fastest impact\n"
-      "seen (metadata.dem).");
-  cmd->callback([args] {
+      "seen (metadata.dem). Both engines use it.\n"
+      "LIGGGHTS: silo simulate --engine liggghts silo.toml -o deck/ [--run] writes in.silo, the STL meshes,\n"
+      "run_mpi.sh and run_slurm.sh; silo import liggghts deck/ reads the run back (docs/liggghts.md).");
+  cmd->callback([args, engine_args, builtin_only, liggghts_only] {
+    if (args->engine == "liggghts") {
+      for (const auto* o : builtin_only)
+        if (o->count() > 0) throw ConfigError(o->get_name() + " is an option of --engine builtin");
+      engine_args->quiet = args->quiet;
+      liggghts_cli::simulate(args->config, args->output, args->dry_run, *engine_args);
+      return;
+    }
+    for (const auto* o : liggghts_only)
+      if (o->count() > 0) throw ConfigError(o->get_name() + " is an option of --engine liggghts");
+    if (!std::filesystem::is_regular_file(args->config)) throw InputError(args->config + ": no such file");
     auto config = simulation::load_silo_config(args->config);
     if (args->threads >= 0) config.threads = args->threads;
     if (args->resume && args->checkpoint.empty()) throw ConfigError("--resume needs --checkpoint FILE");

@@ -10,6 +10,8 @@ silo_add_test(simulation_tests
 add_dependencies(simulation_tests silo)
 silo_add_test(liggghts_tests
   SOURCES liggghts_test.cpp
+    liggghts_cli_test.cpp
   LIBS silo::simulation
   LABELS liggghts
   TIMEOUT 300)
+add_dependencies(liggghts_tests silo)

@@ -240,7 +240,9 @@ TEST(LiggghtsRun, MissingExecutableIsAOneLineError) {
     FAIL() << "no error";
   } catch (const silo::ConfigError& e) {
     const std::string m = e.what();
-    EXPECT_NE(m.find("LIGGGHTS is not installed"), std::string::npos) << m;
+    EXPECT_NE(m.find("liggghts-not-installed-here not found on PATH; install with scripts/setup.sh --with-liggghts"),
+              std::string::npos)
+        << m;
     EXPECT_EQ(m.find('\n'), std::string::npos) << m;
   }
   EXPECT_THROW(lg::run_deck(scratch("no_deck_here"), {}), silo::InputError);

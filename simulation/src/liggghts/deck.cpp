@@ -448,7 +448,7 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   write_text(tmp / "silo.toml", config_to_toml(c));
   {
     std::ostringstream d;
-    d << "# Facts of this LIGGGHTS deck, read back by `silo liggghts import`.\n[deck]\n";
+    d << "# Facts of this LIGGGHTS deck, read back by `silo import liggghts`.\n[deck]\n";
     d << "format = 1\n";
     d << "dt = " << num(ts.dt) << "\n";
     d << "contact_time = " << num(ts.contact_time) << "\n";

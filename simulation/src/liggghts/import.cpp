@@ -123,7 +123,9 @@ struct LogRecord {
 
 LogRecord read_log(const fs::path& file) {
   std::ifstream in(file);
-  if (!in) throw InputError(file.string() + ": cannot open (has the deck been run? `silo liggghts run`)");
+  if (!in)
+    throw InputError(file.string() + ": cannot open (has the deck been run? `silo simulate --engine liggghts --run " +
+                     file.parent_path().string() + "`)");
   LogRecord r;
   const std::regex grid(R"((\d+) by (\d+) by (\d+) MPI processor grid)");
   std::size_t n = 0;
