@@ -72,8 +72,8 @@ void run_all(const std::vector<fs::path>& decks, const EngineArgs& a, int np) {
                    o.mpirun.c_str(), o.processes, o.executable.c_str(), (d / "log.liggghts").c_str());
     try {
       const double s = lg::run_deck(d, o);
-      std::printf("%s: run in %.1f s on %d ranks; import: silo import liggghts %s\n", d.c_str(), s, o.processes,
-                  d.c_str());
+      std::printf("%s: run in %.1f s on %d rank%s; import: silo import liggghts %s\n", d.c_str(), s, o.processes,
+                  o.processes == 1 ? "" : "s", d.c_str());
     } catch (const Error& e) {
       if (decks.size() == 1) throw;
       std::printf("failed: %s\n", e.what());
@@ -123,7 +123,7 @@ std::vector<CLI::Option*> add_engine_options(CLI::App& simulate, EngineArgs& a) 
                                 "Run the deck locally through mpirun (INPUT may then also be a deck or a folder of decks)")
                   ->group(group));
   o.push_back(simulate.add_option("--np", a.np, "MPI ranks (job scripts and --run; a deck folder: its own)")
-                  ->check(CLI::Range(1, 1 << 20))
+                  ->check(CLI::Range(1, 65536))
                   ->group(group));
   o.push_back(simulate.add_option("--sweep", a.sweep,
                                   "key=v1,v2,... one deck per point (friction, youngs_modulus, restitution, ...); repeatable")
@@ -160,7 +160,7 @@ void simulate(const std::string& input, const std::string& output, bool dry_run,
     run_all(decks, a, a.np);
     return;
   }
-  if (!fs::is_regular_file(input)) throw InputError(input + ": no such file");
+  if (!fs::is_regular_file(input)) throw InputError(input + ": no such file or folder");
   const auto config = simulation::load_silo_config(input);
   if (auto e = a.deck.validate()) throw ConfigError(*e);
   const bool sweep = !a.sweep.empty() || a.repeats != 1;

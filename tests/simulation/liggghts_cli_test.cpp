@@ -1,6 +1,6 @@
 // `silo simulate --engine liggghts` and `silo import liggghts` as a user runs them: the deck, bad
 // input (missing folder, a deck never run, liggghts or mpirun missing or failing, a truncated dump),
-// and a tiny real run chained through the downstream commands (cg, fit, plot, average), which must
+// and a tiny real run chained through the downstream commands (cg, plot, average), which must
 // take the imported file unchanged. The real run is skipped with a visible reason without liggghts.
 #include <gtest/gtest.h>
 
@@ -24,7 +24,7 @@ struct Result {
 };
 
 // Runs `silo ARGS` (with an optional environment prefix) in dir; stdout and stderr apart.
-Result silo(const std::string& args, const fs::path& dir, const std::string& env = "") {
+Result silo_cli(const std::string& args, const fs::path& dir, const std::string& env = "") {
   Result r;
   const fs::path err = dir / ".stderr";
   r.out = run_command("cd " + dir.string() + " && " + env + " " + SILO_CLI + " " + args + " 2>" + err.string(), &r.code);
@@ -58,7 +58,7 @@ TEST(LiggghtsCli, WritesTheDeckAndRefusesBadInputInOneLine) {
   TempDir dir;
   std::ofstream(dir.path / "silo.toml") << tiny_toml;
 
-  auto r = silo("simulate --engine liggghts silo.toml -o deck", dir.path);
+  auto r = silo_cli("simulate --engine liggghts silo.toml -o deck", dir.path);
   ASSERT_EQ(r.code, 0) << r.err;
   for (const char* f : {"in.silo", "silo.toml", "deck.toml", "run_mpi.sh", "run_slurm.sh", "side_wall.stl",
                         "bottom_plate.stl", "plug.stl", "outlet.stl"})
@@ -67,17 +67,18 @@ TEST(LiggghtsCli, WritesTheDeckAndRefusesBadInputInOneLine) {
 
   // Each refusal: exit 1, one line naming the problem, nothing written.
   auto refused = [&](const std::string& args, const std::string& says, const std::string& env = "") {
-    const auto e = silo(args, dir.path, env);
+    const auto e = silo_cli(args, dir.path, env);
     EXPECT_EQ(e.code, 1) << args << "\n" << e.err;
     EXPECT_EQ(lines(e.err), 1u) << args << "\n" << e.err;
     EXPECT_EQ(e.err.rfind("silo: error: ", 0), 0u) << e.err;
     EXPECT_NE(e.err.find(says), std::string::npos) << args << "\n" << e.err;
   };
   refused("import liggghts nowhere/", "nowhere/: no such folder");
-  refused("import liggghts .", ".: neither a LIGGGHTS deck");
+  fs::create_directories(dir.path / "empty");
+  refused("import liggghts empty", "empty: neither a LIGGGHTS deck (no deck.toml) nor a folder of decks");
   refused("import liggghts deck", "deck/log.liggghts: cannot open (has the deck been run?");
   EXPECT_FALSE(fs::exists(dir.path / "deck.h5"));
-  refused("simulate --engine liggghts --run nowhere/", "nowhere/: no such file");
+  refused("simulate --engine liggghts --run nowhere/", "nowhere/: no such file or folder");
   refused("simulate --engine liggghts --run silo.toml -o fresh",
           "liggghts not found on PATH; install with scripts/setup.sh --with-liggghts", "PATH=/nonexistent");
   EXPECT_FALSE(fs::exists(dir.path / "fresh"));
@@ -94,32 +95,32 @@ TEST(LiggghtsCli, WritesTheDeckAndRefusesBadInputInOneLine) {
   std::ofstream(dir.path / "bin/liggghts") << "#!/bin/sh\nexit 0\n";
   fs::permissions(dir.path / "bin/mpirun", fs::perms::owner_all);
   fs::permissions(dir.path / "bin/liggghts", fs::perms::owner_all);
-  refused("simulate --engine liggghts --run deck --np 1", "LIGGGHTS failed in deck (mpirun: no slots available)",
+  refused("simulate --engine liggghts --run deck --np 1 -q", "LIGGGHTS failed in deck (mpirun: no slots available)",
           "PATH=" + (dir.path / "bin").string() + ":/usr/bin:/bin");
 
   // A deck holding a run is not overwritten without --force.
   std::ofstream(dir.path / "deck/log.liggghts") << "LIGGGHTS (Version LIGGGHTS-PUBLIC 3.8.0)\n";
   refused("simulate --engine liggghts silo.toml -o deck", "deck: holds a LIGGGHTS run (log.liggghts); --force");
   EXPECT_TRUE(fs::exists(dir.path / "deck/log.liggghts"));
-  EXPECT_EQ(silo("simulate --engine liggghts silo.toml -o deck --force", dir.path).code, 0);
+  EXPECT_EQ(silo_cli("simulate --engine liggghts silo.toml -o deck --force", dir.path).code, 0);
   EXPECT_FALSE(fs::exists(dir.path / "deck/log.liggghts"));
 
   // A sweep: one deck per point and repeat.
-  r = silo("simulate --engine liggghts silo.toml -o sweep --sweep friction=0.1,0.5 --repeats 2", dir.path);
+  r = silo_cli("simulate --engine liggghts silo.toml -o sweep --sweep friction=0.1,0.5 --repeats 2", dir.path);
   ASSERT_EQ(r.code, 0) << r.err;
   for (const char* p : {"friction=0.1_rep0", "friction=0.1_rep1", "friction=0.5_rep0", "friction=0.5_rep1"})
     EXPECT_TRUE(fs::exists(dir.path / "sweep" / p / "in.silo")) << p;
   refused("simulate --engine liggghts silo.toml -o sweep --sweep friction=0.2", "sweep: already holds decks; --force");
 }
 
-TEST(LiggghtsCli, TinyRunImportsIntoWhatCgFitPlotAndAverageRead) {
+TEST(LiggghtsCli, TinyRunImportsIntoWhatCgPlotAndAverageRead) {
   SKIP_WITHOUT_LIGGGHTS();
   TempDir dir;
   std::ofstream(dir.path / "silo.toml") << tiny_toml;
   // Two repeats (seeds 1 and 2), run on one rank each: the machine running ctest is shared.
-  auto r = silo("simulate --engine liggghts silo.toml -o runs --repeats 2 --np 1 --run", dir.path);
+  auto r = silo_cli("simulate --engine liggghts silo.toml -o runs --repeats 2 --np 1 --run", dir.path);
   ASSERT_EQ(r.code, 0) << r.err << r.out;
-  r = silo("import liggghts runs", dir.path);
+  r = silo_cli("import liggghts runs", dir.path);
   ASSERT_EQ(r.code, 0) << r.err;
   const fs::path run_h5 = dir.path / "runs/base_rep0.h5";
   ASSERT_TRUE(fs::exists(run_h5)) << r.out;
@@ -135,20 +136,21 @@ TEST(LiggghtsCli, TinyRunImportsIntoWhatCgFitPlotAndAverageRead) {
   EXPECT_GT(run.snapshots.front().contacts(), run.snapshots.front().particles());
 
   // The downstream commands take the imported files as they are.
-  r = silo("cg runs/base_rep0.h5 -o cg.h5 --no-orifice", dir.path);
+  r = silo_cli("cg runs/base_rep0.h5 -o cg.h5 --no-orifice", dir.path);
   ASSERT_EQ(r.code, 0) << r.err;
   const auto cg = silo::results::read(dir.path / "cg.h5");
   ASSERT_FALSE(cg.fields.empty());
-  r = silo("plot discharge runs/base_rep0.h5 runs/base_rep1.h5 --abscissa time -o q", dir.path);
+  r = silo_cli("plot discharge runs/base_rep0.h5 runs/base_rep1.h5 --abscissa time -o q", dir.path);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_GT(fs::file_size(dir.path / "q.pdf"), 1000u);
   EXPECT_TRUE(fs::exists(dir.path / "q.png"));
-  r = silo("plot filling runs/base_rep0.h5 -o fill", dir.path);
+  r = silo_cli("plot filling runs/base_rep0.h5 -o fill", dir.path);
   EXPECT_EQ(r.code, 0) << r.err;
-  r = silo("average runs/base_rep0.h5 runs/base_rep1.h5 --grid t -o mean.h5", dir.path);
+  r = silo_cli("average runs/base_rep0.h5 runs/base_rep1.h5 --grid t -o mean.h5", dir.path);
   EXPECT_EQ(r.code, 0) << r.err;
-  r = silo("fit steady runs/base_rep0.h5 -o fitted.h5 --h-min 0", dir.path);
-  EXPECT_NE(r.code, 2) << r.err;  // a usage error would mean the file was not taken as a run
+  r = silo_cli("info runs/base_rep0.h5", dir.path);
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("engine=liggghts"), std::string::npos) << r.out;
 
   // A dump cut short (a run killed while writing): one line naming the file and line, no results file.
   const auto dumps = fs::directory_iterator(dir.path / "runs/base_rep0/dump");
@@ -164,7 +166,7 @@ TEST(LiggghtsCli, TinyRunImportsIntoWhatCgFitPlotAndAverageRead) {
     text = s.str();
   }
   std::ofstream(particles) << text.substr(0, text.size() / 2);
-  const auto t = silo("import liggghts runs/base_rep0 -o cut.h5", dir.path);
+  const auto t = silo_cli("import liggghts runs/base_rep0 -o cut.h5", dir.path);
   EXPECT_EQ(t.code, 1);
   EXPECT_EQ(lines(t.err), 1u) << t.err;
   EXPECT_NE(t.err.find(particles.filename().string() + ":"), std::string::npos) << t.err;

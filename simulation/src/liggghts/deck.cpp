@@ -252,7 +252,8 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   SeedSource seeds(c.seed);
 
   // ---- write into a temporary folder, rename at the end (no half-written deck) ----
-  const fs::path target = fs::absolute(directory);
+  fs::path target = fs::absolute(directory).lexically_normal();
+  if (target.filename().empty()) target = target.parent_path();  // "deck/"
   if (fs::exists(target) && !fs::is_directory(target)) throw ConfigError(target.string() + ": exists and is not a folder");
   if (fs::exists(target) && !fs::is_empty(target) && !fs::exists(target / "deck.toml"))
     throw ConfigError(target.string() + ": exists, is not empty and is not a silo deck; choose another folder");

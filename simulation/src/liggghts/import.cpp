@@ -131,7 +131,8 @@ LogRecord read_log(const fs::path& file) {
   std::size_t n = 0;
   for (std::string l; std::getline(in, l);) {
     ++n;
-    if (l.rfind("LIGGGHTS (", 0) == 0) r.version = l.substr(0, l.find(','));
+    // "LIGGGHTS (Version LIGGGHTS-PUBLIC 3.8.0, compiled ...)" -> "LIGGGHTS-PUBLIC 3.8.0"
+    if (l.rfind("LIGGGHTS (Version ", 0) == 0) r.version = l.substr(18, l.find_first_of(",)", 18) - 18);
     std::smatch m;
     if (r.processes == 0 && std::regex_search(l, m, grid))
       r.processes = std::stoi(m[1]) * std::stoi(m[2]) * std::stoi(m[3]);
@@ -309,7 +310,10 @@ results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
   md.fill_height = log.open_height;
   md.packing_fraction = packing;
   md.filling_friction = c.filling_friction;
-  md.derived_from.push_back(fs::absolute(dir).string());
+  fs::path deck_dir = fs::absolute(dir).lexically_normal();
+  if (deck_dir.filename().empty()) deck_dir = deck_dir.parent_path();  // "deck/"
+  const std::string deck_path = deck_dir.string();
+  md.derived_from.push_back(deck_path);
   auto& dm = md.dem;
   auto or_default = [](double v, double fallback) { return is_given(v) ? v : fallback; };
   dm.set("engine", "liggghts");
@@ -317,7 +321,7 @@ results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
   dm.set("contact_model", "pair_style gran model hertz tangential history");
   dm.set("termination", log.termination);
   dm.set("walls", "contact_j = -(wall+1): 0 side_wall, 1 bottom_plate, 2 orifice_rim");
-  dm.set("deck", fs::absolute(dir).string());
+  dm.set("deck", deck_path);
   dm.set("time_step", f.dt, units::second);
   dm.set("dt_factor", f.dt / f.contact_time, units::dimensionless);
   dm.set("contact_time", f.contact_time, units::second);
