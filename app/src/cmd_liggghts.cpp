@@ -210,9 +210,8 @@ void simulate(const std::string& input, const std::string& output, bool dry_run,
                 points.back().name.c_str());
   }
   if (!a.run_it) {
-    std::printf("run: silo simulate --engine liggghts --run %s   (cluster: sbatch %s/run_slurm.sh%s)\n",
-                output.c_str(), sweep ? (without_slash(output) + "/<point>").c_str() : without_slash(output).c_str(),
-                sweep ? " in each" : "");
+    std::printf("run: silo simulate --engine liggghts --run %s   (cluster: cd %s && sbatch run_slurm.sh)\n",
+                output.c_str(), sweep ? (without_slash(output) + "/<point>").c_str() : without_slash(output).c_str());
     return;
   }
   std::fflush(stdout);

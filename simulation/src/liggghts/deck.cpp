@@ -480,8 +480,10 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
                       std::to_string(options.processes) + "\n#SBATCH --time=" + options.slurm_time +
                       "\n#SBATCH --output=slurm-%j.out\n";
   if (!options.slurm_partition.empty()) slurm += "#SBATCH --partition=" + options.slurm_partition + "\n";
-  slurm += "# Submit from anywhere: sbatch run_slurm.sh (the deck folder is the working directory).\n"
-           "cd \"${SLURM_SUBMIT_DIR:-$(dirname \"$0\")}\" || exit 1\n"
+  // Slurm runs a copy of the script in the folder sbatch was called from, so that folder must be the deck.
+  slurm += "# Submit from the deck folder: cd DECK && sbatch run_slurm.sh (the job runs where it was submitted).\n"
+           "cd \"${SLURM_SUBMIT_DIR:-.}\" || exit 1\n"
+           "[ -f in.silo ] || { echo \"run_slurm.sh: no in.silo in $PWD; submit from the deck folder\" >&2; exit 1; }\n"
            "# Load your site's LIGGGHTS module here if it has one, e.g.: module load liggghts\n"
            "srun " + options.executable + " -in in.silo -log log.liggghts -screen screen.txt\n";
   write_text(tmp / "run_slurm.sh", slurm);
