@@ -234,7 +234,10 @@ CLI::App* add_import_subcommand(CLI::App& import) {
       "Reads silo.toml, deck.toml, log.liggghts, discharge.txt and dump/ into /discharge, /filling and\n"
       "snapshots with contacts, the same tables as `silo simulate` writes (docs/liggghts.md, \"The import\").\n"
       "Example: silo import liggghts deck/ -o run.h5 && silo plot discharge run.h5 -o q");
-  cmd->callback([a] {
+  cmd->callback([a, cmd] {
+    // The parent's CSV inputs are checked here: this callback runs before the parent's.
+    if (const auto* csv = cmd->get_parent()->get_option_no_throw("inputs"); csv && csv->count() > 0)
+      throw ConfigError("import: CSV files and `liggghts` exclude each other");
     const auto decks = decks_in(a->deck);
     const bool many = !is_deck(a->deck);
     if (many && !a->output.empty()) {
