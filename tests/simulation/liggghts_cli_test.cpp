@@ -111,6 +111,14 @@ TEST(LiggghtsCli, WritesTheDeckAndRefusesBadInputInOneLine) {
   for (const char* p : {"friction=0.1_rep0", "friction=0.1_rep1", "friction=0.5_rep0", "friction=0.5_rep1"})
     EXPECT_TRUE(fs::exists(dir.path / "sweep" / p / "in.silo")) << p;
   refused("simulate --engine liggghts silo.toml -o sweep --sweep friction=0.2", "sweep: already holds decks; --force");
+  // Running a folder of decks: each failure is reported, the rest still run, the exit code says so.
+  const auto all = silo_cli("simulate --engine liggghts --run sweep -q", dir.path,
+                            "PATH=" + (dir.path / "bin").string() + ":/usr/bin:/bin");
+  EXPECT_EQ(all.code, 1);
+  EXPECT_NE(all.err.find("4 of 4 decks failed (first: LIGGGHTS failed in sweep/friction=0.1_rep0 (mpirun: no slots"),
+            std::string::npos)
+      << all.err;
+  EXPECT_EQ(lines(all.out), 4u) << all.out;
 }
 
 TEST(LiggghtsCli, TinyRunImportsIntoWhatCgPlotAndAverageRead) {
