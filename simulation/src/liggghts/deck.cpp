@@ -252,7 +252,8 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   SeedSource seeds(c.seed);
 
   // ---- write into a temporary folder, rename at the end (no half-written deck) ----
-  const fs::path target = fs::absolute(directory);
+  fs::path target = fs::absolute(directory).lexically_normal();
+  if (target.filename().empty()) target = target.parent_path();  // "deck/"
   if (fs::exists(target) && !fs::is_directory(target)) throw ConfigError(target.string() + ": exists and is not a folder");
   if (fs::exists(target) && !fs::is_empty(target) && !fs::exists(target / "deck.toml"))
     throw ConfigError(target.string() + ": exists, is not empty and is not a silo deck; choose another folder");
@@ -448,7 +449,7 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   write_text(tmp / "silo.toml", config_to_toml(c));
   {
     std::ostringstream d;
-    d << "# Facts of this LIGGGHTS deck, read back by `silo liggghts import`.\n[deck]\n";
+    d << "# Facts of this LIGGGHTS deck, read back by `silo import liggghts`.\n[deck]\n";
     d << "format = 1\n";
     d << "dt = " << num(ts.dt) << "\n";
     d << "contact_time = " << num(ts.contact_time) << "\n";
@@ -479,8 +480,10 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
                       std::to_string(options.processes) + "\n#SBATCH --time=" + options.slurm_time +
                       "\n#SBATCH --output=slurm-%j.out\n";
   if (!options.slurm_partition.empty()) slurm += "#SBATCH --partition=" + options.slurm_partition + "\n";
-  slurm += "# Submit from anywhere: sbatch run_slurm.sh (the deck folder is the working directory).\n"
-           "cd \"${SLURM_SUBMIT_DIR:-$(dirname \"$0\")}\" || exit 1\n"
+  // Slurm runs a copy of the script in the folder sbatch was called from, so that folder must be the deck.
+  slurm += "# Submit from the deck folder: cd DECK && sbatch run_slurm.sh (the job runs where it was submitted).\n"
+           "cd \"${SLURM_SUBMIT_DIR:-.}\" || exit 1\n"
+           "[ -f in.silo ] || { echo \"run_slurm.sh: no in.silo in $PWD; submit from the deck folder\" >&2; exit 1; }\n"
            "# Load your site's LIGGGHTS module here if it has one, e.g.: module load liggghts\n"
            "srun " + options.executable + " -in in.silo -log log.liggghts -screen screen.txt\n";
   write_text(tmp / "run_slurm.sh", slurm);
