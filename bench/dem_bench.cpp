@@ -145,7 +145,7 @@ void analyze(const silo::results::Run& r, double dsilo, std::vector<double> fit,
               fitl.slope_error * dsilo / qm.mean, qm.mean, qm.error, hx.size());
 }
 
-// Writes the LIGGGHTS deck of the configuration to DIR (simulation/liggghts, `silo liggghts deck`),
+// Writes the LIGGGHTS deck of the configuration to DIR (simulation/liggghts, `silo simulate --engine liggghts`),
 // DIR/packing.data (LIGGGHTS atom_style granular: id type diameter density x y z) from the
 // packing, and rewrites DIR/in.silo to start from it: create_box becomes read_data, the filling
 // section goes (one SILO_FILL line stays for the importer). The original is kept as in.silo.orig.
@@ -156,7 +156,7 @@ void liggghts_from_packing(const sim::SiloConfig& config, const fs::path& packin
   deck.thermo_steps = thermo;
   sim::liggghts::write_deck(config, dir, deck);
   std::ifstream in(dir / "in.silo");
-  if (!in) throw silo::InputError((dir / "in.silo").string() + ": cannot open (write it with `silo liggghts deck`)");
+  if (!in) throw silo::InputError((dir / "in.silo").string() + ": cannot open (write it with `silo simulate --engine liggghts`)");
   std::vector<std::string> lines;
   for (std::string l; std::getline(in, l);) lines.push_back(l);
   in.close();
@@ -203,7 +203,7 @@ void liggghts_from_packing(const sim::SiloConfig& config, const fs::path& packin
     if (skipping && l.rfind("# ---- Opening", 0) == 0) skipping = false;
     if (!skipping) out.push_back(l);
   }
-  if (!have_box || fill_print.empty()) throw silo::InputError((dir / "in.silo").string() + ": not a deck of `silo liggghts deck`");
+  if (!have_box || fill_print.empty()) throw silo::InputError((dir / "in.silo").string() + ": not a deck of `silo simulate --engine liggghts`");
   const std::size_t n = snap.particles();
   std::ostringstream d;
   d.precision(17);
