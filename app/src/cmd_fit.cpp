@@ -1,5 +1,6 @@
 // silo fit: the steady flow rate, the net gradient <dQ/dh> D_silo, Beverloo's law over runs with
-// different orifices, and the Janssen filling curve; stored as fits in results files.
+// different orifices, the Janssen filling curve, and the DEM's soft-grain parameters (`silo fit dem`,
+// cmd_fit_dem.cpp); stored as fits in results files.
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -158,6 +159,7 @@ void add_fit_command(CLI::App& app) {
       results::write(args->output.empty() ? args->input : args->output, run);
     });
   }
+  add_fit_dem_subcommand(*fit);
 }
 
 }  // namespace silo::app

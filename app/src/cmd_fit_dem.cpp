@@ -1,4 +1,4 @@
-// silo fit-dem: the DEM's soft-grain parameters (Y_m, e_n, mu) fitted to a measured discharge
+// silo fit dem: the DEM's soft-grain parameters (Y_m, e_n, mu) fitted to a measured discharge
 // (docs/dem-calibration.md). Thin over silo::calibration's dem_fit.
 #include <cstdio>
 #include <memory>
@@ -9,7 +9,7 @@
 
 namespace silo::app {
 
-void add_fit_dem_command(CLI::App& app) {
+void add_fit_dem_subcommand(CLI::App& fit) {
   struct Args {
     std::string experiment, config, fit = "youngs_modulus,restitution", output = "dem_fit.h5", work = "demfit_runs";
     std::string design = "lhs", points;
@@ -20,7 +20,7 @@ void add_fit_dem_command(CLI::App& app) {
     bool direct = false, design_only = false, merge = false, no_flow_rate = false, no_basal_force = false;
   };
   auto a = std::make_shared<Args>();
-  auto* cmd = app.add_subcommand("fit-dem", "Fit the DEM's Y_m, e_n, mu to a measured discharge (docs/dem-calibration.md)");
+  auto* cmd = fit.add_subcommand("dem", "the DEM's Y_m, e_n, mu fitted to a measured discharge (docs/dem-calibration.md)");
   cmd->add_option("--experiment", a->experiment, "measured run or average with /discharge (fill_height, flow_rate, "
                                                  "basal_force_normalized, optional _sem/_std bands)")
       ->check(CLI::ExistingFile);
@@ -63,7 +63,7 @@ void add_fit_dem_command(CLI::App& app) {
     o.objective.use_flow_rate = !a->no_flow_rate;
     o.objective.use_basal_force = !a->no_basal_force;
     o.on_message = [](const std::string& m) { std::fprintf(stderr, "%s\n", m.c_str()); };
-    if (auto e = o.validate()) throw InputError("fit-dem: " + *e);
+    if (auto e = o.validate()) throw InputError("fit dem: " + *e);
     if (a->design_only) {
       std::size_t first = 0, last = static_cast<std::size_t>(-1);
       if (!a->points.empty()) {
@@ -80,7 +80,7 @@ void add_fit_dem_command(CLI::App& app) {
       std::printf("%zu design runs written to %s\n", n, o.work_dir.string().c_str());
       return;
     }
-    if (a->experiment.empty()) throw InputError("fit-dem: --experiment is needed to fit");
+    if (a->experiment.empty()) throw InputError("fit dem: --experiment is needed to fit");
     const auto experiment = results::read(a->experiment, {.raw = false, .snapshots = false, .fields = false});
     calibration::DemFitResult r;
     if (a->direct) {

@@ -26,7 +26,6 @@ int main(int argc, char** argv) {
   silo::app::add_simulate_command(app);
   silo::app::add_liggghts_command(app);
   silo::app::add_cg_command(app);
-  silo::app::add_fit_dem_command(app);
   silo::app::add_plot_command(app);
 
   try {

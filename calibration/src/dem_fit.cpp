@@ -289,6 +289,7 @@ ResponseSurface::ResponseSurface(const std::vector<std::vector<double>>& x, cons
   coef_.assign(m_ * terms_, 0.0);
   rms_.assign(m_, 0.0);
   Eigen::VectorXd b(static_cast<Eigen::Index>(n));
+  Eigen::MatrixXd resid(static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(m_));
   for (std::size_t k = 0; k < m_; ++k) {
     for (std::size_t i = 0; i < n; ++i) b(static_cast<Eigen::Index>(i)) = y[i][k];
     const Eigen::VectorXd c = qr.solve(b);
@@ -296,7 +297,31 @@ ResponseSurface::ResponseSurface(const std::vector<std::vector<double>>& x, cons
     const Eigen::VectorXd r = a * c - b;
     const double dof = static_cast<double>(n) - static_cast<double>(terms_);
     rms_[k] = dof > 0 ? std::sqrt(r.squaredNorm() / dof) : 0.0;
+    for (std::size_t i = 0; i < n; ++i) resid(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(k)) = r(static_cast<Eigen::Index>(i));
   }
+  dof_ = n - terms_;
+  scatter_.assign(m_ * m_, 0.0);
+  if (dof_ > 0) {
+    const Eigen::MatrixXd s = resid.transpose() * resid / static_cast<double>(dof_);
+    for (std::size_t k = 0; k < m_; ++k)
+      for (std::size_t l = 0; l < m_; ++l) scatter_[k * m_ + l] = s(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(l));
+  }
+  // (A^T A)^-1 through the QR: A P = Q R, so (A^T A)^-1 = P R^-1 R^-T P^T
+  const auto t = static_cast<Eigen::Index>(terms_);
+  const Eigen::MatrixXd r = qr.matrixR().topLeftCorner(t, t).triangularView<Eigen::Upper>();
+  const Eigen::MatrixXd rinv = r.triangularView<Eigen::Upper>().solve(Eigen::MatrixXd::Identity(t, t));
+  const Eigen::MatrixXd inv = qr.colsPermutation() * (rinv * rinv.transpose()) * qr.colsPermutation().transpose();
+  ata_inv_.assign(terms_ * terms_, 0.0);
+  for (Eigen::Index i = 0; i < t; ++i)
+    for (Eigen::Index j = 0; j < t; ++j) ata_inv_[static_cast<std::size_t>(i * t + j)] = inv(i, j);
+}
+
+double ResponseSurface::leverage(const std::vector<double>& x) const {
+  const auto f = features(x);
+  double h = 0;
+  for (std::size_t i = 0; i < terms_; ++i)
+    for (std::size_t j = 0; j < terms_; ++j) h += f[i] * ata_inv_[i * terms_ + j] * f[j];
+  return h;
 }
 
 std::vector<double> ResponseSurface::features(const std::vector<double>& x) const {
@@ -360,7 +385,63 @@ class SurfaceCost final : public ceres::CostFunction {
   const std::vector<double>& b_;
 };
 
+// The residuals whitened by C = L L^T: r_w = L^-1 (surface(x) - measured), so that
+// |r_w|^2 = r^T C^-1 r and Ceres' unscaled covariance is (J^T C^-1 J)^-1.
+class WhitenedSurfaceCost final : public ceres::CostFunction {
+ public:
+  WhitenedSurfaceCost(const ResponseSurface& s, const std::vector<double>& m, Eigen::MatrixXd chol_l)
+      : s_(s), m_(m), l_(std::move(chol_l)) {
+    set_num_residuals(static_cast<int>(m.size()));
+    mutable_parameter_block_sizes()->push_back(static_cast<int>(s.dimension()));
+  }
+  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
+    const auto p = s_.dimension();
+    const auto n = static_cast<Eigen::Index>(m_.size());
+    const std::vector<double> x(params[0], params[0] + p);
+    const auto y = s_.evaluate(x);
+    Eigen::VectorXd r(n);
+    for (Eigen::Index k = 0; k < n; ++k) r(k) = y[static_cast<std::size_t>(k)] - m_[static_cast<std::size_t>(k)];
+    const Eigen::VectorXd rw = l_.triangularView<Eigen::Lower>().solve(r);
+    for (Eigen::Index k = 0; k < n; ++k) residuals[k] = rw(k);
+    if (jacobians && jacobians[0]) {
+      const auto j = s_.jacobian(x);
+      Eigen::MatrixXd jm(n, static_cast<Eigen::Index>(p));
+      for (Eigen::Index k = 0; k < n; ++k)
+        for (std::size_t i = 0; i < p; ++i) jm(k, static_cast<Eigen::Index>(i)) = j[static_cast<std::size_t>(k) * p + i];
+      const Eigen::MatrixXd jw = l_.triangularView<Eigen::Lower>().solve(jm);
+      for (Eigen::Index k = 0; k < n; ++k)
+        for (std::size_t i = 0; i < p; ++i) jacobians[0][static_cast<std::size_t>(k) * p + i] = jw(k, static_cast<Eigen::Index>(i));
+    }
+    return true;
+  }
+
+ private:
+  const ResponseSurface& s_;
+  const std::vector<double>& m_;
+  Eigen::MatrixXd l_;
+};
+
 }  // namespace
+
+std::optional<std::string> SurfaceNoise::validate() const {
+  if (!(run_noise >= 0)) return "run_noise must be >= 0";
+  if (!(shrinkage >= 0 && shrinkage <= 1)) return "the noise shrinkage must lie in [0, 1]";
+  return std::nullopt;
+}
+
+std::vector<double> residual_covariance(const ResponseSurface& surface, const std::vector<double>& band,
+                                        const std::vector<double>& x, const SurfaceNoise& noise) {
+  if (auto e = noise.validate()) throw InputError("surface noise: " + *e);
+  const auto m = surface.outputs();
+  if (band.size() != m) throw InputError("surface noise: band and surface outputs differ in size");
+  const auto& s = surface.scatter_covariance();
+  const double scale = noise.run_noise + surface.leverage(x);
+  std::vector<double> c(m * m, 0.0);
+  for (std::size_t k = 0; k < m; ++k)
+    for (std::size_t l = 0; l < m; ++l) c[k * m + l] = scale * s[k * m + l] * (k == l ? 1.0 : 1.0 - noise.shrinkage);
+  for (std::size_t k = 0; k < m; ++k) c[k * m + k] += band[k] * band[k];
+  return c;
+}
 
 namespace detail {
 std::string termination_of(const ceres::Solver::Summary& s) {
@@ -375,7 +456,7 @@ std::string termination_of(const ceres::Solver::Summary& s) {
 // Solves, then the covariance scaled by 2 cost / (N - p) (Ceres' covariance is unscaled).
 CoordinateFit solve_bounded(ceres::Problem& problem, std::vector<double>& x, const std::vector<double>& lower,
                             const std::vector<double>& upper, int max_iterations, int num_residuals,
-                            ceres::IterationCallback* callback) {
+                            ceres::IterationCallback* callback, double min_scale) {
   for (std::size_t i = 0; i < x.size(); ++i) {
     problem.SetParameterLowerBound(x.data(), static_cast<int>(i), lower[i]);
     problem.SetParameterUpperBound(x.data(), static_cast<int>(i), upper[i]);
@@ -405,7 +486,7 @@ CoordinateFit solve_bounded(ceres::Problem& problem, std::vector<double>& x, con
   std::vector<double> c(p * p, not_given);
   const double dof = static_cast<double>(num_residuals) - static_cast<double>(p);
   if (dof > 0 && cov.Compute(blocks, &problem) && cov.GetCovarianceBlock(x.data(), x.data(), c.data())) {
-    const double scale = 2 * summary.final_cost / dof;
+    const double scale = std::max(min_scale, 2 * summary.final_cost / dof);
     for (auto& v : c) v *= scale;
     f.covariance = c;
   } else {
@@ -428,6 +509,37 @@ CoordinateFit fit_surface(const ResponseSurface& surface, const std::vector<doub
   ceres::Problem problem;
   problem.AddResidualBlock(new SurfaceCost(surface, measured, band), nullptr, x.data());
   return detail::solve_bounded(problem, x, lower, upper, max_iterations, static_cast<int>(measured.size()), nullptr);
+}
+
+CoordinateFit fit_surface_correlated(const ResponseSurface& surface, const std::vector<double>& measured,
+                                     const std::vector<double>& band, const SurfaceNoise& noise,
+                                     const std::vector<double>& lower, const std::vector<double>& upper,
+                                     const std::vector<double>& start, int max_iterations,
+                                     std::vector<double>* covariance_used) {
+  const auto m = surface.outputs(), p = surface.dimension();
+  if (measured.size() != m || band.size() != m) throw InputError("surface fit: measured curve and surface outputs differ in size");
+  if (lower.size() != p || upper.size() != p || start.size() != p)
+    throw InputError("surface fit: bounds or start of the wrong size");
+  std::vector<double> x = start;
+  for (std::size_t i = 0; i < p; ++i) x[i] = std::clamp(x[i], lower[i], upper[i]);
+  CoordinateFit f;
+  std::vector<double> c;
+  // C depends on x through the leverage only: evaluated at the start, then at the first optimum
+  for (int pass = 0; pass < 2; ++pass) {
+    c = residual_covariance(surface, band, x, noise);
+    Eigen::MatrixXd cm(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(m));
+    for (std::size_t k = 0; k < m; ++k)
+      for (std::size_t l = 0; l < m; ++l) cm(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(l)) = c[k * m + l];
+    const Eigen::LLT<Eigen::MatrixXd> llt(cm);
+    if (llt.info() != Eigen::Success)
+      throw NumericalError("surface fit: the residual covariance is not positive definite (bands of zero?)");
+    ceres::Problem problem;
+    problem.AddResidualBlock(new WhitenedSurfaceCost(surface, measured, llt.matrixL()), nullptr, x.data());
+    f = detail::solve_bounded(problem, x, lower, upper, max_iterations, static_cast<int>(m), nullptr, 1.0);
+    x = f.x;
+  }
+  if (covariance_used) *covariance_used = c;
+  return f;
 }
 
 }  // namespace silo::calibration

@@ -150,7 +150,10 @@ results::FitRecord make_record(const DemFitOptions& o, const CoordinateFit& f, c
       }
   }
   rec.attributes.set("path", path);
-  rec.attributes.set("covariance", "Ceres covariance in (log10 Y_m, e_n, mu) scaled by 2 cost / (N - p)");
+  rec.attributes.set("covariance", path == "surrogate" && o.surface_scatter_in_band
+                                        ? "(J^T C^-1 J)^-1 in (log10 Y_m, e_n, mu), C = bands + DEM run noise + surface error, "
+                                          "scaled by max(1, chi2 / (N - p))"
+                                        : "Ceres covariance in (log10 Y_m, e_n, mu) scaled by 2 cost / (N - p)");
   const auto curves = obj.curve_names();
   for (std::size_t c = 0; c < curves.size(); ++c) rec.attributes.set("curve_" + std::to_string(c), curves[c]);
   const auto n = obj.grid().size();
@@ -188,6 +191,7 @@ std::optional<std::string> DemFitOptions::validate() const {
   if (design != "lhs" && design != "grid") return "design must be lhs or grid, got '" + design + "'";
   if (work_dir.empty()) return "no work directory for the design runs";
   if (max_iterations < 1) return "max_iterations must be at least 1";
+  if (auto e = noise.validate()) return e;
   if (!(step_log_youngs > 0) || !(step_linear > 0)) return "finite-difference steps must be positive";
   return std::nullopt;
 }
@@ -323,35 +327,58 @@ DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation:
     if (chi2 < best_chi2) best_chi2 = chi2, best = k;
   }
   const ResponseSurface surface(x, y);
-  // The DEM's run-to-run scatter (what the quadratic does not follow) enters the band: the surface
-  // predicts a mean curve, a single run scatters about it like the design runs do.
+  // The DEM's run-to-run scatter (what the quadratic does not follow, correlated between h bins)
+  // and the surface's own prediction error enter the weights: the surface predicts a mean curve
+  // from noisy runs; the measured curve scatters about it like one run (docs/dem-calibration.md).
   std::vector<double> band = obj.band();
-  if (o.surface_scatter_in_band)
-    for (std::size_t k = 0; k < band.size(); ++k) band[k] = std::hypot(band[k], surface.rms_residual(k));
-  auto f = fit_surface(surface, obj.measured(), band, lower_coordinates(o.parameters),
-                       upper_coordinates(o.parameters), x[best], o.max_iterations);
+  CoordinateFit f;
+  if (o.surface_scatter_in_band && surface.scatter_dof() >= 2) {
+    std::vector<double> c;
+    f = fit_surface_correlated(surface, obj.measured(), obj.band(), o.noise, lower_coordinates(o.parameters),
+                               upper_coordinates(o.parameters), x[best], o.max_iterations, &c);
+    for (std::size_t k = 0; k < band.size(); ++k) band[k] = std::sqrt(c[k * band.size() + k]);
+    say(o, "DEM run noise from " + std::to_string(surface.scatter_dof()) + " degrees of freedom of the design, " +
+               "surface leverage at the optimum " + num(surface.leverage(f.x)));
+  } else {
+    if (o.surface_scatter_in_band)
+      say(o, "warning: " + std::to_string(runs.size()) + " usable design runs leave " + std::to_string(surface.scatter_dof()) +
+                 " degrees of freedom about the surface: the DEM's run-to-run noise is not in the errors (more design points)");
+    f = fit_surface(surface, obj.measured(), band, lower_coordinates(o.parameters), upper_coordinates(o.parameters),
+                    x[best], o.max_iterations);
+  }
   out.runs_used = runs.size();
   std::vector<double> values;
   for (std::size_t i = 0; i < p; ++i) values.push_back(from_coordinate(o.parameters[i], f.x[i]));
   say(o, "surrogate optimum: " + describe(o.parameters, values) + " (" + f.termination + ")");
   std::vector<double> model = surface.evaluate(f.x);
+  std::optional<std::string> confirm_clogged;
   if (o.confirm) {
-    out.best = run_point(base, o.parameters, values, static_cast<int>(job_count(o.jobs)));
-    model = obj.simulated(out.best);
-    double chi2 = 0;
-    for (std::size_t k = 0; k < model.size(); ++k) chi2 += std::pow((model[k] - obj.measured()[k]) / band[k], 2);
-    say(o, "confirming DEM run: chi2 = " + num(chi2) + " (surrogate " + num(2 * f.final_cost) + ", best design point " +
-               num(best_chi2) + ")");
-    auto rec = make_record(o, f, obj, model, band, "surrogate");
-    rec.attributes.set("confirm_chi2", chi2, units::dimensionless);
-    rec.attributes.set("surrogate_chi2", 2 * f.final_cost, units::dimensionless);
-    rec.attributes.set("design_points", static_cast<double>(design.size()), units::dimensionless);
-    rec.attributes.set("design_runs_excluded", static_cast<double>(out.excluded.size()), units::dimensionless);
-    out.fit = std::move(rec);
-  } else {
-    out.best = runs[best];
-    out.fit = make_record(o, f, obj, model, band, "surrogate");
+    auto run = run_point(base, o.parameters, values, static_cast<int>(job_count(o.jobs)));
+    confirm_clogged = clog_reason(run, h_clog);
+    if (confirm_clogged) {
+      // reported, never used: the record keeps the surface's curves, the best design run is written
+      say(o, "the confirming DEM run at the optimum " + *confirm_clogged + ": not used");
+    } else {
+      out.best = std::move(run);
+      model = obj.simulated(out.best);
+    }
   }
+  auto rec = make_record(o, f, obj, model, band, "surrogate");
+  rec.attributes.set("surrogate_chi2", 2 * f.final_cost, units::dimensionless);
+  rec.attributes.set("design_points", static_cast<double>(design.size()), units::dimensionless);
+  rec.attributes.set("design_runs_excluded", static_cast<double>(out.excluded.size()), units::dimensionless);
+  rec.attributes.set("noise_dof", static_cast<double>(surface.scatter_dof()), units::dimensionless);
+  if (o.confirm && !confirm_clogged) {
+    double chi2 = 0;  // diagonal: a quick look at the residual curves, not the whitened chi2
+    for (std::size_t k = 0; k < model.size(); ++k) chi2 += std::pow((model[k] - obj.measured()[k]) / band[k], 2);
+    say(o, "confirming DEM run: chi2 = " + num(chi2) + " on the diagonal of the weights (surrogate " +
+               num(2 * f.final_cost) + ", best design point " + num(best_chi2) + ")");
+    rec.attributes.set("confirm_chi2", chi2, units::dimensionless);
+  } else {
+    if (confirm_clogged) rec.attributes.set("confirm_excluded", *confirm_clogged);
+    out.best = runs[best];
+  }
+  out.fit = std::move(rec);
   out.best.fits.push_back(out.fit);
   out.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return out;
@@ -495,6 +522,7 @@ std::string summarize(const DemFitResult& r) {
     s << "\n";
   }
   if (auto c = f.attributes.get("confirm_chi2")) s << "  confirming DEM run: chi2 = " << num(*c) << "\n";
+  if (auto c = f.attributes.get_text("confirm_excluded")) s << "  confirming DEM run not used: " << *c << "\n";
   for (const auto& e : r.excluded)
     s << "  excluded run " << e.index << (e.file.empty() ? "" : " (" + e.file.string() + ")") << ": " << e.reason << "\n";
   if (f.termination != "converged") s << "  " << f.message << "\n";

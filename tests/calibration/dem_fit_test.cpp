@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <algorithm>
 #include <random>
 
 #include "calibration_test_util.hpp"
@@ -183,6 +184,128 @@ TEST(DemFitSurrogate, RecoversAnalyticStandInWithHonestCoverage) {
   EXPECT_GT(covered_e, 0.58 * trials);
   EXPECT_LT(covered_e, 0.78 * trials);
   (void)noiseless;
+}
+
+namespace {
+
+// A noisy stand-in of the DEM: every "run" (design point or experiment) has a random offset and tilt
+// common to all h (as a DEM run's packing shifts its whole curve) plus independent noise per sample.
+res::Run noisy_run(double u, double e, double h_lo, double h_hi, std::mt19937_64& rng) {
+  std::normal_distribution<double> g(0, 1);
+  auto r = curve_run(u, e, h_lo, h_hi, 0, 0, nullptr);
+  auto& q = r.discharge->at(silo::names::flow_rate).values;
+  auto& f = r.discharge->at(silo::names::basal_force_normalized).values;
+  const auto& h = r.discharge->at(silo::names::fill_height).values;
+  const double q0 = 1.5e-3 * g(rng), q1 = 4e-3 * g(rng), f0 = 0.02 * g(rng);
+  for (std::size_t i = 0; i < h.size(); ++i) {
+    q[i] += q0 + q1 * (h[i] - 0.15) + 1e-3 * g(rng);
+    f[i] += f0 + 0.01 * g(rng);
+  }
+  return r;
+}
+
+struct Coverage {
+  int u = 0, e = 0, converged = 0, trials = 0;
+  double median_se_e = 0;
+};
+
+// 1-sigma coverage of the surrogate fit over fresh noisy designs and experiments.
+Coverage stand_in_coverage(bool correlated, int trials) {
+  auto o = two_parameter_options();
+  o.objective.relative_floor = 1e-4;  // a single "run" as the experiment: no bands of its own
+  const auto design = cal::make_design(o);
+  const double u_true = std::log10(1.6e5), e_true = 0.45;
+  const std::vector<double> lo{std::log10(5e4), 0.2}, hi{std::log10(5e5), 0.8};
+  std::mt19937_64 rng(11);
+  Coverage c;
+  c.trials = trials;
+  std::vector<double> se_e;
+  for (int t = 0; t < trials; ++t) {
+    std::vector<res::Run> runs;
+    for (const auto& pt : design) runs.push_back(noisy_run(std::log10(pt.values[0]), pt.values[1], 0.0, 0.35, rng));
+    std::vector<const res::Run*> ptrs;
+    for (const auto& r : runs) ptrs.push_back(&r);
+    const auto exp = noisy_run(u_true, e_true, 0.02, 0.3, rng);
+    const cal::DemObjective obj(exp, ptrs, o.objective);
+    std::vector<std::vector<double>> x, y;
+    for (std::size_t k = 0; k < design.size(); ++k) {
+      x.push_back({std::log10(design[k].values[0]), design[k].values[1]});
+      y.push_back(obj.simulated(runs[k]));
+    }
+    const cal::ResponseSurface surface(x, y);
+    cal::CoordinateFit f;
+    if (correlated) {
+      f = cal::fit_surface_correlated(surface, obj.measured(), obj.band(), o.noise, lo, hi, {5.0, 0.5});
+    } else {  // session 1: the rms scatter in quadrature with the band, bins independent
+      auto band = obj.band();
+      for (std::size_t k = 0; k < band.size(); ++k) band[k] = std::hypot(band[k], surface.rms_residual(k));
+      f = cal::fit_surface(surface, obj.measured(), band, lo, hi, {5.0, 0.5});
+    }
+    c.converged += f.termination == "converged";
+    if (f.covariance.size() != 4) continue;
+    c.u += std::fabs(f.x[0] - u_true) < std::sqrt(f.covariance[0]);
+    c.e += std::fabs(f.x[1] - e_true) < std::sqrt(f.covariance[3]);
+    se_e.push_back(std::sqrt(f.covariance[3]));
+  }
+  std::sort(se_e.begin(), se_e.end());
+  if (!se_e.empty()) c.median_se_e = se_e[se_e.size() / 2];
+  return c;
+}
+
+}  // namespace
+
+TEST(DemFitSurrogate, SurfaceScatterCovarianceAndLeverage) {
+  // y = 1 + 2 x + noise on 8 points: the scatter covariance is the residual variance of the
+  // quadratic fit, the leverage the textbook phi^T (A^T A)^-1 phi (numpy-free: solved by hand)
+  std::vector<std::vector<double>> x, y;
+  const double xs[] = {0, 1, 2, 3, 4, 5, 6, 7}, noise[] = {0.1, -0.2, 0.05, 0.15, -0.1, 0.0, 0.2, -0.15};
+  for (int i = 0; i < 8; ++i) {
+    x.push_back({xs[i]});
+    y.push_back({1 + 2 * xs[i] + noise[i], 3 - xs[i] - noise[i]});
+  }
+  const cal::ResponseSurface s(x, y);
+  EXPECT_EQ(s.scatter_dof(), 5u);
+  const auto& c = s.scatter_covariance();
+  ASSERT_EQ(c.size(), 4u);
+  EXPECT_NEAR(c[0], s.rms_residual(0) * s.rms_residual(0), 1e-12);
+  EXPECT_NEAR(c[1], -c[0], 1e-12);  // the second output's noise is minus the first's
+  EXPECT_NEAR(c[3], c[0], 1e-12);
+  // sum of the leverages over the design points = number of terms (trace of the hat matrix)
+  double trace = 0;
+  for (const auto& xi : x) trace += s.leverage(xi);
+  EXPECT_NEAR(trace, 3.0, 1e-9);
+  // the quadratic's prediction variance grows away from the design centre
+  EXPECT_GT(s.leverage({10.0}), s.leverage({3.5}));
+  cal::SurfaceNoise n;
+  n.run_noise = 1;
+  n.shrinkage = 0.5;
+  const auto cov = cal::residual_covariance(s, {0.1, 0.2}, {3.5}, n);
+  const double k = 1 + s.leverage({3.5});
+  EXPECT_NEAR(cov[0], 0.01 + k * c[0], 1e-12);
+  EXPECT_NEAR(cov[1], 0.5 * k * c[1], 1e-12);
+  EXPECT_NEAR(cov[3], 0.04 + k * c[3], 1e-12);
+  n.shrinkage = 1.5;
+  EXPECT_NE(message_of([&] { cal::residual_covariance(s, {0.1, 0.2}, {3.5}, n); }).find("shrinkage"), std::string::npos);
+}
+
+// The failure of session 1 reproduced and fixed on a stand-in whose runs scatter like DEM runs
+// (an offset common to all h bins): independent weights from the rms scatter make the errors too
+// small; the correlated noise model with the surface's own error gives honest 1-sigma coverage.
+TEST(DemFitSurrogate, CorrelatedRunNoiseGivesHonestCoverage) {
+  const int trials = 200;
+  const auto old = stand_in_coverage(false, trials);
+  const auto now = stand_in_coverage(true, trials);
+  std::printf("1-sigma coverage, independent bins: log10 Y_m %d/%d, e_n %d/%d (median se(e_n) %.3f)\n", old.u, trials,
+              old.e, trials, old.median_se_e);
+  std::printf("1-sigma coverage, correlated noise: log10 Y_m %d/%d, e_n %d/%d (median se(e_n) %.3f)\n", now.u, trials,
+              now.e, trials, now.median_se_e);
+  EXPECT_GE(now.converged, trials - 2);
+  // 68.3 % expected; 200 trials: binomial sd 3.3 %. Allow for the noise estimated from 6 dof.
+  EXPECT_GT(now.u, 0.58 * trials);
+  EXPECT_LT(now.u, 0.85 * trials);
+  EXPECT_GT(now.e, 0.58 * trials);
+  EXPECT_LT(now.e, 0.85 * trials);
+  EXPECT_LT(old.e, now.e);  // the independent-bin errors undercover
 }
 
 TEST(DemFitSurrogate, ClampedDesignFilesMergedAndClogReported) {

@@ -11,9 +11,9 @@ namespace silo::calibration::detail {
 
 std::string termination_of(const ceres::Solver::Summary& s);
 
-// Solves within [lower, upper], then the covariance scaled by 2 cost / (N - p).
+// Solves within [lower, upper], then the covariance scaled by max(min_scale, 2 cost / (N - p)).
 CoordinateFit solve_bounded(ceres::Problem& problem, std::vector<double>& x, const std::vector<double>& lower,
                             const std::vector<double>& upper, int max_iterations, int num_residuals,
-                            ceres::IterationCallback* callback);
+                            ceres::IterationCallback* callback, double min_scale = 0.0);
 
 }  // namespace silo::calibration::detail

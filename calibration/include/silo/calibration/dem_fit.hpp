@@ -92,13 +92,38 @@ class ResponseSurface {
   // d y_k / d x_i, row-major [k][i].
   std::vector<double> jacobian(const std::vector<double>& x) const;
   double rms_residual(std::size_t output) const { return rms_[output]; }  // fit quality per output
+  // Degrees of freedom of the scatter about the surface: design points minus quadratic terms.
+  std::size_t scatter_dof() const { return dof_; }
+  // [m][m] covariance of the design runs about the surface, R^T R / (n - terms): the run-to-run
+  // noise of one DEM run between the outputs (h bins are correlated), plus any lack of fit.
+  // All zero when there are no degrees of freedom left.
+  const std::vector<double>& scatter_covariance() const { return scatter_; }
+  // phi(x)^T (A^T A)^-1 phi(x): the variance of the surface's prediction at x in units of the run
+  // noise (the least-squares coefficients carry the design runs' noise).
+  double leverage(const std::vector<double>& x) const;
 
  private:
   std::vector<double> features(const std::vector<double>& x) const;
-  std::size_t p_ = 0, m_ = 0, terms_ = 0;
+  std::size_t p_ = 0, m_ = 0, terms_ = 0, dof_ = 0;
   std::vector<double> coef_;  // [k][term]
   std::vector<double> rms_;
+  std::vector<double> scatter_;  // [m][m]
+  std::vector<double> ata_inv_;  // [terms][terms]
 };
+
+// How the residual measured - surface(x) scatters (docs/dem-calibration.md, "Uncertainty"):
+//   C(x) = diag(band^2) + (run_noise + leverage(x)) * S
+// with S the surface's scatter covariance, its off-diagonal part shrunk by (1 - shrinkage) toward
+// the diagonal (S has only n - terms degrees of freedom). run_noise = 1: the measured curve
+// scatters like one DEM run (a twin experiment, or a DEM at reduced size taken as a model of one
+// discharge); 0: only the surface's own prediction error.
+struct SurfaceNoise {
+  double run_noise = 1.0;
+  double shrinkage = 0.3;
+  std::optional<std::string> validate() const;
+};
+std::vector<double> residual_covariance(const ResponseSurface& surface, const std::vector<double>& band,
+                                        const std::vector<double>& x, const SurfaceNoise& noise);
 
 // The outcome of a least-squares fit in the fit coordinates.
 struct CoordinateFit {
@@ -114,6 +139,18 @@ CoordinateFit fit_surface(const ResponseSurface& surface, const std::vector<doub
                           const std::vector<double>& band, const std::vector<double>& lower,
                           const std::vector<double>& upper, const std::vector<double>& start, int max_iterations = 100);
 
+// Generalised least squares on the surface: minimises r^T C^-1 r / 2, r = surface(x) - measured,
+// with C = residual_covariance(surface, band, x, noise) evaluated at the start, then once more at
+// the first optimum (C depends on x only through the leverage). The covariance of x is
+// (J^T C^-1 J)^-1 scaled by max(1, chi2 / (N - p)): the noise is known from the design, the
+// residual variance only widens it when the curves disagree more than that noise explains.
+// `covariance_used` receives the final C when not null.
+CoordinateFit fit_surface_correlated(const ResponseSurface& surface, const std::vector<double>& measured,
+                                     const std::vector<double>& band, const SurfaceNoise& noise,
+                                     const std::vector<double>& lower, const std::vector<double>& upper,
+                                     const std::vector<double>& start, int max_iterations = 100,
+                                     std::vector<double>* covariance_used = nullptr);
+
 // Fit coordinate of a parameter value (log10 for youngs_modulus) and back.
 double to_coordinate(const DemParameter& p, double value);
 double from_coordinate(const DemParameter& p, double coordinate);
@@ -128,9 +165,12 @@ struct DemFitOptions {
   std::filesystem::path work_dir = "demfit_runs";  // point_NNNN.h5 of the design, direct_NNNN.h5
   int jobs = 0;                   // DEM runs at once (each single-threaded); 0: the cores available
   bool confirm = true;            // surrogate: one DEM run at the optimum
-  // Surrogate: band^2 + (rms scatter of the design runs about the surface)^2 per bin, so the DEM's
-  // run-to-run noise is in the weights and the errors (a single DEM run scatters like that too).
+  // Surrogate: the DEM's run-to-run noise, estimated from the design runs' scatter about the
+  // surface (with its correlation between h bins), and the surface's own prediction error are in
+  // the weights and the errors (fit_surface_correlated). false: the measured bands only, residuals
+  // independent (the behaviour of session 1, kept for comparison).
   bool surface_scatter_in_band = true;
+  SurfaceNoise noise;
   int max_iterations = 30;
   // Direct path: central-difference step in the fit coordinates (log10 Y_m: 0.05, e_n, mu: 0.02).
   double step_log_youngs = 0.05, step_linear = 0.02;
