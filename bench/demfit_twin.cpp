@@ -1,10 +1,15 @@
 // demfit_twin [--config silo.toml] [--grains N] [--orifice D] [--max-time s] [--youngs Y] [--restitution e]
 //             [--bounds "youngs_modulus=lo:hi,restitution=lo:hi"] [--points n] [--jobs j] [--work DIR]
-//             [--direct] [--probe]
+//             [--direct] [--probe] [--no-packing] [--seed s]
 // The twin experiment of the DEM calibration (bench/README-demfit.md): a DEM run at known (Y_m, e_n)
 // plays the experiment; the surrogate fit (or --direct, Ceres with the DEM in the loop) recovers them.
 // Prints the recovered values, their errors, the pulls and the wall time of design and fit.
 // --probe: one run at the truth, printing its h range and mean Q (to size a reduced silo).
+// The experiment is filled with seed 2 (another packing than the design's: a real experiment is not
+// the DEM's packing); the design shares one packing of seed --seed (default 1), re-settled at every
+// point (--no-packing: each design run fills its own).
+#include <sys/resource.h>
+
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -33,7 +38,7 @@ int main(int argc, char** argv) try {
   std::string bounds = "youngs_modulus=5e4:8e5,restitution=0.2:0.8", work = "demfit_twin_runs";
   std::size_t points = 0;
   int jobs = 0;
-  bool direct = false, probe = false;
+  bool direct = false, probe = false, packing = true;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&] {
@@ -53,6 +58,8 @@ int main(int argc, char** argv) try {
     else if (a == "--work") work = next();
     else if (a == "--direct") direct = true;
     else if (a == "--probe") probe = true;
+    else if (a == "--no-packing") packing = false;
+    else if (a == "--seed") base.seed = std::stoull(next());
     else throw silo::InputError("unknown option " + a);
   }
   const auto t0 = std::chrono::steady_clock::now();
@@ -61,6 +68,7 @@ int main(int argc, char** argv) try {
   truth.youngs_modulus = y_true;
   truth.restitution = e_true;
   truth.threads = 1;
+  truth.seed = base.seed + 1;
   const auto experiment = sim::run_silo(truth);
   const auto& h = experiment.discharge->at(silo::names::fill_height).values;
   const auto& q = experiment.discharge->at(silo::names::flow_rate).values;
@@ -77,6 +85,7 @@ int main(int argc, char** argv) try {
   o.jobs = jobs;
   o.design_points = points;
   o.objective.grid_points = 10;
+  if (packing) o.packing = std::string(work) + "/packing.bin";
   o.on_message = [](const std::string& m) { std::fprintf(stderr, "  %s\n", m.c_str()); };
   cal::DemFitResult r;
   double t_design = 0;
@@ -97,7 +106,12 @@ int main(int argc, char** argv) try {
     const double t = p.name == "youngs_modulus" ? y_true : p.name == "restitution" ? e_true : truths[i];
     std::printf("%-16s %12.4g %12.4g %12.3g %8.2f\n", p.name.c_str(), t, p.value, p.std_error, (p.value - t) / p.std_error);
   }
-  std::printf("wall time: design %.1f s, total %.1f s (%s path)\n", t_design, seconds(), direct ? "direct" : "surrogate");
+  rusage ru{};
+  getrusage(RUSAGE_SELF, &ru);
+  const double cpu = static_cast<double>(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) +
+                     1e-6 * static_cast<double>(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec);
+  std::printf("wall time: design %.1f s, total %.1f s; CPU (user+sys) %.1f s (%s path)\n", t_design, seconds(), cpu,
+              direct ? "direct" : "surrogate");
   return 0;
 } catch (const silo::Error& e) {
   std::fprintf(stderr, "demfit_twin: error: %s\n", e.what());

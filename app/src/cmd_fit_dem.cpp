@@ -12,11 +12,11 @@ namespace silo::app {
 void add_fit_dem_subcommand(CLI::App& fit) {
   struct Args {
     std::string experiment, config, fit = "youngs_modulus,restitution", output = "dem_fit.h5", work = "demfit_runs";
-    std::string design = "lhs", points;
+    std::string design = "lhs", points, packing;
     std::size_t design_points = 0, grid_points = 20;
     std::uint64_t seed = 1;
     int jobs = 0, max_iterations = 30;
-    double h_min = not_given, h_max = not_given, floor = 0.01;
+    double h_min = not_given, h_max = not_given, floor = 0.01, run_noise = 1.0, shrinkage = 0.0;
     bool direct = false, design_only = false, merge = false, no_flow_rate = false, no_basal_force = false;
   };
   auto a = std::make_shared<Args>();
@@ -35,6 +35,9 @@ void add_fit_dem_subcommand(CLI::App& fit) {
   cmd->add_option("--design-points", a->design_points, "lhs points (0: 2 (p+1)(p+2)/2) or grid levels (0: 3)")->capture_default_str();
   cmd->add_option("--seed", a->seed, "seed of the Latin hypercube")->capture_default_str();
   cmd->add_option("--points", a->points, "with --design-only: run only design points i..j (inclusive)");
+  cmd->add_option("--packing", a->packing,
+                  "start every DEM run from this packing, re-settled with the run's Y_m, e_n (common random numbers); "
+                  "filled from --config first if absent");
   cmd->add_flag("--design-only", a->design_only, "run the design points (or --points) and stop");
   cmd->add_flag("--merge", a->merge, "fit from the design runs already in --work-dir (no design runs made)");
   cmd->add_flag("--direct", a->direct, "Ceres with the DEM in the loop instead of the surrogate");
@@ -43,6 +46,13 @@ void add_fit_dem_subcommand(CLI::App& fit) {
   cmd->add_option("--h-min", a->h_min, "lower end of the compared h range (m)");
   cmd->add_option("--h-max", a->h_max, "upper end of the compared h range (m)");
   cmd->add_option("--band-floor", a->floor, "error band floor, relative to the rms of each measured curve")->capture_default_str();
+  cmd->add_option("--run-noise", a->run_noise,
+                  "surrogate: how many DEM runs' noise the measured curve carries (1: like one run, 0: the surface "
+                  "error only)")
+      ->capture_default_str();
+  cmd->add_option("--noise-shrinkage", a->shrinkage,
+                  "surrogate: shrink the bin-to-bin correlation of the DEM noise toward none by this fraction")
+      ->capture_default_str();
   cmd->add_flag("--no-flow-rate", a->no_flow_rate, "leave Q(h) out of the objective");
   cmd->add_flag("--no-basal-force", a->no_basal_force, "leave F_b/W(h) out of the objective");
   cmd->add_option("--max-iterations", a->max_iterations, "Ceres iterations")->capture_default_str();
@@ -54,12 +64,15 @@ void add_fit_dem_subcommand(CLI::App& fit) {
     o.design_points = a->design_points;
     o.design_seed = a->seed;
     o.work_dir = a->work;
+    o.packing = a->packing;
     o.jobs = a->jobs;
     o.max_iterations = a->max_iterations;
     o.objective.grid_points = a->grid_points;
     o.objective.h_min = a->h_min;
     o.objective.h_max = a->h_max;
     o.objective.relative_floor = a->floor;
+    o.noise.run_noise = a->run_noise;
+    o.noise.shrinkage = a->shrinkage;
     o.objective.use_flow_rate = !a->no_flow_rate;
     o.objective.use_basal_force = !a->no_basal_force;
     o.on_message = [](const std::string& m) { std::fprintf(stderr, "%s\n", m.c_str()); };

@@ -385,42 +385,6 @@ class SurfaceCost final : public ceres::CostFunction {
   const std::vector<double>& b_;
 };
 
-// The residuals whitened by C = L L^T: r_w = L^-1 (surface(x) - measured), so that
-// |r_w|^2 = r^T C^-1 r and Ceres' unscaled covariance is (J^T C^-1 J)^-1.
-class WhitenedSurfaceCost final : public ceres::CostFunction {
- public:
-  WhitenedSurfaceCost(const ResponseSurface& s, const std::vector<double>& m, Eigen::MatrixXd chol_l)
-      : s_(s), m_(m), l_(std::move(chol_l)) {
-    set_num_residuals(static_cast<int>(m.size()));
-    mutable_parameter_block_sizes()->push_back(static_cast<int>(s.dimension()));
-  }
-  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
-    const auto p = s_.dimension();
-    const auto n = static_cast<Eigen::Index>(m_.size());
-    const std::vector<double> x(params[0], params[0] + p);
-    const auto y = s_.evaluate(x);
-    Eigen::VectorXd r(n);
-    for (Eigen::Index k = 0; k < n; ++k) r(k) = y[static_cast<std::size_t>(k)] - m_[static_cast<std::size_t>(k)];
-    const Eigen::VectorXd rw = l_.triangularView<Eigen::Lower>().solve(r);
-    for (Eigen::Index k = 0; k < n; ++k) residuals[k] = rw(k);
-    if (jacobians && jacobians[0]) {
-      const auto j = s_.jacobian(x);
-      Eigen::MatrixXd jm(n, static_cast<Eigen::Index>(p));
-      for (Eigen::Index k = 0; k < n; ++k)
-        for (std::size_t i = 0; i < p; ++i) jm(k, static_cast<Eigen::Index>(i)) = j[static_cast<std::size_t>(k) * p + i];
-      const Eigen::MatrixXd jw = l_.triangularView<Eigen::Lower>().solve(jm);
-      for (Eigen::Index k = 0; k < n; ++k)
-        for (std::size_t i = 0; i < p; ++i) jacobians[0][static_cast<std::size_t>(k) * p + i] = jw(k, static_cast<Eigen::Index>(i));
-    }
-    return true;
-  }
-
- private:
-  const ResponseSurface& s_;
-  const std::vector<double>& m_;
-  Eigen::MatrixXd l_;
-};
-
 }  // namespace
 
 std::optional<std::string> SurfaceNoise::validate() const {
@@ -523,22 +487,49 @@ CoordinateFit fit_surface_correlated(const ResponseSurface& surface, const std::
   std::vector<double> x = start;
   for (std::size_t i = 0; i < p; ++i) x[i] = std::clamp(x[i], lower[i], upper[i]);
   CoordinateFit f;
-  std::vector<double> c;
+  std::vector<double> c, sigma(m);
   // C depends on x through the leverage only: evaluated at the start, then at the first optimum
   for (int pass = 0; pass < 2; ++pass) {
     c = residual_covariance(surface, band, x, noise);
-    Eigen::MatrixXd cm(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(m));
-    for (std::size_t k = 0; k < m; ++k)
-      for (std::size_t l = 0; l < m; ++l) cm(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(l)) = c[k * m + l];
-    const Eigen::LLT<Eigen::MatrixXd> llt(cm);
-    if (llt.info() != Eigen::Success)
-      throw NumericalError("surface fit: the residual covariance is not positive definite (bands of zero?)");
+    for (std::size_t k = 0; k < m; ++k) sigma[k] = std::sqrt(c[k * m + k]);
     ceres::Problem problem;
-    problem.AddResidualBlock(new WhitenedSurfaceCost(surface, measured, llt.matrixL()), nullptr, x.data());
-    f = detail::solve_bounded(problem, x, lower, upper, max_iterations, static_cast<int>(m), nullptr, 1.0);
+    problem.AddResidualBlock(new SurfaceCost(surface, measured, sigma), nullptr, x.data());
+    f = detail::solve_bounded(problem, x, lower, upper, max_iterations, static_cast<int>(m), nullptr);
     x = f.x;
   }
   if (covariance_used) *covariance_used = c;
+  // The sandwich: x - x_true = (J^T W J)^-1 J^T W r with W = diag(1/sigma^2) and Cov(r) = C, so
+  // Cov(x) = A^-1 J^T W C W J A^-1, A = J^T W J. Linear in C: unbiased with an estimated C, where
+  // C^-1 (generalised least squares) would over-trust a noise covariance of few degrees of freedom.
+  const auto jac = surface.jacobian(x);
+  const auto mi = static_cast<Eigen::Index>(m), pi_ = static_cast<Eigen::Index>(p);
+  Eigen::MatrixXd jw(mi, pi_), cm(mi, mi);
+  for (std::size_t k = 0; k < m; ++k) {
+    for (std::size_t i = 0; i < p; ++i) jw(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(i)) = jac[k * p + i] / (sigma[k] * sigma[k]);
+    for (std::size_t l = 0; l < m; ++l) cm(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(l)) = c[k * m + l];
+  }
+  Eigen::MatrixXd jm(mi, pi_);
+  for (std::size_t k = 0; k < m; ++k)
+    for (std::size_t i = 0; i < p; ++i) jm(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(i)) = jac[k * p + i];
+  const Eigen::MatrixXd a = jm.transpose() * jw;
+  const Eigen::FullPivLU<Eigen::MatrixXd> lu(a);
+  f.covariance.clear();
+  if (lu.rank() == pi_) {
+    const Eigen::MatrixXd ainv = lu.inverse();
+    Eigen::MatrixXd cov = ainv * (jw.transpose() * cm * jw) * ainv;
+    // The residual variance widens it when the curves disagree more than C explains: the expected
+    // weighted chi2 is tr(W C) - p (to first order), the observed one 2 cost.
+    double expected = -static_cast<double>(p);
+    for (std::size_t k = 0; k < m; ++k) expected += c[k * m + k] / (sigma[k] * sigma[k]);
+    const double scale = expected > 0 ? std::max(1.0, 2 * f.final_cost / expected) : 1.0;
+    cov *= scale;
+    f.covariance.assign(p * p, 0.0);
+    for (std::size_t a_ = 0; a_ < p; ++a_)
+      for (std::size_t b = 0; b < p; ++b)
+        f.covariance[a_ * p + b] = cov(static_cast<Eigen::Index>(a_), static_cast<Eigen::Index>(b));
+  } else {
+    f.message += "; covariance not computable (the surface does not depend on every parameter)";
+  }
   return f;
 }
 

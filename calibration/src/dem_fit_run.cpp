@@ -52,11 +52,17 @@ std::string describe(const std::vector<DemParameter>& ps, const std::vector<doub
   return s;
 }
 
-results::Run run_point(const simulation::SiloConfig& base, const std::vector<DemParameter>& ps,
-                       const std::vector<double>& values, int threads) {
-  auto c = with_parameters(base, ps, values);
+results::Run run_point(const simulation::SiloConfig& base, const DemFitOptions& o, const std::vector<double>& values,
+                       int threads) {
+  auto c = with_parameters(base, o.parameters, values);
   c.threads = threads;
-  return simulation::run_silo(c);
+  simulation::SiloControl control;
+  if (!o.packing.empty()) {
+    if (!fs::exists(o.packing)) throw InputError(o.packing.string() + ": no such packing (prepare_packing makes it)");
+    control.packing_in = o.packing;
+    control.resettle_packing = true;
+  }
+  return simulation::run_silo(c, control);
 }
 
 // Runs f(i) for i in [0, n) on `jobs` threads; the first exception is rethrown.
@@ -236,8 +242,22 @@ std::vector<DesignPoint> make_design(const DemFitOptions& o) {
   return d;
 }
 
+bool prepare_packing(const simulation::SiloConfig& base, const DemFitOptions& o) {
+  if (o.packing.empty() || fs::exists(o.packing)) return false;
+  if (o.packing.has_parent_path()) fs::create_directories(o.packing.parent_path());
+  simulation::SiloControl control;
+  control.fill_only = true;
+  control.packing_out = o.packing;  // written atomically by run_silo
+  auto c = base;
+  c.threads = static_cast<int>(job_count(o.jobs));
+  say(o, "filling the shared packing " + o.packing.string());
+  (void)simulation::run_silo(c, control);
+  return true;
+}
+
 std::size_t run_design(const simulation::SiloConfig& base, const DemFitOptions& o, std::size_t first, std::size_t last) {
   const auto design = make_design(o);
+  prepare_packing(base, o);
   last = std::min(last, design.size());
   if (first >= last)
     throw InputError("design points " + std::to_string(first) + ".." + std::to_string(last) + " are empty (the design has " +
@@ -250,7 +270,7 @@ std::size_t run_design(const simulation::SiloConfig& base, const DemFitOptions& 
   parallel_for(todo.size(), job_count(o.jobs), [&](std::size_t i) {
     const auto& pt = todo[i];
     const auto t0 = std::chrono::steady_clock::now();
-    auto run = run_point(base, o.parameters, pt.values, 1);
+    auto run = run_point(base, o, pt.values, 1);
     run.metadata.extra.set("dem_fit_design_point", static_cast<double>(pt.index), units::dimensionless);
     {
       std::lock_guard<std::mutex> l(hdf5_mutex());
@@ -353,7 +373,8 @@ DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation:
   std::vector<double> model = surface.evaluate(f.x);
   std::optional<std::string> confirm_clogged;
   if (o.confirm) {
-    auto run = run_point(base, o.parameters, values, static_cast<int>(job_count(o.jobs)));
+    prepare_packing(base, o);  // deterministic: the same packing another machine made for the design
+    auto run = run_point(base, o, values, static_cast<int>(job_count(o.jobs)));
     confirm_clogged = clog_reason(run, h_clog);
     if (confirm_clogged) {
       // reported, never used: the record keeps the surface's curves, the best design run is written
@@ -439,7 +460,7 @@ class DirectCost final : public ceres::CostFunction {
     }
     std::vector<double> v;
     for (std::size_t i = 0; i < x.size(); ++i) v.push_back(from_coordinate(o_.parameters[i], std::clamp(x[i], lo_[i], hi_[i])));
-    auto run = run_point(base_, o_.parameters, v, 1);
+    auto run = run_point(base_, o_, v, 1);
     std::lock_guard<std::mutex> l(m_);
     const auto index = runs++;
     std::optional<std::vector<double>> res;
@@ -480,8 +501,9 @@ DemFitResult fit_dem_direct(const results::Run& experiment, const simulation::Si
   }
   // the start must lie within the bounds (a clear message, not a silent clamp)
   (void)with_parameters(base, o.parameters, start);
+  prepare_packing(base, o);
   say(o, "direct fit: first DEM run at " + describe(o.parameters, start));
-  const auto first = run_point(base, o.parameters, start, static_cast<int>(job_count(o.jobs)));
+  const auto first = run_point(base, o, start, static_cast<int>(job_count(o.jobs)));
   if (auto why = clog_reason(first, clog_height(experiment, o.objective)))
     throw InputError("the start point " + describe(o.parameters, start) + " " + *why);
   const DemObjective obj(experiment, {&first}, o.objective);

@@ -585,6 +585,21 @@ void Dem::set_orifice_radius(double radius) {
 }
 void Dem::set_orifice_open(bool open) { impl_->geo.orifice_open = open; }
 void Dem::set_gravity(const std::array<double, 3>& g) { impl_->opt.gravity = g; impl_->forces_valid = false; }
+void Dem::set_contact_parameters(const DemOptions& c) {
+  auto o = impl_->opt;
+  o.particle = c.particle;
+  o.wall = c.wall;
+  o.restitution = c.restitution;
+  o.friction = c.friction;
+  o.wall_restitution = c.wall_restitution;
+  o.wall_friction = c.wall_friction;
+  o.dt = c.dt;
+  if (auto e = o.validate()) throw ConfigError("dem: " + *e);
+  impl_->opt = o;
+  impl_->cc_pp = contact_constants(o.particle, o.particle, o.restitution, o.friction);
+  impl_->cc_pw = contact_constants(o.particle, o.wall, o.wall_restitution, o.wall_friction);
+  impl_->forces_valid = false;  // the stored forces are of the old stiffness
+}
 
 double Dem::kinetic_energy() const {
   const auto& d = *impl_;

@@ -178,14 +178,29 @@ std::unique_ptr<Dem> read_state(const std::filesystem::path& path, RunState& st)
   }
 }
 
-void check_same_material(const Dem& dem, const SiloConfig& c, const std::filesystem::path& from) {
+// The grains and the silo of a reused packing: D_silo, rho_p and every radius within the configured
+// size range must match (a packing of other grains is no starting point).
+void check_same_grains(const Dem& dem, const SiloConfig& c, const std::filesystem::path& from) {
+  auto differs = [](double a, double b) { return std::fabs(a - b) > 1e-12 * std::fabs(b); };
+  if (differs(dem.options().density, c.particle_density) || differs(dem.geometry().silo_radius, c.silo_diameter / 2))
+    throw ConfigError(from.string() + ": the packing was made with other grains or another silo (rho_p, D_silo)");
+  const double r_lo = c.grain_diameter * (1 - c.polydispersity) / 2, r_hi = c.grain_diameter * (1 + c.polydispersity) / 2;
+  for (std::size_t i = 0; i < dem.size(); ++i)
+    if (dem.radius(i) < r_lo * (1 - 1e-9) || dem.radius(i) > r_hi * (1 + 1e-9))
+      throw ConfigError(from.string() + ": the packing's grain diameters (" + std::to_string(2 * dem.radius(i)) +
+                        " m) lie outside the configuration's d (1 +- polydispersity)");
+}
+
+// Whether the packing's contact parameters (Y, nu, e_n, of the grains and the walls) are this
+// configuration's.
+bool same_contact(const Dem& dem, const SiloConfig& c) {
   const auto& o = dem.options();
   auto differs = [](double a, double b) { return std::fabs(a - b) > 1e-12 * std::fabs(b); };
-  if (differs(o.particle.youngs_modulus, c.youngs_modulus) || differs(o.particle.poisson_ratio, c.poisson_ratio) ||
-      differs(o.density, c.particle_density) || differs(o.restitution, c.restitution) ||
-      differs(dem.geometry().silo_radius, c.silo_diameter / 2))
-    throw ConfigError(from.string() +
-                      ": the packing was made with other grains or another silo (Y, nu, rho_p, e_n, D_silo)");
+  return !(differs(o.particle.youngs_modulus, c.youngs_modulus) || differs(o.particle.poisson_ratio, c.poisson_ratio) ||
+           differs(o.restitution, c.restitution) ||
+           differs(o.wall.youngs_modulus, or_default(c.wall_youngs_modulus, c.youngs_modulus)) ||
+           differs(o.wall.poisson_ratio, or_default(c.wall_poisson_ratio, c.poisson_ratio)) ||
+           differs(o.wall_restitution, or_default(c.wall_restitution, c.restitution)));
 }
 
 }  // namespace
@@ -222,6 +237,7 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   const double mean_mass = c.particle_density * grain_volume(c.grain_diameter);
   RunState st;
   std::unique_ptr<Dem> dem;
+  bool resettled = false;  // a packing_in of other contact parameters, settled again
 
   auto progress = [&](const char* phase, double t, double q) {
     if (!control.on_progress) return;
@@ -256,7 +272,24 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
     if (!st.discharging) throw FormatError(control.checkpoint.string() + ": checkpoint is not of a discharge");
   } else if (!control.packing_in.empty()) {
     dem = read_state(control.packing_in, st);
-    check_same_material(*dem, c, control.packing_in);
+    check_same_grains(*dem, c, control.packing_in);
+    if (!same_contact(*dem, c)) {
+      if (!control.resettle_packing)
+        throw ConfigError(control.packing_in.string() +
+                          ": the packing was made with other contact parameters (Y, nu, e_n); "
+                          "SiloControl::resettle_packing re-settles it with these");
+      // the new stiffness and damping, its time step, the filling friction: settle to rest again
+      DemOptions o = dem_options(c, ts.dt);
+      o.friction = c.filling_friction;
+      dem->set_contact_parameters(o);
+      dem->set_threads(c.threads);
+      settle(c.max_settle_time);
+      st.h0 = column_height(*dem, silo_radius);
+      double volume = 0;
+      for (std::size_t i = 0; i < dem->size(); ++i) volume += 4.0 / 3.0 * std::numbers::pi * std::pow(dem->radius(i), 3);
+      st.packing_fraction = volume / (std::numbers::pi * silo_radius * silo_radius * st.h0);
+      resettled = true;
+    }
   } else {
     // ---- filling: random sequential deposition in batches, each settled to rest ----
     Geometry geo;
@@ -441,6 +474,7 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   }
   dm.set("max_relative_overlap_seen", dem->stats().max_relative_overlap, units::dimensionless);
   dm.set("seed", static_cast<double>(c.seed), units::dimensionless);
+  if (resettled) dm.set("packing_resettled", control.packing_in.string());
   dm.set("grains_total", static_cast<double>(st.grains_total), units::dimensionless);
   dm.set("wall_youngs_modulus", o.wall.youngs_modulus, units::pascal);
   dm.set("wall_poisson_ratio", o.wall.poisson_ratio, units::dimensionless);

@@ -2,9 +2,14 @@
 // (recovery and coverage), a clogged design point, and the twin test with the DEM.
 #include <gtest/gtest.h>
 
+#include <sys/wait.h>
+
+#include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <functional>
 #include <random>
 
 #include "calibration_test_util.hpp"
@@ -193,14 +198,16 @@ namespace {
 res::Run noisy_run(double u, double e, double h_lo, double h_hi, std::mt19937_64& rng) {
   std::normal_distribution<double> g(0, 1);
   auto r = curve_run(u, e, h_lo, h_hi, 0, 0, nullptr);
-  auto& q = r.discharge->at(silo::names::flow_rate).values;
-  auto& f = r.discharge->at(silo::names::basal_force_normalized).values;
+  auto q = r.discharge->at(silo::names::flow_rate).values;
+  auto f = r.discharge->at(silo::names::basal_force_normalized).values;
   const auto& h = r.discharge->at(silo::names::fill_height).values;
   const double q0 = 1.5e-3 * g(rng), q1 = 4e-3 * g(rng), f0 = 0.02 * g(rng);
   for (std::size_t i = 0; i < h.size(); ++i) {
     q[i] += q0 + q1 * (h[i] - 0.15) + 1e-3 * g(rng);
     f[i] += f0 + 0.01 * g(rng);
   }
+  r.discharge->set(silo::names::flow_rate, "kg/s", q);
+  r.discharge->set(silo::names::basal_force_normalized, "1", f);
   return r;
 }
 
@@ -364,16 +371,19 @@ silo::simulation::SiloConfig tiny_silo() {
 }
 }  // namespace
 
-// At this size (400 grains, 1.5 s) Q(h) changes by a few per cent over e_n = 0.2..0.8, no more than
-// the DEM's run-to-run scatter: e_n is not identified (fits gave 0.31 and 0.71 +- 0.04 for 0.5 with
-// other designs). Y_m is. The e_n recovery is NOT asserted here (docs/dem-calibration.md).
-TEST(DemFitTwin, RecoversYoungsModulus) {
+// The twin test: a DEM run at (2e5 Pa, 0.5) plays the experiment, filled with another seed (a real
+// experiment is not the DEM's packing); the design shares one packing, re-settled at every point.
+// At this size (400 grains, 1.5 s) Q(h) changes by a few per cent over e_n = 0.2..0.8, comparable to
+// the DEM's run-to-run scatter: the honest answer for e_n is a large error bar that covers the truth.
+// Session 1's independent-bin weights gave 0.31 +- 0.04 here (docs/dem-calibration.md).
+TEST(DemFitTwin, RecoversYoungsModulusAndRestitution) {
   const auto t0 = std::chrono::steady_clock::now();
   auto base = tiny_silo();
   const double y_true = 2e5, e_true = 0.5;
   auto truth = base;
   truth.youngs_modulus = y_true;
   truth.restitution = e_true;
+  truth.seed = 2;
   const auto experiment = silo::simulation::run_silo(truth);
   auto o = two_parameter_options();
   o.parameters = cal::parse_dem_parameters("youngs_modulus=5e4:8e5,restitution=0.2:0.8");
@@ -381,7 +391,9 @@ TEST(DemFitTwin, RecoversYoungsModulus) {
   o.confirm = true;
   o.jobs = 2;
   o.objective.grid_points = 8;
+  o.packing = o.work_dir / "packing.bin";
   EXPECT_GT(cal::run_design(base, o, 0, 1000), 0u);
+  ASSERT_TRUE(std::filesystem::exists(o.packing));
   const auto r = cal::fit_dem_surrogate(experiment, base, o);
   std::printf("%s", cal::summarize(r).c_str());
   for (const auto& x : r.excluded)  // a clogged design point may happen; it must say so
@@ -391,12 +403,130 @@ TEST(DemFitTwin, RecoversYoungsModulus) {
   const auto& e = r.fit.parameters[1];
   EXPECT_TRUE(std::isfinite(y.std_error) && std::isfinite(e.std_error));
   EXPECT_NEAR(y.value, y_true, 2 * y.std_error);
-  EXPECT_GE(e.value, 0.2);
-  EXPECT_LE(e.value, 0.8);
-  std::printf("e_n pull (not asserted): %.2f\n", (e.value - e_true) / e.std_error);
+  EXPECT_NEAR(e.value, e_true, 2 * e.std_error);
+  std::printf("pulls: Y_m %.2f, e_n %.2f\n", (y.value - y_true) / y.std_error, (e.value - e_true) / e.std_error);
   ASSERT_TRUE(r.best.discharge.has_value());
   ASSERT_EQ(r.best.fits.size(), 1u);
   EXPECT_EQ(r.best.fits[0].name, "dem");
   std::printf("twin test wall time %.1f s\n",
               std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+}
+
+namespace {
+std::string config_error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const silo::ConfigError& e) {
+    return e.what();
+  }
+  return "(no ConfigError)";
+}
+}  // namespace
+
+// A packing filled with other Y_m, e_n is a starting point once re-settled with the new ones (the
+// design's common random numbers); other grains or another silo are refused.
+TEST(DemFitPacking, OtherContactParametersResettledOtherGrainsRefused) {
+  auto c = tiny_silo();
+  c.grains = 120;
+  c.fill_batches = 1;
+  c.max_discharge_time = 0.3;
+  const auto packing = silo::calibration::test::temp_path("packing.bin");
+  silo::simulation::SiloControl fill;
+  fill.fill_only = true;
+  fill.packing_out = packing;
+  const auto filled = silo::simulation::run_silo(c, fill);
+  auto stiff = c;
+  stiff.youngs_modulus = 4e5;
+  stiff.restitution = 0.3;
+  silo::simulation::SiloControl reuse;
+  reuse.packing_in = packing;
+  const auto refused = config_error_of([&] { silo::simulation::run_silo(stiff, reuse); });
+  EXPECT_NE(refused.find("other contact parameters"), std::string::npos) << refused;
+  reuse.resettle_packing = true;
+  const auto run = silo::simulation::run_silo(stiff, reuse);
+  EXPECT_EQ(run.metadata.dem.get_text("packing_resettled"), packing.string());
+  // the stiffer grains' own time step (shorter: t_c ~ Y^-2/5), not the packing's
+  const double dt_new = silo::simulation::time_step(stiff).dt, dt_old = silo::simulation::time_step(c).dt;
+  EXPECT_LT(dt_new, dt_old);
+  EXPECT_DOUBLE_EQ(*run.metadata.dem.get("time_step"), dt_new);
+  EXPECT_DOUBLE_EQ(run.metadata.youngs_modulus, 4e5);
+  // settled again: the stiffer packing stands a little higher (smaller overlaps), within a grain
+  EXPECT_NEAR(run.metadata.fill_height, filled.metadata.fill_height, c.grain_diameter);
+  double out = 0;
+  for (double q : run.discharge->at(silo::names::flow_rate).values) out += q;
+  EXPECT_GT(out, 0);
+  // the same contact parameters need no re-settling and keep the packing as it is
+  reuse.resettle_packing = false;
+  const auto same = silo::simulation::run_silo(c, reuse);
+  EXPECT_FALSE(same.metadata.dem.get_text("packing_resettled").has_value());
+  EXPECT_DOUBLE_EQ(same.metadata.fill_height, filled.metadata.fill_height);
+  // other grains, another silo: refused even with re-settling
+  reuse.resettle_packing = true;
+  auto bigger = stiff;
+  bigger.grain_diameter = 0.012;
+  const auto m1 = config_error_of([&] { silo::simulation::run_silo(bigger, reuse); });
+  EXPECT_NE(m1.find("grain diameters"), std::string::npos) << m1;
+  auto wider = stiff;
+  wider.silo_diameter = 0.1;
+  const auto m2 = config_error_of([&] { silo::simulation::run_silo(wider, reuse); });
+  EXPECT_NE(m2.find("another silo"), std::string::npos) << m2;
+}
+
+// A real DEM run through an orifice of 1.5 d clogs: clog_reason names it (the surrogate then
+// excludes and reports such a design point, DemFitSurrogate.ClampedDesignFilesMergedAndClogReported).
+TEST(DemFitInput, DemRunThatClogsIsNamed) {
+  auto c = tiny_silo();
+  c.grains = 120;
+  c.fill_batches = 1;
+  c.orifice_diameter = 0.015;
+  c.clog_time = 0.2;
+  c.max_discharge_time = 1.0;
+  const auto run = silo::simulation::run_silo(c);
+  const auto why = cal::clog_reason(run, 0.01);
+  ASSERT_TRUE(why.has_value());
+  EXPECT_TRUE(why->starts_with("clogged")) << *why;
+}
+
+namespace {
+struct Cli {
+  int status = -1;
+  std::string output;
+};
+Cli silo_cli(const std::string& args) {
+  Cli r;
+  FILE* p = ::popen((std::string(SILO_CLI) + " " + args + " 2>&1").c_str(), "r");
+  char buf[4096];
+  std::size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.output.append(buf, n);
+  const int st = ::pclose(p);
+  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return r;
+}
+}  // namespace
+
+// `silo fit dem` as a user calls it (the old `fit-dem` is gone): one-line errors for bad input.
+TEST(DemFitCli, SubcommandOfFitWithClearErrors) {
+  if (!std::filesystem::exists(SILO_CLI)) GTEST_SKIP() << "build the silo target first";
+  const auto help = silo_cli("fit dem --help");
+  EXPECT_EQ(help.status, 0) << help.output;
+  for (const char* opt : {"--experiment", "--config", "--fit", "--work-dir", "--design-only", "--merge", "--direct", "--packing"})
+    EXPECT_NE(help.output.find(opt), std::string::npos) << opt;
+  EXPECT_NE(silo_cli("fit-dem --help").status, 0);
+  const auto config = silo::calibration::test::write_file("c.toml",
+      "[silo]\ndiameter = 0.08\nheight = 0.3\norifice_diameter = 0.04\n[grains]\ndiameter = 0.01\n"
+      "[filling]\ngrains = 100\nbatches = 1\n[run]\nmax_time = 0.5\n");
+  const auto exp = silo::calibration::test::temp_path("exp.h5");
+  res::write(exp, curve_run(5, 0.5, 0.5, 0.9, 1e-3, 1e-2, nullptr));
+  const std::string common = " --experiment " + exp.string() + " --config " + config.string();
+  const auto bounds = silo_cli("fit dem" + common + " --fit restitution=0.5:1.5");
+  EXPECT_EQ(bounds.status, 1);
+  EXPECT_NE(bounds.output.find("silo: error: bounds of restitution are not valid"), std::string::npos) << bounds.output;
+  // the experiment's h (0.5..0.9 m) is far above what 100 grains fill: no overlap, named; the
+  // design runs (3 levels of e_n) are made first and kept
+  const auto work = silo::calibration::test::temp_path("work");
+  const auto none = silo_cli("fit dem" + common + " --fit restitution=0.3:0.7 --design grid -j 2 --work-dir " + work.string());
+  EXPECT_EQ(none.status, 1);
+  EXPECT_NE(none.output.find("do not overlap in h: experiment 0.5..0.9 m"), std::string::npos) << none.output;
+  const auto last = none.output.substr(none.output.rfind("silo: error:"));
+  EXPECT_EQ(last.find('\n'), last.size() - 1) << none.output;  // one line
 }

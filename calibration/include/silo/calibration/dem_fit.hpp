@@ -119,7 +119,7 @@ class ResponseSurface {
 // discharge); 0: only the surface's own prediction error.
 struct SurfaceNoise {
   double run_noise = 1.0;
-  double shrinkage = 0.3;
+  double shrinkage = 0.0;
   std::optional<std::string> validate() const;
 };
 std::vector<double> residual_covariance(const ResponseSurface& surface, const std::vector<double>& band,
@@ -139,12 +139,12 @@ CoordinateFit fit_surface(const ResponseSurface& surface, const std::vector<doub
                           const std::vector<double>& band, const std::vector<double>& lower,
                           const std::vector<double>& upper, const std::vector<double>& start, int max_iterations = 100);
 
-// Generalised least squares on the surface: minimises r^T C^-1 r / 2, r = surface(x) - measured,
-// with C = residual_covariance(surface, band, x, noise) evaluated at the start, then once more at
-// the first optimum (C depends on x only through the leverage). The covariance of x is
-// (J^T C^-1 J)^-1 scaled by max(1, chi2 / (N - p)): the noise is known from the design, the
-// residual variance only widens it when the curves disagree more than that noise explains.
-// `covariance_used` receives the final C when not null.
+// The surface fit with the DEM's noise: minimises sum_k ((surface_k(x) - measured_k) / sigma_k)^2 / 2
+// with sigma_k^2 = C_kk, C = residual_covariance(surface, band, x, noise) evaluated at the start,
+// then once more at the first optimum (C depends on x only through the leverage). The covariance
+// of x is the sandwich A^-1 J^T W C W J A^-1 (W = diag(1/sigma^2), A = J^T W J) with the full C, so
+// the correlation of the noise between h bins counts; widened by chi2 / (tr(W C) - p) when that is
+// above 1. `covariance_used` receives the final C when not null.
 CoordinateFit fit_surface_correlated(const ResponseSurface& surface, const std::vector<double>& measured,
                                      const std::vector<double>& band, const SurfaceNoise& noise,
                                      const std::vector<double>& lower, const std::vector<double>& upper,
@@ -165,6 +165,11 @@ struct DemFitOptions {
   std::filesystem::path work_dir = "demfit_runs";  // point_NNNN.h5 of the design, direct_NNNN.h5
   int jobs = 0;                   // DEM runs at once (each single-threaded); 0: the cores available
   bool confirm = true;            // surrogate: one DEM run at the optimum
+  // Common random numbers beyond the seed: every DEM run of the fit (design, confirmation, direct
+  // evaluations) starts from this packing, re-settled with its own Y_m, e_n (SiloControl::
+  // resettle_packing). Made from the base configuration first when the file does not exist.
+  // Empty: each run fills its own packing with the configuration's seed.
+  std::filesystem::path packing;
   // Surrogate: the DEM's run-to-run noise, estimated from the design runs' scatter about the
   // surface (with its correlation between h bins), and the surface's own prediction error are in
   // the weights and the errors (fit_surface_correlated). false: the measured bands only, residuals
@@ -183,6 +188,9 @@ struct DesignPoint {
   std::vector<double> values;  // parameter values, same order as DemFitOptions::parameters
   std::filesystem::path file;  // work_dir/point_NNNN.h5
 };
+
+// Makes options.packing from `base` (fill only) when it is set and absent; returns whether it did.
+bool prepare_packing(const simulation::SiloConfig& base, const DemFitOptions& options);
 
 // The design (deterministic for the options, so every machine computes the same one).
 std::vector<DesignPoint> make_design(const DemFitOptions& options);

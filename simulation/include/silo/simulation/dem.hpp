@@ -117,6 +117,10 @@ class Dem {
   void set_orifice_open(bool open);
   void set_orifice_radius(double radius);  // m, smaller than the silo
   void set_gravity(const std::array<double, 3>& g);
+  // Other contact parameters and time step for the same grains (particle and wall Y, nu, e_n, mu,
+  // dt of `contact`; density, radii and masses stay): a packing re-settled with other soft-grain
+  // parameters (silo_run.hpp, SiloControl::resettle_packing). Throws ConfigError when invalid.
+  void set_contact_parameters(const DemOptions& contact);
   // OpenMP threads (0: all cores); the results do not depend on it.
   void set_threads(int threads);
 

@@ -63,6 +63,11 @@ struct SiloProgress {
 
 struct SiloControl {
   std::filesystem::path packing_in;   // reuse a filled packing (skips the filling)
+  // A packing_in made with other contact parameters (Y, nu, e_n, walls) is refused unless this is
+  // set: then it takes this configuration's parameters and time step and settles again (filling
+  // friction, max_settle_time) before the orifice opens. D_silo, rho_p and the grain sizes must
+  // match either way. Common random numbers for calibration designs (docs/dem-calibration.md).
+  bool resettle_packing = false;
   std::filesystem::path packing_out;  // save the packing after filling
   std::filesystem::path checkpoint;   // written every checkpoint_interval; resume with resume = true
   bool resume = false;
