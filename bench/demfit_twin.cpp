@@ -1,13 +1,13 @@
 // demfit_twin [--config silo.toml] [--grains N] [--orifice D] [--max-time s] [--youngs Y] [--restitution e]
 //             [--bounds "youngs_modulus=lo:hi,restitution=lo:hi"] [--points n] [--jobs j] [--work DIR]
-//             [--direct] [--probe] [--no-packing] [--seed s]
+//             [--direct] [--probe] [--packing] [--seed s]
 // The twin experiment of the DEM calibration (bench/README-demfit.md): a DEM run at known (Y_m, e_n)
 // plays the experiment; the surrogate fit (or --direct, Ceres with the DEM in the loop) recovers them.
 // Prints the recovered values, their errors, the pulls and the wall time of design and fit.
 // --probe: one run at the truth, printing its h range and mean Q (to size a reduced silo).
 // The experiment is filled with seed 2 (another packing than the design's: a real experiment is not
-// the DEM's packing); the design shares one packing of seed --seed (default 1), re-settled at every
-// point (--no-packing: each design run fills its own).
+// the DEM's packing); each design point fills its own packing with its own seed (--packing: one
+// shared packing of seed --seed, re-settled at every point).
 #include <sys/resource.h>
 
 #include <chrono>
@@ -38,7 +38,7 @@ int main(int argc, char** argv) try {
   std::string bounds = "youngs_modulus=5e4:8e5,restitution=0.2:0.8", work = "demfit_twin_runs";
   std::size_t points = 0;
   int jobs = 0;
-  bool direct = false, probe = false, packing = true;
+  bool direct = false, probe = false, packing = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&] {
@@ -58,7 +58,7 @@ int main(int argc, char** argv) try {
     else if (a == "--work") work = next();
     else if (a == "--direct") direct = true;
     else if (a == "--probe") probe = true;
-    else if (a == "--no-packing") packing = false;
+    else if (a == "--packing") packing = true;
     else if (a == "--seed") base.seed = std::stoull(next());
     else throw silo::InputError("unknown option " + a);
   }

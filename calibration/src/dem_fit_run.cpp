@@ -270,7 +270,9 @@ std::size_t run_design(const simulation::SiloConfig& base, const DemFitOptions& 
   parallel_for(todo.size(), job_count(o.jobs), [&](std::size_t i) {
     const auto& pt = todo[i];
     const auto t0 = std::chrono::steady_clock::now();
-    auto run = run_point(base, o, pt.values, 1);
+    auto point_base = base;
+    if (o.independent_design_seeds && o.packing.empty()) point_base.seed = base.seed + 1000 + pt.index;
+    auto run = run_point(point_base, o, pt.values, 1);
     run.metadata.extra.set("dem_fit_design_point", static_cast<double>(pt.index), units::dimensionless);
     {
       std::lock_guard<std::mutex> l(hdf5_mutex());

@@ -372,7 +372,10 @@ silo::simulation::SiloConfig tiny_silo() {
 }  // namespace
 
 // The twin test: a DEM run at (2e5 Pa, 0.5) plays the experiment, filled with another seed (a real
-// experiment is not the DEM's packing); the design shares one packing, re-settled at every point.
+// experiment is not the DEM's packing); every design point has its own seed, so the design's
+// scatter about the surface includes the packing-to-packing noise the experiment has. (With one
+// shared packing for the design, Y_m came out 0.89e5 +- 0.12e5: the noise given one packing is
+// smaller than the experiment's, see docs/dem-calibration.md.)
 // At this size (400 grains, 1.5 s) Q(h) changes by a few per cent over e_n = 0.2..0.8, comparable to
 // the DEM's run-to-run scatter: the honest answer for e_n is a large error bar that covers the truth.
 // Session 1's independent-bin weights gave 0.31 +- 0.04 here (docs/dem-calibration.md).
@@ -391,9 +394,7 @@ TEST(DemFitTwin, RecoversYoungsModulusAndRestitution) {
   o.confirm = true;
   o.jobs = 2;
   o.objective.grid_points = 8;
-  o.packing = o.work_dir / "packing.bin";
   EXPECT_GT(cal::run_design(base, o, 0, 1000), 0u);
-  ASSERT_TRUE(std::filesystem::exists(o.packing));
   const auto r = cal::fit_dem_surrogate(experiment, base, o);
   std::printf("%s", cal::summarize(r).c_str());
   for (const auto& x : r.excluded)  // a clogged design point may happen; it must say so

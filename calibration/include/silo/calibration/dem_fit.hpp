@@ -170,6 +170,11 @@ struct DemFitOptions {
   // resettle_packing). Made from the base configuration first when the file does not exist.
   // Empty: each run fills its own packing with the configuration's seed.
   std::filesystem::path packing;
+  // Surrogate design without a shared packing: design point k fills with seed base.seed + 1000 + k,
+  // so the design runs scatter like independent discharges (the experiment is one) and their
+  // scatter about the surface is an honest noise estimate. false: the configuration's seed for all.
+  // (The direct path always uses the configuration's seed: common random numbers.)
+  bool independent_design_seeds = true;
   // Surrogate: the DEM's run-to-run noise, estimated from the design runs' scatter about the
   // surface (with its correlation between h bins), and the surface's own prediction error are in
   // the weights and the errors (fit_surface_correlated). false: the measured bands only, residuals
