@@ -512,7 +512,7 @@ TEST(DemFitCli, SubcommandOfFitWithClearErrors) {
   EXPECT_EQ(help.status, 0) << help.output;
   for (const char* opt : {"--experiment", "--config", "--fit", "--work-dir", "--design-only", "--merge", "--direct", "--packing"})
     EXPECT_NE(help.output.find(opt), std::string::npos) << opt;
-  EXPECT_NE(silo_cli("fit-dem --help").status, 0);
+  EXPECT_EQ(silo_cli("fit-dem --config c.toml").status, 2);  // a usage error: no such subcommand
   const auto config = silo::calibration::test::write_file("c.toml",
       "[silo]\ndiameter = 0.08\nheight = 0.3\norifice_diameter = 0.04\n[grains]\ndiameter = 0.01\n"
       "[filling]\ngrains = 100\nbatches = 1\n[run]\nmax_time = 0.5\n");
