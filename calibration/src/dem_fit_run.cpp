@@ -52,11 +52,17 @@ std::string describe(const std::vector<DemParameter>& ps, const std::vector<doub
   return s;
 }
 
-results::Run run_point(const simulation::SiloConfig& base, const std::vector<DemParameter>& ps,
-                       const std::vector<double>& values, int threads) {
-  auto c = with_parameters(base, ps, values);
+results::Run run_point(const simulation::SiloConfig& base, const DemFitOptions& o, const std::vector<double>& values,
+                       int threads) {
+  auto c = with_parameters(base, o.parameters, values);
   c.threads = threads;
-  return simulation::run_silo(c);
+  simulation::SiloControl control;
+  if (!o.packing.empty()) {
+    if (!fs::exists(o.packing)) throw InputError(o.packing.string() + ": no such packing (prepare_packing makes it)");
+    control.packing_in = o.packing;
+    control.resettle_packing = true;
+  }
+  return simulation::run_silo(c, control);
 }
 
 // Runs f(i) for i in [0, n) on `jobs` threads; the first exception is rethrown.
@@ -150,7 +156,10 @@ results::FitRecord make_record(const DemFitOptions& o, const CoordinateFit& f, c
       }
   }
   rec.attributes.set("path", path);
-  rec.attributes.set("covariance", "Ceres covariance in (log10 Y_m, e_n, mu) scaled by 2 cost / (N - p)");
+  rec.attributes.set("covariance", path == "surrogate" && o.surface_scatter_in_band
+                                        ? "(J^T C^-1 J)^-1 in (log10 Y_m, e_n, mu), C = bands + DEM run noise + surface error, "
+                                          "scaled by max(1, chi2 / (N - p))"
+                                        : "Ceres covariance in (log10 Y_m, e_n, mu) scaled by 2 cost / (N - p)");
   const auto curves = obj.curve_names();
   for (std::size_t c = 0; c < curves.size(); ++c) rec.attributes.set("curve_" + std::to_string(c), curves[c]);
   const auto n = obj.grid().size();
@@ -188,6 +197,7 @@ std::optional<std::string> DemFitOptions::validate() const {
   if (design != "lhs" && design != "grid") return "design must be lhs or grid, got '" + design + "'";
   if (work_dir.empty()) return "no work directory for the design runs";
   if (max_iterations < 1) return "max_iterations must be at least 1";
+  if (auto e = noise.validate()) return e;
   if (!(step_log_youngs > 0) || !(step_linear > 0)) return "finite-difference steps must be positive";
   return std::nullopt;
 }
@@ -232,8 +242,22 @@ std::vector<DesignPoint> make_design(const DemFitOptions& o) {
   return d;
 }
 
+bool prepare_packing(const simulation::SiloConfig& base, const DemFitOptions& o) {
+  if (o.packing.empty() || fs::exists(o.packing)) return false;
+  if (o.packing.has_parent_path()) fs::create_directories(o.packing.parent_path());
+  simulation::SiloControl control;
+  control.fill_only = true;
+  control.packing_out = o.packing;  // written atomically by run_silo
+  auto c = base;
+  c.threads = static_cast<int>(job_count(o.jobs));
+  say(o, "filling the shared packing " + o.packing.string());
+  (void)simulation::run_silo(c, control);
+  return true;
+}
+
 std::size_t run_design(const simulation::SiloConfig& base, const DemFitOptions& o, std::size_t first, std::size_t last) {
   const auto design = make_design(o);
+  prepare_packing(base, o);
   last = std::min(last, design.size());
   if (first >= last)
     throw InputError("design points " + std::to_string(first) + ".." + std::to_string(last) + " are empty (the design has " +
@@ -246,7 +270,9 @@ std::size_t run_design(const simulation::SiloConfig& base, const DemFitOptions& 
   parallel_for(todo.size(), job_count(o.jobs), [&](std::size_t i) {
     const auto& pt = todo[i];
     const auto t0 = std::chrono::steady_clock::now();
-    auto run = run_point(base, o.parameters, pt.values, 1);
+    auto point_base = base;
+    if (o.independent_design_seeds && o.packing.empty()) point_base.seed = base.seed + 1000 + pt.index;
+    auto run = run_point(point_base, o, pt.values, 1);
     run.metadata.extra.set("dem_fit_design_point", static_cast<double>(pt.index), units::dimensionless);
     {
       std::lock_guard<std::mutex> l(hdf5_mutex());
@@ -323,35 +349,59 @@ DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation:
     if (chi2 < best_chi2) best_chi2 = chi2, best = k;
   }
   const ResponseSurface surface(x, y);
-  // The DEM's run-to-run scatter (what the quadratic does not follow) enters the band: the surface
-  // predicts a mean curve, a single run scatters about it like the design runs do.
+  // The DEM's run-to-run scatter (what the quadratic does not follow, correlated between h bins)
+  // and the surface's own prediction error enter the weights: the surface predicts a mean curve
+  // from noisy runs; the measured curve scatters about it like one run (docs/dem-calibration.md).
   std::vector<double> band = obj.band();
-  if (o.surface_scatter_in_band)
-    for (std::size_t k = 0; k < band.size(); ++k) band[k] = std::hypot(band[k], surface.rms_residual(k));
-  auto f = fit_surface(surface, obj.measured(), band, lower_coordinates(o.parameters),
-                       upper_coordinates(o.parameters), x[best], o.max_iterations);
+  CoordinateFit f;
+  if (o.surface_scatter_in_band && surface.scatter_dof() >= 2) {
+    std::vector<double> c;
+    f = fit_surface_correlated(surface, obj.measured(), obj.band(), o.noise, lower_coordinates(o.parameters),
+                               upper_coordinates(o.parameters), x[best], o.max_iterations, &c);
+    for (std::size_t k = 0; k < band.size(); ++k) band[k] = std::sqrt(c[k * band.size() + k]);
+    say(o, "DEM run noise from " + std::to_string(surface.scatter_dof()) + " degrees of freedom of the design, " +
+               "surface leverage at the optimum " + num(surface.leverage(f.x)));
+  } else {
+    if (o.surface_scatter_in_band)
+      say(o, "warning: " + std::to_string(runs.size()) + " usable design runs leave " + std::to_string(surface.scatter_dof()) +
+                 " degrees of freedom about the surface: the DEM's run-to-run noise is not in the errors (more design points)");
+    f = fit_surface(surface, obj.measured(), band, lower_coordinates(o.parameters), upper_coordinates(o.parameters),
+                    x[best], o.max_iterations);
+  }
   out.runs_used = runs.size();
   std::vector<double> values;
   for (std::size_t i = 0; i < p; ++i) values.push_back(from_coordinate(o.parameters[i], f.x[i]));
   say(o, "surrogate optimum: " + describe(o.parameters, values) + " (" + f.termination + ")");
   std::vector<double> model = surface.evaluate(f.x);
+  std::optional<std::string> confirm_clogged;
   if (o.confirm) {
-    out.best = run_point(base, o.parameters, values, static_cast<int>(job_count(o.jobs)));
-    model = obj.simulated(out.best);
-    double chi2 = 0;
-    for (std::size_t k = 0; k < model.size(); ++k) chi2 += std::pow((model[k] - obj.measured()[k]) / band[k], 2);
-    say(o, "confirming DEM run: chi2 = " + num(chi2) + " (surrogate " + num(2 * f.final_cost) + ", best design point " +
-               num(best_chi2) + ")");
-    auto rec = make_record(o, f, obj, model, band, "surrogate");
-    rec.attributes.set("confirm_chi2", chi2, units::dimensionless);
-    rec.attributes.set("surrogate_chi2", 2 * f.final_cost, units::dimensionless);
-    rec.attributes.set("design_points", static_cast<double>(design.size()), units::dimensionless);
-    rec.attributes.set("design_runs_excluded", static_cast<double>(out.excluded.size()), units::dimensionless);
-    out.fit = std::move(rec);
-  } else {
-    out.best = runs[best];
-    out.fit = make_record(o, f, obj, model, band, "surrogate");
+    prepare_packing(base, o);  // deterministic: the same packing another machine made for the design
+    auto run = run_point(base, o, values, static_cast<int>(job_count(o.jobs)));
+    confirm_clogged = clog_reason(run, h_clog);
+    if (confirm_clogged) {
+      // reported, never used: the record keeps the surface's curves, the best design run is written
+      say(o, "the confirming DEM run at the optimum " + *confirm_clogged + ": not used");
+    } else {
+      out.best = std::move(run);
+      model = obj.simulated(out.best);
+    }
   }
+  auto rec = make_record(o, f, obj, model, band, "surrogate");
+  rec.attributes.set("surrogate_chi2", 2 * f.final_cost, units::dimensionless);
+  rec.attributes.set("design_points", static_cast<double>(design.size()), units::dimensionless);
+  rec.attributes.set("design_runs_excluded", static_cast<double>(out.excluded.size()), units::dimensionless);
+  rec.attributes.set("noise_dof", static_cast<double>(surface.scatter_dof()), units::dimensionless);
+  if (o.confirm && !confirm_clogged) {
+    double chi2 = 0;  // diagonal: a quick look at the residual curves, not the whitened chi2
+    for (std::size_t k = 0; k < model.size(); ++k) chi2 += std::pow((model[k] - obj.measured()[k]) / band[k], 2);
+    say(o, "confirming DEM run: chi2 = " + num(chi2) + " on the diagonal of the weights (surrogate " +
+               num(2 * f.final_cost) + ", best design point " + num(best_chi2) + ")");
+    rec.attributes.set("confirm_chi2", chi2, units::dimensionless);
+  } else {
+    if (confirm_clogged) rec.attributes.set("confirm_excluded", *confirm_clogged);
+    out.best = runs[best];
+  }
+  out.fit = std::move(rec);
   out.best.fits.push_back(out.fit);
   out.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return out;
@@ -412,7 +462,7 @@ class DirectCost final : public ceres::CostFunction {
     }
     std::vector<double> v;
     for (std::size_t i = 0; i < x.size(); ++i) v.push_back(from_coordinate(o_.parameters[i], std::clamp(x[i], lo_[i], hi_[i])));
-    auto run = run_point(base_, o_.parameters, v, 1);
+    auto run = run_point(base_, o_, v, 1);
     std::lock_guard<std::mutex> l(m_);
     const auto index = runs++;
     std::optional<std::vector<double>> res;
@@ -453,8 +503,9 @@ DemFitResult fit_dem_direct(const results::Run& experiment, const simulation::Si
   }
   // the start must lie within the bounds (a clear message, not a silent clamp)
   (void)with_parameters(base, o.parameters, start);
+  prepare_packing(base, o);
   say(o, "direct fit: first DEM run at " + describe(o.parameters, start));
-  const auto first = run_point(base, o.parameters, start, static_cast<int>(job_count(o.jobs)));
+  const auto first = run_point(base, o, start, static_cast<int>(job_count(o.jobs)));
   if (auto why = clog_reason(first, clog_height(experiment, o.objective)))
     throw InputError("the start point " + describe(o.parameters, start) + " " + *why);
   const DemObjective obj(experiment, {&first}, o.objective);
@@ -495,6 +546,7 @@ std::string summarize(const DemFitResult& r) {
     s << "\n";
   }
   if (auto c = f.attributes.get("confirm_chi2")) s << "  confirming DEM run: chi2 = " << num(*c) << "\n";
+  if (auto c = f.attributes.get_text("confirm_excluded")) s << "  confirming DEM run not used: " << *c << "\n";
   for (const auto& e : r.excluded)
     s << "  excluded run " << e.index << (e.file.empty() ? "" : " (" + e.file.string() + ")") << ": " << e.reason << "\n";
   if (f.termination != "converged") s << "  " << f.message << "\n";
