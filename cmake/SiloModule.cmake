@@ -12,6 +12,19 @@ if(SILO_SANITIZERS)
                          -fno-sanitize-recover=undefined)
   target_link_options(silo_build_flags INTERFACE -fsanitize=address,undefined)
 endif()
+option(SILO_TSAN "Build with the thread sanitizer (preset tsan)" OFF)
+if(SILO_TSAN)
+  target_compile_options(silo_build_flags INTERFACE -fsanitize=thread -fno-omit-frame-pointer)
+  target_link_options(silo_build_flags INTERFACE -fsanitize=thread)
+endif()
+# Fuzzing (preset fuzz, clang): coverage instrumentation plus address and undefined-behaviour
+# sanitizers in every module; the fuzz executables add -fsanitize=fuzzer (tests/fuzz/).
+option(SILO_FUZZ "Build the libFuzzer targets of tests/fuzz (clang)" OFF)
+if(SILO_FUZZ)
+  target_compile_options(silo_build_flags INTERFACE -fsanitize=fuzzer-no-link,address,undefined
+                         -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  target_link_options(silo_build_flags INTERFACE -fsanitize=address,undefined)
+endif()
 add_library(silo::build_flags ALIAS silo_build_flags)
 
 function(silo_add_module name)

@@ -1,4 +1,6 @@
 // silo analyze: /raw -> /discharge (smoothing, flow rate, fill height, normalised basal force).
+#include <unistd.h>
+
 #include <cstdio>
 #include <memory>
 
@@ -9,6 +11,23 @@
 
 namespace silo::app {
 
+namespace {
+
+// Peak memory of analyze per raw frame (two channels): the recording as read, its calibrated and
+// repaired copies, the smoothed curves and the /discharge table written out. Measured as the peak
+// resident size over the frame count for 0.6 M and 2.4 M frames (docs/testing.md, "Memory budget").
+constexpr double analyze_bytes_per_frame = 400;
+
+// Default budget: half the physical memory, so that a 64 M-frame recording is refused with a message
+// instead of being killed by the kernel half way.
+double default_memory_budget_gb() {
+  const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGESIZE);
+  if (pages <= 0 || page <= 0) return 4;
+  return 0.5 * static_cast<double>(pages) * static_cast<double>(page) / 1e9;
+}
+
+}  // namespace
+
 void add_analyze_command(CLI::App& app) {
   struct Args {
     std::string input, output;
@@ -17,6 +36,7 @@ void add_analyze_command(CLI::App& app) {
     std::string method = "triangle";
     double grain_mass = not_given, initial_mass = not_given, silo_diameter = not_given;
     double max_gap = 0.25;
+    double max_memory_gb = default_memory_budget_gb();
     bool drop_raw = false, quiet = false;
   };
   auto args = std::make_shared<Args>();
@@ -38,6 +58,9 @@ void add_analyze_command(CLI::App& app) {
                   "mass in the silo at the start (kg); default: the total discharged mass");
   cmd->add_option("--silo-diameter", args->silo_diameter, "D_silo (m), for W(D_silo) with a cubic mass-height record");
   cmd->add_option("--max-gap", args->max_gap, "longest gap or NaN run to interpolate (s)")->capture_default_str();
+  cmd->add_option("--max-memory", args->max_memory_gb,
+                  "refuse recordings whose analysis needs more memory than this (GB); default: half the RAM")
+      ->check(CLI::PositiveNumber);
   cmd->add_flag("--drop-raw", args->drop_raw, "do not copy /raw into the output");
   cmd->add_flag("-q,--quiet", args->quiet, "no summary on stdout");
   cmd->callback([args] {
@@ -54,6 +77,17 @@ void add_analyze_command(CLI::App& app) {
       gm.id = "command-line";
       gm.mass = args->grain_mass;
       o.calibrations.emplace_back(gm, "");
+    }
+    // Refuse an enormous recording up front, from its header, rather than be OOM-killed reading it.
+    const auto summary = results::summarize(args->input);
+    const double need_gb = analyze_bytes_per_frame * static_cast<double>(summary.raw_frames) / 1e9;
+    if (need_gb > args->max_memory_gb) {
+      char msg[256];
+      std::snprintf(msg, sizeof msg,
+                    ": %zu raw frames need about %.3g GB to analyse, more than the budget of %.3g GB "
+                    "(raise it with --max-memory)",
+                    summary.raw_frames, need_gb, args->max_memory_gb);
+      throw InputError(args->input + msg);
     }
     const auto input = results::read(args->input);
     auto out = analysis::analyze_run(input, o);

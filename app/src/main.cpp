@@ -1,4 +1,5 @@
 // silo: the command line of the silo suite. Subcommands are registered in commands.hpp.
+#include <csignal>
 #include <cstdio>
 #include <exception>
 #include <string>
@@ -29,11 +30,18 @@ int main(int argc, char** argv) {
   silo::app::add_fit_dem_command(app);
   silo::app::add_plot_command(app);
 
+  // A file-size limit (ulimit -f, a quota) must end in a write error we report and clean up after,
+  // not in SIGXFSZ killing the process with half-written output.
+  std::signal(SIGXFSZ, SIG_IGN);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     // --help and --version are "errors" with exit code 0 in CLI11.
-    return app.exit(e) == 0 ? silo::app::exit_ok : silo::app::exit_usage;
+    if (e.get_exit_code() == 0) return app.exit(e) == 0 ? silo::app::exit_ok : silo::app::exit_usage;
+    // A usage error is one line, like every other error (docs/cli.md).
+    std::fprintf(stderr, "silo: error: %s (see --help)\n", e.what());
+    return silo::app::exit_usage;
   } catch (const silo::DeviceError& e) {
     std::fprintf(stderr, "silo: error: %s\n", e.what());
     return silo::app::exit_device_silent;

@@ -9,3 +9,12 @@ silo_add_test(cli_tests
   LIBS silo::core
   LABELS cli)
 add_dependencies(cli_tests silo)
+
+# The bad-input sweep of every subcommand (issue 12): missing, empty, wrong-kind and truncated inputs,
+# a read-only output folder, a full disk, contradictory options.
+silo_add_test(cli_bad_input_tests
+  SOURCES bad_input_test.cpp
+  LIBS silo::core
+  LABELS cli
+  TIMEOUT 300)
+add_dependencies(cli_bad_input_tests silo)

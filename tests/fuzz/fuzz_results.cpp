@@ -1,0 +1,22 @@
+// Fuzz target: the results-format reader. A mutated HDF5 file must give a FormatError, not a crash.
+#include <cstddef>
+#include <cstdint>
+
+#include "fuzz_util.hpp"
+#include "silo/core/error.hpp"
+#include "silo/core/results.hpp"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  const auto path = silo::fuzz::write_input(data, size, ".h5");
+  try {
+    (void)silo::results::summarize(path);
+  } catch (const silo::Error&) {
+  }
+  try {
+    const auto run = silo::results::read(path);
+    for (std::size_t i = 0; i < silo::results::snapshot_count(path) && i < 2; ++i)
+      (void)silo::results::read_snapshot(path, i);
+  } catch (const silo::Error&) {
+  }
+  return 0;
+}

@@ -1,0 +1,63 @@
+#!/usr/bin/env bash
+# Builds the libFuzzer targets (preset fuzz, clang 14) and runs each for a given time.
+#   tests/fuzz/run.sh [SECONDS_PER_TARGET=600] [TARGET...]     (targets: frame_parser line_parser ...)
+# Environment: FUZZ_PARALLEL (targets at a time, default 2), FUZZ_NICE (default 19).
+# New interesting inputs go to build/fuzz/corpus/<target>/ (the committed seeds in tests/fuzz/corpus/
+# are read, not written); crashes, leaks and timeouts to build/fuzz/artifacts/<target>/; the log of
+# each run to build/fuzz/logs/<target>.log, and a summary table (executions, coverage, findings) is
+# printed at the end. Copy a crash input into tests/fuzz/corpus/<target>/ once it is fixed: the test
+# suite replays every seed (ctest -L fuzz).
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+seconds=${1:-600}
+shift || true
+targets=("$@")
+if [ ${#targets[@]} -eq 0 ]; then
+  targets=(frame_parser line_parser import silo_config calibration_record results liggghts_dump)
+fi
+parallel=${FUZZ_PARALLEL:-2}
+nice_level=${FUZZ_NICE:-19}
+build=build/fuzz
+
+cmake --preset fuzz > /dev/null
+cmake --build "$build" -j2 --target "${targets[@]/#/fuzz_}"
+
+extra_seeds() {  # small real files of ../shared/realdata, when present
+  case $1 in
+    import) for d in ../shared/realdata/dropletdetective ../shared/realdata/dem_engine_digitized; do
+              [ -d "$d" ] && echo "$d"; done ;;
+  esac
+  return 0
+}
+
+run_one() {
+  local t=$1
+  mkdir -p "$build/corpus/$t" "$build/artifacts/$t" "$build/logs"
+  # -rss_limit_mb: a parser must not need more than 1 GB for an input of at most 64 kB.
+  nice -n "$nice_level" "$build/tests/fuzz/fuzz_$t" "$build/corpus/$t" tests/fuzz/corpus/"$t" $(extra_seeds "$t") \
+    -max_total_time="$seconds" -max_len=65536 -timeout=10 -rss_limit_mb=1024 -print_final_stats=1 \
+    -artifact_prefix="$build/artifacts/$t/" > "$build/logs/$t.log" 2>&1 || true
+}
+
+running=0
+for t in "${targets[@]}"; do
+  run_one "$t" &
+  running=$((running + 1))
+  if [ "$running" -ge "$parallel" ]; then
+    wait -n || true
+    running=$((running - 1))
+  fi
+done
+wait
+
+printf '%-20s %12s %8s %8s %8s %10s %s\n' target executions exec/s cov ft corpus findings
+for t in "${targets[@]}"; do
+  log="$build/logs/$t.log"
+  execs=$(grep -o 'stat::number_of_executed_units: [0-9]*' "$log" | awk '{print $2}' | tail -1)
+  rate=$(grep -o 'stat::average_exec_per_sec: [0-9]*' "$log" | awk '{print $2}' | tail -1)
+  cov=$(grep -o 'cov: [0-9]*' "$log" | tail -1 | awk '{print $2}')
+  ft=$(grep -o 'ft: [0-9]*' "$log" | tail -1 | awk '{print $2}')
+  corpus=$(find "$build/corpus/$t" -type f | wc -l)
+  findings=$(find "$build/artifacts/$t" -type f | wc -l)
+  printf '%-20s %12s %8s %8s %8s %10s %s\n' "$t" "${execs:-?}" "${rate:-?}" "${cov:-?}" "${ft:-?}" "$corpus" "$findings"
+done
