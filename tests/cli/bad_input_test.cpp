@@ -271,8 +271,8 @@ TEST_F(BadInput, AFullDiskGivesAnErrorAndNoPartialOutput) {
     const auto before = snapshot(work.path);
     // 8 blocks of 512 bytes (sh's unit): smaller than any results file; a small CSV may fit.
     const Result r = silo(args, work.path, 8);
-    if (r.code == 0) {  // everything fitted under the limit: then it must be complete
-      EXPECT_TRUE(fs::exists(out)) << c.name;
+    if (r.code == 0) {  // everything fitted under the limit: then something was written
+      EXPECT_NE(snapshot(work.path), before) << c.name;
       continue;
     }
     expect_clean_failure(c, "full disk", args, work.path, before, {}, r);

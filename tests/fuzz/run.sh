@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets (preset fuzz, clang 14) and runs each for a given time.
 #   tests/fuzz/run.sh [SECONDS_PER_TARGET=600] [TARGET...]     (targets: frame_parser line_parser ...)
-# Environment: FUZZ_PARALLEL (targets at a time, default 2), FUZZ_NICE (default 19).
+#   tests/fuzz/run.sh 0 [TARGET...]   only prints the table of the last runs
+# Environment: FUZZ_PARALLEL (targets at a time, default 2), FUZZ_NICE (default 19), FUZZ_BUILD=0 to
+# run the executables already built.
 # New interesting inputs go to build/fuzz/corpus/<target>/ (the committed seeds in tests/fuzz/corpus/
 # are read, not written); crashes, leaks and timeouts to build/fuzz/artifacts/<target>/; the log of
 # each run to build/fuzz/logs/<target>.log, and a summary table (executions, coverage, findings) is
@@ -19,8 +21,10 @@ parallel=${FUZZ_PARALLEL:-2}
 nice_level=${FUZZ_NICE:-19}
 build=build/fuzz
 
-cmake --preset fuzz > /dev/null
-cmake --build "$build" -j2 --target "${targets[@]/#/fuzz_}"
+if [ "$seconds" != 0 ] && [ "${FUZZ_BUILD:-1}" != 0 ]; then
+  cmake --preset fuzz > /dev/null
+  cmake --build "$build" -j2 --target "${targets[@]/#/fuzz_}"
+fi
 
 extra_seeds() {  # small real files of ../shared/realdata, when present
   case $1 in
@@ -41,6 +45,7 @@ run_one() {
 
 running=0
 for t in "${targets[@]}"; do
+  [ "$seconds" = 0 ] && break
   run_one "$t" &
   running=$((running + 1))
   if [ "$running" -ge "$parallel" ]; then
@@ -50,14 +55,18 @@ for t in "${targets[@]}"; do
 done
 wait
 
-printf '%-20s %12s %8s %8s %8s %10s %s\n' target executions exec/s cov ft corpus findings
+printf '%-20s %8s %12s %8s %6s %6s %7s %8s %s\n' target seconds executions exec/s cov ft corpus rss_mb findings
 for t in "${targets[@]}"; do
   log="$build/logs/$t.log"
-  execs=$(grep -o 'stat::number_of_executed_units: [0-9]*' "$log" | awk '{print $2}' | tail -1)
-  rate=$(grep -o 'stat::average_exec_per_sec: [0-9]*' "$log" | awk '{print $2}' | tail -1)
+  stat() { awk -v k="stat::$1:" '$1 == k {v = $2} END {print v}' "$log"; }
+  execs=$(stat number_of_executed_units)
+  rate=$(stat average_exec_per_sec)
+  rss=$(stat peak_rss_mb)
+  secs=$(awk '/^Done [0-9]+ runs in/ {v = $5} END {print v}' "$log")
   cov=$(grep -o 'cov: [0-9]*' "$log" | tail -1 | awk '{print $2}')
   ft=$(grep -o 'ft: [0-9]*' "$log" | tail -1 | awk '{print $2}')
   corpus=$(find "$build/corpus/$t" -type f | wc -l)
   findings=$(find "$build/artifacts/$t" -type f | wc -l)
-  printf '%-20s %12s %8s %8s %8s %10s %s\n' "$t" "${execs:-?}" "${rate:-?}" "${cov:-?}" "${ft:-?}" "$corpus" "$findings"
+  printf '%-20s %8s %12s %8s %6s %6s %7s %8s %s\n' "$t" "${secs:-?}" "${execs:-?}" "${rate:-?}" "${cov:-?}" "${ft:-?}" \
+    "$corpus" "${rss:-?}" "$findings"
 done

@@ -446,11 +446,12 @@ results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
         s.mass.push_back(row[static_cast<std::size_t>(cm)]);
       }
       s.fill_height = column_height(s.position, s.radius, silo_radius);
+      const fs::path& particle_file = file;  // clang 14 cannot capture a structured binding
       auto lookup = [&](double id, const fs::path& where) {
         const auto it = index.find(std::llround(id));
         if (it == index.end())
           throw InputError(where.string() + ": contact names particle " + std::to_string(std::llround(id)) +
-                           ", absent from " + file.filename().string());
+                           ", absent from " + particle_file.filename().string());
         return it->second;
       };
       auto add = [&](std::size_t i, std::int64_t j, const double* force, const std::array<double, 3>& point, double delta) {
