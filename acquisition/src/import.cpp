@@ -440,6 +440,8 @@ ImportResult import_table(const std::filesystem::path& file, const ImportOptions
     if (it == columns.end()) {
       it = std::find_if(columns.begin(), columns.end(), [](const ColumnData& c) { return c.kind != Kind::text; });
     }
+    // No column of numbers or times at all (found by fuzzing: this indexed past the last column).
+    if (it == columns.end()) throw InputError(where + ": no column holds numbers or wall-clock times");
     tcol = static_cast<std::size_t>(it - columns.begin());
   }
   const ColumnData& tc = columns[tcol];

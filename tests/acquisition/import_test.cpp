@@ -117,6 +117,18 @@ TEST(Import, RefusesWithPreciseReasons) {
             std::string::npos);
 }
 
+// Found by tests/fuzz (fuzz_import): a table whose every column holds text indexed past its last
+// column looking for a time column; it is refused with a reason.
+TEST(Import, RefusesATableWithoutAnyNumericColumn) {
+  try {
+    sa::import_table(write_file("words.txt", "a b\nx1 y1\nx2 y2\nx3 y3\nx4 y4\n"));
+    FAIL() << "accepted";
+  } catch (const silo::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("words.txt: no column holds numbers or wall-clock times"), std::string::npos)
+        << e.what();
+  }
+}
+
 TEST(Import, RealHanaroThrustTransposedWithDuplicatesAndGaps) {
   auto r = sa::import_table(realdata / "hanaro_static_fire/KNSB_250220_thrust_raw.csv");
   const auto& rep = r.report;

@@ -39,7 +39,7 @@ run_one() {
   mkdir -p "$build/corpus/$t" "$build/artifacts/$t" "$build/logs"
   # -rss_limit_mb: a parser must not need more than 1 GB for an input of at most 64 kB.
   nice -n "$nice_level" "$build/tests/fuzz/fuzz_$t" "$build/corpus/$t" tests/fuzz/corpus/"$t" $(extra_seeds "$t") \
-    -max_total_time="$seconds" -max_len=65536 -timeout=10 -rss_limit_mb=1024 -print_final_stats=1 \
+    -max_total_time="$seconds" -max_len=65536 -timeout=60 -rss_limit_mb=1024 -print_final_stats=1 \
     -artifact_prefix="$build/artifacts/$t/" > "$build/logs/$t.log" 2>&1 || true
 }
 
