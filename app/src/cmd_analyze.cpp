@@ -14,9 +14,10 @@ namespace silo::app {
 namespace {
 
 // Peak memory of analyze per raw frame (two channels): the recording as read, its calibrated and
-// repaired copies, the smoothed curves and the /discharge table written out. Measured as the peak
-// resident size over the frame count for 0.6 M and 2.4 M frames (docs/testing.md, "Memory budget").
-constexpr double analyze_bytes_per_frame = 400;
+// repaired copies, the smoothed curves and the /discharge table written out. Measured: peak resident
+// size 123 MB for 0.6 M frames and 427 MB for 2.4 M frames, a slope of 177 bytes per frame; 250 leaves
+// room for calibrated channels with their _err columns (docs/testing.md, "Memory budget").
+constexpr double analyze_bytes_per_frame = 250;
 
 // Default budget: half the physical memory, so that a 64 M-frame recording is refused with a message
 // instead of being killed by the kernel half way.

@@ -120,8 +120,14 @@ TEST(Import, RefusesWithPreciseReasons) {
 // Found by tests/fuzz (fuzz_import): a table whose every column holds text indexed past its last
 // column looking for a time column; it is refused with a reason.
 TEST(Import, RefusesATableWithoutAnyNumericColumn) {
+  // 30 rows of two numeric columns, each with one garbled cell (so both are text), too many distinct
+  // values to be series names.
+  std::string text;
+  for (int i = 0; i < 30; ++i) text += std::to_string(i) + " " + std::to_string(i / 2.0) + "\n";
+  text.replace(text.find("\n5 ") + 1, 1, "5.0.1");
+  text.replace(text.find(" 4.5"), 4, " 4.5.5");
   try {
-    sa::import_table(write_file("words.txt", "a b\nx1 y1\nx2 y2\nx3 y3\nx4 y4\n"));
+    sa::import_table(write_file("words.txt", text));
     FAIL() << "accepted";
   } catch (const silo::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("words.txt: no column holds numbers or wall-clock times"), std::string::npos)
