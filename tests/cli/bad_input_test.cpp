@@ -43,6 +43,7 @@ const std::vector<Command>& commands() {
       {"fit",       "fit steady {in} -o {out}",                            Kind::discharge},
       {"inspect",   "inspect {in}",                                        Kind::recording, false},
       {"simulate",  "simulate {in} --dry-run",                             Kind::config, false},
+      {"liggghts",  "liggghts deck {in} -o {out}",                         Kind::config},
       {"liggghts",  "liggghts import {in} -o {out}",                       Kind::deck, true, false},
       {"cg",        "cg {in} -o {out}",                                    Kind::discharge, true, false},
       {"fit-dem",   "fit-dem --config {in} --experiment {in} -o {out}",    Kind::config, true, false},
@@ -138,12 +139,14 @@ class BadInput : public ::testing::Test {
       const Result r = silo(args, d);
       ASSERT_EQ(r.code, 0) << args << ": " << r.err;
     };
-    must("import recording.csv -o recording.h5 --material peas");
+    must("calibrate mass-height --linear --silo-diameter 0.144 --density 1000 --packing-fraction 0.6 -o mh.toml");
+    // A recording with the rig's metadata, and the byte stream it was recorded from.
+    must("acquire --simulate --sim-fast --sim-duration 20 --silo-diameter 0.144 --grain-diameter 0.007 "
+         "--orifice-diameter 0.03 --material peas --raw-log wire.bin -o recording.h5 -q");
     files_[Kind::recording] = d / "recording.h5";
-    must("analyze recording.h5 -o discharge.h5 -q --grain-mass 2e-4 --silo-diameter 0.144");
-    files_[Kind::discharge] = d / "discharge.h5";
-    must("acquire --simulate --sim-fast --sim-duration 2 --raw-log wire.bin -o simulated.h5 -q");
     files_[Kind::wire] = d / "wire.bin";
+    must("analyze recording.h5 -o discharge.h5 -q -c mh.toml --grain-mass 2e-4");
+    files_[Kind::discharge] = d / "discharge.h5";
     fs::create_directory(d / "deck");
     write_all(d / "deck" / "log.liggghts", "LIGGGHTS (Version LIGGGHTS-PUBLIC 3.8.0)\nStep Time\n");
     files_[Kind::deck] = d / "deck";
@@ -348,7 +351,7 @@ TEST_F(BadInput, AnalyzeRefusesARecordingBeyondItsMemoryBudget) {
   fs::copy_file(fixture(Kind::recording), rec);
   const Result small = silo("analyze " + rec.string() + " -o out.h5 -q --max-memory 1e-7", work.path);
   EXPECT_EQ(small.code, 1) << small.err;
-  EXPECT_NE(small.err.find("1001 raw frames"), std::string::npos) << small.err;
+  EXPECT_NE(small.err.find("raw frames need about"), std::string::npos) << small.err;
   EXPECT_FALSE(fs::exists(work.path / "out.h5"));
   const Result raised = silo("analyze " + rec.string() + " -o out.h5 -q --max-memory 1", work.path);
   EXPECT_EQ(raised.code, 0) << raised.err;

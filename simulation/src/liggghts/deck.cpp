@@ -258,7 +258,18 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
     throw ConfigError(target.string() + ": exists, is not empty and is not a silo deck; choose another folder");
   const fs::path tmp = target.parent_path() / (target.filename().string() + ".partial");
   fs::remove_all(tmp);
-  fs::create_directories(tmp / "dump");
+  std::error_code made;
+  fs::create_directories(tmp / "dump", made);
+  if (made) throw ConfigError(tmp.parent_path().string() + ": cannot create the deck folder: " + made.message());
+  // Anything failing below (a full disk) leaves no half-written deck behind.
+  struct RemoveUnlessDone {
+    const fs::path& folder;
+    bool done = false;
+    ~RemoveUnlessDone() {
+      std::error_code ec;
+      if (!done) fs::remove_all(folder, ec);
+    }
+  } partial{tmp};
 
   write_stl(tmp / "side_wall.stl", "side_wall", cylinder_mesh(l.silo_radius, 0, l.side_top, segments_for(l.silo_radius, c.grain_diameter, 0.01)));
   write_stl(tmp / "bottom_plate.stl", "bottom_plate", annulus_mesh(l.orifice_radius, l.plate_radius, 0, n_seg));
@@ -491,6 +502,7 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
 
   if (fs::exists(target)) fs::remove_all(target);
   fs::rename(tmp, target);
+  partial.done = true;
   return sum;
 }
 
