@@ -91,11 +91,24 @@ void add_export_command(CLI::App& app) {
     std::error_code ec;
     if (fs::exists(out_dir, ec) && !fs::is_directory(out_dir, ec))
       throw InputError(out_dir.string() + ": exists and is not a folder");
+    const bool made_folder = !fs::exists(out_dir, ec);
     fs::create_directories(out_dir, ec);
     if (ec) throw InputError(out_dir.string() + ": cannot create the folder: " + ec.message());
     if (::access(out_dir.c_str(), W_OK) != 0) throw InputError(out_dir.string() + ": folder is not writable");
     const std::string stem = in.stem().string();
     std::vector<fs::path> written;
+    // A failure half way (a full disk) takes back what this export wrote: all the CSVs or none.
+    struct Undo {
+      const std::vector<fs::path>& files;
+      const fs::path& folder;
+      bool made_folder, done = false;
+      ~Undo() {
+        if (done) return;
+        std::error_code e;
+        for (const auto& f : files) fs::remove(f, e);
+        if (made_folder) fs::remove(folder, e);  // only if empty
+      }
+    } undo{written, out_dir, made_folder};
     auto emit = [&](const std::string& part, const std::vector<CsvColumn>& cols) {
       fs::path p = out_dir / (stem + "." + part + ".csv");
       write_csv(p, cols);
@@ -137,6 +150,7 @@ void add_export_command(CLI::App& app) {
       emit("raw", cols);
     }
     if (written.empty()) throw InputError(in.string() + ": nothing to export (no curves in this file)");
+    undo.done = true;
     for (const auto& p : written) std::printf("%s\n", p.string().c_str());
   });
 }

@@ -1,12 +1,25 @@
 // silo: the command line of the silo suite. Subcommands are registered in commands.hpp.
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 #include <string>
 
 #include "commands.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/version.hpp"
+
+namespace {
+// Ends the process after an error without the library exit handlers. When a results file could not
+// be closed (disk full, ulimit -f), HDF5 1.10 keeps it in its file list and its own exit handler
+// (H5_term_library) then crashes on it: the error was reported and the temporary file removed by
+// the unwinding, so nothing is left to clean up.
+int failed(int code) {
+  std::fflush(stdout);
+  std::fflush(stderr);
+  std::_Exit(code);
+}
+}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"silo: granular silo discharge - record, analyse, simulate, fit and plot", "silo"};
@@ -44,13 +57,13 @@ int main(int argc, char** argv) {
     return silo::app::exit_usage;
   } catch (const silo::DeviceError& e) {
     std::fprintf(stderr, "silo: error: %s\n", e.what());
-    return silo::app::exit_device_silent;
+    return failed(silo::app::exit_device_silent);
   } catch (const silo::Error& e) {
     std::fprintf(stderr, "silo: error: %s\n", e.what());
-    return silo::app::exit_error;
+    return failed(silo::app::exit_error);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "silo: internal error: %s\n", e.what());
-    return silo::app::exit_error;
+    return failed(silo::app::exit_error);
   }
   return silo::app::exit_ok;
 }

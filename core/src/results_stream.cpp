@@ -107,51 +107,58 @@ StreamWriter::StreamWriter(const fs::path& path, const Metadata& metadata, const
   H5Pset_libver_bounds(fapl, H5F_LIBVER_LATEST, H5F_LIBVER_LATEST);
   im.file = Handle(H5Fcreate(im.partial.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl));
   if (!im.file.valid()) w.fail("cannot create the recording file (permission or disk space?)");
+  // A recording that cannot even start (a full disk) leaves no empty .partial file behind.
+  try {
+    Metadata md = metadata;
+    if (md.run_id.empty()) md.run_id = make_run_id();
+    md.software_version = std::string("silo ") + silo::version + " (" + silo::git_revision + ")";
+    md.created_utc = utc_now_iso();
+    write_root_attributes(im.file, w);
+    write_root_identity(im.file, md, w);
+    write_metadata_group(im.file, md, w);
+    write_attr(im.file, "recording", std::string("live"), w);
 
-  Metadata md = metadata;
-  if (md.run_id.empty()) md.run_id = make_run_id();
-  md.software_version = std::string("silo ") + silo::version + " (" + silo::git_revision + ")";
-  md.created_utc = utc_now_iso();
-  write_root_attributes(im.file, w);
-  write_root_identity(im.file, md, w);
-  write_metadata_group(im.file, md, w);
-  write_attr(im.file, "recording", std::string("live"), w);
+    const hsize_t chunk = std::max<std::size_t>(64, layout.chunk_frames);
+    Handle raw = create_group(im.file, "raw", w);
+    write_attr(raw, "device", layout.device, w);
+    write_attr(raw, "channels", layout.channel_names, w);
+    write_scalar(raw, "nominal_rate", layout.nominal_rate_hz, "Hz", w);
+    im.time = create_growing(raw, "time", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, sizeof(double), chunk, "s", w);
+    im.sequence = create_growing(raw, "sequence", H5T_STD_U32LE, H5T_NATIVE_UINT32, 4, chunk, "1", w);
+    im.status = create_growing(raw, "status", H5T_STD_U8LE, H5T_NATIVE_UINT8, 1, chunk, "1", w);
+    im.b_counts.resize(nch);
+    im.b_values.resize(nch);
+    for (std::size_t c = 0; c < nch; ++c) {
+      Handle cg = create_group(raw, layout.channel_names[c], w);
+      write_attr(cg, "quantity", layout.channel_quantities[c], w);
+      write_attr(cg, "calibration_id", layout.calibration_ids[c], w);
+      im.counts.push_back(create_growing(cg, "counts", H5T_STD_I32LE, H5T_NATIVE_INT32, 4, chunk, "count", w));
+      if (layout.calibrated[c])
+        im.values.push_back(create_growing(cg, "value", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, 8, chunk,
+                                           layout.channel_units[c], w));
+      else
+        im.values.emplace_back();
+    }
 
-  const hsize_t chunk = std::max<std::size_t>(64, layout.chunk_frames);
-  Handle raw = create_group(im.file, "raw", w);
-  write_attr(raw, "device", layout.device, w);
-  write_attr(raw, "channels", layout.channel_names, w);
-  write_scalar(raw, "nominal_rate", layout.nominal_rate_hz, "Hz", w);
-  im.time = create_growing(raw, "time", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, sizeof(double), chunk, "s", w);
-  im.sequence = create_growing(raw, "sequence", H5T_STD_U32LE, H5T_NATIVE_UINT32, 4, chunk, "1", w);
-  im.status = create_growing(raw, "status", H5T_STD_U8LE, H5T_NATIVE_UINT8, 1, chunk, "1", w);
-  im.b_counts.resize(nch);
-  im.b_values.resize(nch);
-  for (std::size_t c = 0; c < nch; ++c) {
-    Handle cg = create_group(raw, layout.channel_names[c], w);
-    write_attr(cg, "quantity", layout.channel_quantities[c], w);
-    write_attr(cg, "calibration_id", layout.calibration_ids[c], w);
-    im.counts.push_back(create_growing(cg, "counts", H5T_STD_I32LE, H5T_NATIVE_INT32, 4, chunk, "count", w));
-    if (layout.calibrated[c])
-      im.values.push_back(create_growing(cg, "value", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, 8, chunk,
-                                         layout.channel_units[c], w));
-    else
-      im.values.emplace_back();
+    Handle ev = create_group(im.file, "events", w);
+    im.kind_type = fixed_string(event_kind_length);
+    im.detail_type = fixed_string(event_detail_length);
+    im.ev_time = create_growing(ev, "time", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, 8, 256, "s", w);
+    im.ev_index = create_growing(ev, "sample_index", H5T_STD_I64LE, H5T_NATIVE_INT64, 8, 256, "1", w);
+    im.ev_count = create_growing(ev, "count", H5T_STD_I64LE, H5T_NATIVE_INT64, 8, 256, "1", w);
+    im.ev_kind = create_growing(ev, "kind", im.kind_type, im.kind_type, event_kind_length, 256, "", w);
+    im.ev_detail = create_growing(ev, "detail", im.detail_type, im.detail_type, event_detail_length, 256, "", w);
+    {
+      Handle snaps = create_group(im.file, "snapshots", w);
+      write_attr(snaps, "count", 0LL, w);
+    }
+    if (H5Fstart_swmr_write(im.file) < 0) w.fail("cannot start SWMR writing");
+  } catch (...) {
+    im.file = Handle();
+    std::error_code ec;
+    fs::remove(im.partial, ec);
+    throw;
   }
-
-  Handle ev = create_group(im.file, "events", w);
-  im.kind_type = fixed_string(event_kind_length);
-  im.detail_type = fixed_string(event_detail_length);
-  im.ev_time = create_growing(ev, "time", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, 8, 256, "s", w);
-  im.ev_index = create_growing(ev, "sample_index", H5T_STD_I64LE, H5T_NATIVE_INT64, 8, 256, "1", w);
-  im.ev_count = create_growing(ev, "count", H5T_STD_I64LE, H5T_NATIVE_INT64, 8, 256, "1", w);
-  im.ev_kind = create_growing(ev, "kind", im.kind_type, im.kind_type, event_kind_length, 256, "", w);
-  im.ev_detail = create_growing(ev, "detail", im.detail_type, im.detail_type, event_detail_length, 256, "", w);
-  {
-    Handle snaps = create_group(im.file, "snapshots", w);
-    write_attr(snaps, "count", 0LL, w);
-  }
-  if (H5Fstart_swmr_write(im.file) < 0) w.fail("cannot start SWMR writing");
 }
 
 StreamWriter::~StreamWriter() {
