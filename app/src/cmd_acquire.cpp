@@ -199,6 +199,12 @@ void run_acquire(const AcquireArgs& a) {
   signal(SIGTERM, SIG_DFL);
   if (show && tty) std::fprintf(stderr, "\n");
 
+  // Nothing received at all (an empty replay log, a silent source): no empty recording is left.
+  if (summary.frames_written == 0 && !summary.file.empty()) {
+    std::error_code ec;
+    fs::remove(summary.file, ec);
+    throw InputError(summary.file.string() + ": no frame received from the source; nothing recorded");
+  }
   const auto& c = summary.counters;
   if (!a.quiet) {
     std::printf("%s: %llu frames, %s s, %s Hz measured (nominal %s); stop: %s (%s)\n",

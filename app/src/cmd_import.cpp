@@ -92,8 +92,10 @@ void add_import_command(CLI::App& app) {
       "median interval), banner lines, a truncated last line, time going backwards.\n"
       "Example: silo import log.csv --map discharged_mass=Load:kg:0.001 -o run.h5");
   cmd->add_option("inputs", args->inputs, "CSV/TSV files")->required()->check(CLI::ExistingFile);
-  cmd->add_option("-o,--output", args->output, "Results file (one input)");
-  cmd->add_option("--output-dir", args->output_dir, "Folder for one results file per input")->check(CLI::ExistingDirectory);
+  auto* output = cmd->add_option("-o,--output", args->output, "Results file (one input)");
+  cmd->add_option("--output-dir", args->output_dir, "Folder for one results file per input")
+      ->check(CLI::ExistingDirectory)
+      ->excludes(output);
   cmd->add_flag("-n,--dry-run", args->dry_run, "Only report (rate, gaps, duplicate stamps); write nothing");
   cmd->add_option("--map", args->maps,
                   "CHANNEL=COLUMN[:UNIT[:SCALE]], column by header name or 0-based index; repeatable. "
@@ -105,8 +107,8 @@ void add_import_command(CLI::App& app) {
   cmd->add_option("--delimiter", args->delimiter, "auto | , | ; | tab | space")
       ->check(CLI::IsMember({"auto", ",", ";", "tab", "space"}))
       ->capture_default_str();
-  cmd->add_flag("--transposed", args->transposed, "One series per line (detected when lines are few and long)");
-  cmd->add_flag("--not-transposed", args->not_transposed, "Never treat the file as transposed");
+  auto* transposed = cmd->add_flag("--transposed", args->transposed, "One series per line (detected when lines are few and long)");
+  cmd->add_flag("--not-transposed", args->not_transposed, "Never treat the file as transposed")->excludes(transposed);
   cmd->add_option("--where", args->where, "Keep rows whose text column equals a value (COLUMN=VALUE); repeatable");
   cmd->add_flag("--sort-time", args->sort_time, "Order rows by time (digitized curves)");
   cmd->add_option("--gap-factor", args->gap_factor, "A gap is an interval above this x the median")->capture_default_str();
