@@ -203,7 +203,8 @@ void run_acquire(const AcquireArgs& a) {
   if (summary.frames_written == 0 && !summary.file.empty()) {
     std::error_code ec;
     fs::remove(summary.file, ec);
-    throw InputError(summary.file.string() + ": no frame received from the source; nothing recorded");
+    const std::string from = !a.replay.empty() ? a.replay : !a.port.empty() ? a.port : !a.tcp.empty() ? a.tcp : "the device";
+    throw InputError(from + ": no frame received; nothing recorded in " + summary.file.string());
   }
   const auto& c = summary.counters;
   if (!a.quiet) {
