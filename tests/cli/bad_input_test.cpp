@@ -43,10 +43,10 @@ const std::vector<Command>& commands() {
       {"fit",       "fit steady {in} -o {out}",                            Kind::discharge},
       {"inspect",   "inspect {in}",                                        Kind::recording, false},
       {"simulate",  "simulate {in} --dry-run",                             Kind::config, false},
-      {"liggghts",  "liggghts deck {in} -o {out}",                         Kind::config},
-      {"liggghts",  "liggghts import {in} -o {out}",                       Kind::deck, true, false},
+      {"liggghts",  "simulate --engine liggghts {in} -o {out}",            Kind::config},
+      {"liggghts",  "import liggghts {in} -o {out}",                       Kind::deck, true, false},
       {"cg",        "cg {in} -o {out}",                                    Kind::discharge, true, false},
-      {"fit-dem",   "fit-dem --config {in} --experiment {in} -o {out}",    Kind::config, true, false},
+      {"fit dem",   "fit dem --config {in} --experiment {in} -o {out}",    Kind::config, true, false},
       {"plot",      "plot discharge {in} -o {out}",                        Kind::discharge},
   };
   return table;
@@ -64,7 +64,7 @@ const std::vector<std::pair<std::string, std::string>>& contradictions() {
       {"average",   "average {discharge} -o {out} --points 0"},
       {"fit",       "fit steady {discharge} -o {out} --h-min 0.3 --h-max 0.1"},
       {"simulate",  "simulate {config} --packing-in {config} --fill-only -o {out}"},
-      {"liggghts",  "liggghts deck {config} -o {out} --np 0"},
+      {"liggghts",  "simulate --engine liggghts {config} -o {out} --np 0"},
       {"cg",        "cg {discharge} -o {out} --width -1"},
       {"plot",      "plot discharge {discharge} -o {out} --width -5"},
   };
