@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
-# The README's first command: set up a Debian 12 machine, build silo, and run the paper's workflow
-# on bundled samples: calibrate, record four discharges of soft grains from the simulated rig,
-# analyse them, average the repeats, simulate a small silo of the same grains with the built-in DEM,
-# and draw the figures. Outputs go to out/demo/ (or $SILO_DEMO_OUT).
+# The README's first command: set up a Debian 12 machine, build silo, and run the paper's workflow on
+# the bundled samples of one small silo (D_silo = 0.1 m, D = 0.06 m, 1 cm soft grains): calibrate,
+# record four discharges from the simulated rig (playing DEM discharges of soft grains), analyse them,
+# average the repeats, simulate the same silo with the built-in DEM, fit the DEM's Y_m and e_n to the
+# average (surrogate path), and draw experiment and simulation together.
+# Outputs go to out/demo/ (or $SILO_DEMO_OUT). About 3 min on 2 cores after the build.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -14,48 +16,74 @@ samples="$root/data_samples"
 out=${SILO_DEMO_OUT:-$root/out/demo}
 rm -rf "$out"
 mkdir -p "$out"/{calibration,raw,curves,figures}
-step() { printf '\n== %s\n' "$*"; }
+start=$SECONDS
+step() { printf '\n== %s  (%d s)\n' "$*" $((SECONDS - start)); }
 
-step "1. Calibrations: unit grain mass (3 weighings of 200 grains) and the cubic mass-height curve"
-"$silo" calibrate grain-mass --grains 200 --weighing 0.0816 --weighing 0.0818 --weighing 0.0815 \
-  --material hydrogel --id hydrogel-grains -o "$out/calibration/grain.toml" | tail -2
-"$silo" calibrate mass-height "$samples/calibration/mass_height_pairs.csv" --cubic --total-mass 7.5 \
-  --id hydrogel-mass-height -o "$out/calibration/mass_height.toml" | tail -2
+step "1. Calibrations: both load cells (multi-point), the unit grain mass, the cubic mass-height curve"
+"$silo" calibrate load-cell "$samples/calibration/basal_points.csv" --channel basal_force --id basal-cell-a \
+  -o "$out/calibration/basal_force.toml" | tail -1
+"$silo" calibrate load-cell "$samples/calibration/discharge_points.csv" --channel discharged_mass --id scale-a \
+  -o "$out/calibration/discharged_mass.toml" | tail -1
+"$silo" calibrate grain-mass --grains 200 --weighing 0.1048 --weighing 0.1046 --weighing 0.1047 \
+  --material "soft dem spheres" --id soft-grains -o "$out/calibration/grain.toml" | tail -1
+total=$(sed -n 's/^total mass in the silo: \([0-9.]*\) kg.*/\1/p' "$samples/README.md" | head -1)
+"$silo" calibrate mass-height "$samples/calibration/mass_height_dem_soft.csv" --cubic --total-mass "$total" \
+  --id soft-mass-height -o "$out/calibration/mass_height.toml" | tail -1
 
-step "2. Record 4 discharges of soft grains from the simulated rig (two load cells at 1 kHz)"
+step "2. Record 4 discharges of soft grains: the simulated rig (2 load cells, 1 kHz) plays bundled DEM discharges"
 for k in 1 2 3 4; do
-  "$silo" acquire --simulate --sim-fast --sim-duration 135 --sim-mass 7.5 --sim-flow-rate 0.08 \
-    --sim-flow-rate-end 0.04 --sim-seed "$k" --material hydrogel --grain-diameter 9.2e-3 \
-    --orifice-diameter 0.03 --silo-diameter 0.144 --fill-protocol fast \
-    --title "demo hydrogel run $k" -o "$out/raw/hydrogel_$k.h5" -q
+  "$silo" acquire --simulate --sim-fast --sim-playback "$samples/dem/runs/soft_$k.h5" --sim-seed "$k" \
+    --sim-open-time 1 --sim-tail 1 --sim-basal-gain 2.5e-4 --sim-basal-zero 7000 \
+    --sim-scale-gain 1e-5 --sim-scale-zero -3000 --metadata "$samples/metadata/soft.toml" \
+    --title "demo soft run $k" -o "$out/raw/soft_$k.h5" -q
 done
 "$silo" info "$out/raw"
+printf '\nA real third-party load-cell log imported (its defects become events):\n'
+"$silo" import "$samples/imports/dropletdetective/example_load_cell_data.csv" --dry-run | head -4
 
 step "3. Analyse: 1 s Bartlett smoothing, Q in kg/s and grains/s, fill height, F_b/W(D_silo)"
 for k in 1 2 3 4; do
-  "$silo" analyze "$out/raw/hydrogel_$k.h5" -o "$out/curves/hydrogel_$k.h5" \
+  "$silo" analyze "$out/raw/soft_$k.h5" -o "$out/curves/soft_$k.h5" -q \
+    -c "$out/calibration/basal_force.toml" -c "$out/calibration/discharged_mass.toml" \
     -c "$out/calibration/grain.toml" -c "$out/calibration/mass_height.toml"
-  "$silo" fit steady "$out/curves/hydrogel_$k.h5" >/dev/null
+  "$silo" fit steady "$out/curves/soft_$k.h5" >/dev/null
 done
 
-step "4. Average the repeats on a common grid of fill height"
-"$silo" average "$out"/curves/hydrogel_*.h5 -o "$out/hydrogel_average.h5" --grid h
-"$silo" fit gradient "$out/hydrogel_average.h5" | tee "$out/gradient.txt"
+step "4. Average the repeats on a common grid of fill height; <dQ/dh>"
+"$silo" average "$out"/curves/soft_*.h5 -o "$out/soft_average.h5" --grid h
+"$silo" fit steady "$out/soft_average.h5" | tee "$out/steady.txt"
+"$silo" fit gradient "$out/soft_average.h5" | tee "$out/gradient.txt"
 
-step "5. Simulate a small silo of soft low-friction grains with the built-in DEM (about a minute)"
-"$silo" simulate "$samples/dem/demo_soft.toml" -o "$out/dem_soft.h5"
+step "5. Simulate the same silo with the built-in DEM (2000 soft grains, Y_m = 1.25e5 Pa, e_n = 0.5, mu = 0.03)"
+"$silo" simulate "$samples/dem/demo_soft.toml" -o "$out/dem_soft.h5" -q
+"$silo" fit steady "$out/dem_soft.h5" >/dev/null
 
-step "6. Figures (PDF, PNG and a retouchable gnuplot script each)"
-"$silo" plot discharge "$out/hydrogel_average.h5" --label "experiment, mean of 4" \
-  -o "$out/figures/experiment_discharge"
-"$silo" plot discharge "$out/dem_soft.h5" --label "DEM, mu = 0.03" -o "$out/figures/dem_discharge"
+step "6. Fit the DEM's Y_m and e_n to the average: surrogate on a 6-point Latin hypercube, 2 runs at a time"
+"$silo" fit-dem --experiment "$out/soft_average.h5" --config "$samples/dem/demo_soft.toml" \
+  --fit youngs_modulus=4e4:4e5,restitution=0.2:0.8 --design-points 6 -j 2 \
+  --work-dir "$out/dem_fit_runs" -o "$out/dem_fit.h5" 2>"$out/dem_fit.log" | tee "$out/dem_fit.txt"
+
+step "7. Figures: experiment and simulation together (PDF, PNG and a retouchable gnuplot script each)"
+"$silo" plot discharge "$out/soft_average.h5" "$out/dem_soft.h5" "$out/dem_fit.h5" \
+  --label "experiment (rig), mean of 4" --label "DEM, Y_m = 1.25e5 Pa, e_n = 0.5" --label "DEM at the fitted Y_m, e_n" \
+  -o "$out/figures/discharge_experiment_vs_dem"
+"$silo" plot discharge "$out/soft_average.h5" "$out/dem_soft.h5" --abscissa time \
+  --label "experiment (rig), mean of 4" --label "DEM, Y_m = 1.25e5 Pa, e_n = 0.5" \
+  -o "$out/figures/discharge_vs_time"
+"$silo" plot fit "$out/dem_fit.h5" --fit dem -o "$out/figures/dem_fit"
 
 step "Summary"
-"$silo" info "$out/curves" "$out/dem_soft.h5" | sed -n '1,6p;/^$/,$p'
+"$silo" info "$out/curves" "$out/dem_soft.h5" | sed -n '1,6p'
+printf '\nsteady Q:    %s\n' "$(grep -m1 -i 'steady' "$out/steady.txt")"
+printf '<dQ/dh>:     %s\n' "$(grep -m1 -i 'gradient\|dQ' "$out/gradient.txt")"
+printf 'DEM fit:\n'; grep -i 'youngs_modulus\|restitution' "$out/dem_fit.txt" | sed 's/^/  /'
 printf '\nFiles:\n'
 printf '  calibrations  %s\n' "$out/calibration"
 printf '  recordings    %s\n' "$out/raw"
 printf '  curves        %s\n' "$out/curves"
-printf '  average       %s\n' "$out/hydrogel_average.h5"
+printf '  average       %s\n' "$out/soft_average.h5"
 printf '  simulation    %s\n' "$out/dem_soft.h5"
+printf '  DEM fit       %s (design runs in %s)\n' "$out/dem_fit.h5" "$out/dem_fit_runs"
 printf '  figures       %s\n' "$out/figures"
+ls "$out"/figures/*.png | sed 's/^/    /'
+printf 'demo done in %d s after the build\n' $((SECONDS - start))

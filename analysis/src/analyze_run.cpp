@@ -90,6 +90,7 @@ results::Run analyze_run(const results::Run& input, const AnalyzeOptions& option
     out.metadata.fill_height = out.discharge->at(names::fill_height).values.front();
   if (options.keep_raw) out.raw = input.raw;
   out.tables = input.tables;
+  out.filling = input.filling;  // a filling measurement recorded with the run
   out.fits = input.fits;
   return out;
 }

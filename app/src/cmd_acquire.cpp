@@ -19,6 +19,7 @@
 #include "silo/acquisition/source.hpp"
 #include "silo/core/calibration_record.hpp"
 #include "silo/core/error.hpp"
+#include "silo/core/results.hpp"
 
 namespace silo::app {
 
@@ -53,6 +54,9 @@ struct AcquireArgs {
   double sim_mass = 3, sim_flow = 0.25, sim_flow_end = -1, sim_open = 2, sim_duration = 0;
   std::uint64_t sim_seed = 1;
   bool sim_fast = false;
+  std::string sim_playback, sim_basal = "janssen";
+  double sim_janssen_mass = 1.2, sim_tail = 2, sim_grain_mass = not_given;
+  double sim_basal_gain = 2.5e-5, sim_basal_zero = 0, sim_scale_gain = 1.0e-6, sim_scale_zero = 0;
   double sim_garbage = 0, sim_bitflips = 0;
 };
 
@@ -124,6 +128,20 @@ void run_acquire(const AcquireArgs& a) {
     sim.discharge.flow_rate_end = a.sim_flow_end > 0 ? a.sim_flow_end : a.sim_flow;
     sim.discharge.open_time = a.sim_open;
     sim.duration_s = a.sim_duration;
+    sim.end_tail_s = a.sim_tail;
+    sim.discharge.basal_model = a.sim_basal == "hydrostatic" ? acq::BasalModel::hydrostatic : acq::BasalModel::janssen;
+    sim.discharge.janssen_mass = a.sim_janssen_mass;
+    // The ADC of each cell: value = gain (counts - zero).
+    sim.basal.gain = a.sim_basal_gain;
+    sim.basal.offset = -a.sim_basal_zero * a.sim_basal_gain;
+    sim.scale.gain = a.sim_scale_gain;
+    sim.scale.offset = -a.sim_scale_zero * a.sim_scale_gain;
+    if (!a.sim_playback.empty()) {
+      sim.playback = acq::read_playback(a.sim_playback);
+      if (sim.playback->unit_grain_mass > 0) sim.discharge.grain_mass = sim.playback->unit_grain_mass;
+      o.metadata.extra.set("simulated_playback", a.sim_playback);
+    }
+    if (is_given(a.sim_grain_mass)) sim.discharge.grain_mass = a.sim_grain_mass;
     sim.seed = a.sim_seed;
     sim.realtime = !a.sim_fast;
     sim.ascii = o.parser.format == acq::WireFormat::ascii;
@@ -199,6 +217,17 @@ void run_acquire(const AcquireArgs& a) {
   signal(SIGTERM, SIG_DFL);
   if (show && tty) std::fprintf(stderr, "\n");
 
+  // The filling measurement that goes with a played discharge: the played run's /filling (F_b
+  // against h while filling), added to the closed recording.
+  if (a.simulate && sim.playback && !summary.file.empty()) {
+    const auto played = results::read(a.sim_playback, {.raw = false, .snapshots = false, .fields = false});
+    if (played.filling && played.filling->rows() > 0) {
+      auto recorded = results::read(summary.file);
+      recorded.filling = played.filling;
+      recorded.filling->attributes.set("source", "played with the discharge from " + a.sim_playback);
+      results::write(summary.file, recorded);
+    }
+  }
   const auto& c = summary.counters;
   if (!a.quiet) {
     std::printf("%s: %llu frames, %s s, %s Hz measured (nominal %s); stop: %s (%s)\n",
@@ -273,7 +302,23 @@ void add_acquire_command(CLI::App& app) {
   sim->add_option("--sim-flow-rate", args->sim_flow, "Flow rate at the start (kg/s)")->capture_default_str();
   sim->add_option("--sim-flow-rate-end", args->sim_flow_end, "Flow rate when empty (kg/s; soft grains: lower)");
   sim->add_option("--sim-open-time", args->sim_open, "Orifice opens after (s)")->capture_default_str();
-  sim->add_option("--sim-duration", args->sim_duration, "The device stops after (s; 0: never)");
+  sim->add_option("--sim-duration", args->sim_duration,
+                  "The device stops after (s; 0: --sim-tail after the discharge is over)");
+  sim->add_option("--sim-tail", args->sim_tail, "Seconds sent after the discharge is over (with --sim-duration 0)")
+      ->capture_default_str();
+  sim->add_option("--sim-playback", args->sim_playback,
+                  "Play the discharge of a results file (e.g. silo simulate's: flow_rate, basal_force) "
+                  "instead of the model")
+      ->check(CLI::ExistingFile);
+  sim->add_option("--sim-basal", args->sim_basal, "Model of F_b(m): Janssen saturation or hydrostatic (g m)")
+      ->check(CLI::IsMember({"janssen", "hydrostatic"}))
+      ->capture_default_str();
+  sim->add_option("--sim-janssen-mass", args->sim_janssen_mass, "M_J (kg): F_b saturates at g M_J")->capture_default_str();
+  sim->add_option("--sim-grain-mass", args->sim_grain_mass, "Mass of one grain (kg; default 2e-4, or the played run's)");
+  sim->add_option("--sim-basal-gain", args->sim_basal_gain, "Basal cell ADC: N per count")->capture_default_str();
+  sim->add_option("--sim-basal-zero", args->sim_basal_zero, "Basal cell ADC: counts at zero force")->capture_default_str();
+  sim->add_option("--sim-scale-gain", args->sim_scale_gain, "Scale ADC: kg per count")->capture_default_str();
+  sim->add_option("--sim-scale-zero", args->sim_scale_zero, "Scale ADC: counts at zero mass")->capture_default_str();
   sim->add_option("--sim-seed", args->sim_seed, "Random seed")->capture_default_str();
   sim->add_flag("--sim-fast", args->sim_fast, "Faster than real time");
   sim->add_option("--sim-garbage", args->sim_garbage, "Probability per frame of a garbage burst");

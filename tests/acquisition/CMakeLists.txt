@@ -6,6 +6,7 @@ silo_add_test(acquisition_tests
     pty_test.cpp
     firmware_test.cpp
     sources_test.cpp
+    playback_test.cpp
   LIBS silo::acquisition silo::core
   LABELS acquisition)
 add_dependencies(acquisition_tests silo)

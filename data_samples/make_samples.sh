@@ -1,0 +1,96 @@
+#!/usr/bin/env bash
+# Regenerates the DEM runs, recordings, calibration records and filling curves of data_samples/
+# (README.md says how and what the right answers are). About 15 min of CPU on 2 cores.
+#   bash data_samples/make_samples.sh [SILO_BINARY]     (default: build/release/app/silo)
+# Needs Debian's /usr/bin/python3 (numpy) for the calibration inputs.
+set -euo pipefail
+here=$(cd "$(dirname "$0")" && pwd)
+silo=$(realpath "${1:-$here/../build/release/app/silo}")
+py=/usr/bin/python3
+cd "$here"
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+mkdir -p dem/runs recordings calibration/records
+
+# 1. DEM discharges of the demo's small silo: soft (demo_soft.toml) and hard (demo_hard.toml) grains,
+#    4 repeats each with deposition seeds 1..4 (different random fillings, so different discharges).
+for kind in soft hard; do
+  for k in 1 2 3 4; do
+    sed "s/^seed = 1$/seed = $k/" "dem/demo_$kind.toml" >"$work/${kind}_$k.toml"
+    grep -q "^seed = $k$" "$work/${kind}_$k.toml"
+    [ -f "dem/runs/${kind}_$k.h5" ] || "$silo" simulate "$work/${kind}_$k.toml" -o "dem/runs/${kind}_$k.h5" -q --threads 1 &
+  done
+  wait
+done
+
+# 2. Calibration records. Load cells: the multi-point calibrations of calibration/ (the simulated ADCs
+#    below have their true gains and zeros). Grain mass: three weighings of 200 grains at the DEM's unit
+#    mass. Mass-height: soft grains cubic, fitted to (discharged mass, fill height) read off the DEM
+#    run with seed 1 every 0.05 kg with 1 mm reading noise; hard grains linear from rho_p, phi, D_silo.
+"$silo" calibrate load-cell calibration/basal_points.csv --channel basal_force --id basal-cell-a \
+  -o calibration/records/basal_force.toml >/dev/null
+"$silo" calibrate load-cell calibration/discharge_points.csv --channel discharged_mass --id scale-a \
+  -o calibration/records/discharged_mass.toml >/dev/null
+for kind in soft hard; do
+  "$silo" export "dem/runs/${kind}_1.h5" --csv "$work/${kind}_csv" >/dev/null
+done
+$py - "$work" <<'EOF'
+import csv, sys, numpy as np
+import h5py
+work = sys.argv[1]
+rng = np.random.default_rng(20261214)
+out = {}
+for kind in ("soft", "hard"):
+    with h5py.File(f"dem/runs/{kind}_1.h5", "r") as f:
+        md = f["metadata"]
+        def q(name):
+            return float(md[name][()])
+        m_g = q("unit_grain_mass")
+        out[kind] = dict(m_g=m_g, phi=q("packing_fraction"))
+    # three weighings of 200 grains on a 0.1 g balance
+    out[kind]["weighings"] = [round(200 * m_g + rng.normal(0, 1e-4), 4) for _ in range(3)]
+    if kind == "soft":
+        rows = list(csv.DictReader(open(f"{work}/{kind}_csv/discharge.csv")))
+        m = np.array([float(r["discharged_mass"]) for r in rows])
+        h = np.array([float(r["fill_height"]) for r in rows])
+        with open("calibration/mass_height_dem_soft.csv", "w") as w:
+            w.write("# soft grains of dem/runs/soft_1.h5: fill height read every 0.05 kg, 1 mm noise; "
+                    "use --total-mass from README.md\n")
+            w.write("discharged_mass_kg,fill_height_mm\n")
+            for target in np.arange(0.0, m.max() * 0.95, 0.05):
+                i = int(np.argmin(abs(m - target)))
+                w.write(f"{m[i]:.3f},{1000 * h[i] + rng.normal(0, 1):.0f}\n")
+with open(f"{work}/params.sh", "w") as w:
+    for kind, v in out.items():
+        w.write(f"{kind}_weighings='{' '.join('--weighing %s' % x for x in v['weighings'])}'\n")
+        w.write(f"{kind}_phi={v['phi']:.4f}\n{kind}_grain_mass={v['m_g']:.6e}\n")
+EOF
+source "$work/params.sh"
+soft_total=$("$py" -c "import h5py; f=h5py.File('dem/runs/soft_1.h5'); m=f['metadata']; print('%.4f' % (float(m['unit_grain_mass'][()]) * float(m['dem/grains_total'][()])))")
+# shellcheck disable=SC2086
+"$silo" calibrate grain-mass --grains 200 $soft_weighings --material "soft dem spheres" --id soft-grains \
+  -o calibration/records/grain_soft.toml >/dev/null
+# shellcheck disable=SC2086
+"$silo" calibrate grain-mass --grains 200 $hard_weighings --material "hard dem spheres" --id hard-grains \
+  -o calibration/records/grain_hard.toml >/dev/null
+"$silo" calibrate mass-height calibration/mass_height_dem_soft.csv --cubic --total-mass "$soft_total" \
+  --id soft-mass-height -o calibration/records/mass_height_soft.toml >/dev/null
+"$silo" calibrate mass-height --linear --silo-diameter 0.1 --density 1000 --packing-fraction "$hard_phi" \
+  --id hard-mass-height -o calibration/records/mass_height_hard.toml >/dev/null
+echo "soft grains: total mass $soft_total kg, grain mass $soft_grain_mass kg; hard grains: phi $hard_phi"
+
+# 3. Recordings: the simulated rig plays each DEM discharge (its Q(t) and F_b(t)) through two 24-bit
+#    load cells at 1 kHz, ADCs as the load-cell calibrations found them, with noise, drift, 50 Hz
+#    pick-up, quantisation and grain impacts; rig noise seed = k. The /filling curve of the DEM run
+#    (F_b against h while filling) comes along as the run's filling measurement.
+for kind in soft hard; do
+  for k in 1 2 3 4; do
+    "$silo" acquire --simulate --sim-fast --sim-playback "dem/runs/${kind}_$k.h5" --sim-seed "$k" \
+      --sim-open-time 1 --sim-tail 1 --sim-basal-gain 2.5e-4 --sim-basal-zero 7000 \
+      --sim-scale-gain 1e-5 --sim-scale-zero -3000 --metadata "metadata/$kind.toml" \
+      --calibration calibration/records/basal_force.toml --calibration calibration/records/discharged_mass.toml \
+      --title "$kind grains, repeat $k (simulated rig playing dem/runs/${kind}_$k.h5)" \
+      -o "recordings/${kind}_$k.h5" --overwrite -q
+  done
+done
+du -sh dem/runs recordings
