@@ -12,25 +12,25 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 mkdir -p dem/runs recordings calibration/records
 
-# 1. DEM discharges of the demo's small silo: soft (demo_soft.toml) and hard (demo_hard.toml) grains,
-#    4 repeats each with deposition seeds 1..4 (different random fillings, so different discharges).
-for kind in soft hard; do
-  for k in 1 2 3 4; do
-    sed "s/^seed = 1$/seed = $k/" "dem/demo_$kind.toml" >"$work/${kind}_$k.toml"
-    grep -q "^seed = $k$" "$work/${kind}_$k.toml"
-    [ -f "dem/runs/${kind}_$k.h5" ] || "$silo" simulate "$work/${kind}_$k.toml" -o "dem/runs/${kind}_$k.h5" -q --threads 1 &
-  done
-  wait
+# 1. DEM discharges of the demo's small silo: soft grains (demo_soft.toml) with deposition seeds 1..4
+#    (different random fillings, so different discharges), and hard grains (demo_hard.toml) seed 1 only:
+#    their time step is 6 times smaller, 4 runs would cost about 10 min of CPU.
+for k in 1 2 3 4; do
+  sed "s/^seed = 1$/seed = $k/" dem/demo_soft.toml >"$work/soft_$k.toml"
+  grep -q "^seed = $k$" "$work/soft_$k.toml"
+  [ -f "dem/runs/soft_$k.h5" ] || "$silo" simulate "$work/soft_$k.toml" -o "dem/runs/soft_$k.h5" -q --threads 1 &
 done
+[ -f dem/runs/hard_1.h5 ] || "$silo" simulate dem/demo_hard.toml -o dem/runs/hard_1.h5 -q --threads 1 &
+wait
 
 # 2. Calibration records. Load cells: the multi-point calibrations of calibration/ (the simulated ADCs
 #    below have their true gains and zeros). Grain mass: three weighings of 200 grains at the DEM's unit
 #    mass. Mass-height: soft grains cubic, fitted to (discharged mass, fill height) read off the DEM
 #    run with seed 1 every 0.05 kg with 1 mm reading noise; hard grains linear from rho_p, phi, D_silo.
 "$silo" calibrate load-cell calibration/basal_points.csv --channel basal_force --id basal-cell-a \
-  -o calibration/records/basal_force.toml >/dev/null
+  -o calibration/records/basal_force.toml --force >/dev/null
 "$silo" calibrate load-cell calibration/discharge_points.csv --channel discharged_mass --id scale-a \
-  -o calibration/records/discharged_mass.toml >/dev/null
+  -o calibration/records/discharged_mass.toml --force >/dev/null
 for kind in soft hard; do
   "$silo" export "dem/runs/${kind}_1.h5" --csv "$work/${kind}_csv" >/dev/null
 done
@@ -50,9 +50,9 @@ for kind in ("soft", "hard"):
     # three weighings of 200 grains on a 0.1 g balance
     out[kind]["weighings"] = [round(200 * m_g + rng.normal(0, 1e-4), 4) for _ in range(3)]
     if kind == "soft":
-        rows = list(csv.DictReader(open(f"{work}/{kind}_csv/discharge.csv")))
-        m = np.array([float(r["discharged_mass"]) for r in rows])
-        h = np.array([float(r["fill_height"]) for r in rows])
+        rows = list(csv.DictReader(open(f"{work}/{kind}_csv/{kind}_1.discharge.csv")))
+        m = np.array([float(r["discharged_mass [kg]"]) for r in rows])
+        h = np.array([float(r["fill_height [m]"]) for r in rows])
         with open("calibration/mass_height_dem_soft.csv", "w") as w:
             w.write("# soft grains of dem/runs/soft_1.h5: fill height read every 0.05 kg, 1 mm noise; "
                     "use --total-mass from README.md\n")
@@ -69,27 +69,29 @@ source "$work/params.sh"
 soft_total=$("$py" -c "import h5py; f=h5py.File('dem/runs/soft_1.h5'); m=f['metadata']; print('%.4f' % (float(m['unit_grain_mass'][()]) * float(m['dem/grains_total'][()])))")
 # shellcheck disable=SC2086
 "$silo" calibrate grain-mass --grains 200 $soft_weighings --material "soft dem spheres" --id soft-grains \
-  -o calibration/records/grain_soft.toml >/dev/null
+  -o calibration/records/grain_soft.toml --force >/dev/null
 # shellcheck disable=SC2086
 "$silo" calibrate grain-mass --grains 200 $hard_weighings --material "hard dem spheres" --id hard-grains \
-  -o calibration/records/grain_hard.toml >/dev/null
+  -o calibration/records/grain_hard.toml --force >/dev/null
 "$silo" calibrate mass-height calibration/mass_height_dem_soft.csv --cubic --total-mass "$soft_total" \
-  --id soft-mass-height -o calibration/records/mass_height_soft.toml >/dev/null
+  --id soft-mass-height -o calibration/records/mass_height_soft.toml --force >/dev/null
 "$silo" calibrate mass-height --linear --silo-diameter 0.1 --density 1000 --packing-fraction "$hard_phi" \
-  --id hard-mass-height -o calibration/records/mass_height_hard.toml >/dev/null
+  --id hard-mass-height -o calibration/records/mass_height_hard.toml --force >/dev/null
 echo "soft grains: total mass $soft_total kg, grain mass $soft_grain_mass kg; hard grains: phi $hard_phi"
 
 # 3. Recordings: the simulated rig plays each DEM discharge (its Q(t) and F_b(t)) through two 24-bit
 #    load cells at 1 kHz, ADCs as the load-cell calibrations found them, with noise, drift, 50 Hz
-#    pick-up, quantisation and grain impacts; rig noise seed = k. The /filling curve of the DEM run
-#    (F_b against h while filling) comes along as the run's filling measurement.
+#    pick-up, quantisation and grain impacts; rig noise seed = k. Soft repeat k plays DEM run soft_k,
+#    every hard repeat plays hard_1 (so the hard repeats differ by the rig's noise only). The /filling
+#    curve of the DEM run (F_b against h while filling) comes along as the run's filling measurement.
 for kind in soft hard; do
   for k in 1 2 3 4; do
-    "$silo" acquire --simulate --sim-fast --sim-playback "dem/runs/${kind}_$k.h5" --sim-seed "$k" \
-      --sim-open-time 1 --sim-tail 1 --sim-basal-gain 2.5e-4 --sim-basal-zero 7000 \
+    dem=$([ "$kind" = soft ] && echo "dem/runs/soft_$k.h5" || echo dem/runs/hard_1.h5)
+    "$silo" acquire --simulate --sim-fast --sim-playback "$dem" --sim-seed "$k" \
+      --sim-open-time 1 --sim-tail 1 --sim-fall-speed 0.5 --sim-basal-gain 2.5e-4 --sim-basal-zero 7000 \
       --sim-scale-gain 1e-5 --sim-scale-zero -3000 --metadata "metadata/$kind.toml" \
       --calibration calibration/records/basal_force.toml --calibration calibration/records/discharged_mass.toml \
-      --title "$kind grains, repeat $k (simulated rig playing dem/runs/${kind}_$k.h5)" \
+      --title "$kind grains, repeat $k (simulated rig playing $dem)" \
       -o "recordings/${kind}_$k.h5" --overwrite -q
   done
 done

@@ -8,10 +8,14 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
-bash scripts/setup.sh
-cmake --preset release >/dev/null
-cmake --build --preset release --target silo
-silo="$root/build/release/app/silo"
+if [ -n "${SILO_BIN:-}" ]; then  # developers: an already built binary, no set-up or build
+  silo=$(realpath "$SILO_BIN")
+else
+  bash scripts/setup.sh
+  cmake --preset release >/dev/null
+  cmake --build --preset release --target silo
+  silo="$root/build/release/app/silo"
+fi
 samples="$root/data_samples"
 out=${SILO_DEMO_OUT:-$root/out/demo}
 rm -rf "$out"
@@ -26,14 +30,13 @@ step "1. Calibrations: both load cells (multi-point), the unit grain mass, the c
   -o "$out/calibration/discharged_mass.toml" | tail -1
 "$silo" calibrate grain-mass --grains 200 --weighing 0.1048 --weighing 0.1046 --weighing 0.1047 \
   --material "soft dem spheres" --id soft-grains -o "$out/calibration/grain.toml" | tail -1
-total=$(sed -n 's/^total mass in the silo: \([0-9.]*\) kg.*/\1/p' "$samples/README.md" | head -1)
-"$silo" calibrate mass-height "$samples/calibration/mass_height_dem_soft.csv" --cubic --total-mass "$total" \
+"$silo" calibrate mass-height "$samples/calibration/mass_height_dem_soft.csv" --cubic --total-mass 1.0472 \
   --id soft-mass-height -o "$out/calibration/mass_height.toml" | tail -1
 
 step "2. Record 4 discharges of soft grains: the simulated rig (2 load cells, 1 kHz) plays bundled DEM discharges"
 for k in 1 2 3 4; do
   "$silo" acquire --simulate --sim-fast --sim-playback "$samples/dem/runs/soft_$k.h5" --sim-seed "$k" \
-    --sim-open-time 1 --sim-tail 1 --sim-basal-gain 2.5e-4 --sim-basal-zero 7000 \
+    --sim-open-time 1 --sim-tail 1 --sim-fall-speed 0.5 --sim-basal-gain 2.5e-4 --sim-basal-zero 7000 \
     --sim-scale-gain 1e-5 --sim-scale-zero -3000 --metadata "$samples/metadata/soft.toml" \
     --title "demo soft run $k" -o "$out/raw/soft_$k.h5" -q
 done
@@ -41,22 +44,26 @@ done
 printf '\nA real third-party load-cell log imported (its defects become events):\n'
 "$silo" import "$samples/imports/dropletdetective/example_load_cell_data.csv" --dry-run | head -4
 
-step "3. Analyse: 1 s Bartlett smoothing, Q in kg/s and grains/s, fill height, F_b/W(D_silo)"
+# This silo empties in about 1 s: a 0.2 s Bartlett window (the paper's 1 s is for its 100 s discharges),
+# and the steady range h > 0.7 D_silo after a 0.2 s margin. The flow stops with grains left: the mass
+# in the silo at the start is the 1.0472 kg filled (2000 grains), not the mass discharged.
+steady=(--h-min 0.07 --margin 0.2)
+step "3. Analyse: 0.2 s Bartlett smoothing, Q in kg/s and grains/s, fill height, F_b/W(D_silo)"
 for k in 1 2 3 4; do
-  "$silo" analyze "$out/raw/soft_$k.h5" -o "$out/curves/soft_$k.h5" -q \
+  "$silo" analyze "$out/raw/soft_$k.h5" -o "$out/curves/soft_$k.h5" -q -w 0.2 --initial-mass 1.0472 \
     -c "$out/calibration/basal_force.toml" -c "$out/calibration/discharged_mass.toml" \
     -c "$out/calibration/grain.toml" -c "$out/calibration/mass_height.toml"
-  "$silo" fit steady "$out/curves/soft_$k.h5" >/dev/null
+  "$silo" fit steady "$out/curves/soft_$k.h5" "${steady[@]}" >/dev/null
 done
 
 step "4. Average the repeats on a common grid of fill height; <dQ/dh>"
 "$silo" average "$out"/curves/soft_*.h5 -o "$out/soft_average.h5" --grid h
-"$silo" fit steady "$out/soft_average.h5" | tee "$out/steady.txt"
-"$silo" fit gradient "$out/soft_average.h5" | tee "$out/gradient.txt"
+"$silo" fit steady "$out/soft_average.h5" "${steady[@]}" | tee "$out/steady.txt"
+"$silo" fit gradient "$out/soft_average.h5" "${steady[@]}" | tee "$out/gradient.txt"
 
 step "5. Simulate the same silo with the built-in DEM (2000 soft grains, Y_m = 1.25e5 Pa, e_n = 0.5, mu = 0.03)"
 "$silo" simulate "$samples/dem/demo_soft.toml" -o "$out/dem_soft.h5" -q
-"$silo" fit steady "$out/dem_soft.h5" >/dev/null
+"$silo" fit steady "$out/dem_soft.h5" "${steady[@]}" | tee "$out/dem_steady.txt"
 
 step "6. Fit the DEM's Y_m and e_n to the average: surrogate on a 6-point Latin hypercube, 2 runs at a time"
 "$silo" fit-dem --experiment "$out/soft_average.h5" --config "$samples/dem/demo_soft.toml" \

@@ -307,3 +307,30 @@ DischargeResult analyze_discharge(std::span<const double> time, std::span<const 
 }
 
 }  // namespace silo::analysis
+
+namespace silo::analysis {
+
+std::vector<bool> outside_discharge(const results::Table& d, double fraction) {
+  const std::size_t n = d.rows();
+  std::vector<bool> out(n, false);
+  if (const auto* f = d.find(names::flags))
+    for (std::size_t i = 0; i < n; ++i)
+      out[i] = (static_cast<unsigned>(f->values[i]) & (flag_after_end | flag_before_start)) != 0;
+  const auto* q = d.find(names::flow_rate);
+  if (!q) q = d.find(names::flow_rate_grains);
+  if (!q) return out;
+  const auto* t = d.find(names::time);
+  auto when = [&](std::size_t i) { return t ? t->values[i] : static_cast<double>(i); };
+  double q_max = 0;
+  for (double v : q->values)
+    if (std::isfinite(v)) q_max = std::max(q_max, v);
+  if (!(q_max > 0)) return out;
+  double last = -INFINITY;  // the last moment of flow
+  for (std::size_t i = 0; i < n; ++i)
+    if (std::isfinite(q->values[i]) && q->values[i] > fraction * q_max) last = std::max(last, when(i));
+  for (std::size_t i = 0; i < n; ++i)
+    if (when(i) > last) out[i] = true;
+  return out;
+}
+
+}  // namespace silo::analysis

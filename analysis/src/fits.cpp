@@ -1,4 +1,5 @@
 #include "silo/analysis/fits.hpp"
+#include "silo/analysis/discharge.hpp"
 
 #include <ceres/ceres.h>
 #include <gsl/gsl_errno.h>
@@ -137,10 +138,11 @@ std::vector<std::size_t> select(const results::Table& d, double silo_diameter, H
   if (!h) throw InputError("the discharge table has no fill_height column (silo analyze with a mass-height record)");
   const auto* fl = d.find(names::flags);
   const unsigned skip = flag_edge | flag_before_start | flag_after_end;
+  const auto outside = outside_discharge(d);  // also the rows after the flow stopped (DEM runs)
   double h0 = -INFINITY;
   for (std::size_t i = 0; i < h->values.size(); ++i) {
     const unsigned f = fl ? static_cast<unsigned>(fl->values[i]) : 0u;
-    if (!(f & skip)) h0 = std::max(h0, h->values[i]);
+    if (!(f & skip) && !outside[i]) h0 = std::max(h0, h->values[i]);
   }
   const double lo = is_given(range.h_min) ? range.h_min : silo_diameter;
   const double hi = is_given(range.h_max) ? range.h_max : h0;
@@ -148,7 +150,7 @@ std::vector<std::size_t> select(const results::Table& d, double silo_diameter, H
   std::vector<std::size_t> idx;
   for (std::size_t i = 0; i < h->values.size(); ++i) {
     const unsigned f = fl ? static_cast<unsigned>(fl->values[i]) : 0u;
-    if (!(f & skip) && h->values[i] > lo && h->values[i] < hi) idx.push_back(i);
+    if (!(f & skip) && !outside[i] && h->values[i] > lo && h->values[i] < hi) idx.push_back(i);
   }
   // Leave out the smoothed opening transient at the top of the range.
   if (!is_given(range.h_max) && range.margin_s > 0 && d.has(names::time) && !idx.empty()) {

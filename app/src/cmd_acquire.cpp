@@ -55,7 +55,7 @@ struct AcquireArgs {
   std::uint64_t sim_seed = 1;
   bool sim_fast = false;
   std::string sim_playback, sim_basal = "janssen";
-  double sim_janssen_mass = 1.2, sim_tail = 2, sim_grain_mass = not_given;
+  double sim_janssen_mass = 1.2, sim_tail = 2, sim_grain_mass = not_given, sim_fall_speed = 2;
   double sim_basal_gain = 2.5e-5, sim_basal_zero = 0, sim_scale_gain = 1.0e-6, sim_scale_zero = 0;
   double sim_garbage = 0, sim_bitflips = 0;
 };
@@ -131,6 +131,7 @@ void run_acquire(const AcquireArgs& a) {
     sim.end_tail_s = a.sim_tail;
     sim.discharge.basal_model = a.sim_basal == "hydrostatic" ? acq::BasalModel::hydrostatic : acq::BasalModel::janssen;
     sim.discharge.janssen_mass = a.sim_janssen_mass;
+    sim.discharge.fall_speed = a.sim_fall_speed;
     // The ADC of each cell: value = gain (counts - zero).
     sim.basal.gain = a.sim_basal_gain;
     sim.basal.offset = -a.sim_basal_zero * a.sim_basal_gain;
@@ -315,6 +316,9 @@ void add_acquire_command(CLI::App& app) {
       ->capture_default_str();
   sim->add_option("--sim-janssen-mass", args->sim_janssen_mass, "M_J (kg): F_b saturates at g M_J")->capture_default_str();
   sim->add_option("--sim-grain-mass", args->sim_grain_mass, "Mass of one grain (kg; default 2e-4, or the played run's)");
+  sim->add_option("--sim-fall-speed", args->sim_fall_speed,
+                  "Speed of the grains hitting the scale (m/s): each adds an impulse m_g v")
+      ->capture_default_str();
   sim->add_option("--sim-basal-gain", args->sim_basal_gain, "Basal cell ADC: N per count")->capture_default_str();
   sim->add_option("--sim-basal-zero", args->sim_basal_zero, "Basal cell ADC: counts at zero force")->capture_default_str();
   sim->add_option("--sim-scale-gain", args->sim_scale_gain, "Scale ADC: kg per count")->capture_default_str();

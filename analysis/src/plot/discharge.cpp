@@ -1,9 +1,11 @@
 // Discharge, filling and friction-sweep figures: curves of the /discharge and /filling tables.
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 
 #include "common.hpp"
+#include "silo/analysis/discharge.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
 
@@ -84,6 +86,13 @@ DischargeCurve read_discharge(const fs::path& p, const std::string& abscissa, co
     throw InputError(p.string() + ": /discharge has neither flow_rate_grains nor flow_rate with a unit_grain_mass");
   }
   if (auto q0 = t.attributes.get("steady_flow_rate_grains")) c.steady_q_attr = *q0;
+  // Against h, only the discharge itself (analysis::outside_discharge): after the flow has stopped
+  // h no longer follows the discharged mass, and those rows made the curve run back along h.
+  if (abscissa == names::fill_height) {
+    const auto drop = outside_discharge(t);
+    for (std::size_t i = 0; i < n; ++i)
+      if (drop[i]) c.x[i] = std::numeric_limits<double>::quiet_NaN();
+  }
   if (const auto* fb = t.find(names::basal_force_normalized)) {
     c.fb = fb->values;
     const auto* b = detail::band_column(t, names::basal_force_normalized, band);

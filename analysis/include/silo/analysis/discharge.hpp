@@ -57,4 +57,11 @@ struct DischargeWindow {
 DischargeWindow detect_discharge(std::span<const double> time, std::span<const double> smoothed_mass,
                                  double noise_sd);
 
+// Rows of a /discharge table (a run, a DEM run, an average) that are not part of the discharge:
+// flagged flag_before_start or flag_after_end, or later (by the time column, else the row order)
+// than the last row whose flow rate exceeds `fraction` of its maximum. After the flow has stopped,
+// h no longer follows the discharged mass (a DEM run keeps sampling the top of the grains left, in
+// partly empty bins), so fits over an h range and curves against h leave these rows out.
+std::vector<bool> outside_discharge(const results::Table& discharge, double fraction = 0.05);
+
 }  // namespace silo::analysis
