@@ -252,7 +252,8 @@ void filling(const FillingOptions& o, const Output& out) {
     if (auto w = t.attributes.get("weight_full")) w_full = *w;
     else if (auto wd = t.attributes.get("weight_of_column")) w_full = *wd * h_full / ds;
     std::vector<double> y;
-    if (const auto* yn = t.find(names::basal_force_normalized)) y = yn->values;
+    // basal_force_normalized is F_b/W(D_silo) (docs/results-format.md); W(H) = W(D_silo) H / D_silo.
+    if (const auto* yn = t.find(names::basal_force_normalized)) y = detail::scaled(yn->values, ds / h_full);
     else if (is_given(w_full)) y = detail::scaled(t.at(names::basal_force).values, 1 / w_full);
     else
       throw InputError(path.string() + ": /filling has no basal_force_normalized and no weight_full or "
