@@ -16,6 +16,7 @@ silo_add_test(analysis_tests
     discharge_test.cpp
     fit_cli_test.cpp
     fits_test.cpp
+    outside_discharge_test.cpp
     smoothing_test.cpp
     spectrum_test.cpp
   LIBS silo::analysis
