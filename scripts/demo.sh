@@ -72,10 +72,10 @@ step "6. Fit the DEM's Y_m and e_n to the average: surrogate on a 6-point Latin 
 
 step "7. Figures: experiment and simulation together (PDF, PNG and a retouchable gnuplot script each)"
 "$silo" plot discharge "$out/soft_average.h5" "$out/dem_soft.h5" "$out/dem_fit.h5" \
-  --label "experiment (rig), mean of 4" --label "DEM, Y_m = 1.25e5 Pa, e_n = 0.5" --label "DEM at the fitted Y_m, e_n" \
+  --label "rig, mean of 4" --label "DEM (paper's Y_m, e_n)" --label "DEM, fitted Y_m, e_n" \
   -o "$out/figures/discharge_experiment_vs_dem"
 "$silo" plot discharge "$out/soft_average.h5" "$out/dem_soft.h5" --abscissa time \
-  --label "experiment (rig), mean of 4" --label "DEM, Y_m = 1.25e5 Pa, e_n = 0.5" \
+  --label "rig, mean of 4" --label "DEM (paper's Y_m, e_n)" \
   -o "$out/figures/discharge_vs_time"
 "$silo" plot fit "$out/dem_fit.h5" --fit dem -o "$out/figures/dem_fit"
 
