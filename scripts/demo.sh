@@ -81,9 +81,11 @@ step "7. Figures: experiment and simulation together (PDF, PNG and a retouchable
 
 step "Summary"
 "$silo" info "$out/curves" "$out/dem_soft.h5" | sed -n '1,6p'
-printf '\nsteady Q:    %s\n' "$(grep -m1 -i 'steady' "$out/steady.txt")"
-printf '<dQ/dh>:     %s\n' "$(grep -m1 -i 'gradient\|dQ' "$out/gradient.txt")"
-printf 'DEM fit:\n'; grep -i 'youngs_modulus\|restitution' "$out/dem_fit.txt" | sed 's/^/  /'
+printf '\nsteady Q (rig, mean of 4):  %s\n' "$(grep -E '^ +Q(_grains)? ' "$out/steady.txt" | sed 's/^ *//' | paste -sd ';')"
+printf 'steady Q (DEM):             %s\n' "$(grep -E '^ +Q(_grains)? ' "$out/dem_steady.txt" | sed 's/^ *//' | paste -sd ';')"
+printf '<dQ/dh> D_silo (rig):       %s\n' "$(grep -E '^ +net_gradient ' "$out/gradient.txt" | sed 's/^ *//')"
+printf 'DEM fit (truth: Y_m = 1.25e5 Pa, e_n = 0.5):\n'
+grep -E '^ *(youngs_modulus|restitution) ' "$out/dem_fit.txt" | sed 's/^ */  /'
 printf '\nFiles:\n'
 printf '  calibrations  %s\n' "$out/calibration"
 printf '  recordings    %s\n' "$out/raw"
