@@ -77,7 +77,6 @@ step "7. Figures: experiment and simulation together (PDF, PNG and a retouchable
 "$silo" plot discharge "$out/soft_average.h5" "$out/dem_soft.h5" --abscissa time \
   --label "rig, mean of 4" --label "DEM (paper's Y_m, e_n)" \
   -o "$out/figures/discharge_vs_time"
-"$silo" plot fit "$out/dem_fit.h5" --fit dem -o "$out/figures/dem_fit"
 
 step "Summary"
 "$silo" info "$out/curves" "$out/dem_soft.h5" | sed -n '1,6p'
