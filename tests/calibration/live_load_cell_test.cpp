@@ -225,9 +225,14 @@ TEST(LiveLoadCellPty, RecoversTheLineThroughASerialPortAndReportsAnUnpluggedCabl
     pty.place(m);
     return true;
   });
+  // Through a pty on a loaded machine the writer thread delivers frames in bursts, and a reading can
+  // settle on the last few counts of the plate's ringing: each reading is held to the settle
+  // criterion's own tolerance (the same 8 counts as the direct test) and the gain to 2e-5 relative,
+  // not to the fit's statistical error alone (3 sigma failed 5 in 20 runs under full load, by 3.6 counts).
+  for (const auto& p : pts.points) EXPECT_NEAR(p.counts, pty.bench.counts_at(p.mass), 8.0) << p.mass;
   const auto fit = fit_load_cell(pts, fit_options());
-  EXPECT_NEAR(fit.record.gain, bo.gain, 3 * fit.record.gain_se);
-  EXPECT_NEAR(fit.record.offset, bo.offset, 3 * fit.record.offset_se);
+  EXPECT_NEAR(fit.record.gain, bo.gain, 2e-5 * bo.gain);
+  EXPECT_NEAR(fit.record.offset, bo.offset, 8.0 * bo.gain + 3 * fit.record.offset_se);
 
   // The cable is pulled before the third reading: a one-line DeviceError, within the silence timeout.
   s.silence_timeout_s = 0.5;
