@@ -2,6 +2,7 @@
 // png_stats.py) and must be the journal size and non-trivial; the .gp alone remakes the same pixels.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <sstream>
@@ -427,4 +428,40 @@ TEST_F(PlotTest, LongKeyEntriesWrapInsideTheCanvasAtBothWidths) {
       EXPECT_NE(gp.find("keyentry with lines lc bgnd"), std::string::npos) << name << ": not wrapped";
     }
   }
+}
+
+// A DEM column that breaks up at the end: its 8-bin "height" jumps up again while grains still trickle
+// out. Against h the curve must end there instead of running back up along h.
+TEST_F(PlotTest, DischargeAgainstHeightEndsWhereTheColumnHeightRisesAgain) {
+  auto run = hard_discharge(0.02, 100);
+  auto h = run.discharge->at("fill_height").values;
+  const std::size_t n = h.size(), rebound_at = n * 8 / 10;
+  const double d = run.metadata.grain_diameter;
+  ASSERT_GT(d, 0);
+  for (std::size_t i = rebound_at; i < n; ++i) h[i] = h[rebound_at - 1] + 3 * d;  // a crater: "h" rises
+  run.discharge->set("fill_height", "m", h);
+  plot::DischargeOptions o;
+  o.files = {file("crater.h5", run)};
+  plot::discharge(o, output("crater"));
+  std::ifstream dat(dir.path / "crater.dat");
+  std::string line;
+  std::vector<double> x;
+  bool data = false;
+  while (std::getline(dat, line)) {
+    if (line.empty() || line[0] == '#') {
+      if (data && line.empty()) break;  // the end of the first curve's block
+      continue;
+    }
+    data = true;
+    const double v = std::strtod(line.c_str(), nullptr);
+    if (std::isfinite(v)) x.push_back(v);
+  }
+  ASSERT_GT(x.size(), n / 2);
+  EXPECT_LT(x.size(), rebound_at + 1);  // the rows after the rebound are not drawn
+  double lowest = x.front(), worst = 0;
+  for (double v : x) {
+    worst = std::max(worst, v - lowest);
+    lowest = std::min(lowest, v);
+  }
+  EXPECT_LE(worst, d / silo_diameter + 1e-9);
 }

@@ -92,6 +92,28 @@ DischargeCurve read_discharge(const fs::path& p, const std::string& abscissa, co
     const auto drop = outside_discharge(t);
     for (std::size_t i = 0; i < n; ++i)
       if (drop[i]) c.x[i] = std::numeric_limits<double>::quiet_NaN();
+    // A DEM column that breaks up at the end (a crater over the orifice, grains left in the corners)
+    // has a "height" of the 8 radial bins that jumps up again while Q dies out; h no longer measures
+    // the column, and the curve would loop back. In time order, the curve ends where h first rises
+    // more than one grain diameter (5 % of D_silo without one) above its lowest value so far.
+    if (const auto* time = t.find(names::time)) {
+      std::vector<std::size_t> order(n);
+      for (std::size_t i = 0; i < n; ++i) order[i] = i;
+      std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return time->values[a] < time->values[b]; });
+      const double d = run.metadata.grain_diameter;
+      const double rebound = (is_given(d) && d > 0 ? d : 0.05 * c.silo_diameter) / c.silo_diameter;
+      double lowest = std::numeric_limits<double>::infinity();
+      bool ended = false;
+      for (std::size_t i : order) {
+        if (!std::isfinite(c.x[i])) continue;
+        if (ended || c.x[i] > lowest + rebound) {
+          ended = true;
+          c.x[i] = std::numeric_limits<double>::quiet_NaN();
+          continue;
+        }
+        lowest = std::min(lowest, c.x[i]);
+      }
+    }
   }
   if (const auto* fb = t.find(names::basal_force_normalized)) {
     c.fb = fb->values;
