@@ -4,7 +4,7 @@
 # record four discharges from the simulated rig (playing DEM discharges of soft grains), analyse them,
 # average the repeats, simulate the same silo with the built-in DEM, fit the DEM's Y_m and e_n to the
 # average (surrogate path), and draw experiment and simulation together.
-# Outputs go to out/demo/ (or $SILO_DEMO_OUT). About 3 min on 2 cores after the build.
+# Outputs go to out/demo/ (or $SILO_DEMO_OUT). About 100 s on 2 cores after the build (3.5 min).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
