@@ -14,6 +14,7 @@
 #include "silo/analysis/cg/coarse_grain.hpp"
 #include "silo/analysis/cg/orifice.hpp"
 #include "silo/analysis/cg/vtk.hpp"
+#include "silo/analysis/discharge.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
 #include "silo/core/results.hpp"
@@ -53,6 +54,26 @@ double interpolate(const std::vector<double>& x, const std::vector<double>& y, d
   const std::size_t k = std::min<std::size_t>(static_cast<std::size_t>(it - x.begin()), x.size() - 1);
   const double x0 = x[k - 1], x1 = x[k];
   return x1 > x0 ? y[k - 1] + (y[k] - y[k - 1]) * (t - x0) / (x1 - x0) : y[k];
+}
+
+// Q of one run at fill height h: from its discharge curve while the column still drains (rows after
+// the flow stopped and rows where the column height rises again are left out), linear in h. NaN when
+// the run never was at h.
+double flow_rate_at_height(const results::Table& d, double h) {
+  if (!std::isfinite(h) || !d.has(names::fill_height) || !d.has(names::flow_rate)) return not_given;
+  const auto outside = analysis::outside_discharge(d);
+  const auto& fh = d.at(names::fill_height).values;
+  const auto& q = d.at(names::flow_rate).values;
+  std::vector<double> hs, qs;  // in time order, strictly falling h
+  for (std::size_t i = 0; i < d.rows(); ++i) {
+    if (outside[i] || !std::isfinite(fh[i]) || !std::isfinite(q[i])) continue;
+    if (!hs.empty() && fh[i] >= hs.back()) continue;
+    hs.push_back(fh[i]);
+    qs.push_back(q[i]);
+  }
+  std::reverse(hs.begin(), hs.end());
+  std::reverse(qs.begin(), qs.end());
+  return interpolate(hs, qs, h);
 }
 
 void run_cg(const CgArgs& a) {
@@ -160,11 +181,23 @@ void run_cg(const CgArgs& a) {
       for (const auto& r : meta)
         have_q = have_q && r.discharge && r.discharge->has(names::time) && r.discharge->has(names::flow_rate);
       if (have_q) {
-        for (double t : fields.frame_time) {
+        // Windows of column height: Q of each run at the frame's height (runs reach a height at
+        // different times, and the mean time of a window can lie after one run's flow stopped).
+        const bool by_height = wo.kind == cg::WindowKind::fill_height;
+        for (std::size_t f = 0; f < fields.frames(); ++f) {
+          const double t = fields.frame_time[f];
+          const double h = f < fields.frame_fill_height.size() ? fields.frame_fill_height[f] : not_given;
           double sum = 0;
-          for (const auto& r : meta)
-            sum += interpolate(r.discharge->at(names::time).values, r.discharge->at(names::flow_rate).values, t);
-          q.push_back(sum / static_cast<double>(meta.size()));
+          int runs = 0;
+          for (const auto& r : meta) {
+            const double qr = by_height ? flow_rate_at_height(*r.discharge, h)
+                                        : interpolate(r.discharge->at(names::time).values,
+                                                      r.discharge->at(names::flow_rate).values, t);
+            if (by_height && !std::isfinite(qr)) continue;  // this run never was at h
+            sum += qr;
+            ++runs;
+          }
+          q.push_back(runs > 0 ? sum / runs : not_given);
         }
       } else {
         std::printf("flow-rate model skipped: not every input has a discharge curve with flow_rate\n");
