@@ -464,4 +464,26 @@ TEST_F(PlotTest, DischargeAgainstHeightEndsWhereTheColumnHeightRisesAgain) {
     lowest = std::min(lowest, v);
   }
   EXPECT_LE(worst, d / silo_diameter + 1e-9);
+
+  // Against time the curve is whole, but the hydrostatic line h(t)/D_silo (6th column) ends there too.
+  o.abscissa = "time";
+  plot::discharge(o, output("crater_t"));
+  std::ifstream dat_t(dir.path / "crater_t.dat");
+  std::size_t rows = 0, hydrostatic = 0;
+  data = false;
+  while (std::getline(dat_t, line)) {
+    if (line.empty() || line[0] == '#') {
+      if (data && line.empty()) break;
+      continue;
+    }
+    data = true;
+    ++rows;
+    std::istringstream row(line);
+    std::string field;
+    for (int k = 0; k < 6 && row >> field; ++k)
+      if (k == 5 && std::isfinite(std::strtod(field.c_str(), nullptr))) ++hydrostatic;
+  }
+  EXPECT_EQ(rows, n);
+  EXPECT_GT(hydrostatic, n / 2);
+  EXPECT_LE(hydrostatic, rebound_at);
 }

@@ -88,10 +88,11 @@ DischargeCurve read_discharge(const fs::path& p, const std::string& abscissa, co
   if (auto q0 = t.attributes.get("steady_flow_rate_grains")) c.steady_q_attr = *q0;
   // Against h, only the discharge itself (analysis::outside_discharge): after the flow has stopped
   // h no longer follows the discharged mass, and those rows made the curve run back along h.
-  if (abscissa == names::fill_height) {
+  // The hydrostatic line and the gradients of the friction figure use h too: the same rows go.
+  {
     const auto drop = outside_discharge(t);
     for (std::size_t i = 0; i < n; ++i)
-      if (drop[i]) c.x[i] = std::numeric_limits<double>::quiet_NaN();
+      if (drop[i]) c.h_over_silo[i] = std::numeric_limits<double>::quiet_NaN();
     // A DEM column that breaks up at the end (a crater over the orifice, grains left in the corners)
     // has a "height" of the 8 radial bins that jumps up again while Q dies out; h no longer measures
     // the column, and the curve would loop back. In time order, the curve ends where h first rises
@@ -105,15 +106,16 @@ DischargeCurve read_discharge(const fs::path& p, const std::string& abscissa, co
       double lowest = std::numeric_limits<double>::infinity();
       bool ended = false;
       for (std::size_t i : order) {
-        if (!std::isfinite(c.x[i])) continue;
-        if (ended || c.x[i] > lowest + rebound) {
+        if (!std::isfinite(c.h_over_silo[i])) continue;
+        if (ended || c.h_over_silo[i] > lowest + rebound) {
           ended = true;
-          c.x[i] = std::numeric_limits<double>::quiet_NaN();
+          c.h_over_silo[i] = std::numeric_limits<double>::quiet_NaN();
           continue;
         }
-        lowest = std::min(lowest, c.x[i]);
+        lowest = std::min(lowest, c.h_over_silo[i]);
       }
     }
+    if (abscissa == names::fill_height) c.x = c.h_over_silo;
   }
   if (const auto* fb = t.find(names::basal_force_normalized)) {
     c.fb = fb->values;
