@@ -12,6 +12,7 @@
 
 #include "checkpoint_io.hpp"
 #include "column_height.hpp"
+#include "config_metadata.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
 #include "silo/simulation/contact_model.hpp"
@@ -468,26 +469,11 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   }
 
   // ---- the results ----
-  results::Run run;
+  results::Run run = ::silo::simulation::detail::run_from_config(c, "DEM silo discharge");
   auto& md = run.metadata;
-  md.source = results::Source::simulation;
-  md.title = "DEM silo discharge";
-  md.material = "dem spheres";
-  md.grain_diameter = c.grain_diameter;
-  md.polydispersity = c.polydispersity;
-  md.particle_density = c.particle_density;
   md.unit_grain_mass = st.grains_total ? st.total_mass / static_cast<double>(st.grains_total) : not_given;
-  md.youngs_modulus = c.youngs_modulus;
-  md.poisson_ratio = c.poisson_ratio;
-  md.restitution = c.restitution;
-  md.friction = c.friction;
-  md.silo_diameter = c.silo_diameter;
-  md.orifice_diameter = c.orifice_diameter;
-  md.silo_height = c.silo_height;
-  md.fill_protocol = c.filling_friction > 0 ? "fast" : "slow";
   md.fill_height = st.h0;
   md.packing_fraction = st.packing_fraction;
-  md.filling_friction = c.filling_friction;
   auto& dm = md.dem;
   const auto& o = dem->options();
   dm.set("engine", "silo built-in DEM, LIGGGHTS 3.8 model hertz tangential history (docs/dem-model.md)");

@@ -12,6 +12,7 @@
 #include <toml++/toml.h>
 
 #include "column_height.hpp"
+#include "config_metadata.hpp"
 #include "liggghts_detail.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
@@ -290,26 +291,11 @@ results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
   const double weight_scale = c.particle_density * packing * pi * c.silo_diameter * c.silo_diameter / 4 *
                               c.silo_diameter * c.gravity;  // W(D_silo), as the built-in DEM
 
-  results::Run run;
+  results::Run run = ::silo::simulation::detail::run_from_config(c, "LIGGGHTS silo discharge");
   auto& md = run.metadata;
-  md.source = results::Source::simulation;
-  md.title = "LIGGGHTS silo discharge";
-  md.material = "dem spheres";
-  md.grain_diameter = c.grain_diameter;
-  md.polydispersity = c.polydispersity;
-  md.particle_density = c.particle_density;
   md.unit_grain_mass = log.open_grains > 0 ? log.open_mass / log.open_grains : not_given;
-  md.youngs_modulus = c.youngs_modulus;
-  md.poisson_ratio = c.poisson_ratio;
-  md.restitution = c.restitution;
-  md.friction = c.friction;
-  md.silo_diameter = c.silo_diameter;
-  md.orifice_diameter = c.orifice_diameter;
-  md.silo_height = c.silo_height;
-  md.fill_protocol = c.filling_friction > 0 ? "fast" : "slow";
   md.fill_height = log.open_height;
   md.packing_fraction = packing;
-  md.filling_friction = c.filling_friction;
   fs::path deck_dir = fs::absolute(dir).lexically_normal();
   if (deck_dir.filename().empty()) deck_dir = deck_dir.parent_path();  // "deck/"
   const std::string deck_path = deck_dir.string();

@@ -1,0 +1,32 @@
+#pragma once
+// The run metadata a silo configuration determines (grains, materials, silo, filling protocol), the
+// same for the built-in DEM and the LIGGGHTS import; each engine adds what its run measured.
+#include <string>
+
+#include "silo/core/results.hpp"
+#include "silo/simulation/silo_run.hpp"
+
+namespace silo::simulation::detail {
+
+inline results::Run run_from_config(const SiloConfig& c, const std::string& title) {
+  results::Run run;
+  auto& md = run.metadata;
+  md.source = results::Source::simulation;
+  md.title = title;
+  md.material = "dem spheres";
+  md.grain_diameter = c.grain_diameter;
+  md.polydispersity = c.polydispersity;
+  md.particle_density = c.particle_density;
+  md.youngs_modulus = c.youngs_modulus;
+  md.poisson_ratio = c.poisson_ratio;
+  md.restitution = c.restitution;
+  md.friction = c.friction;
+  md.silo_diameter = c.silo_diameter;
+  md.orifice_diameter = c.orifice_diameter;
+  md.silo_height = c.silo_height;
+  md.fill_protocol = c.filling_friction > 0 ? "fast" : "slow";
+  md.filling_friction = c.filling_friction;
+  return run;
+}
+
+}  // namespace silo::simulation::detail
