@@ -56,26 +56,6 @@ double interpolate(const std::vector<double>& x, const std::vector<double>& y, d
   return x1 > x0 ? y[k - 1] + (y[k] - y[k - 1]) * (t - x0) / (x1 - x0) : y[k];
 }
 
-// Q of one run at fill height h: from its discharge curve while the column still drains (rows after
-// the flow stopped and rows where the column height rises again are left out), linear in h. NaN when
-// the run never was at h.
-double flow_rate_at_height(const results::Table& d, double h) {
-  if (!std::isfinite(h) || !d.has(names::fill_height) || !d.has(names::flow_rate)) return not_given;
-  const auto outside = analysis::outside_discharge(d);
-  const auto& fh = d.at(names::fill_height).values;
-  const auto& q = d.at(names::flow_rate).values;
-  std::vector<double> hs, qs;  // in time order, strictly falling h
-  for (std::size_t i = 0; i < d.rows(); ++i) {
-    if (outside[i] || !std::isfinite(fh[i]) || !std::isfinite(q[i])) continue;
-    if (!hs.empty() && fh[i] >= hs.back()) continue;
-    hs.push_back(fh[i]);
-    qs.push_back(q[i]);
-  }
-  std::reverse(hs.begin(), hs.end());
-  std::reverse(qs.begin(), qs.end());
-  return interpolate(hs, qs, h);
-}
-
 void run_cg(const CgArgs& a) {
   if (a.inputs.empty()) throw ConfigError("give at least one results file with snapshots");
   const fs::path out(a.output);
@@ -126,17 +106,24 @@ void run_cg(const CgArgs& a) {
   const cg::CgSettings settings = cg::resolve(o, first);
   const cg::CoarseGrainer grainer(settings);
   cg::FrameAverager averager(wo);
-  std::size_t used = 0, skipped = 0;
-  for (const auto& in : a.inputs) {
+  std::size_t used = 0, skipped = 0, after_flow = 0, held = 0;
+  for (std::size_t i = 0; i < a.inputs.size(); ++i) {
+    const auto& in = a.inputs[i];
     const std::size_t n = results::snapshot_count(in);
+    // h in place of t: each snapshot's column height as its run's lowest so far, none after the flow
+    // stopped (a crater and the grains left at the wall lift the 8-bin height of a DEM run again).
+    cg::DrainingColumn column(meta[i].discharge ? cg::flow_end_time(*meta[i].discharge) : not_given);
     for (std::size_t k = 0; k < n; k += a.every) {
-      const results::Snapshot s = results::read_snapshot(in, k);
+      results::Snapshot s = results::read_snapshot(in, k);
+      s.fill_height = column.height(s.time, s.fill_height);
       const std::string where = in + " snapshot " + std::to_string(k);
       if (averager.add(grainer.accumulate(s, where), k / a.every, s.time, s.fill_height))
         ++used;
       else
         ++skipped;
     }
+    after_flow += column.after_flow();
+    held += column.held();
   }
   if (averager.size() == 0)
     throw InputError("no snapshot has a fill height: use --window snapshot or --window time");
@@ -175,8 +162,9 @@ void run_cg(const CgArgs& a) {
       oo.polynomial_order = a.polynomial_order;
       oo.fit_min_fill_height = a.fit_min_height;
       oo.reference_packing_fraction = m0.packing_fraction;
-      // Q at each frame's time, averaged over the runs' discharge curves (when every run has one).
-      std::vector<double> q;
+      // Q at each frame's time, averaged over the runs' discharge curves (when every run has one),
+      // with its standard error over the runs (sd / sqrt(n), n >= 2).
+      std::vector<double> q, q_err;
       bool have_q = true;
       for (const auto& r : meta)
         have_q = have_q && r.discharge && r.discharge->has(names::time) && r.discharge->has(names::flow_rate);
@@ -187,22 +175,28 @@ void run_cg(const CgArgs& a) {
         for (std::size_t f = 0; f < fields.frames(); ++f) {
           const double t = fields.frame_time[f];
           const double h = f < fields.frame_fill_height.size() ? fields.frame_fill_height[f] : not_given;
-          double sum = 0;
+          double sum = 0, sum_sq = 0;
           int runs = 0;
           for (const auto& r : meta) {
-            const double qr = by_height ? flow_rate_at_height(*r.discharge, h)
+            const double qr = by_height ? cg::flow_rate_at_height(*r.discharge, h)
                                         : interpolate(r.discharge->at(names::time).values,
                                                       r.discharge->at(names::flow_rate).values, t);
             if (by_height && !std::isfinite(qr)) continue;  // this run never was at h
             sum += qr;
+            sum_sq += qr * qr;
             ++runs;
           }
-          q.push_back(runs > 0 ? sum / runs : not_given);
+          const double mean = runs > 0 ? sum / runs : not_given;
+          q.push_back(mean);
+          q_err.push_back(runs > 1 ? std::sqrt(std::max(0.0, (sum_sq - runs * mean * mean) / (runs - 1)) / runs)
+                                   : not_given);
         }
       } else {
         std::printf("flow-rate model skipped: not every input has a discharge curve with flow_rate\n");
       }
       orifice = cg::analyse_orifice(fields, oo, q);
+      if (!q_err.empty() && a.inputs.size() > 1 && orifice->orifice.has("flow_rate"))
+        orifice->orifice.set("flow_rate_err", units::kg_per_s, q_err);
     }
   }
 
@@ -235,7 +229,10 @@ void run_cg(const CgArgs& a) {
 
   const auto& g = settings.grid;
   std::printf("coarse-grained %zu snapshot(s) of %zu run(s) into %zu frame(s)%s\n", used, a.inputs.size(),
-              fields.frames(), skipped ? (" (" + std::to_string(skipped) + " without fill height skipped)").c_str() : "");
+              fields.frames(), skipped ? (" (" + std::to_string(skipped) + " without a column height skipped)").c_str() : "");
+  if (after_flow || held)
+    std::printf("column height: %zu snapshot(s) after the flow stopped have none; %zu held at their run's lowest so far\n",
+                after_flow, held);
   std::printf("kernel: Gaussian w = %s m, cutoff %s m; grid %s, spacing %s m, %zu nodes\n", fmt(settings.width).c_str(),
               fmt(settings.cutoff).c_str(), a.geometry.c_str(), fmt(settings.spacing).c_str(), g.points());
   if (orifice) {

@@ -148,3 +148,131 @@ TEST(CgCli, CoarseGrainsARunAndFitsK) {
   EXPECT_EQ(code, 1);
   EXPECT_NE(e2.find("differs"), std::string::npos) << e2;
 }
+
+namespace {
+
+// What a DEM run leaves after its flow stopped: grains heaped at the side wall (|i, j| > 3.5 d), none
+// over the orifice, with the mid-column "height" the 8-bin estimate reads for such a heap.
+Snapshot remnant(double t, double fill_height) {
+  Snapshot s;
+  s.time = t;
+  s.fill_height = fill_height;
+  const double m = rho_p * std::numbers::pi / 6 * d * d * d;
+  for (int i = -5; i <= 5; ++i)
+    for (int j = -5; j <= 5; ++j) {
+      if (std::hypot(i, j) > 4.5 || std::hypot(i, j) < 3.5) continue;
+      for (int k = 0; k < 3; ++k) {
+        s.id.push_back(s.id.size());
+        s.position.insert(s.position.end(), {i * d, j * d, (k + 0.5) * d});
+        s.velocity.insert(s.velocity.end(), {0, 0, 0});
+        s.radius.push_back(d / 2);
+        s.mass.push_back(m);
+      }
+    }
+  return s;
+}
+
+// A run with snapshots and a /discharge table every 0.1 s up to t_end: h(t) and Q(t).
+template <typename H, typename Q>
+silo::results::Run synthetic_run(const std::string& id, double t_end, H h, Q q) {
+  silo::results::Run run;
+  run.metadata.source = silo::results::Source::simulation;
+  run.metadata.run_id = id;
+  run.metadata.grain_diameter = d;
+  run.metadata.particle_density = rho_p;
+  run.metadata.orifice_diameter = 3 * d;
+  run.metadata.silo_diameter = 10 * d;
+  std::vector<double> t, hs, qs;
+  for (int k = 0; k * 0.1 <= t_end + 1e-9; ++k) {
+    t.push_back(0.1 * k);
+    hs.push_back(h(0.1 * k));
+    qs.push_back(q(0.1 * k));
+  }
+  silo::results::Table dis;
+  dis.set("time", "s", t);
+  dis.set("flow_rate", "kg/s", qs);
+  dis.set("fill_height", "m", hs);
+  run.discharge = dis;
+  return run;
+}
+
+}  // namespace
+
+// The D/d = 6.5 window of bench/cg_silo.sh at h = 1.47 D_silo: after a run's flow stopped, the grains
+// left at the wall keep an 8-bin height of a column in mid-discharge, and a crater lifts the height
+// during the flow; those snapshots landed in the windows of a full column (phi(0) = 0.14 there).
+// Height windows now take each snapshot's height as its run's lowest so far and none after the flow.
+TEST(CgCli, HeightWindowsLeaveOutSnapshotsAfterTheFlowStopped) {
+  TempDir tmp;
+  // Drains h = 0.16 - 0.04 t with Q = 0.1 h until t = 1 s, then stops; the remnant reads h = 0.15.
+  auto run = synthetic_run(
+      "remnant", 3.0, [](double t) { return t <= 1.0 + 1e-9 ? 0.16 - 0.04 * t : 0.15; },
+      [](double t) { return t <= 1.0 + 1e-9 ? 0.1 * (0.16 - 0.04 * t) : 0.0; });
+  for (int k = 0; k < 4; ++k) run.snapshots.push_back(column(40 - 3 * k, 6, 0.3 * k));  // h = 0.16 .. 0.124
+  Snapshot crater = column(30, 6, 0.95);
+  crater.fill_height = 0.146;  // rose again during the flow: held at 0.124
+  run.snapshots.push_back(crater);
+  run.snapshots.push_back(remnant(2.0, 0.15));
+  run.snapshots.push_back(remnant(2.5, 0.147));
+  const fs::path in = tmp.path / "run.h5", out = tmp.path / "cg.h5";
+  silo::results::write(in, run);
+  int code = -1;
+  const std::string log = run_command(std::string(SILO_CLI) + " cg " + in.string() + " -o " + out.string() +
+                                          " --window height --window-size 0.024 2>&1",
+                                      &code);
+  ASSERT_EQ(code, 0) << log;
+  EXPECT_NE(log.find("2 snapshot(s) after the flow stopped"), std::string::npos) << log;
+  EXPECT_NE(log.find("1 held"), std::string::npos) << log;
+  const auto res = silo::results::read(out);
+  ASSERT_EQ(res.fields.size(), 1u);
+  const auto& f = res.fields[0];
+  ASSERT_EQ(f.frames(), 2u);  // [0.144, 0.168): t = 0, 0.3; [0.12, 0.144): t = 0.6, 0.9, 0.95
+  EXPECT_NEAR(f.frame_time[0], 0.15, 1e-12);
+  EXPECT_NEAR(f.frame_fill_height[0], 0.154, 1e-12);
+  EXPECT_NEAR(f.frame_time[1], (0.6 + 0.9 + 0.95) / 3, 1e-12);
+  EXPECT_NEAR(f.frame_fill_height[1], (0.136 + 0.124 + 0.124) / 3, 1e-12);
+  const auto& o = res.tables.at("orifice");
+  ASSERT_EQ(o.rows(), 2u);
+  // The grains over the orifice of the full column, not half of them (remnant frames have none).
+  const auto& phi0 = o.at("packing_fraction_orifice").values;
+  EXPECT_GT(phi0[0], 0.8 * phi0[1]);
+  EXPECT_NEAR(o.at("flow_rate").values[0], 0.1 * 0.154, 1e-9);
+}
+
+// Height windows averaged over runs that reach a height at different times: Q of each run at the
+// window's height. Run A drains in 1 s and stops, run B drains three times slower; at h = 0.136 m the
+// window's mean time (1.2 s) lies after A stopped, where the old lookup at the mean time read Q_A = 0
+// (mean 0.0036 kg/s instead of 0.0102 kg/s).
+TEST(CgCli, HeightWindowsOfSeveralRunsReadEachRunsQAtTheHeight) {
+  TempDir tmp;
+  auto a = synthetic_run(
+      "fast", 3.0, [](double t) { return t <= 1.0 + 1e-9 ? 0.16 - 0.04 * t : 0.12; },
+      [](double t) { return t <= 1.0 + 1e-9 ? 0.1 * (0.16 - 0.04 * t) : 0.0; });
+  auto b = synthetic_run(
+      "slow", 3.0, [](double t) { return 0.16 - 0.04 / 3 * t; }, [](double t) { return 0.05 * (0.16 - 0.04 / 3 * t); });
+  for (int k = 0; k < 3; ++k) {
+    a.snapshots.push_back(column(40 - 3 * k, 6, 0.3 * k));  // h = 0.16, 0.148, 0.136 at 0, 0.3, 0.6 s
+    b.snapshots.push_back(column(40 - 3 * k, 6, 0.9 * k));  // the same heights at 0, 0.9, 1.8 s
+  }
+  const fs::path ina = tmp.path / "a.h5", inb = tmp.path / "b.h5", out = tmp.path / "cg.h5";
+  silo::results::write(ina, a);
+  silo::results::write(inb, b);
+  int code = -1;
+  const std::string log = run_command(std::string(SILO_CLI) + " cg " + ina.string() + " " + inb.string() + " -o " +
+                                          out.string() + " --window height --window-size 0.024 2>&1",
+                                      &code);
+  ASSERT_EQ(code, 0) << log;
+  const auto res = silo::results::read(out);
+  const auto& o = res.tables.at("orifice");
+  ASSERT_EQ(o.rows(), 2u);
+  const auto& h = o.at("fill_height").values;
+  EXPECT_NEAR(h[0], 0.154, 1e-12);
+  EXPECT_NEAR(h[1], 0.136, 1e-12);
+  EXPECT_NEAR(o.at("time").values[1], 1.2, 1e-12);
+  // Q = (0.1 h + 0.05 h) / 2 at the window's height; its standard error over the two runs |Q_A - Q_B| / 2.
+  const auto& q = o.at("flow_rate").values;
+  EXPECT_NEAR(q[0], 0.075 * 0.154, 1e-9);
+  EXPECT_NEAR(q[1], 0.075 * 0.136, 1e-9);
+  ASSERT_TRUE(o.has("flow_rate_err"));
+  EXPECT_NEAR(o.at("flow_rate_err").values[1], 0.025 * 0.136, 1e-9);
+}

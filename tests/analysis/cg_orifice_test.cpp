@@ -166,3 +166,62 @@ TEST(CgVtk, WritesLegacyFilesParaViewReads) {
   EXPECT_NE(p.str().find("VECTORS velocity double"), std::string::npos);
   fs::remove_all(dir);
 }
+
+namespace {
+
+// A /discharge table: rows every 0.1 s from 0 to t_end, h(t) and Q(t) given.
+template <typename H, typename Q>
+silo::results::Table discharge_table(double t_end, H h, Q q) {
+  std::vector<double> t, hs, qs;
+  for (int k = 0; k * 0.1 <= t_end + 1e-9; ++k) {
+    t.push_back(0.1 * k);
+    hs.push_back(h(0.1 * k));
+    qs.push_back(q(0.1 * k));
+  }
+  silo::results::Table d;
+  d.set("time", "s", t);
+  d.set("fill_height", "m", hs);
+  d.set("flow_rate", "kg/s", qs);
+  return d;
+}
+
+}  // namespace
+
+// Q at a column height: linear in h on the draining rows, NaN where the run never was; the rows after the
+// flow stopped (Q = 0 while the grains left at the wall read a mid-column height of 0.12 m) and the
+// rows where the height rises again do not count.
+TEST(CgRunHeight, FlowRateAtHeightFollowsTheDrainingRows) {
+  // Drains h = 0.16 - 0.04 t with Q = 0.1 h until t = 1 (h = 0.12), then stops; the 8-bin height of
+  // the remnant reads 0.15.
+  const auto d = discharge_table(
+      3.0, [](double t) { return t <= 1.0 + 1e-9 ? 0.16 - 0.04 * t : 0.15; },
+      [](double t) { return t <= 1.0 + 1e-9 ? 0.1 * (0.16 - 0.04 * t) : 0.0; });
+  EXPECT_NEAR(cg::flow_rate_at_height(d, 0.136), 0.0136, 1e-12);
+  EXPECT_NEAR(cg::flow_rate_at_height(d, 0.15), 0.015, 1e-12);  // not the remnant's Q = 0 at h = 0.15
+  EXPECT_NEAR(cg::flow_rate_at_height(d, 0.16), 0.016, 1e-12);
+  EXPECT_TRUE(std::isnan(cg::flow_rate_at_height(d, 0.11)));  // never drained that far
+  EXPECT_TRUE(std::isnan(cg::flow_rate_at_height(d, 0.17)));
+  EXPECT_NEAR(cg::flow_end_time(d), 1.0, 1e-12);
+  // A height that jumps up during the flow (a crater) is skipped; Q interpolates between the rows around it.
+  auto j = discharge_table(
+      1.0, [](double t) { return std::abs(t - 0.5) < 1e-9 ? 0.155 : 0.16 - 0.04 * t; },
+      [](double t) { return 0.1 * (0.16 - 0.04 * t); });
+  EXPECT_NEAR(cg::flow_rate_at_height(j, 0.14), 0.014, 1e-12);
+}
+
+// DrainingColumn: the lowest height so far, held while the recorded height rises again (a crater),
+// none after the flow stopped.
+TEST(CgRunHeight, DrainingColumnHoldsTheLowestHeightAndEndsWithTheFlow) {
+  cg::DrainingColumn c(1.0);
+  EXPECT_DOUBLE_EQ(c.height(0.0, 0.16), 0.16);
+  EXPECT_DOUBLE_EQ(c.height(0.3, 0.148), 0.148);
+  EXPECT_DOUBLE_EQ(c.height(0.6, 0.155), 0.148);  // rose again: held
+  EXPECT_DOUBLE_EQ(c.height(0.9, 0.13), 0.13);
+  EXPECT_TRUE(std::isnan(c.height(0.95, silo::not_given)));
+  EXPECT_TRUE(std::isnan(c.height(2.0, 0.147)));  // after the flow stopped
+  EXPECT_EQ(c.held(), 1u);
+  EXPECT_EQ(c.after_flow(), 1u);
+  cg::DrainingColumn open;  // the flow never stops in the data
+  EXPECT_DOUBLE_EQ(open.height(5.0, 0.1), 0.1);
+  EXPECT_EQ(open.after_flow(), 0u);
+}

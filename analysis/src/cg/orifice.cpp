@@ -9,7 +9,9 @@
 #include <numbers>
 #include <string>
 
+#include "silo/analysis/discharge.hpp"
 #include "silo/core/error.hpp"
+#include "silo/core/names.hpp"
 
 namespace silo::analysis::cg {
 
@@ -51,6 +53,49 @@ std::optional<std::string> OrificeOptions::validate() const {
   if (polynomial_order < 1 || polynomial_order > 12) return "the polynomial order must be in 1..12";
   if (is_given(fit_min_fill_height) && !(fit_min_fill_height >= 0)) return "the fit's minimum fill height must be >= 0";
   return std::nullopt;
+}
+
+double DrainingColumn::height(double time, double fill_height) {
+  if (is_given(flow_end_) && time > flow_end_) {
+    ++after_flow_;
+    return not_given;
+  }
+  if (!is_given(fill_height)) return not_given;
+  if (fill_height > lowest_) {
+    ++held_;
+    return lowest_;
+  }
+  lowest_ = fill_height;
+  return fill_height;
+}
+
+double flow_end_time(const results::Table& d) {
+  if (!d.has(names::time) || !d.has(names::flow_rate)) return not_given;
+  const auto outside = outside_discharge(d);
+  const auto& t = d.at(names::time).values;
+  double end = not_given;
+  for (std::size_t i = 0; i < d.rows(); ++i)
+    if (!outside[i] && std::isfinite(t[i]) && !(t[i] <= end)) end = t[i];
+  return end;
+}
+
+double flow_rate_at_height(const results::Table& d, double h) {
+  if (!std::isfinite(h) || !d.has(names::fill_height) || !d.has(names::flow_rate)) return not_given;
+  const auto outside = outside_discharge(d);
+  const auto& fh = d.at(names::fill_height).values;
+  const auto& q = d.at(names::flow_rate).values;
+  std::vector<double> hs, qs;  // in time order, strictly falling h
+  for (std::size_t i = 0; i < d.rows(); ++i) {
+    if (outside[i] || !std::isfinite(fh[i]) || !std::isfinite(q[i])) continue;
+    if (!hs.empty() && fh[i] >= hs.back()) continue;
+    hs.push_back(fh[i]);
+    qs.push_back(q[i]);
+  }
+  if (hs.size() < 2 || h > hs.front() || h < hs.back()) return not_given;
+  // hs falls: find the first row at or below h.
+  std::size_t k = 1;
+  while (k + 1 < hs.size() && hs[k] > h) ++k;
+  return qs[k - 1] + (qs[k] - qs[k - 1]) * (h - hs[k - 1]) / (hs[k] - hs[k - 1]);
 }
 
 std::vector<double> polynomial_fit(const std::vector<double>& x, const std::vector<double>& y, int order) {

@@ -3,6 +3,8 @@
 // sigma_zz above the orifice normalised by p_h, axial profiles phi(z,h) and p(z,h), their 6th-order
 // polynomial fits, the pressure maximum p_m(h) at height L(h), dp/L = (p_m - p(0,h))/L, and the
 // flow-rate model Q = rho_p phi(0,h) pi D^2/4 K(D) (dp/L + rho_p phi(0,h) g) with K fitted by Ceres.
+#include <cstddef>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -52,6 +54,39 @@ results::FitRecord fit_hydraulic_coefficient(const std::vector<double>& fill_hei
                                              const std::vector<double>& phi_orifice,
                                              const std::vector<double>& dp_over_L, double orifice_diameter,
                                              double particle_density, double gravity);
+
+// h in place of t. The paper uses the column height instead of the time ("one-to-one correspondence
+// between time and column height"), so each snapshot's height must follow its run's discharge. The
+// DEM's height (mean over 8 radial bins of the highest grain) does not once a crater forms over the
+// orifice: the inner bins empty while grains stay heaped at the wall, and it jumps up again by up to
+// half the column; after the flow stops the grains left in the corners keep a "height" of a column in
+// mid-discharge. DrainingColumn gives, snapshot by snapshot in time order, the height that does
+// follow the discharge: the lowest height of the run so far, and none (NaN) after the flow stopped.
+class DrainingColumn {
+ public:
+  // flow_end: the run's last moment of flow (flow_end_time); NaN: the flow never stops in the data.
+  explicit DrainingColumn(double flow_end = not_given) : flow_end_(flow_end) {}
+  // The column height of a snapshot taken at `time` whose recorded height is `fill_height` (m); NaN
+  // after the flow stopped or when fill_height is NaN. Call in time order.
+  double height(double time, double fill_height);
+  std::size_t after_flow() const { return after_flow_; }  // snapshots given NaN after the flow stopped
+  std::size_t held() const { return held_; }              // snapshots held at the lowest height so far
+
+ private:
+  double flow_end_;
+  double lowest_ = std::numeric_limits<double>::infinity();
+  std::size_t after_flow_ = 0, held_ = 0;
+};
+
+// The last moment of flow of a /discharge table: the time of the latest row that
+// analysis::outside_discharge keeps (Q above 5 % of its maximum). NaN without time and flow-rate columns.
+double flow_end_time(const results::Table& discharge);
+
+// Q (kg/s) of one run when its column was at height h: its /discharge curve while the column drains
+// (the rows analysis::outside_discharge keeps, and of those only the ones that set a new lowest
+// height, as DrainingColumn), linear in h. NaN when the run never was at h. Height windows averaged
+// over runs need this, not Q at the window's mean time: the runs reach a height at different times.
+double flow_rate_at_height(const results::Table& discharge, double h);
 
 // Least-squares polynomial p(x) = sum c_k x^k (GSL); returns coefficients, empty if too few points.
 std::vector<double> polynomial_fit(const std::vector<double>& x, const std::vector<double>& y, int order);
