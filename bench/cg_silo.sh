@@ -1,6 +1,6 @@
 #!/bin/sh
 # The paper's orifice analysis on a reduced soft low-friction DEM silo (bench/README-cg.md):
-# fill once per seed (CG_SILO_SEEDS, default "1 2"), discharge each packing through 2-3 orifice sizes
+# fill once per seed (CG_SILO_SEEDS, default "1 2 3 4", as the paper averages four), discharge each packing through 2-3 orifice sizes
 # writing snapshots every 0.025 s, coarse-grain them in windows of the column height with `silo cg`
 # (the runs of one orifice averaged), print per window p_m, L, p(0), dp/L, phi(0), the measured
 # and the model Q, the fitted K(D), and a verdict (peak above the orifice, model vs measured). Figures
@@ -16,7 +16,7 @@ orifices=${*:-0.045 0.055 0.065}
 grains=${CG_SILO_GRAINS:-2500}
 window=${CG_SILO_WINDOW:-0.02}
 snapshot=${CG_SILO_SNAPSHOT:-0.025}
-seeds=${CG_SILO_SEEDS:-1 2}
+seeds=${CG_SILO_SEEDS:-1 2 3 4}
 silo="$build/app/silo"
 report="$build/bench/cg_silo_report"
 for exe in "$silo" "$report"; do

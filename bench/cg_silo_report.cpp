@@ -37,9 +37,14 @@ Line fit_line(const std::vector<double>& x, const std::vector<double>& y) {
   return {(sy - b * sx) / n, b};
 }
 
+// The opening transient: Q bursts to ~1.2 times its steady value at t = 0.15 s after the orifice opens
+// and has relaxed by 0.25 s in every run of the bench; the model is a steady-state momentum balance.
+constexpr double opening_time = 0.2;  // s
+
 struct Summary {
   double d = not_given, D_over_d = not_given, K = not_given, K_err = not_given, rms = not_given, rms_tall = not_given;
   double rms_sem = not_given, rms_pull = not_given;  // measured Q's relative standard error; (model - Q) / sem
+  double rms_steady = not_given;  // over the fitted frames after the opening transient (t >= opening_time)
   std::size_t frames = 0, peaked = 0, growing = 0, judged = 0;
   double L_min = 1e300, L_max = -1e300;
 };
@@ -89,8 +94,9 @@ Summary report(const std::string& path) {
   const auto& pf_p = prof.at("pressure").values;
   // The rms error over the frames the K fit used (h >= its min_fill_height), and over h >= 1.25 D_silo.
   const double fit_min = fit ? fit->attributes.get("min_fill_height").value_or(0.0) : 0.0;
-  double sum_sq = 0, sum_sq_tall = 0, sum_sem = 0, sum_pull = 0;
-  std::size_t n_err = 0, n_tall = 0, n_sem = 0;
+  double sum_sq = 0, sum_sq_tall = 0, sum_sem = 0, sum_pull = 0, sum_sq_steady = 0;
+  std::size_t n_err = 0, n_tall = 0, n_sem = 0, n_steady = 0;
+  const auto& time = t.at("time").values;
   for (std::size_t f = 0; f < t.rows(); ++f) {
     // Growth with depth: the raw axial p between the maximum L and the top of the column on the axis
     // (highest node with phi > 0.3; the surface dips over the orifice, so it lies below h), in thirds:
@@ -131,6 +137,10 @@ Summary report(const std::string& path) {
     if (std::isfinite(rel) && h[f] >= fit_min) {
       sum_sq += rel * rel;
       ++n_err;
+      if (time[f] >= opening_time) {
+        sum_sq_steady += rel * rel;
+        ++n_steady;
+      }
       if (std::isfinite(qe[f]) && qe[f] > 0) {
         sum_sem += (qe[f] / q[f]) * (qe[f] / q[f]);
         sum_pull += (qm[f] - q[f]) / qe[f] * (qm[f] - q[f]) / qe[f];
@@ -147,6 +157,7 @@ Summary report(const std::string& path) {
   }
   s.rms = n_err ? std::sqrt(sum_sq / static_cast<double>(n_err)) : not_given;
   s.rms_tall = n_tall ? std::sqrt(sum_sq_tall / static_cast<double>(n_tall)) : not_given;
+  s.rms_steady = n_steady ? std::sqrt(sum_sq_steady / static_cast<double>(n_steady)) : not_given;
   s.rms_sem = n_sem ? std::sqrt(sum_sem / static_cast<double>(n_sem)) : not_given;
   s.rms_pull = n_sem ? std::sqrt(sum_pull / static_cast<double>(n_sem)) : not_given;
   std::printf("K(D) = %.4g +- %.2g m^3 s/kg (%s, %d frames); model vs measured Q: rms relative error %.3f "
@@ -154,8 +165,9 @@ Summary report(const std::string& path) {
               s.K, s.K_err, fit ? fit->termination.c_str() : "no fit", fit ? fit->num_residuals : 0, s.rms, n_err,
               s.rms_tall, n_tall);
   std::printf("measured Q over the fitted frames: rms relative standard error (sem over the runs) %.3f; "
-              "rms of (model - measured) / sem %.2f\n",
-              s.rms_sem, s.rms_pull);
+              "rms of (model - measured) / sem %.2f; rms relative error after the opening transient "
+              "(frames at t >= %.2g s) %.3f (%zu frames)\n",
+              s.rms_sem, s.rms_pull, opening_time, s.rms_steady, n_steady);
   std::printf("frames with h >= D_silo: p grows with depth above the maximum in %zu of %zu (%zu long enough to judge); "
               "peak above the orifice (L > 0, p_m > p(0)) in %zu of %zu",
               s.growing, s.frames, s.judged, s.peaked, s.frames);
@@ -174,15 +186,15 @@ int main(int argc, char** argv) {
   try {
     std::vector<Summary> all;
     for (int i = 1; i < argc; ++i) all.push_back(report(argv[i]));
-    std::printf("%6s %12s %10s %10s %11s %9s %12s %14s %14s\n", "D/d", "K[m^3s/kg]", "K_err", "Q_rms_fit", "rms_h>1.25Ds",
-                "Q_sem_rel", "peak_above", "L/d range", "p_grows_depth");
+    std::printf("%6s %12s %10s %10s %11s %10s %9s %12s %14s %14s\n", "D/d", "K[m^3s/kg]", "K_err", "Q_rms_fit", "rms_h>1.25Ds",
+                "rms_t>0.2s", "Q_sem_rel", "peak_above", "L/d range", "p_grows_depth");
     bool all_peak = true, all_grow = true;
     double worst = 0, worst_tall = 0;
     for (const auto& s : all) {
       char range[32] = "-";
       if (s.peaked) std::snprintf(range, sizeof range, "%.2g-%.2g", s.L_min / s.d, s.L_max / s.d);
-      std::printf("%6.2f %12.4g %10.2g %10.3f %11.3f %9.3f %8zu/%-3zu %14s %10zu/%-3zu\n", s.D_over_d, s.K, s.K_err, s.rms,
-                  s.rms_tall, s.rms_sem, s.peaked,
+      std::printf("%6.2f %12.4g %10.2g %10.3f %11.3f %10.3f %9.3f %8zu/%-3zu %14s %10zu/%-3zu\n", s.D_over_d, s.K, s.K_err,
+                  s.rms, s.rms_tall, s.rms_steady, s.rms_sem, s.peaked,
                   s.frames, range, s.growing, s.judged);
       all_peak = all_peak && s.peaked * 10 >= s.frames * 8;
       all_grow = all_grow && s.growing * 10 >= s.judged * 8;
