@@ -279,10 +279,12 @@ void add_cg_command(CLI::App& app) {
   cmd->add_option("--profile-radius", a->profile_radius, "Radius of the axial-profile cylinder (m); default d/2");
   cmd->add_option("--polynomial-order", a->polynomial_order, "Order of the p(z) fit")->capture_default_str();
   cmd->add_option("--fit-min-height", a->fit_min_height,
-                  "Fit K only to frames with a fill height of at least this (m); default all frames");
+                  "Fit K only to frames with a fill height of at least this (m); default all frames; "
+                  "DEM runs on a flat bottom: D_silo (the flow dies out below)");
   cmd->add_flag("--no-orifice", a->no_orifice, "Skip the orifice quantities and the K(D) fit");
   cmd->add_option("--vtk", a->vtk_dir, "Also write VTK files (fields per frame, first snapshot's particles) here");
-  cmd->footer("Stresses are compression positive. Example:\n"
+  cmd->footer("Stresses are compression positive. A snapshot's column height is its run's lowest so far, none after\n"
+              "its flow stopped (the flow_rate rows). Example:\n"
               "  silo cg run1.h5 run2.h5 --window height --window-size 0.005 -o cg.h5 --vtk vtk/");
   cmd->callback([a] { run_cg(*a); });
 }
