@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
+#include <utility>
 #include <istream>
 #include <numbers>
 #include <numeric>
@@ -89,33 +91,60 @@ struct Dem::Impl {
 
   bool lists_valid = false;
   bool forces_valid = false;
-  bool history_pending = false;
+  bool history_pending = false;  // the history is in `pending` (a loaded checkpoint), keyed by ids
   std::vector<HistoryEntry> pending;
   std::int64_t builds_since_resort = 0;
+
+  // Contact history across a rebuild without ids: the lists of the last build stay in place until
+  // the next one, and prev_of maps today's index to the index at that build (kNone: added since).
+  static constexpr std::uint32_t kNone = 0xffffffffu;
+  bool reordered = false;  // prev_of is valid; otherwise indices < built_n are unchanged
+  std::vector<std::uint32_t> prev_of;
+  std::size_t built_n = 0;  // particles at the last build (the rows of own_start)
+  // Buffers of rebuild(), kept so that the step loop does not allocate.
+  std::vector<std::uint32_t> old_own_start, old_pair_j, cell_of, cstart, cpart, cfill, count, order_buf;
+  std::vector<double> old_pxi;
+  std::vector<std::uint8_t> old_touching;
+  std::vector<std::vector<std::uint32_t>> block_j;
+  std::vector<std::size_t> block_lo;
+  // The outlet (set_outlet) and what it removed since take_outflow().
+  bool has_outlet = false;
+  double outlet_z = 0;
+  Dem::Removed outflow;
 
   std::size_t n() const { return rad.size(); }
   void set_threads() {
     threads = opt.threads > 0 ? opt.threads : omp_get_max_threads();
   }
 
-  void capture_history() {
-    pending.clear();
-    for (std::size_t p = 0; p < pair_i.size(); ++p) {
-      if (!touching[p]) continue;
-      const std::uint64_t a = ids[pair_i[p]], b = ids[pair_j[p]];
-      HistoryEntry h{pair_key(a, b), {pxi[3 * p], pxi[3 * p + 1], pxi[3 * p + 2]}};
-      if (a > b)
-        for (double& v : h.xi) v = -v;
-      pending.push_back(h);
+  // The touching pairs of the last build as an id-keyed list, sorted (checkpoints between a
+  // removal and the next build; the new indices of the last build's particles via prev_of).
+  std::vector<HistoryEntry> keyed_history() const {
+    std::vector<HistoryEntry> out;
+    if (history_pending) return pending;
+    const std::size_t n_old = own_start.empty() ? 0 : own_start.size() - 1;
+    std::vector<std::uint32_t> now(n_old, kNone);
+    for (std::size_t k = 0; k < n(); ++k) {
+      const std::uint32_t o = reordered ? prev_of[k] : (k < n_old ? static_cast<std::uint32_t>(k) : kNone);
+      if (o != kNone) now[o] = static_cast<std::uint32_t>(k);
     }
-    std::sort(pending.begin(), pending.end(),
-              [](const HistoryEntry& l, const HistoryEntry& r) { return l.key < r.key; });
-    history_pending = true;
+    for (std::size_t a = 0; a < n_old; ++a)
+      for (std::uint32_t p = own_start[a]; p < own_start[a + 1]; ++p) {
+        if (!touching[p] || now[a] == kNone || now[pair_j[p]] == kNone) continue;
+        const std::uint64_t ia = ids[now[a]], ib = ids[now[pair_j[p]]];
+        HistoryEntry h{pair_key(ia, ib), {pxi[3 * p], pxi[3 * p + 1], pxi[3 * p + 2]}};
+        if (ia > ib)
+          for (double& v : h.xi) v = -v;
+        out.push_back(h);
+      }
+    std::sort(out.begin(), out.end(), [](const HistoryEntry& l, const HistoryEntry& r) { return l.key < r.key; });
+    return out;
   }
 
   template <class T>
   static void permute(std::vector<T>& v, const std::vector<std::uint32_t>& order, std::size_t stride) {
-    std::vector<T> out(order.size() * stride);
+    thread_local std::vector<T> out;
+    out.resize(order.size() * stride);
     for (std::size_t k = 0; k < order.size(); ++k)
       for (std::size_t s = 0; s < stride; ++s) out[k * stride + s] = v[order[k] * stride + s];
     v.swap(out);
@@ -123,6 +152,15 @@ struct Dem::Impl {
 
   // Keeps the particles listed in `order`, in that order (re-sort or removal).
   void reorder(const std::vector<std::uint32_t>& order) {
+    if (!history_pending) {
+      const std::size_t n_old = built_n;
+      if (!reordered) {
+        prev_of.resize(n());
+        for (std::size_t k = 0; k < n(); ++k) prev_of[k] = k < n_old ? static_cast<std::uint32_t>(k) : kNone;
+        reordered = true;
+      }
+      permute(prev_of, order, 1);
+    }
     for (auto* v : {&x, &y, &z, &vx, &vy, &vz, &wx, &wy, &wz, &fx, &fy, &fz, &tx, &ty, &tz, &rad, &m})
       permute(*v, order, 1);
     permute(ids, order, 1);
@@ -170,68 +208,73 @@ struct Dem::Impl {
   }
 
   void rebuild() {
-    if (!history_pending) capture_history();
     const std::size_t np = n();
     if (np == 0) {
       pair_i.clear(); pair_j.clear(); pxi.clear(); pf.clear(); pc.clear(); pdel.clear(); touching.clear();
       own_start.assign(1, 0); in_start.assign(1, 0); in_pairs.clear();
       x0.clear(); y0.clear(); z0.clear();
-      lists_valid = true; history_pending = false; pending.clear();
+      lists_valid = true; history_pending = false; pending.clear(); reordered = false; built_n = 0;
       return;
     }
-    Grid g = make_grid();
-    std::vector<std::int64_t> cell_of(np);
-    for (std::size_t i = 0; i < np; ++i) cell_of[i] = g.cell(x[i], y[i], z[i]);
+    // The lists of the last build become the source of the contact history.
+    old_own_start.swap(own_start);
+    old_pair_j.swap(pair_j);
+    old_pxi.swap(pxi);
+    old_touching.swap(touching);
+    const Grid g = make_grid();
+    cell_of.resize(np);
+    const auto snp = static_cast<std::int64_t>(np);
+    auto bin = [&] {
+#pragma omp parallel for schedule(static) num_threads(threads)
+      for (std::int64_t ii = 0; ii < snp; ++ii) {
+        const auto i = static_cast<std::size_t>(ii);
+        cell_of[i] = static_cast<std::uint32_t>(g.cell(x[i], y[i], z[i]));
+      }
+    };
+    bin();
     // Spatial re-sort now and then, so that neighbours sit close in memory.
     if (opt.resort_every > 0 && ++builds_since_resort >= opt.resort_every) {
       builds_since_resort = 0;
-      std::vector<std::uint32_t> order(np);
-      std::iota(order.begin(), order.end(), 0u);
-      std::stable_sort(order.begin(), order.end(),
-                       [&](std::uint32_t a, std::uint32_t b) { return cell_of[a] < cell_of[b]; });
-      reorder(order);
-      for (std::size_t i = 0; i < np; ++i) cell_of[i] = g.cell(x[i], y[i], z[i]);
+      order_buf.resize(np);
+      std::iota(order_buf.begin(), order_buf.end(), 0u);
+      std::stable_sort(order_buf.begin(), order_buf.end(),
+                       [&](std::uint32_t l, std::uint32_t r) { return cell_of[l] < cell_of[r]; });
+      reorder(order_buf);
+      bin();
       ++stats.resorts;
     }
     const auto ncell = static_cast<std::size_t>(g.nx * g.ny * g.nz);
-    std::vector<std::uint32_t> cstart(ncell + 1, 0), cpart(np);
-    for (std::size_t i = 0; i < np; ++i) ++cstart[static_cast<std::size_t>(cell_of[i]) + 1];
+    cstart.assign(ncell + 1, 0);
+    cpart.resize(np);
+    for (std::size_t i = 0; i < np; ++i) ++cstart[cell_of[i] + 1];
     for (std::size_t c = 0; c < ncell; ++c) cstart[c + 1] += cstart[c];
-    {
-      std::vector<std::uint32_t> fill(cstart.begin(), cstart.end() - 1);
-      for (std::size_t i = 0; i < np; ++i)
-        cpart[fill[static_cast<std::size_t>(cell_of[i])]++] = static_cast<std::uint32_t>(i);
-    }
+    cfill.assign(cstart.begin(), cstart.end() - 1);
+    for (std::size_t i = 0; i < np; ++i) cpart[cfill[cell_of[i]]++] = static_cast<std::uint32_t>(i);
     // The pairs of each owner i (j > i within the cut-off), rows in owner order.
-    std::vector<std::uint32_t> count(np + 1, 0);
+    count.assign(np + 1, 0);
     auto visit = [&](std::size_t i, auto&& emit) {
       const std::int64_t c = cell_of[i];
       const std::int64_t cx = c % g.nx, cy = (c / g.nx) % g.ny, cz = c / (g.nx * g.ny);
-      for (std::int64_t dz = -1; dz <= 1; ++dz) {
-        const std::int64_t kz = cz + dz;
-        if (kz < 0 || kz >= g.nz) continue;
-        for (std::int64_t dy = -1; dy <= 1; ++dy) {
-          const std::int64_t ky = cy + dy;
-          if (ky < 0 || ky >= g.ny) continue;
-          for (std::int64_t dx = -1; dx <= 1; ++dx) {
-            const std::int64_t kx = cx + dx;
-            if (kx < 0 || kx >= g.nx) continue;
-            const auto cc = static_cast<std::size_t>((kz * g.ny + ky) * g.nx + kx);
-            for (std::uint32_t q = cstart[cc]; q < cstart[cc + 1]; ++q) {
-              const std::uint32_t j = cpart[q];
-              if (j <= i) continue;
-              const double ddx = x[i] - x[j], ddy = y[i] - y[j], ddz = z[i] - z[j];
-              const double cut = rad[i] + rad[j] + skin;
-              if (ddx * ddx + ddy * ddy + ddz * ddz < cut * cut) emit(j);
-            }
+      const double xi_ = x[i], yi_ = y[i], zi_ = z[i], ri = rad[i] + skin;
+      for (std::int64_t kz = std::max<std::int64_t>(cz - 1, 0); kz <= std::min(cz + 1, g.nz - 1); ++kz)
+        for (std::int64_t ky = std::max<std::int64_t>(cy - 1, 0); ky <= std::min(cy + 1, g.ny - 1); ++ky) {
+          // The three cells along x are contiguous in the cell order.
+          const auto row = static_cast<std::size_t>((kz * g.ny + ky) * g.nx);
+          const auto c0 = row + static_cast<std::size_t>(std::max<std::int64_t>(cx - 1, 0));
+          const auto c1 = row + static_cast<std::size_t>(std::min(cx + 1, g.nx - 1));
+          for (std::uint32_t q = cstart[c0]; q < cstart[c1 + 1]; ++q) {
+            const std::uint32_t j = cpart[q];
+            if (j <= i) continue;
+            const double ddx = xi_ - x[j], ddy = yi_ - y[j], ddz = zi_ - z[j];
+            const double cut = ri + rad[j];
+            if (ddx * ddx + ddy * ddy + ddz * ddz < cut * cut) emit(j);
           }
         }
-      }
     };
     // One pass: each thread visits a contiguous block of owners into its own buffer; the blocks are
     // joined in owner order, so the list is the same whatever the thread count.
-    std::vector<std::vector<std::uint32_t>> block_j(static_cast<std::size_t>(threads));
-    std::vector<std::size_t> block_lo(static_cast<std::size_t>(threads) + 1, np);
+    block_j.resize(static_cast<std::size_t>(threads));
+    block_lo.assign(static_cast<std::size_t>(threads) + 1, np);
 #pragma omp parallel num_threads(threads)
     {
       const auto t = static_cast<std::size_t>(omp_get_thread_num());
@@ -246,48 +289,79 @@ struct Dem::Impl {
         count[i + 1] = static_cast<std::uint32_t>(js.size() - before);
       }
     }
-    own_start.assign(np + 1, 0);
+    own_start.resize(np + 1);
+    own_start[0] = 0;
     for (std::size_t i = 0; i < np; ++i) own_start[i + 1] = own_start[i] + count[i + 1];
     const std::size_t npairs = own_start[np];
     pair_i.resize(npairs); pair_j.resize(npairs);
-    for (std::size_t t = 0; t < block_j.size(); ++t) {
-      if (block_j[t].empty()) continue;
-      std::copy(block_j[t].begin(), block_j[t].end(), pair_j.begin() + static_cast<std::ptrdiff_t>(own_start[block_lo[t]]));
-    }
-    for (std::size_t i = 0; i < np; ++i)
-      for (std::uint32_t k = own_start[i]; k < own_start[i + 1]; ++k) pair_i[k] = static_cast<std::uint32_t>(i);
-    // Incoming pairs of each particle, in pair order.
-    in_start.assign(np + 1, 0);
-    for (std::size_t p = 0; p < npairs; ++p) ++in_start[pair_j[p] + 1];
-    for (std::size_t i = 0; i < np; ++i) in_start[i + 1] += in_start[i];
-    in_pairs.resize(npairs);
-    {
-      std::vector<std::uint32_t> fill(in_start.begin(), in_start.end() - 1);
-      for (std::size_t p = 0; p < npairs; ++p) in_pairs[fill[pair_j[p]]++] = static_cast<std::uint32_t>(p);
-    }
-    // Contact history follows the pair by particle ids, whatever the new indices.
-    pxi.assign(3 * npairs, 0.0);
+    pxi.resize(3 * npairs);
     pf.assign(3 * npairs, 0.0);
     pc.assign(3 * npairs, 0.0);
     pdel.assign(npairs, 0.0);
-    touching.assign(npairs, 0);
-    const auto snp = static_cast<std::int64_t>(npairs);
-#pragma omp parallel for schedule(static) num_threads(threads)
-    for (std::int64_t pp = 0; pp < snp; ++pp) {
-      const auto p = static_cast<std::size_t>(pp);
-      const std::uint64_t a = ids[pair_i[p]], b = ids[pair_j[p]];
-      const std::uint64_t key = pair_key(a, b);
-      auto it = std::lower_bound(pending.begin(), pending.end(), key,
-                                 [](const HistoryEntry& h, std::uint64_t k) { return h.key < k; });
-      if (it != pending.end() && it->key == key) {
-        const double s = a < b ? 1.0 : -1.0;
-        for (int c = 0; c < 3; ++c) pxi[3 * p + static_cast<std::size_t>(c)] = s * it->xi[c];
-        touching[p] = 1;
+    touching.resize(npairs);
+    in_start.assign(np + 1, 0);
+    in_pairs.resize(npairs);
+    // Contact history follows the pair: by the last build's indices (prev_of), or by particle ids
+    // after a checkpoint was loaded.
+    const std::size_t n_old = old_own_start.empty() ? 0 : old_own_start.size() - 1;
+    const bool by_key = history_pending;
+#pragma omp parallel num_threads(threads)
+    {
+      const auto t = static_cast<std::size_t>(omp_get_thread_num());
+      if (t < block_j.size() && !block_j[t].empty())
+        std::copy(block_j[t].begin(), block_j[t].end(), pair_j.begin() + static_cast<std::ptrdiff_t>(own_start[block_lo[t]]));
+#pragma omp barrier
+#pragma omp for schedule(static)
+      for (std::int64_t ii = 0; ii < snp; ++ii) {
+        const auto i = static_cast<std::size_t>(ii);
+        const std::uint32_t oi = reordered ? prev_of[i] : (i < n_old ? static_cast<std::uint32_t>(i) : kNone);
+        for (std::uint32_t p = own_start[i]; p < own_start[i + 1]; ++p) {
+          pair_i[p] = static_cast<std::uint32_t>(i);
+          double* xi = &pxi[3 * p];
+          xi[0] = xi[1] = xi[2] = 0;
+          touching[p] = 0;
+          const std::uint32_t j = pair_j[p];
+          if (by_key) {
+            const std::uint64_t a = ids[i], b = ids[j];
+            const std::uint64_t key = pair_key(a, b);
+            auto it = std::lower_bound(pending.begin(), pending.end(), key,
+                                       [](const HistoryEntry& h, std::uint64_t k) { return h.key < k; });
+            if (it != pending.end() && it->key == key) {
+              const double sg = a < b ? 1.0 : -1.0;
+              for (int c = 0; c < 3; ++c) xi[c] = sg * it->xi[c];
+              touching[p] = 1;
+            }
+            continue;
+          }
+          const std::uint32_t oj = reordered ? prev_of[j] : (j < n_old ? j : kNone);
+          if (oi == kNone || oj == kNone) continue;
+          // The old pair is owned by the smaller old index, oriented from it.
+          const std::uint32_t owner = std::min(oi, oj), other = std::max(oi, oj);
+          for (std::uint32_t q = old_own_start[owner]; q < old_own_start[owner + 1]; ++q) {
+            if (old_pair_j[q] != other) continue;
+            if (old_touching[q]) {
+              const double sg = owner == oi ? 1.0 : -1.0;
+              for (int c = 0; c < 3; ++c) xi[c] = sg * old_pxi[3 * q + static_cast<std::size_t>(c)];
+              touching[p] = 1;
+            }
+            break;
+          }
+        }
       }
     }
-    x0 = x; y0 = y; z0 = z;
+    // Incoming pairs of each particle, in pair order.
+    for (std::size_t p = 0; p < npairs; ++p) ++in_start[pair_j[p] + 1];
+    for (std::size_t i = 0; i < np; ++i) in_start[i + 1] += in_start[i];
+    cfill.assign(in_start.begin(), in_start.end() - 1);
+    for (std::size_t p = 0; p < npairs; ++p) in_pairs[cfill[pair_j[p]]++] = static_cast<std::uint32_t>(p);
+    x0.resize(np); y0.resize(np); z0.resize(np);
+    std::copy(x.begin(), x.end(), x0.begin());
+    std::copy(y.begin(), y.end(), y0.begin());
+    std::copy(z.begin(), z.end(), z0.begin());
     pending.clear();
     history_pending = false;
+    reordered = false;
+    built_n = np;
     lists_valid = true;
     ++stats.neighbour_builds;
   }
@@ -352,12 +426,19 @@ struct Dem::Impl {
   }
 
   // kick_after: finish the velocity-Verlet step (second half kick) in the same pass.
-  void compute_forces(bool kick_after = false) {
+  // kick_after: finish the velocity-Verlet step (second half kick) in the same pass; kick_drift_next:
+  // also the first half kick and the drift of the next step (the same operations as kick_drift(),
+  // in the same order). Returns whether a grain then moved more than skin/2 since the last build.
+  bool compute_forces(bool kick_after = false, bool kick_drift_next = false, bool* below = nullptr) {
     if (!lists_valid) rebuild();
     const double h = 0.5 * opt.dt;
     const double dt = opt.dt;
+    const double lim = 0.25 * skin * skin;
+    const double zout = has_outlet ? outlet_z : -std::numeric_limits<double>::infinity();
+    int moved = 0, out = 0;
     const auto snp = static_cast<std::int64_t>(pair_i.size());
     double max_impact = stats.max_impact_speed, max_ovl = stats.max_relative_overlap;
+    const auto kc_pp = detail::kernel_constants(cc_pp), kc_pw = detail::kernel_constants(cc_pw);
     const double t_start = omp_get_wtime();
     double t_pairs = t_start;
 #pragma omp parallel num_threads(threads)
@@ -382,13 +463,14 @@ struct Dem::Impl {
         }
         const double dist = std::sqrt(r2);
         const double delta = rs - dist;
-        const double nrm[3] = {d[0] / dist, d[1] / dist, d[2] / dist};
+        const double inv_dist = 1 / dist;
+        const double nrm[3] = {d[0] * inv_dist, d[1] * inv_dist, d[2] * inv_dist};
         const double ci = rad[i] - 0.5 * delta, cj = rad[j] - 0.5 * delta;
         const double vrel[3] = {vx[i] - vx[j], vy[i] - vy[j], vz[i] - vz[j]};
         const double wr[3] = {ci * wx[i] + cj * wx[j], ci * wy[i] + cj * wy[j], ci * wz[i] + cj * wz[j]};
         const double r_eff = effective(rad[i], rad[j]);
         const double m_eff = effective(m[i], m[j]);
-        const auto res = detail::hertz_mindlin(cc_pp, r_eff, m_eff, delta, nrm, vrel, wr, dt, xi);
+        const auto res = detail::hertz_mindlin(kc_pp, r_eff, m_eff, delta, nrm, vrel, wr, dt, xi);
         if (!touching[p]) max_impact = std::max(max_impact, -res.normal_speed);
         max_ovl = std::max(max_ovl, delta / r_eff);
         touching[p] = 1;
@@ -402,7 +484,7 @@ struct Dem::Impl {
 #pragma omp master
       t_pairs = omp_get_wtime();  // after the implicit barrier of the pair loop
       const auto sn = static_cast<std::int64_t>(n());
-#pragma omp for schedule(static) reduction(max : max_impact, max_ovl)
+#pragma omp for schedule(static) reduction(max : max_impact, max_ovl, moved, out)
       for (std::int64_t ii = 0; ii < sn; ++ii) {
         const auto i = static_cast<std::size_t>(ii);
         double f[3] = {m[i] * opt.gravity[0], m[i] * opt.gravity[1], m[i] * opt.gravity[2]};
@@ -424,13 +506,20 @@ struct Dem::Impl {
             t[a] -= c * pc[3 * p + static_cast<std::uint32_t>(a)];
           }
         }
+        // Most grains are far from every wall: the same rejections as wall_contact(), once.
+        const double px = x[i], py = y[i], pz = z[i], ri = rad[i];
+        const double inner = geo.silo_radius - ri;
+        const bool near_wall = (geo.side && !(inner > 0 && px * px + py * py < inner * inner * (1 - 1e-9))) ||
+                               (geo.bottom && std::fabs(pz - geo.bottom_z) < ri) ||
+                               (geo.has_lid && geo.lid_z - pz < ri);
         for (int w = 0; w < wall_count; ++w) {
           const std::size_t slot = i * wall_count + static_cast<std::size_t>(w);
           double* xi = &wall_xi[3 * slot];
           double* fw = &wall_f[3 * slot];
           double delta = 0, nrm[3], q[3];
-          if (!wall_contact(i, w, delta, nrm, q)) {
-            if (wall_delta[slot] != 0 || xi[0] != 0 || xi[1] != 0 || xi[2] != 0) {
+          if (!near_wall || !wall_contact(i, w, delta, nrm, q)) {
+            // A slot holds a spring only while in contact (wall_delta > 0).
+            if (wall_delta[slot] != 0) {
               xi[0] = xi[1] = xi[2] = 0;
               fw[0] = fw[1] = fw[2] = 0;
               wall_delta[slot] = 0;
@@ -440,7 +529,7 @@ struct Dem::Impl {
           const double c = rad[i] - 0.5 * delta;
           const double vrel[3] = {vx[i], vy[i], vz[i]};
           const double wr[3] = {c * wx[i], c * wy[i], c * wz[i]};
-          const auto res = detail::hertz_mindlin(cc_pw, rad[i], m[i], delta, nrm, vrel, wr, dt, xi);
+          const auto res = detail::hertz_mindlin(kc_pw, rad[i], m[i], delta, nrm, vrel, wr, dt, xi);
           if (wall_delta[slot] == 0) max_impact = std::max(max_impact, -res.normal_speed);
           max_ovl = std::max(max_ovl, delta / rad[i]);
           for (int a = 0; a < 3; ++a) {
@@ -457,6 +546,14 @@ struct Dem::Impl {
           const double a = h / m[i], b = h / (0.4 * m[i] * rad[i] * rad[i]);
           vx[i] += a * f[0]; vy[i] += a * f[1]; vz[i] += a * f[2];
           wx[i] += b * t[0]; wy[i] += b * t[1]; wz[i] += b * t[2];
+          if (kick_drift_next) {
+            vx[i] += a * f[0]; vy[i] += a * f[1]; vz[i] += a * f[2];
+            wx[i] += b * t[0]; wy[i] += b * t[1]; wz[i] += b * t[2];
+            x[i] += dt * vx[i]; y[i] += dt * vy[i]; z[i] += dt * vz[i];
+            const double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];
+            if (z[i] < zout) out = 1;
+            else if (dx * dx + dy * dy + dz * dz > lim) moved = 1;
+          }
         }
       }
     }
@@ -466,16 +563,20 @@ struct Dem::Impl {
     stats.max_impact_speed = max_impact;
     stats.max_relative_overlap = max_ovl;
     forces_valid = true;
+    if (below) *below = out != 0;
+    return moved != 0;
   }
 
   Removed remove_where(double zcut, bool below);
 
-  // First half kick and drift in one pass; returns whether a grain moved more than skin/2.
-  bool kick_drift(double h, double dt) {
+  // First half kick and drift in one pass; returns whether a grain moved more than skin/2
+  // (`below`: whether one is below the outlet; those do not count as moved).
+  bool kick_drift(double h, double dt, bool& below) {
     const auto sn = static_cast<std::int64_t>(n());
     const double lim = 0.25 * skin * skin;
-    int moved = 0;
-#pragma omp parallel for schedule(static) reduction(max : moved) num_threads(threads)
+    const double zout = has_outlet ? outlet_z : -std::numeric_limits<double>::infinity();
+    int moved = 0, out = 0;
+#pragma omp parallel for schedule(static) reduction(max : moved, out) num_threads(threads)
     for (std::int64_t ii = 0; ii < sn; ++ii) {
       const auto i = static_cast<std::size_t>(ii);
       const double a = h / m[i];
@@ -483,14 +584,28 @@ struct Dem::Impl {
       const double b = h / (0.4 * m[i] * rad[i] * rad[i]);  // solid sphere, I = 2/5 m R^2
       wx[i] += b * tx[i]; wy[i] += b * ty[i]; wz[i] += b * tz[i];
       x[i] += dt * vx[i]; y[i] += dt * vy[i]; z[i] += dt * vz[i];
-      if (lists_valid) {
+      if (z[i] < zout) {
+        out = 1;
+      } else if (lists_valid) {
         const double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];
         if (dx * dx + dy * dy + dz * dz > lim) moved = 1;
       }
     }
+    below = out != 0;
     return moved != 0 || !lists_valid;
   }
 
+  // After a drift: the outlet, then the lists if a grain moved too far.
+  void after_drift(bool moved, bool below) {
+    const double t1 = omp_get_wtime();
+    if (below) {
+      const auto r = remove_where(outlet_z, true);
+      outflow.count += r.count;
+      outflow.mass += r.mass;
+    }
+    if (moved || !lists_valid) rebuild();
+    prof.rebuild_seconds += omp_get_wtime() - t1;
+  }
 };
 
 Dem::Dem(const DemOptions& options, const Geometry& geometry) : impl_(std::make_unique<Impl>()) {
@@ -527,7 +642,7 @@ std::uint64_t Dem::add_particle(const std::array<double, 3>& position, double ra
   d.wall_f.resize(d.wall_f.size() + 3 * wall_count, 0.0);
   d.wall_n.resize(d.wall_n.size() + 3 * wall_count, 0.0);
   d.wall_delta.resize(d.wall_delta.size() + wall_count, 0.0);
-  if (d.lists_valid && !d.history_pending) d.capture_history();
+  if (d.reordered) d.prev_of.push_back(Impl::kNone);
   d.lists_valid = false;
   if (d.skin == 0) d.skin = d.opt.skin > 0 ? d.opt.skin : 0.4 * radius;
   return d.next_id++;
@@ -536,21 +651,26 @@ std::uint64_t Dem::add_particle(const std::array<double, 3>& position, double ra
 void Dem::step(std::int64_t steps) {
   auto& d = *impl_;
   if (!d.forces_valid) d.compute_forces();
+  if (steps <= 0) return;
   const double h = 0.5 * d.opt.dt;
+  const double t0 = omp_get_wtime();
+  bool below = false;
+  bool moved = d.kick_drift(h, d.opt.dt, below);
+  d.prof.integrate_seconds += omp_get_wtime() - t0;
   for (std::int64_t s = 0; s < steps; ++s) {
-    const double t0 = omp_get_wtime();
-    const bool moved = d.kick_drift(h, d.opt.dt);
-    d.prof.integrate_seconds += omp_get_wtime() - t0;
-    if (moved) {
-      const double t1 = omp_get_wtime();
-      d.rebuild();
-      d.prof.rebuild_seconds += omp_get_wtime() - t1;
-    }
-    d.compute_forces(true);
+    if (moved || below) d.after_drift(moved, below);
+    // The second half kick of this step, and the first one and the drift of the next.
+    moved = d.compute_forces(true, s + 1 < steps, &below);
     ++d.steps;
     d.time = static_cast<double>(d.steps) * d.opt.dt;
   }
 }
+
+void Dem::set_outlet(std::optional<double> z) {
+  impl_->has_outlet = z.has_value();
+  impl_->outlet_z = z.value_or(0.0);
+}
+Dem::Removed Dem::take_outflow() { return std::exchange(impl_->outflow, Removed{}); }
 
 Dem::Removed Dem::remove_below(double zcut) { return impl_->remove_where(zcut, true); }
 Dem::Removed Dem::remove_above(double zcut) { return impl_->remove_where(zcut, false); }
@@ -558,8 +678,8 @@ Dem::Removed Dem::remove_above(double zcut) { return impl_->remove_where(zcut, f
 Dem::Removed Dem::Impl::remove_where(double zcut, bool below) {
   auto& d = *this;
   Removed r;
-  std::vector<std::uint32_t> keep;
-  keep.reserve(d.n());
+  std::vector<std::uint32_t>& keep = d.order_buf;
+  keep.clear();
   for (std::size_t i = 0; i < d.n(); ++i) {
     if (below ? d.z[i] < zcut : d.z[i] > zcut) {
       ++r.count;
@@ -569,9 +689,53 @@ Dem::Removed Dem::Impl::remove_where(double zcut, bool below) {
     }
   }
   if (r.count == 0) return r;
-  if (!d.history_pending) d.capture_history();
+  if (!d.lists_valid || d.history_pending) {
+    d.reorder(keep);
+    d.lists_valid = false;
+    return r;
+  }
+  // The lists stay valid for the grains that are left (their displacements since the build are
+  // unchanged): drop the pairs of the removed grains instead of rebuilding.
+  const std::size_t n_old = d.n();
+  std::vector<std::uint32_t>& now = d.cfill;
+  now.assign(n_old, kNone);
+  for (std::size_t k = 0; k < keep.size(); ++k) now[keep[k]] = static_cast<std::uint32_t>(k);
+  std::size_t w = 0;
+  for (std::size_t a = 0; a < n_old; ++a) {
+    const std::uint32_t lo = d.own_start[a], hi = d.own_start[a + 1];
+    if (now[a] != kNone) d.own_start[now[a]] = static_cast<std::uint32_t>(w);
+    if (now[a] == kNone) continue;
+    for (std::uint32_t p = lo; p < hi; ++p) {
+      if (now[d.pair_j[p]] == kNone) continue;
+      d.pair_i[w] = now[a];
+      d.pair_j[w] = now[d.pair_j[p]];
+      for (std::size_t c = 0; c < 3; ++c) {
+        d.pxi[3 * w + c] = d.pxi[3 * p + c];
+        d.pf[3 * w + c] = d.pf[3 * p + c];
+        d.pc[3 * w + c] = d.pc[3 * p + c];
+      }
+      d.pdel[w] = d.pdel[p];
+      d.touching[w] = d.touching[p];
+      ++w;
+    }
+  }
+  const std::size_t np = keep.size();
+  d.own_start[np] = static_cast<std::uint32_t>(w);
+  d.own_start.resize(np + 1);
+  for (auto* v : {&d.pair_i, &d.pair_j}) v->resize(w);
+  for (auto* v : {&d.pxi, &d.pf, &d.pc}) v->resize(3 * w);
+  d.pdel.resize(w);
+  d.touching.resize(w);
   d.reorder(keep);
-  d.lists_valid = false;
+  d.reordered = false;  // the lists are in the new indices
+  d.built_n = np;
+  for (auto* v : {&d.x0, &d.y0, &d.z0}) permute(*v, keep, 1);
+  d.in_start.assign(np + 1, 0);
+  for (std::size_t p = 0; p < w; ++p) ++d.in_start[d.pair_j[p] + 1];
+  for (std::size_t i = 0; i < np; ++i) d.in_start[i + 1] += d.in_start[i];
+  d.in_pairs.resize(w);
+  d.cfill.assign(d.in_start.begin(), d.in_start.end() - 1);
+  for (std::size_t p = 0; p < w; ++p) d.in_pairs[d.cfill[d.pair_j[p]]++] = static_cast<std::uint32_t>(p);
   return r;
 }
 
@@ -737,8 +901,10 @@ void Dem::save(std::ostream& o) const {
   put_vec(o, d.ids);
   for (const auto* v : {&d.pair_i, &d.pair_j, &d.own_start, &d.in_start, &d.in_pairs}) put_vec(o, *v);
   put_vec(o, d.touching);
-  put(o, d.lists_valid); put(o, d.forces_valid); put(o, d.history_pending);
-  put_vec(o, d.pending);
+  // Between a removal and the next build the history goes out keyed by ids (as a loaded one).
+  const bool keyed = !d.lists_valid || d.history_pending;
+  put(o, d.lists_valid); put(o, d.forces_valid); put(o, keyed);
+  put_vec(o, keyed ? d.keyed_history() : std::vector<HistoryEntry>{});
   put(o, d.builds_since_resort);
   put(o, magic);
   if (!o) throw FormatError("dem checkpoint: write failed");
@@ -775,6 +941,7 @@ std::unique_ptr<Dem> Dem::load(std::istream& in) {
   if (auto e = d->opt.validate()) throw FormatError("dem checkpoint: " + *e);
   d->cc_pp = contact_constants(d->opt.particle, d->opt.particle, d->opt.restitution, d->opt.friction);
   d->cc_pw = contact_constants(d->opt.particle, d->opt.wall, d->opt.wall_restitution, d->opt.wall_friction);
+  d->built_n = d->own_start.empty() ? 0 : d->own_start.size() - 1;
   d->set_threads();
   return std::unique_ptr<Dem>(new Dem(std::move(d)));
 }

@@ -12,9 +12,28 @@ struct ContactResult {
   double normal_speed;   // v_n = v_rel . n (negative when approaching)
 };
 
+// The constants of one material pair as the kernel uses them (formed once per force evaluation).
+struct KernelConstants {
+  double k_n;        // k_n / sqrt(R* delta) = 4/3 Y*
+  double k_t;        // k_t / sqrt(R* delta) = 8 G*
+  double gamma_n;    // gamma_n / sqrt(sqrt(R* delta) m*) = -2 sqrt(5/6) beta sqrt(2 Y*)
+  double gamma_t_n;  // gamma_t / gamma_n = sqrt(S_t / S_n) = sqrt(4 G* / Y*)
+  double friction;
+};
+
+inline KernelConstants kernel_constants(const ContactConstants& cc) {
+  const double damping = -2.0 * 0.91287092917527685576 * cc.beta;  // -2 sqrt(5/6) beta
+  return {(4.0 / 3.0) * cc.effective_youngs, 8 * cc.effective_shear,
+          damping * std::sqrt(2 * cc.effective_youngs), std::sqrt(4 * cc.effective_shear / cc.effective_youngs),
+          cc.friction};
+}
+
 // n points from j (or the wall) to i; vrel = v_i - v_j; wr = c_i w_i + c_j w_j with the contact
 // radii c = R - delta/2 (wall: only c_i w_i). xi is the tangential spring of this contact, updated.
-inline ContactResult hertz_mindlin(const ContactConstants& cc, double r_eff, double m_eff, double delta,
+// S_n = 2 Y* sqrt(R* delta), S_t = k_t = 8 G* sqrt(R* delta), k_n = 4/3 Y* sqrt(R* delta),
+// gamma_n = -2 sqrt(5/6) beta sqrt(S_n m*), gamma_t = -2 sqrt(5/6) beta sqrt(S_t m*): four square
+// roots and a division less than the formulas as written (the rounding differs, not the law).
+inline ContactResult hertz_mindlin(const KernelConstants& kc, double r_eff, double m_eff, double delta,
                                    const double n[3], const double vrel[3], const double wr[3],
                                    double dt, double xi[3]) {
   ContactResult out{};
@@ -24,12 +43,10 @@ inline ContactResult hertz_mindlin(const ContactConstants& cc, double r_eff, dou
                          vrel[1] - vn * n[1] - (wr[2] * n[0] - wr[0] * n[2]),
                          vrel[2] - vn * n[2] - (wr[0] * n[1] - wr[1] * n[0])};
   const double sqrt_rd = std::sqrt(r_eff * delta);
-  const double damping = -2.0 * 0.91287092917527685576 * cc.beta;  // -2 sqrt(5/6) beta
-  const double s_n = 2 * cc.effective_youngs * sqrt_rd;
-  const double k_t = 8 * cc.effective_shear * sqrt_rd;
-  const double k_n = (4.0 / 3.0) * cc.effective_youngs * sqrt_rd;
-  const double gamma_n = damping * std::sqrt(s_n * m_eff);
-  const double gamma_t = damping * std::sqrt(k_t * m_eff);
+  const double k_t = kc.k_t * sqrt_rd;
+  const double k_n = kc.k_n * sqrt_rd;
+  const double gamma_n = kc.gamma_n * std::sqrt(sqrt_rd * m_eff);
+  const double gamma_t = kc.gamma_t_n * gamma_n;
 
   const double f_n = k_n * delta - gamma_n * vn;  // no clipping of the attractive tail (LIGGGHTS)
 
@@ -38,18 +55,14 @@ inline ContactResult hertz_mindlin(const ContactConstants& cc, double r_eff, dou
   const double xn = xi[0] * n[0] + xi[1] * n[1] + xi[2] * n[2];
   for (int a = 0; a < 3; ++a) xi[a] -= xn * n[a];
   double ft[3] = {-k_t * xi[0], -k_t * xi[1], -k_t * xi[2]};
-  const double ft_elastic = std::sqrt(ft[0] * ft[0] + ft[1] * ft[1] + ft[2] * ft[2]);
-  const double ft_max = cc.friction * std::fabs(f_n);
-  if (ft_elastic > ft_max) {
+  const double ft2 = ft[0] * ft[0] + ft[1] * ft[1] + ft[2] * ft[2];
+  const double ft_max = kc.friction * std::fabs(f_n);
+  if (ft2 > ft_max * ft_max) {
     // Coulomb slip: cap the elastic part, let the spring follow, no damping while slipping.
-    if (ft_elastic > 0) {
-      const double ratio = ft_max / ft_elastic;
-      for (int a = 0; a < 3; ++a) {
-        ft[a] *= ratio;
-        xi[a] = -ft[a] / k_t;
-      }
-    } else {
-      ft[0] = ft[1] = ft[2] = 0;
+    const double ratio = ft_max / std::sqrt(ft2);
+    for (int a = 0; a < 3; ++a) {
+      ft[a] *= ratio;
+      xi[a] *= ratio;  // = -F_t / k_t
     }
   } else {
     for (int a = 0; a < 3; ++a) ft[a] -= gamma_t * vtr[a];

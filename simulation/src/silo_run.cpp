@@ -394,7 +394,11 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
       st.next_snapshot = 0;
       st.next_checkpoint = or_default(c.checkpoint_interval, 0);
     }
-    const double z_remove = -2 * d_max;
+    // Grains leave once their centre is R_max below the plate: then they touch neither the plate nor
+    // its rim. Deeper, the grains in free fall below the orifice would set the neighbour-rebuild
+    // rate (the fastest grain trips the skin criterion; docs/dem-model.md, "Speed").
+    const double removal_depth = 0.5 * d_max;
+    const double z_remove = -removal_depth;
     // Snapshots are taken right after steps, before grains are removed (the pair list is then valid).
     auto maybe_snapshot = [&] {
       const double t_rel = dem->time() - st.t_open;
@@ -404,6 +408,7 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
       else st.snapshots.push_back(std::move(snap));
       st.next_snapshot += c.snapshot_interval;
     };
+    dem->set_outlet(z_remove);  // not part of the engine's checkpoint: set on every call
     double last_report = wall_seconds();
     std::size_t windows_this_call = 0;
     termination = "max_time";
@@ -429,7 +434,8 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
         particle_steps += static_cast<double>(k) * static_cast<double>(dem->size());
         dem->step(k);
         maybe_snapshot();
-        const auto r = dem->remove_below(z_remove);
+        // The outlet removes grains after every drift, as LIGGGHTS' outlet mesh deletes them.
+        const auto r = dem->take_outflow();
         st.discharged += r.count;
         st.discharged_mass += r.mass;
         if (r.count) st.last_outflow = dem->time() - st.t_open;
@@ -521,7 +527,7 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   dm.set("gravity", c.gravity, "m/s^2");
   dm.set("skin", o.skin, units::metre);
   dm.set("sample_interval", c.sample_interval, units::second);
-  dm.set("removal_depth", 2 * d_max, units::metre);
+  dm.set("removal_depth", 0.5 * d_max, units::metre);
   dm.set("weight_scale", weight_scale, units::newton);
   dm.set("threads", static_cast<double>(c.threads), units::dimensionless);
   dm.set("neighbour_builds", static_cast<double>(dem->stats().neighbour_builds), units::dimensionless);

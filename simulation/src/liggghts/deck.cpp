@@ -100,9 +100,9 @@ Layout layout_of(const SiloConfig& c) {
   l.insert_z_hi = l.insert_z_lo + h_region;
   l.side_top = std::max(c.silo_height, l.insert_z_hi + l.d_max);
   l.plate_radius = l.silo_radius + l.d_max;
-  l.outlet_z = -2 * l.d_max;  // where the built-in DEM removes grains
+  l.outlet_z = -0.5 * l.d_max;  // where the built-in DEM removes grains (R_max below the plate)
   l.box_half = l.plate_radius + l.d_max;
-  l.box_z_lo = l.outlet_z - 2 * l.d_max;
+  l.box_z_lo = -4 * l.d_max;  // room for the plug, pulled down 3 d_max at the opening
   l.box_z_hi = l.side_top + l.d_max;
   return l;
 }
@@ -247,6 +247,7 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
                                                 : std::max(segments_for(l.orifice_radius, c.grain_diameter, 0.01),
                                                            segments_for(l.silo_radius, c.grain_diameter, 0.01));
   const int n_seg = sum.mesh_segments;
+  sum.side_wall_primitive = sum.snapshot_steps == 0;
   const double mean_mass = c.particle_density * grain_volume(c.grain_diameter);
   const double mu_wall = or_default(c.wall_friction, c.friction);
   SeedSource seeds(c.seed);
@@ -272,7 +273,11 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
     }
   } partial{tmp};
 
-  write_stl(tmp / "side_wall.stl", "side_wall", cylinder_mesh(l.silo_radius, 0, l.side_top, segments_for(l.silo_radius, c.grain_diameter, 0.01)));
+  // The side wall polygon circumscribes the cylinder: no face lies inside it (an inscribed one would
+  // sit up to its sagitta, 1 % of d, inside: more than hard grains' overlaps).
+  const int side_segments = segments_for(l.silo_radius, c.grain_diameter, 0.01);
+  write_stl(tmp / "side_wall.stl", "side_wall",
+            cylinder_mesh(l.silo_radius / std::cos(pi / side_segments), 0, l.side_top, side_segments));
   write_stl(tmp / "bottom_plate.stl", "bottom_plate", annulus_mesh(l.orifice_radius, l.plate_radius, 0, n_seg));
   write_stl(tmp / "plug.stl", "plug", disk_mesh(l.orifice_radius, 0, n_seg));
   // The outlet counter must cover the whole cross-section: add its centre.
@@ -316,7 +321,15 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   line("fix outlet all mesh/surface/planar file outlet.stl type 2");
   line("# Only one mesh wall/gran may exist, and a wall/gran/local compute (defined before the first run) pins it:");
   line("# the plug stays in it and is pulled down out of the way to open the orifice.");
-  line("fix walls all wall/gran model hertz tangential history mesh n_meshes 3 meshes side plate plug");
+  if (sum.side_wall_primitive) {
+    // Without contact dumps the side wall is LIGGGHTS' exact cylinder, as in the built-in DEM.
+    line("fix walls all wall/gran model hertz tangential history mesh n_meshes 2 meshes plate plug");
+    line("fix cylinder all wall/gran model hertz tangential history primitive type 2 zcylinder " + num(l.silo_radius) +
+         " 0 0");
+  } else {
+    line("# The contact dumps number the meshes: the side wall is the circumscribing polygon of side_wall.stl.");
+    line("fix walls all wall/gran model hertz tangential history mesh n_meshes 3 meshes side plate plug");
+  }
   line("");
   line("# Grains: " + std::to_string(sum.radii.size()) + " discrete radii, equal number fractions (d (1 +- " +
        num(c.polydispersity) + "))");
@@ -472,6 +485,7 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
     d << "grains = " << l.grains << "\n";
     d << "processes = " << options.processes << "\n";
     d << "mesh_segments = " << n_seg << "\n";
+    d << "side_wall = \"" << (sum.side_wall_primitive ? "primitive zcylinder" : "mesh, circumscribing") << "\"\n";
     d << "outlet_z = " << num(l.outlet_z) << "\n";
     d << "soft_particles = " << (sum.soft_particles ? "true" : "false") << "\n";
     d << "hard_particles = " << (sum.hard_particles ? "true" : "false") << "\n";

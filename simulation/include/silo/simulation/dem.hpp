@@ -78,8 +78,9 @@ struct DemStats {
 struct DemProfile {
   double rebuild_seconds = 0;    // neighbour lists, re-sorts, contact-history transfer
   double pair_seconds = 0;       // particle-particle contact forces
-  double sum_seconds = 0;        // per-particle sums, walls and the second half kick
-  double integrate_seconds = 0;  // first half kick and drift
+  double sum_seconds = 0;        // per-particle sums, walls, the second half kick (and within step(n),
+                                 // the next step's first half kick and drift)
+  double integrate_seconds = 0;  // first half kick and drift of the first step of each step(n)
 };
 
 class Dem {
@@ -103,6 +104,11 @@ class Dem {
   };
   Removed remove_below(double z);
   Removed remove_above(double z);
+  // An outlet plane: grains whose centre is below z after a drift leave within step(), before the
+  // forces of that step (no neighbour rebuild for them). Not part of save(): set it after load().
+  void set_outlet(std::optional<double> z);
+  // The grains the outlet removed since the last call.
+  Removed take_outflow();
 
   std::size_t size() const;
   double time() const;

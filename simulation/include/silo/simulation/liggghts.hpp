@@ -38,6 +38,9 @@ struct DeckSummary {
   std::vector<double> radii;       // m, the discrete size classes (equal number fractions)
   bool soft_particles = false, hard_particles = false;
   int mesh_segments = 0;
+  // The side wall: LIGGGHTS' analytic zcylinder when no contacts are dumped, else (the dumps number
+  // the meshes) the polygon of side_wall.stl circumscribing the cylinder.
+  bool side_wall_primitive = false;
 };
 
 // Writes the deck: in.silo, the STL meshes (side_wall, bottom_plate with the orifice, plug, outlet),
