@@ -152,3 +152,43 @@ TEST(Engine, GrainsFallThroughTheOpenOrificeOnly) {
   EXPECT_EQ(a->size() + removed, 150u);
   EXPECT_NEAR(m0 - m1, removed_mass, 1e-12);
 }
+
+// The outlet removes grains after each drift inside step(n), where the next step's first kick and
+// drift are fused with the current step's last kick: one call of n steps must equal n calls of one
+// step (unfused) bit for bit, with the same grains out; a checkpoint between removal and rebuild
+// (history keyed by ids) must continue identically too.
+TEST(Engine, OutletInsideStepMatchesSingleStepsAndRestart) {
+  auto a = small_silo(2, 3);
+  auto b = small_silo(1, 3);
+  for (auto* d : {a.get(), b.get()}) {
+    d->set_orifice_open(true);
+    d->set_outlet(-0.005);
+  }
+  a->step(1500);
+  for (int s = 0; s < 1500; ++s) b->step(1);
+  const auto ra = a->take_outflow(), rb = b->take_outflow();
+  EXPECT_GT(ra.count, 5u);
+  EXPECT_EQ(ra.count, rb.count);
+  EXPECT_EQ(ra.mass, rb.mass);
+  EXPECT_EQ(a->take_outflow().count, 0u);  // taken
+  expect_identical(*a, *b);
+  // Removal without a rebuild keeps the lists (contacts() works), then a checkpoint.
+  EXPECT_GT(a->remove_below(0.004).count, 0u);
+  EXPECT_NO_THROW(a->contacts());
+  std::stringstream checkpoint;
+  a->save(checkpoint);
+  auto c = sim::Dem::load(checkpoint);
+  c->set_outlet(-0.005);
+  a->step(400);
+  c->step(400);
+  expect_identical(*a, *c);
+  // A grain added invalidates the lists: the checkpoint then keys the springs by ids.
+  a->add_particle({0, 0, 0.2}, 0.005);
+  std::stringstream keyed;
+  a->save(keyed);
+  auto e = sim::Dem::load(keyed);
+  e->set_outlet(-0.005);
+  a->step(400);
+  e->step(400);
+  expect_identical(*a, *e);
+}
