@@ -108,6 +108,7 @@ struct Dem::Impl {
   std::vector<std::vector<std::uint32_t>> block_j;
   std::vector<std::size_t> block_lo;
   // The outlet (set_outlet) and what it removed since take_outflow().
+  std::vector<double> thread_max;  // per thread: largest impact speed and relative overlap of its pairs
   bool has_outlet = false;
   double outlet_z = 0;
   Dem::Removed outflow;
@@ -441,62 +442,77 @@ struct Dem::Impl {
     const auto kc_pp = detail::kernel_constants(cc_pp), kc_pw = detail::kernel_constants(cc_pw);
     const double t_start = omp_get_wtime();
     double t_pairs = t_start;
+    thread_max.assign(2 * static_cast<std::size_t>(threads), 0.0);
 #pragma omp parallel num_threads(threads)
     {
-#pragma omp for schedule(static) reduction(max : max_impact, max_ovl)
-      for (std::int64_t pp = 0; pp < snp; ++pp) {
-        const auto p = static_cast<std::size_t>(pp);
-        const std::size_t i = pair_i[p], j = pair_j[p];
-        const double d[3] = {x[i] - x[j], y[i] - y[j], z[i] - z[j]};
-        const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-        const double rs = rad[i] + rad[j];
-        double* xi = &pxi[3 * p];
-        if (r2 >= rs * rs) {
-          if (touching[p]) {
-            touching[p] = 0;
-            xi[0] = xi[1] = xi[2] = 0;  // the spring is zeroed at separation
-            pf[3 * p] = pf[3 * p + 1] = pf[3 * p + 2] = 0;
-            pc[3 * p] = pc[3 * p + 1] = pc[3 * p + 2] = 0;
-            pdel[p] = 0;
+      // Pairs by owner rows, a contiguous block of owners per thread with about equal pair counts:
+      // each owner's own-pair sum is formed here, in list order, as the per-grain loop did.
+      const auto t_id = static_cast<std::size_t>(omp_get_thread_num());
+      const auto nt = static_cast<std::size_t>(omp_get_num_threads());
+      const auto owner_at = [&](std::size_t k) {
+        const auto target = static_cast<std::uint32_t>(static_cast<std::size_t>(snp) * k / nt);
+        return static_cast<std::size_t>(std::lower_bound(own_start.begin(), own_start.end() - 1, target) -
+                                        own_start.begin());
+      };
+      const std::size_t olo = t_id == 0 ? 0 : owner_at(t_id), ohi = t_id + 1 == nt ? n() : owner_at(t_id + 1);
+      double my_impact = max_impact, my_ovl = max_ovl;
+      for (std::size_t i = olo; i < ohi; ++i) {
+        double fi[3] = {m[i] * opt.gravity[0], m[i] * opt.gravity[1], m[i] * opt.gravity[2]};
+        double ti[3] = {0, 0, 0};
+        for (std::uint32_t pq = own_start[i]; pq < own_start[i + 1]; ++pq) {
+          const std::size_t p = pq;
+          const std::size_t j = pair_j[p];
+          const double d[3] = {x[i] - x[j], y[i] - y[j], z[i] - z[j]};
+          const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+          const double rs = rad[i] + rad[j];
+          double* xi = &pxi[3 * p];
+          if (r2 >= rs * rs) {
+            if (touching[p]) {
+              touching[p] = 0;
+              xi[0] = xi[1] = xi[2] = 0;  // the spring is zeroed at separation
+              pf[3 * p] = pf[3 * p + 1] = pf[3 * p + 2] = 0;
+              pc[3 * p] = pc[3 * p + 1] = pc[3 * p + 2] = 0;
+              pdel[p] = 0;
+            }
+            continue;
           }
-          continue;
+          const double dist = std::sqrt(r2);
+          const double delta = rs - dist;
+          const double inv_dist = 1 / dist;
+          const double nrm[3] = {d[0] * inv_dist, d[1] * inv_dist, d[2] * inv_dist};
+          const double ci = rad[i] - 0.5 * delta, cj = rad[j] - 0.5 * delta;
+          const double vrel[3] = {vx[i] - vx[j], vy[i] - vy[j], vz[i] - vz[j]};
+          const double wr[3] = {ci * wx[i] + cj * wx[j], ci * wy[i] + cj * wy[j], ci * wz[i] + cj * wz[j]};
+          const double r_eff = effective(rad[i], rad[j]);
+          const double m_eff = effective(m[i], m[j]);
+          const auto res = detail::hertz_mindlin(kc_pp, r_eff, m_eff, delta, nrm, vrel, wr, dt, xi);
+          if (!touching[p]) my_impact = std::max(my_impact, -res.normal_speed);
+          my_ovl = std::max(my_ovl, delta / r_eff);
+          touching[p] = 1;
+          for (std::size_t a = 0; a < 3; ++a) {
+            pf[3 * p + a] = res.force[a];
+            pc[3 * p + a] = res.n_cross_ft[a];
+            fi[a] += res.force[a];
+            ti[a] -= ci * res.n_cross_ft[a];
+          }
+          pdel[p] = delta;
         }
-        const double dist = std::sqrt(r2);
-        const double delta = rs - dist;
-        const double inv_dist = 1 / dist;
-        const double nrm[3] = {d[0] * inv_dist, d[1] * inv_dist, d[2] * inv_dist};
-        const double ci = rad[i] - 0.5 * delta, cj = rad[j] - 0.5 * delta;
-        const double vrel[3] = {vx[i] - vx[j], vy[i] - vy[j], vz[i] - vz[j]};
-        const double wr[3] = {ci * wx[i] + cj * wx[j], ci * wy[i] + cj * wy[j], ci * wz[i] + cj * wz[j]};
-        const double r_eff = effective(rad[i], rad[j]);
-        const double m_eff = effective(m[i], m[j]);
-        const auto res = detail::hertz_mindlin(kc_pp, r_eff, m_eff, delta, nrm, vrel, wr, dt, xi);
-        if (!touching[p]) max_impact = std::max(max_impact, -res.normal_speed);
-        max_ovl = std::max(max_ovl, delta / r_eff);
-        touching[p] = 1;
-        for (int a = 0; a < 3; ++a) {
-          pf[3 * p + static_cast<std::size_t>(a)] = res.force[a];
-          pc[3 * p + static_cast<std::size_t>(a)] = res.n_cross_ft[a];
-        }
-        pdel[p] = delta;
+        fx[i] = fi[0]; fy[i] = fi[1]; fz[i] = fi[2];
+        tx[i] = ti[0]; ty[i] = ti[1]; tz[i] = ti[2];
       }
-      // Per particle: gravity, its pair slots in a fixed order, then the walls.
+      thread_max[2 * t_id] = my_impact;
+      thread_max[2 * t_id + 1] = my_ovl;
+#pragma omp barrier
+      // Per particle: gravity and its own pairs (above), its incoming pair slots in a fixed order,
+      // then the walls.
 #pragma omp master
-      t_pairs = omp_get_wtime();  // after the implicit barrier of the pair loop
+      t_pairs = omp_get_wtime();
       const auto sn = static_cast<std::int64_t>(n());
 #pragma omp for schedule(static) reduction(max : max_impact, max_ovl, moved, out)
       for (std::int64_t ii = 0; ii < sn; ++ii) {
         const auto i = static_cast<std::size_t>(ii);
-        double f[3] = {m[i] * opt.gravity[0], m[i] * opt.gravity[1], m[i] * opt.gravity[2]};
-        double t[3] = {0, 0, 0};
-        for (std::uint32_t p = own_start[i]; p < own_start[i + 1]; ++p) {
-          if (!touching[p]) continue;
-          const double c = rad[i] - 0.5 * pdel[p];
-          for (int a = 0; a < 3; ++a) {
-            f[a] += pf[3 * p + static_cast<std::uint32_t>(a)];
-            t[a] -= c * pc[3 * p + static_cast<std::uint32_t>(a)];
-          }
-        }
+        double f[3] = {fx[i], fy[i], fz[i]};
+        double t[3] = {tx[i], ty[i], tz[i]};
         for (std::uint32_t q = in_start[i]; q < in_start[i + 1]; ++q) {
           const std::uint32_t p = in_pairs[q];
           if (!touching[p]) continue;
@@ -558,6 +574,10 @@ struct Dem::Impl {
       }
     }
     const double t_end = omp_get_wtime();
+    for (std::size_t k = 0; k < thread_max.size(); k += 2) {
+      max_impact = std::max(max_impact, thread_max[k]);
+      max_ovl = std::max(max_ovl, thread_max[k + 1]);
+    }
     prof.pair_seconds += t_pairs - t_start;
     prof.sum_seconds += t_end - t_pairs;
     stats.max_impact_speed = max_impact;
