@@ -4,11 +4,14 @@
 // visible reason when liggghts is not installed (scripts/setup.sh installs it).
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
@@ -586,4 +589,42 @@ TEST(LiggghtsEngine, TinySiloDischargesLikeTheBuiltInDem) {
   EXPECT_GT(static_cast<double>(repulsive), 0.95 * static_cast<double>(pairs)) << "force on i from j along r_i - r_j";
   // The LIGGGHTS-side column height agrees with the one from the particle dump.
   EXPECT_NEAR(lig.metadata.fill_height, s.fill_height, 0.2 * c.grain_diameter);
+}
+
+// Without contact dumps the side wall is LIGGGHTS' exact cylinder; with them a mesh circumscribing
+// it (every vertex outside by the sagitta, no facet inside).
+TEST(LiggghtsDeck, SideWallIsTheExactCylinderOrACircumscribingPolygon) {
+  auto c = small_config();
+  c.snapshot_interval = silo::not_given;
+  const auto plain = scratch("cyl");
+  const auto s = lg::write_deck(c, plain);
+  EXPECT_TRUE(s.side_wall_primitive);
+  const std::string in = slurp(plain / "in.silo");
+  EXPECT_TRUE(has_line(in, "fix walls all wall/gran model hertz tangential history mesh n_meshes 2 meshes plate plug"));
+  EXPECT_NE(in.find("fix cylinder all wall/gran model hertz tangential history primitive type 2 zcylinder "), std::string::npos);
+  auto d = small_config();
+  const auto dumped = scratch("cylmesh");
+  EXPECT_FALSE(lg::write_deck(d, dumped).side_wall_primitive);
+  // The facet midpoints of side_wall.stl lie at R or outside.
+  std::ifstream stl(dumped / "side_wall.stl");
+  std::string word;
+  double r_min = 1e9;
+  std::vector<std::array<double, 2>> v;
+  while (stl >> word)
+    if (word == "vertex") {
+      double px = 0, py = 0, pz = 0;
+      stl >> px >> py >> pz;
+      v.push_back({px, py});
+      if (v.size() == 3) {
+        // midpoint of the horizontal edge of the facet (two vertices at the same angle differ in z only)
+        for (int a = 0; a < 3; ++a)
+          for (int b = a + 1; b < 3; ++b) {
+            const double mx = (v[a][0] + v[b][0]) / 2, my = (v[a][1] + v[b][1]) / 2;
+            if (std::hypot(v[a][0] - v[b][0], v[a][1] - v[b][1]) > 1e-9) r_min = std::min(r_min, std::hypot(mx, my));
+          }
+        v.clear();
+      }
+    }
+  EXPECT_GE(r_min, d.silo_diameter / 2 * (1 - 1e-6));
+  EXPECT_LT(r_min, d.silo_diameter / 2 * (1 + 1e-3));
 }
