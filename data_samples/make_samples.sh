@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Regenerates the DEM runs, recordings, calibration records and filling curves of data_samples/
-# (README.md says how and what the right answers are). About 15 min of CPU on 2 cores.
+# (README.md says how and what the right answers are). About 25 min of CPU for the DEM runs.
 #   bash data_samples/make_samples.sh [SILO_BINARY]     (default: build/release/app/silo)
 # Needs Debian's /usr/bin/python3 (numpy) for the calibration inputs.
 set -euo pipefail
@@ -12,16 +12,30 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 mkdir -p dem/runs recordings calibration/records
 
-# 1. DEM discharges of the demo's small silo: soft grains (demo_soft.toml) with deposition seeds 1..4
-#    (different random fillings, so different discharges), and hard grains (demo_hard.toml) seed 1 only:
-#    their time step is 6 times smaller, 4 runs would cost about 10 min of CPU.
-for k in 1 2 3 4; do
-  sed "s/^seed = 1$/seed = $k/" dem/demo_soft.toml >"$work/soft_$k.toml"
-  grep -q "^seed = $k$" "$work/soft_$k.toml"
-  [ -f "dem/runs/soft_$k.h5" ] || "$silo" simulate "$work/soft_$k.toml" -o "dem/runs/soft_$k.h5" -q --threads 1 &
+# 1. DEM discharges of the demo's small silo, deposition seeds 1..4 for each kind (different random
+#    fillings, so different discharges): soft grains (demo_soft.toml, about 20 s of CPU each) and hard
+#    grains at the paper's Y_m = 5e8 Pa (demo_hard.toml, about 5 min of CPU each: its step is 4.8 times
+#    smaller, 28 times the soft one). Existing runs are kept. At most $SILO_SAMPLE_JOBS (default 2) single-threaded runs at a
+#    time, at nice 10; each run's CPU and wall seconds go to dem/runs/<run>.time.
+jobs_max=${SILO_SAMPLE_JOBS:-2}
+dem_run() {  # dem_run CONFIG NAME
+  [ -f "dem/runs/$2.h5" ] && return 0
+  while [ "$(jobs -rp | wc -l)" -ge "$jobs_max" ]; do wait -n; done
+  /usr/bin/time -f "$2: %U s user, %S s sys, %e s wall" -o "dem/runs/$2.time" \
+    nice -n 10 "$silo" simulate "$1" -o "dem/runs/$2.h5" -q --threads 1 &
+}
+for kind in hard soft; do
+  for k in 1 2 3 4; do
+    sed "s/^seed = 1$/seed = $k/" "dem/demo_$kind.toml" >"$work/${kind}_$k.toml"
+    grep -q "^seed = $k$" "$work/${kind}_$k.toml"
+    dem_run "$work/${kind}_$k.toml" "${kind}_$k"
+  done
 done
-[ -f dem/runs/hard_1.h5 ] || "$silo" simulate dem/demo_hard.toml -o dem/runs/hard_1.h5 -q --threads 1 &
 wait
+for kind in hard soft; do for k in 1 2 3 4; do
+  [ -f "dem/runs/${kind}_$k.h5" ] || { echo "make_samples: DEM run ${kind}_$k failed" >&2; exit 1; }
+done; done
+cat dem/runs/*.time 2>/dev/null || true
 
 # 2. Calibration records. Load cells: the multi-point calibrations of calibration/ (the simulated ADCs
 #    below have their true gains and zeros). Grain mass: three weighings of 200 grains at the DEM's unit
@@ -81,12 +95,12 @@ echo "soft grains: total mass $soft_total kg, grain mass $soft_grain_mass kg; ha
 
 # 3. Recordings: the simulated rig plays each DEM discharge (its Q(t) and F_b(t)) through two 24-bit
 #    load cells at 1 kHz, ADCs as the load-cell calibrations found them, with noise, drift, 50 Hz
-#    pick-up, quantisation and grain impacts; rig noise seed = k. Soft repeat k plays DEM run soft_k,
-#    every hard repeat plays hard_1 (so the hard repeats differ by the rig's noise only). The /filling
+#    pick-up, quantisation and grain impacts; rig noise seed = k. Repeat k plays DEM run <kind>_k
+#    (so the repeats differ by their random filling, as real repeats do, and by the rig's noise). The /filling
 #    curve of the DEM run (F_b against h while filling) comes along as the run's filling measurement.
 for kind in soft hard; do
   for k in 1 2 3 4; do
-    dem=$([ "$kind" = soft ] && echo "dem/runs/soft_$k.h5" || echo dem/runs/hard_1.h5)
+    dem="dem/runs/${kind}_$k.h5"
     "$silo" acquire --simulate --sim-fast --sim-playback "$dem" --sim-seed "$k" \
       --sim-open-time 1 --sim-tail 1 --sim-fall-speed 0.5 --sim-basal-gain 2.5e-4 --sim-basal-zero 7000 \
       --sim-scale-gain 1e-5 --sim-scale-zero -3000 --metadata "metadata/$kind.toml" \
