@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Regenerates the DEM runs, recordings, calibration records and filling curves of data_samples/
-# (README.md says how and what the right answers are). About 25 min of CPU for the DEM runs.
+# (README.md says how and what the right answers are). About 6 min of CPU for the DEM runs.
 #   bash data_samples/make_samples.sh [SILO_BINARY]     (default: build/release/app/silo)
 # Needs Debian's /usr/bin/python3 (numpy) for the calibration inputs.
 set -euo pipefail
@@ -14,9 +14,10 @@ mkdir -p dem/runs recordings calibration/records
 
 # 1. DEM discharges of the demo's small silo, deposition seeds 1..4 for each kind (different random
 #    fillings, so different discharges): soft grains (demo_soft.toml, about 20 s of CPU each) and hard
-#    grains at the paper's Y_m = 5e8 Pa (demo_hard.toml, about 5 min of CPU each: its step is 4.8 times
-#    smaller, 28 times the soft one). Existing runs are kept. At most $SILO_SAMPLE_JOBS (default 2) single-threaded runs at a
-#    time, at nice 10; each run's CPU and wall seconds go to dem/runs/<run>.time.
+#    grains (demo_hard.toml, Y_m = 1e7 Pa, about 1 min of CPU each; the paper's 5e8 would take 4.8 times
+#    more: the config says why 1e7 stands in). Existing runs are kept. At most $SILO_SAMPLE_JOBS
+#    (default 2) single-threaded runs at a time, at nice 10; each run's CPU and wall seconds are
+#    printed (and kept in dem/runs/<run>.time).
 jobs_max=${SILO_SAMPLE_JOBS:-2}
 dem_run() {  # dem_run CONFIG NAME
   [ -f "dem/runs/$2.h5" ] && return 0
