@@ -89,8 +89,8 @@ void print_one(const fs::path& p, const RunDigest& d) {
   std::printf("  created     %s by %s\n", m.created_utc.c_str(), m.software_version.c_str());
   if (!m.title.empty()) std::printf("  title       %s\n", m.title.c_str());
   if (!m.date.empty() || !m.operator_name.empty())
-    std::printf("  recorded    %s%s%s\n", m.date.c_str(), m.operator_name.empty() ? "" : " by ",
-                m.operator_name.c_str());
+    std::printf("  recorded    %s%s%s\n", m.date.c_str(),
+                m.operator_name.empty() ? "" : (m.date.empty() ? "by " : " by "), m.operator_name.c_str());
   std::printf("  grains      %s, d = %s", m.material.empty() ? "-" : m.material.c_str(), mm(m.grain_diameter).c_str());
   if (is_given(m.polydispersity)) std::printf(" (+-%s %%)", fmt(m.polydispersity * 100, 3).c_str());
   if (is_given(m.particle_density)) std::printf(", rho_p = %s kg/m^3", fmt(m.particle_density).c_str());
@@ -105,11 +105,20 @@ void print_one(const fs::path& p, const RunDigest& d) {
     std::printf("  filling     protocol %s, h0 = %s, phi = %s\n", m.fill_protocol.empty() ? "-" : m.fill_protocol.c_str(),
                 mm(m.fill_height).c_str(), fmt(m.packing_fraction, 3).c_str());
   if (!m.dem.empty()) {
-    std::printf("  DEM        ");
-    for (const auto& [k, v] : m.dem.text) std::printf(" %s=%s", k.c_str(), v.c_str());
+    // One key=value after another, wrapped at about 100 columns: a DEM run has some 40 of them.
+    std::vector<std::string> items;
+    for (const auto& [k, v] : m.dem.text) items.push_back(k + "=" + v);
     for (const auto& [k, q] : m.dem.quantities)
-      std::printf(" %s=%s%s%s", k.c_str(), fmt(q.value).c_str(), q.unit == "1" ? "" : " ", q.unit == "1" ? "" : q.unit.c_str());
-    std::printf("\n");
+      items.push_back(k + "=" + fmt(q.value) + (q.unit == "1" ? "" : " " + q.unit));
+    std::string line = "  DEM        ";
+    for (const auto& item : items) {
+      if (line.size() > 14 && line.size() + 1 + item.size() > 100) {
+        std::printf("%s\n", line.c_str());
+        line = "             ";
+      }
+      line += " " + item;
+    }
+    std::printf("%s\n", line.c_str());
   }
   for (const auto& c : m.calibrations)
     std::printf("  calibration %s (%s%s%s)\n", c.id.c_str(), c.kind.c_str(), c.channel.empty() ? "" : ", ",
