@@ -4,7 +4,8 @@
 # record four discharges from the simulated rig (playing DEM discharges of soft grains), analyse them,
 # average the repeats, simulate the same silo with the built-in DEM, fit the DEM's Y_m and e_n to the
 # average (surrogate path), and draw experiment and simulation together.
-# Outputs go to out/demo/ (or $SILO_DEMO_OUT). About 100 s on 2 cores after the build (3.5 min).
+# Outputs go to out/demo/ (or $SILO_DEMO_OUT). About 100 s on an idle 2-core machine after the build
+# (3.5 min for the build); at a load of 20 it took 25 min, 23.5 of them the DEM fit of step 6.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -80,9 +81,11 @@ step "7. Figures: experiment and simulation together (PDF, PNG and a retouchable
 
 step "Summary"
 "$silo" info "$out/curves" "$out/dem_soft.h5" | sed -n '1,6p'
-printf '\nsteady Q (rig, mean of 4):  %s\n' "$(grep -E '^ +Q(_grains)? ' "$out/steady.txt" | sed 's/^ *//' | paste -sd ';')"
-printf 'steady Q (DEM):             %s\n' "$(grep -E '^ +Q(_grains)? ' "$out/dem_steady.txt" | sed 's/^ *//' | paste -sd ';')"
-printf '<dQ/dh> D_silo (rig):       %s\n' "$(grep -E '^ +net_gradient ' "$out/gradient.txt" | sed 's/^ *//')"
+# the fit lines without their column padding: "Q = 0.943 +- 0.0096 kg/s; Q_grains = 1802 +- 18 1/s"
+squeeze() { sed 's/^ *//; s/  */ /g' | paste -sd ';' | sed 's/;/; /g'; }
+printf '\nsteady Q (rig, mean of 4):  %s\n' "$(grep -E '^ +Q(_grains)? ' "$out/steady.txt" | squeeze)"
+printf 'steady Q (DEM):             %s\n' "$(grep -E '^ +Q(_grains)? ' "$out/dem_steady.txt" | squeeze)"
+printf '<dQ/dh> D_silo (rig):       %s\n' "$(grep -E '^ +net_gradient ' "$out/gradient.txt" | squeeze)"
 printf 'DEM fit (truth: Y_m = 1.25e5 Pa, e_n = 0.5):\n'
 grep -E '^ *(youngs_modulus|restitution) ' "$out/dem_fit.txt" | sed 's/^ */  /'
 printf '\nFiles:\n'
