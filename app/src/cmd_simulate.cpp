@@ -165,9 +165,10 @@ void add_simulate_command(CLI::App& app) {
             eta = duration(static_cast<double>(p.grains_left) / rate);
           }
         }
-        std::fprintf(stderr, "%s[%s] t = %.2f s  grains left %zu/%zu  Q = %.4g kg/s  ETA %s   %s",
-                     tty ? "\r" : "", p.phase.c_str(), p.time, p.grains_left, p.grains_total, p.flow_rate,
-                     eta.c_str(), tty ? "" : "\n");
+        // While filling, the grains counted are those deposited so far; in the discharge, those left.
+        std::fprintf(stderr, "%s[%s] t = %.2f s  grains %s %zu/%zu  Q = %.4g kg/s  ETA %s   %s",
+                     tty ? "\r" : "", p.phase.c_str(), p.time, p.phase == "filling" ? "in" : "left",
+                     p.grains_left, p.grains_total, p.flow_rate, eta.c_str(), tty ? "" : "\n");
         std::fflush(stderr);
       };
     results::Run run;
@@ -185,7 +186,9 @@ void add_simulate_command(CLI::App& app) {
     if (!args->quiet && tty) std::fprintf(stderr, "\n");
     const auto termination = run.metadata.dem.get_text("termination").value_or("?");
     if (termination == "interrupted") {
-      if (args->checkpoint.empty() || args->output.empty())
+      if (run.metadata.dem.get_text("interrupted_in").value_or("") == "filling")
+        std::fprintf(stderr, "silo simulate: interrupted while filling; no results file or checkpoint written\n");
+      else if (args->checkpoint.empty() || args->output.empty())
         std::fprintf(stderr, "silo simulate: interrupted%s; no results file written\n",
                      args->checkpoint.empty() ? "" : ", checkpoint saved (continue with --resume)");
       else

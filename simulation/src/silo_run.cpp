@@ -275,6 +275,9 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
     p.wall_seconds = wall_seconds();
     control.on_progress(p);
   };
+  // A stop asked for while filling ends the run at once: settling a tall column of stiff grains
+  // takes minutes, too long to wait for a Ctrl-C (there is no checkpoint of a filling).
+  bool stopped_filling = false;
   // Settles to rest: kinetic energy below settle_energy * N m g d for 5 checks in a row.
   auto settle = [&](double max_time) {
     const auto chunk = std::max<std::int64_t>(1, std::llround(0.01 / dem->options().dt));
@@ -282,6 +285,10 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
     int quiet = 0;
     double last_report = wall_seconds();
     while (dem->time() < t_end && quiet < 5) {
+      if (control.should_stop && control.should_stop()) {
+        stopped_filling = true;
+        return;
+      }
       dem->step(chunk);
       const double limit = c.settle_energy * static_cast<double>(dem->size()) * mean_mass * c.gravity * c.grain_diameter;
       quiet = dem->kinetic_energy() < limit ? quiet + 1 : 0;
@@ -343,6 +350,7 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
       dep.seed = c.seed * 1000003ull + b;
       deposit_random_sequential(*dem, dep);
       settle(c.max_settle_time);
+      if (stopped_filling) break;
       if (b + 1 == batches && is_given(c.fill_height)) {
         dem->remove_above(c.fill_height - 0.5 * c.grain_diameter);
         settle(c.max_settle_time);
@@ -351,6 +359,12 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
       st.fill_force.push_back(dem->basal_force());
       st.fill_height.push_back(column_height(*dem, silo_radius));
       st.fill_grains.push_back(static_cast<double>(dem->size()));
+    }
+    if (stopped_filling) {
+      results::Run stopped = ::silo::simulation::detail::run_from_config(c, "DEM silo discharge");
+      stopped.metadata.dem.set("termination", "interrupted");
+      stopped.metadata.dem.set("interrupted_in", "filling");
+      return stopped;
     }
     st.h0 = column_height(*dem, silo_radius);
     double volume = 0, mass = 0;
@@ -598,7 +612,9 @@ results::Run run_silo_streaming(const SiloConfig& c, SiloControl control, const 
   }
   auto run = run_silo(c, control);
   const auto termination = run.metadata.dem.get_text("termination").value_or("");
-  if (termination == "interrupted" && control.checkpoint.empty()) return run;  // the writer discards its file
+  const bool in_filling = run.metadata.dem.get_text("interrupted_in").value_or("") == "filling";
+  if (termination == "interrupted" && (control.checkpoint.empty() || in_filling))
+    return run;  // the writer discards its file
   run.metadata.dem.set("snapshots_written", static_cast<double>(written), units::dimensionless);
   writer.write_metadata(run.metadata);
   if (run.discharge) writer.write_table("discharge", *run.discharge);

@@ -248,3 +248,24 @@ TEST(SiloConfig, ReadsTomlAndNamesBadKeys) {
   EXPECT_THROW(sim::load_silo_config(bad), silo::ConfigError);
   fs::remove_all(dir);
 }
+
+// A stop asked for while the silo fills ends the run within one settling chunk (not after the
+// whole settling), and the streaming run leaves no results file and no checkpoint behind.
+TEST(SiloRun, StopWhileFillingEndsAtOnceAndLeavesNoFile) {
+  const auto dir = temp_dir() / "stop_filling";
+  fs::create_directories(dir);
+  auto c = tiny();
+  int asked = 0;
+  sim::SiloControl control;
+  control.checkpoint = dir / "run.ckpt";
+  control.should_stop = [&] { return ++asked > 3; };  // the fourth question: mid-way through batch 1
+  const auto out = dir / "stopped.h5";
+  const auto run = sim::run_silo_streaming(c, control, out);
+  EXPECT_EQ(run.metadata.dem.get_text("termination"), "interrupted");
+  EXPECT_EQ(run.metadata.dem.get_text("interrupted_in"), "filling");
+  EXPECT_EQ(asked, 4);  // asked before each settling chunk, and not once more after the stop
+  EXPECT_FALSE(run.discharge.has_value());
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_FALSE(fs::exists(control.checkpoint));
+  for (const auto& e : fs::directory_iterator(dir)) ADD_FAILURE() << "left behind: " << e.path();
+}
