@@ -487,3 +487,43 @@ TEST_F(PlotTest, DischargeAgainstHeightEndsWhereTheColumnHeightRisesAgain) {
   EXPECT_GT(hydrostatic, n / 2);
   EXPECT_LE(hydrostatic, rebound_at);
 }
+
+// A DEM run that stops with grains left keeps sampling its static heap for the clog time. Against
+// time the axis ends a quarter after the last discharging row; the tail stays in the data file.
+TEST_F(PlotTest, DischargeAgainstTimeEndsAQuarterAfterTheFlowStops) {
+  auto run = hard_discharge(0.02, 100);
+  auto& t = *run.discharge;
+  const std::size_t n = t.rows();
+  const auto time = t.at("time").values;
+  const double t_end = time.back(), dt = time[1] - time[0];
+  for (auto& c : t.columns) {  // a static tail five times as long as the discharge: Q = 0, the rest held
+    const double last = c.values.back();
+    for (std::size_t k = 1; k <= 5 * n; ++k)
+      c.values.push_back(c.name == "time" ? t_end + static_cast<double>(k) * dt
+                         : c.name.rfind("flow_rate", 0) == 0 ? 0.0 : last);
+  }
+  plot::DischargeOptions o;
+  o.files = {file("stopped.h5", run)};
+  o.abscissa = "time";
+  plot::discharge(o, output("stopped_t"));
+  std::ifstream gp_file(dir.path / "stopped_t.gp");
+  const std::string gp((std::istreambuf_iterator<char>(gp_file)), std::istreambuf_iterator<char>());
+  const auto at = gp.find("set xrange [0:");
+  ASSERT_NE(at, std::string::npos);
+  const double x_max = std::strtod(gp.c_str() + at + 14, nullptr);
+  EXPECT_GT(x_max, t_end);         // the whole discharge is shown
+  EXPECT_LT(x_max, 1.3 * t_end);   // and not the five-times-longer static tail
+  std::ifstream dat(dir.path / "stopped_t.dat");
+  std::string line;
+  std::size_t rows = 0;
+  bool data = false;
+  while (std::getline(dat, line)) {
+    if (line.empty() || line[0] == '#') {
+      if (data && line.empty()) break;
+      continue;
+    }
+    data = true;
+    ++rows;
+  }
+  EXPECT_EQ(rows, 6 * n);  // the data file keeps every row
+}

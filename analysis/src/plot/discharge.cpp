@@ -46,6 +46,7 @@ struct DischargeCurve {
   double h0_over_silo = not_given;
   std::string steady_attr_q;  // unused marker
   double steady_q_attr = not_given;
+  double time_flow_end = not_given;  // the last time the curve still discharges (outside_discharge)
 };
 
 const results::Table& discharge_table(const results::Run& run, const fs::path& p) {
@@ -93,6 +94,10 @@ DischargeCurve read_discharge(const fs::path& p, const std::string& abscissa, co
     const auto drop = outside_discharge(t);
     for (std::size_t i = 0; i < n; ++i)
       if (drop[i]) c.h_over_silo[i] = std::numeric_limits<double>::quiet_NaN();
+    if (const auto* time = t.find(names::time))
+      for (std::size_t i = 0; i < n; ++i)
+        if (!drop[i] && std::isfinite(time->values[i]))
+          c.time_flow_end = is_given(c.time_flow_end) ? std::max(c.time_flow_end, time->values[i]) : time->values[i];
     // A DEM column that breaks up at the end (a crater over the orifice, grains left in the corners)
     // has a "height" of the 8 radial bins that jumps up again while Q dies out; h no longer measures
     // the column, and the curve would loop back. In time order, the curve ends where h first rises
@@ -195,7 +200,12 @@ detail::CurvePlots add_curves(Figure& fig, const std::vector<DischargeCurve>& cu
     }
     p.q_max = std::max(p.q_max, detail::finite_max(c.q));
     p.fb_max = std::max(p.fb_max, detail::finite_max(c.fb));
-    p.x_max = std::max(p.x_max, detail::finite_max(c.x));
+    // Against time the axis ends a quarter after the last curve stops flowing: a DEM run that stops
+    // with grains left keeps sampling its static heap for the clog time, which squeezed the
+    // discharge into a corner of the figure. The rows stay in the data block.
+    double x_end = detail::finite_max(c.x);
+    if (!by_height && is_given(c.time_flow_end)) x_end = std::min(x_end, 1.25 * c.time_flow_end);
+    p.x_max = std::max(p.x_max, x_end);
   }
   return p;
 }
