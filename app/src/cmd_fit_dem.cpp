@@ -12,8 +12,9 @@ namespace silo::app {
 void add_fit_dem_subcommand(CLI::App& fit) {
   struct Args {
     std::string experiment, config, fit = "youngs_modulus,restitution", output = "dem_fit.h5", work = "demfit_runs";
-    std::string design = "lhs", points, packing;
-    std::size_t design_points = 0, grid_points = 20;
+    std::string design = "lhs", points, packing, outputs = "summary";
+    std::size_t design_points = 0, grid_points = 20, bootstrap = 400;
+    int surface_order = 2;
     std::uint64_t seed = 1;
     int jobs = 0, max_iterations = 30;
     double h_min = not_given, h_max = not_given, floor = 0.01, run_noise = 1.0, shrinkage = 0.0;
@@ -53,6 +54,17 @@ void add_fit_dem_subcommand(CLI::App& fit) {
   cmd->add_option("--noise-shrinkage", a->shrinkage,
                   "surrogate: shrink the bin-to-bin correlation of the DEM noise toward none by this fraction")
       ->capture_default_str();
+  cmd->add_option("--outputs", a->outputs,
+                  "surrogate: what the response surface models: summary (per curve the mean and the rise over the h "
+                  "window) or bins (every bin)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"summary", "bins"}));
+  cmd->add_option("--surface-order", a->surface_order, "surrogate: response surface order, 2 (quadratic) or 1 (linear)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({1, 2}));
+  cmd->add_option("--bootstrap", a->bootstrap,
+                  "surrogate: parametric bootstrap replicates of the whole fit for the errors (0: sandwich errors)")
+      ->capture_default_str();
   cmd->add_flag("--no-flow-rate", a->no_flow_rate, "leave Q(h) out of the objective");
   cmd->add_flag("--no-basal-force", a->no_basal_force, "leave F_b/W(h) out of the objective");
   cmd->add_option("--max-iterations", a->max_iterations, "Ceres iterations")->capture_default_str();
@@ -73,6 +85,9 @@ void add_fit_dem_subcommand(CLI::App& fit) {
     o.objective.relative_floor = a->floor;
     o.noise.run_noise = a->run_noise;
     o.noise.shrinkage = a->shrinkage;
+    o.outputs = a->outputs;
+    o.surface_order = a->surface_order;
+    o.bootstrap = a->bootstrap;
     o.objective.use_flow_rate = !a->no_flow_rate;
     o.objective.use_basal_force = !a->no_basal_force;
     o.on_message = [](const std::string& m) { std::fprintf(stderr, "%s\n", m.c_str()); };

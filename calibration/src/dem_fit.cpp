@@ -8,8 +8,10 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
+#include <random>
 #include <sstream>
 
+#include "silo/analysis/discharge.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
 #include "detail/dem_fit.hpp"
@@ -46,9 +48,12 @@ Curve curve_of(const results::Table& t, const std::string& column, bool with_ban
     b = t.find(column + "_sem");
     if (!b) b = t.find(column + "_std");
   }
+  // Only the discharge itself: after the flow has stopped a DEM run keeps sampling the top of the
+  // grains left (h jitters at Q = 0), and those rows would pull the lowest bins toward zero.
+  const auto outside = analysis::outside_discharge(t);
   std::vector<std::size_t> idx;
   for (std::size_t i = 0; i < h.size(); ++i)
-    if (std::isfinite(h[i]) && std::isfinite(y[i])) idx.push_back(i);
+    if (!outside[i] && std::isfinite(h[i]) && std::isfinite(y[i])) idx.push_back(i);
   std::stable_sort(idx.begin(), idx.end(), [&](std::size_t a, std::size_t c) { return h[a] < h[c]; });
   Curve c;
   for (auto i : idx) {
@@ -267,13 +272,17 @@ std::vector<double> DemObjective::residuals(const results::Run& simulation) cons
 
 // ---- response surface ----
 
-ResponseSurface::ResponseSurface(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y) {
+ResponseSurface::ResponseSurface(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y,
+                                 int order)
+    : order_(order) {
+  if (order != 1 && order != 2) throw InputError("response surface: order must be 1 or 2");
   if (x.empty() || x.size() != y.size()) throw InputError("response surface: design and responses differ in count");
   p_ = x.front().size();
   m_ = y.front().size();
-  terms_ = (p_ + 1) * (p_ + 2) / 2;
+  terms_ = terms_of(p_, order);
   if (x.size() < terms_)
-    throw InputError("response surface: " + std::to_string(x.size()) + " usable design points, a quadratic in " +
+    throw InputError("response surface: " + std::to_string(x.size()) + " usable design points, a " +
+                     (order == 1 ? "linear function" : "quadratic") + " in " +
                      std::to_string(p_) + " parameters needs at least " + std::to_string(terms_));
   const auto n = x.size();
   Eigen::MatrixXd a(static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(terms_));
@@ -329,8 +338,9 @@ std::vector<double> ResponseSurface::features(const std::vector<double>& x) cons
   f.reserve(terms_);
   f.push_back(1.0);
   for (std::size_t i = 0; i < p_; ++i) f.push_back(x[i]);
-  for (std::size_t i = 0; i < p_; ++i)
-    for (std::size_t j = i; j < p_; ++j) f.push_back(x[i] * x[j]);
+  if (order_ == 2)
+    for (std::size_t i = 0; i < p_; ++i)
+      for (std::size_t j = i; j < p_; ++j) f.push_back(x[i] * x[j]);
   return f;
 }
 
@@ -347,6 +357,7 @@ std::vector<double> ResponseSurface::jacobian(const std::vector<double>& x) cons
   for (std::size_t k = 0; k < m_; ++k) {
     const double* c = &coef_[k * terms_];
     for (std::size_t i = 0; i < p_; ++i) jac[k * p_ + i] = c[1 + i];
+    if (order_ != 2) continue;
     std::size_t t = 1 + p_;
     for (std::size_t i = 0; i < p_; ++i)
       for (std::size_t j = i; j < p_; ++j, ++t) {
@@ -531,6 +542,109 @@ CoordinateFit fit_surface_correlated(const ResponseSurface& surface, const std::
     f.message += "; covariance not computable (the surface does not depend on every parameter)";
   }
   return f;
+}
+
+std::vector<double> summary_map(const std::vector<double>& grid, std::size_t curves) {
+  const auto n = grid.size();
+  if (n < 2) throw InputError("summary features need at least 2 bins");
+  double hbar = 0;
+  for (double h : grid) hbar += h / static_cast<double>(n);
+  double shh = 0;
+  for (double h : grid) shh += (h - hbar) * (h - hbar);
+  const double width = grid.back() - grid.front();
+  std::vector<double> t(2 * curves * curves * n, 0.0);
+  const auto cols = curves * n;
+  for (std::size_t c = 0; c < curves; ++c)
+    for (std::size_t k = 0; k < n; ++k) {
+      t[(2 * c) * cols + c * n + k] = 1.0 / static_cast<double>(n);              // mean
+      t[(2 * c + 1) * cols + c * n + k] = (grid[k] - hbar) / shh * width;       // rise across the window
+    }
+  return t;
+}
+
+std::vector<double> apply_map(const std::vector<double>& t, std::size_t rows, const std::vector<double>& y) {
+  const auto cols = y.size();
+  if (t.size() != rows * cols) throw InputError("feature map and outputs differ in size");
+  std::vector<double> out(rows, 0.0);
+  for (std::size_t r = 0; r < rows; ++r)
+    for (std::size_t k = 0; k < cols; ++k) out[r] += t[r * cols + k] * y[k];
+  return out;
+}
+
+namespace {
+// Lower Cholesky factor of a symmetric positive semi-definite m x m matrix (row-major), by the
+// eigen-decomposition so a rank-deficient S (fewer residual dof than outputs) still works.
+Eigen::MatrixXd root_of(const std::vector<double>& c, std::size_t m) {
+  const auto mi = static_cast<Eigen::Index>(m);
+  Eigen::MatrixXd a(mi, mi);
+  for (std::size_t k = 0; k < m; ++k)
+    for (std::size_t l = 0; l < m; ++l)
+      a(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(l)) = 0.5 * (c[k * m + l] + c[l * m + k]);
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(a);
+  const Eigen::VectorXd ev = es.eigenvalues().cwiseMax(0.0).cwiseSqrt();
+  return es.eigenvectors() * ev.asDiagonal();
+}
+}  // namespace
+
+BootstrapResult bootstrap_surrogate(const std::vector<std::vector<double>>& design_x, const ResponseSurface& surface,
+                                    const std::vector<double>& x_hat, const std::vector<double>& band,
+                                    const SurfaceNoise& noise, const std::vector<double>& lower,
+                                    const std::vector<double>& upper, std::size_t replicates, std::uint64_t seed,
+                                    int max_iterations) {
+  const auto m = surface.outputs(), p = surface.dimension();
+  if (band.size() != m) throw InputError("bootstrap: band and surface outputs differ in size");
+  const auto mi = static_cast<Eigen::Index>(m);
+  const Eigen::MatrixXd ls = root_of(surface.scatter_covariance(), m);
+  std::vector<double> e = surface.scatter_covariance();
+  for (auto& v : e) v *= noise.run_noise;
+  for (std::size_t k = 0; k < m; ++k) e[k * m + k] += band[k] * band[k];
+  const Eigen::MatrixXd le = root_of(e, m);
+  std::mt19937_64 gen(seed);
+  std::normal_distribution<double> normal;
+  auto draw = [&](const Eigen::MatrixXd& l) {
+    Eigen::VectorXd z(mi);
+    for (Eigen::Index k = 0; k < mi; ++k) z(k) = normal(gen);
+    return Eigen::VectorXd(l * z);
+  };
+  std::vector<std::vector<double>> design_y;
+  for (const auto& x : design_x) design_y.push_back(surface.evaluate(x));
+  const auto centre = surface.evaluate(x_hat);
+  std::vector<std::vector<double>> xs;
+  double chi2 = 0;
+  for (std::size_t b = 0; b < replicates; ++b) {
+    auto y = design_y;
+    for (auto& row : y) {
+      const auto d = draw(ls);
+      for (std::size_t k = 0; k < m; ++k) row[k] += d(static_cast<Eigen::Index>(k));
+    }
+    auto meas = centre;
+    const auto d = draw(le);
+    for (std::size_t k = 0; k < m; ++k) meas[k] += d(static_cast<Eigen::Index>(k));
+    try {
+      const ResponseSurface s(design_x, y, surface.order());
+      const auto f = s.scatter_dof() >= 2
+                         ? fit_surface_correlated(s, meas, band, noise, lower, upper, x_hat, max_iterations)
+                         : fit_surface(s, meas, band, lower, upper, x_hat, max_iterations);
+      if (f.termination == "failure") continue;
+      xs.push_back(f.x);
+      chi2 += 2 * f.final_cost;
+    } catch (const Error&) {
+      continue;  // a degenerate replicate: dropped
+    }
+  }
+  BootstrapResult r;
+  r.replicates = xs.size();
+  if (xs.size() < 2) return r;
+  const double n = static_cast<double>(xs.size());
+  r.mean.assign(p, 0.0);
+  for (const auto& x : xs)
+    for (std::size_t i = 0; i < p; ++i) r.mean[i] += x[i] / n;
+  r.covariance.assign(p * p, 0.0);
+  for (const auto& x : xs)
+    for (std::size_t i = 0; i < p; ++i)
+      for (std::size_t j = 0; j < p; ++j) r.covariance[i * p + j] += (x[i] - r.mean[i]) * (x[j] - r.mean[j]) / (n - 1);
+  r.mean_chi2 = chi2 / n;
+  return r;
 }
 
 }  // namespace silo::calibration

@@ -198,6 +198,8 @@ std::optional<std::string> DemFitOptions::validate() const {
   if (work_dir.empty()) return "no work directory for the design runs";
   if (max_iterations < 1) return "max_iterations must be at least 1";
   if (auto e = noise.validate()) return e;
+  if (outputs != "summary" && outputs != "bins") return "outputs must be summary or bins, got '" + outputs + "'";
+  if (surface_order != 1 && surface_order != 2) return "the response surface order must be 1 or 2";
   if (!(step_log_youngs > 0) || !(step_linear > 0)) return "finite-difference steps must be positive";
   return std::nullopt;
 }
@@ -301,6 +303,81 @@ std::optional<std::string> clog_reason(const results::Run& sim, double h_min) {
   return std::nullopt;
 }
 
+SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y,
+                           const DemObjective& obj, const DemFitOptions& o, const std::vector<double>& start) {
+  const auto p = o.parameters.size();
+  // The outputs the surface models: every bin, or two summary features per curve (mean and rise
+  // over the h window), which carry the DEM's correlated run noise in a few numbers.
+  const bool summary = o.outputs == "summary";
+  const auto ncurves = obj.curve_names().size();
+  std::vector<double> tmap;
+  std::size_t rows = obj.size();
+  std::vector<double> measured = obj.measured(), fband = obj.band();
+  std::vector<std::vector<double>> yf = y;
+  if (summary) {
+    tmap = summary_map(obj.grid(), ncurves);
+    rows = 2 * ncurves;
+    measured = apply_map(tmap, rows, obj.measured());
+    fband.assign(rows, 0.0);
+    for (std::size_t r = 0; r < rows; ++r) {
+      double v = 0;  // the bins' bands taken as independent
+      for (std::size_t k = 0; k < obj.size(); ++k) v += std::pow(tmap[r * obj.size() + k] * obj.band()[k], 2);
+      fband[r] = std::sqrt(v);
+    }
+    for (auto& row : yf) row = apply_map(tmap, rows, row);
+  }
+  if (x.size() < ResponseSurface::terms_of(p, o.surface_order))
+    throw InputError("only " + std::to_string(x.size()) + " usable design runs, a response surface of order " +
+                     std::to_string(o.surface_order) + " needs " +
+                     std::to_string(ResponseSurface::terms_of(p, o.surface_order)));
+  const ResponseSurface surface(x, yf, o.surface_order);
+  // The DEM's run-to-run scatter (what the surface does not follow, correlated between outputs)
+  // and the surface's own prediction error enter the weights: the surface predicts a mean curve
+  // from noisy runs; the measured curve scatters about it like run_noise runs (docs/dem-calibration.md).
+  const bool noise_known = o.surface_scatter_in_band && surface.scatter_dof() >= 2;
+  SurrogateFit out;
+  CoordinateFit& f = out.fit;
+  if (noise_known) {
+    f = fit_surface_correlated(surface, measured, fband, o.noise, lower_coordinates(o.parameters),
+                               upper_coordinates(o.parameters), start, o.max_iterations);
+    say(o, "DEM run noise from " + std::to_string(surface.scatter_dof()) + " degrees of freedom of the design, " +
+               "surface leverage at the optimum " + num(surface.leverage(f.x)));
+  } else {
+    if (o.surface_scatter_in_band)
+      say(o, "warning: " + std::to_string(x.size()) + " usable design runs leave " + std::to_string(surface.scatter_dof()) +
+                 " degrees of freedom about the surface: the DEM's run-to-run noise is not in the errors (more design points)");
+    f = fit_surface(surface, measured, fband, lower_coordinates(o.parameters), upper_coordinates(o.parameters),
+                    start, o.max_iterations);
+  }
+  const double fit_chi2 = 2 * f.final_cost;
+  auto& boot = out.bootstrap;
+  if (o.bootstrap > 0 && noise_known) {
+    boot = bootstrap_surrogate(x, surface, f.x, fband, o.noise, lower_coordinates(o.parameters),
+                               upper_coordinates(o.parameters), o.bootstrap, o.design_seed + 7919);
+    if (boot->replicates >= 10 && boot->covariance.size() == p * p) {
+      // t factor: S is estimated from dof residuals, the pulls are t-distributed with variance
+      // dof / (dof - 2); the chi2 widening when the fit misses by more than the replicates do
+      const double dof = static_cast<double>(surface.scatter_dof());
+      const double tf = dof > 2 ? dof / (dof - 2) : 3.0;
+      const double widen = boot->mean_chi2 > 0 ? std::max(1.0, fit_chi2 / boot->mean_chi2) : 1.0;
+      f.covariance = boot->covariance;
+      for (auto& v : f.covariance) v *= tf * widen;
+      std::string bias;
+      for (std::size_t i = 0; i < p; ++i) bias += (i ? ", " : "") + num(boot->mean[i] - f.x[i]);
+      say(o, "parametric bootstrap: " + std::to_string(boot->replicates) + " replicates, mean chi2 " +
+                 num(boot->mean_chi2) + " (fit " + num(fit_chi2) + "), t factor " + num(tf) + ", widening " +
+                 num(widen) + ", replicate bias in the fit coordinates " + bias);
+    } else {
+      say(o, "warning: the bootstrap kept " + std::to_string(boot->replicates) + " replicates: sandwich errors");
+      boot.reset();
+    }
+  }
+  out.outputs = rows;
+  out.chi2 = fit_chi2;
+  out.noise_dof = surface.scatter_dof();
+  return out;
+}
+
 DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation::SiloConfig& base, const DemFitOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   const auto design = make_design(o);
@@ -329,10 +406,10 @@ DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation:
     used.push_back(&pt);
   }
   const auto p = o.parameters.size();
-  const std::size_t need = (p + 1) * (p + 2) / 2;
+  const std::size_t need = ResponseSurface::terms_of(p, o.surface_order);
   if (runs.size() < need)
     throw InputError("only " + std::to_string(runs.size()) + " usable design runs of " + std::to_string(design.size()) +
-                     " (" + std::to_string(out.excluded.size()) + " clogged), a quadratic surface needs " +
+                     " (" + std::to_string(out.excluded.size()) + " clogged), the response surface needs " +
                      std::to_string(need));
   std::vector<const results::Run*> ptrs;
   for (const auto& r : runs) ptrs.push_back(&r);
@@ -348,31 +425,28 @@ DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation:
     const double chi2 = chi2_of(obj.residuals(runs[k]));
     if (chi2 < best_chi2) best_chi2 = chi2, best = k;
   }
-  const ResponseSurface surface(x, y);
-  // The DEM's run-to-run scatter (what the quadratic does not follow, correlated between h bins)
-  // and the surface's own prediction error enter the weights: the surface predicts a mean curve
-  // from noisy runs; the measured curve scatters about it like one run (docs/dem-calibration.md).
+  const auto sf = fit_surrogate(x, y, obj, o, x[best]);
+  const CoordinateFit& f = sf.fit;
+  const auto& boot = sf.bootstrap;
+  const auto rows = sf.outputs;
+  // Per-bin bands of the residual curves in the record: the bins' own surface and noise
   std::vector<double> band = obj.band();
-  CoordinateFit f;
-  if (o.surface_scatter_in_band && surface.scatter_dof() >= 2) {
-    std::vector<double> c;
-    f = fit_surface_correlated(surface, obj.measured(), obj.band(), o.noise, lower_coordinates(o.parameters),
-                               upper_coordinates(o.parameters), x[best], o.max_iterations, &c);
-    for (std::size_t k = 0; k < band.size(); ++k) band[k] = std::sqrt(c[k * band.size() + k]);
-    say(o, "DEM run noise from " + std::to_string(surface.scatter_dof()) + " degrees of freedom of the design, " +
-               "surface leverage at the optimum " + num(surface.leverage(f.x)));
-  } else {
-    if (o.surface_scatter_in_band)
-      say(o, "warning: " + std::to_string(runs.size()) + " usable design runs leave " + std::to_string(surface.scatter_dof()) +
-                 " degrees of freedom about the surface: the DEM's run-to-run noise is not in the errors (more design points)");
-    f = fit_surface(surface, obj.measured(), band, lower_coordinates(o.parameters), upper_coordinates(o.parameters),
-                    x[best], o.max_iterations);
+  if (o.surface_scatter_in_band) {
+    const ResponseSurface bins(x, y, o.surface_order);
+    if (bins.scatter_dof() >= 1) {
+      const auto c = residual_covariance(bins, obj.band(), f.x, o.noise);
+      for (std::size_t k = 0; k < band.size(); ++k) band[k] = std::sqrt(c[k * band.size() + k]);
+    }
   }
   out.runs_used = runs.size();
   std::vector<double> values;
   for (std::size_t i = 0; i < p; ++i) values.push_back(from_coordinate(o.parameters[i], f.x[i]));
   say(o, "surrogate optimum: " + describe(o.parameters, values) + " (" + f.termination + ")");
-  std::vector<double> model = surface.evaluate(f.x);
+  std::vector<double> model;
+  {
+    const ResponseSurface bins(x, y, o.surface_order);
+    model = bins.evaluate(f.x);
+  }
   std::optional<std::string> confirm_clogged;
   if (o.confirm) {
     prepare_packing(base, o);  // deterministic: the same packing another machine made for the design
@@ -387,10 +461,19 @@ DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation:
     }
   }
   auto rec = make_record(o, f, obj, model, band, "surrogate");
+  rec.num_residuals = static_cast<int>(rows);  // the outputs fitted (summary features or bins)
+  rec.attributes.set("outputs", o.outputs);
+  rec.attributes.set("surface_order", static_cast<double>(o.surface_order), units::dimensionless);
+  if (boot) {
+    rec.attributes.set("covariance", "parametric bootstrap of the whole surrogate fit (" + std::to_string(boot->replicates) +
+                                         " replicates) in (log10 Y_m, e_n, mu), times dof / (dof - 2) and max(1, chi2 / "
+                                         "bootstrap mean chi2)");
+    rec.attributes.set("bootstrap_mean_chi2", boot->mean_chi2, units::dimensionless);
+  }
   rec.attributes.set("surrogate_chi2", 2 * f.final_cost, units::dimensionless);
   rec.attributes.set("design_points", static_cast<double>(design.size()), units::dimensionless);
   rec.attributes.set("design_runs_excluded", static_cast<double>(out.excluded.size()), units::dimensionless);
-  rec.attributes.set("noise_dof", static_cast<double>(surface.scatter_dof()), units::dimensionless);
+  rec.attributes.set("noise_dof", static_cast<double>(sf.noise_dof), units::dimensionless);
   if (o.confirm && !confirm_clogged) {
     double chi2 = 0;  // diagonal: a quick look at the residual curves, not the whitened chi2
     for (std::size_t k = 0; k < model.size(); ++k) chi2 += std::pow((model[k] - obj.measured()[k]) / band[k], 2);

@@ -261,6 +261,53 @@ Coverage stand_in_coverage(bool correlated, int trials) {
 
 }  // namespace
 
+// The path fit_dem_surrogate takes by default (summary features, parametric bootstrap, t factor)
+// on the correlated-noise stand-in: fresh design and experiment in each trial, the reported errors
+// must cover the truth as often as a Gaussian would allow (6 dof: t distribution).
+TEST(DemFitSurrogate, SummaryFeaturesWithBootstrapGiveHonestCoverage) {
+  auto o = two_parameter_options();
+  o.objective.relative_floor = 1e-4;
+  o.bootstrap = 100;
+  const auto design = cal::make_design(o);
+  const double u_true = std::log10(1.6e5), e_true = 0.45;
+  std::mt19937_64 rng(23);
+  const int trials = 100;
+  int u1 = 0, e1 = 0, u2 = 0, e2 = 0, boot = 0;
+  double mean_pull_u = 0, mean_pull_e = 0;
+  for (int t = 0; t < trials; ++t) {
+    std::vector<res::Run> runs;
+    for (const auto& pt : design) runs.push_back(noisy_run(std::log10(pt.values[0]), pt.values[1], 0.0, 0.35, rng));
+    std::vector<const res::Run*> ptrs;
+    for (const auto& r : runs) ptrs.push_back(&r);
+    const auto exp = noisy_run(u_true, e_true, 0.02, 0.3, rng);
+    const cal::DemObjective obj(exp, ptrs, o.objective);
+    std::vector<std::vector<double>> x, y;
+    for (std::size_t k = 0; k < design.size(); ++k) {
+      x.push_back({std::log10(design[k].values[0]), design[k].values[1]});
+      y.push_back(obj.simulated(runs[k]));
+    }
+    const auto sf = cal::fit_surrogate(x, y, obj, o, {5.0, 0.5});
+    ASSERT_EQ(sf.outputs, 4u);
+    ASSERT_EQ(sf.fit.covariance.size(), 4u);
+    boot += sf.bootstrap.has_value();
+    const double pu = (sf.fit.x[0] - u_true) / std::sqrt(sf.fit.covariance[0]);
+    const double pe = (sf.fit.x[1] - e_true) / std::sqrt(sf.fit.covariance[3]);
+    u1 += std::fabs(pu) < 1, e1 += std::fabs(pe) < 1, u2 += std::fabs(pu) < 2, e2 += std::fabs(pe) < 2;
+    mean_pull_u += pu / trials, mean_pull_e += pe / trials;
+  }
+  std::printf("summary + bootstrap: within 1 sigma log10 Y_m %d/%d, e_n %d/%d; within 2 sigma %d/%d, %d/%d; "
+              "mean pulls %.2f, %.2f\n", u1, trials, e1, trials, u2, trials, e2, trials, mean_pull_u, mean_pull_e);
+  EXPECT_EQ(boot, trials);
+  for (int c : {u1, e1}) {
+    EXPECT_GE(c, 55);
+    EXPECT_LE(c, 90);
+  }
+  EXPECT_GE(u2, 88);
+  EXPECT_GE(e2, 88);
+  EXPECT_LT(std::fabs(mean_pull_u), 0.3);  // unbiased
+  EXPECT_LT(std::fabs(mean_pull_e), 0.3);
+}
+
 TEST(DemFitSurrogate, SurfaceScatterCovarianceAndLeverage) {
   // y = 1 + 2 x + noise on 8 points: the scatter covariance is the residual variance of the
   // quadratic fit, the leverage the textbook phi^T (A^T A)^-1 phi (numpy-free: solved by hand)
@@ -373,13 +420,12 @@ silo::simulation::SiloConfig tiny_silo() {
 
 // The twin test: a DEM run at (2e5 Pa, 0.5) plays the experiment, filled with another seed (a real
 // experiment is not the DEM's packing); every design point has its own seed, so the design's
-// scatter about the surface is meant to include the packing-to-packing noise the experiment has.
-// NOT ACHIEVED (session 2, docs/dem-calibration.md "Limitations"): at this size the fit gives
-// Y_m = 0.67e5 +- 0.08e5 and e_n = 0.39 +- 0.08 for (2e5, 0.5): e_n is covered, Y_m is 17 sigma off,
-// so the seed-2 discharge differs from the design runs by more than their scatter. (Session 1's
-// recovery of Y_m used the design's own seed for the experiment.) Asserted here: the machinery,
-// and that the weakly identified e_n gets a large error bar (session 1: 0.04); the recovery is
-// printed. The lead's quiet-machine rerun and bench/demfit_twin.sh give the figures.
+// scatter about the surface is the packing-to-packing noise the experiment has. The surface models
+// the summary features (mean and rise of Q and F_b/W over the h window) and the errors come from
+// the parametric bootstrap of the whole fit (docs/dem-calibration.md, "Uncertainty"). Asserted: both
+// Y_m (in log10, where its error is symmetric) and e_n within 2 reported sigma. The experiment seed
+// is 2, the one session 2 failed on (pull -17 for Y_m), not chosen after the fact; the bench's
+// coverage at this size over 6 experiment seeds is in bench/README-demfit.md.
 TEST(DemFitTwin, RecoversYoungsModulusAndRestitution) {
   const auto t0 = std::chrono::steady_clock::now();
   auto base = tiny_silo();
@@ -405,11 +451,14 @@ TEST(DemFitTwin, RecoversYoungsModulusAndRestitution) {
   const auto& e = r.fit.parameters[1];
   EXPECT_TRUE(std::isfinite(y.std_error) && std::isfinite(e.std_error));
   EXPECT_EQ(r.fit.termination, "converged");
-  EXPECT_GT(e.std_error, 0.05);  // weakly identified: a large error bar, not session 1's 0.04
+  EXPECT_GT(e.std_error, 0.05);  // weakly identified at this size: a large error bar, not session 1's 0.04
   EXPECT_NEAR(e.value, e_true, 2 * e.std_error);
-  // not asserted (see above): EXPECT_NEAR(y.value, y_true, 2 * y.std_error)
-  std::printf("pulls (Y_m not asserted): Y_m %.2f, e_n %.2f\n", (y.value - y_true) / y.std_error,
-              (e.value - e_true) / e.std_error);
+  const double l = *r.fit.attributes.get("log10_youngs_modulus");
+  const double sl = *r.fit.attributes.get("log10_youngs_modulus_std_error");
+  EXPECT_NEAR(l, std::log10(y_true), 2 * sl);
+  EXPECT_LT(sl, 0.6);  // an error bar narrower than the design's box (1.2 decades): Y_m is measured
+  std::printf("pulls: log10 Y_m %.2f (se %.3f), e_n %.2f (se %.3f)\n", (l - std::log10(y_true)) / sl, sl,
+              (e.value - e_true) / e.std_error, e.std_error);
   ASSERT_TRUE(r.best.discharge.has_value());
   ASSERT_EQ(r.best.fits.size(), 1u);
   EXPECT_EQ(r.best.fits[0].name, "dem");

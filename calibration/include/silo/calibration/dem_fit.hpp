@@ -81,11 +81,14 @@ struct ExcludedRun {
 };
 
 // Quadratic response surface per output: y_k(x) = c0 + sum c_i x_i + sum_{i<=j} c_ij x_i x_j in the
-// fit coordinates (log10 Y_m, e_n, mu), by linear least squares (Eigen, column-pivoted QR).
+// fit coordinates (log10 Y_m, e_n, mu), by linear least squares (Eigen, column-pivoted QR); order 1:
+// the linear part only (small designs in a narrow box).
 class ResponseSurface {
  public:
-  // x: n points of p coordinates; y: n rows of m outputs. Needs n >= (p+1)(p+2)/2.
-  ResponseSurface(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y);
+  // x: n points of p coordinates; y: n rows of m outputs. Needs n >= terms: (p+1)(p+2)/2, order 1: p+1.
+  ResponseSurface(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y, int order = 2);
+  static std::size_t terms_of(std::size_t p, int order) { return order == 1 ? p + 1 : (p + 1) * (p + 2) / 2; }
+  int order() const { return order_; }
   std::size_t dimension() const { return p_; }
   std::size_t outputs() const { return m_; }
   std::vector<double> evaluate(const std::vector<double>& x) const;
@@ -104,6 +107,7 @@ class ResponseSurface {
 
  private:
   std::vector<double> features(const std::vector<double>& x) const;
+  int order_ = 2;
   std::size_t p_ = 0, m_ = 0, terms_ = 0, dof_ = 0;
   std::vector<double> coef_;  // [k][term]
   std::vector<double> rms_;
@@ -151,6 +155,30 @@ CoordinateFit fit_surface_correlated(const ResponseSurface& surface, const std::
                                      const std::vector<double>& start, int max_iterations = 100,
                                      std::vector<double>* covariance_used = nullptr);
 
+// Summary features of binned curves (docs/dem-calibration.md, "Features"): per curve (blocks of
+// `bins` outputs) the mean over the h window and the rise of its least-squares line across the window
+// (slope dy/dh times the window's width, in the curve's unit). A linear map: features = T y.
+// The DEM's run noise is mostly an offset and tilt of a whole curve; two numbers per curve carry it
+// with a covariance the design can estimate (few degrees of freedom), where m correlated bins cannot.
+std::vector<double> summary_map(const std::vector<double>& grid, std::size_t curves);  // [2 curves][curves bins]
+std::vector<double> apply_map(const std::vector<double>& t, std::size_t rows, const std::vector<double>& y);
+
+// Parametric bootstrap of the whole surrogate fit (docs/dem-calibration.md, "Uncertainty"): each
+// replicate draws new design responses surface(x_i) + noise and a new measured curve
+// surface(x_hat) + noise (noise ~ N(0, S), S the design's scatter covariance; the measured curve
+// N(0, diag(band^2) + run_noise S)), refits the surface and the parameters as the real fit did.
+struct BootstrapResult {
+  std::vector<double> covariance;  // [p][p] of the replicate optima (before any widening)
+  std::vector<double> mean;        // mean replicate optimum (its distance from x_hat: the bias)
+  double mean_chi2 = 0;            // mean replicate chi2 (2 cost): what chi2 a good fit should show
+  std::size_t replicates = 0;      // replicates that converged (failed ones are dropped)
+};
+BootstrapResult bootstrap_surrogate(const std::vector<std::vector<double>>& design_x, const ResponseSurface& surface,
+                                    const std::vector<double>& x_hat, const std::vector<double>& band,
+                                    const SurfaceNoise& noise, const std::vector<double>& lower,
+                                    const std::vector<double>& upper, std::size_t replicates, std::uint64_t seed,
+                                    int max_iterations = 50);
+
 // Fit coordinate of a parameter value (log10 for youngs_modulus) and back.
 double to_coordinate(const DemParameter& p, double value);
 double from_coordinate(const DemParameter& p, double coordinate);
@@ -181,6 +209,14 @@ struct DemFitOptions {
   // independent (the behaviour of session 1, kept for comparison).
   bool surface_scatter_in_band = true;
   SurfaceNoise noise;
+  // Surrogate outputs: "summary" (per curve the mean and the rise over the h window, summary_map) or
+  // "bins" (every bin of every curve, session 2's).
+  std::string outputs = "summary";
+  int surface_order = 2;          // 2: quadratic response surface, 1: linear
+  // Surrogate errors: the parametric bootstrap of the whole fit with this many replicates
+  // (bootstrap_surrogate), widened by max(1, chi2 / bootstrap mean chi2) and by the t factor
+  // dof / (dof - 2) of a noise estimated from dof design residuals. 0: the sandwich covariance.
+  std::size_t bootstrap = 400;
   int max_iterations = 30;
   // Direct path: central-difference step in the fit coordinates (log10 Y_m: 0.05, e_n, mu: 0.02).
   double step_log_youngs = 0.05, step_linear = 0.02;
@@ -212,6 +248,19 @@ struct DemFitResult {
   std::size_t runs_used = 0;
   double wall_seconds = 0;
 };
+
+// The surrogate fit itself, given the design's coordinates x (n x p) and binned responses y (n x
+// obj.size(), DemObjective::simulated): the outputs (summary features or bins), the response
+// surface, the fit from `start`, and the errors (bootstrap or sandwich) as fit_dem_surrogate does.
+struct SurrogateFit {
+  CoordinateFit fit;
+  std::optional<BootstrapResult> bootstrap;  // when the bootstrap gave the errors
+  std::size_t outputs = 0;                   // residuals fitted (2 per curve for summary features)
+  double chi2 = 0;                           // 2 cost of the fit
+  std::size_t noise_dof = 0;                 // design residual degrees of freedom
+};
+SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y,
+                           const DemObjective& obj, const DemFitOptions& options, const std::vector<double>& start);
 
 // Surrogate path: reads the design files (run_design first), excludes clogged ones (reported),
 // fits the response surface and minimises it, then confirms with one DEM run at the optimum.
