@@ -65,9 +65,13 @@ step "5. Simulate the same silo with the built-in DEM (2000 soft grains, Y_m = 1
 "$silo" simulate "$samples/dem/demo_soft.toml" -o "$out/dem_soft.h5" -q
 "$silo" fit steady "$out/dem_soft.h5" "${steady[@]}" | tee "$out/dem_steady.txt"
 
-step "6. Fit the DEM's Y_m and e_n to the average: surrogate on a 6-point Latin hypercube, 2 runs at a time"
+# Q(h) only, over 0.09 < h < 0.17 m: there the rig's Q (0.2 s Bartlett) matches the DEM's 0.1 s counts,
+# while the smoothed F_b/W keeps the opening transient (docs/dem-calibration.md, "The demo").
+# The average of 4 discharges carries a quarter of one DEM run's noise (--run-noise 0.25).
+step "6. Fit the DEM's Y_m and e_n to the average: surrogate on a 10-point Latin hypercube, 2 runs at a time"
 "$silo" fit dem --experiment "$out/soft_average.h5" --config "$samples/dem/demo_soft.toml" \
-  --fit youngs_modulus=4e4:4e5,restitution=0.2:0.8 --design-points 6 -j 2 \
+  --fit youngs_modulus=4e4:4e5,restitution=0.2:0.8 --design-points 10 -j 2 --no-basal-force \
+  --outputs bins --grid-points 4 --h-min 0.09 --h-max 0.17 --run-noise 0.25 \
   --work-dir "$out/dem_fit_runs" -o "$out/dem_fit.h5" 2>"$out/dem_fit.log" | tee "$out/dem_fit.txt"
 
 step "7. Figures: experiment and simulation together (PDF, PNG and a retouchable gnuplot script each)"
