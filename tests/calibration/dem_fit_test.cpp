@@ -425,7 +425,9 @@ silo::simulation::SiloConfig tiny_silo() {
 // the parametric bootstrap of the whole fit (docs/dem-calibration.md, "Uncertainty"). Asserted: both
 // Y_m (in log10, where its error is symmetric) and e_n within 2 reported sigma. The experiment seed
 // is 2, the one session 2 failed on (pull -17 for Y_m), not chosen after the fact; the bench's
-// coverage at this size over 6 experiment seeds is in bench/README-demfit.md.
+// coverage at this size over 6 experiment seeds is in bench/README-demfit.md (within 2 sigma: 6/6 for
+// both). Measured: Y_m = 2.13e5 +- 1.83e5 (pull of log10 Y_m 0.07, se 0.37), e_n = 0.39 +- 0.17
+// (pull -0.61); 56 + 2 CPU s on 2 threads.
 TEST(DemFitTwin, RecoversYoungsModulusAndRestitution) {
   const auto t0 = std::chrono::steady_clock::now();
   auto base = tiny_silo();
