@@ -61,6 +61,20 @@ struct HistoryEntry {
 inline std::uint64_t pair_key(std::uint64_t a, std::uint64_t b) {
   return a < b ? (a << 32) | b : (b << 32) | a;
 }
+// The two largest squared displacements since the last build. A pair (i, j) can only have come from
+// outside the cut-off (distance >= R_i + R_j + skin at the build) into contact if |d_i| + |d_j| > skin,
+// so the lists stay exact while the two largest displacements add up to at most the skin.
+struct Top2 {
+  double a = 0, b = 0;  // a >= b
+  void add(double v) {
+    if (v > b) {
+      if (v > a) { b = a; a = v; } else { b = v; }
+    }
+  }
+  bool exceeds(double skin) const { return std::sqrt(a) + std::sqrt(b) > skin; }
+};
+#pragma omp declare reduction(top2 : Top2 : omp_out.add(omp_in.a), omp_out.add(omp_in.b)) initializer(omp_priv = Top2{})
+
 }  // namespace
 
 struct Dem::Impl {
@@ -429,14 +443,15 @@ struct Dem::Impl {
   // kick_after: finish the velocity-Verlet step (second half kick) in the same pass.
   // kick_after: finish the velocity-Verlet step (second half kick) in the same pass; kick_drift_next:
   // also the first half kick and the drift of the next step (the same operations as kick_drift(),
-  // in the same order). Returns whether a grain then moved more than skin/2 since the last build.
+  // in the same order). Returns whether the two largest displacements since the last build add up to
+  // more than the skin (Top2).
   bool compute_forces(bool kick_after = false, bool kick_drift_next = false, bool* below = nullptr) {
     if (!lists_valid) rebuild();
     const double h = 0.5 * opt.dt;
     const double dt = opt.dt;
-    const double lim = 0.25 * skin * skin;
     const double zout = has_outlet ? outlet_z : -std::numeric_limits<double>::infinity();
-    int moved = 0, out = 0;
+    int out = 0;
+    Top2 moved;
     const auto snp = static_cast<std::int64_t>(pair_i.size());
     double max_impact = stats.max_impact_speed, max_ovl = stats.max_relative_overlap;
     const auto kc_pp = detail::kernel_constants(cc_pp), kc_pw = detail::kernel_constants(cc_pw);
@@ -508,7 +523,7 @@ struct Dem::Impl {
 #pragma omp master
       t_pairs = omp_get_wtime();
       const auto sn = static_cast<std::int64_t>(n());
-#pragma omp for schedule(static) reduction(max : max_impact, max_ovl, moved, out)
+#pragma omp for schedule(static) reduction(max : max_impact, max_ovl, out) reduction(top2 : moved)
       for (std::int64_t ii = 0; ii < sn; ++ii) {
         const auto i = static_cast<std::size_t>(ii);
         double f[3] = {fx[i], fy[i], fz[i]};
@@ -568,7 +583,7 @@ struct Dem::Impl {
             x[i] += dt * vx[i]; y[i] += dt * vy[i]; z[i] += dt * vz[i];
             const double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];
             if (z[i] < zout) out = 1;
-            else if (dx * dx + dy * dy + dz * dz > lim) moved = 1;
+            else moved.add(dx * dx + dy * dy + dz * dz);
           }
         }
       }
@@ -584,19 +599,19 @@ struct Dem::Impl {
     stats.max_relative_overlap = max_ovl;
     forces_valid = true;
     if (below) *below = out != 0;
-    return moved != 0;
+    return moved.exceeds(skin);
   }
 
   Removed remove_where(double zcut, bool below);
 
-  // First half kick and drift in one pass; returns whether a grain moved more than skin/2
-  // (`below`: whether one is below the outlet; those do not count as moved).
+  // First half kick and drift in one pass; returns whether the two largest displacements since the
+  // last build add up to more than the skin (`below`: whether one is below the outlet; those do not count as moved).
   bool kick_drift(double h, double dt, bool& below) {
     const auto sn = static_cast<std::int64_t>(n());
-    const double lim = 0.25 * skin * skin;
     const double zout = has_outlet ? outlet_z : -std::numeric_limits<double>::infinity();
-    int moved = 0, out = 0;
-#pragma omp parallel for schedule(static) reduction(max : moved, out) num_threads(threads)
+    int out = 0;
+    Top2 moved;
+#pragma omp parallel for schedule(static) reduction(max : out) reduction(top2 : moved) num_threads(threads)
     for (std::int64_t ii = 0; ii < sn; ++ii) {
       const auto i = static_cast<std::size_t>(ii);
       const double a = h / m[i];
@@ -608,11 +623,11 @@ struct Dem::Impl {
         out = 1;
       } else if (lists_valid) {
         const double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];
-        if (dx * dx + dy * dy + dz * dz > lim) moved = 1;
+        moved.add(dx * dx + dy * dy + dz * dz);
       }
     }
     below = out != 0;
-    return moved != 0 || !lists_valid;
+    return moved.exceeds(skin) || !lists_valid;
   }
 
   // After a drift: the outlet, then the lists if a grain moved too far.
