@@ -804,6 +804,14 @@ void Dem::set_friction(double mu) {
   impl_->opt.friction = mu;
   impl_->cc_pp = contact_constants(impl_->opt.particle, impl_->opt.particle, impl_->opt.restitution, mu);
 }
+void Dem::set_skin(double skin) {
+  if (!(skin > 0)) throw ConfigError("dem: skin must be positive");
+  impl_->opt.skin = skin;
+  impl_->skin = skin;
+  // the same contacts in new lists (the forces of the last evaluation stay valid)
+  if (impl_->lists_valid) impl_->rebuild();
+}
+double Dem::skin() const { return impl_->skin > 0 ? impl_->skin : impl_->opt.skin; }
 void Dem::set_threads(int threads) {
   if (threads < 0) throw ConfigError("dem: threads must be >= 0");
   impl_->opt.threads = threads;

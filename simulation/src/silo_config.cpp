@@ -40,6 +40,7 @@ std::optional<std::string> SiloConfig::validate() const {
   if (!positive(gravity)) return "run.gravity must be positive (m/s^2)";
   if (!(dt_factor > 0 && dt_factor <= 0.2)) return "run.dt_factor must lie in (0, 0.2]";
   if (is_given(dt) && !positive(dt)) return "run.dt must be positive (s)";
+  if (!(skin_factor > 0 && skin_factor <= 1)) return "run.skin_factor must lie in (0, 1]";
   if (!positive(sample_interval)) return "run.sample_interval must be positive (s)";
   if (is_given(snapshot_interval) && !positive(snapshot_interval)) return "run.snapshot_interval must be positive (s)";
   if (!positive(max_discharge_time)) return "run.max_time must be positive (s)";
@@ -74,7 +75,7 @@ SiloConfig load_silo_config(const std::filesystem::path& path) {
        {{"fill_height", &c.fill_height}, {"friction", &c.filling_friction}, {"settle_energy", &c.settle_energy},
         {"max_settle_time", &c.max_settle_time}}},
       {"run",
-       {{"gravity", &c.gravity}, {"dt_factor", &c.dt_factor}, {"dt", &c.dt}, {"sample_interval", &c.sample_interval},
+       {{"gravity", &c.gravity}, {"dt_factor", &c.dt_factor}, {"dt", &c.dt}, {"skin_factor", &c.skin_factor}, {"sample_interval", &c.sample_interval},
         {"snapshot_interval", &c.snapshot_interval}, {"max_time", &c.max_discharge_time},
         {"clog_time", &c.clog_time}, {"checkpoint_interval", &c.checkpoint_interval}}}};
   std::int64_t grains = 0, batches = c.fill_batches, threads = c.threads, seed = static_cast<std::int64_t>(c.seed);

@@ -40,7 +40,7 @@ DemOptions dem_options(const SiloConfig& c, double dt) {
   o.wall_friction = or_default(c.wall_friction, c.friction);
   o.gravity = {0, 0, -c.gravity};
   o.dt = dt;
-  o.skin = 0.2 * c.grain_diameter * (1 + c.polydispersity);
+  o.skin = c.skin_factor * c.grain_diameter * (1 + c.polydispersity);
   o.threads = c.threads;
   return o;
 }
@@ -369,6 +369,11 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   }
 
   dem->set_threads(c.threads);  // a packing or checkpoint was saved with its own thread count
+  {
+    // a packing was saved with its own skin (only the neighbour lists' reach: no physics)
+    const double skin = c.skin_factor * c.grain_diameter * (1 + c.polydispersity);
+    if (std::fabs(dem->skin() - skin) > 1e-12 * skin) dem->set_skin(skin);
+  }
 
   const double weight_scale = c.particle_density * st.packing_fraction * std::numbers::pi * c.silo_diameter *
                               c.silo_diameter / 4 * c.silo_diameter * c.gravity;  // W(D_silo)

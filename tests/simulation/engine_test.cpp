@@ -192,3 +192,42 @@ TEST(Engine, OutletInsideStepMatchesSingleStepsAndRestart) {
   e->step(400);
   expect_identical(*a, *e);
 }
+
+// The skin sets only how far the lists reach: with a tiny skin (a rebuild every few steps, tripped by
+// the two largest displacements adding up to the skin) and a large one, and with the skin changed
+// mid-run, the grains move the same up to the round-off of another summation order. A pair the
+// rebuild criterion missed would be a contact force missing for a step: a difference of ~1e-5 m.
+TEST(Engine, SkinChangesOnlyTheListsNotTheMotion) {
+  const double d = 0.01;
+  auto tiny = small_silo(1, 5, 0.01 * d);
+  auto large = small_silo(1, 5, 0.5 * d);
+  auto changed = small_silo(1, 5, 0.5 * d);
+  for (auto* dem : {tiny.get(), large.get(), changed.get()}) {
+    dem->set_orifice_open(true);
+    dem->step(300);
+  }
+  changed->set_skin(0.05 * d);
+  EXPECT_EQ(changed->skin(), 0.05 * d);
+  for (auto* dem : {tiny.get(), large.get(), changed.get()}) dem->step(300);
+  EXPECT_GT(tiny->stats().neighbour_builds, 3 * large->stats().neighbour_builds);
+  EXPECT_GT(changed->stats().neighbour_builds, large->stats().neighbour_builds);
+  ASSERT_EQ(tiny->size(), large->size());
+  double worst_tiny = 0, worst_changed = 0, travel = 0;
+  ASSERT_EQ(changed->size(), large->size());
+  std::map<std::uint64_t, std::size_t> in_large, in_changed;  // the orders differ (re-sorting)
+  for (std::size_t i = 0; i < large->size(); ++i) in_large[large->id(i)] = i;
+  for (std::size_t i = 0; i < changed->size(); ++i) in_changed[changed->id(i)] = i;
+  for (std::size_t i = 0; i < tiny->size(); ++i) {
+    const auto j = in_large.at(tiny->id(i));
+    const auto a = tiny->position(i), b = large->position(j), c = changed->position(in_changed.at(tiny->id(i)));
+    for (int k = 0; k < 3; ++k) {
+      worst_tiny = std::max(worst_tiny, std::fabs(a[k] - b[k]));
+      worst_changed = std::max(worst_changed, std::fabs(c[k] - b[k]));
+    }
+    travel = std::max(travel, std::fabs(large->velocity(j)[2]) * 600 * large->options().dt);
+  }
+  EXPECT_GT(travel, 0.1 * d);  // the grains did move (through several skins)
+  EXPECT_LT(worst_tiny, 1e-9 * d);
+  EXPECT_LT(worst_changed, 1e-9 * d);
+  EXPECT_THROW(changed->set_skin(0), silo::ConfigError);
+}

@@ -303,7 +303,7 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   line("region domain block " + num(-l.box_half) + " " + num(l.box_half) + " " + num(-l.box_half) + " " +
        num(l.box_half) + " " + num(l.box_z_lo) + " " + num(l.box_z_hi) + " units box");
   line("create_box 2 domain");
-  line("neighbor " + num(0.2 * l.d_max) + " bin");
+  line("neighbor " + num(c.skin_factor * l.d_max) + " bin");
   line("neigh_modify delay 0");
   line("");
   line("# Materials: type 1 grains, type 2 walls. Filling friction mu_F = " + num(c.filling_friction));

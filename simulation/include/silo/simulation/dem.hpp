@@ -141,6 +141,10 @@ class Dem {
   void set_contact_parameters(const DemOptions& contact);
   // OpenMP threads (0: all cores); the results do not depend on it.
   void set_threads(int threads);
+  // The Verlet skin (m, > 0): how far beyond contact the neighbour lists reach; changes when the lists
+  // are rebuilt, not the forces.
+  void set_skin(double skin);
+  double skin() const;
 
   // Translational plus rotational kinetic energy (J), and the gravitational potential energy (J).
   double kinetic_energy() const;

@@ -39,6 +39,7 @@ struct SiloConfig {
   double gravity = standard_gravity;  // m/s^2, along -z
   double dt_factor = 1.0 / 40;        // dt = dt_factor * t_c(v_impact)
   double dt = not_given;              // s, overrides dt_factor
+  double skin_factor = 0.2;           // Verlet skin / largest diameter (both engines; a packing's is replaced)
   double sample_interval = 0.1;       // s, the flow-rate window of the paper
   double snapshot_interval = not_given;  // s, no snapshots when not given
   double max_discharge_time = 120;    // s
