@@ -315,8 +315,10 @@ int main(int argc, char** argv) try {
   }
   std::fflush(stdout);
 
-  std::printf("\n%-8s %12s %9s %11s %9s %13s %9s %9s %9s %9s %10s %9s\n", "threads", "p-steps", "wall [s]",
-              "p-steps/s", "cpu [s]", "p-steps/cpu-s", "rebuild", "pairs", "sum+wall", "kick", "Q [kg/s]", "+-");
+  // "waits": of the pairs' and sums' shares, the time a thread waits for the others (thread average).
+  std::printf("\n%-8s %12s %9s %11s %9s %13s %9s %9s %9s %9s %10s %9s %13s\n", "threads", "p-steps", "wall [s]",
+              "p-steps/s", "cpu [s]", "p-steps/cpu-s", "rebuild", "pairs", "sum+wall", "kick", "Q [kg/s]", "+-",
+              "waits p/s");
   for (int t : threads) {
     auto c = config;
     c.threads = t;
@@ -332,11 +334,11 @@ int main(int argc, char** argv) try {
     // Shares of the discharge's wall time per phase of the engine.
     auto share = [&](const char* key) { return d.get(key).value_or(0) / wall; };
     const auto q = flow_rate(r, skip);  // the same windows as a LIGGGHTS run of the same length
-    std::printf("%-8d %12.4g %9.3f %11.4g %9.3f %13.4g %8.0f%% %8.0f%% %8.0f%% %8.0f%% %10.5f %9.5f\n", t, ps, wall,
+    std::printf("%-8d %12.4g %9.3f %11.4g %9.3f %13.4g %8.0f%% %8.0f%% %8.0f%% %8.0f%% %10.5f %9.5f %5.0f%% %5.0f%%\n", t, ps, wall,
                 d.get("particle_steps_per_second").value_or(0), cpu, ps / cpu,
                 100 * share("profile_rebuild_seconds"), 100 * share("profile_pair_force_seconds"),
                 100 * share("profile_sum_wall_kick_seconds"), 100 * share("profile_kick_drift_seconds"), q.mean,
-                q.error);
+                q.error, 100 * share("profile_pair_wait_seconds"), 100 * share("profile_sum_wait_seconds"));
     std::printf("RESULT perf threads %d psteps %.6g wall %.4f cpu %.4f Q %.5f %.5f windows %zu builds %.0f\n", t, ps,
                 wall, cpu, q.mean, q.error, q.n, d.get("neighbour_builds").value_or(0));
     std::fflush(stdout);

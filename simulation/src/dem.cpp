@@ -122,6 +122,8 @@ struct Dem::Impl {
   std::vector<std::vector<std::uint32_t>> block_j;
   std::vector<std::size_t> block_lo;
   // The outlet (set_outlet) and what it removed since take_outflow().
+  static constexpr int kChunk = 64;  // grains per chunk of the dynamic schedules
+  std::vector<double> thread_done;  // per thread: wall time at the end of its pair and sum blocks
   std::vector<double> thread_max;  // per thread: largest impact speed and relative overlap of its pairs
   bool has_outlet = false;
   double outlet_z = 0;
@@ -452,26 +454,24 @@ struct Dem::Impl {
     const double zout = has_outlet ? outlet_z : -std::numeric_limits<double>::infinity();
     int out = 0;
     Top2 moved;
-    const auto snp = static_cast<std::int64_t>(pair_i.size());
     double max_impact = stats.max_impact_speed, max_ovl = stats.max_relative_overlap;
     const auto kc_pp = detail::kernel_constants(cc_pp), kc_pw = detail::kernel_constants(cc_pw);
     const double t_start = omp_get_wtime();
     double t_pairs = t_start;
     thread_max.assign(2 * static_cast<std::size_t>(threads), 0.0);
+    thread_done.assign(2 * static_cast<std::size_t>(threads), 0.0);
+    int team = 1;
 #pragma omp parallel num_threads(threads)
     {
-      // Pairs by owner rows, a contiguous block of owners per thread with about equal pair counts:
-      // each owner's own-pair sum is formed here, in list order, as the per-grain loop did.
+      // Pairs by owner rows, handed out in chunks to whichever thread is free (a thread that lost its
+      // time slice or got the denser rows does not hold the other up): each owner's own-pair sum is
+      // formed here, in list order, by one thread, so the result does not depend on the schedule.
       const auto t_id = static_cast<std::size_t>(omp_get_thread_num());
-      const auto nt = static_cast<std::size_t>(omp_get_num_threads());
-      const auto owner_at = [&](std::size_t k) {
-        const auto target = static_cast<std::uint32_t>(static_cast<std::size_t>(snp) * k / nt);
-        return static_cast<std::size_t>(std::lower_bound(own_start.begin(), own_start.end() - 1, target) -
-                                        own_start.begin());
-      };
-      const std::size_t olo = t_id == 0 ? 0 : owner_at(t_id), ohi = t_id + 1 == nt ? n() : owner_at(t_id + 1);
       double my_impact = max_impact, my_ovl = max_ovl;
-      for (std::size_t i = olo; i < ohi; ++i) {
+      const auto sno = static_cast<std::int64_t>(n());
+#pragma omp for schedule(dynamic, kChunk) nowait
+      for (std::int64_t io = 0; io < sno; ++io) {
+        const auto i = static_cast<std::size_t>(io);
         double fi[3] = {m[i] * opt.gravity[0], m[i] * opt.gravity[1], m[i] * opt.gravity[2]};
         double ti[3] = {0, 0, 0};
         for (std::uint32_t pq = own_start[i]; pq < own_start[i + 1]; ++pq) {
@@ -517,13 +517,17 @@ struct Dem::Impl {
       }
       thread_max[2 * t_id] = my_impact;
       thread_max[2 * t_id + 1] = my_ovl;
+      thread_done[2 * t_id] = omp_get_wtime();
 #pragma omp barrier
       // Per particle: gravity and its own pairs (above), its incoming pair slots in a fixed order,
       // then the walls.
 #pragma omp master
-      t_pairs = omp_get_wtime();
+      {
+        t_pairs = omp_get_wtime();
+        team = omp_get_num_threads();
+      }
       const auto sn = static_cast<std::int64_t>(n());
-#pragma omp for schedule(static) reduction(max : max_impact, max_ovl, out) reduction(top2 : moved)
+#pragma omp for schedule(dynamic, kChunk) nowait reduction(max : max_impact, max_ovl, out) reduction(top2 : moved)
       for (std::int64_t ii = 0; ii < sn; ++ii) {
         const auto i = static_cast<std::size_t>(ii);
         double f[3] = {fx[i], fy[i], fz[i]};
@@ -587,8 +591,13 @@ struct Dem::Impl {
           }
         }
       }
+      thread_done[2 * t_id + 1] = omp_get_wtime();
     }
     const double t_end = omp_get_wtime();
+    for (std::size_t k = 0; k < static_cast<std::size_t>(team); ++k) {
+      prof.pair_wait_seconds += (t_pairs - thread_done[2 * k]) / team;
+      prof.sum_wait_seconds += (t_end - thread_done[2 * k + 1]) / team;
+    }
     for (std::size_t k = 0; k < thread_max.size(); k += 2) {
       max_impact = std::max(max_impact, thread_max[k]);
       max_ovl = std::max(max_ovl, thread_max[k + 1]);

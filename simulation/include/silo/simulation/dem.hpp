@@ -81,6 +81,10 @@ struct DemProfile {
   double sum_seconds = 0;        // per-particle sums, walls, the second half kick (and within step(n),
                                  // the next step's first half kick and drift)
   double integrate_seconds = 0;  // first half kick and drift of the first step of each step(n)
+  // Of pair_seconds and sum_seconds: the time a thread waits for the others at the end of the phase,
+  // averaged over the threads (load imbalance and time slices lost to other processes).
+  double pair_wait_seconds = 0;
+  double sum_wait_seconds = 0;
 };
 
 class Dem {
