@@ -117,11 +117,15 @@ TEST(LiggghtsDeck, HasTheModelWallsFillingOpeningAndOutputs) {
   auto c = small_config();
   c.filling_friction = 0.0;  // slow filling protocol
   c.friction = 0.4;
+  c.skin_factor = 0.3;  // the built-in DEM's skin is LIGGGHTS' neighbor distance
   const auto dir = scratch("deck");
   const auto s = lg::write_deck(c, dir);
   const std::string in = slurp(dir / "in.silo");
   EXPECT_TRUE(has_line(in, "pair_style gran model hertz tangential history"));
   EXPECT_TRUE(has_line(in, "processors * 1 1"));
+  const auto at = in.find("\nneighbor ");
+  ASSERT_NE(at, std::string::npos);
+  EXPECT_NEAR(std::stod(in.substr(at + 10)), 0.3 * c.grain_diameter * (1 + c.polydispersity), 1e-9);
   EXPECT_TRUE(has_line(in, "fix walls all wall/gran model hertz tangential history mesh n_meshes 3 meshes side plate plug"));
   // The one mesh wall keeps the plug; opening pulls the plug down out of the way.
   EXPECT_TRUE(has_line(in, "fix opening all move/mesh mesh plug linear 0.0 0.0 -2"));

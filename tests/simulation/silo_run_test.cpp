@@ -223,8 +223,12 @@ TEST(SiloConfig, ReadsTomlAndNamesBadKeys) {
   std::ofstream(good) << "[silo]\ndiameter = 0.1\nheight = 0.5\norifice_diameter = 0.045\n"
                          "[grains]\ndiameter = 0.01\nyoungs_modulus = 5e8\nfriction = 0.3\npolydispersity = 0.1\n"
                          "[filling]\nfill_height = 0.3\nprotocol = \"slow\"\nseed = 4\n"
-                         "[run]\nthreads = 2\ndt_factor = 0.02\n";
+                         "[run]\nthreads = 2\ndt_factor = 0.02\nskin_factor = 0.15\n";
   const auto c = sim::load_silo_config(good);
+  EXPECT_DOUBLE_EQ(c.skin_factor, 0.15);
+  auto no_skin = c;
+  no_skin.skin_factor = 0;
+  EXPECT_TRUE(no_skin.validate().has_value());
   EXPECT_DOUBLE_EQ(c.youngs_modulus, 5e8);
   EXPECT_DOUBLE_EQ(c.fill_height, 0.3);
   EXPECT_DOUBLE_EQ(c.filling_friction, 0.0);
