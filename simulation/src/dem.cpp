@@ -61,6 +61,20 @@ struct HistoryEntry {
 inline std::uint64_t pair_key(std::uint64_t a, std::uint64_t b) {
   return a < b ? (a << 32) | b : (b << 32) | a;
 }
+// The two largest squared displacements since the last build. A pair (i, j) can only have come from
+// outside the cut-off (distance >= R_i + R_j + skin at the build) into contact if |d_i| + |d_j| > skin,
+// so the lists stay exact while the two largest displacements add up to at most the skin.
+struct Top2 {
+  double a = 0, b = 0;  // a >= b
+  void add(double v) {
+    if (v > b) {
+      if (v > a) { b = a; a = v; } else { b = v; }
+    }
+  }
+  bool exceeds(double skin) const { return std::sqrt(a) + std::sqrt(b) > skin; }
+};
+#pragma omp declare reduction(top2 : Top2 : omp_out.add(omp_in.a), omp_out.add(omp_in.b)) initializer(omp_priv = Top2{})
+
 }  // namespace
 
 struct Dem::Impl {
@@ -108,6 +122,8 @@ struct Dem::Impl {
   std::vector<std::vector<std::uint32_t>> block_j;
   std::vector<std::size_t> block_lo;
   // The outlet (set_outlet) and what it removed since take_outflow().
+  static constexpr int kChunk = 64;  // grains per chunk of the dynamic schedules
+  std::vector<double> thread_done;  // per thread: wall time at the end of its pair and sum blocks
   std::vector<double> thread_max;  // per thread: largest impact speed and relative overlap of its pairs
   bool has_outlet = false;
   double outlet_z = 0;
@@ -429,34 +445,33 @@ struct Dem::Impl {
   // kick_after: finish the velocity-Verlet step (second half kick) in the same pass.
   // kick_after: finish the velocity-Verlet step (second half kick) in the same pass; kick_drift_next:
   // also the first half kick and the drift of the next step (the same operations as kick_drift(),
-  // in the same order). Returns whether a grain then moved more than skin/2 since the last build.
+  // in the same order). Returns whether the two largest displacements since the last build add up to
+  // more than the skin (Top2).
   bool compute_forces(bool kick_after = false, bool kick_drift_next = false, bool* below = nullptr) {
     if (!lists_valid) rebuild();
     const double h = 0.5 * opt.dt;
     const double dt = opt.dt;
-    const double lim = 0.25 * skin * skin;
     const double zout = has_outlet ? outlet_z : -std::numeric_limits<double>::infinity();
-    int moved = 0, out = 0;
-    const auto snp = static_cast<std::int64_t>(pair_i.size());
+    int out = 0;
+    Top2 moved;
     double max_impact = stats.max_impact_speed, max_ovl = stats.max_relative_overlap;
     const auto kc_pp = detail::kernel_constants(cc_pp), kc_pw = detail::kernel_constants(cc_pw);
     const double t_start = omp_get_wtime();
     double t_pairs = t_start;
     thread_max.assign(2 * static_cast<std::size_t>(threads), 0.0);
+    thread_done.assign(2 * static_cast<std::size_t>(threads), 0.0);
+    int team = 1;
 #pragma omp parallel num_threads(threads)
     {
-      // Pairs by owner rows, a contiguous block of owners per thread with about equal pair counts:
-      // each owner's own-pair sum is formed here, in list order, as the per-grain loop did.
+      // Pairs by owner rows, handed out in chunks to whichever thread is free (a thread that lost its
+      // time slice or got the denser rows does not hold the other up): each owner's own-pair sum is
+      // formed here, in list order, by one thread, so the result does not depend on the schedule.
       const auto t_id = static_cast<std::size_t>(omp_get_thread_num());
-      const auto nt = static_cast<std::size_t>(omp_get_num_threads());
-      const auto owner_at = [&](std::size_t k) {
-        const auto target = static_cast<std::uint32_t>(static_cast<std::size_t>(snp) * k / nt);
-        return static_cast<std::size_t>(std::lower_bound(own_start.begin(), own_start.end() - 1, target) -
-                                        own_start.begin());
-      };
-      const std::size_t olo = t_id == 0 ? 0 : owner_at(t_id), ohi = t_id + 1 == nt ? n() : owner_at(t_id + 1);
       double my_impact = max_impact, my_ovl = max_ovl;
-      for (std::size_t i = olo; i < ohi; ++i) {
+      const auto sno = static_cast<std::int64_t>(n());
+#pragma omp for schedule(dynamic, kChunk) nowait
+      for (std::int64_t io = 0; io < sno; ++io) {
+        const auto i = static_cast<std::size_t>(io);
         double fi[3] = {m[i] * opt.gravity[0], m[i] * opt.gravity[1], m[i] * opt.gravity[2]};
         double ti[3] = {0, 0, 0};
         for (std::uint32_t pq = own_start[i]; pq < own_start[i + 1]; ++pq) {
@@ -502,13 +517,17 @@ struct Dem::Impl {
       }
       thread_max[2 * t_id] = my_impact;
       thread_max[2 * t_id + 1] = my_ovl;
+      thread_done[2 * t_id] = omp_get_wtime();
 #pragma omp barrier
       // Per particle: gravity and its own pairs (above), its incoming pair slots in a fixed order,
       // then the walls.
 #pragma omp master
-      t_pairs = omp_get_wtime();
+      {
+        t_pairs = omp_get_wtime();
+        team = omp_get_num_threads();
+      }
       const auto sn = static_cast<std::int64_t>(n());
-#pragma omp for schedule(static) reduction(max : max_impact, max_ovl, moved, out)
+#pragma omp for schedule(dynamic, kChunk) nowait reduction(max : max_impact, max_ovl, out) reduction(top2 : moved)
       for (std::int64_t ii = 0; ii < sn; ++ii) {
         const auto i = static_cast<std::size_t>(ii);
         double f[3] = {fx[i], fy[i], fz[i]};
@@ -568,12 +587,17 @@ struct Dem::Impl {
             x[i] += dt * vx[i]; y[i] += dt * vy[i]; z[i] += dt * vz[i];
             const double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];
             if (z[i] < zout) out = 1;
-            else if (dx * dx + dy * dy + dz * dz > lim) moved = 1;
+            else moved.add(dx * dx + dy * dy + dz * dz);
           }
         }
       }
+      thread_done[2 * t_id + 1] = omp_get_wtime();
     }
     const double t_end = omp_get_wtime();
+    for (std::size_t k = 0; k < static_cast<std::size_t>(team); ++k) {
+      prof.pair_wait_seconds += (t_pairs - thread_done[2 * k]) / team;
+      prof.sum_wait_seconds += (t_end - thread_done[2 * k + 1]) / team;
+    }
     for (std::size_t k = 0; k < thread_max.size(); k += 2) {
       max_impact = std::max(max_impact, thread_max[k]);
       max_ovl = std::max(max_ovl, thread_max[k + 1]);
@@ -584,19 +608,19 @@ struct Dem::Impl {
     stats.max_relative_overlap = max_ovl;
     forces_valid = true;
     if (below) *below = out != 0;
-    return moved != 0;
+    return moved.exceeds(skin);
   }
 
   Removed remove_where(double zcut, bool below);
 
-  // First half kick and drift in one pass; returns whether a grain moved more than skin/2
-  // (`below`: whether one is below the outlet; those do not count as moved).
+  // First half kick and drift in one pass; returns whether the two largest displacements since the
+  // last build add up to more than the skin (`below`: whether one is below the outlet; those do not count as moved).
   bool kick_drift(double h, double dt, bool& below) {
     const auto sn = static_cast<std::int64_t>(n());
-    const double lim = 0.25 * skin * skin;
     const double zout = has_outlet ? outlet_z : -std::numeric_limits<double>::infinity();
-    int moved = 0, out = 0;
-#pragma omp parallel for schedule(static) reduction(max : moved, out) num_threads(threads)
+    int out = 0;
+    Top2 moved;
+#pragma omp parallel for schedule(static) reduction(max : out) reduction(top2 : moved) num_threads(threads)
     for (std::int64_t ii = 0; ii < sn; ++ii) {
       const auto i = static_cast<std::size_t>(ii);
       const double a = h / m[i];
@@ -608,11 +632,11 @@ struct Dem::Impl {
         out = 1;
       } else if (lists_valid) {
         const double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];
-        if (dx * dx + dy * dy + dz * dz > lim) moved = 1;
+        moved.add(dx * dx + dy * dy + dz * dz);
       }
     }
     below = out != 0;
-    return moved != 0 || !lists_valid;
+    return moved.exceeds(skin) || !lists_valid;
   }
 
   // After a drift: the outlet, then the lists if a grain moved too far.
@@ -789,6 +813,14 @@ void Dem::set_friction(double mu) {
   impl_->opt.friction = mu;
   impl_->cc_pp = contact_constants(impl_->opt.particle, impl_->opt.particle, impl_->opt.restitution, mu);
 }
+void Dem::set_skin(double skin) {
+  if (!(skin > 0)) throw ConfigError("dem: skin must be positive");
+  impl_->opt.skin = skin;
+  impl_->skin = skin;
+  // the same contacts in new lists (the forces of the last evaluation stay valid)
+  if (impl_->lists_valid) impl_->rebuild();
+}
+double Dem::skin() const { return impl_->skin > 0 ? impl_->skin : impl_->opt.skin; }
 void Dem::set_threads(int threads) {
   if (threads < 0) throw ConfigError("dem: threads must be >= 0");
   impl_->opt.threads = threads;

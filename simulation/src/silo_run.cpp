@@ -40,7 +40,7 @@ DemOptions dem_options(const SiloConfig& c, double dt) {
   o.wall_friction = or_default(c.wall_friction, c.friction);
   o.gravity = {0, 0, -c.gravity};
   o.dt = dt;
-  o.skin = 0.2 * c.grain_diameter * (1 + c.polydispersity);
+  o.skin = c.skin_factor * c.grain_diameter * (1 + c.polydispersity);
   o.threads = c.threads;
   return o;
 }
@@ -383,6 +383,11 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   }
 
   dem->set_threads(c.threads);  // a packing or checkpoint was saved with its own thread count
+  {
+    // a packing was saved with its own skin (only the neighbour lists' reach: no physics)
+    const double skin = c.skin_factor * c.grain_diameter * (1 + c.polydispersity);
+    if (std::fabs(dem->skin() - skin) > 1e-12 * skin) dem->set_skin(skin);
+  }
 
   const double weight_scale = c.particle_density * st.packing_fraction * std::numbers::pi * c.silo_diameter *
                               c.silo_diameter / 4 * c.silo_diameter * c.gravity;  // W(D_silo)
@@ -551,6 +556,8 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   dm.set("profile_pair_force_seconds", dem->profile().pair_seconds, units::second);
   dm.set("profile_sum_wall_kick_seconds", dem->profile().sum_seconds, units::second);
   dm.set("profile_kick_drift_seconds", dem->profile().integrate_seconds, units::second);
+  dm.set("profile_pair_wait_seconds", dem->profile().pair_wait_seconds, units::second);
+  dm.set("profile_sum_wait_seconds", dem->profile().sum_wait_seconds, units::second);
   if (discharge_wall > 0) {
     dm.set("discharge_particle_steps", particle_steps, units::dimensionless);
     dm.set("discharge_wall_seconds", discharge_wall, units::second);
