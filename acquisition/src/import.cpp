@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <limits>
 #include <cstring>
 #include <fstream>
 #include <map>
@@ -641,7 +642,10 @@ ImportResult import_table(const std::filesystem::path& file, const ImportOptions
     } else if (dt > options.gap_factor * median) {
       ++rep.gaps;
       rep.gap_time_s += dt;
-      const auto missing = static_cast<std::int64_t>(std::llround(dt / median)) - 1;
+      // dt / median may be huge (a wild stamp) or infinite (median 0): llround would overflow.
+      const double intervals = dt / median;
+      const auto missing = intervals < 9.0e18 ? static_cast<std::int64_t>(std::llround(intervals)) - 1
+                                              : std::numeric_limits<std::int64_t>::max();
       events.push_back({time[i - 1], idx, "gap", missing,
                         "gap of " + fmt(dt * 1e3, 4) + " ms before line " + std::to_string(source_line[i]) + " (" +
                             fmt(dt / median, 3) + " x the median interval)"});

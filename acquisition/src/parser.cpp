@@ -202,19 +202,35 @@ void FrameParser::parse_ascii(std::vector<Sample>& out, bool at_end) {
   while (head_ < size) {
     const void* nl = std::memchr(data + head_, '\n', size - head_);
     if (nl == nullptr) {
-      if (size - head_ > max_line_bytes) {
+      if (skipping_line_) {
+        counters_.bytes_discarded += size - head_;
+        head_ = size;
+      } else if (size - head_ > max_line_bytes) {
         ++counters_.malformed_lines;
         counters_.bytes_discarded += size - head_;
         event("malformed_line", 1, "line longer than " + std::to_string(max_line_bytes) + " bytes");
         head_ = size;
+        skipping_line_ = true;  // its tail is no line of its own, however it is chunked
       }
       break;
     }
     const std::size_t end = static_cast<std::size_t>(static_cast<const std::uint8_t*>(nl) - data);
-    parse_line(std::span<const std::uint8_t>(data + head_, end - head_), out);
+    if (skipping_line_) {
+      counters_.bytes_discarded += end + 1 - head_;
+      skipping_line_ = false;
+    } else if (end - head_ > max_line_bytes) {
+      // The same overlong line seen whole: refused as when it arrives in pieces.
+      ++counters_.malformed_lines;
+      counters_.bytes_discarded += end + 1 - head_;
+      event("malformed_line", 1, "line longer than " + std::to_string(max_line_bytes) + " bytes");
+    } else {
+      parse_line(std::span<const std::uint8_t>(data + head_, end - head_), out);
+    }
     head_ = end + 1;
   }
-  if (at_end && head_ < size) {
+  if (at_end && skipping_line_) {
+    skipping_line_ = false;
+  } else if (at_end && head_ < size) {
     ++counters_.truncated_frames;
     counters_.bytes_discarded += size - head_;
     event("truncated_frame", 1, "stream ended inside a line");

@@ -3,6 +3,8 @@
 // were computed independently with numpy (np.diff of the parsed time stamps).
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -133,6 +135,18 @@ TEST(Import, RefusesATableWithoutAnyNumericColumn) {
     EXPECT_NE(std::string(e.what()).find("words.txt: no column holds numbers or wall-clock times"), std::string::npos)
         << e.what();
   }
+}
+
+TEST(Import, AWildTimeStampIsAGapWithoutOverflow) {
+  // A stamp 1e30 s after the others: the gap is 1e33 median intervals, more than an int64 holds
+  // (the import fuzzer found the signed overflow, UBSan: "-9223372036854775808 - 1").
+  std::string text = "time,mass\n";
+  for (int i = 0; i < 20; ++i) text += std::to_string(i) + ".0," + std::to_string(i) + "\n";
+  text += "1e30,20\n";
+  auto r = sa::import_table(write_file("wild.csv", text));
+  ASSERT_EQ(count_events(r.run, "gap"), 1u);
+  for (const auto& e : r.run.events)
+    if (e.kind == "gap") EXPECT_EQ(e.count, std::numeric_limits<std::int64_t>::max());
 }
 
 TEST(Import, RealHanaroThrustTransposedWithDuplicatesAndGaps) {

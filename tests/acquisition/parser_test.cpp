@@ -230,6 +230,31 @@ TEST(Parser, AsciiLines) {
   EXPECT_EQ(r.counters.frames_missing, 2u);  // 2 (malformed) and 4
 }
 
+TEST(Parser, AnOverlongLineIsRefusedWholeHoweverItIsChunked) {
+  // 300 bytes of garbage ending in a valid-looking tail, then a good line: the tail belongs to the
+  // overlong line and is no sample, whether the line arrives at once or in pieces (the line_parser
+  // fuzzer found chunked parsing taking the tail for a line of its own).
+  const std::string text = std::string(300, '\xa9') + "0,7000,-3000\n1,1000,5,6\n";
+  sa::ParserOptions opt;
+  opt.format = sa::WireFormat::ascii;
+  const std::span<const std::uint8_t> bytes(reinterpret_cast<const std::uint8_t*>(text.data()), text.size());
+  const auto whole = sa::parse_bytes(bytes, opt);
+  ASSERT_EQ(whole.samples.size(), 1u);
+  EXPECT_EQ(whole.samples[0].frame.sequence, 1u);
+  EXPECT_EQ(whole.counters.malformed_lines, 1u);
+  for (std::size_t chunk : {1u, 4u, 100u, 257u}) {
+    sa::FrameParser parser(opt);
+    std::vector<sa::Sample> samples;
+    for (std::size_t at = 0; at < bytes.size(); at += chunk)
+      parser.feed(bytes.subspan(at, std::min(chunk, bytes.size() - at)), samples);
+    parser.finish();
+    ASSERT_EQ(samples.size(), 1u) << "chunk " << chunk;
+    EXPECT_EQ(samples[0].frame.sequence, 1u);
+    EXPECT_EQ(parser.counters().malformed_lines, 1u) << "chunk " << chunk;
+    EXPECT_EQ(parser.counters().bytes_discarded, whole.counters.bytes_discarded) << "chunk " << chunk;
+  }
+}
+
 TEST(Parser, FuzzNeverCrashesAndDeliversOnlyValidFrames) {
   // Random byte soup mixed with valid frames: every delivered frame must be one that was sent.
   std::mt19937_64 rng(11);

@@ -397,6 +397,91 @@ TEST(Results, BadFilesGiveOneLineErrorsNamingTheFile) {
   }
 }
 
+namespace {
+
+// Reads p in a child process and reports how it went: "error: <message>" for a FormatError,
+// "accepted", "crash" or "hang" (no answer within 20 s; the child is killed).
+std::string read_in_child(const fs::path& p) {
+  int fds[2];
+  if (pipe(fds) != 0) return "pipe failed";
+  pid_t pid = fork();
+  if (pid < 0) return "fork failed";
+  if (pid == 0) {
+    close(fds[0]);
+    std::string answer = "accepted";
+    try {
+      (void)summarize(p);
+      (void)read(p);
+    } catch (const FormatError& e) {
+      answer = std::string("error: ") + e.what();
+    }
+    (void)!::write(fds[1], answer.data(), answer.size());
+    _exit(0);
+  }
+  close(fds[1]);
+  int status = 0;
+  bool done = false;
+  for (int i = 0; i < 200 && !done; ++i) {
+    done = waitpid(pid, &status, WNOHANG) == pid;
+    if (!done) usleep(100000);
+  }
+  if (!done) {
+    ::kill(pid, SIGKILL);
+    waitpid(pid, &status, 0);
+    close(fds[0]);
+    return "hang";
+  }
+  std::string answer;
+  char buf[512];
+  for (ssize_t n; (n = ::read(fds[0], buf, sizeof buf)) > 0;) answer.append(buf, static_cast<std::size_t>(n));
+  close(fds[0]);
+  if (!WIFEXITED(status)) return "crash";
+  return answer;
+}
+
+// A copy of src with the first global heap collection's first object header changed: its index
+// and size set as given (the collection starts with "GCOL", objects follow its 16-byte header).
+fs::path with_heap_object(const fs::path& src, const fs::path& dst, std::uint16_t index, std::uint64_t size) {
+  std::ifstream in(src, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), {});
+  const auto at = bytes.find("GCOL\x01", 0, 5);
+  EXPECT_NE(at, std::string::npos) << "a results file keeps its text attributes in a global heap";
+  if (at == std::string::npos) return dst;
+  const std::size_t obj = at + 16;
+  bytes[obj] = static_cast<char>(index & 0xff);
+  bytes[obj + 1] = static_cast<char>(index >> 8);
+  for (int i = 0; i < 8; ++i) bytes[obj + 8 + static_cast<std::size_t>(i)] = static_cast<char>((size >> (8 * i)) & 0xff);
+  std::ofstream(dst, std::ios::binary) << bytes;
+  return dst;
+}
+
+}  // namespace
+
+// HDF5 1.10 loops forever on a global heap object of size 0 (tests/fuzz found it: a results file
+// with one integer changed). silo's reader checks the heap first and refuses the file.
+TEST(Results, DamagedGlobalHeapIsAnErrorNotAHang) {
+  TempDir dir;
+  const fs::path good = dir.path / "good.h5";
+  write(good, sample_run());
+  EXPECT_EQ(read_in_child(good), "accepted");
+
+  const auto zero = with_heap_object(good, dir.path / "zero.h5", 0, 0);
+  const std::string m = read_in_child(zero);
+  EXPECT_EQ(m.rfind("error: " + zero.string() + ": damaged file: global heap collection at byte ", 0), 0u) << m;
+  EXPECT_NE(m.find("free-space object of size 0"), std::string::npos) << m;
+  EXPECT_EQ(m.find('\n'), std::string::npos) << m;
+
+  const auto huge = with_heap_object(good, dir.path / "huge.h5", 1, std::uint64_t{1} << 40);
+  const std::string h = read_in_child(huge);
+  EXPECT_EQ(h.rfind("error: " + huge.string() + ": damaged file: ", 0), 0u) << h;
+  EXPECT_NE(h.find("more than the collection holds"), std::string::npos) << h;
+
+  // The file the fuzzer found (a recording imported by `silo import`, one size changed to 768).
+  const fs::path found = fs::path(SILO_SOURCE_DIR) / "tests/fuzz/corpus/results/regression-global-heap-loop.h5";
+  const std::string f = read_in_child(found);
+  EXPECT_EQ(f.rfind("error: " + found.string() + ": damaged file: global heap collection at byte 2048", 0), 0u) << f;
+}
+
 TEST(Results, UnwritableFolderGivesClearError) {
   TempDir dir;
   EXPECT_THROW(write(dir.path / "no" / "such" / "dir.h5", sample_run()), FormatError);

@@ -1,5 +1,5 @@
 // Replays fuzz inputs without libFuzzer (the gcc test suite): every file named, or every file in
-// every folder named, is passed once to LLVMFuzzerTestOneInput. A crash fails the test.
+// every folder named (and its subfolders), is passed once to LLVMFuzzerTestOneInput. A crash fails the test.
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
@@ -25,7 +25,7 @@ int main(int argc, char** argv) {
     const std::filesystem::path arg(argv[i]);
     if (std::filesystem::is_directory(arg)) {
       std::vector<std::filesystem::path> files;
-      for (const auto& e : std::filesystem::directory_iterator(arg))
+      for (const auto& e : std::filesystem::recursive_directory_iterator(arg))
         if (e.is_regular_file()) files.push_back(e.path());
       std::sort(files.begin(), files.end());
       for (const auto& f : files) {

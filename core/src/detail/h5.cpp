@@ -1,5 +1,7 @@
 #include "detail/h5.hpp"
 
+#include "detail/heap_guard.hpp"
+
 #include <algorithm>
 #include <cstring>
 
@@ -27,7 +29,11 @@ QuietErrors::QuietErrors() {
 }
 QuietErrors::~QuietErrors() { H5Eset_auto2(H5E_DEFAULT, func_, data_); }
 
-void Where::fail(const std::string& what) const { throw FormatError(file + ": " + what); }
+void Where::fail(const std::string& what) const {
+  // A failure caused by a damaged global heap (see heap_guard.hpp) says so rather than "cannot read".
+  if (auto damage = take_heap_damage()) throw FormatError(file + ": damaged file: " + *damage + " (" + what + ")");
+  throw FormatError(file + ": " + what);
+}
 
 template <>
 hid_t native_type<double>() { return H5T_NATIVE_DOUBLE; }

@@ -1,5 +1,7 @@
 #include "detail/layout.hpp"
 
+#include "detail/heap_guard.hpp"
+
 #include <unistd.h>
 
 #include <algorithm>
@@ -502,13 +504,16 @@ Handle open_for_reading(const fs::path& path, int* major, int* minor) {
   if (fs::is_directory(path, ec)) w.fail("is a folder, not a results file");
   if (fs::file_size(path, ec) == 0) w.fail("empty file, not a results file");
   QuietErrors quiet;
+  (void)take_heap_damage();  // forget a damage seen in an earlier file
   htri_t is_h5 = H5Fis_hdf5(path.c_str());
   if (is_h5 <= 0) w.fail("not an HDF5 results file (wrong kind of file, or truncated)");
-  Handle file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT));
+  // The file may be damaged: read it through the driver that checks HDF5's global heaps first.
+  Handle guarded(guarded_fapl(false));
+  if (!guarded.valid()) w.fail("cannot set up the HDF5 file driver");
+  Handle file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, guarded));
   if (!file.valid()) {
     // A file of a live or crashed SWMR writer can only be opened as a SWMR reader.
-    Handle fapl(H5Pcreate(H5P_FILE_ACCESS));
-    H5Pset_libver_bounds(fapl, H5F_LIBVER_LATEST, H5F_LIBVER_LATEST);
+    Handle fapl(guarded_fapl(true));
     file = Handle(H5Fopen(path.c_str(), H5F_ACC_RDONLY | H5F_ACC_SWMR_READ, fapl));
   }
   if (!file.valid()) w.fail("cannot open the HDF5 file (truncated or damaged)");

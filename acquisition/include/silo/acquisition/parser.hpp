@@ -89,6 +89,7 @@ class FrameParser {
   std::vector<std::uint8_t> buffer_;
   std::size_t head_ = 0;
   bool hunting_ = false;          // discarding bytes until the next good frame
+  bool skipping_line_ = false;    // ASCII: discarding the rest of an overlong line, up to its newline
   std::uint64_t hunt_bytes_ = 0;  // bytes discarded in the current hunt
   bool have_last_ = false;
   std::uint32_t last_sequence_ = 0;
