@@ -48,6 +48,24 @@ const std::vector<Command>& commands() {
       {"cg",        "cg {in} -o {out}",                                    Kind::discharge, true, false},
       {"fit dem",   "fit dem --config {in} --experiment {in} -o {out}",    Kind::config, true, false},
       {"plot",      "plot discharge {in} -o {out}",                        Kind::discharge},
+      // Session 3: the subcommands of calibrate, fit, liggghts and plot not above, and fit-dem.
+      {"calibrate", "calibrate grain-mass {in} -o {out}",                  Kind::points, true, false},
+      {"calibrate", "calibrate mass-height {in} --cubic -o {out}",         Kind::points, true, false},
+      {"fit",       "fit gradient {in} -o {out}",                          Kind::discharge, true, false},
+      {"fit",       "fit beverloo {in} {in} -o {out}",                     Kind::discharge, true, false},
+      {"fit",       "fit janssen {in} -o {out}",                           Kind::discharge, true, false},
+      {"fit-dem",   "fit-dem --config {in} --experiment {in} -o {out}",    Kind::config, true, false},
+      {"liggghts",  "liggghts deck {in} -o {out}",                         Kind::config},
+      {"liggghts",  "liggghts import {in} -o {out}",                       Kind::deck, true, false},
+      {"liggghts",  "liggghts run {in}",                                   Kind::deck, false, false},
+      {"plot",      "plot filling {in} -o {out}",                          Kind::discharge, true, false},
+      {"plot",      "plot friction {in} -o {out}",                         Kind::discharge, true, false},
+      {"plot",      "plot fields {in} -o {out}",                           Kind::discharge, true, false},
+      {"plot",      "plot profiles {in} -o {out}",                         Kind::discharge, true, false},
+      {"plot",      "plot stress {in} -o {out}",                           Kind::discharge, true, false},
+      {"plot",      "plot pressure-gradient {in} -o {out}",                Kind::discharge, true, false},
+      {"plot",      "plot hydraulic {in} -o {out}",                        Kind::discharge, true, false},
+      {"plot",      "plot fit {in} -o {out}",                              Kind::discharge, true, false},
   };
   return table;
 }
@@ -246,6 +264,11 @@ TEST_F(BadInput, MissingEmptyWrongKindAndTruncatedInputs) {
       const auto before = snapshot(work.path);
       const Result r = silo(args, work.path);
       expect_clean_failure(c, what, args, work.path, before, {in.filename().string()}, r);
+      // Only a missing file may be a usage error (CLI11's file check): anything else must reach
+      // the reader, or the row tests nothing (a renamed subcommand is a usage error too).
+      if (what != "missing") {
+        EXPECT_EQ(r.err.find("(see --help)"), std::string::npos) << c.name << " / " << what << ": " << r.err;
+      }
     }
   }
 }

@@ -37,7 +37,11 @@ extra_seeds() {  # small real files of ../shared/realdata, when present
 run_one() {
   local t=$1
   mkdir -p "$build/corpus/$t" "$build/artifacts/$t" "$build/logs"
+  rm -f "$build/logs/$t.cpu"
   # -rss_limit_mb: a parser must not need more than 1 GB for an input of at most 64 kB.
+  # Leaks inside libhdf5 on damaged files are HDF5's (tests/fuzz/lsan.supp); the CPU time of the
+  # run is appended to its log ("cpu_seconds: user sys").
+  LSAN_OPTIONS=suppressions=$PWD/tests/fuzz/lsan.supp /usr/bin/time -f 'cpu_seconds: %U %S' -a -o "$build/logs/$t.cpu" \
   nice -n "$nice_level" "$build/tests/fuzz/fuzz_$t" "$build/corpus/$t" tests/fuzz/corpus/"$t" $(extra_seeds "$t") \
     -max_total_time="$seconds" -max_len=65536 -timeout=60 -rss_limit_mb=1024 -print_final_stats=1 \
     -artifact_prefix="$build/artifacts/$t/" > "$build/logs/$t.log" 2>&1 || true
@@ -55,7 +59,7 @@ for t in "${targets[@]}"; do
 done
 wait
 
-printf '%-20s %8s %12s %8s %6s %6s %7s %8s %s\n' target seconds executions exec/s cov ft corpus rss_mb findings
+printf '%-20s %8s %8s %12s %8s %6s %6s %7s %8s %s\n' target seconds cpu_s executions exec/s cov ft corpus rss_mb findings
 for t in "${targets[@]}"; do
   log="$build/logs/$t.log"
   stat() { awk -v k="stat::$1:" '$1 == k {v = $2} END {print v}' "$log"; }
@@ -67,6 +71,7 @@ for t in "${targets[@]}"; do
   ft=$(grep -o 'ft: [0-9]*' "$log" | tail -1 | awk '{print $2}')
   corpus=$(find "$build/corpus/$t" -type f | wc -l)
   findings=$(find "$build/artifacts/$t" -type f | wc -l)
-  printf '%-20s %8s %12s %8s %6s %6s %7s %8s %s\n' "$t" "${secs:-?}" "${execs:-?}" "${rate:-?}" "${cov:-?}" "${ft:-?}" \
+  cpu=$(awk '/^cpu_seconds:/ {v = $2 + $3} END {print v}' "$build/logs/$t.cpu" 2>/dev/null)
+  printf '%-20s %8s %8s %12s %8s %6s %6s %7s %8s %s\n' "$t" "${secs:-?}" "${cpu:-?}" "${execs:-?}" "${rate:-?}" "${cov:-?}" "${ft:-?}" \
     "$corpus" "${rss:-?}" "$findings"
 done
