@@ -146,7 +146,9 @@ TEST(Import, AWildTimeStampIsAGapWithoutOverflow) {
   auto r = sa::import_table(write_file("wild.csv", text));
   ASSERT_EQ(count_events(r.run, "gap"), 1u);
   for (const auto& e : r.run.events)
-    if (e.kind == "gap") EXPECT_EQ(e.count, std::numeric_limits<std::int64_t>::max());
+    if (e.kind == "gap") {
+      EXPECT_EQ(e.count, std::numeric_limits<std::int64_t>::max());
+    }
 }
 
 TEST(Import, RealHanaroThrustTransposedWithDuplicatesAndGaps) {
