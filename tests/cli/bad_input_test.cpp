@@ -48,16 +48,13 @@ const std::vector<Command>& commands() {
       {"cg",        "cg {in} -o {out}",                                    Kind::discharge, true, false},
       {"fit dem",   "fit dem --config {in} --experiment {in} -o {out}",    Kind::config, true, false},
       {"plot",      "plot discharge {in} -o {out}",                        Kind::discharge},
-      // Session 3: the subcommands of calibrate, fit, liggghts and plot not above, and fit-dem.
-      {"calibrate", "calibrate grain-mass {in} -o {out}",                  Kind::points, true, false},
+      // Session 3: the subcommands of calibrate, fit, simulate --run and plot not above
+      // (calibrate grain-mass reads no file: see contradictions()).
       {"calibrate", "calibrate mass-height {in} --cubic -o {out}",         Kind::points, true, false},
       {"fit",       "fit gradient {in} -o {out}",                          Kind::discharge, true, false},
       {"fit",       "fit beverloo {in} {in} -o {out}",                     Kind::discharge, true, false},
       {"fit",       "fit janssen {in} -o {out}",                           Kind::discharge, true, false},
-      {"fit-dem",   "fit-dem --config {in} --experiment {in} -o {out}",    Kind::config, true, false},
-      {"liggghts",  "liggghts deck {in} -o {out}",                         Kind::config},
-      {"liggghts",  "liggghts import {in} -o {out}",                       Kind::deck, true, false},
-      {"liggghts",  "liggghts run {in}",                                   Kind::deck, false, false},
+      {"liggghts",  "simulate --engine liggghts --run {in}",               Kind::deck, false, false},
       {"plot",      "plot filling {in} -o {out}",                          Kind::discharge, true, false},
       {"plot",      "plot friction {in} -o {out}",                         Kind::discharge, true, false},
       {"plot",      "plot fields {in} -o {out}",                           Kind::discharge, true, false},
@@ -84,6 +81,7 @@ const std::vector<std::pair<std::string, std::string>>& contradictions() {
       {"simulate",  "simulate {config} --packing-in {config} --fill-only -o {out}"},
       {"liggghts",  "simulate --engine liggghts {config} -o {out} --np 0"},
       {"cg",        "cg {discharge} -o {out} --width -1"},
+      {"calibrate", "calibrate grain-mass --weighing 0.035 --grains 0 -o {out}"},
       {"plot",      "plot discharge {discharge} -o {out} --width -5"},
   };
   return table;
