@@ -56,7 +56,7 @@ const std::vector<Command>& commands() {
       {"fit",       "fit janssen {in} -o {out}",                           Kind::discharge, true, false},
       {"liggghts",  "simulate --engine liggghts --run {in}",               Kind::deck, false, false},
       {"plot",      "plot filling {in} -o {out}",                          Kind::discharge, true, false},
-      {"plot",      "plot friction {in} -o {out}",                         Kind::discharge, true, false},
+      {"plot",      "plot friction {in} {in} -o {out}",                    Kind::discharge, true, false},
       {"plot",      "plot fields {in} -o {out}",                           Kind::discharge, true, false},
       {"plot",      "plot profiles {in} -o {out}",                         Kind::discharge, true, false},
       {"plot",      "plot stress {in} -o {out}",                           Kind::discharge, true, false},
