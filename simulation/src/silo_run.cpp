@@ -574,8 +574,9 @@ results::Run run_silo_streaming(const SiloConfig& c, SiloControl control, const 
     ++written;
     if (user_snapshot) user_snapshot(s);
   };
+  // Outside the if: the callback below refers to it while run_silo runs (ASan: stack-use-after-scope).
+  auto user_resume = control.on_resume;
   if (control.resume) {
-    auto user_resume = control.on_resume;
     control.on_resume = [&](double before) {
       // The interrupted run committed `output` with its snapshots; copy those the checkpoint precedes.
       if (std::filesystem::exists(output)) {
