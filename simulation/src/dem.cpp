@@ -122,7 +122,6 @@ struct Dem::Impl {
   std::vector<std::vector<std::uint32_t>> block_j;
   std::vector<std::size_t> block_lo;
   // The outlet (set_outlet) and what it removed since take_outflow().
-  static constexpr int kChunk = 64;  // grains per chunk of the dynamic schedules
   std::vector<double> thread_done;  // per thread: wall time at the end of its pair and sum blocks
   std::vector<double> thread_max;  // per thread: largest impact speed and relative overlap of its pairs
   bool has_outlet = false;
@@ -454,6 +453,7 @@ struct Dem::Impl {
     const double zout = has_outlet ? outlet_z : -std::numeric_limits<double>::infinity();
     int out = 0;
     Top2 moved;
+    const auto snp = static_cast<std::int64_t>(pair_i.size());
     double max_impact = stats.max_impact_speed, max_ovl = stats.max_relative_overlap;
     const auto kc_pp = detail::kernel_constants(cc_pp), kc_pw = detail::kernel_constants(cc_pw);
     const double t_start = omp_get_wtime();
@@ -463,15 +463,20 @@ struct Dem::Impl {
     int team = 1;
 #pragma omp parallel num_threads(threads)
     {
-      // Pairs by owner rows, handed out in chunks to whichever thread is free (a thread that lost its
-      // time slice or got the denser rows does not hold the other up): each owner's own-pair sum is
-      // formed here, in list order, by one thread, so the result does not depend on the schedule.
+      // Pairs by owner rows, a contiguous block of owners per thread with about equal pair counts:
+      // each owner's own-pair sum is formed here, in list order, as the per-grain loop did.
+      // (Dynamic chunks of 64 owners cut the measured waits under load but halved the 2-thread speed
+      // on two free cores, 8.3e6 -> 4.3e6 p-steps/s: the chunks move between the cores' caches.)
       const auto t_id = static_cast<std::size_t>(omp_get_thread_num());
+      const auto nt = static_cast<std::size_t>(omp_get_num_threads());
+      const auto owner_at = [&](std::size_t k) {
+        const auto target = static_cast<std::uint32_t>(static_cast<std::size_t>(snp) * k / nt);
+        return static_cast<std::size_t>(std::lower_bound(own_start.begin(), own_start.end() - 1, target) -
+                                        own_start.begin());
+      };
+      const std::size_t olo = t_id == 0 ? 0 : owner_at(t_id), ohi = t_id + 1 == nt ? n() : owner_at(t_id + 1);
       double my_impact = max_impact, my_ovl = max_ovl;
-      const auto sno = static_cast<std::int64_t>(n());
-#pragma omp for schedule(dynamic, kChunk) nowait
-      for (std::int64_t io = 0; io < sno; ++io) {
-        const auto i = static_cast<std::size_t>(io);
+      for (std::size_t i = olo; i < ohi; ++i) {
         double fi[3] = {m[i] * opt.gravity[0], m[i] * opt.gravity[1], m[i] * opt.gravity[2]};
         double ti[3] = {0, 0, 0};
         for (std::uint32_t pq = own_start[i]; pq < own_start[i + 1]; ++pq) {
@@ -527,7 +532,7 @@ struct Dem::Impl {
         team = omp_get_num_threads();
       }
       const auto sn = static_cast<std::int64_t>(n());
-#pragma omp for schedule(dynamic, kChunk) nowait reduction(max : max_impact, max_ovl, out) reduction(top2 : moved)
+#pragma omp for schedule(static) nowait reduction(max : max_impact, max_ovl, out) reduction(top2 : moved)
       for (std::int64_t ii = 0; ii < sn; ++ii) {
         const auto i = static_cast<std::size_t>(ii);
         double f[3] = {fx[i], fy[i], fz[i]};
