@@ -439,6 +439,7 @@ TEST_F(PlotTest, DischargeAgainstHeightEndsWhereTheColumnHeightRisesAgain) {
   const double d = run.metadata.grain_diameter;
   ASSERT_GT(d, 0);
   for (std::size_t i = rebound_at; i < n; ++i) h[i] = h[rebound_at - 1] + 3 * d;  // a crater: "h" rises
+  h[n / 2] = h[n / 2 - 1] + 0.5 * d;  // jitter below the rebound: drawn at the lowest height so far
   run.discharge->set("fill_height", "m", h);
   plot::DischargeOptions o;
   o.files = {file("crater.h5", run)};
@@ -463,7 +464,7 @@ TEST_F(PlotTest, DischargeAgainstHeightEndsWhereTheColumnHeightRisesAgain) {
     worst = std::max(worst, v - lowest);
     lowest = std::min(lowest, v);
   }
-  EXPECT_LE(worst, d / silo_diameter + 1e-9);
+  EXPECT_LE(worst, 1e-12);  // never back along h, not even by the jitter
 
   // Against time the curve is whole, but the hydrostatic line h(t)/D_silo (6th column) ends there too.
   o.abscissa = "time";

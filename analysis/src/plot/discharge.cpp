@@ -101,7 +101,8 @@ DischargeCurve read_discharge(const fs::path& p, const std::string& abscissa, co
     // A DEM column that breaks up at the end (a crater over the orifice, grains left in the corners)
     // has a "height" of the 8 radial bins that jumps up again while Q dies out; h no longer measures
     // the column, and the curve would loop back. In time order, the curve ends where h first rises
-    // more than one grain diameter (5 % of D_silo without one) above its lowest value so far.
+    // more than one grain diameter (5 % of D_silo without one) above its lowest value so far; up to
+    // there each row takes the lowest height so far.
     if (const auto* time = t.find(names::time)) {
       std::vector<std::size_t> order(n);
       for (std::size_t i = 0; i < n; ++i) order[i] = i;
@@ -117,7 +118,10 @@ DischargeCurve read_discharge(const fs::path& p, const std::string& abscissa, co
           c.h_over_silo[i] = std::numeric_limits<double>::quiet_NaN();
           continue;
         }
+        // Below the rebound, a rise is the 8-bin height's jitter as the column thins out: the curve
+        // takes the column's lowest height so far, as `silo cg` does, and so never runs back along h.
         lowest = std::min(lowest, c.h_over_silo[i]);
+        c.h_over_silo[i] = lowest;
       }
     }
     if (abscissa == names::fill_height) c.x = c.h_over_silo;
