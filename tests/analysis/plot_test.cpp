@@ -430,6 +430,24 @@ TEST_F(PlotTest, LongKeyEntriesWrapInsideTheCanvasAtBothWidths) {
   }
 }
 
+namespace {
+// The data rows of the first curve's block in a figure's .dat file (comments and blank lines skipped).
+std::vector<std::string> first_block_rows(const fs::path& dat_file) {
+  std::ifstream dat(dat_file);
+  std::vector<std::string> rows;
+  std::string line;
+  while (std::getline(dat, line)) {
+    if (line.empty() || line[0] == '#') {
+      if (!rows.empty() && line.empty()) break;  // the end of the first curve's block
+      continue;
+    }
+    rows.push_back(line);
+  }
+  return rows;
+}
+
+}  // namespace
+
 // A DEM column that breaks up at the end: its 8-bin "height" jumps up again while grains still trickle
 // out. Against h the curve must end there instead of running back up along h.
 TEST_F(PlotTest, DischargeAgainstHeightEndsWhereTheColumnHeightRisesAgain) {
@@ -444,16 +462,8 @@ TEST_F(PlotTest, DischargeAgainstHeightEndsWhereTheColumnHeightRisesAgain) {
   plot::DischargeOptions o;
   o.files = {file("crater.h5", run)};
   plot::discharge(o, output("crater"));
-  std::ifstream dat(dir.path / "crater.dat");
-  std::string line;
   std::vector<double> x;
-  bool data = false;
-  while (std::getline(dat, line)) {
-    if (line.empty() || line[0] == '#') {
-      if (data && line.empty()) break;  // the end of the first curve's block
-      continue;
-    }
-    data = true;
+  for (const auto& line : first_block_rows(dir.path / "crater.dat")) {
     const double v = std::strtod(line.c_str(), nullptr);
     if (std::isfinite(v)) x.push_back(v);
   }
@@ -469,16 +479,10 @@ TEST_F(PlotTest, DischargeAgainstHeightEndsWhereTheColumnHeightRisesAgain) {
   // Against time the curve is whole, but the hydrostatic line h(t)/D_silo (6th column) ends there too.
   o.abscissa = "time";
   plot::discharge(o, output("crater_t"));
-  std::ifstream dat_t(dir.path / "crater_t.dat");
-  std::size_t rows = 0, hydrostatic = 0;
-  data = false;
-  while (std::getline(dat_t, line)) {
-    if (line.empty() || line[0] == '#') {
-      if (data && line.empty()) break;
-      continue;
-    }
-    data = true;
-    ++rows;
+  const auto rows_t = first_block_rows(dir.path / "crater_t.dat");
+  const std::size_t rows = rows_t.size();
+  std::size_t hydrostatic = 0;
+  for (const auto& line : rows_t) {
     std::istringstream row(line);
     std::string field;
     for (int k = 0; k < 6 && row >> field; ++k)
@@ -514,17 +518,5 @@ TEST_F(PlotTest, DischargeAgainstTimeEndsAQuarterAfterTheFlowStops) {
   const double x_max = std::strtod(gp.c_str() + at + 14, nullptr);
   EXPECT_GT(x_max, t_end);         // the whole discharge is shown
   EXPECT_LT(x_max, 1.3 * t_end);   // and not the five-times-longer static tail
-  std::ifstream dat(dir.path / "stopped_t.dat");
-  std::string line;
-  std::size_t rows = 0;
-  bool data = false;
-  while (std::getline(dat, line)) {
-    if (line.empty() || line[0] == '#') {
-      if (data && line.empty()) break;
-      continue;
-    }
-    data = true;
-    ++rows;
-  }
-  EXPECT_EQ(rows, 6 * n);  // the data file keeps every row
+  EXPECT_EQ(first_block_rows(dir.path / "stopped_t.dat").size(), 6 * n);  // the data file keeps every row
 }
