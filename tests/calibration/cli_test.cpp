@@ -20,21 +20,11 @@ namespace {
 namespace fs = std::filesystem;
 const std::string samples = std::string(SILO_SOURCE_DIR) + "/data_samples/calibration/";
 
-struct Run {
-  int status = -1;
-  std::string output;  // stdout and stderr
-};
+using Run = CommandRun;  // status and stdout + stderr
 
 Run silo(const std::string& args) {
   if (!fs::exists(SILO_CLI)) return {};
-  Run r;
-  FILE* p = ::popen((std::string(SILO_CLI) + " " + args + " 2>&1").c_str(), "r");
-  char buf[4096];
-  std::size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.output.append(buf, n);
-  const int st = ::pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
+  return run_shell(std::string(SILO_CLI) + " " + args);
 }
 
 #define REQUIRE_CLI() \

@@ -544,20 +544,7 @@ TEST(DemFitInput, DemRunThatClogsIsNamed) {
 }
 
 namespace {
-struct Cli {
-  int status = -1;
-  std::string output;
-};
-Cli silo_cli(const std::string& args) {
-  Cli r;
-  FILE* p = ::popen((std::string(SILO_CLI) + " " + args + " 2>&1").c_str(), "r");
-  char buf[4096];
-  std::size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.output.append(buf, n);
-  const int st = ::pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
+CommandRun silo_cli(const std::string& args) { return run_shell(std::string(SILO_CLI) + " " + args); }
 }  // namespace
 
 // `silo fit dem` as a user calls it (the old `fit-dem` is gone): one-line errors for bad input.

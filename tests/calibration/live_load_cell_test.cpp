@@ -255,22 +255,10 @@ TEST(LiveLoadCellPty, RecoversTheLineThroughASerialPortAndReportsAnUnpluggedCabl
 }
 
 // ---------------------------------------------------------------------------------------------
-struct Run {
-  int status = -1;
-  std::string output;
-};
+using Run = CommandRun;
 
 // A shell command line, stdout and stderr of its last command collected.
-Run shell(const std::string& command) {
-  Run r;
-  FILE* p = ::popen((command + " 2>&1").c_str(), "r");
-  char buf[4096];
-  std::size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.output.append(buf, n);
-  const int st = ::pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
+Run shell(const std::string& command) { return run_shell(command); }
 Run silo(const std::string& args) { return shell(std::string(SILO_CLI) + " " + args); }
 
 #define REQUIRE_CLI() \

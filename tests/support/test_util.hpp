@@ -34,3 +34,14 @@ inline std::string run_command(const std::string& cmd, int* exit_code = nullptr)
   if (exit_code) *exit_code = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
   return out;
 }
+
+// A command's exit status (128 + signal when killed) and its standard output and error together.
+struct CommandRun {
+  int status = -1;
+  std::string output;
+};
+inline CommandRun run_shell(const std::string& cmd) {
+  CommandRun r;
+  r.output = run_command(cmd + " 2>&1", &r.status);
+  return r;
+}
