@@ -33,7 +33,9 @@ void add_fit_dem_subcommand(CLI::App& fit) {
   cmd->add_option("-o,--output", a->output, "results file of the best run with the fit in /fits/dem")->capture_default_str();
   cmd->add_option("--work-dir", a->work, "where the design runs are kept (point_NNNN.h5)")->capture_default_str();
   cmd->add_option("--design", a->design, "lhs (Latin hypercube) or grid")->capture_default_str()->check(CLI::IsMember({"lhs", "grid"}));
-  cmd->add_option("--design-points", a->design_points, "lhs points (0: 2 (p+1)(p+2)/2) or grid levels (0: 3)")->capture_default_str();
+  cmd->add_option("--design-points", a->design_points, "lhs points (0: 2 (p+1)(p+2)/2) or grid levels (0: 3)")
+      ->check(CLI::Range(0, 10000))
+      ->capture_default_str();
   cmd->add_option("--seed", a->seed, "seed of the Latin hypercube")->capture_default_str();
   cmd->add_option("--points", a->points, "with --design-only: run only design points i..j (inclusive)");
   cmd->add_option("--packing", a->packing,
@@ -42,8 +44,10 @@ void add_fit_dem_subcommand(CLI::App& fit) {
   cmd->add_flag("--design-only", a->design_only, "run the design points (or --points) and stop");
   cmd->add_flag("--merge", a->merge, "fit from the design runs already in --work-dir (no design runs made)");
   cmd->add_flag("--direct", a->direct, "Ceres with the DEM in the loop instead of the surrogate");
-  cmd->add_option("-j,--jobs", a->jobs, "DEM runs at once, each single-threaded (0: all cores)")->capture_default_str();
-  cmd->add_option("--grid-points", a->grid_points, "bins of h")->capture_default_str();
+  cmd->add_option("-j,--jobs", a->jobs, "DEM runs at once, each single-threaded (0: all cores)")
+      ->check(CLI::Range(0, 1024))
+      ->capture_default_str();
+  cmd->add_option("--grid-points", a->grid_points, "bins of h")->check(CLI::Range(1, 100000))->capture_default_str();
   cmd->add_option("--h-min", a->h_min, "lower end of the compared h range (m)");
   cmd->add_option("--h-max", a->h_max, "upper end of the compared h range (m)");
   cmd->add_option("--band-floor", a->floor, "error band floor, relative to the rms of each measured curve")->capture_default_str();
@@ -64,6 +68,7 @@ void add_fit_dem_subcommand(CLI::App& fit) {
       ->check(CLI::IsMember({1, 2}));
   cmd->add_option("--bootstrap", a->bootstrap,
                   "surrogate: parametric bootstrap replicates of the whole fit for the errors (0: sandwich errors)")
+      ->check(CLI::Range(0, 100000))  // a negative count would wrap to 2^64 replicates
       ->capture_default_str();
   cmd->add_flag("--no-flow-rate", a->no_flow_rate, "leave Q(h) out of the objective");
   cmd->add_flag("--no-basal-force", a->no_basal_force, "leave F_b/W(h) out of the objective");

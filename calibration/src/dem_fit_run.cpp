@@ -200,6 +200,7 @@ std::optional<std::string> DemFitOptions::validate() const {
   if (auto e = noise.validate()) return e;
   if (outputs != "summary" && outputs != "bins") return "outputs must be summary or bins, got '" + outputs + "'";
   if (surface_order != 1 && surface_order != 2) return "the response surface order must be 1 or 2";
+  if (bootstrap > 100000) return "at most 100000 bootstrap replicates, got " + std::to_string(bootstrap);
   if (!(step_log_youngs > 0) || !(step_linear > 0)) return "finite-difference steps must be positive";
   return std::nullopt;
 }

@@ -561,6 +561,13 @@ TEST(DemFitCli, SubcommandOfFitWithClearErrors) {
   const auto exp = silo::calibration::test::temp_path("exp.h5");
   res::write(exp, curve_run(5, 0.5, 0.5, 0.9, 1e-3, 1e-2, nullptr));
   const std::string common = " --experiment " + exp.string() + " --config " + config.string();
+  // A negative count for an unsigned option would wrap to 2^64 (a bootstrap that never ends): a
+  // usage error before any DEM run, as every other count.
+  for (const char* bad : {" --bootstrap -5", " --design-points -1", " --grid-points 0", " -j -2"}) {
+    const auto r = silo_cli("fit dem" + common + " --fit restitution=0.3:0.7" + bad);
+    EXPECT_EQ(r.status, 2) << bad << ": " << r.output;
+    EXPECT_EQ(r.output.find("design point"), std::string::npos) << bad << ": " << r.output;
+  }
   const auto bounds = silo_cli("fit dem" + common + " --fit restitution=0.5:1.5");
   EXPECT_EQ(bounds.status, 1);
   EXPECT_NE(bounds.output.find("silo: error: bounds of restitution are not valid"), std::string::npos) << bounds.output;
