@@ -21,6 +21,7 @@ silo_add_module(core
     src/calibration_record.cpp
     src/detail/h5.cpp
     src/detail/heap_guard.cpp
+    src/detail/read_check.cpp
     src/detail/layout.cpp
   PRIVATE_DEPS silo_hdf5 tomlplusplus::tomlplusplus)
 target_include_directories(silo_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/generated>)

@@ -1,4 +1,5 @@
 #include "detail/layout.hpp"
+#include "detail/read_check.hpp"
 
 namespace silo::results {
 
@@ -11,9 +12,8 @@ std::size_t count_snapshots(hid_t file, const Where& w) {
   Handle g = open_group(file, "snapshots", w);
   return children(g, w).size();
 }
-}  // namespace
 
-Run read(const fs::path& path, const ReadOptions& options) {
+Run read_unchecked(const fs::path& path, const ReadOptions& options) {
   Handle file = open_for_reading(path);
   const Where w{path.string()};
   Run run;
@@ -41,7 +41,7 @@ Run read(const fs::path& path, const ReadOptions& options) {
   return run;
 }
 
-FileSummary summarize(const fs::path& path) {
+FileSummary summarize_unchecked(const fs::path& path) {
   FileSummary s;
   Handle file = open_for_reading(path, &s.version_major, &s.version_minor);
   const Where w{path.string()};
@@ -77,12 +77,12 @@ FileSummary summarize(const fs::path& path) {
   return s;
 }
 
-std::size_t snapshot_count(const fs::path& path) {
+std::size_t snapshot_count_unchecked(const fs::path& path) {
   Handle file = open_for_reading(path);
   return count_snapshots(file, Where{path.string()});
 }
 
-Snapshot read_snapshot(const fs::path& path, std::size_t index) {
+Snapshot read_snapshot_unchecked(const fs::path& path, std::size_t index) {
   Handle file = open_for_reading(path);
   const Where w{path.string()};
   const std::size_t n = count_snapshots(file, w);
@@ -90,6 +90,37 @@ Snapshot read_snapshot(const fs::path& path, std::size_t index) {
     w.fail("snapshot " + std::to_string(index) + " requested, the file has " + std::to_string(n));
   Handle g = open_group(file, "snapshots", w);
   return read_snapshot_group(g, snapshot_name(index), w);
+}
+
+// Each public read is made in a check process first (detail/read_check.hpp), then here.
+template <class F>
+auto checked_read(const fs::path& path, F read) {
+  auto named = [&] {
+    try {
+      return read();
+    } catch (const DamagedObject& e) {
+      throw FormatError(path.string() + ": damaged file: " + e.what());
+    }
+  };
+  check_read_in_child(path, [&] { (void)named(); });
+  return named();
+}
+}  // namespace
+
+Run read(const fs::path& path, const ReadOptions& options) {
+  return checked_read(path, [&] { return read_unchecked(path, options); });
+}
+
+FileSummary summarize(const fs::path& path) {
+  return checked_read(path, [&] { return summarize_unchecked(path); });
+}
+
+std::size_t snapshot_count(const fs::path& path) {
+  return checked_read(path, [&] { return snapshot_count_unchecked(path); });
+}
+
+Snapshot read_snapshot(const fs::path& path, std::size_t index) {
+  return checked_read(path, [&] { return read_snapshot_unchecked(path, index); });
 }
 
 }  // namespace silo::results

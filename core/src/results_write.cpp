@@ -55,7 +55,11 @@ Writer::Writer(const fs::path& path) : impl_(std::make_unique<Impl>()) {
   impl_->temp_path = temporary_name(path);
   impl_->where = Where{path.string()};
   QuietErrors quiet;
-  impl_->file = Handle(H5Fcreate(impl_->temp_path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT));
+  // The HDF5 1.8 file format and later checksum the superblock and every object header (HDF5's
+  // default, the 1.0 format, checksums nothing): a damaged header is then an error on reading.
+  Handle fapl(H5Pcreate(H5P_FILE_ACCESS));
+  H5Pset_libver_bounds(fapl, H5F_LIBVER_V18, H5F_LIBVER_LATEST);
+  impl_->file = Handle(H5Fcreate(impl_->temp_path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl));
   if (!impl_->file.valid()) impl_->where.fail("cannot create the file (permission or disk space?)");
   write_root_attributes(impl_->file, impl_->where);
 }

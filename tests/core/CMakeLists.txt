@@ -5,3 +5,5 @@ silo_add_test(core_tests
     calibration_record_test.cpp
   LIBS silo::core
   LABELS core)
+# The read check (core/src/detail/read_check.hpp) is tested directly: its crashes are made up.
+target_include_directories(core_tests PRIVATE ${PROJECT_SOURCE_DIR}/core/src)

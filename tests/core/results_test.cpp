@@ -5,7 +5,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <cstdio>
 #include <fstream>
 #include <random>
@@ -13,6 +15,7 @@
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
 #include "silo/core/results.hpp"
+#include "detail/read_check.hpp"
 #include "test_util.hpp"
 
 namespace fs = std::filesystem;
@@ -653,4 +656,90 @@ TEST(StreamWriter, RejectsAnInconsistentLayout) {
   l.channel_units.pop_back();
   EXPECT_THROW(StreamWriter(dir.path / "x.h5", Metadata{}, l), ConfigError);
   EXPECT_TRUE(fs::is_empty(dir.path));
+}
+
+// libhdf5 1.10 crashes inside the library on some damaged files (tests/fuzz/corpus/results/
+// regression-hdf5-*: a heap ID past its collection, an attribute shorter than its type). Every read
+// is made in a check process first; these tests drive that check with reads that crash or hang.
+TEST(ReadCheck, ACrashInTheCheckProcessIsAOneLineErrorNamingTheFile) {
+  const fs::path p = "/some/where/run.h5";
+  try {
+    results::detail::check_read_in_child(p, [] { raise(SIGSEGV); });
+    FAIL() << "a crashing read passed the check";
+  } catch (const FormatError& e) {
+    const std::string m = e.what();
+    EXPECT_EQ(m.rfind(p.string() + ": damaged HDF5 file: reading it crashed the HDF5 library", 0), 0u) << m;
+    EXPECT_NE(m.find("nothing was read"), std::string::npos) << m;
+    EXPECT_EQ(m.find('\n'), std::string::npos) << m;
+  }
+  EXPECT_THROW(results::detail::check_read_in_child(p, [] { std::abort(); }), FormatError);
+  // A sanitizer's report ends the process with exit code 1.
+  EXPECT_THROW(results::detail::check_read_in_child(p, [] { _exit(1); }), FormatError);
+}
+
+TEST(ReadCheck, AReadThatDoesNotFinishIsStoppedAtTheTimeLimit) {
+  const auto t0 = std::chrono::steady_clock::now();
+  try {
+    results::detail::check_read_in_child("hang.h5", [] { for (;;) pause(); }, 1);
+    FAIL() << "a hanging read passed the check";
+  } catch (const FormatError& e) {
+    EXPECT_NE(std::string(e.what()).find("did not finish within 1 s"), std::string::npos) << e.what();
+  }
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 5.0);
+  EXPECT_EQ(results::detail::read_check_seconds(0), 60u);
+  EXPECT_EQ(results::detail::read_check_seconds(std::uintmax_t{1} << 30), 160u);
+}
+
+TEST(ReadCheck, SilosOwnErrorsAndGoodReadsPassThroughToTheRealRead) {
+  // The parent repeats the read and reports silo's own error itself: the check must not.
+  EXPECT_NO_THROW(results::detail::check_read_in_child("x.h5", [] { throw FormatError("x.h5: damaged"); }));
+  EXPECT_NO_THROW(results::detail::check_read_in_child("x.h5", [] {}));
+  // Inside the check process a nested check does nothing (it would fork again for every read).
+  EXPECT_NO_THROW(results::detail::check_read_in_child("x.h5", [] {
+    results::detail::check_read_in_child("x.h5", [] { raise(SIGSEGV); });
+  }));
+  // The child's work does not reach the parent: the real read is the parent's own.
+  int reads = 0;
+  results::detail::check_read_in_child("x.h5", [&] { ++reads; });
+  EXPECT_EQ(reads, 0);
+}
+
+namespace {
+std::string file_bytes(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), {});
+}
+}  // namespace
+
+// silo writes the HDF5 1.8 file format, whose superblock and object headers carry checksums, and
+// keeps small datasets in the object headers: flipping any byte of a header is an error on reading.
+TEST(Results, DamageInAnyObjectHeaderIsAnError) {
+  TempDir dir;
+  const fs::path good = dir.path / "good.h5";
+  write(good, sample_run());
+  const std::string bytes = file_bytes(good);
+  ASSERT_EQ(bytes.compare(0, 8, "\x89HDF\r\n\x1a\n"), 0);
+  EXPECT_GE(static_cast<int>(bytes[8]), 2) << "superblock version (0 has no checksum)";
+  std::size_t headers = 0;
+  for (std::size_t at = bytes.find("OHDR"); at != std::string::npos; at = bytes.find("OHDR", at + 4)) {
+    ++headers;
+    // A byte inside the header's messages (past the prefix: signature, version, flags, size).
+    std::string damaged = bytes;
+    damaged[at + 24] = static_cast<char>(damaged[at + 24] ^ 0x5a);
+    const fs::path bad = dir.path / ("bad_" + std::to_string(headers) + ".h5");
+    std::ofstream(bad, std::ios::binary) << damaged;
+    EXPECT_THROW((void)read(bad), FormatError) << "header at byte " << at;
+  }
+  EXPECT_GE(headers, 10u) << "every group and dataset has a v2 object header";
+}
+
+// Files of the HDF5 1.0 format (written by silo before it checksummed, or by other tools) are
+// still read, through the same check process.
+TEST(Results, FilesWithoutChecksumsAreStillRead) {
+  const fs::path old = fs::path(SILO_SOURCE_DIR) / "data_samples/recordings/soft_1.h5";
+  ASSERT_EQ(file_bytes(old)[8], 0) << "this sample is of the 1.0 format";
+  const auto run = read(old);
+  ASSERT_TRUE(run.raw.has_value());
+  EXPECT_EQ(summarize(old).raw_frames, run.raw->time.size());
+  EXPECT_GT(run.raw->time.size(), 1000u);
 }

@@ -3,10 +3,16 @@
 #include <cstdint>
 
 #include "fuzz_util.hpp"
+
+#include <cstdlib>
 #include "silo/core/error.hpp"
 #include "silo/core/results.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  // libhdf5 crashes on some damaged files inside silo's check process (core/src/detail/read_check.hpp),
+  // which the reader turns into a FormatError; the child's sanitizer report is not a finding here.
+  static const bool quiet = setenv("SILO_READ_CHECK_QUIET", "1", 1) == 0;
+  (void)quiet;
   const auto path = silo::fuzz::write_input(data, size, ".h5");
   try {
     (void)silo::results::summarize(path);

@@ -50,16 +50,21 @@ hid_t native_type<std::uint32_t>() { return H5T_NATIVE_UINT32; }
 template <>
 hid_t native_type<std::uint8_t>() { return H5T_NATIVE_UINT8; }
 
+// A damaged header must not read as an absent group or dataset: the file would then be read
+// without it, silently.
 bool exists(hid_t loc, const std::string& name) {
   QuietErrors quiet;
-  return H5Lexists(loc, name.c_str(), H5P_DEFAULT) > 0;
+  const htri_t e = H5Lexists(loc, name.c_str(), H5P_DEFAULT);
+  if (e < 0) throw DamagedObject("cannot tell whether '" + name + "' exists (damaged group)");
+  return e > 0;
 }
 
 bool is_group(hid_t loc, const std::string& name) {
   if (!exists(loc, name)) return false;
   QuietErrors quiet;
   H5O_info_t info;
-  if (H5Oget_info_by_name(loc, name.c_str(), &info, H5P_DEFAULT) < 0) return false;
+  if (H5Oget_info_by_name(loc, name.c_str(), &info, H5P_DEFAULT) < 0)
+    throw DamagedObject("'" + name + "' cannot be read (damaged object header)");
   return info.type == H5O_TYPE_GROUP;
 }
 
@@ -256,6 +261,15 @@ std::optional<double> read_attr_double(hid_t obj, const std::string& name, const
   return read_attr_number<double>(obj, name, H5T_NATIVE_DOUBLE, w);
 }
 
+namespace {
+// Data of at most 32 kB go into the (checksummed) object header; see write_dataset.
+Handle compact_dcpl(std::size_t bytes) {
+  Handle dcpl(H5Pcreate(H5P_DATASET_CREATE));
+  if (bytes > 0 && bytes <= 32768) H5Pset_layout(dcpl, H5D_COMPACT);
+  return dcpl;
+}
+}  // namespace
+
 template <class T>
 void write_dataset(hid_t loc, const std::string& name, const std::vector<T>& data,
                    const std::vector<hsize_t>& dims, const std::string& unit, const Where& w) {
@@ -265,8 +279,13 @@ void write_dataset(hid_t loc, const std::string& name, const std::vector<T>& dat
   if (total != data.size()) w.fail("internal: dataset '" + name + "' shape does not match its data");
   Handle space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr));
   Handle dcpl(H5Pcreate(H5P_DATASET_CREATE));
-  // Chunk and compress large datasets; small ones stay contiguous so h5dump output stays simple.
-  if (total >= 4096) {
+  // Every byte of a results file is checksummed, so that damage is an error and never a silent
+  // change: small datasets are compact (their data sit in the object header, which carries a
+  // checksum in the file format silo writes), large ones are chunked and deflated (zlib's stream
+  // carries an Adler-32 checksum that inflating checks).
+  if (total > 0 && total < 4096) {
+    H5Pset_layout(dcpl, H5D_COMPACT);
+  } else if (total >= 4096) {
     std::vector<hsize_t> chunk = dims;
     hsize_t per = 1;
     for (std::size_t i = 1; i < chunk.size(); ++i) per *= chunk[i];
@@ -299,7 +318,8 @@ template void write_dataset<std::uint8_t>(hid_t, const std::string&, const std::
 void write_scalar(hid_t loc, const std::string& name, double value, const std::string& unit, const Where& w) {
   QuietErrors quiet;
   Handle space(H5Screate(H5S_SCALAR));
-  Handle d(H5Dcreate2(loc, name.c_str(), H5T_IEEE_F64LE, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+  Handle dcpl = compact_dcpl(sizeof(double));
+  Handle d(H5Dcreate2(loc, name.c_str(), H5T_IEEE_F64LE, space, H5P_DEFAULT, dcpl, H5P_DEFAULT));
   if (!d.valid() || H5Dwrite(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, &value) < 0)
     w.fail("cannot write '" + name + "'");
   write_attr(d, "unit", unit, w);
@@ -314,7 +334,8 @@ void write_fixed_strings(hid_t loc, const std::string& name, const std::vector<s
   Handle type = string_type(length);
   hsize_t n = values.size();
   Handle space(H5Screate_simple(1, &n, nullptr));
-  Handle d(H5Dcreate2(loc, name.c_str(), type, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+  Handle dcpl = compact_dcpl(length * values.size());
+  Handle d(H5Dcreate2(loc, name.c_str(), type, space, H5P_DEFAULT, dcpl, H5P_DEFAULT));
   if (!d.valid() || (n > 0 && H5Dwrite(d, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data()) < 0))
     w.fail("cannot write '" + name + "'");
   write_attr(d, "unit", std::string(""), w);

@@ -56,8 +56,14 @@ struct Where {
   [[noreturn]] void fail(const std::string& what) const;
 };
 
-bool exists(hid_t loc, const std::string& name);  // link exists (one level)
-bool is_group(hid_t loc, const std::string& name);
+// An object whose presence cannot be told (its group's or its own header is damaged). The public
+// read functions add the file's name; it is a FormatError wherever else it surfaces.
+class DamagedObject : public FormatError {
+ public:
+  using FormatError::FormatError;
+};
+bool exists(hid_t loc, const std::string& name);    // link exists (one level); DamagedObject if unknown
+bool is_group(hid_t loc, const std::string& name);  // DamagedObject if it exists but cannot be read
 Handle open_group(hid_t loc, const std::string& name, const Where& w);
 Handle create_group(hid_t loc, const std::string& name, const Where& w);
 std::vector<std::string> children(hid_t group, const Where& w);  // in name order
