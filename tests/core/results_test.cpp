@@ -690,9 +690,16 @@ TEST(ReadCheck, AReadThatDoesNotFinishIsStoppedAtTheTimeLimit) {
   EXPECT_EQ(results::detail::read_check_seconds(std::uintmax_t{1} << 30), 160u);
 }
 
-TEST(ReadCheck, SilosOwnErrorsAndGoodReadsPassThroughToTheRealRead) {
-  // The parent repeats the read and reports silo's own error itself: the check must not.
-  EXPECT_NO_THROW(results::detail::check_read_in_child("x.h5", [] { throw FormatError("x.h5: damaged"); }));
+TEST(ReadCheck, SilosOwnErrorsComeBackUnchangedAndGoodReadsPass) {
+  // silo's own error in the child is the parent's error, same kind and message, without a second read.
+  try {
+    results::detail::check_read_in_child("x.h5", [] { throw FormatError("x.h5: no /metadata group"); });
+    FAIL() << "the child's error was lost";
+  } catch (const FormatError& e) {
+    EXPECT_STREQ(e.what(), "x.h5: no /metadata group");
+  }
+  EXPECT_THROW(results::detail::check_read_in_child("x.h5", [] { throw InputError("x.h5: no such file"); }),
+               InputError);
   EXPECT_NO_THROW(results::detail::check_read_in_child("x.h5", [] {}));
   // Inside the check process a nested check does nothing (it would fork again for every read).
   EXPECT_NO_THROW(results::detail::check_read_in_child("x.h5", [] {
@@ -742,4 +749,18 @@ TEST(Results, FilesWithoutChecksumsAreStillRead) {
   ASSERT_TRUE(run.raw.has_value());
   EXPECT_EQ(summarize(old).raw_frames, run.raw->time.size());
   EXPECT_GT(run.raw->time.size(), 1000u);
+}
+
+// A results file with one size changed (the fuzzer's find) made HDF5 touch 4.2 GB and take 13 s
+// before failing. The check process's address-space limit makes it fail at once (not under the
+// sanitizers, which reserve terabytes of address space and so get no limit).
+TEST(Results, ADamagedSizeFailsFastInsteadOfTakingGigabytes) {
+  const fs::path bad = fs::path(SILO_SOURCE_DIR) / "tests/fuzz/corpus/results/regression-hdf5-huge-size.h5";
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_THROW((void)read(bad), FormatError);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+#if !defined(__SANITIZE_ADDRESS__)
+  EXPECT_LT(seconds, 3.0);
+#endif
+  std::printf("read of the damaged file refused after %.2f s\n", seconds);
 }

@@ -34,6 +34,15 @@ extra_seeds() {  # small real files of ../shared/realdata, when present
   return 0
 }
 
+# results: the reader's check process (core/src/detail/read_check.hpp) may meet a damaged size that
+# asks for gigabytes; that is the child's business (the parent refuses the file), but libFuzzer's
+# malloc limit would report it from the child as an out-of-memory finding of the parent's input.
+# The parent stays under -rss_limit_mb.
+malloc_limit() {
+  [ "$1" = results ] && echo "-malloc_limit_mb=65536"
+  return 0
+}
+
 run_one() {
   local t=$1
   mkdir -p "$build/corpus/$t" "$build/artifacts/$t" "$build/logs"
@@ -43,7 +52,7 @@ run_one() {
   # run is appended to its log ("cpu_seconds: user sys").
   LSAN_OPTIONS=suppressions=$PWD/tests/fuzz/lsan.supp /usr/bin/time -f 'cpu_seconds: %U %S' -a -o "$build/logs/$t.cpu" \
   nice -n "$nice_level" "$build/tests/fuzz/fuzz_$t" "$build/corpus/$t" tests/fuzz/corpus/"$t" $(extra_seeds "$t") \
-    -max_total_time="$seconds" -max_len=65536 -timeout=60 -rss_limit_mb=1024 -print_final_stats=1 \
+    -max_total_time="$seconds" -max_len=65536 -timeout=60 -rss_limit_mb=1024 $(malloc_limit "$t") -print_final_stats=1 \
     -artifact_prefix="$build/artifacts/$t/" > "$build/logs/$t.log" 2>&1 || true
 }
 

@@ -2,12 +2,15 @@
 
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <new>
 #include <string>
 
 #include "silo/core/error.hpp"
@@ -32,7 +35,42 @@ bool g_in_child = false;  // set in the child: its own reads are not checked aga
 constexpr int kChildOk = 0;
 constexpr int kChildSiloError = 3;  // silo's own error: the parent repeats the read and reports it
 
-[[noreturn]] void run_child(const std::function<void()>& read, unsigned seconds) {
+// What the child tells the parent through the pipe: a kind letter and silo's own error message.
+constexpr char kKindFormat = 'F', kKindInput = 'I', kKindConfig = 'C', kKindNumerical = 'N', kKindOther = 'E',
+               kKindMemory = 'M';
+
+void write_all(int fd, const std::string& text) {
+  std::size_t done = 0;
+  while (done < text.size()) {
+    const ssize_t n = write(fd, text.data() + done, text.size() - done);
+    if (n <= 0) return;
+    done += static_cast<std::size_t>(n);
+  }
+}
+
+// Address space the child may add to what it inherited: a damaged size field can make HDF5 ask for
+// gigabytes for a file of kilobytes; the child then fails fast instead of swapping. (Not under the
+// sanitizers, which reserve terabytes of address space up front.)
+void limit_memory(std::uintmax_t file_bytes) {
+#ifndef SILO_SANITIZED
+  long pages = 0;
+  if (FILE* f = std::fopen("/proc/self/statm", "r")) {
+    if (std::fscanf(f, "%ld", &pages) != 1) pages = 0;
+    std::fclose(f);
+  }
+  if (pages <= 0) return;
+  const auto inherited = static_cast<std::uintmax_t>(pages) * static_cast<std::uintmax_t>(sysconf(_SC_PAGESIZE));
+  const std::uintmax_t extra = (std::uintmax_t{1} << 30) + 16 * file_bytes;
+  struct rlimit lim;
+  lim.rlim_cur = lim.rlim_max = static_cast<rlim_t>(inherited + extra);
+  setrlimit(RLIMIT_AS, &lim);
+#else
+  (void)file_bytes;
+#endif
+}
+
+[[noreturn]] void run_child(const std::function<void()>& read, unsigned seconds, std::uintmax_t file_bytes,
+                            int report_fd) {
   g_in_child = true;
   // The child dies of what it meets: the default action for crashes (not the handlers of a
   // sanitizer or fuzzer, which would report the parent's input as crashing), and SIGALRM ends it.
@@ -44,16 +82,43 @@ constexpr int kChildSiloError = 3;  // silo's own error: the parent repeats the 
     const int null = open("/dev/null", O_WRONLY);
     if (null >= 0) dup2(null, STDERR_FILENO);
   }
+  limit_memory(file_bytes);
   alarm(seconds);
   int code = kChildOk;
   try {
     read();
-  } catch (const silo::Error&) {
-    code = kChildSiloError;
+  } catch (const FormatError& e) {
+    write_all(report_fd, kKindFormat + std::string(e.what())), code = kChildSiloError;
+  } catch (const InputError& e) {
+    write_all(report_fd, kKindInput + std::string(e.what())), code = kChildSiloError;
+  } catch (const ConfigError& e) {
+    write_all(report_fd, kKindConfig + std::string(e.what())), code = kChildSiloError;
+  } catch (const NumericalError& e) {
+    write_all(report_fd, kKindNumerical + std::string(e.what())), code = kChildSiloError;
+  } catch (const silo::Error& e) {
+    write_all(report_fd, kKindOther + std::string(e.what())), code = kChildSiloError;
+  } catch (const std::bad_alloc&) {
+    write_all(report_fd, std::string(1, kKindMemory)), code = kChildSiloError;
   } catch (...) {
-    code = kChildSiloError;  // std::bad_alloc and the like: the parent meets them too
+    code = 4;
   }
   _exit(code);  // no atexit handlers, no stdio flush, no HDF5 shutdown of the parent's files
+}
+
+[[noreturn]] void rethrow(const std::string& report, const std::string& name, std::uintmax_t file_bytes) {
+  const std::string message = report.substr(1);
+  switch (report[0]) {
+    case kKindInput: throw InputError(message);
+    case kKindConfig: throw ConfigError(message);
+    case kKindNumerical: throw NumericalError(message);
+    case kKindMemory:
+      throw FormatError(name + ": damaged HDF5 file: reading it needs more than " +
+                        std::to_string(((std::uintmax_t{1} << 30) + 16 * file_bytes) >> 20) +
+                        " MB of memory (a damaged size?); nothing was read");
+    case kKindFormat:
+    case kKindOther:
+    default: throw FormatError(message);
+  }
 }
 }  // namespace
 
@@ -63,14 +128,34 @@ unsigned read_check_seconds(std::uintmax_t bytes) {
 
 void check_read_in_child(const std::filesystem::path& path, const std::function<void()>& read, unsigned seconds) {
   if (g_in_child) return;
-  if (seconds == 0) {
-    std::error_code ec;
-    const auto bytes = std::filesystem::file_size(path, ec);
-    seconds = read_check_seconds(ec ? 0 : bytes);
-  }
+  std::error_code ec;
+  std::uintmax_t bytes = std::filesystem::file_size(path, ec);
+  if (ec) bytes = 0;
+  if (seconds == 0) seconds = read_check_seconds(bytes);
+  int fds[2];
+  if (pipe2(fds, O_CLOEXEC) != 0) return;  // no descriptors to spare: read directly, as without the check
   const pid_t pid = fork();
-  if (pid < 0) return;  // no process to spare: read directly, as without the check
-  if (pid == 0) run_child(read, seconds);
+  if (pid < 0) {
+    close(fds[0]);
+    close(fds[1]);
+    return;  // no process to spare: likewise
+  }
+  if (pid == 0) {
+    close(fds[0]);
+    run_child(read, seconds, bytes, fds[1]);
+  }
+  close(fds[1]);
+  std::string report;
+  char buf[4096];
+  for (;;) {
+    const ssize_t n = ::read(fds[0], buf, sizeof buf);
+    if (n > 0) {
+      report.append(buf, static_cast<std::size_t>(n));
+    } else if (n == 0 || errno != EINTR) {
+      break;
+    }
+  }
+  close(fds[0]);
   int status = 0;
   pid_t r;
   do {
@@ -80,7 +165,12 @@ void check_read_in_child(const std::filesystem::path& path, const std::function<
   const std::string name = path.string();
   if (WIFEXITED(status)) {
     const int code = WEXITSTATUS(status);
-    if (code == kChildOk || code == kChildSiloError) return;
+    if (code == kChildOk) return;
+    // silo's own error: the same the parent would meet, so it is not met twice (nor its cost).
+    if (code == kChildSiloError) {
+      if (!report.empty()) rethrow(report, name, bytes);
+      return;  // the report was lost: the parent's own read will meet the error
+    }
     throw FormatError(name + ": damaged HDF5 file: reading it failed inside the HDF5 library (check process exit code " +
                       std::to_string(code) + "); nothing was read");
   }

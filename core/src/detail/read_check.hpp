@@ -6,9 +6,11 @@
 // error code reaches silo. So every read of a results file is first made in a forked child process:
 // if the child dies (a signal, a sanitizer report) or does not finish in time, the parent reports
 // the file as damaged, with nothing read; if it succeeds, the parent makes the same read, which
-// follows the same path. Errors silo itself detects (FormatError) pass through unchanged.
-#include <filesystem>
+// follows the same path. An error silo itself detects in the child (a silo::Error) is rethrown in
+// the parent with the same message and kind, and the read is not repeated. The child may add
+// 1 GB plus 16 times the file's size to its address space (not under the sanitizers).
 #include <cstdint>
+#include <filesystem>
 #include <functional>
 
 namespace silo::results::detail {
