@@ -15,6 +15,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -339,6 +340,16 @@ int main(int argc, char** argv) try {
                 100 * share("profile_rebuild_seconds"), 100 * share("profile_pair_force_seconds"),
                 100 * share("profile_sum_wall_kick_seconds"), 100 * share("profile_kick_drift_seconds"), q.mean,
                 q.error, 100 * share("profile_pair_wait_seconds"), 100 * share("profile_sum_wait_seconds"));
+    // A digest of the discharge curves (every value's bits): equal digests, bit-identical runs.
+    std::uint64_t digest = 1469598103934665603ull;
+    if (r.discharge)
+      for (const auto& col : r.discharge->columns)
+        for (double v : col.values) {
+          std::uint64_t b = 0;
+          std::memcpy(&b, &v, sizeof b);
+          digest = (digest ^ b) * 1099511628211ull;
+        }
+    std::printf("RESULT digest threads %d %016llx\n", t, static_cast<unsigned long long>(digest));
     std::printf("RESULT perf threads %d psteps %.6g wall %.4f cpu %.4f Q %.5f %.5f windows %zu builds %.0f\n", t, ps,
                 wall, cpu, q.mean, q.error, q.n, d.get("neighbour_builds").value_or(0));
     std::fflush(stdout);

@@ -91,6 +91,15 @@ struct Dem::Impl {
 
   // Particles (structure of arrays)
   std::vector<double> x, y, z, vx, vy, vz, wx, wy, wz, fx, fy, fz, tx, ty, tz, rad, m;
+  // Packed copies for the pair loop's gathers: a neighbour's position and radius in one half cache
+  // line, its motion in one line (instead of one line per array). Written with x.. and vx.. by the
+  // integration loops; any other change of the arrays (re-sort, removal, addition, setters) marks
+  // them stale and the next force evaluation refreshes them.
+  struct alignas(32) PosRad { double x, y, z, r; };
+  struct alignas(64) Motion { double vx, vy, vz, m, wx, wy, wz, pad; };
+  std::vector<PosRad> pk;
+  std::vector<Motion> mk;
+  bool packed_fresh = false;
   std::vector<std::uint64_t> ids;
   std::vector<double> x0, y0, z0;  // positions at the last neighbour build
   // Wall contacts per particle: [i * wall_count + w]
@@ -166,8 +175,24 @@ struct Dem::Impl {
     v.swap(out);
   }
 
+  void refresh_packed() {
+    pk.resize(n());
+    mk.resize(n());
+    for (std::size_t i = 0; i < n(); ++i) {
+      pk[i] = {x[i], y[i], z[i], rad[i]};
+      mk[i] = {vx[i], vy[i], vz[i], m[i], wx[i], wy[i], wz[i], 0.0};
+    }
+    packed_fresh = true;
+  }
+  void store_packed(std::size_t i) {
+    pk[i].x = x[i]; pk[i].y = y[i]; pk[i].z = z[i];
+    mk[i].vx = vx[i]; mk[i].vy = vy[i]; mk[i].vz = vz[i];
+    mk[i].wx = wx[i]; mk[i].wy = wy[i]; mk[i].wz = wz[i];
+  }
+
   // Keeps the particles listed in `order`, in that order (re-sort or removal).
   void reorder(const std::vector<std::uint32_t>& order) {
+    packed_fresh = false;
     if (!history_pending) {
       const std::size_t n_old = built_n;
       if (!reordered) {
@@ -448,6 +473,7 @@ struct Dem::Impl {
   // more than the skin (Top2).
   bool compute_forces(bool kick_after = false, bool kick_drift_next = false, bool* below = nullptr) {
     if (!lists_valid) rebuild();
+    if (!packed_fresh || pk.size() != n()) refresh_packed();
     const double h = 0.5 * opt.dt;
     const double dt = opt.dt;
     const double zout = has_outlet ? outlet_z : -std::numeric_limits<double>::infinity();
@@ -477,14 +503,17 @@ struct Dem::Impl {
       const std::size_t olo = t_id == 0 ? 0 : owner_at(t_id), ohi = t_id + 1 == nt ? n() : owner_at(t_id + 1);
       double my_impact = max_impact, my_ovl = max_ovl;
       for (std::size_t i = olo; i < ohi; ++i) {
-        double fi[3] = {m[i] * opt.gravity[0], m[i] * opt.gravity[1], m[i] * opt.gravity[2]};
+        const PosRad pi = pk[i];
+        const Motion mi = mk[i];
+        double fi[3] = {mi.m * opt.gravity[0], mi.m * opt.gravity[1], mi.m * opt.gravity[2]};
         double ti[3] = {0, 0, 0};
         for (std::uint32_t pq = own_start[i]; pq < own_start[i + 1]; ++pq) {
           const std::size_t p = pq;
           const std::size_t j = pair_j[p];
-          const double d[3] = {x[i] - x[j], y[i] - y[j], z[i] - z[j]};
+          const PosRad pj = pk[j];
+          const double d[3] = {pi.x - pj.x, pi.y - pj.y, pi.z - pj.z};
           const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-          const double rs = rad[i] + rad[j];
+          const double rs = pi.r + pj.r;
           double* xi = &pxi[3 * p];
           if (r2 >= rs * rs) {
             if (touching[p]) {
@@ -500,11 +529,12 @@ struct Dem::Impl {
           const double delta = rs - dist;
           const double inv_dist = 1 / dist;
           const double nrm[3] = {d[0] * inv_dist, d[1] * inv_dist, d[2] * inv_dist};
-          const double ci = rad[i] - 0.5 * delta, cj = rad[j] - 0.5 * delta;
-          const double vrel[3] = {vx[i] - vx[j], vy[i] - vy[j], vz[i] - vz[j]};
-          const double wr[3] = {ci * wx[i] + cj * wx[j], ci * wy[i] + cj * wy[j], ci * wz[i] + cj * wz[j]};
-          const double r_eff = effective(rad[i], rad[j]);
-          const double m_eff = effective(m[i], m[j]);
+          const double ci = pi.r - 0.5 * delta, cj = pj.r - 0.5 * delta;
+          const Motion& mj = mk[j];
+          const double vrel[3] = {mi.vx - mj.vx, mi.vy - mj.vy, mi.vz - mj.vz};
+          const double wr[3] = {ci * mi.wx + cj * mj.wx, ci * mi.wy + cj * mj.wy, ci * mi.wz + cj * mj.wz};
+          const double r_eff = effective(pi.r, pj.r);
+          const double m_eff = effective(mi.m, mj.m);
           const auto res = detail::hertz_mindlin(kc_pp, r_eff, m_eff, delta, nrm, vrel, wr, dt, xi);
           if (!touching[p]) my_impact = std::max(my_impact, -res.normal_speed);
           my_ovl = std::max(my_ovl, delta / r_eff);
@@ -594,6 +624,7 @@ struct Dem::Impl {
             if (z[i] < zout) out = 1;
             else moved.add(dx * dx + dy * dy + dz * dz);
           }
+          store_packed(i);
         }
       }
       thread_done[2 * t_id + 1] = omp_get_wtime();
@@ -625,6 +656,7 @@ struct Dem::Impl {
     const double zout = has_outlet ? outlet_z : -std::numeric_limits<double>::infinity();
     int out = 0;
     Top2 moved;
+    if (!packed_fresh || pk.size() != n()) refresh_packed();
 #pragma omp parallel for schedule(static) reduction(max : out) reduction(top2 : moved) num_threads(threads)
     for (std::int64_t ii = 0; ii < sn; ++ii) {
       const auto i = static_cast<std::size_t>(ii);
@@ -633,6 +665,7 @@ struct Dem::Impl {
       const double b = h / (0.4 * m[i] * rad[i] * rad[i]);  // solid sphere, I = 2/5 m R^2
       wx[i] += b * tx[i]; wy[i] += b * ty[i]; wz[i] += b * tz[i];
       x[i] += dt * vx[i]; y[i] += dt * vy[i]; z[i] += dt * vz[i];
+      store_packed(i);
       if (z[i] < zout) {
         out = 1;
       } else if (lists_valid) {
@@ -693,6 +726,7 @@ std::uint64_t Dem::add_particle(const std::array<double, 3>& position, double ra
   d.wall_delta.resize(d.wall_delta.size() + wall_count, 0.0);
   if (d.reordered) d.prev_of.push_back(Impl::kNone);
   d.lists_valid = false;
+  d.packed_fresh = false;
   if (d.skin == 0) d.skin = d.opt.skin > 0 ? d.opt.skin : 0.4 * radius;
   return d.next_id++;
 }
@@ -810,9 +844,11 @@ double Dem::mass(std::size_t i) const { return impl_->m[i]; }
 std::uint64_t Dem::id(std::size_t i) const { return impl_->ids[i]; }
 void Dem::set_velocity(std::size_t i, const std::array<double, 3>& v) {
   impl_->vx[i] = v[0]; impl_->vy[i] = v[1]; impl_->vz[i] = v[2];
+  impl_->packed_fresh = false;
 }
 void Dem::set_angular_velocity(std::size_t i, const std::array<double, 3>& w) {
   impl_->wx[i] = w[0]; impl_->wy[i] = w[1]; impl_->wz[i] = w[2];
+  impl_->packed_fresh = false;
 }
 void Dem::set_friction(double mu) {
   impl_->opt.friction = mu;
