@@ -12,3 +12,9 @@ silo_add_module(simulation
     src/liggghts/run.cpp
   PUBLIC_DEPS silo::core Eigen3::Eigen
   PRIVATE_DEPS OpenMP::OpenMP_CXX tomlplusplus::tomlplusplus)
+# The pair kernel's loop (src/hertz_mindlin.hpp, hertz_mindlin_batch) vectorises only when sqrt need
+# not set errno and floating-point operations may be if-converted (no traps: IEEE defaults, flags
+# unread); no contraction into fused multiply-adds, so that a build with -march=... gives the same
+# results bit for bit as the baseline x86-64 one. None of the three changes a computed value.
+set_source_files_properties(src/dem.cpp PROPERTIES COMPILE_OPTIONS
+                            "-fno-math-errno;-fno-trapping-math;-ffp-contract=off")

@@ -132,7 +132,11 @@ struct Dem::Impl {
   std::vector<std::size_t> block_lo;
   // The outlet (set_outlet) and what it removed since take_outflow().
   std::vector<double> thread_done;  // per thread: wall time at the end of its pair and sum blocks
-  std::vector<double> thread_max;  // per thread: largest impact speed and relative overlap of its pairs
+  std::vector<double> thread_max;
+  // Per thread: the batch of touching pairs for the kernel, their pair numbers and first-contact flags.
+  std::vector<detail::PairBatch> batches;
+  std::vector<std::vector<std::uint32_t>> batch_pair;
+  std::vector<std::vector<std::uint8_t>> batch_fresh;  // per thread: largest impact speed and relative overlap of its pairs
   bool has_outlet = false;
   double outlet_z = 0;
   Dem::Removed outflow;
@@ -485,77 +489,91 @@ struct Dem::Impl {
     const double t_start = omp_get_wtime();
     double t_pairs = t_start;
     thread_max.assign(2 * static_cast<std::size_t>(threads), 0.0);
+    if (batches.size() < static_cast<std::size_t>(threads)) {
+      batches.resize(static_cast<std::size_t>(threads));
+      batch_pair.resize(static_cast<std::size_t>(threads), std::vector<std::uint32_t>(detail::PairBatch::size));
+      batch_fresh.resize(static_cast<std::size_t>(threads), std::vector<std::uint8_t>(detail::PairBatch::size));
+    }
     thread_done.assign(2 * static_cast<std::size_t>(threads), 0.0);
     int team = 1;
 #pragma omp parallel num_threads(threads)
     {
-      // Pairs by owner rows, a contiguous block of owners per thread with about equal pair counts:
-      // each owner's own-pair sum is formed here, in list order, as the per-grain loop did.
-      // (Dynamic chunks of 64 owners cut the measured waits under load but halved the 2-thread speed
-      // on two free cores, 8.3e6 -> 4.3e6 p-steps/s: the chunks move between the cores' caches.)
+      // Pairs: an equal share of the list per thread. A cheap distance test first; the pairs that
+      // touch are gathered into a batch and go through the branch-free kernel together, their
+      // results to the pair's slots (the per-grain sums below add them in a fixed order).
       const auto t_id = static_cast<std::size_t>(omp_get_thread_num());
       const auto nt = static_cast<std::size_t>(omp_get_num_threads());
-      const auto owner_at = [&](std::size_t k) {
-        const auto target = static_cast<std::uint32_t>(static_cast<std::size_t>(snp) * k / nt);
-        return static_cast<std::size_t>(std::lower_bound(own_start.begin(), own_start.end() - 1, target) -
-                                        own_start.begin());
-      };
-      const std::size_t olo = t_id == 0 ? 0 : owner_at(t_id), ohi = t_id + 1 == nt ? n() : owner_at(t_id + 1);
+      const std::size_t plo = static_cast<std::size_t>(snp) * t_id / nt;
+      const std::size_t phi = static_cast<std::size_t>(snp) * (t_id + 1) / nt;
       double my_impact = max_impact, my_ovl = max_ovl;
-      for (std::size_t i = olo; i < ohi; ++i) {
-        const PosRad pi = pk[i];
-        const Motion mi = mk[i];
-        double fi[3] = {mi.m * opt.gravity[0], mi.m * opt.gravity[1], mi.m * opt.gravity[2]};
-        double ti[3] = {0, 0, 0};
-        for (std::uint32_t pq = own_start[i]; pq < own_start[i + 1]; ++pq) {
-          const std::size_t p = pq;
-          const std::size_t j = pair_j[p];
-          const PosRad pj = pk[j];
-          const double d[3] = {pi.x - pj.x, pi.y - pj.y, pi.z - pj.z};
-          const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-          const double rs = pi.r + pj.r;
-          double* xi = &pxi[3 * p];
-          if (r2 >= rs * rs) {
-            if (touching[p]) {
-              touching[p] = 0;
-              xi[0] = xi[1] = xi[2] = 0;  // the spring is zeroed at separation
-              pf[3 * p] = pf[3 * p + 1] = pf[3 * p + 2] = 0;
-              pc[3 * p] = pc[3 * p + 1] = pc[3 * p + 2] = 0;
-              pdel[p] = 0;
-            }
-            continue;
-          }
-          const double dist = std::sqrt(r2);
-          const double delta = rs - dist;
-          const double inv_dist = 1 / dist;
-          const double nrm[3] = {d[0] * inv_dist, d[1] * inv_dist, d[2] * inv_dist};
-          const double ci = pi.r - 0.5 * delta, cj = pj.r - 0.5 * delta;
-          const Motion& mj = mk[j];
-          const double vrel[3] = {mi.vx - mj.vx, mi.vy - mj.vy, mi.vz - mj.vz};
-          const double wr[3] = {ci * mi.wx + cj * mj.wx, ci * mi.wy + cj * mj.wy, ci * mi.wz + cj * mj.wz};
-          const double r_eff = effective(pi.r, pj.r);
-          const double m_eff = effective(mi.m, mj.m);
-          const auto res = detail::hertz_mindlin(kc_pp, r_eff, m_eff, delta, nrm, vrel, wr, dt, xi);
-          if (!touching[p]) my_impact = std::max(my_impact, -res.normal_speed);
-          my_ovl = std::max(my_ovl, delta / r_eff);
-          touching[p] = 1;
-          for (std::size_t a = 0; a < 3; ++a) {
-            pf[3 * p + a] = res.force[a];
-            pc[3 * p + a] = res.n_cross_ft[a];
-            fi[a] += res.force[a];
-            ti[a] -= ci * res.n_cross_ft[a];
-          }
-          pdel[p] = delta;
+      // Raw pointers in locals: the byte stores to `touching` may alias anything, and would make the
+      // compiler reload every vector's data pointer after each of them.
+      detail::PairBatch& bt = batches[t_id];
+      std::uint32_t* const bp = batch_pair[t_id].data();
+      std::uint8_t* const bfresh = batch_fresh[t_id].data();
+      const std::uint32_t* const p_i = pair_i.data();
+      const std::uint32_t* const p_j = pair_j.data();
+      const PosRad* const pkd = pk.data();
+      const Motion* const mkd = mk.data();
+      std::uint8_t* const tch = touching.data();
+      double* const xid = pxi.data();
+      double* const pfd = pf.data();
+      double* const pcd = pc.data();
+      double* const pdd = pdel.data();
+      const auto flush = [&bt, &my_impact, &my_ovl, bp, bfresh, tch, xid, pfd, pcd, pdd, kc_pp, dt](std::size_t k) {
+        detail::hertz_mindlin_batch(kc_pp, dt, bt, k);
+        for (std::size_t q = 0; q < k; ++q) {
+          const std::size_t p = bp[q];
+          if (bfresh[q]) my_impact = std::max(my_impact, -bt.vn[q]);
+          my_ovl = std::max(my_ovl, bt.ovl[q]);
+          tch[p] = 1;
+          xid[3 * p] = bt.xix[q]; xid[3 * p + 1] = bt.xiy[q]; xid[3 * p + 2] = bt.xiz[q];
+          pfd[3 * p] = bt.fx[q]; pfd[3 * p + 1] = bt.fy[q]; pfd[3 * p + 2] = bt.fz[q];
+          pcd[3 * p] = bt.cx[q]; pcd[3 * p + 1] = bt.cy[q]; pcd[3 * p + 2] = bt.cz[q];
+          pdd[p] = bt.delta[q];
         }
-        fx[i] = fi[0]; fy[i] = fi[1]; fz[i] = fi[2];
-        tx[i] = ti[0]; ty[i] = ti[1]; tz[i] = ti[2];
+      };
+      // Every pair is written to the next batch slot, which only a touching pair keeps (k += now):
+      // no branch on the contact test, which goes either way at random.
+      std::size_t k = 0;
+      for (std::size_t p = plo; p < phi; ++p) {
+        const std::size_t i = p_i[p], j = p_j[p];
+        const PosRad pi = pkd[i], pj = pkd[j];
+        const double d0 = pi.x - pj.x, d1 = pi.y - pj.y, d2 = pi.z - pj.z;
+        const double r2 = d0 * d0 + d1 * d1 + d2 * d2;
+        const double rs = pi.r + pj.r;
+        const int now = r2 < rs * rs;
+        const int was = tch[p];
+        if (was > now) {  // separation, rare
+          tch[p] = 0;
+          xid[3 * p] = xid[3 * p + 1] = xid[3 * p + 2] = 0;  // the spring is zeroed at separation
+          pfd[3 * p] = pfd[3 * p + 1] = pfd[3 * p + 2] = 0;
+          pcd[3 * p] = pcd[3 * p + 1] = pcd[3 * p + 2] = 0;
+          pdd[p] = 0;
+        }
+        const Motion& mi = mkd[i];
+        const Motion& mj = mkd[j];
+        bp[k] = static_cast<std::uint32_t>(p);
+        bfresh[k] = static_cast<std::uint8_t>(!was);
+        bt.dx[k] = d0; bt.dy[k] = d1; bt.dz[k] = d2; bt.r2[k] = r2;
+        bt.ri[k] = pi.r; bt.rj[k] = pj.r; bt.mi[k] = mi.m; bt.mj[k] = mj.m;
+        bt.vx[k] = mi.vx - mj.vx; bt.vy[k] = mi.vy - mj.vy; bt.vz[k] = mi.vz - mj.vz;
+        bt.wix[k] = mi.wx; bt.wiy[k] = mi.wy; bt.wiz[k] = mi.wz;
+        bt.wjx[k] = mj.wx; bt.wjy[k] = mj.wy; bt.wjz[k] = mj.wz;
+        bt.xix[k] = xid[3 * p]; bt.xiy[k] = xid[3 * p + 1]; bt.xiz[k] = xid[3 * p + 2];
+        k += static_cast<std::size_t>(now);
+        if (k == detail::PairBatch::size) {
+          flush(k);
+          k = 0;
+        }
       }
+      flush(k);
       thread_max[2 * t_id] = my_impact;
       thread_max[2 * t_id + 1] = my_ovl;
       thread_done[2 * t_id] = omp_get_wtime();
 #pragma omp barrier
-      // Per particle: gravity and its own pairs (above), its incoming pair slots in a fixed order,
-      // then the walls.
+      // Per particle: gravity, its own pair slots and its incoming ones, each in list order, then
+      // the walls.
 #pragma omp master
       {
         t_pairs = omp_get_wtime();
@@ -565,11 +583,19 @@ struct Dem::Impl {
 #pragma omp for schedule(static) nowait reduction(max : max_impact, max_ovl, out) reduction(top2 : moved)
       for (std::int64_t ii = 0; ii < sn; ++ii) {
         const auto i = static_cast<std::size_t>(ii);
-        double f[3] = {fx[i], fy[i], fz[i]};
-        double t[3] = {tx[i], ty[i], tz[i]};
+        double f[3] = {m[i] * opt.gravity[0], m[i] * opt.gravity[1], m[i] * opt.gravity[2]};
+        double t[3] = {0, 0, 0};
+        // No test of `touching`: the slots of the pairs apart hold zeros (force, n x F_t, overlap),
+        // and adding them changes no sum (x - 0 = x; x + 0 = x, the sums never being -0).
+        for (std::uint32_t p = own_start[i]; p < own_start[i + 1]; ++p) {
+          const double c = rad[i] - 0.5 * pdel[p];
+          for (std::size_t a = 0; a < 3; ++a) {
+            f[a] += pf[3 * p + a];
+            t[a] -= c * pc[3 * p + a];
+          }
+        }
         for (std::uint32_t q = in_start[i]; q < in_start[i + 1]; ++q) {
           const std::uint32_t p = in_pairs[q];
-          if (!touching[p]) continue;
           const double c = rad[i] - 0.5 * pdel[p];
           for (int a = 0; a < 3; ++a) {
             f[a] -= pf[3 * p + static_cast<std::uint32_t>(a)];
