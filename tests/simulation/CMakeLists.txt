@@ -5,8 +5,11 @@ silo_add_test(simulation_tests
     engine_test.cpp
     silo_run_test.cpp
     simulate_cli_test.cpp
+    kernel_test.cpp
   LIBS silo::simulation
   LABELS simulation)
+# kernel_test.cpp compares the engine's private kernels (simulation/src/hertz_mindlin.hpp).
+target_include_directories(simulation_tests PRIVATE ${PROJECT_SOURCE_DIR}/simulation/src)
 add_dependencies(simulation_tests silo)
 silo_add_test(liggghts_tests
   SOURCES liggghts_test.cpp
