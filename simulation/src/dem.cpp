@@ -288,6 +288,8 @@ struct Dem::Impl {
       bin();
       ++stats.resorts;
     }
+    if (!packed_fresh || pk.size() != np) refresh_packed();
+    const PosRad* const pkd = pk.data();
     const auto ncell = static_cast<std::size_t>(g.nx * g.ny * g.nz);
     cstart.assign(ncell + 1, 0);
     cpart.resize(np);
@@ -300,7 +302,8 @@ struct Dem::Impl {
     auto visit = [&](std::size_t i, auto&& emit) {
       const std::int64_t c = cell_of[i];
       const std::int64_t cx = c % g.nx, cy = (c / g.nx) % g.ny, cz = c / (g.nx * g.ny);
-      const double xi_ = x[i], yi_ = y[i], zi_ = z[i], ri = rad[i] + skin;
+      const PosRad pi = pkd[i];
+      const double ri = pi.r + skin;
       for (std::int64_t kz = std::max<std::int64_t>(cz - 1, 0); kz <= std::min(cz + 1, g.nz - 1); ++kz)
         for (std::int64_t ky = std::max<std::int64_t>(cy - 1, 0); ky <= std::min(cy + 1, g.ny - 1); ++ky) {
           // The three cells along x are contiguous in the cell order.
@@ -310,8 +313,9 @@ struct Dem::Impl {
           for (std::uint32_t q = cstart[c0]; q < cstart[c1 + 1]; ++q) {
             const std::uint32_t j = cpart[q];
             if (j <= i) continue;
-            const double ddx = xi_ - x[j], ddy = yi_ - y[j], ddz = zi_ - z[j];
-            const double cut = ri + rad[j];
+            const PosRad pj = pkd[j];
+            const double ddx = pi.x - pj.x, ddy = pi.y - pj.y, ddz = pi.z - pj.z;
+            const double cut = ri + pj.r;
             if (ddx * ddx + ddy * ddy + ddz * ddz < cut * cut) emit(j);
           }
         }
