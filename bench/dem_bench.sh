@@ -21,9 +21,12 @@ bench="$build/bench/dem_bench"
 np=${NP:-2}
 [ -x "$bench" ] || { echo "dem_bench not built: cmake --build $build --target dem_bench" >&2; exit 1; }
 mkdir -p "$work"
-# Idle OpenMP threads sleep instead of spinning: on a shared 2-core machine spinning barriers
-# cost more than they save.
+# Idle OpenMP threads spin briefly (30000 spins, some 10 microseconds), then sleep: as `silo simulate`
+# sets them (app/src/cmd_simulate.cpp). Sleeping at once (PASSIVE alone) cost 18 % of the 2-thread
+# wall time on the quiet machine (bench/README-simulation.md); unbounded spinning costs far more
+# than it saves on a shared machine.
 export OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}
+export GOMP_SPINCOUNT=${GOMP_SPINCOUNT:-30000}
 echo "# $(date -u '+%Y-%m-%d %H:%M UTC'), $(nproc) cores, load: $(cut -d' ' -f1-3 /proc/loadavg)"
 
 have_liggghts=0

@@ -37,10 +37,13 @@ struct SimulateArgs {
 };
 
 // Idle OpenMP threads spin by default, which on a shared machine (more runnable threads than cores)
-// costs far more than it saves. libgomp reads OMP_WAIT_POLICY when it is loaded, so when the user did
-// not choose, set PASSIVE and execute this command once more (Linux: /proc/self).
+// costs far more than it saves; sleeping at once costs 18 % of the wall time on 2 idle cores, where
+// a DEM step takes some 200 microseconds and has several barriers. So a waiting thread spins 30000
+// times (some 10 microseconds), then sleeps. libgomp reads OMP_WAIT_POLICY and GOMP_SPINCOUNT when
+// it is loaded, so when the user chose neither, set them and execute this command once more
+// (Linux: /proc/self).
 void prefer_passive_openmp() {
-  if (std::getenv("OMP_WAIT_POLICY")) return;
+  if (std::getenv("OMP_WAIT_POLICY") || std::getenv("GOMP_SPINCOUNT")) return;
   std::ifstream in("/proc/self/cmdline", std::ios::binary);
   const std::string all((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   if (all.empty()) return;
@@ -56,6 +59,7 @@ void prefer_passive_openmp() {
   for (auto& a : parts) argv.push_back(a.data());
   argv.push_back(nullptr);
   ::setenv("OMP_WAIT_POLICY", "PASSIVE", 1);
+  ::setenv("GOMP_SPINCOUNT", "30000", 1);
   ::execv("/proc/self/exe", argv.data());  // returns only on failure: carry on as we are
 }
 
