@@ -91,6 +91,15 @@ struct Dem::Impl {
 
   // Particles (structure of arrays)
   std::vector<double> x, y, z, vx, vy, vz, wx, wy, wz, fx, fy, fz, tx, ty, tz, rad, m;
+  // Packed copies for the pair loop's gathers: a neighbour's position and radius in one half cache
+  // line, its motion in one line (instead of one line per array). Written with x.. and vx.. by the
+  // integration loops; any other change of the arrays (re-sort, removal, addition, setters) marks
+  // them stale and the next force evaluation refreshes them.
+  struct alignas(32) PosRad { double x, y, z, r; };
+  struct alignas(64) Motion { double vx, vy, vz, m, wx, wy, wz, pad; };
+  std::vector<PosRad> pk;
+  std::vector<Motion> mk;
+  bool packed_fresh = false;
   std::vector<std::uint64_t> ids;
   std::vector<double> x0, y0, z0;  // positions at the last neighbour build
   // Wall contacts per particle: [i * wall_count + w]
@@ -123,7 +132,11 @@ struct Dem::Impl {
   std::vector<std::size_t> block_lo;
   // The outlet (set_outlet) and what it removed since take_outflow().
   std::vector<double> thread_done;  // per thread: wall time at the end of its pair and sum blocks
-  std::vector<double> thread_max;  // per thread: largest impact speed and relative overlap of its pairs
+  std::vector<double> thread_max;
+  // Per thread: the batch of touching pairs for the kernel, their pair numbers and first-contact flags.
+  std::vector<detail::PairBatch> batches;
+  std::vector<std::vector<std::uint32_t>> batch_pair;
+  std::vector<std::vector<std::uint8_t>> batch_fresh;  // per thread: largest impact speed and relative overlap of its pairs
   bool has_outlet = false;
   double outlet_z = 0;
   Dem::Removed outflow;
@@ -166,8 +179,24 @@ struct Dem::Impl {
     v.swap(out);
   }
 
+  void refresh_packed() {
+    pk.resize(n());
+    mk.resize(n());
+    for (std::size_t i = 0; i < n(); ++i) {
+      pk[i] = {x[i], y[i], z[i], rad[i]};
+      mk[i] = {vx[i], vy[i], vz[i], m[i], wx[i], wy[i], wz[i], 0.0};
+    }
+    packed_fresh = true;
+  }
+  void store_packed(std::size_t i) {
+    pk[i].x = x[i]; pk[i].y = y[i]; pk[i].z = z[i];
+    mk[i].vx = vx[i]; mk[i].vy = vy[i]; mk[i].vz = vz[i];
+    mk[i].wx = wx[i]; mk[i].wy = wy[i]; mk[i].wz = wz[i];
+  }
+
   // Keeps the particles listed in `order`, in that order (re-sort or removal).
   void reorder(const std::vector<std::uint32_t>& order) {
+    packed_fresh = false;
     if (!history_pending) {
       const std::size_t n_old = built_n;
       if (!reordered) {
@@ -259,6 +288,8 @@ struct Dem::Impl {
       bin();
       ++stats.resorts;
     }
+    if (!packed_fresh || pk.size() != np) refresh_packed();
+    const PosRad* const pkd = pk.data();
     const auto ncell = static_cast<std::size_t>(g.nx * g.ny * g.nz);
     cstart.assign(ncell + 1, 0);
     cpart.resize(np);
@@ -271,7 +302,8 @@ struct Dem::Impl {
     auto visit = [&](std::size_t i, auto&& emit) {
       const std::int64_t c = cell_of[i];
       const std::int64_t cx = c % g.nx, cy = (c / g.nx) % g.ny, cz = c / (g.nx * g.ny);
-      const double xi_ = x[i], yi_ = y[i], zi_ = z[i], ri = rad[i] + skin;
+      const PosRad pi = pkd[i];
+      const double ri = pi.r + skin;
       for (std::int64_t kz = std::max<std::int64_t>(cz - 1, 0); kz <= std::min(cz + 1, g.nz - 1); ++kz)
         for (std::int64_t ky = std::max<std::int64_t>(cy - 1, 0); ky <= std::min(cy + 1, g.ny - 1); ++ky) {
           // The three cells along x are contiguous in the cell order.
@@ -281,8 +313,9 @@ struct Dem::Impl {
           for (std::uint32_t q = cstart[c0]; q < cstart[c1 + 1]; ++q) {
             const std::uint32_t j = cpart[q];
             if (j <= i) continue;
-            const double ddx = xi_ - x[j], ddy = yi_ - y[j], ddz = zi_ - z[j];
-            const double cut = ri + rad[j];
+            const PosRad pj = pkd[j];
+            const double ddx = pi.x - pj.x, ddy = pi.y - pj.y, ddz = pi.z - pj.z;
+            const double cut = ri + pj.r;
             if (ddx * ddx + ddy * ddy + ddz * ddz < cut * cut) emit(j);
           }
         }
@@ -448,6 +481,7 @@ struct Dem::Impl {
   // more than the skin (Top2).
   bool compute_forces(bool kick_after = false, bool kick_drift_next = false, bool* below = nullptr) {
     if (!lists_valid) rebuild();
+    if (!packed_fresh || pk.size() != n()) refresh_packed();
     const double h = 0.5 * opt.dt;
     const double dt = opt.dt;
     const double zout = has_outlet ? outlet_z : -std::numeric_limits<double>::infinity();
@@ -459,73 +493,91 @@ struct Dem::Impl {
     const double t_start = omp_get_wtime();
     double t_pairs = t_start;
     thread_max.assign(2 * static_cast<std::size_t>(threads), 0.0);
+    if (batches.size() < static_cast<std::size_t>(threads)) {
+      batches.resize(static_cast<std::size_t>(threads));
+      batch_pair.resize(static_cast<std::size_t>(threads), std::vector<std::uint32_t>(detail::PairBatch::size));
+      batch_fresh.resize(static_cast<std::size_t>(threads), std::vector<std::uint8_t>(detail::PairBatch::size));
+    }
     thread_done.assign(2 * static_cast<std::size_t>(threads), 0.0);
     int team = 1;
 #pragma omp parallel num_threads(threads)
     {
-      // Pairs by owner rows, a contiguous block of owners per thread with about equal pair counts:
-      // each owner's own-pair sum is formed here, in list order, as the per-grain loop did.
-      // (Dynamic chunks of 64 owners cut the measured waits under load but halved the 2-thread speed
-      // on two free cores, 8.3e6 -> 4.3e6 p-steps/s: the chunks move between the cores' caches.)
+      // Pairs: an equal share of the list per thread. A cheap distance test first; the pairs that
+      // touch are gathered into a batch and go through the branch-free kernel together, their
+      // results to the pair's slots (the per-grain sums below add them in a fixed order).
       const auto t_id = static_cast<std::size_t>(omp_get_thread_num());
       const auto nt = static_cast<std::size_t>(omp_get_num_threads());
-      const auto owner_at = [&](std::size_t k) {
-        const auto target = static_cast<std::uint32_t>(static_cast<std::size_t>(snp) * k / nt);
-        return static_cast<std::size_t>(std::lower_bound(own_start.begin(), own_start.end() - 1, target) -
-                                        own_start.begin());
-      };
-      const std::size_t olo = t_id == 0 ? 0 : owner_at(t_id), ohi = t_id + 1 == nt ? n() : owner_at(t_id + 1);
+      const std::size_t plo = static_cast<std::size_t>(snp) * t_id / nt;
+      const std::size_t phi = static_cast<std::size_t>(snp) * (t_id + 1) / nt;
       double my_impact = max_impact, my_ovl = max_ovl;
-      for (std::size_t i = olo; i < ohi; ++i) {
-        double fi[3] = {m[i] * opt.gravity[0], m[i] * opt.gravity[1], m[i] * opt.gravity[2]};
-        double ti[3] = {0, 0, 0};
-        for (std::uint32_t pq = own_start[i]; pq < own_start[i + 1]; ++pq) {
-          const std::size_t p = pq;
-          const std::size_t j = pair_j[p];
-          const double d[3] = {x[i] - x[j], y[i] - y[j], z[i] - z[j]};
-          const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-          const double rs = rad[i] + rad[j];
-          double* xi = &pxi[3 * p];
-          if (r2 >= rs * rs) {
-            if (touching[p]) {
-              touching[p] = 0;
-              xi[0] = xi[1] = xi[2] = 0;  // the spring is zeroed at separation
-              pf[3 * p] = pf[3 * p + 1] = pf[3 * p + 2] = 0;
-              pc[3 * p] = pc[3 * p + 1] = pc[3 * p + 2] = 0;
-              pdel[p] = 0;
-            }
-            continue;
-          }
-          const double dist = std::sqrt(r2);
-          const double delta = rs - dist;
-          const double inv_dist = 1 / dist;
-          const double nrm[3] = {d[0] * inv_dist, d[1] * inv_dist, d[2] * inv_dist};
-          const double ci = rad[i] - 0.5 * delta, cj = rad[j] - 0.5 * delta;
-          const double vrel[3] = {vx[i] - vx[j], vy[i] - vy[j], vz[i] - vz[j]};
-          const double wr[3] = {ci * wx[i] + cj * wx[j], ci * wy[i] + cj * wy[j], ci * wz[i] + cj * wz[j]};
-          const double r_eff = effective(rad[i], rad[j]);
-          const double m_eff = effective(m[i], m[j]);
-          const auto res = detail::hertz_mindlin(kc_pp, r_eff, m_eff, delta, nrm, vrel, wr, dt, xi);
-          if (!touching[p]) my_impact = std::max(my_impact, -res.normal_speed);
-          my_ovl = std::max(my_ovl, delta / r_eff);
-          touching[p] = 1;
-          for (std::size_t a = 0; a < 3; ++a) {
-            pf[3 * p + a] = res.force[a];
-            pc[3 * p + a] = res.n_cross_ft[a];
-            fi[a] += res.force[a];
-            ti[a] -= ci * res.n_cross_ft[a];
-          }
-          pdel[p] = delta;
+      // Raw pointers in locals: the byte stores to `touching` may alias anything, and would make the
+      // compiler reload every vector's data pointer after each of them.
+      detail::PairBatch& bt = batches[t_id];
+      std::uint32_t* const bp = batch_pair[t_id].data();
+      std::uint8_t* const bfresh = batch_fresh[t_id].data();
+      const std::uint32_t* const p_i = pair_i.data();
+      const std::uint32_t* const p_j = pair_j.data();
+      const PosRad* const pkd = pk.data();
+      const Motion* const mkd = mk.data();
+      std::uint8_t* const tch = touching.data();
+      double* const xid = pxi.data();
+      double* const pfd = pf.data();
+      double* const pcd = pc.data();
+      double* const pdd = pdel.data();
+      const auto flush = [&bt, &my_impact, &my_ovl, bp, bfresh, tch, xid, pfd, pcd, pdd, kc_pp, dt](std::size_t k) {
+        detail::hertz_mindlin_batch(kc_pp, dt, bt, k);
+        for (std::size_t q = 0; q < k; ++q) {
+          const std::size_t p = bp[q];
+          if (bfresh[q]) my_impact = std::max(my_impact, -bt.vn[q]);
+          my_ovl = std::max(my_ovl, bt.ovl[q]);
+          tch[p] = 1;
+          xid[3 * p] = bt.xix[q]; xid[3 * p + 1] = bt.xiy[q]; xid[3 * p + 2] = bt.xiz[q];
+          pfd[3 * p] = bt.fx[q]; pfd[3 * p + 1] = bt.fy[q]; pfd[3 * p + 2] = bt.fz[q];
+          pcd[3 * p] = bt.cx[q]; pcd[3 * p + 1] = bt.cy[q]; pcd[3 * p + 2] = bt.cz[q];
+          pdd[p] = bt.delta[q];
         }
-        fx[i] = fi[0]; fy[i] = fi[1]; fz[i] = fi[2];
-        tx[i] = ti[0]; ty[i] = ti[1]; tz[i] = ti[2];
+      };
+      // Every pair is written to the next batch slot, which only a touching pair keeps (k += now):
+      // no branch on the contact test, which goes either way at random.
+      std::size_t k = 0;
+      for (std::size_t p = plo; p < phi; ++p) {
+        const std::size_t i = p_i[p], j = p_j[p];
+        const PosRad pi = pkd[i], pj = pkd[j];
+        const double d0 = pi.x - pj.x, d1 = pi.y - pj.y, d2 = pi.z - pj.z;
+        const double r2 = d0 * d0 + d1 * d1 + d2 * d2;
+        const double rs = pi.r + pj.r;
+        const int now = r2 < rs * rs;
+        const int was = tch[p];
+        if (was > now) {  // separation, rare
+          tch[p] = 0;
+          xid[3 * p] = xid[3 * p + 1] = xid[3 * p + 2] = 0;  // the spring is zeroed at separation
+          pfd[3 * p] = pfd[3 * p + 1] = pfd[3 * p + 2] = 0;
+          pcd[3 * p] = pcd[3 * p + 1] = pcd[3 * p + 2] = 0;
+          pdd[p] = 0;
+        }
+        const Motion& mi = mkd[i];
+        const Motion& mj = mkd[j];
+        bp[k] = static_cast<std::uint32_t>(p);
+        bfresh[k] = static_cast<std::uint8_t>(!was);
+        bt.dx[k] = d0; bt.dy[k] = d1; bt.dz[k] = d2; bt.r2[k] = r2;
+        bt.ri[k] = pi.r; bt.rj[k] = pj.r; bt.mi[k] = mi.m; bt.mj[k] = mj.m;
+        bt.vx[k] = mi.vx - mj.vx; bt.vy[k] = mi.vy - mj.vy; bt.vz[k] = mi.vz - mj.vz;
+        bt.wix[k] = mi.wx; bt.wiy[k] = mi.wy; bt.wiz[k] = mi.wz;
+        bt.wjx[k] = mj.wx; bt.wjy[k] = mj.wy; bt.wjz[k] = mj.wz;
+        bt.xix[k] = xid[3 * p]; bt.xiy[k] = xid[3 * p + 1]; bt.xiz[k] = xid[3 * p + 2];
+        k += static_cast<std::size_t>(now);
+        if (k == detail::PairBatch::size) {
+          flush(k);
+          k = 0;
+        }
       }
+      flush(k);
       thread_max[2 * t_id] = my_impact;
       thread_max[2 * t_id + 1] = my_ovl;
       thread_done[2 * t_id] = omp_get_wtime();
 #pragma omp barrier
-      // Per particle: gravity and its own pairs (above), its incoming pair slots in a fixed order,
-      // then the walls.
+      // Per particle: gravity, its own pair slots and its incoming ones, each in list order, then
+      // the walls.
 #pragma omp master
       {
         t_pairs = omp_get_wtime();
@@ -535,11 +587,19 @@ struct Dem::Impl {
 #pragma omp for schedule(static) nowait reduction(max : max_impact, max_ovl, out) reduction(top2 : moved)
       for (std::int64_t ii = 0; ii < sn; ++ii) {
         const auto i = static_cast<std::size_t>(ii);
-        double f[3] = {fx[i], fy[i], fz[i]};
-        double t[3] = {tx[i], ty[i], tz[i]};
+        double f[3] = {m[i] * opt.gravity[0], m[i] * opt.gravity[1], m[i] * opt.gravity[2]};
+        double t[3] = {0, 0, 0};
+        // No test of `touching`: the slots of the pairs apart hold zeros (force, n x F_t, overlap),
+        // and adding them changes no sum (x - 0 = x; x + 0 = x, the sums never being -0).
+        for (std::uint32_t p = own_start[i]; p < own_start[i + 1]; ++p) {
+          const double c = rad[i] - 0.5 * pdel[p];
+          for (std::size_t a = 0; a < 3; ++a) {
+            f[a] += pf[3 * p + a];
+            t[a] -= c * pc[3 * p + a];
+          }
+        }
         for (std::uint32_t q = in_start[i]; q < in_start[i + 1]; ++q) {
           const std::uint32_t p = in_pairs[q];
-          if (!touching[p]) continue;
           const double c = rad[i] - 0.5 * pdel[p];
           for (int a = 0; a < 3; ++a) {
             f[a] -= pf[3 * p + static_cast<std::uint32_t>(a)];
@@ -594,6 +654,7 @@ struct Dem::Impl {
             if (z[i] < zout) out = 1;
             else moved.add(dx * dx + dy * dy + dz * dz);
           }
+          store_packed(i);
         }
       }
       thread_done[2 * t_id + 1] = omp_get_wtime();
@@ -625,6 +686,7 @@ struct Dem::Impl {
     const double zout = has_outlet ? outlet_z : -std::numeric_limits<double>::infinity();
     int out = 0;
     Top2 moved;
+    if (!packed_fresh || pk.size() != n()) refresh_packed();
 #pragma omp parallel for schedule(static) reduction(max : out) reduction(top2 : moved) num_threads(threads)
     for (std::int64_t ii = 0; ii < sn; ++ii) {
       const auto i = static_cast<std::size_t>(ii);
@@ -633,6 +695,7 @@ struct Dem::Impl {
       const double b = h / (0.4 * m[i] * rad[i] * rad[i]);  // solid sphere, I = 2/5 m R^2
       wx[i] += b * tx[i]; wy[i] += b * ty[i]; wz[i] += b * tz[i];
       x[i] += dt * vx[i]; y[i] += dt * vy[i]; z[i] += dt * vz[i];
+      store_packed(i);
       if (z[i] < zout) {
         out = 1;
       } else if (lists_valid) {
@@ -693,6 +756,7 @@ std::uint64_t Dem::add_particle(const std::array<double, 3>& position, double ra
   d.wall_delta.resize(d.wall_delta.size() + wall_count, 0.0);
   if (d.reordered) d.prev_of.push_back(Impl::kNone);
   d.lists_valid = false;
+  d.packed_fresh = false;
   if (d.skin == 0) d.skin = d.opt.skin > 0 ? d.opt.skin : 0.4 * radius;
   return d.next_id++;
 }
@@ -810,9 +874,11 @@ double Dem::mass(std::size_t i) const { return impl_->m[i]; }
 std::uint64_t Dem::id(std::size_t i) const { return impl_->ids[i]; }
 void Dem::set_velocity(std::size_t i, const std::array<double, 3>& v) {
   impl_->vx[i] = v[0]; impl_->vy[i] = v[1]; impl_->vz[i] = v[2];
+  impl_->packed_fresh = false;
 }
 void Dem::set_angular_velocity(std::size_t i, const std::array<double, 3>& w) {
   impl_->wx[i] = w[0]; impl_->wy[i] = w[1]; impl_->wz[i] = w[2];
+  impl_->packed_fresh = false;
 }
 void Dem::set_friction(double mu) {
   impl_->opt.friction = mu;
