@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <limits>
 #include <fstream>
 #include <sstream>
 #include <toml++/toml.h>
@@ -68,8 +69,13 @@ class Reader {
   int integer(const std::string& key) const {
     const auto* node = t_.get(key);
     if (!node) return 0;
-    if (auto v = node->value<int64_t>()) return static_cast<int>(*v);
-    fail(key, "must be an integer");
+    // Only an integer node: toml++'s value<int64_t>() of a float casts it unchecked (undefined
+    // behaviour for 5.5e21; the fuzzer found it).
+    if (!node->is_integer()) fail(key, "must be an integer");
+    const auto v = node->value<int64_t>();
+    if (!v || *v < std::numeric_limits<int>::min() || *v > std::numeric_limits<int>::max())
+      fail(key, "is out of range");
+    return static_cast<int>(*v);
   }
 
   std::vector<double> numbers(const std::string& key, std::size_t expect, bool required) const {

@@ -103,8 +103,11 @@ SiloConfig load_silo_config(const std::filesystem::path& path) {
         if (!x) throw ConfigError(where + " must be a number");
         *reals[tname][key] = *x;
       } else if (ints.count(tname) && ints[tname].count(key)) {
+        // is_integer() first: toml++'s value<int64_t>() of a float casts it unchecked (undefined
+        // behaviour for 5.5e21; the fuzzer found it).
+        if (!v.is_integer()) throw ConfigError(where + " must be an integer");
         auto x = v.value<std::int64_t>();
-        if (!x || !v.is_integer()) throw ConfigError(where + " must be an integer");
+        if (!x) throw ConfigError(where + " must be an integer");
         *ints[tname][key] = *x;
       } else {
         throw ConfigError(where + ": unknown key");

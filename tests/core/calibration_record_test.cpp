@@ -89,6 +89,10 @@ TEST(CalibrationRecord, MalformedRecordsNameFileLineAndKey) {
   expect_error("kind = \"grain_mass\"\nid = \"g\"\nmass = -1.0\n", "key 'mass' must be positive");
   expect_error("kind = \"mass_height\"\nid = \"m\"\ntype = \"cubic\"\ncoefficients = [1.0, 2.0]\nmass_min = 0.0\nmass_max = 1.0\n",
                "must have 4 numbers");
+  // A float where an integer belongs (the fuzzer's -8.9e31 was undefined behaviour inside toml++).
+  expect_error("version = -88888888888888888888888888888888.0\n", "key 'version' must be an integer");
+  expect_error("version = 1.0\n", "key 'version' must be an integer");
+  expect_error("version = 9999999999\n", "key 'version' is out of range");
   EXPECT_THROW(cr::read(dir.path / "missing.toml"), silo::InputError);
   EXPECT_THROW(cr::read_grain_mass(dir.path / "bad.toml"), silo::InputError);
 }

@@ -764,3 +764,12 @@ TEST(Results, ADamagedSizeFailsFastInsteadOfTakingGigabytes) {
 #endif
   std::printf("read of the damaged file refused after %.2f s\n", seconds);
 }
+
+TEST(ReadCheck, TheFuzzTargetsModeRepeatsFailedReadsInTheParent) {
+  results::detail::set_repeat_failed_reads(true);
+  EXPECT_NO_THROW(results::detail::check_read_in_child("x.h5", [] { throw FormatError("x.h5: no /metadata group"); }));
+  EXPECT_THROW(results::detail::check_read_in_child("x.h5", [] { raise(SIGSEGV); }), FormatError);
+  results::detail::set_repeat_failed_reads(false);
+  EXPECT_THROW(results::detail::check_read_in_child("x.h5", [] { throw FormatError("x.h5: no /metadata group"); }),
+               FormatError);
+}

@@ -38,3 +38,5 @@ foreach(entry ${SILO_FUZZ_TARGETS})
   endif()
   target_link_libraries(${target} PRIVATE ${lib} silo::build_flags)
 endforeach()
+# fuzz_results sets the reader's check process to repeat failed reads (core/src/detail/read_check.hpp).
+target_include_directories(fuzz_results PRIVATE ${PROJECT_SOURCE_DIR}/core/src)

@@ -6,13 +6,20 @@
 
 #include <cstdlib>
 #include "silo/core/error.hpp"
+#include "detail/read_check.hpp"
 #include "silo/core/results.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   // libhdf5 crashes on some damaged files inside silo's check process (core/src/detail/read_check.hpp),
   // which the reader turns into a FormatError; the child's sanitizer report is not a finding here.
-  static const bool quiet = setenv("SILO_READ_CHECK_QUIET", "1", 1) == 0;
-  (void)quiet;
+  // The parent repeats reads that failed with silo's own error, so that libFuzzer sees silo's
+  // reader run on them (read_check.hpp).
+  static const bool setup = [] {
+    setenv("SILO_READ_CHECK_QUIET", "1", 1);
+    silo::results::detail::set_repeat_failed_reads(true);
+    return true;
+  }();
+  (void)setup;
   const auto path = silo::fuzz::write_input(data, size, ".h5");
   try {
     (void)silo::results::summarize(path);

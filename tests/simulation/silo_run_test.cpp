@@ -250,6 +250,17 @@ TEST(SiloConfig, ReadsTomlAndNamesBadKeys) {
   EXPECT_THROW(sim::load_silo_config(bad), silo::ConfigError);
   std::ofstream(bad) << "[silo\n";
   EXPECT_THROW(sim::load_silo_config(bad), silo::ConfigError);
+  // A float where an integer belongs (the fuzzer's 5.5e21 was undefined behaviour inside toml++).
+  for (const char* grains : {"5.5e21", "300.0", "-1e300"}) {
+    std::ofstream(bad) << "[filling]\ngrains = " << grains << "\n";
+    try {
+      sim::load_silo_config(bad);
+      ADD_FAILURE() << "accepted grains = " << grains;
+    } catch (const silo::ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find("bad.toml:2: filling.grains must be an integer"), std::string::npos)
+          << e.what();
+    }
+  }
   fs::remove_all(dir);
 }
 

@@ -31,6 +31,7 @@ namespace silo::results::detail {
 
 namespace {
 bool g_in_child = false;  // set in the child: its own reads are not checked again
+bool g_repeat_failed = false;
 
 constexpr int kChildOk = 0;
 constexpr int kChildSiloError = 3;  // silo's own error: the parent repeats the read and reports it
@@ -122,6 +123,8 @@ void limit_memory(std::uintmax_t file_bytes) {
 }
 }  // namespace
 
+void set_repeat_failed_reads(bool repeat) { g_repeat_failed = repeat; }
+
 unsigned read_check_seconds(std::uintmax_t bytes) {
   return 60u + static_cast<unsigned>(bytes / (100u * 1024u * 1024u)) * 10u;
 }
@@ -168,7 +171,7 @@ void check_read_in_child(const std::filesystem::path& path, const std::function<
     if (code == kChildOk) return;
     // silo's own error: the same the parent would meet, so it is not met twice (nor its cost).
     if (code == kChildSiloError) {
-      if (!report.empty()) rethrow(report, name, bytes);
+      if (!report.empty() && !g_repeat_failed) rethrow(report, name, bytes);
       return;  // the report was lost: the parent's own read will meet the error
     }
     throw FormatError(name + ": damaged HDF5 file: reading it failed inside the HDF5 library (check process exit code " +

@@ -22,6 +22,11 @@ namespace silo::results::detail {
 void check_read_in_child(const std::filesystem::path& path, const std::function<void()>& read,
                          unsigned seconds = 0);
 
+// For the fuzz target (tests/fuzz/fuzz_results.cpp): the parent repeats a read that ended with
+// silo's own error in the child, as it does a good one, so that libFuzzer sees the coverage of
+// silo's reader on every input that does not crash libhdf5 (the child's coverage is not seen).
+void set_repeat_failed_reads(bool repeat);
+
 // The child's time limit for a file of `bytes` bytes: 60 s plus 10 s per 100 MB.
 unsigned read_check_seconds(std::uintmax_t bytes);
 

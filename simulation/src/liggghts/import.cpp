@@ -81,7 +81,8 @@ DeckFacts read_facts(const fs::path& file) {
     out = *v;
   };
   auto integer = [&](const char* key, std::int64_t& out) {
-    auto v = t["deck"][key].value<std::int64_t>();
+    // is_integer() first: toml++'s value<int64_t>() of a float casts it unchecked.
+    auto v = t["deck"][key].is_integer() ? t["deck"][key].value<std::int64_t>() : std::nullopt;
     if (!v) throw InputError(file.string() + ": deck." + key + " missing or not an integer");
     out = *v;
   };
