@@ -34,12 +34,18 @@ extra_seeds() {  # small real files of ../shared/realdata, when present
   return 0
 }
 
-# results: the reader's check process (core/src/detail/read_check.hpp) may meet a damaged size that
-# asks for gigabytes; that is the child's business (the parent refuses the file), but libFuzzer's
-# malloc limit would report it from the child as an out-of-memory finding of the parent's input.
-# The parent stays under -rss_limit_mb.
+# results: a damaged size can make HDF5 ask for gigabytes. In a release build the reader's check
+# process (core/src/detail/read_check.hpp) has an address-space limit, so HDF5's malloc fails and the
+# file is refused at once; the sanitizers get no such limit. So here ASan itself refuses single
+# allocations above 1 GB (malloc returns NULL, which HDF5 reports as an error, as with the limit),
+# and libFuzzer's own malloc limit, which would report the check process's allocation as an
+# out-of-memory finding of the parent's input, is lifted. The parent stays under -rss_limit_mb.
 malloc_limit() {
   [ "$1" = results ] && echo "-malloc_limit_mb=65536"
+  return 0
+}
+asan_options() {
+  [ "$1" = results ] && echo "allocator_may_return_null=1:max_allocation_size_mb=1024"
   return 0
 }
 
@@ -50,7 +56,7 @@ run_one() {
   # -rss_limit_mb: a parser must not need more than 1 GB for an input of at most 64 kB.
   # Leaks inside libhdf5 on damaged files are HDF5's (tests/fuzz/lsan.supp); the CPU time of the
   # run is appended to its log ("cpu_seconds: user sys").
-  LSAN_OPTIONS=suppressions=$PWD/tests/fuzz/lsan.supp /usr/bin/time -f 'cpu_seconds: %U %S' -a -o "$build/logs/$t.cpu" \
+  ASAN_OPTIONS=$(asan_options "$t") LSAN_OPTIONS=suppressions=$PWD/tests/fuzz/lsan.supp /usr/bin/time -f 'cpu_seconds: %U %S' -a -o "$build/logs/$t.cpu" \
   nice -n "$nice_level" "$build/tests/fuzz/fuzz_$t" "$build/corpus/$t" tests/fuzz/corpus/"$t" $(extra_seeds "$t") \
     -max_total_time="$seconds" -max_len=65536 -timeout=60 -rss_limit_mb=1024 $(malloc_limit "$t") -print_final_stats=1 \
     -artifact_prefix="$build/artifacts/$t/" > "$build/logs/$t.log" 2>&1 || true
