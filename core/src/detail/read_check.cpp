@@ -34,7 +34,7 @@ bool g_in_child = false;  // set in the child: its own reads are not checked aga
 bool g_repeat_failed = false;
 
 constexpr int kChildOk = 0;
-constexpr int kChildSiloError = 3;  // silo's own error: the parent repeats the read and reports it
+constexpr int kChildSiloError = 3;  // silo's own error, whose kind and message follow through the pipe
 
 // What the child tells the parent through the pipe: a kind letter and silo's own error message.
 constexpr char kKindFormat = 'F', kKindInput = 'I', kKindConfig = 'C', kKindNumerical = 'N', kKindOther = 'E',
