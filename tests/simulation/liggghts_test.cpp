@@ -415,6 +415,21 @@ TEST(LiggghtsImport, DumpReaderReadsColumnsByName) {
   EXPECT_EQ(f.column("mass"), -1);
   ASSERT_EQ(f.rows.size(), 1u);
   EXPECT_EQ(f.rows[0][1], 0.5);
+  // A count the file cannot hold is an error, before any memory is reserved for it (the fuzzer's
+  // 4.4e17 atoms made the reader ask for 1e19 bytes).
+  for (const char* count : {"444444444444444442", "1000", "1e300", "nan"}) {
+    write(p, std::string("ITEM: TIMESTEP\n7\nITEM: NUMBER OF ATOMS\n") + count +
+                 "\nITEM: BOX BOUNDS ff ff ff\n0 1\n0 1\n0 1\nITEM: ATOMS id x radius\n5 0.5 0.1\n");
+    try {
+      (void)lg::read_dump(p);
+      ADD_FAILURE() << "accepted a count of " << count;
+    } catch (const silo::InputError& e) {
+      const std::string m = e.what();
+      EXPECT_EQ(m.rfind(p.string() + ":", 0), 0u) << m;
+      EXPECT_TRUE(m.find("more than the file can hold") != std::string::npos ||
+                  m.find("count is not a number of rows") != std::string::npos) << m;
+    }
+  }
 }
 
 // ---------------------------------------------------------------- LIGGGHTS against theory and the built-in DEM

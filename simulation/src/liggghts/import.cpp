@@ -248,7 +248,8 @@ DumpFrame read_dump(const fs::path& file) {
       have_step = true;
     } else if (item == "NUMBER OF ATOMS" || item == "NUMBER OF ENTRIES") {
       const auto v = numbers(next("a count"));
-      if (!v || v->size() != 1 || (*v)[0] < 0) throw InputError(at(file, n) + ": count is not a number");
+      if (!v || v->size() != 1 || !((*v)[0] >= 0) || (*v)[0] > 1e15)
+        throw InputError(at(file, n) + ": count is not a number of rows");
       count = std::llround((*v)[0]);
     } else if (item.rfind("BOX BOUNDS", 0) == 0) {
       for (int k = 0; k < 3; ++k) {
@@ -259,6 +260,12 @@ DumpFrame read_dump(const fs::path& file) {
       if (!have_step || count < 0) throw InputError(at(file, n) + ": columns before TIMESTEP and count");
       f.columns = words(item.substr(item.find(' ') == std::string::npos ? item.size() : item.find(' ')));
       if (f.columns.empty()) throw InputError(at(file, n) + ": no column names");
+      // A row takes at least two bytes per column ("0 "): a count the file cannot hold is damage,
+      // and must not reserve memory for it (the fuzzer's 4.4e17 rows asked for 1e19 bytes).
+      std::error_code ec;
+      const auto bytes = fs::file_size(file, ec);
+      if (!ec && static_cast<double>(count) > static_cast<double>(bytes) / (2.0 * static_cast<double>(f.columns.size())))
+        throw InputError(at(file, n) + ": the count says " + std::to_string(count) + " rows, more than the file can hold");
       f.rows.reserve(static_cast<std::size_t>(count));
       for (long long r = 0; r < count; ++r) {
         const auto v = numbers(next("a data row"));
