@@ -12,11 +12,15 @@
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   // libhdf5 crashes on some damaged files inside silo's check process (core/src/detail/read_check.hpp),
   // which the reader turns into a FormatError; the child's sanitizer report is not a finding here.
-  // The parent repeats reads that failed with silo's own error, so that libFuzzer sees silo's
-  // reader run on them (read_check.hpp).
+  // Under libFuzzer the parent repeats reads that failed with silo's own error, so that libFuzzer
+  // sees silo's reader run on them (read_check.hpp). The replay in ctest reads as silo does: a
+  // repeated read of the huge-size regression input would touch 4 GB without the check process's
+  // address-space limit.
   static const bool setup = [] {
     setenv("SILO_READ_CHECK_QUIET", "1", 1);
+#ifdef SILO_LIBFUZZER
     silo::results::detail::set_repeat_failed_reads(true);
+#endif
     return true;
   }();
   (void)setup;
