@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <functional>
+#include <memory>
 #include <random>
 
 #include "calibration_test_util.hpp"
@@ -211,6 +212,31 @@ res::Run noisy_run(double u, double e, double h_lo, double h_hi, std::mt19937_64
   return r;
 }
 
+// One trial of the stand-in: the design's runs and an experiment drawn afresh, their objective and
+// the surface's points. The objective points into the runs, so a trial stays where it was made.
+struct StandInTrial {
+  std::vector<res::Run> runs;
+  res::Run experiment;
+  std::unique_ptr<cal::DemObjective> objective;
+  std::vector<std::vector<double>> x, y;
+};
+
+std::unique_ptr<StandInTrial> stand_in_trial(const std::vector<cal::DesignPoint>& design,
+                                             const cal::DemObjectiveOptions& options, double u_true,
+                                             double e_true, std::mt19937_64& rng) {
+  auto t = std::make_unique<StandInTrial>();
+  for (const auto& pt : design) t->runs.push_back(noisy_run(std::log10(pt.values[0]), pt.values[1], 0.0, 0.35, rng));
+  std::vector<const res::Run*> ptrs;
+  for (const auto& r : t->runs) ptrs.push_back(&r);
+  t->experiment = noisy_run(u_true, e_true, 0.02, 0.3, rng);
+  t->objective = std::make_unique<cal::DemObjective>(t->experiment, ptrs, options);
+  for (std::size_t k = 0; k < design.size(); ++k) {
+    t->x.push_back({std::log10(design[k].values[0]), design[k].values[1]});
+    t->y.push_back(t->objective->simulated(t->runs[k]));
+  }
+  return t;
+}
+
 struct Coverage {
   int u = 0, e = 0, converged = 0, trials = 0;
   double median_se_e = 0;
@@ -228,17 +254,10 @@ Coverage stand_in_coverage(bool correlated, int trials) {
   c.trials = trials;
   std::vector<double> se_e;
   for (int t = 0; t < trials; ++t) {
-    std::vector<res::Run> runs;
-    for (const auto& pt : design) runs.push_back(noisy_run(std::log10(pt.values[0]), pt.values[1], 0.0, 0.35, rng));
-    std::vector<const res::Run*> ptrs;
-    for (const auto& r : runs) ptrs.push_back(&r);
-    const auto exp = noisy_run(u_true, e_true, 0.02, 0.3, rng);
-    const cal::DemObjective obj(exp, ptrs, o.objective);
-    std::vector<std::vector<double>> x, y;
-    for (std::size_t k = 0; k < design.size(); ++k) {
-      x.push_back({std::log10(design[k].values[0]), design[k].values[1]});
-      y.push_back(obj.simulated(runs[k]));
-    }
+    const auto trial = stand_in_trial(design, o.objective, u_true, e_true, rng);
+    const auto& obj = *trial->objective;
+    const auto& x = trial->x;
+    const auto& y = trial->y;
     const cal::ResponseSurface surface(x, y);
     cal::CoordinateFit f;
     if (correlated) {
@@ -275,17 +294,10 @@ TEST(DemFitSurrogate, SummaryFeaturesWithBootstrapGiveHonestCoverage) {
   int u1 = 0, e1 = 0, u2 = 0, e2 = 0, boot = 0;
   double mean_pull_u = 0, mean_pull_e = 0;
   for (int t = 0; t < trials; ++t) {
-    std::vector<res::Run> runs;
-    for (const auto& pt : design) runs.push_back(noisy_run(std::log10(pt.values[0]), pt.values[1], 0.0, 0.35, rng));
-    std::vector<const res::Run*> ptrs;
-    for (const auto& r : runs) ptrs.push_back(&r);
-    const auto exp = noisy_run(u_true, e_true, 0.02, 0.3, rng);
-    const cal::DemObjective obj(exp, ptrs, o.objective);
-    std::vector<std::vector<double>> x, y;
-    for (std::size_t k = 0; k < design.size(); ++k) {
-      x.push_back({std::log10(design[k].values[0]), design[k].values[1]});
-      y.push_back(obj.simulated(runs[k]));
-    }
+    const auto trial = stand_in_trial(design, o.objective, u_true, e_true, rng);
+    const auto& obj = *trial->objective;
+    const auto& x = trial->x;
+    const auto& y = trial->y;
     const auto sf = cal::fit_surrogate(x, y, obj, o, {5.0, 0.5});
     ASSERT_EQ(sf.outputs, 4u);
     ASSERT_EQ(sf.fit.covariance.size(), 4u);
