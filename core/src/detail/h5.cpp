@@ -262,7 +262,7 @@ std::optional<double> read_attr_double(hid_t obj, const std::string& name, const
 }
 
 namespace {
-// Data of at most 32 kB go into the (checksummed) object header; see write_dataset.
+// Data of at most 32 kB (and more than none) go into the (checksummed) object header; see write_dataset.
 Handle compact_dcpl(std::size_t bytes) {
   Handle dcpl(H5Pcreate(H5P_DATASET_CREATE));
   if (bytes > 0 && bytes <= 32768) H5Pset_layout(dcpl, H5D_COMPACT);
@@ -278,14 +278,12 @@ void write_dataset(hid_t loc, const std::string& name, const std::vector<T>& dat
   for (auto d : dims) total *= d;
   if (total != data.size()) w.fail("internal: dataset '" + name + "' shape does not match its data");
   Handle space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr));
-  Handle dcpl(H5Pcreate(H5P_DATASET_CREATE));
   // Every byte of a results file is checksummed, so that damage is an error and never a silent
   // change: small datasets are compact (their data sit in the object header, which carries a
   // checksum in the file format silo writes), large ones are chunked and deflated (zlib's stream
   // carries an Adler-32 checksum that inflating checks).
-  if (total > 0 && total < 4096) {
-    H5Pset_layout(dcpl, H5D_COMPACT);
-  } else if (total >= 4096) {
+  Handle dcpl = compact_dcpl(total < 4096 ? static_cast<std::size_t>(total) * sizeof(T) : 0);
+  if (total >= 4096) {
     std::vector<hsize_t> chunk = dims;
     hsize_t per = 1;
     for (std::size_t i = 1; i < chunk.size(); ++i) per *= chunk[i];
