@@ -6,12 +6,14 @@
 #                                        the acquisition threads under TSan (preset tsan): about 30 more
 #                                        minutes on 2 cores, so CI does not run it (docs/testing.md)
 set -euo pipefail
+self="$(cd "$(dirname "$0")" && pwd)/$(basename "$0")"
 cd "$(dirname "$0")/.."
 sanitizers=0
 for arg in "$@"; do
   case $arg in
     --sanitizers) sanitizers=1 ;;
-    *) echo "scripts/test.sh: unknown option '$arg' (the only one is --sanitizers)" >&2; exit 2 ;;
+    -h|--help) sed -n '2,7s/^# \{0,1\}//p' "$self"; exit 0 ;;
+    *) echo "scripts/test.sh: unknown option '$arg' (options: --sanitizers, --help)" >&2; exit 2 ;;
   esac
 done
 bash scripts/setup.sh --with-liggghts  # LIGGGHTS too, so its comparison tests run instead of skipping
