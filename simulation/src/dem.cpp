@@ -98,6 +98,7 @@ struct Dem::Impl {
   struct alignas(32) PosRad { double x, y, z, r; };
   struct alignas(64) Motion { double vx, vy, vz, m, wx, wy, wz, pad; };
   std::vector<PosRad> pk;
+  std::vector<PosRad> by_rank;  // rebuild(): pk in cell order
   std::vector<Motion> mk;
   bool packed_fresh = false;
   std::vector<std::uint64_t> ids;
@@ -106,7 +107,8 @@ struct Dem::Impl {
   std::vector<double> wall_xi, wall_f, wall_n;  // 3 per slot (spring, force on i, normal)
   std::vector<double> wall_delta;       // 1 per slot
 
-  // Pairs (half list, owner i < j in index order); rows by owner, CSR of incoming pairs per j.
+  // Pairs (half list: a pair belongs to the grain of lower rank in the cell order of the last build);
+  // rows by owner index, CSR of incoming pairs per partner.
   std::vector<std::uint32_t> pair_i, pair_j;
   std::vector<std::uint32_t> own_start, in_start, in_pairs;
   std::vector<double> pxi, pf, pc, pdel;
@@ -125,18 +127,26 @@ struct Dem::Impl {
   std::vector<std::uint32_t> prev_of;
   std::size_t built_n = 0;  // particles at the last build (the rows of own_start)
   // Buffers of rebuild(), kept so that the step loop does not allocate.
-  std::vector<std::uint32_t> old_own_start, old_pair_j, cell_of, cstart, cpart, cfill, count, order_buf;
+  std::vector<std::uint32_t> old_own_start, old_pair_j, cell_of, cstart, cpart, rank_of, cfill, count, order_buf;
   std::vector<double> old_pxi;
   std::vector<std::uint8_t> old_touching;
   std::vector<std::vector<std::uint32_t>> block_j;
   std::vector<std::size_t> block_lo;
   // The outlet (set_outlet) and what it removed since take_outflow().
-  std::vector<double> thread_done;  // per thread: wall time at the end of its pair and sum blocks
-  std::vector<double> thread_max;
   // Per thread: the batch of touching pairs for the kernel, their pair numbers and first-contact flags.
-  std::vector<detail::PairBatch> batches;
-  std::vector<std::vector<std::uint32_t>> batch_pair;
-  std::vector<std::vector<std::uint8_t>> batch_fresh;  // per thread: largest impact speed and relative overlap of its pairs
+  // One block per thread, on cache lines of its own: the pair loop writes the batch slots for every
+  // pair, and two threads' slots on one line would bounce it between the cores at each write.
+  struct alignas(64) ThreadScratch {
+    detail::PairBatch batch;
+    std::uint32_t pair[detail::PairBatch::size];
+    std::uint8_t fresh[detail::PairBatch::size];
+    // the thread's part of the reductions and its phase end times (profile)
+    double max_impact = 0, max_ovl = 0;
+    int out = 0;
+    Top2 moved;
+    double pairs_done = 0, sums_done = 0;
+  };
+  std::vector<ThreadScratch> scratch;
   bool has_outlet = false;
   double outlet_z = 0;
   Dem::Removed outflow;
@@ -296,29 +306,44 @@ struct Dem::Impl {
     for (std::size_t i = 0; i < np; ++i) ++cstart[cell_of[i] + 1];
     for (std::size_t c = 0; c < ncell; ++c) cstart[c + 1] += cstart[c];
     cfill.assign(cstart.begin(), cstart.end() - 1);
-    for (std::size_t i = 0; i < np; ++i) cpart[cfill[cell_of[i]]++] = static_cast<std::uint32_t>(i);
-    // The pairs of each owner i (j > i within the cut-off), rows in owner order.
+    rank_of.resize(np);
+    for (std::size_t i = 0; i < np; ++i) {
+      const std::uint32_t q = cfill[cell_of[i]]++;
+      cpart[q] = static_cast<std::uint32_t>(i);
+      rank_of[i] = q;
+    }
+    // The grains in cell order (their rank), packed, so that a scan over neighbouring cells reads
+    // consecutive memory.
+    by_rank.resize(np);
+    for (std::size_t q = 0; q < np; ++q) by_rank[q] = pkd[cpart[q]];
+    const PosRad* const sorted = by_rank.data();
+    // Half list by cell order: a pair belongs to the grain of lower rank, so each grain looks only at
+    // the later grains of its own cell and at the 13 neighbouring cells after its own (the next cell
+    // along x; the three of the next row; the nine of the next plane): half the cells of a full
+    // search, and no test of the partner's index. Rows in owner (index) order, each in rank order.
     count.assign(np + 1, 0);
     auto visit = [&](std::size_t i, auto&& emit) {
       const std::int64_t c = cell_of[i];
       const std::int64_t cx = c % g.nx, cy = (c / g.nx) % g.ny, cz = c / (g.nx * g.ny);
       const PosRad pi = pkd[i];
       const double ri = pi.r + skin;
-      for (std::int64_t kz = std::max<std::int64_t>(cz - 1, 0); kz <= std::min(cz + 1, g.nz - 1); ++kz)
-        for (std::int64_t ky = std::max<std::int64_t>(cy - 1, 0); ky <= std::min(cy + 1, g.ny - 1); ++ky) {
-          // The three cells along x are contiguous in the cell order.
-          const auto row = static_cast<std::size_t>((kz * g.ny + ky) * g.nx);
-          const auto c0 = row + static_cast<std::size_t>(std::max<std::int64_t>(cx - 1, 0));
-          const auto c1 = row + static_cast<std::size_t>(std::min(cx + 1, g.nx - 1));
-          for (std::uint32_t q = cstart[c0]; q < cstart[c1 + 1]; ++q) {
-            const std::uint32_t j = cpart[q];
-            if (j <= i) continue;
-            const PosRad pj = pkd[j];
-            const double ddx = pi.x - pj.x, ddy = pi.y - pj.y, ddz = pi.z - pj.z;
-            const double cut = ri + pj.r;
-            if (ddx * ddx + ddy * ddy + ddz * ddz < cut * cut) emit(j);
-          }
+      const auto scan = [&](std::uint32_t q0, std::uint32_t q1) {
+        for (std::uint32_t q = q0; q < q1; ++q) {
+          const PosRad pj = sorted[q];
+          const double ddx = pi.x - pj.x, ddy = pi.y - pj.y, ddz = pi.z - pj.z;
+          const double cut = ri + pj.r;
+          if (ddx * ddx + ddy * ddy + ddz * ddz < cut * cut) emit(cpart[q]);
         }
+      };
+      const std::size_t x0c = static_cast<std::size_t>(std::max<std::int64_t>(cx - 1, 0));
+      const std::size_t x1c = static_cast<std::size_t>(std::min(cx + 1, g.nx - 1));
+      // the three cells along x of a row are consecutive in the cell order
+      const auto row = [&](std::int64_t kz, std::int64_t ky) { return static_cast<std::size_t>((kz * g.ny + ky) * g.nx); };
+      scan(rank_of[i] + 1, cstart[row(cz, cy) + x1c + 1]);
+      if (cy + 1 < g.ny) scan(cstart[row(cz, cy + 1) + x0c], cstart[row(cz, cy + 1) + x1c + 1]);
+      if (cz + 1 < g.nz)
+        for (std::int64_t ky = std::max<std::int64_t>(cy - 1, 0); ky <= std::min(cy + 1, g.ny - 1); ++ky)
+          scan(cstart[row(cz + 1, ky) + x0c], cstart[row(cz + 1, ky) + x1c + 1]);
     };
     // One pass: each thread visits a contiguous block of owners into its own buffer; the blocks are
     // joined in owner order, so the list is the same whatever the thread count.
@@ -384,17 +409,20 @@ struct Dem::Impl {
           }
           const std::uint32_t oj = reordered ? prev_of[j] : (j < n_old ? j : kNone);
           if (oi == kNone || oj == kNone) continue;
-          // The old pair is owned by the smaller old index, oriented from it.
-          const std::uint32_t owner = std::min(oi, oj), other = std::max(oi, oj);
-          for (std::uint32_t q = old_own_start[owner]; q < old_own_start[owner + 1]; ++q) {
-            if (old_pair_j[q] != other) continue;
-            if (old_touching[q]) {
-              const double sg = owner == oi ? 1.0 : -1.0;
-              for (int c = 0; c < 3; ++c) xi[c] = sg * old_pxi[3 * q + static_cast<std::size_t>(c)];
-              touching[p] = 1;
+          // The old pair was owned by either grain (the one of lower rank then), oriented from it;
+          // mostly by the same one as now.
+          auto take = [&](std::uint32_t owner, std::uint32_t other, double sg) {
+            for (std::uint32_t q = old_own_start[owner]; q < old_own_start[owner + 1]; ++q) {
+              if (old_pair_j[q] != other) continue;
+              if (old_touching[q]) {
+                for (int c = 0; c < 3; ++c) xi[c] = sg * old_pxi[3 * q + static_cast<std::size_t>(c)];
+                touching[p] = 1;
+              }
+              return true;
             }
-            break;
-          }
+            return false;
+          };
+          if (!take(oi, oj, 1.0)) take(oj, oi, -1.0);
         }
       }
     }
@@ -474,7 +502,20 @@ struct Dem::Impl {
     }
   }
 
-  // kick_after: finish the velocity-Verlet step (second half kick) in the same pass.
+  // The first grain of block t of nt: blocks of consecutive grains with equal shares of owned pairs
+  // plus grains (own_start[i] + i grows with i). The same for a given list and team size.
+  std::size_t owner_split(std::size_t t, std::size_t nt) const {
+    if (t >= nt) return n();
+    const std::size_t total = own_start[n()] + n();
+    const std::size_t target = total * t / nt;
+    std::size_t lo = 0, hi = n();  // smallest i with own_start[i] + i >= target
+    while (lo < hi) {
+      const std::size_t mid = (lo + hi) / 2;
+      if (own_start[mid] + mid < target) lo = mid + 1; else hi = mid;
+    }
+    return lo;
+  }
+
   // kick_after: finish the velocity-Verlet step (second half kick) in the same pass; kick_drift_next:
   // also the first half kick and the drift of the next step (the same operations as kick_drift(),
   // in the same order). Returns whether the two largest displacements since the last build add up to
@@ -487,34 +528,32 @@ struct Dem::Impl {
     const double zout = has_outlet ? outlet_z : -std::numeric_limits<double>::infinity();
     int out = 0;
     Top2 moved;
-    const auto snp = static_cast<std::int64_t>(pair_i.size());
     double max_impact = stats.max_impact_speed, max_ovl = stats.max_relative_overlap;
     const auto kc_pp = detail::kernel_constants(cc_pp), kc_pw = detail::kernel_constants(cc_pw);
     const double t_start = omp_get_wtime();
     double t_pairs = t_start;
-    thread_max.assign(2 * static_cast<std::size_t>(threads), 0.0);
-    if (batches.size() < static_cast<std::size_t>(threads)) {
-      batches.resize(static_cast<std::size_t>(threads));
-      batch_pair.resize(static_cast<std::size_t>(threads), std::vector<std::uint32_t>(detail::PairBatch::size));
-      batch_fresh.resize(static_cast<std::size_t>(threads), std::vector<std::uint8_t>(detail::PairBatch::size));
-    }
-    thread_done.assign(2 * static_cast<std::size_t>(threads), 0.0);
+    if (scratch.size() < static_cast<std::size_t>(threads)) scratch.resize(static_cast<std::size_t>(threads));
     int team = 1;
 #pragma omp parallel num_threads(threads)
     {
-      // Pairs: an equal share of the list per thread. A cheap distance test first; the pairs that
-      // touch are gathered into a batch and go through the branch-free kernel together, their
-      // results to the pair's slots (the per-grain sums below add them in a fixed order).
+      // Each thread takes a block of grains, the same in both phases: first the pairs they own, then
+      // their sums. The blocks have equal shares of pairs + grains. So a thread's pair slots are
+      // mostly summed by itself and the grains it moves are mostly the ones it reads next step: only
+      // the pairs across a block boundary move between the cores' caches.
       const auto t_id = static_cast<std::size_t>(omp_get_thread_num());
       const auto nt = static_cast<std::size_t>(omp_get_num_threads());
-      const std::size_t plo = static_cast<std::size_t>(snp) * t_id / nt;
-      const std::size_t phi = static_cast<std::size_t>(snp) * (t_id + 1) / nt;
+      ThreadScratch& me = scratch[t_id];
+      const std::size_t ilo = owner_split(t_id, nt), ihi = owner_split(t_id + 1, nt);
+      const std::size_t plo = own_start[ilo], phi = own_start[ihi];
+      // Pairs: a cheap distance test first; the pairs that touch are gathered into a batch and go
+      // through the branch-free kernel together, their results to the pair's slots (the per-grain
+      // sums below add them in a fixed order).
       double my_impact = max_impact, my_ovl = max_ovl;
       // Raw pointers in locals: the byte stores to `touching` may alias anything, and would make the
       // compiler reload every vector's data pointer after each of them.
-      detail::PairBatch& bt = batches[t_id];
-      std::uint32_t* const bp = batch_pair[t_id].data();
-      std::uint8_t* const bfresh = batch_fresh[t_id].data();
+      detail::PairBatch& bt = me.batch;
+      std::uint32_t* const bp = me.pair;
+      std::uint8_t* const bfresh = me.fresh;
       const std::uint32_t* const p_i = pair_i.data();
       const std::uint32_t* const p_j = pair_j.data();
       const PosRad* const pkd = pk.data();
@@ -572,9 +611,7 @@ struct Dem::Impl {
         }
       }
       flush(k);
-      thread_max[2 * t_id] = my_impact;
-      thread_max[2 * t_id + 1] = my_ovl;
-      thread_done[2 * t_id] = omp_get_wtime();
+      me.pairs_done = omp_get_wtime();
 #pragma omp barrier
       // Per particle: gravity, its own pair slots and its incoming ones, each in list order, then
       // the walls.
@@ -583,10 +620,9 @@ struct Dem::Impl {
         t_pairs = omp_get_wtime();
         team = omp_get_num_threads();
       }
-      const auto sn = static_cast<std::int64_t>(n());
-#pragma omp for schedule(static) nowait reduction(max : max_impact, max_ovl, out) reduction(top2 : moved)
-      for (std::int64_t ii = 0; ii < sn; ++ii) {
-        const auto i = static_cast<std::size_t>(ii);
+      int my_out = 0;
+      Top2 my_moved;
+      for (std::size_t i = ilo; i < ihi; ++i) {
         double f[3] = {m[i] * opt.gravity[0], m[i] * opt.gravity[1], m[i] * opt.gravity[2]};
         double t[3] = {0, 0, 0};
         // No test of `touching`: the slots of the pairs apart hold zeros (force, n x F_t, overlap),
@@ -630,8 +666,8 @@ struct Dem::Impl {
           const double vrel[3] = {vx[i], vy[i], vz[i]};
           const double wr[3] = {c * wx[i], c * wy[i], c * wz[i]};
           const auto res = detail::hertz_mindlin(kc_pw, rad[i], m[i], delta, nrm, vrel, wr, dt, xi);
-          if (wall_delta[slot] == 0) max_impact = std::max(max_impact, -res.normal_speed);
-          max_ovl = std::max(max_ovl, delta / rad[i]);
+          if (wall_delta[slot] == 0) my_impact = std::max(my_impact, -res.normal_speed);
+          my_ovl = std::max(my_ovl, delta / rad[i]);
           for (int a = 0; a < 3; ++a) {
             fw[a] = res.force[a];
             wall_n[3 * slot + static_cast<std::size_t>(a)] = nrm[a];
@@ -651,22 +687,28 @@ struct Dem::Impl {
             wx[i] += b * t[0]; wy[i] += b * t[1]; wz[i] += b * t[2];
             x[i] += dt * vx[i]; y[i] += dt * vy[i]; z[i] += dt * vz[i];
             const double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];
-            if (z[i] < zout) out = 1;
-            else moved.add(dx * dx + dy * dy + dz * dz);
+            if (z[i] < zout) my_out = 1;
+            else my_moved.add(dx * dx + dy * dy + dz * dz);
           }
           store_packed(i);
         }
       }
-      thread_done[2 * t_id + 1] = omp_get_wtime();
+      me.max_impact = my_impact;
+      me.max_ovl = my_ovl;
+      me.out = my_out;
+      me.moved = my_moved;
+      me.sums_done = omp_get_wtime();
     }
     const double t_end = omp_get_wtime();
     for (std::size_t k = 0; k < static_cast<std::size_t>(team); ++k) {
-      prof.pair_wait_seconds += (t_pairs - thread_done[2 * k]) / team;
-      prof.sum_wait_seconds += (t_end - thread_done[2 * k + 1]) / team;
-    }
-    for (std::size_t k = 0; k < thread_max.size(); k += 2) {
-      max_impact = std::max(max_impact, thread_max[k]);
-      max_ovl = std::max(max_ovl, thread_max[k + 1]);
+      const ThreadScratch& r = scratch[k];
+      prof.pair_wait_seconds += (t_pairs - r.pairs_done) / team;
+      prof.sum_wait_seconds += (t_end - r.sums_done) / team;
+      max_impact = std::max(max_impact, r.max_impact);
+      max_ovl = std::max(max_ovl, r.max_ovl);
+      out = std::max(out, r.out);
+      moved.add(r.moved.a);
+      moved.add(r.moved.b);
     }
     prof.pair_seconds += t_pairs - t_start;
     prof.sum_seconds += t_end - t_pairs;

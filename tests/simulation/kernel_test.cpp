@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <random>
 
@@ -17,7 +18,13 @@ namespace {
 bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
 }  // namespace
 
+// Every variant this CPU can run (baseline, AVX2, AVX-512: pair_kernel_*.cpp), each on its own batch.
 TEST(PairKernel, BatchEqualsScalarBitForBit) {
+  const auto variants = det::pair_kernel_variants();
+  ASSERT_FALSE(variants.empty());
+  if (!std::getenv("SILO_PAIR_KERNEL"))  // else the one it names
+    EXPECT_STREQ(det::pair_kernel_name(), variants.back().name) << "the widest variant is not the one in use";
+  for (const auto& variant : variants)
   for (const double youngs : {1.25e5, 5e8}) {
     for (const double mu : {0.03, 0.3, 0.0}) {
       sim::Material mat;
@@ -74,9 +81,9 @@ TEST(PairKernel, BatchEqualsScalarBitForBit) {
         for (int a = 0; a < 3; ++a) ft2 += (res.force[a] - fn * n[a]) * (res.force[a] - fn * n[a]);
         if (mu > 0 && std::fabs(std::sqrt(ft2) - mu * std::fabs(fn)) < 1e-9 * std::fabs(fn)) ++slips;
       }
-      det::hertz_mindlin_batch(kc, dt, b, count);
+      variant.kernel(kc, dt, b, count);
       for (std::size_t q = 0; q < count; ++q) {
-        SCOPED_TRACE(testing::Message() << "Y " << youngs << " mu " << mu << " contact " << q);
+        SCOPED_TRACE(testing::Message() << variant.name << " Y " << youngs << " mu " << mu << " contact " << q);
         EXPECT_TRUE(same_bits(b.fx[q], ref_f[q][0]) && same_bits(b.fy[q], ref_f[q][1]) && same_bits(b.fz[q], ref_f[q][2]));
         EXPECT_TRUE(same_bits(b.cx[q], ref_c[q][0]) && same_bits(b.cy[q], ref_c[q][1]) && same_bits(b.cz[q], ref_c[q][2]));
         EXPECT_TRUE(same_bits(b.xix[q], ref_xi[q][0]) && same_bits(b.xiy[q], ref_xi[q][1]) &&
