@@ -10,7 +10,7 @@
 #  3. The paper's soft case at full size (paper_soft, ~14,000 grains, the whole discharge) with FULL_SIZE=1.
 # Usage: bench/dem_bench.sh [BUILD_DIR] [WORK_DIR]     (e.g. build/release /tmp/dem_bench)
 #   env: PERF_TIME (s of discharge for the speed runs, >= 0.2; default 1.0 soft, 0.3 hard),
-#        LIGGGHTS=0 (skip it), NP (ranks, 2),
+#        LIGGGHTS=0 (skip it), NP (ranks, 2), REPEAT (rounds of silo then LIGGGHTS, 3; the best of each),
 #        CENTRAL=0 (skip the whole discharges), FULL_SIZE=1 (add the full-size soft case),
 #        SPEED_CASES (default "reduced_soft reduced_hard")
 set -eu
@@ -19,6 +19,7 @@ build=${1:-build/release}
 work=${2:-${TMPDIR:-/tmp}/silo-dem-bench}
 bench="$build/bench/dem_bench"
 np=${NP:-2}
+repeat=${REPEAT:-3}
 [ -x "$bench" ] || { echo "dem_bench not built: cmake --build $build --target dem_bench" >&2; exit 1; }
 mkdir -p "$work"
 # Idle OpenMP threads spin briefly (30000 spins, some 10 microseconds), then sleep: as `silo simulate`
@@ -55,23 +56,44 @@ speed_case() {  # case config perf_time
   shift 3
   echo "=== speed: $case $* ==="
   out="$work/$case.speed.txt"
-  "$bench" "$cfg" --threads 1,2 --perf-time "$perf" --skip 0.1 --packing "$work/$case.packing" "$@" | tee "$out"
-  if [ "$have_liggghts" = 1 ]; then
-    set -- $(liggghts_case "$case" "$cfg" "$work/$case.packing" 0.1)
-    lps=$1 lu=$2 ls=$3 lwall=$4 lq=$5 lqe=$6
-    awk -v lps="$lps" -v lu="$lu" -v ls="$ls" -v lwall="$lwall" -v lq="$lq" -v lqe="$lqe" -v np="$np" '
-      /^RESULT perf threads 2 / {ps=$6; wall=$8; cpu=$10; q=$12; qe=$13}
-      END {
-        lcpu = lu + ls
-        printf "\n%-26s %12s %12s %14s %12s %12s\n", "engine (2 cores)", "p-steps/s", "p-steps/cpu-s", "Q [kg/s]", "+-", "p-steps"
-        printf "%-26s %12.4g %12.4g %14.5f %12.5f %12.4g\n", "silo DEM, 2 threads", ps / wall, ps / cpu, q, qe, ps
-        printf "%-26s %12.4g %12.4g %14.5f %12.5f %12.4g\n", "LIGGGHTS 3.8, " np " ranks", lps / lwall, lps / lcpu, lq, lqe, lps
-        printf "ratio silo/LIGGGHTS: %.2f per wall second, %.2f per CPU second; Q difference %.5f +- %.5f kg/s\n",
-               (ps / wall) / (lps / lwall), (ps / cpu) / (lps / lcpu), q - lq, sqrt(qe * qe + lqe * lqe)
-      }' "$out"
-  else
-    echo "LIGGGHTS comparison: skipped (needs liggghts and mpirun)"
-  fi
+  rounds="$work/$case.rounds.txt"
+  : > "$rounds"
+  # REPEAT rounds, silo then LIGGGHTS in each, so that both see the same minutes of a shared machine;
+  # round 1 also runs silo on 1 thread. Each engine's best round is its least disturbed one.
+  r=1
+  while [ "$r" -le "$repeat" ]; do
+    threads=2
+    [ "$r" = 1 ] && threads=1,2
+    "$bench" "$cfg" --threads "$threads" --perf-time "$perf" --skip 0.1 --packing "$work/$case.packing" "$@" > "$out.$r"
+    [ "$r" = 1 ] && cat "$out.1" && cp "$out.1" "$out"
+    silo=$(awk '/^RESULT perf threads 2 / {print $6, $8, $10, $12, $13}' "$out.$r")
+    lig="- - - - - -"
+    [ "$have_liggghts" = 1 ] && lig=$(liggghts_case "$case" "$cfg" "$work/$case.packing" 0.1)
+    echo "$r $silo $lig" >> "$rounds"
+    r=$((r + 1))
+  done
+  awk -v np="$np" -v have="$have_liggghts" '
+    # round  silo: psteps wall cpu Q dQ   LIGGGHTS: psteps user sys wall Q dQ
+    { r[NR] = $1; ps[NR] = $2; wall[NR] = $3; cpu[NR] = $4; q = $5; qe = $6
+      lps[NR] = $7; lcpu[NR] = $8 + $9; lwall[NR] = $10; lq = $11; lqe = $12 }
+    END {
+      printf "\n%-6s %14s %14s %14s %14s %10s\n", "round", "silo p-steps/s", "(per cpu-s)", "LIGGGHTS p-st/s", "(per cpu-s)", "ratio"
+      bs = 0; bl = 0
+      for (k = 1; k <= NR; ++k) {
+        s = ps[k] / wall[k]; if (s > bs) { bs = s; bsc = ps[k] / cpu[k] }
+        if (have == 1) {
+          l = lps[k] / lwall[k]; if (l > bl) { bl = l; blc = lps[k] / lcpu[k] }
+          printf "%-6d %14.4g %14.4g %14.4g %14.4g %10.2f\n", k, s, ps[k] / cpu[k], l, lps[k] / lcpu[k], s / l
+        } else printf "%-6d %14.4g %14.4g %14s %14s %10s\n", k, s, ps[k] / cpu[k], "-", "-", "-"
+      }
+      printf "\n%-26s %12s %12s %14s %12s %12s\n", "engine (2 cores), best", "p-steps/s", "p-steps/cpu-s", "Q [kg/s]", "+-", "p-steps"
+      printf "%-26s %12.4g %12.4g %14.5f %12.5f %12.4g\n", "silo DEM, 2 threads", bs, bsc, q, qe, ps[1]
+      if (have == 1) {
+        printf "%-26s %12.4g %12.4g %14.5f %12.5f %12.4g\n", "LIGGGHTS 3.8, " np " ranks", bl, blc, lq, lqe, lps[1]
+        printf "ratio silo/LIGGGHTS (best of %d rounds each): %.2f per wall second, %.2f per CPU second; Q difference %.5f +- %.5f kg/s\n",
+               NR, bs / bl, bsc / blc, q - lq, sqrt(qe * qe + lqe * lqe)
+      } else print "LIGGGHTS comparison: skipped (needs liggghts and mpirun)"
+    }' "$rounds"
   echo
 }
 

@@ -100,6 +100,9 @@ struct Dem::Impl {
   std::vector<PosRad> pk;
   std::vector<PosRad> by_rank;  // rebuild(): pk in cell order
   std::vector<Motion> mk;
+  // The half kicks' factors h / m and h / I per grain (h = dt / 2), refreshed with the packed copies.
+  std::vector<double> kick_lin, kick_rot;
+  double kick_h = 0;
   bool packed_fresh = false;
   std::vector<std::uint64_t> ids;
   std::vector<double> x0, y0, z0;  // positions at the last neighbour build
@@ -140,6 +143,7 @@ struct Dem::Impl {
     detail::PairBatch batch;
     std::uint32_t pair[detail::PairBatch::size];
     std::uint8_t fresh[detail::PairBatch::size];
+    std::uint32_t owner[detail::PairBatch::size];
     // the thread's part of the reductions and its phase end times (profile)
     double max_impact = 0, max_ovl = 0;
     int out = 0;
@@ -192,12 +196,18 @@ struct Dem::Impl {
   void refresh_packed() {
     pk.resize(n());
     mk.resize(n());
+    kick_lin.resize(n());
+    kick_rot.resize(n());
+    kick_h = 0.5 * opt.dt;
     for (std::size_t i = 0; i < n(); ++i) {
       pk[i] = {x[i], y[i], z[i], rad[i]};
       mk[i] = {vx[i], vy[i], vz[i], m[i], wx[i], wy[i], wz[i], 0.0};
+      kick_lin[i] = kick_h / m[i];
+      kick_rot[i] = kick_h / (0.4 * m[i] * rad[i] * rad[i]);  // solid sphere, I = 2/5 m R^2
     }
     packed_fresh = true;
   }
+  bool packed_stale() const { return !packed_fresh || pk.size() != n() || kick_h != 0.5 * opt.dt; }
   void store_packed(std::size_t i) {
     pk[i].x = x[i]; pk[i].y = y[i]; pk[i].z = z[i];
     mk[i].vx = vx[i]; mk[i].vy = vy[i]; mk[i].vz = vz[i];
@@ -298,7 +308,7 @@ struct Dem::Impl {
       bin();
       ++stats.resorts;
     }
-    if (!packed_fresh || pk.size() != np) refresh_packed();
+    if (packed_stale()) refresh_packed();
     const PosRad* const pkd = pk.data();
     const auto ncell = static_cast<std::size_t>(g.nx * g.ny * g.nz);
     cstart.assign(ncell + 1, 0);
@@ -522,8 +532,7 @@ struct Dem::Impl {
   // more than the skin (Top2).
   bool compute_forces(bool kick_after = false, bool kick_drift_next = false, bool* below = nullptr) {
     if (!lists_valid) rebuild();
-    if (!packed_fresh || pk.size() != n()) refresh_packed();
-    const double h = 0.5 * opt.dt;
+    if (packed_stale()) refresh_packed();
     const double dt = opt.dt;
     const double zout = has_outlet ? outlet_z : -std::numeric_limits<double>::infinity();
     int out = 0;
@@ -544,7 +553,6 @@ struct Dem::Impl {
       const auto nt = static_cast<std::size_t>(omp_get_num_threads());
       ThreadScratch& me = scratch[t_id];
       const std::size_t ilo = owner_split(t_id, nt), ihi = owner_split(t_id + 1, nt);
-      const std::size_t plo = own_start[ilo], phi = own_start[ihi];
       // Pairs: a cheap distance test first; the pairs that touch are gathered into a batch and go
       // through the branch-free kernel together, their results to the pair's slots (the per-grain
       // sums below add them in a fixed order).
@@ -554,7 +562,6 @@ struct Dem::Impl {
       detail::PairBatch& bt = me.batch;
       std::uint32_t* const bp = me.pair;
       std::uint8_t* const bfresh = me.fresh;
-      const std::uint32_t* const p_i = pair_i.data();
       const std::uint32_t* const p_j = pair_j.data();
       const PosRad* const pkd = pk.data();
       const Motion* const mkd = mk.data();
@@ -563,7 +570,21 @@ struct Dem::Impl {
       double* const pfd = pf.data();
       double* const pcd = pc.data();
       double* const pdd = pdel.data();
-      const auto flush = [&bt, &my_impact, &my_ovl, bp, bfresh, tch, xid, pfd, pcd, pdd, kc_pp, dt](std::size_t k) {
+      std::uint32_t* const bown = me.owner;
+      // The pairs that touch, in batches: their motion and springs gathered, the kernel, the results
+      // to the pair's slots.
+      const auto flush = [&](std::size_t k) {
+        for (std::size_t q = 0; q < k; ++q) {
+          const std::size_t p = bp[q];
+          const Motion& mi = mkd[bown[q]];
+          const Motion& mj = mkd[p_j[p]];
+          bfresh[q] = static_cast<std::uint8_t>(!tch[p]);
+          bt.mi[q] = mi.m; bt.mj[q] = mj.m;
+          bt.vx[q] = mi.vx - mj.vx; bt.vy[q] = mi.vy - mj.vy; bt.vz[q] = mi.vz - mj.vz;
+          bt.wix[q] = mi.wx; bt.wiy[q] = mi.wy; bt.wiz[q] = mi.wz;
+          bt.wjx[q] = mj.wx; bt.wjy[q] = mj.wy; bt.wjz[q] = mj.wz;
+          bt.xix[q] = xid[3 * p]; bt.xiy[q] = xid[3 * p + 1]; bt.xiz[q] = xid[3 * p + 2];
+        }
         detail::hertz_mindlin_batch(kc_pp, dt, bt, k);
         for (std::size_t q = 0; q < k; ++q) {
           const std::size_t p = bp[q];
@@ -576,38 +597,35 @@ struct Dem::Impl {
           pdd[p] = bt.delta[q];
         }
       };
-      // Every pair is written to the next batch slot, which only a touching pair keeps (k += now):
-      // no branch on the contact test, which goes either way at random.
+      // The distance test, owner by owner: every pair is written to the next batch slot, which only
+      // a touching pair keeps (k += now), so no branch on the test, which goes either way at random;
+      // only the touching ones are gathered further.
       std::size_t k = 0;
-      for (std::size_t p = plo; p < phi; ++p) {
-        const std::size_t i = p_i[p], j = p_j[p];
-        const PosRad pi = pkd[i], pj = pkd[j];
-        const double d0 = pi.x - pj.x, d1 = pi.y - pj.y, d2 = pi.z - pj.z;
-        const double r2 = d0 * d0 + d1 * d1 + d2 * d2;
-        const double rs = pi.r + pj.r;
-        const int now = r2 < rs * rs;
-        const int was = tch[p];
-        if (was > now) {  // separation, rare
-          tch[p] = 0;
-          xid[3 * p] = xid[3 * p + 1] = xid[3 * p + 2] = 0;  // the spring is zeroed at separation
-          pfd[3 * p] = pfd[3 * p + 1] = pfd[3 * p + 2] = 0;
-          pcd[3 * p] = pcd[3 * p + 1] = pcd[3 * p + 2] = 0;
-          pdd[p] = 0;
-        }
-        const Motion& mi = mkd[i];
-        const Motion& mj = mkd[j];
-        bp[k] = static_cast<std::uint32_t>(p);
-        bfresh[k] = static_cast<std::uint8_t>(!was);
-        bt.dx[k] = d0; bt.dy[k] = d1; bt.dz[k] = d2; bt.r2[k] = r2;
-        bt.ri[k] = pi.r; bt.rj[k] = pj.r; bt.mi[k] = mi.m; bt.mj[k] = mj.m;
-        bt.vx[k] = mi.vx - mj.vx; bt.vy[k] = mi.vy - mj.vy; bt.vz[k] = mi.vz - mj.vz;
-        bt.wix[k] = mi.wx; bt.wiy[k] = mi.wy; bt.wiz[k] = mi.wz;
-        bt.wjx[k] = mj.wx; bt.wjy[k] = mj.wy; bt.wjz[k] = mj.wz;
-        bt.xix[k] = xid[3 * p]; bt.xiy[k] = xid[3 * p + 1]; bt.xiz[k] = xid[3 * p + 2];
-        k += static_cast<std::size_t>(now);
-        if (k == detail::PairBatch::size) {
-          flush(k);
-          k = 0;
+      for (std::size_t i = ilo; i < ihi; ++i) {
+        const PosRad pi = pkd[i];
+        const std::uint32_t pend = own_start[i + 1];
+        for (std::uint32_t p = own_start[i]; p < pend; ++p) {
+          const PosRad pj = pkd[p_j[p]];
+          const double d0 = pi.x - pj.x, d1 = pi.y - pj.y, d2 = pi.z - pj.z;
+          const double r2 = d0 * d0 + d1 * d1 + d2 * d2;
+          const double rs = pi.r + pj.r;
+          const int now = r2 < rs * rs;
+          if (tch[p] > now) {  // separation, rare
+            tch[p] = 0;
+            xid[3 * p] = xid[3 * p + 1] = xid[3 * p + 2] = 0;  // the spring is zeroed at separation
+            pfd[3 * p] = pfd[3 * p + 1] = pfd[3 * p + 2] = 0;
+            pcd[3 * p] = pcd[3 * p + 1] = pcd[3 * p + 2] = 0;
+            pdd[p] = 0;
+          }
+          bp[k] = p;
+          bown[k] = static_cast<std::uint32_t>(i);
+          bt.dx[k] = d0; bt.dy[k] = d1; bt.dz[k] = d2; bt.r2[k] = r2;
+          bt.ri[k] = pi.r; bt.rj[k] = pj.r;
+          k += static_cast<std::size_t>(now);
+          if (k == detail::PairBatch::size) {
+            flush(k);
+            k = 0;
+          }
         }
       }
       flush(k);
@@ -642,18 +660,22 @@ struct Dem::Impl {
             t[a] -= c * pc[3 * p + static_cast<std::uint32_t>(a)];
           }
         }
-        // Most grains are far from every wall: the same rejections as wall_contact(), once.
+        // Most grains are far from every wall, and the others near one or two: the same rejections
+        // as wall_contact(), once per wall.
         const double px = x[i], py = y[i], pz = z[i], ri = rad[i];
         const double inner = geo.silo_radius - ri;
-        const bool near_wall = (geo.side && !(inner > 0 && px * px + py * py < inner * inner * (1 - 1e-9))) ||
-                               (geo.bottom && std::fabs(pz - geo.bottom_z) < ri) ||
-                               (geo.has_lid && geo.lid_z - pz < ri);
+        const bool near[wall_count] = {
+            geo.side && !(inner > 0 && px * px + py * py < inner * inner * (1 - 1e-9)),  // side_wall
+            geo.bottom && std::fabs(pz - geo.bottom_z) < ri,                              // bottom_plate
+            geo.bottom && geo.orifice_open && std::fabs(pz - geo.bottom_z) < ri,          // orifice_rim
+            geo.has_lid && geo.lid_z - pz < ri};                                          // lid
         for (int w = 0; w < wall_count; ++w) {
           const std::size_t slot = i * wall_count + static_cast<std::size_t>(w);
+          if (!near[w] && wall_delta[slot] == 0) continue;
           double* xi = &wall_xi[3 * slot];
           double* fw = &wall_f[3 * slot];
           double delta = 0, nrm[3], q[3];
-          if (!near_wall || !wall_contact(i, w, delta, nrm, q)) {
+          if (!near[w] || !wall_contact(i, w, delta, nrm, q)) {
             // A slot holds a spring only while in contact (wall_delta > 0).
             if (wall_delta[slot] != 0) {
               xi[0] = xi[1] = xi[2] = 0;
@@ -679,7 +701,7 @@ struct Dem::Impl {
         fx[i] = f[0]; fy[i] = f[1]; fz[i] = f[2];
         tx[i] = t[0]; ty[i] = t[1]; tz[i] = t[2];
         if (kick_after) {
-          const double a = h / m[i], b = h / (0.4 * m[i] * rad[i] * rad[i]);
+          const double a = kick_lin[i], b = kick_rot[i];
           vx[i] += a * f[0]; vy[i] += a * f[1]; vz[i] += a * f[2];
           wx[i] += b * t[0]; wy[i] += b * t[1]; wz[i] += b * t[2];
           if (kick_drift_next) {
@@ -723,18 +745,18 @@ struct Dem::Impl {
 
   // First half kick and drift in one pass; returns whether the two largest displacements since the
   // last build add up to more than the skin (`below`: whether one is below the outlet; those do not count as moved).
-  bool kick_drift(double h, double dt, bool& below) {
+  bool kick_drift(double dt, bool& below) {
     const auto sn = static_cast<std::int64_t>(n());
     const double zout = has_outlet ? outlet_z : -std::numeric_limits<double>::infinity();
     int out = 0;
     Top2 moved;
-    if (!packed_fresh || pk.size() != n()) refresh_packed();
+    if (packed_stale()) refresh_packed();
 #pragma omp parallel for schedule(static) reduction(max : out) reduction(top2 : moved) num_threads(threads)
     for (std::int64_t ii = 0; ii < sn; ++ii) {
       const auto i = static_cast<std::size_t>(ii);
-      const double a = h / m[i];
+      const double a = kick_lin[i];
       vx[i] += a * fx[i]; vy[i] += a * fy[i]; vz[i] += a * fz[i];
-      const double b = h / (0.4 * m[i] * rad[i] * rad[i]);  // solid sphere, I = 2/5 m R^2
+      const double b = kick_rot[i];
       wx[i] += b * tx[i]; wy[i] += b * ty[i]; wz[i] += b * tz[i];
       x[i] += dt * vx[i]; y[i] += dt * vy[i]; z[i] += dt * vz[i];
       store_packed(i);
@@ -807,10 +829,9 @@ void Dem::step(std::int64_t steps) {
   auto& d = *impl_;
   if (!d.forces_valid) d.compute_forces();
   if (steps <= 0) return;
-  const double h = 0.5 * d.opt.dt;
   const double t0 = omp_get_wtime();
   bool below = false;
-  bool moved = d.kick_drift(h, d.opt.dt, below);
+  bool moved = d.kick_drift(d.opt.dt, below);
   d.prof.integrate_seconds += omp_get_wtime() - t0;
   for (std::int64_t s = 0; s < steps; ++s) {
     if (moved || below) d.after_drift(moved, below);
