@@ -134,7 +134,7 @@ struct Dem::Impl {
   std::vector<double> old_pxi;
   std::vector<std::uint8_t> old_touching;
   std::vector<std::vector<std::uint32_t>> block_j;
-  std::vector<std::size_t> block_lo;
+  std::vector<std::size_t> block_lo, block_used;
   // The outlet (set_outlet) and what it removed since take_outflow().
   // Per thread: the batch of touching pairs for the kernel, their pair numbers and first-contact flags.
   // One block per thread, on cache lines of its own: the pair loop writes the batch slots for every
@@ -332,33 +332,45 @@ struct Dem::Impl {
     // along x; the three of the next row; the nine of the next plane): half the cells of a full
     // search, and no test of the partner's index. Rows in owner (index) order, each in rank order.
     count.assign(np + 1, 0);
-    auto visit = [&](std::size_t i, auto&& emit) {
+    // Writes the partners of owner i to out (room for every candidate) and returns how many; the
+    // candidate is always written and kept only within the cut-off (no branch on the test).
+    auto visit = [&](std::size_t i, std::vector<std::uint32_t>& out, std::size_t used) {
       const std::int64_t c = cell_of[i];
       const std::int64_t cx = c % g.nx, cy = (c / g.nx) % g.ny, cz = c / (g.nx * g.ny);
-      const PosRad pi = pkd[i];
-      const double ri = pi.r + skin;
-      const auto scan = [&](std::uint32_t q0, std::uint32_t q1) {
-        for (std::uint32_t q = q0; q < q1; ++q) {
-          const PosRad pj = sorted[q];
-          const double ddx = pi.x - pj.x, ddy = pi.y - pj.y, ddz = pi.z - pj.z;
-          const double cut = ri + pj.r;
-          if (ddx * ddx + ddy * ddy + ddz * ddz < cut * cut) emit(cpart[q]);
-        }
-      };
       const std::size_t x0c = static_cast<std::size_t>(std::max<std::int64_t>(cx - 1, 0));
       const std::size_t x1c = static_cast<std::size_t>(std::min(cx + 1, g.nx - 1));
       // the three cells along x of a row are consecutive in the cell order
       const auto row = [&](std::int64_t kz, std::int64_t ky) { return static_cast<std::size_t>((kz * g.ny + ky) * g.nx); };
-      scan(rank_of[i] + 1, cstart[row(cz, cy) + x1c + 1]);
-      if (cy + 1 < g.ny) scan(cstart[row(cz, cy + 1) + x0c], cstart[row(cz, cy + 1) + x1c + 1]);
+      std::uint32_t seg[5][2];
+      int nseg = 0;
+      seg[nseg][0] = rank_of[i] + 1; seg[nseg++][1] = cstart[row(cz, cy) + x1c + 1];
+      if (cy + 1 < g.ny) { seg[nseg][0] = cstart[row(cz, cy + 1) + x0c]; seg[nseg++][1] = cstart[row(cz, cy + 1) + x1c + 1]; }
       if (cz + 1 < g.nz)
-        for (std::int64_t ky = std::max<std::int64_t>(cy - 1, 0); ky <= std::min(cy + 1, g.ny - 1); ++ky)
-          scan(cstart[row(cz + 1, ky) + x0c], cstart[row(cz + 1, ky) + x1c + 1]);
+        for (std::int64_t ky = std::max<std::int64_t>(cy - 1, 0); ky <= std::min(cy + 1, g.ny - 1); ++ky) {
+          seg[nseg][0] = cstart[row(cz + 1, ky) + x0c]; seg[nseg++][1] = cstart[row(cz + 1, ky) + x1c + 1];
+        }
+      std::size_t candidates = 0;
+      for (int k = 0; k < nseg; ++k) candidates += seg[k][1] - seg[k][0];
+      if (out.size() < used + candidates) out.resize(std::max(2 * out.size(), used + candidates));
+      std::uint32_t* const o = out.data() + used;
+      const PosRad pi = pkd[i];
+      const double ri = pi.r + skin;
+      std::size_t kept = 0;
+      for (int k = 0; k < nseg; ++k)
+        for (std::uint32_t q = seg[k][0]; q < seg[k][1]; ++q) {
+          const PosRad pj = sorted[q];
+          const double ddx = pi.x - pj.x, ddy = pi.y - pj.y, ddz = pi.z - pj.z;
+          const double cut = ri + pj.r;
+          o[kept] = cpart[q];
+          kept += static_cast<std::size_t>(ddx * ddx + ddy * ddy + ddz * ddz < cut * cut);
+        }
+      return kept;
     };
     // One pass: each thread visits a contiguous block of owners into its own buffer; the blocks are
     // joined in owner order, so the list is the same whatever the thread count.
     block_j.resize(static_cast<std::size_t>(threads));
     block_lo.assign(static_cast<std::size_t>(threads) + 1, np);
+    block_used.assign(static_cast<std::size_t>(threads), 0);
 #pragma omp parallel num_threads(threads)
     {
       const auto t = static_cast<std::size_t>(omp_get_thread_num());
@@ -366,12 +378,13 @@ struct Dem::Impl {
       const std::size_t lo = np * t / nt, hi = np * (t + 1) / nt;
       block_lo[t] = lo;
       auto& js = block_j[t];
-      js.clear();
+      std::size_t used = 0;
       for (std::size_t i = lo; i < hi; ++i) {
-        const std::size_t before = js.size();
-        visit(i, [&](std::uint32_t j) { js.push_back(j); });
-        count[i + 1] = static_cast<std::uint32_t>(js.size() - before);
+        const std::size_t kept = visit(i, js, used);
+        count[i + 1] = static_cast<std::uint32_t>(kept);
+        used += kept;
       }
+      block_used[t] = used;
     }
     own_start.resize(np + 1);
     own_start[0] = 0;
@@ -392,8 +405,9 @@ struct Dem::Impl {
 #pragma omp parallel num_threads(threads)
     {
       const auto t = static_cast<std::size_t>(omp_get_thread_num());
-      if (t < block_j.size() && !block_j[t].empty())
-        std::copy(block_j[t].begin(), block_j[t].end(), pair_j.begin() + static_cast<std::ptrdiff_t>(own_start[block_lo[t]]));
+      if (t < block_j.size() && block_used[t] > 0)
+        std::copy(block_j[t].begin(), block_j[t].begin() + static_cast<std::ptrdiff_t>(block_used[t]),
+                  pair_j.begin() + static_cast<std::ptrdiff_t>(own_start[block_lo[t]]));
 #pragma omp barrier
 #pragma omp for schedule(static)
       for (std::int64_t ii = 0; ii < snp; ++ii) {
