@@ -216,7 +216,6 @@ struct Dem::Impl {
 
   // Keeps the particles listed in `order`, in that order (re-sort or removal).
   void reorder(const std::vector<std::uint32_t>& order) {
-    packed_fresh = false;
     if (!history_pending) {
       const std::size_t n_old = built_n;
       if (!reordered) {
@@ -226,13 +225,34 @@ struct Dem::Impl {
       }
       permute(prev_of, order, 1);
     }
-    for (auto* v : {&x, &y, &z, &vx, &vy, &vz, &wx, &wy, &wz, &fx, &fy, &fz, &tx, &ty, &tz, &rad, &m})
-      permute(*v, order, 1);
-    permute(ids, order, 1);
-    permute(wall_xi, order, 3 * wall_count);
-    permute(wall_f, order, 3 * wall_count);
-    permute(wall_n, order, 3 * wall_count);
-    permute(wall_delta, order, wall_count);
+    // The packed copies and kick factors move with the grains, so they stay fresh.
+    const bool keep_packed = !packed_stale();
+    std::vector<std::vector<double>*> arrays{&x, &y, &z, &vx, &vy, &vz, &wx, &wy, &wz, &fx, &fy, &fz,
+                                             &tx, &ty, &tz, &rad, &m};
+    if (keep_packed) {
+      arrays.push_back(&kick_lin);
+      arrays.push_back(&kick_rot);
+    }
+    const auto n_arrays = static_cast<std::int64_t>(arrays.size());
+    // The arrays are independent: spread over the threads (a grain leaves through the outlet about
+    // as often as the lists are rebuilt).
+#pragma omp parallel num_threads(threads)
+    {
+#pragma omp for schedule(dynamic) nowait
+      for (std::int64_t k = 0; k < n_arrays + 7; ++k) {
+        if (k < n_arrays) { permute(*arrays[static_cast<std::size_t>(k)], order, 1); continue; }
+        switch (k - n_arrays) {
+          case 0: permute(ids, order, 1); break;
+          case 1: permute(wall_xi, order, 3 * wall_count); break;
+          case 2: permute(wall_f, order, 3 * wall_count); break;
+          case 3: permute(wall_n, order, 3 * wall_count); break;
+          case 4: permute(wall_delta, order, wall_count); break;
+          case 5: if (keep_packed) permute(pk, order, 1); break;
+          default: if (keep_packed) permute(mk, order, 1); break;
+        }
+      }
+    }
+    packed_fresh = keep_packed;
   }
 
   struct Grid {
@@ -392,9 +412,9 @@ struct Dem::Impl {
     const std::size_t npairs = own_start[np];
     pair_i.resize(npairs); pair_j.resize(npairs);
     pxi.resize(3 * npairs);
-    pf.assign(3 * npairs, 0.0);
-    pc.assign(3 * npairs, 0.0);
-    pdel.assign(npairs, 0.0);
+    pf.resize(3 * npairs);  // zeroed below, per pair in parallel
+    pc.resize(3 * npairs);
+    pdel.resize(npairs);
     touching.resize(npairs);
     in_start.assign(np + 1, 0);
     in_pairs.resize(npairs);
@@ -417,6 +437,9 @@ struct Dem::Impl {
           pair_i[p] = static_cast<std::uint32_t>(i);
           double* xi = &pxi[3 * p];
           xi[0] = xi[1] = xi[2] = 0;
+          pf[3 * p] = pf[3 * p + 1] = pf[3 * p + 2] = 0;
+          pc[3 * p] = pc[3 * p + 1] = pc[3 * p + 2] = 0;
+          pdel[p] = 0;
           touching[p] = 0;
           const std::uint32_t j = pair_j[p];
           if (by_key) {

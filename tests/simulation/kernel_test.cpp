@@ -22,8 +22,9 @@ bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; 
 TEST(PairKernel, BatchEqualsScalarBitForBit) {
   const auto variants = det::pair_kernel_variants();
   ASSERT_FALSE(variants.empty());
-  if (!std::getenv("SILO_PAIR_KERNEL"))  // else the one it names
+  if (!std::getenv("SILO_PAIR_KERNEL")) {  // else the one it names
     EXPECT_STREQ(det::pair_kernel_name(), variants.back().name) << "the widest variant is not the one in use";
+  }
   for (const auto& variant : variants)
   for (const double youngs : {1.25e5, 5e8}) {
     for (const double mu : {0.03, 0.3, 0.0}) {
