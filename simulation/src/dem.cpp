@@ -148,9 +148,10 @@ struct Dem::Impl {
     double max_impact = 0, max_ovl = 0;
     int out = 0;
     Top2 moved;
-    double pairs_done = 0, sums_done = 0;
+    double start = 0, pairs_done = 0, sums_resume = 0, sums_done = 0;
   };
   std::vector<ThreadScratch> scratch;
+  std::vector<double> block_share, balance_speed;  // cumulative work share of each thread's block
   bool has_outlet = false;
   double outlet_z = 0;
   Dem::Removed outflow;
@@ -549,12 +550,51 @@ struct Dem::Impl {
     }
   }
 
-  // The first grain of block t of nt: blocks of consecutive grains with equal shares of owned pairs
-  // plus grains (own_start[i] + i grows with i). The same for a given list and team size.
+  // The first grain of block t of nt: blocks of consecutive grains whose shares of owned pairs plus
+  // grains are the threads' shares of the work (block_share). The results do not depend on them.
+  // Shares follow the measured speed of each thread (busy time for its work, both phases): the cores
+  // of a shared machine are not equally fast, and a fixed split leaves the faster one waiting.
+  void balance_blocks(std::size_t nt) {
+    if (nt < 2) return;
+    if (block_share.size() != nt + 1) {
+      block_share.resize(nt + 1);
+      for (std::size_t t = 0; t <= nt; ++t) block_share[t] = static_cast<double>(t) / static_cast<double>(nt);
+      return;
+    }
+    std::vector<double>& speed = balance_speed;
+    speed.assign(nt, 0.0);
+    double total = 0;
+    for (std::size_t t = 0; t < nt; ++t) {
+      const ThreadScratch& r = scratch[t];
+      const double busy = (r.pairs_done - r.start) + (r.sums_done - r.sums_resume);
+      const double share = block_share[t + 1] - block_share[t];
+      if (!(busy > 0) || !(share > 0)) return;  // a clock step or an empty block: keep the split
+      speed[t] = share / busy;
+      total += speed[t];
+    }
+    // new share in proportion to speed, smoothed over some 10 steps, at least a tenth of an equal one
+    double cum = 0;
+    const double floor_share = 0.1 / static_cast<double>(nt);
+    for (std::size_t t = 0; t < nt; ++t) {
+      const double old_share = block_share[t + 1] - block_share[t];
+      const double want = std::max(floor_share, speed[t] / total);
+      speed[t] = 0.9 * old_share + 0.1 * want;
+      cum += speed[t];
+    }
+    double run = 0;
+    for (std::size_t t = 0; t < nt; ++t) {
+      run += speed[t] / cum;
+      block_share[t + 1] = run;
+    }
+    block_share[nt] = 1.0;
+  }
+
   std::size_t owner_split(std::size_t t, std::size_t nt) const {
     if (t >= nt) return n();
+    if (t == 0) return 0;
     const std::size_t total = own_start[n()] + n();
-    const std::size_t target = total * t / nt;
+    const double cum = block_share.size() == nt + 1 ? block_share[t] : static_cast<double>(t) / static_cast<double>(nt);
+    const auto target = static_cast<std::size_t>(cum * static_cast<double>(total));
     std::size_t lo = 0, hi = n();  // smallest i with own_start[i] + i >= target
     while (lo < hi) {
       const std::size_t mid = (lo + hi) / 2;
@@ -589,6 +629,7 @@ struct Dem::Impl {
       const auto t_id = static_cast<std::size_t>(omp_get_thread_num());
       const auto nt = static_cast<std::size_t>(omp_get_num_threads());
       ThreadScratch& me = scratch[t_id];
+      me.start = omp_get_wtime();
       const std::size_t ilo = owner_split(t_id, nt), ihi = owner_split(t_id + 1, nt);
       // Pairs: a cheap distance test first; the pairs that touch are gathered into a batch and go
       // through the branch-free kernel together, their results to the pair's slots (the per-grain
@@ -675,6 +716,7 @@ struct Dem::Impl {
         t_pairs = omp_get_wtime();
         team = omp_get_num_threads();
       }
+      me.sums_resume = omp_get_wtime();
       int my_out = 0;
       Top2 my_moved;
       for (std::size_t i = ilo; i < ihi; ++i) {
@@ -769,6 +811,7 @@ struct Dem::Impl {
       moved.add(r.moved.a);
       moved.add(r.moved.b);
     }
+    balance_blocks(static_cast<std::size_t>(team));
     prof.pair_seconds += t_pairs - t_start;
     prof.sum_seconds += t_end - t_pairs;
     stats.max_impact_speed = max_impact;
