@@ -2,6 +2,7 @@
 // Raw binary I/O of checkpoints: the bytes of doubles and integers as they are in memory, so that a
 // restart sees exactly the numbers the interrupted run had. Checkpoints are for the same build on
 // the same machine, not an exchange format.
+#include <algorithm>
 #include <cstdint>
 #include <istream>
 #include <ostream>
@@ -31,9 +32,19 @@ void get_vec(std::istream& in, std::vector<T>& v) {
   std::uint64_t n = 0;
   get(in, n);
   if (n > (1ull << 34) / sizeof(T)) throw FormatError("checkpoint: corrupt array length");
-  v.resize(n);
-  in.read(reinterpret_cast<char*>(v.data()), static_cast<std::streamsize>(n * sizeof(T)));
-  if (!in) throw FormatError("checkpoint truncated");
+  // In pieces of at most 1 MB: a damaged length fails at the end of the stream instead of first
+  // allocating (and zeroing) gigabytes.
+  v.clear();
+  std::uint64_t done = 0;
+  const std::uint64_t piece = (1u << 20) / sizeof(T) + 1;
+  while (done < n) {
+    const std::uint64_t k = std::min<std::uint64_t>(piece, n - done);
+    if (v.capacity() < done + k) v.reserve(std::max<std::uint64_t>(2 * v.capacity(), done + k));
+    v.resize(done + k);
+    in.read(reinterpret_cast<char*>(v.data() + done), static_cast<std::streamsize>(k * sizeof(T)));
+    if (!in) throw FormatError("checkpoint truncated");
+    done += k;
+  }
 }
 
 inline void put_snapshot(std::ostream& o, const results::Snapshot& s) {

@@ -623,7 +623,8 @@ struct Dem::Impl {
 #pragma omp parallel num_threads(threads)
     {
       // Each thread takes a block of grains, the same in both phases: first the pairs they own, then
-      // their sums. The blocks have equal shares of pairs + grains. So a thread's pair slots are
+      // their sums (owner_split: shares of pairs + grains that follow the threads' speeds). Since the
+      // grains are in cell order, a thread's pair slots are
       // mostly summed by itself and the grains it moves are mostly the ones it reads next step: only
       // the pairs across a block boundary move between the cores' caches.
       const auto t_id = static_cast<std::size_t>(omp_get_thread_num());
@@ -1204,6 +1205,30 @@ std::unique_ptr<Dem> Dem::load(std::istream& in) {
   if (d->x.size() != n || d->ids.size() != n || d->wall_delta.size() != n * wall_count ||
       d->pair_i.size() != d->pair_j.size() || d->pdel.size() != d->pair_i.size() || d->touching.size() != d->pair_i.size())
     throw FormatError("dem checkpoint: inconsistent array sizes");
+  // The lists index the arrays without bounds checks (the force loop, the next build's history).
+  {
+    bool ok = true;
+    for (const auto* v : {&d->y, &d->z, &d->vx, &d->vy, &d->vz, &d->wx, &d->wy, &d->wz, &d->fx, &d->fy, &d->fz,
+                          &d->tx, &d->ty, &d->tz, &d->m})
+      ok = ok && v->size() == n;
+    for (const auto* v : {&d->wall_xi, &d->wall_f, &d->wall_n}) ok = ok && v->size() == 3 * wall_count * n;
+    const std::size_t np = d->pair_i.size();
+    for (const auto* v : {&d->pxi, &d->pf, &d->pc}) ok = ok && v->size() == 3 * np;
+    ok = ok && d->in_pairs.size() == np;
+    if (!d->own_start.empty()) {
+      const std::size_t rows = d->own_start.size() - 1;
+      ok = ok && d->in_start.size() == rows + 1 && d->own_start[0] == 0 && d->in_start[0] == 0 &&
+           d->own_start[rows] == np && d->in_start[rows] == np && (!d->lists_valid || rows == n) &&
+           (d->x0.size() >= rows && d->y0.size() >= rows && d->z0.size() >= rows);
+      for (std::size_t r = 0; ok && r < rows; ++r)
+        ok = d->own_start[r] <= d->own_start[r + 1] && d->in_start[r] <= d->in_start[r + 1];
+      for (std::size_t p = 0; ok && p < np; ++p)
+        ok = d->pair_i[p] < rows && d->pair_j[p] < rows && d->in_pairs[p] < np;
+    } else {
+      ok = ok && np == 0 && !d->lists_valid;
+    }
+    if (!ok) throw FormatError("dem checkpoint: inconsistent neighbour lists");
+  }
   if (auto e = d->opt.validate()) throw FormatError("dem checkpoint: " + *e);
   d->cc_pp = contact_constants(d->opt.particle, d->opt.particle, d->opt.restitution, d->opt.friction);
   d->cc_pw = contact_constants(d->opt.particle, d->opt.wall, d->opt.wall_restitution, d->opt.wall_friction);

@@ -108,6 +108,45 @@ TEST(Engine, CorruptCheckpointIsRejected) {
   EXPECT_THROW(sim::Dem::load(cut), silo::FormatError);
 }
 
+// Every 32-bit word from the particle ids on (neighbour lists, pair rows, flags, trailer) set to a
+// large value in turn: the load refuses it with FormatError, or the engine steps on without reading
+// out of bounds (the lists index the arrays unchecked in the force loop).
+TEST(Engine, CheckpointWithDamagedListsIsRejectedOrHarmless) {
+  auto a = small_silo(1, 5);
+  a->step(200);
+  std::stringstream full;
+  a->save(full);
+  const std::string bytes = full.str();
+  // the ids: their count, then 0, 1, 2 as 64-bit integers
+  std::string pattern(32, '\0');
+  const std::uint64_t head[4] = {a->size(), 0, 1, 2};
+  std::memcpy(pattern.data(), head, sizeof head);
+  const std::size_t ids_at = bytes.find(pattern);
+  ASSERT_NE(ids_at, std::string::npos);
+  const std::size_t lists_at = ids_at + 8 * (a->size() + 1);
+  int rejected = 0, loaded = 0;
+  // some 600 words spread over the lists (all of them take minutes)
+  const std::size_t words = (bytes.size() - lists_at) / 4;
+  const std::size_t stride = std::max<std::size_t>(1, words / 600);
+  for (std::size_t at = lists_at; at + 4 <= bytes.size(); at += 4 * stride) {
+    std::string damaged = bytes;
+    const std::uint32_t big = 0x7ffffff0u;
+    std::memcpy(damaged.data() + at, &big, sizeof big);
+    std::stringstream in(damaged);
+    std::unique_ptr<sim::Dem> b;
+    try {
+      b = sim::Dem::load(in);
+    } catch (const silo::FormatError&) {
+      ++rejected;
+      continue;
+    }
+    ++loaded;
+    b->step(2);
+  }
+  EXPECT_GT(rejected, 100);
+  EXPECT_GT(loaded, 0);  // flags and spring-free words that change nothing that is indexed
+}
+
 // Re-sorting at every rebuild with a tiny skin (rebuilds every few steps) must give the same
 // packing as never re-sorting, up to round-off in the force sums: the tangential springs follow
 // the pairs by particle id. Losing them would let the frictional packing slip.
