@@ -12,6 +12,7 @@
 
 #include "checkpoint_io.hpp"
 #include "column_height.hpp"
+#include "hertz_mindlin.hpp"
 #include "config_metadata.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
@@ -503,6 +504,8 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   const auto& o = dem->options();
   dm.set("engine", "silo built-in DEM, LIGGGHTS 3.8 model hertz tangential history (docs/dem-model.md)");
   dm.set("integrator", "velocity Verlet with rotation");
+  // the instruction set of the pair kernel (the same bits on every one; docs/dem-model.md)
+  dm.set("pair_kernel", detail::pair_kernel_name());
   dm.set("termination", termination);
   dm.set("walls", "contact_j = -(wall+1): 0 side_wall, 1 bottom_plate, 2 orifice_rim, 3 lid");
   dm.set("time_step", o.dt, units::second);
