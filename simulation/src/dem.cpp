@@ -228,20 +228,16 @@ struct Dem::Impl {
     }
     // The packed copies and kick factors move with the grains, so they stay fresh.
     const bool keep_packed = !packed_stale();
-    std::vector<std::vector<double>*> arrays{&x, &y, &z, &vx, &vy, &vz, &wx, &wy, &wz, &fx, &fy, &fz,
-                                             &tx, &ty, &tz, &rad, &m};
-    if (keep_packed) {
-      arrays.push_back(&kick_lin);
-      arrays.push_back(&kick_rot);
-    }
-    const auto n_arrays = static_cast<std::int64_t>(arrays.size());
+    std::vector<double>* const arrays[] = {&x, &y, &z, &vx, &vy, &vz, &wx, &wy, &wz, &fx, &fy, &fz,
+                                           &tx, &ty, &tz, &rad, &m, &kick_lin, &kick_rot};
+    const auto n_arrays = static_cast<std::int64_t>(std::size(arrays)) - (keep_packed ? 0 : 2);
     // The arrays are independent: spread over the threads (a grain leaves through the outlet about
     // as often as the lists are rebuilt).
 #pragma omp parallel num_threads(threads)
     {
 #pragma omp for schedule(dynamic) nowait
       for (std::int64_t k = 0; k < n_arrays + 7; ++k) {
-        if (k < n_arrays) { permute(*arrays[static_cast<std::size_t>(k)], order, 1); continue; }
+        if (k < n_arrays) { permute(*arrays[k], order, 1); continue; }
         switch (k - n_arrays) {
           case 0: permute(ids, order, 1); break;
           case 1: permute(wall_xi, order, 3 * wall_count); break;
@@ -491,15 +487,28 @@ struct Dem::Impl {
     ++stats.neighbour_builds;
   }
 
-  // Nearest wall point of wall w for particle i: overlap, unit normal (wall -> particle), point.
+  // Whether wall w exists and can reach grain i: cheap tests that reject most grains (the far side
+  // of the silo, off the plate's level); wall_contact() decides for the others.
+  bool wall_may_touch(std::size_t i, int w) const {
+    const double px = x[i], py = y[i], pz = z[i], r = rad[i];
+    switch (w) {
+      case side_wall: {
+        const double inner = geo.silo_radius - r;
+        return geo.side && !(inner > 0 && px * px + py * py < inner * inner * (1 - 1e-9));
+      }
+      case bottom_plate: return geo.bottom && std::fabs(pz - geo.bottom_z) < r;
+      case orifice_rim: return geo.bottom && geo.orifice_open && std::fabs(pz - geo.bottom_z) < r;
+      case lid: return geo.has_lid && geo.lid_z - pz < r;
+      default: return false;
+    }
+  }
+
+  // Nearest wall point of wall w for particle i, a wall that wall_may_touch() admits: overlap, unit
+  // normal (wall -> particle), point.
   bool wall_contact(std::size_t i, int w, double& delta, double nrm[3], double q[3]) const {
     const double px = x[i], py = y[i], pz = z[i], r = rad[i];
     switch (w) {
       case side_wall: {
-        if (!geo.side) return false;
-        // Cheap rejection of the grains well inside (the test below decides at the boundary).
-        const double inner = geo.silo_radius - r;
-        if (inner > 0 && px * px + py * py < inner * inner * (1 - 1e-9)) return false;
         const double rho = std::sqrt(px * px + py * py);
         delta = rho + r - geo.silo_radius;
         if (delta <= 0 || rho == 0) return false;
@@ -508,7 +517,6 @@ struct Dem::Impl {
         return true;
       }
       case bottom_plate: {
-        if (!geo.bottom) return false;
         const double rho2 = px * px + py * py;
         if (geo.orifice_open && rho2 < geo.orifice_radius * geo.orifice_radius) return false;
         const double dz = pz - geo.bottom_z;
@@ -519,9 +527,6 @@ struct Dem::Impl {
         return true;
       }
       case orifice_rim: {
-        if (!geo.bottom || !geo.orifice_open) return false;
-        // The rim is at least |z - bottom_z| away: nothing to do for grains off the plate's level.
-        if (std::fabs(pz - geo.bottom_z) >= r) return false;
         const double rho = std::sqrt(px * px + py * py);
         if (rho >= geo.orifice_radius) return false;
         // The rim is a circle: contact with its point nearest to the centre.
@@ -539,7 +544,6 @@ struct Dem::Impl {
         return true;
       }
       case lid: {
-        if (!geo.has_lid) return false;
         delta = r - (geo.lid_z - pz);
         if (delta <= 0) return false;
         nrm[0] = 0; nrm[1] = 0; nrm[2] = -1;
@@ -740,22 +744,15 @@ struct Dem::Impl {
             t[a] -= c * pc[3 * p + static_cast<std::uint32_t>(a)];
           }
         }
-        // Most grains are far from every wall, and the others near one or two: the same rejections
-        // as wall_contact(), once per wall.
-        const double px = x[i], py = y[i], pz = z[i], ri = rad[i];
-        const double inner = geo.silo_radius - ri;
-        const bool near[wall_count] = {
-            geo.side && !(inner > 0 && px * px + py * py < inner * inner * (1 - 1e-9)),  // side_wall
-            geo.bottom && std::fabs(pz - geo.bottom_z) < ri,                              // bottom_plate
-            geo.bottom && geo.orifice_open && std::fabs(pz - geo.bottom_z) < ri,          // orifice_rim
-            geo.has_lid && geo.lid_z - pz < ri};                                          // lid
+        // Most grains are far from every wall, and the others near one or two.
         for (int w = 0; w < wall_count; ++w) {
           const std::size_t slot = i * wall_count + static_cast<std::size_t>(w);
-          if (!near[w] && wall_delta[slot] == 0) continue;
+          const bool near = wall_may_touch(i, w);
+          if (!near && wall_delta[slot] == 0) continue;
           double* xi = &wall_xi[3 * slot];
           double* fw = &wall_f[3 * slot];
           double delta = 0, nrm[3], q[3];
-          if (!near[w] || !wall_contact(i, w, delta, nrm, q)) {
+          if (!near || !wall_contact(i, w, delta, nrm, q)) {
             // A slot holds a spring only while in contact (wall_delta > 0).
             if (wall_delta[slot] != 0) {
               xi[0] = xi[1] = xi[2] = 0;
@@ -1202,19 +1199,18 @@ std::unique_ptr<Dem> Dem::load(std::istream& in) {
   get(in, mg);
   if (mg != magic) throw FormatError("dem checkpoint: corrupt trailer");
   const std::size_t n = d->rad.size();
-  if (d->x.size() != n || d->ids.size() != n || d->wall_delta.size() != n * wall_count ||
-      d->pair_i.size() != d->pair_j.size() || d->pdel.size() != d->pair_i.size() || d->touching.size() != d->pair_i.size())
-    throw FormatError("dem checkpoint: inconsistent array sizes");
+  const std::size_t np = d->pair_i.size();
+  bool sizes = d->ids.size() == n && d->wall_delta.size() == n * wall_count && d->pair_j.size() == np &&
+               d->pdel.size() == np && d->touching.size() == np && d->in_pairs.size() == np;
+  for (const auto* v : {&d->x, &d->y, &d->z, &d->vx, &d->vy, &d->vz, &d->wx, &d->wy, &d->wz, &d->fx, &d->fy,
+                        &d->fz, &d->tx, &d->ty, &d->tz, &d->m})
+    sizes = sizes && v->size() == n;
+  for (const auto* v : {&d->wall_xi, &d->wall_f, &d->wall_n}) sizes = sizes && v->size() == 3 * wall_count * n;
+  for (const auto* v : {&d->pxi, &d->pf, &d->pc}) sizes = sizes && v->size() == 3 * np;
+  if (!sizes) throw FormatError("dem checkpoint: inconsistent array sizes");
   // The lists index the arrays without bounds checks (the force loop, the next build's history).
   {
     bool ok = true;
-    for (const auto* v : {&d->y, &d->z, &d->vx, &d->vy, &d->vz, &d->wx, &d->wy, &d->wz, &d->fx, &d->fy, &d->fz,
-                          &d->tx, &d->ty, &d->tz, &d->m})
-      ok = ok && v->size() == n;
-    for (const auto* v : {&d->wall_xi, &d->wall_f, &d->wall_n}) ok = ok && v->size() == 3 * wall_count * n;
-    const std::size_t np = d->pair_i.size();
-    for (const auto* v : {&d->pxi, &d->pf, &d->pc}) ok = ok && v->size() == 3 * np;
-    ok = ok && d->in_pairs.size() == np;
     if (!d->own_start.empty()) {
       const std::size_t rows = d->own_start.size() - 1;
       ok = ok && d->in_start.size() == rows + 1 && d->own_start[0] == 0 && d->in_start[0] == 0 &&
