@@ -3,6 +3,7 @@ add_executable(silo
   src/main.cpp
   src/cmd_info.cpp
   src/cmd_export.cpp
+  src/cmd_recover.cpp
   src/cmd_simulate.cpp
   src/cmd_liggghts.cpp
   src/cmd_acquire.cpp

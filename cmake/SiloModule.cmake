@@ -47,7 +47,7 @@ function(silo_add_test name)
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main silo::build_flags)
   target_compile_definitions(${name} PRIVATE
     SILO_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-    SILO_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
+    SILO_IMPORTS_DIR="${PROJECT_SOURCE_DIR}/data_samples/imports"
     SILO_CLI="$<TARGET_FILE:silo>"
     SILO_PYTHON3="${SILO_PYTHON3}")
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)

@@ -64,6 +64,15 @@ std::optional<double> parse_number(const std::string& s) {
   return v;
 }
 
+// A cell that holds no measurement: empty, NaN, inf, or a logger's "NA"/"N/A"/"null".
+bool is_missing(const std::string& s) {
+  if (s.empty()) return true;
+  if (const auto v = parse_number(s)) return !std::isfinite(*v);
+  std::string l;
+  for (char c : s) l += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return l == "na" || l == "n/a" || l == "null" || l == "none";
+}
+
 // Days from 1970-01-01 of a proleptic Gregorian date (H. Hinnant's algorithm).
 long days_from_civil(long y, unsigned m, unsigned d) {
   y -= m <= 2;
@@ -187,9 +196,10 @@ std::string fmt(double v, int precision = 6) {
 }  // namespace
 
 ColumnMap parse_column_map(const std::string& text) {
+  const std::string form = "CHANNEL=COLUMN[:UNIT[:SCALE[:OFFSET]]]";
   const auto eq = text.find('=');
   if (eq == std::string::npos || eq == 0 || eq + 1 == text.size()) {
-    throw ConfigError("column mapping '" + text + "' is not CHANNEL=COLUMN[:UNIT[:SCALE]]");
+    throw ConfigError("column mapping '" + text + "' is not " + form);
   }
   ColumnMap m;
   m.channel = text.substr(0, eq);
@@ -202,15 +212,28 @@ ColumnMap parse_column_map(const std::string& text) {
     if (c == std::string::npos) break;
     start = c + 1;
   }
-  if (parts.size() > 3 || parts[0].empty()) {
-    throw ConfigError("column mapping '" + text + "' is not CHANNEL=COLUMN[:UNIT[:SCALE]]");
+  if (parts.size() > 4 || parts[0].empty()) {
+    throw ConfigError("column mapping '" + text + "' is not " + form);
   }
   m.column = parts[0];
   if (parts.size() > 1) m.unit = parts[1];
   if (parts.size() > 2) {
     const auto s = parse_number(parts[2]);
-    if (!s || *s == 0) throw ConfigError("column mapping '" + text + "': scale '" + parts[2] + "' is not a non-zero number");
+    if (!s || *s == 0 || !std::isfinite(*s)) {
+      throw ConfigError("column mapping '" + text + "': scale '" + parts[2] + "' is not a finite non-zero number");
+    }
     m.scale = *s;
+  }
+  if (parts.size() > 3) {
+    const auto o = parse_number(parts[3]);
+    if (!o || !std::isfinite(*o)) {
+      throw ConfigError("column mapping '" + text + "': offset '" + parts[3] + "' is not a finite number");
+    }
+    m.offset = *o;
+  }
+  if (m.counts() && parts.size() > 2) {
+    throw ConfigError("column mapping '" + text + "': counts take no scale or offset; a load-cell record converts "
+                      "them (silo import -c RECORD.toml, or silo analyze -c)");
   }
   return m;
 }
@@ -221,6 +244,13 @@ std::optional<std::string> ImportOptions::validate() const {
   }
   if (!(gap_factor > 1)) return "gap_factor must be > 1";
   if (!(max_backwards_fraction >= 0 && max_backwards_fraction <= 1)) return "max_backwards_fraction must be in [0, 1]";
+  if (!(max_missing_fraction >= 0 && max_missing_fraction <= 1)) return "max_missing_fraction must be in [0, 1]";
+  for (const auto& [cell, file] : load_cells) {
+    if (cell.channel.empty()) return "load-cell record '" + cell.id + "' names no channel";
+    if (!std::isfinite(cell.gain) || !std::isfinite(cell.offset)) {
+      return "load-cell record '" + cell.id + "' has no finite gain and offset";
+    }
+  }
   for (const auto& c : columns) {
     if (c.channel.empty() || c.column.empty()) return "a column mapping needs a channel and a column";
   }
@@ -369,11 +399,11 @@ ImportResult import_table(const std::filesystem::path& file, const ImportOptions
     std::iota(row_line.begin(), row_line.end(), 1);
   }
 
-  // Column kinds from their cells (empty cells are allowed in numeric columns).
+  // Column kinds from their cells (missing cells are allowed in numeric columns).
   for (auto& c : columns) {
     std::size_t num = 0, wall = 0, empty = 0;
     for (const auto& s : c.cells) {
-      if (s.empty()) ++empty;
+      if (is_missing(s)) ++empty;
       else if (parse_number(s)) ++num;
       else if (parse_wall_clock(s)) ++wall;
     }
@@ -524,9 +554,24 @@ ImportResult import_table(const std::filesystem::path& file, const ImportOptions
     std::vector<double> row(maps.size());
     for (std::size_t k = 0; ok && k < maps.size(); ++k) {
       const auto& cell = columns[map_col[k]].cells[r];
-      const auto v = cell.empty() ? std::optional<double>(not_given) : parse_number(cell);
+      if (is_missing(cell)) {
+        row[k] = std::numeric_limits<double>::quiet_NaN();  // kept as missing; logged below
+        continue;
+      }
+      const auto v = parse_number(cell);
       ok = v.has_value();
-      if (ok) row[k] = *v * maps[k].scale;
+      if (!ok) break;
+      if (maps[k].counts()) {
+        if (*v != std::nearbyint(*v) || !(*v > std::numeric_limits<std::int32_t>::min()) ||
+            !(*v <= std::numeric_limits<std::int32_t>::max())) {
+          throw InputError(where + ": line " + std::to_string(row_line[r]) + ": '" + cell + "' in column '" +
+                           columns[map_col[k]].name + "' is not an integer count (map it with a unit and a "
+                           "scale instead of 'counts')");
+        }
+        row[k] = *v;
+      } else {
+        row[k] = *v * maps[k].scale + maps[k].offset;
+      }
     }
     if (!ok) {
       if (!transposed && r + 1 == nrows && !ends_with_newline) {
@@ -582,7 +627,46 @@ ImportResult import_table(const std::filesystem::path& file, const ImportOptions
                      fmt(time[first_back]) + "); not in recording order (a digitized curve?); --sort-time orders it");
   }
 
+  // Missing cells: each run of them is an event naming its lines; too many in a channel is refused.
+  for (std::size_t k = 0; k < maps.size(); ++k) {
+    const auto& v = values[k];
+    std::size_t missing = 0, first_line = 0;
+    for (double x : v) missing += std::isnan(x);
+    if (missing == 0) continue;
+    for (std::size_t i = 0; i < v.size(); ++i)
+      if (std::isnan(v[i])) {
+        first_line = source_line[i];
+        break;
+      }
+    rep.missing_values += missing;
+    const auto& column = columns[map_col[k]].name;
+    if (static_cast<double>(missing) > options.max_missing_fraction * static_cast<double>(v.size())) {
+      throw InputError(where + ": column '" + column + "' (channel '" + maps[k].channel + "') has " +
+                       std::to_string(missing) + " empty or non-finite cells of " + std::to_string(v.size()) + " (" +
+                       fmt(100.0 * static_cast<double>(missing) / static_cast<double>(v.size()), 3) +
+                       " %, more than " + fmt(100.0 * options.max_missing_fraction, 3) + " %; first at line " +
+                       std::to_string(first_line) + "); --max-missing raises the limit");
+    }
+    for (std::size_t i = 0; i < v.size();) {
+      if (!std::isnan(v[i])) {
+        ++i;
+        continue;
+      }
+      std::size_t j = i;
+      while (j < v.size() && std::isnan(v[j])) ++j;
+      const std::string where_in_file = j - i == 1 ? "line " + std::to_string(source_line[i])
+                                                   : "lines " + std::to_string(source_line[i]) + "-" +
+                                                         std::to_string(source_line[j - 1]);
+      events.push_back({time[i], static_cast<std::int64_t>(i), "missing_value", static_cast<std::int64_t>(j - i),
+                        where_in_file + ": '" + column + "' empty or not finite (" + std::to_string(j - i) +
+                            " cell(s)); kept as missing, for the analysis to interpolate up to its --max-gap"});
+      i = j;
+    }
+  }
+
   const double t0 = time.front();
+  for (auto& e : events)
+    if (e.kind == "missing_value") e.time -= t0;
   if (has_date) {
     // ISO date-time of the first row.
     const double secs = t0;
@@ -667,6 +751,19 @@ ImportResult import_table(const std::filesystem::path& file, const ImportOptions
   raw.nominal_rate_hz = rep.measured_rate_hz;
   raw.device = "import " + file.filename().string();
   raw.time = std::move(time);
+  for (const auto& [cell, record_file] : options.load_cells) {
+    const auto m = std::find_if(maps.begin(), maps.end(), [&](const ColumnMap& c) { return c.channel == cell.channel; });
+    if (m == maps.end()) {
+      std::string list;
+      for (const auto& c : maps) list += (list.empty() ? "" : ", ") + c.channel;
+      throw ConfigError("load-cell record '" + cell.id + "' is for channel '" + cell.channel +
+                        "', which this import does not have (channels: " + list + ")");
+    }
+    if (!m->counts()) {
+      throw ConfigError("load-cell record '" + cell.id + "' converts counts, but channel '" + cell.channel +
+                        "' is imported as values; map its column as " + cell.channel + "=" + m->column + ":counts");
+    }
+  }
   for (std::size_t k = 0; k < maps.size(); ++k) {
     results::RawChannel ch;
     ch.name = maps[k].channel;
@@ -681,9 +778,31 @@ ImportResult import_table(const std::filesystem::path& file, const ImportOptions
       ch.quantity = columns[map_col[k]].name;
       ch.unit = !maps[k].unit.empty() ? maps[k].unit : !header_unit.empty() ? header_unit : "unknown";
     }
-    ch.values = std::move(values[k]);
-    rep.channels.push_back(ch.name + " <- '" + columns[map_col[k]].name + "' [" + ch.unit + "]" +
-                           (maps[k].scale != 1 ? " x " + fmt(maps[k].scale) : ""));
+    std::string how = maps[k].scale != 1 ? " x " + fmt(maps[k].scale) : "";
+    if (maps[k].offset != 0) how += " + " + fmt(maps[k].offset);
+    if (maps[k].counts()) {
+      // Counts stay counts, as silo acquire stores them; a record adds the calibrated values.
+      ch.unit = units::count;
+      ch.counts.resize(values[k].size());
+      for (std::size_t i = 0; i < ch.counts.size(); ++i)
+        ch.counts[i] = std::isnan(values[k][i]) ? results::missing_count : static_cast<std::int32_t>(values[k][i]);
+      for (const auto& [cell, record_file] : options.load_cells) {
+        if (cell.channel != ch.name) continue;
+        ch.unit = cell.unit;
+        if (!cell.quantity.empty()) ch.quantity = cell.quantity;
+        ch.calibration_id = cell.id;
+        ch.values.resize(ch.counts.size());
+        for (std::size_t i = 0; i < ch.counts.size(); ++i)
+          ch.values[i] = ch.counts[i] == results::missing_count ? std::numeric_limits<double>::quiet_NaN()
+                                                                : cell.apply(static_cast<double>(ch.counts[i]));
+        run.metadata.calibrations.push_back(calibration_record::to_ref(cell, record_file));
+        how = " -> " + cell.unit + " by load-cell record '" + cell.id + "'";
+      }
+      rep.channels.push_back(ch.name + " <- '" + columns[map_col[k]].name + "' [counts]" + how);
+    } else {
+      ch.values = std::move(values[k]);
+      rep.channels.push_back(ch.name + " <- '" + columns[map_col[k]].name + "' [" + ch.unit + "]" + how);
+    }
     raw.channels.push_back(std::move(ch));
   }
   raw.attributes.set("measured_rate", rep.measured_rate_hz, units::hertz);
@@ -709,7 +828,7 @@ std::string format_report(const ImportReport& r) {
     << " (total " << fmt(r.gap_time_s, 4) << " s, longest interval " << fmt(r.max_interval_s * 1e3, 5) << " ms)"
     << ", backward steps " << r.backwards << (r.sorted ? " (sorted)" : "") << "\n";
   o << "  malformed lines " << r.malformed_lines << ", truncated last line " << (r.truncated_last_line ? "yes" : "no")
-    << "\n";
+    << ", missing values " << r.missing_values << "\n";
   for (const auto& c : r.channels) o << "  channel " << c << "\n";
   for (const auto& n : r.notes) o << "  note: " << n << "\n";
   return o.str();

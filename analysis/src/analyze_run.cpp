@@ -1,6 +1,7 @@
 #include "silo/analysis/analyze_run.hpp"
 
 #include <cmath>
+#include <limits>
 
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
@@ -8,23 +9,29 @@
 namespace silo::analysis {
 namespace {
 
-// Calibrated values of a raw channel: its values, or counts through a load-cell record.
+// Calibrated values of a raw channel. A load-cell record given for the channel converts its counts
+// (recalibration: counts are always kept); otherwise the stored values. Missing counts become NaN,
+// for repair() to interpolate or refuse.
 std::vector<double> channel_values(const results::RawChannel& ch, const calibration_record::LoadCell* cell,
                                    const std::string& expected_unit) {
+  if (cell && !ch.counts.empty()) {
+    if (cell->unit != expected_unit)
+      throw InputError("load-cell record '" + cell->id + "' gives '" + cell->unit + "', channel '" + ch.name +
+                       "' needs '" + expected_unit + "'");
+    std::vector<double> v(ch.counts.size());
+    for (std::size_t i = 0; i < v.size(); ++i)
+      v[i] = ch.counts[i] == results::missing_count ? std::numeric_limits<double>::quiet_NaN()
+                                                    : cell->apply(static_cast<double>(ch.counts[i]));
+    return v;
+  }
   if (!ch.values.empty()) {
     if (ch.unit != expected_unit)
-      throw InputError("raw channel '" + ch.name + "' is in '" + ch.unit + "', expected '" + expected_unit + "'");
+      throw InputError("raw channel '" + ch.name + "' is in '" + ch.unit + "', expected '" + expected_unit + "'" +
+                       (ch.counts.empty() ? "" : ": give its load-cell record with --calibration"));
     return ch.values;
   }
   if (ch.counts.empty()) throw InputError("raw channel '" + ch.name + "' holds neither values nor counts");
-  if (!cell)
-    throw InputError("raw channel '" + ch.name + "' holds only counts: give its load-cell record with --calibration");
-  if (cell->unit != expected_unit)
-    throw InputError("load-cell record '" + cell->id + "' gives '" + cell->unit + "', channel '" + ch.name + "' needs '" +
-                     expected_unit + "'");
-  std::vector<double> v(ch.counts.size());
-  for (std::size_t i = 0; i < v.size(); ++i) v[i] = cell->apply(static_cast<double>(ch.counts[i]));
-  return v;
+  throw InputError("raw channel '" + ch.name + "' holds only counts: give its load-cell record with --calibration");
 }
 
 }  // namespace
@@ -58,7 +65,12 @@ results::Run analyze_run(const results::Run& input, const AnalyzeOptions& option
     d.unit_grain_mass = md.unit_grain_mass;
     d.unit_grain_mass_sem = md.unit_grain_mass_sem;
   }
+  // Geometry and grains: an explicit option wins over the run's metadata, which wins over a
+  // mass-height record's; whatever the analysis used is written into the output's metadata, so
+  // that fits, plots and averages take it from the file.
   if (!is_given(d.silo_diameter)) d.silo_diameter = md.silo_diameter;
+  if (!is_given(d.silo_diameter) && d.mass_height) d.silo_diameter = d.mass_height->silo_diameter;
+  if (is_given(d.silo_diameter)) out.metadata.silo_diameter = d.silo_diameter;
   if (!d.mass_height && is_given(md.particle_density) && is_given(md.packing_fraction) && is_given(md.silo_diameter)) {
     calibration_record::MassHeight mh;  // the linear relation of hard grains from the metadata
     mh.id = "metadata";
@@ -82,7 +94,7 @@ results::Run analyze_run(const results::Run& input, const AnalyzeOptions& option
   out.events.insert(out.events.end(), r.events.begin(), r.events.end());
   for (const auto& [k, v] : r.extra.text) out.metadata.extra.text[k] = v;
   for (const auto& [k, v] : r.extra.quantities) out.metadata.extra.quantities[k] = v;
-  if (is_given(d.unit_grain_mass) && !is_given(out.metadata.unit_grain_mass)) {
+  if (is_given(d.unit_grain_mass)) {
     out.metadata.unit_grain_mass = d.unit_grain_mass;
     out.metadata.unit_grain_mass_sem = d.unit_grain_mass_sem;
   }

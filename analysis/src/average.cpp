@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <memory>
 
 #include "silo/core/error.hpp"
@@ -54,7 +55,38 @@ Prepared prepare(const results::Run& run, const std::string& label, Grid grid) {
   return p;
 }
 
+std::string number(double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
 }  // namespace
+
+std::vector<std::string> metadata_differences(const results::Metadata& a, const results::Metadata& b) {
+  std::vector<std::string> out;
+  if (!a.material.empty() && !b.material.empty() && a.material != b.material)
+    out.push_back("material: '" + a.material + "' against '" + b.material + "'");
+  const std::pair<const char*, double results::Metadata::*> fields[] = {
+      {"grain_diameter", &results::Metadata::grain_diameter},
+      {"polydispersity", &results::Metadata::polydispersity},
+      {"particle_density", &results::Metadata::particle_density},
+      {"youngs_modulus", &results::Metadata::youngs_modulus},
+      {"poisson_ratio", &results::Metadata::poisson_ratio},
+      {"restitution", &results::Metadata::restitution},
+      {"friction", &results::Metadata::friction},
+      {"silo_diameter", &results::Metadata::silo_diameter},
+      {"orifice_diameter", &results::Metadata::orifice_diameter},
+  };
+  for (const auto& [name, field] : fields) {
+    const double x = a.*field, y = b.*field;
+    if (!is_given(x) || !is_given(y)) continue;
+    // 1 %: rounding of typed values passes, another grain or silo does not.
+    if (std::abs(x - y) > 0.01 * std::max(std::abs(x), std::abs(y)))
+      out.push_back(std::string(name) + ": " + number(x) + " against " + number(y));
+  }
+  return out;
+}
 
 std::optional<std::string> AverageOptions::validate() const {
   if (points < 2) return "the average grid needs at least 2 points";
@@ -74,6 +106,14 @@ results::Run average_runs(const std::vector<results::Run>& runs, const std::vect
     if (!runs[r].discharge) throw InputError(label(r) + ": no /discharge table (run silo analyze first)");
     prep.push_back(prepare(runs[r], label(r), options.grid));
   }
+  std::string mixed;
+  for (std::size_t r = 1; r < runs.size(); ++r)
+    for (const auto& d : metadata_differences(runs[0].metadata, runs[r].metadata)) {
+      if (!options.allow_mixed)
+        throw InputError("runs of different material, grains or silo: " + d + " (" + label(0) + " against " +
+                         label(r) + "); --allow-mixed averages them anyway");
+      mixed += (mixed.empty() ? "" : "; ") + d + " (" + label(r) + ")";
+    }
   // Columns every run has.
   std::vector<std::pair<std::string, std::string>> cols;
   for (const auto& c : runs[0].discharge->columns) {
@@ -104,6 +144,7 @@ results::Run average_runs(const std::vector<results::Run>& runs, const std::vect
   out.metadata.extra.set("average_grid", grid_col);
   out.metadata.extra.set("average_runs", static_cast<double>(nr), units::dimensionless);
   out.metadata.extra.set("average_interpolation", "linear (GSL) onto the common range of all runs");
+  if (!mixed.empty()) out.metadata.extra.set("average_mixed", "metadata of " + label(0) + ", runs differ: " + mixed);
 
   results::Table table;
   table.set(grid_col, options.grid == Grid::time ? units::second : units::metre, grid);

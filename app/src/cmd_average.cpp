@@ -13,6 +13,7 @@ void add_average_command(CLI::App& app) {
     std::vector<std::string> inputs;
     std::string output, grid = "h";
     std::size_t points = 1000;
+    bool allow_mixed = false;
   };
   auto args = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("average",
@@ -26,10 +27,14 @@ void add_average_command(CLI::App& app) {
       ->check(CLI::IsMember({"h", "t"}))
       ->capture_default_str();
   cmd->add_option("--points", args->points, "grid points over the common range")->capture_default_str();
+  cmd->add_flag("--allow-mixed", args->allow_mixed,
+                "average runs of different material, grains or silo (refused otherwise); the output's metadata "
+                "names what differs");
   cmd->callback([args] {
     analysis::AverageOptions o;
     o.grid = args->grid == "h" ? analysis::Grid::fill_height : analysis::Grid::time;
     o.points = args->points;
+    o.allow_mixed = args->allow_mixed;
     std::vector<results::Run> runs;
     for (const auto& f : args->inputs) {
       runs.push_back(results::read(f, results::ReadOptions{.raw = false, .snapshots = false, .fields = false}));
@@ -38,6 +43,8 @@ void add_average_command(CLI::App& app) {
     results::write(args->output, out);
     std::printf("%s: average of %zu runs on %zu points of %s\n", args->output.c_str(), runs.size(),
                 out.discharge->rows(), args->grid == "h" ? "fill height" : "time");
+    if (const auto mixed = out.metadata.extra.get_text("average_mixed"))
+      std::printf("  warning: %s\n", mixed->c_str());
   });
 }
 

@@ -140,7 +140,7 @@ void add_export_command(CLI::App& app) {
       for (const auto& c : r.channels) {
         if (!c.counts.empty()) {
           cols.push_back({header(c.name + "_counts", "count"), {}});
-          for (auto v : c.counts) cols.back().cells.push_back(std::to_string(v));
+          for (auto v : c.counts) cols.back().cells.push_back(v == results::missing_count ? "" : std::to_string(v));
         }
         if (!c.values.empty()) {
           cols.push_back({header(c.name, c.unit), {}});

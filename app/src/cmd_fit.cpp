@@ -54,6 +54,7 @@ void add_run_metric(CLI::App* fit, const char* name, const char* help, bool grad
     auto rec = gradient ? analysis::net_gradient(*run.discharge, D, range)
                         : analysis::steady_flow_rate(*run.discharge, D, range);
     print_fit(rec);
+    if (is_given(args->silo_diameter)) run.metadata.silo_diameter = args->silo_diameter;  // what the fit used
     if (!gradient) {  // the quick look of silo info reads these table attributes
       run.discharge->attributes.set("steady_flow_rate", rec.parameters[0].value, units::kg_per_s);
       if (rec.parameters.size() > 1)

@@ -4,11 +4,14 @@
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <variant>
 #include <vector>
 
 #include "commands.hpp"
 #include "liggghts_cli.hpp"
 #include "silo/acquisition/import.hpp"
+#include "silo/acquisition/run_metadata.hpp"
+#include "silo/core/calibration_record.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/results.hpp"
 
@@ -26,9 +29,23 @@ struct ImportArgs {
   std::vector<std::string> maps, where;
   std::string time_column, time_format = "auto", delimiter = "auto";
   bool transposed = false, not_transposed = false, sort_time = false;
-  double gap_factor = 3;
-  std::string material, notes;
+  double gap_factor = 3, max_missing = 0.05;
+  std::vector<std::string> calibrations;
+  std::string metadata_file, material, notes;
+  double grain_diameter = not_given, orifice_diameter = not_given, silo_diameter = not_given;
 };
+
+// The metadata of the imported run: the importer's (title, date, source file), then the
+// --metadata file, then the options; the source stays "import".
+void apply_metadata(const ImportArgs& a, results::Metadata& md) {
+  if (!a.metadata_file.empty()) md = acq::read_run_metadata(a.metadata_file, md);
+  md.source = results::Source::import;
+  if (!a.material.empty()) md.material = a.material;
+  if (!a.notes.empty()) md.notes = a.notes;
+  if (is_given(a.grain_diameter)) md.grain_diameter = a.grain_diameter;
+  if (is_given(a.orifice_diameter)) md.orifice_diameter = a.orifice_diameter;
+  if (is_given(a.silo_diameter)) md.silo_diameter = a.silo_diameter;
+}
 
 void run_import(const ImportArgs& a) {
   if (a.inputs.size() > 1 && !a.output.empty()) {
@@ -56,14 +73,24 @@ void run_import(const ImportArgs& a) {
   }
   o.sort_by_time = a.sort_time;
   o.gap_factor = a.gap_factor;
+  o.max_missing_fraction = a.max_missing;
+  for (const auto& file : a.calibrations) {
+    const auto record = calibration_record::read(file);
+    const auto* cell = std::get_if<calibration_record::LoadCell>(&record);
+    if (!cell) {
+      throw ConfigError("import: " + file + " is not a load-cell record; grain-mass and mass-height records go to "
+                        "silo analyze -c");
+    }
+    o.load_cells.emplace_back(*cell, file);
+  }
+  if (!a.metadata_file.empty()) (void)acq::read_run_metadata(a.metadata_file);  // a bad file fails before any import
 
   std::size_t refused = 0;
   std::string first_error;
   for (const auto& input : a.inputs) {
     try {
       auto result = acq::import_table(input, o);
-      if (!a.material.empty()) result.run.metadata.material = a.material;
-      if (!a.notes.empty()) result.run.metadata.notes = a.notes;
+      apply_metadata(a, result.run.metadata);
       std::printf("%s", acq::format_report(result.report).c_str());
       if (!a.dry_run) {
         const fs::path out = !a.output.empty() ? fs::path(a.output)
@@ -88,11 +115,15 @@ void run_import(const ImportArgs& a) {
 
 void add_import_command(CLI::App& app) {
   auto args = std::make_shared<ImportArgs>();
-  auto* cmd = app.add_subcommand("import", "Import CSV/TSV recordings into results files (source \"import\", /raw values)");
+  auto* cmd = app.add_subcommand("import", "Import CSV/TSV recordings into results files (source \"import\", /raw values or counts)");
   cmd->footer(
       "Defects are reported and logged as events, never averaged: duplicate time stamps, gaps (> gap factor x\n"
       "median interval), banner lines, a truncated last line, time going backwards.\n"
+      "Cells that are empty, NaN, inf or NA are kept as missing values and logged with their lines; the analysis\n"
+      "interpolates them up to its --max-gap.\n"
       "Example: silo import log.csv --map discharged_mass=Load:kg:0.001 -o run.h5\n"
+      "Raw counts: silo import log.csv --map basal_force=bottom_counts:counts --map discharged_mass=scale_counts:counts\n"
+      "  -c basal.toml -c scale.toml --metadata run.toml -o run.h5   (counts kept; the records add the values)\n"
       "LIGGGHTS runs: silo import liggghts DECK [-o RUN.h5] (silo import liggghts --help).");
   cmd->add_option("inputs", args->inputs, "CSV/TSV files")->check(CLI::ExistingFile);
   auto* liggghts = liggghts_cli::add_import_subcommand(*cmd);
@@ -102,8 +133,14 @@ void add_import_command(CLI::App& app) {
       ->excludes(output);
   cmd->add_flag("-n,--dry-run", args->dry_run, "Only report (rate, gaps, duplicate stamps); write nothing");
   cmd->add_option("--map", args->maps,
-                  "CHANNEL=COLUMN[:UNIT[:SCALE]], column by header name or 0-based index; repeatable. "
-                  "Default: every numeric column");
+                  "CHANNEL=COLUMN[:UNIT[:SCALE[:OFFSET]]], column by header name or 0-based index, value = cell x "
+                  "SCALE + OFFSET; UNIT 'counts' stores integer ADC counts; repeatable. Default: every numeric column");
+  cmd->add_option("-c,--calibration", args->calibrations,
+                  "load-cell record (TOML) for a counts channel (the record's channel): values stored beside the "
+                  "counts, the record cited; repeatable")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--metadata", args->metadata_file, "Run metadata (TOML, SI units), as silo acquire --metadata")
+      ->check(CLI::ExistingFile);
   cmd->add_option("--time", args->time_column, "Time column (name or index); default: one named *time*, else the first");
   cmd->add_option("--time-format", args->time_format, "auto | s | ms | clock (HH:MM:SS.fff, optional date)")
       ->check(CLI::IsMember({"auto", "s", "ms", "clock"}))
@@ -116,7 +153,14 @@ void add_import_command(CLI::App& app) {
   cmd->add_option("--where", args->where, "Keep rows whose text column equals a value (COLUMN=VALUE); repeatable");
   cmd->add_flag("--sort-time", args->sort_time, "Order rows by time (digitized curves)");
   cmd->add_option("--gap-factor", args->gap_factor, "A gap is an interval above this x the median")->capture_default_str();
-  cmd->add_option("--material", args->material, "Material, into the metadata");
+  cmd->add_option("--max-missing", args->max_missing,
+                  "refuse a channel with more than this fraction of empty or non-finite cells")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  cmd->add_option("--material", args->material, "Material, into the metadata (overrides --metadata)");
+  cmd->add_option("--grain-diameter", args->grain_diameter, "d (m), into the metadata")->check(CLI::PositiveNumber);
+  cmd->add_option("--orifice-diameter", args->orifice_diameter, "D (m), into the metadata")->check(CLI::PositiveNumber);
+  cmd->add_option("--silo-diameter", args->silo_diameter, "D_silo (m), into the metadata")->check(CLI::PositiveNumber);
   cmd->add_option("--notes", args->notes, "Notes, into the metadata");
   cmd->callback([args, liggghts] {
     if (liggghts->parsed()) {

@@ -44,7 +44,8 @@ void add_inspect_command(CLI::App& app) {
       std::vector<double> x;
       std::string unit = ch.unit;
       if (!ch.counts.empty()) {
-        x.assign(ch.counts.begin(), ch.counts.end());
+        x.reserve(ch.counts.size());
+        for (auto c : ch.counts) x.push_back(c == results::missing_count ? NAN : static_cast<double>(c));
         unit = units::count;
       } else {
         x = ch.values;

@@ -15,6 +15,7 @@ enum ExitCode : int {
 
 void add_info_command(CLI::App& app);
 void add_export_command(CLI::App& app);
+void add_recover_command(CLI::App& app);
 void add_simulate_command(CLI::App& app);
 void add_acquire_command(CLI::App& app);
 void add_import_command(CLI::App& app);

@@ -30,6 +30,7 @@ int main(int argc, char** argv) {
   // In the order of the workflow: look, record, calibrate, analyse, simulate, compare.
   silo::app::add_info_command(app);
   silo::app::add_export_command(app);
+  silo::app::add_recover_command(app);
   silo::app::add_acquire_command(app);
   silo::app::add_import_command(app);
   silo::app::add_calibrate_command(app);

@@ -3,6 +3,8 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <cerrno>
+#include <cstdio>
 #include <cstring>
 
 #include "detail/layout.hpp"
@@ -66,8 +68,23 @@ Handle fixed_string(std::size_t n) {
 
 }  // namespace
 
+// A byte far beyond any HDF5 file: the writer holds an open-file-description write lock on it while
+// it records, so that recover_partial() can tell a live recording from a dead one. HDF5 itself
+// locks with flock(), which on Linux does not interact with these fcntl locks.
+constexpr off_t live_lock_offset = off_t{1} << 62;
+
+struct flock live_lock(short type) {
+  struct flock l {};
+  l.l_type = type;
+  l.l_whence = SEEK_SET;
+  l.l_start = live_lock_offset;
+  l.l_len = 1;
+  return l;
+}
+
 struct StreamWriter::Impl {
   fs::path final_path, partial;
+  int live_lock_fd = -1;  // holds the live lock; closed (released) on close()
   Where where;
   StreamLayout layout;
   Handle file;
@@ -153,6 +170,11 @@ StreamWriter::StreamWriter(const fs::path& path, const Metadata& metadata, const
       write_attr(snaps, "count", 0LL, w);
     }
     if (H5Fstart_swmr_write(im.file) < 0) w.fail("cannot start SWMR writing");
+    im.live_lock_fd = ::open(im.partial.c_str(), O_RDWR | O_CLOEXEC);
+    if (im.live_lock_fd >= 0) {
+      auto l = live_lock(F_WRLCK);
+      ::fcntl(im.live_lock_fd, F_OFD_SETLK, &l);  // best effort: without it recover cannot tell a live file
+    }
   } catch (...) {
     im.file = Handle();
     std::error_code ec;
@@ -273,9 +295,117 @@ void StreamWriter::close() {
     Handle f(H5Fopen(im.partial.c_str(), H5F_ACC_RDWR, fapl));
     if (f.valid()) write_attr(f, "recording", std::string("complete"), im.where);
   }
+  if (im.live_lock_fd >= 0) ::close(im.live_lock_fd);
+  im.live_lock_fd = -1;
   std::error_code ec;
   fs::rename(im.partial, im.final_path, ec);
   if (ec) im.where.fail("cannot rename the finished recording to '" + im.final_path.string() + "': " + ec.message());
+}
+
+namespace {
+
+// Appends one event to the /events datasets of a file opened read-write (not SWMR).
+void append_event(hid_t file, const Event& e, const Where& w) {
+  Handle ev(H5Gopen2(file, "events", H5P_DEFAULT));
+  if (!ev.valid()) w.fail("has no /events group");
+  auto one = [&](const char* name, hid_t mem_type, const void* data) {
+    Handle ds(H5Dopen2(ev, name, H5P_DEFAULT));
+    if (!ds.valid()) w.fail(std::string("has no /events/") + name);
+    Handle space(H5Dget_space(ds));
+    hsize_t n = 0;
+    H5Sget_simple_extent_dims(space, &n, nullptr);
+    hsize_t grown = n + 1, count = 1;
+    if (H5Dset_extent(ds, &grown) < 0) w.fail(std::string("cannot extend /events/") + name);
+    Handle fspace(H5Dget_space(ds));
+    H5Sselect_hyperslab(fspace, H5S_SELECT_SET, &n, nullptr, &count, nullptr);
+    Handle mem(H5Screate_simple(1, &count, nullptr));
+    if (H5Dwrite(ds, mem_type, mem, fspace, H5P_DEFAULT, data) < 0) w.fail(std::string("cannot write /events/") + name);
+  };
+  auto text = [&](const char* name, const std::string& value, std::size_t length) {
+    std::vector<char> buf(length, '\0');
+    std::memcpy(buf.data(), value.data(), std::min(value.size(), length - 1));
+    Handle type = fixed_string(length);
+    one(name, type, buf.data());
+  };
+  one("time", H5T_NATIVE_DOUBLE, &e.time);
+  one("sample_index", H5T_NATIVE_INT64, &e.sample_index);
+  one("count", H5T_NATIVE_INT64, &e.count);
+  text("kind", e.kind, event_kind_length);
+  text("detail", e.detail, event_detail_length);
+}
+
+}  // namespace
+
+RecoverReport recover_partial(const fs::path& partial) {
+  const Where w{partial.string()};
+  std::error_code ec;
+  if (partial.extension() != ".partial")
+    w.fail("not a .partial file; silo recover turns the .partial file of an interrupted recording into a results file");
+  if (!fs::is_regular_file(partial, ec)) w.fail("no such file");
+  RecoverReport report;
+  report.output = fs::path(partial).replace_extension();
+  if (fs::exists(report.output, ec))
+    w.fail("cannot recover: '" + report.output.string() + "' exists; move it away first (it is never replaced)");
+  {
+    // A recorder that is still running holds the live lock.
+    const int fd = ::open(partial.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) w.fail(std::string("cannot open: ") + std::strerror(errno));
+    auto l = live_lock(F_WRLCK);
+    const bool live = ::fcntl(fd, F_OFD_GETLK, &l) == 0 && l.l_type != F_UNLCK;
+    ::close(fd);
+    if (live) w.fail("a recorder is still writing this file; stop it (Ctrl-C) instead of recovering");
+  }
+  {
+    QuietErrors quiet;
+    if (H5Fis_hdf5(partial.c_str()) <= 0) w.fail("not an HDF5 file (or truncated before its first flush)");
+    Handle fapl(H5Pcreate(H5P_FILE_ACCESS));
+    H5Pset_libver_bounds(fapl, H5F_LIBVER_LATEST, H5F_LIBVER_LATEST);
+    // HDF5's own switch for what `h5clear -s` does: open a file whose writer died, clearing the mark.
+    hbool_t clear = true;
+    if (H5Pset(fapl, "clear_status_flags", &clear) < 0) w.fail("this HDF5 library cannot clear the open-writer mark");
+    Handle file(H5Fopen(partial.c_str(), H5F_ACC_RDWR, fapl));
+    if (!file.valid()) w.fail("cannot open it to recover (damaged, or not a recording)");
+    const auto name = read_attr_string(file, "format_name", w);
+    if (!name || *name != format_name) w.fail("an HDF5 file, but not a silo results file");
+    const auto state = read_attr_string(file, "recording", w);
+    report.was_live = state.value_or("live") != "complete";
+    {
+      Handle time(H5Dopen2(file, "raw/time", H5P_DEFAULT));
+      if (!time.valid()) w.fail("has no /raw/time: not a recording");
+      Handle space(H5Dget_space(time));
+      hsize_t n = 0;
+      H5Sget_simple_extent_dims(space, &n, nullptr);
+      report.frames = n;
+      if (n > 0) {
+        hsize_t last = n - 1, count = 1;
+        H5Sselect_hyperslab(space, H5S_SELECT_SET, &last, nullptr, &count, nullptr);
+        Handle mem(H5Screate_simple(1, &count, nullptr));
+        H5Dread(time, H5T_NATIVE_DOUBLE, mem, space, H5P_DEFAULT, &report.duration_s);
+      }
+    }
+    if (report.was_live) {
+      Event e;
+      e.kind = "recovered";
+      e.time = report.duration_s;
+      e.sample_index = static_cast<std::int64_t>(report.frames);
+      e.count = static_cast<std::int64_t>(report.frames);
+      char detail[200];
+      std::snprintf(detail, sizeof detail,
+                    "the recording ended without closing (crash, kill, power cut); silo recover kept %zu frames "
+                    "to t = %.6g s, the last flush",
+                    report.frames, report.duration_s);
+      e.detail = detail;
+      append_event(file, e, w);
+    }
+    write_attr(file, "recording", std::string(report.was_live ? "recovered" : "complete"), w);
+    hid_t id = file.get();
+    const herr_t st = H5Fclose(id);
+    file = Handle();
+    if (st < 0) w.fail("cannot close the recovered file (disk full?); it stays as it was");
+  }
+  fs::rename(partial, report.output, ec);
+  if (ec) w.fail("cannot rename to '" + report.output.string() + "': " + ec.message());
+  return report;
 }
 
 }  // namespace silo::results

@@ -1,8 +1,9 @@
 // `silo import` parsing: synthetic files with each defect, and every real third-party recording in
-// ../shared/realdata (read, or refused with a precise reason). Reference numbers for the real files
+// data_samples/imports (read, or refused with a precise reason). Reference numbers for the real files
 // were computed independently with numpy (np.diff of the parsed time stamps).
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <limits>
 
 #include <filesystem>
@@ -30,7 +31,7 @@ std::size_t count_events(const silo::results::Run& run, const std::string& kind)
   return n;
 }
 
-const fs::path realdata = fs::path(SILO_SHARED_DIR) / "realdata";
+const fs::path realdata = fs::path(SILO_IMPORTS_DIR);  // copies of the third-party files, with licences
 }  // namespace
 
 TEST(Import, BannerHeaderTruncatedLastLineDuplicatesAndGaps) {
@@ -205,13 +206,13 @@ TEST(Import, EveryRealFileIsReadOrRefusedWithAReason) {
       } else if (name == "hopper_discharge_digitized.csv") {
         EXPECT_NE(msg.find("3 different series (expBall, expCyl, expCylWood)"), std::string::npos) << msg;
       } else {
-        EXPECT_TRUE(name.ends_with(".md") || name.ends_with(".yml") || name == "LICENSE" || name == "PROVENANCE.md")
+        EXPECT_TRUE(name.ends_with(".md") || name.ends_with(".yml") || name.starts_with("LICENSE"))
             << name << ": " << msg;
       }
     }
   }
-  EXPECT_EQ(read, 5u);
-  EXPECT_EQ(refused, 6u);
+  EXPECT_EQ(read, 5u);     // 4 .csv recordings or curves and mass_flow.csv
+  EXPECT_EQ(refused, 6u);  // 2 digitized curves, metadata_setup.yml and 3 licences
 }
 
 TEST(Import, RealDigitizedCurvesWithOptions) {
@@ -228,4 +229,122 @@ TEST(Import, RealDigitizedCurvesWithOptions) {
   EXPECT_EQ(c.report.time_column, "time_s");
   EXPECT_EQ(c.run.raw->channels.at(0).name, "discharged_mass_percent");
   EXPECT_DOUBLE_EQ(c.run.raw->channels.at(0).values.back(), 94.18);
+}
+
+TEST(Import, ColumnMapTakesScaleAndOffsetButCountsTakeNeither) {
+  const auto m = sa::parse_column_map("basal_force=volts:N:2.5:-0.25");
+  EXPECT_EQ(m.column, "volts");
+  EXPECT_DOUBLE_EQ(m.scale, 2.5);
+  EXPECT_DOUBLE_EQ(m.offset, -0.25);
+  EXPECT_TRUE(sa::parse_column_map("discharged_mass=3:counts").counts());
+  EXPECT_THROW(sa::parse_column_map("discharged_mass=3:counts:1e-5"), silo::ConfigError);
+  EXPECT_THROW(sa::parse_column_map("x=a:N:1:nan"), silo::ConfigError);
+  EXPECT_THROW(sa::parse_column_map("x=a:N:1:0:5"), silo::ConfigError);
+  sa::ImportOptions o;
+  o.columns = {sa::parse_column_map("basal_force=v:N:2:0.5")};
+  auto r = sa::import_table(write_file("offset.csv", "t,v\n0,1\n0.5,2\n1,3\n"), o);
+  EXPECT_EQ(r.run.raw->channels.at(0).values, (std::vector<double>{2.5, 4.5, 6.5}));
+}
+
+TEST(Import, EmptyAndNonFiniteCellsAreKeptAsMissingAndLoggedWithTheirLines) {
+  std::string text = "time_s,force,mass\n";
+  for (int i = 0; i < 100; ++i) {
+    std::string force = std::to_string(i), mass = std::to_string(0.01 * i);
+    if (i == 10) force = "";
+    if (i == 11) force = "NaN";
+    if (i == 40) mass = "inf";
+    if (i == 41) mass = "-Infinity";
+    if (i == 70) mass = "NA";
+    text += std::to_string(0.001 * i) + "," + force + "," + mass + "\n";
+  }
+  auto r = sa::import_table(write_file("missing.csv", text));
+  EXPECT_EQ(r.report.missing_values, 5u);
+  EXPECT_EQ(r.report.rows, 100u);  // nothing dropped
+  EXPECT_EQ(r.report.malformed_lines, 0u);
+  const auto& force = r.run.raw->channels.at(0).values;
+  const auto& mass = r.run.raw->channels.at(1).values;
+  EXPECT_TRUE(std::isnan(force[10]) && std::isnan(force[11]));
+  EXPECT_TRUE(std::isnan(mass[40]) && std::isnan(mass[41]) && std::isnan(mass[70]));
+  EXPECT_DOUBLE_EQ(force[12], 12.0);
+  std::vector<std::string> details;
+  for (const auto& e : r.run.events)
+    if (e.kind == "missing_value") details.push_back(e.detail);
+  ASSERT_EQ(details.size(), 3u);  // force 12-13, mass 42-43, mass 72 (file lines)
+  EXPECT_EQ(details[0].rfind("lines 12-13: 'force'", 0), 0u) << details[0];
+  EXPECT_EQ(details[1].rfind("lines 42-43: 'mass'", 0), 0u) << details[1];
+  EXPECT_EQ(details[2].rfind("line 72: 'mass'", 0), 0u) << details[2];
+  EXPECT_NE(sa::format_report(r.report).find("missing values 5"), std::string::npos);
+}
+
+TEST(Import, TooManyMissingCellsAreRefusedNamingTheColumnAndTheFirstLine) {
+  std::string text = "t,load\n";
+  for (int i = 0; i < 100; ++i) text += std::to_string(i) + "," + (i % 10 == 3 ? std::string("nan") : "1.5") + "\n";
+  const auto p = write_file("holes.csv", text);
+  try {
+    sa::import_table(p);
+    FAIL() << "10 % missing cells imported";
+  } catch (const silo::InputError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("holes.csv"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("column 'load'"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("10 empty or non-finite cells of 100"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("first at line 5"), std::string::npos) << msg;
+  }
+  sa::ImportOptions lenient;
+  lenient.max_missing_fraction = 0.2;
+  EXPECT_EQ(sa::import_table(p, lenient).report.missing_values, 10u);
+}
+
+TEST(Import, CountsStayCountsAndALoadCellRecordAddsTheValues) {
+  const auto p = write_file("counts.csv",
+                            "time_s,bottom_counts,scale_counts\n0.000,7000,-3000\n0.001,7400,-2000\n"
+                            "0.002,,-1000\n0.003,8200,1000\n");
+  sa::ImportOptions o;
+  o.columns = {sa::parse_column_map("basal_force=bottom_counts:counts"),
+               sa::parse_column_map("discharged_mass=scale_counts:counts")};
+  o.max_missing_fraction = 0.5;  // one cell of four
+  auto plain = sa::import_table(p, o);
+  const auto& b = plain.run.raw->channels.at(0);
+  EXPECT_EQ(b.unit, "count");
+  EXPECT_TRUE(b.values.empty());
+  EXPECT_EQ(b.counts, (std::vector<std::int32_t>{7000, 7400, silo::results::missing_count, 8200}));
+  EXPECT_TRUE(plain.run.metadata.calibrations.empty());
+
+  silo::calibration_record::LoadCell scale;
+  scale.id = "scale-a";
+  scale.channel = "discharged_mass";
+  scale.quantity = "mass";
+  scale.unit = "kg";
+  scale.gain = 1e-5;
+  scale.offset = 0.03;
+  o.load_cells = {{scale, "scale.toml"}};
+  auto cal = sa::import_table(p, o);
+  const auto& m = cal.run.raw->channels.at(1);
+  EXPECT_EQ(m.unit, "kg");
+  EXPECT_EQ(m.calibration_id, "scale-a");
+  EXPECT_EQ(m.counts, (std::vector<std::int32_t>{-3000, -2000, -1000, 1000}));
+  ASSERT_EQ(m.values.size(), 4u);
+  for (std::size_t i = 0; i < 4; ++i) EXPECT_DOUBLE_EQ(m.values[i], 1e-5 * m.counts[i] + 0.03);
+  ASSERT_EQ(cal.run.metadata.calibrations.size(), 1u);
+  EXPECT_EQ(cal.run.metadata.calibrations[0].id, "scale-a");
+  EXPECT_EQ(cal.run.raw->channels.at(0).unit, "count");  // no record for the basal cell
+
+  // A record for a channel that is not imported, or imported as values, is a usage error.
+  auto wrong = o;
+  wrong.load_cells[0].first.channel = "other";
+  EXPECT_THROW(sa::import_table(p, wrong), silo::ConfigError);
+  auto values = o;
+  values.columns[1] = sa::parse_column_map("discharged_mass=scale_counts:kg");
+  EXPECT_THROW(sa::import_table(p, values), silo::ConfigError);
+  // Counts are integers.
+  const auto frac = write_file("frac.csv", "t,c\n0,1\n1,2.5\n2,3\n");
+  try {
+    sa::ImportOptions counts;
+    counts.columns = {sa::parse_column_map("basal_force=c:counts")};
+    sa::import_table(frac, counts);
+    FAIL() << "a fractional count imported";
+  } catch (const silo::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("line 3: '2.5' in column 'c' is not an integer count"), std::string::npos)
+        << e.what();
+  }
 }

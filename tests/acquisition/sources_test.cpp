@@ -199,7 +199,7 @@ TEST(Cli, AcquireRefusesBadOptionsWithOneLine) {
 TEST(Cli, ImportRealFileWritesAnImportRun) {
   TempDir tmp;
   const fs::path dir = tmp.path;
-  const fs::path in = fs::path(SILO_SHARED_DIR) / "realdata/dropletdetective/example_load_cell_data.csv";
+  const fs::path in = fs::path(SILO_IMPORTS_DIR) / "dropletdetective/example_load_cell_data.csv";
   const auto r = silo_cli("import '" + in.string() + "' --map discharged_mass=Load:kg -o drop.h5", dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("measured rate 41.667 Hz"), std::string::npos) << r.out;
@@ -209,7 +209,7 @@ TEST(Cli, ImportRealFileWritesAnImportRun) {
   EXPECT_TRUE(run.raw->channels[0].counts.empty());
   EXPECT_DOUBLE_EQ(run.raw->channels[0].values[0], 6.59799051);
   ASSERT_EQ(run.metadata.derived_from.size(), 1u);
-  const auto refused = silo_cli("import '" + (fs::path(SILO_SHARED_DIR) / "realdata/PROVENANCE.md").string() + "' -n", dir);
+  const auto refused = silo_cli("import '" + (fs::path(SILO_IMPORTS_DIR) / "dem_engine_digitized/LICENSE.md").string() + "' -n", dir);
   EXPECT_EQ(refused.code, 1);
   EXPECT_NE(refused.err.find("not a delimited table"), std::string::npos) << refused.err;
 }

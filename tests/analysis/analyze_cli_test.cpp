@@ -131,6 +131,33 @@ TEST(AnalyzeRun, RepairsAreInTheEventLog) {
   EXPECT_EQ(*out.metadata.extra.get_text("mass_height"), "linear, from the run metadata (rho_p, phi, D_silo)");
 }
 
+TEST(AnalyzeRun, MissingCountsAreRepairedAndARecordRecalibratesStoredValues) {
+  auto raw = synthetic_raw(true);
+  raw.raw->channels.resize(1);  // the scale only
+  auto& mass = raw.raw->channels[0];
+  for (std::size_t i = 30000; i < 30005; ++i) mass.counts[i] = silo::results::missing_count;  // an import's empty cells
+  // Values from an earlier, wrong calibration: the record given now converts the counts instead.
+  mass.values.assign(mass.counts.size(), 123.0);
+  mass.unit = "kg";
+  silo::calibration_record::LoadCell cell;
+  cell.id = "mass-cell";
+  cell.channel = silo::names::discharged_mass_channel;
+  cell.quantity = "mass";
+  cell.unit = "kg";
+  cell.gain = 1e-5;
+  cell.offset = 0;
+  silo::analysis::AnalyzeOptions o;
+  o.calibrations.emplace_back(cell, "mass.toml");
+  o.discharge.silo_diameter = 0.15;  // an explicit option overrides the metadata's 0.144 ...
+  const auto out = silo::analysis::analyze_run(raw, o);
+  bool repaired = false;
+  for (const auto& e : out.events) repaired |= e.kind == "nan_value" && e.sample_index == 30000 && e.count == 5;
+  EXPECT_TRUE(repaired);
+  EXPECT_NEAR(out.discharge->at(silo::names::flow_rate).values[30002], 0.1, 5e-3);  // not 123 kg
+  EXPECT_DOUBLE_EQ(out.metadata.silo_diameter, 0.15);  // ... and is what the output says it used
+  EXPECT_DOUBLE_EQ(out.metadata.unit_grain_mass, 2.2e-4);
+}
+
 TEST(InspectCli, ShowsRateGapsAndThe50HzLine) {
   TempDir dir;
   auto run = synthetic_raw(false);

@@ -4,7 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <filesystem>
 
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
@@ -102,4 +104,60 @@ TEST(AverageCli, WritesAnAverageFile) {
   EXPECT_EQ(avg.metadata.source, silo::results::Source::average);
   EXPECT_EQ(avg.metadata.derived_from.size(), 2u);
   EXPECT_NEAR(avg.discharge->at(sn::flow_rate).values[10], 0.11, 1e-12);
+
+  // A run of other grains: refused in one line, nothing written; --allow-mixed averages and warns.
+  auto hard = curve(0.12, 0.8, 3.0, "hard");
+  hard.metadata.material = "glass beads";
+  auto soft = curve(0.10, 0.8, 2.0, "soft");
+  soft.metadata.material = "hydrogel";
+  silo::results::write(dir.path / "hard.h5", hard);
+  silo::results::write(dir.path / "soft.h5", soft);
+  const std::string both = " average " + (dir.path / "soft.h5").string() + " " + (dir.path / "hard.h5").string() +
+                           " -o " + (dir.path / "mixed.h5").string();
+  const auto refused = run_command(std::string(SILO_CLI) + both + " 2>&1", &rc);
+  EXPECT_EQ(rc, 1) << refused;
+  EXPECT_NE(refused.find("material: 'hydrogel' against 'glass beads'"), std::string::npos) << refused;
+  EXPECT_EQ(std::count(refused.begin(), refused.end(), '\n'), 1) << refused;
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "mixed.h5"));
+  const auto allowed = run_command(std::string(SILO_CLI) + both + " --allow-mixed 2>&1", &rc);
+  EXPECT_EQ(rc, 0) << allowed;
+  EXPECT_NE(allowed.find("warning: metadata of"), std::string::npos) << allowed;
+}
+
+TEST(Average, RunsOfDifferentMaterialGrainsOrSiloAreRefusedUnlessAllowed) {
+  auto soft = curve(0.10, 0.8, 2.0, "soft");
+  soft.metadata.material = "hydrogel";
+  soft.metadata.youngs_modulus = 1.25e5;
+  soft.metadata.silo_diameter = 0.144;
+  auto soft2 = curve(0.11, 0.8, 2.5, "soft2");
+  soft2.metadata = soft.metadata;
+  soft2.metadata.run_id = "soft2";
+  soft2.metadata.silo_diameter = 0.1441;  // typed with one more digit: the same silo
+  soft2.metadata.extra.set("discharge_start", 2.5, "s");
+  EXPECT_NO_THROW(sa::average_runs({soft, soft2}, {"s1.h5", "s2.h5"}));
+
+  auto hard = curve(0.12, 0.8, 3.0, "hard");
+  hard.metadata.material = "glass beads";
+  try {
+    sa::average_runs({soft, soft2, hard}, {"s1.h5", "s2.h5", "h.h5"});
+    FAIL() << "a soft and a hard run averaged";
+  } catch (const silo::InputError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("material: 'hydrogel' against 'glass beads' (s1.h5 against h.h5)"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("--allow-mixed"), std::string::npos) << msg;
+  }
+  auto wide = soft2;
+  wide.metadata.silo_diameter = 0.2;
+  EXPECT_EQ(sa::metadata_differences(soft.metadata, wide.metadata),
+            (std::vector<std::string>{"silo_diameter: 0.144 against 0.2"}));
+  auto stiff = soft2;
+  stiff.metadata.youngs_modulus = 5e8;
+  EXPECT_EQ(sa::metadata_differences(soft.metadata, stiff.metadata).size(), 1u);
+
+  sa::AverageOptions allow;
+  allow.allow_mixed = true;
+  const auto mixed = sa::average_runs({soft, hard}, {"s1.h5", "h.h5"}, allow);
+  const auto note = mixed.metadata.extra.get_text("average_mixed");
+  ASSERT_TRUE(note.has_value());
+  EXPECT_NE(note->find("material: 'hydrogel' against 'glass beads' (h.h5)"), std::string::npos) << *note;
 }

@@ -13,6 +13,7 @@
 #include <string>
 
 #include "silo/core/error.hpp"
+#include "test_util.hpp"
 
 namespace sa = silo::analysis;
 
@@ -36,7 +37,8 @@ double max_rel_diff(const std::vector<double>& a, const std::vector<double>& b) 
   return worst;
 }
 
-// Runs tests/analysis/scipy_smooth.py on x; empty when Debian's python3 with scipy is missing.
+// Runs tests/analysis/scipy_smooth.py on x; empty (and a test failure) when the script fails.
+// Callers skip first when Debian's python3 with scipy is missing (python_has).
 std::vector<double> scipy_smooth(const std::vector<double>& x, std::size_t taps) {
   const auto dir = std::filesystem::temp_directory_path() /
                    ("silo_analysis_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
@@ -49,7 +51,10 @@ std::vector<double> scipy_smooth(const std::vector<double>& x, std::size_t taps)
   }
   const std::string cmd = std::string(SILO_PYTHON3) + " " + SILO_ANALYSIS_TEST_DIR + "/scipy_smooth.py " +
                           in.string() + " " + out.string() + " " + std::to_string(taps);
-  if (std::system(cmd.c_str()) != 0) return {};
+  if (std::system(cmd.c_str()) != 0) {
+    ADD_FAILURE() << "the scipy reference failed: " << cmd;
+    return {};
+  }
   std::vector<double> y(x.size());
   std::ifstream f(out, std::ios::binary);
   f.read(reinterpret_cast<char*>(y.data()), static_cast<std::streamsize>(y.size() * sizeof(double)));
@@ -117,8 +122,9 @@ TEST(Smoothing, EqualsScipyBartlettConvolution) {
   for (std::size_t L : {3u, 50u, 500u}) {
     const auto x = noisy_discharge(4 * L + 1234, static_cast<unsigned>(L) + 11);
     const sa::BartlettWindow w{L};
+    if (!python_has("numpy, scipy.signal")) GTEST_SKIP() << "no python3 with scipy at " << SILO_PYTHON3;
     const auto ref = scipy_smooth(x, w.taps());
-    if (ref.empty()) GTEST_SKIP() << "no python3 with scipy at " << SILO_PYTHON3;
+    ASSERT_FALSE(ref.empty()) << "L = " << L;
     EXPECT_LT(max_rel_diff(sa::smooth(x, w, sa::Method::triangle), ref), 1e-12) << "L = " << L;
     EXPECT_LT(max_rel_diff(sa::smooth(x, w, sa::Method::fft), ref), 1e-12) << "L = " << L;
   }

@@ -27,7 +27,8 @@ TEST(Welch, EqualsScipy) {
   }
   const std::string cmd = std::string(SILO_PYTHON3) + " " + SILO_ANALYSIS_TEST_DIR + "/scipy_welch.py " +
                           (dir.path / "x.bin").string() + " " + (dir.path / "y.bin").string() + " 1000 1024";
-  if (std::system(cmd.c_str()) != 0) GTEST_SKIP() << "no python3 with scipy";
+  if (!python_has("numpy, scipy.signal")) GTEST_SKIP() << "no python3 with scipy at " << SILO_PYTHON3;
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << "the scipy reference failed: " << cmd;
   std::vector<double> ref(2 * s.psd.size());
   std::ifstream f(dir.path / "y.bin", std::ios::binary);
   f.read(reinterpret_cast<char*>(ref.data()), static_cast<std::streamsize>(ref.size() * sizeof(double)));

@@ -5,7 +5,7 @@ set_tests_properties(cli.version PROPERTIES PASS_REGULAR_EXPRESSION "^silo [0-9]
 set_tests_properties(cli.help cli.version PROPERTIES LABELS cli)
 
 silo_add_test(cli_tests
-  SOURCES cli_test.cpp
+  SOURCES cli_test.cpp foreign_logger_test.cpp recover_test.cpp
   LIBS silo::core
   LABELS cli)
 add_dependencies(cli_tests silo)

@@ -10,10 +10,10 @@ set(SILO_FUZZ_TARGETS
   results=silo::core
   liggghts_dump=silo::simulation)
 
-# Seeds kept outside the tree: small real data files of ../shared/realdata (import only).
+# Extra seeds: the small real third-party files of data_samples/imports (import only).
 set(SILO_FUZZ_EXTRA_SEEDS_import
-  ${PROJECT_SOURCE_DIR}/../shared/realdata/dropletdetective
-  ${PROJECT_SOURCE_DIR}/../shared/realdata/dem_engine_digitized)
+  ${PROJECT_SOURCE_DIR}/data_samples/imports/dropletdetective
+  ${PROJECT_SOURCE_DIR}/data_samples/imports/dem_engine_digitized)
 
 foreach(entry ${SILO_FUZZ_TARGETS})
   string(REPLACE "=" ";" parts ${entry})

@@ -26,10 +26,9 @@ if [ "$seconds" != 0 ] && [ "${FUZZ_BUILD:-1}" != 0 ]; then
   cmake --build "$build" -j2 --target "${targets[@]/#/fuzz_}"
 fi
 
-extra_seeds() {  # small real files of ../shared/realdata, when present
+extra_seeds() {  # the small real third-party files of data_samples/imports
   case $1 in
-    import) for d in ../shared/realdata/dropletdetective ../shared/realdata/dem_engine_digitized; do
-              [ -d "$d" ] && echo "$d"; done ;;
+    import) echo data_samples/imports/dropletdetective; echo data_samples/imports/dem_engine_digitized ;;
   esac
   return 0
 }

@@ -1,6 +1,7 @@
 #pragma once
 // Small helpers shared by tests: a temporary folder and running a shell command.
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <random>
 #include <stdexcept>
@@ -45,3 +46,38 @@ inline CommandRun run_shell(const std::string& cmd) {
   r.output = run_command(cmd + " 2>&1", &r.status);
   return r;
 }
+
+#ifdef SILO_PYTHON3
+// Whether the tests' python3 imports every module of `modules` ("numpy, scipy.signal"). A missing
+// reference is a skip; once it is installed, a reference script that fails is a test failure.
+inline bool python_has(const std::string& modules) {
+  const std::string python = SILO_PYTHON3;
+  if (python.empty()) return false;
+  return std::system((python + " -c 'import " + modules + "' >/dev/null 2>&1").c_str()) == 0;
+}
+#endif
+
+// The whole text of a file ("" when it cannot be read).
+inline std::string read_text(const std::filesystem::path& p) {
+  std::FILE* f = std::fopen(p.c_str(), "rb");
+  if (!f) return {};
+  std::string out;
+  char buf[4096];
+  std::size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) out.append(buf, n);
+  std::fclose(f);
+  return out;
+}
+
+#ifdef SILO_CLI
+// The silo binary run in `dir` as a user runs it: exit code, standard output and error apart.
+struct SiloRun {
+  int code = -1;
+  std::string out, err;
+};
+inline SiloRun run_silo(const std::string& args, const std::filesystem::path& dir) {
+  const std::string cmd = "cd '" + dir.string() + "' && " + SILO_CLI + " " + args + " >out.txt 2>err.txt";
+  const int status = std::system(cmd.c_str());
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, read_text(dir / "out.txt"), read_text(dir / "err.txt")};
+}
+#endif

@@ -4,6 +4,7 @@
 // private to silo::core: no HDF5 type appears here.
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -63,6 +64,10 @@ struct Table {
 };
 
 // One raw channel of a recording: counts as the ADC gave them and/or calibrated values.
+// A count the recording does not have: an empty or non-finite cell of an imported file. A 24-bit
+// ADC never gives it; calibration turns it into NaN, which the analysis interpolates or refuses.
+inline constexpr std::int32_t missing_count = std::numeric_limits<std::int32_t>::min();
+
 struct RawChannel {
   std::string name;      // names::basal_force_channel, names::discharged_mass_channel, ...
   std::string quantity;  // "force" | "mass" | free text
@@ -338,5 +343,20 @@ class StreamWriter {
 
 // "<path>.partial"
 std::filesystem::path partial_path_for(const std::filesystem::path& path);
+
+// What recover_partial() did.
+struct RecoverReport {
+  std::filesystem::path output;  // the recovered results file
+  std::size_t frames = 0;        // frames kept (everything flushed before the recording died)
+  double duration_s = 0;         // device time of the last kept frame
+  bool was_live = true;          // false: the file was already closed, only the rename was missing
+};
+
+// Turns the `<path>.partial` of a recording that died (crash, kill -9, power cut) into `<path>`, a
+// normal results file every HDF5 reader opens: clears the superblock's open-writer mark (as
+// `h5clear -s` does), marks the file "recovered", appends a "recovered" event and renames it.
+// Nothing flushed before the crash is lost. Throws FormatError naming the file when it is not a
+// silo .partial file, when `<path>` exists, or when a recorder is still writing it.
+RecoverReport recover_partial(const std::filesystem::path& partial);
 
 }  // namespace silo::results
