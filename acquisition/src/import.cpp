@@ -257,9 +257,13 @@ std::optional<std::string> ImportOptions::validate() const {
   return std::nullopt;
 }
 
-ImportResult import_table(const std::filesystem::path& file, const ImportOptions& options) {
-  if (auto e = options.validate()) throw ConfigError("import: " + *e);
-  const std::string where = file.string();
+namespace {
+
+// The phases of import_table, in the order it runs them. Each takes what the earlier ones found
+// and adds to the report and the event log of one Import.
+
+// The whole file as text; refused when it cannot be a text table.
+std::string read_table_text(const std::filesystem::path& file, const std::string& where) {
   std::error_code ec;
   const auto size = std::filesystem::file_size(file, ec);
   if (ec) throw InputError(where + ": cannot read: " + ec.message());
@@ -271,135 +275,89 @@ ImportResult import_table(const std::filesystem::path& file, const ImportOptions
   if (const auto nul = content.find('\0'); nul != std::string::npos) {
     throw InputError(where + ": binary file (NUL byte at offset " + std::to_string(nul) + "), not a text table");
   }
-  const bool ends_with_newline = content.back() == '\n';
+  return content;
+}
 
-  ImportResult result;
-  ImportReport& rep = result.report;
-  rep.file = file;
-  std::vector<results::Event> events;
-
-  // Lines, without comments and blank lines; numbers kept for messages.
+// Lines without comments and blank lines; their numbers are kept for messages.
+std::vector<Line> data_lines(const std::string& content, const std::string& where) {
   std::vector<Line> lines;
-  {
-    std::size_t number = 1, start = 0;
-    while (start < content.size()) {
-      auto end = content.find('\n', start);
-      if (end == std::string::npos) end = content.size();
-      std::string text = content.substr(start, end - start);
-      if (!text.empty() && text.back() == '\r') text.pop_back();
-      const std::string t = trim(text);
-      if (!t.empty() && t[0] != '#') lines.push_back(Line{number, text});
-      start = end + 1;
-      ++number;
-    }
+  std::size_t number = 1, start = 0;
+  while (start < content.size()) {
+    auto end = content.find('\n', start);
+    if (end == std::string::npos) end = content.size();
+    std::string text = content.substr(start, end - start);
+    if (!text.empty() && text.back() == '\r') text.pop_back();
+    const std::string t = trim(text);
+    if (!t.empty() && t[0] != '#') lines.push_back(Line{number, text});
+    start = end + 1;
+    ++number;
   }
   if (lines.empty()) throw InputError(where + ": no data lines (only blank or '#' lines)");
+  return lines;
+}
 
-  // The delimiter: the one giving the same field count (>= 2) on most lines.
-  char delim = options.delimiter;
-  std::size_t modal = 0;
-  {
-    std::size_t best_score = 0;
-    for (char d : {'\t', ';', ',', ' '}) {
-      if (options.delimiter != 0 && d != options.delimiter) continue;
-      std::map<std::size_t, std::size_t> histogram;
-      for (const auto& l : lines) ++histogram[split(l.text, d).size()];
-      std::size_t count = 0, score = 0;
-      for (auto [n, k] : histogram) {
-        if (n >= 2 && k > score) {
-          score = k;
-          count = n;
-        }
+struct Layout {
+  char delimiter = ',';
+  std::size_t fields = 0;  // the modal field count
+};
+
+// The delimiter: the one giving the same field count (>= 2) on most lines.
+Layout detect_layout(const std::vector<Line>& lines, char forced, const std::string& where) {
+  Layout layout;
+  std::size_t best_score = 0;
+  for (char d : {'\t', ';', ',', ' '}) {
+    if (forced != 0 && d != forced) continue;
+    std::map<std::size_t, std::size_t> histogram;
+    for (const auto& l : lines) ++histogram[split(l.text, d).size()];
+    std::size_t count = 0, score = 0;
+    for (auto [n, k] : histogram) {
+      if (n >= 2 && k > score) {
+        score = k;
+        count = n;
       }
-      if (score > best_score) {
-        best_score = score;
-        delim = d;
-        modal = count;
-      }
     }
-    if (best_score < 2 || 2 * best_score < lines.size()) {
-      throw InputError(where + ": not a delimited table: no delimiter (tab, ';', ',', whitespace) gives the same "
-                       "number of columns (>= 2) on at least half of its " +
-                       std::to_string(lines.size()) + " non-blank lines");
+    if (score > best_score) {
+      best_score = score;
+      layout = {d, count};
     }
   }
-  rep.delimiter = delim;
-
-  // Table lines: from the first line with the modal count that is followed by another one.
-  std::size_t first = 0;
-  while (first < lines.size() && split(lines[first].text, delim).size() != modal) ++first;
-  rep.banner_lines = first;
-  std::vector<std::vector<std::string>> rows;
-  std::vector<std::size_t> row_line;
-  for (std::size_t i = first; i < lines.size(); ++i) {
-    auto fields = split(lines[i].text, delim);
-    if (fields.size() != modal) {
-      if (i + 1 == lines.size() && fields.size() < modal) {
-        rep.truncated_last_line = true;
-        events.push_back({not_given, -1, "truncated_line", 1,
-                          "line " + std::to_string(lines[i].number) + " has " + std::to_string(fields.size()) +
-                              " of " + std::to_string(modal) + " fields (file cut?); dropped"});
-      } else {
-        ++rep.malformed_lines;
-        events.push_back({not_given, -1, "malformed_line", 1,
-                          "line " + std::to_string(lines[i].number) + " has " + std::to_string(fields.size()) +
-                              " fields, expected " + std::to_string(modal) + "; skipped"});
-      }
-      continue;
-    }
-    rows.push_back(std::move(fields));
-    row_line.push_back(lines[i].number);
+  if (best_score < 2 || 2 * best_score < lines.size()) {
+    throw InputError(where + ": not a delimited table: no delimiter (tab, ';', ',', whitespace) gives the same "
+                     "number of columns (>= 2) on at least half of its " +
+                     std::to_string(lines.size()) + " non-blank lines");
   }
+  return layout;
+}
 
-  auto is_value = [](const std::string& s) { return parse_number(s) || parse_wall_clock(s); };
+bool is_value(const std::string& s) { return parse_number(s) || parse_wall_clock(s); }
 
-  // Transposed: few very long lines, one series per line.
-  const bool transposed = options.transposed.value_or(rows.size() <= 16 && modal >= 32 && modal >= 4 * rows.size());
-  rep.transposed = transposed;
-  std::vector<ColumnData> columns;
-  if (transposed) {
-    const bool names = std::all_of(rows.begin(), rows.end(), [&](const auto& r) { return !is_value(r[0]); });
-    rep.header = names;
-    for (std::size_t r = 0; r < rows.size(); ++r) {
-      ColumnData c;
-      c.name = names ? rows[r][0] : "row " + std::to_string(r);
-      c.cells.assign(rows[r].begin() + (names ? 1 : 0), rows[r].end());
-      columns.push_back(std::move(c));
+// The rows of the table (lines split at the delimiter) and the file line of each.
+struct Rows {
+  std::vector<std::vector<std::string>> fields;
+  std::vector<std::size_t> line;
+};
+
+// The column a --map, --time or --where names: a header name or a 0-based index.
+std::size_t find_column(const std::vector<ColumnData>& columns, const std::string& key, const char* what,
+                        const std::string& where) {
+  if (!key.empty() && std::all_of(key.begin(), key.end(), [](char ch) { return ch >= '0' && ch <= '9'; })) {
+    const auto idx = std::stoul(key);
+    if (idx >= columns.size()) {
+      throw InputError(where + ": " + what + " index " + key + " out of range (" + std::to_string(columns.size()) +
+                       " columns)");
     }
-    if (rep.truncated_last_line) {
-      rep.notes.push_back("transposed file: the last series line is short and was dropped");
-    }
-  } else {
-    // Header: the last non-numeric line before the first row of values; earlier ones are banner.
-    std::size_t data_start = 0;
-    while (data_start < rows.size() && std::none_of(rows[data_start].begin(), rows[data_start].end(), is_value)) {
-      ++data_start;
-    }
-    if (data_start == rows.size()) {
-      throw InputError(where + ": no numeric data (every line is text); not a recording");
-    }
-    std::vector<std::string> header;
-    if (data_start > 0) {
-      header = rows[data_start - 1];
-      rep.header = true;
-      rep.banner_lines += data_start - 1;
-    }
-    for (std::size_t c = 0; c < modal; ++c) {
-      ColumnData col;
-      col.name = header.empty() || header[c].empty() ? "column " + std::to_string(c) : header[c];
-      for (std::size_t r = data_start; r < rows.size(); ++r) col.cells.push_back(rows[r][c]);
-      columns.push_back(std::move(col));
-    }
-    row_line.erase(row_line.begin(), row_line.begin() + static_cast<std::ptrdiff_t>(data_start));
+    return idx;
   }
-  std::size_t nrows = columns.front().cells.size();
-  if (transposed) {
-    // Lines of a transposed file are series, not rows; number the samples instead.
-    row_line.resize(nrows);
-    std::iota(row_line.begin(), row_line.end(), 1);
+  for (std::size_t i = 0; i < columns.size(); ++i) {
+    if (columns[i].name == key) return i;
   }
+  std::string names;
+  for (const auto& c : columns) names += (names.empty() ? "" : ", ") + c.name;
+  throw InputError(where + ": no " + what + " named '" + key + "' (columns: " + names + ")");
+}
 
-  // Column kinds from their cells (missing cells are allowed in numeric columns).
+// Column kinds from their cells (missing cells are allowed in numeric columns).
+void classify_columns(std::vector<ColumnData>& columns) {
   for (auto& c : columns) {
     std::size_t num = 0, wall = 0, empty = 0;
     for (const auto& s : c.cells) {
@@ -412,332 +370,535 @@ ImportResult import_table(const std::filesystem::path& file, const ImportOptions
     // A few unparsable cells in an otherwise numeric column are malformed rows, not text.
     if (c.kind == Kind::text && num + 20 * (filled - num - wall) >= 20 * filled && num > 0) c.kind = Kind::numeric;
   }
+}
 
-  auto find_column = [&](const std::string& key, const char* what) -> std::size_t {
-    if (!key.empty() && std::all_of(key.begin(), key.end(), [](char ch) { return ch >= '0' && ch <= '9'; })) {
-      const auto idx = std::stoul(key);
-      if (idx >= columns.size()) {
-        throw InputError(where + ": " + what + " index " + key + " out of range (" + std::to_string(columns.size()) +
-                         " columns)");
-      }
-      return idx;
-    }
-    for (std::size_t i = 0; i < columns.size(); ++i) {
-      if (columns[i].name == key) return i;
-    }
-    std::string names;
-    for (const auto& c : columns) names += (names.empty() ? "" : ", ") + c.name;
-    throw InputError(where + ": no " + what + " named '" + key + "' (columns: " + names + ")");
-  };
+struct TimeColumn {
+  std::size_t index = 0;
+  TimeFormat format = TimeFormat::seconds;
+};
 
-  // Row selection on text columns (several series in one file).
-  std::vector<bool> keep(nrows, true);
-  std::set<std::size_t> selected_text;
-  for (const auto& [key, value] : options.where) {
-    const std::size_t c = find_column(key, "column");
-    selected_text.insert(c);
-    std::size_t kept = 0;
-    for (std::size_t r = 0; r < nrows; ++r) {
-      keep[r] = keep[r] && columns[c].cells[r] == value;
-      kept += keep[r];
-    }
-    if (kept == 0) throw InputError(where + ": no row has " + key + "=" + value);
-  }
-  for (std::size_t c = 0; c < columns.size(); ++c) {
-    if (columns[c].kind != Kind::text || selected_text.count(c)) continue;
-    std::set<std::string> distinct;
-    for (std::size_t r = 0; r < nrows; ++r) {
-      if (keep[r]) distinct.insert(columns[c].cells[r]);
-    }
-    if (distinct.size() > 1 && distinct.size() <= 20) {
-      std::string list;
-      for (const auto& v : distinct) list += (list.empty() ? "" : ", ") + v;
-      throw InputError(where + ": column '" + columns[c].name + "' holds " + std::to_string(distinct.size()) +
-                       " different series (" + list + "); choose one with --where '" + columns[c].name + "=" +
-                       *distinct.begin() + "'");
-    }
-  }
-
-  // The time column.
-  std::size_t tcol = 0;
-  if (!options.time_column.empty()) {
-    tcol = find_column(options.time_column, "time column");
-  } else if (transposed) {
-    tcol = 0;
-  } else {
-    auto it = std::find_if(columns.begin(), columns.end(), [](const ColumnData& c) {
-      return c.kind != Kind::text && looks_like_time_name(c.name);
-    });
-    if (it == columns.end()) {
-      it = std::find_if(columns.begin(), columns.end(), [](const ColumnData& c) { return c.kind != Kind::text; });
-    }
-    // No column of numbers or times at all (found by fuzzing: this indexed past the last column).
-    if (it == columns.end()) throw InputError(where + ": no column holds numbers or wall-clock times");
-    tcol = static_cast<std::size_t>(it - columns.begin());
-  }
-  const ColumnData& tc = columns[tcol];
-  rep.time_column = tc.name;
-  if (tc.kind == Kind::text) throw InputError(where + ": time column '" + tc.name + "' is neither numbers nor wall-clock times");
-  TimeFormat tf = options.time_format;
-  if (tf == TimeFormat::automatic) {
-    if (tc.kind == Kind::wall_clock) {
-      tf = TimeFormat::wall_clock;
-    } else {
-      const std::string u = unit_from_header(tc.name);
-      tf = (u == "ms" || tc.name.find("_ms") != std::string::npos) ? TimeFormat::milliseconds : TimeFormat::seconds;
-    }
-  }
-  if (tf == TimeFormat::wall_clock && tc.kind != Kind::wall_clock) {
-    throw InputError(where + ": time column '" + tc.name + "' does not hold wall-clock times (HH:MM:SS[.fff])");
-  }
-  if (tf != TimeFormat::wall_clock && tc.kind != Kind::numeric) {
-    throw InputError(where + ": time column '" + tc.name + "' holds wall-clock times; use the wall-clock format");
-  }
-
-  // Parse rows: time and the channel columns.
-  std::vector<ColumnMap> maps = options.columns;
-  if (maps.empty()) {
-    for (std::size_t c = 0; c < columns.size(); ++c) {
-      if (c == tcol) continue;
-      if (columns[c].kind == Kind::numeric) {
-        maps.push_back(ColumnMap{channel_name_from(columns[c].name), std::to_string(c), {}, 1.0});
-      } else if (!selected_text.count(c)) {
-        rep.notes.push_back("column '" + columns[c].name + "' skipped: " +
-                            (columns[c].kind == Kind::wall_clock ? "wall-clock times" : "text"));
-      }
-    }
-    if (maps.empty()) throw InputError(where + ": no numeric column besides the time column '" + tc.name + "'");
-  }
-  std::vector<std::size_t> map_col;
-  std::set<std::string> channel_names;
-  for (auto& m : maps) {
-    const std::size_t c = find_column(m.column, "column");
-    if (columns[c].kind != Kind::numeric) {
-      throw InputError(where + ": column '" + columns[c].name + "' is not numeric; it cannot be a channel");
-    }
-    if (!channel_names.insert(m.channel).second) {
-      throw InputError(where + ": channel '" + m.channel + "' mapped twice");
-    }
-    map_col.push_back(c);
-  }
-
+// Time and channel values of the kept rows, before the time origin is moved to the first row.
+struct Samples {
   std::vector<double> time;
-  std::vector<std::vector<double>> values(maps.size());
-  std::vector<std::size_t> source_line;
+  std::vector<std::vector<double>> values;  // [channel][sample]; NaN where a cell was missing
+  std::vector<std::size_t> line;            // file line (sample number in a transposed file)
   bool has_date = false;
-  double day_offset = 0, last_wall = -1;
-  for (std::size_t r = 0; r < nrows; ++r) {
-    if (!keep[r]) continue;
-    double t = 0;
-    bool ok = true;
-    if (tf == TimeFormat::wall_clock) {
-      const auto wc = parse_wall_clock(tc.cells[r]);
-      ok = wc.has_value();
-      if (ok) {
-        has_date = wc->has_date;
-        t = wc->seconds;
-        if (!has_date) {
-          // A clock without a date rolls over at midnight.
-          if (last_wall >= 0 && t + day_offset < last_wall - 43200) {
-            day_offset += 86400;
-            rep.notes.push_back("midnight rollover at line " + std::to_string(row_line[r]));
-          }
-          t += day_offset;
-          last_wall = t;
+};
+
+// ISO 8601 date-time of `seconds` since 1970-01-01 (H. Hinnant's civil_from_days).
+std::string iso_date_time(double seconds) {
+  const auto days = static_cast<long>(std::floor(seconds / 86400));
+  long z = days + 719468;
+  const long era = (z >= 0 ? z : z - 146096) / 146097;
+  const auto doe = static_cast<unsigned>(z - era * 146097);
+  const unsigned yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
+  long y = static_cast<long>(yoe) + era * 400;
+  const unsigned doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+  const unsigned mp = (5 * doy + 2) / 153;
+  const unsigned d = doy - (153 * mp + 2) / 5 + 1;
+  const unsigned m = mp < 10 ? mp + 3 : mp - 9;
+  y += m <= 2;
+  const double sod = seconds - 86400.0 * static_cast<double>(days);
+  char buf[512];
+  std::snprintf(buf, sizeof buf, "%04ld-%02u-%02uT%02d:%02d:%06.3f", y, m, d, static_cast<int>(sod / 3600),
+                static_cast<int>(std::fmod(sod, 3600) / 60), std::fmod(sod, 60));
+  return buf;
+}
+
+// One import: the options, the report and the event log the phases fill.
+class Import {
+ public:
+  Import(const std::filesystem::path& file, const ImportOptions& options, ImportReport& report)
+      : where_(file.string()), options_(options), rep_(report) {
+    rep_.file = file;
+  }
+  const std::string& where() const { return where_; }
+  std::vector<results::Event>& events() { return events_; }
+
+  // Table lines: from the first line with the modal count; other counts are logged and skipped.
+  Rows table_rows(const std::vector<Line>& lines, Layout layout) {
+    rep_.delimiter = layout.delimiter;
+    std::size_t first = 0;
+    while (first < lines.size() && split(lines[first].text, layout.delimiter).size() != layout.fields) ++first;
+    rep_.banner_lines = first;
+    Rows rows;
+    for (std::size_t i = first; i < lines.size(); ++i) {
+      auto fields = split(lines[i].text, layout.delimiter);
+      if (fields.size() != layout.fields) {
+        if (i + 1 == lines.size() && fields.size() < layout.fields) {
+          rep_.truncated_last_line = true;
+          events_.push_back({not_given, -1, "truncated_line", 1,
+                             "line " + std::to_string(lines[i].number) + " has " + std::to_string(fields.size()) +
+                                 " of " + std::to_string(layout.fields) + " fields (file cut?); dropped"});
+        } else {
+          ++rep_.malformed_lines;
+          events_.push_back({not_given, -1, "malformed_line", 1,
+                             "line " + std::to_string(lines[i].number) + " has " + std::to_string(fields.size()) +
+                                 " fields, expected " + std::to_string(layout.fields) + "; skipped"});
         }
-      }
-    } else {
-      const auto v = parse_number(tc.cells[r]);
-      ok = v.has_value() && std::isfinite(*v);
-      if (ok) t = tf == TimeFormat::milliseconds ? *v * 1e-3 : *v;
-    }
-    std::vector<double> row(maps.size());
-    for (std::size_t k = 0; ok && k < maps.size(); ++k) {
-      const auto& cell = columns[map_col[k]].cells[r];
-      if (is_missing(cell)) {
-        row[k] = std::numeric_limits<double>::quiet_NaN();  // kept as missing; logged below
         continue;
       }
-      const auto v = parse_number(cell);
-      ok = v.has_value();
-      if (!ok) break;
-      if (maps[k].counts()) {
-        if (*v != std::nearbyint(*v) || !(*v > std::numeric_limits<std::int32_t>::min()) ||
-            !(*v <= std::numeric_limits<std::int32_t>::max())) {
-          throw InputError(where + ": line " + std::to_string(row_line[r]) + ": '" + cell + "' in column '" +
-                           columns[map_col[k]].name + "' is not an integer count (map it with a unit and a "
-                           "scale instead of 'counts')");
+      rows.fields.push_back(std::move(fields));
+      rows.line.push_back(lines[i].number);
+    }
+    return rows;
+  }
+
+  // The columns, with their names from the header (or the first field of each line of a transposed
+  // file: few very long lines, one series per line). rows.line then numbers the samples.
+  std::vector<ColumnData> to_columns(Rows& rows, Layout layout) {
+    auto& fields = rows.fields;
+    const bool transposed = options_.transposed.value_or(fields.size() <= 16 && layout.fields >= 32 &&
+                                                          layout.fields >= 4 * fields.size());
+    rep_.transposed = transposed;
+    std::vector<ColumnData> columns;
+    if (transposed) {
+      const bool names = std::all_of(fields.begin(), fields.end(), [&](const auto& r) { return !is_value(r[0]); });
+      rep_.header = names;
+      for (std::size_t r = 0; r < fields.size(); ++r) {
+        ColumnData c;
+        c.name = names ? fields[r][0] : "row " + std::to_string(r);
+        c.cells.assign(fields[r].begin() + (names ? 1 : 0), fields[r].end());
+        columns.push_back(std::move(c));
+      }
+      if (rep_.truncated_last_line) {
+        rep_.notes.push_back("transposed file: the last series line is short and was dropped");
+      }
+      // Lines of a transposed file are series, not rows; number the samples instead.
+      rows.line.resize(columns.front().cells.size());
+      std::iota(rows.line.begin(), rows.line.end(), 1);
+      return columns;
+    }
+    // Header: the last non-numeric line before the first row of values; earlier ones are banner.
+    std::size_t data_start = 0;
+    while (data_start < fields.size() && std::none_of(fields[data_start].begin(), fields[data_start].end(), is_value)) {
+      ++data_start;
+    }
+    if (data_start == fields.size()) {
+      throw InputError(where_ + ": no numeric data (every line is text); not a recording");
+    }
+    std::vector<std::string> header;
+    if (data_start > 0) {
+      header = fields[data_start - 1];
+      rep_.header = true;
+      rep_.banner_lines += data_start - 1;
+    }
+    for (std::size_t c = 0; c < layout.fields; ++c) {
+      ColumnData col;
+      col.name = header.empty() || header[c].empty() ? "column " + std::to_string(c) : header[c];
+      for (std::size_t r = data_start; r < fields.size(); ++r) col.cells.push_back(fields[r][c]);
+      columns.push_back(std::move(col));
+    }
+    rows.line.erase(rows.line.begin(), rows.line.begin() + static_cast<std::ptrdiff_t>(data_start));
+    return columns;
+  }
+
+  // Row selection on text columns (--where); several series left in one file are refused.
+  std::vector<bool> select_rows(const std::vector<ColumnData>& columns) {
+    const std::size_t nrows = columns.front().cells.size();
+    std::vector<bool> keep(nrows, true);
+    for (const auto& [key, value] : options_.where) {
+      const std::size_t c = find_column(columns, key, "column", where_);
+      selected_text_.insert(c);
+      std::size_t kept = 0;
+      for (std::size_t r = 0; r < nrows; ++r) {
+        keep[r] = keep[r] && columns[c].cells[r] == value;
+        kept += keep[r];
+      }
+      if (kept == 0) throw InputError(where_ + ": no row has " + key + "=" + value);
+    }
+    for (std::size_t c = 0; c < columns.size(); ++c) {
+      if (columns[c].kind != Kind::text || selected_text_.count(c)) continue;
+      std::set<std::string> distinct;
+      for (std::size_t r = 0; r < nrows; ++r) {
+        if (keep[r]) distinct.insert(columns[c].cells[r]);
+      }
+      if (distinct.size() > 1 && distinct.size() <= 20) {
+        std::string list;
+        for (const auto& v : distinct) list += (list.empty() ? "" : ", ") + v;
+        throw InputError(where_ + ": column '" + columns[c].name + "' holds " + std::to_string(distinct.size()) +
+                         " different series (" + list + "); choose one with --where '" + columns[c].name + "=" +
+                         *distinct.begin() + "'");
+      }
+    }
+    return keep;
+  }
+
+  // The time column (--time, else one named like time, else the first of numbers or times) and
+  // its format (--time-format, else wall clock, or ms when its name says so, else seconds).
+  TimeColumn time_column(const std::vector<ColumnData>& columns) {
+    TimeColumn tc;
+    if (!options_.time_column.empty()) {
+      tc.index = find_column(columns, options_.time_column, "time column", where_);
+    } else if (!rep_.transposed) {
+      auto it = std::find_if(columns.begin(), columns.end(), [](const ColumnData& c) {
+        return c.kind != Kind::text && looks_like_time_name(c.name);
+      });
+      if (it == columns.end()) {
+        it = std::find_if(columns.begin(), columns.end(), [](const ColumnData& c) { return c.kind != Kind::text; });
+      }
+      // No column of numbers or times at all (found by fuzzing: this indexed past the last column).
+      if (it == columns.end()) throw InputError(where_ + ": no column holds numbers or wall-clock times");
+      tc.index = static_cast<std::size_t>(it - columns.begin());
+    }
+    const ColumnData& c = columns[tc.index];
+    rep_.time_column = c.name;
+    if (c.kind == Kind::text) throw InputError(where_ + ": time column '" + c.name + "' is neither numbers nor wall-clock times");
+    tc.format = options_.time_format;
+    if (tc.format == TimeFormat::automatic) {
+      if (c.kind == Kind::wall_clock) {
+        tc.format = TimeFormat::wall_clock;
+      } else {
+        const std::string u = unit_from_header(c.name);
+        tc.format = (u == "ms" || c.name.find("_ms") != std::string::npos) ? TimeFormat::milliseconds : TimeFormat::seconds;
+      }
+    }
+    if (tc.format == TimeFormat::wall_clock && c.kind != Kind::wall_clock) {
+      throw InputError(where_ + ": time column '" + c.name + "' does not hold wall-clock times (HH:MM:SS[.fff])");
+    }
+    if (tc.format != TimeFormat::wall_clock && c.kind != Kind::numeric) {
+      throw InputError(where_ + ": time column '" + c.name + "' holds wall-clock times; use the wall-clock format");
+    }
+    return tc;
+  }
+
+  // The channels (--map, else every other numeric column) and the column of each.
+  std::vector<ColumnMap> channels(const std::vector<ColumnData>& columns, std::size_t time_index,
+                                  std::vector<std::size_t>& column_of) {
+    std::vector<ColumnMap> maps = options_.columns;
+    if (maps.empty()) {
+      for (std::size_t c = 0; c < columns.size(); ++c) {
+        if (c == time_index) continue;
+        if (columns[c].kind == Kind::numeric) {
+          maps.push_back(ColumnMap{channel_name_from(columns[c].name), std::to_string(c), {}, 1.0, 0.0});
+        } else if (!selected_text_.count(c)) {
+          rep_.notes.push_back("column '" + columns[c].name + "' skipped: " +
+                               (columns[c].kind == Kind::wall_clock ? "wall-clock times" : "text"));
         }
-        row[k] = *v;
-      } else {
-        row[k] = *v * maps[k].scale + maps[k].offset;
+      }
+      if (maps.empty()) {
+        throw InputError(where_ + ": no numeric column besides the time column '" + columns[time_index].name + "'");
       }
     }
-    if (!ok) {
-      if (!transposed && r + 1 == nrows && !ends_with_newline) {
-        rep.truncated_last_line = true;
-        events.push_back({not_given, -1, "truncated_line", 1,
-                          "line " + std::to_string(row_line[r]) + " is cut (file does not end with a newline); dropped"});
-      } else {
-        ++rep.malformed_lines;
-        events.push_back({not_given, -1, "malformed_line", 1,
-                          (transposed ? "sample " : "line ") + std::to_string(row_line[r]) + ": unparsable value; skipped"});
+    std::set<std::string> channel_names;
+    for (auto& m : maps) {
+      const std::size_t c = find_column(columns, m.column, "column", where_);
+      if (columns[c].kind != Kind::numeric) {
+        throw InputError(where_ + ": column '" + columns[c].name + "' is not numeric; it cannot be a channel");
       }
-      continue;
+      if (!channel_names.insert(m.channel).second) throw InputError(where_ + ": channel '" + m.channel + "' mapped twice");
+      column_of.push_back(c);
     }
-    time.push_back(t);
-    source_line.push_back(row_line[r]);
-    for (std::size_t k = 0; k < maps.size(); ++k) values[k].push_back(row[k]);
+    return maps;
   }
-  if (time.size() < 2) {
-    throw InputError(where + ": " + std::to_string(time.size()) + " usable row(s); at least 2 are needed to measure a rate");
-  }
-  if (std::size_t bad = rep.malformed_lines; bad * 20 > time.size()) {
-    throw InputError(where + ": " + std::to_string(bad) + " malformed lines of " + std::to_string(time.size() + bad) +
-                     " (> 5 %); wrong delimiter or not one table");
+
+  // Parses the kept rows. Unparsable rows are logged and skipped (a cut last line is "truncated");
+  // missing cells become NaN; counts must be integers.
+  Samples parse(const std::vector<ColumnData>& columns, const Rows& rows, const std::vector<bool>& keep,
+                TimeColumn tc, const std::vector<ColumnMap>& maps, const std::vector<std::size_t>& column_of,
+                bool ends_with_newline) {
+    const ColumnData& time_cells = columns[tc.index];
+    const std::size_t nrows = time_cells.cells.size();
+    Samples s;
+    s.values.resize(maps.size());
+    double day_offset = 0, last_wall = -1;
+    std::vector<double> row(maps.size());
+    for (std::size_t r = 0; r < nrows; ++r) {
+      if (!keep[r]) continue;
+      double t = 0;
+      bool ok = true;
+      if (tc.format == TimeFormat::wall_clock) {
+        const auto wc = parse_wall_clock(time_cells.cells[r]);
+        ok = wc.has_value();
+        if (ok) {
+          s.has_date = wc->has_date;
+          t = wc->seconds;
+          if (!s.has_date) {
+            // A clock without a date rolls over at midnight.
+            if (last_wall >= 0 && t + day_offset < last_wall - 43200) {
+              day_offset += 86400;
+              rep_.notes.push_back("midnight rollover at line " + std::to_string(rows.line[r]));
+            }
+            t += day_offset;
+            last_wall = t;
+          }
+        }
+      } else {
+        const auto v = parse_number(time_cells.cells[r]);
+        ok = v.has_value() && std::isfinite(*v);
+        if (ok) t = tc.format == TimeFormat::milliseconds ? *v * 1e-3 : *v;
+      }
+      for (std::size_t k = 0; ok && k < maps.size(); ++k) {
+        const auto& cell = columns[column_of[k]].cells[r];
+        if (is_missing(cell)) {
+          row[k] = std::numeric_limits<double>::quiet_NaN();  // kept as missing; logged by log_missing()
+          continue;
+        }
+        const auto v = parse_number(cell);
+        ok = v.has_value();
+        if (!ok) break;
+        if (maps[k].counts()) {
+          if (*v != std::nearbyint(*v) || !(*v > std::numeric_limits<std::int32_t>::min()) ||
+              !(*v <= std::numeric_limits<std::int32_t>::max())) {
+            throw InputError(where_ + ": line " + std::to_string(rows.line[r]) + ": '" + cell + "' in column '" +
+                             columns[column_of[k]].name + "' is not an integer count (map it with a unit and a "
+                             "scale instead of 'counts')");
+          }
+          row[k] = *v;
+        } else {
+          row[k] = *v * maps[k].scale + maps[k].offset;
+        }
+      }
+      if (!ok) {
+        if (!rep_.transposed && r + 1 == nrows && !ends_with_newline) {
+          rep_.truncated_last_line = true;
+          events_.push_back({not_given, -1, "truncated_line", 1,
+                             "line " + std::to_string(rows.line[r]) + " is cut (file does not end with a newline); dropped"});
+        } else {
+          ++rep_.malformed_lines;
+          events_.push_back({not_given, -1, "malformed_line", 1,
+                             (rep_.transposed ? "sample " : "line ") + std::to_string(rows.line[r]) +
+                                 ": unparsable value; skipped"});
+        }
+        continue;
+      }
+      s.time.push_back(t);
+      s.line.push_back(rows.line[r]);
+      for (std::size_t k = 0; k < maps.size(); ++k) s.values[k].push_back(row[k]);
+    }
+    if (s.time.size() < 2) {
+      throw InputError(where_ + ": " + std::to_string(s.time.size()) +
+                       " usable row(s); at least 2 are needed to measure a rate");
+    }
+    if (std::size_t bad = rep_.malformed_lines; bad * 20 > s.time.size()) {
+      throw InputError(where_ + ": " + std::to_string(bad) + " malformed lines of " + std::to_string(s.time.size() + bad) +
+                       " (> 5 %); wrong delimiter or not one table");
+    }
+    return s;
   }
 
   // Time going backwards: kept when rare (reported), sorted on request, refused otherwise.
-  std::size_t backwards = 0, first_back = 0;
-  for (std::size_t i = 1; i < time.size(); ++i) {
-    if (time[i] < time[i - 1]) {
-      if (backwards++ == 0) first_back = i;
+  void order_by_time(Samples& s) {
+    auto& time = s.time;
+    std::size_t backwards = 0, first_back = 0;
+    for (std::size_t i = 1; i < time.size(); ++i) {
+      if (time[i] < time[i - 1]) {
+        if (backwards++ == 0) first_back = i;
+      }
     }
-  }
-  rep.backwards = backwards;
-  if (backwards > 0 && options.sort_by_time) {
-    std::vector<std::size_t> order(time.size());
-    std::iota(order.begin(), order.end(), 0);
-    std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return time[a] < time[b]; });
-    auto permute = [&](auto& v) {
-      auto copy = v;
-      for (std::size_t i = 0; i < order.size(); ++i) v[i] = copy[order[i]];
-    };
-    permute(time);
-    permute(source_line);
-    for (auto& v : values) permute(v);
-    rep.sorted = true;
-    rep.notes.push_back("rows sorted by time (" + std::to_string(backwards) + " backward steps in the file)");
-    events.push_back({not_given, -1, "sorted_by_time", static_cast<std::int64_t>(backwards),
-                      "rows sorted by time on request; the file went backwards " + std::to_string(backwards) + " times"});
-  } else if (static_cast<double>(backwards) > options.max_backwards_fraction * static_cast<double>(time.size() - 1)) {
-    throw InputError(where + ": time column '" + tc.name + "' goes backwards in " + std::to_string(backwards) + " of " +
-                     std::to_string(time.size() - 1) + " intervals (first at line " +
-                     std::to_string(source_line[first_back]) + ": " + fmt(time[first_back - 1]) + " -> " +
-                     fmt(time[first_back]) + "); not in recording order (a digitized curve?); --sort-time orders it");
+    rep_.backwards = backwards;
+    if (backwards > 0 && options_.sort_by_time) {
+      std::vector<std::size_t> order(time.size());
+      std::iota(order.begin(), order.end(), 0);
+      std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return time[a] < time[b]; });
+      auto permute = [&](auto& v) {
+        auto copy = v;
+        for (std::size_t i = 0; i < order.size(); ++i) v[i] = copy[order[i]];
+      };
+      permute(time);
+      permute(s.line);
+      for (auto& v : s.values) permute(v);
+      rep_.sorted = true;
+      rep_.notes.push_back("rows sorted by time (" + std::to_string(backwards) + " backward steps in the file)");
+      events_.push_back({not_given, -1, "sorted_by_time", static_cast<std::int64_t>(backwards),
+                         "rows sorted by time on request; the file went backwards " + std::to_string(backwards) +
+                             " times"});
+    } else if (static_cast<double>(backwards) > options_.max_backwards_fraction * static_cast<double>(time.size() - 1)) {
+      throw InputError(where_ + ": time column '" + rep_.time_column + "' goes backwards in " +
+                       std::to_string(backwards) + " of " + std::to_string(time.size() - 1) +
+                       " intervals (first at line " + std::to_string(s.line[first_back]) + ": " +
+                       fmt(time[first_back - 1]) + " -> " + fmt(time[first_back]) +
+                       "); not in recording order (a digitized curve?); --sort-time orders it");
+    }
   }
 
   // Missing cells: each run of them is an event naming its lines; too many in a channel is refused.
-  for (std::size_t k = 0; k < maps.size(); ++k) {
-    const auto& v = values[k];
-    std::size_t missing = 0, first_line = 0;
-    for (double x : v) missing += std::isnan(x);
-    if (missing == 0) continue;
-    for (std::size_t i = 0; i < v.size(); ++i)
-      if (std::isnan(v[i])) {
-        first_line = source_line[i];
-        break;
+  void log_missing(const Samples& s, const std::vector<ColumnData>& columns, const std::vector<ColumnMap>& maps,
+                   const std::vector<std::size_t>& column_of) {
+    for (std::size_t k = 0; k < maps.size(); ++k) {
+      const auto& v = s.values[k];
+      const auto missing = static_cast<std::size_t>(std::count_if(v.begin(), v.end(), [](double x) { return std::isnan(x); }));
+      if (missing == 0) continue;
+      rep_.missing_values += missing;
+      const auto& column = columns[column_of[k]].name;
+      if (static_cast<double>(missing) > options_.max_missing_fraction * static_cast<double>(v.size())) {
+        const auto first = std::find_if(v.begin(), v.end(), [](double x) { return std::isnan(x); }) - v.begin();
+        throw InputError(where_ + ": column '" + column + "' (channel '" + maps[k].channel + "') has " +
+                         std::to_string(missing) + " empty or non-finite cells of " + std::to_string(v.size()) + " (" +
+                         fmt(100.0 * static_cast<double>(missing) / static_cast<double>(v.size()), 3) +
+                         " %, more than " + fmt(100.0 * options_.max_missing_fraction, 3) + " %; first at line " +
+                         std::to_string(s.line[static_cast<std::size_t>(first)]) + "); --max-missing raises the limit");
       }
-    rep.missing_values += missing;
-    const auto& column = columns[map_col[k]].name;
-    if (static_cast<double>(missing) > options.max_missing_fraction * static_cast<double>(v.size())) {
-      throw InputError(where + ": column '" + column + "' (channel '" + maps[k].channel + "') has " +
-                       std::to_string(missing) + " empty or non-finite cells of " + std::to_string(v.size()) + " (" +
-                       fmt(100.0 * static_cast<double>(missing) / static_cast<double>(v.size()), 3) +
-                       " %, more than " + fmt(100.0 * options.max_missing_fraction, 3) + " %; first at line " +
-                       std::to_string(first_line) + "); --max-missing raises the limit");
-    }
-    for (std::size_t i = 0; i < v.size();) {
-      if (!std::isnan(v[i])) {
-        ++i;
-        continue;
+      for (std::size_t i = 0; i < v.size();) {
+        if (!std::isnan(v[i])) {
+          ++i;
+          continue;
+        }
+        std::size_t j = i;
+        while (j < v.size() && std::isnan(v[j])) ++j;
+        const std::string lines = j - i == 1 ? "line " + std::to_string(s.line[i])
+                                             : "lines " + std::to_string(s.line[i]) + "-" + std::to_string(s.line[j - 1]);
+        events_.push_back({s.time[i], static_cast<std::int64_t>(i), "missing_value", static_cast<std::int64_t>(j - i),
+                           lines + ": '" + column + "' empty or not finite (" + std::to_string(j - i) +
+                               " cell(s)); kept as missing, for the analysis to interpolate up to its --max-gap"});
+        i = j;
       }
-      std::size_t j = i;
-      while (j < v.size() && std::isnan(v[j])) ++j;
-      const std::string where_in_file = j - i == 1 ? "line " + std::to_string(source_line[i])
-                                                   : "lines " + std::to_string(source_line[i]) + "-" +
-                                                         std::to_string(source_line[j - 1]);
-      events.push_back({time[i], static_cast<std::int64_t>(i), "missing_value", static_cast<std::int64_t>(j - i),
-                        where_in_file + ": '" + column + "' empty or not finite (" + std::to_string(j - i) +
-                            " cell(s)); kept as missing, for the analysis to interpolate up to its --max-gap"});
-      i = j;
     }
   }
 
-  const double t0 = time.front();
-  for (auto& e : events)
-    if (e.kind == "missing_value") e.time -= t0;
-  if (has_date) {
-    // ISO date-time of the first row.
-    const double secs = t0;
-    const auto days = static_cast<long>(std::floor(secs / 86400));
-    // civil_from_days
-    long z = days + 719468;
-    const long era = (z >= 0 ? z : z - 146096) / 146097;
-    const auto doe = static_cast<unsigned>(z - era * 146097);
-    const unsigned yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
-    long y = static_cast<long>(yoe) + era * 400;
-    const unsigned doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    const unsigned mp = (5 * doy + 2) / 153;
-    const unsigned d = doy - (153 * mp + 2) / 5 + 1;
-    const unsigned m = mp < 10 ? mp + 3 : mp - 9;
-    y += m <= 2;
-    const double sod = secs - 86400.0 * static_cast<double>(days);
-    char buf[512];
-    std::snprintf(buf, sizeof buf, "%04ld-%02u-%02uT%02d:%02d:%06.3f", y, m, d, static_cast<int>(sod / 3600),
-                  static_cast<int>(std::fmod(sod, 3600) / 60), std::fmod(sod, 60));
-    rep.start = buf;
+  // Time from the first row (its date-time into the report), and the report's time format.
+  void move_time_origin(Samples& s, TimeFormat format) {
+    const double t0 = s.time.front();
+    for (auto& e : events_)
+      if (e.kind == "missing_value") e.time -= t0;
+    if (s.has_date) rep_.start = iso_date_time(t0);
+    for (double& t : s.time) t -= t0;
+    rep_.time_format = format == TimeFormat::wall_clock ? (s.has_date ? "wall clock with date" : "wall clock")
+                       : format == TimeFormat::milliseconds ? "milliseconds"
+                                                            : "seconds";
   }
-  for (double& t : time) t -= t0;
-  rep.time_format = tf == TimeFormat::wall_clock ? (has_date ? "wall clock with date" : "wall clock")
-                    : tf == TimeFormat::milliseconds ? "milliseconds"
-                                                     : "seconds";
 
   // Intervals: duplicates, gaps, the measured rate.
-  std::vector<double> positive;
-  for (std::size_t i = 1; i < time.size(); ++i) {
-    const double dt = time[i] - time[i - 1];
-    if (dt > 0) positive.push_back(dt);
-    rep.max_interval_s = std::max(rep.max_interval_s, dt);
+  void log_intervals(const Samples& s) {
+    const auto& time = s.time;
+    std::vector<double> positive;
+    for (std::size_t i = 1; i < time.size(); ++i) {
+      const double dt = time[i] - time[i - 1];
+      if (dt > 0) positive.push_back(dt);
+      rep_.max_interval_s = std::max(rep_.max_interval_s, dt);
+    }
+    if (positive.empty()) throw InputError(where_ + ": all " + std::to_string(time.size()) + " time stamps are equal");
+    std::nth_element(positive.begin(), positive.begin() + static_cast<std::ptrdiff_t>(positive.size() / 2),
+                     positive.end());
+    const double median = positive[positive.size() / 2];
+    rep_.median_interval_s = median;
+    rep_.measured_rate_hz = 1.0 / median;
+    rep_.duration_s = time.back() - time.front();
+    rep_.row_rate_hz = rep_.duration_s > 0 ? static_cast<double>(time.size() - 1) / rep_.duration_s : 0;
+    for (std::size_t i = 1; i < time.size(); ++i) {
+      const double dt = time[i] - time[i - 1];
+      const auto idx = static_cast<std::int64_t>(i);
+      if (dt == 0) {
+        std::size_t j = i;
+        while (j + 1 < time.size() && time[j + 1] == time[i]) ++j;
+        const std::size_t n = j - i + 1;
+        rep_.duplicate_stamps += n;
+        ++rep_.duplicate_runs;
+        events_.push_back({time[i], idx, "duplicate_time", static_cast<std::int64_t>(n),
+                           std::to_string(n) + " row(s) repeat the time stamp " + fmt(time[i] + 0.0, 9) + " s (line " +
+                               std::to_string(s.line[i]) + "); kept, not averaged"});
+        i = j;
+      } else if (dt < 0) {
+        events_.push_back({time[i], idx, "time_backwards", 1,
+                           "time goes back by " + fmt(-dt) + " s at line " + std::to_string(s.line[i]) + "; kept"});
+      } else if (dt > options_.gap_factor * median) {
+        ++rep_.gaps;
+        rep_.gap_time_s += dt;
+        // dt / median may be huge (a wild stamp) or infinite (median 0): llround would overflow.
+        const double intervals = dt / median;
+        const auto missing = intervals < 9.0e18 ? static_cast<std::int64_t>(std::llround(intervals)) - 1
+                                                : std::numeric_limits<std::int64_t>::max();
+        events_.push_back({time[i - 1], idx, "gap", missing,
+                           "gap of " + fmt(dt * 1e3, 4) + " ms before line " + std::to_string(s.line[i]) + " (" +
+                               fmt(dt / median, 3) + " x the median interval)"});
+      }
+    }
+    rep_.rows = time.size();
   }
-  if (positive.empty()) throw InputError(where + ": all " + std::to_string(time.size()) + " time stamps are equal");
-  std::nth_element(positive.begin(), positive.begin() + static_cast<std::ptrdiff_t>(positive.size() / 2), positive.end());
-  const double median = positive[positive.size() / 2];
-  rep.median_interval_s = median;
-  rep.measured_rate_hz = 1.0 / median;
-  rep.duration_s = time.back() - time.front();
-  rep.row_rate_hz = rep.duration_s > 0 ? static_cast<double>(time.size() - 1) / rep.duration_s : 0;
-  for (std::size_t i = 1; i < time.size(); ++i) {
-    const double dt = time[i] - time[i - 1];
-    const auto idx = static_cast<std::int64_t>(i);
-    if (dt == 0) {
-      std::size_t j = i;
-      while (j + 1 < time.size() && time[j + 1] == time[i]) ++j;
-      const std::size_t n = j - i + 1;
-      rep.duplicate_stamps += n;
-      ++rep.duplicate_runs;
-      events.push_back({time[i], idx, "duplicate_time", static_cast<std::int64_t>(n),
-                        std::to_string(n) + " row(s) repeat the time stamp " + fmt(time[i] + 0.0, 9) + " s (line " +
-                            std::to_string(source_line[i]) + "); kept, not averaged"});
-      i = j;
-    } else if (dt < 0) {
-      events.push_back({time[i], idx, "time_backwards", 1,
-                        "time goes back by " + fmt(-dt) + " s at line " + std::to_string(source_line[i]) + "; kept"});
-    } else if (dt > options.gap_factor * median) {
-      ++rep.gaps;
-      rep.gap_time_s += dt;
-      // dt / median may be huge (a wild stamp) or infinite (median 0): llround would overflow.
-      const double intervals = dt / median;
-      const auto missing = intervals < 9.0e18 ? static_cast<std::int64_t>(std::llround(intervals)) - 1
-                                              : std::numeric_limits<std::int64_t>::max();
-      events.push_back({time[i - 1], idx, "gap", missing,
-                        "gap of " + fmt(dt * 1e3, 4) + " ms before line " + std::to_string(source_line[i]) + " (" +
-                            fmt(dt / median, 3) + " x the median interval)"});
+
+  // Load-cell records must each meet a channel imported as counts.
+  void check_load_cells(const std::vector<ColumnMap>& maps) const {
+    for (const auto& [cell, record_file] : options_.load_cells) {
+      const auto m = std::find_if(maps.begin(), maps.end(), [&](const ColumnMap& c) { return c.channel == cell.channel; });
+      if (m == maps.end()) {
+        std::string list;
+        for (const auto& c : maps) list += (list.empty() ? "" : ", ") + c.channel;
+        throw ConfigError("load-cell record '" + cell.id + "' is for channel '" + cell.channel +
+                          "', which this import does not have (channels: " + list + ")");
+      }
+      if (!m->counts()) {
+        throw ConfigError("load-cell record '" + cell.id + "' converts counts, but channel '" + cell.channel +
+                          "' is imported as values; map its column as " + cell.channel + "=" + m->column + ":counts");
+      }
     }
   }
-  rep.rows = time.size();
 
-  // The run.
+  // One raw channel: values in their unit, or counts, with the values a load-cell record gives.
+  results::RawChannel raw_channel(const ColumnMap& map, const ColumnData& column, std::vector<double> values,
+                                  results::Metadata& metadata) {
+    results::RawChannel ch;
+    ch.name = map.channel;
+    const std::string header_unit = unit_from_header(column.name);
+    if (ch.name == names::basal_force_channel) {
+      ch.quantity = "force";
+      ch.unit = map.unit.empty() ? units::newton : map.unit;
+    } else if (ch.name == names::discharged_mass_channel) {
+      ch.quantity = "mass";
+      ch.unit = map.unit.empty() ? units::kilogram : map.unit;
+    } else {
+      ch.quantity = column.name;
+      ch.unit = !map.unit.empty() ? map.unit : !header_unit.empty() ? header_unit : "unknown";
+    }
+    std::string how = map.scale != 1 ? " x " + fmt(map.scale) : "";
+    if (map.offset != 0) how += " + " + fmt(map.offset);
+    if (!map.counts()) {
+      ch.values = std::move(values);
+      rep_.channels.push_back(ch.name + " <- '" + column.name + "' [" + ch.unit + "]" + how);
+      return ch;
+    }
+    // Counts stay counts, as silo acquire stores them; a record adds the calibrated values.
+    ch.unit = units::count;
+    ch.counts.resize(values.size());
+    for (std::size_t i = 0; i < ch.counts.size(); ++i)
+      ch.counts[i] = std::isnan(values[i]) ? results::missing_count : static_cast<std::int32_t>(values[i]);
+    for (const auto& [cell, record_file] : options_.load_cells) {
+      if (cell.channel != ch.name) continue;
+      ch.unit = cell.unit;
+      if (!cell.quantity.empty()) ch.quantity = cell.quantity;
+      ch.calibration_id = cell.id;
+      ch.values.resize(ch.counts.size());
+      for (std::size_t i = 0; i < ch.counts.size(); ++i)
+        ch.values[i] = ch.counts[i] == results::missing_count ? std::numeric_limits<double>::quiet_NaN()
+                                                              : cell.apply(static_cast<double>(ch.counts[i]));
+      metadata.calibrations.push_back(calibration_record::to_ref(cell, record_file));
+      how = " -> " + cell.unit + " by load-cell record '" + cell.id + "'";
+    }
+    rep_.channels.push_back(ch.name + " <- '" + column.name + "' [counts]" + how);
+    return ch;
+  }
+
+ private:
+  std::string where_;
+  const ImportOptions& options_;
+  ImportReport& rep_;
+  std::vector<results::Event> events_;
+  std::set<std::size_t> selected_text_;  // text columns chosen by --where
+};
+
+}  // namespace
+
+ImportResult import_table(const std::filesystem::path& file, const ImportOptions& options) {
+  if (auto e = options.validate()) throw ConfigError("import: " + *e);
+  ImportResult result;
+  ImportReport& rep = result.report;
+  Import im(file, options, rep);
+  const std::string content = read_table_text(file, im.where());
+  const auto lines = data_lines(content, im.where());
+  const Layout layout = detect_layout(lines, options.delimiter, im.where());
+  Rows rows = im.table_rows(lines, layout);
+  auto columns = im.to_columns(rows, layout);
+  classify_columns(columns);
+  const auto keep = im.select_rows(columns);
+  const TimeColumn tc = im.time_column(columns);
+  std::vector<std::size_t> column_of;
+  const auto maps = im.channels(columns, tc.index, column_of);
+  Samples samples = im.parse(columns, rows, keep, tc, maps, column_of, content.back() == '\n');
+  im.order_by_time(samples);
+  im.log_missing(samples, columns, maps, column_of);
+  im.move_time_origin(samples, tc.format);
+  im.log_intervals(samples);
+  im.check_load_cells(maps);
+
   results::Run& run = result.run;
   run.metadata.source = results::Source::import;
   run.metadata.title = file.filename().string();
@@ -745,72 +906,20 @@ ImportResult import_table(const std::filesystem::path& file, const ImportOptions
   run.metadata.derived_from.push_back(std::filesystem::absolute(file).lexically_normal().string());
   run.metadata.extra.set("import_time_column", rep.time_column);
   run.metadata.extra.set("import_time_format", rep.time_format);
-  run.metadata.extra.set("import_delimiter", delimiter_name(delim));
+  run.metadata.extra.set("import_delimiter", delimiter_name(layout.delimiter));
   run.metadata.extra.set("import_transposed", rep.transposed ? "true" : "false");
   results::RawRecording raw;
   raw.nominal_rate_hz = rep.measured_rate_hz;
   raw.device = "import " + file.filename().string();
-  raw.time = std::move(time);
-  for (const auto& [cell, record_file] : options.load_cells) {
-    const auto m = std::find_if(maps.begin(), maps.end(), [&](const ColumnMap& c) { return c.channel == cell.channel; });
-    if (m == maps.end()) {
-      std::string list;
-      for (const auto& c : maps) list += (list.empty() ? "" : ", ") + c.channel;
-      throw ConfigError("load-cell record '" + cell.id + "' is for channel '" + cell.channel +
-                        "', which this import does not have (channels: " + list + ")");
-    }
-    if (!m->counts()) {
-      throw ConfigError("load-cell record '" + cell.id + "' converts counts, but channel '" + cell.channel +
-                        "' is imported as values; map its column as " + cell.channel + "=" + m->column + ":counts");
-    }
-  }
-  for (std::size_t k = 0; k < maps.size(); ++k) {
-    results::RawChannel ch;
-    ch.name = maps[k].channel;
-    const std::string header_unit = unit_from_header(columns[map_col[k]].name);
-    if (ch.name == names::basal_force_channel) {
-      ch.quantity = "force";
-      ch.unit = maps[k].unit.empty() ? units::newton : maps[k].unit;
-    } else if (ch.name == names::discharged_mass_channel) {
-      ch.quantity = "mass";
-      ch.unit = maps[k].unit.empty() ? units::kilogram : maps[k].unit;
-    } else {
-      ch.quantity = columns[map_col[k]].name;
-      ch.unit = !maps[k].unit.empty() ? maps[k].unit : !header_unit.empty() ? header_unit : "unknown";
-    }
-    std::string how = maps[k].scale != 1 ? " x " + fmt(maps[k].scale) : "";
-    if (maps[k].offset != 0) how += " + " + fmt(maps[k].offset);
-    if (maps[k].counts()) {
-      // Counts stay counts, as silo acquire stores them; a record adds the calibrated values.
-      ch.unit = units::count;
-      ch.counts.resize(values[k].size());
-      for (std::size_t i = 0; i < ch.counts.size(); ++i)
-        ch.counts[i] = std::isnan(values[k][i]) ? results::missing_count : static_cast<std::int32_t>(values[k][i]);
-      for (const auto& [cell, record_file] : options.load_cells) {
-        if (cell.channel != ch.name) continue;
-        ch.unit = cell.unit;
-        if (!cell.quantity.empty()) ch.quantity = cell.quantity;
-        ch.calibration_id = cell.id;
-        ch.values.resize(ch.counts.size());
-        for (std::size_t i = 0; i < ch.counts.size(); ++i)
-          ch.values[i] = ch.counts[i] == results::missing_count ? std::numeric_limits<double>::quiet_NaN()
-                                                                : cell.apply(static_cast<double>(ch.counts[i]));
-        run.metadata.calibrations.push_back(calibration_record::to_ref(cell, record_file));
-        how = " -> " + cell.unit + " by load-cell record '" + cell.id + "'";
-      }
-      rep.channels.push_back(ch.name + " <- '" + columns[map_col[k]].name + "' [counts]" + how);
-    } else {
-      ch.values = std::move(values[k]);
-      rep.channels.push_back(ch.name + " <- '" + columns[map_col[k]].name + "' [" + ch.unit + "]" + how);
-    }
-    raw.channels.push_back(std::move(ch));
-  }
+  raw.time = std::move(samples.time);
+  for (std::size_t k = 0; k < maps.size(); ++k)
+    raw.channels.push_back(im.raw_channel(maps[k], columns[column_of[k]], std::move(samples.values[k]), run.metadata));
   raw.attributes.set("measured_rate", rep.measured_rate_hz, units::hertz);
   raw.attributes.set("median_interval", rep.median_interval_s, units::second);
   raw.attributes.set("duplicate_stamps", static_cast<double>(rep.duplicate_stamps), units::dimensionless);
   raw.attributes.set("gaps", static_cast<double>(rep.gaps), units::dimensionless);
   run.raw = std::move(raw);
-  run.events = std::move(events);
+  run.events = std::move(im.events());
   return result;
 }
 
