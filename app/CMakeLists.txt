@@ -19,4 +19,4 @@ add_executable(silo
 )
 target_include_directories(silo PRIVATE src)
 target_link_libraries(silo PRIVATE silo::core silo::acquisition silo::simulation silo::analysis
-                      silo::calibration CLI11::CLI11 silo::build_flags)
+                      silo::calibration silo::dem_fit CLI11::CLI11 silo::build_flags)

@@ -24,7 +24,7 @@ target_compile_definitions(analysis_bench PRIVATE SILO_PYTHON3="${SILO_BENCH_PYT
                            SILO_BENCH_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 # The DEM calibration: the twin experiment (bench/README-demfit.md).
 add_executable(demfit_twin demfit_twin.cpp)
-target_link_libraries(demfit_twin PRIVATE silo::calibration silo::build_flags)
+target_link_libraries(demfit_twin PRIVATE silo::dem_fit silo::build_flags)
 # Coarse-graining of a reduced soft DEM silo: the paper's p(z), dp/L and K(D) (bench/cg_silo.sh, README-cg.md).
 add_executable(cg_silo_report cg_silo_report.cpp)
 target_link_libraries(cg_silo_report PRIVATE silo::core silo::build_flags)

@@ -23,11 +23,11 @@
 #include <string>
 #include <vector>
 
-#include "silo/calibration/dem_fit.hpp"
+#include "silo/dem_fit/dem_fit.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
 
-namespace cal = silo::calibration;
+namespace cal = silo::dem_fit;
 namespace sim = silo::simulation;
 
 int main(int argc, char** argv) try {

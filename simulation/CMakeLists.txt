@@ -11,7 +11,7 @@ silo_add_module(simulation
     src/liggghts/deck.cpp
     src/liggghts/import.cpp
     src/liggghts/run.cpp
-  PUBLIC_DEPS silo::core Eigen3::Eigen
+  PUBLIC_DEPS silo::core
   PRIVATE_DEPS OpenMP::OpenMP_CXX tomlplusplus::tomlplusplus)
 # The pair kernel's loop (src/pair_kernel_loop.inc, hertz_mindlin_batch) vectorises only when sqrt
 # need not set errno and floating-point operations may be if-converted (no traps: IEEE defaults, flags

@@ -4,7 +4,7 @@
 #include <memory>
 
 #include "commands.hpp"
-#include "silo/calibration/dem_fit.hpp"
+#include "silo/dem_fit/dem_fit.hpp"
 #include "silo/core/error.hpp"
 
 namespace silo::app {
@@ -75,8 +75,8 @@ void add_fit_dem_subcommand(CLI::App& fit) {
   cmd->add_option("--max-iterations", a->max_iterations, "Ceres iterations")->capture_default_str();
   cmd->callback([a] {
     const auto base = simulation::load_silo_config(a->config);
-    calibration::DemFitOptions o;
-    o.parameters = calibration::parse_dem_parameters(a->fit);
+    dem_fit::DemFitOptions o;
+    o.parameters = dem_fit::parse_dem_parameters(a->fit);
     o.design = a->design;
     o.design_points = a->design_points;
     o.design_seed = a->seed;
@@ -109,23 +109,23 @@ void add_fit_dem_subcommand(CLI::App& fit) {
           throw InputError("--points must read i..j, got '" + a->points + "'");
         }
       }
-      const auto n = calibration::run_design(base, o, first, last);
+      const auto n = dem_fit::run_design(base, o, first, last);
       std::printf("%zu design runs written to %s\n", n, o.work_dir.string().c_str());
       return;
     }
     if (a->experiment.empty()) throw InputError("fit dem: --experiment is needed to fit");
     const auto experiment = results::read(a->experiment, {.raw = false, .snapshots = false, .fields = false});
-    calibration::DemFitResult r;
+    dem_fit::DemFitResult r;
     if (a->direct) {
-      r = calibration::fit_dem_direct(experiment, base, o);
+      r = dem_fit::fit_dem_direct(experiment, base, o);
     } else {
-      if (!a->merge) calibration::run_design(base, o, 0, static_cast<std::size_t>(-1));
-      r = calibration::fit_dem_surrogate(experiment, base, o);
+      if (!a->merge) dem_fit::run_design(base, o, 0, static_cast<std::size_t>(-1));
+      r = dem_fit::fit_dem_surrogate(experiment, base, o);
     }
     r.best.metadata.derived_from.push_back(experiment.metadata.run_id.empty() ? a->experiment : experiment.metadata.run_id);
     r.best.metadata.extra.set("dem_fit_experiment", a->experiment);
     results::write(a->output, r.best);
-    std::printf("%s", calibration::summarize(r).c_str());
+    std::printf("%s", dem_fit::summarize(r).c_str());
     std::printf("best run with /fits/dem: %s\n", a->output.c_str());
   });
 }

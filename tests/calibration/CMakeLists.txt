@@ -10,4 +10,4 @@ silo_add_test(calibration_tests
   LABELS calibration)
 # numpy.polyfit is the independent implementation the fits are checked against.
 target_compile_definitions(calibration_tests PRIVATE SILO_PYTHON3="${SILO_PYTHON3}")
-silo_add_test(demfit_tests SOURCES dem_fit_test.cpp LIBS silo::calibration LABELS demfit TIMEOUT 300)
+silo_add_test(demfit_tests SOURCES dem_fit_test.cpp LIBS silo::dem_fit LABELS demfit TIMEOUT 300)

@@ -14,11 +14,11 @@
 #include <random>
 
 #include "calibration_test_util.hpp"
-#include "silo/calibration/dem_fit.hpp"
+#include "silo/dem_fit/dem_fit.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
 
-namespace cal = silo::calibration;
+namespace cal = silo::dem_fit;
 namespace res = silo::results;
 using silo::InputError;
 
@@ -262,7 +262,7 @@ Coverage stand_in_coverage(bool correlated, int trials) {
     cal::CoordinateFit f;
     if (correlated) {
       f = cal::fit_surface_correlated(surface, obj.measured(), obj.band(), o.noise, lo, hi, {5.0, 0.5});
-    } else {  // session 1: the rms scatter in quadrature with the band, bins independent
+    } else {  // independent bins: the rms scatter in quadrature with the band
       auto band = obj.band();
       for (std::size_t k = 0; k < band.size(); ++k) band[k] = std::hypot(band[k], surface.rms_residual(k));
       f = cal::fit_surface(surface, obj.measured(), band, lo, hi, {5.0, 0.5});
@@ -354,7 +354,7 @@ TEST(DemFitSurrogate, SurfaceScatterCovarianceAndLeverage) {
   EXPECT_NE(message_of([&] { cal::residual_covariance(s, {0.1, 0.2}, {3.5}, n); }).find("shrinkage"), std::string::npos);
 }
 
-// The failure of session 1 reproduced and fixed on a stand-in whose runs scatter like DEM runs
+// The failure of independent-bin weights reproduced, and fixed, on a stand-in whose runs scatter like DEM runs
 // (an offset common to all h bins): independent weights from the rms scatter make the errors too
 // small; the correlated noise model with the surface's own error gives honest 1-sigma coverage.
 TEST(DemFitSurrogate, CorrelatedRunNoiseGivesHonestCoverage) {
@@ -436,7 +436,7 @@ silo::simulation::SiloConfig tiny_silo() {
 // the summary features (mean and rise of Q and F_b/W over the h window) and the errors come from
 // the parametric bootstrap of the whole fit (docs/dem-calibration.md, "Uncertainty"). Asserted: both
 // Y_m (in log10, where its error is symmetric) and e_n within 2 reported sigma. The experiment seed
-// is 2, the one session 2 failed on (pull -17 for Y_m), not chosen after the fact; the bench's
+// is 2, the one per-bin sandwich errors failed on (pull -17 for Y_m), not chosen after the fact; the bench's
 // coverage at this size over 6 experiment seeds is in bench/README-demfit.md (within 2 sigma: 6/6 for
 // both). Measured: Y_m = 2.13e5 +- 1.83e5 (pull of log10 Y_m 0.07, se 0.37), e_n = 0.39 +- 0.17
 // (pull -0.61); 56 + 2 CPU s on 2 threads.
@@ -465,7 +465,7 @@ TEST(DemFitTwin, RecoversYoungsModulusAndRestitution) {
   const auto& e = r.fit.parameters[1];
   EXPECT_TRUE(std::isfinite(y.std_error) && std::isfinite(e.std_error));
   EXPECT_EQ(r.fit.termination, "converged");
-  EXPECT_GT(e.std_error, 0.05);  // weakly identified at this size: a large error bar, not session 1's 0.04
+  EXPECT_GT(e.std_error, 0.05);  // weakly identified at this size: a large error bar, not the independent-bin weights' 0.04
   EXPECT_NEAR(e.value, e_true, 2 * e.std_error);
   const double l = *r.fit.attributes.get("log10_youngs_modulus");
   const double sl = *r.fit.attributes.get("log10_youngs_modulus_std_error");

@@ -48,7 +48,7 @@ const std::vector<Command>& commands() {
       {"cg",        "cg {in} -o {out}",                                    Kind::discharge, true, false},
       {"fit dem",   "fit dem --config {in} --experiment {in} -o {out}",    Kind::config, true, false},
       {"plot",      "plot discharge {in} -o {out}",                        Kind::discharge},
-      // Session 3: the subcommands of calibrate, fit, simulate --run and plot not above
+      // The subcommands of calibrate, fit, simulate --run and plot not above
       // (calibrate grain-mass reads no file: see contradictions()).
       {"calibrate", "calibrate mass-height {in} --cubic -o {out}",         Kind::points, true, false},
       {"fit",       "fit gradient {in} -o {out}",                          Kind::discharge, true, false},

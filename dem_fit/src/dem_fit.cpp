@@ -1,5 +1,5 @@
 // The DEM-calibration objective, the response surface and its Ceres fit (docs/dem-calibration.md).
-#include "silo/calibration/dem_fit.hpp"
+#include "silo/dem_fit/dem_fit.hpp"
 
 #include <ceres/ceres.h>
 
@@ -16,7 +16,7 @@
 #include "silo/core/names.hpp"
 #include "detail/dem_fit.hpp"
 
-namespace silo::calibration {
+namespace silo::dem_fit {
 namespace {
 
 std::string num(double v) {
@@ -647,4 +647,4 @@ BootstrapResult bootstrap_surrogate(const std::vector<std::vector<double>>& desi
   return r;
 }
 
-}  // namespace silo::calibration
+}  // namespace silo::dem_fit

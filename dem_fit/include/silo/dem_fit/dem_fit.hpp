@@ -16,7 +16,7 @@
 #include "silo/core/units.hpp"
 #include "silo/simulation/silo_run.hpp"
 
-namespace silo::calibration {
+namespace silo::dem_fit {
 
 // One parameter to fit: "youngs_modulus" (Pa, fitted as log10 Y_m), "restitution", "friction".
 struct DemParameter {
@@ -206,11 +206,11 @@ struct DemFitOptions {
   // Surrogate: the DEM's run-to-run noise, estimated from the design runs' scatter about the
   // surface (with its correlation between h bins), and the surface's own prediction error are in
   // the weights and the errors (fit_surface_correlated). false: the measured bands only, residuals
-  // independent (the behaviour of session 1, kept for comparison).
+  // independent (kept for comparison).
   bool surface_scatter_in_band = true;
   SurfaceNoise noise;
   // Surrogate outputs: "summary" (per curve the mean and the rise over the h window, summary_map) or
-  // "bins" (every bin of every curve, session 2's).
+  // "bins" (every bin of every curve).
   std::string outputs = "summary";
   int surface_order = 2;          // 2: quadratic response surface, 1: linear
   // Surrogate errors: the parametric bootstrap of the whole fit with this many replicates
@@ -279,4 +279,4 @@ std::optional<std::string> clog_reason(const results::Run& simulation, double h_
 // A few lines: parameters with errors, correlations, termination, excluded runs.
 std::string summarize(const DemFitResult& result);
 
-}  // namespace silo::calibration
+}  // namespace silo::dem_fit

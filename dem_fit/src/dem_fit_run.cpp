@@ -10,11 +10,11 @@
 #include <thread>
 
 #include "detail/dem_fit.hpp"
-#include "silo/calibration/dem_fit.hpp"
+#include "silo/dem_fit/dem_fit.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
 
-namespace silo::calibration {
+namespace silo::dem_fit {
 namespace {
 
 namespace fs = std::filesystem;
@@ -637,4 +637,4 @@ std::string summarize(const DemFitResult& r) {
   return s.str();
 }
 
-}  // namespace silo::calibration
+}  // namespace silo::dem_fit

@@ -5,9 +5,9 @@
 #include <string>
 #include <vector>
 
-#include "silo/calibration/dem_fit.hpp"
+#include "silo/dem_fit/dem_fit.hpp"
 
-namespace silo::calibration::detail {
+namespace silo::dem_fit::detail {
 
 std::string termination_of(const ceres::Solver::Summary& s);
 
@@ -16,4 +16,4 @@ CoordinateFit solve_bounded(ceres::Problem& problem, std::vector<double>& x, con
                             const std::vector<double>& upper, int max_iterations, int num_residuals,
                             ceres::IterationCallback* callback, double min_scale = 0.0);
 
-}  // namespace silo::calibration::detail
+}  // namespace silo::dem_fit::detail
