@@ -162,7 +162,7 @@ Summary report(const std::string& path) {
   s.rms_pull = n_sem ? std::sqrt(sum_pull / static_cast<double>(n_sem)) : not_given;
   std::printf("K(D) = %.4g +- %.2g m^3 s/kg (%s, %d frames); model vs measured Q: rms relative error %.3f "
               "over the %zu fitted frames, %.3f over h >= 1.25 D_silo (%zu frames)\n",
-              s.K, s.K_err, fit ? fit->termination.c_str() : "no fit", fit ? fit->num_residuals : 0, s.rms, n_err,
+              s.K, s.K_err, fit ? silo::results::to_string(fit->termination).c_str() : "no fit", fit ? fit->num_residuals : 0, s.rms, n_err,
               s.rms_tall, n_tall);
   std::printf("measured Q over the fitted frames: rms relative standard error (sem over the runs) %.3f; "
               "rms of (model - measured) / sem %.2f; rms relative error after the opening transient "

@@ -33,12 +33,12 @@ struct Residual {
   }
 };
 
-std::string termination_of(const ceres::Solver::Summary& s) {
+results::Termination termination_of(const ceres::Solver::Summary& s) {
   switch (s.termination_type) {
     case ceres::CONVERGENCE:
-    case ceres::USER_SUCCESS: return "converged";
-    case ceres::NO_CONVERGENCE: return "no_convergence";
-    default: return "failure";
+    case ceres::USER_SUCCESS: return results::Termination::converged;
+    case ceres::NO_CONVERGENCE: return results::Termination::no_convergence;
+    default: return results::Termination::failure;
   }
 }
 
@@ -208,7 +208,7 @@ results::FitRecord steady_flow_rate(const results::Table& d, double silo_diamete
   results::FitRecord rec;
   rec.name = "steady_flow_rate";
   rec.model = "m(t) = m0 + Q t over h_min < h < h_max (the mean flow rate of that range)";
-  rec.termination = st == GSL_SUCCESS ? "converged" : "failure";
+  rec.termination = st == GSL_SUCCESS ? results::Termination::converged : results::Termination::failure;
   rec.message = st == GSL_SUCCESS ? "GSL gsl_fit_linear of the discharged mass" : gsl_strerror(st);
   rec.iterations = 1;
   rec.num_residuals = static_cast<int>(t.size());
@@ -258,7 +258,7 @@ results::FitRecord net_gradient(const results::Table& d, double silo_diameter, H
   results::FitRecord rec;
   rec.name = "net_gradient";
   rec.model = "Q = Q0 + (dQ/dh) h over h_min < h < h_max; net_gradient = <dQ/dh> D_silo";
-  rec.termination = st == GSL_SUCCESS ? "converged" : "failure";
+  rec.termination = st == GSL_SUCCESS ? results::Termination::converged : results::Termination::failure;
   rec.message = st == GSL_SUCCESS ? "GSL gsl_fit_linear" : gsl_strerror(st);
   rec.iterations = 1;
   rec.num_residuals = static_cast<int>(h.size());

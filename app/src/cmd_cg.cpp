@@ -241,7 +241,7 @@ void run_cg(const CgArgs& a) {
     if (orifice->flow_rate_model) {
       const auto& K = orifice->flow_rate_model->parameters.at(0);
       std::printf("flow-rate model: K(D) = %s +- %s m^3 s/kg (%s, %d frames)\n", fmt(K.value).c_str(),
-                  fmt(K.std_error).c_str(), orifice->flow_rate_model->termination.c_str(),
+                  fmt(K.std_error).c_str(), results::to_string(orifice->flow_rate_model->termination).c_str(),
                   orifice->flow_rate_model->num_residuals);
     }
   }

@@ -14,11 +14,11 @@ namespace silo::app {
 namespace {
 
 void print_fit(const results::FitRecord& r) {
-  std::printf("%s: %s (%s, %d residuals)\n", r.name.c_str(), r.model.c_str(), r.termination.c_str(), r.num_residuals);
+  std::printf("%s: %s (%s, %d residuals)\n", r.name.c_str(), r.model.c_str(), results::to_string(r.termination).c_str(), r.num_residuals);
   for (const auto& p : r.parameters)
     std::printf("  %-20s = %.6g +- %.2g %s%s\n", p.name.c_str(), p.value, p.std_error, p.unit.c_str(),
                 p.fixed ? " (fixed)" : "");
-  if (r.termination != "converged") std::printf("  %s\n", r.message.c_str());
+  if (r.termination != results::Termination::converged) std::printf("  %s\n", r.message.c_str());
 }
 
 void store(results::Run& run, results::FitRecord fit) {

@@ -25,6 +25,22 @@ Source source_from_string(const std::string& s) {
   throw FormatError("unknown run source '" + s + "' (expected experiment, simulation, average or import)");
 }
 
+std::string to_string(Termination t) {
+  switch (t) {
+    case Termination::converged: return "converged";
+    case Termination::no_convergence: return "no_convergence";
+    case Termination::failure: return "failure";
+  }
+  return "failure";
+}
+
+Termination termination_from_string(const std::string& s) {
+  if (s == "converged") return Termination::converged;
+  if (s == "no_convergence") return Termination::no_convergence;
+  if (s == "failure") return Termination::failure;
+  throw FormatError("unknown fit termination '" + s + "' (expected converged, no_convergence or failure)");
+}
+
 std::optional<std::string> Attributes::get_text(const std::string& key) const {
   auto it = text.find(key);
   if (it == text.end()) return std::nullopt;

@@ -419,12 +419,12 @@ std::vector<double> residual_covariance(const ResponseSurface& surface, const st
 }
 
 namespace detail {
-std::string termination_of(const ceres::Solver::Summary& s) {
+results::Termination termination_of(const ceres::Solver::Summary& s) {
   switch (s.termination_type) {
-    case ceres::CONVERGENCE: return "converged";
-    case ceres::NO_CONVERGENCE: return "no_convergence";
-    case ceres::USER_SUCCESS: return "converged";
-    default: return "failure";
+    case ceres::CONVERGENCE:
+    case ceres::USER_SUCCESS: return results::Termination::converged;
+    case ceres::NO_CONVERGENCE: return results::Termination::no_convergence;
+    default: return results::Termination::failure;
   }
 }
 
@@ -625,7 +625,7 @@ BootstrapResult bootstrap_surrogate(const std::vector<std::vector<double>>& desi
       const auto f = s.scatter_dof() >= 2
                          ? fit_surface_correlated(s, meas, band, noise, lower, upper, x_hat, max_iterations)
                          : fit_surface(s, meas, band, lower, upper, x_hat, max_iterations);
-      if (f.termination == "failure") continue;
+      if (f.termination == results::Termination::failure) continue;
       xs.push_back(f.x);
       chi2 += 2 * f.final_cost;
     } catch (const Error&) {

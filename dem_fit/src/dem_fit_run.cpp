@@ -442,7 +442,7 @@ DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation:
   out.runs_used = runs.size();
   std::vector<double> values;
   for (std::size_t i = 0; i < p; ++i) values.push_back(from_coordinate(o.parameters[i], f.x[i]));
-  say(o, "surrogate optimum: " + describe(o.parameters, values) + " (" + f.termination + ")");
+  say(o, "surrogate optimum: " + describe(o.parameters, values) + " (" + results::to_string(f.termination) + ")");
   std::vector<double> model;
   {
     const ResponseSurface bins(x, y, o.surface_order);
@@ -615,7 +615,7 @@ DemFitResult fit_dem_direct(const results::Run& experiment, const simulation::Si
 std::string summarize(const DemFitResult& r) {
   std::ostringstream s;
   const auto& f = r.fit;
-  s << "DEM fit (" << f.attributes.get_text("path").value_or("?") << "): " << f.termination << ", " << f.iterations
+  s << "DEM fit (" << f.attributes.get_text("path").value_or("?") << "): " << results::to_string(f.termination) << ", " << f.iterations
     << " iterations, " << f.num_residuals << " residuals, chi2 = " << num(2 * f.final_cost) << ", " << r.runs_used
     << " DEM runs used, " << num(r.wall_seconds) << " s\n";
   for (const auto& p : f.parameters)
@@ -633,7 +633,7 @@ std::string summarize(const DemFitResult& r) {
   if (auto c = f.attributes.get_text("confirm_excluded")) s << "  confirming DEM run not used: " << *c << "\n";
   for (const auto& e : r.excluded)
     s << "  excluded run " << e.index << (e.file.empty() ? "" : " (" + e.file.string() + ")") << ": " << e.reason << "\n";
-  if (f.termination != "converged") s << "  " << f.message << "\n";
+  if (f.termination != results::Termination::converged) s << "  " << f.message << "\n";
   return s.str();
 }
 

@@ -105,7 +105,7 @@ TEST(CgCli, CoarseGrainsARunAndFitsK) {
   for (double g_ : o.at("pressure_gradient").values) EXPECT_GT(g_, 0);
   ASSERT_EQ(res.fits.size(), 1u);
   EXPECT_EQ(res.fits[0].name, "flow_rate_model");
-  EXPECT_EQ(res.fits[0].termination, "converged");
+  EXPECT_EQ(res.fits[0].termination, silo::results::Termination::converged);
   EXPECT_GT(res.fits[0].parameters.at(0).value, 0);
   EXPECT_TRUE(fs::exists(vtk / "fields_0004.vtk"));
   EXPECT_TRUE(fs::exists(vtk / "particles_0000.vtk"));

@@ -112,7 +112,7 @@ TEST(CgOrifice, HydraulicCoefficientFitRecoversK) {
     q.push_back(K_true * a * (1 + 0.01 * noise(gen)));
   }
   const auto fit = cg::fit_hydraulic_coefficient(h, q, phi, grad, D, rho_p, g);
-  EXPECT_EQ(fit.termination, "converged");
+  EXPECT_EQ(fit.termination, silo::results::Termination::converged);
   ASSERT_EQ(fit.parameters.size(), 1u);
   const auto& K = fit.parameters[0];
   EXPECT_NEAR(K.value, K_true, 3 * K.std_error);
@@ -121,7 +121,7 @@ TEST(CgOrifice, HydraulicCoefficientFitRecoversK) {
   EXPECT_LT(K.std_error, 3.0 * 0.01 * K_true / std::sqrt(30.0));
   EXPECT_EQ(fit.residuals.rows(), 30u);
   const auto none = cg::fit_hydraulic_coefficient({0.1}, {1.0}, {0.6}, {1e4}, D, rho_p, g);
-  EXPECT_EQ(none.termination, "failure");
+  EXPECT_EQ(none.termination, silo::results::Termination::failure);
 }
 
 TEST(CgOrifice, PolynomialFitIsExactOnAPolynomial) {

@@ -72,7 +72,7 @@ TEST(FitCli, SteadyAndBeverlooRecoverTheInput) {
   ASSERT_EQ(rc, 0) << log;
   const auto bev = silo::results::read(dir.path / "bev.h5");
   ASSERT_EQ(bev.fits.size(), 1u);
-  EXPECT_EQ(bev.fits[0].termination, "converged");
+  EXPECT_EQ(bev.fits[0].termination, silo::results::Termination::converged);
   EXPECT_NEAR(bev.fits[0].parameters[0].value, C, 0.01);
   EXPECT_NEAR(bev.fits[0].parameters[1].value, k, 0.05);
   EXPECT_EQ(bev.metadata.derived_from.size(), 4u);

@@ -44,7 +44,7 @@ TEST(Beverloo, RecoversParametersWithHonestCoverage) {
       data.flow_rate_err.push_back(0.02 * q);
     }
     const auto r = sa::fit_beverloo(data);
-    ASSERT_EQ(r.termination, "converged") << r.message;
+    ASSERT_EQ(r.termination, silo::results::Termination::converged) << r.message;
     inside_C += std::fabs(param(r, "C").value - C) < param(r, "C").std_error;
     inside_k += std::fabs(param(r, "k").value - k) < param(r, "k").std_error;
     if (t == 0) {
@@ -85,7 +85,7 @@ TEST(Janssen, RecoversSaturationLengthWithHonestCoverage) {
       data.basal_force.push_back(F(h) + noise(rng));
     }
     const auto r = sa::fit_janssen(data);
-    ASSERT_EQ(r.termination, "converged") << r.message;
+    ASSERT_EQ(r.termination, silo::results::Termination::converged) << r.message;
     inside_l += std::fabs(param(r, "saturation_length").value - lambda) < param(r, "saturation_length").std_error;
     inside_h1 += std::fabs(param(r, "hydrostatic_height").value - h1) < param(r, "hydrostatic_height").std_error;
     if (t == 0) {
@@ -108,7 +108,7 @@ TEST(Janssen, FixedHydrostaticSlope) {
   }
   data.hydrostatic_slope = 100;
   const auto r = sa::fit_janssen(data);
-  EXPECT_EQ(r.termination, "converged");
+  EXPECT_EQ(r.termination, silo::results::Termination::converged);
   EXPECT_TRUE(param(r, "hydrostatic_slope").fixed);
   EXPECT_DOUBLE_EQ(param(r, "hydrostatic_slope").value, 100);
   EXPECT_NEAR(param(r, "saturation_length").value, 0.1, 1e-6);

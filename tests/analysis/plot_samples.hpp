@@ -164,7 +164,7 @@ inline Run filling(int rows = 200, double lambda_over = 0.55) {
   silo::results::FitRecord fit;
   fit.name = "janssen";
   fit.model = "F_b = rho_b g A lambda (1 - exp(-h/lambda))";
-  fit.termination = "converged";
+  fit.termination = silo::results::Termination::converged;
   fit.iterations = 7;
   fit.num_residuals = rows;
   fit.final_cost = 0.4;
@@ -259,7 +259,7 @@ inline Run hydraulic(double d_over, double k, double k_err) {
   silo::results::FitRecord fit;
   fit.name = "hydraulic_coefficient";
   fit.model = "Q = K phi(0,h) rho_p (D/2)^2 pi dp/L";
-  fit.termination = "converged";
+  fit.termination = silo::results::Termination::converged;
   fit.parameters.push_back({"hydraulic_coefficient", "m^3 s/kg", k, k_err, 0, silo::not_given, false});
   fit.residuals.set(names::fill_height, "m", {0.2, 0.3, 0.4});
   fit.residuals.set("data", "kg/s", {1, 1.1, 1.2});
@@ -288,7 +288,7 @@ inline Run beverloo(int points = 12) {
   silo::results::FitRecord fit;
   fit.name = "beverloo";
   fit.model = "Q = C rho_b sqrt(g) (D - k d)^(5/2)";
-  fit.termination = "converged";
+  fit.termination = silo::results::Termination::converged;
   fit.iterations = 9;
   fit.num_residuals = points;
   fit.final_cost = 2.1e-4;

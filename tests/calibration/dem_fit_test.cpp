@@ -173,7 +173,7 @@ TEST(DemFitSurrogate, RecoversAnalyticStandInWithHonestCoverage) {
     const cal::DemObjective obj(exp, ptrs, o.objective);
     const auto f = cal::fit_surface(surface, obj.measured(), obj.band(), {std::log10(5e4), 0.2}, {std::log10(5e5), 0.8},
                                     {5.0, 0.5});
-    converged += f.termination == "converged";
+    converged += f.termination == silo::results::Termination::converged;
     ASSERT_EQ(f.covariance.size(), 4u);
     mean_u += f.x[0] / trials;
     mean_e += f.x[1] / trials;
@@ -267,7 +267,7 @@ Coverage stand_in_coverage(bool correlated, int trials) {
       for (std::size_t k = 0; k < band.size(); ++k) band[k] = std::hypot(band[k], surface.rms_residual(k));
       f = cal::fit_surface(surface, obj.measured(), band, lo, hi, {5.0, 0.5});
     }
-    c.converged += f.termination == "converged";
+    c.converged += f.termination == silo::results::Termination::converged;
     if (f.covariance.size() != 4) continue;
     c.u += std::fabs(f.x[0] - u_true) < std::sqrt(f.covariance[0]);
     c.e += std::fabs(f.x[1] - e_true) < std::sqrt(f.covariance[3]);
@@ -400,7 +400,7 @@ TEST(DemFitSurrogate, ClampedDesignFilesMergedAndClogReported) {
   const auto text = cal::summarize(r);
   EXPECT_NE(text.find("excluded run 3"), std::string::npos) << text;
   EXPECT_NE(text.find("point_0003.h5"), std::string::npos) << text;
-  EXPECT_EQ(r.fit.termination, "converged");
+  EXPECT_EQ(r.fit.termination, silo::results::Termination::converged);
   EXPECT_NEAR(r.fit.parameters[0].value, 2e5, 3 * r.fit.parameters[0].std_error);
   EXPECT_NEAR(r.fit.parameters[1].value, 0.6, 3 * r.fit.parameters[1].std_error);
   // a missing design file is named
@@ -464,7 +464,7 @@ TEST(DemFitTwin, RecoversYoungsModulusAndRestitution) {
   const auto& y = r.fit.parameters[0];
   const auto& e = r.fit.parameters[1];
   EXPECT_TRUE(std::isfinite(y.std_error) && std::isfinite(e.std_error));
-  EXPECT_EQ(r.fit.termination, "converged");
+  EXPECT_EQ(r.fit.termination, silo::results::Termination::converged);
   EXPECT_GT(e.std_error, 0.05);  // weakly identified at this size: a large error bar, not the independent-bin weights' 0.04
   EXPECT_NEAR(e.value, e_true, 2 * e.std_error);
   const double l = *r.fit.attributes.get("log10_youngs_modulus");

@@ -144,7 +144,7 @@ results::Run sample_run() {
   FitRecord fit;
   fit.name = "beverloo";
   fit.model = "Q = C rho_b sqrt(g) (D - k d)^(5/2)";
-  fit.termination = "converged";
+  fit.termination = silo::results::Termination::converged;
   fit.message = "Function tolerance reached";
   fit.iterations = 7;
   fit.num_residuals = 12;
@@ -256,7 +256,7 @@ TEST(Results, RoundTripOfEveryGroup) {
 
   ASSERT_EQ(out.fits.size(), 1u);
   const auto& fit = out.fits[0];
-  EXPECT_EQ(fit.termination, "converged");
+  EXPECT_EQ(fit.termination, silo::results::Termination::converged);
   EXPECT_EQ(fit.iterations, 7);
   EXPECT_DOUBLE_EQ(fit.final_cost, 0.02);
   ASSERT_EQ(fit.parameters.size(), 2u);
@@ -772,4 +772,12 @@ TEST(ReadCheck, TheFuzzTargetsModeRepeatsFailedReadsInTheParent) {
   results::detail::set_repeat_failed_reads(false);
   EXPECT_THROW(results::detail::check_read_in_child("x.h5", [] { throw FormatError("x.h5: no /metadata group"); }),
                FormatError);
+}
+
+TEST(Results, FitTerminationIsAVocabulary) {
+  namespace sr = silo::results;
+  for (auto t : {sr::Termination::converged, sr::Termination::no_convergence, sr::Termination::failure})
+    EXPECT_EQ(sr::termination_from_string(sr::to_string(t)), t);
+  EXPECT_EQ(sr::to_string(sr::Termination::no_convergence), "no_convergence");
+  EXPECT_THROW(sr::termination_from_string("Converged"), silo::FormatError);
 }

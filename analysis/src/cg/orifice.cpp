@@ -156,7 +156,7 @@ results::FitRecord fit_hydraulic_coefficient(const std::vector<double>& fill_hei
     sq += std::abs(q[k]);
   }
   if (q.size() < 2 || !(sa > 0)) {
-    fit.termination = "failure";
+    fit.termination = results::Termination::failure;
     fit.message = "fewer than two frames with a flow rate, phi(0,h) and dp/L";
     fit.parameters.push_back(K);
     return fit;
@@ -173,9 +173,9 @@ results::FitRecord fit_hydraulic_coefficient(const std::vector<double>& fill_hei
   opts.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;
   ceres::Solve(opts, &problem, &summary);
-  fit.termination = summary.termination_type == ceres::CONVERGENCE      ? "converged"
-                    : summary.termination_type == ceres::NO_CONVERGENCE ? "no_convergence"
-                                                                        : "failure";
+  fit.termination = summary.termination_type == ceres::CONVERGENCE      ? results::Termination::converged
+                    : summary.termination_type == ceres::NO_CONVERGENCE ? results::Termination::no_convergence
+                                                                        : results::Termination::failure;
   fit.message = summary.message;
   fit.iterations = static_cast<int>(summary.iterations.size());
   fit.initial_cost = summary.initial_cost;

@@ -112,7 +112,7 @@ void fit_report(const FitReportOptions& o, const Output& out) {
     }
     lines.push_back(rest);
   };
-  add_wrapped("fit " + fit->name + (fit->termination.empty() ? "" : " (" + fit->termination + ")") +
+  add_wrapped("fit " + fit->name + " (" + results::to_string(fit->termination) + ")" +
               (fit->model.empty() ? "" : ":"));
   if (!fit->model.empty()) add_wrapped("    " + fit->model);
   std::string params;

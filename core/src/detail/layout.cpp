@@ -404,7 +404,7 @@ Snapshot read_snapshot_group(hid_t parent, const std::string& name, const Where&
 void write_fit_group(hid_t parent, const FitRecord& f, const Where& w) {
   Handle g = create_group(parent, f.name, w);
   write_attr(g, "model", f.model, w);
-  write_attr(g, "termination", f.termination, w);
+  write_attr(g, "termination", to_string(f.termination), w);
   write_attr(g, "message", f.message, w);
   write_attr(g, "iterations", static_cast<long long>(f.iterations), w);
   write_attr(g, "num_residuals", static_cast<long long>(f.num_residuals), w);
@@ -436,7 +436,12 @@ FitRecord read_fit_group(hid_t parent, const std::string& name, const Where& w) 
   FitRecord f;
   f.name = name;
   f.model = read_attr_string(g, "model", w).value_or("");
-  f.termination = read_attr_string(g, "termination", w).value_or("");
+  const auto termination = read_attr_string(g, "termination", w).value_or("");
+  try {
+    f.termination = termination_from_string(termination);
+  } catch (const FormatError& e) {
+    w.fail("fit '" + name + "': " + e.what());
+  }
   f.message = read_attr_string(g, "message", w).value_or("");
   f.iterations = static_cast<int>(read_attr_int(g, "iterations", w).value_or(0));
   f.num_residuals = static_cast<int>(read_attr_int(g, "num_residuals", w).value_or(0));

@@ -9,7 +9,7 @@
 
 namespace silo::dem_fit::detail {
 
-std::string termination_of(const ceres::Solver::Summary& s);
+results::Termination termination_of(const ceres::Solver::Summary& s);
 
 // Solves within [lower, upper], then the covariance scaled by max(min_scale, 2 cost / (N - p)).
 CoordinateFit solve_bounded(ceres::Problem& problem, std::vector<double>& x, const std::vector<double>& lower,

@@ -169,11 +169,17 @@ struct FitParameter {
   bool fixed = false;
 };
 
-// The outcome of a fit, as in Ceres' Summary: a termination reason, never a bare bool.
+// Why a fit stopped, as in Ceres' Summary (never a bare bool). Stored as text: "converged",
+// "no_convergence", "failure".
+enum class Termination { converged, no_convergence, failure };
+std::string to_string(Termination t);
+Termination termination_from_string(const std::string& s);  // throws FormatError
+
+// The outcome of a fit.
 struct FitRecord {
   std::string name;         // group name under /fits, e.g. "beverloo", "janssen", "dem"
   std::string model;        // equation in words
-  std::string termination;  // "converged", "no_convergence", "failure", ...
+  Termination termination = Termination::failure;
   std::string message;
   int iterations = 0;
   int num_residuals = 0;

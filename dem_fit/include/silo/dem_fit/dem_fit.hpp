@@ -133,7 +133,8 @@ std::vector<double> residual_covariance(const ResponseSurface& surface, const st
 struct CoordinateFit {
   std::vector<double> x;          // best fit (coordinates)
   std::vector<double> covariance; // [p][p], scaled by 2 cost / (N - p); empty if not available
-  std::string termination, message;
+  results::Termination termination = results::Termination::failure;
+  std::string message;
   int iterations = 0;
   double initial_cost = 0, final_cost = 0;  // Ceres cost: half the sum of squared residuals
 };
