@@ -7,7 +7,8 @@
 # with `silo plot` in WORK_DIR/fig.
 # Usage: bench/cg_silo.sh [BUILD_DIR] [WORK_DIR] [D1 D2 ...]   (D in m; default 0.045 0.055 0.065)
 #        CG_SILO_GRAINS=2500 CG_SILO_WINDOW=0.02 (m) CG_SILO_SNAPSHOT=0.025 (s) set the grains, the h window and
-#        the snapshot interval; CG_SILO_RERUN=1 reruns the discharges (delete WORK_DIR to refill)
+#        the snapshot interval; CG_SILO_REMOVAL_DEPTH (m) sets run.removal_depth (default: the engine's,
+#        3 w + d_max/2 with snapshots); CG_SILO_RERUN=1 reruns the discharges (delete WORK_DIR to refill)
 set -eu
 build=${1:-build/ci}
 work=${2:-${TMPDIR:-/tmp}/silo-cg-silo}
@@ -60,6 +61,8 @@ snapshot_interval = $snapshot
 max_time = 20
 clog_time = 1
 EOF
+  [ -n "${CG_SILO_REMOVAL_DEPTH:-}" ] && echo "removal_depth = $CG_SILO_REMOVAL_DEPTH"
+  return 0
 }
 
 [ -n "${CG_SILO_RERUN:-}" ] && : >"$work/times.txt"

@@ -48,7 +48,19 @@ std::optional<std::string> SiloConfig::validate() const {
   if (threads < 0) return "run.threads must be >= 0";
   if (is_given(checkpoint_interval) && !positive(checkpoint_interval))
     return "run.checkpoint_interval must be positive (s)";
+  const double d_max = grain_diameter * (1 + polydispersity);
+  if (is_given(removal_depth) && !(removal_depth >= 0.5 * d_max * (1 - 1e-12) && std::isfinite(removal_depth)))
+    return "run.removal_depth must be at least d_max/2 (m): a grain above it may still touch the plate or the rim";
+  if (is_given(cg_width) && !positive(cg_width)) return "run.cg_width must be positive (m)";
   return std::nullopt;
+}
+
+RemovalDepth removal_depth_of(const SiloConfig& c) {
+  const double d_max = c.grain_diameter * (1 + c.polydispersity);
+  if (is_given(c.removal_depth)) return {c.removal_depth, "configured"};
+  if (!is_given(c.snapshot_interval)) return {0.5 * d_max, "d_max/2"};
+  const double w = is_given(c.cg_width) ? c.cg_width : 0.5 * c.grain_diameter;
+  return {3 * w + 0.5 * d_max, "3 cg_width + d_max/2"};
 }
 
 SiloConfig load_silo_config(const std::filesystem::path& path) {
@@ -77,7 +89,8 @@ SiloConfig load_silo_config(const std::filesystem::path& path) {
       {"run",
        {{"gravity", &c.gravity}, {"dt_factor", &c.dt_factor}, {"dt", &c.dt}, {"skin_factor", &c.skin_factor}, {"sample_interval", &c.sample_interval},
         {"snapshot_interval", &c.snapshot_interval}, {"max_time", &c.max_discharge_time},
-        {"clog_time", &c.clog_time}, {"checkpoint_interval", &c.checkpoint_interval}}}};
+        {"clog_time", &c.clog_time}, {"checkpoint_interval", &c.checkpoint_interval},
+        {"removal_depth", &c.removal_depth}, {"cg_width", &c.cg_width}}}};
   std::int64_t grains = 0, batches = c.fill_batches, threads = c.threads, seed = static_cast<std::int64_t>(c.seed);
   std::map<std::string, std::map<std::string, std::int64_t*>> ints = {
       {"filling", {{"grains", &grains}, {"batches", &batches}, {"seed", &seed}}}, {"run", {{"threads", &threads}}}};

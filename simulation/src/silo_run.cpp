@@ -259,7 +259,6 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   auto wall_seconds = [&] { return std::chrono::duration<double>(Clock::now() - wall_start).count(); };
   const TimeStepReport ts = time_step(c);
   const double silo_radius = c.silo_diameter / 2;
-  const double d_max = c.grain_diameter * (1 + c.polydispersity);
   const double mean_mass = c.particle_density * grain_volume(c.grain_diameter);
   RunState st;
   std::unique_ptr<Dem> dem;
@@ -414,10 +413,11 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
       st.next_snapshot = 0;
       st.next_checkpoint = or_default(c.checkpoint_interval, 0);
     }
-    // Grains leave once their centre is R_max below the plate: then they touch neither the plate nor
-    // its rim. Deeper, the grains in free fall below the orifice would set the neighbour-rebuild
-    // rate (the fastest grain trips the skin criterion; docs/dem-model.md, "Speed").
-    const double removal_depth = 0.5 * d_max;
+    // Grains leave once their centre is removal.depth below the plate: d_max/2 without snapshots
+    // (deeper, the grains in free fall below the orifice set the neighbour-rebuild rate;
+    // docs/dem-model.md, "Engine"), deep enough for the coarse-graining kernel with them.
+    const RemovalDepth removal = removal_depth_of(c);
+    const double removal_depth = removal.depth;
     const double z_remove = -removal_depth;
     // Snapshots are taken right after steps, before grains are removed (the pair list is then valid).
     auto maybe_snapshot = [&] {
@@ -549,7 +549,12 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   dm.set("gravity", c.gravity, "m/s^2");
   dm.set("skin", o.skin, units::metre);
   dm.set("sample_interval", c.sample_interval, units::second);
-  dm.set("removal_depth", 0.5 * d_max, units::metre);
+  {
+    const RemovalDepth removal = removal_depth_of(c);
+    dm.set("removal_depth", removal.depth, units::metre);
+    dm.set("removal_depth_rule", removal.rule);
+    dm.set("cg_width", is_given(c.cg_width) ? c.cg_width : 0.5 * c.grain_diameter, units::metre);
+  }
   dm.set("weight_scale", weight_scale, units::newton);
   dm.set("threads", static_cast<double>(c.threads), units::dimensionless);
   dm.set("neighbour_builds", static_cast<double>(dem->stats().neighbour_builds), units::dimensionless);

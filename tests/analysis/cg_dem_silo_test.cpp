@@ -113,3 +113,103 @@ threads = 1
   EXPECT_GT(t.at("pressure_max_height").values[f], 0);
   EXPECT_GT(t.at("pressure_gradient").values[f], 0);
 }
+
+namespace {
+
+// phi(0, h) of every snapshot of a coarse-grained run (`silo cg --window snapshot`), from t >= t0.
+std::vector<double> orifice_packing(const fs::path& cg, double t0) {
+  const auto res = silo::results::read(cg);
+  const auto& t = res.tables.at("orifice");
+  std::vector<double> phi;
+  for (std::size_t k = 0; k < t.rows(); ++k)
+    if (t.at("time").values[k] >= t0 && std::isfinite(t.at("packing_fraction_orifice").values[k]))
+      phi.push_back(t.at("packing_fraction_orifice").values[k]);
+  return phi;
+}
+
+double mean_of(const std::vector<double>& v) {
+  double s = 0;
+  for (double x : v) s += x;
+  return s / static_cast<double>(v.size());
+}
+
+// The standard error of the mean from blocks of 4 snapshots (successive ones are correlated).
+double block_sem(const std::vector<double>& v) {
+  std::vector<double> blocks;
+  for (std::size_t k = 0; k + 4 <= v.size(); k += 4) blocks.push_back(mean_of({v.begin() + k, v.begin() + k + 4}));
+  const double m = mean_of(blocks);
+  double ss = 0;
+  for (double b : blocks) ss += (b - m) * (b - m);
+  return std::sqrt(ss / static_cast<double>(blocks.size() - 1) / static_cast<double>(blocks.size()));
+}
+
+}  // namespace
+
+// The removal depth below the plate: a grain leaves once its centre is removal_depth below z = 0. The
+// kernel (w = d/2, cutoff 3 w) of the nodes on the plate reaches 1.5 d down, so with the default for
+// runs with snapshots (3 w + d_max/2 = 2 d) phi(0, h) at the orifice centre sees every grain it can
+// reach: removing them deeper (4 d) changes it by less than its noise, while the old d_max/2 read it
+// low (the grains between -1.5 d and -0.5 d missing). One packing, three discharges (common random
+// numbers): the differences are the removal depth's.
+TEST(CgDemSilo, OrificePackingIsIndependentOfTheRemovalDepthBeyondTheDefault) {
+  TempDir tmp;
+  auto config = [&](const std::string& removal) {
+    return std::string(R"([silo]
+diameter = 0.06
+height = 0.3
+orifice_diameter = 0.035
+
+[grains]
+diameter = 0.01
+polydispersity = 0.0
+density = 1000
+youngs_modulus = 1.25e5
+poisson_ratio = 0.45
+restitution = 0.5
+friction = 0.03
+
+[filling]
+grains = 500
+protocol = "fast"
+batches = 2
+seed = 5
+settle_energy = 1e-4
+max_settle_time = 1.5
+
+[run]
+dt_factor = 0.025
+sample_interval = 0.1
+snapshot_interval = 0.02
+max_time = 0.6
+threads = 1
+)") + removal;
+  };
+  const std::string silo = SILO_CLI;
+  const fs::path packing = tmp.path / "packing.h5";
+  std::ofstream(tmp.path / "fill.toml") << config("");
+  auto r = run_shell(silo + " simulate " + (tmp.path / "fill.toml").string() + " --fill-only --packing-out " +
+                     packing.string() + " -q");
+  ASSERT_EQ(r.status, 0) << r.output;
+  std::vector<std::vector<double>> phi;
+  std::vector<double> recorded;
+  for (const std::string depth : {"", "0.04", "0.005"}) {  // the default (0.02 m), 4 d, the old d_max/2
+    const std::string tag = depth.empty() ? "default" : depth;
+    const fs::path cfg = tmp.path / (tag + ".toml"), run = tmp.path / (tag + ".h5"), cg = tmp.path / (tag + "_cg.h5");
+    std::ofstream(cfg) << config(depth.empty() ? "" : "removal_depth = " + depth + "\n");
+    r = run_shell(silo + " simulate " + cfg.string() + " --packing-in " + packing.string() + " -o " + run.string() + " -q");
+    ASSERT_EQ(r.status, 0) << r.output;
+    recorded.push_back(*silo::results::read(run).metadata.dem.get("removal_depth"));
+    r = run_shell(silo + " cg " + run.string() + " -o " + cg.string() + " --window snapshot");
+    ASSERT_EQ(r.status, 0) << r.output;
+    phi.push_back(orifice_packing(cg, 0.2));  // after the opening transient
+    ASSERT_GE(phi.back().size(), 16u);
+  }
+  EXPECT_NEAR(recorded[0], 0.02, 1e-12);  // 3 (d/2) + d/2
+  EXPECT_NEAR(recorded[1], 0.04, 1e-12);
+  const double at_default = mean_of(phi[0]), deeper = mean_of(phi[1]), old = mean_of(phi[2]);
+  const double noise = block_sem(phi[0]);
+  std::printf("phi(0): default %.4f, 4 d %.4f, d/2 %.4f; noise (sem) %.4f\n", at_default, deeper, old, noise);
+  EXPECT_GT(noise, 0);
+  EXPECT_LT(std::fabs(deeper - at_default), 2 * noise + 1e-3) << "phi(0) depends on the removal depth beyond 3 w + d_max/2";
+  EXPECT_GT(at_default - old, 3 * noise) << "the old removal at d_max/2 should read phi(0) low";
+}

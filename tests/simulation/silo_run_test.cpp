@@ -7,6 +7,9 @@
 #include <filesystem>
 #include <fstream>
 #include <numeric>
+#include <string>
+#include <utility>
+#include <vector>
 #include <unistd.h>
 
 #include "silo/core/error.hpp"
@@ -259,6 +262,41 @@ TEST(SiloConfig, ReadsTomlAndNamesBadKeys) {
     } catch (const silo::ConfigError& e) {
       EXPECT_NE(std::string(e.what()).find("bad.toml:2: filling.grains must be an integer"), std::string::npos)
           << e.what();
+    }
+  }
+  fs::remove_all(dir);
+}
+
+// Where grains leave: d_max/2 without snapshots, 3 w + d_max/2 with them (w = run.cg_width, default
+// d/2), or run.removal_depth; values that would remove grains still touching the plate are refused.
+TEST(SiloConfig, RemovalDepthFollowsTheCoarseGrainingWidth) {
+  sim::SiloConfig c;
+  c.grains = 100;
+  c.grain_diameter = 0.01;
+  c.polydispersity = 0.1;  // d_max = 0.011 m
+  EXPECT_DOUBLE_EQ(sim::removal_depth_of(c).depth, 0.0055);
+  EXPECT_EQ(sim::removal_depth_of(c).rule, "d_max/2");
+  c.snapshot_interval = 0.1;
+  EXPECT_DOUBLE_EQ(sim::removal_depth_of(c).depth, 3 * 0.005 + 0.0055);
+  EXPECT_EQ(sim::removal_depth_of(c).rule, "3 cg_width + d_max/2");
+  c.cg_width = 0.0075;
+  EXPECT_DOUBLE_EQ(sim::removal_depth_of(c).depth, 3 * 0.0075 + 0.0055);
+  c.removal_depth = 0.05;
+  EXPECT_DOUBLE_EQ(sim::removal_depth_of(c).depth, 0.05);
+  EXPECT_EQ(sim::removal_depth_of(c).rule, "configured");
+  const auto dir = temp_dir();
+  const auto bad = dir / "bad.toml";
+  const std::string base = "[filling]\ngrains = 100\n[grains]\ndiameter = 0.01\n[run]\n";
+  for (const auto& [line, message] :
+       std::vector<std::pair<std::string, std::string>>{{"removal_depth = 0.004", "run.removal_depth must be at least d_max/2"},
+                                                        {"cg_width = -1", "run.cg_width must be positive"}}) {
+    std::ofstream(bad) << base << line << "\n";
+    try {
+      sim::load_silo_config(bad);
+      ADD_FAILURE() << "accepted " << line;
+    } catch (const silo::ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find(message), std::string::npos) << e.what();
+      EXPECT_EQ(std::string(e.what()).find('\n'), std::string::npos) << "one line";
     }
   }
   fs::remove_all(dir);

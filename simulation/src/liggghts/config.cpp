@@ -84,6 +84,8 @@ std::string config_to_toml(const SiloConfig& c) {
   real("clog_time", c.clog_time);
   s << "threads = " << c.threads << "\n";
   real("checkpoint_interval", c.checkpoint_interval);
+  real("removal_depth", c.removal_depth);
+  real("cg_width", c.cg_width);
   return s.str();
 }
 

@@ -68,7 +68,7 @@ std::array<double, 3> ring_point(double r, double z, int k, int segments) {
 struct Layout {
   double silo_radius = 0, orifice_radius = 0, d_max = 0, plate_radius = 0;
   double outlet_z = 0, insert_z_lo = 0, insert_z_hi = 0, insert_radius = 0, side_top = 0;
-  double box_half = 0, box_z_lo = 0, box_z_hi = 0;
+  double box_half = 0, box_z_lo = 0, box_z_hi = 0, plug_drop = 0;
   double h_est = 0;
   std::size_t grains = 0;
   std::vector<std::size_t> batch;
@@ -100,9 +100,10 @@ Layout layout_of(const SiloConfig& c) {
   l.insert_z_hi = l.insert_z_lo + h_region;
   l.side_top = std::max(c.silo_height, l.insert_z_hi + l.d_max);
   l.plate_radius = l.silo_radius + l.d_max;
-  l.outlet_z = -0.5 * l.d_max;  // where the built-in DEM removes grains (R_max below the plate)
+  l.outlet_z = -removal_depth_of(c).depth;  // where the built-in DEM removes grains
   l.box_half = l.plate_radius + l.d_max;
-  l.box_z_lo = -4 * l.d_max;  // room for the plug, pulled down 3 d_max at the opening
+  l.plug_drop = -l.outlet_z + 2.5 * l.d_max;  // the plug ends 2.5 d_max below the outlet plane
+  l.box_z_lo = -(l.plug_drop + l.d_max);
   l.box_z_hi = l.side_top + l.d_max;
   return l;
 }
@@ -446,11 +447,11 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   line("variable reason string max_time");
   line("variable tlast equal ${t}");
   line("variable nprev equal 0");
-  // The plug drops 3 d_max at 2 m/s, faster than grains can follow (g t << 2 m/s), to below the
+  // The plug drops at 2 m/s, faster than grains can follow (g t << 2 m/s), to 2.5 d_max below the
   // outlet plane where every grain is deleted before it could reach the plug.
   const double plug_speed = 2.0;
   const auto plug_steps = std::min<std::int64_t>(
-      sum.window_steps - 1, std::max<std::int64_t>(1, std::llround(3 * l.d_max / plug_speed / ts.dt)));
+      sum.window_steps - 1, std::max<std::int64_t>(1, std::llround(l.plug_drop / plug_speed / ts.dt)));
   line("fix opening all move/mesh mesh plug linear 0.0 0.0 " + num(-plug_speed));
   line("run " + std::to_string(plug_steps));
   line("unfix opening");

@@ -337,6 +337,13 @@ results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
   dm.set("max_discharge_time", c.max_discharge_time, units::second);
   dm.set("clog_time", c.clog_time, units::second);
   dm.set("removal_depth", -f.outlet_z, units::metre);
+  {
+    // A deck written before run.removal_depth existed kept d_max/2 whatever its snapshots.
+    const RemovalDepth removal = removal_depth_of(c);
+    const bool same = std::fabs(removal.depth + f.outlet_z) <= 1e-9 * removal.depth;
+    dm.set("removal_depth_rule", same ? removal.rule : std::string("deck outlet_z"));
+    dm.set("cg_width", is_given(c.cg_width) ? c.cg_width : 0.5 * c.grain_diameter, units::metre);
+  }
   dm.set("weight_scale", weight_scale, units::newton);
   dm.set("mpi_processes", static_cast<double>(log.processes), units::dimensionless);
   dm.set("mesh_segments", static_cast<double>(f.mesh_segments), units::dimensionless);

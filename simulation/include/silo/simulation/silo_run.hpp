@@ -46,9 +46,23 @@ struct SiloConfig {
   double clog_time = 2;               // s without any outflow ends the run (clogged)
   int threads = 0;                    // 0: all cores
   double checkpoint_interval = not_given;  // s of simulated time during the discharge
+  // Grains leave once their centre is this far below the plate (m); default removal_depth_of().
+  double removal_depth = not_given;
+  // The coarse-graining kernel width w the snapshots are meant for (m); default d/2, `silo cg`'s.
+  double cg_width = not_given;
 
   std::optional<std::string> validate() const;
 };
+
+// Where grains leave the silo: the depth of the outlet plane below the plate and the rule that set it.
+// Without snapshots d_max/2 (the grain then touches neither the plate nor the rim). With snapshots
+// 3 w + d_max/2: the coarse-graining kernel (cutoff 3 w) of a node on the plate then sees every grain
+// centre it reaches (docs/coarse-graining.md, "Definitions"). run.removal_depth overrides both.
+struct RemovalDepth {
+  double depth = 0;  // m
+  std::string rule;  // "configured", "3 cg_width + d_max/2" or "d_max/2"
+};
+RemovalDepth removal_depth_of(const SiloConfig& config);
 
 // Reads a TOML configuration (docs/dem-model.md lists the keys). Throws ConfigError naming the file
 // and the key for unknown keys, wrong types and invalid values.
