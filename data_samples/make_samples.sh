@@ -49,10 +49,15 @@ cat dem/runs/*.time 2>/dev/null || true
 for kind in soft hard; do
   "$silo" export "dem/runs/${kind}_1.h5" --csv "$work/${kind}_csv" >/dev/null
 done
-$py - "$work" <<'EOF'
+# The mass-height pairs use the DEM's column height of the grain centres (the paper's); a run made
+# before run.column_height took the grain tops, which for the monodisperse soft grains is centres + d/2.
+legacy_tops=1
+"$silo" info dem/runs/soft_1.h5 | grep -q "column_height=grain_centres" && legacy_tops=0
+$py - "$work" "$legacy_tops" <<'EOF'
 import csv, sys, numpy as np
 import h5py
 work = sys.argv[1]
+legacy_tops = sys.argv[2] == "1"
 rng = np.random.default_rng(20261214)
 out = {}
 for kind in ("soft", "hard"):
@@ -68,8 +73,11 @@ for kind in ("soft", "hard"):
         rows = list(csv.DictReader(open(f"{work}/{kind}_csv/{kind}_1.discharge.csv")))
         m = np.array([float(r["discharged_mass [kg]"]) for r in rows])
         h = np.array([float(r["fill_height [m]"]) for r in rows])
+        if legacy_tops:
+            h = h - 0.5 * q("grain_diameter")
         with open("calibration/mass_height_dem_soft.csv", "w") as w:
-            w.write("# soft grains of dem/runs/soft_1.h5: fill height read every 0.05 kg, 1 mm noise; "
+            w.write("# soft grains of dem/runs/soft_1.h5: fill height (of the grain centres, the paper's: the run's "
+                    "grain-top h - d/2, exact for these monodisperse grains) read every 0.05 kg, 1 mm noise; "
                     "use --total-mass from README.md\n")
             w.write("discharged_mass_kg,fill_height_mm\n")
             for target in np.arange(0.0, m.max() * 0.95, 0.05):

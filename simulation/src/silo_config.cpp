@@ -10,6 +10,16 @@
 
 namespace silo::simulation {
 
+const char* column_height_name(ColumnHeight definition) {
+  return definition == ColumnHeight::grain_tops ? "grain_tops" : "grain_centres";
+}
+
+std::optional<ColumnHeight> column_height_from_name(const std::string& name) {
+  if (name == "grain_centres") return ColumnHeight::grain_centres;
+  if (name == "grain_tops") return ColumnHeight::grain_tops;
+  return std::nullopt;
+}
+
 std::optional<std::string> SiloConfig::validate() const {
   auto positive = [](double v) { return v > 0 && std::isfinite(v); };
   if (!positive(silo_diameter)) return "silo.diameter must be positive (m)";
@@ -109,6 +119,13 @@ SiloConfig load_silo_config(const std::filesystem::path& path) {
         auto s = v.value<std::string>();
         if (!s || (*s != "fast" && *s != "slow")) throw ConfigError(where + " must be \"fast\" or \"slow\"");
         protocol = *s;
+        continue;
+      }
+      if (tname == "run" && key == "column_height") {
+        auto s = v.value<std::string>();
+        const auto def = s ? column_height_from_name(*s) : std::nullopt;
+        if (!def) throw ConfigError(where + " must be \"grain_centres\" or \"grain_tops\"");
+        c.column_height = *def;
         continue;
       }
       if (reals.count(tname) && reals[tname].count(key)) {

@@ -62,11 +62,11 @@ std::size_t target_grains(const SiloConfig& c) {
   return static_cast<std::size_t>(std::ceil(1.15 * 0.64 * area * c.fill_height / grain_volume(c.grain_diameter)));
 }
 
-// Mean over 8 equal radial bins of the highest grain top in each bin (the paper's column height).
-double column_height(const Dem& dem, double silo_radius) {
+// Mean over 8 equal radial bins of the highest grain centre (or top) in each bin (silo_run.hpp).
+double column_height(const Dem& dem, double silo_radius, ColumnHeight definition) {
   return detail::column_height(
       dem.size(), [&](std::size_t i) { return dem.position(i); }, [&](std::size_t i) { return dem.radius(i); },
-      silo_radius);
+      silo_radius, definition == ColumnHeight::grain_tops);
 }
 
 double top_surface(const Dem& dem) {
@@ -322,12 +322,14 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
       dem->set_contact_parameters(o);
       dem->set_threads(c.threads);
       settle(c.max_settle_time);
-      st.h0 = column_height(*dem, silo_radius);
-      double volume = 0;
-      for (std::size_t i = 0; i < dem->size(); ++i) volume += 4.0 / 3.0 * std::numbers::pi * std::pow(dem->radius(i), 3);
-      st.packing_fraction = volume / (std::numbers::pi * silo_radius * silo_radius * st.h0);
       resettled = true;
     }
+    // h0 and phi in this configuration's column-height definition (the packing may have been saved
+    // with the other one, or re-settled above).
+    st.h0 = column_height(*dem, silo_radius, c.column_height);
+    double volume = 0;
+    for (std::size_t i = 0; i < dem->size(); ++i) volume += 4.0 / 3.0 * std::numbers::pi * std::pow(dem->radius(i), 3);
+    st.packing_fraction = volume / (std::numbers::pi * silo_radius * silo_radius * st.h0);
   } else {
     // ---- filling: random sequential deposition in batches, each settled to rest ----
     Geometry geo;
@@ -352,12 +354,13 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
       settle(c.max_settle_time);
       if (stopped_filling) break;
       if (b + 1 == batches && is_given(c.fill_height)) {
-        dem->remove_above(c.fill_height - 0.5 * c.grain_diameter);
+        // h0 in the configured definition: grain centres up to h0, or grain tops up to h0.
+        dem->remove_above(c.fill_height - (c.column_height == ColumnHeight::grain_tops ? 0.5 * c.grain_diameter : 0));
         settle(c.max_settle_time);
       }
       st.fill_time.push_back(dem->time());
       st.fill_force.push_back(dem->basal_force());
-      st.fill_height.push_back(column_height(*dem, silo_radius));
+      st.fill_height.push_back(column_height(*dem, silo_radius, c.column_height));
       st.fill_grains.push_back(static_cast<double>(dem->size()));
     }
     if (stopped_filling) {
@@ -366,7 +369,7 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
       stopped.metadata.dem.set("interrupted_in", "filling");
       return stopped;
     }
-    st.h0 = column_height(*dem, silo_radius);
+    st.h0 = column_height(*dem, silo_radius, c.column_height);
     double volume = 0, mass = 0;
     for (std::size_t i = 0; i < dem->size(); ++i) {
       volume += 4.0 / 3.0 * std::numbers::pi * std::pow(dem->radius(i), 3);
@@ -423,7 +426,7 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
     auto maybe_snapshot = [&] {
       const double t_rel = dem->time() - st.t_open;
       if (!is_given(c.snapshot_interval) || t_rel < st.next_snapshot - 1e-9) return;
-      auto snap = make_snapshot(*dem, t_rel, column_height(*dem, silo_radius));
+      auto snap = make_snapshot(*dem, t_rel, column_height(*dem, silo_radius, c.column_height));
       if (control.on_snapshot) control.on_snapshot(snap);
       else st.snapshots.push_back(std::move(snap));
       st.next_snapshot += c.snapshot_interval;
@@ -460,7 +463,7 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
         st.discharged_mass += r.mass;
         if (r.count) st.last_outflow = dem->time() - st.t_open;
         f_sum += dem->basal_force();
-        h_sum += column_height(*dem, silo_radius);
+        h_sum += column_height(*dem, silo_radius, c.column_height);
         ++samples;
       }
       discharge_wall += wall_seconds() - wall_window;
@@ -552,6 +555,7 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   {
     const RemovalDepth removal = removal_depth_of(c);
     dm.set("removal_depth", removal.depth, units::metre);
+    dm.set("column_height", column_height_name(c.column_height));
     dm.set("removal_depth_rule", removal.rule);
     dm.set("cg_width", is_given(c.cg_width) ? c.cg_width : 0.5 * c.grain_diameter, units::metre);
   }
@@ -594,6 +598,9 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
     t.set(names::basal_force_normalized, units::dimensionless, norm);
     t.set(names::fill_height, units::metre, st.height);
     t.set(names::grains_discharged, units::dimensionless, st.grains);
+    t.attributes.set("fill_height_source", c.column_height == ColumnHeight::grain_tops
+                                               ? "mean over 8 radial bins of the highest grain top z + R"
+                                               : "mean over 8 radial bins of the highest grain centre z");
     run.discharge = std::move(t);
   }
   run.snapshots = std::move(st.snapshots);

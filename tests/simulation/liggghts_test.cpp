@@ -610,6 +610,61 @@ TEST(LiggghtsEngine, TinySiloDischargesLikeTheBuiltInDem) {
   EXPECT_NEAR(lig.metadata.fill_height, s.fill_height, 0.2 * c.grain_diameter);
 }
 
+// The column height is one definition in both engines: the mean over 8 radial bins of the highest
+// grain centre (the paper's "highest particle locations"). LIGGGHTS computes it in the run (compute
+// reduce/region max z, SILO_OPEN line -> metadata.fill_height); the importer computes it from the
+// dump of the same step with the function the built-in DEM uses, and the built-in DEM's h0 equals
+// that function of its own first snapshot. With run.column_height = "grain_tops" LIGGGHTS takes z + r.
+TEST(LiggghtsEngine, ColumnHeightIsTheBuiltInDemsDefinition) {
+  SKIP_WITHOUT_LIGGGHTS();
+  sim::SiloConfig c;
+  c.silo_diameter = 0.05;
+  c.silo_height = 0.1;
+  c.orifice_diameter = 0.0225;
+  c.grain_diameter = 0.005;
+  c.polydispersity = 0.1;
+  c.youngs_modulus = 1e5;
+  c.restitution = 0.5;
+  c.friction = 0.3;
+  c.grains = 150;
+  c.fill_batches = 1;
+  c.settle_energy = 1e-4;
+  c.max_settle_time = 0.5;
+  c.max_discharge_time = 0.1;
+  c.snapshot_interval = 0.1;
+  c.threads = 1;
+  lg::RunOptions ro;
+  ro.processes = 1;
+  for (const auto def : {sim::ColumnHeight::grain_centres, sim::ColumnHeight::grain_tops}) {
+    c.column_height = def;
+    const auto dir = scratch(std::string("h_") + sim::column_height_name(def));
+    lg::write_deck(c, dir);
+    lg::run_deck(dir, ro);
+    const auto lig = lg::import_deck(dir);
+    ASSERT_FALSE(lig.snapshots.empty());
+    const auto& s = lig.snapshots.front();
+    ASSERT_NEAR(s.time, 0, 1e-9) << "the first dump is the opening step";
+    EXPECT_EQ(lig.metadata.dem.get_text("column_height").value_or(""), sim::column_height_name(def));
+    // LIGGGHTS' own h and ours of the same grains (dumps have 6+ significant digits).
+    EXPECT_NEAR(lig.metadata.fill_height, s.fill_height, 1e-6) << sim::column_height_name(def);
+    EXPECT_NEAR(s.fill_height, lg::column_height(s.position, s.radius, c.silo_diameter / 2, def), 1e-12);
+    // The other definition differs by about a radius: the definition is not a no-op.
+    const auto other = def == sim::ColumnHeight::grain_tops ? sim::ColumnHeight::grain_centres : sim::ColumnHeight::grain_tops;
+    const double h_other = lg::column_height(s.position, s.radius, c.silo_diameter / 2, other);
+    EXPECT_NEAR(std::fabs(h_other - s.fill_height), c.grain_diameter / 2, 0.15 * c.grain_diameter / 2);
+    std::printf("[ column height ] %s: LIGGGHTS %.6f m, from its dump %.6f m (other definition %.6f m)\n",
+                sim::column_height_name(def), lig.metadata.fill_height, s.fill_height, h_other);
+  }
+  // The built-in DEM: h0 is the same function of its grains at the opening.
+  c.column_height = sim::ColumnHeight::grain_centres;
+  const auto dem = sim::run_silo(c);
+  ASSERT_FALSE(dem.snapshots.empty());
+  const auto& s0 = dem.snapshots.front();
+  EXPECT_EQ(dem.metadata.dem.get_text("column_height").value_or(""), "grain_centres");
+  EXPECT_DOUBLE_EQ(dem.metadata.fill_height, lg::column_height(s0.position, s0.radius, c.silo_diameter / 2));
+  EXPECT_DOUBLE_EQ(s0.fill_height, dem.metadata.fill_height);
+}
+
 // Without contact dumps the side wall is LIGGGHTS' exact cylinder; with them a mesh circumscribing
 // it (every vertex outside by the sagitta, no facet inside).
 TEST(LiggghtsDeck, SideWallIsTheExactCylinderOrACircumscribingPolygon) {

@@ -267,6 +267,47 @@ TEST(SiloConfig, ReadsTomlAndNamesBadKeys) {
   fs::remove_all(dir);
 }
 
+// The column height: the highest grain centre per radial bin by default (the paper's "highest particle
+// locations"), the highest top z + R as an option; the definition does not touch the dynamics, so for
+// monodisperse grains the two runs' heights differ by R in every row, and the metadata names it.
+TEST(SiloRun, ColumnHeightIsOfGrainCentresUnlessToldTops) {
+  auto c = tiny();
+  c.max_discharge_time = 0.3;
+  const auto centres = sim::run_silo(c);
+  c.column_height = sim::ColumnHeight::grain_tops;
+  const auto tops = sim::run_silo(c);
+  EXPECT_EQ(centres.metadata.dem.get_text("column_height").value_or(""), "grain_centres");
+  EXPECT_EQ(tops.metadata.dem.get_text("column_height").value_or(""), "grain_tops");
+  const double R = c.grain_diameter / 2;
+  EXPECT_NEAR(tops.metadata.fill_height - centres.metadata.fill_height, R, 1e-12);
+  EXPECT_NEAR(tops.metadata.packing_fraction / centres.metadata.packing_fraction,
+              centres.metadata.fill_height / tops.metadata.fill_height, 1e-12);
+  const auto& hc = col(centres, silo::names::fill_height);
+  const auto& ht = col(tops, silo::names::fill_height);
+  ASSERT_EQ(hc.size(), ht.size());
+  ASSERT_GE(hc.size(), 3u);
+  for (std::size_t k = 0; k < hc.size(); ++k) EXPECT_NEAR(ht[k] - hc[k], R, 1e-12) << "row " << k;
+  const auto& fc = centres.filling->at(silo::names::fill_height).values;
+  const auto& ft = tops.filling->at(silo::names::fill_height).values;
+  ASSERT_EQ(fc.size(), ft.size());
+  for (std::size_t k = 0; k < fc.size(); ++k) EXPECT_NEAR(ft[k] - fc[k], R, 1e-12);
+  // The TOML key, and a bad value named in one line.
+  const auto dir = temp_dir();
+  const auto f = dir / "h.toml";
+  std::ofstream(f) << "[filling]\ngrains = 100\n[run]\ncolumn_height = \"grain_tops\"\n";
+  EXPECT_EQ(sim::load_silo_config(f).column_height, sim::ColumnHeight::grain_tops);
+  std::ofstream(f) << "[filling]\ngrains = 100\n[run]\ncolumn_height = \"tops\"\n";
+  try {
+    sim::load_silo_config(f);
+    ADD_FAILURE() << "accepted column_height = tops";
+  } catch (const silo::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("h.toml:4: run.column_height must be \"grain_centres\" or \"grain_tops\""),
+              std::string::npos)
+        << e.what();
+  }
+  fs::remove_all(dir);
+}
+
 // Where grains leave: d_max/2 without snapshots, 3 w + d_max/2 with them (w = run.cg_width, default
 // d/2), or run.removal_depth; values that would remove grains still touching the plate are refused.
 TEST(SiloConfig, RemovalDepthFollowsTheCoarseGrainingWidth) {

@@ -58,6 +58,8 @@ std::string legend_label(const results::Metadata& m) {
   if (m.source == results::Source::simulation && is_given(m.friction)) s += ", μ = " + short_num(m.friction, 2);
   if (!m.fill_protocol.empty()) s += ", " + m.fill_protocol;
   if (m.derived_from.size() > 1) s += ", " + std::to_string(m.derived_from.size()) + " runs";
+  // The paper's h is of the grain centres (docs/dem-model.md); a run that took the tops says so.
+  if (m.dem.get_text("column_height").value_or("") == "grain_tops") s += ", h of grain tops";
   return s;
 }
 

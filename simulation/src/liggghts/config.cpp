@@ -86,6 +86,7 @@ std::string config_to_toml(const SiloConfig& c) {
   real("checkpoint_interval", c.checkpoint_interval);
   real("removal_depth", c.removal_depth);
   real("cg_width", c.cg_width);
+  s << "column_height = \"" << column_height_name(c.column_height) << "\"\n";
   return s.str();
 }
 

@@ -350,7 +350,8 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   line("compute kin all ke");
   line("variable vol atom 4.18879020478639*c_rad^3");
   line("compute vsum all reduce sum v_vol");
-  line("variable top atom z+c_rad");
+  // The column height's definition (silo_run.hpp, ColumnHeight): the highest centre or top per bin.
+  line(c.column_height == ColumnHeight::grain_tops ? "variable top atom z+c_rad" : "variable top atom z");
   for (int k = 0; k < 8; ++k) {
     const double r_lo = l.silo_radius * k / 8, r_hi = k == 7 ? l.box_half : l.silo_radius * (k + 1) / 8;
     const std::string id = std::to_string(k + 1);
@@ -412,7 +413,8 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
     settle(tag);
     if (b + 1 == l.batch.size() && is_given(c.fill_height)) {
       line("# Trim to the fill height h0 = " + num(c.fill_height) + " m, as the built-in DEM does.");
-      line("region above block INF INF INF INF " + num(c.fill_height - 0.5 * c.grain_diameter) + " INF units box");
+      const double trim = c.fill_height - (c.column_height == ColumnHeight::grain_tops ? 0.5 * c.grain_diameter : 0);
+      line("region above block INF INF INF INF " + num(trim) + " INF units box");
       line("delete_atoms region above");
       settle(tag + "trim");
     }
@@ -488,6 +490,7 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
     d << "mesh_segments = " << n_seg << "\n";
     d << "side_wall = \"" << (sum.side_wall_primitive ? "primitive zcylinder" : "mesh, circumscribing") << "\"\n";
     d << "outlet_z = " << num(l.outlet_z) << "\n";
+    d << "column_height = \"" << column_height_name(c.column_height) << "\"\n";
     d << "soft_particles = " << (sum.soft_particles ? "true" : "false") << "\n";
     d << "hard_particles = " << (sum.hard_particles ? "true" : "false") << "\n";
     d << "radii = [";

@@ -65,6 +65,7 @@ struct DeckFacts {
   std::int64_t window_steps = 0, chunk_steps = 0, snapshot_steps = 0, thermo_steps = 0, processes = 0, mesh_segments = 0;
   std::int64_t grains = 0;
   std::vector<double> radii;
+  ColumnHeight column_height = ColumnHeight::grain_tops;  // decks without the key took z + r
 };
 
 DeckFacts read_facts(const fs::path& file) {
@@ -97,6 +98,11 @@ DeckFacts read_facts(const fs::path& file) {
   integer("processes", f.processes);
   integer("mesh_segments", f.mesh_segments);
   integer("grains", f.grains);
+  if (const auto h = t["deck"]["column_height"].value<std::string>()) {
+    const auto def = column_height_from_name(*h);
+    if (!def) throw InputError(file.string() + ": deck.column_height must be \"grain_centres\" or \"grain_tops\"");
+    f.column_height = *def;
+  }
   if (const auto* r = t["deck"]["radii"].as_array())
     for (const auto& x : *r)
       if (auto v = x.value<double>()) f.radii.push_back(*v);
@@ -281,10 +287,11 @@ DumpFrame read_dump(const fs::path& file) {
   throw InputError(file.string() + ": no ITEM: ATOMS or ITEM: ENTRIES section");
 }
 
-double column_height(const std::vector<double>& position, const std::vector<double>& radius, double silo_radius) {
+double column_height(const std::vector<double>& position, const std::vector<double>& radius, double silo_radius,
+                     ColumnHeight definition) {
   return simulation::detail::column_height(
       radius.size(), [&](std::size_t i) { return &position[3 * i]; }, [&](std::size_t i) { return radius[i]; },
-      silo_radius);
+      silo_radius, definition == ColumnHeight::grain_tops);
 }
 
 results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
@@ -337,6 +344,7 @@ results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
   dm.set("max_discharge_time", c.max_discharge_time, units::second);
   dm.set("clog_time", c.clog_time, units::second);
   dm.set("removal_depth", -f.outlet_z, units::metre);
+  dm.set("column_height", column_height_name(f.column_height));
   {
     // A deck written before run.removal_depth existed kept d_max/2 whatever its snapshots.
     const RemovalDepth removal = removal_depth_of(c);
@@ -414,7 +422,9 @@ results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
     t.set(names::basal_force_normalized, units::dimensionless, norm);
     t.set(names::fill_height, units::metre, height);
     t.set(names::grains_discharged, units::dimensionless, grains);
-    t.attributes.set("fill_height_source", "LIGGGHTS compute reduce/region max z+r in 8 radial bins");
+    t.attributes.set("fill_height_source", f.column_height == ColumnHeight::grain_tops
+                                               ? "LIGGGHTS compute reduce/region max z+r in 8 radial bins"
+                                               : "LIGGGHTS compute reduce/region max z in 8 radial bins");
     run.discharge = std::move(t);
   }
 
@@ -452,7 +462,7 @@ results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
         s.radius.push_back(row[static_cast<std::size_t>(cr)]);
         s.mass.push_back(row[static_cast<std::size_t>(cm)]);
       }
-      s.fill_height = column_height(s.position, s.radius, silo_radius);
+      s.fill_height = column_height(s.position, s.radius, silo_radius, f.column_height);
       const fs::path& particle_file = file;  // clang 14 cannot capture a structured binding
       auto lookup = [&](double id, const fs::path& where) {
         const auto it = index.find(std::llround(id));

@@ -113,8 +113,9 @@ struct DumpFrame {
 };
 DumpFrame read_dump(const std::filesystem::path& path);
 
-// The paper's column height: mean over 8 equal radial bins of the highest grain top (z + r) in each bin;
-// empty bins are left out. Positions [n][3].
-double column_height(const std::vector<double>& position, const std::vector<double>& radius, double silo_radius);
+// The column height (silo_run.hpp, ColumnHeight): mean over 8 equal radial bins of the highest grain
+// centre (or top, z + r) in each bin; empty bins are left out. Positions [n][3].
+double column_height(const std::vector<double>& position, const std::vector<double>& radius, double silo_radius,
+                     ColumnHeight definition = ColumnHeight::grain_centres);
 
 }  // namespace silo::simulation::liggghts

@@ -12,6 +12,13 @@
 
 namespace silo::simulation {
 
+// The column height h: the mean over 8 equal radial bins of the highest grain in each bin (bins
+// without grains left out), taken at the grain's centre (the paper's "highest particle locations",
+// the default) or at its top, z + R (run.column_height = "grain_tops").
+enum class ColumnHeight { grain_centres, grain_tops };
+const char* column_height_name(ColumnHeight definition);  // "grain_centres", "grain_tops"
+std::optional<ColumnHeight> column_height_from_name(const std::string& name);
+
 struct SiloConfig {
   // The silo
   double silo_diameter = 0.1;       // D_silo (m)
@@ -50,6 +57,7 @@ struct SiloConfig {
   double removal_depth = not_given;
   // The coarse-graining kernel width w the snapshots are meant for (m); default d/2, `silo cg`'s.
   double cg_width = not_given;
+  ColumnHeight column_height = ColumnHeight::grain_centres;  // run.column_height
 
   std::optional<std::string> validate() const;
 };
