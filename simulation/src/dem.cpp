@@ -554,6 +554,24 @@ struct Dem::Impl {
     }
   }
 
+  // Moves grain i's plate spring to the rim slot or back when its centre has crossed the rim circle
+  // into a contact with the other part (the two are never touched at once: wall_contact()).
+  void carry_plate_spring(std::size_t i) {
+    const std::size_t plate = i * wall_count + bottom_plate, rim = i * wall_count + orifice_rim;
+    if ((wall_delta[plate] == 0) == (wall_delta[rim] == 0)) return;  // neither (or both) in contact
+    const bool over_hole = x[i] * x[i] + y[i] * y[i] < geo.orifice_radius * geo.orifice_radius;
+    const std::size_t from = over_hole ? plate : rim, to = over_hole ? rim : plate;
+    if (wall_delta[from] == 0) return;  // still on the part it touched
+    double delta = 0, nrm[3], q[3];
+    if (!wall_may_touch(i, over_hole ? orifice_rim : bottom_plate) ||
+        !wall_contact(i, over_hole ? orifice_rim : bottom_plate, delta, nrm, q))
+      return;  // it left the surface: the spring is dropped as usual
+    for (std::size_t a = 0; a < 3; ++a) {
+      wall_xi[3 * to + a] = wall_xi[3 * from + a];
+      wall_xi[3 * from + a] = 0;
+    }
+  }
+
   // The first grain of block t of nt: blocks of consecutive grains whose shares of owned pairs plus
   // grains are the threads' shares of the work (block_share). The results do not depend on them.
   // Shares follow the measured speed of each thread (busy time for its work, both phases): the cores
@@ -744,6 +762,10 @@ struct Dem::Impl {
             t[a] -= c * pc[3 * p + static_cast<std::uint32_t>(a)];
           }
         }
+        // The plate and its rim are one surface, as LIGGGHTS keeps one history across the elements
+        // of the plate mesh: a grain whose centre crosses the rim circle while in contact takes its
+        // spring along (the normal is continuous there, so nothing else changes).
+        if (geo.orifice_open) carry_plate_spring(i);
         // Most grains are far from every wall, and the others near one or two.
         for (int w = 0; w < wall_count; ++w) {
           const std::size_t slot = i * wall_count + static_cast<std::size_t>(w);

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <map>
 #include <sstream>
@@ -269,4 +270,62 @@ TEST(Engine, SkinChangesOnlyTheListsNotTheMotion) {
   EXPECT_LT(worst_tiny, 1e-9 * d);
   EXPECT_LT(worst_changed, 1e-9 * d);
   EXPECT_THROW(changed->set_skin(0), silo::ConfigError);
+}
+
+// The plate and its orifice rim are one surface for the tangential history, as LIGGGHTS keeps one
+// history across the elements of a mesh. A grain rolling without slip under gravity tilted by g_x
+// holds a static friction force f = 2/7 m g_x (a sphere, I = 2/5 m R^2) in its spring; rolling from
+// the plate onto the rim it keeps it (before: the rim's slot started from zero, f dropped to ~0).
+TEST(Engine, WallSpringCarriesOverFromThePlateOntoTheRim) {
+  const double d = 0.01, R = d / 2, gx = 2.0, g = 9.81;
+  sim::DemOptions o;
+  o.particle.youngs_modulus = 1.25e5;
+  o.wall = o.particle;
+  o.restitution = o.wall_restitution = 0.5;
+  o.friction = o.wall_friction = 0.5;  // stick: 2/7 g_x / g = 0.058 < mu
+  o.gravity = {-gx, 0, -g};
+  const double m = 1000 * M_PI / 6 * d * d * d;
+  const auto cc = sim::contact_constants(o.wall, o.particle, 1.0, 0.0);
+  o.dt = sim::hertz_contact_time(m, R, cc.effective_youngs, 0.1) / 40;
+  sim::Geometry geo;
+  geo.silo_radius = 0.05;
+  geo.orifice_radius = 0.02;
+  geo.orifice_open = true;
+  sim::Dem dem(o, geo);
+  // Resting on the plate (static overlap) 3 mm outside the rim circle, at rest.
+  const double delta0 = std::pow(m * g / (4.0 / 3.0 * cc.effective_youngs * std::sqrt(R)), 2.0 / 3.0);
+  dem.add_particle({geo.orifice_radius + 0.003, 0, R - delta0}, R);
+  const double f_rolling = 2.0 / 7.0 * m * gx;
+  auto tangential = [](const sim::ContactRecord& c) {
+    const double b = std::sqrt(c.branch[0] * c.branch[0] + c.branch[1] * c.branch[1] + c.branch[2] * c.branch[2]);
+    double fn = 0;
+    for (int a = 0; a < 3; ++a) fn += c.force[a] * c.branch[a] / b;
+    double t2 = 0;
+    for (int a = 0; a < 3; ++a) t2 += std::pow(c.force[a] - fn * c.branch[a] / b, 2);
+    return std::sqrt(t2);
+  };
+  double last_plate = 0;
+  std::int64_t wall_before = 0;
+  bool crossed = false;
+  for (int s = 0; s < 200000 && !crossed; ++s) {
+    dem.step(1);
+    const auto cs = dem.contacts();
+    ASSERT_EQ(cs.size(), 1u) << "step " << s;
+    const auto& c = cs[0];
+    if (c.j == -(sim::bottom_plate + 1)) {
+      last_plate = tangential(c);
+      wall_before = c.j;
+    } else {
+      ASSERT_EQ(c.j, -(sim::orifice_rim + 1));
+      ASSERT_EQ(wall_before, -(sim::bottom_plate + 1)) << "the grain should first roll on the plate";
+      // Just before the rim: the rolling friction force of a sphere, held by the spring.
+      EXPECT_NEAR(last_plate, f_rolling, 0.05 * f_rolling);
+      // Just after: the same spring, hence the same force.
+      EXPECT_NEAR(tangential(c), last_plate, 0.02 * last_plate) << "the rim's spring restarted";
+      std::printf("rolling onto the rim after %d steps (%.3f s): |F_t| %.4e N on the plate, %.4e N on the rim; "
+                  "2/7 m g_x = %.4e N\n", s, dem.time(), last_plate, tangential(c), f_rolling);
+      crossed = true;
+    }
+  }
+  EXPECT_TRUE(crossed);
 }
