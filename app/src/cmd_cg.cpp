@@ -44,6 +44,7 @@ struct CgArgs {
   double fit_min_height = not_given;
   bool no_orifice = false;
   bool conserve_source_mass = false;
+  std::string kinetic_stress = "per-snapshot";
   std::string vtk_dir;
 };
 
@@ -92,6 +93,7 @@ void run_cg(const CgArgs& a) {
   o.line_points = a.line_points;
   o.contact_mesh_spacing = a.contact_mesh;
   o.conserve_source_mass = a.conserve_source_mass;
+  o.kinetic_stress = a.kinetic_stress == "pooled" ? cg::KineticStress::pooled : cg::KineticStress::per_snapshot;
   o.particle_density = is_given(a.particle_density) ? a.particle_density : m0.particle_density;
   if (auto e = o.validate()) throw ConfigError(*e);
 
@@ -272,6 +274,11 @@ void add_cg_command(CLI::App& app) {
   cmd->add_option("--contact-mesh", a->contact_mesh, "Contact deposit mesh spacing (m); default spacing/2, 0 = direct");
   cmd->add_flag("--conserve-source-mass", a->conserve_source_mass,
                "rz: normalise the ring kernel per grain (exact mass) instead of per field ring (exact homogeneous fields)");
+  cmd->add_option("--kinetic-stress", a->kinetic_stress,
+                  "per-snapshot: fluctuations about each snapshot's local velocity (the paper's); pooled: about "
+                  "the frame's mean velocity (adds rho Var(V))")
+      ->check(CLI::IsMember({"per-snapshot", "pooled"}))
+      ->capture_default_str();
   cmd->add_option("--particle-density", a->particle_density, "rho_p (kg/m^3); default metadata or the grains'");
   cmd->add_option("--orifice-diameter", a->orifice_diameter, "D (m); default from the metadata");
   cmd->add_option("--silo-diameter", a->silo_diameter, "D_silo (m); default from the metadata");

@@ -450,13 +450,79 @@ TEST(CgFields, WindowsAverageSnapshotsAndRuns) {
   EXPECT_NEAR(fs.frame_fill_height[0], 0.035, 1e-12);  // discharge order: highest first
   EXPECT_NEAR(fs.frame_fill_height[1], 0.026, 1e-12);
   EXPECT_NEAR(fs.frame_time[1], 0.15, 1e-12);
-  // Frame 1 averages v_z = -2 and -3 over two runs: V_z = -2.5; the spread is kinetic stress.
+  // Frame 1 averages v_z = -2 and -3 over two runs: V_z = -2.5. Each snapshot moves as a whole, so
+  // about its own local velocity (the paper's, the default) there is no kinetic stress; about the
+  // frame's pooled V the spread of the snapshots' V is: rho Var(V) = 0.25 rho.
   const std::size_t np = st.grid.points();
   const std::size_t k = np + (st.grid.z.size() / 2) * st.grid.r.size() + 5;
   EXPECT_NEAR(fs.find("velocity_z")->data[k], -2.5, 1e-12);
-  EXPECT_NEAR(fs.find("kinetic_stress_zz")->data[k] / fs.find("density")->data[k], 0.25, 1e-9);
+  EXPECT_NEAR(fs.find("kinetic_stress_zz")->data[k] / fs.find("density")->data[k], 0.0, 1e-9);
+  EXPECT_NE(fs.attributes.get_text("kinetic_stress").value_or("").find("per_snapshot"), std::string::npos);
+  cg::CgSettings pooled = st;
+  pooled.kinetic_stress = cg::KineticStress::pooled;
+  const auto fp = cg::make_field_set(pooled, frames);
+  EXPECT_NEAR(fp.find("kinetic_stress_zz")->data[k] / fp.find("density")->data[k], 0.25, 1e-9);
+  EXPECT_NEAR(fp.find("pressure")->data[k] - fs.find("pressure")->data[k], 0.25 / 3 * fs.find("density")->data[k],
+              1e-9 * fs.find("density")->data[k]);
   s.fill_height = silo::not_given;
   EXPECT_FALSE(by_height.add(grainer.accumulate(s), 0, 0, s.fill_height));
+}
+
+// The kinetic stress of a gas (random velocities of known variance T per component) with a drift that
+// changes from snapshot to snapshot: about each snapshot's local velocity it is rho T, whatever the
+// drift; pooled over the snapshots it adds rho Var(drift).
+TEST(CgFields, KineticStressIsAboutEachSnapshotsLocalVelocity) {
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> gauss(0, 1);
+  std::uniform_real_distribution<double> u(-0.012, 0.012);
+  const double T = 0.04;  // (m/s)^2 per component
+  const std::vector<double> drift = {-0.5, 0.5, -0.5, 0.5};  // v_z drift of each snapshot: Var = 0.25
+  std::vector<Snapshot> snaps;
+  for (double w : drift) {
+    Snapshot s;
+    for (int i = 0; i < 6000; ++i) {
+      double x = u(rng), y = u(rng), z = 0.012 + u(rng);
+      add_particle(s, x, y, z, std::sqrt(T) * gauss(rng), std::sqrt(T) * gauss(rng), w + std::sqrt(T) * gauss(rng));
+    }
+    snaps.push_back(std::move(s));
+  }
+  cg::CgOptions o;
+  o.geometry = cg::Geometry::xyz;
+  o.width = 0.002;
+  o.r_max = 0.012;
+  o.z_min = 0;
+  o.z_max = 0.024;
+  o.spacing = 0.004;
+  auto st = cg::resolve(o, snaps[0]);
+  const cg::CoarseGrainer grainer(st);
+  cg::FrameAverager all({cg::WindowKind::time, 10.0, 0});
+  for (const auto& s : snaps) all.add(grainer.accumulate(s), 0, 0, silo::not_given);
+  const auto frames = all.frames();
+  const auto fs = cg::make_field_set(st, frames);
+  st.kinetic_stress = cg::KineticStress::pooled;
+  const auto fp = cg::make_field_set(st, frames);
+  // Interior nodes (a kernel width inside the cube of grains), mean of kinetic_stress_zz / rho.
+  double per = 0, pool = 0, xx = 0;
+  int n = 0;
+  const auto& g = st.grid;
+  for (std::size_t iz = 0; iz < g.z.size(); ++iz)
+    for (std::size_t iy = 0; iy < g.y.size(); ++iy)
+      for (std::size_t ix = 0; ix < g.x.size(); ++ix) {
+        if (std::fabs(g.z[iz] - 0.012) > 0.006 || std::fabs(g.y[iy]) > 0.006 || std::fabs(g.x[ix]) > 0.006) continue;
+        const std::size_t k = (iz * g.y.size() + iy) * g.x.size() + ix;
+        const double rho = field(fs, "density").data[k];
+        per += field(fs, "kinetic_stress_zz").data[k] / rho;
+        pool += field(fp, "kinetic_stress_zz").data[k] / rho;
+        xx += field(fs, "kinetic_stress_xx").data[k] / rho;
+        ++n;
+      }
+  ASSERT_GT(n, 8);
+  per /= n, pool /= n, xx /= n;
+  std::printf("kinetic stress / rho: per snapshot zz %.4f xx %.4f, pooled zz %.4f (T = %.2f, Var(drift) = 0.25)\n",
+              per, xx, pool, T);
+  EXPECT_NEAR(per, T, 0.1 * T);
+  EXPECT_NEAR(xx, T, 0.1 * T);
+  EXPECT_NEAR(pool - per, 0.25, 0.02);
 }
 
 TEST(CgFields, MalformedSnapshotIsAnInputError) {

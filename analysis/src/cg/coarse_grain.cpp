@@ -71,6 +71,7 @@ CgSettings resolve(const CgOptions& options, const results::Snapshot& first) {
   s.geometry = options.geometry;
   s.line_points = options.line_points;
   s.conserve_source_mass = options.conserve_source_mass;
+  s.kinetic_stress = options.kinetic_stress;
   s.min_packing_fraction = options.min_packing_fraction;
   double dsum = 0, rho_p_num = 0, rho_p_den = 0, rmax = 0;
   double zlo = std::numeric_limits<double>::infinity(), zhi = -zlo;
@@ -406,6 +407,17 @@ FrameSums CoarseGrainer::accumulate(const results::Snapshot& snap, const std::st
       impl_->contact_xyz(xi, f, b, out.data);
   }
   if (rz && impl_->deposit && nc > 0) impl_->scatter_mesh(mesh, out.data);
+  // This snapshot's kinetic stress about its own local velocity (the paper's v' = v - V(r, t)).
+  constexpr std::size_t pa[6] = {0, 1, 2, 0, 0, 1}, pb[6] = {0, 1, 2, 1, 2, 2};
+  const std::size_t np = out.points;
+  for (std::size_t p = 0; p < np; ++p) {
+    const double rho = out.data[FrameSums::mass * np + p];
+    if (!(rho > 0)) continue;
+    for (std::size_t k = 0; k < 6; ++k)
+      out.data[(FrameSums::snapshot_kinetic + k) * np + p] =
+          out.data[(FrameSums::second_moment + k) * np + p] -
+          out.data[(FrameSums::momentum + pa[k]) * np + p] * out.data[(FrameSums::momentum + pb[k]) * np + p] / rho;
+  }
   return out;
 }
 
@@ -465,8 +477,12 @@ results::FieldSet make_field_set(const CgSettings& s, const std::vector<FrameSum
       }
       double trace = 0;
       for (std::size_t k = 0; k < 6; ++k) {
-        // sum m v'v' phi about the local V = sum m v v phi - rho V V (compression positive).
-        const double kin = rho > 0 ? comp(FrameSums::second_moment + k) - P[pa[k]] * P[pb[k]] / rho : 0.0;
+        // sum m v'v' phi about the local V (compression positive): each snapshot's own V, averaged
+        // over the frame; or the frame's pooled V, sum m v v phi - rho V V of the averaged sums.
+        const double kin = !(rho > 0) ? 0.0
+                           : s.kinetic_stress == KineticStress::per_snapshot
+                               ? comp(FrameSums::snapshot_kinetic + k)
+                               : comp(FrameSums::second_moment + k) - P[pa[k]] * P[pb[k]] / rho;
         const double con = comp(FrameSums::contact + k);
         (*kst[k])[o] = kin;
         (*cst[k])[o] = con;
@@ -487,6 +503,9 @@ results::FieldSet make_field_set(const CgSettings& s, const std::vector<FrameSum
                                         : "exact_erf");
   if (rz) fs.attributes.set("contact_mesh_spacing", s.contact_mesh_spacing, units::metre);
   if (rz) fs.attributes.set("ring_normalisation", s.conserve_source_mass ? "source" : "field");
+  fs.attributes.set("kinetic_stress", s.kinetic_stress == KineticStress::per_snapshot
+                                          ? "per_snapshot: about each snapshot's local velocity"
+                                          : "pooled: about the frame's mean local velocity");
   if (rz) fs.attributes.set("azimuthal_average", "closed form with Bessel I0, I1, I2; meridional cutoff");
   return fs;
 }

@@ -18,8 +18,14 @@ enum class Geometry { rz, xyz };
 
 inline constexpr const char* stress_sign_convention = "compression_positive";
 
+// The kinetic stress sum m v' v' phi: the paper's, with v' = v - V about each snapshot's own local
+// velocity V (per_snapshot), or about the velocity of the pooled sums of the frame (all its snapshots
+// and runs), which adds rho Var(V) over the frame (pooled).
+enum class KineticStress { per_snapshot, pooled };
+
 struct CgOptions {
   Geometry geometry = Geometry::rz;
+  KineticStress kinetic_stress = KineticStress::per_snapshot;
   double width = not_given;    // w (m); default d/2 with d the mean grain diameter of the first snapshot
   double cutoff = not_given;   // kernel cutoff (m); default 3 w
   double spacing = not_given;  // grid spacing (m); default d/4
@@ -53,6 +59,7 @@ struct Grid {
 // Options with every default resolved, the grid built.
 struct CgSettings {
   Geometry geometry = Geometry::rz;
+  KineticStress kinetic_stress = KineticStress::per_snapshot;
   double width = 0, cutoff = 0, spacing = 0, particle_density = 0, mean_diameter = 0;
   int line_points = 4;
   double contact_mesh_spacing = 0;
@@ -62,14 +69,16 @@ struct CgSettings {
 };
 CgSettings resolve(const CgOptions& options, const results::Snapshot& first);  // throws ConfigError
 
-// Kernel-weighted sums of one or more snapshots. They are linear in the snapshots, so windows and runs
-// are averaged by adding sums and dividing by the count; derived fields (velocity, kinetic stress)
-// are formed from the averaged sums only (make_field_set).
+// Kernel-weighted sums of one or more snapshots. They add over snapshots, so windows and runs are
+// averaged by adding sums and dividing by the count; the velocity and the pooled kinetic stress are
+// formed from the averaged sums (make_field_set).
 // Components (index): mass; momentum 0,1,2; second moment m v v with pairs 00,11,22,01,02,12; contact
-// sum f (x) b int phi with the same pairs. Axes: (r, theta, z) in rz, (x, y, z) in xyz.
+// sum f (x) b int phi with the same pairs; kinetic stress of each snapshot about its own local
+// velocity, sum m v v phi - P P / rho, same pairs (added up like the others). Axes: (r, theta, z) in
+// rz, (x, y, z) in xyz.
 struct FrameSums {
-  static constexpr std::size_t components = 16;
-  enum : std::size_t { mass = 0, momentum = 1, second_moment = 4, contact = 10 };
+  static constexpr std::size_t components = 22;
+  enum : std::size_t { mass = 0, momentum = 1, second_moment = 4, contact = 10, snapshot_kinetic = 16 };
   std::vector<double> data;  // [component][point]
   std::size_t points = 0;
   double snapshots = 0;  // how many snapshots were added
