@@ -665,6 +665,223 @@ TEST(LiggghtsEngine, ColumnHeightIsTheBuiltInDemsDefinition) {
   EXPECT_DOUBLE_EQ(s0.fill_height, dem.metadata.fill_height);
 }
 
+// ---------------------------------------------------------------- oblique collisions
+
+namespace {
+
+// An oblique collision at impact speed v and angle theta from the normal (pair: the relative velocity;
+// wall: the plane z = 0), no gravity, no initial spin. Outgoing: the tangential velocity of grain 1
+// (pair: v_y, wall: v_x), its spin about the axis the tangential force turns it (pair: w_z, wall:
+// w_y) and the contact time (interpolated gap zero crossings).
+struct Oblique {
+  double vt_out = 0, spin = 0, duration = 0;
+  int stick_steps = 0, contact_steps = 0;  // built-in DEM: steps in contact, and below the slip limit
+};
+
+constexpr double oblique_speed = 1.0, oblique_mu = 0.3, oblique_e = 0.5;
+const std::vector<double> oblique_angles = {10, 30, 50, 80};  // degrees from the normal
+
+double oblique_tc(double stiffness, bool wall) {
+  const auto cc = sim::contact_constants({stiffness, poisson}, {stiffness, poisson}, 1.0, 0.0);
+  return wall ? sim::hertz_contact_time(grain_mass(), radius, cc.effective_youngs, oblique_speed)
+              : sim::hertz_contact_time(grain_mass() / 2, radius / 2, cc.effective_youngs, oblique_speed);
+}
+
+struct ObliqueStart {
+  std::array<double, 3> p1, v1, p2, v2;  // pair: both grains; wall: grain 1 only
+};
+
+// Case k of a batch: pairs side by side along y, 0.03 m apart; wall grains along x.
+ObliqueStart oblique_start(bool wall, double theta_deg, std::size_t k, double t_c) {
+  const double th = theta_deg * silo::pi / 180, vn = oblique_speed * std::cos(th), vt = oblique_speed * std::sin(th);
+  const double gap0 = 0.3 * vn * t_c, t_in = gap0 / vn;
+  ObliqueStart s{};
+  if (wall) {
+    s.p1 = {-0.045 + 0.03 * static_cast<double>(k) - vt * (t_in + t_c / 2), 0, radius + gap0};
+    s.v1 = {vt, 0, -vn};
+  } else {
+    const double y0 = 0.03 * static_cast<double>(k), shift = vt / 2 * (t_in + t_c / 2);
+    s.p1 = {-(radius + gap0 / 2), y0 - shift, 0};
+    s.v1 = {vn / 2, vt / 2, 0};
+    s.p2 = {radius + gap0 / 2, y0 + shift, 0};
+    s.v2 = {-vn / 2, -vt / 2, 0};
+  }
+  return s;
+}
+
+double crossing_duration(const std::vector<double>& t, const std::vector<double>& gap) {
+  double t_start = -1;
+  for (std::size_t k = 1; k < t.size(); ++k) {
+    if (gap[k - 1] > 0 && gap[k] <= 0) t_start = t[k - 1] + (t[k] - t[k - 1]) * gap[k - 1] / (gap[k - 1] - gap[k]);
+    if (gap[k - 1] <= 0 && gap[k] > 0 && t_start >= 0)
+      return t[k - 1] + (t[k] - t[k - 1]) * (-gap[k - 1]) / (gap[k] - gap[k - 1]) - t_start;
+  }
+  return -1;
+}
+
+std::vector<Oblique> liggghts_oblique(bool wall, double stiffness, double dt, std::int64_t steps, const std::string& name) {
+  sim::SiloConfig c;
+  c.youngs_modulus = stiffness;
+  c.poisson_ratio = poisson;
+  c.restitution = oblique_e;
+  const auto dir = scratch(name);
+  fs::create_directories(dir / "out");
+  const double t_c = oblique_tc(stiffness, wall);
+  std::ostringstream in;
+  in.precision(12);
+  in << "atom_style granular\natom_modify map array\nboundary f f f\nnewton off\ncommunicate single vel yes\nunits si\n"
+        "region domain block -0.08 0.08 -0.05 0.12 -0.05 0.05 units box\ncreate_box 2 domain\n"
+        "neighbor 0.001 bin\nneigh_modify delay 0\n";
+  for (const auto& m : lg::material_commands(c, oblique_mu)) in << m << "\n";
+  in << "pair_style gran model hertz tangential history\npair_coeff * *\ntimestep " << dt << "\n";
+  if (wall) in << "fix plane all wall/gran model hertz tangential history primitive type 2 zplane 0.0\n";
+  const std::size_t n = oblique_angles.size();
+  int id = 0;
+  std::string gaps;
+  for (std::size_t k = 0; k < n; ++k) {
+    const auto s = oblique_start(wall, oblique_angles[k], k, t_c);
+    for (int g = 0; g < (wall ? 1 : 2); ++g) {
+      const auto& p = g == 0 ? s.p1 : s.p2;
+      const auto& v = g == 0 ? s.v1 : s.v2;
+      ++id;
+      in << "create_atoms 1 single " << p[0] << " " << p[1] << " " << p[2] << " units box\n"
+         << "set atom " << id << " diameter " << 2 * radius << " density " << density << " vx " << v[0] << " vy " << v[1]
+         << " vz " << v[2] << "\n";
+    }
+    if (wall)
+      in << "variable g" << k << " equal z[" << id << "]-" << radius << "\n";
+    else
+      in << "variable g" << k << " equal sqrt((x[" << id << "]-x[" << id - 1 << "])^2+(y[" << id << "]-y[" << id - 1
+         << "])^2+(z[" << id << "]-z[" << id - 1 << "])^2)-" << 2 * radius << "\n";
+    gaps += " ${g" + std::to_string(k) + "}";
+  }
+  in << "variable t equal step*" << dt << "\nfix integr all nve/sphere\n"
+     << "fix trace all print 1 \"${t}" << gaps << "\" file trace.txt screen no\n"
+     << "dump fin all custom " << steps << " out/final.*.txt id vx vy vz omegax omegay omegaz\n"
+     << "thermo 100000\nrun " << steps << "\n";
+  write(dir / "in.oblique", in.str());
+  const std::string cmd = "cd '" + dir.string() + "' && liggghts -in in.oblique -log log.txt -screen screen.txt > /dev/null 2>&1";
+  EXPECT_EQ(std::system(cmd.c_str()), 0) << slurp(dir / "log.txt");
+  std::vector<double> t;
+  std::vector<std::vector<double>> g(n);
+  std::ifstream tr(dir / "trace.txt");
+  for (std::string l; std::getline(tr, l);) {
+    if (l.empty() || l[0] == '#') continue;
+    std::istringstream row(l);
+    double x = 0;
+    row >> x;
+    t.push_back(x);
+    for (auto& gk : g) {
+      row >> x;
+      gk.push_back(x);
+    }
+  }
+  const auto f = lg::read_dump(dir / "out" / ("final." + std::to_string(steps) + ".txt"));
+  const int cid = f.column("id"), cvx = f.column("vx"), cvy = f.column("vy"), cwy = f.column("omegay"),
+            cwz = f.column("omegaz");
+  std::vector<Oblique> out(n);
+  for (const auto& row : f.rows) {
+    const auto a = std::llround(row[static_cast<std::size_t>(cid)]) - 1;  // atom index from 0
+    if (!wall && a % 2 == 1) continue;                                     // grain 1 of each pair
+    const auto k = static_cast<std::size_t>(wall ? a : a / 2);
+    out[k].vt_out = row[static_cast<std::size_t>(wall ? cvx : cvy)];
+    out[k].spin = row[static_cast<std::size_t>(wall ? cwy : cwz)];
+  }
+  for (std::size_t k = 0; k < n; ++k) out[k].duration = crossing_duration(t, g[k]);
+  return out;
+}
+
+Oblique dem_oblique(bool wall, double stiffness, double theta, double dt, std::int64_t steps) {
+  sim::DemOptions o;
+  o.particle = {stiffness, poisson};
+  o.wall = o.particle;
+  o.density = density;
+  o.restitution = o.wall_restitution = oblique_e;
+  o.friction = o.wall_friction = oblique_mu;
+  o.gravity = {0, 0, 0};
+  o.dt = dt;
+  sim::Geometry geo;
+  geo.side = false;
+  geo.bottom = wall;
+  sim::Dem dem(o, geo);
+  const auto s = oblique_start(wall, theta, 0, oblique_tc(stiffness, wall));
+  dem.add_particle(s.p1, radius, s.v1);
+  if (!wall) dem.add_particle(s.p2, radius, s.v2);
+  std::vector<double> t, gap;
+  Oblique r;
+  for (std::int64_t k = 0; k < steps; ++k) {
+    dem.step();
+    for (const auto& c : dem.contacts()) {
+      if (c.i != 0) continue;
+      const double b = std::hypot(c.branch[0], c.branch[1], c.branch[2]);
+      double fn = 0;
+      for (int a = 0; a < 3; ++a) fn += c.force[static_cast<std::size_t>(a)] * c.branch[static_cast<std::size_t>(a)] / b;
+      double ft2 = 0;
+      for (int a = 0; a < 3; ++a) ft2 += std::pow(c.force[static_cast<std::size_t>(a)] - fn * c.branch[static_cast<std::size_t>(a)] / b, 2);
+      ++r.contact_steps;
+      r.stick_steps += std::sqrt(ft2) < oblique_mu * std::fabs(fn) * (1 - 1e-9);
+    }
+    t.push_back(dem.time());
+    if (wall) {
+      gap.push_back(dem.position(0)[2] - radius);
+    } else {
+      const auto a = dem.position(0), b = dem.position(1);
+      gap.push_back(std::hypot(b[0] - a[0], b[1] - a[1], b[2] - a[2]) - 2 * radius);
+    }
+  }
+  r.vt_out = dem.velocity(0)[wall ? 0 : 1];
+  r.spin = dem.angular_velocity(0)[wall ? 1 : 2];
+  r.duration = crossing_duration(t, gap);
+  return r;
+}
+
+}  // namespace
+
+// Oblique collisions, pair and wall, soft (the paper's Y_m = 1.25e5 Pa) and hard (5e8 Pa) grains,
+// e_n = 0.5, mu = 0.3, 1 m/s at 10-80 degrees from the normal, dt = t_c/100: at 10 degrees the
+// contact sticks for most of its time, at 80 it slides throughout (tan theta > 7/2 mu (1 + e_n)).
+// Pairs: the built-in DEM gives LIGGGHTS 3.8's outgoing tangential velocity and spin to 1e-3 of the
+// incoming tangential speed (of v_t / R for the spin; measured: 5 digits) and its contact time to
+// 1e-4. The plane wall (LIGGGHTS `primitive type 2 zplane`): the contact time to 1e-4 and v_t to 1 %
+// (measured 0-0.45 %); the spin to 1 % up to 50 degrees (0-0.4 %), but fully sliding at 80 degrees
+// LIGGGHTS gives 4.7 % more spin and 4.6 % more tangential impulse than the built-in DEM, soft and hard
+// alike (docs/dem-model.md, "Collision properties"): asserted within 6 % there, a known difference.
+TEST(LiggghtsEngine, ObliqueCollisionsMatchTheBuiltInDem) {
+  SKIP_WITHOUT_LIGGGHTS();
+  for (const bool wall : {false, true})
+    for (const double stiffness : {1.25e5, 5e8}) {
+      const double t_c = oblique_tc(stiffness, wall), dt = t_c / 100;
+      const auto steps = std::llround(2.0 * t_c / dt + 0.3 / std::cos(80 * silo::pi / 180) * t_c / dt);
+      const std::string tag = std::string(wall ? "wall" : "pair") + (stiffness < 1e6 ? "_soft" : "_hard");
+      const auto lig = liggghts_oblique(wall, stiffness, dt, steps, "oblique_" + tag);
+      for (std::size_t k = 0; k < oblique_angles.size(); ++k) {
+        const double th = oblique_angles[k] * silo::pi / 180;
+        const double vt = oblique_speed * std::sin(th) / (wall ? 1 : 2), vn = oblique_speed * std::cos(th);
+        const Oblique dem = dem_oblique(wall, stiffness, oblique_angles[k], dt, steps);
+        const Oblique& l = lig[k];
+        std::printf("[ oblique ] %s %2.0f deg: v_t out/in LIGGGHTS %+.5f DEM %+.5f; spin R/v_t %+.5f %+.5f; "
+                    "t_c LIGGGHTS %.4e s DEM %.4e s\n",
+                    tag.c_str(), oblique_angles[k], l.vt_out / vt, dem.vt_out / vt, l.spin * radius / vt,
+                    dem.spin * radius / vt, l.duration, dem.duration);
+        std::printf("            built-in DEM: below the slip limit in %d of %d contact steps\n", dem.stick_steps,
+                    dem.contact_steps);
+        ASSERT_GT(l.duration, 0) << tag << " " << oblique_angles[k] << ": no collision in LIGGGHTS";
+        const double tol_v = wall ? 0.01 : 1e-3;
+        const double tol_spin = !wall ? 1e-3 : oblique_angles[k] < 60 ? 0.01 : 0.06;
+        EXPECT_NEAR(dem.vt_out, l.vt_out, tol_v * vt) << tag << " " << oblique_angles[k] << " deg";
+        EXPECT_NEAR(dem.spin, l.spin, tol_spin * vt / radius) << tag << " " << oblique_angles[k] << " deg";
+        EXPECT_NEAR(dem.duration / l.duration, 1.0, 1e-4) << tag << " " << oblique_angles[k] << " deg";
+        if (oblique_angles[k] == 10) {
+          EXPECT_GT(dem.stick_steps, 0.8 * dem.contact_steps) << tag << ": sticks";
+        }
+        if (oblique_angles[k] == 80) {
+          EXPECT_EQ(dem.stick_steps, 0) << tag << ": slides throughout";
+        }
+        (void)vn;
+      }
+    }
+}
+
 // Without contact dumps the side wall is LIGGGHTS' exact cylinder; with them a mesh circumscribing
 // it (every vertex outside by the sagitta, no facet inside).
 TEST(LiggghtsDeck, SideWallIsTheExactCylinderOrACircumscribingPolygon) {
