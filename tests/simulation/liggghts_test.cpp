@@ -675,7 +675,7 @@ namespace {
 // w_y) and the contact time (interpolated gap zero crossings).
 struct Oblique {
   double vt_out = 0, spin = 0, duration = 0;
-  int stick_steps = 0, contact_steps = 0;  // built-in DEM: steps in contact, and below the slip limit
+  int slip_steps = 0, contact_steps = 0;  // built-in DEM: steps in contact, and at the Coulomb limit
 };
 
 constexpr double oblique_speed = 1.0, oblique_mu = 0.3, oblique_e = 0.5;
@@ -819,7 +819,8 @@ Oblique dem_oblique(bool wall, double stiffness, double theta, double dt, std::i
       double ft2 = 0;
       for (int a = 0; a < 3; ++a) ft2 += std::pow(c.force[static_cast<std::size_t>(a)] - fn * c.branch[static_cast<std::size_t>(a)] / b, 2);
       ++r.contact_steps;
-      r.stick_steps += std::sqrt(ft2) < oblique_mu * std::fabs(fn) * (1 - 1e-9);
+      // At the limit |F_t| = mu |F_n| exactly (the slip branch); below it the damping may add to F_t.
+      r.slip_steps += std::fabs(std::sqrt(ft2) - oblique_mu * std::fabs(fn)) <= 1e-9 * oblique_mu * std::fabs(fn);
     }
     t.push_back(dem.time());
     if (wall) {
@@ -838,19 +839,18 @@ Oblique dem_oblique(bool wall, double stiffness, double theta, double dt, std::i
 }  // namespace
 
 // Oblique collisions, pair and wall, soft (the paper's Y_m = 1.25e5 Pa) and hard (5e8 Pa) grains,
-// e_n = 0.5, mu = 0.3, 1 m/s at 10-80 degrees from the normal, dt = t_c/100: at 10 degrees the
-// contact sticks for most of its time, at 80 it slides throughout (tan theta > 7/2 mu (1 + e_n)).
-// Pairs: the built-in DEM gives LIGGGHTS 3.8's outgoing tangential velocity and spin to 1e-3 of the
-// incoming tangential speed (of v_t / R for the spin; measured: 5 digits) and its contact time to
-// 1e-4. The plane wall (LIGGGHTS `primitive type 2 zplane`): the contact time to 1e-4 and v_t to 1 %
-// (measured 0-0.45 %); the spin to 1 % up to 50 degrees (0-0.4 %), but fully sliding at 80 degrees
-// LIGGGHTS gives 4.7 % more spin and 4.6 % more tangential impulse than the built-in DEM, soft and hard
-// alike (docs/dem-model.md, "Collision properties"): asserted within 6 % there, a known difference.
+// e_n = 0.5, mu = 0.3, 1 m/s at 10-80 degrees from the normal: at 10 degrees the contact is below the
+// Coulomb limit for most of its time, at 80 it slides (tan theta > 7/2 mu (1 + e_n)). The built-in
+// DEM gives LIGGGHTS 3.8's outgoing tangential velocity and spin to 1e-3 of the incoming tangential
+// speed (of v_t / R for the spin) and its contact time to 1e-4: pairs at dt = t_c/100 (measured: 5
+// digits), the plane wall (LIGGGHTS `primitive type 2 zplane`) at t_c/400 (measured: <= 5e-4). At
+// t_c/100 the wall differs by up to 0.45 % in v_t and, sliding at 80 degrees, by 4.7 % in spin
+// (docs/dem-model.md, "Collision properties"): a time-step effect at the wall that the pairs do not show.
 TEST(LiggghtsEngine, ObliqueCollisionsMatchTheBuiltInDem) {
   SKIP_WITHOUT_LIGGGHTS();
   for (const bool wall : {false, true})
     for (const double stiffness : {1.25e5, 5e8}) {
-      const double t_c = oblique_tc(stiffness, wall), dt = t_c / 100;
+      const double t_c = oblique_tc(stiffness, wall), dt = t_c / (wall ? 400 : 100);
       const auto steps = std::llround(2.0 * t_c / dt + 0.3 / std::cos(80 * silo::pi / 180) * t_c / dt);
       const std::string tag = std::string(wall ? "wall" : "pair") + (stiffness < 1e6 ? "_soft" : "_hard");
       const auto lig = liggghts_oblique(wall, stiffness, dt, steps, "oblique_" + tag);
@@ -863,19 +863,17 @@ TEST(LiggghtsEngine, ObliqueCollisionsMatchTheBuiltInDem) {
                     "t_c LIGGGHTS %.4e s DEM %.4e s\n",
                     tag.c_str(), oblique_angles[k], l.vt_out / vt, dem.vt_out / vt, l.spin * radius / vt,
                     dem.spin * radius / vt, l.duration, dem.duration);
-        std::printf("            built-in DEM: below the slip limit in %d of %d contact steps\n", dem.stick_steps,
+        std::printf("            built-in DEM: at the Coulomb limit in %d of %d contact steps\n", dem.slip_steps,
                     dem.contact_steps);
         ASSERT_GT(l.duration, 0) << tag << " " << oblique_angles[k] << ": no collision in LIGGGHTS";
-        const double tol_v = wall ? 0.01 : 1e-3;
-        const double tol_spin = !wall ? 1e-3 : oblique_angles[k] < 60 ? 0.01 : 0.06;
-        EXPECT_NEAR(dem.vt_out, l.vt_out, tol_v * vt) << tag << " " << oblique_angles[k] << " deg";
-        EXPECT_NEAR(dem.spin, l.spin, tol_spin * vt / radius) << tag << " " << oblique_angles[k] << " deg";
+        EXPECT_NEAR(dem.vt_out, l.vt_out, 1e-3 * vt) << tag << " " << oblique_angles[k] << " deg";
+        EXPECT_NEAR(dem.spin, l.spin, 1e-3 * vt / radius) << tag << " " << oblique_angles[k] << " deg";
         EXPECT_NEAR(dem.duration / l.duration, 1.0, 1e-4) << tag << " " << oblique_angles[k] << " deg";
         if (oblique_angles[k] == 10) {
-          EXPECT_GT(dem.stick_steps, 0.8 * dem.contact_steps) << tag << ": sticks";
+          EXPECT_LT(dem.slip_steps, 0.2 * dem.contact_steps) << tag << ": mostly below the Coulomb limit";
         }
         if (oblique_angles[k] == 80) {
-          EXPECT_EQ(dem.stick_steps, 0) << tag << ": slides throughout";
+          EXPECT_GT(dem.slip_steps, 0.9 * dem.contact_steps) << tag << ": sliding";
         }
         (void)vn;
       }
