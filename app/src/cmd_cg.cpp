@@ -107,6 +107,16 @@ void run_cg(const CgArgs& a) {
   const results::Snapshot first = results::read_snapshot(a.inputs[0], 0);
   const cg::CgSettings settings = cg::resolve(o, first);
   const cg::CoarseGrainer grainer(settings);
+  // The nodes at the bottom of the grid see grain centres down to z_min - cutoff; a run that removed
+  // its grains higher up reads phi and p at the orifice low (docs/coarse-graining.md, "Definitions").
+  for (std::size_t i = 0; i < a.inputs.size(); ++i) {
+    const auto depth = meta[i].metadata.dem.get("removal_depth");
+    const double reach = settings.cutoff - settings.grid.z.front();
+    if (depth && *depth < reach * (1 - 1e-9))
+      std::printf("warning: %s removed its grains %s m below the plate, less than the kernel reaches (%s m): "
+                  "phi and p near the orifice read low (run.removal_depth, run.cg_width)\n",
+                  a.inputs[i].c_str(), fmt(*depth).c_str(), fmt(reach).c_str());
+  }
   cg::FrameAverager averager(wo);
   std::size_t used = 0, skipped = 0, after_flow = 0, held = 0;
   for (std::size_t i = 0; i < a.inputs.size(); ++i) {

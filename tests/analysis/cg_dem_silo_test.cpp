@@ -201,6 +201,8 @@ threads = 1
     recorded.push_back(*silo::results::read(run).metadata.dem.get("removal_depth"));
     r = run_shell(silo + " cg " + run.string() + " -o " + cg.string() + " --window snapshot");
     ASSERT_EQ(r.status, 0) << r.output;
+    // silo cg says when the run removed grains its kernel reaches (cutoff 1.5 d from the plate).
+    EXPECT_EQ(r.output.find("removed its grains") != std::string::npos, depth == "0.005") << r.output;
     phi.push_back(orifice_packing(cg, 0.2));  // after the opening transient
     ASSERT_GE(phi.back().size(), 16u);
   }
