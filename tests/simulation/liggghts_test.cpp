@@ -694,7 +694,9 @@ struct ObliqueStart {
 // Case k of a batch: pairs side by side along y, 0.03 m apart; wall grains along x.
 ObliqueStart oblique_start(bool wall, double theta_deg, std::size_t k, double t_c) {
   const double th = theta_deg * silo::pi / 180, vn = oblique_speed * std::cos(th), vt = oblique_speed * std::sin(th);
-  const double gap0 = 0.3 * vn * t_c, t_in = gap0 / vn;
+  // The contact begins 0.3137 t_c after the start: not on a step (t_c/100), where the sign of the first
+  // overlap, and with it the onset step, would be decided by rounding.
+  const double gap0 = 0.3137 * vn * t_c, t_in = gap0 / vn;
   ObliqueStart s{};
   if (wall) {
     s.p1 = {-0.045 + 0.03 * static_cast<double>(k) - vt * (t_in + t_c / 2), 0, radius + gap0};
@@ -728,7 +730,7 @@ std::vector<Oblique> liggghts_oblique(bool wall, double stiffness, double dt, st
   fs::create_directories(dir / "out");
   const double t_c = oblique_tc(stiffness, wall);
   std::ostringstream in;
-  in.precision(12);
+  in.precision(17);  // LIGGGHTS starts from the same doubles as the built-in DEM
   in << "atom_style granular\natom_modify map array\nboundary f f f\nnewton off\ncommunicate single vel yes\nunits si\n"
         "region domain block -0.08 0.08 -0.05 0.12 -0.05 0.05 units box\ncreate_box 2 domain\n"
         "neighbor 0.001 bin\nneigh_modify delay 0\n";
@@ -758,6 +760,7 @@ std::vector<Oblique> liggghts_oblique(bool wall, double stiffness, double dt, st
   in << "variable t equal step*" << dt << "\nfix integr all nve/sphere\n"
      << "fix trace all print 1 \"${t}" << gaps << "\" file trace.txt screen no\n"
      << "dump fin all custom " << steps << " out/final.*.txt id vx vy vz omegax omegay omegaz\n"
+     << "dump_modify fin format \"%d %.17g %.17g %.17g %.17g %.17g %.17g\"\n"
      << "thermo 100000\nrun " << steps << "\n";
   write(dir / "in.oblique", in.str());
   const std::string cmd = "cd '" + dir.string() + "' && liggghts -in in.oblique -log log.txt -screen screen.txt > /dev/null 2>&1";
@@ -840,17 +843,18 @@ Oblique dem_oblique(bool wall, double stiffness, double theta, double dt, std::i
 
 // Oblique collisions, pair and wall, soft (the paper's Y_m = 1.25e5 Pa) and hard (5e8 Pa) grains,
 // e_n = 0.5, mu = 0.3, 1 m/s at 10-80 degrees from the normal: at 10 degrees the contact is below the
-// Coulomb limit for most of its time, at 80 it slides (tan theta > 7/2 mu (1 + e_n)). The built-in
-// DEM gives LIGGGHTS 3.8's outgoing tangential velocity and spin to 1e-3 of the incoming tangential
-// speed (of v_t / R for the spin) and its contact time to 1e-4: pairs at dt = t_c/100 (measured: 5
-// digits), the plane wall (LIGGGHTS `primitive type 2 zplane`) at t_c/400 (measured: <= 5e-4). At
-// t_c/100 the wall differs by up to 0.45 % in v_t and, sliding at 80 degrees, by 4.7 % in spin
-// (docs/dem-model.md, "Collision properties"): a time-step effect at the wall that the pairs do not show.
+// Coulomb limit for most of its time, at 80 it slides (tan theta > 7/2 mu (1 + e_n)). dt = t_c/100,
+// both engines from the same doubles (17 digits in the deck). The built-in DEM gives LIGGGHTS 3.8's
+// outgoing tangential velocity and spin to 1e-9 of the incoming tangential speed (of v_t / R for the
+// spin) and its contact time to 1e-9, pairs and the plane wall (LIGGGHTS `primitive type 2 zplane`);
+// measured: <= 8e-14, rounding. (With 12 digits in the deck and the onset on a step, the 80-degree wall
+// case differed by 0.4 % in v_t: the first overlap's sign, hence the onset step, was the rounding's.)
 TEST(LiggghtsEngine, ObliqueCollisionsMatchTheBuiltInDem) {
   SKIP_WITHOUT_LIGGGHTS();
+  double worst_v = 0, worst_spin = 0, worst_t = 0;  // relative to v_t, v_t / R and t_c
   for (const bool wall : {false, true})
     for (const double stiffness : {1.25e5, 5e8}) {
-      const double t_c = oblique_tc(stiffness, wall), dt = t_c / (wall ? 400 : 100);
+      const double t_c = oblique_tc(stiffness, wall), dt = t_c / 100;
       const auto steps = std::llround(2.0 * t_c / dt + 0.3 / std::cos(80 * silo::pi / 180) * t_c / dt);
       const std::string tag = std::string(wall ? "wall" : "pair") + (stiffness < 1e6 ? "_soft" : "_hard");
       const auto lig = liggghts_oblique(wall, stiffness, dt, steps, "oblique_" + tag);
@@ -859,16 +863,19 @@ TEST(LiggghtsEngine, ObliqueCollisionsMatchTheBuiltInDem) {
         const double vt = oblique_speed * std::sin(th) / (wall ? 1 : 2), vn = oblique_speed * std::cos(th);
         const Oblique dem = dem_oblique(wall, stiffness, oblique_angles[k], dt, steps);
         const Oblique& l = lig[k];
-        std::printf("[ oblique ] %s %2.0f deg: v_t out/in LIGGGHTS %+.5f DEM %+.5f; spin R/v_t %+.5f %+.5f; "
-                    "t_c LIGGGHTS %.4e s DEM %.4e s\n",
+        std::printf("[ oblique ] %s %2.0f deg: v_t out/in LIGGGHTS %+.8f DEM %+.8f; spin R/v_t %+.8f %+.8f; "
+                    "t_c LIGGGHTS %.8e s DEM %.8e s\n",
                     tag.c_str(), oblique_angles[k], l.vt_out / vt, dem.vt_out / vt, l.spin * radius / vt,
                     dem.spin * radius / vt, l.duration, dem.duration);
         std::printf("            built-in DEM: at the Coulomb limit in %d of %d contact steps\n", dem.slip_steps,
                     dem.contact_steps);
         ASSERT_GT(l.duration, 0) << tag << " " << oblique_angles[k] << ": no collision in LIGGGHTS";
-        EXPECT_NEAR(dem.vt_out, l.vt_out, 1e-3 * vt) << tag << " " << oblique_angles[k] << " deg";
-        EXPECT_NEAR(dem.spin, l.spin, 1e-3 * vt / radius) << tag << " " << oblique_angles[k] << " deg";
-        EXPECT_NEAR(dem.duration / l.duration, 1.0, 1e-4) << tag << " " << oblique_angles[k] << " deg";
+        worst_v = std::max(worst_v, std::fabs(dem.vt_out - l.vt_out) / vt);
+        worst_spin = std::max(worst_spin, std::fabs(dem.spin - l.spin) * radius / vt);
+        worst_t = std::max(worst_t, std::fabs(dem.duration / l.duration - 1));
+        EXPECT_NEAR(dem.vt_out, l.vt_out, 1e-9 * vt) << tag << " " << oblique_angles[k] << " deg";
+        EXPECT_NEAR(dem.spin, l.spin, 1e-9 * vt / radius) << tag << " " << oblique_angles[k] << " deg";
+        EXPECT_NEAR(dem.duration / l.duration, 1.0, 1e-9) << tag << " " << oblique_angles[k] << " deg";
         if (oblique_angles[k] == 10) {
           EXPECT_LT(dem.slip_steps, 0.2 * dem.contact_steps) << tag << ": mostly below the Coulomb limit";
         }
@@ -878,6 +885,8 @@ TEST(LiggghtsEngine, ObliqueCollisionsMatchTheBuiltInDem) {
         (void)vn;
       }
     }
+  std::printf("[ oblique ] largest differences: v_t %.1e v_t, spin %.1e v_t/R, contact time %.1e\n", worst_v, worst_spin,
+              worst_t);
 }
 
 // Without contact dumps the side wall is LIGGGHTS' exact cylinder; with them a mesh circumscribing
