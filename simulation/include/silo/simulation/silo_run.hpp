@@ -12,6 +12,13 @@
 
 namespace silo::simulation {
 
+// The column height h: the mean over 8 equal radial bins of the highest grain in each bin (bins
+// without grains left out), taken at the grain's centre (the paper's "highest particle locations",
+// the default) or at its top, z + R (run.column_height = "grain_tops").
+enum class ColumnHeight { grain_centres, grain_tops };
+const char* column_height_name(ColumnHeight definition);  // "grain_centres", "grain_tops"
+std::optional<ColumnHeight> column_height_from_name(const std::string& name);
+
 struct SiloConfig {
   // The silo
   double silo_diameter = 0.1;       // D_silo (m)
@@ -46,9 +53,24 @@ struct SiloConfig {
   double clog_time = 2;               // s without any outflow ends the run (clogged)
   int threads = 0;                    // 0: all cores
   double checkpoint_interval = not_given;  // s of simulated time during the discharge
+  // Grains leave once their centre is this far below the plate (m); default removal_depth_of().
+  double removal_depth = not_given;
+  // The coarse-graining kernel width w the snapshots are meant for (m); default d/2, `silo cg`'s.
+  double cg_width = not_given;
+  ColumnHeight column_height = ColumnHeight::grain_centres;  // run.column_height
 
   std::optional<std::string> validate() const;
 };
+
+// Where grains leave the silo: the depth of the outlet plane below the plate and the rule that set it.
+// Without snapshots d_max/2 (the grain then touches neither the plate nor the rim). With snapshots
+// 3 w + d_max/2: the coarse-graining kernel (cutoff 3 w) of a node on the plate then sees every grain
+// centre it reaches (docs/coarse-graining.md, "Definitions"). run.removal_depth overrides both.
+struct RemovalDepth {
+  double depth = 0;  // m
+  std::string rule;  // "configured", "3 cg_width + d_max/2" or "d_max/2"
+};
+RemovalDepth removal_depth_of(const SiloConfig& config);
 
 // Reads a TOML configuration (docs/dem-model.md lists the keys). Throws ConfigError naming the file
 // and the key for unknown keys, wrong types and invalid values.
