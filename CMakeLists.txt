@@ -32,6 +32,7 @@ add_subdirectory(acquisition)
 add_subdirectory(simulation)
 add_subdirectory(analysis)
 add_subdirectory(calibration)
+add_subdirectory(live)
 add_subdirectory(app)
 
 if(SILO_BUILD_TESTS)

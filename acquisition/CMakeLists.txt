@@ -8,6 +8,7 @@ silo_add_module(acquisition
     src/simulated_device.cpp
     src/import.cpp
     src/recorder.cpp
+    src/live_feed.cpp
     src/run_metadata.cpp
   PUBLIC_DEPS silo::core
   PRIVATE_DEPS PkgConfig::SERIALPORT tomlplusplus::tomlplusplus Threads::Threads)

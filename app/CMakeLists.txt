@@ -15,7 +15,8 @@ add_executable(silo
   src/cmd_fit.cpp
   src/cmd_inspect.cpp
   src/cmd_fit_dem.cpp
+  src/cmd_view.cpp
 )
 target_include_directories(silo PRIVATE src)
 target_link_libraries(silo PRIVATE silo::core silo::acquisition silo::simulation silo::analysis
-                      silo::calibration CLI11::CLI11 silo::build_flags)
+                      silo::calibration silo::live CLI11::CLI11 silo::build_flags)

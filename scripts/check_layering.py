@@ -7,7 +7,7 @@ import re
 import sys
 
 root = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else ".").resolve()
-modules = ["core", "acquisition", "simulation", "analysis", "calibration"]
+modules = ["core", "acquisition", "simulation", "analysis", "calibration", "live"]
 
 declared = {}
 for m in modules:

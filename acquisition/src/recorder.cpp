@@ -267,6 +267,37 @@ RecordSummary Recorder::run(ByteSource& source, const std::atomic<bool>& stop,
   status.calibrated = any_calibrated;
   auto last_flush = Clock::now(), last_status = Clock::now();
   std::uint64_t frames_at_last_status = 0;
+  // The display's copy (options.live_feed): every frame handed to the loop, in device time since the
+  // first one, and the state, published once per pass of the loop.
+  std::vector<double> live_time, live_values;
+  bool live_t0_set = false;
+  std::int64_t live_t0_us = 0;
+  LiveState live;
+  auto last_rate = Clock::now();
+  std::uint64_t frames_at_last_rate = 0;
+  if (o.live_feed) {
+    live.trigger = metadata.extra.get_text("trigger").value_or("");
+    live.device = layout.device;
+    live.file = results::partial_path_for(o.output).string();
+    live.channel_names = o.channel_names;
+    live.channel_units = layout.channel_units;
+    live.nominal_rate_hz = nominal;
+  }
+  auto publish_live = [&](bool final) {
+    if (!o.live_feed) return;
+    live.phase = final ? RecordingPhase::ended : triggered ? RecordingPhase::recording : RecordingPhase::armed;
+    live.frames_written = written;
+    live.counters = summary.counters;
+    if (const double dt = seconds_since(last_rate); dt >= 1.0) {
+      live.rate_hz = static_cast<double>(summary.counters.frames - frames_at_last_rate) / dt;
+      frames_at_last_rate = summary.counters.frames;
+      last_rate = Clock::now();
+    }
+    if (triggered && written > 0) live.file_time_offset_s = static_cast<double>(first_time_us - live_t0_us) * 1e-6;
+    o.live_feed->publish(live_time, live_values, nch, live, final);
+    live_time.clear();
+    live_values.clear();
+  };
   std::optional<StopReason> reason;
   bool frames_done = false;  // duration or end of flow: later frames are not part of the run
   std::string message;
@@ -370,6 +401,15 @@ RecordSummary Recorder::run(ByteSource& source, const std::atomic<bool>& stop,
 
     for (const Sample& s : samples) {
       if (frames_done) break;
+      if (o.live_feed) {
+        if (!live_t0_set) {
+          live_t0_set = true;
+          live_t0_us = s.time_us;
+        }
+        live_time.push_back(static_cast<double>(s.time_us - live_t0_us) * 1e-6);
+        for (std::size_t c = 0; c < nch; ++c) live_values.push_back(value_of(s, c));
+        ++live.frames_received;
+      }
       last_time_us = s.time_us;
       status.basal_force = value_of(s, 0);
       if (nch > 1) status.mass = value_of(s, std::min<std::size_t>(o.stop.channel, nch - 1));
@@ -416,6 +456,11 @@ RecordSummary Recorder::run(ByteSource& source, const std::atomic<bool>& stop,
           static_cast<double>(s.time_us - trigger_time_us) * 1e-6 >= o.stop.duration_s - 0.5 / nominal) {
         reason = StopReason::duration;
         frames_done = true;
+        if (o.live_feed) {  // not part of the run: not on the display either
+          live_time.pop_back();
+          live_values.resize(live_values.size() - nch);
+          --live.frames_received;
+        }
         message = "recorded " + fixed(o.stop.duration_s, 3) + " s";
         break;
       }
@@ -453,6 +498,7 @@ RecordSummary Recorder::run(ByteSource& source, const std::atomic<bool>& stop,
     }
     samples.clear();
     push_batch();
+    publish_live(false);
     if (draining) break;
 
     if (!reason) {
@@ -535,6 +581,12 @@ RecordSummary Recorder::run(ByteSource& source, const std::atomic<bool>& stop,
     summary.file = o.output;
   } else {
     summary.message += " (not triggered: nothing recorded)";
+  }
+  if (o.live_feed) {
+    live.file = summary.file.string();
+    live.stop_reason = to_string(summary.reason);
+    live.stop_message = summary.message;
+    publish_live(true);
   }
   return summary;
 }

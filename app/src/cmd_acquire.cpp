@@ -2,6 +2,7 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <chrono>
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -20,6 +21,7 @@
 #include "silo/core/calibration_record.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/results.hpp"
+#include "silo/live/server.hpp"
 
 namespace silo::app {
 
@@ -50,6 +52,9 @@ struct AcquireArgs {
   double silence_timeout = 2, flush_interval = 0.5;
   std::string raw_log;
   bool quiet = false, status = false, overwrite = false;
+  bool serve = false;              // --serve given (with or without an address)
+  std::string serve_address;       // [HOST:]PORT, default 127.0.0.1:8080
+  double serve_linger = -1;        // after the recording ends: seconds the page stays up (< 0: until Ctrl-C)
   // simulated rig
   double sim_mass = 3, sim_flow = 0.25, sim_flow_end = -1, sim_open = 2, sim_duration = 0;
   std::uint64_t sim_seed = 1;
@@ -59,6 +64,41 @@ struct AcquireArgs {
   double sim_basal_gain = 2.5e-5, sim_basal_zero = 0, sim_scale_gain = 1.0e-6, sim_scale_zero = 0;
   double sim_garbage = 0, sim_bitflips = 0;
 };
+
+// The page of the recording (silo/live/server.hpp); a non-local address is printed with a warning.
+std::unique_ptr<live::Server> start_live_server(const std::string& address,
+                                                std::shared_ptr<acq::LiveFeed> feed) {
+  live::ServeOptions so;
+  so.address = live::parse_listen_address(address.empty() ? "127.0.0.1:8080" : address);
+  auto server = live::Server::for_recording(so, std::move(feed));
+  if (!live::is_loopback(so.address.host)) {
+    std::fprintf(stderr, "silo: warning: serving on %s: anyone who can reach this machine can watch (read-only)\n",
+                 so.address.host.c_str());
+  }
+  std::fprintf(stderr, "live view at %s\n", server->url().c_str());
+  return server;
+}
+
+// After the recording: the file is closed; the page shows the end until Ctrl-C or `seconds`.
+void linger(live::Server& server, double seconds, bool quiet) {
+  const auto t0 = std::chrono::steady_clock::now();
+  // The page's last update (the closed file) must reach it before anything else.
+  while (!server.recording_ended() && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(2)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  if (seconds != 0 && !stop_requested) {
+    if (!quiet) {
+      std::fprintf(stderr, seconds < 0 ? "recording closed; the page stays up at %s until Ctrl-C\n"
+                                       : "recording closed; the page stays up at %s for a while (Ctrl-C ends)\n",
+                   server.url().c_str());
+    }
+    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+    while (!stop_requested && (seconds < 0 || std::chrono::steady_clock::now() < until)) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+  }
+  server.stop();
+}
 
 void run_acquire(const AcquireArgs& a) {
   if (a.list_ports) {
@@ -155,6 +195,12 @@ void run_acquire(const AcquireArgs& a) {
     if (!o.calibrations[1]) o.calibrations[1] = rig.scale_calibration();
     if (o.metadata.material.empty()) o.metadata.material = "simulated";
   }
+  // --serve: the page starts before the device is opened, so a taken port fails before recording.
+  std::unique_ptr<live::Server> server;
+  if (a.serve) {
+    o.live_feed = std::make_shared<acq::LiveFeed>();
+    server = start_live_server(a.serve_address, o.live_feed);
+  }
   acq::Recorder recorder(o);  // validates the options before any device is opened
 
   std::unique_ptr<acq::ByteSource> source;
@@ -214,9 +260,10 @@ void run_acquire(const AcquireArgs& a) {
     }).detach();
   }
   const auto summary = recorder.run(*source, stop_requested, on_status, &start_requested);
+  if (show && tty) std::fprintf(stderr, "\n");
+  if (server) linger(*server, a.serve_linger, a.quiet);
   signal(SIGINT, SIG_DFL);
   signal(SIGTERM, SIG_DFL);
-  if (show && tty) std::fprintf(stderr, "\n");
 
   // Nothing received at all (an empty replay log, a silent source): no empty recording is left.
   if (summary.frames_written == 0 && !summary.file.empty()) {
@@ -303,6 +350,11 @@ void add_acquire_command(CLI::App& app) {
   cmd->add_option("--flush-interval", args->flush_interval, "Seconds between flushes to disk (<= 1)")->capture_default_str();
   cmd->add_option("--raw-log", args->raw_log, "Also keep every received byte in this file (for --replay)");
   cmd->add_flag("--overwrite", args->overwrite, "Replace an existing output file (and its .partial)");
+  auto* serve = cmd->add_option("--serve", args->serve_address,
+                                 "Live page in a browser at [HOST:]PORT (default 127.0.0.1:8080; see docs/live-view.md)")
+                    ->expected(0, 1);
+  cmd->add_option("--serve-linger", args->serve_linger,
+                  "With --serve: seconds the page stays up after the recording ends (default: until Ctrl-C)");
   cmd->add_flag("-q,--quiet", args->quiet, "No status line, no summary");
   cmd->add_flag("--status", args->status, "Status lines on stderr even when it is not a terminal");
   auto* sim = cmd->add_option_group("simulated rig", "With --simulate");
@@ -334,7 +386,10 @@ void add_acquire_command(CLI::App& app) {
   sim->add_flag("--sim-fast", args->sim_fast, "Faster than real time");
   sim->add_option("--sim-garbage", args->sim_garbage, "Probability per frame of a garbage burst");
   sim->add_option("--sim-bitflips", args->sim_bitflips, "Probability per frame of a flipped bit");
-  cmd->callback([args] { run_acquire(*args); });
+  cmd->callback([args, serve] {
+    args->serve = serve->count() > 0;
+    run_acquire(*args);
+  });
 }
 
 }  // namespace silo::app

@@ -25,6 +25,7 @@ void add_analyze_command(CLI::App& app);
 void add_average_command(CLI::App& app);
 void add_fit_command(CLI::App& app);
 void add_inspect_command(CLI::App& app);
+void add_view_command(CLI::App& app);
 // `silo fit dem` (cmd_fit_dem.cpp), registered by add_fit_command beside steady, gradient, ...
 void add_fit_dem_subcommand(CLI::App& fit);
 

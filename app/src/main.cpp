@@ -37,6 +37,7 @@ int main(int argc, char** argv) {
   silo::app::add_average_command(app);
   silo::app::add_fit_command(app);
   silo::app::add_inspect_command(app);
+  silo::app::add_view_command(app);
   silo::app::add_simulate_command(app);
   silo::app::add_cg_command(app);
   silo::app::add_plot_command(app);

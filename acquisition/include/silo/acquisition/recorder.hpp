@@ -8,10 +8,12 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "silo/acquisition/live_feed.hpp"
 #include "silo/acquisition/parser.hpp"
 #include "silo/acquisition/source.hpp"
 #include "silo/core/calibration_record.hpp"
@@ -58,6 +60,9 @@ struct RecorderOptions {
   double status_interval_s = 0.5;
   std::filesystem::path raw_log;   // if set, every byte received is also written here (for replay)
   bool overwrite = false;          // replace an existing output (and its .partial); else refuse
+  // If set, every frame (pre-trigger ones too) and the counters go here for a display, from the
+  // recording loop, without waiting (acquisition/live_feed.hpp); the last state once the file is closed.
+  std::shared_ptr<LiveFeed> live_feed;
 
   std::optional<std::string> validate() const;
 };

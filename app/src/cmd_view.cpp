@@ -1,0 +1,74 @@
+// silo view FILE.h5...: the browser page of results files (docs/live-view.md): every table, overlaid
+// across files, following a growing .partial.
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "commands.hpp"
+#include "silo/core/error.hpp"
+#include "silo/live/server.hpp"
+
+namespace silo::app {
+
+namespace {
+
+std::atomic<bool> view_stop{false};
+extern "C" void on_view_signal(int) { view_stop.store(true); }
+
+struct ViewArgs {
+  std::vector<std::string> files;
+  std::string serve = "127.0.0.1:8080";
+  double duration = 0;  // seconds to serve (0: until Ctrl-C)
+};
+
+void run_view(const ViewArgs& a) {
+  live::ServeOptions so;
+  so.address = live::parse_listen_address(a.serve);
+  std::vector<std::filesystem::path> files(a.files.begin(), a.files.end());
+  auto server = live::Server::for_files(so, files);
+  if (!live::is_loopback(so.address.host)) {
+    std::fprintf(stderr, "silo: warning: serving on %s: anyone who can reach this machine can see the files (read-only)\n",
+                 so.address.host.c_str());
+  }
+  std::fprintf(stderr, "serving %zu file%s at %s (Ctrl-C ends)\n", files.size(), files.size() == 1 ? "" : "s",
+               server->url().c_str());
+  view_stop = false;
+  struct sigaction sa{};
+  sa.sa_handler = on_view_signal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+  const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(a.duration);
+  while (!view_stop && (a.duration <= 0 || std::chrono::steady_clock::now() < until)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  server->stop();
+  signal(SIGINT, SIG_DFL);
+  signal(SIGTERM, SIG_DFL);
+}
+
+}  // namespace
+
+void add_view_command(CLI::App& app) {
+  auto args = std::make_shared<ViewArgs>();
+  auto* cmd = app.add_subcommand("view", "Look at results files in a browser: every table, overlaid, live for a .partial");
+  cmd->footer(
+      "Serves one read-only page; open the printed address. Over SSH: ssh -L 8080:localhost:8080 HOST.\n"
+      "Example: silo view run.h5 sim.h5 --serve 8081   (docs/live-view.md)");
+  cmd->add_option("files", args->files, "Results files (.h5, or a .partial still being recorded)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--serve", args->serve, "[HOST:]PORT to listen on (non-local addresses are warned about)")
+      ->capture_default_str();
+  cmd->add_option("--duration", args->duration, "Stop serving after this many seconds (0: until Ctrl-C)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->callback([args] { run_view(*args); });
+}
+
+}  // namespace silo::app
