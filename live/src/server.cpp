@@ -1,6 +1,7 @@
 #include "silo/live/server.hpp"
 
 #include <httplib.h>
+#include <sys/socket.h>
 
 #include <algorithm>
 #include <atomic>
@@ -169,7 +170,7 @@ std::string csv_of(const results::Table& table) {
     for (std::size_t c = 0; c < table.columns.size(); ++c) {
       if (c) out += ',';
       const double v = table.columns[c].values[r];
-      if (std::isfinite(v)) append_number(out, v, 17);
+      if (std::isfinite(v)) append_number(out, v, 0);  // the shortest text that reads back the same double
     }
     out += '\n';
   }
@@ -197,6 +198,13 @@ struct Server::Impl {
 
   void bind() {
     http.new_task_queue = [] { return new httplib::ThreadPool(12); };
+    // httplib's default is SO_REUSEPORT, which lets a second server share a port in use (and the
+    // kernel split the pages between them). SO_REUSEADDR only: a taken port is an error, a port in
+    // TIME_WAIT after a restart is not.
+    http.set_socket_options([](socket_t sock) {
+      int yes = 1;
+      ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+    });
     http.set_write_timeout(5, 0);  // a page that stops reading is dropped after 5 s
     http.set_keep_alive_max_count(100);
     http.Get("/", [](const httplib::Request&, httplib::Response& res) {

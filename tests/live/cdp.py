@@ -2,7 +2,8 @@
 """Drives headless Chromium over the DevTools protocol (--remote-debugging-pipe: JSON messages ending
 in NUL on fds 3 and 4, no extra package) for the browser tests of the live view. Opens URL, then at
 each of the given seconds after the load prints one line
-    at=<s> dataset=<JSON of document.body.dataset> boxes=<JSON: chart title -> [x,y,w,h,points]> png=<file>
+    at=<s> dataset=<JSON of document.body.dataset> boxes=<JSON: chart title -> [x,y,w,h,points]>
+    errors=<JSON list of the page's uncaught exceptions so far> png=<file>
 with a screenshot of the page saved to <prefix>-<k>.png.
 Usage: cdp.py CHROMIUM URL PREFIX WIDTH HEIGHT T1 [T2 ...]"""
 import base64
@@ -34,6 +35,7 @@ os.close(to_chrome_r)
 os.close(from_chrome_w)
 buffer = b""
 next_id = 0
+exceptions = []  # uncaught script errors of the page (Runtime.exceptionThrown)
 
 
 def call(method, params=None, session=None, timeout=30):
@@ -48,6 +50,9 @@ def call(method, params=None, session=None, timeout=30):
         while b"\0" in buffer:
             raw, buffer = buffer.split(b"\0", 1)
             reply = json.loads(raw)
+            if reply.get("method") == "Runtime.exceptionThrown":
+                d = reply["params"]["exceptionDetails"]
+                exceptions.append((d.get("exception") or {}).get("description", d.get("text", "?")).splitlines()[0])
             if reply.get("id") == next_id:
                 if "error" in reply:
                     raise SystemExit("cdp: %s: %s" % (method, reply["error"]))
@@ -64,6 +69,7 @@ try:
     session = call("Target.attachToTarget", {"targetId": target, "flatten": True})["sessionId"]
     call("Emulation.setDeviceMetricsOverride", {"width": width, "height": height, "deviceScaleFactor": 1, "mobile": False}, session)
     call("Page.enable", {}, session)
+    call("Runtime.enable", {}, session)
     call("Page.navigate", {"url": url}, session)
     start = time.time()
     probe = ("JSON.stringify({d: Object.assign({}, document.body.dataset), b: Object.fromEntries("
@@ -77,7 +83,8 @@ try:
         png = "%s-%d.png" % (prefix, k)
         with open(png, "wb") as f:
             f.write(base64.b64decode(shot["data"]))
-        print("at=%.1f dataset=%s boxes=%s png=%s" % (time.time() - start, json.dumps(value["d"]), json.dumps(value["b"]), png), flush=True)
+        print("at=%.1f dataset=%s boxes=%s errors=%s png=%s" % (time.time() - start, json.dumps(value["d"]), json.dumps(value["b"]),
+              json.dumps(exceptions), png), flush=True)
 finally:
     try:
         call("Browser.close", timeout=5)

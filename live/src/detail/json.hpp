@@ -14,7 +14,9 @@ inline void append_number(std::string& out, double v, int precision = 7) {
     return;
   }
   char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::general, precision);
+  // precision 0: the shortest representation that round-trips
+  const auto r = precision > 0 ? std::to_chars(buf, buf + sizeof buf, v, std::chars_format::general, precision)
+                               : std::to_chars(buf, buf + sizeof buf, v);
   out.append(buf, r.ptr);
 }
 
