@@ -4,9 +4,14 @@
 //   cpu         the recorder's CPU share (user + system, from wait4) at a paced 1 kHz
 //   soak        3.6 million frames (one hour at 1 kHz of device time, sent faster than real time):
 //               every sequence number exactly once
-// Usage: acquisition_pty_bench [throughput|cpu|soak|all] [--frames N] [--seconds S] [--dir DIR]
+//   serve       the cost of `--serve` (docs/live-view.md): the cpu run without it, then with it and
+//               --pages N headless chromium pages open (the difference is the server's share)
+// Usage: acquisition_pty_bench [throughput|cpu|soak|serve|all] [--frames N] [--seconds S] [--dir DIR]
+//                              [--pages N] [--repeat R]
 // Prints a markdown table (bench/README-acquisition.md).
 #include <fcntl.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <pty.h>
 #include <signal.h>
 #include <spawn.h>
@@ -17,6 +22,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <string>
@@ -79,9 +85,31 @@ struct Pty {
   }
 };
 
-pid_t spawn_acquire(const Pty& pty, const fs::path& out) {
+pid_t spawn(const std::vector<std::string>& args_in, bool quiet_output = false) {
+  std::vector<std::string> args = args_in;
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  if (quiet_output) {
+    posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+    posix_spawn_file_actions_addopen(&fa, 2, "/dev/null", O_WRONLY, 0);
+  }
+  pid_t pid = -1;
+  if (posix_spawn(&pid, args[0].c_str(), &fa, nullptr, argv.data(), environ) != 0) {
+    std::perror("posix_spawn");
+    std::exit(1);
+  }
+  posix_spawn_file_actions_destroy(&fa);
+  return pid;
+}
+
+pid_t spawn_acquire(const Pty& pty, const fs::path& out, const std::vector<std::string>& extra = {},
+                    const char* silence_timeout = "5") {
   std::vector<std::string> args = {SILO_CLI, "acquire", "--port", pty.name, "-o", out.string(), "--quiet",
-                                   "--silence-timeout", "5"};
+                                   "--silence-timeout", silence_timeout};
+  args.insert(args.end(), extra.begin(), extra.end());
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
   argv.push_back(nullptr);
@@ -93,6 +121,52 @@ pid_t spawn_acquire(const Pty& pty, const fs::path& out) {
   const fs::path partial = sr::partial_path_for(out);
   while (!fs::exists(partial)) std::this_thread::sleep_for(std::chrono::milliseconds(5));
   return pid;
+}
+
+// Open pages of a --serve recorder ("pages" in /api/status); -1 when it does not answer.
+int open_pages(int port) {
+  const int s = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<std::uint16_t>(port));
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  int pages = -1;
+  if (::connect(s, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0) {
+    const char req[] = "GET /api/status HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n";
+    if (::write(s, req, sizeof req - 1) > 0) {
+      std::string reply;
+      char buf[4096];
+      for (ssize_t r; (r = ::read(s, buf, sizeof buf)) > 0;) reply.append(buf, static_cast<std::size_t>(r));
+      const auto at = reply.find("\"pages\":");
+      if (at != std::string::npos) pages = std::atoi(reply.c_str() + at + 8);
+    }
+  }
+  ::close(s);
+  return pages;
+}
+
+// CPU seconds (user + system) of the process's threads named `name` (/proc/PID/task/*/stat).
+double thread_cpu_s(pid_t pid, const std::string& name) {
+  double ticks = 0;
+  std::error_code ec;
+  for (const auto& task : fs::directory_iterator("/proc/" + std::to_string(pid) + "/task", ec)) {
+    std::FILE* f = std::fopen((task.path() / "stat").c_str(), "r");
+    if (!f) continue;
+    char buf[1024];
+    const std::size_t n = std::fread(buf, 1, sizeof buf - 1, f);
+    std::fclose(f);
+    buf[n] = 0;
+    const std::string stat(buf);
+    const auto open = stat.find('('), close = stat.rfind(')');
+    if (open == std::string::npos || close == std::string::npos || stat.substr(open + 1, close - open - 1) != name) continue;
+    // After ") ": state is field 3; utime and stime are fields 14 and 15.
+    unsigned long utime = 0, stime = 0;
+    const char* p = buf + close + 2;
+    for (int field = 3; field < 14 && *p; ++field) p = std::strchr(p, ' ') + 1;
+    std::sscanf(p, "%lu %lu", &utime, &stime);
+    ticks += static_cast<double>(utime + stime);
+  }
+  return ticks / static_cast<double>(::sysconf(_SC_CLK_TCK));
 }
 
 struct Finished {
@@ -179,19 +253,68 @@ void throughput(const fs::path& dir, std::uint32_t n) {
   fs::remove(out);
 }
 
-void cpu_at_1khz(const fs::path& dir, double seconds) {
+// The paced 1 kHz run; with pages > 0 the recorder serves its page (--serve) and that many headless
+// chromium pages stay open on it for the whole run.
+struct CpuRun {
+  double share = 0;   // % of a core over the recorder's life
+  double cpu_s = 0;   // user + system
+  double send_s = 0;  // the paced 1 kHz part
+  double server_cpu_s = 0;  // the server's own threads ("silo-live"), read just before the stop
+};
+CpuRun cpu_at_1khz(const fs::path& dir, double seconds, int pages = -1) {
   Pty pty;
   const fs::path out = dir / "cpu.h5";
-  const pid_t pid = spawn_acquire(pty, out);
+  const int port = 18000 + static_cast<int>(::getpid() % 2000);
+  std::vector<std::string> extra;
+  if (pages >= 0) {
+    extra = {"--serve", "127.0.0.1:" + std::to_string(port), "--serve-linger", "0"};
+  }
+  const auto born = Clock::now();
+  // The pages may take a while to start on a loaded machine: the watchdog waits for them.
+  const pid_t pid = spawn_acquire(pty, out, extra, pages > 0 ? "60" : "5");
+  std::vector<pid_t> browsers;
+  for (int k = 0; k < pages; ++k) {
+    const fs::path profile = dir / ("chromium-" + std::to_string(k));
+    fs::remove_all(profile);
+    browsers.push_back(spawn({"/usr/bin/chromium", "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                              "--no-first-run", "--disable-background-networking", "--disable-component-update",
+                              "--disable-sync", "--user-data-dir=" + profile.string(), "--remote-debugging-port=0",
+                              "--window-size=1200,1000", "http://127.0.0.1:" + std::to_string(port) + "/"},
+                             true));
+  }
+  // Every page must be open (its event stream connected) before the frames flow.
+  const auto deadline = Clock::now() + std::chrono::seconds(60);
+  while (pages > 0 && open_pages(port) < pages && Clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  if (pages > 0 && open_pages(port) < pages) {
+    std::fprintf(stderr, "serve: only %d of %d pages connected\n", open_pages(port), pages);
+    std::exit(1);
+  }
   const auto n = static_cast<std::uint32_t>(seconds * 1000);
   const double t = emit(pty, n, 1000);
+  const int pages_at_end = pages > 0 ? open_pages(port) : 0;
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // as stop_and_wait: the drain
+  const double server_cpu = pages >= 0 ? thread_cpu_s(pid, "silo-live") : 0;
   const auto f = stop_and_wait(pid);
+  const double lifetime = std::chrono::duration<double>(Clock::now() - born).count();
+  for (const pid_t b : browsers) {
+    ::kill(b, SIGTERM);
+    ::waitpid(b, nullptr, 0);
+  }
   const auto c = check_file(out, n);
-  char extra[128];
-  std::snprintf(extra, sizeof extra, "recorder CPU %.2f %% of a core (%.3f s user+sys over %.1f s)",
-                100 * f.cpu_s / (t + 0.3), f.cpu_s, t + 0.3);
-  row("cpu 1 kHz", n, t, n / t, c, extra);
+  char notes[200];
+  // Over the recorder's whole life (start-up, waiting for the pages, the run, the drain).
+  const double share = 100 * f.cpu_s / lifetime;
+  std::snprintf(notes, sizeof notes, "recorder CPU %.2f %% of a core (%.3f s user+sys over %.1f s)%s", share, f.cpu_s,
+                lifetime,
+                pages < 0 ? ""
+                          : (", --serve, " + std::to_string(pages_at_end) + " pages open at the end; server threads " +
+                             std::to_string(server_cpu).substr(0, 5) + " s")
+                                .c_str());
+  row(pages < 0 ? "cpu 1 kHz" : ("serve " + std::to_string(pages) + " pg").c_str(), n, t, n / t, c, notes);
   fs::remove(out);
+  return {share, f.cpu_s, t, server_cpu};
 }
 
 void soak(const fs::path& dir, std::uint32_t n) {
@@ -213,7 +336,10 @@ int main(int argc, char** argv) {
   std::uint32_t frames = 0;
   double seconds = 10;
   fs::path dir = fs::temp_directory_path() / "silo_acquisition_bench";
+  int pages = 2, repeat = 3;
   for (int i = 2; i + 1 < argc; i += 2) {
+    if (!std::strcmp(argv[i], "--pages")) pages = std::stoi(argv[i + 1]);
+    if (!std::strcmp(argv[i], "--repeat")) repeat = std::stoi(argv[i + 1]);
     if (!std::strcmp(argv[i], "--frames")) frames = static_cast<std::uint32_t>(std::stoul(argv[i + 1]));
     if (!std::strcmp(argv[i], "--seconds")) seconds = std::stod(argv[i + 1]);
     if (!std::strcmp(argv[i], "--dir")) dir = argv[i + 1];
@@ -222,7 +348,30 @@ int main(int argc, char** argv) {
   std::printf("| test       |    frames | send (s) | frames/s   | missing | dupl.   | wrong  | notes |\n");
   std::printf("|------------|-----------|----------|------------|---------|---------|--------|-------|\n");
   if (what == "throughput" || what == "all") throughput(dir, frames ? frames : 1000000);
-  if (what == "cpu" || what == "all") cpu_at_1khz(dir, seconds);
+  if (what == "cpu" || what == "all") cpu_at_1khz(dir, seconds);  // share over the recorder's life
   if (what == "soak" || what == "all") soak(dir, frames && what == "soak" ? frames : 3600000);
+  if (what == "serve") {
+    // Alternating runs, so that a change of the machine's load hits both sides alike.
+    double without = 0, with = 0, extra_cpu = 0, send = 0, server = 0;
+    for (int r = 0; r < repeat; ++r) {
+      const auto a = cpu_at_1khz(dir, seconds);
+      const auto b = cpu_at_1khz(dir, seconds, pages);
+      without += a.share;
+      with += b.share;
+      extra_cpu += b.cpu_s - a.cpu_s;
+      send += a.send_s;
+      server += b.server_cpu_s;
+    }
+    std::printf("\nmean over %d pairs: %.2f %% of a core without --serve, %.2f %% with it and %d page(s) open "
+                "(shares of each recorder's life)\n",
+                repeat, without / repeat, with / repeat, pages);
+    // The bound: every extra CPU second of the --serve run (serving the page to each browser, the
+    // recorder idling while they load, the pump, the streams) charged to the 1 kHz part alone.
+    std::printf("extra CPU of the --serve runs: %.3f s per %.0f s at 1 kHz = at most %.2f %% of a core\n",
+                extra_cpu / repeat, send / repeat, 100 * extra_cpu / send);
+    std::printf("the server's own threads (silo-live: pump, listener, page streams): %.3f s per %.0f s = %.2f %% "
+                "of a core\n",
+                server / repeat, send / repeat, 100 * server / send);
+  }
   return 0;
 }

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Installs exactly the Debian 12 packages silo needs. Idempotent and quiet when all are present.
-# Usage: scripts/setup.sh [--with-liggghts]
+# Usage: scripts/setup.sh [--with-liggghts] [--with-browser]
 set -euo pipefail
 
 packages=(
@@ -15,14 +15,18 @@ packages=(
   libceres-dev         # every nonlinear fit
   libtomlplusplus-dev  # configuration and calibration records
   libserialport-dev    # listing serial ports
+  libcpp-httplib-dev   # the live browser view (silo acquire --serve, silo view)
   libgtest-dev libbenchmark-dev
   gnuplot-nox          # figures (pdfcairo, pngcairo)
   # peers for the tests: scipy references, h5py as a foreign reader, socat pty pairs
   python3 python3-numpy python3-scipy python3-h5py socat
 )
-if [[ "${1:-}" == "--with-liggghts" ]]; then
-  packages+=(liggghts openmpi-bin)
-fi
+for arg in "$@"; do
+  case $arg in
+    --with-liggghts) packages+=(liggghts openmpi-bin) ;;
+    --with-browser) packages+=(chromium) ;;  # the browser test of the live view (tests/live)
+  esac
+done
 
 missing=()
 for p in "${packages[@]}"; do

@@ -16,7 +16,8 @@ for arg in "$@"; do
     *) echo "scripts/test.sh: unknown option '$arg' (options: --sanitizers, --help)" >&2; exit 2 ;;
   esac
 done
-bash scripts/setup.sh --with-liggghts  # LIGGGHTS too, so its comparison tests run instead of skipping
+# LIGGGHTS and chromium too, so the comparison and browser tests run instead of skipping
+bash scripts/setup.sh --with-liggghts --with-browser
 cmake --preset ci >/dev/null
 cmake --build --preset ci
 ctest --preset ci

@@ -1,6 +1,7 @@
 #include "silo/live/server.hpp"
 
 #include <httplib.h>
+#include <pthread.h>
 #include <sys/socket.h>
 
 #include <algorithm>
@@ -101,6 +102,25 @@ struct Hub {
   }
 };
 
+// The server's threads are named "silo-live" (top -H, /proc/PID/task/*/comm): their CPU time is the
+// server's cost, apart from the recorder's threads (bench/acquisition_pty_bench serve).
+void name_this_thread() { ::pthread_setname_np(::pthread_self(), "silo-live"); }
+
+class NamedPool : public httplib::TaskQueue {
+ public:
+  explicit NamedPool(std::size_t n) : pool_(n) {}
+  void enqueue(std::function<void()> fn) override {
+    pool_.enqueue([fn = std::move(fn)] {
+      name_this_thread();
+      fn();
+    });
+  }
+  void shutdown() override { pool_.shutdown(); }
+
+ private:
+  httplib::ThreadPool pool_;
+};
+
 std::string query(const httplib::Request& req, const char* key, const std::string& fallback = "") {
   return req.has_param(key) ? req.get_param_value(key) : fallback;
 }
@@ -187,6 +207,7 @@ struct Server::Impl {
   Hub hub;
   std::atomic<bool> stopping{false};
   std::atomic<bool> ended{false};
+  std::atomic<int> pages{0};  // open event streams
   std::mutex stop_mutex;
   bool stopped = false;
 
@@ -197,7 +218,7 @@ struct Server::Impl {
   std::vector<FileEntry> files;
 
   void bind() {
-    http.new_task_queue = [] { return new httplib::ThreadPool(12); };
+    http.new_task_queue = [] { return new NamedPool(12); };
     // httplib's default is SO_REUSEPORT, which lets a second server share a port in use (and the
     // kernel split the pages between them). SO_REUSEADDR only: a taken port is an error, a port in
     // TIME_WAIT after a restart is not.
@@ -228,7 +249,10 @@ struct Server::Impl {
       }
       bound_port = options.address.port;
     }
-    listener = std::thread([this] { http.listen_after_bind(); });
+    listener = std::thread([this] {
+      name_this_thread();
+      http.listen_after_bind();
+    });
   }
 
   // One page's event stream. Resumes after Last-Event-ID when the browser reconnects.
@@ -246,8 +270,10 @@ struct Server::Impl {
     auto seen_status = std::make_shared<std::uint64_t>(0);
     auto pos = std::make_shared<std::size_t>(cursor);
     auto last_write = std::make_shared<Clock::time_point>(Clock::now());
-    res.set_chunked_content_provider("text/event-stream", [this, seen_status, pos, last_write](
-                                                              std::size_t, httplib::DataSink& sink) {
+    ++pages;
+    res.set_chunked_content_provider(
+        "text/event-stream",
+        [this, seen_status, pos, last_write](std::size_t, httplib::DataSink& sink) {
       std::vector<std::shared_ptr<const std::string>> batch;
       std::string status;
       std::size_t first = 0;
@@ -284,7 +310,8 @@ struct Server::Impl {
       if (out.empty()) return true;
       *last_write = Clock::now();
       return sink.write(out.data(), out.size());
-    });
+        },
+        [this](bool) { --pages; });
   }
 
   // --- recording -------------------------------------------------------------------------------
@@ -440,6 +467,8 @@ struct Server::Impl {
     append_number(s, options.smoothing_width_s);
     append_key(s, "elapsed_s");
     append_number(s, elapsed, 5);
+    append_key(s, "pages");
+    s += std::to_string(pages.load());
     append_key(s, "stop_reason");
     append_string(s, st.stop_reason);
     append_key(s, "stop_message");
@@ -696,7 +725,10 @@ std::unique_ptr<Server> Server::for_recording(const ServeOptions& options, std::
   impl->feed = std::move(feed);
   impl->bind();
   auto* p = impl.get();
-  p->worker = std::thread([p] { p->run_recording(); });
+  p->worker = std::thread([p] {
+    name_this_thread();
+    p->run_recording();
+  });
   return std::unique_ptr<Server>(new Server(std::move(impl)));
 }
 
@@ -714,7 +746,10 @@ std::unique_ptr<Server> Server::for_files(const ServeOptions& options, std::vect
   impl->add_file_routes();
   impl->bind();
   auto* p = impl.get();
-  p->worker = std::thread([p] { p->run_files(); });
+  p->worker = std::thread([p] {
+    name_this_thread();
+    p->run_files();
+  });
   return std::unique_ptr<Server>(new Server(std::move(impl)));
 }
 
