@@ -24,10 +24,11 @@ cp live-0.png "$here/live_opening.png"
 cp live-1.png "$here/live_flowing.png"
 cp live-2.png "$here/live_ended.png"
 for r in 1 2; do "$silo" analyze "$root/data_samples/recordings/hard_$r.h5" -o "hard_$r.h5" -q; done
-"$silo" view hard_1.h5 hard_2.h5 --serve "$port" --duration 12 2>view.err &
+"$silo" view hard_1.h5 hard_2.h5 --serve "$((port + 1))" --duration 14 2>view.err &
 pid=$!
-sleep 0.5
-$cdp "http://127.0.0.1:$port/" "$data/view" 1200 1300 9.0
+sleep 1.5
+$cdp "http://127.0.0.1:$((port + 1))/" "$data/view" 1200 1300 6.0 10.0
+cat view.err
 wait "$pid"
-cp view-0.png "$here/live_view.png"
+cp view-1.png "$here/live_view.png"
 /usr/bin/python3 "$here/shrink_png.py" "$here"/live_*.png
