@@ -180,6 +180,29 @@ TEST(LiveBrowser, ViewShowsEveryTableOfAFinishedFile) {
   EXPECT_GT(fb.right, fb.left + 20) << "F_b falls during the discharge";
 }
 
+TEST(LiveBrowser, ViewFollowsAGrowingPartialToItsFinalName) {
+  REQUIRE_BROWSER();
+  TempDir tmp;
+  const fs::path out = tmp.path / "grow.h5";
+  auto rec = spawn_silo(tmp.path, {"acquire", "--simulate", "--sim-duration", "9", "-q", "-o", out.string()}, "acquire");
+  const auto until = std::chrono::steady_clock::now() + 10s;
+  while (!fs::exists(sr::partial_path_for(out)) && std::chrono::steady_clock::now() < until) std::this_thread::sleep_for(5ms);
+  std::this_thread::sleep_for(1500ms);  // a first flush (every 0.5 s)
+  const int port = free_port();
+  auto view = spawn_silo(tmp.path, {"view", sr::partial_path_for(out).string(), "--serve", std::to_string(port)}, "view");
+  ASSERT_TRUE(wait_for_text(view.err, "serving 1 file")) << slurp(view.err);
+  const auto probes = open_page("http://127.0.0.1:" + std::to_string(port) + "/", tmp.path / "grow", {1.5, 11.0});
+  EXPECT_EQ(wait_child(rec), 0) << slurp(rec.err);
+  ::kill(view.pid, SIGINT);
+  EXPECT_EQ(wait_child(view), 0) << slurp(view.err);
+  ASSERT_EQ(probes.size(), 2u);
+  EXPECT_GT(probes[0].number("rawFrames"), 0) << probes[0].line;
+  EXPECT_LT(probes[0].number("rawFrames"), 9000) << probes[0].line;
+  // Re-read as it grew, and followed to the final name when the recording closed.
+  EXPECT_EQ(probes[1].number("rawFrames"), 9000) << probes[1].line;
+  EXPECT_EQ(probes[1].box("raw: basal_force")[4], 9000) << probes[1].line;
+}
+
 namespace {
 struct Pty {
   int master = -1, slave = -1;

@@ -186,6 +186,14 @@ TEST(LiveServe, StreamsTheFeedAndIsReadOnly) {
     ASSERT_TRUE(r);
     EXPECT_TRUE(r->status == 404 || r->status == 405) << path << " " << r->status;
   }
+  // Before the trigger the page says armed.
+  st.phase = sa::RecordingPhase::armed;
+  feed->publish({}, {}, 2, st);
+  for (int k = 0; k < 50 && status.find("\"phase\":\"armed\"") == std::string::npos; ++k) {
+    std::this_thread::sleep_for(20ms);
+    status = client.Get("/api/status")->body;
+  }
+  EXPECT_NE(status.find("\"phase\":\"armed\""), std::string::npos) << status;
   // A second server on the same port is refused with a message that says so.
   sl::ServeOptions same = so;
   same.address.port = server->port();
