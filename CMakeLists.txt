@@ -33,6 +33,7 @@ add_subdirectory(simulation)
 add_subdirectory(analysis)
 add_subdirectory(calibration)
 add_subdirectory(dem_fit)
+add_subdirectory(live)
 add_subdirectory(app)
 
 if(SILO_BUILD_TESTS)
