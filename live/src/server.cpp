@@ -599,7 +599,7 @@ struct Server::Impl {
       append_key(s, "model");
       append_string(s, fit.model);
       append_key(s, "termination");
-      append_string(s, fit.termination);
+      append_string(s, results::to_string(fit.termination));
       append_key(s, "parameters");
       s += '[';
       for (std::size_t p = 0; p < fit.parameters.size(); ++p) {

@@ -216,7 +216,7 @@ TEST(LiveServe, FilesServeEveryTableAndTheirCsv) {
   run.discharge = d;
   sr::FitRecord fit;
   fit.name = "beverloo";
-  fit.termination = "converged";
+  fit.termination = silo::results::Termination::converged;
   fit.residuals.set("abscissa", "m", {0.02, 0.03});
   fit.residuals.set("data", "kg/s", {0.1, 0.3});
   fit.residuals.set("model", "kg/s", {0.11, 0.29});
