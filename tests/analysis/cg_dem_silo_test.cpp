@@ -18,12 +18,13 @@
 
 namespace fs = std::filesystem;
 
-TEST(CgDemSilo, AxialPressureGrowsWithDepthAndPeaksAboveTheOrifice) {
-  TempDir tmp;
-  const fs::path cfg = tmp.path / "tiny.toml", run = tmp.path / "run.h5", cg = tmp.path / "cg.h5";
-  // D_silo/d = 6, D/d = 3.5, 500 soft grains (h0 ~ 2.3 D_silo): the paper's hydrogel-like grains
-  // (Y_m = 1.25e5 Pa, e_n = 0.5, mu = 0.03), 0.5 s of discharge with snapshots every 0.1 s.
-  std::ofstream(cfg) << R"([silo]
+namespace {
+
+// D_silo/d = 6, D/d = 3.5, 500 soft grains (h0 ~ 2.3 D_silo): the paper's hydrogel-like grains
+// (Y_m = 1.25e5 Pa, e_n = 0.5, mu = 0.03), filled with `seed`; the [run] section last, so that a
+// test can append keys to it.
+std::string tiny_silo(int seed, double snapshot_interval, double max_time) {
+  return std::string(R"([silo]
 diameter = 0.06
 height = 0.3
 orifice_diameter = 0.035
@@ -41,17 +42,23 @@ friction = 0.03
 grains = 500
 protocol = "fast"
 batches = 2
-seed = 3
 settle_energy = 1e-4
 max_settle_time = 1.5
+seed = )") + std::to_string(seed) + R"(
 
 [run]
 dt_factor = 0.025
 sample_interval = 0.1
-snapshot_interval = 0.1
-max_time = 0.5
 threads = 1
-)";
+snapshot_interval = )" + std::to_string(snapshot_interval) + "\nmax_time = " + std::to_string(max_time) + "\n";
+}
+
+}  // namespace
+
+TEST(CgDemSilo, AxialPressureGrowsWithDepthAndPeaksAboveTheOrifice) {
+  TempDir tmp;
+  const fs::path cfg = tmp.path / "tiny.toml", run = tmp.path / "run.h5", cg = tmp.path / "cg.h5";
+  std::ofstream(cfg) << tiny_silo(3, 0.1, 0.5);  // 0.5 s of discharge, snapshots every 0.1 s
   int code = -1;
   std::string log = run_command(std::string(SILO_CLI) + " simulate " + cfg.string() + " -o " + run.string() + " -q 2>&1", &code);
   ASSERT_EQ(code, 0) << log;
@@ -153,37 +160,7 @@ double block_sem(const std::vector<double>& v) {
 // numbers): the differences are the removal depth's.
 TEST(CgDemSilo, OrificePackingIsIndependentOfTheRemovalDepthBeyondTheDefault) {
   TempDir tmp;
-  auto config = [&](const std::string& removal) {
-    return std::string(R"([silo]
-diameter = 0.06
-height = 0.3
-orifice_diameter = 0.035
-
-[grains]
-diameter = 0.01
-polydispersity = 0.0
-density = 1000
-youngs_modulus = 1.25e5
-poisson_ratio = 0.45
-restitution = 0.5
-friction = 0.03
-
-[filling]
-grains = 500
-protocol = "fast"
-batches = 2
-seed = 5
-settle_energy = 1e-4
-max_settle_time = 1.5
-
-[run]
-dt_factor = 0.025
-sample_interval = 0.1
-snapshot_interval = 0.02
-max_time = 0.6
-threads = 1
-)") + removal;
-  };
+  auto config = [&](const std::string& removal) { return tiny_silo(5, 0.02, 0.6) + removal; };
   const std::string silo = SILO_CLI;
   const fs::path packing = tmp.path / "packing.h5";
   std::ofstream(tmp.path / "fill.toml") << config("");

@@ -6,52 +6,11 @@ Chromium writes) and a box x,y,w,h (the chart's plot area, CSS px = pixels at sc
     columns=<box columns that hold the colour>
 Usage: png_curves.py PNG X,Y,W,H COLOUR [CHARTS_TOP]
 (rows grow downwards: a rising curve has right < left; -1 when the fifth has none)."""
-import struct
+import os
 import sys
-import zlib
 
-
-def decode(path):
-    data = open(path, "rb").read()
-    if data[:8] != b"\x89PNG\r\n\x1a\n":
-        raise SystemExit(f"{path}: not a PNG")
-    pos, idat = 8, b""
-    while pos < len(data):
-        n, kind = struct.unpack(">I4s", data[pos:pos + 8])
-        body = data[pos + 8:pos + 8 + n]
-        if kind == b"IHDR":
-            w, h, depth, ctype = struct.unpack(">IIBB", body[:10])
-            if depth != 8 or ctype not in (2, 6):
-                raise SystemExit(f"{path}: unsupported PNG (depth {depth}, colour type {ctype})")
-            bpp = 3 if ctype == 2 else 4
-        elif kind == b"IDAT":
-            idat += body
-        pos += 12 + n
-    raw = zlib.decompress(idat)
-    stride = w * bpp
-    rows, prev, i = [], bytearray(stride), 0
-    for _ in range(h):
-        f, line = raw[i], bytearray(raw[i + 1:i + 1 + stride])
-        i += 1 + stride
-        if f:
-            for x in range(stride):
-                a = line[x - bpp] if x >= bpp else 0
-                b = prev[x]
-                c = prev[x - bpp] if x >= bpp else 0
-                if f == 1:
-                    line[x] = (line[x] + a) & 255
-                elif f == 2:
-                    line[x] = (line[x] + b) & 255
-                elif f == 3:
-                    line[x] = (line[x] + (a + b) // 2) & 255
-                elif f == 4:
-                    p = a + b - c
-                    pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
-                    line[x] = (line[x] + (a if pa <= pb and pa <= pc else b if pb <= pc else c)) & 255
-        rows.append(bytes(line))
-        prev = line
-    return w, h, bpp, rows
-
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "support"))
+from png_decode import decode  # noqa: E402
 
 path, box, colour = sys.argv[1], [int(v) for v in sys.argv[2].split(",")], sys.argv[3].lstrip("#")
 charts_top = int(sys.argv[4]) if len(sys.argv) > 4 else 0  # "outside" counts from this row down (below the header)
