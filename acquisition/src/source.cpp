@@ -148,6 +148,19 @@ std::unique_ptr<ByteSource> open_serial(const SerialOptions& options) {
                                     true);
 }
 
+std::unique_ptr<ByteSource> open_tcp(const std::string& host_port) {
+  const auto colon = host_port.rfind(':');
+  const auto bad = [&] { return ConfigError("--tcp wants HOST:PORT, got '" + host_port + "'"); };
+  if (colon == std::string::npos || colon == 0 || colon + 1 == host_port.size()) throw bad();
+  const std::string digits = host_port.substr(colon + 1);
+  if (digits.size() > 5 || digits.find_first_not_of("0123456789") != std::string::npos) throw bad();
+  const unsigned long port = std::stoul(digits);
+  if (port == 0 || port > 65535) throw bad();
+  std::string host = host_port.substr(0, colon);
+  if (host.size() > 2 && host.front() == '[' && host.back() == ']') host = host.substr(1, host.size() - 2);
+  return open_tcp(host, static_cast<unsigned>(port));
+}
+
 std::unique_ptr<ByteSource> open_tcp(const std::string& host, unsigned port) {
   addrinfo hints{};
   hints.ai_family = AF_UNSPEC;

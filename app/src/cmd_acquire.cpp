@@ -209,17 +209,7 @@ void run_acquire(const AcquireArgs& a) {
   } else if (!a.port.empty()) {
     source = acq::open_serial({a.port, a.baud});
   } else if (!a.tcp.empty()) {
-    const auto colon = a.tcp.rfind(':');
-    if (colon == std::string::npos || colon + 1 == a.tcp.size()) {
-      throw ConfigError("acquire: --tcp wants HOST:PORT, got '" + a.tcp + "'");
-    }
-    unsigned long port = 0;
-    try {
-      port = std::stoul(a.tcp.substr(colon + 1));
-    } catch (const std::exception&) {
-      throw ConfigError("acquire: --tcp wants HOST:PORT, got '" + a.tcp + "'");
-    }
-    source = acq::open_tcp(a.tcp.substr(0, colon), static_cast<unsigned>(port));
+    source = acq::open_tcp(a.tcp);
   } else {
     source = acq::open_replay(a.replay, a.replay_rate);
   }

@@ -148,17 +148,7 @@ cal::LoadCellPoints read_points_live(const LoadCellArgs& a, const std::string& c
   } else if (!a.device.empty()) {
     source = acq::open_serial({a.device, a.baud});
   } else if (!a.tcp.empty()) {
-    const auto colon = a.tcp.rfind(':');
-    unsigned long port = 0;
-    try {
-      if (colon == std::string::npos) throw std::invalid_argument("no port");
-      std::size_t used = 0;
-      port = std::stoul(a.tcp.substr(colon + 1), &used);
-      if (used != a.tcp.size() - colon - 1 || port == 0 || port > 65535) throw std::invalid_argument("port");
-    } catch (const std::exception&) {
-      throw ConfigError("calibrate load-cell: --tcp wants HOST:PORT, got '" + a.tcp + "'");
-    }
-    source = acq::open_tcp(a.tcp.substr(0, colon), static_cast<unsigned>(port));
+    source = acq::open_tcp(a.tcp);
   } else {
     if (!(a.replay_rate > 0)) throw ConfigError("calibrate load-cell: --replay needs a pace, --replay-rate > 0 bytes/s");
     source = acq::open_replay(a.replay, a.replay_rate);

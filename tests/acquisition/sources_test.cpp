@@ -98,6 +98,26 @@ TEST(Sources, SerialOpenErrorsAreDeviceErrors) {
   EXPECT_THROW(sa::open_serial({"/dev/null", 921600}), silo::DeviceError);  // not a tty
 }
 
+TEST(Sources, MalformedTcpEndpointsAreUsageErrorsInBothCommands) {
+  for (const char* text : {"localhost", "localhost:", ":5000", "host:0", "host:70000", "host:12ab", "host:-1"}) {
+    try {
+      sa::open_tcp(text);
+      ADD_FAILURE() << text << " opened";
+    } catch (const silo::ConfigError& e) {
+      EXPECT_EQ(std::string(e.what()), std::string("--tcp wants HOST:PORT, got '") + text + "'");
+    }
+  }
+  EXPECT_THROW(sa::open_tcp("127.0.0.1:1"), silo::DeviceError);  // well formed; nobody listens there
+  TempDir tmp;
+  for (const char* cmd : {"acquire --tcp localhost -o run.h5", "calibrate load-cell --tcp localhost:99999 "
+                                                                 "--channel basal_force --masses 0,1,2 -o cell.toml"}) {
+    const auto r = silo_cli(cmd, tmp.path);
+    EXPECT_EQ(r.code, 1) << cmd;
+    EXPECT_NE(r.err.find("--tcp wants HOST:PORT"), std::string::npos) << cmd << ": " << r.err;
+  }
+  EXPECT_FALSE(fs::exists(tmp.path / "run.h5") || fs::exists(tmp.path / "run.h5.partial"));
+}
+
 TEST(SimulatedRig, BasalForceAndFlowRateFollowTheModel) {
   sa::SimulationOptions sim;
   sim.discharge.silo_mass = 3.0;

@@ -44,6 +44,9 @@ std::unique_ptr<ByteSource> open_serial(const SerialOptions& options);
 
 // host:port
 std::unique_ptr<ByteSource> open_tcp(const std::string& host, unsigned port);
+// "HOST:PORT" as given to --tcp (the port 1..65535, the last ':' splits, so "[::1]:5000" works):
+// opens it; a malformed text is a ConfigError naming it.
+std::unique_ptr<ByteSource> open_tcp(const std::string& host_port);
 
 // A recorded raw byte stream (e.g. written by `silo acquire --raw-log`). `bytes_per_second` > 0
 // paces the replay like the original device; 0 replays as fast as the recorder takes it.
