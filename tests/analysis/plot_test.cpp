@@ -152,8 +152,18 @@ TEST_F(PlotTest, FrictionSweepHardAndSoft) {
     o.files.push_back(file("h" + std::to_string(mu) + ".h5", sweep_run(5e8, mu, 120)));
     o.files.push_back(file("s" + std::to_string(mu) + ".h5", sweep_run(1.25e5, mu, 120)));
   }
+  o.files.push_back(file("h0.3_second_filling.h5", sweep_run(5e8, 0.3, 120)));
   plot::friction_sweep(o, output("sweep", plot::Width::double_column));
   expect_figure("sweep", 17.8);
+  {
+    // Two fillings of one mu share one key entry: one title per group panel (hard, soft), not three.
+    std::ifstream gp(dir.path / "sweep.gp");
+    const std::string script((std::istreambuf_iterator<char>(gp)), std::istreambuf_iterator<char>());
+    std::size_t keyed = 0;
+    for (auto at = script.find("title \"μ = 0.3\""); at != std::string::npos; at = script.find("title \"μ = 0.3\"", at + 1))
+      ++keyed;
+    EXPECT_EQ(keyed, 2u) << "the hard panel keys its two mu = 0.3 fillings once";
+  }
   // The summary block: Q_0 of the hard runs is 260/(1+1.2 mu) and the hard gradient ~0.
   std::ifstream dat(dir.path / "sweep.dat");
   std::string all((std::istreambuf_iterator<char>(dat)), std::istreambuf_iterator<char>());

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <set>
 
 #include "common.hpp"
 #include "silo/analysis/discharge.hpp"
@@ -181,6 +182,7 @@ namespace {
 detail::CurvePlots add_curves(Figure& fig, const std::vector<DischargeCurve>& curves,
                               const std::vector<int>& colours, bool by_height, bool hydrostatic_per_curve) {
   detail::CurvePlots p;
+  std::set<std::string> keyed;  // repeats of one label (two fillings of one mu) share one key entry
   for (std::size_t i = 0; i < curves.size(); ++i) {
     const auto& c = curves[i];
     const std::string lt = "lt " + std::to_string(colours[i]);
@@ -198,7 +200,8 @@ detail::CurvePlots add_curves(Figure& fig, const std::vector<DischargeCurve>& cu
                      " using 1:2:3 with filledcurves fs transparent solid 0.25 noborder " + lt);
     p.q.push_back(data_ref(idx) + " using 1:2 with lines " + lt);
     if (any_finite(c.fb)) {
-      p.fb.push_back(data_ref(idx) + " using 1:4 with lines " + lt + " title " + quote_label(c.label));
+      p.fb.push_back(data_ref(idx) + " using 1:4 with lines " + lt +
+                     (keyed.insert(c.label).second ? " title " + quote_label(c.label) : " notitle"));
       if (hydrostatic_per_curve && any_finite(c.h_over_silo))
         p.fb.push_back(data_ref(idx) + " using 1:6 with lines " + lt + " dt 2 lw 1");
     }
@@ -492,7 +495,8 @@ void friction_sweep(const FrictionSweepOptions& o, const Output& out) {
     fig.add(plot_command(plots[g].q) + "unset label 50");
     fig.add(place(col, 1) + "set format x \"%g\"\nset xlabel " + quote(h_label) +
             "\nset yrange [0:" + num(fb_top) + "]\nset ylabel " + quote(fb_label) +
-            (g == 0 || !same_mus ? "\nset key top left reverse Left" : "\nunset key"));
+            // F_b/W(D_silo) rises with h, so the top left is empty; a tight key stays in it.
+            (g == 0 || !same_mus ? "\nset key top left reverse Left samplen 1.5 spacing 0.8" : "\nunset key"));
     fig.add(plot_command(plots[g].fb));
   }
   std::vector<std::string> q0_elems, g_elems;
