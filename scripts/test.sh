@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Sets up a Debian 12 machine, builds silo with the CI preset (warnings are errors) and runs the
 # whole test suite through ctest. This is what .ci/run calls.
-#   bash scripts/test.sh                 the suite (about 6 minutes on 2 cores, set-up and build included)
+#   bash scripts/test.sh                 the suite (about 11 minutes on 2 cores, set-up and build included)
 #   bash scripts/test.sh --sanitizers    then the whole suite again under ASan+UBSan (preset asan) and
 #                                        the acquisition threads under TSan (preset tsan): about 30 more
 #                                        minutes on 2 cores, so CI does not run it (docs/testing.md)
