@@ -24,6 +24,7 @@
 #include "silo/acquisition/simulated_device.hpp"
 #include "silo/core/calibration_record.hpp"
 #include "silo/core/results.hpp"
+#include "pty_pair.hpp"
 #include "test_util.hpp"
 
 extern char** environ;
@@ -45,39 +46,7 @@ sa::Frame make_frame(std::uint32_t seq, double rate_hz) {
   return f;
 }
 
-struct Pty {
-  int master = -1, slave = -1;
-  std::string name;
-  Pty() {
-    char buf[128];
-    if (::openpty(&master, &slave, buf, nullptr, nullptr) != 0) throw std::runtime_error("openpty failed");
-    name = buf;
-    // Not inherited by the recorder process: its only end must be the slave it opens itself.
-    ::fcntl(master, F_SETFD, FD_CLOEXEC);
-    ::fcntl(slave, F_SETFD, FD_CLOEXEC);
-    termios t{};
-    ::tcgetattr(slave, &t);
-    ::cfmakeraw(&t);
-    ::tcsetattr(slave, TCSANOW, &t);
-  }
-  ~Pty() {
-    close_master();
-    if (slave >= 0) ::close(slave);
-  }
-  void close_master() {
-    if (master >= 0) ::close(master);
-    master = -1;
-  }
-  bool write_all(const std::vector<std::uint8_t>& bytes) const {
-    std::size_t done = 0;
-    while (done < bytes.size()) {
-      const ssize_t n = ::write(master, bytes.data() + done, bytes.size() - done);
-      if (n <= 0) return false;
-      done += static_cast<std::size_t>(n);
-    }
-    return true;
-  }
-};
+using Pty = PtyPair;
 
 struct Child {
   pid_t pid = -1;

@@ -11,6 +11,7 @@
 #include "live_util.hpp"
 #include "silo/acquisition/protocol.hpp"
 #include "silo/core/results.hpp"
+#include "pty_pair.hpp"
 #include "test_util.hpp"
 
 namespace fs = std::filesystem;
@@ -203,27 +204,6 @@ TEST(LiveBrowser, ViewFollowsAGrowingPartialToItsFinalName) {
   EXPECT_EQ(probes[1].box("raw: basal_force")[4], 9000) << probes[1].line;
 }
 
-namespace {
-struct Pty {
-  int master = -1, slave = -1;
-  std::string name;
-  Pty() {
-    char buf[128];
-    if (::openpty(&master, &slave, buf, nullptr, nullptr) != 0) throw std::runtime_error("openpty failed");
-    name = buf;
-    ::fcntl(master, F_SETFD, FD_CLOEXEC);
-    ::fcntl(slave, F_SETFD, FD_CLOEXEC);
-    termios t{};
-    ::tcgetattr(slave, &t);
-    ::cfmakeraw(&t);
-    ::tcsetattr(slave, TCSANOW, &t);
-  }
-  ~Pty() {
-    ::close(master);
-    ::close(slave);
-  }
-};
-}  // namespace
 
 // The real serial path at 1 kHz with the page open in chromium: every frame reaches the file once.
 TEST(LiveBrowser, OneKilohertzThroughAPtyWithThePageOpenLosesNoFrame) {
@@ -231,7 +211,7 @@ TEST(LiveBrowser, OneKilohertzThroughAPtyWithThePageOpenLosesNoFrame) {
   TempDir tmp;
   const fs::path out = tmp.path / "pty.h5";
   const int port = free_port();
-  Pty pty;
+  PtyPair pty;
   auto child = spawn_silo(tmp.path, {"acquire", "--port", pty.name, "-o", out.string(), "--silence-timeout", "5", "-q",
                                      "--serve", std::to_string(port), "--serve-linger", "0"});
   ASSERT_TRUE(wait_for_text(child.err, "live view at")) << slurp(child.err);
@@ -254,11 +234,7 @@ TEST(LiveBrowser, OneKilohertzThroughAPtyWithThePageOpenLosesNoFrame) {
         f.counts[1] = static_cast<std::int32_t>(next);
         sa::encode_frame(f, bytes);
       }
-      for (std::size_t done = 0; done < bytes.size();) {
-        const ssize_t w = ::write(pty.master, bytes.data() + done, bytes.size() - done);
-        if (w <= 0) return;
-        done += static_cast<std::size_t>(w);
-      }
+      if (!pty.write_all(bytes)) return;
       std::this_thread::sleep_for(1ms);
     }
   });
