@@ -552,9 +552,10 @@ TEST(LiggghtsEngine, HeadOnCollisionMatchesHertzTheoryAndTheBuiltInDem) {
               elastic.duration, dem_elastic.duration, damped.restitution, dem.restitution);
 }
 
-TEST(LiggghtsEngine, TinySiloDischargesLikeTheBuiltInDem) {
-  SKIP_WITHOUT_LIGGGHTS();
-  // A few hundred soft grains, D_silo/d = 10, D/d = 4.5, 1 s of discharge.
+namespace {
+// The small silo both engines run in a few seconds: soft grains of 5 mm, D_silo/d = 10, D/d = 4.5,
+// filled in one batch.
+sim::SiloConfig tiny_silo(std::size_t grains) {
   sim::SiloConfig c;
   c.silo_diameter = 0.05;
   c.silo_height = 0.1;
@@ -563,9 +564,17 @@ TEST(LiggghtsEngine, TinySiloDischargesLikeTheBuiltInDem) {
   c.youngs_modulus = 1e5;
   c.restitution = 0.5;
   c.friction = 0.3;
-  c.grains = 250;
+  c.grains = grains;
   c.fill_batches = 1;
   c.settle_energy = 1e-4;
+  return c;
+}
+}  // namespace
+
+TEST(LiggghtsEngine, TinySiloDischargesLikeTheBuiltInDem) {
+  SKIP_WITHOUT_LIGGGHTS();
+  // A few hundred soft grains, D_silo/d = 10, D/d = 4.5, 1 s of discharge.
+  sim::SiloConfig c = tiny_silo(250);
   c.max_settle_time = 1.0;
   c.max_discharge_time = 0.6;
   c.clog_time = 0.5;
@@ -617,18 +626,8 @@ TEST(LiggghtsEngine, TinySiloDischargesLikeTheBuiltInDem) {
 // that function of its own first snapshot. With run.column_height = "grain_tops" LIGGGHTS takes z + r.
 TEST(LiggghtsEngine, ColumnHeightIsTheBuiltInDemsDefinition) {
   SKIP_WITHOUT_LIGGGHTS();
-  sim::SiloConfig c;
-  c.silo_diameter = 0.05;
-  c.silo_height = 0.1;
-  c.orifice_diameter = 0.0225;
-  c.grain_diameter = 0.005;
+  sim::SiloConfig c = tiny_silo(150);
   c.polydispersity = 0.1;
-  c.youngs_modulus = 1e5;
-  c.restitution = 0.5;
-  c.friction = 0.3;
-  c.grains = 150;
-  c.fill_batches = 1;
-  c.settle_energy = 1e-4;
   c.max_settle_time = 0.5;
   c.max_discharge_time = 0.1;
   c.snapshot_interval = 0.1;
