@@ -12,7 +12,7 @@
 
 #include "checkpoint_io.hpp"
 #include "column_height.hpp"
-#include "hertz_mindlin.hpp"
+#include "dem/hertz_mindlin.hpp"
 #include "config_metadata.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"

@@ -9,7 +9,7 @@ silo_add_test(simulation_tests
     golden_digest_test.cpp
   LIBS silo::simulation
   LABELS simulation)
-# kernel_test.cpp compares the engine's private kernels (simulation/src/hertz_mindlin.hpp).
+# kernel_test.cpp compares the engine's private kernels (simulation/src/dem/hertz_mindlin.hpp).
 target_include_directories(simulation_tests PRIVATE ${PROJECT_SOURCE_DIR}/simulation/src)
 add_dependencies(simulation_tests silo)
 silo_add_test(liggghts_tests

@@ -8,7 +8,7 @@
 #include <cstring>
 #include <random>
 
-#include "hertz_mindlin.hpp"
+#include "dem/hertz_mindlin.hpp"
 #include "silo/simulation/contact_model.hpp"
 
 namespace sim = silo::simulation;

@@ -1,9 +1,10 @@
 #pragma once
-// The DEM engine: spheres in a cylindrical silo with a flat bottom plate and a circular orifice,
-// Hertz-Mindlin contacts (contact_model.hpp), velocity-Verlet with rotation, Verlet-skin neighbour
-// lists from cell lists, structure-of-arrays storage, OpenMP. Results are bit-identical for a given
-// input whatever the thread count: pair forces go to per-pair slots and every particle sums its
-// slots in a fixed order (docs/dem-model.md).
+// The DEM engine: spheres in a cylindrical silo with a flat bottom plate or a conical hopper and a
+// circular orifice, Hertz-Mindlin contacts (contact_model.hpp), velocity-Verlet with rotation,
+// Verlet-skin neighbour lists from cell lists, structure-of-arrays storage, OpenMP. Results are
+// bit-identical for a given input whatever the thread count: pair forces go to per-pair slots and
+// every particle sums its slots in a fixed order. Its parts (neighbour list, contact history, wall
+// types, integrator, pair kernel) are in simulation/src/dem/ (docs/dem-model.md, "The engine in parts").
 #include <array>
 #include <cstdint>
 #include <iosfwd>
@@ -23,7 +24,8 @@ enum Wall : int {
   bottom_plate = 1,  // plane z = bottom_z, both faces, minus the orifice when it is open
   orifice_rim = 2,   // the rim circle of the orifice (radius R_orifice at z = bottom_z)
   lid = 3,           // optional plane z = lid_z facing down (closed boxes in tests)
-  wall_count = 4
+  hopper = 4,        // a conical hopper's face and its lower rim (the orifice's edge)
+  wall_count = 5
 };
 const char* wall_name(Wall w);
 
@@ -36,7 +38,13 @@ struct Geometry {
   bool orifice_open = false;
   bool has_lid = false;
   double lid_z = 0;  // m
+  // A conical hopper bottom instead of the flat plate: the half-angle theta from the vertical (rad,
+  // in (0, pi/2); 0: flat). The cone runs from the orifice's edge (orifice_radius at bottom_z) up to
+  // the side wall at bottom_z + hopper_height(); the bottom plate is then only the orifice's plug.
+  double hopper_half_angle = 0;
 
+  bool has_hopper() const { return hopper_half_angle > 0; }
+  double hopper_height() const;  // m above bottom_z, 0 without a hopper
   std::optional<std::string> validate() const;
 };
 
@@ -137,7 +145,7 @@ class Dem {
   // Changes the particle-particle friction (filling protocol mu_F) or the orifice.
   void set_friction(double mu);
   void set_orifice_open(bool open);
-  void set_orifice_radius(double radius);  // m, smaller than the silo
+  void set_orifice_radius(double radius);  // m, smaller than the silo; fixed with a hopper
   void set_gravity(const std::array<double, 3>& g);
   // Other contact parameters and time step for the same grains (particle and wall Y, nu, e_n, mu,
   // dt of `contact`; density, radii and masses stay): a packing re-settled with other soft-grain
@@ -157,7 +165,8 @@ class Dem {
 
   // Total force (N) the particles exert on a wall in the last force evaluation.
   std::array<double, 3> wall_force(Wall w) const;
-  // Vertical force on the bottom plate including its rim, positive downwards (the basal force F_b).
+  // Vertical force on the bottom plate including its rim, and on the hopper, positive downwards (the
+  // basal force F_b).
   double basal_force() const;
 
   // The contacts of the last force evaluation; throws NumericalError after add/remove until step().
