@@ -26,6 +26,13 @@ std::optional<std::string> SiloConfig::validate() const {
   if (!positive(silo_height)) return "silo.height must be positive (m)";
   if (!positive(orifice_diameter) || orifice_diameter >= silo_diameter)
     return "silo.orifice_diameter must be positive and smaller than silo.diameter";
+  if (is_given(hopper_half_angle)) {
+    if (!(hopper_half_angle > 0 && hopper_half_angle < 90))
+      return "silo.hopper_half_angle must lie in (0, 90) degrees from the vertical axis";
+    // A hopper taller than the silo leaves no cylinder to fill.
+    if (!(hopper_height(*this) < silo_height))
+      return "silo.hopper_half_angle is too steep: the cone would reach above silo.height";
+  }
   if (!positive(grain_diameter)) return "grains.diameter must be positive (m)";
   if (grain_diameter * (1 + polydispersity) >= silo_diameter / 2) return "grains.diameter is too large for the silo";
   if (!(polydispersity >= 0 && polydispersity < 0.5)) return "grains.polydispersity must lie in [0, 0.5)";
@@ -65,6 +72,11 @@ std::optional<std::string> SiloConfig::validate() const {
   return std::nullopt;
 }
 
+double hopper_height(const SiloConfig& c) {
+  if (!is_given(c.hopper_half_angle)) return 0;
+  return (c.silo_diameter - c.orifice_diameter) / 2 / std::tan(c.hopper_half_angle * pi / 180);
+}
+
 RemovalDepth removal_depth_of(const SiloConfig& c) {
   const double d_max = c.grain_diameter * (1 + c.polydispersity);
   if (is_given(c.removal_depth)) return {c.removal_depth, "configured"};
@@ -85,7 +97,8 @@ SiloConfig load_silo_config(const std::filesystem::path& path) {
   const std::string file = path.string();
   // table -> key -> where the value goes
   std::map<std::string, std::map<std::string, double*>> reals = {
-      {"silo", {{"diameter", &c.silo_diameter}, {"height", &c.silo_height}, {"orifice_diameter", &c.orifice_diameter}}},
+      {"silo", {{"diameter", &c.silo_diameter}, {"height", &c.silo_height}, {"orifice_diameter", &c.orifice_diameter},
+               {"hopper_half_angle", &c.hopper_half_angle}}},
       {"grains",
        {{"diameter", &c.grain_diameter}, {"polydispersity", &c.polydispersity}, {"density", &c.particle_density},
         {"youngs_modulus", &c.youngs_modulus}, {"poisson_ratio", &c.poisson_ratio},
@@ -130,7 +143,8 @@ SiloConfig load_silo_config(const std::filesystem::path& path) {
       }
       if (reals.count(tname) && reals[tname].count(key)) {
         auto x = v.value<double>();
-        if (!x) throw ConfigError(where + " must be a number");
+        // nan is SiloConfig's "not given": a TOML nan would silently drop an optional key.
+        if (!x || std::isnan(*x)) throw ConfigError(where + " must be a number");
         *reals[tname][key] = *x;
       } else if (ints.count(tname) && ints[tname].count(key)) {
         // is_integer() first: toml++'s value<int64_t>() of a float casts it unchecked (undefined

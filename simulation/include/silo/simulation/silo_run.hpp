@@ -24,6 +24,10 @@ struct SiloConfig {
   double silo_diameter = 0.1;       // D_silo (m)
   double silo_height = 0.6;         // H (m), metadata and the deposition limit
   double orifice_diameter = 0.045;  // D (m)
+  // Conical hopper bottom: the cone's half-angle from the vertical axis (degrees, in (0, 90)). The
+  // orifice is its truncated apex at z = 0; the cone meets the cylinder at hopper_height(). not_given:
+  // the flat plate.
+  double hopper_half_angle = not_given;
   // The grains (the walls use the same material unless given)
   double grain_diameter = 0.01;     // d (m), mean
   double polydispersity = 0;        // diameters uniform in d (1 +- polydispersity)
@@ -61,6 +65,10 @@ struct SiloConfig {
 
   std::optional<std::string> validate() const;
 };
+
+// The height z_h = (R_silo - R_orifice) / tan(hopper_half_angle) where the hopper cone meets the
+// cylinder (m); 0 for the flat plate. Both engines build the cone from it.
+double hopper_height(const SiloConfig& config);
 
 // Where grains leave the silo: the depth of the outlet plane below the plate and the rule that set it.
 // Without snapshots d_max/2 (the grain then touches neither the plate nor the rim). With snapshots
