@@ -24,6 +24,13 @@ inline results::Run run_from_config(const SiloConfig& c, const std::string& titl
   md.silo_diameter = c.silo_diameter;
   md.orifice_diameter = c.orifice_diameter;
   md.silo_height = c.silo_height;
+  // The hopper: the results format has no field for the bottom's shape, so it goes with the engine
+  // facts (absent: the flat plate, as in files written before hoppers existed).
+  if (is_given(c.hopper_half_angle)) {
+    md.dem.set("bottom", "hopper cone");
+    md.dem.set("hopper_half_angle", c.hopper_half_angle, "deg");
+    md.dem.set("hopper_height", hopper_height(c), units::metre);
+  }
   md.fill_protocol = c.filling_friction > 0 ? "fast" : "slow";
   md.filling_friction = c.filling_friction;
   return run;

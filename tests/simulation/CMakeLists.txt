@@ -6,6 +6,7 @@ silo_add_test(simulation_tests
     silo_run_test.cpp
     simulate_cli_test.cpp
     kernel_test.cpp
+    hopper_test.cpp
   LIBS silo::simulation
   LABELS simulation)
 # kernel_test.cpp compares the engine's private kernels (simulation/src/hertz_mindlin.hpp).

@@ -19,6 +19,7 @@
 #include "silo/simulation/dem.hpp"
 #include "silo/simulation/liggghts.hpp"
 #include "silo/simulation/silo_run.hpp"
+#include "tiny_silo.hpp"
 
 namespace sim = silo::simulation;
 namespace lg = silo::simulation::liggghts;
@@ -552,24 +553,8 @@ TEST(LiggghtsEngine, HeadOnCollisionMatchesHertzTheoryAndTheBuiltInDem) {
               elastic.duration, dem_elastic.duration, damped.restitution, dem.restitution);
 }
 
-namespace {
-// The small silo both engines run in a few seconds: soft grains of 5 mm, D_silo/d = 10, D/d = 4.5,
-// filled in one batch.
-sim::SiloConfig tiny_silo(std::size_t grains) {
-  sim::SiloConfig c;
-  c.silo_diameter = 0.05;
-  c.silo_height = 0.1;
-  c.orifice_diameter = 0.0225;
-  c.grain_diameter = 0.005;
-  c.youngs_modulus = 1e5;
-  c.restitution = 0.5;
-  c.friction = 0.3;
-  c.grains = grains;
-  c.fill_batches = 1;
-  c.settle_energy = 1e-4;
-  return c;
-}
-}  // namespace
+// The small silo both engines run in a few seconds (tiny_silo.hpp).
+using silo::test::tiny_silo;
 
 TEST(LiggghtsEngine, TinySiloDischargesLikeTheBuiltInDem) {
   SKIP_WITHOUT_LIGGGHTS();
@@ -924,4 +909,100 @@ TEST(LiggghtsDeck, SideWallIsTheExactCylinderOrACircumscribingPolygon) {
     }
   EXPECT_GE(r_min, d.silo_diameter / 2 * (1 - 1e-6));
   EXPECT_LT(r_min, d.silo_diameter / 2 * (1 + 1e-3));
+}
+
+// ---------------------------------------------------------------- the conical hopper
+
+namespace {
+// The vertices of an ASCII STL file.
+std::vector<std::array<double, 3>> stl_vertices(const fs::path& file) {
+  std::ifstream stl(file);
+  std::vector<std::array<double, 3>> v;
+  for (std::string word; stl >> word;)
+    if (word == "vertex") {
+      std::array<double, 3> p{};
+      stl >> p[0] >> p[1] >> p[2];
+      v.push_back(p);
+    }
+  return v;
+}
+
+// The numbers after `prefix` on the deck line that starts with it.
+std::vector<double> deck_numbers(const std::string& deck, const std::string& prefix) {
+  std::istringstream in(deck);
+  for (std::string l; std::getline(in, l);)
+    if (l.rfind(prefix, 0) == 0) {
+      std::istringstream rest(l.substr(prefix.size()));
+      std::vector<double> x;
+      for (double v = 0; rest >> v;) x.push_back(v);
+      return x;
+    }
+  return {};
+}
+}  // namespace
+
+// With silo.hopper_half_angle the cone takes the plate's file, fix and wall number; the plug stays
+// the disk over the orifice, and the grains are inserted above the cone.
+TEST(LiggghtsDeck, HopperConeReplacesThePlateAndGrainsAreInsertedAboveIt) {
+  const auto c = silo::test::tiny_cone_silo();
+  const double ro = c.orifice_diameter / 2, rs = c.silo_diameter / 2, zh = sim::hopper_height(c);
+  const double tan_theta = std::tan(c.hopper_half_angle * silo::pi / 180);
+  const auto dir = scratch("cone");
+  const auto s = lg::write_deck(c, dir);
+  EXPECT_DOUBLE_EQ(s.hopper_height, zh);
+  const std::string in = slurp(dir / "in.silo");
+  EXPECT_NE(in.find("# Bottom: a conical hopper, half-angle 30 deg"), std::string::npos);
+  // The cone is still the stressed mesh `plate`, wall 1 of the contact dumps.
+  EXPECT_TRUE(has_line(in, "fix plate all mesh/surface/stress file bottom_plate.stl type 2"));
+  EXPECT_TRUE(has_line(in, "fix walls all wall/gran model hertz tangential history mesh n_meshes 3 meshes side plate plug"));
+  EXPECT_TRUE(has_line(in, "variable fz equal f_plate[3]"));
+  // bottom_plate.stl: on the cone (12 significant digits), from the orifice past the side wall.
+  const auto cone = stl_vertices(dir / "bottom_plate.stl");
+  ASSERT_FALSE(cone.empty());
+  double r_min = 1, r_max = 0, z_min = 1;
+  for (const auto& v : cone) {
+    const double r = std::hypot(v[0], v[1]);
+    EXPECT_NEAR(r, ro + v[2] * tan_theta, 1e-10);
+    r_min = std::min(r_min, r);
+    r_max = std::max(r_max, r);
+    z_min = std::min(z_min, v[2]);
+  }
+  EXPECT_NEAR(r_min, ro, 1e-11);
+  EXPECT_NEAR(z_min, 0, 1e-12);
+  EXPECT_GT(r_max, rs / std::cos(silo::pi / lg::segments_for(rs, c.grain_diameter, 0.01))) << "past the side wall polygon";
+  EXPECT_LT(r_max, rs + c.grain_diameter * (1 + c.polydispersity));
+  // The plug is the disk over the orifice at z = 0.
+  for (const auto& v : stl_vertices(dir / "plug.stl")) {
+    EXPECT_EQ(v[2], 0.0);
+    EXPECT_LE(std::hypot(v[0], v[1]), ro * (1 + 1e-11));
+  }
+  // The insertion cylinder lies inside the silo and above the cone (all_in yes keeps grains in it).
+  const auto ins = deck_numbers(in, "region ins cylinder z 0 0 ");
+  ASSERT_EQ(ins.size(), 3u) << "radius, z_lo, z_hi";
+  EXPECT_LT(ins[0], rs - c.grain_diameter / 2);
+  EXPECT_GE(ins[1], zh + c.grain_diameter / 2);
+  // The cone holds fewer grains than a cylinder of its height: the same grains stand higher.
+  auto flat = c;
+  flat.hopper_half_angle = silo::not_given;
+  const auto flat_dir = scratch("cone_flat");
+  lg::write_deck(flat, flat_dir);
+  const auto flat_ins = deck_numbers(slurp(flat_dir / "in.silo"), "region ins cylinder z 0 0 ");
+  ASSERT_EQ(flat_ins.size(), 3u);
+  EXPECT_GT(ins[1], flat_ins[1]);
+  for (const auto& v : stl_vertices(flat_dir / "bottom_plate.stl")) EXPECT_EQ(v[2], 0.0) << "the flat plate";
+  // A fill height h0 asks for the grains of the silo's volume below h0, the hopper's included.
+  auto by_height = c;
+  by_height.grains = 0;
+  by_height.fill_height = 0.06;
+  auto flat_by_height = by_height;
+  flat_by_height.hopper_half_angle = silo::not_given;
+  const double n_cone = static_cast<double>(lg::write_deck(by_height, scratch("cone_h0")).grains);
+  const double n_flat = static_cast<double>(lg::write_deck(flat_by_height, scratch("flat_h0")).grains);
+  EXPECT_NEAR(n_cone / n_flat, lg::silo_volume_below(by_height, 0.06) / (silo::pi * rs * rs * 0.06), 2 / n_flat);
+  EXPECT_LT(n_cone, n_flat);
+  // The deck's own facts and configuration keep the hopper.
+  const std::string facts = slurp(dir / "deck.toml");
+  EXPECT_NE(facts.find("bottom = \"hopper cone\""), std::string::npos) << facts;
+  EXPECT_NE(facts.find("hopper_height = "), std::string::npos) << facts;
+  EXPECT_EQ(sim::load_silo_config(dir / "silo.toml").hopper_half_angle, c.hopper_half_angle);
 }

@@ -30,6 +30,7 @@ const std::map<std::string, std::function<double&(SiloConfig&)>>& sweepable() {
       {"poisson_ratio", [](SiloConfig& c) -> double& { return c.poisson_ratio; }},
       {"filling_friction", [](SiloConfig& c) -> double& { return c.filling_friction; }},
       {"orifice_diameter", [](SiloConfig& c) -> double& { return c.orifice_diameter; }},
+      {"hopper_half_angle", [](SiloConfig& c) -> double& { return c.hopper_half_angle; }},
       {"polydispersity", [](SiloConfig& c) -> double& { return c.polydispersity; }},
       {"particle_density", [](SiloConfig& c) -> double& { return c.particle_density; }},
       {"fill_height", [](SiloConfig& c) -> double& { return c.fill_height; }},
@@ -50,6 +51,7 @@ std::string config_to_toml(const SiloConfig& c) {
   real("diameter", c.silo_diameter);
   real("height", c.silo_height);
   real("orifice_diameter", c.orifice_diameter);
+  real("hopper_half_angle", c.hopper_half_angle);
   s << "\n[grains]\n";
   real("diameter", c.grain_diameter);
   real("polydispersity", c.polydispersity);

@@ -67,6 +67,9 @@ std::array<double, 3> ring_point(double r, double z, int k, int segments) {
 // The whole deck's geometry, derived once.
 struct Layout {
   double silo_radius = 0, orifice_radius = 0, d_max = 0, plate_radius = 0;
+  // The hopper cone (hopper_height 0: the flat plate): it runs on past the cylinder, to cone_top_radius
+  // at cone_top_z, as the flat plate runs on under the side wall, so that no gap opens at the seam.
+  double hopper_height = 0, cone_top_radius = 0, cone_top_z = 0;
   double outlet_z = 0, insert_z_lo = 0, insert_z_hi = 0, insert_radius = 0, side_top = 0;
   double box_half = 0, box_z_lo = 0, box_z_hi = 0, plug_drop = 0;
   double h_est = 0;
@@ -79,13 +82,13 @@ Layout layout_of(const SiloConfig& c) {
   l.silo_radius = c.silo_diameter / 2;
   l.orifice_radius = c.orifice_diameter / 2;
   l.d_max = c.grain_diameter * (1 + c.polydispersity);
-  const double area = pi * l.silo_radius * l.silo_radius;
   const double v_mean = grain_volume(c.grain_diameter) * (1 + c.polydispersity * c.polydispersity);
-  // The same grain count as the built-in DEM: 15 % more than a dense packing needs for a fill height.
+  // The same grain count as the built-in DEM: 15 % more than a dense packing needs for a fill height
+  // (the hopper's volume counted: it holds fewer grains than the cylinder of the same height).
   l.grains = c.grains > 0 ? c.grains
-                          : static_cast<std::size_t>(std::ceil(1.15 * 0.64 * area * c.fill_height /
+                          : static_cast<std::size_t>(std::ceil(1.15 * 0.64 * silo_volume_below(c, c.fill_height) /
                                                                grain_volume(c.grain_diameter)));
-  l.h_est = static_cast<double>(l.grains) * v_mean / (0.58 * area);
+  l.h_est = silo_height_holding(c, static_cast<double>(l.grains) * v_mean / 0.58);
   const auto batches = static_cast<std::size_t>(std::max(1, c.fill_batches));
   std::size_t biggest = 0;
   for (std::size_t b = 0; b < batches; ++b) {
@@ -96,16 +99,30 @@ Layout layout_of(const SiloConfig& c) {
   // A batch fills its region to a volume fraction of 0.2 (random insertion with overlap check).
   const double h_region =
       std::max(2 * l.d_max, static_cast<double>(biggest) * v_mean / (0.2 * pi * l.insert_radius * l.insert_radius));
-  l.insert_z_lo = 1.1 * l.h_est + l.d_max;
+  l.plate_radius = l.silo_radius + l.d_max;
+  l.hopper_height = hopper_height(c);
+  if (is_given(c.hopper_half_angle)) {
+    // One d_max of slant past the rim: radially d_max sin(theta) beyond the side wall.
+    const double theta = c.hopper_half_angle * pi / 180;
+    l.cone_top_radius = l.silo_radius + l.d_max * std::sin(theta);
+    l.cone_top_z = l.hopper_height + l.d_max * std::cos(theta);
+  }
+  // Inserted above the cone, so that no grain is placed through it (all_in keeps them inside).
+  l.insert_z_lo = std::max(1.1 * l.h_est, l.hopper_height) + l.d_max;
   l.insert_z_hi = l.insert_z_lo + h_region;
   l.side_top = std::max(c.silo_height, l.insert_z_hi + l.d_max);
-  l.plate_radius = l.silo_radius + l.d_max;
   l.outlet_z = -removal_depth_of(c).depth;  // where the built-in DEM removes grains
   l.box_half = l.plate_radius + l.d_max;
   l.plug_drop = -l.outlet_z + 2.5 * l.d_max;  // the plug ends 2.5 d_max below the outlet plane
   l.box_z_lo = -(l.plug_drop + l.d_max);
   l.box_z_hi = l.side_top + l.d_max;
   return l;
+}
+
+std::string degrees(double x) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.6g deg", x);
+  return buf;
 }
 
 void write_text(const fs::path& path, const std::string& text) {
@@ -175,12 +192,54 @@ std::vector<Triangle> cylinder_mesh(double r, double z0, double z1, int segments
     for (int k = 0; k < segments; ++k) {
       const auto p0 = ring_point(r, a, k, segments), p1 = ring_point(r, a, k + 1, segments);
       const auto q0 = ring_point(r, b, k, segments), q1 = ring_point(r, b, k + 1, segments);
-      // Clockwise seen from outside: the normals point to the axis.
+      // Counter-clockwise seen from outside: the normals point away from the axis (either face works).
       mesh.push_back({p0, q1, q0});
       mesh.push_back({p0, p1, q1});
     }
   }
   return mesh;
+}
+
+std::vector<Triangle> cone_mesh(double r_bottom, double r_top, double z0, double z1, int segments) {
+  // Rings about 4 (bottom) arc lengths apart along the slant, as the annulus: a flat cone is the annulus.
+  const double arc = 2 * pi * std::min(r_bottom, r_top) / segments;
+  const double slant = std::hypot(r_top - r_bottom, z1 - z0);
+  const int rings = std::max(1, static_cast<int>(std::ceil(slant / (4 * std::max(arc, 1e-300)))));
+  std::vector<Triangle> mesh;
+  for (int j = 0; j < rings; ++j) {
+    const double f = static_cast<double>(j) / rings, g = static_cast<double>(j + 1) / rings;
+    // Each ring on the cone exactly: radius and height from the same fraction of the slant.
+    const double ra = r_bottom + (r_top - r_bottom) * f, za = z0 + (z1 - z0) * f;
+    const double rb = r_bottom + (r_top - r_bottom) * g, zb = z0 + (z1 - z0) * g;
+    for (int k = 0; k < segments; ++k) {
+      const auto p0 = ring_point(ra, za, k, segments), p1 = ring_point(ra, za, k + 1, segments);
+      const auto q0 = ring_point(rb, zb, k, segments), q1 = ring_point(rb, zb, k + 1, segments);
+      // The annulus' order: counter-clockwise seen from the axis side, the grains' side.
+      mesh.push_back({p0, q0, q1});
+      mesh.push_back({p0, q1, p1});
+    }
+  }
+  return mesh;
+}
+
+double silo_volume_below(const SiloConfig& c, double z) {
+  const double rs = c.silo_diameter / 2, ro = c.orifice_diameter / 2, zh = hopper_height(c);
+  z = std::max(z, 0.0);
+  if (zh <= 0) return pi * rs * rs * z;
+  // A frustum from ro at 0 to r(z) = ro + z tan(theta): pi (r^3 - ro^3) / (3 tan(theta)).
+  const double tan_theta = (rs - ro) / zh;
+  const double r = ro + std::min(z, zh) * tan_theta;
+  const double cone = pi * (r * r * r - ro * ro * ro) / (3 * tan_theta);
+  return cone + pi * rs * rs * std::max(0.0, z - zh);
+}
+
+double silo_height_holding(const SiloConfig& c, double volume) {
+  const double rs = c.silo_diameter / 2, ro = c.orifice_diameter / 2, zh = hopper_height(c);
+  volume = std::max(volume, 0.0);
+  const double hopper = silo_volume_below(c, zh);
+  if (volume >= hopper) return zh + (volume - hopper) / (pi * rs * rs);
+  const double tan_theta = (rs - ro) / zh;
+  return (std::cbrt(ro * ro * ro + 3 * tan_theta * volume / pi) - ro) / tan_theta;
 }
 
 void write_stl(const fs::path& path, const std::string& solid, const std::vector<Triangle>& mesh) {
@@ -249,6 +308,8 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
                                                            segments_for(l.silo_radius, c.grain_diameter, 0.01));
   const int n_seg = sum.mesh_segments;
   sum.side_wall_primitive = sum.snapshot_steps == 0;
+  sum.hopper_height = l.hopper_height;
+  const bool hopper = l.hopper_height > 0;
   const double mean_mass = c.particle_density * grain_volume(c.grain_diameter);
   const double mu_wall = or_default(c.wall_friction, c.friction);
   SeedSource seeds(c.seed);
@@ -275,11 +336,16 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   } partial{tmp};
 
   // The side wall polygon circumscribes the cylinder: no face lies inside it (an inscribed one would
-  // sit up to its sagitta, 1 % of d, inside: more than hard grains' overlaps).
+  // sit up to its sagitta, 1 % of d, inside: more than hard grains' overlaps). With a hopper it still
+  // starts at z = 0, as the primitive zcylinder (unbounded in z) does: below z_h no grain inside the
+  // cone reaches it, so both side walls are the same wall.
   const int side_segments = segments_for(l.silo_radius, c.grain_diameter, 0.01);
   write_stl(tmp / "side_wall.stl", "side_wall",
             cylinder_mesh(l.silo_radius / std::cos(pi / side_segments), 0, l.side_top, side_segments));
-  write_stl(tmp / "bottom_plate.stl", "bottom_plate", annulus_mesh(l.orifice_radius, l.plate_radius, 0, n_seg));
+  // The hopper cone takes the flat plate's place, file and role (wall 1, the basal force F_b).
+  write_stl(tmp / "bottom_plate.stl", hopper ? "hopper_cone" : "bottom_plate",
+            hopper ? cone_mesh(l.orifice_radius, l.cone_top_radius, 0, l.cone_top_z, n_seg)
+                   : annulus_mesh(l.orifice_radius, l.plate_radius, 0, n_seg));
   write_stl(tmp / "plug.stl", "plug", disk_mesh(l.orifice_radius, 0, n_seg));
   // The outlet counter must cover the whole cross-section: add its centre.
   {
@@ -293,6 +359,12 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   auto line = [&](const std::string& x) { s << x << "\n"; };
   line("# LIGGGHTS 3.8 deck written by silo (docs/liggghts.md): silo discharge, fill, settle, open, discharge.");
   line("# Run: sh run_mpi.sh [N]   or   sbatch run_slurm.sh");
+  if (hopper)
+    line("# Bottom: a conical hopper, half-angle " + degrees(c.hopper_half_angle) + " from the vertical, orifice D = " +
+         num(c.orifice_diameter) + " m at its apex z = 0, meeting the cylinder at z_h = " + num(l.hopper_height) +
+         " m (bottom_plate.stl holds the cone).");
+  else
+    line("# Bottom: the flat plate z = 0 with the orifice D = " + num(c.orifice_diameter) + " m.");
   line("atom_style granular");
   line("atom_modify map array");
   line("boundary f f f");
@@ -315,7 +387,8 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   line("timestep " + num(ts.dt));
   line("fix gravi all gravity " + num(c.gravity) + " vector 0.0 0.0 -1.0");
   line("");
-  line("# Walls (meshes written by silo). Mesh order = wall number of contacts: 0 side_wall, 1 bottom_plate.");
+  line(std::string("# Walls (meshes written by silo). Mesh order = wall number of contacts: 0 side_wall, 1 bottom_plate") +
+       (hopper ? " (the hopper cone)." : "."));
   line("fix side all mesh/surface file side_wall.stl type 2");
   line("fix plate all mesh/surface/stress file bottom_plate.stl type 2");
   line("fix plug all mesh/surface file plug.stl type 2");
@@ -345,7 +418,8 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   line("fix integr all nve/sphere");
   line("fix ts all check/timestep/gran " + std::to_string(thermo) + " 0.1 0.1");
   line("");
-  line("# Monitors: the plate force, the kinetic energy, the grain volume and the tops of 8 radial bins.");
+  line(std::string("# Monitors: the ") + (hopper ? "hopper cone's" : "plate") +
+       " force, the kinetic energy, the grain volume and the tops of 8 radial bins.");
   line("compute rad all property/atom radius");
   line("compute kin all ke");
   line("variable vol atom 4.18879020478639*c_rad^3");
@@ -490,6 +564,12 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
     d << "mesh_segments = " << n_seg << "\n";
     d << "side_wall = \"" << (sum.side_wall_primitive ? "primitive zcylinder" : "mesh, circumscribing") << "\"\n";
     d << "outlet_z = " << num(l.outlet_z) << "\n";
+    d << "bottom = \"" << (hopper ? "hopper cone" : "flat plate") << "\"\n";
+    if (hopper) {
+      d << "hopper_half_angle = " << num(c.hopper_half_angle) << "\n";
+      d << "hopper_height = " << num(l.hopper_height) << "\n";
+      d << "hopper_mesh_top = [" << num(l.cone_top_radius) << ", " << num(l.cone_top_z) << "]  # r, z (m): past the rim\n";
+    }
     d << "column_height = \"" << column_height_name(c.column_height) << "\"\n";
     d << "soft_particles = " << (sum.soft_particles ? "true" : "false") << "\n";
     d << "hard_particles = " << (sum.hard_particles ? "true" : "false") << "\n";

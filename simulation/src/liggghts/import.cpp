@@ -302,7 +302,8 @@ results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
   const LogRecord log = read_log(dir / "log.liggghts");
   if (!log.opened) throw InputError((dir / "log.liggghts").string() + ": the run did not reach the opening (no SILO_OPEN line)");
   const double silo_radius = c.silo_diameter / 2;
-  const double packing = log.open_volume / (pi * silo_radius * silo_radius * log.open_height);
+  // The column's volume counts the hopper's (smaller than the cylinder of the same height).
+  const double packing = log.open_volume / silo_volume_below(c, log.open_height);
   const double weight_scale = c.particle_density * packing * pi * c.silo_diameter * c.silo_diameter / 4 *
                               c.silo_diameter * c.gravity;  // W(D_silo), as the built-in DEM
 
@@ -321,7 +322,9 @@ results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
   dm.set("engine_version", log.version.empty() ? std::string("unknown") : log.version);
   dm.set("contact_model", "pair_style gran model hertz tangential history");
   dm.set("termination", log.termination);
-  dm.set("walls", "contact_j = -(wall+1): 0 side_wall, 1 bottom_plate, 2 orifice_rim");
+  dm.set("walls", is_given(c.hopper_half_angle)
+                     ? "contact_j = -(wall+1): 0 side_wall, 1 bottom_plate (the hopper cone), 2 orifice_rim"
+                     : "contact_j = -(wall+1): 0 side_wall, 1 bottom_plate, 2 orifice_rim");
   dm.set("deck", deck_path);
   dm.set("time_step", f.dt, units::second);
   dm.set("dt_factor", f.dt / f.contact_time, units::dimensionless);
@@ -511,6 +514,9 @@ results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
         const DumpFrame d = read_dump(wf);
         if (d.columns.size() != 13) throw InputError(wf.string() + ": 13 columns expected (pos id force delta)");
         const double r0 = c.orifice_diameter / 2;
+        // The hopper's generatrix in the (r, z) half-plane: from the rim (r0, 0) along (sin, cos) theta.
+        const bool hopper = is_given(c.hopper_half_angle);
+        const double theta = hopper ? c.hopper_half_angle * pi / 180 : 0;
         for (const auto& row : d.rows) {
           const std::size_t i = lookup(row[8], wf);
           const double* x = &s.position[3 * i];
@@ -524,7 +530,12 @@ results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
           } else if (mesh == 2) {  // the plug (closed orifice, before it is pulled away): part of the bottom
             wall = 1;
             point = {x[0], x[1], x[2] - (s.radius[i] - row[12])};
-          } else if (r >= r0) {  // the plate's face
+          } else if (hopper && (r - r0) * std::sin(theta) + x[2] * std::cos(theta) > 0) {
+            wall = 1;  // the cone's face: the foot of the perpendicular on the generatrix
+            const double s_along = (r - r0) * std::sin(theta) + x[2] * std::cos(theta);
+            const double rc = r0 + s_along * std::sin(theta);
+            point = {r > 0 ? x[0] * rc / r : rc, r > 0 ? x[1] * rc / r : 0, s_along * std::cos(theta)};
+          } else if (!hopper && r >= r0) {  // the plate's face
             wall = 1;
             point = {x[0], x[1], 0};
           } else {  // the orifice rim: its point nearest to the centre

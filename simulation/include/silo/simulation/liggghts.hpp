@@ -41,9 +41,13 @@ struct DeckSummary {
   // The side wall: LIGGGHTS' analytic zcylinder when no contacts are dumped, else (the dumps number
   // the meshes) the polygon of side_wall.stl circumscribing the cylinder.
   bool side_wall_primitive = false;
+  // The bottom: the flat plate (0), or the hopper cone from the orifice at z = 0 up to the cylinder at
+  // this height (m), hopper_height(config).
+  double hopper_height = 0;
 };
 
-// Writes the deck: in.silo, the STL meshes (side_wall, bottom_plate with the orifice, plug, outlet),
+// Writes the deck: in.silo, the STL meshes (side_wall, bottom_plate with the orifice, or with
+// silo.hopper_half_angle the hopper cone in its place, plug, outlet),
 // silo.toml (the configuration, for the importer), deck.toml (deck facts), run_mpi.sh, run_slurm.sh.
 // Throws ConfigError for configurations LIGGGHTS cannot run (e_n <= 0.05, invalid config).
 DeckSummary write_deck(const SiloConfig& config, const std::filesystem::path& directory,
@@ -63,8 +67,16 @@ using Triangle = std::array<std::array<double, 3>, 3>;
 std::vector<Triangle> annulus_mesh(double r_in, double r_out, double z, int segments);
 // A disk of radius r at height z, normal +z.
 std::vector<Triangle> disk_mesh(double r, double z, int segments);
-// The side wall: a cylinder of radius r from z0 to z1, normals pointing inwards.
+// The side wall: a cylinder of radius r from z0 to z1, normals pointing outwards (away from the
+// grains, unlike the plate's and the cone's: LIGGGHTS' mesh walls act on either face).
 std::vector<Triangle> cylinder_mesh(double r, double z0, double z1, int segments);
+// A hopper: the lateral surface of the frustum from radius r_bottom at z0 to r_top at z1 (> z0),
+// every vertex on the cone, normals pointing to the axis (up, into the silo, when r_top > r_bottom).
+std::vector<Triangle> cone_mesh(double r_bottom, double r_top, double z0, double z1, int segments);
+// The silo's inner volume from the orifice plane z = 0 up to height z (m^3): the hopper frustum
+// below hopper_height(), the cylinder above. And its inverse: the height holding `volume`.
+double silo_volume_below(const SiloConfig& config, double z);
+double silo_height_holding(const SiloConfig& config, double volume);
 // Writes an ASCII STL file atomically.
 void write_stl(const std::filesystem::path& path, const std::string& solid, const std::vector<Triangle>& mesh);
 // Segments for a hole of radius r round to `tolerance` * d: r (1 - cos(pi/n)) <= tolerance * d.
