@@ -87,10 +87,12 @@ void run_all(const std::vector<fs::path>& decks, const EngineArgs& a, int np) {
 }
 
 void print_summary(const std::string& where, const lg::DeckSummary& s) {
-  std::printf("%s: %zu grains, dt = %.3g s (t_c/%.0f), %lld steps per %.3g s window, %zu size classes%s%s\n",
+  char hopper[64] = "";
+  if (s.hopper_height > 0) std::snprintf(hopper, sizeof hopper, ", hopper cone up to z_h = %.4g m", s.hopper_height);
+  std::printf("%s: %zu grains, dt = %.3g s (t_c/%.0f), %lld steps per %.3g s window, %zu size classes%s%s%s\n",
               where.c_str(), s.grains, s.dt, s.contact_time / s.dt, static_cast<long long>(s.window_steps),
               static_cast<double>(s.window_steps) * s.dt, s.radii.size(), s.soft_particles ? ", soft_particles" : "",
-              s.hard_particles ? ", hard_particles" : "");
+              s.hard_particles ? ", hard_particles" : "", hopper);
 }
 
 // A folder that is about to be replaced: refuse to destroy a run or anything that is not ours.

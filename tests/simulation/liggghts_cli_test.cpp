@@ -4,6 +4,8 @@
 // take the imported file unchanged. The real run is skipped with a visible reason without liggghts.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -12,6 +14,7 @@
 #include "silo/core/names.hpp"
 #include "silo/core/results.hpp"
 #include "silo/simulation/liggghts.hpp"
+#include "tiny_silo.hpp"
 
 namespace fs = std::filesystem;
 namespace lg = silo::simulation::liggghts;
@@ -179,4 +182,77 @@ TEST(LiggghtsCli, TinyRunImportsIntoWhatCgPlotAndAverageRead) {
   EXPECT_EQ(lines(t.err), 1u) << t.err;
   EXPECT_NE(t.err.find(particles.filename().string() + ":"), std::string::npos) << t.err;
   EXPECT_FALSE(fs::exists(dir.path / "cut.h5"));
+}
+
+// The conical hopper from a TOML through `silo simulate --engine liggghts --run` and the import: the
+// grains rest on the cone (none below its surface at the opening, the cone's contacts on it), the
+// cone carries most of their weight, and they leave through the orifice at its apex.
+TEST(LiggghtsCli, TinyConeSiloDischargesThroughTheApex) {
+  SKIP_WITHOUT_LIGGGHTS();
+  TempDir dir;
+  const auto toml = silo::test::write_tiny_cone_toml(dir.path / "cone.toml");
+  const auto c = silo::simulation::load_silo_config(toml);
+  const double ro = c.orifice_diameter / 2, zh = silo::simulation::hopper_height(c);
+  const double theta = c.hopper_half_angle * silo::pi / 180;
+  // One rank: the machine running ctest is shared.
+  auto r = silo_cli("simulate --engine liggghts cone.toml -o cone --np 1 --run", dir.path);
+  ASSERT_EQ(r.code, 0) << r.err << r.out;
+  EXPECT_NE(r.out.find("hopper cone up to z_h = "), std::string::npos) << r.out;
+  r = silo_cli("import liggghts cone -o cone.h5", dir.path);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto run = silo::results::read(dir.path / "cone.h5");
+  EXPECT_EQ(run.metadata.dem.get_text("bottom").value_or(""), "hopper cone");
+  ASSERT_TRUE(run.discharge && run.filling);
+  ASSERT_GE(run.discharge->rows(), 3u);
+
+  // Out through the orifice: grains counted by the outlet below it, a positive flow rate.
+  const auto& out = run.discharge->at(silo::names::grains_discharged).values;
+  const auto& q = run.discharge->at(silo::names::flow_rate).values;
+  EXPECT_GT(out.back(), 30) << "grains left through the apex";
+  double q_sum = 0;
+  for (double x : q) q_sum += x;
+  EXPECT_GT(q_sum / static_cast<double>(q.size()), 0) << "Q > 0";
+
+  // At the opening the grains rest in the cone: every centre below z_h lies at least a radius (less
+  // a soft overlap) inside the cone's surface.
+  ASSERT_FALSE(run.snapshots.empty());
+  const auto& s = run.snapshots.front();
+  ASSERT_NEAR(s.time, 0, 1e-9);
+  const double grains = static_cast<double>(s.particles());
+  ASSERT_GT(grains, 100);
+  std::size_t in_hopper = 0;
+  double deepest = 1;  // the smallest (distance to the cone) / radius
+  for (std::size_t i = 0; i < s.particles(); ++i) {
+    const double* x = &s.position[3 * i];
+    EXPECT_GT(x[2], 0) << "grain " << i << " below the orifice plane while the plug is shut";
+    if (x[2] > zh) continue;
+    ++in_hopper;
+    const double inside = (ro + x[2] * std::tan(theta) - std::hypot(x[0], x[1])) * std::cos(theta);
+    deepest = std::min(deepest, inside / s.radius[i]);
+  }
+  EXPECT_GT(in_hopper, 100u) << "the hopper holds most of the 300 grains";
+  EXPECT_GT(deepest, 0.9) << "a grain overlaps the cone by more than a tenth of its radius";
+  // The cone's contacts (wall 1) touch it where the geometry says: the contact point on the cone,
+  // a radius (less the overlap) from the centre.
+  std::size_t on_cone = 0;
+  for (std::size_t k = 0; k < s.contacts(); ++k) {
+    if (s.contact_j[k] != -2) continue;
+    const auto i = static_cast<std::size_t>(s.contact_i[k]);
+    const double* p = &s.contact_point[3 * k];
+    if (std::fabs(p[2]) < 1e-6) continue;  // the plug's (z = 0 to the dumps' 6 digits) are wall 1 too
+    ++on_cone;
+    EXPECT_NEAR(std::hypot(p[0], p[1]), ro + p[2] * std::tan(theta), 1e-9);
+    const double* b = &s.branch_vector[3 * k];
+    EXPECT_NEAR(std::sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]), s.radius[i], 0.1 * s.radius[i]);
+  }
+  EXPECT_GT(on_cone, 20u);
+
+  // The basal force: the cone holds the grains' weight less what the side wall and the plug carry.
+  const double weight = grains * run.metadata.unit_grain_mass * c.gravity;
+  const double f_fill = run.filling->at(silo::names::basal_force).values.back();
+  std::printf("[ cone ] %.0f grains, %zu in the hopper, filling F_b = %.4g N of W = %.4g N, %.0f out, "
+              "deepest %.3f r\n", grains, in_hopper, f_fill, weight, out.back(), deepest);
+  EXPECT_GT(f_fill, 0.5 * weight);
+  EXPECT_LT(f_fill, weight * 1.02);
+  EXPECT_GT(run.discharge->at(silo::names::basal_force).values.front(), 0);
 }
