@@ -576,7 +576,8 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
     d << "radii = [";
     for (std::size_t k = 0; k < sum.radii.size(); ++k) d << (k ? ", " : "") << num(sum.radii[k]);
     d << "]\n";
-    d << "walls = \"contact_j = -(wall+1): 0 side_wall, 1 bottom_plate, 2 orifice_rim (LIGGGHTS mesh 0 side, 1 plate)\"\n";
+    d << "walls = \"contact_j = -(wall+1): 0 side_wall, 1 bottom_plate" << (hopper ? " (the hopper cone)" : "")
+      << ", 2 orifice_rim (LIGGGHTS mesh 0 side, 1 plate)\"\n";
     write_text(tmp / "deck.toml", d.str());
   }
   const std::string root_flag = "$( [ \"$(id -u)\" = 0 ] && echo --allow-run-as-root )";
