@@ -7,6 +7,7 @@ silo_add_test(simulation_tests
     simulate_cli_test.cpp
     kernel_test.cpp
     golden_digest_test.cpp
+    hopper_test.cpp
   LIBS silo::simulation
   LABELS simulation)
 # kernel_test.cpp compares the engine's private kernels (simulation/src/dem/hertz_mindlin.hpp).
