@@ -124,10 +124,6 @@ void add_simulate_command(CLI::App& app) {
       if (o->count() > 0) throw ConfigError(o->get_name() + " is an option of --engine liggghts");
     if (!std::filesystem::is_regular_file(args->config)) throw InputError(args->config + ": no such file");
     auto config = simulation::load_silo_config(args->config);
-    // Until the built-in engine has the cone (issue #21), refuse rather than run a flat bottom.
-    if (is_given(config.hopper_half_angle))
-      throw ConfigError(args->config +
-                        ": silo.hopper_half_angle: the built-in engine has no hopper yet; use --engine liggghts");
     if (args->threads >= 0) config.threads = args->threads;
     if (args->resume && args->checkpoint.empty()) throw ConfigError("--resume needs --checkpoint FILE");
     if (args->resume && !args->packing_in.empty()) throw ConfigError("--resume and --packing-in exclude each other");

@@ -50,6 +50,9 @@ double grain_volume(double d) { return std::numbers::pi / 6 * d * d * d; }
 
 // Fill height estimate for a number of grains (random packing ~0.6), for dt and batch sizes.
 double estimated_fill_height(const SiloConfig& c, std::size_t n) {
+  if (is_given(c.hopper_half_angle))  // the hopper holds less than the cylinder of its height
+    return silo_height_holding(c, static_cast<double>(n) * grain_volume(c.grain_diameter) *
+                                      (1 + c.polydispersity * c.polydispersity) / 0.6);
   const double area = std::numbers::pi * c.silo_diameter * c.silo_diameter / 4;
   return static_cast<double>(n) * grain_volume(c.grain_diameter) * (1 + c.polydispersity * c.polydispersity) /
          (0.6 * area);
@@ -57,6 +60,9 @@ double estimated_fill_height(const SiloConfig& c, std::size_t n) {
 
 std::size_t target_grains(const SiloConfig& c) {
   if (c.grains > 0) return c.grains;
+  if (is_given(c.hopper_half_angle))
+    return static_cast<std::size_t>(std::ceil(1.15 * 0.64 * silo_volume_below(c, c.fill_height) /
+                                              grain_volume(c.grain_diameter)));
   const double area = std::numbers::pi * c.silo_diameter * c.silo_diameter / 4;
   // 15 % more than a dense packing needs; the excess above h0 is removed after settling.
   return static_cast<std::size_t>(std::ceil(1.15 * 0.64 * area * c.fill_height / grain_volume(c.grain_diameter)));
@@ -67,6 +73,12 @@ double column_height(const Dem& dem, double silo_radius, ColumnHeight definition
   return detail::column_height(
       dem.size(), [&](std::size_t i) { return dem.position(i); }, [&](std::size_t i) { return dem.radius(i); },
       silo_radius, definition == ColumnHeight::grain_tops);
+}
+
+// The silo's volume below the column height h0 (the hopper's counted), for the packing fraction.
+double filled_volume(const SiloConfig& c, double h0) {
+  if (is_given(c.hopper_half_angle)) return silo_volume_below(c, h0);
+  return std::numbers::pi * (c.silo_diameter / 2) * (c.silo_diameter / 2) * h0;
 }
 
 double top_surface(const Dem& dem) {
@@ -196,6 +208,9 @@ void check_same_grains(const Dem& dem, const SiloConfig& c, const std::filesyste
   auto differs = [](double a, double b) { return std::fabs(a - b) > 1e-12 * std::fabs(b); };
   if (differs(dem.options().density, c.particle_density) || differs(dem.geometry().silo_radius, c.silo_diameter / 2))
     throw ConfigError(from.string() + ": the packing was made with other grains or another silo (rho_p, D_silo)");
+  const double half_angle = is_given(c.hopper_half_angle) ? c.hopper_half_angle * std::numbers::pi / 180 : 0.0;
+  if (differs(dem.geometry().hopper_half_angle, half_angle))
+    throw ConfigError(from.string() + ": the packing was made in a silo with another bottom (silo.hopper_half_angle)");
   const double r_lo = c.grain_diameter * (1 - c.polydispersity) / 2, r_hi = c.grain_diameter * (1 + c.polydispersity) / 2;
   for (std::size_t i = 0; i < dem.size(); ++i)
     if (dem.radius(i) < r_lo * (1 - 1e-9) || dem.radius(i) > r_hi * (1 + 1e-9))
@@ -329,13 +344,14 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
     st.h0 = column_height(*dem, silo_radius, c.column_height);
     double volume = 0;
     for (std::size_t i = 0; i < dem->size(); ++i) volume += 4.0 / 3.0 * std::numbers::pi * std::pow(dem->radius(i), 3);
-    st.packing_fraction = volume / (std::numbers::pi * silo_radius * silo_radius * st.h0);
+    st.packing_fraction = volume / filled_volume(c, st.h0);
   } else {
     // ---- filling: random sequential deposition in batches, each settled to rest ----
     Geometry geo;
     geo.silo_radius = silo_radius;
     geo.orifice_radius = c.orifice_diameter / 2;
     geo.orifice_open = false;
+    if (is_given(c.hopper_half_angle)) geo.hopper_half_angle = c.hopper_half_angle * std::numbers::pi / 180;
     DemOptions o = dem_options(c, ts.dt);
     o.friction = c.filling_friction;
     dem = std::make_unique<Dem>(o, geo);
@@ -348,7 +364,8 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
       dep.mean_diameter = c.grain_diameter;
       dep.polydispersity = c.polydispersity;
       dep.silo_radius = silo_radius;
-      dep.z_min = top_surface(*dem) + 0.01 * c.grain_diameter;
+      // Above the hopper's top: the loose deposit falls into the cone.
+      dep.z_min = std::max(top_surface(*dem), hopper_height(c)) + 0.01 * c.grain_diameter;
       dep.seed = c.seed * 1000003ull + b;
       deposit_random_sequential(*dem, dep);
       settle(c.max_settle_time);
@@ -375,7 +392,7 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
       volume += 4.0 / 3.0 * std::numbers::pi * std::pow(dem->radius(i), 3);
       mass += dem->mass(i);
     }
-    st.packing_fraction = volume / (std::numbers::pi * silo_radius * silo_radius * st.h0);
+    st.packing_fraction = volume / filled_volume(c, st.h0);
     st.total_mass = mass;
     st.grains_total = dem->size();
     if (!control.packing_out.empty())
@@ -510,7 +527,7 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   // the instruction set of the pair kernel (the same bits on every one; docs/dem-model.md)
   dm.set("pair_kernel", detail::pair_kernel_name());
   dm.set("termination", termination);
-  dm.set("walls", "contact_j = -(wall+1): 0 side_wall, 1 bottom_plate, 2 orifice_rim, 3 lid");
+  dm.set("walls", "contact_j = -(wall+1): 0 side_wall, 1 bottom_plate, 2 orifice_rim, 3 lid, 4 hopper");
   dm.set("time_step", o.dt, units::second);
   dm.set("dt_factor", is_given(c.dt) ? o.dt / ts.contact_time : c.dt_factor, units::dimensionless);
   dm.set("contact_time", ts.contact_time, units::second);

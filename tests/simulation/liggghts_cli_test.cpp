@@ -13,6 +13,7 @@
 #include "../support/test_util.hpp"
 #include "silo/core/names.hpp"
 #include "silo/core/results.hpp"
+#include "silo/simulation/dem.hpp"
 #include "silo/simulation/liggghts.hpp"
 #include "tiny_silo.hpp"
 
@@ -232,14 +233,13 @@ TEST(LiggghtsCli, TinyConeSiloDischargesThroughTheApex) {
   }
   EXPECT_GT(in_hopper, 100u) << "the hopper holds most of the 300 grains";
   EXPECT_GT(deepest, 0.9) << "a grain overlaps the cone by more than a tenth of its radius";
-  // The cone's contacts (wall 1) touch it where the geometry says: the contact point on the cone,
-  // a radius (less the overlap) from the centre.
+  // The cone's contacts (wall 4, hopper, as in the built-in DEM; the plug is wall 1) touch it where
+  // the geometry says: the contact point on the cone, a radius (less the overlap) from the centre.
   std::size_t on_cone = 0;
   for (std::size_t k = 0; k < s.contacts(); ++k) {
-    if (s.contact_j[k] != -2) continue;
+    if (s.contact_j[k] != -(silo::simulation::hopper + 1)) continue;
     const auto i = static_cast<std::size_t>(s.contact_i[k]);
     const double* p = &s.contact_point[3 * k];
-    if (std::fabs(p[2]) < 1e-6) continue;  // the plug's (z = 0 to the dumps' 6 digits) are wall 1 too
     ++on_cone;
     EXPECT_NEAR(std::hypot(p[0], p[1]), ro + p[2] * std::tan(theta), 1e-9);
     const double* b = &s.branch_vector[3 * k];

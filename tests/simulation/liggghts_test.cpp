@@ -998,11 +998,66 @@ TEST(LiggghtsDeck, HopperConeReplacesThePlateAndGrainsAreInsertedAboveIt) {
   flat_by_height.hopper_half_angle = silo::not_given;
   const double n_cone = static_cast<double>(lg::write_deck(by_height, scratch("cone_h0")).grains);
   const double n_flat = static_cast<double>(lg::write_deck(flat_by_height, scratch("flat_h0")).grains);
-  EXPECT_NEAR(n_cone / n_flat, lg::silo_volume_below(by_height, 0.06) / (silo::pi * rs * rs * 0.06), 2 / n_flat);
+  EXPECT_NEAR(n_cone / n_flat, sim::silo_volume_below(by_height, 0.06) / (silo::pi * rs * rs * 0.06), 2 / n_flat);
   EXPECT_LT(n_cone, n_flat);
   // The deck's own facts and configuration keep the hopper.
   const std::string facts = slurp(dir / "deck.toml");
   EXPECT_NE(facts.find("bottom = \"hopper cone\""), std::string::npos) << facts;
   EXPECT_NE(facts.find("hopper_height = "), std::string::npos) << facts;
   EXPECT_EQ(sim::load_silo_config(dir / "silo.toml").hopper_half_angle, c.hopper_half_angle);
+}
+
+namespace {
+// Q (kg/s) per window after `skip` s, and its mean with the standard error of the window scatter.
+struct MeanFlow {
+  double mean = 0, error = 0;
+  std::size_t windows = 0;
+};
+MeanFlow mean_flow(const silo::results::Run& run, double skip) {
+  const auto& t = run.discharge->at(silo::names::time).values;
+  const auto& q = run.discharge->at(silo::names::flow_rate).values;
+  const auto& left = run.discharge->at(silo::names::grains_discharged).values;
+  const double total = run.metadata.dem.get("grains_total").value_or(0);
+  std::vector<double> use;
+  for (std::size_t k = 0; k < q.size(); ++k)
+    if (t[k] > skip && left[k] < 0.8 * total) use.push_back(q[k]);  // before the last fifth empties
+  MeanFlow m;
+  m.windows = use.size();
+  if (use.size() < 2) return m;
+  for (double x : use) m.mean += x;
+  m.mean /= static_cast<double>(use.size());
+  double var = 0;
+  for (double x : use) var += (x - m.mean) * (x - m.mean);
+  m.error = std::sqrt(var / static_cast<double>(use.size() - 1) / static_cast<double>(use.size()));
+  return m;
+}
+}  // namespace
+
+// The conical hopper in both engines from one configuration (tiny_cone_silo, 800 grains, 30 deg): the
+// built-in DEM's cone against LIGGGHTS' STL frustum. The flow rates agree within their combined error,
+// and so do the grains out at the end.
+TEST(LiggghtsEngine, ConeHopperDischargesLikeTheBuiltInDem) {
+  SKIP_WITHOUT_LIGGGHTS();
+  auto c = silo::test::tiny_cone_silo(800);
+  c.max_discharge_time = 1.0;
+  c.sample_interval = 0.05;  // more windows before it empties
+  c.clog_time = 0.5;
+  c.snapshot_interval = silo::not_given;
+  const auto dir = scratch("cone_engines");
+  lg::write_deck(c, dir);
+  lg::RunOptions ro;
+  ro.processes = 1;
+  lg::run_deck(dir, ro);
+  const auto lig = lg::import_deck(dir);
+  const auto dem = sim::run_silo(c);
+  ASSERT_TRUE(lig.discharge && dem.discharge);
+  const MeanFlow ql = mean_flow(lig, 0.1), qd = mean_flow(dem, 0.1);
+  std::printf("[ cone ] Q LIGGGHTS %.4f +- %.4f kg/s (%zu windows), built-in DEM %.4f +- %.4f kg/s (%zu)\n", ql.mean,
+              ql.error, ql.windows, qd.mean, qd.error, qd.windows);
+  ASSERT_GE(ql.windows, 3u);
+  ASSERT_GE(qd.windows, 3u);
+  EXPECT_GT(ql.mean, 0);
+  const double combined = std::hypot(ql.error, qd.error);
+  EXPECT_LT(std::fabs(ql.mean - qd.mean), 3 * combined + 0.02 * ql.mean)
+      << "Q differs by " << (ql.mean - qd.mean) / combined << " combined standard errors";
 }

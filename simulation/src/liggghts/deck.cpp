@@ -222,26 +222,6 @@ std::vector<Triangle> cone_mesh(double r_bottom, double r_top, double z0, double
   return mesh;
 }
 
-double silo_volume_below(const SiloConfig& c, double z) {
-  const double rs = c.silo_diameter / 2, ro = c.orifice_diameter / 2, zh = hopper_height(c);
-  z = std::max(z, 0.0);
-  if (zh <= 0) return pi * rs * rs * z;
-  // A frustum from ro at 0 to r(z) = ro + z tan(theta): pi (r^3 - ro^3) / (3 tan(theta)).
-  const double tan_theta = (rs - ro) / zh;
-  const double r = ro + std::min(z, zh) * tan_theta;
-  const double cone = pi * (r * r * r - ro * ro * ro) / (3 * tan_theta);
-  return cone + pi * rs * rs * std::max(0.0, z - zh);
-}
-
-double silo_height_holding(const SiloConfig& c, double volume) {
-  const double rs = c.silo_diameter / 2, ro = c.orifice_diameter / 2, zh = hopper_height(c);
-  volume = std::max(volume, 0.0);
-  const double hopper = silo_volume_below(c, zh);
-  if (volume >= hopper) return zh + (volume - hopper) / (pi * rs * rs);
-  const double tan_theta = (rs - ro) / zh;
-  return (std::cbrt(ro * ro * ro + 3 * tan_theta * volume / pi) - ro) / tan_theta;
-}
-
 void write_stl(const fs::path& path, const std::string& solid, const std::vector<Triangle>& mesh) {
   std::ostringstream s;
   s << "solid " << solid << "\n";

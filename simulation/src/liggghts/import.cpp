@@ -323,7 +323,7 @@ results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
   dm.set("contact_model", "pair_style gran model hertz tangential history");
   dm.set("termination", log.termination);
   dm.set("walls", is_given(c.hopper_half_angle)
-                     ? "contact_j = -(wall+1): 0 side_wall, 1 bottom_plate (the hopper cone), 2 orifice_rim"
+                     ? "contact_j = -(wall+1): 0 side_wall, 1 bottom_plate (the plug), 4 hopper (the cone and its rim)"
                      : "contact_j = -(wall+1): 0 side_wall, 1 bottom_plate, 2 orifice_rim");
   dm.set("deck", deck_path);
   dm.set("time_step", f.dt, units::second);
@@ -531,15 +531,15 @@ results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
             wall = 1;
             point = {x[0], x[1], x[2] - (s.radius[i] - row[12])};
           } else if (hopper && (r - r0) * std::sin(theta) + x[2] * std::cos(theta) > 0) {
-            wall = 1;  // the cone's face: the foot of the perpendicular on the generatrix
+            wall = 4;  // the cone's face (the built-in DEM's hopper): the foot of the perpendicular on the generatrix
             const double s_along = (r - r0) * std::sin(theta) + x[2] * std::cos(theta);
             const double rc = r0 + s_along * std::sin(theta);
             point = {r > 0 ? x[0] * rc / r : rc, r > 0 ? x[1] * rc / r : 0, s_along * std::cos(theta)};
           } else if (!hopper && r >= r0) {  // the plate's face
             wall = 1;
             point = {x[0], x[1], 0};
-          } else {  // the orifice rim: its point nearest to the centre
-            wall = 2;
+          } else {  // the orifice rim (of the hopper: its lower edge): its point nearest to the centre
+            wall = hopper ? 4 : 2;
             point = {r > 0 ? x[0] * r0 / r : r0, r > 0 ? x[1] * r0 / r : 0, 0};
           }
           add(i, -(wall + 1), &row[9], point, row[12]);

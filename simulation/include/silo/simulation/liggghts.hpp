@@ -73,10 +73,6 @@ std::vector<Triangle> cylinder_mesh(double r, double z0, double z1, int segments
 // A hopper: the lateral surface of the frustum from radius r_bottom at z0 to r_top at z1 (> z0),
 // every vertex on the cone, normals pointing to the axis (up, into the silo, when r_top > r_bottom).
 std::vector<Triangle> cone_mesh(double r_bottom, double r_top, double z0, double z1, int segments);
-// The silo's inner volume from the orifice plane z = 0 up to height z (m^3): the hopper frustum
-// below hopper_height(), the cylinder above. And its inverse: the height holding `volume`.
-double silo_volume_below(const SiloConfig& config, double z);
-double silo_height_holding(const SiloConfig& config, double volume);
 // Writes an ASCII STL file atomically.
 void write_stl(const std::filesystem::path& path, const std::string& solid, const std::vector<Triangle>& mesh);
 // Segments for a hole of radius r round to `tolerance` * d: r (1 - cos(pi/n)) <= tolerance * d.

@@ -69,6 +69,10 @@ struct SiloConfig {
 // The height z_h = (R_silo - R_orifice) / tan(hopper_half_angle) where the hopper cone meets the
 // cylinder (m); 0 for the flat plate. Both engines build the cone from it.
 double hopper_height(const SiloConfig& config);
+// The silo's inner volume from the orifice plane z = 0 up to height z (m^3): the hopper frustum
+// below hopper_height(), the cylinder above. And its inverse: the height holding `volume`.
+double silo_volume_below(const SiloConfig& config, double z);
+double silo_height_holding(const SiloConfig& config, double volume);
 
 // Where grains leave the silo: the depth of the outlet plane below the plate and the rule that set it.
 // Without snapshots d_max/2 (the grain then touches neither the plate nor the rim). With snapshots
