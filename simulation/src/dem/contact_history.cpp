@@ -35,8 +35,7 @@ void ContactHistory::carry(const NeighbourList& list, PairSlots& slots, const st
     for (std::uint32_t p = list.own_start[i]; p < list.own_start[i + 1]; ++p) {
       double* xi = &slots.xi[3 * p];
       xi[0] = xi[1] = xi[2] = 0;
-      for (std::size_t c = 0; c < 3; ++c) slots.force[3 * p + c] = slots.n_cross_ft[3 * p + c] = 0;
-      slots.overlap[p] = 0;
+      slots.result[p] = PairResult{};
       slots.touching[p] = 0;
       const std::uint32_t j = list.pair_j[p];
       if (by_key) {

@@ -10,33 +10,35 @@
 
 namespace silo::simulation::detail {
 
-// One value (or three) per pair of the list.
+// What the force pass leaves of a pair for the per-grain sums, in one cache line: both partners read
+// it (the owner in row order, the other grain through its incoming pairs), one line per read.
+struct alignas(64) PairResult {
+  double force[3];       // on the owner
+  double n_cross_ft[3];  // n x F_t (the torque on each partner is -(R - delta/2) n x F_t)
+  double overlap;        // delta
+  double pad;
+};
+
+// Per pair of the list: its tangential spring, the last results, whether it touches.
 struct PairSlots {
-  std::vector<double> xi;     // 3: the tangential spring, oriented from the owner
-  std::vector<double> force;  // 3: force on the owner
-  std::vector<double> n_cross_ft;  // 3: n x F_t (the torque on each partner is -(R - delta/2) n x F_t)
-  std::vector<double> overlap;     // delta
+  std::vector<double> xi;  // 3: the tangential spring, oriented from the owner
+  std::vector<PairResult> result;
   std::vector<std::uint8_t> touching;
 
-  std::size_t size() const { return overlap.size(); }
+  std::size_t size() const { return touching.size(); }
   void resize(std::size_t pairs) {
     xi.resize(3 * pairs);
-    force.resize(3 * pairs);
-    n_cross_ft.resize(3 * pairs);
-    overlap.resize(pairs);
+    result.resize(pairs);
     touching.resize(pairs);
   }
   void move(std::size_t from, std::size_t to) {
-    for (std::size_t c = 0; c < 3; ++c) {
-      xi[3 * to + c] = xi[3 * from + c];
-      force[3 * to + c] = force[3 * from + c];
-      n_cross_ft[3 * to + c] = n_cross_ft[3 * from + c];
-    }
-    overlap[to] = overlap[from];
+    for (std::size_t c = 0; c < 3; ++c) xi[3 * to + c] = xi[3 * from + c];
+    result[to] = result[from];
     touching[to] = touching[from];
   }
   void swap(PairSlots& o) {
-    xi.swap(o.xi); force.swap(o.force); n_cross_ft.swap(o.n_cross_ft); overlap.swap(o.overlap);
+    xi.swap(o.xi);
+    result.swap(o.result);
     touching.swap(o.touching);
   }
 };

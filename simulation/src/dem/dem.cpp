@@ -101,6 +101,9 @@ struct Dem::Impl {
   // pair, and two threads' slots on one line would bounce it between the cores at each write.
   struct alignas(64) ThreadScratch {
     detail::PairBatch batch;
+    detail::WallBatch wall_batch;
+    std::uint32_t wall_slot[detail::WallBatch::size];
+    std::uint8_t wall_fresh[detail::WallBatch::size], wall_part[detail::WallBatch::size];
     std::uint32_t pair[detail::PairBatch::size];
     std::uint8_t fresh[detail::PairBatch::size];
     std::uint32_t owner[detail::PairBatch::size];
@@ -143,7 +146,7 @@ struct Dem::Impl {
 #pragma omp parallel num_threads(threads)
     {
 #pragma omp for schedule(dynamic) nowait
-      for (std::int64_t k = 0; k < n_arrays + 8; ++k) {
+      for (std::int64_t k = 0; k < n_arrays + 9; ++k) {
         if (k < n_arrays) { detail::permute(*arrays[k], order, 1); continue; }
         switch (k - n_arrays) {
           case 0: detail::permute(p.ids, order, 1); break;
@@ -152,8 +155,10 @@ struct Dem::Impl {
           case 3: detail::permute(wall_slots.normal, order, 3 * nw); break;
           case 4: detail::permute(wall_slots.delta, order, nw); break;
           case 5: detail::permute(wall_slots.part, order, nw); break;
+          case 7: detail::permute(wall_slots.n_cross_ft, order, 3 * nw); break;
           case 6: if (keep_packed) detail::permute(p.pk, order, 1); break;
-          default: if (keep_packed) detail::permute(p.mk, order, 1); break;
+          case 8: if (keep_packed) detail::permute(p.mk, order, 1); break;
+          default: break;
         }
       }
     }
@@ -246,42 +251,65 @@ struct Dem::Impl {
     return lo;
   }
 
-  // Grain i's contacts with the walls: each wall's reach first (most grains are far from every
-  // wall, the others near one or two), then its contact test, the kernel, the slot. Adds the forces
-  // and torques to f and t.
-  void wall_forces(std::size_t i, const detail::KernelConstants& kc, double dt, double f[3], double t[3],
-                   double& my_impact, double& my_ovl) {
-    const double pos[3] = {p.x[i], p.y[i], p.z[i]};
-    const double r = p.rad[i];
-    const double rho2 = pos[0] * pos[0] + pos[1] * pos[1];
-    const std::size_t nw = wall_slots.walls;
-    for (std::size_t w = 0; w < nw; ++w) {
-      const std::size_t slot = i * nw + w;
-      const bool near = wall_reach[w].admits(pos[2], r, rho2);
-      if (!near && wall_slots.delta[slot] == 0) continue;
-      detail::WallHit hit;
-      if (!near || !walls[w]->contact(pos, r, hit)) {
-        // A slot holds a spring only while in contact (delta > 0).
-        if (wall_slots.delta[slot] != 0) wall_slots.clear(slot);
-        continue;
+  // The wall contacts of grains [ilo, ihi): each wall's reach first (most grains are far from every
+  // wall, the others near one or two), then its contact test; the contacts go through the batch
+  // kernel (as the pairs do), their results to the wall slots, which the per-grain sums add.
+  void wall_pass(ThreadScratch& me, std::size_t ilo, std::size_t ihi, const detail::KernelConstants& kc, double dt,
+                 double& my_impact, double& my_ovl) {
+    detail::WallBatch& b = me.wall_batch;
+    detail::WallSlots& ws = wall_slots;
+    const std::size_t nw = ws.walls;
+    const auto flush = [&](std::size_t k) {
+      detail::hertz_mindlin_wall_batch(kc, dt, b, k);
+      for (std::size_t q = 0; q < k; ++q) {
+        const std::size_t slot = me.wall_slot[q];
+        if (me.wall_fresh[q]) my_impact = std::max(my_impact, -b.vn[q]);
+        double* xi = &ws.xi[3 * slot];
+        xi[0] = b.xix[q]; xi[1] = b.xiy[q]; xi[2] = b.xiz[q];
+        double* fw = &ws.force[3 * slot];
+        fw[0] = b.fx[q]; fw[1] = b.fy[q]; fw[2] = b.fz[q];
+        double* cw = &ws.n_cross_ft[3 * slot];
+        cw[0] = b.cx[q]; cw[1] = b.cy[q]; cw[2] = b.cz[q];
+        double* nr = &ws.normal[3 * slot];
+        nr[0] = b.nx[q]; nr[1] = b.ny[q]; nr[2] = b.nz[q];
+        ws.delta[slot] = b.delta[q];
+        ws.part[slot] = me.wall_part[q];
       }
-      double* xi = &wall_slots.xi[3 * slot];
-      double* fw = &wall_slots.force[3 * slot];
-      const double c = r - 0.5 * hit.delta;
-      const double vrel[3] = {p.vx[i], p.vy[i], p.vz[i]};
-      const double wr[3] = {c * p.wx[i], c * p.wy[i], c * p.wz[i]};
-      const auto res = detail::hertz_mindlin(kc, r, p.m[i], hit.delta, hit.normal, vrel, wr, dt, xi);
-      if (wall_slots.delta[slot] == 0) my_impact = std::max(my_impact, -res.normal_speed);
-      my_ovl = std::max(my_ovl, hit.delta / r);
-      for (std::size_t a = 0; a < 3; ++a) {
-        fw[a] = res.force[a];
-        wall_slots.normal[3 * slot + a] = hit.normal[a];
-        f[a] += res.force[a];
-        t[a] -= c * res.n_cross_ft[a];
+    };
+    std::size_t k = 0;
+    for (std::size_t i = ilo; i < ihi; ++i) {
+      const double pos[3] = {p.x[i], p.y[i], p.z[i]};
+      const double r = p.rad[i];
+      const double rho2 = pos[0] * pos[0] + pos[1] * pos[1];
+      for (std::size_t w = 0; w < nw; ++w) {
+        const std::size_t slot = i * nw + w;
+        const bool near = wall_reach[w].admits(pos[2], r, rho2);
+        if (!near && ws.delta[slot] == 0) continue;
+        detail::WallHit hit;
+        if (!near || !walls[w]->contact(pos, r, hit)) {
+          // A slot holds a spring only while in contact (delta > 0).
+          if (ws.delta[slot] != 0) ws.clear(slot);
+          continue;
+        }
+        const double c = r - 0.5 * hit.delta;
+        me.wall_slot[k] = static_cast<std::uint32_t>(slot);
+        me.wall_fresh[k] = static_cast<std::uint8_t>(ws.delta[slot] == 0);
+        me.wall_part[k] = static_cast<std::uint8_t>(hit.part);
+        my_ovl = std::max(my_ovl, hit.delta / r);
+        b.delta[k] = hit.delta;
+        b.nx[k] = hit.normal[0]; b.ny[k] = hit.normal[1]; b.nz[k] = hit.normal[2];
+        b.vx[k] = p.vx[i]; b.vy[k] = p.vy[i]; b.vz[k] = p.vz[i];
+        b.wrx[k] = c * p.wx[i]; b.wry[k] = c * p.wy[i]; b.wrz[k] = c * p.wz[i];
+        b.r[k] = r;
+        b.m[k] = p.m[i];
+        b.xix[k] = ws.xi[3 * slot]; b.xiy[k] = ws.xi[3 * slot + 1]; b.xiz[k] = ws.xi[3 * slot + 2];
+        if (++k == detail::WallBatch::size) {
+          flush(k);
+          k = 0;
+        }
       }
-      wall_slots.delta[slot] = hit.delta;
-      wall_slots.part[slot] = static_cast<std::uint8_t>(hit.part);
     }
+    flush(k);
   }
 
   // The force pass. kick_after: finish the velocity-Verlet step (second half kick) in the same pass;
@@ -315,6 +343,7 @@ struct Dem::Impl {
       const std::size_t ilo = owner_split(t_id, nt), ihi = owner_split(t_id + 1, nt);
       double my_impact = max_impact, my_ovl = max_ovl;
       pair_pass(me, ilo, ihi, kc_pp, dt, my_impact, my_ovl);
+      wall_pass(me, ilo, ihi, kc_pw, dt, my_impact, my_ovl);
       me.pairs_done = omp_get_wtime();
 #pragma omp barrier
 #pragma omp master
@@ -335,22 +364,35 @@ struct Dem::Impl {
         double t[3] = {0, 0, 0};
         // No test of `touching`: the slots of the pairs apart hold zeros (force, n x F_t, overlap),
         // and adding them changes no sum (x - 0 = x; x + 0 = x, the sums never being -0).
+        const detail::PairResult* const res = pairs.result.data();
         for (std::uint32_t q = own_start[i]; q < own_start[i + 1]; ++q) {
-          const double c = p.rad[i] - 0.5 * pairs.overlap[q];
+          const detail::PairResult& pr = res[q];
+          const double c = p.rad[i] - 0.5 * pr.overlap;
           for (std::size_t a = 0; a < 3; ++a) {
-            f[a] += pairs.force[3 * q + a];
-            t[a] -= c * pairs.n_cross_ft[3 * q + a];
+            f[a] += pr.force[a];
+            t[a] -= c * pr.n_cross_ft[a];
           }
         }
         for (std::uint32_t k = in_start[i]; k < in_start[i + 1]; ++k) {
-          const std::uint32_t q = in_pairs[k];
-          const double c = p.rad[i] - 0.5 * pairs.overlap[q];
+          const detail::PairResult& pr = res[in_pairs[k]];
+          const double c = p.rad[i] - 0.5 * pr.overlap;
           for (std::size_t a = 0; a < 3; ++a) {
-            f[a] -= pairs.force[3 * q + a];
-            t[a] -= c * pairs.n_cross_ft[3 * q + a];
+            f[a] -= pr.force[a];
+            t[a] -= c * pr.n_cross_ft[a];
           }
         }
-        wall_forces(i, kc_pw, dt, f, t, my_impact, my_ovl);
+        // the walls, in wall order (their slots of this step: wall_pass)
+        const std::size_t nw = wall_slots.walls;
+        for (std::size_t w = 0; w < nw; ++w) {
+          const std::size_t slot = i * nw + w;
+          const double delta = wall_slots.delta[slot];
+          if (!(delta > 0)) continue;
+          const double c = p.rad[i] - 0.5 * delta;
+          for (std::size_t a = 0; a < 3; ++a) {
+            f[a] += wall_slots.force[3 * slot + a];
+            t[a] -= c * wall_slots.n_cross_ft[3 * slot + a];
+          }
+        }
         p.fx[i] = f[0]; p.fy[i] = f[1]; p.fz[i] = f[2];
         p.tx[i] = t[0]; p.ty[i] = t[1]; p.tz[i] = t[2];
         if (kick_after) {
@@ -409,9 +451,7 @@ struct Dem::Impl {
     const detail::Motion* const mkd = p.mk.data();
     std::uint8_t* const tch = pairs.touching.data();
     double* const xid = pairs.xi.data();
-    double* const pfd = pairs.force.data();
-    double* const pcd = pairs.n_cross_ft.data();
-    double* const pdd = pairs.overlap.data();
+    detail::PairResult* const prd = pairs.result.data();
     // The pairs that touch, in batches: their motion and springs gathered, the kernel, the results
     // to the pair's slots.
     const auto flush = [&](std::size_t k) {
@@ -433,9 +473,10 @@ struct Dem::Impl {
         my_ovl = std::max(my_ovl, bt.ovl[q]);
         tch[pr] = 1;
         xid[3 * pr] = bt.xix[q]; xid[3 * pr + 1] = bt.xiy[q]; xid[3 * pr + 2] = bt.xiz[q];
-        pfd[3 * pr] = bt.fx[q]; pfd[3 * pr + 1] = bt.fy[q]; pfd[3 * pr + 2] = bt.fz[q];
-        pcd[3 * pr] = bt.cx[q]; pcd[3 * pr + 1] = bt.cy[q]; pcd[3 * pr + 2] = bt.cz[q];
-        pdd[pr] = bt.delta[q];
+        detail::PairResult& out = prd[pr];
+        out.force[0] = bt.fx[q]; out.force[1] = bt.fy[q]; out.force[2] = bt.fz[q];
+        out.n_cross_ft[0] = bt.cx[q]; out.n_cross_ft[1] = bt.cy[q]; out.n_cross_ft[2] = bt.cz[q];
+        out.overlap = bt.delta[q];
       }
     };
     // The distance test, owner by owner: every pair is written to the next batch slot, which only
@@ -454,9 +495,7 @@ struct Dem::Impl {
         if (tch[q] > now) {  // separation, rare
           tch[q] = 0;
           xid[3 * q] = xid[3 * q + 1] = xid[3 * q + 2] = 0;  // the spring is zeroed at separation
-          pfd[3 * q] = pfd[3 * q + 1] = pfd[3 * q + 2] = 0;
-          pcd[3 * q] = pcd[3 * q + 1] = pcd[3 * q + 2] = 0;
-          pdd[q] = 0;
+          prd[q] = detail::PairResult{};
         }
         bp[k] = q;
         bown[k] = static_cast<std::uint32_t>(i);
@@ -755,10 +794,11 @@ std::vector<ContactRecord> Dem::contacts() const {
     c.j = static_cast<std::int64_t>(j);
     c.branch = {p.x[i] - p.x[j], p.y[i] - p.y[j], p.z[i] - p.z[j]};
     const double dist = std::sqrt(c.branch[0] * c.branch[0] + c.branch[1] * c.branch[1] + c.branch[2] * c.branch[2]);
-    const double lever = (p.rad[i] - 0.5 * d.pairs.overlap[q]) / dist;
+    const detail::PairResult& pr = d.pairs.result[q];
+    const double lever = (p.rad[i] - 0.5 * pr.overlap) / dist;
     c.point = {p.x[i] - lever * c.branch[0], p.y[i] - lever * c.branch[1], p.z[i] - lever * c.branch[2]};
-    c.force = {d.pairs.force[3 * q], d.pairs.force[3 * q + 1], d.pairs.force[3 * q + 2]};
-    c.overlap = d.pairs.overlap[q];
+    c.force = {pr.force[0], pr.force[1], pr.force[2]};
+    c.overlap = pr.overlap;
     out.push_back(c);
   }
   const auto& ws = d.wall_slots;
@@ -802,8 +842,9 @@ void Dem::save(std::ostream& o) const {
   put(o, d.stats); put(o, d.time); put(o, d.steps); put(o, d.next_id); put(o, d.skin);
   for (const auto* v : {&p.x, &p.y, &p.z, &p.vx, &p.vy, &p.vz, &p.wx, &p.wy, &p.wz, &p.fx, &p.fy, &p.fz,
                         &p.tx, &p.ty, &p.tz, &p.rad, &p.m, &d.list.x0, &d.list.y0, &d.list.z0, &ws.xi, &ws.force,
-                        &ws.normal, &ws.delta, &d.pairs.xi, &d.pairs.force, &d.pairs.n_cross_ft, &d.pairs.overlap})
+                        &ws.n_cross_ft, &ws.normal, &ws.delta, &d.pairs.xi})
     put_vec(o, *v);
+  put_vec(o, d.pairs.result);
   put_vec(o, ws.part);
   put_vec(o, p.ids);
   for (const auto* v : {&d.list.pair_i, &d.list.pair_j, &d.list.own_start, &d.list.in_start, &d.list.in_pairs})
@@ -835,8 +876,9 @@ std::unique_ptr<Dem> Dem::load(std::istream& in) {
   get(in, d->stats); get(in, d->time); get(in, d->steps); get(in, d->next_id); get(in, d->skin);
   for (auto* v : {&p.x, &p.y, &p.z, &p.vx, &p.vy, &p.vz, &p.wx, &p.wy, &p.wz, &p.fx, &p.fy, &p.fz,
                   &p.tx, &p.ty, &p.tz, &p.rad, &p.m, &d->list.x0, &d->list.y0, &d->list.z0, &ws.xi, &ws.force,
-                  &ws.normal, &ws.delta, &d->pairs.xi, &d->pairs.force, &d->pairs.n_cross_ft, &d->pairs.overlap})
+                  &ws.n_cross_ft, &ws.normal, &ws.delta, &d->pairs.xi})
     get_vec(in, *v);
+  get_vec(in, d->pairs.result);
   get_vec(in, ws.part);
   get_vec(in, p.ids);
   for (auto* v : {&d->list.pair_i, &d->list.pair_j, &d->list.own_start, &d->list.in_start, &d->list.in_pairs})
@@ -852,13 +894,13 @@ std::unique_ptr<Dem> Dem::load(std::istream& in) {
   const std::size_t n = p.rad.size(), nw = ws.walls;
   const std::size_t np = d->list.pair_i.size();
   bool sizes = p.ids.size() == n && ws.delta.size() == n * nw && ws.part.size() == n * nw &&
-               d->list.pair_j.size() == np && d->pairs.overlap.size() == np && d->pairs.touching.size() == np &&
+               d->list.pair_j.size() == np && d->pairs.result.size() == np && d->pairs.touching.size() == np &&
                d->list.in_pairs.size() == np;
   for (const auto* v : {&p.x, &p.y, &p.z, &p.vx, &p.vy, &p.vz, &p.wx, &p.wy, &p.wz, &p.fx, &p.fy,
                         &p.fz, &p.tx, &p.ty, &p.tz, &p.m})
     sizes = sizes && v->size() == n;
-  for (const auto* v : {&ws.xi, &ws.force, &ws.normal}) sizes = sizes && v->size() == 3 * nw * n;
-  for (const auto* v : {&d->pairs.xi, &d->pairs.force, &d->pairs.n_cross_ft}) sizes = sizes && v->size() == 3 * np;
+  for (const auto* v : {&ws.xi, &ws.force, &ws.n_cross_ft, &ws.normal}) sizes = sizes && v->size() == 3 * nw * n;
+  sizes = sizes && d->pairs.xi.size() == 3 * np;
   for (auto part : ws.part) sizes = sizes && part < wall_count;
   if (!sizes) throw FormatError("dem checkpoint: inconsistent array sizes");
   // The lists index the arrays without bounds checks (the force loop, the next build's history).

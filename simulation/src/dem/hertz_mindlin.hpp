@@ -88,6 +88,17 @@ struct alignas(64) PairBatch {
   double fx[size], fy[size], fz[size], cx[size], cy[size], cz[size], delta[size], vn[size], ovl[size];
 };
 
+// Up to `size` grain-wall contacts as arrays, the input and output of hertz_mindlin_wall_batch().
+struct alignas(64) WallBatch {
+  static constexpr std::size_t size = 64;
+  // in: overlap, unit normal (wall -> grain), the grain's v, wr = (R - delta/2) w, R and m
+  double delta[size], nx[size], ny[size], nz[size], vx[size], vy[size], vz[size];
+  double wrx[size], wry[size], wrz[size], r[size], m[size];
+  double xix[size], xiy[size], xiz[size];  // the tangential springs, updated
+  // out: force on the grain, n x F_t, v_n
+  double fx[size], fy[size], fz[size], cx[size], cy[size], cz[size], vn[size];
+};
+
 // hertz_mindlin() for `count` particle pairs of a batch that overlap (r2 < (r_i + r_j)^2): the
 // same operations in the same order per contact (results equal bit for bit), without branches
 // (the slip test is a select) so that the loop runs two, four or eight contacts per instruction.
@@ -95,7 +106,14 @@ struct alignas(64) PairBatch {
 // first call picks the widest the CPU has. IEEE operations without contraction give the same bits
 // at every width (PairKernel.* checks each variant the machine can run).
 void hertz_mindlin_batch(const KernelConstants& kc, double dt, PairBatch& b, std::size_t count);
+// hertz_mindlin(kc, R, m, delta, n, v, wr, dt, xi) for `count` grain-wall contacts of a batch, bit for
+// bit, in the same variants (wall_kernel_loop.inc).
+void hertz_mindlin_wall_batch(const KernelConstants& kc, double dt, WallBatch& b, std::size_t count);
 using PairBatchKernel = void (*)(const KernelConstants&, double, PairBatch&, std::size_t);
+using WallBatchKernel = void (*)(const KernelConstants&, double, WallBatch&, std::size_t);
+void hertz_mindlin_wall_batch_baseline(const KernelConstants& kc, double dt, WallBatch& b, std::size_t count);
+void hertz_mindlin_wall_batch_avx2(const KernelConstants& kc, double dt, WallBatch& b, std::size_t count);
+void hertz_mindlin_wall_batch_avx512(const KernelConstants& kc, double dt, WallBatch& b, std::size_t count);
 void hertz_mindlin_batch_baseline(const KernelConstants& kc, double dt, PairBatch& b, std::size_t count);
 void hertz_mindlin_batch_avx2(const KernelConstants& kc, double dt, PairBatch& b, std::size_t count);
 void hertz_mindlin_batch_avx512(const KernelConstants& kc, double dt, PairBatch& b, std::size_t count);
@@ -103,6 +121,7 @@ void hertz_mindlin_batch_avx512(const KernelConstants& kc, double dt, PairBatch&
 struct PairKernelVariant {
   const char* name;
   PairBatchKernel kernel;
+  WallBatchKernel wall_kernel;
 };
 std::vector<PairKernelVariant> pair_kernel_variants();
 const char* pair_kernel_name();

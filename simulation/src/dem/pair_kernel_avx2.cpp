@@ -7,5 +7,8 @@ namespace silo::simulation::detail {
 void hertz_mindlin_batch_avx2(const KernelConstants& kc, double dt, PairBatch& b, std::size_t count) {
 #include "pair_kernel_loop.inc"
 }
+void hertz_mindlin_wall_batch_avx2(const KernelConstants& kc, double dt, WallBatch& b, std::size_t count) {
+#include "wall_kernel_loop.inc"
+}
 
 }  // namespace silo::simulation::detail

@@ -65,23 +65,24 @@ std::unique_ptr<WallType> make_lid(double z_lid);
 std::unique_ptr<WallType> make_hopper_cone(double z_orifice, double orifice_radius, double silo_radius,
                                            double half_angle, bool open);
 
-// Per grain and wall: the tangential spring, the force on the grain, the normal, the overlap (0: no
-// contact) and the part touched. Slot = grain * walls + wall.
+// Per grain and wall: the tangential spring, the force on the grain, n x F_t, the normal, the overlap
+// (0: no contact) and the part touched. Slot = grain * walls + wall.
 struct WallSlots {
   std::size_t walls = 0;
-  std::vector<double> xi, force, normal;
+  std::vector<double> xi, force, n_cross_ft, normal;
   std::vector<double> delta;
   std::vector<std::uint8_t> part;
 
   void add_grain() {
     xi.resize(xi.size() + 3 * walls, 0.0);
     force.resize(force.size() + 3 * walls, 0.0);
+    n_cross_ft.resize(n_cross_ft.size() + 3 * walls, 0.0);
     normal.resize(normal.size() + 3 * walls, 0.0);
     delta.resize(delta.size() + walls, 0.0);
     part.resize(part.size() + walls, 0);
   }
   void clear(std::size_t slot) {
-    for (std::size_t a = 0; a < 3; ++a) xi[3 * slot + a] = force[3 * slot + a] = 0;
+    for (std::size_t a = 0; a < 3; ++a) xi[3 * slot + a] = force[3 * slot + a] = n_cross_ft[3 * slot + a] = 0;
     delta[slot] = 0;
   }
 };
