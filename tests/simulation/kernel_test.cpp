@@ -98,3 +98,64 @@ TEST(PairKernel, BatchEqualsScalarBitForBit) {
     }
   }
 }
+
+// The batch wall kernel (hertz_mindlin_wall_batch, the engine's wall pass) against the scalar one
+// with R* = R and m* = m: every variant, stick and slip, bit for bit.
+TEST(WallKernel, BatchEqualsScalarBitForBit) {
+  for (const auto& variant : det::pair_kernel_variants())
+    for (const double youngs : {1.25e5, 5e8})
+      for (const double mu : {0.03, 0.3, 0.0}) {
+        sim::Material mat;
+        mat.youngs_modulus = youngs;
+        mat.poisson_ratio = 0.45;
+        const auto kc = det::kernel_constants(sim::contact_constants(mat, mat, 0.5, mu));
+        std::mt19937_64 rng(7);
+        std::uniform_real_distribution<double> u(-1, 1), pos(0.0, 1.0);
+        det::WallBatch b{};
+        const std::size_t count = det::WallBatch::size - 3;  // a partial batch
+        const double dt = 1e-5;
+        double ref_f[det::WallBatch::size][3], ref_c[det::WallBatch::size][3], ref_xi[det::WallBatch::size][3];
+        double ref_vn[det::WallBatch::size];
+        int slips = 0;
+        for (std::size_t q = 0; q < count; ++q) {
+          const double r = 0.001 * (1 + 0.1 * u(rng)), m = 1000 * 4.18879 * r * r * r;
+          double n[3] = {u(rng), u(rng), u(rng)};
+          const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+          for (double& c : n) c /= len;
+          const double delta = 0.2 * r * pos(rng);
+          const double v[3] = {u(rng), u(rng), u(rng)};
+          const double c = r - 0.5 * delta;
+          const double wr[3] = {c * 100 * u(rng), c * 100 * u(rng), c * 100 * u(rng)};
+          const double scale = q % 2 ? 1e-7 : 1e-4;
+          double xi[3] = {scale * u(rng), scale * u(rng), scale * u(rng)};
+          b.delta[q] = delta; b.r[q] = r; b.m[q] = m;
+          b.nx[q] = n[0]; b.ny[q] = n[1]; b.nz[q] = n[2];
+          b.vx[q] = v[0]; b.vy[q] = v[1]; b.vz[q] = v[2];
+          b.wrx[q] = wr[0]; b.wry[q] = wr[1]; b.wrz[q] = wr[2];
+          b.xix[q] = xi[0]; b.xiy[q] = xi[1]; b.xiz[q] = xi[2];
+          const double before = xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2];
+          const auto res = det::hertz_mindlin(kc, r, m, delta, n, v, wr, dt, xi);
+          slips += (xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2]) < before;
+          for (int a = 0; a < 3; ++a) {
+            ref_f[q][a] = res.force[a];
+            ref_c[q][a] = res.n_cross_ft[a];
+            ref_xi[q][a] = xi[a];
+          }
+          ref_vn[q] = res.normal_speed;
+        }
+        variant.wall_kernel(kc, dt, b, count);
+        for (std::size_t q = 0; q < count; ++q) {
+          const double f[3] = {b.fx[q], b.fy[q], b.fz[q]}, c[3] = {b.cx[q], b.cy[q], b.cz[q]},
+                       xi[3] = {b.xix[q], b.xiy[q], b.xiz[q]};
+          for (int a = 0; a < 3; ++a) {
+            EXPECT_TRUE(same_bits(f[a], ref_f[q][a])) << variant.name << " contact " << q << " force " << a;
+            EXPECT_TRUE(same_bits(c[a], ref_c[q][a])) << variant.name << " contact " << q << " n x F_t " << a;
+            EXPECT_TRUE(same_bits(xi[a], ref_xi[q][a])) << variant.name << " contact " << q << " spring " << a;
+          }
+          EXPECT_TRUE(same_bits(b.vn[q], ref_vn[q])) << variant.name << " contact " << q;
+        }
+        if (mu > 0) {
+          EXPECT_GT(slips, 0) << "some contacts slip";
+        }
+      }
+}
