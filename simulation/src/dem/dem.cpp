@@ -255,7 +255,8 @@ struct Dem::Impl {
   // wall, the others near one or two), then its contact test; the contacts go through the batch
   // kernel (as the pairs do), their results to the wall slots, which the per-grain sums add.
   void wall_pass(ThreadScratch& me, std::size_t ilo, std::size_t ihi, const detail::KernelConstants& kc, double dt,
-                 double& my_impact, double& my_ovl) {
+                 double& impact_out, double& ovl_out) {
+    double my_impact = impact_out, my_ovl = ovl_out;
     detail::WallBatch& b = me.wall_batch;
     detail::WallSlots& ws = wall_slots;
     const std::size_t nw = ws.walls;
@@ -310,6 +311,8 @@ struct Dem::Impl {
       }
     }
     flush(k);
+    impact_out = my_impact;
+    ovl_out = my_ovl;
   }
 
   // The force pass. kick_after: finish the velocity-Verlet step (second half kick) in the same pass;
@@ -438,7 +441,9 @@ struct Dem::Impl {
   // gathered into a batch and go through the branch-free kernel together, their results to the
   // pair's slots (the per-grain sums add them in a fixed order).
   void pair_pass(ThreadScratch& me, std::size_t ilo, std::size_t ihi, const detail::KernelConstants& kc,
-                 double dt, double& my_impact, double& my_ovl) {
+                 double dt, double& impact_out, double& ovl_out) {
+    // The peaks in locals: through the references every pair would store and reload them.
+    double my_impact = impact_out, my_ovl = ovl_out;
     // Raw pointers in locals: the byte stores to `touching` may alias anything, and would make the
     // compiler reload every vector's data pointer after each of them.
     detail::PairBatch& bt = me.batch;
@@ -487,7 +492,10 @@ struct Dem::Impl {
       const detail::PosRad pi = pkd[i];
       const std::uint32_t pend = own_start[i + 1];
       for (std::uint32_t q = own_start[i]; q < pend; ++q) {
-        const detail::PosRad pj = pkd[p_j[q]];
+        const std::uint32_t j = p_j[q];
+        const detail::PosRad pj = pkd[j];
+        // the partner's motion, gathered at the flush: on its way meanwhile
+        __builtin_prefetch(&mkd[j]);
         const double d0 = pi.x - pj.x, d1 = pi.y - pj.y, d2 = pi.z - pj.z;
         const double r2 = d0 * d0 + d1 * d1 + d2 * d2;
         const double rs = pi.r + pj.r;
@@ -509,6 +517,8 @@ struct Dem::Impl {
       }
     }
     flush(k);
+    impact_out = my_impact;
+    ovl_out = my_ovl;
   }
 
   Removed remove_where(double zcut, bool below);
