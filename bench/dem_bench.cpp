@@ -352,6 +352,10 @@ int main(int argc, char** argv) try {
     std::printf("RESULT digest threads %d %016llx\n", t, static_cast<unsigned long long>(digest));
     std::printf("RESULT perf threads %d psteps %.6g wall %.4f cpu %.4f Q %.5f %.5f windows %zu builds %.0f\n", t, ps,
                 wall, cpu, q.mean, q.error, q.n, d.get("neighbour_builds").value_or(0));
+    // What a particle-step costs: contacts and list pairs per grain at the opening, the kernel's name.
+    std::printf("RESULT work threads %d contacts_per_grain %.3f pairs_per_grain %.3f kernel %s\n", t,
+                d.get("contacts_per_grain_at_opening").value_or(0), d.get("neighbour_pairs_per_grain_at_opening").value_or(0),
+                d.get_text("pair_kernel").value_or("?").c_str());
     std::fflush(stdout);
   }
   if (!full) return 0;

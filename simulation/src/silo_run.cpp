@@ -278,6 +278,7 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   RunState st;
   std::unique_ptr<Dem> dem;
   bool resettled = false;  // a packing_in of other contact parameters, settled again
+  double open_contacts_per_grain = -1, open_pairs_per_grain = -1;  // at the opening, when this call opens
 
   auto progress = [&](const char* phase, double t, double q) {
     if (!control.on_progress) return;
@@ -423,6 +424,9 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
       st.fill_max_overlap = dem->stats().max_relative_overlap;
       st.fill_max_impact = dem->stats().max_impact_speed;
       std::tie(st.open_mean_overlap, st.open_max_overlap) = contact_overlaps(*dem);
+      // The work per grain of the force pass (bench/README-simulation.md, "Distance to the limit").
+      open_contacts_per_grain = static_cast<double>(dem->contact_count()) / static_cast<double>(dem->size());
+      open_pairs_per_grain = static_cast<double>(dem->neighbour_pairs()) / static_cast<double>(dem->size());
       dem->reset_phase_stats();
       dem->set_friction(c.friction);
       dem->set_orifice_radius(c.orifice_diameter / 2);  // a packing may be discharged through any orifice
@@ -526,6 +530,10 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   dm.set("integrator", "velocity Verlet with rotation");
   // the instruction set of the pair kernel (the same bits on every one; docs/dem-model.md)
   dm.set("pair_kernel", detail::pair_kernel_name());
+  if (open_pairs_per_grain >= 0) {  // this call opened the orifice (not a resumed discharge)
+    dm.set("contacts_per_grain_at_opening", open_contacts_per_grain, units::dimensionless);
+    dm.set("neighbour_pairs_per_grain_at_opening", open_pairs_per_grain, units::dimensionless);
+  }
   dm.set("termination", termination);
   dm.set("walls", "contact_j = -(wall+1): 0 side_wall, 1 bottom_plate, 2 orifice_rim, 3 lid, 4 hopper");
   dm.set("time_step", o.dt, units::second);

@@ -790,6 +790,8 @@ std::size_t Dem::contact_count() const {
   return c;
 }
 
+std::size_t Dem::neighbour_pairs() const { return impl_->list.pairs(); }
+
 std::vector<ContactRecord> Dem::contacts() const {
   const auto& d = *impl_;
   const auto& p = d.p;

@@ -172,6 +172,8 @@ class Dem {
   // The contacts of the last force evaluation; throws NumericalError after add/remove until step().
   std::vector<ContactRecord> contacts() const;
   std::size_t contact_count() const;
+  // Pairs in the neighbour lists (within R_i + R_j + skin at the last build), each once.
+  std::size_t neighbour_pairs() const;
 
   // The whole state, bit for bit (positions, velocities, forces, neighbour lists and contact
   // history), so that a restarted run continues exactly as the uninterrupted one.
