@@ -1,13 +1,40 @@
 // silo fit dem: the DEM's soft-grain parameters (Y_m, e_n, mu) fitted to a measured discharge
 // (docs/dem-calibration.md). Thin over silo::calibration's dem_fit.
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <memory>
+#include <sstream>
 
 #include "commands.hpp"
 #include "silo/dem_fit/dem_fit.hpp"
 #include "silo/core/error.hpp"
 
 namespace silo::app {
+
+namespace {
+namespace fs = std::filesystem;
+
+// A word for a POSIX shell: single-quoted, embedded quotes closed and escaped.
+std::string shell_word(const std::string& s) {
+  std::string out = "'";
+  for (char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return out + "'";
+}
+std::string absolute(const std::string& p) { return p.empty() ? p : fs::absolute(p).lexically_normal().string(); }
+
+void write_script(const fs::path& path, const std::string& text) {
+  const auto tmp = fs::path(path.string() + ".tmp");
+  {
+    std::ofstream out(tmp);
+    out << text;
+    if (!out) throw InputError(tmp.string() + ": cannot write");
+  }
+  fs::permissions(tmp, fs::perms::owner_all | fs::perms::group_read | fs::perms::group_exec | fs::perms::others_read |
+                           fs::perms::others_exec);
+  fs::rename(tmp, path);
+}
+}  // namespace
 
 void add_fit_dem_subcommand(CLI::App& fit) {
   struct Args {
@@ -19,8 +46,73 @@ void add_fit_dem_subcommand(CLI::App& fit) {
     int jobs = 0, max_iterations = 30;
     double h_min = not_given, h_max = not_given, floor = 0.01, run_noise = 1.0, shrinkage = 0.0;
     bool direct = false, design_only = false, merge = false, no_flow_rate = false, no_basal_force = false;
+    std::string slurm, slurm_time = "24:00:00", slurm_partition;
+    int threads_per_run = 1;
   };
   auto a = std::make_shared<Args>();
+  // The design as a Slurm job array and the fit as a job after it: every task runs this silo on the
+  // shared file system with the same options, so the design (deterministic for them) is the same.
+  const auto write_slurm = [](const Args& sa, const dem_fit::DemFitOptions& o) {
+    const fs::path dir = fs::absolute(sa.slurm);
+    fs::create_directories(dir / "logs");
+    const std::size_t n = dem_fit::make_design(o).size();
+    std::string silo = "silo";
+    std::error_code ec;
+    if (auto self = fs::read_symlink("/proc/self/exe", ec); !ec) silo = self.string();
+    // The options every task shares (the design), then those of the fit.
+    std::ostringstream design;
+    design << " --config " << shell_word(absolute(sa.config)) << " --fit " << shell_word(sa.fit) << " --work-dir "
+           << shell_word(absolute(sa.work)) << " --design " << sa.design << " --design-points " << sa.design_points
+           << " --seed " << sa.seed << " --threads-per-run " << sa.threads_per_run;
+    if (!sa.packing.empty()) design << " --packing " << shell_word(absolute(sa.packing));
+    std::ostringstream fit_opts;
+    fit_opts.precision(17);  // h_min, h_max and the floors as given
+    fit_opts << " --experiment " << shell_word(absolute(sa.experiment)) << " -o " << shell_word(absolute(sa.output))
+        << " --grid-points " << sa.grid_points << " --band-floor " << sa.floor << " --run-noise " << sa.run_noise
+        << " --noise-shrinkage " << sa.shrinkage << " --outputs " << sa.outputs << " --surface-order " << sa.surface_order
+        << " --bootstrap " << sa.bootstrap << " --max-iterations " << sa.max_iterations << " -j " << sa.threads_per_run;
+    if (is_given(sa.h_min)) fit_opts << " --h-min " << sa.h_min;
+    if (is_given(sa.h_max)) fit_opts << " --h-max " << sa.h_max;
+    if (sa.no_flow_rate) fit_opts << " --no-flow-rate";
+    if (sa.no_basal_force) fit_opts << " --no-basal-force";
+    const auto header = [&](const std::string& name, int cpus) {
+      std::string h = "#!/bin/bash\n#SBATCH --job-name=" + name + "\n#SBATCH --cpus-per-task=" + std::to_string(cpus) +
+                      "\n#SBATCH --time=" + sa.slurm_time + "\n";
+      if (!sa.slurm_partition.empty()) h += "#SBATCH --partition=" + sa.slurm_partition + "\n";
+      return h;
+    };
+    const std::string env = "set -euo pipefail\nexport OMP_NUM_THREADS=" + std::to_string(sa.threads_per_run) +
+                            " OMP_WAIT_POLICY=PASSIVE GOMP_SPINCOUNT=30000\ncd " + shell_word(fs::current_path().string()) +
+                            "\nsilo=${SILO:-" + shell_word(silo) + "}\n";
+    std::string packing_job;
+    if (!sa.packing.empty())  // filled once before the array: the tasks would race to fill it
+      packing_job = header("silo-fit-dem-packing", sa.threads_per_run) + "#SBATCH --output=" + (dir / "logs/packing.out").string() +
+                    "\n" + env + "\"$silo\" simulate " + shell_word(absolute(sa.config)) + " --fill-only --packing-out " +
+                    shell_word(absolute(sa.packing)) + " --threads " + std::to_string(sa.threads_per_run) + " -q\n";
+    write_script(dir / "design.sbatch",
+                 header("silo-fit-dem-design", sa.threads_per_run) + "#SBATCH --array=0-" + std::to_string(n - 1) +
+                     "\n#SBATCH --output=" + (dir / "logs/point_%a.out").string() + "\n" +
+                     "# One design point per task: " + std::to_string(n) + " points (silo fit dem --slurm).\n" + env +
+                     "\"$silo\" fit dem" + design.str() +
+                     " --design-only --points \"${SLURM_ARRAY_TASK_ID}..${SLURM_ARRAY_TASK_ID}\" -j 1\n");
+    write_script(dir / "merge.sbatch", header("silo-fit-dem-merge", sa.threads_per_run) + "#SBATCH --output=" +
+                                           (dir / "logs/merge.out").string() + "\n" + env + "\"$silo\" fit dem" +
+                                           design.str() + fit_opts.str() + " --merge\n");
+    std::string submit = "#!/bin/bash\n# Submits the design array";
+    submit += sa.packing.empty() ? "" : " after the shared packing";
+    submit += " and the fit after it (silo fit dem --slurm).\nset -euo pipefail\ncd " + shell_word(dir.string()) + "\n";
+    std::string dep;
+    if (!packing_job.empty()) {
+      write_script(dir / "packing.sbatch", packing_job);
+      submit += "packing=$(sbatch --parsable packing.sbatch)\n";
+      dep = " --dependency=afterok:${packing}";
+    }
+    submit += "design=$(sbatch --parsable" + dep + " design.sbatch)\n";
+    submit += "merge=$(sbatch --parsable --dependency=afterok:${design} merge.sbatch)\n";
+    submit += "echo \"design array ${design} (" + std::to_string(n) + " tasks), fit ${merge}: " + absolute(sa.output) + "\"\n";
+    write_script(dir / "submit.sh", submit);
+    std::printf("Slurm scripts for %zu design points in %s: bash %s/submit.sh\n", n, dir.string().c_str(), dir.string().c_str());
+  };
   auto* cmd = fit.add_subcommand("dem", "the DEM's Y_m, e_n, mu fitted to a measured discharge (docs/dem-calibration.md)");
   cmd->add_option("--experiment", a->experiment, "measured run or average with /discharge (fill_height, flow_rate, "
                                                  "basal_force_normalized, optional _sem/_std bands)")
@@ -73,7 +165,15 @@ void add_fit_dem_subcommand(CLI::App& fit) {
   cmd->add_flag("--no-flow-rate", a->no_flow_rate, "leave Q(h) out of the objective");
   cmd->add_flag("--no-basal-force", a->no_basal_force, "leave F_b/W(h) out of the objective");
   cmd->add_option("--max-iterations", a->max_iterations, "Ceres iterations")->capture_default_str();
-  cmd->callback([a] {
+  cmd->add_option("--threads-per-run", a->threads_per_run, "OpenMP threads of each design run (a cluster task's cores)")
+      ->check(CLI::Range(1, 1024))
+      ->capture_default_str();
+  cmd->add_option("--slurm", a->slurm,
+                  "write Slurm scripts to DIR instead of running: a job array of the design (one point per task, "
+                  "--threads-per-run cores each), the merge and fit after it, and submit.sh");
+  cmd->add_option("--slurm-time", a->slurm_time, "#SBATCH --time of each design task and of the merge")->capture_default_str();
+  cmd->add_option("--slurm-partition", a->slurm_partition, "#SBATCH --partition");
+  cmd->callback([a, write_slurm] {
     const auto base = simulation::load_silo_config(a->config);
     dem_fit::DemFitOptions o;
     o.parameters = dem_fit::parse_dem_parameters(a->fit);
@@ -83,6 +183,7 @@ void add_fit_dem_subcommand(CLI::App& fit) {
     o.work_dir = a->work;
     o.packing = a->packing;
     o.jobs = a->jobs;
+    o.run_threads = a->threads_per_run;
     o.max_iterations = a->max_iterations;
     o.objective.grid_points = a->grid_points;
     o.objective.h_min = a->h_min;
@@ -97,6 +198,12 @@ void add_fit_dem_subcommand(CLI::App& fit) {
     o.objective.use_basal_force = !a->no_basal_force;
     o.on_message = [](const std::string& m) { std::fprintf(stderr, "%s\n", m.c_str()); };
     if (auto e = o.validate()) throw InputError("fit dem: " + *e);
+    if (!a->slurm.empty()) {
+      if (a->experiment.empty()) throw InputError("fit dem --slurm: --experiment is needed for the merge job");
+      if (a->design_only || a->merge || a->direct) throw InputError("fit dem --slurm excludes --design-only, --merge and --direct");
+      write_slurm(*a, o);
+      return;
+    }
     if (a->design_only) {
       std::size_t first = 0, last = static_cast<std::size_t>(-1);
       if (!a->points.empty()) {

@@ -197,6 +197,7 @@ std::optional<std::string> DemFitOptions::validate() const {
   if (design != "lhs" && design != "grid") return "design must be lhs or grid, got '" + design + "'";
   if (work_dir.empty()) return "no work directory for the design runs";
   if (max_iterations < 1) return "max_iterations must be at least 1";
+  if (run_threads < 1) return "run_threads must be at least 1";
   if (auto e = noise.validate()) return e;
   if (outputs != "summary" && outputs != "bins") return "outputs must be summary or bins, got '" + outputs + "'";
   if (surface_order != 1 && surface_order != 2) return "the response surface order must be 1 or 2";
@@ -275,7 +276,7 @@ std::size_t run_design(const simulation::SiloConfig& base, const DemFitOptions& 
     const auto t0 = std::chrono::steady_clock::now();
     auto point_base = base;
     if (o.independent_design_seeds && o.packing.empty()) point_base.seed = base.seed + 1000 + pt.index;
-    auto run = run_point(point_base, o, pt.values, 1);
+    auto run = run_point(point_base, o, pt.values, o.run_threads);
     run.metadata.extra.set("dem_fit_design_point", static_cast<double>(pt.index), units::dimensionless);
     {
       std::lock_guard<std::mutex> l(hdf5_mutex());

@@ -592,3 +592,67 @@ TEST(DemFitCli, SubcommandOfFitWithClearErrors) {
   const auto last = none.output.substr(none.output.rfind("silo: error:"));
   EXPECT_EQ(last.find('\n'), last.size() - 1) << none.output;  // one line
 }
+
+// `silo fit dem --slurm DIR` on a cluster: a job array of the design (one point per task) and the
+// merge after it. Played here as Slurm would run it (each task's script with its
+// SLURM_ARRAY_TASK_ID, then the merge's), it gives the same fit as the one-shot `silo fit dem`.
+TEST(DemFitCli, SlurmArrayAndMergeGiveTheOneShotFit) {
+  if (!std::filesystem::exists(SILO_CLI)) GTEST_SKIP() << "build the silo target first";
+  namespace fs = std::filesystem;
+  const auto config = silo::calibration::test::write_file(
+      "slurm.toml",
+      "[silo]\ndiameter = 0.08\nheight = 0.3\norifice_diameter = 0.04\n[grains]\ndiameter = 0.01\n"
+      "youngs_modulus = 1.25e5\nrestitution = 0.5\nfriction = 0.3\n"
+      "[filling]\ngrains = 250\nbatches = 1\nsettle_energy = 1e-5\n[run]\nmax_time = 1.0\nsample_interval = 0.05\n"
+      "clog_time = 0.3\nthreads = 1\n");
+  auto truth = silo::simulation::load_silo_config(config);
+  truth.restitution = 0.6;
+  truth.seed = 2;
+  const auto exp = silo::calibration::test::temp_path("slurm_exp.h5");
+  res::write(exp, silo::simulation::run_silo(truth));
+  const auto dir = silo::calibration::test::temp_path("slurm");
+  const std::string opts = " --config " + config.string() + " --experiment " + exp.string() +
+                           " --fit restitution=0.3:0.8 --design grid --design-points 3 --bootstrap 0 --grid-points 6";
+  const auto w = silo_cli("fit dem" + opts + " --work-dir " + (dir / "runs").string() + " -o " + (dir / "fit.h5").string() +
+                          " --slurm " + (dir / "jobs").string() + " --slurm-time 01:00:00 --slurm-partition short");
+  ASSERT_EQ(w.status, 0) << w.output;
+  EXPECT_NE(w.output.find("Slurm scripts for 3 design points"), std::string::npos) << w.output;
+  EXPECT_FALSE(fs::exists(dir / "runs")) << "writing the scripts runs no DEM";
+  for (const char* f : {"design.sbatch", "merge.sbatch", "submit.sh"}) {
+    ASSERT_TRUE(fs::exists(dir / "jobs" / f)) << f;
+    const auto syntax = run_shell("bash -n " + (dir / "jobs" / f).string());
+    EXPECT_EQ(syntax.status, 0) << f << ": " << syntax.output;
+  }
+  const std::string design = silo::calibration::test::slurp(dir / "jobs/design.sbatch");
+  for (const char* line : {"#SBATCH --array=0-2\n", "#SBATCH --cpus-per-task=1\n", "#SBATCH --time=01:00:00\n",
+                           "#SBATCH --partition=short\n", "/logs/point_%a.out\n"})
+    EXPECT_NE(design.find(line), std::string::npos) << line << design;
+  const std::string submit = silo::calibration::test::slurp(dir / "jobs/submit.sh");
+  EXPECT_NE(submit.find("--dependency=afterok:${design} merge.sbatch"), std::string::npos) << submit;
+  // Slurm's part: the array's tasks (in any order), then the merge.
+  for (int task : {2, 0, 1}) {
+    const auto r = run_shell("SLURM_ARRAY_TASK_ID=" + std::to_string(task) + " SILO=" + SILO_CLI + " bash " +
+                             (dir / "jobs/design.sbatch").string());
+    ASSERT_EQ(r.status, 0) << r.output;
+  }
+  for (int k = 0; k < 3; ++k) EXPECT_TRUE(fs::exists(dir / "runs" / ("point_000" + std::to_string(k) + ".h5"))) << k;
+  const auto m = run_shell(std::string("SILO=") + SILO_CLI + " bash " + (dir / "jobs/merge.sbatch").string());
+  ASSERT_EQ(m.status, 0) << m.output;
+  // The one-shot fit with the same options.
+  const auto one = silo_cli("fit dem" + opts + " -j 2 --work-dir " + (dir / "one_runs").string() + " -o " +
+                            (dir / "one.h5").string());
+  ASSERT_EQ(one.status, 0) << one.output;
+  const auto split = res::read(dir / "fit.h5"), whole = res::read(dir / "one.h5");
+  ASSERT_EQ(split.fits.size(), 1u);
+  ASSERT_EQ(whole.fits.size(), 1u);
+  const auto& a = split.fits[0].parameters[0];
+  const auto& b = whole.fits[0].parameters[0];
+  EXPECT_EQ(a.name, "restitution");
+  EXPECT_EQ(a.value, b.value) << "the split design is the same design, run for run";
+  EXPECT_EQ(a.std_error, b.std_error);
+  EXPECT_EQ(split.fits[0].termination, whole.fits[0].termination);
+  EXPECT_EQ(split.fits[0].final_cost, whole.fits[0].final_cost);
+  // (250 grains pin e_n down poorly: the value may sit at a bound; the test is about the split.)
+  EXPECT_GE(a.value, 0.3);
+  EXPECT_LE(a.value, 0.8);
+}

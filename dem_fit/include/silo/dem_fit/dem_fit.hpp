@@ -193,6 +193,7 @@ struct DemFitOptions {
   std::uint64_t design_seed = 1;
   std::filesystem::path work_dir = "demfit_runs";  // point_NNNN.h5 of the design, direct_NNNN.h5
   int jobs = 0;                   // DEM runs at once (each single-threaded); 0: the cores available
+  int run_threads = 1;            // OpenMP threads of each design run (a cluster task's cores; 1 with jobs)
   bool confirm = true;            // surrogate: one DEM run at the optimum
   // Common random numbers beyond the seed: every DEM run of the fit (design, confirmation, direct
   // evaluations) starts from this packing, re-settled with its own Y_m, e_n (SiloControl::
