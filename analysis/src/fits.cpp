@@ -13,6 +13,16 @@
 #include "silo/core/names.hpp"
 
 namespace silo::analysis {
+
+results::Termination termination_from_ceres(int termination_type) {
+  switch (static_cast<ceres::TerminationType>(termination_type)) {
+    case ceres::CONVERGENCE:
+    case ceres::USER_SUCCESS: return results::Termination::converged;
+    case ceres::NO_CONVERGENCE: return results::Termination::no_convergence;
+    default: return results::Termination::failure;
+  }
+}
+
 namespace {
 
 struct ParamSpec {
@@ -33,14 +43,7 @@ struct Residual {
   }
 };
 
-results::Termination termination_of(const ceres::Solver::Summary& s) {
-  switch (s.termination_type) {
-    case ceres::CONVERGENCE:
-    case ceres::USER_SUCCESS: return results::Termination::converged;
-    case ceres::NO_CONVERGENCE: return results::Termination::no_convergence;
-    default: return results::Termination::failure;
-  }
-}
+results::Termination termination_of(const ceres::Solver::Summary& s) { return termination_from_ceres(s.termination_type); }
 
 // Weighted nonlinear least squares with Ceres; covariance scaled by 2 cost / (N - p).
 template <int P, class Model>

@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "silo/analysis/discharge.hpp"
+#include "silo/analysis/fits.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
 #include "detail/dem_fit.hpp"
@@ -420,12 +421,7 @@ std::vector<double> residual_covariance(const ResponseSurface& surface, const st
 
 namespace detail {
 results::Termination termination_of(const ceres::Solver::Summary& s) {
-  switch (s.termination_type) {
-    case ceres::CONVERGENCE:
-    case ceres::USER_SUCCESS: return results::Termination::converged;
-    case ceres::NO_CONVERGENCE: return results::Termination::no_convergence;
-    default: return results::Termination::failure;
-  }
+  return analysis::termination_from_ceres(s.termination_type);
 }
 
 // Solves, then the covariance scaled by 2 cost / (N - p) (Ceres' covariance is unscaled).

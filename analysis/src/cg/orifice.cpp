@@ -10,6 +10,7 @@
 #include <string>
 
 #include "silo/analysis/discharge.hpp"
+#include "silo/analysis/fits.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
 
@@ -173,9 +174,7 @@ results::FitRecord fit_hydraulic_coefficient(const std::vector<double>& fill_hei
   opts.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;
   ceres::Solve(opts, &problem, &summary);
-  fit.termination = summary.termination_type == ceres::CONVERGENCE      ? results::Termination::converged
-                    : summary.termination_type == ceres::NO_CONVERGENCE ? results::Termination::no_convergence
-                                                                        : results::Termination::failure;
+  fit.termination = termination_from_ceres(summary.termination_type);
   fit.message = summary.message;
   fit.iterations = static_cast<int>(summary.iterations.size());
   fit.initial_cost = summary.initial_cost;

@@ -12,6 +12,10 @@
 
 namespace silo::analysis {
 
+// Why a Ceres solve stopped, as results::Termination: the one mapping of every Ceres fit in silo
+// (this module's, the orifice's, silo::dem_fit's). termination_type is ceres::TerminationType.
+results::Termination termination_from_ceres(int termination_type);
+
 // The h range of the steady-flow and gradient metrics: D_silo < h < h0 by default (the paper's
 // range for <dQ/dh>), discharge samples only (flags before_start/after_end/edge excluded).
 struct HeightRange {
