@@ -131,7 +131,7 @@ awk -v have="$have_liggghts" -v decks="$decks" -v np="$np" -v threads="$threads"
   function ratio(a, b) { return (a == "" || b == "" || a == "nan" || b == "nan" || b + 0 == 0) ? "-" : sprintf("%.2f", a / b) }
   function qe(q, e) { return (q == "" || q == "nan") ? "-" : (e == "nan" ? sprintf("%.4f", q) : sprintf("%.4f +- %.4f", q, e)) }
   { k = $2 SUBSEP $3
-    all[k] = all[k] (all[k] == "" ? "" : " ") sprintf("%.0f", $4)
+    all[k] = all[k] (all[k] == "" ? "" : ", ") sprintf("%.3g", $4)
     if (!(k in wall) || $4 + 0 < wall[k] + 0) {
       wall[k] = $4; cpu[k] = $5; n[k] = $6; ps[k] = $7; dw[k] = $8; fw[k] = $9; q[k] = $10; e[k] = $11; nw[k] = $12; term[k] = $13
     } }

@@ -8,8 +8,10 @@ termination ("nan" where the file has no such figure: LIGGGHTS' imports carry no
 wall seconds, bench/dem_matrix.sh takes those from log.liggghts).
 
 Q (kg/s) is the mean of /discharge/flow_rate over the sample windows that start at or after Q_SKIP
-(default 0.3 s after the opening) and end before the last 20 % of the grains have left; Q_err is the
-standard error of that mean from the windows' scatter (sample standard deviation / sqrt(windows)).
+(default 0.3 s after the opening) and end before the last 20 % of the grains that leave (all the
+grains when the run was cut at max_time; else those out at the end, the dead zones left out); Q_err
+is the standard error of that mean from the windows' scatter (sample standard deviation /
+sqrt(windows)).
 Run it with /usr/bin/python3: it needs numpy and h5py (Debian's python3-numpy, python3-h5py).
 """
 import math
@@ -48,7 +50,12 @@ def main():
             dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.1
         start = t - dt / 2
         n_end = n_mid + rate_n * dt / 2  # grains out at the window's end
-        keep = (start >= skip - 1e-9) & (n_end <= 0.8 * grains + 1e-9)
+        # "The grains": those that leave. A flat-bottomed silo keeps dead zones (a soft deck of 2700
+        # grains let 2052 out, then trickled for 8 s), so a discharge that ran to its end counts
+        # the grains out at the end; one cut at max_time (before the end) counts all the grains.
+        term = text(dem, "termination")
+        total = grains if term == "max_time" or len(n_end) == 0 else float(n_end[-1])
+        keep = (start >= skip - 1e-9) & (n_end <= 0.8 * total + 1e-9)
         qs = q[keep]
         if len(qs) >= 2:
             mean, err = float(qs.mean()), float(qs.std(ddof=1) / math.sqrt(len(qs)))
@@ -66,7 +73,7 @@ def main():
                 mean,
                 err,
                 len(qs),
-                text(dem, "termination"),
+                term,
             )
         )
 
