@@ -80,7 +80,8 @@ run_silo() {  # round deck config
     echo "  silo failed on $2: $(tail -1 "$work/$2.silo.err")" >&2
     return 0
   fi
-  set -- "$1" "$2" $(tail -1 "$work/$2.silo.time") $("$py" "$stats" "$out" "$qskip")
+  st=$("$py" "$stats" "$out" "$qskip") || st="nan nan nan nan nan nan 0 unreadable"
+  set -- "$1" "$2" $(tail -1 "$work/$2.silo.time") $st
   # $3 wall $4 user $5 sys $6 grains $7 psteps $8 discharge wall $9 engine wall ${10} Q ${11} err ${12} n ${13} term
   fill=$(awk -v e="$9" -v d="$8" 'BEGIN {printf "%.4g", e - d}')
   cpu=$(awk -v u="$4" -v s="$5" 'BEGIN {printf "%.4g", u + s}')
@@ -105,7 +106,8 @@ run_liggghts() {  # round deck config
   log=$(awk '/^SILO_OPEN/ {open = 1}
              /^Loop time of/ { if (open) {dw += $4; ps += $9 * $12} else fw += $4 }
              END {printf "%.6g %.6g %.6g", ps, dw, fw}' "$dir/log.liggghts")
-  set -- "$1" "$2" $("$py" "$stats" "$out" "$qskip")
+  st=$("$py" "$stats" "$out" "$qskip") || st="nan nan nan nan nan nan 0 unreadable"
+  set -- "$1" "$2" $st
   # $3 grains $4-$6 nan $7 Q $8 err $9 n ${10} term
   echo "$1 $2 liggghts $job $3 $log $7 $8 $9 ${10}" >> "$rows"
 }
