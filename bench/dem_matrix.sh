@@ -14,6 +14,7 @@
 #        DECKS="soft_mu0.3_mono hard_mu0.3_poly"), FULL_SIZE=1 (add paper_soft), SILO (the binary,
 #        default BUILD_DIR/app/silo), NP (LIGGGHTS ranks, 2), THREADS (silo threads, 2),
 #        LIGGGHTS=0 (skip it), Q_SKIP (s after the opening before Q's windows, 0.3),
+#        ROWS=FILE (no runs: the tables again from WORK_DIR/rows.txt of an earlier run),
 #        QUICK=1 (every deck scaled down to test this script in a few minutes: 300 grains, one batch
 #        settled for at most 0.2 s, max_time 0.3 s, Q_SKIP 0.1; the figures mean nothing).
 set -eu
@@ -70,7 +71,7 @@ deck_file() {  # deck
 # One line per run in $rows:
 #   round deck engine wall cpu grains psteps discharge_wall filling_wall Q Q_err windows termination
 rows="$work/rows.txt"
-: > "$rows"
+[ -n "${ROWS:-}" ] || : > "$rows"
 
 run_silo() {  # round deck config
   out="$work/$2.silo.h5"
@@ -112,7 +113,16 @@ run_liggghts() {  # round deck config
   echo "$1 $2 liggghts $job $3 $log $7 $8 $9 ${10}" >> "$rows"
 }
 
-r=1
+# ROWS=FILE: no runs, the tables again from a rows file of an earlier run (DECKS and REPEAT as then).
+if [ -n "${ROWS:-}" ]; then
+  rows=$ROWS
+  echo "# (no runs: the tables from $rows)"
+  repeat=$(awk '$1 > m {m = $1} END {print m + 0}' "$rows")
+  grep -q ' liggghts ' "$rows" && have_liggghts=1 || have_liggghts=0
+  r=$((repeat + 1))
+else
+  r=1
+fi
 while [ "$r" -le "$repeat" ]; do
   for deck in $decks; do
     cfg=$(deck_file "$deck")
@@ -125,7 +135,7 @@ while [ "$r" -le "$repeat" ]; do
   done
   r=$((r + 1))
 done
-cp "$rows" "$work/rows.$(date -u +%Y%m%dT%H%M%S).txt"
+[ -n "${ROWS:-}" ] || cp "$rows" "$work/rows.$(date -u +%Y%m%dT%H%M%S).txt"
 
 # The table: per deck and engine the round of the smallest whole-job wall time.
 awk -v have="$have_liggghts" -v decks="$decks" -v np="$np" -v threads="$threads" -v repeat="$repeat" '
