@@ -595,6 +595,8 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   dm.set("profile_kick_drift_seconds", dem->profile().integrate_seconds, units::second);
   dm.set("profile_pair_wait_seconds", dem->profile().pair_wait_seconds, units::second);
   dm.set("profile_sum_wait_seconds", dem->profile().sum_wait_seconds, units::second);
+  dm.set("profile_single_thread_evaluations", static_cast<double>(dem->profile().single_thread_evaluations),
+         units::dimensionless);
   if (discharge_wall > 0) {
     dm.set("discharge_particle_steps", particle_steps, units::dimensionless);
     dm.set("discharge_wall_seconds", discharge_wall, units::second);

@@ -7,6 +7,11 @@
 #include <cstring>
 #include <map>
 #include <sstream>
+#include <atomic>
+#include <chrono>
+#include <thread>
+#include <vector>
+#include <algorithm>
 
 #include "silo/core/error.hpp"
 #include "silo/simulation/contact_model.hpp"
@@ -328,4 +333,38 @@ TEST(Engine, WallSpringCarriesOverFromThePlateOntoTheRim) {
     }
   }
   EXPECT_TRUE(crossed);
+}
+
+// Other processes on the cores (here: busy threads, twice as many as the cores) make every barrier
+// wait for a thread whose core was taken; the engine then goes on with one thread (the results do
+// not depend on the thread count) and probes again later. The state stays bit for bit the one of a
+// single-threaded run.
+TEST(Engine, OversubscribedCoresFallBackToOneThreadWithTheSameResults) {
+  const unsigned cores = std::max(2u, std::thread::hardware_concurrency());
+  auto alone = small_silo(1, 50);
+  auto crowded = small_silo(2, 50);
+  std::atomic<bool> stop{false};
+  std::vector<std::thread> load;
+  for (unsigned k = 0; k < 2 * cores; ++k)
+    load.emplace_back([&] {
+      volatile double x = 1;
+      while (!stop.load(std::memory_order_relaxed)) x = x * 1.0000001 + 1e-9;
+    });
+  const auto t0 = std::chrono::steady_clock::now();
+  std::int64_t steps = 0;
+  // until the engine has fallen back (or 20 s: then the assertion below fails and says so)
+  while (crowded->profile().single_thread_evaluations == 0 &&
+         std::chrono::steady_clock::now() - t0 < std::chrono::seconds(20)) {
+    crowded->step(100);
+    steps += 100;
+  }
+  crowded->step(300);  // and on, across a probe or two
+  steps += 300;
+  stop = true;
+  for (auto& t : load) t.join();
+  alone->step(steps);
+  std::printf("[ oversubscribed ] %lld steps, %lld of them on one thread\n", static_cast<long long>(steps),
+              static_cast<long long>(crowded->profile().single_thread_evaluations));
+  EXPECT_GT(crowded->profile().single_thread_evaluations, 0) << "the engine did not notice the taken cores";
+  expect_identical(*alone, *crowded);
 }

@@ -82,7 +82,16 @@ struct Dem::Impl {
   std::int64_t steps = 0;
   std::uint64_t next_id = 0;
   double skin = 0;
-  int threads = 1;
+  int threads = 1;         // the threads of the passes now (threads_wanted, or 1 while oversubscribed)
+  int threads_wanted = 1;  // DemOptions::threads resolved
+  // Oversubscription (adapt_team): other processes take our cores, and a barrier then waits for a
+  // thread whose core was taken, every step. Over each interval of force evaluations the threads'
+  // waits against the passes' time; above a third, one thread until a later probe.
+  struct TeamWatch {
+    int evaluations = 0;
+    double elapsed = 0, waits = 0;
+    int cooldown = 0, backoff = 8;  // intervals on one thread before the next probe, and its growth
+  } watch;
 
   detail::Particles p;
   detail::NeighbourList list;
@@ -121,7 +130,37 @@ struct Dem::Impl {
   Dem::Removed outflow;
 
   std::size_t n() const { return p.size(); }
-  void set_threads() { threads = opt.threads > 0 ? opt.threads : omp_get_max_threads(); }
+  void set_threads() {
+    threads_wanted = opt.threads > 0 ? opt.threads : omp_get_max_threads();
+    threads = threads_wanted;
+    watch = TeamWatch{};
+  }
+
+  // Results do not depend on the thread count, so the team may change at any step. An interval is
+  // 200 force evaluations (a probe on all threads: 25); waits above a third of the passes' time on
+  // more than one thread mean oversubscription: one thread for `cooldown` intervals (8, doubling
+  // while the probes find it still oversubscribed, at most 64), then a probe.
+  void adapt_team(double elapsed, double waits) {
+    if (threads_wanted < 2) return;
+    watch.elapsed += elapsed;
+    watch.waits += waits;
+    const bool probing = threads > 1 && watch.backoff > 8;
+    if (++watch.evaluations < (probing ? 25 : 200)) return;
+    const double fraction = watch.elapsed > 0 ? watch.waits / watch.elapsed : 0;
+    watch.evaluations = 0;
+    watch.elapsed = watch.waits = 0;
+    if (threads > 1) {
+      if (fraction > 1.0 / 3) {
+        threads = 1;
+        watch.cooldown = watch.backoff;
+        watch.backoff = std::min(2 * watch.backoff, 64);
+      } else {
+        watch.backoff = 8;  // not (or no longer) oversubscribed
+      }
+    } else if (--watch.cooldown <= 0) {
+      threads = threads_wanted;  // the probe
+    }
+  }
   // The wall objects of the geometry (after any change of it); their slots stay.
   void configure_walls() {
     walls = detail::make_walls(geo);
@@ -417,10 +456,12 @@ struct Dem::Impl {
       me.sums_done = omp_get_wtime();
     }
     const double t_end = omp_get_wtime();
+    double waits = 0;
     for (std::size_t k = 0; k < static_cast<std::size_t>(team); ++k) {
       const ThreadScratch& r = scratch[k];
       prof.pair_wait_seconds += (t_pairs - r.pairs_done) / team;
       prof.sum_wait_seconds += (t_end - r.sums_done) / team;
+      waits += (t_pairs - r.pairs_done + t_end - r.sums_done) / team;
       max_impact = std::max(max_impact, r.max_impact);
       max_ovl = std::max(max_ovl, r.max_ovl);
       out = std::max(out, r.out);
@@ -428,6 +469,8 @@ struct Dem::Impl {
       moved.add(r.moved.b);
     }
     balance_blocks(static_cast<std::size_t>(team));
+    if (team < threads_wanted) ++prof.single_thread_evaluations;
+    adapt_team(t_end - t_start, waits);
     prof.pair_seconds += t_pairs - t_start;
     prof.sum_seconds += t_end - t_pairs;
     stats.max_impact_speed = max_impact;

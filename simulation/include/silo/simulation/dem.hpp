@@ -93,6 +93,10 @@ struct DemProfile {
   // averaged over the threads (load imbalance and time slices lost to other processes).
   double pair_wait_seconds = 0;
   double sum_wait_seconds = 0;
+  // Force evaluations run on fewer threads than asked for, because the threads waited for each other
+  // more than a third of the time (other processes on the cores: the engine then goes on with one
+  // thread and probes again later; the results are the same for any thread count).
+  std::int64_t single_thread_evaluations = 0;
 };
 
 class Dem {
