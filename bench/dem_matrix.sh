@@ -32,7 +32,7 @@ py=/usr/bin/python3  # the PATH python3 may lack numpy and h5py
 stats="$here/dem_matrix_stats.py"
 configs="$here/dem_configs/matrix"
 decks=${DECKS:-"soft_mu0.03_mono soft_mu0.03_poly soft_mu0.3_mono soft_mu0.3_poly hard_mu0.03_mono hard_mu0.03_poly hard_mu0.3_mono hard_mu0.3_poly"}
-[ "${FULL_SIZE:-0}" != 0 ] && decks="$decks paper_soft"
+case " $decks " in *" paper_soft "*) ;; *) [ "${FULL_SIZE:-0}" != 0 ] && decks="$decks paper_soft" ;; esac
 
 [ -x "$silo" ] || { echo "silo not found at $silo: cmake --build $build --target silo, or SILO=path" >&2; exit 1; }
 "$py" -c 'import h5py, numpy' 2>/dev/null || { echo "$py lacks h5py or numpy (apt-get install python3-h5py)" >&2; exit 1; }
