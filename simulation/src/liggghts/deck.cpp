@@ -159,20 +159,7 @@ int segments_for(double radius, double grain_diameter, double tolerance) {
 }
 
 std::vector<Triangle> annulus_mesh(double r_in, double r_out, double z, int segments) {
-  // Radial rings about 4 arc lengths apart: moderate aspect ratios, few triangles.
-  const double arc = 2 * pi * r_in / segments;
-  const int rings = std::max(1, static_cast<int>(std::ceil((r_out - r_in) / (4 * arc))));
-  std::vector<Triangle> mesh;
-  for (int j = 0; j < rings; ++j) {
-    const double a = r_in + (r_out - r_in) * j / rings, b = r_in + (r_out - r_in) * (j + 1) / rings;
-    for (int k = 0; k < segments; ++k) {
-      const auto p0 = ring_point(a, z, k, segments), p1 = ring_point(a, z, k + 1, segments);
-      const auto q0 = ring_point(b, z, k, segments), q1 = ring_point(b, z, k + 1, segments);
-      mesh.push_back({p0, q0, q1});
-      mesh.push_back({p0, q1, p1});
-    }
-  }
-  return mesh;
+  return cone_mesh(r_in, r_out, z, z, segments);  // a flat cone: rings about 4 arc lengths apart
 }
 
 std::vector<Triangle> disk_mesh(double r, double z, int segments) {
