@@ -53,6 +53,12 @@ std::optional<double> Attributes::get(const std::string& key) const {
   return it->second.value;
 }
 
+const Table* FitRecord::table(const std::string& table_name) const {
+  for (const auto& [n, t] : tables)
+    if (n == table_name) return &t;
+  return nullptr;
+}
+
 const Column* Table::find(const std::string& name) const {
   for (const auto& c : columns)
     if (c.name == name) return &c;

@@ -155,6 +155,11 @@ results::Run sample_run() {
   fit.correlation = {1, -0.8, -0.8, 1};
   fit.residuals.set("orifice_diameter", "m", {0.02, 0.03});
   fit.residuals.set("residual", "kg/s", {0.001, -0.001});
+  silo::results::Table design;
+  design.set("log10_youngs_modulus", "1", {4.9, 5.3, 5.6});
+  design.set("used", "1", {1, 0, 1});
+  design.attributes.set("note", "one clogged");
+  fit.tables.emplace_back("design", design);
   run.fits = {fit};
   return run;
 }
@@ -267,6 +272,11 @@ TEST(Results, RoundTripOfEveryGroup) {
   EXPECT_TRUE(fit.parameters[1].fixed);
   EXPECT_EQ(fit.correlation, in.fits[0].correlation);
   EXPECT_EQ(fit.residuals.at("residual").values, (std::vector<double>{0.001, -0.001}));
+  ASSERT_EQ(fit.tables.size(), 1u);  // a further table of the fit, and not the parameters or residuals
+  ASSERT_NE(fit.table("design"), nullptr);
+  EXPECT_EQ(fit.table("design")->at("used").values, (std::vector<double>{1, 0, 1}));
+  EXPECT_EQ(fit.table("design")->attributes.get_text("note").value_or(""), "one clogged");
+  EXPECT_EQ(fit.table("surface"), nullptr);
 
   auto sum = summarize(p);
   EXPECT_EQ(sum.version_major, format_major);

@@ -428,6 +428,11 @@ void write_fit_group(hid_t parent, const FitRecord& f, const Where& w) {
     write_dataset(g, "correlation", f.correlation, {np, np}, "1", w);
   }
   if (!f.residuals.columns.empty()) write_table_group(g, "residuals", f.residuals, w);
+  for (const auto& [table_name, table] : f.tables) {
+    if (table_name == "parameters" || table_name == "residuals" || table_name.empty())
+      w.fail("fit '" + f.name + "': a table may not be named '" + table_name + "'");
+    write_table_group(g, table_name, table, w);
+  }
   write_attributes(g, f.attributes, w);
 }
 
@@ -463,6 +468,9 @@ FitRecord read_fit_group(hid_t parent, const std::string& name, const Where& w) 
   const std::size_t np = f.parameters.size();
   if (exists(g, "correlation")) f.correlation = read_dataset<double>(g, "correlation", w, np * np);
   if (is_group(g, "residuals")) f.residuals = read_table_group(g, "residuals", w);
+  for (const auto& child : children(g, w))
+    if (child != "parameters" && child != "residuals" && is_group(g, child))
+      f.tables.emplace_back(child, read_table_group(g, child, w));
   f.attributes = read_attributes(g, w, {"model", "termination", "message", "parameters"});
   f.attributes.quantities.erase("initial_cost");
   f.attributes.quantities.erase("final_cost");

@@ -187,7 +187,11 @@ struct FitRecord {
   std::vector<FitParameter> parameters;
   std::vector<double> correlation;  // [p][p] row-major, may be empty
   Table residuals;                  // abscissa, data, model, residual columns
+  // Further tables a fit keeps, by name (the DEM fit's `design` runs and its `surface` map).
+  std::vector<std::pair<std::string, Table>> tables;
   Attributes attributes;
+
+  const Table* table(const std::string& table_name) const;
 };
 
 // A calibration applied to this run (load cell, unit grain mass, mass-height), with its identity.
