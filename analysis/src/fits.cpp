@@ -100,7 +100,9 @@ results::FitRecord ceres_fit(const std::string& name, const std::string& model_t
   cov.fill(not_given);
   ceres::Covariance::Options copt;
   copt.algorithm_type = ceres::DENSE_SVD;
-  copt.null_space_rank = -1;  // a degenerate direction gives huge errors, not a failure
+  // A degenerate direction is dropped from the pseudo-inverse (not a failure): its parameters come
+  // out with zero variance, which means "not determined by the data", reported below as such.
+  copt.null_space_rank = -1;
   ceres::Covariance covariance(copt);
   std::vector<std::pair<const double*, const double*>> blocks{{p.data(), p.data()}};
   const bool have_cov = covariance.Compute(blocks, &problem) && covariance.GetCovarianceBlock(p.data(), p.data(), cov.data());
@@ -114,7 +116,9 @@ results::FitRecord ceres_fit(const std::string& name, const std::string& model_t
     fp.fixed = s.fixed;
     fp.lower = s.lower;
     fp.upper = s.upper;
-    fp.std_error = s.fixed ? 0.0 : have_cov ? std::sqrt(cov[static_cast<std::size_t>(k * P + k)] * scale) : not_given;
+    const double var = have_cov ? cov[static_cast<std::size_t>(k * P + k)] : not_given;
+    fp.std_error = s.fixed ? 0.0 : var > 0 ? std::sqrt(var * scale) : not_given;
+    if (!s.fixed && have_cov && !(var > 0)) rec.message += std::string("; ") + s.name + " is not determined by the data";
     rec.parameters.push_back(fp);
   }
   if (have_cov) {

@@ -15,9 +15,14 @@ namespace {
 
 void print_fit(const results::FitRecord& r) {
   std::printf("%s: %s (%s, %d residuals)\n", r.name.c_str(), r.model.c_str(), results::to_string(r.termination).c_str(), r.num_residuals);
-  for (const auto& p : r.parameters)
+  for (const auto& p : r.parameters) {
+    if (!p.fixed && !is_given(p.std_error)) {  // a direction the data do not constrain
+      std::printf("  %-20s = %.6g %s (not determined by the data)\n", p.name.c_str(), p.value, p.unit.c_str());
+      continue;
+    }
     std::printf("  %-20s = %.6g +- %.2g %s%s\n", p.name.c_str(), p.value, p.std_error, p.unit.c_str(),
                 p.fixed ? " (fixed)" : "");
+  }
   if (r.termination != results::Termination::converged) std::printf("  %s\n", r.message.c_str());
 }
 

@@ -115,6 +115,38 @@ TEST(Janssen, FixedHydrostaticSlope) {
   EXPECT_NEAR(param(r, "hydrostatic_height").value, 0.0, 1e-6);
 }
 
+TEST(Janssen, AHydrostaticCurveLeavesTheSaturationUndetermined) {
+  // Soft grains on a low-friction wall (the paper's hydrogel, mu = 0.03): the Janssen length is
+  // several silo heights, F_b = a h over the whole filling, and neither h1 nor lambda is constrained.
+  sa::JanssenData data;
+  for (int i = 1; i <= 16; ++i) {
+    const double h = 0.0375 * i;
+    data.fill_height.push_back(h);
+    data.basal_force.push_back(116.6 * h * (1 + 0.01 * ((i % 3) - 1)));
+  }
+  const auto r = sa::fit_janssen(data);
+  EXPECT_NEAR(param(r, "hydrostatic_slope").value, 116.6, 2.0);
+  EXPECT_GT(param(r, "hydrostatic_slope").std_error, 0.0);
+  // Either the direction is degenerate (no error: "not determined", never a zero error) or its
+  // error is as large as the filling itself.
+  const double h_max = data.fill_height.back();
+  for (const char* name : {"hydrostatic_height", "saturation_length"}) {
+    const double se = param(r, name).std_error;
+    if (std::isnan(se))
+      EXPECT_NE(r.message.find(std::string(name) + " is not determined by the data"), std::string::npos) << r.message;
+    else
+      EXPECT_GT(se, 0.5 * h_max) << name;
+  }
+  // The same curve ending exactly at the top of a hydrostatic fill (h1 at its bound): degenerate.
+  for (auto& f : data.basal_force) f = 116.6 * data.fill_height[static_cast<std::size_t>(&f - data.basal_force.data())];
+  const auto exact = sa::fit_janssen(data);
+  for (const char* name : {"hydrostatic_height", "saturation_length"}) {
+    const double se = param(exact, name).std_error;
+    EXPECT_TRUE(std::isnan(se) || se > 0.5 * h_max) << name << " +- " << se;
+    EXPECT_NE(se, 0.0) << name;
+  }
+}
+
 TEST(IntegratedAutocorrelation, MovingAverageOfWhiteNoise) {
   // A box average of width w has tau = w exactly (sum of rho_k = (w - k)/w over |k| < w).
   std::mt19937_64 rng(3);
