@@ -8,6 +8,7 @@
 
 #include "commands.hpp"
 #include "silo/analysis/plot/figures.hpp"
+#include "silo/core/error.hpp"
 
 namespace silo::app {
 
@@ -197,8 +198,25 @@ void add_plot_command(CLI::App& app) {
     auto* cmd = kind(*plot_cmd, "fit", "Fit report: data, best fit, residuals and the parameters", out);
     cmd->add_option("file", *file, "Results file with /fits/<name>")->required();
     cmd->add_option("--fit", opt->fit, "Fit name (default: the only one)");
+    auto truth = std::make_shared<std::vector<std::string>>();
+    cmd->add_option("--truth", *truth,
+                    "DEM fit: the right answer to mark, name=value (youngs_modulus=1.25e5 restitution=0.5); repeatable");
     cmd->callback([=] {
       opt->file = *file;
+      opt->truth.clear();
+      for (const auto& t : *truth) {
+        const auto eq = t.find('=');
+        double v = 0;
+        std::size_t used = 0;
+        try {
+          if (eq != std::string::npos) v = std::stod(t.substr(eq + 1), &used);
+        } catch (const std::exception&) {
+          used = 0;
+        }
+        if (eq == std::string::npos || eq == 0 || used == 0 || used != t.size() - eq - 1)
+          throw silo::ConfigError("--truth " + t + ": expected name=value, e.g. youngs_modulus=1.25e5");
+        opt->truth.emplace_back(t.substr(0, eq), v);
+      }
       plot::fit_report(*opt, out->make());
     });
   }

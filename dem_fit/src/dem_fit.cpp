@@ -189,6 +189,9 @@ simulation::SiloConfig with_parameters(const simulation::SiloConfig& base, const
 double to_coordinate(const DemParameter& p, double value) {
   return p.name == "youngs_modulus" ? std::log10(value) : value;
 }
+std::string coordinate_name(const DemParameter& p) {
+  return p.name == "youngs_modulus" ? "log10_youngs_modulus" : p.name;
+}
 double from_coordinate(const DemParameter& p, double coordinate) {
   return p.name == "youngs_modulus" ? std::pow(10.0, coordinate) : coordinate;
 }
@@ -538,6 +541,17 @@ CoordinateFit fit_surface_correlated(const ResponseSurface& surface, const std::
     f.message += "; covariance not computable (the surface does not depend on every parameter)";
   }
   return f;
+}
+
+double surrogate_chi2(const ResponseSurface& surface, const std::vector<double>& measured,
+                      const std::vector<double>& band, const SurfaceNoise& noise, const std::vector<double>& x) {
+  const auto m = surface.outputs();
+  if (measured.size() != m) throw InputError("surface chi2: measured curve and surface outputs differ in size");
+  const auto c = residual_covariance(surface, band, x, noise);
+  const auto y = surface.evaluate(x);
+  double chi2 = 0;
+  for (std::size_t k = 0; k < m; ++k) chi2 += (measured[k] - y[k]) * (measured[k] - y[k]) / c[k * m + k];
+  return chi2;
 }
 
 std::vector<double> summary_map(const std::vector<double>& grid, std::size_t curves) {

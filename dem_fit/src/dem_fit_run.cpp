@@ -1,4 +1,5 @@
 // The DEM in the calibration: the design, its parallel runs, the surrogate and direct fits.
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -305,6 +306,53 @@ std::optional<std::string> clog_reason(const results::Run& sim, double h_min) {
   return std::nullopt;
 }
 
+namespace {
+// The surrogate's chi2 over the fit box, for the fit report (two parameters).
+results::Table chi2_map(const ResponseSurface& surface, const std::vector<double>& measured,
+                        const std::vector<double>& band, const DemFitOptions& o) {
+  constexpr std::size_t n = 41;
+  const auto lo = lower_coordinates(o.parameters), hi = upper_coordinates(o.parameters);
+  std::vector<double> a, b, chi2;
+  for (std::size_t j = 0; j < n; ++j)
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::vector<double> x{lo[0] + (hi[0] - lo[0]) * static_cast<double>(i) / (n - 1),
+                                  lo[1] + (hi[1] - lo[1]) * static_cast<double>(j) / (n - 1)};
+      a.push_back(x[0]);
+      b.push_back(x[1]);
+      chi2.push_back(surrogate_chi2(surface, measured, band, o.noise, x));
+    }
+  results::Table t;
+  t.set(coordinate_name(o.parameters[0]), units::dimensionless, std::move(a));
+  t.set(coordinate_name(o.parameters[1]), units::dimensionless, std::move(b));
+  t.set("chi2", units::dimensionless, std::move(chi2));
+  t.attributes.set("nx", static_cast<double>(n), units::dimensionless);
+  t.attributes.set("ny", static_cast<double>(n), units::dimensionless);
+  return t;
+}
+
+// One row per design point: its fit coordinates, whether the fit used it, its chi2 against the
+// experiment on the diagonal of the bands (NaN when excluded).
+results::Table design_table(const std::vector<DesignPoint>& design, const std::vector<const DesignPoint*>& used,
+                            const std::vector<double>& used_chi2, const DemFitOptions& o) {
+  const auto p = o.parameters.size();
+  std::vector<std::vector<double>> coords(p);
+  std::vector<double> index, in_fit, chi2;
+  for (const auto& pt : design) {
+    for (std::size_t i = 0; i < p; ++i) coords[i].push_back(to_coordinate(o.parameters[i], pt.values[i]));
+    index.push_back(static_cast<double>(pt.index));
+    const auto it = std::find(used.begin(), used.end(), &pt);
+    in_fit.push_back(it == used.end() ? 0.0 : 1.0);
+    chi2.push_back(it == used.end() ? std::nan("") : used_chi2[static_cast<std::size_t>(it - used.begin())]);
+  }
+  results::Table t;
+  t.set("point", units::dimensionless, std::move(index));
+  for (std::size_t i = 0; i < p; ++i) t.set(coordinate_name(o.parameters[i]), units::dimensionless, std::move(coords[i]));
+  t.set("used", units::dimensionless, std::move(in_fit));
+  t.set("chi2", units::dimensionless, std::move(chi2));
+  return t;
+}
+}  // namespace
+
 SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y,
                            const DemObjective& obj, const DemFitOptions& o, const std::vector<double>& start) {
   const auto p = o.parameters.size();
@@ -374,6 +422,7 @@ SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std:
       boot.reset();
     }
   }
+  if (p == 2 && noise_known) out.chi2_map = chi2_map(surface, measured, fband, o);
   out.outputs = rows;
   out.chi2 = fit_chi2;
   out.noise_dof = surface.scatter_dof();
@@ -417,6 +466,7 @@ DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation:
   for (const auto& r : runs) ptrs.push_back(&r);
   const DemObjective obj(experiment, ptrs, o.objective);
   std::vector<std::vector<double>> x, y;
+  std::vector<double> used_chi2;
   std::size_t best = 0;
   double best_chi2 = INFINITY;
   for (std::size_t k = 0; k < runs.size(); ++k) {
@@ -424,8 +474,8 @@ DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation:
     for (std::size_t i = 0; i < p; ++i) c.push_back(to_coordinate(o.parameters[i], used[k]->values[i]));
     x.push_back(c);
     y.push_back(obj.simulated(runs[k]));
-    const double chi2 = chi2_of(obj.residuals(runs[k]));
-    if (chi2 < best_chi2) best_chi2 = chi2, best = k;
+    used_chi2.push_back(chi2_of(obj.residuals(runs[k])));
+    if (used_chi2.back() < best_chi2) best_chi2 = used_chi2.back(), best = k;
   }
   const auto sf = fit_surrogate(x, y, obj, o, x[best]);
   const CoordinateFit& f = sf.fit;
@@ -476,6 +526,8 @@ DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation:
   rec.attributes.set("design_points", static_cast<double>(design.size()), units::dimensionless);
   rec.attributes.set("design_runs_excluded", static_cast<double>(out.excluded.size()), units::dimensionless);
   rec.attributes.set("noise_dof", static_cast<double>(sf.noise_dof), units::dimensionless);
+  rec.tables.emplace_back("design", design_table(design, used, used_chi2, o));
+  if (sf.chi2_map.rows() > 0) rec.tables.emplace_back("surface", sf.chi2_map);
   if (o.confirm && !confirm_clogged) {
     double chi2 = 0;  // diagonal: a quick look at the residual curves, not the whitened chi2
     for (std::size_t k = 0; k < model.size(); ++k) chi2 += std::pow((model[k] - obj.measured()[k]) / band[k], 2);

@@ -269,6 +269,69 @@ inline Run hydraulic(double d_over, double k, double k_err) {
 }
 
 // Beverloo's law fitted to steady flow rates at several orifice sizes, for the fit report.
+// A DEM fit record as `silo fit dem` writes it: Q and F_b/W residual curves, a design of 8 runs in
+// (log10 Y_m, e_n) with one excluded, and the surrogate's chi2 map, a known quadratic with its
+// minimum at (5.2, 0.55).
+inline Run dem_fit_record() {
+  Run run;
+  const auto gr = peas();
+  fill_metadata(run, gr, silo::not_given, 0.8, 1);
+  silo::results::FitRecord fit;
+  fit.name = "dem";
+  fit.model = "DEM Q(h) and F_b/W(D_silo)(h) against the measured curves (surrogate)";
+  fit.termination = silo::results::Termination::converged;
+  fit.num_residuals = 4;
+  fit.parameters.push_back({"youngs_modulus", "Pa", std::pow(10.0, 5.2), std::pow(10.0, 5.2) * std::log(10.0) * 0.08,
+                            4e4, 5e5, false});
+  fit.parameters.push_back({"restitution", "1", 0.55, 0.06, 0.2, 0.85, false});
+  fit.correlation = {1, -0.6, -0.6, 1};
+  fit.attributes.set("log10_youngs_modulus", 5.2, "1");
+  fit.attributes.set("log10_youngs_modulus_std_error", 0.08, "1");
+  fit.attributes.set("path", "surrogate");
+  fit.attributes.set("curve_0", "flow_rate");
+  fit.attributes.set("curve_1", "basal_force_normalized");
+  std::vector<double> h, curve, data, model, band, res;
+  for (int c = 0; c < 2; ++c)
+    for (int k = 0; k < 10; ++k) {
+      h.push_back(0.1 + 0.035 * k);
+      curve.push_back(c);
+      model.push_back(c == 0 ? 1.0 + 0.5 * h.back() : 1.1);
+      data.push_back(model.back() + 0.01 * ((k % 3) - 1));
+      band.push_back(0.02);
+      res.push_back((model.back() - data.back()) / band.back());
+    }
+  fit.residuals.set("fill_height", "m", h);
+  fit.residuals.set("curve", "1", curve);
+  fit.residuals.set("data", "mixed", data);
+  fit.residuals.set("model", "mixed", model);
+  fit.residuals.set("band", "mixed", band);
+  fit.residuals.set("residual", "1", res);
+  silo::results::Table design;
+  design.set("point", "1", {0, 1, 2, 3, 4, 5, 6, 7});
+  design.set("log10_youngs_modulus", "1", {4.7, 4.9, 5.0, 5.2, 5.3, 5.5, 5.6, 4.8});
+  design.set("restitution", "1", {0.5, 0.8, 0.3, 0.6, 0.25, 0.7, 0.4, 0.35});
+  design.set("used", "1", {1, 1, 1, 1, 0, 1, 1, 1});
+  design.set("chi2", "1", {9, 12, 7, 2, std::nan(""), 6, 5, 8});
+  fit.tables.emplace_back("design", design);
+  silo::results::Table surface;
+  std::vector<double> a, b, chi2;
+  const double lo0 = std::log10(4e4), hi0 = std::log10(5e5);
+  for (int j = 0; j < 41; ++j)
+    for (int i = 0; i < 41; ++i) {
+      a.push_back(lo0 + (hi0 - lo0) * i / 40.0);
+      b.push_back(0.2 + 0.65 * j / 40.0);
+      chi2.push_back(1.5 + std::pow((a.back() - 5.2) / 0.1, 2) + std::pow((b.back() - 0.55) / 0.05, 2));
+    }
+  surface.set("log10_youngs_modulus", "1", a);
+  surface.set("restitution", "1", b);
+  surface.set("chi2", "1", chi2);
+  surface.attributes.set("nx", 41, "1");
+  surface.attributes.set("ny", 41, "1");
+  fit.tables.emplace_back("surface", surface);
+  run.fits.push_back(fit);
+  return run;
+}
+
 inline Run beverloo(int points = 12) {
   Run run;
   const auto gr = peas();

@@ -253,6 +253,84 @@ TEST_F(PlotTest, FitReportWithResidualsAndParameters) {
   EXPECT_NE(script.find("9 iterations, 10 residuals"), std::string::npos);
 }
 
+namespace {
+// The rows of the .dat block whose comment contains `what`.
+std::vector<std::vector<double>> dat_block(const fs::path& dat, const std::string& what) {
+  std::ifstream in(dat);
+  std::string line;
+  std::vector<std::vector<double>> rows;
+  bool inside = false;
+  while (std::getline(in, line)) {
+    if (line.rfind("# index ", 0) == 0) {
+      if (inside) break;
+      inside = line.find(what) != std::string::npos;
+      continue;
+    }
+    if (!inside || line.empty() || line[0] == '#') continue;
+    std::istringstream row(line);
+    std::vector<double> v;
+    std::string cell;
+    while (row >> cell) v.push_back(cell == "NaN" ? std::nan("") : std::stod(cell));
+    rows.push_back(v);
+  }
+  return rows;
+}
+}  // namespace
+
+TEST_F(PlotTest, DemFitReportDrawsTheCurvesTheDesignTheChi2MapAndTheEllipses) {
+  plot::FitReportOptions o;
+  o.file = file("dem.h5", dem_fit_record());
+  o.truth = {{"youngs_modulus", 1.25e5}, {"restitution", 0.5}};
+  plot::fit_report(o, output("dem"));
+  expect_figure("dem", 8.6);
+  const auto dat = dir.path / "dem.dat";
+  const auto run = dem_fit_record();
+  const auto& fit = run.fits.front();
+  // the curves: Q and F_b/W apart, against h/D_silo, with the data, band and model as recorded
+  const auto q = dat_block(dat, "flow_rate, measured and fitted");
+  ASSERT_EQ(q.size(), 10u);
+  EXPECT_NEAR(q[3][0], fit.residuals.at("fill_height").values[3] / run.metadata.silo_diameter, 1e-5);
+  EXPECT_NEAR(q[3][1], fit.residuals.at("data").values[3], 1e-5);
+  EXPECT_NEAR(q[3][3], fit.residuals.at("model").values[3], 1e-5);
+  EXPECT_EQ(dat_block(dat, "basal_force_normalized, measured and fitted").size(), 10u);
+  // the map: chi2 minus its minimum over the grid, clipped at 25; its minimum is where we put it
+  const auto map = dat_block(dat, "surrogate chi2");
+  ASSERT_EQ(map.size(), 41u * 41u);
+  double best = 1e300, bx = 0, by = 0;
+  for (const auto& r : map) {
+    EXPECT_GE(r[2], 0.0);
+    EXPECT_LE(r[2], 25.0);
+    if (r[2] < best) best = r[2], bx = r[0], by = r[1];
+  }
+  EXPECT_NEAR(best, 0.0, 1e-9);
+  EXPECT_NEAR(bx, 5.2, 0.03);
+  EXPECT_NEAR(by, 0.55, 0.01);
+  // the design: 8 runs, the excluded one flagged
+  const auto design = dat_block(dat, "design runs");
+  ASSERT_EQ(design.size(), 8u);
+  EXPECT_EQ(design[4][2], 0.0);
+  EXPECT_EQ(design[3][2], 1.0);
+  // the ellipses: every point at Mahalanobis distance^2 = -2 ln(1 - coverage) of the estimate,
+  // computed here from the record's errors and correlation
+  const double sx = 0.08, sy = 0.06, rho = -0.6;
+  for (const auto& [what, d2] : {std::pair<std::string, double>{"holding 0.6827", 2.2957},
+                                 std::pair<std::string, double>{"holding 0.9545", 6.1801}}) {
+    const auto e = dat_block(dat, what);
+    ASSERT_GT(e.size(), 50u) << what;
+    for (const auto& r : e) {
+      const double u = (r[0] - 5.2) / sx, v = (r[1] - 0.55) / sy;
+      EXPECT_NEAR((u * u - 2 * rho * u * v + v * v) / (1 - rho * rho), d2, 2e-3 * d2) << what;
+    }
+  }
+  const auto truth = dat_block(dat, "the right answer");
+  ASSERT_EQ(truth.size(), 1u);
+  EXPECT_NEAR(truth[0][0], std::log10(1.25e5), 1e-5);
+  EXPECT_NEAR(truth[0][1], 0.5, 1e-9);
+  std::ifstream gp(dir.path / "dem.gp");
+  const std::string script((std::istreambuf_iterator<char>(gp)), std::istreambuf_iterator<char>());
+  EXPECT_NE(script.find("e\\\\_n = 0.550 ± 0.060"), std::string::npos) << script.substr(0, 2000);
+}
+
 TEST_F(PlotTest, BadInputGivesOneLineErrors) {
   const auto empty = file("empty.h5", silo::results::Run{});
   plot::DischargeOptions d;

@@ -403,6 +403,27 @@ TEST(DemFitSurrogate, ClampedDesignFilesMergedAndClogReported) {
   EXPECT_EQ(r.fit.termination, silo::results::Termination::converged);
   EXPECT_NEAR(r.fit.parameters[0].value, 2e5, 3 * r.fit.parameters[0].std_error);
   EXPECT_NEAR(r.fit.parameters[1].value, 0.6, 3 * r.fit.parameters[1].std_error);
+  // the record keeps the design (every point, the clogged one marked unused) and the surrogate's
+  // chi2 map over the box, whose smallest value is next to the optimum
+  const auto* dt = r.fit.table("design");
+  ASSERT_NE(dt, nullptr);
+  ASSERT_EQ(dt->rows(), design.size());
+  for (std::size_t k = 0; k < design.size(); ++k) {
+    EXPECT_NEAR(dt->at("log10_youngs_modulus").values[k], std::log10(design[k].values[0]), 1e-12);
+    EXPECT_EQ(dt->at("used").values[k], k == 3 ? 0.0 : 1.0);
+    EXPECT_EQ(std::isnan(dt->at("chi2").values[k]), k == 3);
+  }
+  const auto* map = r.fit.table("surface");
+  ASSERT_NE(map, nullptr);
+  ASSERT_EQ(map->rows(), 41u * 41u);
+  const auto& chi2 = map->at("chi2").values;
+  const auto k_min = static_cast<std::size_t>(std::min_element(chi2.begin(), chi2.end()) - chi2.begin());
+  const double ly = std::log10(r.fit.parameters[0].value), e = r.fit.parameters[1].value;
+  const double lo0 = std::log10(o.parameters[0].lower), hi0 = std::log10(o.parameters[0].upper);
+  EXPECT_NEAR(map->at("log10_youngs_modulus").values[k_min], ly, 1.5 * (hi0 - lo0) / 40);
+  EXPECT_NEAR(map->at("restitution").values[k_min], e, 1.5 * (o.parameters[1].upper - o.parameters[1].lower) / 40);
+  EXPECT_NEAR(*std::min_element(chi2.begin(), chi2.end()), *r.fit.attributes.get("surrogate_chi2"),
+              0.5 + 0.5 * *r.fit.attributes.get("surrogate_chi2"));
   // a missing design file is named
   std::filesystem::remove(design[5].file);
   const auto msg = message_of([&] { cal::fit_dem_surrogate(exp, {}, o); });

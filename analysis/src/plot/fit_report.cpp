@@ -28,7 +28,9 @@ std::string with_error(double v, double e) {
   const int digits = std::max(0, 1 - static_cast<int>(std::floor(std::log10(e))));
   const double mag = std::abs(v) > 0 ? std::floor(std::log10(std::abs(v))) : 0;
   if (mag > 4 || mag < -3) {
-    std::snprintf(buf, sizeof buf, "%.*e ± %.1e", std::max(1, static_cast<int>(mag) + digits), v, e);
+    // the mantissa to the error's second significant digit: 1.52e+05 ± 1.5e+04
+    const int precision = std::max(1, static_cast<int>(mag) - static_cast<int>(std::floor(std::log10(e))) + 1);
+    std::snprintf(buf, sizeof buf, "%.*e ± %.1e", precision, v, e);
     return buf;
   }
   std::snprintf(buf, sizeof buf, "%.*f ± %.*f", digits, v, digits, e);
@@ -42,6 +44,221 @@ std::string ordinate_label(const results::FitRecord& fit, const results::Column&
   if (data.unit == "N") return "F_{b} (N)";
   if (data.unit == "Pa") return "p (Pa)";
   return data.unit.empty() || data.unit == "1" ? "data" : "data (" + data.unit + ")";
+}
+
+// ---- the DEM fit's report ------------------------------------------------------------------
+
+struct Plane {
+  std::string x_name, y_name;     // fit coordinates: log10_youngs_modulus, restitution, friction
+  double x = 0, y = 0;            // the estimate
+  double sx = 0, sy = 0, rho = 0; // its standard errors and correlation in these coordinates
+};
+
+std::string coordinate_label(const std::string& name) {
+  if (name == "log10_youngs_modulus") return "log_{10} Y_m (Pa)";
+  if (name == "restitution") return "e_n";
+  if (name == "friction") return "μ";
+  return name;
+}
+
+std::string coordinate_name_of(const std::string& parameter) {
+  return parameter == "youngs_modulus" ? "log10_youngs_modulus" : parameter;
+}
+
+// The fit coordinate of a parameter value (Y_m is fitted in log10).
+double coordinate_of(const std::string& parameter, double value) {
+  return parameter == "youngs_modulus" ? std::log10(value) : value;
+}
+
+Plane plane_of(const results::FitRecord& fit, const results::Table& design, const fs::path& file) {
+  // the design's coordinate columns: after "point", before "used"
+  std::vector<std::string> coords;
+  for (const auto& c : design.columns)
+    if (c.name != "point" && c.name != "used" && c.name != "chi2") coords.push_back(c.name);
+  if (coords.size() != 2 || fit.parameters.size() != 2)
+    throw InputError(file.string() + ": /fits/" + fit.name + ": the parameter plane needs two fitted parameters");
+  Plane pl;
+  pl.x_name = coords[0], pl.y_name = coords[1];
+  double* value[2] = {&pl.x, &pl.y};
+  double* error[2] = {&pl.sx, &pl.sy};
+  for (std::size_t i = 0; i < 2; ++i) {
+    const auto& p = fit.parameters[i];
+    *value[i] = coordinate_of(p.name, p.value);
+    *error[i] = p.std_error;
+    if (p.name == "youngs_modulus") {
+      *value[i] = fit.attributes.get("log10_youngs_modulus").value_or(*value[i]);
+      *error[i] = fit.attributes.get("log10_youngs_modulus_std_error")
+                      .value_or(p.std_error / (p.value * std::log(10.0)));
+    }
+  }
+  pl.rho = fit.correlation.size() == 4 ? fit.correlation[1] : 0.0;
+  return pl;
+}
+
+// The ellipse of a 2-d Gaussian holding `coverage` of it: Delta chi2 = -2 ln(1 - coverage).
+DataBlock ellipse(const Plane& pl, double coverage) {
+  const double k = std::sqrt(-2 * std::log(1 - coverage));
+  DataBlock b{"ellipse holding " + num(coverage) + " of the estimate's distribution", {"x", "y"}, {{}, {}}, 0};
+  // x = sx cos t, y = sy (rho cos t + sqrt(1 - rho^2) sin t): the Cholesky factor of the covariance
+  const double r = std::clamp(pl.rho, -1.0, 1.0);
+  for (int i = 0; i <= 120; ++i) {
+    const double t = 2 * M_PI * i / 120;
+    b.values[0].push_back(pl.x + k * pl.sx * std::cos(t));
+    b.values[1].push_back(pl.y + k * pl.sy * (r * std::cos(t) + std::sqrt(1 - r * r) * std::sin(t)));
+  }
+  return b;
+}
+
+void dem_fit_report(const results::Run& run, const results::FitRecord& fit, const FitReportOptions& o,
+                    const Output& out) {
+  const auto& t = fit.residuals;
+  const auto& design = *fit.table("design");
+  const auto* surface = fit.table("surface");
+  const Plane pl = plane_of(fit, design, o.file);
+  const double ds = is_given(run.metadata.silo_diameter) ? run.metadata.silo_diameter : 1.0;
+  const std::string hlabel = is_given(run.metadata.silo_diameter) ? "h/D_{silo}" : "h (m)";
+  const auto& h = t.at(names::fill_height).values;
+  const auto& curve = t.at("curve").values;
+  const auto& data = t.at("data").values;
+  const auto& model = t.at("model").values;
+  const auto* band = t.find("band");
+
+  // The text lines: the parameters with errors, the chi2s, the design.
+  std::vector<std::string> lines;
+  lines.push_back("fit dem (" + results::to_string(fit.termination) + "), " +
+                  fit.attributes.get_text("path").value_or("surrogate") + " path");
+  for (const auto& p : fit.parameters) {
+    std::string line = (p.name == "youngs_modulus" ? "Y_m" : p.name == "restitution" ? "e_n" : p.name) + std::string(" = ") +
+                       with_error(p.value, p.std_error) + (p.name == "youngs_modulus" ? " Pa" : "");
+    if (p.name == "youngs_modulus")
+      line += "  (log10 Y_m = " + with_error(pl.x_name == "log10_youngs_modulus" ? pl.x : pl.y,
+                                                  pl.x_name == "log10_youngs_modulus" ? pl.sx : pl.sy) + ")";
+    lines.push_back(line);
+  }
+  char buf[200];
+  std::snprintf(buf, sizeof buf, "correlation %.2f; %.0f design runs (%.0f excluded)", pl.rho,
+                fit.attributes.get("design_points").value_or(static_cast<double>(design.rows())),
+                fit.attributes.get("design_runs_excluded").value_or(0));
+  lines.push_back(buf);
+  std::snprintf(buf, sizeof buf, "χ^2: surrogate %.2g on %d outputs, confirming run %.3g on %zu bins",
+                fit.attributes.get("surrogate_chi2").value_or(NAN), fit.num_residuals,
+                fit.attributes.get("confirm_chi2").value_or(NAN), t.rows());
+  lines.push_back(buf);
+
+  {  // wrapped to the figure's width
+    std::vector<std::string> wrapped;
+    for (const auto& l : lines)
+      for (const auto& w : detail::wrap_text(l, width_cm(out.width) - 1.2)) wrapped.push_back(w);
+    lines = wrapped;
+  }
+  std::vector<std::size_t> curves_present;
+  for (double c : curve)
+    if (std::find(curves_present.begin(), curves_present.end(), static_cast<std::size_t>(c)) == curves_present.end())
+      curves_present.push_back(static_cast<std::size_t>(c));
+  std::sort(curves_present.begin(), curves_present.end());
+
+  const double line_cm = 0.36, text_cm = line_cm * static_cast<double>(lines.size()) + 0.3;
+  const double curve_cm = 3.4, plane_cm = 6.4, gap_cm = 1.6;  // the gap holds the plane's key
+  const double natural = text_cm + static_cast<double>(curves_present.size()) * curve_cm + gap_cm + plane_cm +
+                         detail::bottom_margin_cm;
+  Figure fig("DEM fit report", out.width, detail::height_or(out, natural));
+  fig.set_command(out.command);
+  const double fw = fig.width_cm(), fh = fig.height_cm();
+  const double scale = (fh - text_cm - detail::bottom_margin_cm) / (natural - text_cm - detail::bottom_margin_cm);
+  const double left = detail::left_margin_cm + 0.25, right = fw - detail::edge_margin_cm;
+  for (std::size_t i = 0; i < lines.size(); ++i)
+    fig.add("set label " + std::to_string(i + 1) + " " + quote_label(lines[i]) + " at screen " + num(0.15 / fw) +
+            ", screen " + num((fh - 0.3 - line_cm * static_cast<double>(i)) / fh) + " left");
+  fig.add("set multiplot");
+  double top = fh - text_cm;
+  for (std::size_t ci = 0; ci < curves_present.size(); ++ci) {
+    const auto c = curves_present[ci];
+    const std::string name = fit.attributes.get_text("curve_" + std::to_string(c)).value_or("curve " + std::to_string(c));
+    DataBlock b{"fit dem: " + name + ", measured and fitted", {"h/D_silo", "data", "band", "model"}, {{}, {}, {}, {}}, 0};
+    for (std::size_t k = 0; k < t.rows(); ++k) {
+      if (static_cast<std::size_t>(curve[k]) != c) continue;
+      b.values[0].push_back(h[k] / ds);
+      b.values[1].push_back(data[k]);
+      b.values[2].push_back(band ? band->values[k] : 0.0);
+      b.values[3].push_back(model[k]);
+    }
+    const int bi = fig.add_data(b);
+    const double bottom = top - curve_cm * scale + (ci + 1 == curves_present.size() ? 0.9 : 0.15);
+    fig.add(detail::place(fig, {left, right, bottom, top - 0.15}));
+    const std::string ylabel = name == names::flow_rate ? "Q (kg/s)"
+                               : name == names::basal_force_normalized ? "F_{b}/W(D_{silo})"
+                                                                        : name;
+    fig.add("set xlabel " + quote(ci + 1 == curves_present.size() ? hlabel : "") + " offset 0,0.4\nset format x " +
+            quote(ci + 1 == curves_present.size() ? "%g" : "") + "\nset ylabel " + quote(ylabel) +
+            "\nset key top left Left reverse samplen 2\nset autoscale\nset offsets 0, 0, graph 0.1, graph 0.1");
+    fig.add("plot " + data_ref(bi) + " using 1:2:3 with yerrorbars lt 1 pt 7 ps 0.45 lw 0.8 title \"measured\", " +
+            data_ref(bi) + " using 1:4 with linespoints lt 2 pt 6 ps 0.45 lw 1.5 title \"DEM at the fit\"");
+    top = bottom - (ci + 1 == curves_present.size() ? 0.0 : 0.0);
+  }
+  fig.add("set offsets 0, 0, 0, 0\nunset label");
+
+  // The parameter plane.
+  const double pbottom = detail::bottom_margin_cm, ptop = pbottom + plane_cm * scale - 0.3;
+  const double pright = right - 1.6;  // room for the colour box
+  fig.add(detail::place(fig, {left, pright, pbottom, ptop}));
+  const auto& dx = design.at(pl.x_name).values;
+  const auto& dy = design.at(pl.y_name).values;
+  const auto& used = design.at("used").values;
+  double xlo = detail::finite_min(dx), xhi = detail::finite_max(dx), ylo = detail::finite_min(dy), yhi = detail::finite_max(dy);
+  std::vector<std::string> elements;
+  if (surface) {
+    const auto& sx = surface->at(pl.x_name).values;
+    const auto& sy = surface->at(pl.y_name).values;
+    const auto& sc = surface->at("chi2").values;
+    const auto nx = static_cast<std::size_t>(surface->attributes.get("nx").value_or(0));
+    const double cmin = detail::finite_min(sc);
+    DataBlock b{"surrogate chi2 - its minimum over the box", {pl.x_name, pl.y_name, "delta_chi2"}, {sx, sy, {}}, nx};
+    for (double v : sc) b.values[2].push_back(std::min(v - cmin, 25.0));
+    xlo = std::min(xlo, detail::finite_min(sx)), xhi = std::max(xhi, detail::finite_max(sx));
+    ylo = std::min(ylo, detail::finite_min(sy)), yhi = std::max(yhi, detail::finite_max(sy));
+    elements.push_back(data_ref(fig.add_data(b)) + " using 1:2:3 with image notitle");
+    fig.add("set palette defined (0 '#08306b', 0.1 '#2171b5', 0.3 '#6baed6', 0.6 '#c6dbef', 1 '#f7fbff')");
+    fig.add("set cbrange [0:25]\nset cbtics 5 scale 0.5\nset cblabel \"Δχ^2 (surrogate)\" offset -0.5,0\nset colorbox user origin screen " +
+            num((pright + 0.25) / fw) + ", screen " + num(pbottom / fh) + " size screen " + num(0.25 / fw) +
+            ", screen " + num((ptop - pbottom) / fh));
+  } else {
+    fig.add("unset colorbox");
+  }
+  DataBlock pts{"design runs: used (1) or excluded (0)", {pl.x_name, pl.y_name, "used"}, {dx, dy, used}, 0};
+  const int pi = fig.add_data(pts);
+  elements.push_back(data_ref(pi) + " using 1:($3 > 0.5 ? $2 : NaN) with points lc rgb '#000000' pt 7 ps 0.55 title \"design runs\"");
+  bool any_excluded = false;
+  for (double u : used) any_excluded = any_excluded || u < 0.5;
+  if (any_excluded)
+    elements.push_back(data_ref(pi) + " using 1:($3 > 0.5 ? NaN : $2) with points lc rgb '#D55E00' pt 2 ps 0.8 title \"excluded (clogged)\"");
+  if (pl.sx > 0 && pl.sy > 0 && std::isfinite(pl.sx) && std::isfinite(pl.sy)) {
+    elements.push_back(data_ref(fig.add_data(ellipse(pl, 0.6827))) + " using 1:2 with lines lc rgb '#D55E00' lw 1.5 title \"68 %\"");
+    elements.push_back(data_ref(fig.add_data(ellipse(pl, 0.9545))) + " using 1:2 with lines lc rgb '#D55E00' lw 1 dt 2 title \"95 %\"");
+  }
+  DataBlock est{"the estimate", {pl.x_name, pl.y_name}, {{pl.x}, {pl.y}}, 0};
+  elements.push_back(data_ref(fig.add_data(est)) + " using 1:2 with points lc rgb '#D55E00' pt 5 ps 0.8 title \"fit\"");
+  double tx = NAN, ty = NAN;
+  for (const auto& [name, value] : o.truth) {
+    if (coordinate_name_of(name) == pl.x_name) tx = coordinate_of(name, value);
+    if (coordinate_name_of(name) == pl.y_name) ty = coordinate_of(name, value);
+  }
+  if (std::isfinite(tx) && std::isfinite(ty)) {
+    DataBlock tr{"the right answer", {pl.x_name, pl.y_name}, {{tx}, {ty}}, 0};
+    elements.push_back(data_ref(fig.add_data(tr)) + " using 1:2 with points lc rgb '#009E73' pt 9 ps 1.1 title \"truth\"");
+  }
+  fig.add("set xrange [" + num(xlo) + ":" + num(xhi) + "]\nset yrange [" + num(ylo) + ":" + num(yhi) + "]");
+  fig.add("set xlabel " + quote(coordinate_label(pl.x_name)) + " offset 0,0.4\nset ylabel " + quote(coordinate_label(pl.y_name)) +
+          "\nset format x \"%g\"\nset format y \"%g\"\nunset key");
+  // The plane's legend as a caption above it (a key does not fit beside a single-column plane).
+  const auto caption = detail::wrap_text(std::string("dots: design runs") + (any_excluded ? ", crosses: excluded" : "") +
+                                             "; square: the fit, lines: its 68 % and 95 % ellipses" +
+                                             (std::isfinite(tx) && std::isfinite(ty) ? "; triangle: the right answer" : ""),
+                                         fw - 1.2);
+  for (std::size_t i = 0; i < caption.size(); ++i)
+    fig.add("set label " + std::to_string(20 + i) + " " + quote_label(caption[i]) + " at screen " + num(0.15 / fw) +
+            ", screen " + num((ptop + 0.25 + line_cm * static_cast<double>(caption.size() - 1 - i)) / fh) + " left");
+  fig.add(detail::plot_command(elements));
+  fig.render(out.path);
 }
 
 }  // namespace
@@ -63,6 +280,10 @@ void fit_report(const FitReportOptions& o, const Output& out) {
     for (const auto& f : run.fits)
       if (f.name == o.fit) fit = &f;
     if (!fit) throw InputError(o.file.string() + ": no /fits/" + o.fit);
+  }
+  if (fit->table("design") && fit->residuals.has("curve") && fit->residuals.has(names::fill_height)) {
+    dem_fit_report(run, *fit, o, out);
+    return;
   }
   const auto& t = fit->residuals;
   const auto* data = t.find("data");

@@ -156,6 +156,11 @@ CoordinateFit fit_surface_correlated(const ResponseSurface& surface, const std::
                                      const std::vector<double>& start, int max_iterations = 100,
                                      std::vector<double>* covariance_used = nullptr);
 
+// What the surrogate fit minimises, at x: sum_k (measured_k - surface_k(x))^2 / C_kk(x), C the
+// residual covariance (bands, run noise, surface error) at x. For the fit report's chi2 map.
+double surrogate_chi2(const ResponseSurface& surface, const std::vector<double>& measured,
+                      const std::vector<double>& band, const SurfaceNoise& noise, const std::vector<double>& x);
+
 // Summary features of binned curves (docs/dem-calibration.md, "Features"): per curve (blocks of
 // `bins` outputs) the mean over the h window and the rise of its least-squares line across the window
 // (slope dy/dh times the window's width, in the curve's unit). A linear map: features = T y.
@@ -182,6 +187,8 @@ BootstrapResult bootstrap_surrogate(const std::vector<std::vector<double>>& desi
 
 // Fit coordinate of a parameter value (log10 for youngs_modulus) and back.
 double to_coordinate(const DemParameter& p, double value);
+// The fit coordinate's name: log10_youngs_modulus for Y_m, else the parameter's.
+std::string coordinate_name(const DemParameter& p);
 double from_coordinate(const DemParameter& p, double coordinate);
 
 struct DemFitOptions {
@@ -260,6 +267,9 @@ struct SurrogateFit {
   std::size_t outputs = 0;                   // residuals fitted (2 per curve for summary features)
   double chi2 = 0;                           // 2 cost of the fit
   std::size_t noise_dof = 0;                 // design residual degrees of freedom
+  // surrogate_chi2 on a 41 x 41 grid over the box (two fitted parameters with the noise known):
+  // the fit coordinates (log10_youngs_modulus, restitution, friction) and chi2, x fastest.
+  results::Table chi2_map;
 };
 SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y,
                            const DemObjective& obj, const DemFitOptions& options, const std::vector<double>& start);

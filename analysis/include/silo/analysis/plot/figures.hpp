@@ -104,9 +104,14 @@ void hydraulic_coefficient(const HydraulicOptions& options, const Output& out);
 
 // 5. Fit report: data and best-fit model against the abscissa, residuals below, the parameters with
 // their standard errors and the termination reason in a label.
+// A DEM fit (a fit with a `design` table, `silo fit dem`) gets its own report: the measured and
+// fitted curves with their bands, and the parameter plane with the surrogate's chi2 map, the design
+// runs, the estimate with its 68 % and 95 % ellipses and, when given, the right answer.
 struct FitReportOptions {
   fs::path file;
   std::string fit;  // name under /fits; empty: the only fit in the file
+  // The right answer to mark in a DEM fit's parameter plane: parameter name -> value (its own unit).
+  std::vector<std::pair<std::string, double>> truth;
   std::optional<std::string> validate() const;
 };
 void fit_report(const FitReportOptions& options, const Output& out);
