@@ -46,6 +46,7 @@ void add_fit_dem_subcommand(CLI::App& fit) {
     int jobs = 0, max_iterations = 30;
     double h_min = not_given, h_max = not_given, floor = 0.01, run_noise = 1.0, shrinkage = 0.0;
     bool direct = false, design_only = false, merge = false, no_flow_rate = false, no_basal_force = false;
+    bool no_confirm = false;
     std::string slurm, slurm_time = "24:00:00", slurm_partition;
     int threads_per_run = 1;
   };
@@ -136,6 +137,8 @@ void add_fit_dem_subcommand(CLI::App& fit) {
   cmd->add_flag("--design-only", a->design_only, "run the design points (or --points) and stop");
   cmd->add_flag("--merge", a->merge, "fit from the design runs already in --work-dir (no design runs made)");
   cmd->add_flag("--direct", a->direct, "Ceres with the DEM in the loop instead of the surrogate");
+  cmd->add_flag("--no-confirm", a->no_confirm,
+                "surrogate: no DEM run at the optimum (the best design run is written; to try windows or outputs on a design)");
   cmd->add_option("-j,--jobs", a->jobs, "DEM runs at once, each single-threaded (0: all cores)")
       ->check(CLI::Range(0, 1024))
       ->capture_default_str();
@@ -196,6 +199,7 @@ void add_fit_dem_subcommand(CLI::App& fit) {
     o.bootstrap = a->bootstrap;
     o.objective.use_flow_rate = !a->no_flow_rate;
     o.objective.use_basal_force = !a->no_basal_force;
+    o.confirm = !a->no_confirm;
     o.on_message = [](const std::string& m) { std::fprintf(stderr, "%s\n", m.c_str()); };
     if (auto e = o.validate()) throw InputError("fit dem: " + *e);
     if (!a->slurm.empty()) {
