@@ -1,0 +1,136 @@
+#!/usr/bin/env python3
+"""Table of the full-size twin benchmark (bench/demfit_paper_twin.sh): per twin experiment the true and
+fitted (Y_m, e_n), their errors and pulls, chi2 and wall time; the coverage; and the diagnosis: the
+summary features of the design runs and of the experiments' single discharges (Q and F_b/W over the
+fit's h window: mean and rise), their derivatives on a quadratic through the design, the run noise of
+the design (about the quadratic) and of the experiments (independent fillings), and the response to
+0.1 in log10 Y_m and in e_n in units of one discharge's noise.
+    demfit_paper_twin.py WORK DESIGN [--h-min 0.1 --h-max 0.45 --bins 20]"""
+import argparse, glob, math, os
+import numpy as np
+import h5py
+
+ap = argparse.ArgumentParser()
+ap.add_argument("work")
+ap.add_argument("design")
+ap.add_argument("--h-min", type=float, default=0.1)
+ap.add_argument("--h-max", type=float, default=0.45)
+ap.add_argument("--bins", type=int, default=20)
+a = ap.parse_args()
+
+
+def features(path):
+    """Mean and rise of Q (kg/s) and F_b/W over the h window, binned as silo fit dem bins them."""
+    with h5py.File(path, "r") as f:
+        d = f["discharge"]
+        h, q, fb = d["fill_height"][:], d["flow_rate"][:], d["basal_force_normalized"][:]
+    last = np.nonzero(q > 0.05 * np.nanmax(q))[0][-1]  # rows after the flow ends are left out
+    h, q, fb = h[: last + 1], q[: last + 1], fb[: last + 1]
+    edges = np.linspace(a.h_min, a.h_max, a.bins + 1)
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    order = np.argsort(h, kind="stable")
+    out = []
+    for y in (q, fb):
+        hs, ys = h[order], y[order]
+        ok = np.isfinite(ys) & np.isfinite(hs)
+        hs, ys = hs[ok], ys[ok]
+        b = []
+        # as silo fit dem bins (dem_fit.cpp, bin_means): a line through 3 or more samples spread over
+        # the bin, else their mean; an empty bin: the interpolation at its centre
+        for lo, hi, c in zip(edges[:-1], edges[1:], centres):
+            m = (hs >= lo) & (hs < hi)
+            w = hi - lo
+            if m.sum() >= 3 and np.var(hs[m]) > 1e-4 * w * w:
+                b.append(np.polyval(np.polyfit(hs[m] - c, ys[m], 1), 0.0))
+            elif m.any():
+                b.append(np.mean(ys[m]))
+            else:
+                b.append(np.interp(c, hs, ys))
+        b = np.array(b)
+        ok = np.isfinite(b)
+        slope = np.polyfit(centres[ok], b[ok], 1)[0]
+        out += [np.nanmean(b), slope * (centres[-1] - centres[0])]
+    return np.array(out)
+
+
+names = ["mean Q (kg/s)", "rise Q (kg/s)", "mean F_b/W", "rise F_b/W"]
+
+# ---- the fits
+rows = []
+for dirname in sorted(glob.glob(os.path.join(a.work, "truth_*")), key=lambda s: int(s.rsplit("_", 1)[1])):
+    if not os.path.exists(os.path.join(dirname, "fit.h5")):
+        continue
+    ty, te = map(float, open(os.path.join(dirname, "truth.txt")).read().split())
+    with h5py.File(os.path.join(dirname, "fit.h5"), "r") as f:
+        g = f["fits/dem"]
+        p = g["parameters"]
+        def q(name):  # a fit's quantities are scalar datasets of its group
+            return float(g[name][()]) if name in g else float("nan")
+        ly, sly = q("log10_youngs_modulus"), q("log10_youngs_modulus_std_error")
+        e, se = float(p["restitution"][()]), float(p["restitution"].attrs["std_error"])
+        corr = g["correlation"][:] if "correlation" in g else np.eye(2)
+        chi2, cchi2 = q("surrogate_chi2"), q("confirm_chi2")
+    wall = float(open(os.path.join(dirname, "fit.time")).read().split()[-1]) if os.path.exists(os.path.join(dirname, "fit.time")) else float("nan")
+    runs = sorted(glob.glob(os.path.join(dirname, "run_*.h5")))
+    rows.append(dict(ty=ty, te=te, ly=ly, sly=sly, e=e, se=se, rho=corr[0, 1], chi2=chi2, cchi2=cchi2, wall=wall,
+                     runs=runs, py=(ly - math.log10(ty)) / sly, pe=(e - te) / se))
+
+print("\n| truth Y_m (Pa) | truth e_n | fitted Y_m (Pa) | log10 Y_m +- se | pull log10 Y_m | fitted e_n +- se | pull e_n | corr | chi2 (surrogate, 4 features) | confirm chi2 | fit wall (s) |")
+print("|---|---|---|---|---|---|---|---|---|---|---|")
+for r in rows:
+    print(f"| {r['ty']:.3g} | {r['te']:.2f} | {10 ** r['ly']:.3g} | {r['ly']:.3f} +- {r['sly']:.3f} | {r['py']:+.2f} | "
+          f"{r['e']:.3f} +- {r['se']:.3f} | {r['pe']:+.2f} | {r['rho']:+.2f} | {r['chi2']:.2f} | {r['cchi2']:.1f} | {r['wall']:.0f} |")
+if rows:
+    n = len(rows)
+    for key, label in (("py", "log10 Y_m"), ("pe", "e_n")):
+        p = np.array([r[key] for r in rows])
+        print(f"{label}: within 1 sigma {np.sum(abs(p) <= 1)}/{n}, within 2 sigma {np.sum(abs(p) <= 2)}/{n}, "
+              f"mean pull {p.mean():+.2f}, rms pull {math.sqrt(np.mean(p ** 2)):.2f}")
+    print(f"se(log10 Y_m): {min(r['sly'] for r in rows):.3f} .. {max(r['sly'] for r in rows):.3f} (goal <= 0.1); "
+          f"se(e_n): {min(r['se'] for r in rows):.3f} .. {max(r['se'] for r in rows):.3f} (goal <= 0.1)")
+
+# ---- the diagnosis
+pts = sorted(glob.glob(os.path.join(a.design, "point_*.h5")))
+x, y = [], []
+for pth in pts:
+    with h5py.File(pth, "r") as f:
+        md = f["metadata"]
+        x.append([math.log10(float(md["youngs_modulus"][()])), float(md["restitution"][()])])
+    y.append(features(pth))
+x, y = np.array(x), np.array(y)
+if len(x) >= 7:
+    def phi(v):
+        return np.array([1, v[0], v[1], v[0] ** 2, v[0] * v[1], v[1] ** 2])
+    A = np.array([phi(v) for v in x])
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    resid = y - A @ coef
+    design_sd = np.sqrt((resid ** 2).sum(axis=0) / (len(x) - 6))
+    def grad(v):
+        dx = np.array([0, 1, 0, 2 * v[0], v[1], 0])
+        de = np.array([0, 0, 1, 0, v[0], 2 * v[1]])
+        return dx @ coef, de @ coef
+    # the experiments' single discharges: noise from the spread of each experiment's repeats
+    diffs, bias = [], []
+    for r in rows:
+        f = np.array([features(p) for p in r["runs"]])
+        if len(f) >= 2:
+            diffs.append(f - f.mean(axis=0))
+        v = np.array([math.log10(r["ty"]), r["te"]])
+        bias.append((f.mean(axis=0) - phi(v) @ coef))
+    dof = sum(len(d) - 1 for d in diffs)
+    exp_sd = np.sqrt(sum((d ** 2).sum(axis=0) for d in diffs) / dof) if dof > 0 else np.full(4, np.nan)
+    v0 = np.array([math.log10(1.25e5), 0.5])
+    gy, ge = grad(v0)
+    print(f"\nDiagnosis at the paper's (1.25e5 Pa, 0.5): {len(x)} design runs (one packing, re-settled), "
+          f"{sum(len(d) for d in diffs)} experiment discharges (own fillings, {dof} dof)")
+    print("| feature | surface | d/dlog10 Y_m | d/de_n | design sd | experiment sd (one discharge) | 0.1 in log10 Y_m / exp sd | 0.1 in e_n / exp sd |")
+    print("|---|---|---|---|---|---|---|---|")
+    for k, nm in enumerate(names):
+        print(f"| {nm} | {phi(v0) @ coef[:, k]:.4g} | {gy[k]:+.4g} | {ge[k]:+.4g} | {design_sd[k]:.3g} | {exp_sd[k]:.3g} | "
+              f"{0.1 * abs(gy[k]) / exp_sd[k]:.2f} | {0.1 * abs(ge[k]) / exp_sd[k]:.2f} |")
+    if bias:
+        b = np.array(bias)
+        print("experiment means about the design's surface at their truths (in units of one discharge's sd / sqrt(repeats)):")
+        for k, nm in enumerate(names):
+            rep = max(1, len(rows[0]["runs"]))
+            print(f"  {nm}: " + ", ".join(f"{v / (exp_sd[k] / math.sqrt(rep)):+.1f}" for v in b[:, k]))

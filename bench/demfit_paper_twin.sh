@@ -1,0 +1,62 @@
+#!/usr/bin/env bash
+# The full-size twin benchmark of the DEM fit (bench/README-demfit.md, "The paper at full size"): the
+# paper's soft silo (data_samples/paper/dem/soft.toml, 17,500 grains), one shared design of 10 full-size
+# DEM fillings and discharges (the one scripts/paper.sh makes: the same fit_soft.toml and fit_dem.args), and
+# twin experiments at several true (Y_m, e_n), each the average of TWIN_REPEATS full-size DEM
+# discharges with their own fillings (seeds 200 + 10 i + r; the paper's truth uses the bundled
+# data_samples/paper/dem/runs/soft_r.h5, seeds 1..4). Each is fitted as scripts/paper.sh fits
+# the recordings (--run-noise 1/repeats; no confirming run: the design's surrogate is what is measured); then bench/demfit_paper_twin.py prints the pulls, the
+# coverage, the wall times and the sensitivities of the features against the run noise.
+#   bench/demfit_paper_twin.sh [SILO]        (default build/release/app/silo)
+# TWIN_WORK   work folder (default /tmp/demfit_paper_twin; runs and fits there are reused)
+# TWIN_DESIGN a dem_fit_runs folder of scripts/paper.sh to reuse (default: made in TWIN_WORK/design)
+# TWIN_TRUTHS "Y_m:e_n ..." (default "1.25e5:0.5 6e4:0.7 2.5e5:0.35 8e4:0.3 3.5e5:0.75")
+# TWIN_REPEATS discharges per experiment (default 2)
+# Cost on 2 cores: about 4 min per experiment discharge (2 threads), and about 32 min for the design
+# when it is not reused (a fit without its confirming run takes a second).
+set -euo pipefail
+here=$(cd "$(dirname "$0")" && pwd)
+root=$(cd "$here/.." && pwd)
+silo=$(realpath "${1:-$root/build/release/app/silo}")
+paper="$root/data_samples/paper/dem"
+work=${TWIN_WORK:-/tmp/demfit_paper_twin}
+design=${TWIN_DESIGN:-$work/design}
+truths=${TWIN_TRUTHS:-"1.25e5:0.5 6e4:0.7 2.5e5:0.35 8e4:0.3 3.5e5:0.75"}
+repeats=${TWIN_REPEATS:-2}
+mkdir -p "$work" "$design"
+mapfile -t fit_options < <(grep -v '^#' "$paper/fit_dem.args")
+echo "design runs in $design; experiments in $work; load before: $(uptime)"
+i=0
+for truth in $truths; do
+  youngs=${truth%%:*} restitution=${truth##*:}
+  dir="$work/truth_$i"
+  mkdir -p "$dir"
+  runs=()
+  for r in $(seq 1 "$repeats"); do
+    if [ "$truth" = "1.25e5:0.5" ] && [ "$r" -le 4 ] && [ ! -e "$dir/run_$r.h5" ]; then
+      ln -s "$paper/runs/soft_$r.h5" "$dir/run_$r.h5"  # the paper's truth: the bundled DEM runs (seeds 1..4)
+    fi
+    seed=$((200 + 10 * i + r))
+    sed -e "s/^youngs_modulus = [^ ]*/youngs_modulus = $youngs/" -e "s/^restitution = [^ ]*/restitution = $restitution/" \
+      -e "s/^seed = 1$/seed = $seed/" "$paper/soft.toml" >"$dir/run_$r.toml"
+    grep -q "^seed = $seed$" "$dir/run_$r.toml"
+    if [ ! -f "$dir/run_$r.h5" ]; then
+      /usr/bin/time -f "truth $i run $r: %e s wall" -o "$dir/run_$r.time" \
+        "$silo" simulate "$dir/run_$r.toml" -o "$dir/run_$r.h5" -q --threads 2
+      cat "$dir/run_$r.time"
+    fi
+    runs+=("$dir/run_$r.h5")
+  done
+  "$silo" average "${runs[@]}" -o "$dir/average.h5" --grid h >/dev/null
+  if [ ! -f "$dir/fit.h5" ]; then
+    noise=$(/usr/bin/python3 -c "print(1 / $repeats)")
+    /usr/bin/time -f "%e" -o "$dir/fit.time" \
+      "$silo" fit dem --experiment "$dir/average.h5" --config "$paper/fit_soft.toml" "${fit_options[@]}" -j 2 \
+      --run-noise "$noise" --no-confirm --work-dir "$design" -o "$dir/fit.h5" \
+      >"$dir/fit.txt" 2>"$dir/fit.log"
+  fi
+  echo "$youngs $restitution" >"$dir/truth.txt"
+  i=$((i + 1))
+done
+echo "load after: $(uptime)"
+/usr/bin/python3 "$here/demfit_paper_twin.py" "$work" "$design"
