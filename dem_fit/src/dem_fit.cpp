@@ -209,6 +209,7 @@ DemObjective::DemObjective(const results::Run& experiment, const std::vector<con
   if (auto e = options.validate()) throw InputError("DEM objective: " + *e);
   if (!experiment.discharge) throw InputError("experiment: no /discharge table");
   curves_ = curve_columns(options);
+  if (const auto w = experiment.metadata.extra.get("column_weight"); w && *w > 0) experiment_weight_ = *w;
   double lo = -std::numeric_limits<double>::infinity(), hi = std::numeric_limits<double>::infinity();
   std::vector<Curve> measured;
   double elo = lo, ehi = hi;
@@ -261,7 +262,11 @@ std::vector<double> DemObjective::simulated(const results::Run& simulation) cons
   const auto edges = edges_of(grid_);
   std::vector<double> out;
   for (const auto& col : curves_) {
-    const auto c = curve_of(*simulation.discharge, col, false, "simulation");
+    const bool own_weight = col == names::basal_force_normalized && is_given(experiment_weight_) &&
+                            simulation.discharge->has(names::basal_force);
+    auto c = curve_of(*simulation.discharge, own_weight ? std::string(names::basal_force) : col, false, "simulation");
+    if (own_weight)
+      for (auto& v : c.y) v /= experiment_weight_;
     const auto y = bin_means(c.h, c.y, edges);
     out.insert(out.end(), y.begin(), y.end());
   }
@@ -544,10 +549,11 @@ CoordinateFit fit_surface_correlated(const ResponseSurface& surface, const std::
 }
 
 double surrogate_chi2(const ResponseSurface& surface, const std::vector<double>& measured,
-                      const std::vector<double>& band, const SurfaceNoise& noise, const std::vector<double>& x) {
+                      const std::vector<double>& band, const SurfaceNoise& noise, const std::vector<double>& x,
+                      const std::vector<double>& x_weights) {
   const auto m = surface.outputs();
   if (measured.size() != m) throw InputError("surface chi2: measured curve and surface outputs differ in size");
-  const auto c = residual_covariance(surface, band, x, noise);
+  const auto c = residual_covariance(surface, band, x_weights, noise);
   const auto y = surface.evaluate(x);
   double chi2 = 0;
   for (std::size_t k = 0; k < m; ++k) chi2 += (measured[k] - y[k]) * (measured[k] - y[k]) / c[k * m + k];

@@ -309,7 +309,7 @@ std::optional<std::string> clog_reason(const results::Run& sim, double h_min) {
 namespace {
 // The surrogate's chi2 over the fit box, for the fit report (two parameters).
 results::Table chi2_map(const ResponseSurface& surface, const std::vector<double>& measured,
-                        const std::vector<double>& band, const DemFitOptions& o) {
+                        const std::vector<double>& band, const DemFitOptions& o, const std::vector<double>& optimum) {
   constexpr std::size_t n = 41;
   const auto lo = lower_coordinates(o.parameters), hi = upper_coordinates(o.parameters);
   std::vector<double> a, b, chi2;
@@ -319,7 +319,7 @@ results::Table chi2_map(const ResponseSurface& surface, const std::vector<double
                                   lo[1] + (hi[1] - lo[1]) * static_cast<double>(j) / (n - 1)};
       a.push_back(x[0]);
       b.push_back(x[1]);
-      chi2.push_back(surrogate_chi2(surface, measured, band, o.noise, x));
+      chi2.push_back(surrogate_chi2(surface, measured, band, o.noise, x, optimum));
     }
   results::Table t;
   t.set(coordinate_name(o.parameters[0]), units::dimensionless, std::move(a));
@@ -422,7 +422,7 @@ SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std:
       boot.reset();
     }
   }
-  if (p == 2 && noise_known) out.chi2_map = chi2_map(surface, measured, fband, o);
+  if (p == 2 && noise_known) out.chi2_map = chi2_map(surface, measured, fband, o, f.x);
   out.outputs = rows;
   out.chi2 = fit_chi2;
   out.noise_dof = surface.scatter_dof();

@@ -133,6 +133,30 @@ TEST(DemFitObjective, GridOverlapBandsAndFloor) {
   EXPECT_NEAR(r[3], (stand_in_q(h, 5.2, 0.5) - stand_in_q(h, 5, 0.5)) / 5e-3, 0.01);
 }
 
+TEST(DemFitObjective, BasalForceOfTheRunIsNormalisedByTheExperimentsWeight) {
+  // The rig divides F_b by the W(D_silo) of its mass-height record, the DEM by its own: the same
+  // basal force in newtons must compare as equal.
+  const double w_rig = 15.7, w_dem = 16.8;
+  auto exp = curve_run(5, 0.5, 0.0, 0.30, 0, 0, nullptr);
+  auto sim = curve_run(5, 0.5, 0.0, 0.30, 0, 0, nullptr);
+  const auto fb_over_w = exp.discharge->at(silo::names::basal_force_normalized).values;
+  std::vector<double> newtons, dem_normalised;
+  for (double v : fb_over_w) newtons.push_back(v * w_rig), dem_normalised.push_back(v * w_rig / w_dem);
+  exp.metadata.extra.set("column_weight", w_rig, "N");
+  sim.discharge->set(silo::names::basal_force, "N", newtons);
+  sim.discharge->set(silo::names::basal_force_normalized, "1", dem_normalised);
+  const cal::DemObjective obj(exp, {&sim});
+  EXPECT_DOUBLE_EQ(obj.experiment_weight(), w_rig);
+  const auto r = obj.residuals(sim);
+  for (std::size_t k = 0; k < r.size(); ++k) EXPECT_NEAR(r[k], 0.0, 1e-9) << k;
+  // without the experiment's W each curve keeps its own: 7 % apart
+  exp.metadata.extra.quantities.erase("column_weight");
+  const cal::DemObjective own(exp, {&sim});
+  EXPECT_TRUE(std::isnan(own.experiment_weight()));
+  const auto y = own.simulated(sim);
+  EXPECT_NEAR(y[25] / own.measured()[25], w_rig / w_dem, 1e-9);
+}
+
 TEST(DemFitSurrogate, RecoversAnalyticStandInWithHonestCoverage) {
   auto o = two_parameter_options();
   o.design_points = 16;
@@ -585,7 +609,8 @@ TEST(DemFitCli, SubcommandOfFitWithClearErrors) {
   if (!std::filesystem::exists(SILO_CLI)) GTEST_SKIP() << "build the silo target first";
   const auto help = silo_cli("fit dem --help");
   EXPECT_EQ(help.status, 0) << help.output;
-  for (const char* opt : {"--experiment", "--config", "--fit", "--work-dir", "--design-only", "--merge", "--direct", "--packing"})
+  for (const char* opt : {"--experiment", "--config", "--fit", "--work-dir", "--design-only", "--merge", "--direct", "--packing",
+                          "--no-confirm"})
     EXPECT_NE(help.output.find(opt), std::string::npos) << opt;
   EXPECT_EQ(silo_cli("fit-dem --config c.toml").status, 2);  // a usage error: no such subcommand
   const auto config = silo::calibration::test::write_file("c.toml",

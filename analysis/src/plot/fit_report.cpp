@@ -140,10 +140,16 @@ void dem_fit_report(const results::Run& run, const results::FitRecord& fit, cons
                 fit.attributes.get("design_points").value_or(static_cast<double>(design.rows())),
                 fit.attributes.get("design_runs_excluded").value_or(0));
   lines.push_back(buf);
-  std::snprintf(buf, sizeof buf, "χ^2: surrogate %.2g on %d outputs, confirming run %.3g on %zu bins",
-                fit.attributes.get("surrogate_chi2").value_or(NAN), fit.num_residuals,
-                fit.attributes.get("confirm_chi2").value_or(NAN), t.rows());
-  lines.push_back(buf);
+  std::snprintf(buf, sizeof buf, "χ^2: surrogate %.2g on %d outputs", fit.attributes.get("surrogate_chi2").value_or(NAN),
+                fit.num_residuals);
+  std::string chi2_line = buf;
+  if (const auto confirm = fit.attributes.get("confirm_chi2")) {
+    std::snprintf(buf, sizeof buf, ", confirming run %.3g on %zu bins", *confirm, t.rows());
+    chi2_line += buf;
+  } else {
+    chi2_line += ", no confirming run";
+  }
+  lines.push_back(chi2_line);
 
   {  // wrapped to the figure's width
     std::vector<std::string> wrapped;

@@ -64,12 +64,19 @@ class DemObjective {
 
   // The simulated curves on the grid (same order as measured()). Grid points outside the run's h
   // range take the run's nearest value (the direct path needs a fixed residual count).
+  // F_b/W(D_silo) is compared with one W: a rig's analysis divides F_b by the W of its mass-height
+  // record (metadata column_weight), the DEM by rho_p phi g pi D_silo^3 / 4 with its mean phi, and
+  // for soft grains the two differ by several per cent (7 % at the paper's size). When the
+  // experiment has a column_weight and the run its basal_force, the run's F_b is divided by the
+  // experiment's W.
   std::vector<double> simulated(const results::Run& simulation) const;
   std::vector<double> residuals(const results::Run& simulation) const;
+  double experiment_weight() const { return experiment_weight_; }  // N; NaN: each curve's own W
 
  private:
   std::vector<double> grid_, measured_, band_;
   std::vector<std::string> curves_;
+  double experiment_weight_ = not_given;
 };
 
 // A design run that cannot be used: "clogged" (no outflow, or the flow stopped with the column still
@@ -156,10 +163,13 @@ CoordinateFit fit_surface_correlated(const ResponseSurface& surface, const std::
                                      const std::vector<double>& start, int max_iterations = 100,
                                      std::vector<double>* covariance_used = nullptr);
 
-// What the surrogate fit minimises, at x: sum_k (measured_k - surface_k(x))^2 / C_kk(x), C the
-// residual covariance (bands, run noise, surface error) at x. For the fit report's chi2 map.
+// What the surrogate fit minimises, at x: sum_k (measured_k - surface_k(x))^2 / C_kk(x_w), C the
+// residual covariance (bands, run noise, surface error) with the weights taken at x_w, as the fit
+// takes them at its optimum (C(x) itself grows with the leverage far from the design, which would
+// make the map's corners look good). For the fit report's chi2 map.
 double surrogate_chi2(const ResponseSurface& surface, const std::vector<double>& measured,
-                      const std::vector<double>& band, const SurfaceNoise& noise, const std::vector<double>& x);
+                      const std::vector<double>& band, const SurfaceNoise& noise, const std::vector<double>& x,
+                      const std::vector<double>& x_weights);
 
 // Summary features of binned curves (docs/dem-calibration.md, "Features"): per curve (blocks of
 // `bins` outputs) the mean over the h window and the rise of its least-squares line across the window
