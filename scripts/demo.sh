@@ -9,14 +9,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
-if [ -n "${SILO_BIN:-}" ]; then  # developers: an already built binary, no set-up or build
-  silo=$(realpath "$SILO_BIN")
-else
-  bash scripts/setup.sh
-  cmake --preset release >/dev/null
-  cmake --build --preset release --target silo
-  silo="$root/build/release/app/silo"
-fi
+source scripts/release_silo.sh  # sets $silo: the set-up and release build, or $SILO_BIN
 samples="$root/data_samples"
 out=${SILO_DEMO_OUT:-$root/out/demo}
 rm -rf "$out"
