@@ -121,7 +121,7 @@ if len(x) >= 7:
     exp_sd = np.sqrt(sum((d ** 2).sum(axis=0) for d in diffs) / dof) if dof > 0 else np.full(4, np.nan)
     v0 = np.array([math.log10(1.25e5), 0.5])
     gy, ge = grad(v0)
-    print(f"\nDiagnosis at the paper's (1.25e5 Pa, 0.5): {len(x)} design runs (one packing, re-settled), "
+    print(f"\nDiagnosis at the paper's (1.25e5 Pa, 0.5): {len(x)} design runs, "
           f"{sum(len(d) for d in diffs)} experiment discharges (own fillings, {dof} dof)")
     print("| feature | surface | d/dlog10 Y_m | d/de_n | design sd | experiment sd (one discharge) | 0.1 in log10 Y_m / exp sd | 0.1 in e_n / exp sd |")
     print("|---|---|---|---|---|---|---|---|")
