@@ -11,11 +11,11 @@
 // Prints a markdown table (bench/README-acquisition.md).
 #include <fcntl.h>
 #include <netinet/in.h>
-#include <sys/socket.h>
 #include <pty.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/resource.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <termios.h>
 #include <unistd.h>
@@ -107,8 +107,8 @@ pid_t spawn(const std::vector<std::string>& args_in, bool quiet_output = false) 
 
 pid_t spawn_acquire(const Pty& pty, const fs::path& out, const std::vector<std::string>& extra = {},
                     const char* silence_timeout = "5") {
-  std::vector<std::string> args = {SILO_CLI, "acquire", "--port", pty.name, "-o", out.string(), "--quiet",
-                                   "--silence-timeout", silence_timeout};
+  std::vector<std::string> args = {SILO_CLI,  "acquire",           "--port",       pty.name, "-o", out.string(),
+                                   "--quiet", "--silence-timeout", silence_timeout};
   args.insert(args.end(), extra.begin(), extra.end());
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
@@ -158,7 +158,8 @@ double thread_cpu_s(pid_t pid, const std::string& name) {
     buf[n] = 0;
     const std::string stat(buf);
     const auto open = stat.find('('), close = stat.rfind(')');
-    if (open == std::string::npos || close == std::string::npos || stat.substr(open + 1, close - open - 1) != name) continue;
+    if (open == std::string::npos || close == std::string::npos || stat.substr(open + 1, close - open - 1) != name)
+      continue;
     // After ") ": state is field 3; utime and stime are fields 14 and 15.
     unsigned long utime = 0, stime = 0;
     const char* p = buf + close + 2;
@@ -248,17 +249,17 @@ void throughput(const fs::path& dir, std::uint32_t n) {
   const auto f = stop_and_wait(pid);
   const auto c = check_file(out, n);
   row("throughput", n, t, n / t, c,
-      "exit " + std::to_string(WEXITSTATUS(f.status)) + ", recorder CPU " + std::to_string(f.cpu_s / t * 100).substr(0, 5) +
-          " % of a core");
+      "exit " + std::to_string(WEXITSTATUS(f.status)) + ", recorder CPU " +
+          std::to_string(f.cpu_s / t * 100).substr(0, 5) + " % of a core");
   fs::remove(out);
 }
 
 // The paced 1 kHz run; with pages > 0 the recorder serves its page (--serve) and that many headless
 // chromium pages stay open on it for the whole run.
 struct CpuRun {
-  double share = 0;   // % of a core over the recorder's life
-  double cpu_s = 0;   // user + system
-  double send_s = 0;  // the paced 1 kHz part
+  double share = 0;         // % of a core over the recorder's life
+  double cpu_s = 0;         // user + system
+  double send_s = 0;        // the paced 1 kHz part
   double server_cpu_s = 0;  // the server's own threads ("silo-live"), read just before the stop
 };
 CpuRun cpu_at_1khz(const fs::path& dir, double seconds, int pages = -1) {
@@ -362,16 +363,18 @@ int main(int argc, char** argv) {
       send += a.send_s;
       server += b.server_cpu_s;
     }
-    std::printf("\nmean over %d pairs: %.2f %% of a core without --serve, %.2f %% with it and %d page(s) open "
-                "(shares of each recorder's life)\n",
-                repeat, without / repeat, with / repeat, pages);
+    std::printf(
+        "\nmean over %d pairs: %.2f %% of a core without --serve, %.2f %% with it and %d page(s) open "
+        "(shares of each recorder's life)\n",
+        repeat, without / repeat, with / repeat, pages);
     // The bound: every extra CPU second of the --serve run (serving the page to each browser, the
     // recorder idling while they load, the pump, the streams) charged to the 1 kHz part alone.
     std::printf("extra CPU of the --serve runs: %.3f s per %.0f s at 1 kHz = at most %.2f %% of a core\n",
                 extra_cpu / repeat, send / repeat, 100 * extra_cpu / send);
-    std::printf("the server's own threads (silo-live: pump, listener, page streams): %.3f s per %.0f s = %.2f %% "
-                "of a core\n",
-                server / repeat, send / repeat, 100 * server / send);
+    std::printf(
+        "the server's own threads (silo-live: pump, listener, page streams): %.3f s per %.0f s = %.2f %% "
+        "of a core\n",
+        server / repeat, send / repeat, 100 * server / send);
   }
   return 0;
 }

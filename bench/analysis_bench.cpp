@@ -2,10 +2,10 @@
 // in numpy/scipy in the same run: CPU times (best of 3), ratio, time per sample (linearity), and
 // the agreement of the two Q curves.
 #include <algorithm>
-#include <ctime>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -39,7 +39,8 @@ double cpu_seconds() {
 int main(int argc, char** argv) {
   const std::string python = argc > 1 ? argv[1] : SILO_PYTHON3;
   const std::string script = std::string(SILO_BENCH_DIR) + "/analysis_chain.py";
-  const auto dir = std::filesystem::temp_directory_path() / ("silo-analysis-bench-" + std::to_string(std::random_device{}()));
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("silo-analysis-bench-" + std::to_string(std::random_device{}()));
   std::filesystem::create_directories(dir);
   std::printf("%-10s %10s %12s %12s %8s %14s %12s\n", "length", "samples", "silo cpu s", "scipy cpu s", "ratio",
               "silo ns/sample", "max |dQ|/Q");
@@ -77,8 +78,8 @@ int main(int argc, char** argv) {
     const auto taps = silo::analysis::BartlettWindow::from_width(1.0, 1000).taps();
     double py = 1e300;
     for (int rep = 0; rep < 3; ++rep) {
-      const std::string cmd = python + " " + script + " " + dir.string() + " " + std::to_string(taps) + " > " +
-                              (dir / "py.txt").string();
+      const std::string cmd =
+          python + " " + script + " " + dir.string() + " " + std::to_string(taps) + " > " + (dir / "py.txt").string();
       if (std::system(cmd.c_str()) != 0) {
         std::fprintf(stderr, "analysis_bench: %s failed\n", cmd.c_str());
         return 1;

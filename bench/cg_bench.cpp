@@ -5,10 +5,10 @@
 // contact with the walls. Sizes grow by the column height, so the grid grows with N as well.
 #include <algorithm>
 #include <chrono>
-#include <ctime>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <map>
 #include <random>
 #include <vector>
@@ -95,7 +95,9 @@ int main(int argc, char** argv) {
     sizes.clear();
     for (int k = 1; k < argc; ++k) sizes.push_back(static_cast<std::size_t>(std::atol(argv[k])));
   }
-  std::printf("# coarse-graining one snapshot, rz, w = d/2, cutoff 3w, spacing d/4, 4 line points, 1 core, thread CPU time, best of 5\n");
+  std::printf(
+      "# coarse-graining one snapshot, rz, w = d/2, cutoff 3w, spacing d/4, 4 line points, 1 core, thread CPU time, "
+      "best of 5\n");
   std::printf("%8s %9s %9s %10s %10s %10s %12s %12s %11s\n", "grains", "contacts", "nodes", "total_ms", "grains_ms",
               "contact_ms", "ns/grain", "ns/contact", "direct_ms");
   for (std::size_t n : sizes) {

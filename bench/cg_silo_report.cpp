@@ -78,7 +78,8 @@ Summary report(const std::string& path) {
               m.dem.get("grains_total") ? std::to_string(static_cast<long>(*m.dem.get("grains_total"))).c_str() : "?");
   std::printf("%8s %8s %9s %7s %9s %10s %7s %8s %7s %8s %7s %9s %8s\n", "h/Dsilo", "p_m[Pa]", "L[m]", "L/d", "p(0)[Pa]",
               "dp/L[Pa/m]", "phi(0)", "Q[kg/s]", "Q_sem", "Q_model", "rel_err", "-dp/dz/", "growth");
-  std::printf("%8s %8s %9s %7s %9s %10s %7s %8s %7s %8s %7s %9s %8s\n", "", "", "", "", "", "", "", "", "", "", "", "rho_b g", "");
+  std::printf("%8s %8s %9s %7s %9s %10s %7s %8s %7s %8s %7s %9s %8s\n", "", "", "", "", "", "", "", "", "", "", "",
+              "rho_b g", "");
   const auto& h = t.at("fill_height").values;
   const auto& pm = t.at("pressure_max").values;
   const auto& L = t.at("pressure_max_height").values;
@@ -151,26 +152,31 @@ Summary report(const std::string& path) {
         ++n_tall;
       }
     }
-    std::printf("%8.3f %8.1f %9.4f %7.2f %9.1f %10.0f %7.3f %8.4f %7.4f %8.4f %+7.3f %9.2f %8s\n", h[f] / Ds, pm[f], L[f],
-                L[f] / d, p0[f], grad[f], phi0[f], q[f], qe[f], qm[f], rel, -line.b / rho_b_g,
-                !judged ? "short" : grows ? "yes" : "no");
+    std::printf("%8.3f %8.1f %9.4f %7.2f %9.1f %10.0f %7.3f %8.4f %7.4f %8.4f %+7.3f %9.2f %8s\n", h[f] / Ds, pm[f],
+                L[f], L[f] / d, p0[f], grad[f], phi0[f], q[f], qe[f], qm[f], rel, -line.b / rho_b_g,
+                !judged ? "short"
+                : grows ? "yes"
+                        : "no");
   }
   s.rms = n_err ? std::sqrt(sum_sq / static_cast<double>(n_err)) : not_given;
   s.rms_tall = n_tall ? std::sqrt(sum_sq_tall / static_cast<double>(n_tall)) : not_given;
   s.rms_steady = n_steady ? std::sqrt(sum_sq_steady / static_cast<double>(n_steady)) : not_given;
   s.rms_sem = n_sem ? std::sqrt(sum_sem / static_cast<double>(n_sem)) : not_given;
   s.rms_pull = n_sem ? std::sqrt(sum_pull / static_cast<double>(n_sem)) : not_given;
-  std::printf("K(D) = %.4g +- %.2g m^3 s/kg (%s, %d frames); model vs measured Q: rms relative error %.3f "
-              "over the %zu fitted frames, %.3f over h >= 1.25 D_silo (%zu frames)\n",
-              s.K, s.K_err, fit ? silo::results::to_string(fit->termination).c_str() : "no fit", fit ? fit->num_residuals : 0, s.rms, n_err,
-              s.rms_tall, n_tall);
-  std::printf("measured Q over the fitted frames: rms relative standard error (sem over the runs) %.3f; "
-              "rms of (model - measured) / sem %.2f; rms relative error after the opening transient "
-              "(frames at t >= %.2g s) %.3f (%zu frames)\n",
-              s.rms_sem, s.rms_pull, opening_time, s.rms_steady, n_steady);
-  std::printf("frames with h >= D_silo: p grows with depth above the maximum in %zu of %zu (%zu long enough to judge); "
-              "peak above the orifice (L > 0, p_m > p(0)) in %zu of %zu",
-              s.growing, s.frames, s.judged, s.peaked, s.frames);
+  std::printf(
+      "K(D) = %.4g +- %.2g m^3 s/kg (%s, %d frames); model vs measured Q: rms relative error %.3f "
+      "over the %zu fitted frames, %.3f over h >= 1.25 D_silo (%zu frames)\n",
+      s.K, s.K_err, fit ? silo::results::to_string(fit->termination).c_str() : "no fit", fit ? fit->num_residuals : 0,
+      s.rms, n_err, s.rms_tall, n_tall);
+  std::printf(
+      "measured Q over the fitted frames: rms relative standard error (sem over the runs) %.3f; "
+      "rms of (model - measured) / sem %.2f; rms relative error after the opening transient "
+      "(frames at t >= %.2g s) %.3f (%zu frames)\n",
+      s.rms_sem, s.rms_pull, opening_time, s.rms_steady, n_steady);
+  std::printf(
+      "frames with h >= D_silo: p grows with depth above the maximum in %zu of %zu (%zu long enough to judge); "
+      "peak above the orifice (L > 0, p_m > p(0)) in %zu of %zu",
+      s.growing, s.frames, s.judged, s.peaked, s.frames);
   if (s.peaked) std::printf(", L = %.3g-%.3g m = %.2g-%.2g d", s.L_min, s.L_max, s.L_min / d, s.L_max / d);
   std::printf("\n\n");
   return s;
@@ -186,16 +192,15 @@ int main(int argc, char** argv) {
   try {
     std::vector<Summary> all;
     for (int i = 1; i < argc; ++i) all.push_back(report(argv[i]));
-    std::printf("%6s %12s %10s %10s %11s %10s %9s %12s %14s %14s\n", "D/d", "K[m^3s/kg]", "K_err", "Q_rms_fit", "rms_h>1.25Ds",
-                "rms_t>0.2s", "Q_sem_rel", "peak_above", "L/d range", "p_grows_depth");
+    std::printf("%6s %12s %10s %10s %11s %10s %9s %12s %14s %14s\n", "D/d", "K[m^3s/kg]", "K_err", "Q_rms_fit",
+                "rms_h>1.25Ds", "rms_t>0.2s", "Q_sem_rel", "peak_above", "L/d range", "p_grows_depth");
     bool all_peak = true, all_grow = true;
     double worst = 0, worst_tall = 0;
     for (const auto& s : all) {
       char range[32] = "-";
       if (s.peaked) std::snprintf(range, sizeof range, "%.2g-%.2g", s.L_min / s.d, s.L_max / s.d);
-      std::printf("%6.2f %12.4g %10.2g %10.3f %11.3f %10.3f %9.3f %8zu/%-3zu %14s %10zu/%-3zu\n", s.D_over_d, s.K, s.K_err,
-                  s.rms, s.rms_tall, s.rms_steady, s.rms_sem, s.peaked,
-                  s.frames, range, s.growing, s.judged);
+      std::printf("%6.2f %12.4g %10.2g %10.3f %11.3f %10.3f %9.3f %8zu/%-3zu %14s %10zu/%-3zu\n", s.D_over_d, s.K,
+                  s.K_err, s.rms, s.rms_tall, s.rms_steady, s.rms_sem, s.peaked, s.frames, range, s.growing, s.judged);
       all_peak = all_peak && s.peaked * 10 >= s.frames * 8;
       all_grow = all_grow && s.growing * 10 >= s.judged * 8;
       worst = std::max(worst, std::isfinite(s.rms) ? s.rms : 1e300);
@@ -203,11 +208,15 @@ int main(int argc, char** argv) {
     }
     bool k_rises = true;
     for (std::size_t i = 1; i < all.size(); ++i) k_rises = k_rises && all[i].K > all[i - 1].K;
-    std::printf("verdict: p on the axis grows with depth (>= 80%% of judged frames, every D): %s; "
-                "peak above the orifice (>= 80%% of frames, every D): %s; K(D) increases with D: %s; "
-                "model vs measured Q: worst rms relative error %.3f over the fitted frames (%.3f over h >= 1.25 D_silo)\n",
-                all_grow ? "yes" : "no", all_peak ? "yes" : "no", all.size() < 2 ? "n/a" : k_rises ? "yes" : "no",
-                worst, worst_tall);
+    std::printf(
+        "verdict: p on the axis grows with depth (>= 80%% of judged frames, every D): %s; "
+        "peak above the orifice (>= 80%% of frames, every D): %s; K(D) increases with D: %s; "
+        "model vs measured Q: worst rms relative error %.3f over the fitted frames (%.3f over h >= 1.25 D_silo)\n",
+        all_grow ? "yes" : "no", all_peak ? "yes" : "no",
+        all.size() < 2 ? "n/a"
+        : k_rises      ? "yes"
+                       : "no",
+        worst, worst_tall);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "cg_silo_report: error: %s\n", e.what());
     return 1;

@@ -15,8 +15,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -61,7 +61,10 @@ Line line_fit(const std::vector<double>& x, const std::vector<double>& y) {
   const double n = static_cast<double>(x.size());
   double sx = 0, sy = 0, sxx = 0, sxy = 0;
   for (std::size_t i = 0; i < x.size(); ++i) {
-    sx += x[i]; sy += y[i]; sxx += x[i] * x[i]; sxy += x[i] * y[i];
+    sx += x[i];
+    sy += y[i];
+    sxx += x[i] * x[i];
+    sxy += x[i] * y[i];
   }
   const double var_x = sxx - sx * sx / n;
   const double slope = (sxy - sx * sy / n) / var_x;
@@ -118,7 +121,9 @@ void analyze(const silo::results::Run& r, double dsilo, std::vector<double> fit,
     double ts = 0, fs_ = 0;
     for (std::size_t i = 0; i < q.size(); ++i)
       if (t[i] > skip && h[i] / dsilo <= hb + 0.125 && h[i] / dsilo > hb - 0.125) {
-        qs.push_back(q[i]); ts += t[i]; fs_ += fbn[i];
+        qs.push_back(q[i]);
+        ts += t[i];
+        fs_ += fbn[i];
       }
     if (qs.empty()) continue;
     const auto me = mean_error(qs);
@@ -138,10 +143,11 @@ void analyze(const silo::results::Run& r, double dsilo, std::vector<double> fit,
   }
   const auto fitl = line_fit(hx, qy);
   const auto qm = mean_error(qy);
-  std::printf("# <dQ/dh> D_silo = %.4f +- %.4f kg/s; relative to <Q> = %.4f +- %.4f kg/s: %.3f +- %.3f"
-              " (%zu windows, %.2f <= h/D_silo <= %.2f)\n",
-              fitl.slope * dsilo, fitl.slope_error * dsilo, qm.mean, qm.error, fitl.slope * dsilo / qm.mean,
-              fitl.slope_error * dsilo / qm.mean, hx.size(), fit[0], fit[1]);
+  std::printf(
+      "# <dQ/dh> D_silo = %.4f +- %.4f kg/s; relative to <Q> = %.4f +- %.4f kg/s: %.3f +- %.3f"
+      " (%zu windows, %.2f <= h/D_silo <= %.2f)\n",
+      fitl.slope * dsilo, fitl.slope_error * dsilo, qm.mean, qm.error, fitl.slope * dsilo / qm.mean,
+      fitl.slope_error * dsilo / qm.mean, hx.size(), fit[0], fit[1]);
   std::printf("RESULT slope_rel %.4f %.4f Q %.5f %.5f windows %zu\n", fitl.slope * dsilo / qm.mean,
               fitl.slope_error * dsilo / qm.mean, qm.mean, qm.error, hx.size());
 }
@@ -157,7 +163,9 @@ void liggghts_from_packing(const sim::SiloConfig& config, const fs::path& packin
   deck.thermo_steps = thermo;
   sim::liggghts::write_deck(config, dir, deck);
   std::ifstream in(dir / "in.silo");
-  if (!in) throw silo::InputError((dir / "in.silo").string() + ": cannot open (write it with `silo simulate --engine liggghts`)");
+  if (!in)
+    throw silo::InputError((dir / "in.silo").string() +
+                           ": cannot open (write it with `silo simulate --engine liggghts`)");
   std::vector<std::string> lines;
   for (std::string l; std::getline(in, l);) lines.push_back(l);
   in.close();
@@ -204,19 +212,21 @@ void liggghts_from_packing(const sim::SiloConfig& config, const fs::path& packin
     if (skipping && l.rfind("# ---- Opening", 0) == 0) skipping = false;
     if (!skipping) out.push_back(l);
   }
-  if (!have_box || fill_print.empty()) throw silo::InputError((dir / "in.silo").string() + ": not a deck of `silo simulate --engine liggghts`");
+  if (!have_box || fill_print.empty())
+    throw silo::InputError((dir / "in.silo").string() + ": not a deck of `silo simulate --engine liggghts`");
   const std::size_t n = snap.particles();
   std::ostringstream d;
   d.precision(17);
   d << "LIGGGHTS data file: the packing " << packing.filename().string() << " of silo's built-in DEM\n\n";
   d << n << " atoms\n2 atom types\n\n";
-  d << box[0] << " " << box[1] << " xlo xhi\n" << box[2] << " " << box[3] << " ylo yhi\n" << box[4] << " " << box[5]
-    << " zlo zhi\n\nAtoms\n\n";
+  d << box[0] << " " << box[1] << " xlo xhi\n"
+    << box[2] << " " << box[3] << " ylo yhi\n"
+    << box[4] << " " << box[5] << " zlo zhi\n\nAtoms\n\n";
   for (std::size_t i = 0; i < n; ++i) {
     const double r = snap.radius[i];
     const double rho = snap.mass[i] / (4.0 / 3.0 * M_PI * r * r * r);
-    d << i + 1 << " 1 " << 2 * r << " " << rho << " " << snap.position[3 * i] << " " << snap.position[3 * i + 1]
-      << " " << snap.position[3 * i + 2] << "\n";
+    d << i + 1 << " 1 " << 2 * r << " " << rho << " " << snap.position[3 * i] << " " << snap.position[3 * i + 1] << " "
+      << snap.position[3 * i + 2] << "\n";
   }
   d << "\nVelocities\n\n";
   for (std::size_t i = 0; i < n; ++i)
@@ -233,9 +243,10 @@ void liggghts_from_packing(const sim::SiloConfig& config, const fs::path& packin
 
 int main(int argc, char** argv) try {
   if (argc < 2) {
-    std::fprintf(stderr,
-                 "usage: dem_bench CONFIG.toml [--threads 1,2] [--perf-time s] [--full] [--packing FILE] [--fit LO,HI]\n"
-                 "       dem_bench --analyze RESULTS.h5 [--fit LO,HI] [--skip s]\n");
+    std::fprintf(
+        stderr,
+        "usage: dem_bench CONFIG.toml [--threads 1,2] [--perf-time s] [--full] [--packing FILE] [--fit LO,HI]\n"
+        "       dem_bench --analyze RESULTS.h5 [--fit LO,HI] [--skip s]\n");
     return 2;
   }
   std::vector<int> threads{1, 2};
@@ -252,20 +263,34 @@ int main(int argc, char** argv) try {
     if (a == "--threads" && i + 1 < argc) {
       threads.clear();
       for (double t : parse_list(argv[++i])) threads.push_back(static_cast<int>(t));
-    } else if (a == "--perf-time" && i + 1 < argc) perf_time = std::atof(argv[++i]);
-    else if (a == "--full") full = true;
-    else if (a == "--save" && i + 1 < argc) save = argv[++i];
-    else if (a == "--orifice" && i + 1 < argc) orifice = std::atof(argv[++i]);
-    else if (a == "--max-time" && i + 1 < argc) max_time = std::atof(argv[++i]);
-    else if (a == "--packing" && i + 1 < argc) packing = argv[++i];
-    else if (a == "--fit" && i + 1 < argc) fit = parse_list(argv[++i]);
-    else if (a == "--skip" && i + 1 < argc) skip = std::atof(argv[++i]);
-    else if (a == "--liggghts-deck" && i + 1 < argc) liggghts_deck = argv[++i];
-    else if (a == "--np" && i + 1 < argc) ranks = std::atoi(argv[++i]);
-    else if (a == "--thermo" && i + 1 < argc) thermo = std::atoi(argv[++i]);
-    else if (a == "--analyze" && i + 1 < argc) analyze_file = argv[++i];
-    else if (config_arg.empty() && a.rfind("--", 0) != 0) config_arg = a;
-    else throw silo::ConfigError("unknown argument " + a);
+    } else if (a == "--perf-time" && i + 1 < argc)
+      perf_time = std::atof(argv[++i]);
+    else if (a == "--full")
+      full = true;
+    else if (a == "--save" && i + 1 < argc)
+      save = argv[++i];
+    else if (a == "--orifice" && i + 1 < argc)
+      orifice = std::atof(argv[++i]);
+    else if (a == "--max-time" && i + 1 < argc)
+      max_time = std::atof(argv[++i]);
+    else if (a == "--packing" && i + 1 < argc)
+      packing = argv[++i];
+    else if (a == "--fit" && i + 1 < argc)
+      fit = parse_list(argv[++i]);
+    else if (a == "--skip" && i + 1 < argc)
+      skip = std::atof(argv[++i]);
+    else if (a == "--liggghts-deck" && i + 1 < argc)
+      liggghts_deck = argv[++i];
+    else if (a == "--np" && i + 1 < argc)
+      ranks = std::atoi(argv[++i]);
+    else if (a == "--thermo" && i + 1 < argc)
+      thermo = std::atoi(argv[++i]);
+    else if (a == "--analyze" && i + 1 < argc)
+      analyze_file = argv[++i];
+    else if (config_arg.empty() && a.rfind("--", 0) != 0)
+      config_arg = a;
+    else
+      throw silo::ConfigError("unknown argument " + a);
   }
   if (!analyze_file.empty()) {
     // A results file, or a LIGGGHTS deck folder that has been run (imported here).
@@ -295,8 +320,8 @@ int main(int argc, char** argv) try {
               config_path.filename().c_str(), config.silo_diameter / config.grain_diameter,
               config.orifice_diameter / config.grain_diameter, config.youngs_modulus, config.restitution,
               config.friction, config.filling_friction);
-  std::printf("# dt = %.4g s = t_c/%.1f (t_c = %.4g s at %.3g m/s)\n", ts.dt, ts.contact_time / ts.dt,
-              ts.contact_time, ts.impact_speed);
+  std::printf("# dt = %.4g s = t_c/%.1f (t_c = %.4g s at %.3g m/s)\n", ts.dt, ts.contact_time / ts.dt, ts.contact_time,
+              ts.impact_speed);
   std::fflush(stdout);
   if (!fs::exists(packing)) {
     sim::SiloControl fill;
@@ -306,9 +331,8 @@ int main(int argc, char** argv) try {
     const auto f = sim::run_silo(config, fill);
     const auto& d = f.metadata.dem;
     std::printf("# filled %s: %.0f grains, phi = %.4f, h0 = %.4g m (h0/D_silo = %.2f), %.1f s wall, %.1f s cpu\n",
-                packing.c_str(), d.get("grains_total").value_or(0), f.metadata.packing_fraction,
-                f.metadata.fill_height, f.metadata.fill_height / config.silo_diameter,
-                d.get("wall_seconds").value_or(0), cpu_seconds() - cpu0);
+                packing.c_str(), d.get("grains_total").value_or(0), f.metadata.packing_fraction, f.metadata.fill_height,
+                f.metadata.fill_height / config.silo_diameter, d.get("wall_seconds").value_or(0), cpu_seconds() - cpu0);
     std::printf("# filling: max delta/R* = %.3f, fastest impact %.3f m/s\n",
                 d.get("max_relative_overlap_filling").value_or(0), d.get("max_impact_speed_filling").value_or(0));
   } else {
@@ -335,8 +359,8 @@ int main(int argc, char** argv) try {
     // Shares of the discharge's wall time per phase of the engine.
     auto share = [&](const char* key) { return d.get(key).value_or(0) / wall; };
     const auto q = flow_rate(r, skip);  // the same windows as a LIGGGHTS run of the same length
-    std::printf("%-8d %12.4g %9.3f %11.4g %9.3f %13.4g %8.0f%% %8.0f%% %8.0f%% %8.0f%% %10.5f %9.5f %5.0f%% %5.0f%%\n", t, ps, wall,
-                d.get("particle_steps_per_second").value_or(0), cpu, ps / cpu,
+    std::printf("%-8d %12.4g %9.3f %11.4g %9.3f %13.4g %8.0f%% %8.0f%% %8.0f%% %8.0f%% %10.5f %9.5f %5.0f%% %5.0f%%\n",
+                t, ps, wall, d.get("particle_steps_per_second").value_or(0), cpu, ps / cpu,
                 100 * share("profile_rebuild_seconds"), 100 * share("profile_pair_force_seconds"),
                 100 * share("profile_sum_wall_kick_seconds"), 100 * share("profile_kick_drift_seconds"), q.mean,
                 q.error, 100 * share("profile_pair_wait_seconds"), 100 * share("profile_sum_wait_seconds"));
@@ -354,7 +378,8 @@ int main(int argc, char** argv) try {
                 wall, cpu, q.mean, q.error, q.n, d.get("neighbour_builds").value_or(0));
     // What a particle-step costs: contacts and list pairs per grain at the opening, the kernel's name.
     std::printf("RESULT work threads %d contacts_per_grain %.3f pairs_per_grain %.3f kernel %s\n", t,
-                d.get("contacts_per_grain_at_opening").value_or(0), d.get("neighbour_pairs_per_grain_at_opening").value_or(0),
+                d.get("contacts_per_grain_at_opening").value_or(0),
+                d.get("neighbour_pairs_per_grain_at_opening").value_or(0),
                 d.get_text("pair_kernel").value_or("?").c_str());
     std::fflush(stdout);
   }
@@ -367,11 +392,12 @@ int main(int argc, char** argv) try {
   const auto r = sim::run_silo(c, ctl);
   if (!save.empty()) silo::results::write(save, r);
   const auto& d = r.metadata.dem;
-  std::printf("\n# full discharge: %.1f s wall, %.1f s cpu, %.4g p-steps/s; delta/R*: max %.3f in the discharge, "
-              "%.3f in the filling, at the opening mean %.4f max %.3f\n",
-              d.get("wall_seconds").value_or(0), cpu_seconds() - cpu0, d.get("particle_steps_per_second").value_or(0),
-              d.get("max_relative_overlap_discharge").value_or(0), d.get("max_relative_overlap_filling").value_or(0),
-              d.get("mean_relative_overlap_at_opening").value_or(0), d.get("max_relative_overlap_at_opening").value_or(0));
+  std::printf(
+      "\n# full discharge: %.1f s wall, %.1f s cpu, %.4g p-steps/s; delta/R*: max %.3f in the discharge, "
+      "%.3f in the filling, at the opening mean %.4f max %.3f\n",
+      d.get("wall_seconds").value_or(0), cpu_seconds() - cpu0, d.get("particle_steps_per_second").value_or(0),
+      d.get("max_relative_overlap_discharge").value_or(0), d.get("max_relative_overlap_filling").value_or(0),
+      d.get("mean_relative_overlap_at_opening").value_or(0), d.get("max_relative_overlap_at_opening").value_or(0));
   analyze(r, config.silo_diameter, fit, skip);
   return 0;
 } catch (const silo::Error& e) {

@@ -23,9 +23,9 @@
 #include <string>
 #include <vector>
 
-#include "silo/dem_fit/dem_fit.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
+#include "silo/dem_fit/dem_fit.hpp"
 
 namespace cal = silo::dem_fit;
 namespace sim = silo::simulation;
@@ -57,24 +57,42 @@ int main(int argc, char** argv) try {
     };
     if (a == "--config") {
       base = sim::load_silo_config(next());
-    } else if (a == "--grains") base.grains = std::stoul(next());
-    else if (a == "--orifice") base.orifice_diameter = std::stod(next());
-    else if (a == "--max-time") base.max_discharge_time = std::stod(next());
-    else if (a == "--youngs") y_true = std::stod(next());
-    else if (a == "--restitution") e_true = std::stod(next());
-    else if (a == "--bounds") bounds = next();
-    else if (a == "--points") points = std::stoul(next());
-    else if (a == "--jobs") jobs = std::stoi(next());
-    else if (a == "--work") work = next();
-    else if (a == "--direct") direct = true;
-    else if (a == "--probe") probe = true;
-    else if (a == "--packing") packing = true;
-    else if (a == "--seed") base.seed = std::stoull(next());
-    else if (a == "--experiments") experiments = std::stoul(next());
-    else if (a == "--outputs") outputs = next();
-    else if (a == "--bootstrap") bootstrap = std::stoul(next());
-    else if (a == "--order") order = std::stoi(next());
-    else throw silo::InputError("unknown option " + a);
+    } else if (a == "--grains")
+      base.grains = std::stoul(next());
+    else if (a == "--orifice")
+      base.orifice_diameter = std::stod(next());
+    else if (a == "--max-time")
+      base.max_discharge_time = std::stod(next());
+    else if (a == "--youngs")
+      y_true = std::stod(next());
+    else if (a == "--restitution")
+      e_true = std::stod(next());
+    else if (a == "--bounds")
+      bounds = next();
+    else if (a == "--points")
+      points = std::stoul(next());
+    else if (a == "--jobs")
+      jobs = std::stoi(next());
+    else if (a == "--work")
+      work = next();
+    else if (a == "--direct")
+      direct = true;
+    else if (a == "--probe")
+      probe = true;
+    else if (a == "--packing")
+      packing = true;
+    else if (a == "--seed")
+      base.seed = std::stoull(next());
+    else if (a == "--experiments")
+      experiments = std::stoul(next());
+    else if (a == "--outputs")
+      outputs = next();
+    else if (a == "--bootstrap")
+      bootstrap = std::stoul(next());
+    else if (a == "--order")
+      order = std::stoi(next());
+    else
+      throw silo::InputError("unknown option " + a);
   }
   const auto t0 = std::chrono::steady_clock::now();
   auto seconds = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
@@ -91,9 +109,11 @@ int main(int argc, char** argv) try {
     const auto& q = experiment.discharge->at(silo::names::flow_rate).values;
     double qm = 0;
     for (double v : q) qm += v / static_cast<double>(q.size());
-    std::printf("experiment seed %llu (DEM at Y_m = %.4g Pa, e_n = %.3g): %zu grains, h %.4f -> %.4f m, mean Q %.4g kg/s, %s, %.1f s\n",
-                static_cast<unsigned long long>(truth.seed), y_true, e_true, base.grains, h.front(), h.back(), qm,
-                experiment.metadata.dem.get_text("termination").value_or("?").c_str(), seconds());
+    std::printf(
+        "experiment seed %llu (DEM at Y_m = %.4g Pa, e_n = %.3g): %zu grains, h %.4f -> %.4f m, mean Q %.4g kg/s, %s, "
+        "%.1f s\n",
+        static_cast<unsigned long long>(truth.seed), y_true, e_true, base.grains, h.front(), h.back(), qm,
+        experiment.metadata.dem.get_text("termination").value_or("?").c_str(), seconds());
   }
   if (probe) return 0;
 
@@ -122,7 +142,8 @@ int main(int argc, char** argv) try {
   for (std::size_t k = 0; k < exps.size(); ++k) {
     o.confirm = k == 0;  // the confirming run does not change the estimate: once
     const auto r = direct ? cal::fit_dem_direct(exps[k], base, o) : cal::fit_dem_surrogate(exps[k], base, o);
-    std::printf("-- experiment seed %llu\n%s", static_cast<unsigned long long>(base.seed + 1 + k), cal::summarize(r).c_str());
+    std::printf("-- experiment seed %llu\n%s", static_cast<unsigned long long>(base.seed + 1 + k),
+                cal::summarize(r).c_str());
     std::printf("%-16s %12s %12s %12s %8s\n", "parameter", "true", "fitted", "std_error", "pull");
     Pull pl{};
     for (const auto& p : r.fit.parameters) {
@@ -130,7 +151,8 @@ int main(int argc, char** argv) try {
       // the pull of Y_m in its fit coordinate (log10), where the error is symmetric
       double pull = (p.value - t) / p.std_error;
       if (p.name == "youngs_modulus") {
-        const double l = *r.fit.attributes.get("log10_youngs_modulus"), sl = *r.fit.attributes.get("log10_youngs_modulus_std_error");
+        const double l = *r.fit.attributes.get("log10_youngs_modulus"),
+                     sl = *r.fit.attributes.get("log10_youngs_modulus_std_error");
         pull = (l - std::log10(t)) / sl;
         pl.y = pull, pl.sy = sl;
       } else {
@@ -149,8 +171,8 @@ int main(int argc, char** argv) try {
       y1 += std::fabs(pulls[k].y) <= 1, y2 += std::fabs(pulls[k].y) <= 2;
       e1 += std::fabs(pulls[k].e) <= 1, e2 += std::fabs(pulls[k].e) <= 2;
     }
-    std::printf("  within 1 sigma: Y_m %d/%zu, e_n %d/%zu; within 2 sigma: Y_m %d/%zu, e_n %d/%zu\n", y1, pulls.size(), e1,
-                pulls.size(), y2, pulls.size(), e2, pulls.size());
+    std::printf("  within 1 sigma: Y_m %d/%zu, e_n %d/%zu; within 2 sigma: Y_m %d/%zu, e_n %d/%zu\n", y1, pulls.size(),
+                e1, pulls.size(), y2, pulls.size(), e2, pulls.size());
   }
   // Diagnosis: the response per feature at the truth against the design's noise and the
   // experiments' own scatter about the surface at the truth.
@@ -186,19 +208,21 @@ int main(int argc, char** argv) try {
       std::vector<double> spread(m, 0.0);
       for (const auto& e : exps) {
         const auto v = pass == 0 ? cal::apply_map(t, 2 * nc, obj.simulated(e)) : obj.simulated(e);
-        for (std::size_t k = 0; k < m; ++k) spread[k] += (v[k] - at[k]) * (v[k] - at[k]) / static_cast<double>(exps.size());
+        for (std::size_t k = 0; k < m; ++k)
+          spread[k] += (v[k] - at[k]) * (v[k] - at[k]) / static_cast<double>(exps.size());
       }
       std::printf("%s at the truth (h %.4f..%.4f m, %zu design runs, noise dof %zu):\n",
-                  pass == 0 ? "features (mean, rise per curve)" : "bins", obj.grid().front(), obj.grid().back(), runs.size(),
-                  s.scatter_dof());
-      std::printf("  %-4s %11s %11s %11s %11s %11s %9s %9s\n", "k", "surface", "dy/dlog10Y", "dy/de_n", "design sd", "exp rms",
-                  "|dY|/sd", "|de|/sd");
+                  pass == 0 ? "features (mean, rise per curve)" : "bins", obj.grid().front(), obj.grid().back(),
+                  runs.size(), s.scatter_dof());
+      std::printf("  %-4s %11s %11s %11s %11s %11s %9s %9s\n", "k", "surface", "dy/dlog10Y", "dy/de_n", "design sd",
+                  "exp rms", "|dY|/sd", "|de|/sd");
       for (std::size_t k = 0; k < m; ++k) {
         const double sd = std::sqrt(s.scatter_covariance()[k * m + k]);
-        std::printf("  %-4zu %11.4g %11.4g %11.4g %11.4g %11.4g %9.2f %9.2f\n", k, at[k], jac[k * 2], jac[k * 2 + 1], sd,
-                    std::sqrt(spread[k]), std::fabs(jac[k * 2]) * 0.1 / sd, std::fabs(jac[k * 2 + 1]) * 0.1 / sd);
+        std::printf("  %-4zu %11.4g %11.4g %11.4g %11.4g %11.4g %9.2f %9.2f\n", k, at[k], jac[k * 2], jac[k * 2 + 1],
+                    sd, std::sqrt(spread[k]), std::fabs(jac[k * 2]) * 0.1 / sd, std::fabs(jac[k * 2 + 1]) * 0.1 / sd);
       }
-      std::printf("  (|dY|/sd: the change for 0.1 in log10 Y_m, |de|/sd for 0.1 in e_n, in units of the design noise)\n");
+      std::printf(
+          "  (|dY|/sd: the change for 0.1 in log10 Y_m, |de|/sd for 0.1 in e_n, in units of the design noise)\n");
     }
   }
   rusage ru{};

@@ -3,9 +3,9 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
-#include <limits>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <numeric>
 #include <set>
@@ -46,7 +46,8 @@ std::vector<std::string> split(const std::string& line, char delim) {
   std::size_t start = 0;
   while (true) {
     const std::size_t pos = line.find(delim, start);
-    out.push_back(trim(std::string_view(line).substr(start, pos == std::string::npos ? std::string::npos : pos - start)));
+    out.push_back(
+        trim(std::string_view(line).substr(start, pos == std::string::npos ? std::string::npos : pos - start)));
     if (pos == std::string::npos) break;
     start = pos + 1;
   }
@@ -130,7 +131,8 @@ std::optional<WallClock> parse_wall_clock(const std::string& s) {
   if (p != s.size()) return std::nullopt;
   wc.seconds = h * 3600.0 + mi * 60.0 + sec + frac;
   if (wc.has_date) {
-    wc.seconds += 86400.0 * static_cast<double>(days_from_civil(y, static_cast<unsigned>(mo), static_cast<unsigned>(d)));
+    wc.seconds +=
+        86400.0 * static_cast<double>(days_from_civil(y, static_cast<unsigned>(mo), static_cast<unsigned>(d)));
   }
   return wc;
 }
@@ -182,8 +184,8 @@ std::string unit_from_header(const std::string& header) {
 bool looks_like_time_name(const std::string& name) {
   std::string l;
   for (char c : name) l += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return l == "t" || l.find("time") != std::string::npos || l.find("date") != std::string::npos ||
-         l == "timestamp" || l == "seconds" || l == "s";
+  return l == "t" || l.find("time") != std::string::npos || l.find("date") != std::string::npos || l == "timestamp" ||
+         l == "seconds" || l == "s";
 }
 
 std::string fmt(double v, int precision = 6) {
@@ -232,7 +234,8 @@ ColumnMap parse_column_map(const std::string& text) {
     m.offset = *o;
   }
   if (m.counts() && parts.size() > 2) {
-    throw ConfigError("column mapping '" + text + "': counts take no scale or offset; a load-cell record converts "
+    throw ConfigError("column mapping '" + text +
+                      "': counts take no scale or offset; a load-cell record converts "
                       "them (silo import -c RECORD.toml, or silo analyze -c)");
   }
   return m;
@@ -322,7 +325,8 @@ Layout detect_layout(const std::vector<Line>& lines, char forced, const std::str
     }
   }
   if (best_score < 2 || 2 * best_score < lines.size()) {
-    throw InputError(where + ": not a delimited table: no delimiter (tab, ';', ',', whitespace) gives the same "
+    throw InputError(where +
+                     ": not a delimited table: no delimiter (tab, ';', ',', whitespace) gives the same "
                      "number of columns (>= 2) on at least half of its " +
                      std::to_string(lines.size()) + " non-blank lines");
   }
@@ -361,9 +365,12 @@ void classify_columns(std::vector<ColumnData>& columns) {
   for (auto& c : columns) {
     std::size_t num = 0, wall = 0, empty = 0;
     for (const auto& s : c.cells) {
-      if (is_missing(s)) ++empty;
-      else if (parse_number(s)) ++num;
-      else if (parse_wall_clock(s)) ++wall;
+      if (is_missing(s))
+        ++empty;
+      else if (parse_number(s))
+        ++num;
+      else if (parse_wall_clock(s))
+        ++wall;
     }
     const std::size_t filled = c.cells.size() - empty;
     c.kind = num == filled && filled > 0 ? Kind::numeric : wall == filled && filled > 0 ? Kind::wall_clock : Kind::text;
@@ -448,8 +455,8 @@ class Import {
   // file: few very long lines, one series per line). rows.line then numbers the samples.
   std::vector<ColumnData> to_columns(Rows& rows, Layout layout) {
     auto& fields = rows.fields;
-    const bool transposed = options_.transposed.value_or(fields.size() <= 16 && layout.fields >= 32 &&
-                                                          layout.fields >= 4 * fields.size());
+    const bool transposed =
+        options_.transposed.value_or(fields.size() <= 16 && layout.fields >= 32 && layout.fields >= 4 * fields.size());
     rep_.transposed = transposed;
     std::vector<ColumnData> columns;
     if (transposed) {
@@ -531,9 +538,8 @@ class Import {
     if (!options_.time_column.empty()) {
       tc.index = find_column(columns, options_.time_column, "time column", where_);
     } else if (!rep_.transposed) {
-      auto it = std::find_if(columns.begin(), columns.end(), [](const ColumnData& c) {
-        return c.kind != Kind::text && looks_like_time_name(c.name);
-      });
+      auto it = std::find_if(columns.begin(), columns.end(),
+                             [](const ColumnData& c) { return c.kind != Kind::text && looks_like_time_name(c.name); });
       if (it == columns.end()) {
         it = std::find_if(columns.begin(), columns.end(), [](const ColumnData& c) { return c.kind != Kind::text; });
       }
@@ -543,14 +549,16 @@ class Import {
     }
     const ColumnData& c = columns[tc.index];
     rep_.time_column = c.name;
-    if (c.kind == Kind::text) throw InputError(where_ + ": time column '" + c.name + "' is neither numbers nor wall-clock times");
+    if (c.kind == Kind::text)
+      throw InputError(where_ + ": time column '" + c.name + "' is neither numbers nor wall-clock times");
     tc.format = options_.time_format;
     if (tc.format == TimeFormat::automatic) {
       if (c.kind == Kind::wall_clock) {
         tc.format = TimeFormat::wall_clock;
       } else {
         const std::string u = unit_from_header(c.name);
-        tc.format = (u == "ms" || c.name.find("_ms") != std::string::npos) ? TimeFormat::milliseconds : TimeFormat::seconds;
+        tc.format =
+            (u == "ms" || c.name.find("_ms") != std::string::npos) ? TimeFormat::milliseconds : TimeFormat::seconds;
       }
     }
     if (tc.format == TimeFormat::wall_clock && c.kind != Kind::wall_clock) {
@@ -572,8 +580,8 @@ class Import {
         if (columns[c].kind == Kind::numeric) {
           maps.push_back(ColumnMap{channel_name_from(columns[c].name), std::to_string(c), {}, 1.0, 0.0});
         } else if (!selected_text_.count(c)) {
-          rep_.notes.push_back("column '" + columns[c].name + "' skipped: " +
-                               (columns[c].kind == Kind::wall_clock ? "wall-clock times" : "text"));
+          rep_.notes.push_back("column '" + columns[c].name +
+                               "' skipped: " + (columns[c].kind == Kind::wall_clock ? "wall-clock times" : "text"));
         }
       }
       if (maps.empty()) {
@@ -586,7 +594,8 @@ class Import {
       if (columns[c].kind != Kind::numeric) {
         throw InputError(where_ + ": column '" + columns[c].name + "' is not numeric; it cannot be a channel");
       }
-      if (!channel_names.insert(m.channel).second) throw InputError(where_ + ": channel '" + m.channel + "' mapped twice");
+      if (!channel_names.insert(m.channel).second)
+        throw InputError(where_ + ": channel '" + m.channel + "' mapped twice");
       column_of.push_back(c);
     }
     return maps;
@@ -594,9 +603,8 @@ class Import {
 
   // Parses the kept rows. Unparsable rows are logged and skipped (a cut last line is "truncated");
   // missing cells become NaN; counts must be integers.
-  Samples parse(const std::vector<ColumnData>& columns, const Rows& rows, const std::vector<bool>& keep,
-                TimeColumn tc, const std::vector<ColumnMap>& maps, const std::vector<std::size_t>& column_of,
-                bool ends_with_newline) {
+  Samples parse(const std::vector<ColumnData>& columns, const Rows& rows, const std::vector<bool>& keep, TimeColumn tc,
+                const std::vector<ColumnMap>& maps, const std::vector<std::size_t>& column_of, bool ends_with_newline) {
     const ColumnData& time_cells = columns[tc.index];
     const std::size_t nrows = time_cells.cells.size();
     Samples s;
@@ -641,7 +649,8 @@ class Import {
           if (*v != std::nearbyint(*v) || !(*v > std::numeric_limits<std::int32_t>::min()) ||
               !(*v <= std::numeric_limits<std::int32_t>::max())) {
             throw InputError(where_ + ": line " + std::to_string(rows.line[r]) + ": '" + cell + "' in column '" +
-                             columns[column_of[k]].name + "' is not an integer count (map it with a unit and a "
+                             columns[column_of[k]].name +
+                             "' is not an integer count (map it with a unit and a "
                              "scale instead of 'counts')");
           }
           row[k] = *v;
@@ -652,13 +661,14 @@ class Import {
       if (!ok) {
         if (!rep_.transposed && r + 1 == nrows && !ends_with_newline) {
           rep_.truncated_last_line = true;
-          events_.push_back({not_given, -1, "truncated_line", 1,
-                             "line " + std::to_string(rows.line[r]) + " is cut (file does not end with a newline); dropped"});
+          events_.push_back(
+              {not_given, -1, "truncated_line", 1,
+               "line " + std::to_string(rows.line[r]) + " is cut (file does not end with a newline); dropped"});
         } else {
           ++rep_.malformed_lines;
-          events_.push_back({not_given, -1, "malformed_line", 1,
-                             (rep_.transposed ? "sample " : "line ") + std::to_string(rows.line[r]) +
-                                 ": unparsable value; skipped"});
+          events_.push_back(
+              {not_given, -1, "malformed_line", 1,
+               (rep_.transposed ? "sample " : "line ") + std::to_string(rows.line[r]) + ": unparsable value; skipped"});
         }
         continue;
       }
@@ -671,8 +681,8 @@ class Import {
                        " usable row(s); at least 2 are needed to measure a rate");
     }
     if (std::size_t bad = rep_.malformed_lines; bad * 20 > s.time.size()) {
-      throw InputError(where_ + ": " + std::to_string(bad) + " malformed lines of " + std::to_string(s.time.size() + bad) +
-                       " (> 5 %); wrong delimiter or not one table");
+      throw InputError(where_ + ": " + std::to_string(bad) + " malformed lines of " +
+                       std::to_string(s.time.size() + bad) + " (> 5 %); wrong delimiter or not one table");
     }
     return s;
   }
@@ -700,10 +710,11 @@ class Import {
       for (auto& v : s.values) permute(v);
       rep_.sorted = true;
       rep_.notes.push_back("rows sorted by time (" + std::to_string(backwards) + " backward steps in the file)");
-      events_.push_back({not_given, -1, "sorted_by_time", static_cast<std::int64_t>(backwards),
-                         "rows sorted by time on request; the file went backwards " + std::to_string(backwards) +
-                             " times"});
-    } else if (static_cast<double>(backwards) > options_.max_backwards_fraction * static_cast<double>(time.size() - 1)) {
+      events_.push_back(
+          {not_given, -1, "sorted_by_time", static_cast<std::int64_t>(backwards),
+           "rows sorted by time on request; the file went backwards " + std::to_string(backwards) + " times"});
+    } else if (static_cast<double>(backwards) >
+               options_.max_backwards_fraction * static_cast<double>(time.size() - 1)) {
       throw InputError(where_ + ": time column '" + rep_.time_column + "' goes backwards in " +
                        std::to_string(backwards) + " of " + std::to_string(time.size() - 1) +
                        " intervals (first at line " + std::to_string(s.line[first_back]) + ": " +
@@ -717,7 +728,8 @@ class Import {
                    const std::vector<std::size_t>& column_of) {
     for (std::size_t k = 0; k < maps.size(); ++k) {
       const auto& v = s.values[k];
-      const auto missing = static_cast<std::size_t>(std::count_if(v.begin(), v.end(), [](double x) { return std::isnan(x); }));
+      const auto missing =
+          static_cast<std::size_t>(std::count_if(v.begin(), v.end(), [](double x) { return std::isnan(x); }));
       if (missing == 0) continue;
       rep_.missing_values += missing;
       const auto& column = columns[column_of[k]].name;
@@ -736,8 +748,9 @@ class Import {
         }
         std::size_t j = i;
         while (j < v.size() && std::isnan(v[j])) ++j;
-        const std::string lines = j - i == 1 ? "line " + std::to_string(s.line[i])
-                                             : "lines " + std::to_string(s.line[i]) + "-" + std::to_string(s.line[j - 1]);
+        const std::string lines = j - i == 1
+                                      ? "line " + std::to_string(s.line[i])
+                                      : "lines " + std::to_string(s.line[i]) + "-" + std::to_string(s.line[j - 1]);
         events_.push_back({s.time[i], static_cast<std::int64_t>(i), "missing_value", static_cast<std::int64_t>(j - i),
                            lines + ": '" + column + "' empty or not finite (" + std::to_string(j - i) +
                                " cell(s)); kept as missing, for the analysis to interpolate up to its --max-gap"});
@@ -753,7 +766,7 @@ class Import {
       if (e.kind == "missing_value") e.time -= t0;
     if (s.has_date) rep_.start = iso_date_time(t0);
     for (double& t : s.time) t -= t0;
-    rep_.time_format = format == TimeFormat::wall_clock ? (s.has_date ? "wall clock with date" : "wall clock")
+    rep_.time_format = format == TimeFormat::wall_clock     ? (s.has_date ? "wall clock with date" : "wall clock")
                        : format == TimeFormat::milliseconds ? "milliseconds"
                                                             : "seconds";
   }
@@ -809,7 +822,8 @@ class Import {
   // Load-cell records must each meet a channel imported as counts.
   void check_load_cells(const std::vector<ColumnMap>& maps) const {
     for (const auto& [cell, record_file] : options_.load_cells) {
-      const auto m = std::find_if(maps.begin(), maps.end(), [&](const ColumnMap& c) { return c.channel == cell.channel; });
+      const auto m =
+          std::find_if(maps.begin(), maps.end(), [&](const ColumnMap& c) { return c.channel == cell.channel; });
       if (m == maps.end()) {
         std::string list;
         for (const auto& c : maps) list += (list.empty() ? "" : ", ") + c.channel;

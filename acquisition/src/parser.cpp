@@ -35,9 +35,7 @@ std::optional<std::string> ParserOptions::validate() const {
   return std::nullopt;
 }
 
-FrameParser::FrameParser(ParserOptions options) : options_(std::move(options)) {
-  buffer_.reserve(1 << 16);
-}
+FrameParser::FrameParser(ParserOptions options) : options_(std::move(options)) { buffer_.reserve(1 << 16); }
 
 std::vector<ParserEvent> FrameParser::take_events() {
   std::vector<ParserEvent> out;
@@ -117,8 +115,7 @@ void FrameParser::parse_binary(std::vector<Sample>& out, bool at_end) {
       // Jump to the next candidate sync byte in one go.
       const void* next = std::memchr(data + head_ + 1, sync0, size - head_ - 1);
       const std::size_t skip =
-          next ? static_cast<std::size_t>(static_cast<const std::uint8_t*>(next) - (data + head_))
-               : size - head_;
+          next ? static_cast<std::size_t>(static_cast<const std::uint8_t*>(next) - (data + head_)) : size - head_;
       discard(skip);
       continue;
     }
@@ -161,19 +158,19 @@ void FrameParser::parse_binary(std::vector<Sample>& out, bool at_end) {
     if (cut != 0) {
       ++counters_.truncated_frames;
       counters_.bytes_discarded += cut;
-      event("truncated_frame", 1,
-            "frame cut after " + std::to_string(cut) + " of " + std::to_string(len) + " bytes");
+      event("truncated_frame", 1, "frame cut after " + std::to_string(cut) + " of " + std::to_string(len) + " bytes");
       head_ += cut;
       continue;
     }
     // Damaged frame. If the next frame follows right behind it, step over it; otherwise hunt.
     if (size - head_ < len + 2 && !at_end) break;  // wait to see what follows
     ++counters_.crc_errors;
-    event("crc_error", 1, "CRC mismatch (sent 0x" + [&] {
-      char b[8];
-      std::snprintf(b, sizeof b, "%04X", static_cast<unsigned>(sent));
-      return std::string(b);
-    }() + ")");
+    event(
+        "crc_error", 1, "CRC mismatch (sent 0x" + [&] {
+          char b[8];
+          std::snprintf(b, sizeof b, "%04X", static_cast<unsigned>(sent));
+          return std::string(b);
+        }() + ")");
     if (size - head_ >= len + 2 && data[head_ + len] == sync0 && data[head_ + len + 1] == sync1) {
       counters_.bytes_discarded += len;
       head_ += len;
@@ -323,8 +320,8 @@ void FrameParser::deliver(const Frame& frame, std::vector<Sample>& out) {
         ++counters_.sequence_gaps;
         counters_.frames_missing += dseq - 1;
         event("sequence_gap", static_cast<std::int64_t>(dseq - 1),
-              std::to_string(dseq - 1) + " frames missing (sequence " + std::to_string(last_sequence_ + 1) +
-                  ".." + std::to_string(frame.sequence - 1) + ")");
+              std::to_string(dseq - 1) + " frames missing (sequence " + std::to_string(last_sequence_ + 1) + ".." +
+                  std::to_string(frame.sequence - 1) + ")");
       }
       if (options_.nominal_rate_hz > 0) {
         const double period_us = 1e6 / options_.nominal_rate_hz;

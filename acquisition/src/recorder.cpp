@@ -174,7 +174,8 @@ Recorder::Recorder(RecorderOptions options) : options_(std::move(options)) {
   if (!options_.overwrite) {
     for (const auto& p : {options_.output, results::partial_path_for(options_.output)}) {
       if (std::filesystem::exists(p)) {
-        throw ConfigError("acquire: " + p.string() + " exists (a previous or interrupted recording); choose another "
+        throw ConfigError("acquire: " + p.string() +
+                          " exists (a previous or interrupted recording); choose another "
                           "name, move it away, or pass --overwrite");
       }
     }
@@ -210,7 +211,8 @@ RecordSummary Recorder::run(ByteSource& source, const std::atomic<bool>& stop,
     layout.calibrated.push_back(cal.has_value());
     layout.calibration_ids.push_back(cal ? cal->id : "");
     if (cal) {
-      const std::filesystem::path file = c < o.calibration_files.size() ? o.calibration_files[c] : std::filesystem::path{};
+      const std::filesystem::path file =
+          c < o.calibration_files.size() ? o.calibration_files[c] : std::filesystem::path{};
       auto ref = calibration_record::to_ref(*cal, file);
       ref.channel = o.channel_names[c];
       metadata.calibrations.push_back(std::move(ref));
@@ -236,14 +238,14 @@ RecordSummary Recorder::run(ByteSource& source, const std::atomic<bool>& stop,
   std::unique_ptr<results::StreamWriter> writer;
   RecordSummary summary;
   bool triggered = false;
-  std::int64_t first_time_us = 0;       // device time of the first written frame
-  std::uint64_t first_index = 0;        // parser index of the first written frame
+  std::int64_t first_time_us = 0;  // device time of the first written frame
+  std::uint64_t first_index = 0;   // parser index of the first written frame
   std::int64_t trigger_time_us = 0;
-  std::uint64_t received = 0;           // frames received so far (parser index of the next)
+  std::uint64_t received = 0;  // frames received so far (parser index of the next)
   std::uint64_t written = 0;
   std::int64_t last_time_us = 0;
-  std::deque<Sample> pre;               // pre-trigger ring
-  std::vector<ParserEvent> held_events; // events before the trigger
+  std::deque<Sample> pre;                // pre-trigger ring
+  std::vector<ParserEvent> held_events;  // events before the trigger
   const auto pre_capacity = static_cast<std::size_t>(std::llround(o.trigger.pre_trigger_s * nominal));
   // Threshold trigger state.
   bool have_t0 = false;
@@ -306,9 +308,7 @@ RecordSummary Recorder::run(ByteSource& source, const std::atomic<bool>& stop,
     const auto& cal = o.calibrations[c];
     return cal ? cal->apply(static_cast<double>(s.frame.counts[c])) : static_cast<double>(s.frame.counts[c]);
   };
-  auto open_writer = [&] {
-    writer = std::make_unique<results::StreamWriter>(o.output, metadata, layout);
-  };
+  auto open_writer = [&] { writer = std::make_unique<results::StreamWriter>(o.output, metadata, layout); };
   auto to_event = [&](const ParserEvent& e) {
     results::Event ev;
     const auto index = static_cast<std::int64_t>(e.frame_index) - static_cast<std::int64_t>(first_index);
@@ -518,7 +518,7 @@ RecordSummary Recorder::run(ByteSource& source, const std::atomic<bool>& stop,
             bytes = shared.bytes;
           }
           message = "no valid frame from " + layout.device + " for " + fixed(silent, 1) + " s" +
-                    (hangup ? " (the line hung up: unplugged?)"
+                    (hangup      ? " (the line hung up: unplugged?)"
                      : any_frame ? " (unplugged or powered off?)"
                      : bytes > 0 ? " (" + std::to_string(bytes) + " bytes but no frame: wrong baud rate or format?)"
                                  : " (nothing received: wrong port, or the device is off?)");

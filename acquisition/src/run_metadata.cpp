@@ -19,14 +19,13 @@ results::Metadata read_run_metadata(const std::filesystem::path& file, results::
   try {
     t = toml::parse(ss.str(), where);
   } catch (const toml::parse_error& e) {
-    throw InputError(where + ":" + std::to_string(e.source().begin.line) + ": not valid TOML: " +
-                     std::string(e.description()));
+    throw InputError(where + ":" + std::to_string(e.source().begin.line) +
+                     ": not valid TOML: " + std::string(e.description()));
   }
   results::Metadata& m = base;
   const std::pair<const char*, std::string*> texts[] = {
-      {"title", &m.title},         {"operator", &m.operator_name}, {"date", &m.date},
-      {"notes", &m.notes},         {"material", &m.material},      {"fill_protocol", &m.fill_protocol},
-      {"run_id", &m.run_id}};
+      {"title", &m.title},       {"operator", &m.operator_name},      {"date", &m.date},    {"notes", &m.notes},
+      {"material", &m.material}, {"fill_protocol", &m.fill_protocol}, {"run_id", &m.run_id}};
   const std::pair<const char*, double*> numbers[] = {
       {"grain_diameter", &m.grain_diameter},     {"polydispersity", &m.polydispersity},
       {"particle_density", &m.particle_density}, {"unit_grain_mass", &m.unit_grain_mass},

@@ -286,8 +286,8 @@ class SimulatedSource : public ByteSource {
   SimulatedSource(const SimulationOptions& options, const FaultOptions& faults)
       : options_(options), rig_(options), faults_(faults), start_(std::chrono::steady_clock::now()) {
     if (auto e = options.validate()) throw ConfigError("simulated device: " + *e);
-    last_frames_ = options.duration_s > 0 ? static_cast<std::uint64_t>(options.duration_s * options.rate_hz)
-                                          : UINT64_MAX;
+    last_frames_ =
+        options.duration_s > 0 ? static_cast<std::uint64_t>(options.duration_s * options.rate_hz) : UINT64_MAX;
   }
   ReadResult read(std::span<std::uint8_t> buffer, std::chrono::milliseconds timeout) override {
     while (pending_.size() - head_ < buffer.size()) {

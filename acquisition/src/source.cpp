@@ -85,8 +85,7 @@ class FdSource : public ByteSource {
 class ReplaySource : public ByteSource {
  public:
   ReplaySource(const std::filesystem::path& file, double bytes_per_second)
-      : in_(file, std::ios::binary), file_(file), rate_(bytes_per_second),
-        start_(std::chrono::steady_clock::now()) {
+      : in_(file, std::ios::binary), file_(file), rate_(bytes_per_second), start_(std::chrono::steady_clock::now()) {
     if (!in_) throw DeviceError("cannot open replay file " + file.string());
   }
   ReadResult read(std::span<std::uint8_t> buffer, std::chrono::milliseconds timeout) override {
@@ -144,8 +143,7 @@ std::unique_ptr<ByteSource> open_serial(const SerialOptions& options) {
     throw DeviceError("cannot configure " + options.port + ": " + errno_text(err));
   }
   ::tcflush(fd, TCIFLUSH);  // drop what the line discipline held before raw mode
-  return std::make_unique<FdSource>(fd, "serial " + options.port + " " + std::to_string(options.baud) + " baud",
-                                    true);
+  return std::make_unique<FdSource>(fd, "serial " + options.port + " " + std::to_string(options.baud) + " baud", true);
 }
 
 std::unique_ptr<ByteSource> open_tcp(const std::string& host_port) {

@@ -46,10 +46,13 @@ results::Run analyze_run(const results::Run& input, const AnalyzeOptions& option
   out.metadata = input.metadata;
   for (const auto& [rec, file] : options.calibrations) {
     if (const auto* lc = std::get_if<calibration_record::LoadCell>(&rec)) {
-      if (lc->channel == names::discharged_mass_channel) mass_cell = lc;
-      else if (lc->channel == names::basal_force_channel) force_cell = lc;
-      else throw ConfigError("load-cell record '" + lc->id + "' is for channel '" + lc->channel +
-                             "', which silo analyze does not use");
+      if (lc->channel == names::discharged_mass_channel)
+        mass_cell = lc;
+      else if (lc->channel == names::basal_force_channel)
+        force_cell = lc;
+      else
+        throw ConfigError("load-cell record '" + lc->id + "' is for channel '" + lc->channel +
+                          "', which silo analyze does not use");
     } else if (const auto* gm = std::get_if<calibration_record::GrainMass>(&rec)) {
       d.unit_grain_mass = gm->mass;
       d.unit_grain_mass_sem = gm->sem;

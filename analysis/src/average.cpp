@@ -42,7 +42,10 @@ Prepared prepare(const results::Run& run, const std::string& label, Grid grid) {
     return p;
   }
   const auto* h = d.find(names::fill_height);
-  if (!h) throw InputError(label + ": /discharge has no fill_height column for an average over h (run silo analyze with a mass-height record)");
+  if (!h)
+    throw InputError(
+        label +
+        ": /discharge has no fill_height column for an average over h (run silo analyze with a mass-height record)");
   // Discharge samples only, latest first (increasing h); keep a strictly increasing subsequence.
   for (std::size_t k = h->values.size(); k-- > 0;) {
     const unsigned f = flags ? static_cast<unsigned>(flags->values[k]) : 0u;
@@ -110,8 +113,8 @@ results::Run average_runs(const std::vector<results::Run>& runs, const std::vect
   for (std::size_t r = 1; r < runs.size(); ++r)
     for (const auto& d : metadata_differences(runs[0].metadata, runs[r].metadata)) {
       if (!options.allow_mixed)
-        throw InputError("runs of different material, grains or silo: " + d + " (" + label(0) + " against " +
-                         label(r) + "); --allow-mixed averages them anyway");
+        throw InputError("runs of different material, grains or silo: " + d + " (" + label(0) + " against " + label(r) +
+                         "); --allow-mixed averages them anyway");
       mixed += (mixed.empty() ? "" : "; ") + d + " (" + label(r) + ")";
     }
   // Columns every run has.

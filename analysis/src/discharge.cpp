@@ -1,10 +1,9 @@
 #include "silo/analysis/discharge.hpp"
 
+#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-
-#include <Eigen/Dense>
 
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
@@ -26,8 +25,8 @@ double median_of(std::vector<double> v) {
 
 // Least-squares parabola through (t, y) over [a, b); returns the time nearest to `near` where it
 // reaches `level`. A parabola, because the mass is quadratic in t for a linearly changing Q.
-std::optional<double> curve_crossing(std::span<const double> t, std::span<const double> y, std::size_t a,
-                                     std::size_t b, double level, double near) {
+std::optional<double> curve_crossing(std::span<const double> t, std::span<const double> y, std::size_t a, std::size_t b,
+                                     double level, double near) {
   if (b < a + 3) return std::nullopt;
   const double tc = 0.5 * (t[a] + t[b - 1]), sc = std::max(0.5 * (t[b - 1] - t[a]), 1e-12);
   Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
@@ -147,9 +146,10 @@ DischargeResult analyze_discharge(std::span<const double> time, std::span<const 
   const double rate = 1.0 / rec.interval;
   const auto window = BartlettWindow::from_width(options.smoothing.width_s, rate);
   if (n < 2 * window.taps())
-    throw NumericalError("recording of " + fmt("%.6g s is too short for a smoothing window of %.6g s", t.back() - t.front(),
-                                                window.width_s(rate)) +
-                         " (needs at least two windows)");
+    throw NumericalError(
+        "recording of " +
+        fmt("%.6g s is too short for a smoothing window of %.6g s", t.back() - t.front(), window.width_s(rate)) +
+        " (needs at least two windows)");
   const Method method = options.smoothing.method;
 
   // Smoothed mass, its noise (robust: MAD of the residual), start and end.
@@ -175,7 +175,8 @@ DischargeResult analyze_discharge(std::span<const double> time, std::span<const 
   // jittered time stamps and at the renormalised ends (where ts[i] != t[i]).
   const auto ts = smooth(t, window, method);
   for (std::size_t i = 1; i < n; ++i)
-    if (!(ts[i] > ts[i - 1])) throw NumericalError("smoothed sample times not increasing at sample " + std::to_string(i));
+    if (!(ts[i] > ts[i - 1]))
+      throw NumericalError("smoothed sample times not increasing at sample " + std::to_string(i));
   const auto q = smooth(derivative(ts, ms), window, method);
 
   // Flags: edges of the twice-smoothed, differentiated curve; gaps; before start / after end.
@@ -281,7 +282,8 @@ DischargeResult analyze_discharge(std::span<const double> time, std::span<const 
   out.extra.set("smoothing_taps", static_cast<double>(window.taps()), units::dimensionless);
   out.extra.set("smoothing_edges", "renormalised; " + std::to_string(edge) +
                                        " samples at each end flagged edge (twice smoothed, differentiated)");
-  out.extra.set("flow_rate_definition", "Q = smooth(d smooth(m) / d smooth(t)): three-point derivative on the smoothed sample times");
+  out.extra.set("flow_rate_definition",
+                "Q = smooth(d smooth(m) / d smooth(t)): three-point derivative on the smoothed sample times");
   out.extra.set("sample_rate", rate, units::hertz);
   out.extra.set("discharge_start", dw.start_time, units::second);
   out.extra.set("discharge_end", dw.end_time, units::second);

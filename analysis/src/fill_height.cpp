@@ -65,7 +65,8 @@ double HeightModel::mass(double h) const {
   for (int k = 0; k < 60 && f(lo) > h; ++k) lo -= (hi - lo);
   for (int k = 0; k < 60 && f(hi) < h; ++k) hi += (hi - lo);
   if (!(f(lo) <= h && f(hi) >= h))
-    throw NumericalError("mass-height record '" + record_.id + "': no mass gives a fill height of " + std::to_string(h) + " m");
+    throw NumericalError("mass-height record '" + record_.id + "': no mass gives a fill height of " +
+                         std::to_string(h) + " m");
   for (int k = 0; k < 200 && hi - lo > 1e-15 * std::fabs(hi); ++k) {
     const double mid = 0.5 * (lo + hi);
     (f(mid) < h ? lo : hi) = mid;

@@ -1,5 +1,4 @@
 #include "silo/analysis/fits.hpp"
-#include "silo/analysis/discharge.hpp"
 
 #include <ceres/ceres.h>
 #include <gsl/gsl_errno.h>
@@ -9,6 +8,7 @@
 #include <array>
 #include <cmath>
 
+#include "silo/analysis/discharge.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
 
@@ -43,14 +43,16 @@ struct Residual {
   }
 };
 
-results::Termination termination_of(const ceres::Solver::Summary& s) { return termination_from_ceres(s.termination_type); }
+results::Termination termination_of(const ceres::Solver::Summary& s) {
+  return termination_from_ceres(s.termination_type);
+}
 
 // Weighted nonlinear least squares with Ceres; covariance scaled by 2 cost / (N - p).
 template <int P, class Model>
 results::FitRecord ceres_fit(const std::string& name, const std::string& model_text, const Model& model,
                              std::span<const double> x, std::span<const double> y, std::span<const double> sigma,
-                             std::array<double, P> start, const std::array<ParamSpec, P>& spec,
-                             const char* x_name, const char* x_unit, const char* y_unit) {
+                             std::array<double, P> start, const std::array<ParamSpec, P>& spec, const char* x_name,
+                             const char* x_unit, const char* y_unit) {
   const std::size_t n = x.size();
   int free = 0;
   for (const auto& s : spec) free += s.fixed ? 0 : 1;
@@ -60,9 +62,11 @@ results::FitRecord ceres_fit(const std::string& name, const std::string& model_t
   ceres::Problem problem;
   for (std::size_t i = 0; i < n; ++i) {
     const double w = sigma.empty() ? 1.0 : 1.0 / sigma[i];
-    if (!std::isfinite(w) || !(w > 0)) throw InputError(name + " fit: uncertainty of point " + std::to_string(i) + " is not positive");
-    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Residual<Model>, 1, P>(new Residual<Model>{&model, x[i], y[i], w}),
-                             nullptr, p.data());
+    if (!std::isfinite(w) || !(w > 0))
+      throw InputError(name + " fit: uncertainty of point " + std::to_string(i) + " is not positive");
+    problem.AddResidualBlock(
+        new ceres::AutoDiffCostFunction<Residual<Model>, 1, P>(new Residual<Model>{&model, x[i], y[i], w}), nullptr,
+        p.data());
   }
   std::vector<int> fixed;
   for (int k = 0; k < P; ++k) {
@@ -105,7 +109,8 @@ results::FitRecord ceres_fit(const std::string& name, const std::string& model_t
   copt.null_space_rank = -1;
   ceres::Covariance covariance(copt);
   std::vector<std::pair<const double*, const double*>> blocks{{p.data(), p.data()}};
-  const bool have_cov = covariance.Compute(blocks, &problem) && covariance.GetCovarianceBlock(p.data(), p.data(), cov.data());
+  const bool have_cov =
+      covariance.Compute(blocks, &problem) && covariance.GetCovarianceBlock(p.data(), p.data(), cov.data());
   if (!have_cov) rec.message += "; covariance not computable";
   for (int k = 0; k < P; ++k) {
     const auto& s = spec[static_cast<std::size_t>(k)];
@@ -118,7 +123,8 @@ results::FitRecord ceres_fit(const std::string& name, const std::string& model_t
     fp.upper = s.upper;
     const double var = have_cov ? cov[static_cast<std::size_t>(k * P + k)] : not_given;
     fp.std_error = s.fixed ? 0.0 : var > 0 ? std::sqrt(var * scale) : not_given;
-    if (!s.fixed && have_cov && !(var > 0)) rec.message += std::string("; ") + s.name + " is not determined by the data";
+    if (!s.fixed && have_cov && !(var > 0))
+      rec.message += std::string("; ") + s.name + " is not determined by the data";
     rec.parameters.push_back(fp);
   }
   if (have_cov) {
@@ -126,7 +132,8 @@ results::FitRecord ceres_fit(const std::string& name, const std::string& model_t
     for (int a = 0; a < P; ++a)
       for (int b = 0; b < P; ++b) {
         const double d = std::sqrt(cov[static_cast<std::size_t>(a * P + a)] * cov[static_cast<std::size_t>(b * P + b)]);
-        rec.correlation[static_cast<std::size_t>(a * P + b)] = d > 0 ? cov[static_cast<std::size_t>(a * P + b)] / d : 0.0;
+        rec.correlation[static_cast<std::size_t>(a * P + b)] =
+            d > 0 ? cov[static_cast<std::size_t>(a * P + b)] / d : 0.0;
       }
   }
   std::vector<double> xs(x.begin(), x.end()), ys(y.begin(), y.end()), ms(n), rs(n);
@@ -168,7 +175,8 @@ std::vector<std::size_t> select(const results::Table& d, double silo_diameter, H
     std::erase_if(idx, [&](std::size_t i) { return t[i] < t_first + range.margin_s; });
   }
   if (idx.size() < 3)
-    throw NumericalError("fewer than 3 discharge samples with " + std::to_string(lo) + " m < h < " + std::to_string(hi) + " m");
+    throw NumericalError("fewer than 3 discharge samples with " + std::to_string(lo) + " m < h < " +
+                         std::to_string(hi) + " m");
   *lo_out = lo;
   *hi_out = hi;
   return idx;
@@ -283,7 +291,8 @@ results::FitRecord net_gradient(const results::Table& d, double silo_diameter, H
     p.std_error = se;
     return p;
   };
-  rec.parameters.push_back(param("net_gradient", units::kg_per_s, c1 * silo_diameter, std::sqrt(cov11 * tau) * silo_diameter));
+  rec.parameters.push_back(
+      param("net_gradient", units::kg_per_s, c1 * silo_diameter, std::sqrt(cov11 * tau) * silo_diameter));
   rec.parameters.push_back(param("Q0", units::kg_per_s, c0, std::sqrt(cov00 * tau)));
   rec.parameters.push_back(param("dQ_dh", "kg/(s m)", c1, std::sqrt(cov11 * tau)));
   const double r01 = cov01 / std::sqrt(cov00 * cov11);
@@ -324,15 +333,16 @@ results::FitRecord fit_beverloo(const BeverlooData& data, double C0, double k0) 
     throw InputError("Beverloo fit: orifice diameters, flow rates and errors differ in number");
   if (!(data.bulk_density > 0) || !(data.grain_diameter > 0))
     throw ConfigError("Beverloo fit needs the bulk density rho_b = rho_p phi and the grain diameter d");
-  if (D.size() < 3) throw InputError("Beverloo fit needs at least 3 orifice diameters, got " + std::to_string(D.size()));
+  if (D.size() < 3)
+    throw InputError("Beverloo fit needs at least 3 orifice diameters, got " + std::to_string(D.size()));
   const double Dmin = *std::min_element(D.begin(), D.end());
   const BeverlooModel model{data.bulk_density, data.grain_diameter, std::sqrt(data.g)};
   const double k_max = (1 - 1e-9) * Dmin / data.grain_diameter;
   std::array<ParamSpec, 2> spec{ParamSpec{"C", units::dimensionless, 0.0, not_given},
                                 ParamSpec{"k", units::dimensionless, not_given, k_max}};
-  auto rec = ceres_fit<2>("beverloo", "Q = C rho_b sqrt(g) (D - k d)^(5/2)", model, D, data.flow_rate,
-                          data.flow_rate_err, {C0, std::min(k0, 0.5 * k_max)}, spec, "orifice_diameter",
-                          units::metre, units::kg_per_s);
+  auto rec =
+      ceres_fit<2>("beverloo", "Q = C rho_b sqrt(g) (D - k d)^(5/2)", model, D, data.flow_rate, data.flow_rate_err,
+                   {C0, std::min(k0, 0.5 * k_max)}, spec, "orifice_diameter", units::metre, units::kg_per_s);
   rec.attributes.set("bulk_density", data.bulk_density, units::kg_per_m3);
   rec.attributes.set("grain_diameter", data.grain_diameter, units::metre);
   return rec;
@@ -359,10 +369,10 @@ results::FitRecord fit_janssen(const JanssenData& data) {
   std::array<ParamSpec, 3> spec{ParamSpec{"hydrostatic_slope", "N/m", 0.0, not_given, fixed_a},
                                 ParamSpec{"hydrostatic_height", units::metre, 0.0, hmax},
                                 ParamSpec{"saturation_length", units::metre, 1e-6 * hmax, not_given}};
-  auto rec = ceres_fit<3>("janssen",
-                          "F = a h for h <= h1, a [h1 + lambda (1 - exp(-(h - h1)/lambda))] above (Vanel et al.)",
-                          JanssenModel{}, h, F, data.basal_force_err, {a0, 0.1 * lambda0, lambda0}, spec,
-                          names::fill_height, units::metre, units::newton);
+  auto rec =
+      ceres_fit<3>("janssen", "F = a h for h <= h1, a [h1 + lambda (1 - exp(-(h - h1)/lambda))] above (Vanel et al.)",
+                   JanssenModel{}, h, F, data.basal_force_err, {a0, 0.1 * lambda0, lambda0}, spec, names::fill_height,
+                   units::metre, units::newton);
   const double a = rec.parameters[0].value, h1 = rec.parameters[1].value, l = rec.parameters[2].value;
   rec.attributes.set("saturation_force", a * (h1 + l), units::newton);
   return rec;

@@ -68,8 +68,7 @@ std::vector<results::Event> repair(Recording& rec, const RepairOptions& options)
   std::size_t duplicates = 0;
   std::int64_t first_dup = -1;
   for (std::size_t i = 0; i < n0; ++i) {
-    if (!std::isfinite(rec.time[i]))
-      throw InputError("time stamp of sample " + std::to_string(i) + " is not finite");
+    if (!std::isfinite(rec.time[i])) throw InputError("time stamp of sample " + std::to_string(i) + " is not finite");
     if (!keep.empty()) {
       const double prev = rec.time[keep.back()];
       if (rec.time[i] < prev)
@@ -162,8 +161,9 @@ std::vector<results::Event> repair(Recording& rec, const RepairOptions& options)
       const double t_lo = i > 0 ? time[i - 1] : time[i], t_hi = j < n ? time[j] : time[j - 1];
       if (i == 0 && j == n) throw InputError("channel '" + rec.names[c] + "' has no finite value");
       if (t_hi - t_lo > options.max_gap_s)
-        throw InputError("channel '" + rec.names[c] + "' is not finite for " + fmt("%.6g s from t = %.9g s", t_hi - t_lo, time[i]) +
-                         " (frame " + std::to_string(original[i]) + "), longer than the maximal gap to interpolate");
+        throw InputError("channel '" + rec.names[c] + "' is not finite for " +
+                         fmt("%.6g s from t = %.9g s", t_hi - t_lo, time[i]) + " (frame " +
+                         std::to_string(original[i]) + "), longer than the maximal gap to interpolate");
       for (std::size_t q = i; q < j; ++q) {
         if (i == 0)
           v[q] = v[j];

@@ -86,8 +86,7 @@ std::vector<double> smooth_triangle(std::span<const double> x, const BartlettWin
   const double full = Ld * Ld;
   for (std::size_t i = 0; i < n; ++i) {
     const std::size_t a = std::min(i, L - 1), c = std::min(n - 1 - i, L - 1);
-    const double den = (a == L - 1 && c == L - 1) ? full
-                                                  : S(static_cast<double>(a)) + S(static_cast<double>(c)) - Ld;
+    const double den = (a == L - 1 && c == L - 1) ? full : S(static_cast<double>(a)) + S(static_cast<double>(c)) - Ld;
     b[i] /= den;
   }
   return b;
@@ -107,7 +106,8 @@ std::vector<double> convolve_fft(std::span<const double> x, std::span<const doub
   Plan fwd(fftw_plan_dft_r2c_1d(static_cast<int>(N), buf.get(), spec.get(), FFTW_ESTIMATE));
   Plan inv(fftw_plan_dft_c2r_1d(static_cast<int>(N), spec.get(), buf.get(), FFTW_ESTIMATE));
   Plan kfwd(fftw_plan_dft_r2c_1d(static_cast<int>(N), buf.get(), kspec.get(), FFTW_ESTIMATE));
-  if (!fwd || !inv || !kfwd) throw NumericalError("convolve_fft: FFTW could not make a plan of size " + std::to_string(N));
+  if (!fwd || !inv || !kfwd)
+    throw NumericalError("convolve_fft: FFTW could not make a plan of size " + std::to_string(N));
 
   // Correlation with the kernel = convolution with the reversed kernel.
   double* in = buf.get();
@@ -121,8 +121,7 @@ std::vector<double> convolve_fft(std::span<const double> x, std::span<const doub
   for (std::size_t start = 0; start < n; start += B) {
     const std::size_t len = std::min(B, n - start);
     std::fill(in, in + N, 0.0);
-    std::copy(x.begin() + static_cast<std::ptrdiff_t>(start),
-              x.begin() + static_cast<std::ptrdiff_t>(start + len), in);
+    std::copy(x.begin() + static_cast<std::ptrdiff_t>(start), x.begin() + static_cast<std::ptrdiff_t>(start + len), in);
     fftw_execute(fwd.get());
     for (std::size_t f = 0; f < nc; ++f) {
       const double re = spec.get()[f][0] * kspec.get()[f][0] - spec.get()[f][1] * kspec.get()[f][1];
@@ -140,8 +139,8 @@ std::vector<double> convolve_fft(std::span<const double> x, std::span<const doub
   for (std::size_t j = 0; j < m; ++j) prefix[j + 1] = prefix[j] + kernel[j];
   std::vector<double> y(n);
   for (std::size_t i = 0; i < n; ++i) {
-    const std::size_t lo = i >= K ? 0 : K - i;                  // first tap inside
-    const std::size_t hi = std::min(m - 1, K + (n - 1 - i));     // last tap inside
+    const std::size_t lo = i >= K ? 0 : K - i;                // first tap inside
+    const std::size_t hi = std::min(m - 1, K + (n - 1 - i));  // last tap inside
     y[i] = c[i + K] / (prefix[hi + 1] - prefix[lo]);
   }
   return y;
@@ -149,8 +148,8 @@ std::vector<double> convolve_fft(std::span<const double> x, std::span<const doub
 
 std::vector<double> smooth(std::span<const double> x, const BartlettWindow& window, Method method) {
   if (x.size() < window.taps())
-    throw NumericalError("recording of " + std::to_string(x.size()) + " samples is shorter than the smoothing window (" +
-                         std::to_string(window.taps()) + " taps)");
+    throw NumericalError("recording of " + std::to_string(x.size()) +
+                         " samples is shorter than the smoothing window (" + std::to_string(window.taps()) + " taps)");
   if (method == Method::fft) {
     const auto k = window.coefficients();
     return convolve_fft(x, k);

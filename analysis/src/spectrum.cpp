@@ -57,7 +57,8 @@ Spectrum welch(std::span<const double> x, double rate_hz, const WelchOptions& op
     mean /= static_cast<double>(N);
     for (std::size_t i = 0; i < N; ++i) in.get()[i] = (x[start + i] - mean) * w[i];
     fftw_execute(plan.get());
-    for (std::size_t f = 0; f < nf; ++f) s.psd[f] += out.get()[f][0] * out.get()[f][0] + out.get()[f][1] * out.get()[f][1];
+    for (std::size_t f = 0; f < nf; ++f)
+      s.psd[f] += out.get()[f][0] * out.get()[f][0] + out.get()[f][1] * out.get()[f][1];
     ++s.segments;
   }
   const double scale = 1.0 / (rate_hz * w2 * static_cast<double>(s.segments));

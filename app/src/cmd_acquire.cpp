@@ -7,9 +7,9 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
-#include <thread>
 #include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "commands.hpp"
@@ -52,9 +52,9 @@ struct AcquireArgs {
   double silence_timeout = 2, flush_interval = 0.5;
   std::string raw_log;
   bool quiet = false, status = false, overwrite = false;
-  bool serve = false;              // --serve given (with or without an address)
-  std::string serve_address;       // [HOST:]PORT, default 127.0.0.1:8080
-  double serve_linger = -1;        // after the recording ends: seconds the page stays up (< 0: until Ctrl-C)
+  bool serve = false;         // --serve given (with or without an address)
+  std::string serve_address;  // [HOST:]PORT, default 127.0.0.1:8080
+  double serve_linger = -1;   // after the recording ends: seconds the page stays up (< 0: until Ctrl-C)
   // simulated rig
   double sim_mass = 3, sim_flow = 0.25, sim_flow_end = -1, sim_open = 2, sim_duration = 0;
   std::uint64_t sim_seed = 1;
@@ -66,8 +66,7 @@ struct AcquireArgs {
 };
 
 // The page of the recording (silo/live/server.hpp); a non-local address is printed with a warning.
-std::unique_ptr<live::Server> start_live_server(const std::string& address,
-                                                std::shared_ptr<acq::LiveFeed> feed) {
+std::unique_ptr<live::Server> start_live_server(const std::string& address, std::shared_ptr<acq::LiveFeed> feed) {
   live::ServeOptions so;
   so.address = live::parse_listen_address(address.empty() ? "127.0.0.1:8080" : address);
   auto server = live::Server::for_recording(so, std::move(feed));
@@ -88,8 +87,9 @@ void linger(live::Server& server, double seconds, bool quiet) {
   }
   if (seconds != 0 && !stop_requested) {
     if (!quiet) {
-      std::fprintf(stderr, seconds < 0 ? "recording closed; the page stays up at %s until Ctrl-C\n"
-                                       : "recording closed; the page stays up at %s for a while (Ctrl-C ends)\n",
+      std::fprintf(stderr,
+                   seconds < 0 ? "recording closed; the page stays up at %s until Ctrl-C\n"
+                               : "recording closed; the page stays up at %s for a while (Ctrl-C ends)\n",
                    server.url().c_str());
     }
     const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
@@ -215,7 +215,7 @@ void run_acquire(const AcquireArgs& a) {
   }
 
   stop_requested = false;
-  struct sigaction sa{};
+  struct sigaction sa {};
   sa.sa_handler = on_stop_signal;
   sigemptyset(&sa.sa_mask);
   sigaction(SIGINT, &sa, nullptr);
@@ -259,7 +259,10 @@ void run_acquire(const AcquireArgs& a) {
   if (summary.frames_written == 0 && !summary.file.empty()) {
     std::error_code ec;
     fs::remove(summary.file, ec);
-    const std::string from = !a.replay.empty() ? a.replay : !a.port.empty() ? a.port : !a.tcp.empty() ? a.tcp : "the device";
+    const std::string from = !a.replay.empty() ? a.replay
+                             : !a.port.empty() ? a.port
+                             : !a.tcp.empty()  ? a.tcp
+                                               : "the device";
     throw InputError(from + ": no frame received; nothing recorded in " + summary.file.string());
   }
   // The filling measurement that goes with a played discharge: the played run's /filling (F_b
@@ -278,19 +281,20 @@ void run_acquire(const AcquireArgs& a) {
     std::printf("%s: %llu frames, %s s, %s Hz measured (nominal %s); stop: %s (%s)\n",
                 summary.file.empty() ? "(no file)" : summary.file.string().c_str(),
                 static_cast<unsigned long long>(summary.frames_written), fmt(summary.device_time_s, 6).c_str(),
-                fmt(summary.measured_rate_hz, 6).c_str(), fmt(a.rate, 6).c_str(), acq::to_string(summary.reason).c_str(),
-                summary.message.c_str());
-    std::printf("  frames missing %llu in %llu gaps, CRC errors %llu, truncated %llu, resyncs %llu, duplicates %llu, "
-                "timestamp jumps %llu\n",
-                static_cast<unsigned long long>(c.frames_missing), static_cast<unsigned long long>(c.sequence_gaps),
-                static_cast<unsigned long long>(c.crc_errors), static_cast<unsigned long long>(c.truncated_frames),
-                static_cast<unsigned long long>(c.resyncs), static_cast<unsigned long long>(c.duplicates),
-                static_cast<unsigned long long>(c.timestamp_jumps));
+                fmt(summary.measured_rate_hz, 6).c_str(), fmt(a.rate, 6).c_str(),
+                acq::to_string(summary.reason).c_str(), summary.message.c_str());
+    std::printf(
+        "  frames missing %llu in %llu gaps, CRC errors %llu, truncated %llu, resyncs %llu, duplicates %llu, "
+        "timestamp jumps %llu\n",
+        static_cast<unsigned long long>(c.frames_missing), static_cast<unsigned long long>(c.sequence_gaps),
+        static_cast<unsigned long long>(c.crc_errors), static_cast<unsigned long long>(c.truncated_frames),
+        static_cast<unsigned long long>(c.resyncs), static_cast<unsigned long long>(c.duplicates),
+        static_cast<unsigned long long>(c.timestamp_jumps));
   }
   if (summary.reason == acq::StopReason::device_silent || summary.reason == acq::StopReason::device_error) {
-    throw DeviceError(summary.message + (summary.file.empty() ? std::string("; nothing was recorded")
-                                                               : "; the recording up to then is closed in " +
-                                                                     summary.file.string()));
+    throw DeviceError(summary.message + (summary.file.empty()
+                                             ? std::string("; nothing was recorded")
+                                             : "; the recording up to then is closed in " + summary.file.string()));
   }
 }
 
@@ -298,7 +302,8 @@ void run_acquire(const AcquireArgs& a) {
 
 void add_acquire_command(CLI::App& app) {
   auto args = std::make_shared<AcquireArgs>();
-  auto* cmd = app.add_subcommand("acquire", "Record the rig's load cells (basal force, discharged mass) to a results file");
+  auto* cmd =
+      app.add_subcommand("acquire", "Record the rig's load cells (basal force, discharged mass) to a results file");
   cmd->footer(
       "Exit codes: 0 recorded (also after Ctrl-C), 1 bad input/options, 3 the device went silent or failed\n"
       "(the file is closed cleanly with everything received). Protocol: docs/acquisition-protocol.md.\n"
@@ -312,7 +317,9 @@ void add_acquire_command(CLI::App& app) {
   src->add_flag("--list-ports", args->list_ports, "List serial ports and exit");
   cmd->add_option("--baud", args->baud, "Baud rate of --port (ignored by USB CDC and ptys)")->capture_default_str();
   cmd->add_option("--replay-rate", args->replay_rate, "Replay pace in bytes/s (0: as fast as possible)");
-  cmd->add_option("--format", args->format, "Wire format")->check(CLI::IsMember({"binary", "ascii"}))->capture_default_str();
+  cmd->add_option("--format", args->format, "Wire format")
+      ->check(CLI::IsMember({"binary", "ascii"}))
+      ->capture_default_str();
   cmd->add_option("--rate", args->rate, "Nominal sample rate (Hz)")->check(CLI::PositiveNumber)->capture_default_str();
   cmd->add_option("--calibration", args->calibrations, "Load-cell calibration record (TOML), per channel; repeatable")
       ->check(CLI::ExistingFile);
@@ -328,7 +335,8 @@ void add_acquire_command(CLI::App& app) {
   cmd->add_option("--trigger", args->trigger, "Start now, on Enter, or when the discharged mass rises")
       ->check(CLI::IsMember({"now", "enter", "threshold"}))
       ->capture_default_str();
-  cmd->add_option("--threshold", args->threshold, "Trigger: mass rise (kg; counts if uncalibrated)")->capture_default_str();
+  cmd->add_option("--threshold", args->threshold, "Trigger: mass rise (kg; counts if uncalibrated)")
+      ->capture_default_str();
   cmd->add_option("--pre-trigger", args->pre_trigger, "Seconds kept from before the trigger")->capture_default_str();
   cmd->add_option("--duration", args->duration, "Stop after this many seconds of device time (0: no limit)");
   cmd->add_option("--end-of-flow", args->end_of_flow,
@@ -337,11 +345,12 @@ void add_acquire_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--silence-timeout", args->silence_timeout, "Watchdog: seconds without a valid frame")
       ->capture_default_str();
-  cmd->add_option("--flush-interval", args->flush_interval, "Seconds between flushes to disk (<= 1)")->capture_default_str();
+  cmd->add_option("--flush-interval", args->flush_interval, "Seconds between flushes to disk (<= 1)")
+      ->capture_default_str();
   cmd->add_option("--raw-log", args->raw_log, "Also keep every received byte in this file (for --replay)");
   cmd->add_flag("--overwrite", args->overwrite, "Replace an existing output file (and its .partial)");
   auto* serve = cmd->add_option("--serve", args->serve_address,
-                                 "Live page in a browser at [HOST:]PORT (default 127.0.0.1:8080; see docs/live-view.md)")
+                                "Live page in a browser at [HOST:]PORT (default 127.0.0.1:8080; see docs/live-view.md)")
                     ->expected(0, 1);
   cmd->add_option("--serve-linger", args->serve_linger,
                   "With --serve: seconds the page stays up after the recording ends (default: until Ctrl-C)");
@@ -363,13 +372,16 @@ void add_acquire_command(CLI::App& app) {
   sim->add_option("--sim-basal", args->sim_basal, "Model of F_b(m): Janssen saturation or hydrostatic (g m)")
       ->check(CLI::IsMember({"janssen", "hydrostatic"}))
       ->capture_default_str();
-  sim->add_option("--sim-janssen-mass", args->sim_janssen_mass, "M_J (kg): F_b saturates at g M_J")->capture_default_str();
-  sim->add_option("--sim-grain-mass", args->sim_grain_mass, "Mass of one grain (kg; default 2e-4, or the played run's)");
+  sim->add_option("--sim-janssen-mass", args->sim_janssen_mass, "M_J (kg): F_b saturates at g M_J")
+      ->capture_default_str();
+  sim->add_option("--sim-grain-mass", args->sim_grain_mass,
+                  "Mass of one grain (kg; default 2e-4, or the played run's)");
   sim->add_option("--sim-fall-speed", args->sim_fall_speed,
                   "Speed of the grains hitting the scale (m/s): each adds an impulse m_g v")
       ->capture_default_str();
   sim->add_option("--sim-basal-gain", args->sim_basal_gain, "Basal cell ADC: N per count")->capture_default_str();
-  sim->add_option("--sim-basal-zero", args->sim_basal_zero, "Basal cell ADC: counts at zero force")->capture_default_str();
+  sim->add_option("--sim-basal-zero", args->sim_basal_zero, "Basal cell ADC: counts at zero force")
+      ->capture_default_str();
   sim->add_option("--sim-scale-gain", args->sim_scale_gain, "Scale ADC: kg per count")->capture_default_str();
   sim->add_option("--sim-scale-zero", args->sim_scale_zero, "Scale ADC: counts at zero mass")->capture_default_str();
   sim->add_option("--sim-seed", args->sim_seed, "Random seed")->capture_default_str();

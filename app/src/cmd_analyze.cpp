@@ -101,8 +101,7 @@ void add_analyze_command(CLI::App& app) {
     std::size_t repairs = 0;
     for (const auto& e : out.events)
       if (e.kind == "duplicate_time" || e.kind == "nan_value" || e.kind == "gap_interpolated") ++repairs;
-    if (repairs > 0)
-      std::printf("  %zu repair%s of the input logged as events\n", repairs, repairs == 1 ? "" : "s");
+    if (repairs > 0) std::printf("  %zu repair%s of the input logged as events\n", repairs, repairs == 1 ? "" : "s");
   });
 }
 

@@ -43,8 +43,7 @@ void add_average_command(CLI::App& app) {
     results::write(args->output, out);
     std::printf("%s: average of %zu runs on %zu points of %s\n", args->output.c_str(), runs.size(),
                 out.discharge->rows(), args->grid == "h" ? "fill height" : "time");
-    if (const auto mixed = out.metadata.extra.get_text("average_mixed"))
-      std::printf("  warning: %s\n", mixed->c_str());
+    if (const auto mixed = out.metadata.extra.get_text("average_mixed")) std::printf("  warning: %s\n", mixed->c_str());
   });
 }
 

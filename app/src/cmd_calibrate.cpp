@@ -37,15 +37,16 @@ struct Output {
   bool force = false;
 
   void add_to(CLI::App* cmd, const std::string& example) {
-    cmd->add_option("-o,--output", path, "Calibration record to write (TOML), e.g. " + example +
-                                             "; without it only the report is printed");
+    cmd->add_option("-o,--output", path,
+                    "Calibration record to write (TOML), e.g. " + example + "; without it only the report is printed");
     cmd->add_flag("--force", force, "Overwrite an existing record");
   }
   void check() const {
     if (path.empty()) return;
     std::error_code ec;
     if (fs::exists(path, ec) && !force)
-      throw ConfigError(path + ": exists; a calibration record may be cited by results files (use --force to "
+      throw ConfigError(path +
+                        ": exists; a calibration record may be cited by results files (use --force to "
                         "overwrite it, or choose another name)");
     const fs::path parent = fs::path(path).parent_path();
     if (!parent.empty() && !fs::is_directory(parent, ec))
@@ -150,14 +151,17 @@ cal::LoadCellPoints read_points_live(const LoadCellArgs& a, const std::string& c
   } else if (!a.tcp.empty()) {
     source = acq::open_tcp(a.tcp);
   } else {
-    if (!(a.replay_rate > 0)) throw ConfigError("calibrate load-cell: --replay needs a pace, --replay-rate > 0 bytes/s");
+    if (!(a.replay_rate > 0))
+      throw ConfigError("calibrate load-cell: --replay needs a pace, --replay-rate > 0 bytes/s");
     source = acq::open_replay(a.replay, a.replay_rate);
   }
   device = source->describe();
   cal::SettledReader reader(*source, po, lo.settle);
-  std::fprintf(stderr, "reading ADC channel %zu from %s; %zu masses, each settled (sd of %g s below %g counts) and "
-               "averaged over %zu samples\n", lo.settle.channel, device.c_str(), lo.masses.size(), lo.settle.window_s,
-               lo.settle.max_sd_counts, lo.settle.samples);
+  std::fprintf(stderr,
+               "reading ADC channel %zu from %s; %zu masses, each settled (sd of %g s below %g counts) and "
+               "averaged over %zu samples\n",
+               lo.settle.channel, device.c_str(), lo.masses.size(), lo.settle.window_s, lo.settle.max_sd_counts,
+               lo.settle.samples);
   const cal::GoAhead go = [bench](double mass, const std::string& prompt) {
     std::fprintf(stderr, "%s ", prompt.c_str());
     std::fflush(stderr);
@@ -181,7 +185,8 @@ cal::LoadCellPoints read_points_live(const LoadCellArgs& a, const std::string& c
                   r.settle_s);
     notes.push_back(buf);
   };
-  return cal::read_live_points(reader, lo, go, on, points_file.empty() ? "live readings" : fs::path(points_file).filename().string());
+  return cal::read_live_points(reader, lo, go, on,
+                               points_file.empty() ? "live readings" : fs::path(points_file).filename().string());
 }
 
 void run_load_cell(const LoadCellArgs& a) {
@@ -190,14 +195,17 @@ void run_load_cell(const LoadCellArgs& a) {
   const int sources = !a.device.empty() + !a.tcp.empty() + !a.replay.empty() + a.simulate;
   if (sources > 1) throw ConfigError("calibrate load-cell: give one of --device, --tcp, --replay, --simulate");
   if (from_device && !a.csv.empty())
-    throw ConfigError("calibrate load-cell: give either a points CSV or a live source (--device, --tcp, --replay, "
-                      "--simulate), not both");
+    throw ConfigError(
+        "calibrate load-cell: give either a points CSV or a live source (--device, --tcp, --replay, "
+        "--simulate), not both");
   if (!from_device && a.csv.empty())
-    throw ConfigError("calibrate load-cell: give a points CSV, or read live with --device PORT, --tcp HOST:PORT, "
-                      "--replay FILE or --simulate (with --masses)");
+    throw ConfigError(
+        "calibrate load-cell: give a points CSV, or read live with --device PORT, --tcp HOST:PORT, "
+        "--replay FILE or --simulate (with --masses)");
   if (!from_device && !a.masses.empty()) throw ConfigError("calibrate load-cell: --masses needs a live source");
   if (from_device && a.masses.empty())
-    throw ConfigError("calibrate load-cell: --masses is required when reading live, e.g. --masses 0,0.2,0.5,1,0.5,0.2,0");
+    throw ConfigError(
+        "calibrate load-cell: --masses is required when reading live, e.g. --masses 0,0.2,0.5,1,0.5,0.2,0");
   auto opts = a.fit;
   opts.channel = channel_name(opts.channel);
   if (opts.id.empty()) opts.id = opts.channel + "-" + (opts.date.empty() ? cal::today_utc() : opts.date);
@@ -207,7 +215,8 @@ void run_load_cell(const LoadCellArgs& a) {
   if (from_device && points_file.empty() && !a.out.path.empty()) points_file = default_points_path(a.out.path);
   std::error_code ec;
   if (!points_file.empty() && fs::exists(points_file, ec) && !a.out.force)
-    throw ConfigError(points_file + ": exists (the raw points of an earlier calibration; use --force or --save-points)");
+    throw ConfigError(points_file +
+                      ": exists (the raw points of an earlier calibration; use --force or --save-points)");
   std::vector<std::string> notes;
   std::string device;
   cal::LoadCellPoints points;
@@ -227,8 +236,8 @@ void run_load_cell(const LoadCellArgs& a) {
 
   std::printf("load-cell calibration '%s': channel %s, %s in %s, %s\n", r.id.c_str(), r.channel.c_str(),
               r.quantity.c_str(), u, r.date.c_str());
-  std::printf("  %d readings at %zu masses (0 to %g kg) from %s\n", r.points, fit.levels.size(),
-              fit.levels.back().mass, from.c_str());
+  std::printf("  %d readings at %zu masses (0 to %g kg) from %s\n", r.points, fit.levels.size(), fit.levels.back().mass,
+              from.c_str());
   std::printf("  %s = gain * counts + offset  (%s)\n", r.quantity == "force" ? "F" : "m", fit.termination.c_str());
   std::printf("    gain    %.7g +- %.2g %s/count (1 sigma, %.2g %%)\n", r.gain, r.gain_se, u,
               100.0 * r.gain_se / std::abs(r.gain));
@@ -270,7 +279,8 @@ void run_load_cell(const LoadCellArgs& a) {
   print_warnings(fit.warnings);
   if (from_device && !points_file.empty()) {
     cal::write_load_cell_csv(points_file, fit.points, notes,
-                             "load-cell calibration readings, " + r.channel + ", " + r.date + ", read live from " + device + "\nrefit: silo calibrate load-cell " +
+                             "load-cell calibration readings, " + r.channel + ", " + r.date + ", read live from " +
+                                 device + "\nrefit: silo calibrate load-cell " +
                                  fs::path(points_file).filename().string() + " --channel " + opts.channel);
     std::printf("wrote %s (the raw points: the same fit from the CSV path)\n", points_file.c_str());
   }
@@ -279,11 +289,13 @@ void run_load_cell(const LoadCellArgs& a) {
 
 void add_load_cell(CLI::App* parent) {
   auto args = std::make_shared<LoadCellArgs>();
-  auto* cmd = parent->add_subcommand("load-cell", "Fit counts -> newtons (basal force) or kg (discharge scale) "
-                                                  "from known masses");
-  cmd->add_option("points", args->csv,
-                  "CSV of the calibration readings: header mass_kg,counts[,direction][,note]; one row per reading, "
-                  "loading and unloading, repeated (docs/calibration.md). Or read live: --device/--tcp/--replay/--simulate");
+  auto* cmd = parent->add_subcommand("load-cell",
+                                     "Fit counts -> newtons (basal force) or kg (discharge scale) "
+                                     "from known masses");
+  cmd->add_option(
+      "points", args->csv,
+      "CSV of the calibration readings: header mass_kg,counts[,direction][,note]; one row per reading, "
+      "loading and unloading, repeated (docs/calibration.md). Or read live: --device/--tcp/--replay/--simulate");
   cmd->add_option("--channel", args->fit.channel,
                   "Raw channel calibrated: basal_force or basal (record in N, masses times g), discharged_mass or "
                   "scale (record in kg)")
@@ -319,13 +331,16 @@ void add_load_cell(CLI::App* parent) {
       ->take_all();
   src->add_option("--adc-channel", args->adc_channel,
                   "ADC channel of the frames (default 0 for basal_force, 1 for discharged_mass)");
-  src->add_option("--format", args->format, "Wire format")->check(CLI::IsMember({"binary", "ascii"}))->capture_default_str();
+  src->add_option("--format", args->format, "Wire format")
+      ->check(CLI::IsMember({"binary", "ascii"}))
+      ->capture_default_str();
   src->add_option("--baud", args->baud, "Baud rate of --device (ignored by USB CDC and ptys)")->capture_default_str();
   src->add_option("--replay-rate", args->replay_rate, "Pace of --replay, bytes/s")->capture_default_str();
   src->add_option("--rate", args->settle.rate_hz, "Nominal sample rate of the board, Hz")->capture_default_str();
   src->add_option("--settle-window", args->settle.window_s, "Stability window, s")->capture_default_str();
   src->add_option("--settle-sd", args->settle.max_sd_counts,
-                  "Settled when the sd of the window and the trend between its halves are below this (and the trend below 4 of its standard errors), counts")
+                  "Settled when the sd of the window and the trend between its halves are below this (and the trend "
+                  "below 4 of its standard errors), counts")
       ->capture_default_str();
   src->add_option("--settle-timeout", args->settle.timeout_s, "Per mass: error when not settled within this, s")
       ->capture_default_str();
@@ -366,8 +381,8 @@ void run_grain_mass(GrainMassArgs a) {
   if (a.opts.id.empty()) a.opts.id = "grain-mass-" + (a.opts.date.empty() ? cal::today_utc() : a.opts.date);
   const auto res = cal::estimate_grain_mass(a.weighings, a.opts);
   const auto& r = res.record;
-  std::printf("grain-mass calibration '%s'%s%s, %s\n", r.id.c_str(), r.material.empty() ? "" : ": ",
-              r.material.c_str(), r.date.c_str());
+  std::printf("grain-mass calibration '%s'%s%s, %s\n", r.id.c_str(), r.material.empty() ? "" : ": ", r.material.c_str(),
+              r.date.c_str());
   std::printf("  %d weighing(s) of %d grains:", r.weighings, r.grains_per_weighing);
   for (double w : res.weighings) std::printf(" %.6g", w);
   std::printf(" kg\n");
@@ -387,7 +402,8 @@ void run_grain_mass(GrainMassArgs a) {
 void add_grain_mass(CLI::App* parent) {
   auto args = std::make_shared<GrainMassArgs>();
   auto* cmd = parent->add_subcommand("grain-mass", "Mass per grain from weighings of N grains (N = 200 in the paper)");
-  cmd->add_option("--weighing", args->weighings, "Mass of one weighing of N grains, in kg (repeat the option, or list them: 0.0351,0.0349)")
+  cmd->add_option("--weighing", args->weighings,
+                  "Mass of one weighing of N grains, in kg (repeat the option, or list them: 0.0351,0.0349)")
       ->required()
       ->delimiter(',')
       ->take_all();
@@ -399,8 +415,9 @@ void add_grain_mass(CLI::App* parent) {
   cmd->add_option("--date", args->opts.date, "Date, ISO 8601 (default today, UTC)");
   cmd->add_option("--notes", args->opts.notes, "Free text kept in the record");
   args->out.add_to(cmd, "grain.toml");
-  cmd->footer("Example: silo calibrate grain-mass --grains 200 --weighing 0.0351 --weighing 0.0349 "
-              "--weighing 0.0352 -o grain.toml");
+  cmd->footer(
+      "Example: silo calibrate grain-mass --grains 200 --weighing 0.0351 --weighing 0.0349 "
+      "--weighing 0.0352 -o grain.toml");
   cmd->callback([args] { run_grain_mass(*args); });
 }
 
@@ -449,8 +466,10 @@ void run_mass_height(MassHeightArgs a) {
     a.out.write(r);
     return;
   }
-  if (a.csv.empty()) throw ConfigError("--cubic needs the pairs file (CSV: mass_in_silo_kg or discharged_mass_kg, "
-                                       "fill_height_m or fill_height_mm)");
+  if (a.csv.empty())
+    throw ConfigError(
+        "--cubic needs the pairs file (CSV: mass_in_silo_kg or discharged_mass_kg, "
+        "fill_height_m or fill_height_mm)");
   require_file(a.csv);
   cal::CubicMassHeightOptions opts;
   opts.id = a.id.empty() ? "mass-height-cubic-" + date : a.id;
@@ -487,8 +506,9 @@ void run_mass_height(MassHeightArgs a) {
 
 void add_mass_height(CLI::App* parent) {
   auto args = std::make_shared<MassHeightArgs>();
-  auto* cmd = parent->add_subcommand("mass-height", "Fill height from the mass in the silo: linear (hard grains) or "
-                                                    "a cubic fitted to pairs (soft grains)");
+  auto* cmd = parent->add_subcommand("mass-height",
+                                     "Fill height from the mass in the silo: linear (hard grains) or "
+                                     "a cubic fitted to pairs (soft grains)");
   cmd->add_option("pairs", args->csv,
                   "CSV of calibration pairs for --cubic: mass_in_silo_kg or discharged_mass_kg, and fill_height_m or "
                   "fill_height_mm (docs/calibration.md)");

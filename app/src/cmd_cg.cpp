@@ -76,8 +76,8 @@ void run_cg(const CgArgs& a) {
   for (std::size_t k = 1; k < meta.size(); ++k) {
     const double D0 = m0.orifice_diameter, Dk = meta[k].metadata.orifice_diameter;
     if (is_given(D0) && is_given(Dk) && std::abs(D0 - Dk) > 1e-9)
-      throw ConfigError(a.inputs[k] + ": orifice diameter " + fmt(Dk) + " m differs from " + fmt(D0) +
-                        " m of " + a.inputs[0] + " (average runs of one orifice size)");
+      throw ConfigError(a.inputs[k] + ": orifice diameter " + fmt(Dk) + " m differs from " + fmt(D0) + " m of " +
+                        a.inputs[0] + " (average runs of one orifice size)");
   }
   const double D = is_given(a.orifice_diameter) ? a.orifice_diameter : m0.orifice_diameter;
   const double D_silo = is_given(a.silo_diameter) ? a.silo_diameter : m0.silo_diameter;
@@ -98,7 +98,7 @@ void run_cg(const CgArgs& a) {
   if (auto e = o.validate()) throw ConfigError(*e);
 
   cg::WindowOptions wo;
-  wo.kind = a.window == "time" ? cg::WindowKind::time
+  wo.kind = a.window == "time"     ? cg::WindowKind::time
             : a.window == "height" ? cg::WindowKind::fill_height
                                    : cg::WindowKind::snapshot;
   wo.size = a.window_size;
@@ -113,9 +113,10 @@ void run_cg(const CgArgs& a) {
     const auto depth = meta[i].metadata.dem.get("removal_depth");
     const double reach = settings.cutoff - settings.grid.z.front();
     if (depth && *depth < reach * (1 - 1e-9))
-      std::printf("warning: %s removed its grains %s m below the plate, less than the kernel reaches (%s m): "
-                  "phi and p near the orifice read low (run.removal_depth, run.cg_width)\n",
-                  a.inputs[i].c_str(), fmt(*depth).c_str(), fmt(reach).c_str());
+      std::printf(
+          "warning: %s removed its grains %s m below the plate, less than the kernel reaches (%s m): "
+          "phi and p near the orifice read low (run.removal_depth, run.cg_width)\n",
+          a.inputs[i].c_str(), fmt(*depth).c_str(), fmt(reach).c_str());
   }
   cg::FrameAverager averager(wo);
   std::size_t used = 0, skipped = 0, after_flow = 0, held = 0;
@@ -137,8 +138,7 @@ void run_cg(const CgArgs& a) {
     after_flow += column.after_flow();
     held += column.held();
   }
-  if (averager.size() == 0)
-    throw InputError("no snapshot has a fill height: use --window snapshot or --window time");
+  if (averager.size() == 0) throw InputError("no snapshot has a fill height: use --window snapshot or --window time");
   results::FieldSet fields = cg::make_field_set(settings, averager.frames(), "cg");
   fields.attributes.set("window", a.window);
   if (wo.kind != cg::WindowKind::snapshot)
@@ -241,10 +241,12 @@ void run_cg(const CgArgs& a) {
 
   const auto& g = settings.grid;
   std::printf("coarse-grained %zu snapshot(s) of %zu run(s) into %zu frame(s)%s\n", used, a.inputs.size(),
-              fields.frames(), skipped ? (" (" + std::to_string(skipped) + " without a column height skipped)").c_str() : "");
+              fields.frames(),
+              skipped ? (" (" + std::to_string(skipped) + " without a column height skipped)").c_str() : "");
   if (after_flow || held)
-    std::printf("column height: %zu snapshot(s) after the flow stopped have none; %zu held at their run's lowest so far\n",
-                after_flow, held);
+    std::printf(
+        "column height: %zu snapshot(s) after the flow stopped have none; %zu held at their run's lowest so far\n",
+        after_flow, held);
   std::printf("kernel: Gaussian w = %s m, cutoff %s m; grid %s, spacing %s m, %zu nodes\n", fmt(settings.width).c_str(),
               fmt(settings.cutoff).c_str(), a.geometry.c_str(), fmt(settings.spacing).c_str(), g.points());
   if (orifice) {
@@ -265,13 +267,16 @@ void run_cg(const CgArgs& a) {
 void add_cg_command(CLI::App& app) {
   auto* cmd = app.add_subcommand("cg", "Coarse-grain particle snapshots into continuum fields (rho, v, stress, p)");
   auto a = std::make_shared<CgArgs>();
-  cmd->add_option("inputs", a->inputs, "Results files with snapshots (several: averaged as runs)")->required()
+  cmd->add_option("inputs", a->inputs, "Results files with snapshots (several: averaged as runs)")
+      ->required()
       ->check(CLI::ExistingFile);
   cmd->add_option("-o,--output", a->output, "Output results file (new; cites the inputs)")->required();
   cmd->add_option("--geometry", a->geometry, "rz (azimuthal average) or xyz (Cartesian)")
-      ->check(CLI::IsMember({"rz", "xyz"}))->capture_default_str();
+      ->check(CLI::IsMember({"rz", "xyz"}))
+      ->capture_default_str();
   cmd->add_option("--window", a->window, "Frames: snapshot (one per snapshot), time or height windows")
-      ->check(CLI::IsMember({"snapshot", "time", "height"}))->capture_default_str();
+      ->check(CLI::IsMember({"snapshot", "time", "height"}))
+      ->capture_default_str();
   cmd->add_option("--window-size", a->window_size, "Window length (s for time, m for height)");
   cmd->add_option("--every", a->every, "Use every n-th snapshot")->check(CLI::PositiveNumber)->capture_default_str();
   cmd->add_option("--width", a->width, "Kernel standard deviation w (m); default d/2");
@@ -282,8 +287,9 @@ void add_cg_command(CLI::App& app) {
   cmd->add_option("--z-max", a->z_max, "Grid top (m); default the highest grain + d/2");
   cmd->add_option("--line-points", a->line_points, "Gauss-Legendre points along a branch (rz)")->capture_default_str();
   cmd->add_option("--contact-mesh", a->contact_mesh, "Contact deposit mesh spacing (m); default spacing/2, 0 = direct");
-  cmd->add_flag("--conserve-source-mass", a->conserve_source_mass,
-               "rz: normalise the ring kernel per grain (exact mass) instead of per field ring (exact homogeneous fields)");
+  cmd->add_flag(
+      "--conserve-source-mass", a->conserve_source_mass,
+      "rz: normalise the ring kernel per grain (exact mass) instead of per field ring (exact homogeneous fields)");
   cmd->add_option("--kinetic-stress", a->kinetic_stress,
                   "per-snapshot: fluctuations about each snapshot's local velocity (the paper's); pooled: about "
                   "the frame's mean velocity (adds rho Var(V))")
@@ -292,7 +298,8 @@ void add_cg_command(CLI::App& app) {
   cmd->add_option("--particle-density", a->particle_density, "rho_p (kg/m^3); default metadata or the grains'");
   cmd->add_option("--orifice-diameter", a->orifice_diameter, "D (m); default from the metadata");
   cmd->add_option("--silo-diameter", a->silo_diameter, "D_silo (m); default from the metadata");
-  cmd->add_option("--cylinder-height", a->cylinder_height, "Height of the sigma_zz cylinder above the orifice (m); default D");
+  cmd->add_option("--cylinder-height", a->cylinder_height,
+                  "Height of the sigma_zz cylinder above the orifice (m); default D");
   cmd->add_option("--profile-radius", a->profile_radius, "Radius of the axial-profile cylinder (m); default d/2");
   cmd->add_option("--polynomial-order", a->polynomial_order, "Order of the p(z) fit")->capture_default_str();
   cmd->add_option("--fit-min-height", a->fit_min_height,
@@ -300,9 +307,10 @@ void add_cg_command(CLI::App& app) {
                   "DEM runs on a flat bottom: D_silo (the flow dies out below)");
   cmd->add_flag("--no-orifice", a->no_orifice, "Skip the orifice quantities and the K(D) fit");
   cmd->add_option("--vtk", a->vtk_dir, "Also write VTK files (fields per frame, first snapshot's particles) here");
-  cmd->footer("Stresses are compression positive. A snapshot's column height is its run's lowest so far, none after\n"
-              "its flow stopped (the flow_rate rows). Example:\n"
-              "  silo cg run1.h5 run2.h5 --window height --window-size 0.005 -o cg.h5 --vtk vtk/");
+  cmd->footer(
+      "Stresses are compression positive. A snapshot's column height is its run's lowest so far, none after\n"
+      "its flow stopped (the flow_rate rows). Example:\n"
+      "  silo cg run1.h5 run2.h5 --window height --window-size 0.005 -o cg.h5 --vtk vtk/");
   cmd->callback([a] { run_cg(*a); });
 }
 

@@ -14,7 +14,8 @@ namespace silo::app {
 namespace {
 
 void print_fit(const results::FitRecord& r) {
-  std::printf("%s: %s (%s, %d residuals)\n", r.name.c_str(), r.model.c_str(), results::to_string(r.termination).c_str(), r.num_residuals);
+  std::printf("%s: %s (%s, %d residuals)\n", r.name.c_str(), r.model.c_str(), results::to_string(r.termination).c_str(),
+              r.num_residuals);
   for (const auto& p : r.parameters) {
     if (!p.fixed && !is_given(p.std_error)) {  // a direction the data do not constrain
       std::printf("  %-20s = %.6g %s (not determined by the data)\n", p.name.c_str(), p.value, p.unit.c_str());
@@ -85,8 +86,8 @@ void add_fit_command(CLI::App& app) {
       double bulk_density = not_given, grain_diameter = not_given, C0 = 0.58, k0 = 1.5;
     };
     auto args = std::make_shared<Args>();
-    auto* cmd = fit->add_subcommand("beverloo",
-                                    "Beverloo's law Q = C rho_b sqrt(g) (D - k d)^(5/2) over runs with different orifices");
+    auto* cmd = fit->add_subcommand(
+        "beverloo", "Beverloo's law Q = C rho_b sqrt(g) (D - k d)^(5/2) over runs with different orifices");
     cmd->add_option("runs", args->inputs, "analysed runs (metadata orifice_diameter), at least 3")
         ->required()
         ->check(CLI::ExistingFile);
@@ -142,20 +143,21 @@ void add_fit_command(CLI::App& app) {
         ->check(CLI::ExistingFile);
     cmd->add_option("-o,--output", args->output, "write the run with the fit here (default: update the input)");
     cmd->add_option("--hydrostatic-slope", args->slope, "fix a = g dm/dh (N/m)");
-    cmd->add_flag("--fix-hydrostatic", args->fix_hydrostatic,
-                  "fix a = rho_p phi g pi D_silo^2 / 4 from the metadata");
+    cmd->add_flag("--fix-hydrostatic", args->fix_hydrostatic, "fix a = rho_p phi g pi D_silo^2 / 4 from the metadata");
     cmd->callback([args] {
       auto run = results::read(args->input);
       if (!run.filling) throw InputError(args->input + ": no /filling table");
       analysis::JanssenData data;
       data.fill_height = run.filling->at(names::fill_height).values;
       data.basal_force = run.filling->at(names::basal_force).values;
-      if (const auto* e = run.filling->find(std::string(names::basal_force) + names::err_suffix)) data.basal_force_err = e->values;
+      if (const auto* e = run.filling->find(std::string(names::basal_force) + names::err_suffix))
+        data.basal_force_err = e->values;
       data.hydrostatic_slope = args->slope;
       if (args->fix_hydrostatic) {
         const auto& md = run.metadata;
         if (!is_given(md.particle_density) || !is_given(md.packing_fraction) || !is_given(md.silo_diameter))
-          throw ConfigError("--fix-hydrostatic needs particle_density, packing_fraction and silo_diameter in the metadata");
+          throw ConfigError(
+              "--fix-hydrostatic needs particle_density, packing_fraction and silo_diameter in the metadata");
         data.hydrostatic_slope =
             md.particle_density * md.packing_fraction * standard_gravity * pi * md.silo_diameter * md.silo_diameter / 4;
       }

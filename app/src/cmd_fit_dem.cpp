@@ -7,8 +7,8 @@
 #include <sstream>
 
 #include "commands.hpp"
-#include "silo/dem_fit/dem_fit.hpp"
 #include "silo/core/error.hpp"
+#include "silo/dem_fit/dem_fit.hpp"
 
 namespace silo::app {
 
@@ -69,9 +69,10 @@ void add_fit_dem_subcommand(CLI::App& fit) {
     std::ostringstream fit_opts;
     fit_opts.precision(17);  // h_min, h_max and the floors as given
     fit_opts << " --experiment " << shell_word(absolute(sa.experiment)) << " -o " << shell_word(absolute(sa.output))
-        << " --grid-points " << sa.grid_points << " --band-floor " << sa.floor << " --run-noise " << sa.run_noise
-        << " --noise-shrinkage " << sa.shrinkage << " --outputs " << sa.outputs << " --surface-order " << sa.surface_order
-        << " --bootstrap " << sa.bootstrap << " --max-iterations " << sa.max_iterations << " -j " << sa.threads_per_run;
+             << " --grid-points " << sa.grid_points << " --band-floor " << sa.floor << " --run-noise " << sa.run_noise
+             << " --noise-shrinkage " << sa.shrinkage << " --outputs " << sa.outputs << " --surface-order "
+             << sa.surface_order << " --bootstrap " << sa.bootstrap << " --max-iterations " << sa.max_iterations
+             << " -j " << sa.threads_per_run;
     if (is_given(sa.h_min)) fit_opts << " --h-min " << sa.h_min;
     if (is_given(sa.h_max)) fit_opts << " --h-max " << sa.h_max;
     if (sa.no_flow_rate) fit_opts << " --no-flow-rate";
@@ -83,22 +84,23 @@ void add_fit_dem_subcommand(CLI::App& fit) {
       return h;
     };
     const std::string env = "set -euo pipefail\nexport OMP_NUM_THREADS=" + std::to_string(sa.threads_per_run) +
-                            " OMP_WAIT_POLICY=PASSIVE GOMP_SPINCOUNT=30000\ncd " + shell_word(fs::current_path().string()) +
-                            "\nsilo=${SILO:-" + shell_word(silo) + "}\n";
+                            " OMP_WAIT_POLICY=PASSIVE GOMP_SPINCOUNT=30000\ncd " +
+                            shell_word(fs::current_path().string()) + "\nsilo=${SILO:-" + shell_word(silo) + "}\n";
     std::string packing_job;
     if (!sa.packing.empty())  // filled once before the array: the tasks would race to fill it
-      packing_job = header("silo-fit-dem-packing", sa.threads_per_run) + "#SBATCH --output=" + (dir / "logs/packing.out").string() +
-                    "\n" + env + "\"$silo\" simulate " + shell_word(absolute(sa.config)) + " --fill-only --packing-out " +
-                    shell_word(absolute(sa.packing)) + " --threads " + std::to_string(sa.threads_per_run) + " -q\n";
+      packing_job = header("silo-fit-dem-packing", sa.threads_per_run) +
+                    "#SBATCH --output=" + (dir / "logs/packing.out").string() + "\n" + env + "\"$silo\" simulate " +
+                    shell_word(absolute(sa.config)) + " --fill-only --packing-out " + shell_word(absolute(sa.packing)) +
+                    " --threads " + std::to_string(sa.threads_per_run) + " -q\n";
     write_script(dir / "design.sbatch",
                  header("silo-fit-dem-design", sa.threads_per_run) + "#SBATCH --array=0-" + std::to_string(n - 1) +
                      "\n#SBATCH --output=" + (dir / "logs/point_%a.out").string() + "\n" +
                      "# One design point per task: " + std::to_string(n) + " points (silo fit dem --slurm).\n" + env +
                      "\"$silo\" fit dem" + design.str() +
                      " --design-only --points \"${SLURM_ARRAY_TASK_ID}..${SLURM_ARRAY_TASK_ID}\" -j 1\n");
-    write_script(dir / "merge.sbatch", header("silo-fit-dem-merge", sa.threads_per_run) + "#SBATCH --output=" +
-                                           (dir / "logs/merge.out").string() + "\n" + env + "\"$silo\" fit dem" +
-                                           design.str() + fit_opts.str() + " --merge\n");
+    write_script(dir / "merge.sbatch", header("silo-fit-dem-merge", sa.threads_per_run) +
+                                           "#SBATCH --output=" + (dir / "logs/merge.out").string() + "\n" + env +
+                                           "\"$silo\" fit dem" + design.str() + fit_opts.str() + " --merge\n");
     std::string submit = "#!/bin/bash\n# Submits the design array";
     submit += sa.packing.empty() ? "" : " after the shared packing";
     submit += " and the fit after it (silo fit dem --slurm).\nset -euo pipefail\ncd " + shell_word(dir.string()) + "\n";
@@ -110,22 +112,30 @@ void add_fit_dem_subcommand(CLI::App& fit) {
     }
     submit += "design=$(sbatch --parsable" + dep + " design.sbatch)\n";
     submit += "merge=$(sbatch --parsable --dependency=afterok:${design} merge.sbatch)\n";
-    submit += "echo \"design array ${design} (" + std::to_string(n) + " tasks), fit ${merge}: " + absolute(sa.output) + "\"\n";
+    submit += "echo \"design array ${design} (" + std::to_string(n) + " tasks), fit ${merge}: " + absolute(sa.output) +
+              "\"\n";
     write_script(dir / "submit.sh", submit);
-    std::printf("Slurm scripts for %zu design points in %s: bash %s/submit.sh\n", n, dir.string().c_str(), dir.string().c_str());
+    std::printf("Slurm scripts for %zu design points in %s: bash %s/submit.sh\n", n, dir.string().c_str(),
+                dir.string().c_str());
   };
-  auto* cmd = fit.add_subcommand("dem", "the DEM's Y_m, e_n, mu fitted to a measured discharge (docs/dem-calibration.md)");
-  cmd->add_option("--experiment", a->experiment, "measured run or average with /discharge (fill_height, flow_rate, "
-                                                 "basal_force_normalized, optional _sem/_std bands)")
+  auto* cmd =
+      fit.add_subcommand("dem", "the DEM's Y_m, e_n, mu fitted to a measured discharge (docs/dem-calibration.md)");
+  cmd->add_option("--experiment", a->experiment,
+                  "measured run or average with /discharge (fill_height, flow_rate, "
+                  "basal_force_normalized, optional _sem/_std bands)")
       ->check(CLI::ExistingFile);
   cmd->add_option("--config", a->config, "DEM configuration (TOML, docs/dem-model.md); reduced sizes are fine")
       ->required()
       ->check(CLI::ExistingFile);
-  cmd->add_option("--fit", a->fit, "parameters to fit, with optional bounds: youngs_modulus[=lo:hi],restitution,friction")
+  cmd->add_option("--fit", a->fit,
+                  "parameters to fit, with optional bounds: youngs_modulus[=lo:hi],restitution,friction")
       ->capture_default_str();
-  cmd->add_option("-o,--output", a->output, "results file of the best run with the fit in /fits/dem")->capture_default_str();
+  cmd->add_option("-o,--output", a->output, "results file of the best run with the fit in /fits/dem")
+      ->capture_default_str();
   cmd->add_option("--work-dir", a->work, "where the design runs are kept (point_NNNN.h5)")->capture_default_str();
-  cmd->add_option("--design", a->design, "lhs (Latin hypercube) or grid")->capture_default_str()->check(CLI::IsMember({"lhs", "grid"}));
+  cmd->add_option("--design", a->design, "lhs (Latin hypercube) or grid")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"lhs", "grid"}));
   cmd->add_option("--design-points", a->design_points, "lhs points (0: 2 (p+1)(p+2)/2) or grid levels (0: 3)")
       ->check(CLI::Range(0, 10000))
       ->capture_default_str();
@@ -137,15 +147,17 @@ void add_fit_dem_subcommand(CLI::App& fit) {
   cmd->add_flag("--design-only", a->design_only, "run the design points (or --points) and stop");
   cmd->add_flag("--merge", a->merge, "fit from the design runs already in --work-dir (no design runs made)");
   cmd->add_flag("--direct", a->direct, "Ceres with the DEM in the loop instead of the surrogate");
-  cmd->add_flag("--no-confirm", a->no_confirm,
-                "surrogate: no DEM run at the optimum (the best design run is written; to try windows or outputs on a design)");
+  cmd->add_flag(
+      "--no-confirm", a->no_confirm,
+      "surrogate: no DEM run at the optimum (the best design run is written; to try windows or outputs on a design)");
   cmd->add_option("-j,--jobs", a->jobs, "DEM runs at once, each single-threaded (0: all cores)")
       ->check(CLI::Range(0, 1024))
       ->capture_default_str();
   cmd->add_option("--grid-points", a->grid_points, "bins of h")->check(CLI::Range(1, 100000))->capture_default_str();
   cmd->add_option("--h-min", a->h_min, "lower end of the compared h range (m)");
   cmd->add_option("--h-max", a->h_max, "upper end of the compared h range (m)");
-  cmd->add_option("--band-floor", a->floor, "error band floor, relative to the rms of each measured curve")->capture_default_str();
+  cmd->add_option("--band-floor", a->floor, "error band floor, relative to the rms of each measured curve")
+      ->capture_default_str();
   cmd->add_option("--run-noise", a->run_noise,
                   "surrogate: how many DEM runs' noise the measured curve carries (1: like one run, 0: the surface "
                   "error only)")
@@ -174,7 +186,8 @@ void add_fit_dem_subcommand(CLI::App& fit) {
   cmd->add_option("--slurm", a->slurm,
                   "write Slurm scripts to DIR instead of running: a job array of the design (one point per task, "
                   "--threads-per-run cores each), the merge and fit after it, and submit.sh");
-  cmd->add_option("--slurm-time", a->slurm_time, "#SBATCH --time of each design task and of the merge")->capture_default_str();
+  cmd->add_option("--slurm-time", a->slurm_time, "#SBATCH --time of each design task and of the merge")
+      ->capture_default_str();
   cmd->add_option("--slurm-partition", a->slurm_partition, "#SBATCH --partition");
   cmd->callback([a, write_slurm] {
     const auto base = simulation::load_silo_config(a->config);
@@ -204,7 +217,8 @@ void add_fit_dem_subcommand(CLI::App& fit) {
     if (auto e = o.validate()) throw InputError("fit dem: " + *e);
     if (!a->slurm.empty()) {
       if (a->experiment.empty()) throw InputError("fit dem --slurm: --experiment is needed for the merge job");
-      if (a->design_only || a->merge || a->direct) throw InputError("fit dem --slurm excludes --design-only, --merge and --direct");
+      if (a->design_only || a->merge || a->direct)
+        throw InputError("fit dem --slurm excludes --design-only, --merge and --direct");
       write_slurm(*a, o);
       return;
     }
@@ -233,7 +247,8 @@ void add_fit_dem_subcommand(CLI::App& fit) {
       if (!a->merge) dem_fit::run_design(base, o, 0, static_cast<std::size_t>(-1));
       r = dem_fit::fit_dem_surrogate(experiment, base, o);
     }
-    r.best.metadata.derived_from.push_back(experiment.metadata.run_id.empty() ? a->experiment : experiment.metadata.run_id);
+    r.best.metadata.derived_from.push_back(experiment.metadata.run_id.empty() ? a->experiment
+                                                                              : experiment.metadata.run_id);
     r.best.metadata.extra.set("dem_fit_experiment", a->experiment);
     results::write(a->output, r.best);
     std::printf("%s", dem_fit::summarize(r).c_str());

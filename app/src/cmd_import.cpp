@@ -55,16 +55,19 @@ void run_import(const ImportArgs& a) {
     throw ConfigError("import: give -o FILE.h5, --output-dir DIR, or --dry-run to only report");
   }
   acq::ImportOptions o;
-  if (a.delimiter == "tab") o.delimiter = '\t';
-  else if (a.delimiter == "space") o.delimiter = ' ';
-  else if (a.delimiter != "auto") o.delimiter = a.delimiter[0];
+  if (a.delimiter == "tab")
+    o.delimiter = '\t';
+  else if (a.delimiter == "space")
+    o.delimiter = ' ';
+  else if (a.delimiter != "auto")
+    o.delimiter = a.delimiter[0];
   if (a.transposed) o.transposed = true;
   if (a.not_transposed) o.transposed = false;
   o.time_column = a.time_column;
-  o.time_format = a.time_format == "s" ? acq::TimeFormat::seconds
-                  : a.time_format == "ms" ? acq::TimeFormat::milliseconds
+  o.time_format = a.time_format == "s"       ? acq::TimeFormat::seconds
+                  : a.time_format == "ms"    ? acq::TimeFormat::milliseconds
                   : a.time_format == "clock" ? acq::TimeFormat::wall_clock
-                                              : acq::TimeFormat::automatic;
+                                             : acq::TimeFormat::automatic;
   for (const auto& m : a.maps) o.columns.push_back(acq::parse_column_map(m));
   for (const auto& w : a.where) {
     const auto eq = w.find('=');
@@ -78,7 +81,8 @@ void run_import(const ImportArgs& a) {
     const auto record = calibration_record::read(file);
     const auto* cell = std::get_if<calibration_record::LoadCell>(&record);
     if (!cell) {
-      throw ConfigError("import: " + file + " is not a load-cell record; grain-mass and mass-height records go to "
+      throw ConfigError("import: " + file +
+                        " is not a load-cell record; grain-mass and mass-height records go to "
                         "silo analyze -c");
     }
     o.load_cells.emplace_back(*cell, file);
@@ -93,8 +97,9 @@ void run_import(const ImportArgs& a) {
       apply_metadata(a, result.run.metadata);
       std::printf("%s", acq::format_report(result.report).c_str());
       if (!a.dry_run) {
-        const fs::path out = !a.output.empty() ? fs::path(a.output)
-                                               : fs::path(a.output_dir) / fs::path(input).filename().replace_extension(".h5");
+        const fs::path out = !a.output.empty()
+                                 ? fs::path(a.output)
+                                 : fs::path(a.output_dir) / fs::path(input).filename().replace_extension(".h5");
         results::write(out, result.run);
         std::printf("  -> %s (%zu events)\n", out.string().c_str(), result.run.events.size());
       }
@@ -115,14 +120,16 @@ void run_import(const ImportArgs& a) {
 
 void add_import_command(CLI::App& app) {
   auto args = std::make_shared<ImportArgs>();
-  auto* cmd = app.add_subcommand("import", "Import CSV/TSV recordings into results files (source \"import\", /raw values or counts)");
+  auto* cmd = app.add_subcommand(
+      "import", "Import CSV/TSV recordings into results files (source \"import\", /raw values or counts)");
   cmd->footer(
       "Defects are reported and logged as events, never averaged: duplicate time stamps, gaps (> gap factor x\n"
       "median interval), banner lines, a truncated last line, time going backwards.\n"
       "Cells that are empty, NaN, inf or NA are kept as missing values and logged with their lines; the analysis\n"
       "interpolates them up to its --max-gap.\n"
       "Example: silo import log.csv --map discharged_mass=Load:kg:0.001 -o run.h5\n"
-      "Raw counts: silo import log.csv --map basal_force=bottom_counts:counts --map discharged_mass=scale_counts:counts\n"
+      "Raw counts: silo import log.csv --map basal_force=bottom_counts:counts --map "
+      "discharged_mass=scale_counts:counts\n"
       "  -c basal.toml -c scale.toml --metadata run.toml -o run.h5   (counts kept; the records add the values)\n"
       "LIGGGHTS runs: silo import liggghts DECK [-o RUN.h5] (silo import liggghts --help).");
   cmd->add_option("inputs", args->inputs, "CSV/TSV files")->check(CLI::ExistingFile);
@@ -141,18 +148,21 @@ void add_import_command(CLI::App& app) {
       ->check(CLI::ExistingFile);
   cmd->add_option("--metadata", args->metadata_file, "Run metadata (TOML, SI units), as silo acquire --metadata")
       ->check(CLI::ExistingFile);
-  cmd->add_option("--time", args->time_column, "Time column (name or index); default: one named *time*, else the first");
+  cmd->add_option("--time", args->time_column,
+                  "Time column (name or index); default: one named *time*, else the first");
   cmd->add_option("--time-format", args->time_format, "auto | s | ms | clock (HH:MM:SS.fff, optional date)")
       ->check(CLI::IsMember({"auto", "s", "ms", "clock"}))
       ->capture_default_str();
   cmd->add_option("--delimiter", args->delimiter, "auto | , | ; | tab | space")
       ->check(CLI::IsMember({"auto", ",", ";", "tab", "space"}))
       ->capture_default_str();
-  auto* transposed = cmd->add_flag("--transposed", args->transposed, "One series per line (detected when lines are few and long)");
+  auto* transposed =
+      cmd->add_flag("--transposed", args->transposed, "One series per line (detected when lines are few and long)");
   cmd->add_flag("--not-transposed", args->not_transposed, "Never treat the file as transposed")->excludes(transposed);
   cmd->add_option("--where", args->where, "Keep rows whose text column equals a value (COLUMN=VALUE); repeatable");
   cmd->add_flag("--sort-time", args->sort_time, "Order rows by time (digitized curves)");
-  cmd->add_option("--gap-factor", args->gap_factor, "A gap is an interval above this x the median")->capture_default_str();
+  cmd->add_option("--gap-factor", args->gap_factor, "A gap is an interval above this x the median")
+      ->capture_default_str();
   cmd->add_option("--max-missing", args->max_missing,
                   "refuse a channel with more than this fraction of empty or non-finite cells")
       ->check(CLI::Range(0.0, 1.0))

@@ -22,8 +22,8 @@ namespace {
 
 struct RunDigest {
   FileSummary summary;
-  double duration = not_given;     // s, span of the discharge curve (or of the raw recording)
-  double steady_q = not_given;     // kg/s
+  double duration = not_given;         // s, span of the discharge curve (or of the raw recording)
+  double steady_q = not_given;         // kg/s
   double steady_q_grains = not_given;  // grains/s
 };
 
@@ -102,8 +102,9 @@ void print_one(const fs::path& p, const RunDigest& d) {
   std::printf("  silo        D_silo = %s, D = %s, H = %s\n", mm(m.silo_diameter).c_str(),
               mm(m.orifice_diameter).c_str(), mm(m.silo_height).c_str());
   if (!m.fill_protocol.empty() || is_given(m.fill_height))
-    std::printf("  filling     protocol %s, h0 = %s, phi = %s\n", m.fill_protocol.empty() ? "-" : m.fill_protocol.c_str(),
-                mm(m.fill_height).c_str(), fmt(m.packing_fraction, 3).c_str());
+    std::printf("  filling     protocol %s, h0 = %s, phi = %s\n",
+                m.fill_protocol.empty() ? "-" : m.fill_protocol.c_str(), mm(m.fill_height).c_str(),
+                fmt(m.packing_fraction, 3).c_str());
   if (!m.dem.empty()) {
     // One key=value after another, wrapped at about 100 columns: a DEM run has some 40 of them.
     std::vector<std::string> items;
@@ -154,7 +155,9 @@ void print_one(const fs::path& p, const RunDigest& d) {
 
 bool is_results_name(const fs::path& p) {
   const std::string n = p.filename().string();
-  auto ends = [&](const std::string& suf) { return n.size() > suf.size() && n.compare(n.size() - suf.size(), suf.size(), suf) == 0; };
+  auto ends = [&](const std::string& suf) {
+    return n.size() > suf.size() && n.compare(n.size() - suf.size(), suf.size(), suf) == 0;
+  };
   return !n.empty() && n[0] != '.' && (ends(".h5") || ends(".hdf5") || ends(".h5.partial"));
 }
 

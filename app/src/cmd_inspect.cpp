@@ -32,7 +32,8 @@ void add_inspect_command(CLI::App& app) {
     if (!run.raw) throw InputError(args->input + ": no /raw recording");
     const auto& raw = *run.raw;
     const auto tr = analysis::inspect_timing(raw.time);
-    std::printf("%s: %zu frames, %.3f s, device '%s'\n", args->input.c_str(), tr.frames, tr.duration, raw.device.c_str());
+    std::printf("%s: %zu frames, %.3f s, device '%s'\n", args->input.c_str(), tr.frames, tr.duration,
+                raw.device.c_str());
     std::printf("  sample rate: nominal %.6g Hz, measured %.6g Hz (median interval), mean %.6g Hz\n",
                 raw.nominal_rate_hz, tr.measured_rate, tr.mean_rate);
     std::printf("  gaps: %zu (longest %.4g s), duplicate time stamps: %zu, backwards: %zu\n", tr.gaps, tr.longest_gap,
@@ -62,10 +63,12 @@ void add_inspect_command(CLI::App& app) {
       std::printf("    spectrum: %zu segments of %zu, resolution %.3g Hz; strongest lines:\n", s.segments,
                   std::min(args->segment, x.size()), s.frequency.size() > 1 ? s.frequency[1] : 0.0);
       for (const auto& p : analysis::spectral_peaks(s, args->peaks))
-        std::printf("      %9.3f Hz  %10.3g %s^2/Hz  (%.3g x median)\n", p.frequency, p.psd, unit.c_str(), p.prominence);
+        std::printf("      %9.3f Hz  %10.3g %s^2/Hz  (%.3g x median)\n", p.frequency, p.psd, unit.c_str(),
+                    p.prominence);
       spectra.emplace_back(ch.name, std::move(s));
     }
-    if (!args->channel.empty() && spectra.empty()) throw InputError(args->input + ": no raw channel '" + args->channel + "'");
+    if (!args->channel.empty() && spectra.empty())
+      throw InputError(args->input + ": no raw channel '" + args->channel + "'");
     if (!args->csv.empty() && !spectra.empty()) {
       const std::string tmp = args->csv + ".tmp";
       {

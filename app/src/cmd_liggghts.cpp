@@ -68,8 +68,8 @@ void run_all(const std::vector<fs::path>& decks, const EngineArgs& a, int np) {
     o.processes = np > 0 ? np : std::max(1, deck_processes(d));
     o.quiet = !a.verbose;
     if (!a.quiet)
-      std::fprintf(stderr, "silo simulate: running %s with %s -np %d %s (log: %s)\n", d.c_str(),
-                   o.mpirun.c_str(), o.processes, o.executable.c_str(), (d / "log.liggghts").c_str());
+      std::fprintf(stderr, "silo simulate: running %s with %s -np %d %s (log: %s)\n", d.c_str(), o.mpirun.c_str(),
+                   o.processes, o.executable.c_str(), (d / "log.liggghts").c_str());
     try {
       const double s = lg::run_deck(d, o);
       std::printf("%s: run in %.1f s on %d rank%s; import: silo import liggghts %s\n", d.c_str(), s, o.processes,
@@ -104,7 +104,8 @@ void check_replaceable(const fs::path& target, bool force, bool sweep) {
     if (!is_deck(target))
       throw ConfigError(target.string() + ": exists, is not empty and is not a silo deck; choose another folder");
     if (has_run(target) && !force)
-      throw ConfigError(target.string() + ": holds a LIGGGHTS run (log.liggghts); --force replaces it, or choose another folder");
+      throw ConfigError(target.string() +
+                        ": holds a LIGGGHTS run (log.liggghts); --force replaces it, or choose another folder");
     return;
   }
   for (const auto& e : fs::directory_iterator(target)) {
@@ -113,7 +114,8 @@ void check_replaceable(const fs::path& target, bool force, bool sweep) {
       throw ConfigError(target.string() + ": holds " + e.path().filename().string() +
                         ", not a folder of decks; choose another folder");
   }
-  if (!force) throw ConfigError(target.string() + ": already holds decks; --force replaces them, or choose another folder");
+  if (!force)
+    throw ConfigError(target.string() + ": already holds decks; --force replaces them, or choose another folder");
 }
 
 }  // namespace
@@ -121,30 +123,37 @@ void check_replaceable(const fs::path& target, bool force, bool sweep) {
 std::vector<CLI::Option*> add_engine_options(CLI::App& simulate, EngineArgs& a) {
   const std::string group = "LIGGGHTS engine (--engine liggghts)";
   std::vector<CLI::Option*> o;
-  o.push_back(simulate.add_flag("--run", a.run_it,
-                                "Run the deck locally through mpirun (INPUT may then also be a deck or a folder of decks)")
+  o.push_back(simulate
+                  .add_flag("--run", a.run_it,
+                            "Run the deck locally through mpirun (INPUT may then also be a deck or a folder of decks)")
                   ->group(group));
   o.push_back(simulate.add_option("--np", a.np, "MPI ranks (job scripts and --run; a deck folder: its own)")
                   ->check(CLI::Range(1, 65536))
                   ->group(group));
-  o.push_back(simulate.add_option("--sweep", a.sweep,
-                                  "key=v1,v2,... one deck per point (friction, youngs_modulus, restitution, ...); repeatable")
-                  ->group(group));
+  o.push_back(
+      simulate
+          .add_option("--sweep", a.sweep,
+                      "key=v1,v2,... one deck per point (friction, youngs_modulus, restitution, ...); repeatable")
+          ->group(group));
   o.push_back(simulate.add_option("--repeats", a.repeats, "Realisations per point (seeds seed, seed+1, ...)")
                   ->check(CLI::Range(1, 10000))
                   ->group(group));
   o.push_back(simulate.add_option("--size-classes", a.deck.size_classes, "Discrete radii for the polydispersity (5)")
                   ->group(group));
-  o.push_back(simulate.add_option("--mesh-segments", a.deck.mesh_segments, "Triangles around orifice and wall (0: auto)")
+  o.push_back(
+      simulate.add_option("--mesh-segments", a.deck.mesh_segments, "Triangles around orifice and wall (0: auto)")
+          ->group(group));
+  o.push_back(simulate.add_option("--slurm-time", a.deck.slurm_time, "#SBATCH --time of run_slurm.sh (24:00:00)")
                   ->group(group));
-  o.push_back(simulate.add_option("--slurm-time", a.deck.slurm_time, "#SBATCH --time of run_slurm.sh (24:00:00)")->group(group));
   o.push_back(simulate.add_option("--slurm-partition", a.deck.slurm_partition, "#SBATCH --partition of run_slurm.sh")
                   ->group(group));
   o.push_back(simulate.add_option("--liggghts", a.run.executable, "LIGGGHTS executable (liggghts)")->group(group));
   o.push_back(simulate.add_option("--mpirun", a.run.mpirun, "MPI launcher of --run (mpirun)")->group(group));
-  o.push_back(simulate.add_flag("--force", a.force, "Replace a deck or sweep folder that already holds a run")->group(group));
-  o.push_back(simulate.add_flag("--verbose", a.verbose, "LIGGGHTS' screen output on the terminal (else DECK/screen.txt)")
-                  ->group(group));
+  o.push_back(
+      simulate.add_flag("--force", a.force, "Replace a deck or sweep folder that already holds a run")->group(group));
+  o.push_back(
+      simulate.add_flag("--verbose", a.verbose, "LIGGGHTS' screen output on the terminal (else DECK/screen.txt)")
+          ->group(group));
   return o;
 }
 
@@ -226,12 +235,15 @@ CLI::App* add_import_subcommand(CLI::App& import) {
     lg::ImportOptions options;
   };
   auto a = std::make_shared<Args>();
-  auto* cmd = import.add_subcommand("liggghts", "Read a LIGGGHTS run (deck folder or folder of decks) into results files");
+  auto* cmd =
+      import.add_subcommand("liggghts", "Read a LIGGGHTS run (deck folder or folder of decks) into results files");
   cmd->add_option("deck", a->deck, "Deck folder that has been run, or a folder of decks (a sweep)")->required();
   cmd->add_option("-o,--output", a->output,
                   "Results file (default DECK.h5 beside the folder); for a folder of decks: a folder for <point>.h5");
-  cmd->add_flag("--no-snapshots", [a](std::int64_t) { a->options.snapshots = false; }, "Leave the particle dumps out");
-  cmd->add_flag("--no-contacts", [a](std::int64_t) { a->options.contacts = false; }, "Snapshots without contacts");
+  cmd->add_flag(
+      "--no-snapshots", [a](std::int64_t) { a->options.snapshots = false; }, "Leave the particle dumps out");
+  cmd->add_flag(
+      "--no-contacts", [a](std::int64_t) { a->options.contacts = false; }, "Snapshots without contacts");
   cmd->footer(
       "Reads silo.toml, deck.toml, log.liggghts, discharge.txt and dump/ into /discharge, /filling and\n"
       "snapshots with contacts, the same tables as `silo simulate` writes (docs/liggghts.md, \"The import\").\n"
@@ -254,9 +266,10 @@ CLI::App* add_import_subcommand(CLI::App& import) {
     std::size_t refused = 0;
     std::string first;
     for (const auto& d : decks) {
-      const fs::path target = !many ? (a->output.empty() ? fs::path(without_slash(d.string()) + ".h5") : fs::path(a->output))
-                              : a->output.empty() ? fs::path(d.string() + ".h5")
-                                                  : fs::path(a->output) / (d.filename().string() + ".h5");
+      const fs::path target =
+          !many               ? (a->output.empty() ? fs::path(without_slash(d.string()) + ".h5") : fs::path(a->output))
+          : a->output.empty() ? fs::path(d.string() + ".h5")
+                              : fs::path(a->output) / (d.filename().string() + ".h5");
       try {
         const auto r = lg::import_deck(d, a->options);
         results::write(target, r);
@@ -276,8 +289,8 @@ CLI::App* add_import_subcommand(CLI::App& import) {
       }
     }
     if (refused > 0)
-      throw InputError(std::to_string(refused) + " of " + std::to_string(decks.size()) + " decks refused (first: " +
-                       first + ")");
+      throw InputError(std::to_string(refused) + " of " + std::to_string(decks.size()) +
+                       " decks refused (first: " + first + ")");
   });
   return cmd;
 }

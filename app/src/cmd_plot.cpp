@@ -34,8 +34,10 @@ std::string command_line() {
     arg.clear();
   };
   for (char c : all) {
-    if (c == '\0') flush();
-    else arg += c;
+    if (c == '\0')
+      flush();
+    else
+      arg += c;
   }
   if (!arg.empty()) flush();
   return out;
@@ -59,13 +61,11 @@ CLI::App* kind(CLI::App& parent, const std::string& name, const std::string& wha
                const std::shared_ptr<OutputArgs>& out, const std::string& default_width = "single") {
   auto* cmd = parent.add_subcommand(name, what);
   out->width = default_width;
-  cmd->add_option("-o,--output", out->path, "Output name: writes NAME.pdf, NAME.png, NAME.gp, NAME.dat")
-      ->required();
+  cmd->add_option("-o,--output", out->path, "Output name: writes NAME.pdf, NAME.png, NAME.gp, NAME.dat")->required();
   cmd->add_option("--width", out->width, "Journal width: single (8.6 cm) or double (17.8 cm)")
       ->check(CLI::IsMember({"single", "double"}))
       ->capture_default_str();
-  cmd->add_option("--height", out->height_cm, "Figure height in cm (default: per kind)")
-      ->check(CLI::Range(1.0, 30.0));
+  cmd->add_option("--height", out->height_cm, "Figure height in cm (default: per kind)")->check(CLI::Range(1.0, 30.0));
   return cmd;
 }
 
@@ -115,11 +115,10 @@ void add_plot_command(CLI::App& app) {
     auto files = std::make_shared<std::vector<std::string>>();
     auto opt = std::make_shared<plot::FrictionSweepOptions>();
     auto* cmd = kind(*plot_cmd, "friction",
-                     "Friction sweep: Q(h), F_b(h) per mu for hard and soft grains, Q_0 and <dQ/dh> D_silo vs mu",
-                     out, "double");
+                     "Friction sweep: Q(h), F_b(h) per mu for hard and soft grains, Q_0 and <dQ/dh> D_silo vs mu", out,
+                     "double");
     cmd->add_option("files", *files, "DEM results files (metadata friction and youngs_modulus)")->required();
-    cmd->add_option("--steady-window", opt->steady_window,
-                    "Q_0 is the mean Q over h0 - W D_silo < h < h0 - 0.1 D_silo")
+    cmd->add_option("--steady-window", opt->steady_window, "Q_0 is the mean Q over h0 - W D_silo < h < h0 - 0.1 D_silo")
         ->capture_default_str();
     cmd->callback([=] {
       opt->files = paths(*files);
@@ -175,8 +174,10 @@ void add_plot_command(CLI::App& app) {
     cmd->add_option("--label", opt->labels, "Legend entry per file");
     cmd->callback([=] {
       opt->files = paths(*files);
-      if (which == "stress") plot::flow_rate_stress(*opt, out->make());
-      else plot::pressure_gradient(*opt, out->make());
+      if (which == "stress")
+        plot::flow_rate_stress(*opt, out->make());
+      else
+        plot::pressure_gradient(*opt, out->make());
     });
   }
   {  // K(D)
@@ -199,8 +200,9 @@ void add_plot_command(CLI::App& app) {
     cmd->add_option("file", *file, "Results file with /fits/<name>")->required();
     cmd->add_option("--fit", opt->fit, "Fit name (default: the only one)");
     auto truth = std::make_shared<std::vector<std::string>>();
-    cmd->add_option("--truth", *truth,
-                    "DEM fit: the right answer to mark, name=value (youngs_modulus=1.25e5 restitution=0.5); repeatable");
+    cmd->add_option(
+        "--truth", *truth,
+        "DEM fit: the right answer to mark, name=value (youngs_modulus=1.25e5 restitution=0.5); repeatable");
     cmd->callback([=] {
       opt->file = *file;
       opt->truth.clear();

@@ -10,9 +10,9 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
-#include <vector>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "commands.hpp"
 #include "format.hpp"
@@ -66,9 +66,12 @@ void prefer_passive_openmp() {
 std::string duration(double s) {
   if (!(s >= 0) || s > 1e7) return "?";
   char buf[32];
-  if (s < 90) std::snprintf(buf, sizeof buf, "%.0f s", s);
-  else if (s < 5400) std::snprintf(buf, sizeof buf, "%.1f min", s / 60);
-  else std::snprintf(buf, sizeof buf, "%.1f h", s / 3600);
+  if (s < 90)
+    std::snprintf(buf, sizeof buf, "%.0f s", s);
+  else if (s < 5400)
+    std::snprintf(buf, sizeof buf, "%.1f min", s / 60);
+  else
+    std::snprintf(buf, sizeof buf, "%.1f h", s / 3600);
   return buf;
 }
 }  // namespace
@@ -87,15 +90,17 @@ void add_simulate_command(CLI::App& app) {
                   "Results file to write (HDF5, the shared results format); liggghts: the deck folder");
   const std::string builtin = "Built-in DEM (--engine builtin)";
   std::vector<CLI::Option*> builtin_only;
-  builtin_only.push_back(cmd->add_option("--threads", args->threads, "OpenMP threads (overrides run.threads; 0: all cores)")
-                             ->check(CLI::Range(0, 1024))
-                             ->group(builtin));
+  builtin_only.push_back(
+      cmd->add_option("--threads", args->threads, "OpenMP threads (overrides run.threads; 0: all cores)")
+          ->check(CLI::Range(0, 1024))
+          ->group(builtin));
   builtin_only.push_back(
       cmd->add_option("--packing-out", args->packing_out, "Save the filled packing here (reuse with --packing-in)")
           ->group(builtin));
-  builtin_only.push_back(cmd->add_option("--packing-in", args->packing_in, "Start from a saved packing instead of filling")
-                             ->check(CLI::ExistingFile)
-                             ->group(builtin));
+  builtin_only.push_back(
+      cmd->add_option("--packing-in", args->packing_in, "Start from a saved packing instead of filling")
+          ->check(CLI::ExistingFile)
+          ->group(builtin));
   builtin_only.push_back(
       cmd->add_flag("--fill-only", args->fill_only, "Stop after the filling (with --packing-out)")->group(builtin));
   builtin_only.push_back(cmd->add_option("--checkpoint", args->checkpoint,
@@ -170,9 +175,9 @@ void add_simulate_command(CLI::App& app) {
           }
         }
         // While filling, the grains counted are those deposited so far; in the discharge, those left.
-        std::fprintf(stderr, "%s[%s] t = %.2f s  grains %s %zu/%zu  Q = %.4g kg/s  ETA %s   %s",
-                     tty ? "\r" : "", p.phase.c_str(), p.time, p.phase == "filling" ? "in" : "left",
-                     p.grains_left, p.grains_total, p.flow_rate, eta.c_str(), tty ? "" : "\n");
+        std::fprintf(stderr, "%s[%s] t = %.2f s  grains %s %zu/%zu  Q = %.4g kg/s  ETA %s   %s", tty ? "\r" : "",
+                     p.phase.c_str(), p.time, p.phase == "filling" ? "in" : "left", p.grains_left, p.grains_total,
+                     p.flow_rate, eta.c_str(), tty ? "" : "\n");
         std::fflush(stderr);
       };
     results::Run run;
@@ -196,18 +201,20 @@ void add_simulate_command(CLI::App& app) {
         std::fprintf(stderr, "silo simulate: interrupted%s; no results file written\n",
                      args->checkpoint.empty() ? "" : ", checkpoint saved (continue with --resume)");
       else
-        std::fprintf(stderr,
-                     "silo simulate: interrupted, checkpoint saved (continue with --resume -o %s); the run so far is in %s\n",
-                     args->output.c_str(), args->output.c_str());
+        std::fprintf(
+            stderr,
+            "silo simulate: interrupted, checkpoint saved (continue with --resume -o %s); the run so far is in %s\n",
+            args->output.c_str(), args->output.c_str());
       std::exit(exit_interrupted);
     }
     const auto& md = run.metadata;
-    std::fprintf(stderr, "silo simulate: %s; phi = %.4f, h0 = %.4g m, %zu discharge rows, %zu snapshots, %s wall%s%s\n",
-                 termination.c_str(), md.packing_fraction, md.fill_height,
-                 run.discharge ? run.discharge->rows() : std::size_t{0},
-                 static_cast<std::size_t>(md.dem.get("snapshots_written").value_or(static_cast<double>(run.snapshots.size()))),
-                 duration(md.dem.get("wall_seconds").value_or(0)).c_str(), args->output.empty() ? "" : " -> ",
-                 args->output.c_str());
+    std::fprintf(
+        stderr, "silo simulate: %s; phi = %.4f, h0 = %.4g m, %zu discharge rows, %zu snapshots, %s wall%s%s\n",
+        termination.c_str(), md.packing_fraction, md.fill_height,
+        run.discharge ? run.discharge->rows() : std::size_t{0},
+        static_cast<std::size_t>(md.dem.get("snapshots_written").value_or(static_cast<double>(run.snapshots.size()))),
+        duration(md.dem.get("wall_seconds").value_or(0)).c_str(), args->output.empty() ? "" : " -> ",
+        args->output.c_str());
     if (auto r = md.dem.get("dt_over_contact_time_seen"); r && *r > config.dt_factor * 1.25)
       std::fprintf(stderr,
                    "silo simulate: warning: the fastest impact seen gives dt/t_c = %.3g > %.3g; lower run.dt_factor\n",

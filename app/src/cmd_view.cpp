@@ -33,13 +33,14 @@ void run_view(const ViewArgs& a) {
   std::vector<std::filesystem::path> files(a.files.begin(), a.files.end());
   auto server = live::Server::for_files(so, files);
   if (!live::is_loopback(so.address.host)) {
-    std::fprintf(stderr, "silo: warning: serving on %s: anyone who can reach this machine can see the files (read-only)\n",
+    std::fprintf(stderr,
+                 "silo: warning: serving on %s: anyone who can reach this machine can see the files (read-only)\n",
                  so.address.host.c_str());
   }
   std::fprintf(stderr, "serving %zu file%s at %s (Ctrl-C ends)\n", files.size(), files.size() == 1 ? "" : "s",
                server->url().c_str());
   view_stop = false;
-  struct sigaction sa{};
+  struct sigaction sa {};
   sa.sa_handler = on_view_signal;
   sigemptyset(&sa.sa_mask);
   sigaction(SIGINT, &sa, nullptr);
@@ -57,7 +58,8 @@ void run_view(const ViewArgs& a) {
 
 void add_view_command(CLI::App& app) {
   auto args = std::make_shared<ViewArgs>();
-  auto* cmd = app.add_subcommand("view", "Look at results files in a browser: every table, overlaid, live for a .partial");
+  auto* cmd =
+      app.add_subcommand("view", "Look at results files in a browser: every table, overlaid, live for a .partial");
   cmd->footer(
       "Serves one read-only page; open the printed address. Over SSH: ssh -L 8080:localhost:8080 HOST.\n"
       "Example: silo view run.h5 sim.h5 --serve 8081   (docs/live-view.md)");

@@ -7,10 +7,10 @@ namespace silo::app {
 // Exit codes of silo (docs/cli.md).
 enum ExitCode : int {
   exit_ok = 0,
-  exit_error = 1,         // a silo::Error: bad input, unreadable file, failed numerics
-  exit_usage = 2,         // bad command line
-  exit_device_silent = 3, // acquisition: the device went silent or was unplugged
-  exit_interrupted = 4,   // stopped by a signal before the job completed
+  exit_error = 1,          // a silo::Error: bad input, unreadable file, failed numerics
+  exit_usage = 2,          // bad command line
+  exit_device_silent = 3,  // acquisition: the device went silent or was unplugged
+  exit_interrupted = 4,    // stopped by a signal before the job completed
 };
 
 void add_info_command(CLI::App& app);

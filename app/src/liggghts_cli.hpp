@@ -1,10 +1,9 @@
 #pragma once
 // The LIGGGHTS engine inside `silo simulate --engine liggghts` and `silo import liggghts`
 // (cmd_liggghts.cpp, docs/liggghts.md). Thin over silo::simulation::liggghts.
+#include <CLI/CLI.hpp>
 #include <string>
 #include <vector>
-
-#include <CLI/CLI.hpp>
 
 #include "silo/simulation/liggghts.hpp"
 
@@ -14,13 +13,13 @@ namespace silo::app::liggghts_cli {
 struct EngineArgs {
   simulation::liggghts::DeckOptions deck;
   simulation::liggghts::RunOptions run;
-  int np = 0;           // --np; 0: 2 for a new deck, a deck's own count for an existing one
+  int np = 0;  // --np; 0: 2 for a new deck, a deck's own count for an existing one
   std::vector<std::string> sweep;
   int repeats = 1;
-  bool run_it = false;  // --run
-  bool force = false;   // --force: replace a deck (or sweep folder) that already holds a run
-  bool verbose = false; // LIGGGHTS' screen output on the terminal
-  bool quiet = false;   // -q: no "running ..." line
+  bool run_it = false;   // --run
+  bool force = false;    // --force: replace a deck (or sweep folder) that already holds a run
+  bool verbose = false;  // LIGGGHTS' screen output on the terminal
+  bool quiet = false;    // -q: no "running ..." line
 };
 
 // Adds the LIGGGHTS options to `silo simulate` (an option group); returns them so that the caller

@@ -77,7 +77,8 @@ CsvTable parse_csv(std::istream& in, const std::string& source) {
       for (auto& c : cells) {
         c = lower(c);
         if (c.empty()) throw InputError(where(table, line_no) + "empty column name in the header");
-        if (!seen.insert(c).second) throw InputError(where(table, line_no) + "duplicate column '" + c + "' in the header");
+        if (!seen.insert(c).second)
+          throw InputError(where(table, line_no) + "duplicate column '" + c + "' in the header");
       }
       table.header = std::move(cells);
       table.header_line = line_no;

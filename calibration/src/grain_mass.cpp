@@ -57,12 +57,13 @@ GrainMassResult estimate_grain_mass(std::span<const double> weighings_kg, const 
     for (std::size_t i = 0; i < weighings_kg.size(); ++i)
       if (std::abs(weighings_kg[i] - median) > 0.03 * median)
         out.warnings.push_back("weighing " + std::to_string(i + 1) + " (" + fmt(weighings_kg[i]) +
-                               " kg) differs from the median by " +
-                               fmt(100.0 * (weighings_kg[i] - median) / median) + " %");
+                               " kg) differs from the median by " + fmt(100.0 * (weighings_kg[i] - median) / median) +
+                               " %");
   } else if (is_given(options.balance_sigma)) {
     r.sem = options.balance_sigma / n;
-    out.warnings.push_back("single weighing: the standard error is the balance sigma only (grain-to-grain "
-                           "variation between samples is not measured)");
+    out.warnings.push_back(
+        "single weighing: the standard error is the balance sigma only (grain-to-grain "
+        "variation between samples is not measured)");
   } else {
     r.sem = not_given;
     out.warnings.push_back("single weighing and no balance sigma: the standard error is not known");

@@ -40,8 +40,8 @@ Stats stats(It first, It last) {
   const auto half = n / 2;
   if (half > 0) {
     const double a = std::accumulate(first, first + static_cast<std::ptrdiff_t>(half), 0.0) / static_cast<double>(half);
-    const double b = std::accumulate(first + static_cast<std::ptrdiff_t>(n - half), last, 0.0) /
-                     static_cast<double>(half);
+    const double b =
+        std::accumulate(first + static_cast<std::ptrdiff_t>(n - half), last, 0.0) / static_cast<double>(half);
     s.drift = b - a;
   }
   return s;
@@ -70,7 +70,8 @@ std::optional<std::string> SettleOptions::validate() const {
   if (!(window_s > 0) || !std::isfinite(window_s)) return "settle window must be > 0 s";
   if (window_samples() < 4) return "settle window must hold at least 4 samples at the sample rate";
   if (!(max_sd_counts > 0) || !std::isfinite(max_sd_counts)) return "settle threshold must be > 0 counts";
-  if (!(timeout_s > window_s) || !std::isfinite(timeout_s)) return "settle timeout must be longer than the settle window";
+  if (!(timeout_s > window_s) || !std::isfinite(timeout_s))
+    return "settle timeout must be longer than the settle window";
   if (samples < 2) return "at least 2 samples must be averaged per mass";
   if (!(silence_timeout_s > 0) || !std::isfinite(silence_timeout_s)) return "silence timeout must be > 0 s";
   return std::nullopt;
@@ -98,7 +99,8 @@ void SettledReader::drain() {
 
 bool SettledReader::next_sample(double& counts, const std::string& what) {
   using clock = std::chrono::steady_clock;
-  const auto silence = std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(options_.silence_timeout_s));
+  const auto silence =
+      std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(options_.silence_timeout_s));
   auto last_good = clock::now();
   while (true) {
     while (head_ < pending_.size()) {
@@ -109,9 +111,8 @@ bool SettledReader::next_sample(double& counts, const std::string& what) {
       if (f.status & (1u << options_.channel)) continue;  // the device marks this channel's sample stale
       const std::int32_t c = f.counts[options_.channel];
       if (c >= adc_max || c <= adc_min)
-        throw DeviceError(source_.describe() + ": ADC channel " + std::to_string(options_.channel) +
-                          " saturated at " + what + " (" + std::to_string(c) +
-                          " counts): the load is beyond the amplifier's range");
+        throw DeviceError(source_.describe() + ": ADC channel " + std::to_string(options_.channel) + " saturated at " +
+                          what + " (" + std::to_string(c) + " counts): the load is beyond the amplifier's range");
       counts = static_cast<double>(c);
       return true;
     }
@@ -120,7 +121,8 @@ bool SettledReader::next_sample(double& counts, const std::string& what) {
     const auto r = source_.read(buffer_, std::chrono::milliseconds(100));
     switch (r.status) {
       case acq::ReadStatus::data:
-        if (parser_.feed(std::span<const std::uint8_t>(buffer_.data(), r.bytes), pending_) > 0) last_good = clock::now();
+        if (parser_.feed(std::span<const std::uint8_t>(buffer_.data(), r.bytes), pending_) > 0)
+          last_good = clock::now();
         (void)parser_.take_events();
         break;
       case acq::ReadStatus::end:
@@ -130,8 +132,7 @@ bool SettledReader::next_sample(double& counts, const std::string& what) {
         throw DeviceError(source_.describe() + ": " + (r.message.empty() ? "read error" : r.message) +
                           " while reading " + what);
       case acq::ReadStatus::timeout:
-      case acq::ReadStatus::hangup:
-        break;
+      case acq::ReadStatus::hangup: break;
     }
     if (pending_.empty() && clock::now() - last_good > silence) {
       const auto& k = parser_.counters();
@@ -203,7 +204,8 @@ std::optional<std::string> LiveLoadCellOptions::validate() const {
   std::sort(distinct.begin(), distinct.end());
   distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
   if (distinct.size() < 2) return "at least two distinct masses are needed (a line needs two loads)";
-  if (masses.size() < 3) return "at least three readings are needed (two leave no degree of freedom for the uncertainty)";
+  if (masses.size() < 3)
+    return "at least three readings are needed (two leave no degree of freedom for the uncertainty)";
   return settle.validate();
 }
 
@@ -284,7 +286,8 @@ std::optional<std::string> BenchOptions::validate() const {
   if (!(gain != 0) || !std::isfinite(gain)) return "bench gain must be non-zero";
   if (!std::isfinite(offset)) return "bench offset must be finite";
   if (!(rate_hz > 0) || !(speed > 0)) return "bench rate and speed must be > 0";
-  if (noise_counts < 0 || mains_counts < 0 || vibration_counts < 0 || !(settle_tau_s > 0)) return "bench noise must be >= 0";
+  if (noise_counts < 0 || mains_counts < 0 || vibration_counts < 0 || !(settle_tau_s > 0))
+    return "bench noise must be >= 0";
   return std::nullopt;
 }
 
@@ -318,7 +321,8 @@ acq::Frame SimulatedBench::next() {
   for (std::size_t c = 0; c < options_.channels; ++c) {
     double x = 1000.0 + options_.noise_counts * normal_(rng_);
     if (c == options_.channel) {
-      x = target_ + (previous_ - target_) * std::exp(-dt / options_.settle_tau_s) * std::cos(2 * pi * options_.ring_hz * dt) +
+      x = target_ +
+          (previous_ - target_) * std::exp(-dt / options_.settle_tau_s) * std::cos(2 * pi * options_.ring_hz * dt) +
           options_.noise_counts * normal_(rng_) + options_.vibration_counts * normal_(rng_) +
           options_.mains_counts * std::sin(2 * pi * 50 * t);
     }

@@ -140,15 +140,15 @@ LoadCellPoints parse_load_cell_csv(std::istream& in, const std::string& source, 
     for (const auto& p : out.points)
       if (blank(p)) {
         if (!options.skip_incomplete_rows)
-          throw InputError(detail::where(table, p.line) + "mass 0 and counts exactly 0, while the zero-load reading at line " +
+          throw InputError(detail::where(table, p.line) +
+                           "mass 0 and counts exactly 0, while the zero-load reading at line " +
                            std::to_string(real_zero->line) + " is " + fmt(real_zero->counts) +
                            " counts (an unfilled row? delete it, or skip incomplete rows with --skip-incomplete)");
         out.warnings.push_back(detail::where(table, p.line) + "row skipped: mass 0 and counts exactly 0");
       }
     out.points.erase(std::remove_if(out.points.begin(), out.points.end(), blank), out.points.end());
   }
-  if (inferred)
-    out.warnings.push_back(source + ": loading/unloading inferred from the row order (no direction given)");
+  if (inferred) out.warnings.push_back(source + ": loading/unloading inferred from the row order (no direction given)");
   return out;
 }
 
@@ -180,7 +180,8 @@ LoadCellFit fit_load_cell(const LoadCellPoints& input, const LoadCellFitOptions&
     throw InputError(src + ": " + std::to_string(pts.size()) + " reading(s) at " + std::to_string(masses.size()) +
                      " distinct mass(es): a calibration needs at least two distinct masses");
   if (pts.size() < 3)
-    throw InputError(src + ": only 2 readings: a line through two points leaves no degree of freedom for its "
+    throw InputError(src +
+                     ": only 2 readings: a line through two points leaves no degree of freedom for its "
                      "uncertainty (repeat the readings)");
 
   const bool force = is_force_channel(options.channel);
@@ -290,8 +291,8 @@ calibration_record::LoadCell tare(const calibration_record::LoadCell& cell, doub
   calibration_record::LoadCell out = cell;
   const double var_gain = cell.gain_se * cell.gain_se;
   out.offset = -cell.gain * zero_counts;
-  out.offset_se = std::sqrt(zero_counts * zero_counts * var_gain +
-                            cell.gain * cell.gain * zero_counts_sigma * zero_counts_sigma);
+  out.offset_se =
+      std::sqrt(zero_counts * zero_counts * var_gain + cell.gain * cell.gain * zero_counts_sigma * zero_counts_sigma);
   out.gain_offset_cov = -zero_counts * var_gain;
   if (!out.notes.empty()) out.notes += "; ";
   out.notes += "tared at " + fmt(zero_counts) + " counts";

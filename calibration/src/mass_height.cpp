@@ -31,7 +31,8 @@ std::optional<std::string> LinearMassHeightOptions::validate() const {
   if (silo_diameter > 10.0) return "silo diameter " + fmt(silo_diameter) + " m: give it in metres (0.144 for 144 mm)";
   if (!(particle_density > 0.0)) return "the particle density must be > 0 (kg/m^3)";
   if (particle_density < 100.0 || particle_density > 25000.0)
-    return "particle density " + fmt(particle_density) + " kg/m^3 is implausible: give it in kg/m^3 (1000 for 1 g/cm^3)";
+    return "particle density " + fmt(particle_density) +
+           " kg/m^3 is implausible: give it in kg/m^3 (1000 for 1 g/cm^3)";
   if (!(packing_fraction > 0.0 && packing_fraction < 1.0)) return "the packing fraction must be in (0, 1)";
   return std::nullopt;
 }
@@ -66,7 +67,8 @@ MassHeightPairs parse_mass_height_csv(std::istream& in, const std::string& sourc
   if (h_m.has_value() == h_mm.has_value())
     throw InputError(at_header + "name exactly one height column: fill_height_m or fill_height_mm");
   if (discharged && !is_given(total_mass_kg))
-    throw InputError(at_header + "discharged_mass_kg needs the total mass of the full silo (--total-mass) to give the "
+    throw InputError(at_header +
+                     "discharged_mass_kg needs the total mass of the full silo (--total-mass) to give the "
                      "mass in the silo");
   if (in_silo && is_given(total_mass_kg))
     throw InputError(at_header + "a total mass was given but the file has mass_in_silo_kg (use discharged_mass_kg)");
@@ -84,9 +86,9 @@ MassHeightPairs parse_mass_height_csv(std::istream& in, const std::string& sourc
     const double mass = detail::parse_number(table, row, mass_col);
     const double h = detail::parse_number(table, row, h_col);
     if (mass < 0.0)
-      throw InputError(detail::where(table, row.line) + table.header[mass_col] + ": negative mass " + fmt(mass) + " kg");
-    if (h < 0.0)
-      throw InputError(detail::where(table, row.line) + table.header[h_col] + ": negative height " + fmt(h));
+      throw InputError(detail::where(table, row.line) + table.header[mass_col] + ": negative mass " + fmt(mass) +
+                       " kg");
+    if (h < 0.0) throw InputError(detail::where(table, row.line) + table.header[h_col] + ": negative height " + fmt(h));
     p.mass = discharged ? total_mass_kg - mass : mass;
     if (p.mass < 0.0)
       throw InputError(detail::where(table, row.line) + "discharged mass " + fmt(mass) + " kg exceeds the total mass " +
@@ -127,8 +129,8 @@ CubicMassHeightFit fit_cubic_mass_height(const MassHeightPairs& input, const Cub
   CubicMassHeightFit fit;
   fit.pairs = input.pairs;
   fit.warnings = input.warnings;
-  fit.termination = "closed form: linear least squares (gsl_multifit_linear, SVD), " + std::to_string(m.size()) +
-                    " pairs";
+  fit.termination =
+      "closed form: linear least squares (gsl_multifit_linear, SVD), " + std::to_string(m.size()) + " pairs";
   auto& r = fit.record;
   r.id = options.id;
   r.date = options.date.empty() ? today_utc() : options.date;
@@ -159,8 +161,8 @@ CubicMassHeightFit fit_cubic_mass_height(const MassHeightPairs& input, const Cub
   if (!(fit.min_slope > 0.0)) {
     const bool everywhere = fill_height_slope(r, r.mass_min) <= 0.0 && fill_height_slope(r, r.mass_max) <= 0.0;
     throw NumericalError(src + ": the fitted cubic is not monotonic over the calibrated range [" + fmt(r.mass_min) +
-                         ", " + fmt(r.mass_max) + "] kg: dh/dm = " + fmt(fit.min_slope) + " m/kg at m = " +
-                         fmt(fit.min_slope_at) + " kg" +
+                         ", " + fmt(r.mass_max) + "] kg: dh/dm = " + fmt(fit.min_slope) +
+                         " m/kg at m = " + fmt(fit.min_slope_at) + " kg" +
                          (everywhere ? " (the height falls as the mass grows: are these discharged masses? use the "
                                        "discharged_mass_kg column and the total mass)"
                                      : " (check the pairs for a misread height, or add pairs where it bends)"));
@@ -168,7 +170,8 @@ CubicMassHeightFit fit_cubic_mass_height(const MassHeightPairs& input, const Cub
   fit.residuals.resize(m.size());
   for (std::size_t i = 0; i < m.size(); ++i) fit.residuals[i] = fill_height(r, m[i]) - h[i];
   if (m.size() < 8)
-    fit.warnings.push_back(std::to_string(m.size()) + " pairs for 4 coefficients: the cubic is barely constrained "
+    fit.warnings.push_back(std::to_string(m.size()) +
+                           " pairs for 4 coefficients: the cubic is barely constrained "
                            "(take 8 or more)");
   return fit;
 }

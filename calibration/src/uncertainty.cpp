@@ -23,7 +23,8 @@ double calibrated_sigma(const calibration_record::LoadCell& cell, double counts,
   const double vg = cell.gain_se * cell.gain_se;
   const double vo = cell.offset_se * cell.offset_se;
   const double cov = zero_if_missing(cell.gain_offset_cov);
-  const double var = counts * counts * vg + vo + 2.0 * counts * cov + cell.gain * cell.gain * counts_sigma * counts_sigma;
+  const double var =
+      counts * counts * vg + vo + 2.0 * counts * cov + cell.gain * cell.gain * counts_sigma * counts_sigma;
   return std::sqrt(std::max(var, 0.0));  // rounding can leave -0 near the centroid
 }
 
@@ -71,8 +72,8 @@ Estimate grains_per_second(double flow_rate, double flow_rate_sigma, const calib
   const double rel_grain = zero_if_missing(grain.sem) / grain.mass;
   const double rel_q = flow_rate != 0.0 ? flow_rate_sigma / flow_rate : 0.0;
   // At Q = 0 the relative form is undefined; the absolute error is then flow_rate_sigma / m_grain.
-  const double sigma = flow_rate != 0.0 ? std::abs(q) * std::sqrt(rel_q * rel_q + rel_grain * rel_grain)
-                                        : flow_rate_sigma / grain.mass;
+  const double sigma =
+      flow_rate != 0.0 ? std::abs(q) * std::sqrt(rel_q * rel_q + rel_grain * rel_grain) : flow_rate_sigma / grain.mass;
   return {q, sigma};
 }
 

@@ -1,13 +1,13 @@
 // Calibration records in TOML (docs/calibration.md). Keys are the struct fields' names.
 #include "silo/core/calibration_record.hpp"
 
+#include <toml++/toml.h>
 #include <unistd.h>
 
 #include <cmath>
-#include <limits>
 #include <fstream>
+#include <limits>
 #include <sstream>
-#include <toml++/toml.h>
 
 #include "silo/core/error.hpp"
 
@@ -113,8 +113,8 @@ toml::table parse(const fs::path& path) {
   try {
     return toml::parse(ss.str(), path.string());
   } catch (const toml::parse_error& e) {
-    throw InputError(path.string() + ":" + std::to_string(e.source().begin.line) + ": not valid TOML: " +
-                     std::string(e.description()));
+    throw InputError(path.string() + ":" + std::to_string(e.source().begin.line) +
+                     ": not valid TOML: " + std::string(e.description()));
   }
 }
 
@@ -232,7 +232,8 @@ Record read(const fs::path& path) {
   const std::string format = r.text("format");
   if (!format.empty() && format != format_tag) r.fail("format", "must be \"silo-calibration\"");
   if (t.contains("version") && r.integer("version") != format_version)
-    r.fail("version", "is " + std::to_string(r.integer("version")) + "; this silo reads calibration records of version 1");
+    r.fail("version",
+           "is " + std::to_string(r.integer("version")) + "; this silo reads calibration records of version 1");
   const std::string kind = r.text("kind", true);
   if (kind == "load_cell") return load_cell_from(r);
   if (kind == "grain_mass") return grain_mass_from(r);

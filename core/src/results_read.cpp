@@ -86,8 +86,7 @@ Snapshot read_snapshot_unchecked(const fs::path& path, std::size_t index) {
   Handle file = open_for_reading(path);
   const Where w{path.string()};
   const std::size_t n = count_snapshots(file, w);
-  if (index >= n)
-    w.fail("snapshot " + std::to_string(index) + " requested, the file has " + std::to_string(n));
+  if (index >= n) w.fail("snapshot " + std::to_string(index) + " requested, the file has " + std::to_string(n));
   Handle g = open_group(file, "snapshots", w);
   return read_snapshot_group(g, snapshot_name(index), w);
 }

@@ -151,8 +151,8 @@ StreamWriter::StreamWriter(const fs::path& path, const Metadata& metadata, const
       write_attr(cg, "calibration_id", layout.calibration_ids[c], w);
       im.counts.push_back(create_growing(cg, "counts", H5T_STD_I32LE, H5T_NATIVE_INT32, 4, chunk, "count", w));
       if (layout.calibrated[c])
-        im.values.push_back(create_growing(cg, "value", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, 8, chunk,
-                                           layout.channel_units[c], w));
+        im.values.push_back(
+            create_growing(cg, "value", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, 8, chunk, layout.channel_units[c], w));
       else
         im.values.emplace_back();
     }

@@ -97,9 +97,7 @@ void Writer::write_table(const std::string& name, const Table& table) {
     write_table_group(impl_->group(impl_->tables, "tables"), name, table, impl_->where);
 }
 
-void Writer::write_events(const std::vector<Event>& events) {
-  write_events_group(impl_->file, events, impl_->where);
-}
+void Writer::write_events(const std::vector<Event>& events) { write_events_group(impl_->file, events, impl_->where); }
 
 void Writer::write_fields(const FieldSet& fieldset) {
   write_fieldset_group(impl_->group(impl_->fields, "fields"), fieldset, impl_->where);
@@ -111,9 +109,7 @@ void Writer::append_snapshot(const Snapshot& snapshot) {
   ++impl_->snapshots;
 }
 
-void Writer::write_fit(const FitRecord& fit) {
-  write_fit_group(impl_->group(impl_->fits, "fits"), fit, impl_->where);
-}
+void Writer::write_fit(const FitRecord& fit) { write_fit_group(impl_->group(impl_->fits, "fits"), fit, impl_->where); }
 
 void Writer::commit() {
   auto& im = *impl_;

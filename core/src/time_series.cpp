@@ -8,13 +8,12 @@ namespace silo {
 std::optional<std::string> TimeSeries::problem() const {
   const std::string what = name.empty() ? std::string("time series") : "'" + name + "'";
   if (time.size() != values.size())
-    return what + ": " + std::to_string(time.size()) + " sample times for " + std::to_string(values.size()) +
-           " values";
+    return what + ": " + std::to_string(time.size()) + " sample times for " + std::to_string(values.size()) + " values";
   for (std::size_t i = 0; i < time.size(); ++i) {
     if (!std::isfinite(time[i])) return what + ": sample time " + std::to_string(i) + " is not finite";
     if (i > 0 && !(time[i] > time[i - 1]))
-      return what + ": sample times not increasing at sample " + std::to_string(i) + " (t = " +
-             std::to_string(time[i]) + " s)";
+      return what + ": sample times not increasing at sample " + std::to_string(i) +
+             " (t = " + std::to_string(time[i]) + " s)";
   }
   return std::nullopt;
 }

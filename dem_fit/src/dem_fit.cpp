@@ -11,11 +11,11 @@
 #include <random>
 #include <sstream>
 
+#include "detail/dem_fit.hpp"
 #include "silo/analysis/discharge.hpp"
 #include "silo/analysis/fits.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
-#include "detail/dem_fit.hpp"
 
 namespace silo::dem_fit {
 namespace {
@@ -80,7 +80,8 @@ double interpolate(const std::vector<double>& x, const std::vector<double>& y, d
 // it averages the noise like a bin mean but is not biased by where in the bin the samples lie (the
 // experiment and the DEM sample h differently). One sample: its value; none: the interpolation at
 // the centre (outside the range: the nearest sample).
-std::vector<double> bin_means(const std::vector<double>& x, const std::vector<double>& y, const std::vector<double>& edges) {
+std::vector<double> bin_means(const std::vector<double>& x, const std::vector<double>& y,
+                              const std::vector<double>& edges) {
   const std::size_t n = edges.size() - 1;
   std::vector<double> sx(n, 0.0), sy(n, 0.0), sxx(n, 0.0), sxy(n, 0.0), out(n);
   std::vector<std::size_t> count(n, 0);
@@ -141,8 +142,7 @@ std::vector<DemParameter> parse_dem_parameters(const std::string& list) {
     const Known* k = nullptr;
     for (const auto& kp : known_parameters)
       if (p.name == kp.name) k = &kp;
-    if (!k)
-      throw InputError("unknown DEM parameter '" + p.name + "' (known: youngs_modulus, restitution, friction)");
+    if (!k) throw InputError("unknown DEM parameter '" + p.name + "' (known: youngs_modulus, restitution, friction)");
     for (const auto& q : out)
       if (q.name == p.name) throw InputError("DEM parameter '" + p.name + "' given twice");
     p.lower = k->lower;
@@ -178,10 +178,14 @@ simulation::SiloConfig with_parameters(const simulation::SiloConfig& base, const
     const double tol = 1e-9 * std::max(std::fabs(p.lower), std::fabs(p.upper));
     if (!(v >= p.lower - tol && v <= p.upper + tol))
       throw InputError(p.name + " = " + num(v) + " is outside its bounds [" + num(p.lower) + ", " + num(p.upper) + "]");
-    if (p.name == "youngs_modulus") c.youngs_modulus = v;
-    else if (p.name == "restitution") c.restitution = v;
-    else if (p.name == "friction") c.friction = v;
-    else throw InputError("unknown DEM parameter '" + p.name + "'");
+    if (p.name == "youngs_modulus")
+      c.youngs_modulus = v;
+    else if (p.name == "restitution")
+      c.restitution = v;
+    else if (p.name == "friction")
+      c.friction = v;
+    else
+      throw InputError("unknown DEM parameter '" + p.name + "'");
   }
   return c;
 }
@@ -291,8 +295,8 @@ ResponseSurface::ResponseSurface(const std::vector<std::vector<double>>& x, cons
   terms_ = terms_of(p_, order);
   if (x.size() < terms_)
     throw InputError("response surface: " + std::to_string(x.size()) + " usable design points, a " +
-                     (order == 1 ? "linear function" : "quadratic") + " in " +
-                     std::to_string(p_) + " parameters needs at least " + std::to_string(terms_));
+                     (order == 1 ? "linear function" : "quadratic") + " in " + std::to_string(p_) +
+                     " parameters needs at least " + std::to_string(terms_));
   const auto n = x.size();
   Eigen::MatrixXd a(static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(terms_));
   for (std::size_t i = 0; i < n; ++i) {
@@ -315,14 +319,16 @@ ResponseSurface::ResponseSurface(const std::vector<std::vector<double>>& x, cons
     const Eigen::VectorXd r = a * c - b;
     const double dof = static_cast<double>(n) - static_cast<double>(terms_);
     rms_[k] = dof > 0 ? std::sqrt(r.squaredNorm() / dof) : 0.0;
-    for (std::size_t i = 0; i < n; ++i) resid(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(k)) = r(static_cast<Eigen::Index>(i));
+    for (std::size_t i = 0; i < n; ++i)
+      resid(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(k)) = r(static_cast<Eigen::Index>(i));
   }
   dof_ = n - terms_;
   scatter_.assign(m_ * m_, 0.0);
   if (dof_ > 0) {
     const Eigen::MatrixXd s = resid.transpose() * resid / static_cast<double>(dof_);
     for (std::size_t k = 0; k < m_; ++k)
-      for (std::size_t l = 0; l < m_; ++l) scatter_[k * m_ + l] = s(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(l));
+      for (std::size_t l = 0; l < m_; ++l)
+        scatter_[k * m_ + l] = s(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(l));
   }
   // (A^T A)^-1 through the QR: A P = Q R, so (A^T A)^-1 = P R^-1 R^-T P^T
   const auto t = static_cast<Eigen::Index>(terms_);
@@ -496,7 +502,8 @@ CoordinateFit fit_surface_correlated(const ResponseSurface& surface, const std::
                                      const std::vector<double>& start, int max_iterations,
                                      std::vector<double>* covariance_used) {
   const auto m = surface.outputs(), p = surface.dimension();
-  if (measured.size() != m || band.size() != m) throw InputError("surface fit: measured curve and surface outputs differ in size");
+  if (measured.size() != m || band.size() != m)
+    throw InputError("surface fit: measured curve and surface outputs differ in size");
   if (lower.size() != p || upper.size() != p || start.size() != p)
     throw InputError("surface fit: bounds or start of the wrong size");
   std::vector<double> x = start;
@@ -520,7 +527,8 @@ CoordinateFit fit_surface_correlated(const ResponseSurface& surface, const std::
   const auto mi = static_cast<Eigen::Index>(m), pi_ = static_cast<Eigen::Index>(p);
   Eigen::MatrixXd jw(mi, pi_), cm(mi, mi);
   for (std::size_t k = 0; k < m; ++k) {
-    for (std::size_t i = 0; i < p; ++i) jw(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(i)) = jac[k * p + i] / (sigma[k] * sigma[k]);
+    for (std::size_t i = 0; i < p; ++i)
+      jw(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(i)) = jac[k * p + i] / (sigma[k] * sigma[k]);
     for (std::size_t l = 0; l < m; ++l) cm(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(l)) = c[k * m + l];
   }
   Eigen::MatrixXd jm(mi, pi_);
@@ -572,8 +580,8 @@ std::vector<double> summary_map(const std::vector<double>& grid, std::size_t cur
   const auto cols = curves * n;
   for (std::size_t c = 0; c < curves; ++c)
     for (std::size_t k = 0; k < n; ++k) {
-      t[(2 * c) * cols + c * n + k] = 1.0 / static_cast<double>(n);              // mean
-      t[(2 * c + 1) * cols + c * n + k] = (grid[k] - hbar) / shh * width;       // rise across the window
+      t[(2 * c) * cols + c * n + k] = 1.0 / static_cast<double>(n);        // mean
+      t[(2 * c + 1) * cols + c * n + k] = (grid[k] - hbar) / shh * width;  // rise across the window
     }
   return t;
 }

@@ -11,9 +11,9 @@
 #include <thread>
 
 #include "detail/dem_fit.hpp"
-#include "silo/dem_fit/dem_fit.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
+#include "silo/dem_fit/dem_fit.hpp"
 
 namespace silo::dem_fit {
 namespace {
@@ -157,10 +157,11 @@ results::FitRecord make_record(const DemFitOptions& o, const CoordinateFit& f, c
       }
   }
   rec.attributes.set("path", path);
-  rec.attributes.set("covariance", path == "surrogate" && o.surface_scatter_in_band
-                                        ? "(J^T C^-1 J)^-1 in (log10 Y_m, e_n, mu), C = bands + DEM run noise + surface error, "
-                                          "scaled by max(1, chi2 / (N - p))"
-                                        : "Ceres covariance in (log10 Y_m, e_n, mu) scaled by 2 cost / (N - p)");
+  rec.attributes.set("covariance",
+                     path == "surrogate" && o.surface_scatter_in_band
+                         ? "(J^T C^-1 J)^-1 in (log10 Y_m, e_n, mu), C = bands + DEM run noise + surface error, "
+                           "scaled by max(1, chi2 / (N - p))"
+                         : "Ceres covariance in (log10 Y_m, e_n, mu) scaled by 2 cost / (N - p)");
   const auto curves = obj.curve_names();
   for (std::size_t c = 0; c < curves.size(); ++c) rec.attributes.set("curve_" + std::to_string(c), curves[c]);
   const auto n = obj.grid().size();
@@ -260,13 +261,15 @@ bool prepare_packing(const simulation::SiloConfig& base, const DemFitOptions& o)
   return true;
 }
 
-std::size_t run_design(const simulation::SiloConfig& base, const DemFitOptions& o, std::size_t first, std::size_t last) {
+std::size_t run_design(const simulation::SiloConfig& base, const DemFitOptions& o, std::size_t first,
+                       std::size_t last) {
   const auto design = make_design(o);
   prepare_packing(base, o);
   last = std::min(last, design.size());
   if (first >= last)
-    throw InputError("design points " + std::to_string(first) + ".." + std::to_string(last) + " are empty (the design has " +
-                     std::to_string(design.size()) + " points, 0.." + std::to_string(design.size() - 1) + ")");
+    throw InputError("design points " + std::to_string(first) + ".." + std::to_string(last) +
+                     " are empty (the design has " + std::to_string(design.size()) + " points, 0.." +
+                     std::to_string(design.size() - 1) + ")");
   fs::create_directories(o.work_dir);
   std::vector<DesignPoint> todo;
   for (std::size_t k = first; k < last; ++k)
@@ -284,8 +287,8 @@ std::size_t run_design(const simulation::SiloConfig& base, const DemFitOptions& 
       results::write(pt.file, run);
     }
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    say(o, "design point " + std::to_string(pt.index) + " (" + describe(o.parameters, pt.values) + "): " +
-               std::to_string(++done) + "/" + std::to_string(todo.size()) + ", " + num(s) + " s");
+    say(o, "design point " + std::to_string(pt.index) + " (" + describe(o.parameters, pt.values) +
+               "): " + std::to_string(++done) + "/" + std::to_string(todo.size()) + ", " + num(s) + " s");
   });
   return todo.size();
 }
@@ -301,8 +304,8 @@ std::optional<std::string> clog_reason(const results::Run& sim, double h_min) {
     return "clogged: the flow stopped at h = " + num(lo) + " m, above h = " + num(h_min) + " m";
   // a run that stalled (intermittent clogs) and ran out of time before draining is no better
   if (lo > h_min)
-    return "stalled: the column only drained to h = " + num(lo) + " m (" + term.value_or("?") + "), above h = " +
-           num(h_min) + " m";
+    return "stalled: the column only drained to h = " + num(lo) + " m (" + term.value_or("?") +
+           "), above h = " + num(h_min) + " m";
   return std::nullopt;
 }
 
@@ -346,7 +349,8 @@ results::Table design_table(const std::vector<DesignPoint>& design, const std::v
   }
   results::Table t;
   t.set("point", units::dimensionless, std::move(index));
-  for (std::size_t i = 0; i < p; ++i) t.set(coordinate_name(o.parameters[i]), units::dimensionless, std::move(coords[i]));
+  for (std::size_t i = 0; i < p; ++i)
+    t.set(coordinate_name(o.parameters[i]), units::dimensionless, std::move(coords[i]));
   t.set("used", units::dimensionless, std::move(in_fit));
   t.set("chi2", units::dimensionless, std::move(chi2));
   return t;
@@ -394,10 +398,12 @@ SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std:
                "surface leverage at the optimum " + num(surface.leverage(f.x)));
   } else {
     if (o.surface_scatter_in_band)
-      say(o, "warning: " + std::to_string(x.size()) + " usable design runs leave " + std::to_string(surface.scatter_dof()) +
-                 " degrees of freedom about the surface: the DEM's run-to-run noise is not in the errors (more design points)");
-    f = fit_surface(surface, measured, fband, lower_coordinates(o.parameters), upper_coordinates(o.parameters),
-                    start, o.max_iterations);
+      say(o, "warning: " + std::to_string(x.size()) + " usable design runs leave " +
+                 std::to_string(surface.scatter_dof()) +
+                 " degrees of freedom about the surface: the DEM's run-to-run noise is not in the errors (more design "
+                 "points)");
+    f = fit_surface(surface, measured, fband, lower_coordinates(o.parameters), upper_coordinates(o.parameters), start,
+                    o.max_iterations);
   }
   const double fit_chi2 = 2 * f.final_cost;
   auto& boot = out.bootstrap;
@@ -429,7 +435,8 @@ SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std:
   return out;
 }
 
-DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation::SiloConfig& base, const DemFitOptions& o) {
+DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation::SiloConfig& base,
+                               const DemFitOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   const auto design = make_design(o);
   std::string missing;
@@ -517,9 +524,10 @@ DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation:
   rec.attributes.set("outputs", o.outputs);
   rec.attributes.set("surface_order", static_cast<double>(o.surface_order), units::dimensionless);
   if (boot) {
-    rec.attributes.set("covariance", "parametric bootstrap of the whole surrogate fit (" + std::to_string(boot->replicates) +
-                                         " replicates) in (log10 Y_m, e_n, mu), times dof / (dof - 2) and max(1, chi2 / "
-                                         "bootstrap mean chi2)");
+    rec.attributes.set("covariance",
+                       "parametric bootstrap of the whole surrogate fit (" + std::to_string(boot->replicates) +
+                           " replicates) in (log10 Y_m, e_n, mu), times dof / (dof - 2) and max(1, chi2 / "
+                           "bootstrap mean chi2)");
     rec.attributes.set("bootstrap_mean_chi2", boot->mean_chi2, units::dimensionless);
   }
   rec.attributes.set("surrogate_chi2", 2 * f.final_cost, units::dimensionless);
@@ -598,7 +606,8 @@ class DirectCost final : public ceres::CostFunction {
       if (auto it = cache_.find(x); it != cache_.end()) return it->second;
     }
     std::vector<double> v;
-    for (std::size_t i = 0; i < x.size(); ++i) v.push_back(from_coordinate(o_.parameters[i], std::clamp(x[i], lo_[i], hi_[i])));
+    for (std::size_t i = 0; i < x.size(); ++i)
+      v.push_back(from_coordinate(o_.parameters[i], std::clamp(x[i], lo_[i], hi_[i])));
     auto run = run_point(base_, o_, v, 1);
     std::lock_guard<std::mutex> l(m_);
     const auto index = runs++;
@@ -609,7 +618,9 @@ class DirectCost final : public ceres::CostFunction {
     } else {
       res = obj_.residuals(run);
       const double c = chi2_of(*res);
-      if (o_.on_message) o_.on_message("direct run " + std::to_string(index) + " (" + describe(o_.parameters, v) + "): chi2 = " + num(c));
+      if (o_.on_message)
+        o_.on_message("direct run " + std::to_string(index) + " (" + describe(o_.parameters, v) +
+                      "): chi2 = " + num(c));
       if (c < best_chi2) best_chi2 = c, best = std::move(run);
     }
     cache_[x] = res;
@@ -628,14 +639,18 @@ class DirectCost final : public ceres::CostFunction {
 
 }  // namespace
 
-DemFitResult fit_dem_direct(const results::Run& experiment, const simulation::SiloConfig& base, const DemFitOptions& o) {
+DemFitResult fit_dem_direct(const results::Run& experiment, const simulation::SiloConfig& base,
+                            const DemFitOptions& o) {
   if (auto e = o.validate()) throw InputError("DEM fit: " + *e);
   const auto t0 = std::chrono::steady_clock::now();
   const auto p = o.parameters.size();
   std::vector<double> start;
   for (const auto& dp : o.parameters) {
     double v = dp.start;
-    if (!is_given(v)) v = dp.name == "youngs_modulus" ? base.youngs_modulus : dp.name == "restitution" ? base.restitution : base.friction;
+    if (!is_given(v))
+      v = dp.name == "youngs_modulus" ? base.youngs_modulus
+          : dp.name == "restitution"  ? base.restitution
+                                      : base.friction;
     start.push_back(v);
   }
   // the start must lie within the bounds (a clear message, not a silent clamp)
@@ -648,7 +663,8 @@ DemFitResult fit_dem_direct(const results::Run& experiment, const simulation::Si
   const DemObjective obj(experiment, {&first}, o.objective);
   std::vector<double> x;
   for (std::size_t i = 0; i < p; ++i) x.push_back(to_coordinate(o.parameters[i], start[i]));
-  auto* cost = new DirectCost(experiment, base, o, obj, lower_coordinates(o.parameters), upper_coordinates(o.parameters));
+  auto* cost =
+      new DirectCost(experiment, base, o, obj, lower_coordinates(o.parameters), upper_coordinates(o.parameters));
   ceres::Problem problem;
   problem.AddResidualBlock(cost, nullptr, x.data());
   auto f = detail::solve_bounded(problem, x, lower_coordinates(o.parameters), upper_coordinates(o.parameters),
@@ -668,9 +684,9 @@ DemFitResult fit_dem_direct(const results::Run& experiment, const simulation::Si
 std::string summarize(const DemFitResult& r) {
   std::ostringstream s;
   const auto& f = r.fit;
-  s << "DEM fit (" << f.attributes.get_text("path").value_or("?") << "): " << results::to_string(f.termination) << ", " << f.iterations
-    << " iterations, " << f.num_residuals << " residuals, chi2 = " << num(2 * f.final_cost) << ", " << r.runs_used
-    << " DEM runs used, " << num(r.wall_seconds) << " s\n";
+  s << "DEM fit (" << f.attributes.get_text("path").value_or("?") << "): " << results::to_string(f.termination) << ", "
+    << f.iterations << " iterations, " << f.num_residuals << " residuals, chi2 = " << num(2 * f.final_cost) << ", "
+    << r.runs_used << " DEM runs used, " << num(r.wall_seconds) << " s\n";
   for (const auto& p : f.parameters)
     s << "  " << p.name << " = " << num(p.value) << " +- " << num(p.std_error) << " " << p.unit << "  [" << num(p.lower)
       << ", " << num(p.upper) << "]\n";
@@ -685,7 +701,8 @@ std::string summarize(const DemFitResult& r) {
   if (auto c = f.attributes.get("confirm_chi2")) s << "  confirming DEM run: chi2 = " << num(*c) << "\n";
   if (auto c = f.attributes.get_text("confirm_excluded")) s << "  confirming DEM run not used: " << *c << "\n";
   for (const auto& e : r.excluded)
-    s << "  excluded run " << e.index << (e.file.empty() ? "" : " (" + e.file.string() + ")") << ": " << e.reason << "\n";
+    s << "  excluded run " << e.index << (e.file.empty() ? "" : " (" + e.file.string() + ")") << ": " << e.reason
+      << "\n";
   if (f.termination != results::Termination::converged) s << "  " << f.message << "\n";
   return s.str();
 }

@@ -55,14 +55,13 @@ ListenAddress parse_listen_address(const std::string& text) {
   return a;
 }
 
-bool is_loopback(const std::string& host) {
-  return host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0;
-}
+bool is_loopback(const std::string& host) { return host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0; }
 
 std::optional<std::string> ServeOptions::validate() const {
   if (address.host.empty()) return "an address to listen on is required";
   if (address.port < 0 || address.port > 65535) return "the port must be 0-65535";
-  if (!(update_interval_s > 0 && update_interval_s <= 0.1)) return "the page must be updated at least 10 times a second";
+  if (!(update_interval_s > 0 && update_interval_s <= 0.1))
+    return "the page must be updated at least 10 times a second";
   if (!(smoothing_width_s > 0)) return "the smoothing width of Q must be > 0 s";
   if (force_channel == mass_channel) return "the force and mass channels must differ";
   if (!(follow_interval_s > 0)) return "the follow interval must be > 0 s";
@@ -126,11 +125,11 @@ std::string query(const httplib::Request& req, const char* key, const std::strin
 }
 
 struct FileEntry {
-  fs::path path;                 // the .partial while it grows, then the final name
+  fs::path path;  // the .partial while it grows, then the final name
   std::uint64_t version = 1;
   std::uintmax_t size = 0;
   fs::file_time_type mtime{};
-  std::string cached;            // JSON of the file at `cached_version`
+  std::string cached;  // JSON of the file at `cached_version`
   std::uint64_t cached_version = 0;
 };
 
@@ -274,42 +273,42 @@ struct Server::Impl {
     res.set_chunked_content_provider(
         "text/event-stream",
         [this, seen_status, pos, last_write](std::size_t, httplib::DataSink& sink) {
-      std::vector<std::shared_ptr<const std::string>> batch;
-      std::string status;
-      std::size_t first = 0;
-      {
-        std::unique_lock lock(hub.mutex);
-        hub.changed.wait_for(lock, std::chrono::milliseconds(250), [&] {
-          return hub.stopping || hub.log.size() > *pos || hub.status_version != *seen_status;
-        });
-        if (hub.stopping) {
-          sink.done();
-          return true;
-        }
-        // A page that joins late gets the history in pieces of at most ~4 MB.
-        first = *pos;
-        std::size_t bytes = 0;
-        while (*pos < hub.log.size() && bytes < (4u << 20)) {
-          batch.push_back(hub.log[*pos]);
-          bytes += hub.log[*pos]->size();
-          ++*pos;
-        }
-        if (hub.status_version != *seen_status) {
-          status = hub.status;
-          *seen_status = hub.status_version;
-        }
-      }
-      std::string out;
-      for (std::size_t k = 0; k < batch.size(); ++k) {
-        out += "id: " + std::to_string(first + k) + "\nevent: frames\ndata: ";
-        out += *batch[k];
-        out += "\n\n";
-      }
-      if (!status.empty()) out += "event: status\ndata: " + status + "\n\n";
-      if (out.empty() && Clock::now() - *last_write > std::chrono::seconds(2)) out = ": ping\n\n";
-      if (out.empty()) return true;
-      *last_write = Clock::now();
-      return sink.write(out.data(), out.size());
+          std::vector<std::shared_ptr<const std::string>> batch;
+          std::string status;
+          std::size_t first = 0;
+          {
+            std::unique_lock lock(hub.mutex);
+            hub.changed.wait_for(lock, std::chrono::milliseconds(250), [&] {
+              return hub.stopping || hub.log.size() > *pos || hub.status_version != *seen_status;
+            });
+            if (hub.stopping) {
+              sink.done();
+              return true;
+            }
+            // A page that joins late gets the history in pieces of at most ~4 MB.
+            first = *pos;
+            std::size_t bytes = 0;
+            while (*pos < hub.log.size() && bytes < (4u << 20)) {
+              batch.push_back(hub.log[*pos]);
+              bytes += hub.log[*pos]->size();
+              ++*pos;
+            }
+            if (hub.status_version != *seen_status) {
+              status = hub.status;
+              *seen_status = hub.status_version;
+            }
+          }
+          std::string out;
+          for (std::size_t k = 0; k < batch.size(); ++k) {
+            out += "id: " + std::to_string(first + k) + "\nevent: frames\ndata: ";
+            out += *batch[k];
+            out += "\n\n";
+          }
+          if (!status.empty()) out += "event: status\ndata: " + status + "\n\n";
+          if (out.empty() && Clock::now() - *last_write > std::chrono::seconds(2)) out = ": ping\n\n";
+          if (out.empty()) return true;
+          *last_write = Clock::now();
+          return sink.write(out.data(), out.size());
         },
         [this](bool) { --pages; });
   }
@@ -385,7 +384,7 @@ struct Server::Impl {
             if (qt[k] - below_since > 1.0) flow_ended = true;
           }
         }
-        const char* phase = st.phase == acquisition::RecordingPhase::ended ? "ended"
+        const char* phase = st.phase == acquisition::RecordingPhase::ended   ? "ended"
                             : st.phase == acquisition::RecordingPhase::armed ? "armed"
                             : flow_ended                                     ? "ended"
                             : flowed                                         ? "flowing"
@@ -717,7 +716,8 @@ struct Server::Impl {
 Server::Server(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Server::~Server() { stop(); }
 
-std::unique_ptr<Server> Server::for_recording(const ServeOptions& options, std::shared_ptr<acquisition::LiveFeed> feed) {
+std::unique_ptr<Server> Server::for_recording(const ServeOptions& options,
+                                              std::shared_ptr<acquisition::LiveFeed> feed) {
   if (auto e = options.validate()) throw ConfigError("serve: " + *e);
   if (!feed) throw ConfigError("serve: a recording needs a live feed");
   auto impl = std::make_unique<Impl>();

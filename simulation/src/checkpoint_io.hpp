@@ -48,7 +48,9 @@ void get_vec(std::istream& in, std::vector<T>& v) {
 }
 
 inline void put_snapshot(std::ostream& o, const results::Snapshot& s) {
-  put(o, s.time); put(o, s.step); put(o, s.fill_height);
+  put(o, s.time);
+  put(o, s.step);
+  put(o, s.fill_height);
   put_vec(o, s.id);
   for (const auto* v : {&s.position, &s.velocity, &s.angular_velocity, &s.radius, &s.mass, &s.contact_force,
                         &s.branch_vector, &s.contact_point, &s.contact_overlap})
@@ -57,10 +59,12 @@ inline void put_snapshot(std::ostream& o, const results::Snapshot& s) {
   put_vec(o, s.contact_j);
 }
 inline void get_snapshot(std::istream& in, results::Snapshot& s) {
-  get(in, s.time); get(in, s.step); get(in, s.fill_height);
+  get(in, s.time);
+  get(in, s.step);
+  get(in, s.fill_height);
   get_vec(in, s.id);
-  for (auto* v : {&s.position, &s.velocity, &s.angular_velocity, &s.radius, &s.mass, &s.contact_force,
-                  &s.branch_vector, &s.contact_point, &s.contact_overlap})
+  for (auto* v : {&s.position, &s.velocity, &s.angular_velocity, &s.radius, &s.mass, &s.contact_force, &s.branch_vector,
+                  &s.contact_point, &s.contact_overlap})
     get_vec(in, *v);
   get_vec(in, s.contact_i);
   get_vec(in, s.contact_j);

@@ -8,14 +8,12 @@
 namespace silo::simulation {
 
 std::optional<std::string> Material::validate() const {
-  if (!(youngs_modulus > 0) || !std::isfinite(youngs_modulus))
-    return "youngs_modulus must be a positive number (Pa)";
+  if (!(youngs_modulus > 0) || !std::isfinite(youngs_modulus)) return "youngs_modulus must be a positive number (Pa)";
   if (!(poisson_ratio > -1.0 && poisson_ratio < 0.5)) return "poisson_ratio must lie in (-1, 0.5)";
   return std::nullopt;
 }
 
-ContactConstants contact_constants(const Material& a, const Material& b, double restitution,
-                                   double friction) {
+ContactConstants contact_constants(const Material& a, const Material& b, double restitution, double friction) {
   if (auto err = a.validate()) throw ConfigError(*err);
   if (auto err = b.validate()) throw ConfigError(*err);
   if (!(restitution > 0 && restitution <= 1)) throw ConfigError("restitution e_n must lie in (0, 1]");
@@ -23,8 +21,7 @@ ContactConstants contact_constants(const Material& a, const Material& b, double 
   ContactConstants c;
   const double na = a.poisson_ratio, nb = b.poisson_ratio;
   c.effective_youngs = 1.0 / ((1 - na * na) / a.youngs_modulus + (1 - nb * nb) / b.youngs_modulus);
-  c.effective_shear = 1.0 / (2 * (2 - na) * (1 + na) / a.youngs_modulus +
-                             2 * (2 - nb) * (1 + nb) / b.youngs_modulus);
+  c.effective_shear = 1.0 / (2 * (2 - na) * (1 + na) / a.youngs_modulus + 2 * (2 - nb) * (1 + nb) / b.youngs_modulus);
   const double ln_e = std::log(restitution);
   c.beta = ln_e / std::sqrt(ln_e * ln_e + std::numbers::pi * std::numbers::pi);
   c.friction = friction;
@@ -32,8 +29,8 @@ ContactConstants contact_constants(const Material& a, const Material& b, double 
   return c;
 }
 
-HertzCoefficients hertz_coefficients(const ContactConstants& c, double effective_radius,
-                                     double effective_mass, double overlap) {
+HertzCoefficients hertz_coefficients(const ContactConstants& c, double effective_radius, double effective_mass,
+                                     double overlap) {
   HertzCoefficients h;
   const double sqrt_rd = std::sqrt(effective_radius * overlap);
   const double damping = -2.0 * std::sqrt(5.0 / 6.0) * c.beta;

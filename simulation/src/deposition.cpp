@@ -18,7 +18,8 @@ double uniform(std::mt19937_64& g) { return static_cast<double>(g() >> 11) * 0x1
 double deposit_random_sequential(Dem& dem, const DepositionOptions& o) {
   if (o.count == 0) return o.z_min;
   if (!(o.mean_diameter > 0)) throw ConfigError("deposition: grain diameter must be positive");
-  if (!(o.polydispersity >= 0 && o.polydispersity < 1)) throw ConfigError("deposition: polydispersity must lie in [0, 1)");
+  if (!(o.polydispersity >= 0 && o.polydispersity < 1))
+    throw ConfigError("deposition: polydispersity must lie in [0, 1)");
   if (!(o.gas_fraction > 0 && o.gas_fraction < 0.4)) throw ConfigError("deposition: gas fraction must lie in (0, 0.4)");
   const double dmax = o.mean_diameter * (1 + o.polydispersity);
   if (o.silo_radius < dmax) throw ConfigError("deposition: the silo is narrower than a grain");
@@ -35,10 +36,13 @@ double deposit_random_sequential(Dem& dem, const DepositionOptions& o) {
   const double h = dmax;
   auto key = [&](long ix, long iy, long iz) {
     return (static_cast<std::uint64_t>(ix + 1000000) * 2000003ull + static_cast<std::uint64_t>(iy + 1000000)) *
-               2000003ull + static_cast<std::uint64_t>(iz);
+               2000003ull +
+           static_cast<std::uint64_t>(iz);
   };
   std::unordered_map<std::uint64_t, std::vector<std::size_t>> grid;
-  struct P { double x, y, z, r; };
+  struct P {
+    double x, y, z, r;
+  };
   std::vector<P> placed;
   placed.reserve(o.count);
   for (std::size_t k = 0; k < o.count; ++k) {

@@ -1,9 +1,9 @@
 // The TOML face of SiloConfig: keys, units and checks (docs/dem-model.md, "Configuration").
+#include <toml++/toml.h>
+
 #include <cmath>
 #include <map>
 #include <set>
-
-#include <toml++/toml.h>
 
 #include "silo/core/error.hpp"
 #include "silo/simulation/silo_run.hpp"
@@ -116,24 +116,41 @@ SiloConfig load_silo_config(const std::filesystem::path& path) {
   SiloConfig c;
   const std::string file = path.string();
   // table -> key -> where the value goes
-  std::map<std::string, std::map<std::string, double*>> reals = {
-      {"silo", {{"diameter", &c.silo_diameter}, {"height", &c.silo_height}, {"orifice_diameter", &c.orifice_diameter},
-               {"hopper_half_angle", &c.hopper_half_angle}}},
-      {"grains",
-       {{"diameter", &c.grain_diameter}, {"polydispersity", &c.polydispersity}, {"density", &c.particle_density},
-        {"youngs_modulus", &c.youngs_modulus}, {"poisson_ratio", &c.poisson_ratio},
-        {"restitution", &c.restitution}, {"friction", &c.friction}}},
-      {"walls",
-       {{"youngs_modulus", &c.wall_youngs_modulus}, {"poisson_ratio", &c.wall_poisson_ratio},
-        {"restitution", &c.wall_restitution}, {"friction", &c.wall_friction}}},
-      {"filling",
-       {{"fill_height", &c.fill_height}, {"friction", &c.filling_friction}, {"settle_energy", &c.settle_energy},
-        {"max_settle_time", &c.max_settle_time}}},
-      {"run",
-       {{"gravity", &c.gravity}, {"dt_factor", &c.dt_factor}, {"dt", &c.dt}, {"skin_factor", &c.skin_factor}, {"sample_interval", &c.sample_interval},
-        {"snapshot_interval", &c.snapshot_interval}, {"max_time", &c.max_discharge_time},
-        {"clog_time", &c.clog_time}, {"checkpoint_interval", &c.checkpoint_interval},
-        {"removal_depth", &c.removal_depth}, {"cg_width", &c.cg_width}}}};
+  std::map<std::string, std::map<std::string, double*>> reals = {{"silo",
+                                                                  {{"diameter", &c.silo_diameter},
+                                                                   {"height", &c.silo_height},
+                                                                   {"orifice_diameter", &c.orifice_diameter},
+                                                                   {"hopper_half_angle", &c.hopper_half_angle}}},
+                                                                 {"grains",
+                                                                  {{"diameter", &c.grain_diameter},
+                                                                   {"polydispersity", &c.polydispersity},
+                                                                   {"density", &c.particle_density},
+                                                                   {"youngs_modulus", &c.youngs_modulus},
+                                                                   {"poisson_ratio", &c.poisson_ratio},
+                                                                   {"restitution", &c.restitution},
+                                                                   {"friction", &c.friction}}},
+                                                                 {"walls",
+                                                                  {{"youngs_modulus", &c.wall_youngs_modulus},
+                                                                   {"poisson_ratio", &c.wall_poisson_ratio},
+                                                                   {"restitution", &c.wall_restitution},
+                                                                   {"friction", &c.wall_friction}}},
+                                                                 {"filling",
+                                                                  {{"fill_height", &c.fill_height},
+                                                                   {"friction", &c.filling_friction},
+                                                                   {"settle_energy", &c.settle_energy},
+                                                                   {"max_settle_time", &c.max_settle_time}}},
+                                                                 {"run",
+                                                                  {{"gravity", &c.gravity},
+                                                                   {"dt_factor", &c.dt_factor},
+                                                                   {"dt", &c.dt},
+                                                                   {"skin_factor", &c.skin_factor},
+                                                                   {"sample_interval", &c.sample_interval},
+                                                                   {"snapshot_interval", &c.snapshot_interval},
+                                                                   {"max_time", &c.max_discharge_time},
+                                                                   {"clog_time", &c.clog_time},
+                                                                   {"checkpoint_interval", &c.checkpoint_interval},
+                                                                   {"removal_depth", &c.removal_depth},
+                                                                   {"cg_width", &c.cg_width}}}};
   std::int64_t grains = 0, batches = c.fill_batches, threads = c.threads, seed = static_cast<std::int64_t>(c.seed);
   std::map<std::string, std::map<std::string, std::int64_t*>> ints = {
       {"filling", {{"grains", &grains}, {"batches", &batches}, {"seed", &seed}}}, {"run", {{"threads", &threads}}}};

@@ -12,13 +12,13 @@
 
 #include "checkpoint_io.hpp"
 #include "column_height.hpp"
-#include "dem/hertz_mindlin.hpp"
 #include "config_metadata.hpp"
+#include "dem/hertz_mindlin.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
 #include "silo/simulation/contact_model.hpp"
-#include "silo/simulation/deposition.hpp"
 #include "silo/simulation/dem.hpp"
+#include "silo/simulation/deposition.hpp"
 
 namespace silo::simulation {
 
@@ -51,8 +51,8 @@ double grain_volume(double d) { return std::numbers::pi / 6 * d * d * d; }
 // Fill height estimate for a number of grains (random packing ~0.6), for dt and batch sizes.
 double estimated_fill_height(const SiloConfig& c, std::size_t n) {
   if (is_given(c.hopper_half_angle))  // the hopper holds less than the cylinder of its height
-    return silo_height_holding(c, static_cast<double>(n) * grain_volume(c.grain_diameter) *
-                                      (1 + c.polydispersity * c.polydispersity) / 0.6);
+    return silo_height_holding(
+        c, static_cast<double>(n) * grain_volume(c.grain_diameter) * (1 + c.polydispersity * c.polydispersity) / 0.6);
   const double area = std::numbers::pi * c.silo_diameter * c.silo_diameter / 4;
   return static_cast<double>(n) * grain_volume(c.grain_diameter) * (1 + c.polydispersity * c.polydispersity) /
          (0.6 * area);
@@ -61,8 +61,8 @@ double estimated_fill_height(const SiloConfig& c, std::size_t n) {
 std::size_t target_grains(const SiloConfig& c) {
   if (c.grains > 0) return c.grains;
   if (is_given(c.hopper_half_angle))
-    return static_cast<std::size_t>(std::ceil(1.15 * 0.64 * silo_volume_below(c, c.fill_height) /
-                                              grain_volume(c.grain_diameter)));
+    return static_cast<std::size_t>(
+        std::ceil(1.15 * 0.64 * silo_volume_below(c, c.fill_height) / grain_volume(c.grain_diameter)));
   const double area = std::numbers::pi * c.silo_diameter * c.silo_diameter / 4;
   // 15 % more than a dense packing needs; the excess above h0 is removed after settling.
   return static_cast<std::size_t>(std::ceil(1.15 * 0.64 * area * c.fill_height / grain_volume(c.grain_diameter)));
@@ -145,10 +145,22 @@ struct RunState {
     for (const auto* v : {&fill_time, &fill_force, &fill_height, &fill_grains, &time, &mass, &rate, &rate_grains,
                           &force, &height, &grains})
       put_vec(o, *v);
-    put(o, packing_fraction); put(o, h0); put(o, total_mass); put(o, t_open); put(o, grains_total);
-    put(o, discharged); put(o, discharged_mass); put(o, last_outflow); put(o, next_snapshot);
-    put(o, next_checkpoint); put(o, windows); put(o, discharging);
-    put(o, fill_max_overlap); put(o, fill_max_impact); put(o, open_mean_overlap); put(o, open_max_overlap);
+    put(o, packing_fraction);
+    put(o, h0);
+    put(o, total_mass);
+    put(o, t_open);
+    put(o, grains_total);
+    put(o, discharged);
+    put(o, discharged_mass);
+    put(o, last_outflow);
+    put(o, next_snapshot);
+    put(o, next_checkpoint);
+    put(o, windows);
+    put(o, discharging);
+    put(o, fill_max_overlap);
+    put(o, fill_max_impact);
+    put(o, open_mean_overlap);
+    put(o, open_max_overlap);
     put<std::uint64_t>(o, snapshots.size());
     for (const auto& s : snapshots) put_snapshot(o, s);
     put(o, run_magic);
@@ -159,14 +171,26 @@ struct RunState {
     get(in, m);
     if (m != run_magic && m != run_magic_v1) throw FormatError("silo checkpoint: not a silo run checkpoint");
     const std::uint64_t version = m;
-    for (auto* v : {&fill_time, &fill_force, &fill_height, &fill_grains, &time, &mass, &rate, &rate_grains,
-                    &force, &height, &grains})
+    for (auto* v : {&fill_time, &fill_force, &fill_height, &fill_grains, &time, &mass, &rate, &rate_grains, &force,
+                    &height, &grains})
       get_vec(in, *v);
-    get(in, packing_fraction); get(in, h0); get(in, total_mass); get(in, t_open); get(in, grains_total);
-    get(in, discharged); get(in, discharged_mass); get(in, last_outflow); get(in, next_snapshot);
-    get(in, next_checkpoint); get(in, windows); get(in, discharging);
+    get(in, packing_fraction);
+    get(in, h0);
+    get(in, total_mass);
+    get(in, t_open);
+    get(in, grains_total);
+    get(in, discharged);
+    get(in, discharged_mass);
+    get(in, last_outflow);
+    get(in, next_snapshot);
+    get(in, next_checkpoint);
+    get(in, windows);
+    get(in, discharging);
     if (version == run_magic) {
-      get(in, fill_max_overlap); get(in, fill_max_impact); get(in, open_mean_overlap); get(in, open_max_overlap);
+      get(in, fill_max_overlap);
+      get(in, fill_max_impact);
+      get(in, open_mean_overlap);
+      get(in, open_max_overlap);
     }
     std::uint64_t ns = 0;
     get(in, ns);
@@ -211,7 +235,8 @@ void check_same_grains(const Dem& dem, const SiloConfig& c, const std::filesyste
   const double half_angle = is_given(c.hopper_half_angle) ? c.hopper_half_angle * std::numbers::pi / 180 : 0.0;
   if (differs(dem.geometry().hopper_half_angle, half_angle))
     throw ConfigError(from.string() + ": the packing was made in a silo with another bottom (silo.hopper_half_angle)");
-  const double r_lo = c.grain_diameter * (1 - c.polydispersity) / 2, r_hi = c.grain_diameter * (1 + c.polydispersity) / 2;
+  const double r_lo = c.grain_diameter * (1 - c.polydispersity) / 2,
+               r_hi = c.grain_diameter * (1 + c.polydispersity) / 2;
   for (std::size_t i = 0; i < dem.size(); ++i)
     if (dem.radius(i) < r_lo * (1 - 1e-9) || dem.radius(i) > r_hi * (1 + 1e-9))
       throw ConfigError(from.string() + ": the packing's grain diameters (" + std::to_string(2 * dem.radius(i)) +
@@ -251,9 +276,11 @@ TimeStepReport time_step(const SiloConfig& c) {
   const double d_min = c.grain_diameter * (1 - c.polydispersity);
   const double m = c.particle_density * grain_volume(d_min);
   const Material mp{c.youngs_modulus, c.poisson_ratio};
-  const Material mw{or_default(c.wall_youngs_modulus, c.youngs_modulus), or_default(c.wall_poisson_ratio, c.poisson_ratio)};
+  const Material mw{or_default(c.wall_youngs_modulus, c.youngs_modulus),
+                    or_default(c.wall_poisson_ratio, c.poisson_ratio)};
   const auto pp = contact_constants(mp, mp, c.restitution, c.friction);
-  const auto pw = contact_constants(mp, mw, or_default(c.wall_restitution, c.restitution), or_default(c.wall_friction, c.friction));
+  const auto pw =
+      contact_constants(mp, mw, or_default(c.wall_restitution, c.restitution), or_default(c.wall_friction, c.friction));
   const double h0 = is_given(c.fill_height) ? c.fill_height : estimated_fill_height(c, c.grains);
   // The fastest impacts: a grain falling through the fill height (or the silo diameter).
   r.impact_speed = std::sqrt(2 * c.gravity * std::max(h0, c.silo_diameter));
@@ -306,7 +333,8 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
         return;
       }
       dem->step(chunk);
-      const double limit = c.settle_energy * static_cast<double>(dem->size()) * mean_mass * c.gravity * c.grain_diameter;
+      const double limit =
+          c.settle_energy * static_cast<double>(dem->size()) * mean_mass * c.gravity * c.grain_diameter;
       quiet = dem->kinetic_energy() < limit ? quiet + 1 : 0;
       if (wall_seconds() - last_report > 1) {
         last_report = wall_seconds();
@@ -448,8 +476,10 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
       const double t_rel = dem->time() - st.t_open;
       if (!is_given(c.snapshot_interval) || t_rel < st.next_snapshot - 1e-9) return;
       auto snap = make_snapshot(*dem, t_rel, column_height(*dem, silo_radius, c.column_height));
-      if (control.on_snapshot) control.on_snapshot(snap);
-      else st.snapshots.push_back(std::move(snap));
+      if (control.on_snapshot)
+        control.on_snapshot(snap);
+      else
+        st.snapshots.push_back(std::move(snap));
       st.next_snapshot += c.snapshot_interval;
     };
     dem->set_outlet(z_remove);  // not part of the engine's checkpoint: set on every call
@@ -459,8 +489,14 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
     for (;;) {
       const double t_rel = dem->time() - st.t_open;
       maybe_snapshot();
-      if (dem->size() == 0) { termination = "empty"; break; }
-      if (t_rel - st.last_outflow > c.clog_time) { termination = "flow_stopped"; break; }
+      if (dem->size() == 0) {
+        termination = "empty";
+        break;
+      }
+      if (t_rel - st.last_outflow > c.clog_time) {
+        termination = "flow_stopped";
+        break;
+      }
       if (static_cast<double>(st.windows) * c.sample_interval >= c.max_discharge_time * (1 - 1e-12)) break;
       if ((control.stop_after_windows && windows_this_call == control.stop_after_windows) ||
           (control.should_stop && control.should_stop())) {
@@ -548,8 +584,9 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   if (v_seen > 0) {
     const double d_min = c.grain_diameter * (1 - c.polydispersity);
     const Material mp{c.youngs_modulus, c.poisson_ratio};
-    const double t_seen = hertz_contact_time(c.particle_density * grain_volume(d_min) / 2, d_min / 4,
-                                             contact_constants(mp, mp, c.restitution, c.friction).effective_youngs, v_seen);
+    const double t_seen =
+        hertz_contact_time(c.particle_density * grain_volume(d_min) / 2, d_min / 4,
+                           contact_constants(mp, mp, c.restitution, c.friction).effective_youngs, v_seen);
     dm.set("max_impact_speed_seen", v_seen, units::m_per_s);
     dm.set("contact_time_at_max_impact", t_seen, units::second);
     dm.set("dt_over_contact_time_seen", o.dt / t_seen, units::dimensionless);

@@ -1,16 +1,16 @@
 // `silo import` parsing: synthetic files with each defect, and every real third-party recording in
 // data_samples/imports (read, or refused with a precise reason). Reference numbers for the real files
 // were computed independently with numpy (np.diff of the parsed time stamps).
+#include "silo/acquisition/import.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <limits>
-
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <string>
 
-#include "silo/acquisition/import.hpp"
 #include "silo/core/error.hpp"
 #include "test_util.hpp"
 
@@ -70,8 +70,9 @@ TEST(Import, BannerHeaderTruncatedLastLineDuplicatesAndGaps) {
 }
 
 TEST(Import, TsvWallClockWithMidnightRolloverAndScale) {
-  const auto p = write_file("clock.tsv", "Time\tLoad [g]\n23:59:59.900\t100\n23:59:59.950\t101\n00:00:00.000\t102\n"
-                                         "00:00:00.050\t103\n");
+  const auto p = write_file("clock.tsv",
+                            "Time\tLoad [g]\n23:59:59.900\t100\n23:59:59.950\t101\n00:00:00.000\t102\n"
+                            "00:00:00.050\t103\n");
   sa::ImportOptions opt;
   opt.columns = {sa::parse_column_map("discharged_mass=Load [g]:kg:0.001")};
   auto r = sa::import_table(p, opt);
@@ -109,10 +110,12 @@ TEST(Import, RefusesWithPreciseReasons) {
     }
     return "(accepted)";
   };
-  EXPECT_NE(reason(write_file("prose.txt", "This is a letter.\nIt has words, and more words.\nBye\n")).find("not a delimited table"),
+  EXPECT_NE(reason(write_file("prose.txt", "This is a letter.\nIt has words, and more words.\nBye\n"))
+                .find("not a delimited table"),
             std::string::npos);
   EXPECT_NE(reason(write_file("one.csv", "t,x\n0,1\n")).find("at least 2"), std::string::npos);
-  EXPECT_NE(reason(write_file("back.csv", "t,x\n0,1\n2,1\n1,1\n3,1\n2.5,1\n")).find("goes backwards"), std::string::npos);
+  EXPECT_NE(reason(write_file("back.csv", "t,x\n0,1\n2,1\n1,1\n3,1\n2.5,1\n")).find("goes backwards"),
+            std::string::npos);
   EXPECT_NE(reason(write_file("nul.csv", std::string("t,x\n0,1\0", 8))).find("binary"), std::string::npos);
   sa::ImportOptions o;
   o.time_column = "nope";
@@ -157,9 +160,9 @@ TEST(Import, RealHanaroThrustTransposedWithDuplicatesAndGaps) {
   const auto& rep = r.report;
   EXPECT_TRUE(rep.transposed);
   EXPECT_EQ(rep.rows, 31574u);
-  EXPECT_EQ(rep.duplicate_stamps, 10088u);             // numpy: (diff == 0).sum()
-  EXPECT_NEAR(rep.median_interval_s, 0.0096619, 1e-6); // numpy: median of positive diffs
-  EXPECT_EQ(rep.gaps, 297u);                           // numpy: (diff > 3 * median).sum()
+  EXPECT_EQ(rep.duplicate_stamps, 10088u);              // numpy: (diff == 0).sum()
+  EXPECT_NEAR(rep.median_interval_s, 0.0096619, 1e-6);  // numpy: median of positive diffs
+  EXPECT_EQ(rep.gaps, 297u);                            // numpy: (diff > 3 * median).sum()
   EXPECT_NEAR(rep.duration_s, 205.86033, 1e-4);
   EXPECT_EQ(rep.backwards, 0u);
 }
@@ -220,9 +223,9 @@ TEST(Import, RealDigitizedCurvesWithOptions) {
   sorted.sort_by_time = true;
   auto h = sa::import_table(realdata / "dem_engine_digitized/heightSarno2018.dat", sorted);
   EXPECT_TRUE(h.report.sorted);
-  EXPECT_EQ(h.report.rows, 402u);  // numpy.loadtxt: 402 rows
-  EXPECT_EQ(h.report.backwards, 56u);        // numpy: (diff < 0).sum()
-  EXPECT_EQ(h.report.duplicate_stamps, 21u); // numpy: (diff(sort(t)) == 0).sum()
+  EXPECT_EQ(h.report.rows, 402u);             // numpy.loadtxt: 402 rows
+  EXPECT_EQ(h.report.backwards, 56u);         // numpy: (diff < 0).sum()
+  EXPECT_EQ(h.report.duplicate_stamps, 21u);  // numpy: (diff(sort(t)) == 0).sum()
   sa::ImportOptions one;
   one.where = {{"series", "expCyl"}};
   auto c = sa::import_table(realdata / "dem_engine_digitized/hopper_discharge_digitized.csv", one);

@@ -1,12 +1,13 @@
 // The wire protocol and its streaming parser: CRC check value, round trips in any chunking, and
 // every injected defect counted exactly.
+#include "silo/acquisition/parser.hpp"
+
 #include <gtest/gtest.h>
 
 #include <random>
 #include <string>
 #include <vector>
 
-#include "silo/acquisition/parser.hpp"
 #include "silo/acquisition/protocol.hpp"
 #include "silo/acquisition/simulated_device.hpp"
 

@@ -79,7 +79,7 @@ TEST(SimulatedRig, HydrostaticBasalForceIsTheWholeWeight) {
 TEST(SimulatedRig, EndsByItselfOnceTheSiloIsEmptyPlusATail) {
   sa::SimulationOptions sim;
   sim.realtime = false;
-  sim.duration_s = 0;   // no duration: the device must still end
+  sim.duration_s = 0;             // no duration: the device must still end
   sim.discharge.silo_mass = 0.5;  // 0.25 kg/s from t = 2 s: empty at 4.0 s, landed 0.2 s later
   sim.end_tail_s = 1.0;
   auto src = sa::open_simulated(sim);
@@ -115,7 +115,7 @@ TEST(Playback, ReadsAWindowedDischargeAsCumulativeMass) {
   EXPECT_NEAR(p.mass_time.front(), 0.0, 1e-12);
   EXPECT_NEAR(p.mass_time.back(), 2.0, 1e-12);
   for (std::size_t i = 0; i < p.mass_time.size(); ++i) EXPECT_NEAR(p.discharged_mass[i], 0.3 * p.mass_time[i], 1e-12);
-  EXPECT_NEAR(p.initial_mass, 0.7, 1e-12);       // grains_total x unit grain mass
+  EXPECT_NEAR(p.initial_mass, 0.7, 1e-12);        // grains_total x unit grain mass
   EXPECT_NEAR(p.static_basal_force, 6.5, 1e-12);  // the last row of /filling
   EXPECT_NEAR(p.unit_grain_mass, 5e-4, 1e-15);
   // Missing columns are named.
@@ -159,10 +159,10 @@ TEST(Playback, TheRigFollowsThePlayedMassAndForce) {
     }
     EXPECT_FALSE(rig.discharge_over() && t < 3.0 + 0.2) << t;
   }
-  EXPECT_NEAR(mass_at_2s, 0.7 - 0.3 * 1.0, 1e-9);      // 1 s after the opening
+  EXPECT_NEAR(mass_at_2s, 0.7 - 0.3 * 1.0, 1e-9);  // 1 s after the opening
   EXPECT_NEAR(force_at_2s, 6 - 2 * 1.0, 1e-9);
-  EXPECT_NEAR(rig.silo_mass(), 0.1, 1e-9);              // the played run kept 0.1 kg
-  EXPECT_NEAR(scale_sum / scale_n, 0.6, 0.6 * 0.12);    // 1200 Poisson grains: within 4 sigma
+  EXPECT_NEAR(rig.silo_mass(), 0.1, 1e-9);            // the played run kept 0.1 kg
+  EXPECT_NEAR(scale_sum / scale_n, 0.6, 0.6 * 0.12);  // 1200 Poisson grains: within 4 sigma
   EXPECT_TRUE(rig.discharge_over());
   // The device ends by itself after the played discharge: 3.0 s + fall 0.2 s + tail 0.5 s.
   const std::size_t n = frames_until_end(*sa::open_simulated(sim));

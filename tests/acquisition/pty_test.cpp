@@ -2,8 +2,8 @@
 // `silo acquire --port <slave>` as a separate process on the other, and the file checked frame by
 // frame. Faults: garbage, bit flips, truncated frames, a skipped range, the emitter vanishing
 // mid-run, and the recorder killed with SIGKILL (the .partial file must hold everything flushed).
-#include <gtest/gtest.h>
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <pty.h>
 #include <signal.h>
 #include <spawn.h>
@@ -19,12 +19,12 @@
 #include <sstream>
 #include <thread>
 
+#include "pty_pair.hpp"
 #include "silo/acquisition/parser.hpp"
 #include "silo/acquisition/protocol.hpp"
 #include "silo/acquisition/simulated_device.hpp"
 #include "silo/core/calibration_record.hpp"
 #include "silo/core/results.hpp"
-#include "pty_pair.hpp"
 #include "test_util.hpp"
 
 extern char** environ;
@@ -162,8 +162,8 @@ TEST(Pty, OneKilohertzEndToEndFrameByFrame) {
   const fs::path dir = tmp.path;
   const fs::path out = dir / "run.h5";
   Pty pty;
-  auto child = spawn_acquire(dir, {"--port", pty.name, "-o", out.string(), "--silence-timeout", "2", "--quiet",
-                                   "--material", "peas"});
+  auto child = spawn_acquire(
+      dir, {"--port", pty.name, "-o", out.string(), "--silence-timeout", "2", "--quiet", "--material", "peas"});
   ASSERT_GT(child.pid, 0);
   ASSERT_TRUE(wait_for_file(sr::partial_path_for(out))) << slurp(child.err);
   sa::FaultInjector clean;
@@ -351,9 +351,9 @@ TEST(Pty, AsciiLinesWithCalibrationFiles) {
 
   const fs::path out = dir / "ascii.h5";
   Pty pty;
-  auto child = spawn_acquire(dir, {"--port", pty.name, "--format", "ascii", "-o", out.string(), "--quiet",
-                                   "--calibration", (dir / "basal.toml").string(), "--calibration",
-                                   (dir / "scale.toml").string()});
+  auto child =
+      spawn_acquire(dir, {"--port", pty.name, "--format", "ascii", "-o", out.string(), "--quiet", "--calibration",
+                          (dir / "basal.toml").string(), "--calibration", (dir / "scale.toml").string()});
   ASSERT_TRUE(wait_for_file(sr::partial_path_for(out))) << slurp(child.err);
   std::vector<std::uint8_t> bytes;
   const std::string banner = "# silo_ads1220 ascii mode\r\n";

@@ -1,5 +1,7 @@
 // The recorder on the simulated rig and on replays: every frame in the file is compared with an
 // independent regeneration of the rig (same seed); trigger, stops, watchdog and events.
+#include "silo/acquisition/recorder.hpp"
+
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -7,7 +9,6 @@
 #include <fstream>
 #include <thread>
 
-#include "silo/acquisition/recorder.hpp"
 #include "silo/acquisition/simulated_device.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/results.hpp"
@@ -234,7 +235,8 @@ TEST(Recorder, StatusLine) {
   s.mass = 0.5321;
   s.calibrated = true;
   s.triggered = true;
-  EXPECT_EQ(sa::format_status(s), "12.3 s | 12301 frames | 1000.1/1000 Hz | drops 0 | crc 0 | F_b 12.35 N | m 0.532 kg");
+  EXPECT_EQ(sa::format_status(s),
+            "12.3 s | 12301 frames | 1000.1/1000 Hz | drops 0 | crc 0 | F_b 12.35 N | m 0.532 kg");
 }
 
 namespace {

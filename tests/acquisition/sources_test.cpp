@@ -32,7 +32,8 @@ struct Cli {
 
 Cli silo_cli(const std::string& args, const fs::path& dir) {
   const fs::path out = dir / "out.txt", err = dir / "err.txt";
-  const std::string cmd = "cd '" + dir.string() + "' && " + SILO_CLI + " " + args + " >" + out.string() + " 2>" + err.string();
+  const std::string cmd =
+      "cd '" + dir.string() + "' && " + SILO_CLI + " " + args + " >" + out.string() + " 2>" + err.string();
   const int status = std::system(cmd.c_str());
   Cli r;
   r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -89,7 +90,7 @@ TEST(Sources, TcpStreamIntoTheRecorder) {
   const auto run = sr::read(out);
   ASSERT_EQ(run.raw->frames(), 3000u);
   EXPECT_EQ(run.raw->channels[1].counts[2999], -2999);
-  EXPECT_TRUE(run.raw->channels[0].values.empty());  // uncalibrated: counts only
+  EXPECT_TRUE(run.raw->channels[0].values.empty());                  // uncalibrated: counts only
   EXPECT_THROW(sa::open_tcp("127.0.0.1", port), silo::DeviceError);  // nobody listens any more
 }
 
@@ -109,8 +110,9 @@ TEST(Sources, MalformedTcpEndpointsAreUsageErrorsInBothCommands) {
   }
   EXPECT_THROW(sa::open_tcp("127.0.0.1:1"), silo::DeviceError);  // well formed; nobody listens there
   TempDir tmp;
-  for (const char* cmd : {"acquire --tcp localhost -o run.h5", "calibrate load-cell --tcp localhost:99999 "
-                                                                 "--channel basal_force --masses 0,1,2 -o cell.toml"}) {
+  for (const char* cmd : {"acquire --tcp localhost -o run.h5",
+                          "calibrate load-cell --tcp localhost:99999 "
+                          "--channel basal_force --masses 0,1,2 -o cell.toml"}) {
     const auto r = silo_cli(cmd, tmp.path);
     EXPECT_EQ(r.code, 1) << cmd;
     EXPECT_NE(r.err.find("--tcp wants HOST:PORT"), std::string::npos) << cmd << ": " << r.err;
@@ -186,9 +188,10 @@ TEST(Cli, AcquireSimulatedWithThresholdTriggerAndMetadata) {
   TempDir tmp;
   const fs::path dir = tmp.path;
   std::ofstream(dir / "run.toml") << "material = \"peas\"\norifice_diameter = 0.03\n";
-  const auto r = silo_cli("acquire --simulate --sim-fast --sim-duration 5 --trigger threshold --pre-trigger 1 "
-                          "--metadata run.toml --operator tester -o run.h5 --status",
-                          dir);
+  const auto r = silo_cli(
+      "acquire --simulate --sim-fast --sim-duration 5 --trigger threshold --pre-trigger 1 "
+      "--metadata run.toml --operator tester -o run.h5 --status",
+      dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("stop: end_of_input"), std::string::npos) << r.out;
   const auto run = sr::read(dir / "run.h5");
@@ -229,7 +232,8 @@ TEST(Cli, ImportRealFileWritesAnImportRun) {
   EXPECT_TRUE(run.raw->channels[0].counts.empty());
   EXPECT_DOUBLE_EQ(run.raw->channels[0].values[0], 6.59799051);
   ASSERT_EQ(run.metadata.derived_from.size(), 1u);
-  const auto refused = silo_cli("import '" + (fs::path(SILO_IMPORTS_DIR) / "dem_engine_digitized/LICENSE.md").string() + "' -n", dir);
+  const auto refused =
+      silo_cli("import '" + (fs::path(SILO_IMPORTS_DIR) / "dem_engine_digitized/LICENSE.md").string() + "' -n", dir);
   EXPECT_EQ(refused.code, 1);
   EXPECT_NE(refused.err.find("not a delimited table"), std::string::npos) << refused.err;
 }

@@ -80,9 +80,8 @@ TEST(CgCli, CoarseGrainsARunAndFitsK) {
   silo::results::write(in, run);
 
   int code = -1;
-  const std::string log = run_command(std::string(SILO_CLI) + " cg " + in.string() + " -o " + out.string() +
-                                          " --vtk " + vtk.string() + " 2>&1",
-                                      &code);
+  const std::string log = run_command(
+      std::string(SILO_CLI) + " cg " + in.string() + " -o " + out.string() + " --vtk " + vtk.string() + " 2>&1", &code);
   ASSERT_EQ(code, 0) << log;
   if (std::getenv("CG_VERBOSE")) std::printf("%s", log.c_str());
   EXPECT_NE(log.find("K(D) ="), std::string::npos) << log;
@@ -115,7 +114,8 @@ TEST(CgCli, CoarseGrainsARunAndFitsK) {
   empty.metadata.run_id = "empty";
   const fs::path none = tmp.path / "none.h5", out2 = tmp.path / "cg2.h5";
   silo::results::write(none, empty);
-  const std::string err = run_command(std::string(SILO_CLI) + " cg " + none.string() + " -o " + out2.string() + " 2>&1", &code);
+  const std::string err =
+      run_command(std::string(SILO_CLI) + " cg " + none.string() + " -o " + out2.string() + " 2>&1", &code);
   EXPECT_EQ(code, 1);
   if (std::getenv("CG_VERBOSE")) std::printf("%s", err.c_str());
   EXPECT_EQ(err.rfind("silo: error: ", 0), 0u) << err;

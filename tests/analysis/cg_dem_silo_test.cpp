@@ -44,13 +44,15 @@ protocol = "fast"
 batches = 2
 settle_energy = 1e-4
 max_settle_time = 1.5
-seed = )") + std::to_string(seed) + R"(
+seed = )") +
+         std::to_string(seed) + R"(
 
 [run]
 dt_factor = 0.025
 sample_interval = 0.1
 threads = 1
-snapshot_interval = )" + std::to_string(snapshot_interval) + "\nmax_time = " + std::to_string(max_time) + "\n";
+snapshot_interval = )" +
+         std::to_string(snapshot_interval) + "\nmax_time = " + std::to_string(max_time) + "\n";
 }
 
 }  // namespace
@@ -60,12 +62,13 @@ TEST(CgDemSilo, AxialPressureGrowsWithDepthAndPeaksAboveTheOrifice) {
   const fs::path cfg = tmp.path / "tiny.toml", run = tmp.path / "run.h5", cg = tmp.path / "cg.h5";
   std::ofstream(cfg) << tiny_silo(3, 0.1, 0.5);  // 0.5 s of discharge, snapshots every 0.1 s
   int code = -1;
-  std::string log = run_command(std::string(SILO_CLI) + " simulate " + cfg.string() + " -o " + run.string() + " -q 2>&1", &code);
+  std::string log =
+      run_command(std::string(SILO_CLI) + " simulate " + cfg.string() + " -o " + run.string() + " -q 2>&1", &code);
   ASSERT_EQ(code, 0) << log;
   // One height window over the snapshots after the start-up (t >= 0.2 s), averaged.
-  log = run_command(std::string(SILO_CLI) + " cg " + run.string() + " -o " + cg.string() +
-                        " --window time --window-size 0.4 2>&1",
-                    &code);
+  log = run_command(
+      std::string(SILO_CLI) + " cg " + run.string() + " -o " + cg.string() + " --window time --window-size 0.4 2>&1",
+      &code);
   ASSERT_EQ(code, 0) << log;
   if (std::getenv("CG_VERBOSE")) std::printf("%s", log.c_str());
   const auto res = silo::results::read(cg);
@@ -173,7 +176,8 @@ TEST(CgDemSilo, OrificePackingIsIndependentOfTheRemovalDepthBeyondTheDefault) {
     const std::string tag = depth.empty() ? "default" : depth;
     const fs::path cfg = tmp.path / (tag + ".toml"), run = tmp.path / (tag + ".h5"), cg = tmp.path / (tag + "_cg.h5");
     std::ofstream(cfg) << config(depth.empty() ? "" : "removal_depth = " + depth + "\n");
-    r = run_shell(silo + " simulate " + cfg.string() + " --packing-in " + packing.string() + " -o " + run.string() + " -q");
+    r = run_shell(silo + " simulate " + cfg.string() + " --packing-in " + packing.string() + " -o " + run.string() +
+                  " -q");
     ASSERT_EQ(r.status, 0) << r.output;
     recorded.push_back(*silo::results::read(run).metadata.dem.get("removal_depth"));
     r = run_shell(silo + " cg " + run.string() + " -o " + cg.string() + " --window snapshot");
@@ -189,6 +193,7 @@ TEST(CgDemSilo, OrificePackingIsIndependentOfTheRemovalDepthBeyondTheDefault) {
   const double noise = block_sem(phi[0]);
   std::printf("phi(0): default %.4f, 4 d %.4f, d/2 %.4f; noise (sem) %.4f\n", at_default, deeper, old, noise);
   EXPECT_GT(noise, 0);
-  EXPECT_LT(std::fabs(deeper - at_default), 2 * noise + 1e-3) << "phi(0) depends on the removal depth beyond 3 w + d_max/2";
+  EXPECT_LT(std::fabs(deeper - at_default), 2 * noise + 1e-3)
+      << "phi(0) depends on the removal depth beyond 3 w + d_max/2";
   EXPECT_GT(at_default - old, 3 * noise) << "the old removal at d_max/2 should read phi(0) low";
 }

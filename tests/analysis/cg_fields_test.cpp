@@ -2,9 +2,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <numbers>
 #include <cstdio>
 #include <cstdlib>
+#include <numbers>
 #include <random>
 
 #include "silo/analysis/cg/coarse_grain.hpp"
@@ -52,8 +52,7 @@ Snapshot static_column(double rc, int nz, double g) {
       const auto first = static_cast<std::int64_t>(s.particles());
       for (int k = 0; k < nz; ++k) add_particle(s, i * a, j * a, (k + 0.5) * a);
       add_contact(s, first, -1, {0, 0, nz * m * g}, {0, 0, a / 2});
-      for (int k = 1; k < nz; ++k)
-        add_contact(s, first + k, first + k - 1, {0, 0, (nz - k) * m * g}, {0, 0, a});
+      for (int k = 1; k < nz; ++k) add_contact(s, first + k, first + k - 1, {0, 0, (nz - k) * m * g}, {0, 0, a});
     }
   return s;
 }
@@ -65,8 +64,7 @@ const silo::results::Field& field(const silo::results::FieldSet& fs, const std::
 }
 
 cg::CgSettings settings_for(const Snapshot& s, cg::Geometry geom, double r_max, double z_min, double z_max,
-                            double spacing = d / 4, double width = silo::not_given,
-                            double cutoff = silo::not_given) {
+                            double spacing = d / 4, double width = silo::not_given, double cutoff = silo::not_given) {
   cg::CgOptions o;
   o.width = width;
   o.cutoff = cutoff;
@@ -125,8 +123,8 @@ TEST(CgFields, DensityIntegratesToTheMassInABox) {
   for (std::size_t iz = 0; iz < g.z.size(); ++iz)
     for (std::size_t iy = 0; iy < g.y.size(); ++iy)
       for (std::size_t ix = 0; ix < g.x.size(); ++ix) {
-        const double wgt = weight(g.x[ix], -2.5 * d, 2.5 * d) * weight(g.y[iy], -2.5 * d, 2.5 * d) *
-                           weight(g.z[iz], 3 * d, 9 * d);
+        const double wgt =
+            weight(g.x[ix], -2.5 * d, 2.5 * d) * weight(g.y[iy], -2.5 * d, 2.5 * d) * weight(g.z[iz], 3 * d, 9 * d);
         if (wgt > 0) mass += wgt * h * h * h * rho[(iz * g.y.size() + iy) * g.x.size() + ix];
       }
   EXPECT_NEAR(mass / (150 * m), 1.0, 1e-4);
@@ -176,8 +174,8 @@ TEST(CgFields, SourceNormalisationConservesAnIsolatedGrain) {
     for (std::size_t iz = 0; iz < st.grid.z.size(); ++iz)
       for (std::size_t ir = 0; ir < st.grid.r.size(); ++ir) {
         const double R = st.grid.r[ir];
-        mass += pi * (std::pow(R + h / 2, 2) - std::pow(std::max(R - h / 2, 0.0), 2)) * h *
-                rho[iz * st.grid.r.size() + ir];
+        mass +=
+            pi * (std::pow(R + h / 2, 2) - std::pow(std::max(R - h / 2, 0.0), 2)) * h * rho[iz * st.grid.r.size() + ir];
       }
     EXPECT_NEAR(mass / m, 1.0, 3e-3) << "rho0 = " << rho0;
   }
@@ -295,14 +293,14 @@ TEST(CgFields, IsotropicLatticeStressInRingGeometry) {
         add_particle(s, i * d, j * d, k * d);
       }
   for (const auto& [ijk, a] : index) {
-    const std::array<int, 3> nb[3] = {{ijk[0] - 1, ijk[1], ijk[2]}, {ijk[0], ijk[1] - 1, ijk[2]},
-                                      {ijk[0], ijk[1], ijk[2] - 1}};
+    const std::array<int, 3> nb[3] = {
+        {ijk[0] - 1, ijk[1], ijk[2]}, {ijk[0], ijk[1] - 1, ijk[2]}, {ijk[0], ijk[1], ijk[2] - 1}};
     for (int dir = 0; dir < 3; ++dir) {
       auto it = index.find(nb[dir]);
       if (it == index.end()) continue;
       std::array<double, 3> b{0, 0, 0}, f{0, 0, 0};
-      b[static_cast<std::size_t>(dir)] = d;   // r_i - r_j points from the neighbour to i
-      f[static_cast<std::size_t>(dir)] = F;   // repulsion pushes i away from j
+      b[static_cast<std::size_t>(dir)] = d;  // r_i - r_j points from the neighbour to i
+      f[static_cast<std::size_t>(dir)] = F;  // repulsion pushes i away from j
       add_contact(s, a, it->second, f, b);
     }
   }
@@ -374,7 +372,8 @@ TEST(CgFields, KineticStressOfAGas) {
   const int n = 40000;
   for (int i = 0; i < n; ++i) {
     const double r = 6 * d * std::sqrt(u(gen)), th = 2 * pi * u(gen);
-    add_particle(s, r * std::cos(th), r * std::sin(th), 12 * d * u(gen), v(gen), v(gen), v(gen) - 0.5);  // axial drift (a Cartesian one is not axisymmetric)
+    add_particle(s, r * std::cos(th), r * std::sin(th), 12 * d * u(gen), v(gen), v(gen),
+                 v(gen) - 0.5);  // axial drift (a Cartesian one is not axisymmetric)
   }
   const cg::CgSettings st = settings_for(s, cg::Geometry::rz, 6 * d, 0, 12 * d);
   const auto fs = fields_of(s, st);
@@ -475,7 +474,7 @@ TEST(CgFields, KineticStressIsAboutEachSnapshotsLocalVelocity) {
   std::mt19937_64 rng(7);
   std::normal_distribution<double> gauss(0, 1);
   std::uniform_real_distribution<double> u(-0.012, 0.012);
-  const double T = 0.04;  // (m/s)^2 per component
+  const double T = 0.04;                                     // (m/s)^2 per component
   const std::vector<double> drift = {-0.5, 0.5, -0.5, 0.5};  // v_z drift of each snapshot: Var = 0.25
   std::vector<Snapshot> snaps;
   for (double w : drift) {
@@ -518,8 +517,8 @@ TEST(CgFields, KineticStressIsAboutEachSnapshotsLocalVelocity) {
       }
   ASSERT_GT(n, 8);
   per /= n, pool /= n, xx /= n;
-  std::printf("kinetic stress / rho: per snapshot zz %.4f xx %.4f, pooled zz %.4f (T = %.2f, Var(drift) = 0.25)\n",
-              per, xx, pool, T);
+  std::printf("kinetic stress / rho: per snapshot zz %.4f xx %.4f, pooled zz %.4f (T = %.2f, Var(drift) = 0.25)\n", per,
+              xx, pool, T);
   EXPECT_NEAR(per, T, 0.1 * T);
   EXPECT_NEAR(xx, T, 0.1 * T);
   EXPECT_NEAR(pool - per, 0.25, 0.02);

@@ -55,8 +55,7 @@ TEST(CgKernel, FastBesselAgreesWithGsl) {
   double worst0 = 0, worst1 = 0, worst2 = 0;
   for (double x = 0; x < 800; x += x < 10 ? 0.01 : 0.7) {
     const cg::ScaledBessel b = cg::bessel_i012_scaled(x);
-    const double g0 = gsl_sf_bessel_I0_scaled(x), g1 = gsl_sf_bessel_I1_scaled(x),
-                 g2 = gsl_sf_bessel_In_scaled(2, x);
+    const double g0 = gsl_sf_bessel_I0_scaled(x), g1 = gsl_sf_bessel_I1_scaled(x), g2 = gsl_sf_bessel_In_scaled(2, x);
     worst0 = std::max(worst0, std::abs(b.i0 - g0) / g0);
     if (x > 0) worst1 = std::max(worst1, std::abs(b.i1 - g1) / g1);
     worst2 = std::max(worst2, std::abs(b.i2 - g2) / g0);
@@ -85,7 +84,7 @@ TEST(CgKernel, RingFormIsTheAzimuthalAverage) {
   struct Case {
     double R, Z, rho, z;
   };
-  const Case cases[] = {{0, 0, 0, 0.3},     {0, 0.2, 0.4, 0},   {0.3, 0, 0, 0.1},  {0.7, 0, 0.9, 0.4},
+  const Case cases[] = {{0, 0, 0, 0.3},     {0, 0.2, 0.4, 0},   {0.3, 0, 0, 0.1},   {0.7, 0, 0.9, 0.4},
                         {5.0, 0, 5.3, 0.2}, {40.0, 0, 40.4, 0}, {2.0, 0, 1.2, 0.5}, {0.1, 0, 0.05, 0}};
   for (const auto& cs : cases) {
     const cg::ScaledBessel a = ring.radial_weights(cs.R, cs.rho);

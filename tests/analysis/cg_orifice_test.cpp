@@ -1,5 +1,6 @@
 // Derived quantities on synthetic field sets with known answers, the K(D) fit, and the VTK export.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
@@ -7,7 +8,6 @@
 #include <numbers>
 #include <random>
 #include <sstream>
-#include <unistd.h>
 
 #include "silo/analysis/cg/orifice.hpp"
 #include "silo/analysis/cg/vtk.hpp"

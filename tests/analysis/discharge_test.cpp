@@ -230,7 +230,7 @@ TEST(HeightModel, AgreesWithTheCalibrationRecord) {
   cub.mass_min = 0;
   cub.mass_max = 15;
   cub.covariance.assign(16, 0.0);
-  cub.covariance[0] = 1e-6;   // var c0 only: sigma_h = 1 mm everywhere
+  cub.covariance[0] = 1e-6;  // var c0 only: sigma_h = 1 mm everywhere
   const sa::HeightModel hl(lin), hc(cub);
   for (double m = 0.5; m < 15; m += 0.5) {
     EXPECT_NEAR(hl.height(m), lin.height(m), 1e-15);

@@ -98,7 +98,8 @@ TEST(FitCli, JanssenFromFilling) {
   run.filling = fill;
   silo::results::write(dir.path / "fill.h5", run);
   int rc = -1;
-  const auto log = run_command(std::string(SILO_CLI) + " fit janssen " + (dir.path / "fill.h5").string() + " 2>&1", &rc);
+  const auto log =
+      run_command(std::string(SILO_CLI) + " fit janssen " + (dir.path / "fill.h5").string() + " 2>&1", &rc);
   ASSERT_EQ(rc, 0) << log;
   const auto out = silo::results::read(dir.path / "fill.h5");
   ASSERT_EQ(out.fits.size(), 1u);

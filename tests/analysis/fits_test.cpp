@@ -2,9 +2,9 @@
 // true value lies within one standard error in about 68 % of the fits (binomial sd ~2.6 % for 300).
 #include "silo/analysis/fits.hpp"
 
-#include <algorithm>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <random>

@@ -56,8 +56,8 @@ inline double column_weight(const Grains& gr) {  // W(D_silo)
 
 // A discharge on a time grid. q_of_h: grains/s as a function of h/D_silo; fb_of_h: F_b/W(D_silo).
 template <class Q, class F>
-Run discharge(const Grains& gr, double orifice, double h0_over, int rows, Q q_of_h, F fb_of_h, int runs,
-              unsigned seed, double noise = 0.012) {
+Run discharge(const Grains& gr, double orifice, double h0_over, int rows, Q q_of_h, F fb_of_h, int runs, unsigned seed,
+              double noise = 0.012) {
   Run run;
   const double h0 = h0_over * silo_diameter;
   fill_metadata(run, gr, orifice, h0, runs);
@@ -201,7 +201,7 @@ inline Run fields(bool soft, int nr = 16, int nz = 80, std::vector<double> heigh
     const double h = hx * silo_diameter;
     fs.frame_time.push_back((heights.front() - hx) * 12);
     fs.frame_fill_height.push_back(h);
-    const double q = 40 + 14 * hx;  // grains/s
+    const double q = 40 + 14 * hx;                               // grains/s
     const double flow = q * run.metadata.unit_grain_mass / rho;  // m^3/s of grain volume
     double p_orifice_max = 0, z_max = 0;
     for (int iz = 0; iz < nz; ++iz)
@@ -235,8 +235,8 @@ inline Run fields(bool soft, int nr = 16, int nz = 80, std::vector<double> heigh
     tphi.push_back(0.5);
     (void)ph_ref;
   }
-  fs.fields = {{"packing_fraction", "1", phi}, {"velocity_r", "m/s", vr}, {"velocity_z", "m/s", vz},
-               {"pressure", "Pa", p}};
+  fs.fields = {
+      {"packing_fraction", "1", phi}, {"velocity_r", "m/s", vr}, {"velocity_z", "m/s", vz}, {"pressure", "Pa", p}};
   fs.attributes.set("kernel", "gaussian");
   fs.attributes.set("cg_width", gr.d / 2, "m");
   run.fields.push_back(fs);
@@ -281,8 +281,8 @@ inline Run dem_fit_record() {
   fit.model = "DEM Q(h) and F_b/W(D_silo)(h) against the measured curves (surrogate)";
   fit.termination = silo::results::Termination::converged;
   fit.num_residuals = 4;
-  fit.parameters.push_back({"youngs_modulus", "Pa", std::pow(10.0, 5.2), std::pow(10.0, 5.2) * std::log(10.0) * 0.08,
-                            4e4, 5e5, false});
+  fit.parameters.push_back(
+      {"youngs_modulus", "Pa", std::pow(10.0, 5.2), std::pow(10.0, 5.2) * std::log(10.0) * 0.08, 4e4, 5e5, false});
   fit.parameters.push_back({"restitution", "1", 0.55, 0.06, 0.2, 0.85, false});
   fit.correlation = {1, -0.6, -0.6, 1};
   fit.attributes.set("log10_youngs_modulus", 5.2, "1");

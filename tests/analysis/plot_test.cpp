@@ -26,9 +26,8 @@ struct PngStats {
 
 PngStats png_stats(const fs::path& png) {
   int code = 0;
-  const std::string out = run_command(std::string(SILO_PYTHON3) + " " + SILO_SOURCE_DIR +
-                                          "/tests/analysis/png_stats.py '" + png.string() + "'",
-                                      &code);
+  const std::string out = run_command(
+      std::string(SILO_PYTHON3) + " " + SILO_SOURCE_DIR + "/tests/analysis/png_stats.py '" + png.string() + "'", &code);
   EXPECT_EQ(code, 0) << out;
   PngStats s;
   std::istringstream in(out);
@@ -160,7 +159,8 @@ TEST_F(PlotTest, FrictionSweepHardAndSoft) {
     std::ifstream gp(dir.path / "sweep.gp");
     const std::string script((std::istreambuf_iterator<char>(gp)), std::istreambuf_iterator<char>());
     std::size_t keyed = 0;
-    for (auto at = script.find("title \"μ = 0.3\""); at != std::string::npos; at = script.find("title \"μ = 0.3\"", at + 1))
+    for (auto at = script.find("title \"μ = 0.3\""); at != std::string::npos;
+         at = script.find("title \"μ = 0.3\"", at + 1))
       ++keyed;
     EXPECT_EQ(keyed, 2u) << "the hard panel keys its two mu = 0.3 fillings once";
   }
@@ -380,10 +380,9 @@ TEST_F(PlotTest, CommandLine) {
   std::ifstream gp(dir.path / "cli.gp");
   const std::string script((std::istreambuf_iterator<char>(gp)), std::istreambuf_iterator<char>());
   EXPECT_NE(script.find("# made by: silo plot discharge"), std::string::npos);
-  const std::string bad =
-      run_command(std::string(SILO_CLI) + " plot filling '" + hard.string() + "' -o '" +
-                      (dir.path / "bad").string() + "' 2>&1",
-                  &code);
+  const std::string bad = run_command(
+      std::string(SILO_CLI) + " plot filling '" + hard.string() + "' -o '" + (dir.path / "bad").string() + "' 2>&1",
+      &code);
   EXPECT_EQ(code, 1);
   EXPECT_EQ(bad, "silo: error: " + hard.string() + ": no /filling table (the filling figure needs one)\n");
 }
@@ -430,13 +429,14 @@ TEST_F(PlotTest, ProfileMaximumOfAKnownParabola) {
 // (text running off the canvas would leave some), and every word of the label is in the script. The
 // friction sweep's grid of panels is checked at its edges too.
 TEST_F(PlotTest, LongKeyEntriesWrapInsideTheCanvasAtBothWidths) {
-  const std::string long_label = "experiment (simulated rig, 2 runs averaged), orifice D = 28 mm, slow filling, hydrogel";
+  const std::string long_label =
+      "experiment (simulated rig, 2 runs averaged), orifice D = 28 mm, slow filling, hydrogel";
   const auto edge_ink = [&](const std::string& name) {
     int code = 0;
-    const std::string out = run_command(std::string(SILO_PYTHON3) + " " + SILO_SOURCE_DIR +
-                                            "/tests/analysis/png_stats.py '" + (dir.path / (name + ".png")).string() +
-                                            "' " + std::to_string(px(0.12)),
-                                        &code);
+    const std::string out =
+        run_command(std::string(SILO_PYTHON3) + " " + SILO_SOURCE_DIR + "/tests/analysis/png_stats.py '" +
+                        (dir.path / (name + ".png")).string() + "' " + std::to_string(px(0.12)),
+                    &code);
     EXPECT_EQ(code, 0) << out;
     std::istringstream in(out);
     long w = 0, h = 0, ink = 0, colours = 0, right = -1, top = -1, bottom = -1;
@@ -465,7 +465,8 @@ TEST_F(PlotTest, LongKeyEntriesWrapInsideTheCanvasAtBothWidths) {
       // A long shared part goes to the key title, which wraps too.
       plot::DischargeOptions t;
       auto a = hard_discharge(0.02, 150), b = hard_discharge(0.028, 150);
-      for (auto* r : {&a, &b}) r->metadata.fill_protocol = "slow filling from a hopper through a sieve, 10 cm above the top";
+      for (auto* r : {&a, &b})
+        r->metadata.fill_protocol = "slow filling from a hopper through a sieve, 10 cm above the top";
       t.files = {file("a.h5", a), file("b.h5", b)};
       plot::discharge(t, output("discharge_title" + w, width));
       names.push_back("discharge_title" + w);
@@ -592,8 +593,9 @@ TEST_F(PlotTest, DischargeAgainstTimeEndsAQuarterAfterTheFlowStops) {
   for (auto& c : t.columns) {  // a static tail five times as long as the discharge: Q = 0, the rest held
     const double last = c.values.back();
     for (std::size_t k = 1; k <= 5 * n; ++k)
-      c.values.push_back(c.name == "time" ? t_end + static_cast<double>(k) * dt
-                         : c.name.rfind("flow_rate", 0) == 0 ? 0.0 : last);
+      c.values.push_back(c.name == "time"                    ? t_end + static_cast<double>(k) * dt
+                         : c.name.rfind("flow_rate", 0) == 0 ? 0.0
+                                                             : last);
   }
   plot::DischargeOptions o;
   o.files = {file("stopped.h5", run)};
@@ -604,7 +606,7 @@ TEST_F(PlotTest, DischargeAgainstTimeEndsAQuarterAfterTheFlowStops) {
   const auto at = gp.find("set xrange [0:");
   ASSERT_NE(at, std::string::npos);
   const double x_max = std::strtod(gp.c_str() + at + 14, nullptr);
-  EXPECT_GT(x_max, t_end);         // the whole discharge is shown
-  EXPECT_LT(x_max, 1.3 * t_end);   // and not the five-times-longer static tail
+  EXPECT_GT(x_max, t_end);                                                // the whole discharge is shown
+  EXPECT_LT(x_max, 1.3 * t_end);                                          // and not the five-times-longer static tail
   EXPECT_EQ(first_block_rows(dir.path / "stopped_t.dat").size(), 6 * n);  // the data file keeps every row
 }

@@ -49,8 +49,8 @@ std::vector<double> scipy_smooth(const std::vector<double>& x, std::size_t taps)
     std::ofstream f(in, std::ios::binary);
     f.write(reinterpret_cast<const char*>(x.data()), static_cast<std::streamsize>(x.size() * sizeof(double)));
   }
-  const std::string cmd = std::string(SILO_PYTHON3) + " " + SILO_ANALYSIS_TEST_DIR + "/scipy_smooth.py " +
-                          in.string() + " " + out.string() + " " + std::to_string(taps);
+  const std::string cmd = std::string(SILO_PYTHON3) + " " + SILO_ANALYSIS_TEST_DIR + "/scipy_smooth.py " + in.string() +
+                          " " + out.string() + " " + std::to_string(taps);
   if (std::system(cmd.c_str()) != 0) {
     ADD_FAILURE() << "the scipy reference failed: " << cmd;
     return {};

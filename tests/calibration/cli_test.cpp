@@ -4,15 +4,15 @@
 #include <sys/wait.h>
 
 #include <cstdio>
-#include <random>
 #include <filesystem>
+#include <random>
 #include <string>
 
+#include "calibration_test_util.hpp"
 #include "silo/calibration/load_cell.hpp"
 #include "silo/calibration/mass_height.hpp"
 #include "silo/calibration/uncertainty.hpp"
 #include "silo/core/calibration_record.hpp"
-#include "calibration_test_util.hpp"
 
 namespace silo::calibration {
 namespace {
@@ -45,7 +45,8 @@ TEST(CalibrateCli, LoadCellWritesARecordCoreReadsBack) {
   EXPECT_NEAR(cell.apply(7000.0), 0.0, 5 * cell.apply_sigma(7000.0));
   EXPECT_EQ(cell.points, 26);
   // A second run refuses to overwrite the record.
-  const auto again = silo("calibrate load-cell " + samples + "basal_points.csv --channel basal_force -o " + out.string());
+  const auto again =
+      silo("calibrate load-cell " + samples + "basal_points.csv --channel basal_force -o " + out.string());
   EXPECT_EQ(again.status, 1);
   EXPECT_NE(again.output.find("exists"), std::string::npos) << again.output;
 }
@@ -55,8 +56,10 @@ TEST(CalibrateCli, LoadCellDefectsGiveOneLineErrors) {
   const auto r = silo("calibrate load-cell " + samples + "points_with_defects.csv --channel basal_force -o x.toml");
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.output.find("silo: error: " + samples + "points_with_defects.csv:4: counts: empty cell"),
-            std::string::npos) << r.output;
-  const auto skip = silo("calibrate load-cell " + samples + "points_with_defects.csv --channel basal_force --skip-incomplete");
+            std::string::npos)
+      << r.output;
+  const auto skip =
+      silo("calibrate load-cell " + samples + "points_with_defects.csv --channel basal_force --skip-incomplete");
   EXPECT_EQ(skip.status, 1);
   EXPECT_NE(skip.output.find("points_with_defects.csv:6: mass_kg: negative mass -1 kg"), std::string::npos)
       << skip.output;

@@ -1,7 +1,8 @@
 // The DEM calibration: objective and bad input, the surrogate machinery on an analytic stand-in
 // (recovery and coverage), a clogged design point, and the twin test with the DEM.
-#include <gtest/gtest.h>
+#include "silo/dem_fit/dem_fit.hpp"
 
+#include <gtest/gtest.h>
 #include <sys/wait.h>
 
 #include <algorithm>
@@ -14,7 +15,6 @@
 #include <random>
 
 #include "calibration_test_util.hpp"
-#include "silo/dem_fit/dem_fit.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
 
@@ -36,9 +36,12 @@ std::string message_of(const std::function<void()>& f) {
 // The analytic stand-in: Q(h) and F_b/W(h) as smooth functions of (log10 Y_m, e_n), the paper's
 // trend (both stiffer and less elastic grains flow slower, Y_m the stronger effect).
 double stand_in_q(double h, double u, double e) { return 0.05 * (1 + h) * std::exp(-0.25 * (u - 5)) * (1 + 0.15 * e); }
-double stand_in_f(double h, double u, double e) { return (1 - std::exp(-3 * h)) * (1 + 0.1 * (u - 5)) * (1 - 0.2 * e * e); }
+double stand_in_f(double h, double u, double e) {
+  return (1 - std::exp(-3 * h)) * (1 + 0.1 * (u - 5)) * (1 - 0.2 * e * e);
+}
 
-res::Run curve_run(double u, double e, double h_lo, double h_hi, double sigma_q, double sigma_f, std::mt19937_64* noise) {
+res::Run curve_run(double u, double e, double h_lo, double h_hi, double sigma_q, double sigma_f,
+                   std::mt19937_64* noise) {
   std::normal_distribution<double> g(0, 1);
   std::vector<double> h, q, f, qs, fs;
   for (int i = 0; i < 200; ++i) {
@@ -167,8 +170,10 @@ TEST(DemFitSurrogate, RecoversAnalyticStandInWithHonestCoverage) {
   for (std::size_t i = 0; i < 2; ++i) {
     std::vector<int> seen(16, 0);
     for (const auto& pt : design) {
-      const double u = (cal::to_coordinate(o.parameters[i], pt.values[i]) - cal::to_coordinate(o.parameters[i], o.parameters[i].lower)) /
-                       (cal::to_coordinate(o.parameters[i], o.parameters[i].upper) - cal::to_coordinate(o.parameters[i], o.parameters[i].lower));
+      const double u = (cal::to_coordinate(o.parameters[i], pt.values[i]) -
+                        cal::to_coordinate(o.parameters[i], o.parameters[i].lower)) /
+                       (cal::to_coordinate(o.parameters[i], o.parameters[i].upper) -
+                        cal::to_coordinate(o.parameters[i], o.parameters[i].lower));
       ++seen[static_cast<std::size_t>(u * 16)];
     }
     for (int s : seen) EXPECT_EQ(s, 1);
@@ -183,7 +188,8 @@ TEST(DemFitSurrogate, RecoversAnalyticStandInWithHonestCoverage) {
   std::vector<std::vector<double>> x, y;
   const auto exp0 = curve_run(u_true, e_true, 0.02, 0.3, 2e-4, 2e-3, &rng);
   std::vector<res::Run> runs;
-  for (const auto& pt : design) runs.push_back(curve_run(std::log10(pt.values[0]), pt.values[1], 0.0, 0.35, 0, 0, nullptr));
+  for (const auto& pt : design)
+    runs.push_back(curve_run(std::log10(pt.values[0]), pt.values[1], 0.0, 0.35, 0, 0, nullptr));
   std::vector<const res::Run*> ptrs;
   for (const auto& r : runs) ptrs.push_back(&r);
   const cal::DemObjective obj0(exp0, ptrs, o.objective);
@@ -246,8 +252,8 @@ struct StandInTrial {
 };
 
 std::unique_ptr<StandInTrial> stand_in_trial(const std::vector<cal::DesignPoint>& design,
-                                             const cal::DemObjectiveOptions& options, double u_true,
-                                             double e_true, std::mt19937_64& rng) {
+                                             const cal::DemObjectiveOptions& options, double u_true, double e_true,
+                                             std::mt19937_64& rng) {
   auto t = std::make_unique<StandInTrial>();
   for (const auto& pt : design) t->runs.push_back(noisy_run(std::log10(pt.values[0]), pt.values[1], 0.0, 0.35, rng));
   std::vector<const res::Run*> ptrs;
@@ -331,8 +337,10 @@ TEST(DemFitSurrogate, SummaryFeaturesWithBootstrapGiveHonestCoverage) {
     u1 += std::fabs(pu) < 1, e1 += std::fabs(pe) < 1, u2 += std::fabs(pu) < 2, e2 += std::fabs(pe) < 2;
     mean_pull_u += pu / trials, mean_pull_e += pe / trials;
   }
-  std::printf("summary + bootstrap: within 1 sigma log10 Y_m %d/%d, e_n %d/%d; within 2 sigma %d/%d, %d/%d; "
-              "mean pulls %.2f, %.2f\n", u1, trials, e1, trials, u2, trials, e2, trials, mean_pull_u, mean_pull_e);
+  std::printf(
+      "summary + bootstrap: within 1 sigma log10 Y_m %d/%d, e_n %d/%d; within 2 sigma %d/%d, %d/%d; "
+      "mean pulls %.2f, %.2f\n",
+      u1, trials, e1, trials, u2, trials, e2, trials, mean_pull_u, mean_pull_e);
   EXPECT_EQ(boot, trials);
   for (int c : {u1, e1}) {
     EXPECT_GE(c, 55);
@@ -375,7 +383,10 @@ TEST(DemFitSurrogate, SurfaceScatterCovarianceAndLeverage) {
   EXPECT_NEAR(cov[1], 0.5 * k * c[1], 1e-12);
   EXPECT_NEAR(cov[3], 0.04 + k * c[3], 1e-12);
   n.shrinkage = 1.5;
-  EXPECT_NE(message_of([&] { cal::residual_covariance(s, {0.1, 0.2}, {3.5}, n); }).find("shrinkage"), std::string::npos);
+  EXPECT_NE(message_of([&] {
+              cal::residual_covariance(s, {0.1, 0.2}, {3.5}, n);
+            }).find("shrinkage"),
+            std::string::npos);
 }
 
 // The failure of independent-bin weights reproduced, and fixed, on a stand-in whose runs scatter like DEM runs
@@ -510,7 +521,8 @@ TEST(DemFitTwin, RecoversYoungsModulusAndRestitution) {
   const auto& e = r.fit.parameters[1];
   EXPECT_TRUE(std::isfinite(y.std_error) && std::isfinite(e.std_error));
   EXPECT_EQ(r.fit.termination, silo::results::Termination::converged);
-  EXPECT_GT(e.std_error, 0.05);  // weakly identified at this size: a large error bar, not the independent-bin weights' 0.04
+  EXPECT_GT(e.std_error,
+            0.05);  // weakly identified at this size: a large error bar, not the independent-bin weights' 0.04
   EXPECT_NEAR(e.value, e_true, 2 * e.std_error);
   const double l = *r.fit.attributes.get("log10_youngs_modulus");
   const double sl = *r.fit.attributes.get("log10_youngs_modulus_std_error");
@@ -609,11 +621,12 @@ TEST(DemFitCli, SubcommandOfFitWithClearErrors) {
   if (!std::filesystem::exists(SILO_CLI)) GTEST_SKIP() << "build the silo target first";
   const auto help = silo_cli("fit dem --help");
   EXPECT_EQ(help.status, 0) << help.output;
-  for (const char* opt : {"--experiment", "--config", "--fit", "--work-dir", "--design-only", "--merge", "--direct", "--packing",
-                          "--no-confirm"})
+  for (const char* opt : {"--experiment", "--config", "--fit", "--work-dir", "--design-only", "--merge", "--direct",
+                          "--packing", "--no-confirm"})
     EXPECT_NE(help.output.find(opt), std::string::npos) << opt;
   EXPECT_EQ(silo_cli("fit-dem --config c.toml").status, 2);  // a usage error: no such subcommand
-  const auto config = silo::calibration::test::write_file("c.toml",
+  const auto config = silo::calibration::test::write_file(
+      "c.toml",
       "[silo]\ndiameter = 0.08\nheight = 0.3\norifice_diameter = 0.04\n[grains]\ndiameter = 0.01\n"
       "[filling]\ngrains = 100\nbatches = 1\n[run]\nmax_time = 0.5\n");
   const auto exp = silo::calibration::test::temp_path("exp.h5");
@@ -632,7 +645,8 @@ TEST(DemFitCli, SubcommandOfFitWithClearErrors) {
   // the experiment's h (0.5..0.9 m) is far above what 100 grains fill: no overlap, named; the
   // design runs (3 levels of e_n) are made first and kept
   const auto work = silo::calibration::test::temp_path("work");
-  const auto none = silo_cli("fit dem" + common + " --fit restitution=0.3:0.7 --design grid -j 2 --work-dir " + work.string());
+  const auto none =
+      silo_cli("fit dem" + common + " --fit restitution=0.3:0.7 --design grid -j 2 --work-dir " + work.string());
   EXPECT_EQ(none.status, 1);
   EXPECT_NE(none.output.find("do not overlap in h: experiment 0.5..0.9 m"), std::string::npos) << none.output;
   const auto last = none.output.substr(none.output.rfind("silo: error:"));
@@ -659,8 +673,9 @@ TEST(DemFitCli, SlurmArrayAndMergeGiveTheOneShotFit) {
   const auto dir = silo::calibration::test::temp_path("slurm");
   const std::string opts = " --config " + config.string() + " --experiment " + exp.string() +
                            " --fit restitution=0.3:0.8 --design grid --design-points 3 --bootstrap 0 --grid-points 6";
-  const auto w = silo_cli("fit dem" + opts + " --work-dir " + (dir / "runs").string() + " -o " + (dir / "fit.h5").string() +
-                          " --slurm " + (dir / "jobs").string() + " --slurm-time 01:00:00 --slurm-partition short");
+  const auto w =
+      silo_cli("fit dem" + opts + " --work-dir " + (dir / "runs").string() + " -o " + (dir / "fit.h5").string() +
+               " --slurm " + (dir / "jobs").string() + " --slurm-time 01:00:00 --slurm-partition short");
   ASSERT_EQ(w.status, 0) << w.output;
   EXPECT_NE(w.output.find("Slurm scripts for 3 design points"), std::string::npos) << w.output;
   EXPECT_FALSE(fs::exists(dir / "runs")) << "writing the scripts runs no DEM";

@@ -1,8 +1,10 @@
 // Load-cell calibration read live: the settle detection and averaging on a simulated bench with a
 // known gain and offset, through a pseudo-terminal (the serial path), and `silo calibrate load-cell
 // --simulate` end to end, whose record must equal the CSV path's fit of the points it saved.
-#include <gtest/gtest.h>
+#include "silo/calibration/live_load_cell.hpp"
+
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <pty.h>
 #include <sys/wait.h>
 #include <termios.h>
@@ -16,7 +18,6 @@
 #include <thread>
 
 #include "calibration_test_util.hpp"
-#include "silo/calibration/live_load_cell.hpp"
 #include "silo/calibration/load_cell.hpp"
 #include "silo/core/calibration_record.hpp"
 #include "silo/core/error.hpp"
@@ -241,8 +242,10 @@ TEST(LiveLoadCellPty, RecoversTheLineThroughASerialPortAndReportsAnUnpluggedCabl
   const auto t0 = std::chrono::steady_clock::now();
   try {
     (void)read_live_points(again, {masses, "basal", s}, [&](double m, const std::string&) {
-      if (++step == 3) pty.unplug();
-      else pty.place(m);
+      if (++step == 3)
+        pty.unplug();
+      else
+        pty.place(m);
       return true;
     });
     FAIL() << "no error";
@@ -271,8 +274,7 @@ const std::string live_args =
 TEST(LiveLoadCellCli, ScriptedSessionWritesTheRecordAndPointsTheCsvPathRefitsIdentically) {
   REQUIRE_CLI();
   const auto rec = test::temp_path("basal.toml");
-  const auto r = shell("printf '\\n\\n\\n\\n\\n\\n\\n' | " +
-                      std::string(SILO_CLI) + live_args + "-o " + rec.string());
+  const auto r = shell("printf '\\n\\n\\n\\n\\n\\n\\n' | " + std::string(SILO_CLI) + live_args + "-o " + rec.string());
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_NE(r.output.find("place 0.500 kg on the basal cell and press Enter"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("7 readings at 4 masses (0 to 1 kg) from simulated calibration bench"), std::string::npos)
@@ -288,8 +290,8 @@ TEST(LiveLoadCellCli, ScriptedSessionWritesTheRecordAndPointsTheCsvPathRefitsIde
   EXPECT_NE(live.notes.find("read live from simulated calibration bench"), std::string::npos) << live.notes;
 
   const auto refit = test::temp_path("refit.toml");
-  const auto c = silo("calibrate load-cell " + points.string() + " --channel basal_force --id live-a --date 2026-12-13 -o " +
-                      refit.string());
+  const auto c = silo("calibrate load-cell " + points.string() +
+                      " --channel basal_force --id live-a --date 2026-12-13 -o " + refit.string());
   ASSERT_EQ(c.status, 0) << c.output;
   const auto csv = calibration_record::read_load_cell(refit);
   EXPECT_DOUBLE_EQ(csv.gain, live.gain);
@@ -317,8 +319,7 @@ TEST(LiveLoadCellCli, FailuresAreOneLineAndWriteNothing) {
             std::string::npos)
       << r.output;
   // A reading that never settles.
-  r = shell("yes '' | " + std::string(SILO_CLI) + live_args +
-           "--sim-vibration 500 --settle-timeout 1 -o " + rec);
+  r = shell("yes '' | " + std::string(SILO_CLI) + live_args + "--sim-vibration 500 --settle-timeout 1 -o " + rec);
   EXPECT_EQ(r.status, 3) << r.output;
   EXPECT_NE(r.output.find("did not settle within 1 s"), std::string::npos) << r.output;
   // Neither the record nor the points, nor a temporary.

@@ -10,9 +10,9 @@
 #include <random>
 #include <sstream>
 
+#include "calibration_test_util.hpp"
 #include "silo/calibration/uncertainty.hpp"
 #include "silo/core/error.hpp"
-#include "calibration_test_util.hpp"
 
 namespace silo::calibration {
 namespace {
@@ -183,7 +183,7 @@ TEST(LoadCellFit, NonlinearityIsMaxLevelDeviationOverFullScale) {
   EXPECT_NEAR(fit.residuals[1], -2 * delta / 3, 1e-12);
   bool warned = false;
   for (const auto& w : fit.warnings) warned |= w.find("nonlinearity") != std::string::npos;
-  EXPECT_TRUE(warned);  // 1 % > the default 0.1 %
+  EXPECT_TRUE(warned);                                   // 1 % > the default 0.1 %
   EXPECT_FALSE(is_given(fit.record.hysteresis_pct_fs));  // loading only
 }
 
@@ -215,7 +215,7 @@ TEST(LoadCellTare, ShiftsOffsetAndLeavesOnlyTheTareNoiseAtTheTarePoint) {
 TEST(LoadCellRead, InfersDirectionFromRowOrder) {
   const auto pts = parse("mass_kg,counts\n0,10\n1,1010\n2,2010\n2,2011\n1,1012\n0,12\n");
   ASSERT_EQ(pts.points.size(), 6u);
-  const Direction want[] = {Direction::loading, Direction::loading, Direction::loading,
+  const Direction want[] = {Direction::loading, Direction::loading,   Direction::loading,
                             Direction::loading, Direction::unloading, Direction::unloading};
   for (std::size_t i = 0; i < 6; ++i) EXPECT_EQ(pts.points[i].direction, want[i]) << i;
   EXPECT_EQ(pts.points[3].line, 5);
@@ -259,7 +259,10 @@ TEST(LoadCellRead, RefusesDefectsNamingFileAndLine) {
   EXPECT_NE(error_of("mass_kg;counts\n0;10\n").find("separator"), std::string::npos);
   EXPECT_NE(error_of("# only a comment\n").find("no header"), std::string::npos);
   EXPECT_NE(error_of("mass_kg,counts,counts\n").find("duplicate column"), std::string::npos);
-  EXPECT_NE(error_of("\x7f" "ELF\x02\x01\x01\n").find("points.csv:1: not a text CSV file"), std::string::npos);
+  EXPECT_NE(error_of("\x7f"
+                     "ELF\x02\x01\x01\n")
+                .find("points.csv:1: not a text CSV file"),
+            std::string::npos);
 }
 
 // Template rows "0,0" left at the end of a sheet, beside a real zero of ~7000 counts.

@@ -10,9 +10,9 @@
 #include <random>
 #include <sstream>
 
+#include "calibration_test_util.hpp"
 #include "silo/calibration/uncertainty.hpp"
 #include "silo/core/error.hpp"
-#include "calibration_test_util.hpp"
 
 namespace silo::calibration {
 namespace {
@@ -128,8 +128,10 @@ TEST(CubicMassHeight, RefusesNonMonotonicFitsWithAHint) {
     fit_cubic_mass_height(bent, cubic_options());
     FAIL();
   } catch (const NumericalError& e) {
-    EXPECT_NE(std::string(e.what()).find("pairs.csv: the fitted cubic is not monotonic over the calibrated range [0, 3]"),
-              std::string::npos) << e.what();
+    EXPECT_NE(
+        std::string(e.what()).find("pairs.csv: the fitted cubic is not monotonic over the calibrated range [0, 3]"),
+        std::string::npos)
+        << e.what();
   }
   // Discharged masses given as masses in the silo: the height falls everywhere.
   try {
@@ -165,7 +167,8 @@ TEST(CubicMassHeight, RefusesExtrapolationUnlessAllowed) {
 TEST(CubicMassHeight, MassAtHeightInvertsTheCubic) {
   std::mt19937_64 rng(3);
   const auto fit = fit_cubic_mass_height(synthetic_pairs(rng), cubic_options());
-  for (double m : {0.3, 0.31, 2.0, 5.5, 7.3}) EXPECT_NEAR(mass_at_height(fit.record, fill_height(fit.record, m)), m, 1e-12);
+  for (double m : {0.3, 0.31, 2.0, 5.5, 7.3})
+    EXPECT_NEAR(mass_at_height(fit.record, fill_height(fit.record, m)), m, 1e-12);
   EXPECT_THROW(mass_at_height(fit.record, 2.0), ConfigError);
   const double h_out = fill_height(fit.record, 7.6, true);
   EXPECT_NEAR(mass_at_height(fit.record, h_out, true), 7.6, 1e-12);
@@ -236,10 +239,12 @@ TEST(MassHeightRead, LayoutsAndDefects) {
   EXPECT_EQ(read_error("mass_in_silo_kg,fill_height_m\n1,0.1\n2,\n"), "pairs.csv:3: fill_height_m: empty cell");
   EXPECT_EQ(read_error("mass_in_silo_kg,fill_height_m\n1,0.1\n2,-0.2\n"),
             "pairs.csv:3: fill_height_m: negative height -0.2");
-  EXPECT_NE(read_error("discharged_mass_kg,fill_height_m\n8,0.1\n", 7.0).find("pairs.csv:2: discharged mass 8 kg exceeds"),
-            std::string::npos);
+  EXPECT_NE(
+      read_error("discharged_mass_kg,fill_height_m\n8,0.1\n", 7.0).find("pairs.csv:2: discharged mass 8 kg exceeds"),
+      std::string::npos);
   // A decimal comma splits the row into too many cells.
-  EXPECT_NE(read_error("mass_in_silo_kg,fill_height_m\n1,0.1\n2,0,2\n").find("pairs.csv:3: 3 cells"), std::string::npos);
+  EXPECT_NE(read_error("mass_in_silo_kg,fill_height_m\n1,0.1\n2,0,2\n").find("pairs.csv:3: 3 cells"),
+            std::string::npos);
 }
 
 }  // namespace

@@ -48,7 +48,7 @@ TEST(Uncertainty, CalibratedSigmaMatchesMonteCarloOfTheCovariance) {
 }
 
 TEST(Uncertainty, CoverageFactorIsStudentT) {
-  EXPECT_NEAR(coverage_factor(4), 2.776445, 1e-6);    // tables of Student's t
+  EXPECT_NEAR(coverage_factor(4), 2.776445, 1e-6);  // tables of Student's t
   EXPECT_NEAR(coverage_factor(40), 2.021075, 1e-6);
   EXPECT_NEAR(coverage_factor(1000000, 0.6826894921), 1.0, 1e-5);
   EXPECT_THROW(coverage_factor(0), ConfigError);
@@ -66,7 +66,7 @@ TEST(Uncertainty, GrainsPerSecondAddsRelativeErrors) {
   calibration_record::GrainMass gm;
   gm.id = "g";
   gm.mass = 1.75e-4;
-  gm.sem = 1.75e-6;  // 1 %
+  gm.sem = 1.75e-6;                                      // 1 %
   const Estimate q = grains_per_second(0.1, 0.002, gm);  // 2 %
   EXPECT_NEAR(q.value, 0.1 / 1.75e-4, 1e-9);
   EXPECT_NEAR(q.sigma, q.value * std::sqrt(0.02 * 0.02 + 0.01 * 0.01), 1e-9);
@@ -83,8 +83,8 @@ TEST(Uncertainty, CubicHeightSigmaIsJacobianSandwich) {
   r.mass_min = 0;
   r.mass_max = 8;
   r.covariance.assign(16, 0.0);
-  r.covariance[0] = 1e-6;   // var c0
-  r.covariance[5] = 4e-8;   // var c1
+  r.covariance[0] = 1e-6;                     // var c0
+  r.covariance[5] = 4e-8;                     // var c1
   r.covariance[1] = r.covariance[4] = -1e-7;  // cov c0 c1
   const double m = 3.0;
   const double var = 1e-6 + m * m * 4e-8 + 2 * m * -1e-7;

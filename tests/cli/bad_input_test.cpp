@@ -23,11 +23,11 @@ namespace {
 enum class Kind { recording, discharge, table, points, config, wire, deck };
 
 struct Command {
-  std::string name;         // for the test output
-  std::string args;         // {in}: the input, {out}: the output (a file or a folder)
+  std::string name;  // for the test output
+  std::string args;  // {in}: the input, {out}: the output (a file or a folder)
   Kind input;
-  bool writes = true;       // has {out}: tried with a read-only folder and a full disk
-  bool good_input = true;   // the fixture of `input` is a valid input of this command
+  bool writes = true;      // has {out}: tried with a read-only folder and a full disk
+  bool good_input = true;  // the fixture of `input` is a valid input of this command
 };
 
 // clang-format off
@@ -157,8 +157,9 @@ class BadInput : public ::testing::Test {
     };
     must("calibrate mass-height --linear --silo-diameter 0.144 --density 1000 --packing-fraction 0.6 -o mh.toml");
     // A recording with the rig's metadata, and the byte stream it was recorded from.
-    must("acquire --simulate --sim-fast --sim-duration 20 --silo-diameter 0.144 --grain-diameter 0.007 "
-         "--orifice-diameter 0.03 --material peas --raw-log wire.bin -o recording.h5 -q");
+    must(
+        "acquire --simulate --sim-fast --sim-duration 20 --silo-diameter 0.144 --grain-diameter 0.007 "
+        "--orifice-diameter 0.03 --material peas --raw-log wire.bin -o recording.h5 -q");
     files_[Kind::recording] = d / "recording.h5";
     files_[Kind::wire] = d / "wire.bin";
     must("analyze recording.h5 -o discharge.h5 -q -c mh.toml --grain-mass 2e-4");
@@ -315,11 +316,11 @@ TEST_F(BadInput, ContradictoryOptionsAreRefusedBeforeWriting) {
     TempDir work;
     std::string args = pattern;
     for (const auto& [kind, key] : std::vector<std::pair<Kind, std::string>>{{Kind::recording, "{recording}"},
-                                                                            {Kind::discharge, "{discharge}"},
-                                                                            {Kind::table, "{table}"},
-                                                                            {Kind::points, "{points}"},
-                                                                            {Kind::config, "{config}"},
-                                                                            {Kind::wire, "{wire}"}}) {
+                                                                             {Kind::discharge, "{discharge}"},
+                                                                             {Kind::table, "{table}"},
+                                                                             {Kind::points, "{points}"},
+                                                                             {Kind::config, "{config}"},
+                                                                             {Kind::wire, "{wire}"}}) {
       if (args.find(key) == std::string::npos) continue;
       const fs::path in = work.path / ("input" + extension(kind));
       fs::copy_file(fixture(kind), in);
@@ -329,8 +330,7 @@ TEST_F(BadInput, ContradictoryOptionsAreRefusedBeforeWriting) {
     args = replace_all(replace_all(args, "{out}", (work.path / "out").string()), "{dir}", (work.path / "dir").string());
     const auto before = snapshot(work.path);
     const Result r = silo(args, work.path);
-    expect_clean_failure(Command{name, pattern, Kind::table}, "contradictory options", args, work.path, before, {},
-                         r);
+    expect_clean_failure(Command{name, pattern, Kind::table}, "contradictory options", args, work.path, before, {}, r);
   }
 }
 
@@ -343,8 +343,8 @@ TEST_F(BadInput, AcquireReplayOfGarbageIsReportedNotFatal) {
   for (std::size_t i = 0; i < bytes.size(); ++i) bytes[i] = static_cast<char>((i * 2654435761u) >> 13);
   write_all(in, bytes);
   const auto before = snapshot(work.path);
-  const Result r = silo("acquire --replay " + in.string() + " -o " + (work.path / "out.h5").string() + " -q",
-                        work.path);
+  const Result r =
+      silo("acquire --replay " + in.string() + " -o " + (work.path / "out.h5").string() + " -q", work.path);
   EXPECT_LT(r.code, 128) << r.err;
   if (r.code != 0) {
     EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
@@ -366,8 +366,8 @@ TEST_F(BadInput, AnalyzeRefusesARecordingBeyondItsMemoryBudget) {
   ASSERT_EQ(std::system(py.c_str()), 0);
   ASSERT_LT(fs::file_size(huge), 1u << 20);
   const auto before = snapshot(work.path);
-  const Result r = silo("analyze " + huge.string() + " -o " + (work.path / "out.h5").string() + " --max-memory 8",
-                        work.path);
+  const Result r =
+      silo("analyze " + huge.string() + " -o " + (work.path / "out.h5").string() + " --max-memory 8", work.path);
   EXPECT_EQ(r.code, 1) << r.err;
   EXPECT_NE(r.err.find("huge.h5: 67108864 raw frames need about"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("--max-memory"), std::string::npos) << r.err;

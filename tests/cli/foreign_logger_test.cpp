@@ -26,19 +26,19 @@ namespace sr = silo::results;
 namespace {
 
 // The silo and its grains (glass beads of 2 mm, so that the grains' Poisson noise on Q is small).
-constexpr double g0 = 9.80665;            // calibration masses weigh m g0 on the basal cell
-constexpr double g = 9.81;                // the grains' fall
-constexpr double silo_diameter = 0.144;   // m
+constexpr double g0 = 9.80665;           // calibration masses weigh m g0 on the basal cell
+constexpr double g = 9.81;               // the grains' fall
+constexpr double silo_diameter = 0.144;  // m
 constexpr double rho_p = 2500, phi = 0.6;
 constexpr double area_density = rho_p * phi * 3.141592653589793 * silo_diameter * silo_diameter / 4;  // kg/m
-constexpr double h0 = 0.6;                // m: 4.17 D_silo, as in the paper
-constexpr double grain_mass = 1.047e-5;   // kg: 2 mm glass bead
-constexpr double q0 = 0.30;               // kg/s: Q(h) = q0 + dq_dh h
-constexpr double net_gradient = 0.06;     // kg/s: <dQ/dh> D_silo
+constexpr double h0 = 0.6;               // m: 4.17 D_silo, as in the paper
+constexpr double grain_mass = 1.047e-5;  // kg: 2 mm glass bead
+constexpr double q0 = 0.30;              // kg/s: Q(h) = q0 + dq_dh h
+constexpr double net_gradient = 0.06;    // kg/s: <dQ/dh> D_silo
 constexpr double dq_dh = net_gradient / silo_diameter;
-constexpr double janssen_mass = 4.0;      // kg: F_b = g M_s (1 - exp(-M / M_s))
-constexpr double t_open = 3.0;            // s of recording before the orifice opens
-constexpr double fall_delay = 0.35;       // s from the orifice to the scale
+constexpr double janssen_mass = 4.0;  // kg: F_b = g M_s (1 - exp(-M / M_s))
+constexpr double t_open = 3.0;        // s of recording before the orifice opens
+constexpr double fall_delay = 0.35;   // s from the orifice to the scale
 // The two cells as they really are (the calibration CSVs are read through them).
 constexpr double basal_gain = 2.5e-4, basal_zero = 7000;  // N/count, counts at zero load
 constexpr double scale_gain = 1e-5, scale_zero = -3000;   // kg/count
@@ -64,8 +64,8 @@ void write_logger_csv(const fs::path& file) {
   const double t_end = empty_time() + fall_delay + 3;
   const double v_impact = g * fall_delay;
   double landed = 0;  // mass on the scale, grain by grain
-  const std::vector<std::pair<double, double>> gaps = {{5.2, 0.04}, {11.7, 0.12}, {17.3, 0.07}, {24.9, 0.15},
-                                                       {31.4, 0.05}, {36.0, 0.09}};
+  const std::vector<std::pair<double, double>> gaps = {{5.2, 0.04},  {11.7, 0.12}, {17.3, 0.07},
+                                                       {24.9, 0.15}, {31.4, 0.05}, {36.0, 0.09}};
   std::size_t line = 1;
   for (long i = 0;; ++i) {
     const double t = static_cast<double>(i) * 1e-3;
@@ -86,7 +86,7 @@ void write_logger_csv(const fs::path& file) {
     std::string text = row;
     ++line;
     // A few cells the logger could not fill, during the discharge.
-    if (i == 8000) text = "8.0000,,"+ std::to_string(std::lround(scale));
+    if (i == 8000) text = "8.0000,," + std::to_string(std::lround(scale));
     if (i == 12001) text = "12.0010," + std::to_string(std::lround(bottom)) + ",nan";
     if (i == 12002) text = "12.0020," + std::to_string(std::lround(bottom)) + ",nan";
     if (i == 20500) text = "20.5000,NA," + std::to_string(std::lround(scale));
@@ -104,7 +104,8 @@ void write_calibration_csvs(const fs::path& dir) {
   std::ofstream basal(dir / "bottom_points.csv");
   basal << "mass_kg,counts,direction\n";
   for (double m : {0.0, 0.5, 1.0, 2.0, 3.0, 4.0, 3.0, 2.0, 1.0, 0.5, 0.0}) {
-    basal << m << "," << std::lround(m * g0 / basal_gain + basal_zero + noise(rng)) << "," << "\n";
+    basal << m << "," << std::lround(m * g0 / basal_gain + basal_zero + noise(rng)) << ","
+          << "\n";
   }
   std::ofstream scale(dir / "scale_points.csv");
   scale << "mass_kg,counts\n";
@@ -138,9 +139,10 @@ TEST(ForeignLogger, RawCountsCalibratedImportedAnalysedAndFittedWithoutRetypingT
   ASSERT_EQ(r.code, 0) << r.err;
 
   // Counts stay counts; no calibration at import (it comes at analysis).
-  r = run_silo("import log.csv --map basal_force=bottom_counts:counts --map discharged_mass=scale_counts:counts "
-           "--metadata run.toml -o raw.h5",
-           dir);
+  r = run_silo(
+      "import log.csv --map basal_force=bottom_counts:counts --map discharged_mass=scale_counts:counts "
+      "--metadata run.toml -o raw.h5",
+      dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("missing values 6"), std::string::npos) << r.out;
   const auto raw = sr::read(dir / "raw.h5");

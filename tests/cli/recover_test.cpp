@@ -2,7 +2,6 @@
 // readers (h5py, h5dump) refuse; `silo recover` turns it into a normal file with every flushed
 // frame and a "recovered" event. A live recording and an existing output are refused.
 #include <gtest/gtest.h>
-
 #include <signal.h>
 
 #include <chrono>

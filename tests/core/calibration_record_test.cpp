@@ -1,9 +1,10 @@
+#include "silo/core/calibration_record.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <fstream>
 
-#include "silo/core/calibration_record.hpp"
 #include "silo/core/error.hpp"
 #include "test_util.hpp"
 
@@ -80,15 +81,18 @@ TEST(CalibrationRecord, MalformedRecordsNameFileLineAndKey) {
       EXPECT_EQ(m.find('\n'), std::string::npos) << m;
     }
   };
-  expect_error("kind = \"load_cell\"\nid = \"x\"\nchannel = \"basal_force\"\nquantity = \"force\"\nunit = \"N\"\n"
-               "gain = \"abc\"\noffset = 0\n",
-               ":6: key 'gain' must be a number");
+  expect_error(
+      "kind = \"load_cell\"\nid = \"x\"\nchannel = \"basal_force\"\nquantity = \"force\"\nunit = \"N\"\n"
+      "gain = \"abc\"\noffset = 0\n",
+      ":6: key 'gain' must be a number");
   expect_error("kind = \"load_cell\"\nid = \"x\"\n", "missing key 'channel'");
   expect_error("kind = [1,\n", ":1");  // TOML syntax error with its line
   expect_error("kind = \"thermometer\"\n", "key 'kind' must be");
   expect_error("kind = \"grain_mass\"\nid = \"g\"\nmass = -1.0\n", "key 'mass' must be positive");
-  expect_error("kind = \"mass_height\"\nid = \"m\"\ntype = \"cubic\"\ncoefficients = [1.0, 2.0]\nmass_min = 0.0\nmass_max = 1.0\n",
-               "must have 4 numbers");
+  expect_error(
+      "kind = \"mass_height\"\nid = \"m\"\ntype = \"cubic\"\ncoefficients = [1.0, 2.0]\nmass_min = 0.0\nmass_max = "
+      "1.0\n",
+      "must have 4 numbers");
   // A float where an integer belongs (the fuzzer's -8.9e31 was undefined behaviour inside toml++).
   expect_error("version = -88888888888888888888888888888888.0\n", "key 'version' must be an integer");
   expect_error("version = 1.0\n", "key 'version' must be an integer");

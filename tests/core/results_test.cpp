@@ -1,5 +1,7 @@
 // The results format: round trips of every group, rejection of bad files, atomic writes, and the
 // SWMR stream writer surviving a killed writer.
+#include "silo/core/results.hpp"
+
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -7,15 +9,14 @@
 
 #include <chrono>
 #include <cmath>
-#include <cstdlib>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <random>
 
+#include "detail/read_check.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
-#include "silo/core/results.hpp"
-#include "detail/read_check.hpp"
 #include "test_util.hpp"
 
 namespace fs = std::filesystem;
@@ -352,8 +353,7 @@ TEST(Results, UnknownMajorVersionIsRejected) {
   TempDir dir;
   const fs::path p = dir.path / "future.h5";
   write(p, sample_run());
-  ASSERT_EQ(std::system((std::string(SILO_PYTHON3) +
-                         " -c \"import h5py; f = h5py.File('" + p.string() +
+  ASSERT_EQ(std::system((std::string(SILO_PYTHON3) + " -c \"import h5py; f = h5py.File('" + p.string() +
                          "', 'r+'); f.attrs['format_version_major'] = 2; f.attrs['format_version'] = '2.0'\"")
                             .c_str()),
             0);
@@ -389,13 +389,12 @@ TEST(Results, BadFilesGiveOneLineErrorsNamingTheFile) {
                             .c_str()),
             0);
 
-  for (const auto& [p, why] : std::vector<std::pair<fs::path, std::string>>{
-           {text, "not an HDF5"},
-           {empty, "empty file"},
-           {truncated, ""},
-           {foreign, "not a silo results file"},
-           {dir.path / "missing.h5", "no such file"},
-           {dir.path, "folder"}}) {
+  for (const auto& [p, why] : std::vector<std::pair<fs::path, std::string>>{{text, "not an HDF5"},
+                                                                            {empty, "empty file"},
+                                                                            {truncated, ""},
+                                                                            {foreign, "not a silo results file"},
+                                                                            {dir.path / "missing.h5", "no such file"},
+                                                                            {dir.path, "folder"}}) {
     try {
       read(p);
       ADD_FAILURE() << p << " was accepted";
@@ -463,7 +462,8 @@ fs::path with_heap_object(const fs::path& src, const fs::path& dst, std::uint16_
   const std::size_t obj = at + 16;
   bytes[obj] = static_cast<char>(index & 0xff);
   bytes[obj + 1] = static_cast<char>(index >> 8);
-  for (int i = 0; i < 8; ++i) bytes[obj + 8 + static_cast<std::size_t>(i)] = static_cast<char>((size >> (8 * i)) & 0xff);
+  for (int i = 0; i < 8; ++i)
+    bytes[obj + 8 + static_cast<std::size_t>(i)] = static_cast<char>((size >> (8 * i)) & 0xff);
   std::ofstream(dst, std::ios::binary) << bytes;
   return dst;
 }
@@ -690,7 +690,12 @@ TEST(ReadCheck, ACrashInTheCheckProcessIsAOneLineErrorNamingTheFile) {
 TEST(ReadCheck, AReadThatDoesNotFinishIsStoppedAtTheTimeLimit) {
   const auto t0 = std::chrono::steady_clock::now();
   try {
-    results::detail::check_read_in_child("hang.h5", [] { for (;;) pause(); }, 1);
+    results::detail::check_read_in_child(
+        "hang.h5",
+        [] {
+          for (;;) pause();
+        },
+        1);
     FAIL() << "a hanging read passed the check";
   } catch (const FormatError& e) {
     EXPECT_NE(std::string(e.what()).find("did not finish within 1 s"), std::string::npos) << e.what();
@@ -712,9 +717,8 @@ TEST(ReadCheck, SilosOwnErrorsComeBackUnchangedAndGoodReadsPass) {
                InputError);
   EXPECT_NO_THROW(results::detail::check_read_in_child("x.h5", [] {}));
   // Inside the check process a nested check does nothing (it would fork again for every read).
-  EXPECT_NO_THROW(results::detail::check_read_in_child("x.h5", [] {
-    results::detail::check_read_in_child("x.h5", [] { raise(SIGSEGV); });
-  }));
+  EXPECT_NO_THROW(results::detail::check_read_in_child(
+      "x.h5", [] { results::detail::check_read_in_child("x.h5", [] { raise(SIGSEGV); }); }));
   // The child's work does not reach the parent: the real read is the parent's own.
   int reads = 0;
   results::detail::check_read_in_child("x.h5", [&] { ++reads; });

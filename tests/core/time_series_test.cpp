@@ -1,6 +1,6 @@
-#include <gtest/gtest.h>
-
 #include "silo/core/time_series.hpp"
+
+#include <gtest/gtest.h>
 
 TEST(TimeSeries, ReportsNonIncreasingTime) {
   silo::TimeSeries ts{"basal_force", "N", {0.0, 0.001, 0.001}, {1, 2, 3}, 1000};

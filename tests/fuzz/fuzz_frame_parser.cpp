@@ -28,8 +28,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
 
   if (samples.size() != whole.samples.size()) std::abort();
   for (std::size_t i = 0; i < samples.size(); ++i)
-    if (samples[i].frame.sequence != whole.samples[i].frame.sequence ||
-        samples[i].time_us != whole.samples[i].time_us)
+    if (samples[i].frame.sequence != whole.samples[i].frame.sequence || samples[i].time_us != whole.samples[i].time_us)
       std::abort();
   const ParserCounters& c = parser.counters();
   if (c.frames != samples.size() || c.bytes != bytes.size()) std::abort();

@@ -1,12 +1,11 @@
 // Fuzz target: the results-format reader. A mutated HDF5 file must give a FormatError, not a crash.
 #include <cstddef>
 #include <cstdint>
-
-#include "fuzz_util.hpp"
-
 #include <cstdlib>
-#include "silo/core/error.hpp"
+
 #include "detail/read_check.hpp"
+#include "fuzz_util.hpp"
+#include "silo/core/error.hpp"
 #include "silo/core/results.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {

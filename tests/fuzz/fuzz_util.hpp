@@ -26,7 +26,10 @@ inline std::filesystem::path write_input(const std::uint8_t* data, std::size_t s
   // Removed when the process ends (one file per process, rewritten for every input).
   static const struct Cleanup {
     std::filesystem::path p;
-    ~Cleanup() { std::error_code ec; std::filesystem::remove(p, ec); }
+    ~Cleanup() {
+      std::error_code ec;
+      std::filesystem::remove(p, ec);
+    }
   } cleanup{path};
   std::FILE* f = std::fopen(path.c_str(), "wb");
   if (!f) std::abort();

@@ -9,9 +9,9 @@
 #include <regex>
 
 #include "live_util.hpp"
+#include "pty_pair.hpp"
 #include "silo/acquisition/protocol.hpp"
 #include "silo/core/results.hpp"
-#include "pty_pair.hpp"
 #include "test_util.hpp"
 
 namespace fs = std::filesystem;
@@ -21,11 +21,10 @@ using namespace live_test;
 
 namespace {
 
-#define REQUIRE_BROWSER()                                                                              \
-  if (!fs::exists(SILO_CLI)) GTEST_SKIP() << "build the silo target first";                           \
-  if (chromium().empty())                                                                              \
-    GTEST_SKIP() << "chromium is not installed (scripts/setup.sh --with-browser installs it)";        \
-  if (run_command(std::string(SILO_PYTHON3) + " -c 'print(1)' 2>/dev/null") != "1\n")                  \
+#define REQUIRE_BROWSER()                                                                                            \
+  if (!fs::exists(SILO_CLI)) GTEST_SKIP() << "build the silo target first";                                          \
+  if (chromium().empty()) GTEST_SKIP() << "chromium is not installed (scripts/setup.sh --with-browser installs it)"; \
+  if (run_command(std::string(SILO_PYTHON3) + " -c 'print(1)' 2>/dev/null") != "1\n")                                \
   GTEST_SKIP() << "no python3 at " << SILO_PYTHON3
 
 // One probe of the page by cdp.py.
@@ -66,8 +65,8 @@ std::vector<Probe> open_page(const std::string& url, const fs::path& prefix, con
     if (line.rfind("at=", 0) == 0) {
       probes.push_back({line});
       EXPECT_NE(line.find(" errors=[] "), std::string::npos) << "script errors on the page: " << line;
-    }
-    else ADD_FAILURE() << "cdp.py: " << line;
+    } else
+      ADD_FAILURE() << "cdp.py: " << line;
   }
   return probes;
 }
@@ -101,13 +100,13 @@ TEST(LiveBrowser, AcquireServeGrowsOnThePageMatchesTheFileAndDrawsTheCurves) {
   TempDir tmp;
   const fs::path out = tmp.path / "run.h5";
   const int port = free_port();
-  auto child = spawn_silo(tmp.path, {"acquire", "--simulate", "--sim-duration", "9", "--sim-open-time", "2.5", "--serve",
-                                     "127.0.0.1:" + std::to_string(port), "-o", out.string(), "-q"});
+  auto child = spawn_silo(tmp.path, {"acquire", "--simulate", "--sim-duration", "9", "--sim-open-time", "2.5",
+                                     "--serve", "127.0.0.1:" + std::to_string(port), "-o", out.string(), "-q"});
   ASSERT_GT(child.pid, 0);
   ASSERT_TRUE(wait_for_text(child.err, "live view at http://127.0.0.1:" + std::to_string(port))) << slurp(child.err);
   // ?window=0: the whole run on the time axis, so the curves span the plot at every probe.
-  const auto probes = open_page("http://127.0.0.1:" + std::to_string(port) + "/?window=0", tmp.path / "shot",
-                                {1.0, 5.0, 12.0});
+  const auto probes =
+      open_page("http://127.0.0.1:" + std::to_string(port) + "/?window=0", tmp.path / "shot", {1.0, 5.0, 12.0});
   ASSERT_EQ(probes.size(), 3u);
   const auto& early = probes[0];
   const auto& mid = probes[1];
@@ -154,15 +153,16 @@ TEST(LiveBrowser, ViewShowsEveryTableOfAFinishedFile) {
   REQUIRE_BROWSER();
   TempDir tmp;
   const fs::path out = tmp.path / "run.h5";
-  const auto rec = run_shell(std::string(SILO_CLI) + " acquire --simulate --sim-fast --sim-duration 20 -q -o " +
-                             out.string());
+  const auto rec =
+      run_shell(std::string(SILO_CLI) + " acquire --simulate --sim-fast --sim-duration 20 -q -o " + out.string());
   ASSERT_EQ(rec.status, 0) << rec.output;
   const fs::path curves = tmp.path / "curves.h5";
   const auto an = run_shell(std::string(SILO_CLI) + " analyze " + out.string() + " -o " + curves.string());
   ASSERT_EQ(an.status, 0) << an.output;
   const int port = free_port();
   auto child = spawn_silo(tmp.path, {"view", curves.string(), "--serve", std::to_string(port)});
-  ASSERT_TRUE(wait_for_text(child.err, "serving 1 file at http://127.0.0.1:" + std::to_string(port))) << slurp(child.err);
+  ASSERT_TRUE(wait_for_text(child.err, "serving 1 file at http://127.0.0.1:" + std::to_string(port)))
+      << slurp(child.err);
   const auto probes = open_page("http://127.0.0.1:" + std::to_string(port) + "/", tmp.path / "view", {8.0});
   ::kill(child.pid, SIGINT);
   EXPECT_EQ(wait_child(child), 0) << slurp(child.err);
@@ -185,12 +185,15 @@ TEST(LiveBrowser, ViewFollowsAGrowingPartialToItsFinalName) {
   REQUIRE_BROWSER();
   TempDir tmp;
   const fs::path out = tmp.path / "grow.h5";
-  auto rec = spawn_silo(tmp.path, {"acquire", "--simulate", "--sim-duration", "9", "-q", "-o", out.string()}, "acquire");
+  auto rec =
+      spawn_silo(tmp.path, {"acquire", "--simulate", "--sim-duration", "9", "-q", "-o", out.string()}, "acquire");
   const auto until = std::chrono::steady_clock::now() + 10s;
-  while (!fs::exists(sr::partial_path_for(out)) && std::chrono::steady_clock::now() < until) std::this_thread::sleep_for(5ms);
+  while (!fs::exists(sr::partial_path_for(out)) && std::chrono::steady_clock::now() < until)
+    std::this_thread::sleep_for(5ms);
   std::this_thread::sleep_for(1500ms);  // a first flush (every 0.5 s)
   const int port = free_port();
-  auto view = spawn_silo(tmp.path, {"view", sr::partial_path_for(out).string(), "--serve", std::to_string(port)}, "view");
+  auto view =
+      spawn_silo(tmp.path, {"view", sr::partial_path_for(out).string(), "--serve", std::to_string(port)}, "view");
   ASSERT_TRUE(wait_for_text(view.err, "serving 1 file")) << slurp(view.err);
   const auto probes = open_page("http://127.0.0.1:" + std::to_string(port) + "/", tmp.path / "grow", {1.5, 11.0});
   EXPECT_EQ(wait_child(rec), 0) << slurp(rec.err);
@@ -204,7 +207,6 @@ TEST(LiveBrowser, ViewFollowsAGrowingPartialToItsFinalName) {
   EXPECT_EQ(probes[1].box("raw: basal_force")[4], 9000) << probes[1].line;
 }
 
-
 // The real serial path at 1 kHz with the page open in chromium: every frame reaches the file once.
 TEST(LiveBrowser, OneKilohertzThroughAPtyWithThePageOpenLosesNoFrame) {
   REQUIRE_BROWSER();
@@ -216,7 +218,8 @@ TEST(LiveBrowser, OneKilohertzThroughAPtyWithThePageOpenLosesNoFrame) {
                                      "--serve", std::to_string(port), "--serve-linger", "0"});
   ASSERT_TRUE(wait_for_text(child.err, "live view at")) << slurp(child.err);
   const auto until = std::chrono::steady_clock::now() + 10s;
-  while (!fs::exists(sr::partial_path_for(out)) && std::chrono::steady_clock::now() < until) std::this_thread::sleep_for(5ms);
+  while (!fs::exists(sr::partial_path_for(out)) && std::chrono::steady_clock::now() < until)
+    std::this_thread::sleep_for(5ms);
   constexpr std::uint32_t n = 8000;  // 8 s at 1 kHz
   std::thread emitter([&] {
     const auto start = std::chrono::steady_clock::now();

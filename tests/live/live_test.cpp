@@ -231,8 +231,9 @@ TEST(LiveServe, FilesServeEveryTableAndTheirCsv) {
   auto r = client.Get("/api/file?i=0");
   ASSERT_TRUE(r);
   ASSERT_EQ(r->status, 200);
-  EXPECT_NE(r->body.find("{\"name\":\"discharge\",\"columns\":[{\"name\":\"time\",\"unit\":\"s\",\"values\":[0,0.5,1,1.5]}"),
-            std::string::npos)
+  EXPECT_NE(
+      r->body.find("{\"name\":\"discharge\",\"columns\":[{\"name\":\"time\",\"unit\":\"s\",\"values\":[0,0.5,1,1.5]}"),
+      std::string::npos)
       << r->body.substr(0, 300);
   EXPECT_NE(r->body.find("\"name\":\"fits/beverloo\""), std::string::npos);
   auto csv = client.Get("/api/export.csv?i=0&table=discharge");
@@ -251,7 +252,8 @@ TEST(LiveCli, BadOptionsAndATakenPortAreOneLineErrors) {
   if (!fs::exists(SILO_CLI)) GTEST_SKIP() << "build the silo target first";
   TempDir tmp;
   const auto out = (tmp.path / "x.h5").string();
-  auto r = run_shell(std::string(SILO_CLI) + " acquire --simulate --sim-fast --serve-linger 0 --serve nonsense -o " + out);
+  auto r =
+      run_shell(std::string(SILO_CLI) + " acquire --simulate --sim-fast --serve-linger 0 --serve nonsense -o " + out);
   EXPECT_EQ(r.status, 1) << r.output;
   EXPECT_EQ(r.output, "silo: error: serve: 'nonsense' is not [HOST:]PORT with a port 0-65535\n");
   EXPECT_FALSE(fs::exists(out));
@@ -259,7 +261,8 @@ TEST(LiveCli, BadOptionsAndATakenPortAreOneLineErrors) {
   httplib::Server squatter;
   const int port = squatter.bind_to_any_port("127.0.0.1");
   ASSERT_GT(port, 0);
-  r = run_shell(std::string(SILO_CLI) + " acquire --simulate --sim-fast --serve-linger 0 --serve " + std::to_string(port) + " -o " + out);
+  r = run_shell(std::string(SILO_CLI) + " acquire --simulate --sim-fast --serve-linger 0 --serve " +
+                std::to_string(port) + " -o " + out);
   EXPECT_EQ(r.status, 1) << r.output;
   EXPECT_NE(r.output.find("silo: error: serve: cannot listen on 127.0.0.1:" + std::to_string(port) + " (in use"),
             std::string::npos)

@@ -95,8 +95,8 @@ struct Case {
   const char* name;
   double youngs, speed;
 };
-const Case cases[] = {{"soft slow", 1.25e5, 0.3}, {"soft fast", 1.25e5, 2.0},
-                      {"hard slow", 5e8, 0.3},    {"hard fast", 5e8, 2.0}};
+const Case cases[] = {
+    {"soft slow", 1.25e5, 0.3}, {"soft fast", 1.25e5, 2.0}, {"hard slow", 5e8, 0.3}, {"hard fast", 5e8, 2.0}};
 
 }  // namespace
 
@@ -104,9 +104,9 @@ TEST(Collision, ElasticDurationMatchesHertzTheory) {
   for (const auto& k : cases) {
     const auto pair = two_grains(k.youngs, 1.0, k.speed, 1.0 / 200);
     const auto wall = grain_on_plate(k.youngs, 1.0, k.speed, 1.0 / 200);
-    std::printf("%-10s pair t=%.6e theory %.6e (%.3f %%) e=%.5f | wall t=%.6e theory %.6e (%.3f %%) e=%.5f\n",
-                k.name, pair.duration, pair.theory, 100 * (pair.duration / pair.theory - 1), pair.restitution,
-                wall.duration, wall.theory, 100 * (wall.duration / wall.theory - 1), wall.restitution);
+    std::printf("%-10s pair t=%.6e theory %.6e (%.3f %%) e=%.5f | wall t=%.6e theory %.6e (%.3f %%) e=%.5f\n", k.name,
+                pair.duration, pair.theory, 100 * (pair.duration / pair.theory - 1), pair.restitution, wall.duration,
+                wall.theory, 100 * (wall.duration / wall.theory - 1), wall.restitution);
     EXPECT_NEAR(pair.duration / pair.theory, 1.0, 0.01) << k.name;
     EXPECT_NEAR(wall.duration / wall.theory, 1.0, 0.01) << k.name;
     EXPECT_NEAR(pair.restitution, 1.0, 1e-3) << k.name;
@@ -120,8 +120,8 @@ TEST(Collision, RestitutionMatchesInputAtDefaultTimeStep) {
       const auto pair = two_grains(k.youngs, e, k.speed, 1.0 / 40);
       const auto wall = grain_on_plate(k.youngs, e, k.speed, 1.0 / 40);
       std::printf("e=%.2f %-10s pair e=%.5f (%.3f %%) t/t_c=%.4f | wall e=%.5f (%.3f %%) t/t_c=%.4f\n", e, k.name,
-                  pair.restitution, 100 * (pair.restitution / e - 1), pair.duration / pair.theory,
-                  wall.restitution, 100 * (wall.restitution / e - 1), wall.duration / wall.theory);
+                  pair.restitution, 100 * (pair.restitution / e - 1), pair.duration / pair.theory, wall.restitution,
+                  100 * (wall.restitution / e - 1), wall.duration / wall.theory);
       EXPECT_NEAR(pair.restitution / e, 1.0, 0.01) << k.name;
       EXPECT_NEAR(wall.restitution / e, 1.0, 0.01) << k.name;
     }

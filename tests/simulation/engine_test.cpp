@@ -2,21 +2,21 @@
 // re-sorting, removal of grains through the orifice.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <map>
 #include <sstream>
-#include <atomic>
-#include <chrono>
 #include <thread>
 #include <vector>
-#include <algorithm>
 
 #include "silo/core/error.hpp"
 #include "silo/simulation/contact_model.hpp"
-#include "silo/simulation/deposition.hpp"
 #include "silo/simulation/dem.hpp"
+#include "silo/simulation/deposition.hpp"
 
 namespace sim = silo::simulation;
 
@@ -170,8 +170,7 @@ TEST(Engine, ContactHistorySurvivesResortAndRebuild) {
     const auto pa = a->position(i), pb = b->position(by_id.at(a->id(i)));
     for (int k = 0; k < 3; ++k) worst = std::max(worst, std::fabs(pa[k] - pb[k]));
   }
-  std::printf("largest position difference %.3e m, F_b %.6f vs %.6f N\n", worst, a->basal_force(),
-              b->basal_force());
+  std::printf("largest position difference %.3e m, F_b %.6f vs %.6f N\n", worst, a->basal_force(), b->basal_force());
   EXPECT_LT(worst, 1e-6);
   EXPECT_NEAR(a->basal_force(), b->basal_force(), 1e-6 * std::fabs(a->basal_force()));
 }
@@ -327,8 +326,10 @@ TEST(Engine, WallSpringCarriesOverFromThePlateOntoTheRim) {
       EXPECT_NEAR(last_plate, f_rolling, 0.05 * f_rolling);
       // Just after: the same spring, hence the same force.
       EXPECT_NEAR(tangential(c), last_plate, 0.02 * last_plate) << "the rim's spring restarted";
-      std::printf("rolling onto the rim after %d steps (%.3f s): |F_t| %.4e N on the plate, %.4e N on the rim; "
-                  "2/7 m g_x = %.4e N\n", s, dem.time(), last_plate, tangential(c), f_rolling);
+      std::printf(
+          "rolling onto the rim after %d steps (%.3f s): |F_t| %.4e N on the plate, %.4e N on the rim; "
+          "2/7 m g_x = %.4e N\n",
+          s, dem.time(), last_plate, tangential(c), f_rolling);
       crossed = true;
     }
   }

@@ -13,8 +13,8 @@
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
 #include "silo/core/results.hpp"
-#include "silo/simulation/deposition.hpp"
 #include "silo/simulation/dem.hpp"
+#include "silo/simulation/deposition.hpp"
 #include "silo/simulation/liggghts.hpp"
 #include "silo/simulation/silo_run.hpp"
 #include "tiny_silo.hpp"
@@ -66,7 +66,8 @@ TEST(HopperConfig, KeyParsesAndGivesTheConesHeight) {
   // z_h = (R_s - R_o) / tan(theta): 30 deg gives sqrt(3) (R_s - R_o), 60 deg (R_s - R_o) / sqrt(3).
   for (const auto& [text, angle, height] :
        {std::tuple{"30.0", 30.0, std::sqrt(3.0) * (rs - ro)}, std::tuple{"45", 45.0, rs - ro},
-        std::tuple{"60", 60.0, (rs - ro) / std::sqrt(3.0)}, std::tuple{"89.5", 89.5, (rs - ro) * std::tan(0.5 * deg)}}) {
+        std::tuple{"60", 60.0, (rs - ro) / std::sqrt(3.0)},
+        std::tuple{"89.5", 89.5, (rs - ro) * std::tan(0.5 * deg)}}) {
     const auto c = load(dir, std::string("hopper_half_angle = ") + text);
     EXPECT_DOUBLE_EQ(c.hopper_half_angle, angle);
     EXPECT_NEAR(sim::hopper_height(c), height, 1e-12 * height) << text;
@@ -287,8 +288,8 @@ TEST(HopperEngine, ClosedHopperHoldsTheGrainsAndTheirWholeWeight) {
   EXPECT_GT(cone, 0.3 * weight) << "the cone carries much of the weight";
   EXPECT_GT(plug, 0);
   EXPECT_NEAR(dem.basal_force(), cone + plug, 1e-12 * weight);
-  EXPECT_NEAR((side + cone + plug) / weight, 1.0, 1e-3) << "cone " << cone << " N, plug " << plug << " N, side "
-                                                         << side << " N of W = " << weight << " N";
+  EXPECT_NEAR((side + cone + plug) / weight, 1.0, 1e-3)
+      << "cone " << cone << " N, plug " << plug << " N, side " << side << " N of W = " << weight << " N";
 }
 
 // Through `silo simulate`: the tiny cone silo fills, and opens; the grains leave through the apex.
@@ -296,7 +297,8 @@ TEST(HopperCli, BuiltInEngineDischargesThroughTheApex) {
   TempDir dir;
   silo::test::write_tiny_cone_toml(dir.path / "cone.toml");
   int code = -1;
-  const auto msg = run_command("cd " + dir.path.string() + " && " + SILO_CLI + " simulate cone.toml -o cone.h5 2>&1", &code);
+  const auto msg =
+      run_command("cd " + dir.path.string() + " && " + SILO_CLI + " simulate cone.toml -o cone.h5 2>&1", &code);
   ASSERT_EQ(code, 0) << msg;
   const auto run = silo::results::read(dir.path / "cone.h5");
   ASSERT_TRUE(run.discharge);

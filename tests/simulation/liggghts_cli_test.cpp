@@ -31,7 +31,8 @@ struct Result {
 Result silo_cli(const std::string& args, const fs::path& dir, const std::string& env = "") {
   Result r;
   const fs::path err = dir / ".stderr";
-  r.out = run_command("cd " + dir.string() + " && " + env + " " + SILO_CLI + " " + args + " 2>" + err.string(), &r.code);
+  r.out =
+      run_command("cd " + dir.string() + " && " + env + " " + SILO_CLI + " " + args + " 2>" + err.string(), &r.code);
   std::ifstream in(err);
   std::stringstream s;
   s << in.rdbuf();
@@ -53,7 +54,7 @@ const char* tiny_toml =
     "[filling]\ngrains = 100\nbatches = 1\nprotocol = \"slow\"\nmax_settle_time = 0.5\nsettle_energy = 1e-3\n"
     "[run]\nmax_time = 0.4\nsnapshot_interval = 0.1\nclog_time = 0.3\n";
 
-#define SKIP_WITHOUT_LIGGGHTS()                                                                         \
+#define SKIP_WITHOUT_LIGGGHTS() \
   if (!lg::available()) GTEST_SKIP() << "liggghts is not installed (scripts/setup.sh --with-liggghts installs it)"
 
 }  // namespace
@@ -250,8 +251,10 @@ TEST(LiggghtsCli, TinyConeSiloDischargesThroughTheApex) {
   // The basal force: the cone holds the grains' weight less what the side wall and the plug carry.
   const double weight = grains * run.metadata.unit_grain_mass * c.gravity;
   const double f_fill = run.filling->at(silo::names::basal_force).values.back();
-  std::printf("[ cone ] %.0f grains, %zu in the hopper, filling F_b = %.4g N of W = %.4g N, %.0f out, "
-              "deepest %.3f r\n", grains, in_hopper, f_fill, weight, out.back(), deepest);
+  std::printf(
+      "[ cone ] %.0f grains, %zu in the hopper, filling F_b = %.4g N of W = %.4g N, %.0f out, "
+      "deepest %.3f r\n",
+      grains, in_hopper, f_fill, weight, out.back(), deepest);
   EXPECT_GT(f_fill, 0.5 * weight);
   EXPECT_LT(f_fill, weight * 1.02);
   EXPECT_GT(run.discharge->at(silo::names::basal_force).values.front(), 0);

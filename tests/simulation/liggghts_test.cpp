@@ -2,6 +2,8 @@
 // importer on hand-made dumps (also malformed ones), a head-on collision in LIGGGHTS against Hertz
 // theory and the built-in DEM, and a tiny silo in both engines. The LIGGGHTS runs are skipped with a
 // visible reason when liggghts is not installed (scripts/setup.sh installs it).
+#include "silo/simulation/liggghts.hpp"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -17,7 +19,6 @@
 #include "silo/core/names.hpp"
 #include "silo/simulation/contact_model.hpp"
 #include "silo/simulation/dem.hpp"
-#include "silo/simulation/liggghts.hpp"
 #include "silo/simulation/silo_run.hpp"
 #include "tiny_silo.hpp"
 
@@ -69,9 +70,10 @@ sim::SiloConfig small_config() {
   return c;
 }
 
-#define SKIP_WITHOUT_LIGGGHTS()                                                                         \
-  if (!lg::available()) GTEST_SKIP() << "liggghts is not installed (scripts/setup.sh installs it: "    \
-                                        "apt-get install --no-install-recommends liggghts openmpi-bin)"
+#define SKIP_WITHOUT_LIGGGHTS()                                               \
+  if (!lg::available())                                                       \
+  GTEST_SKIP() << "liggghts is not installed (scripts/setup.sh installs it: " \
+                  "apt-get install --no-install-recommends liggghts openmpi-bin)"
 
 }  // namespace
 
@@ -127,7 +129,8 @@ TEST(LiggghtsDeck, HasTheModelWallsFillingOpeningAndOutputs) {
   const auto at = in.find("\nneighbor ");
   ASSERT_NE(at, std::string::npos);
   EXPECT_NEAR(std::stod(in.substr(at + 10)), 0.3 * c.grain_diameter * (1 + c.polydispersity), 1e-9);
-  EXPECT_TRUE(has_line(in, "fix walls all wall/gran model hertz tangential history mesh n_meshes 3 meshes side plate plug"));
+  EXPECT_TRUE(
+      has_line(in, "fix walls all wall/gran model hertz tangential history mesh n_meshes 3 meshes side plate plug"));
   // The one mesh wall keeps the plug; opening pulls the plug down out of the way.
   EXPECT_TRUE(has_line(in, "fix opening all move/mesh mesh plug linear 0.0 0.0 -2"));
   EXPECT_TRUE(has_line(in, "unfix opening"));
@@ -274,32 +277,49 @@ fs::path fake_run(const std::string& name) {
   write(dir / "log.liggghts",
         "LIGGGHTS (Version LIGGGHTS-PUBLIC 3.8.0, compiled 2022-01-26)\n  1 by 1 by 1 MPI processor grid\n"
         "print \"SILO_FILL ${stepv} ...\"\n"
-        "SILO_FILL 50 0.5 -0.2 2 " + tops.substr(1) + "\n"
-        "SILO_FILL 90 0.9 -0.3 3" + tops + "\n"
-        "SILO_OPEN 100 1.0 3 0.003 1.5e-5 -0.3" + tops + "\n"
-        "WARNING: something harmless\n"
-        "SILO_END 120 1.2 1 2 empty\n");
+        "SILO_FILL 50 0.5 -0.2 2 " +
+            tops.substr(1) +
+            "\n"
+            "SILO_FILL 90 0.9 -0.3 3" +
+            tops +
+            "\n"
+            "SILO_OPEN 100 1.0 3 0.003 1.5e-5 -0.3" +
+            tops +
+            "\n"
+            "WARNING: something harmless\n"
+            "SILO_END 120 1.2 1 2 empty\n");
   write(dir / "discharge.txt",
         "# step discharged_mass grains_out plate_force_z atoms top1 top2 top3 top4 top5 top6 top7 top8\n"
-        "105 0 0 -0.3 3" + tops + "\n"
-        "110 0.001 1 -0.2 2" + tops + "\n"
-        "115 0.001 1 -0.2 2" + tops + "\n"
-        "120 0.002 2 -0.0 1" + tops + "\n");
+        "105 0 0 -0.3 3" +
+            tops +
+            "\n"
+            "110 0.001 1 -0.2 2" +
+            tops +
+            "\n"
+            "115 0.001 1 -0.2 2" +
+            tops +
+            "\n"
+            "120 0.002 2 -0.0 1" +
+            tops + "\n");
   // Two grains at the opening step: 1 on the plate beside the orifice, 2 in the orifice (rim), touching 1.
   write(dir / "dump/particles.100.txt",
         "ITEM: TIMESTEP\n100\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS ff ff ff\n-0.03 0.03\n-0.03 0.03\n-0.02 0.3\n"
         "ITEM: ATOMS id type x y z vx vy vz omegax omegay omegaz radius mass\n"
         "1 1 0.015 0 0.0024 0 0 0 0 0 0 0.0025 6.5e-5\n"
         "2 1 0.010 0 0.0040 0 0 -0.1 0 1 0 0.0025 6.5e-5\n");
-  write(dir / "dump/pairs.100.txt",
-        "ITEM: TIMESTEP\n100\nITEM: NUMBER OF ENTRIES\n1\nITEM: BOX BOUNDS ff ff ff\n-0.03 0.03\n-0.03 0.03\n-0.02 0.3\n"
-        "ITEM: ENTRIES c_pc[1] c_pc[2] c_pc[3] c_pc[4] c_pc[5] c_pc[6] c_pc[7] c_pc[8] c_pc[9] c_pc[10] c_pc[11] c_pc[12] c_pc[13]\n"
-        "0.015 0 0.0024 0.010 0 0.0040 1 2 0 0.01 0 -0.003 0.00025\n");
-  write(dir / "dump/walls.100.txt",
-        "ITEM: TIMESTEP\n100\nITEM: NUMBER OF ENTRIES\n2\nITEM: BOX BOUNDS ff ff ff\n-0.03 0.03\n-0.03 0.03\n-0.02 0.3\n"
-        "ITEM: ENTRIES c_wc[1] c_wc[2] c_wc[3] c_wc[4] c_wc[5] c_wc[6] c_wc[7] c_wc[8] c_wc[9] c_wc[10] c_wc[11] c_wc[12] c_wc[13]\n"
-        "0.015 0 0.0024 0.015 0 0 1 17 1 0 0 0.2 0.0001\n"
-        "0.010 0 0.0040 0.01125 0 0 1 3 2 -0.01 0 0.05 0.00002\n");
+  write(
+      dir / "dump/pairs.100.txt",
+      "ITEM: TIMESTEP\n100\nITEM: NUMBER OF ENTRIES\n1\nITEM: BOX BOUNDS ff ff ff\n-0.03 0.03\n-0.03 0.03\n-0.02 0.3\n"
+      "ITEM: ENTRIES c_pc[1] c_pc[2] c_pc[3] c_pc[4] c_pc[5] c_pc[6] c_pc[7] c_pc[8] c_pc[9] c_pc[10] c_pc[11] "
+      "c_pc[12] c_pc[13]\n"
+      "0.015 0 0.0024 0.010 0 0.0040 1 2 0 0.01 0 -0.003 0.00025\n");
+  write(
+      dir / "dump/walls.100.txt",
+      "ITEM: TIMESTEP\n100\nITEM: NUMBER OF ENTRIES\n2\nITEM: BOX BOUNDS ff ff ff\n-0.03 0.03\n-0.03 0.03\n-0.02 0.3\n"
+      "ITEM: ENTRIES c_wc[1] c_wc[2] c_wc[3] c_wc[4] c_wc[5] c_wc[6] c_wc[7] c_wc[8] c_wc[9] c_wc[10] c_wc[11] "
+      "c_wc[12] c_wc[13]\n"
+      "0.015 0 0.0024 0.015 0 0 1 17 1 0 0 0.2 0.0001\n"
+      "0.010 0 0.0040 0.01125 0 0 1 3 2 -0.01 0 0.05 0.00002\n");
   return dir;
 }
 
@@ -409,7 +429,9 @@ TEST(LiggghtsImport, MalformedFilesGiveOneLineErrorsNamingFileAndLine) {
 
 TEST(LiggghtsImport, DumpReaderReadsColumnsByName) {
   const auto p = scratch("one.txt");
-  write(p, "ITEM: TIMESTEP\n7\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS ff ff ff\n0 1\n0 1\n0 1\nITEM: ATOMS id x radius\n5 0.5 0.1\n");
+  write(p,
+        "ITEM: TIMESTEP\n7\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS ff ff ff\n0 1\n0 1\n0 1\nITEM: ATOMS id x "
+        "radius\n5 0.5 0.1\n");
   const auto f = lg::read_dump(p);
   EXPECT_EQ(f.step, 7);
   EXPECT_EQ(f.column("radius"), 2);
@@ -428,7 +450,8 @@ TEST(LiggghtsImport, DumpReaderReadsColumnsByName) {
       const std::string m = e.what();
       EXPECT_EQ(m.rfind(p.string() + ":", 0), 0u) << m;
       EXPECT_TRUE(m.find("more than the file can hold") != std::string::npos ||
-                  m.find("count is not a number of rows") != std::string::npos) << m;
+                  m.find("count is not a number of rows") != std::string::npos)
+          << m;
     }
   }
 }
@@ -490,11 +513,11 @@ Collision liggghts_collision(double e, double v, double dt, const std::string& n
                 dt, -(radius + gap0 / 2), radius + gap0 / 2, 2 * radius, density, v / 2, 2 * radius, density, -v / 2);
   in << buf;
   std::snprintf(buf, sizeof buf, "variable gap equal x[2]-x[1]-%.12g\n", 2 * radius);
-  in << buf
-     << "variable t equal step*" << dt << "\nvariable vrel equal vx[2]-vx[1]\nfix integr all nve/sphere\n"
+  in << buf << "variable t equal step*" << dt << "\nvariable vrel equal vx[2]-vx[1]\nfix integr all nve/sphere\n"
      << "fix trace all print 1 \"${t} ${gap} ${vrel}\" file trace.txt screen no\nthermo 100000\nrun " << steps << "\n";
   write(dir / "in.coll", in.str());
-  const std::string cmd = "cd '" + dir.string() + "' && liggghts -in in.coll -log log.txt -screen screen.txt > /dev/null 2>&1";
+  const std::string cmd =
+      "cd '" + dir.string() + "' && liggghts -in in.coll -log log.txt -screen screen.txt > /dev/null 2>&1";
   EXPECT_EQ(std::system(cmd.c_str()), 0) << slurp(dir / "log.txt");
   std::vector<std::array<double, 3>> trace;
   std::ifstream tr(dir / "trace.txt");
@@ -526,8 +549,8 @@ Collision dem_collision(double e, double v, double dt) {
   const auto steps = std::llround(4 * t_c / dt);
   for (std::int64_t k = 0; k < steps; ++k) {
     dem.step();
-    trace.push_back({dem.time(), dem.position(1)[0] - dem.position(0)[0] - 2 * radius,
-                     dem.velocity(1)[0] - dem.velocity(0)[0]});
+    trace.push_back(
+        {dem.time(), dem.position(1)[0] - dem.position(0)[0] - 2 * radius, dem.velocity(1)[0] - dem.velocity(0)[0]});
   }
   return analyse(trace, v);
 }
@@ -580,7 +603,8 @@ TEST(LiggghtsEngine, TinySiloDischargesLikeTheBuiltInDem) {
   const auto rows = std::min(gl.size(), gd.size());
   const double out_l = gl[rows - 1], out_d = gd[rows - 1];
   std::printf("[ tiny silo ] LIGGGHTS %.1f s: %.0f of %.0f grains out by t = %.2f s; built-in DEM %.0f\n", seconds,
-              out_l, *lig.metadata.dem.get("grains_total"), lig.discharge->at(silo::names::time).values[rows - 1], out_d);
+              out_l, *lig.metadata.dem.get("grains_total"), lig.discharge->at(silo::names::time).values[rows - 1],
+              out_d);
   EXPECT_GT(out_l, 30) << "the orifice opened and grains flowed";
   EXPECT_NEAR(out_l / out_d, 1.0, 0.25) << "grains out: LIGGGHTS " << out_l << ", built-in DEM " << out_d;
   // The snapshots carry contacts, among them wall contacts, with forces that push grains apart.
@@ -633,7 +657,8 @@ TEST(LiggghtsEngine, ColumnHeightIsTheBuiltInDemsDefinition) {
     EXPECT_NEAR(lig.metadata.fill_height, s.fill_height, 1e-6) << sim::column_height_name(def);
     EXPECT_NEAR(s.fill_height, lg::column_height(s.position, s.radius, c.silo_diameter / 2, def), 1e-12);
     // The other definition differs by about a radius: the definition is not a no-op.
-    const auto other = def == sim::ColumnHeight::grain_tops ? sim::ColumnHeight::grain_centres : sim::ColumnHeight::grain_tops;
+    const auto other =
+        def == sim::ColumnHeight::grain_tops ? sim::ColumnHeight::grain_centres : sim::ColumnHeight::grain_tops;
     const double h_other = lg::column_height(s.position, s.radius, c.silo_diameter / 2, other);
     EXPECT_NEAR(std::fabs(h_other - s.fill_height), c.grain_diameter / 2, 0.15 * c.grain_diameter / 2);
     std::printf("[ column height ] %s: LIGGGHTS %.6f m, from its dump %.6f m (other definition %.6f m)\n",
@@ -705,7 +730,8 @@ double crossing_duration(const std::vector<double>& t, const std::vector<double>
   return -1;
 }
 
-std::vector<Oblique> liggghts_oblique(bool wall, double stiffness, double dt, std::int64_t steps, const std::string& name) {
+std::vector<Oblique> liggghts_oblique(bool wall, double stiffness, double dt, std::int64_t steps,
+                                      const std::string& name) {
   sim::SiloConfig c;
   c.youngs_modulus = stiffness;
   c.poisson_ratio = poisson;
@@ -731,8 +757,8 @@ std::vector<Oblique> liggghts_oblique(bool wall, double stiffness, double dt, st
       const auto& v = g == 0 ? s.v1 : s.v2;
       ++id;
       in << "create_atoms 1 single " << p[0] << " " << p[1] << " " << p[2] << " units box\n"
-         << "set atom " << id << " diameter " << 2 * radius << " density " << density << " vx " << v[0] << " vy " << v[1]
-         << " vz " << v[2] << "\n";
+         << "set atom " << id << " diameter " << 2 * radius << " density " << density << " vx " << v[0] << " vy "
+         << v[1] << " vz " << v[2] << "\n";
     }
     if (wall)
       in << "variable g" << k << " equal z[" << id << "]-" << radius << "\n";
@@ -747,7 +773,8 @@ std::vector<Oblique> liggghts_oblique(bool wall, double stiffness, double dt, st
      << "dump_modify fin format \"%d %.17g %.17g %.17g %.17g %.17g %.17g\"\n"
      << "thermo 100000\nrun " << steps << "\n";
   write(dir / "in.oblique", in.str());
-  const std::string cmd = "cd '" + dir.string() + "' && liggghts -in in.oblique -log log.txt -screen screen.txt > /dev/null 2>&1";
+  const std::string cmd =
+      "cd '" + dir.string() + "' && liggghts -in in.oblique -log log.txt -screen screen.txt > /dev/null 2>&1";
   EXPECT_EQ(std::system(cmd.c_str()), 0) << slurp(dir / "log.txt");
   std::vector<double> t;
   std::vector<std::vector<double>> g(n);
@@ -769,7 +796,7 @@ std::vector<Oblique> liggghts_oblique(bool wall, double stiffness, double dt, st
   std::vector<Oblique> out(n);
   for (const auto& row : f.rows) {
     const auto a = std::llround(row[static_cast<std::size_t>(cid)]) - 1;  // atom index from 0
-    if (!wall && a % 2 == 1) continue;                                     // grain 1 of each pair
+    if (!wall && a % 2 == 1) continue;                                    // grain 1 of each pair
     const auto k = static_cast<std::size_t>(wall ? a : a / 2);
     out[k].vt_out = row[static_cast<std::size_t>(wall ? cvx : cvy)];
     out[k].spin = row[static_cast<std::size_t>(wall ? cwy : cwz)];
@@ -802,9 +829,11 @@ Oblique dem_oblique(bool wall, double stiffness, double theta, double dt, std::i
       if (c.i != 0) continue;
       const double b = std::hypot(c.branch[0], c.branch[1], c.branch[2]);
       double fn = 0;
-      for (int a = 0; a < 3; ++a) fn += c.force[static_cast<std::size_t>(a)] * c.branch[static_cast<std::size_t>(a)] / b;
+      for (int a = 0; a < 3; ++a)
+        fn += c.force[static_cast<std::size_t>(a)] * c.branch[static_cast<std::size_t>(a)] / b;
       double ft2 = 0;
-      for (int a = 0; a < 3; ++a) ft2 += std::pow(c.force[static_cast<std::size_t>(a)] - fn * c.branch[static_cast<std::size_t>(a)] / b, 2);
+      for (int a = 0; a < 3; ++a)
+        ft2 += std::pow(c.force[static_cast<std::size_t>(a)] - fn * c.branch[static_cast<std::size_t>(a)] / b, 2);
       ++r.contact_steps;
       // At the limit |F_t| = mu |F_n| exactly (the slip branch); below it the damping may add to F_t.
       r.slip_steps += std::fabs(std::sqrt(ft2) - oblique_mu * std::fabs(fn)) <= 1e-9 * oblique_mu * std::fabs(fn);
@@ -847,10 +876,11 @@ TEST(LiggghtsEngine, ObliqueCollisionsMatchTheBuiltInDem) {
         const double vt = oblique_speed * std::sin(th) / (wall ? 1 : 2), vn = oblique_speed * std::cos(th);
         const Oblique dem = dem_oblique(wall, stiffness, oblique_angles[k], dt, steps);
         const Oblique& l = lig[k];
-        std::printf("[ oblique ] %s %2.0f deg: v_t out/in LIGGGHTS %+.8f DEM %+.8f; spin R/v_t %+.8f %+.8f; "
-                    "t_c LIGGGHTS %.8e s DEM %.8e s\n",
-                    tag.c_str(), oblique_angles[k], l.vt_out / vt, dem.vt_out / vt, l.spin * radius / vt,
-                    dem.spin * radius / vt, l.duration, dem.duration);
+        std::printf(
+            "[ oblique ] %s %2.0f deg: v_t out/in LIGGGHTS %+.8f DEM %+.8f; spin R/v_t %+.8f %+.8f; "
+            "t_c LIGGGHTS %.8e s DEM %.8e s\n",
+            tag.c_str(), oblique_angles[k], l.vt_out / vt, dem.vt_out / vt, l.spin * radius / vt,
+            dem.spin * radius / vt, l.duration, dem.duration);
         std::printf("            built-in DEM: at the Coulomb limit in %d of %d contact steps\n", dem.slip_steps,
                     dem.contact_steps);
         ASSERT_GT(l.duration, 0) << tag << " " << oblique_angles[k] << ": no collision in LIGGGHTS";
@@ -869,8 +899,8 @@ TEST(LiggghtsEngine, ObliqueCollisionsMatchTheBuiltInDem) {
         (void)vn;
       }
     }
-  std::printf("[ oblique ] largest differences: v_t %.1e v_t, spin %.1e v_t/R, contact time %.1e\n", worst_v, worst_spin,
-              worst_t);
+  std::printf("[ oblique ] largest differences: v_t %.1e v_t, spin %.1e v_t/R, contact time %.1e\n", worst_v,
+              worst_spin, worst_t);
 }
 
 // Without contact dumps the side wall is LIGGGHTS' exact cylinder; with them a mesh circumscribing
@@ -883,7 +913,8 @@ TEST(LiggghtsDeck, SideWallIsTheExactCylinderOrACircumscribingPolygon) {
   EXPECT_TRUE(s.side_wall_primitive);
   const std::string in = slurp(plain / "in.silo");
   EXPECT_TRUE(has_line(in, "fix walls all wall/gran model hertz tangential history mesh n_meshes 2 meshes plate plug"));
-  EXPECT_NE(in.find("fix cylinder all wall/gran model hertz tangential history primitive type 2 zcylinder "), std::string::npos);
+  EXPECT_NE(in.find("fix cylinder all wall/gran model hertz tangential history primitive type 2 zcylinder "),
+            std::string::npos);
   auto d = small_config();
   const auto dumped = scratch("cylmesh");
   EXPECT_FALSE(lg::write_deck(d, dumped).side_wall_primitive);
@@ -954,7 +985,8 @@ TEST(LiggghtsDeck, HopperConeReplacesThePlateAndGrainsAreInsertedAboveIt) {
   EXPECT_NE(in.find("# Bottom: a conical hopper, half-angle 30 deg"), std::string::npos);
   // The cone is still the stressed mesh `plate`, wall 1 of the contact dumps.
   EXPECT_TRUE(has_line(in, "fix plate all mesh/surface/stress file bottom_plate.stl type 2"));
-  EXPECT_TRUE(has_line(in, "fix walls all wall/gran model hertz tangential history mesh n_meshes 3 meshes side plate plug"));
+  EXPECT_TRUE(
+      has_line(in, "fix walls all wall/gran model hertz tangential history mesh n_meshes 3 meshes side plate plug"));
   EXPECT_TRUE(has_line(in, "variable fz equal f_plate[3]"));
   // bottom_plate.stl: on the cone (12 significant digits), from the orifice past the side wall.
   const auto cone = stl_vertices(dir / "bottom_plate.stl");
@@ -969,7 +1001,8 @@ TEST(LiggghtsDeck, HopperConeReplacesThePlateAndGrainsAreInsertedAboveIt) {
   }
   EXPECT_NEAR(r_min, ro, 1e-11);
   EXPECT_NEAR(z_min, 0, 1e-12);
-  EXPECT_GT(r_max, rs / std::cos(silo::pi / lg::segments_for(rs, c.grain_diameter, 0.01))) << "past the side wall polygon";
+  EXPECT_GT(r_max, rs / std::cos(silo::pi / lg::segments_for(rs, c.grain_diameter, 0.01)))
+      << "past the side wall polygon";
   EXPECT_LT(r_max, rs + c.grain_diameter * (1 + c.polydispersity));
   // The plug is the disk over the orifice at z = 0.
   for (const auto& v : stl_vertices(dir / "plug.stl")) {

@@ -1,6 +1,9 @@
 // The silo run end to end on a tiny silo: filling, discharge, monitoring, packing reuse, restart,
 // and the TOML configuration.
+#include "silo/simulation/silo_run.hpp"
+
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -10,12 +13,10 @@
 #include <string>
 #include <utility>
 #include <vector>
-#include <unistd.h>
 
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
 #include "silo/core/results.hpp"
-#include "silo/simulation/silo_run.hpp"
 
 namespace sim = silo::simulation;
 namespace fs = std::filesystem;
@@ -44,9 +45,7 @@ sim::SiloConfig tiny() {
   return c;
 }
 
-const std::vector<double>& col(const silo::results::Run& r, const char* name) {
-  return r.discharge->at(name).values;
-}
+const std::vector<double>& col(const silo::results::Run& r, const char* name) { return r.discharge->at(name).values; }
 }  // namespace
 
 TEST(SiloRun, FillsDischargesAndRestartsExactly) {
@@ -328,9 +327,9 @@ TEST(SiloConfig, RemovalDepthFollowsTheCoarseGrainingWidth) {
   const auto dir = temp_dir();
   const auto bad = dir / "bad.toml";
   const std::string base = "[filling]\ngrains = 100\n[grains]\ndiameter = 0.01\n[run]\n";
-  for (const auto& [line, message] :
-       std::vector<std::pair<std::string, std::string>>{{"removal_depth = 0.004", "run.removal_depth must be at least d_max/2"},
-                                                        {"cg_width = -1", "run.cg_width must be positive"}}) {
+  for (const auto& [line, message] : std::vector<std::pair<std::string, std::string>>{
+           {"removal_depth = 0.004", "run.removal_depth must be at least d_max/2"},
+           {"cg_width = -1", "run.cg_width must be positive"}}) {
     std::ofstream(bad) << base << line << "\n";
     try {
       sim::load_silo_config(bad);

@@ -35,9 +35,8 @@ TEST(SimulateCli, WritesAResultsFile) {
   ASSERT_TRUE(run.discharge.has_value());
   EXPECT_EQ(run.discharge->rows(), 3u);
   for (const char* c : {silo::names::time, silo::names::discharged_mass, silo::names::flow_rate,
-                        silo::names::flow_rate_grains, silo::names::basal_force,
-                        silo::names::basal_force_normalized, silo::names::fill_height,
-                        silo::names::grains_discharged})
+                        silo::names::flow_rate_grains, silo::names::basal_force, silo::names::basal_force_normalized,
+                        silo::names::fill_height, silo::names::grains_discharged})
     EXPECT_TRUE(run.discharge->has(c)) << c;
   ASSERT_TRUE(run.filling.has_value());
   ASSERT_EQ(run.snapshots.size(), 2u);
@@ -50,8 +49,8 @@ TEST(SimulateCli, BadInputIsOneLineError) {
   const auto cfg = dir.path / "bad.toml";
   std::ofstream(cfg) << "[silo]\ndiameter = 0.06\n[grains]\nyoung = 3\n";
   int code = -1;
-  const auto msg = run_command(std::string(SILO_CLI) + " simulate " + cfg.string() + " -o " +
-                                   (dir.path / "x.h5").string() + " 2>&1", &code);
+  const auto msg = run_command(
+      std::string(SILO_CLI) + " simulate " + cfg.string() + " -o " + (dir.path / "x.h5").string() + " 2>&1", &code);
   EXPECT_EQ(code, 1);
   EXPECT_NE(msg.find("silo: error: " + cfg.string() + ":4: grains.young"), std::string::npos) << msg;
   EXPECT_FALSE(std::filesystem::exists(dir.path / "x.h5"));

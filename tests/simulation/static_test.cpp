@@ -6,8 +6,8 @@
 #include <random>
 
 #include "silo/simulation/contact_model.hpp"
-#include "silo/simulation/deposition.hpp"
 #include "silo/simulation/dem.hpp"
+#include "silo/simulation/deposition.hpp"
 
 namespace sim = silo::simulation;
 
@@ -122,8 +122,8 @@ TEST(Static, ElasticFrictionlessGasConservesEnergy) {
       worst = std::max(worst, std::fabs(e1 / e0 - 1));
     }
   }
-  std::printf("%lld contact events, worst |E/E0 - 1| = %.3e, final %.3e\n",
-              static_cast<long long>(collisions_seen), worst, e1 / e0 - 1);
+  std::printf("%lld contact events, worst |E/E0 - 1| = %.3e, final %.3e\n", static_cast<long long>(collisions_seen),
+              worst, e1 / e0 - 1);
   EXPECT_GT(collisions_seen, 300);
   EXPECT_LT(worst, 1e-4);
 }
@@ -168,8 +168,8 @@ TEST(Static, CollisionEnergyErrorScalesAsDtSquared) {
     const double e20 = mean_collision_energy_error(youngs, r, 1.0 / 20);
     const double e40 = mean_collision_energy_error(youngs, r, 1.0 / 40);
     const double order = std::log2(e20 / e40);
-    std::printf("Y = %.3g Pa: <|dE/E|> per collision %.3e at t_c/20, %.3e at t_c/40: order %.2f\n", youngs, e20,
-                e40, order);
+    std::printf("Y = %.3g Pa: <|dE/E|> per collision %.3e at t_c/20, %.3e at t_c/40: order %.2f\n", youngs, e20, e40,
+                order);
     EXPECT_GT(order, 1.7);
     EXPECT_LT(order, 3.0);
     EXPECT_LT(e40, 1e-3);
@@ -192,8 +192,8 @@ TEST(Static, SlidingSphereRollsAtFiveSeventh) {
     const double v_half = dem.velocity(0)[0], v_half_theory = v0 - mu * g * (dem.time() - t0);
     while (dem.time() < t0 + 2 * t_roll) dem.step(1);
     const double v_end = dem.velocity(0)[0], w_end = dem.angular_velocity(0)[1];
-    std::printf("Y=%.3g: v(t_roll/2)=%.5f (theory %.5f), v_final/v0=%.5f (5/7=%.5f), w R/v=%.5f\n", youngs,
-                v_half, v_half_theory, v_end / v0, 5.0 / 7.0, w_end * r / v_end);
+    std::printf("Y=%.3g: v(t_roll/2)=%.5f (theory %.5f), v_final/v0=%.5f (5/7=%.5f), w R/v=%.5f\n", youngs, v_half,
+                v_half_theory, v_end / v0, 5.0 / 7.0, w_end * r / v_end);
     EXPECT_NEAR(v_half / v_half_theory, 1.0, 0.01);
     EXPECT_NEAR(v_end / v0, 5.0 / 7.0, 0.01 * 5.0 / 7.0);
     EXPECT_NEAR(w_end * r / v_end, 1.0, 0.02);  // rolling without slip, w R = v (R - delta/2 ~ R)

@@ -164,12 +164,12 @@ struct CoarseGrainer::Impl {
 
   // Adds sum_n coef[q][n] a_n(R) exp(-(Z - z)^2 / 2w^2) to components first..first+count-1 over the
   // nodes within the meridional cutoff of (rho, z). a_n are the ring weights (kernel.hpp).
-  void scatter_rz(double rho, double z, const std::array<double, 3>* coef, std::size_t first,
-                  std::size_t count, std::vector<double>& data) const {
+  void scatter_rz(double rho, double z, const std::array<double, 3>* coef, std::size_t first, std::size_t count,
+                  std::vector<double>& data) const {
     scatter_rz(ring, rho, z, coef, first, count, data);
   }
-  void scatter_rz(const RingKernel& kern, double rho, double z, const std::array<double, 3>* coef,
-                  std::size_t first, std::size_t count, std::vector<double>& data) const {
+  void scatter_rz(const RingKernel& kern, double rho, double z, const std::array<double, 3>* coef, std::size_t first,
+                  std::size_t count, std::vector<double>& data) const {
     const double inv_2w2 = 1.0 / (2 * kern.width() * kern.width());
     const Grid& g = s.grid;
     const double c = s.cutoff;
@@ -196,8 +196,7 @@ struct CoarseGrainer::Impl {
       const double a = amp_nodes ? er * (*amp_nodes)[static_cast<std::size_t>(rr.first) + k] : er;
       const ScaledBessel b = bessel_i012_scaled(R * rho * inv_w2);
       const double a0 = a * b.i0, a1 = a * b.i1, a2 = a * b.i2;
-      for (std::size_t q = 0; q < count; ++q)
-        val[q * span + k] = coef[q][0] * a0 + coef[q][1] * a1 + coef[q][2] * a2;
+      for (std::size_t q = 0; q < count; ++q) val[q * span + k] = coef[q][0] * a0 + coef[q][1] * a1 + coef[q][2] * a2;
     }
     const double c2 = c * c;
     const double hz = g.z.size() > 1 ? g.z[1] - g.z[0] : 0.0;
@@ -240,9 +239,9 @@ struct CoarseGrainer::Impl {
     const double vr = v[0] * ca + v[1] * sa, vt = -v[0] * sa + v[1] * ca, vz = v[2];
     const double sum = 0.5 * m * (vr * vr + vt * vt), diff = 0.5 * m * (vr * vr - vt * vt);
     const std::array<double, 3> coef[10] = {
-        {m, 0, 0},                                        // mass
-        {0, m * vr, 0}, {0, m * vt, 0}, {m * vz, 0, 0},   // momentum r, t, z
-        {sum, 0, diff}, {sum, 0, -diff}, {m * vz * vz, 0, 0},  // rr, tt, zz
+        {m, 0, 0},                                                       // mass
+        {0, m * vr, 0},      {0, m * vt, 0},      {m * vz, 0, 0},        // momentum r, t, z
+        {sum, 0, diff},      {sum, 0, -diff},     {m * vz * vz, 0, 0},   // rr, tt, zz
         {0, 0, m * vr * vt}, {0, m * vr * vz, 0}, {0, m * vt * vz, 0}};  // rt, rz, tz
     scatter_rz(rho, p[2], coef, 0, 10, data);
   }
@@ -290,13 +289,12 @@ struct CoarseGrainer::Impl {
       const double fr = f[0] * ca + f[1] * sa, ft = -f[0] * sa + f[1] * ca, fz = f[2];
       const double br = b[0] * ca + b[1] * sa, bt = -b[0] * sa + b[1] * ca, bz = b[2];
       const double A = fr * br, B = ft * bt;
-      const std::array<double, 3> coef[6] = {
-          {wk * 0.5 * (A + B), 0, wk * 0.5 * (A - B)},   // rr
-          {wk * 0.5 * (A + B), 0, -wk * 0.5 * (A - B)},  // tt
-          {wk * fz * bz, 0, 0},                          // zz
-          {0, 0, wk * 0.5 * (fr * bt + ft * br)},        // rt (symmetric part)
-          {0, wk * 0.5 * (fr * bz + fz * br), 0},        // rz
-          {0, wk * 0.5 * (ft * bz + fz * bt), 0}};       // tz
+      const std::array<double, 3> coef[6] = {{wk * 0.5 * (A + B), 0, wk * 0.5 * (A - B)},   // rr
+                                             {wk * 0.5 * (A + B), 0, -wk * 0.5 * (A - B)},  // tt
+                                             {wk * fz * bz, 0, 0},                          // zz
+                                             {0, 0, wk * 0.5 * (fr * bt + ft * br)},        // rt (symmetric part)
+                                             {0, wk * 0.5 * (fr * bz + fz * br), 0},        // rz
+                                             {0, wk * 0.5 * (ft * bz + fz * bt), 0}};       // tz
       if (mesh)
         deposit_rz(rho, x[2], coef, *mesh);
       else
@@ -310,8 +308,16 @@ struct CoarseGrainer::Impl {
     const Range xr = nodes_within(g.x, p[0] - c, p[0] + c), yr = nodes_within(g.y, p[1] - c, p[1] + c),
                 zr = nodes_within(g.z, p[2] - c, p[2] + c);
     const std::size_t nx = g.x.size(), ny = g.y.size(), np = g.points();
-    const double q[10] = {m, m * v[0], m * v[1], m * v[2], m * v[0] * v[0], m * v[1] * v[1],
-                          m * v[2] * v[2], m * v[0] * v[1], m * v[0] * v[2], m * v[1] * v[2]};
+    const double q[10] = {m,
+                          m * v[0],
+                          m * v[1],
+                          m * v[2],
+                          m * v[0] * v[0],
+                          m * v[1] * v[1],
+                          m * v[2] * v[2],
+                          m * v[0] * v[1],
+                          m * v[0] * v[2],
+                          m * v[1] * v[2]};
     for (long iz = zr.first; iz <= zr.last; ++iz) {
       const double dz = g.z[static_cast<std::size_t>(iz)] - p[2];
       for (long iy = yr.first; iy <= yr.last; ++iy) {
@@ -321,8 +327,8 @@ struct CoarseGrainer::Impl {
           const double r2 = dx * dx + dy * dy + dz * dz;
           if (r2 >= c2) continue;
           const double phi = kernel.value(r2);
-          const std::size_t idx = (static_cast<std::size_t>(iz) * ny + static_cast<std::size_t>(iy)) * nx +
-                                  static_cast<std::size_t>(ix);
+          const std::size_t idx =
+              (static_cast<std::size_t>(iz) * ny + static_cast<std::size_t>(iy)) * nx + static_cast<std::size_t>(ix);
           for (std::size_t k = 0; k < 10; ++k) data[k * np + idx] += q[k] * phi;
         }
       }
@@ -337,8 +343,12 @@ struct CoarseGrainer::Impl {
                 yr = nodes_within(g.y, std::min(xi[1], xj[1]) - c, std::max(xi[1], xj[1]) + c),
                 zr = nodes_within(g.z, std::min(xi[2], xj[2]) - c, std::max(xi[2], xj[2]) + c);
     const std::size_t nx = g.x.size(), ny = g.y.size(), np = g.points();
-    const double q[6] = {f[0] * b[0], f[1] * b[1], f[2] * b[2], 0.5 * (f[0] * b[1] + f[1] * b[0]),
-                         0.5 * (f[0] * b[2] + f[2] * b[0]), 0.5 * (f[1] * b[2] + f[2] * b[1])};
+    const double q[6] = {f[0] * b[0],
+                         f[1] * b[1],
+                         f[2] * b[2],
+                         0.5 * (f[0] * b[1] + f[1] * b[0]),
+                         0.5 * (f[0] * b[2] + f[2] * b[0]),
+                         0.5 * (f[1] * b[2] + f[2] * b[1])};
     for (long iz = zr.first; iz <= zr.last; ++iz)
       for (long iy = yr.first; iy <= yr.last; ++iy)
         for (long ix = xr.first; ix <= xr.last; ++ix) {
@@ -347,8 +357,8 @@ struct CoarseGrainer::Impl {
           // phi(r - r_i + s r_ij) with a = r - r_i, r_ij = b.
           const double L = kernel.line_integral(a, b);
           if (L == 0) continue;
-          const std::size_t idx = (static_cast<std::size_t>(iz) * ny + static_cast<std::size_t>(iy)) * nx +
-                                  static_cast<std::size_t>(ix);
+          const std::size_t idx =
+              (static_cast<std::size_t>(iz) * ny + static_cast<std::size_t>(iy)) * nx + static_cast<std::size_t>(ix);
           for (std::size_t k = 0; k < 6; ++k) data[(FrameSums::contact + k) * np + idx] += q[k] * L;
         }
   }
@@ -431,8 +441,8 @@ results::FieldSet make_field_set(const CgSettings& s, const std::vector<FrameSum
   } else {
     fs.axes = {{"z", units::metre, s.grid.z}, {"y", units::metre, s.grid.y}, {"x", units::metre, s.grid.x}};
   }
-  const std::array<std::string, 3> ax = rz ? std::array<std::string, 3>{"r", "t", "z"}
-                                           : std::array<std::string, 3>{"x", "y", "z"};
+  const std::array<std::string, 3> ax =
+      rz ? std::array<std::string, 3>{"r", "t", "z"} : std::array<std::string, 3>{"x", "y", "z"};
   const std::array<std::string, 6> pairs = rz ? std::array<std::string, 6>{"rr", "tt", "zz", "rt", "rz", "tz"}
                                               : std::array<std::string, 6>{"xx", "yy", "zz", "xy", "xz", "yz"};
   const std::size_t np = s.grid.points(), nf = frames.size();
@@ -459,8 +469,7 @@ results::FieldSet make_field_set(const CgSettings& s, const std::vector<FrameSum
     if (fr.points != np) throw ConfigError("coarse-grained frame does not match the grid");
     const double inv = fr.snapshots > 0 ? 1.0 / fr.snapshots : 0.0;
     fs.frame_time.push_back(fr.time_sum * inv);
-    fs.frame_fill_height.push_back(fr.fill_height_count > 0 ? fr.fill_height_sum / fr.fill_height_count
-                                                            : not_given);
+    fs.frame_fill_height.push_back(fr.fill_height_count > 0 ? fr.fill_height_sum / fr.fill_height_count : not_given);
     for (std::size_t p = 0; p < np; ++p) {
       const std::size_t o = f * np + p;
       auto comp = [&](std::size_t k) { return fr.data[k * np + p] * inv; };
@@ -499,8 +508,7 @@ results::FieldSet make_field_set(const CgSettings& s, const std::vector<FrameSum
   fs.attributes.set("particle_density", s.particle_density, units::kg_per_m3);
   fs.attributes.set("mean_diameter", s.mean_diameter, units::metre);
   fs.attributes.set("stress_sign_convention", stress_sign_convention);
-  fs.attributes.set("line_integral", rz ? "gauss_legendre_" + std::to_string(s.line_points) + "_points"
-                                        : "exact_erf");
+  fs.attributes.set("line_integral", rz ? "gauss_legendre_" + std::to_string(s.line_points) + "_points" : "exact_erf");
   if (rz) fs.attributes.set("contact_mesh_spacing", s.contact_mesh_spacing, units::metre);
   if (rz) fs.attributes.set("ring_normalisation", s.conserve_source_mass ? "source" : "field");
   fs.attributes.set("kinetic_stress", s.kinetic_stress == KineticStress::per_snapshot

@@ -25,11 +25,11 @@ double horner(const double (&c)[N], double y) {
 
 // Abramowitz & Stegun 9.8.1-9.8.4.
 constexpr double i0_small[] = {1.0, 3.5156229, 3.0899424, 1.2067492, 0.2659732, 0.0360768, 0.0045813};
-constexpr double i0_large[] = {0.39894228, 0.01328592, 0.00225319, -0.00157565, 0.00916281,
+constexpr double i0_large[] = {0.39894228,  0.01328592, 0.00225319,  -0.00157565, 0.00916281,
                                -0.02057706, 0.02635537, -0.01647633, 0.00392377};
 constexpr double i1_small[] = {0.5, 0.87890594, 0.51498869, 0.15084934, 0.02658733, 0.00301532, 0.00032411};
 constexpr double i1_large[] = {0.39894228, -0.03988024, -0.00362018, 0.00163801, -0.01031555,
-                               0.02282967, -0.02895312, 0.01787654, -0.00420059};
+                               0.02282967, -0.02895312, 0.01787654,  -0.00420059};
 
 }  // namespace
 
@@ -89,7 +89,7 @@ double GaussianKernel::line_integral(const std::array<double, 3>& a, const std::
   const double aa = a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
   if (bb < 1e-24 * (aa + w_ * w_)) return value(aa);  // a point
   const double ab = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-  const double s0 = -ab / bb;                        // closest approach of the line to the origin
+  const double s0 = -ab / bb;                          // closest approach of the line to the origin
   const double d2 = std::max(0.0, aa - ab * ab / bb);  // squared distance there
   if (d2 >= c2_) return 0.0;
   const double half = std::sqrt((c2_ - d2) / bb);  // |s - s0| < half inside the cutoff sphere

@@ -134,8 +134,7 @@ double polynomial_value(const std::vector<double>& c, double x) {
 results::FitRecord fit_hydraulic_coefficient(const std::vector<double>& fill_height,
                                              const std::vector<double>& flow_rate,
                                              const std::vector<double>& phi_orifice,
-                                             const std::vector<double>& dp_over_L, double D, double rho_p,
-                                             double g) {
+                                             const std::vector<double>& dp_over_L, double D, double rho_p, double g) {
   results::FitRecord fit;
   fit.name = "flow_rate_model";
   fit.model = "Q = rho_p phi(0,h) pi D^2/4 K(D) (dp/L(h) + rho_p phi(0,h) g)";
@@ -216,7 +215,8 @@ OrificeAnalysis analyse_orifice(const results::FieldSet& fs, const OrificeOption
   const auto& phi = need(fs, "packing_fraction").data;
   const auto& p = need(fs, "pressure").data;
   const auto& szz = need(fs, "stress_zz").data;
-  const double d = is_given(o.grain_diameter) ? o.grain_diameter : fs.attributes.get("mean_diameter").value_or(not_given);
+  const double d =
+      is_given(o.grain_diameter) ? o.grain_diameter : fs.attributes.get("mean_diameter").value_or(not_given);
   const double rho_p =
       is_given(o.particle_density) ? o.particle_density : fs.attributes.get("particle_density").value_or(not_given);
   if (!(d > 0)) throw ConfigError("the grain diameter is unknown: give it");
@@ -225,8 +225,8 @@ OrificeAnalysis analyse_orifice(const results::FieldSet& fs, const OrificeOption
   const double cyl_h = is_given(o.cylinder_height) ? o.cylinder_height : D;
   const double prof_r = is_given(o.profile_radius) ? o.profile_radius : d / 2;
   const std::size_t nz = Z.size(), nr = R.size(), np = nz * nr, nf = fs.frames();
-  const auto z0_node = static_cast<std::size_t>(
-      std::clamp(std::lround((o.orifice_z - Z[0]) / hz), 0L, static_cast<long>(nz) - 1));
+  const auto z0_node =
+      static_cast<std::size_t>(std::clamp(std::lround((o.orifice_z - Z[0]) / hz), 0L, static_cast<long>(nz) - 1));
 
   OrificeAnalysis out;
   std::vector<double> col_t, col_h, col_s, col_sn, col_phi0, col_p0, col_p0d, col_pm, col_L, col_grad;

@@ -1,10 +1,11 @@
 #include "silo/analysis/cg/vtk.hpp"
 
+#include <unistd.h>
+
 #include <cmath>
 #include <fstream>
 #include <string>
 #include <system_error>
-#include <unistd.h>
 
 #include "silo/core/error.hpp"
 
@@ -75,8 +76,7 @@ void write_vtk_particles(const fs::path& path, const results::Snapshot& s) {
 }
 
 void write_vtk_fields(const fs::path& path, const results::FieldSet& f, std::size_t frame) {
-  if (frame >= f.frames())
-    throw ConfigError("field set '" + f.name + "' has no frame " + std::to_string(frame));
+  if (frame >= f.frames()) throw ConfigError("field set '" + f.name + "' has no frame " + std::to_string(frame));
   std::vector<double> xs, ys, zs;
   if (f.geometry == "rz" && f.axes.size() == 2) {
     zs = f.axes[0].values;

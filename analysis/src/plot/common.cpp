@@ -186,7 +186,8 @@ KeyLayout layout_key(std::vector<std::string>& elements, double column_cm, std::
   // the entries go into one column, where only the real glyph widths count.
   if (columns > 1) {
     std::size_t longest = 0;
-    for (const auto& e : entries) longest = std::max(longest, static_cast<std::size_t>(text_width_cm(e.lines.front()) / char_cm));
+    for (const auto& e : entries)
+      longest = std::max(longest, static_cast<std::size_t>(text_width_cm(e.lines.front()) / char_cm));
     const double pitch_cm = static_cast<double>(longest + 8) * gnuplot_char_cm;
     bool wrapped = false;
     for (const auto& e : entries) wrapped = wrapped || e.lines.size() > 1;
@@ -312,8 +313,7 @@ std::vector<double> polynomial_fit(const std::vector<double>& x, const std::vect
   for (std::size_t r = 0; r < ok.size(); ++r) {
     double p = 1;
     const double t = x[ok[r]] / x_scale;
-    for (std::size_t c = 0; c < n_coef; ++c, p *= t)
-      a(static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(c)) = p;
+    for (std::size_t c = 0; c < n_coef; ++c, p *= t) a(static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(c)) = p;
     b(static_cast<Eigen::Index>(r)) = y[ok[r]];
   }
   const Eigen::VectorXd sol = a.colPivHouseholderQr().solve(b);

@@ -24,7 +24,7 @@ std::string legend_label(const results::Metadata& m);
 
 // Legend entries without what all of them share: the shared parts (", "-separated) go to the key title.
 struct Legend {
-  std::string common;                 // empty when nothing is shared or there is one entry
+  std::string common;  // empty when nothing is shared or there is one entry
   std::vector<std::string> entries;
 };
 Legend factor_legend(const std::vector<std::string>& labels);

@@ -1,4 +1,6 @@
 // Discharge, filling and friction-sweep figures: curves of the /discharge and /filling tables.
+#include "silo/analysis/discharge.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -6,7 +8,6 @@
 #include <set>
 
 #include "common.hpp"
-#include "silo/analysis/discharge.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
 
@@ -107,7 +108,8 @@ DischargeCurve read_discharge(const fs::path& p, const std::string& abscissa, co
     if (const auto* time = t.find(names::time)) {
       std::vector<std::size_t> order(n);
       for (std::size_t i = 0; i < n; ++i) order[i] = i;
-      std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return time->values[a] < time->values[b]; });
+      std::stable_sort(order.begin(), order.end(),
+                       [&](std::size_t a, std::size_t b) { return time->values[a] < time->values[b]; });
       const double d = run.metadata.grain_diameter;
       const double rebound = (is_given(d) && d > 0 ? d : 0.05 * c.silo_diameter) / c.silo_diameter;
       double lowest = std::numeric_limits<double>::infinity();
@@ -149,7 +151,7 @@ bool any_finite(const std::vector<double>& v) {
 
 // The finite rows of (x, y - e, y + e) for filledcurves.
 DataBlock band_block(const std::string& what, const std::vector<double>& x, const std::vector<double>& y,
-                             const std::vector<double>& e) {
+                     const std::vector<double>& e) {
   DataBlock b;
   b.comment = what;
   b.columns = {"x", "lower", "upper"};
@@ -179,8 +181,8 @@ struct CurvePlots {
 
 namespace {
 
-detail::CurvePlots add_curves(Figure& fig, const std::vector<DischargeCurve>& curves,
-                              const std::vector<int>& colours, bool by_height, bool hydrostatic_per_curve) {
+detail::CurvePlots add_curves(Figure& fig, const std::vector<DischargeCurve>& curves, const std::vector<int>& colours,
+                              bool by_height, bool hydrostatic_per_curve) {
   detail::CurvePlots p;
   std::set<std::string> keyed;  // repeats of one label (two fillings of one mu) share one key entry
   for (std::size_t i = 0; i < curves.size(); ++i) {
@@ -237,7 +239,8 @@ void discharge(const DischargeOptions& o, const Output& out) {
   }
   // The key goes in a strip above the panels: inside, it would cover curves of some data set.
   bool hydro_in_time = false;
-  for (const auto& c : curves) hydro_in_time = hydro_in_time || (!by_height && o.hydrostatic && any_finite(c.h_over_silo));
+  for (const auto& c : curves)
+    hydro_in_time = hydro_in_time || (!by_height && o.hydrostatic && any_finite(c.h_over_silo));
   const std::size_t key_cols = out.width == Width::single ? 1 : 2;
   Figure fig("discharge", out.width, out.height_cm > 0 ? out.height_cm : 8.0);
   fig.set_command(out.command);
@@ -290,22 +293,27 @@ void filling(const FillingOptions& o, const Output& out) {
     const double h_full = detail::finite_max(h);  // H: the filled column
     // W(H): the weight of the full column, from the table or from W(D_silo) H/D_silo.
     double w_full = not_given;
-    if (auto w = t.attributes.get("weight_full")) w_full = *w;
-    else if (auto wd = t.attributes.get("weight_of_column")) w_full = *wd * h_full / ds;
+    if (auto w = t.attributes.get("weight_full"))
+      w_full = *w;
+    else if (auto wd = t.attributes.get("weight_of_column"))
+      w_full = *wd * h_full / ds;
     std::vector<double> y;
     // basal_force_normalized is F_b/W(D_silo) (docs/results-format.md); W(H) = W(D_silo) H / D_silo.
-    if (const auto* yn = t.find(names::basal_force_normalized)) y = detail::scaled(yn->values, ds / h_full);
-    else if (is_given(w_full)) y = detail::scaled(t.at(names::basal_force).values, 1 / w_full);
+    if (const auto* yn = t.find(names::basal_force_normalized))
+      y = detail::scaled(yn->values, ds / h_full);
+    else if (is_given(w_full))
+      y = detail::scaled(t.at(names::basal_force).values, 1 / w_full);
     else
-      throw InputError(path.string() + ": /filling has no basal_force_normalized and no weight_full or "
+      throw InputError(path.string() +
+                       ": /filling has no basal_force_normalized and no weight_full or "
                        "weight_of_column attribute to normalise F_b");
     // The orifice is closed while filling: the legend names the grains and the filling protocol.
     std::string label = run.metadata.material.empty() ? results::to_string(run.metadata.source) : run.metadata.material;
     if (!run.metadata.fill_protocol.empty()) label += ", " + run.metadata.fill_protocol + " filling";
     if (!o.labels.empty()) label = o.labels[i];
     const std::string lt = "lt " + std::to_string(i + 1);
-    DataBlock blk{label, {"h/D_silo", "F_b/W(H)", "h/H"}, {detail::scaled(h, 1 / ds), y,
-                                                                  detail::scaled(h, 1 / h_full)}, 0};
+    DataBlock blk{
+        label, {"h/D_silo", "F_b/W(H)", "h/H"}, {detail::scaled(h, 1 / ds), y, detail::scaled(h, 1 / h_full)}, 0};
     const int idx = fig.add_data(blk);
     elems.push_back(data_ref(idx) + " using 1:2 with lines " + lt + " title " + quote_label(label));
     x_max = std::max(x_max, h_full / ds);
@@ -360,8 +368,8 @@ void filling(const FillingOptions& o, const Output& out) {
   const double key_h = detail::key_strip_cm(key.rows, "", fig.width_cm());
   if (out.height_cm <= 0) fig.set_height_cm(5.5 + key_h);
   fig.add(detail::key_strip(fig, key.rows, ""));
-  fig.add(detail::place(fig, {detail::left_margin_cm, fig.width_cm() - detail::edge_margin_cm,
-                              detail::bottom_margin_cm, fig.height_cm() - key_h - 0.1}) +
+  fig.add(detail::place(fig, {detail::left_margin_cm, fig.width_cm() - detail::edge_margin_cm, detail::bottom_margin_cm,
+                              fig.height_cm() - key_h - 0.1}) +
           "set xlabel " + quote(h_label) + "\nset ylabel \"F_{b}/W(H)\"");
   fig.add("set xrange [0:" + num(x_max * 1.02) + "]\nset yrange [0:" + num(std::max(1.05, y_max * 1.1)) + "]");
   fig.add(plot_command(elems));
@@ -391,8 +399,8 @@ void friction_sweep(const FrictionSweepOptions& o, const Output& out) {
                         detail::sci_label(m.youngs_modulus) + " Pa";
     group_title[m.youngs_modulus] = title;
   }
-  if (groups.size() > 3) throw InputError("plot: a friction sweep takes at most 3 Young's moduli, got " +
-                                          std::to_string(groups.size()));
+  if (groups.size() > 3)
+    throw InputError("plot: a friction sweep takes at most 3 Young's moduli, got " + std::to_string(groups.size()));
   std::sort(mus.begin(), mus.end());
   mus.erase(std::unique(mus.begin(), mus.end()), mus.end());
   auto colour_of = [&](double mu) {
@@ -459,8 +467,8 @@ void friction_sweep(const FrictionSweepOptions& o, const Output& out) {
   }
   std::vector<int> summary_blocks;
   for (const auto& s : summaries)
-    summary_blocks.push_back(fig.add_data({s.title, {"mu", "Q_0[grains/s]", "<dQ/dh>D_silo[grains/s]"},
-                                           {s.mu, s.q0, s.gradient}, 0}));
+    summary_blocks.push_back(
+        fig.add_data({s.title, {"mu", "Q_0[grains/s]", "<dQ/dh>D_silo[grains/s]"}, {s.mu, s.q0, s.gradient}, 0}));
   double q0_max = 0, g_min = 0, g_max = 0;
   for (const auto& s : summaries) {
     q0_max = std::max(q0_max, detail::finite_max(s.q0));
@@ -490,11 +498,11 @@ void friction_sweep(const FrictionSweepOptions& o, const Output& out) {
   for (std::size_t g = 0; g < plots.size(); ++g) {
     const int col = static_cast<int>(g);
     fig.add(place(col, 0) + title(col, summaries[g].title) + "set xrange [0:" + num(x_max * 1.02) +
-            "]\nset xtics 1\nset yrange [0:" + num(detail::headroom(q_max)) + "]\nset format x \"\"\nset xlabel \"\"\n" +
-            "set ylabel " + quote(q_label) + "\nunset key");
+            "]\nset xtics 1\nset yrange [0:" + num(detail::headroom(q_max)) +
+            "]\nset format x \"\"\nset xlabel \"\"\n" + "set ylabel " + quote(q_label) + "\nunset key");
     fig.add(plot_command(plots[g].q) + "unset label 50");
-    fig.add(place(col, 1) + "set format x \"%g\"\nset xlabel " + quote(h_label) +
-            "\nset yrange [0:" + num(fb_top) + "]\nset ylabel " + quote(fb_label) +
+    fig.add(place(col, 1) + "set format x \"%g\"\nset xlabel " + quote(h_label) + "\nset yrange [0:" + num(fb_top) +
+            "]\nset ylabel " + quote(fb_label) +
             // F_b/W(D_silo) rises with h, so the top left is empty; a tight key stays in it.
             (g == 0 || !same_mus ? "\nset key top left reverse Left samplen 1.5 spacing 0.8" : "\nunset key"));
     fig.add(plot_command(plots[g].fb));
@@ -508,14 +516,13 @@ void friction_sweep(const FrictionSweepOptions& o, const Output& out) {
     g_elems.push_back(data_ref(summary_blocks[g]) + " using 1:3" + style + " title " + quote(name));
   }
   const double mu_max = mus.back() * 1.08, mu_min = std::min(0.0, mus.front());
-  fig.add(place(ncol - 1, 0) + title(ncol - 1, "start of the discharge") + "set xtics 0.2\nset xrange [" + num(mu_min) + ":" +
-          num(mu_max) + "]\nset format x \"\"\nset xlabel \"\"\nset yrange [0:" + num(detail::headroom(q0_max)) +
+  fig.add(place(ncol - 1, 0) + title(ncol - 1, "start of the discharge") + "set xtics 0.2\nset xrange [" + num(mu_min) +
+          ":" + num(mu_max) + "]\nset format x \"\"\nset xlabel \"\"\nset yrange [0:" + num(detail::headroom(q0_max)) +
           "]\nset ylabel \"Q_{0} (grains/s)\"\nset key bottom left reverse Left");
   fig.add(plot_command(q0_elems) + "unset label 50");
   const double span = std::max(g_max - g_min, 1.0);
-  fig.add(place(ncol - 1, 1) + "set format x \"%g\"\nset xlabel \"μ\"\nset yrange [" +
-          num(g_min - 0.15 * span) + ":" + num(g_max + 0.15 * span) +
-          "]\nset ylabel \"D_{silo}<dQ/dh> (grains/s)\"\nset key top right reverse Left");
+  fig.add(place(ncol - 1, 1) + "set format x \"%g\"\nset xlabel \"μ\"\nset yrange [" + num(g_min - 0.15 * span) + ":" +
+          num(g_max + 0.15 * span) + "]\nset ylabel \"D_{silo}<dQ/dh> (grains/s)\"\nset key top right reverse Left");
   g_elems.push_back("0 with lines lt -1 lw 0.5 dt 3");
   fig.add(plot_command(g_elems));
   fig.render(out.path);

@@ -61,9 +61,10 @@ RzGrid rz_grid(const results::Run& run, const fs::path& p, const std::string& na
       break;
     }
   if (!g.set)
-    throw InputError(p.string() + (name.empty() ? ": no rz field set with packing_fraction under /fields"
-                                                : ": no field set /fields/" + name) +
-                     " (these figures need coarse-grained fields)");
+    throw InputError(
+        p.string() +
+        (name.empty() ? ": no rz field set with packing_fraction under /fields" : ": no field set /fields/" + name) +
+        " (these figures need coarse-grained fields)");
   if (g.set->geometry != "rz" || g.set->axes.size() != 2)
     throw InputError(p.string() + ": /fields/" + g.set->name + " is not an rz field set");
   const auto& a0 = g.set->axes[0];
@@ -183,12 +184,14 @@ void field_maps(const FieldMapOptions& o, const Output& out) {
   std::string heading = "t = " + num(g.set->frame_time[f]) + " s";
   if (f < g.set->frame_fill_height.size() && std::isfinite(g.set->frame_fill_height[f]))
     heading = "h/D_{silo} = " + num(std::round(g.set->frame_fill_height[f] / ds * 100) / 100) + ", " + heading;
-  fig.add("set multiplot\nset label 10 " + quote(heading) + " at screen 0.5, screen " + num((fh - 0.35) / fh) + " center");
+  fig.add("set multiplot\nset label 10 " + quote(heading) + " at screen 0.5, screen " + num((fh - 0.35) / fh) +
+          " center");
   fig.add("set palette defined (0 '#440154', 1 '#3b528b', 2 '#21918c', 3 '#5ec962', 4 '#fde725')");
   fig.add("set style fill solid 1 noborder");  // an opaque colour box
   if (fixed) fig.add("set size ratio -1");
   fig.add("set xrange [" + num(-r_half) + ":" + num(r_half) + "]\nset yrange [0:" + num(z_max) +
-          "]\nset xtics (\"-0.3\" -0.3, \"0\" 0, \"0.3\" 0.3)\nset xtics add (\"\" -0.5 1, \"\" 0.5 1)\nset xlabel \"r/D_{silo}\" offset 0,0.3");
+          "]\nset xtics (\"-0.3\" -0.3, \"0\" 0, \"0.3\" 0.3)\nset xtics add (\"\" -0.5 1, \"\" 0.5 1)\nset xlabel "
+          "\"r/D_{silo}\" offset 0,0.3");
   for (std::size_t i = 0; i < panels.size(); ++i) {
     DataBlock b;
     b.comment = panels[i].title + " at frame " + std::to_string(f);
@@ -210,8 +213,8 @@ void field_maps(const FieldMapOptions& o, const Output& out) {
     const double step = detail::nice_step(lo, hi, 3);
     fig.add(detail::place(fig, {l, l + pw, bottom_room, bottom_room + ph}));
     fig.add("set colorbox horizontal user origin screen " + num((l + 0.1 * pw) / fw) + ", screen " + num(0.62 / fh) +
-            " size screen " + num(0.8 * pw / fw) + ", screen " + num(0.18 / fh) +
-            "\nset cbtics " + num(step) + " offset 0,0.4 scale 0.5\nset mcbtics 2\nset format cb \"%g\"");
+            " size screen " + num(0.8 * pw / fw) + ", screen " + num(0.18 / fh) + "\nset cbtics " + num(step) +
+            " offset 0,0.4 scale 0.5\nset mcbtics 2\nset format cb \"%g\"");
     fig.add("set cbrange [" + num(lo) + ":" + num(hi > lo ? hi : lo + 1) + "]");
     fig.add("set label 1 " + quote_label(panels[i].title) + " at screen " + num((l + 0.5 * pw) / fw) + ", screen " +
             num((fh - 0.9) / fh) + " center");
@@ -256,7 +259,8 @@ void profiles(const ProfileOptions& o, const Output& out) {
     for (std::size_t iz = 0; iz < g.z.size(); ++iz)
       if (phi[g.at(f, iz, axis)] >= o.empty_below) last = iz, any = true;
     if (!any) continue;
-    DataBlock b{"frame " + std::to_string(f), {"z/D_silo", "phi", "p[" + ps.unit + "]", "h/D_silo"}, {{}, {}, {}, {}}, 0};
+    DataBlock b{
+        "frame " + std::to_string(f), {"z/D_silo", "phi", "p[" + ps.unit + "]", "h/D_silo"}, {{}, {}, {}, {}}, 0};
     for (std::size_t iz = 0; iz <= last; ++iz) {
       b.values[0].push_back(g.z[iz] / ds);
       b.values[1].push_back(phi[g.at(f, iz, axis)]);
@@ -270,7 +274,9 @@ void profiles(const ProfileOptions& o, const Output& out) {
     profile_blocks.push_back(fig.add_data(b));
     if (coef.empty()) continue;
     DataBlock fb{"polynomial fit of order " + std::to_string(o.order) + ", frame " + std::to_string(f),
-                 {"z/D_silo", "p_fit", "h/D_silo"}, {{}, {}, {}}, 0};
+                 {"z/D_silo", "p_fit", "h/D_silo"},
+                 {{}, {}, {}},
+                 0};
     const double z0 = b.values[0].front(), z1 = b.values[0].back();
     double best = -INFINITY, best_z = z0;
     for (int k = 0; k <= 200; ++k) {
@@ -367,9 +373,9 @@ void flow_rate_stress(const OrificeOptions& o, const Output& out) {
   if (out.height_cm <= 0) fig.set_height_cm(6.0 + key_h);
   fig.add(detail::key_strip(fig, key.rows, legend.common));
   fig.add(detail::place(fig, {detail::left_margin_cm, fig.width_cm() - detail::edge_margin_cm, detail::bottom_margin_cm,
-                                fig.height_cm() - key_h - 0.1}) + "set xlabel \"σ̃_{zz} = σ_{zz}/p_{h}\"\nset ylabel " +
-          quote(grains ? "Q (grains/s)" : "Q (kg/s)") + "\nset xrange [0:" + num(detail::headroom(x_max)) +
-          "]\nset yrange [0:" + num(detail::headroom(y_max)) + "]");
+                              fig.height_cm() - key_h - 0.1}) +
+          "set xlabel \"σ̃_{zz} = σ_{zz}/p_{h}\"\nset ylabel " + quote(grains ? "Q (grains/s)" : "Q (kg/s)") +
+          "\nset xrange [0:" + num(detail::headroom(x_max)) + "]\nset yrange [0:" + num(detail::headroom(y_max)) + "]");
   fig.add(plot_command(elems));
   fig.render(out.path);
 }
@@ -400,9 +406,11 @@ void pressure_gradient(const OrificeOptions& o, const Output& out) {
     const auto* l = t.find("pressure_max_height");
     const std::string& label = legend.entries[i];
     auto h = detail::scaled(t.at(names::fill_height).values, 1 / ds);
-    const int idx = fig.add_data({label, {"h/D_silo", "dp/L[" + s.unit + "]", "L/D_silo"},
+    const int idx = fig.add_data({label,
+                                  {"h/D_silo", "dp/L[" + s.unit + "]", "L/D_silo"},
                                   {h, detail::scaled(t.at("pressure_gradient").values, s.factor),
-                                   l ? detail::scaled(l->values, 1 / ds) : detail::nan_column(h.size())}, 0});
+                                   l ? detail::scaled(l->values, 1 / ds) : detail::nan_column(h.size())},
+                                  0});
     const std::string st = " with linespoints lt " + std::to_string(i + 1) + " pt " +
                            std::to_string(4 + 2 * static_cast<int>(i % 4)) + " ps 0.9 lw 1";
     top.push_back(data_ref(idx) + " using 1:2" + st + " title " + quote_label(label));
@@ -416,16 +424,18 @@ void pressure_gradient(const OrificeOptions& o, const Output& out) {
   fig.add(detail::key_strip(fig, key.rows, legend.common));
   fig.add("set xrange [0:" + num(x_max * 1.05) + "]");
   if (bottom.empty()) {
-    fig.add(detail::place(fig, {detail::left_margin_cm, fig.width_cm() - detail::edge_margin_cm, detail::bottom_margin_cm,
-                                fig.height_cm() - key_h - 0.1}) + "set xlabel \"h/D_{silo}\"\nset ylabel " + quote("Δp/L (" + s.unit + ")") +
+    fig.add(detail::place(fig, {detail::left_margin_cm, fig.width_cm() - detail::edge_margin_cm,
+                                detail::bottom_margin_cm, fig.height_cm() - key_h - 0.1}) +
+            "set xlabel \"h/D_{silo}\"\nset ylabel " + quote("Δp/L (" + s.unit + ")") +
             "\nset yrange [0:" + num(detail::headroom(g_max * s.factor)) + "]");
     fig.add(plot_command(top));
   } else {
     const double fw = fig.width_cm(), fh = fig.height_cm(), b0 = detail::bottom_margin_cm, t0 = fh - key_h - 0.1;
     const double mid = b0 + (t0 - b0 - 0.15) * 0.4;
-    fig.add("set multiplot\n" + detail::place(fig, {detail::left_margin_cm, fw - detail::edge_margin_cm, mid + 0.15, t0}));
-    fig.add("set format x \"\"\nset ylabel " + quote("Δp/L (" + s.unit + ")") + "\nset yrange [0:" +
-            num(detail::headroom(g_max * s.factor)) + "]");
+    fig.add("set multiplot\n" +
+            detail::place(fig, {detail::left_margin_cm, fw - detail::edge_margin_cm, mid + 0.15, t0}));
+    fig.add("set format x \"\"\nset ylabel " + quote("Δp/L (" + s.unit + ")") +
+            "\nset yrange [0:" + num(detail::headroom(g_max * s.factor)) + "]");
     fig.add(plot_command(top));
     fig.add(detail::place(fig, {detail::left_margin_cm, fw - detail::edge_margin_cm, b0, mid}) +
             "set format x \"%g\"\nset xlabel \"h/D_{silo}\"\nset ylabel \"L/D_{silo}\"\nset yrange [0:" +
@@ -443,15 +453,17 @@ void hydraulic_coefficient(const HydraulicOptions& o, const Output& out) {
   for (const auto& f : o.files) {
     const auto run = detail::load(f);
     const results::FitRecord* fit = nullptr;
-    const std::vector<std::string> names =
-        o.fit.empty() ? std::vector<std::string>{"flow_rate_model", "hydraulic_coefficient"} : std::vector<std::string>{o.fit};
+    const std::vector<std::string> names = o.fit.empty()
+                                               ? std::vector<std::string>{"flow_rate_model", "hydraulic_coefficient"}
+                                               : std::vector<std::string>{o.fit};
     for (const auto& name : names) {
       for (const auto& r : run.fits)
         if (r.name == name) fit = &r;
       if (fit) break;
     }
     if (!fit)
-      throw InputError(f.string() + ": no /fits/" + names.front() + (names.size() > 1 ? " or /fits/" + names.back() : "") +
+      throw InputError(f.string() + ": no /fits/" + names.front() +
+                       (names.size() > 1 ? " or /fits/" + names.back() : "") +
                        " (coarse-grain it with `silo cg` first, or name the fit with --fit)");
     if (fit->parameters.empty()) throw InputError(f.string() + ": /fits/" + fit->name + " has no parameters");
     const results::FitParameter* k = &fit->parameters.front();
@@ -470,7 +482,8 @@ void hydraulic_coefficient(const HydraulicOptions& o, const Output& out) {
   int exponent = std::isfinite(k_max) && k_max > 0 ? static_cast<int>(std::floor(std::log10(k_max))) : 0;
   if (exponent >= -2 && exponent <= 3) exponent = 0;
   const double k_scale = std::pow(10.0, -exponent);
-  for (int c : {1, 2}) b.values[static_cast<std::size_t>(c)] = detail::scaled(b.values[static_cast<std::size_t>(c)], k_scale);
+  for (int c : {1, 2})
+    b.values[static_cast<std::size_t>(c)] = detail::scaled(b.values[static_cast<std::size_t>(c)], k_scale);
   b.columns[1] = exponent ? "K[1e" + std::to_string(exponent) + " " + unit + "]" : "K[" + unit + "]";
   const std::string unit_text = (exponent ? "10^{" + std::to_string(exponent) + "} " : "") + (unit == "1" ? "" : unit);
   Figure fig("hydraulic coefficient", out.width, detail::height_or(out, 6.0));
@@ -480,7 +493,8 @@ void hydraulic_coefficient(const HydraulicOptions& o, const Output& out) {
   double y_max = 0;
   for (std::size_t i = 0; i < b.values[1].size(); ++i) y_max = std::max(y_max, b.values[1][i] + b.values[2][i]);
   fig.add(detail::place(fig, {detail::left_margin_cm, fig.width_cm() - detail::edge_margin_cm, detail::bottom_margin_cm,
-                                fig.height_cm() - detail::edge_margin_cm}) + "set xlabel \"D/d\"\nset ylabel " + quote(unit_text.empty() ? "K" : "K (" + unit_text + ")") +
+                              fig.height_cm() - detail::edge_margin_cm}) +
+          "set xlabel \"D/d\"\nset ylabel " + quote(unit_text.empty() ? "K" : "K (" + unit_text + ")") +
           "\nset xrange [0:" + num(x_max * 1.15) + "]\nset yrange [0:" + num(detail::headroom(y_max)) + "]");
   fig.add("plot " + data_ref(idx) + " using 1:2:3 with yerrorbars lt 1 pt 7 ps 0.7 lw 1, " + data_ref(idx) +
           " using 1:2 with lines lt 1 lw 1 dt 3");

@@ -49,9 +49,9 @@ std::string ordinate_label(const results::FitRecord& fit, const results::Column&
 // ---- the DEM fit's report ------------------------------------------------------------------
 
 struct Plane {
-  std::string x_name, y_name;     // fit coordinates: log10_youngs_modulus, restitution, friction
-  double x = 0, y = 0;            // the estimate
-  double sx = 0, sy = 0, rho = 0; // its standard errors and correlation in these coordinates
+  std::string x_name, y_name;      // fit coordinates: log10_youngs_modulus, restitution, friction
+  double x = 0, y = 0;             // the estimate
+  double sx = 0, sy = 0, rho = 0;  // its standard errors and correlation in these coordinates
 };
 
 std::string coordinate_label(const std::string& name) {
@@ -87,8 +87,8 @@ Plane plane_of(const results::FitRecord& fit, const results::Table& design, cons
     *error[i] = p.std_error;
     if (p.name == "youngs_modulus") {
       *value[i] = fit.attributes.get("log10_youngs_modulus").value_or(*value[i]);
-      *error[i] = fit.attributes.get("log10_youngs_modulus_std_error")
-                      .value_or(p.std_error / (p.value * std::log(10.0)));
+      *error[i] =
+          fit.attributes.get("log10_youngs_modulus_std_error").value_or(p.std_error / (p.value * std::log(10.0)));
     }
   }
   pl.rho = fit.correlation.size() == 4 ? fit.correlation[1] : 0.0;
@@ -128,11 +128,16 @@ void dem_fit_report(const results::Run& run, const results::FitRecord& fit, cons
   lines.push_back("fit dem (" + results::to_string(fit.termination) + "), " +
                   fit.attributes.get_text("path").value_or("surrogate") + " path");
   for (const auto& p : fit.parameters) {
-    std::string line = (p.name == "youngs_modulus" ? "Y_m" : p.name == "restitution" ? "e_n" : p.name) + std::string(" = ") +
-                       with_error(p.value, p.std_error) + (p.name == "youngs_modulus" ? " Pa" : "");
+    std::string line = (p.name == "youngs_modulus" ? "Y_m"
+                        : p.name == "restitution"  ? "e_n"
+                                                   : p.name) +
+                       std::string(" = ") + with_error(p.value, p.std_error) +
+                       (p.name == "youngs_modulus" ? " Pa" : "");
     if (p.name == "youngs_modulus")
-      line += "  (log10 Y_m = " + with_error(pl.x_name == "log10_youngs_modulus" ? pl.x : pl.y,
-                                                  pl.x_name == "log10_youngs_modulus" ? pl.sx : pl.sy) + ")";
+      line += "  (log10 Y_m = " +
+              with_error(pl.x_name == "log10_youngs_modulus" ? pl.x : pl.y,
+                         pl.x_name == "log10_youngs_modulus" ? pl.sx : pl.sy) +
+              ")";
     lines.push_back(line);
   }
   char buf[200];
@@ -140,8 +145,8 @@ void dem_fit_report(const results::Run& run, const results::FitRecord& fit, cons
                 fit.attributes.get("design_points").value_or(static_cast<double>(design.rows())),
                 fit.attributes.get("design_runs_excluded").value_or(0));
   lines.push_back(buf);
-  std::snprintf(buf, sizeof buf, "χ^2: surrogate %.2g on %d outputs", fit.attributes.get("surrogate_chi2").value_or(NAN),
-                fit.num_residuals);
+  std::snprintf(buf, sizeof buf, "χ^2: surrogate %.2g on %d outputs",
+                fit.attributes.get("surrogate_chi2").value_or(NAN), fit.num_residuals);
   std::string chi2_line = buf;
   if (const auto confirm = fit.attributes.get("confirm_chi2")) {
     std::snprintf(buf, sizeof buf, ", confirming run %.3g on %zu bins", *confirm, t.rows());
@@ -165,8 +170,8 @@ void dem_fit_report(const results::Run& run, const results::FitRecord& fit, cons
 
   const double line_cm = 0.36, text_cm = line_cm * static_cast<double>(lines.size()) + 0.3;
   const double curve_cm = 3.4, plane_cm = 6.4, gap_cm = 1.6;  // the gap holds the plane's key
-  const double natural = text_cm + static_cast<double>(curves_present.size()) * curve_cm + gap_cm + plane_cm +
-                         detail::bottom_margin_cm;
+  const double natural =
+      text_cm + static_cast<double>(curves_present.size()) * curve_cm + gap_cm + plane_cm + detail::bottom_margin_cm;
   Figure fig("DEM fit report", out.width, detail::height_or(out, natural));
   fig.set_command(out.command);
   const double fw = fig.width_cm(), fh = fig.height_cm();
@@ -179,8 +184,10 @@ void dem_fit_report(const results::Run& run, const results::FitRecord& fit, cons
   double top = fh - text_cm;
   for (std::size_t ci = 0; ci < curves_present.size(); ++ci) {
     const auto c = curves_present[ci];
-    const std::string name = fit.attributes.get_text("curve_" + std::to_string(c)).value_or("curve " + std::to_string(c));
-    DataBlock b{"fit dem: " + name + ", measured and fitted", {"h/D_silo", "data", "band", "model"}, {{}, {}, {}, {}}, 0};
+    const std::string name =
+        fit.attributes.get_text("curve_" + std::to_string(c)).value_or("curve " + std::to_string(c));
+    DataBlock b{
+        "fit dem: " + name + ", measured and fitted", {"h/D_silo", "data", "band", "model"}, {{}, {}, {}, {}}, 0};
     for (std::size_t k = 0; k < t.rows(); ++k) {
       if (static_cast<std::size_t>(curve[k]) != c) continue;
       b.values[0].push_back(h[k] / ds);
@@ -191,9 +198,9 @@ void dem_fit_report(const results::Run& run, const results::FitRecord& fit, cons
     const int bi = fig.add_data(b);
     const double bottom = top - curve_cm * scale + (ci + 1 == curves_present.size() ? 0.9 : 0.15);
     fig.add(detail::place(fig, {left, right, bottom, top - 0.15}));
-    const std::string ylabel = name == names::flow_rate ? "Q (kg/s)"
+    const std::string ylabel = name == names::flow_rate                ? "Q (kg/s)"
                                : name == names::basal_force_normalized ? "F_{b}/W(D_{silo})"
-                                                                        : name;
+                                                                       : name;
     fig.add("set xlabel " + quote(ci + 1 == curves_present.size() ? hlabel : "") + " offset 0,0.4\nset format x " +
             quote(ci + 1 == curves_present.size() ? "%g" : "") + "\nset ylabel " + quote(ylabel) +
             "\nset key top left Left reverse samplen 2\nset autoscale\nset offsets 0, 0, graph 0.1, graph 0.1");
@@ -210,7 +217,8 @@ void dem_fit_report(const results::Run& run, const results::FitRecord& fit, cons
   const auto& dx = design.at(pl.x_name).values;
   const auto& dy = design.at(pl.y_name).values;
   const auto& used = design.at("used").values;
-  double xlo = detail::finite_min(dx), xhi = detail::finite_max(dx), ylo = detail::finite_min(dy), yhi = detail::finite_max(dy);
+  double xlo = detail::finite_min(dx), xhi = detail::finite_max(dx), ylo = detail::finite_min(dy),
+         yhi = detail::finite_max(dy);
   std::vector<std::string> elements;
   if (surface) {
     const auto& sx = surface->at(pl.x_name).values;
@@ -224,22 +232,29 @@ void dem_fit_report(const results::Run& run, const results::FitRecord& fit, cons
     ylo = std::min(ylo, detail::finite_min(sy)), yhi = std::max(yhi, detail::finite_max(sy));
     elements.push_back(data_ref(fig.add_data(b)) + " using 1:2:3 with image notitle");
     fig.add("set palette defined (0 '#08306b', 0.1 '#2171b5', 0.3 '#6baed6', 0.6 '#c6dbef', 1 '#f7fbff')");
-    fig.add("set cbrange [0:25]\nset cbtics 5 scale 0.5\nset cblabel \"Δχ^2 (surrogate)\" offset -0.5,0\nset colorbox user origin screen " +
-            num((pright + 0.25) / fw) + ", screen " + num(pbottom / fh) + " size screen " + num(0.25 / fw) +
-            ", screen " + num((ptop - pbottom) / fh));
+    fig.add(
+        "set cbrange [0:25]\nset cbtics 5 scale 0.5\nset cblabel \"Δχ^2 (surrogate)\" offset -0.5,0\nset colorbox user "
+        "origin screen " +
+        num((pright + 0.25) / fw) + ", screen " + num(pbottom / fh) + " size screen " + num(0.25 / fw) + ", screen " +
+        num((ptop - pbottom) / fh));
   } else {
     fig.add("unset colorbox");
   }
   DataBlock pts{"design runs: used (1) or excluded (0)", {pl.x_name, pl.y_name, "used"}, {dx, dy, used}, 0};
   const int pi = fig.add_data(pts);
-  elements.push_back(data_ref(pi) + " using 1:($3 > 0.5 ? $2 : NaN) with points lc rgb '#000000' pt 7 ps 0.55 title \"design runs\"");
+  elements.push_back(data_ref(pi) +
+                     " using 1:($3 > 0.5 ? $2 : NaN) with points lc rgb '#000000' pt 7 ps 0.55 title \"design runs\"");
   bool any_excluded = false;
   for (double u : used) any_excluded = any_excluded || u < 0.5;
   if (any_excluded)
-    elements.push_back(data_ref(pi) + " using 1:($3 > 0.5 ? NaN : $2) with points lc rgb '#D55E00' pt 2 ps 0.8 title \"excluded (clogged)\"");
+    elements.push_back(
+        data_ref(pi) +
+        " using 1:($3 > 0.5 ? NaN : $2) with points lc rgb '#D55E00' pt 2 ps 0.8 title \"excluded (clogged)\"");
   if (pl.sx > 0 && pl.sy > 0 && std::isfinite(pl.sx) && std::isfinite(pl.sy)) {
-    elements.push_back(data_ref(fig.add_data(ellipse(pl, 0.6827))) + " using 1:2 with lines lc rgb '#D55E00' lw 1.5 title \"68 %\"");
-    elements.push_back(data_ref(fig.add_data(ellipse(pl, 0.9545))) + " using 1:2 with lines lc rgb '#D55E00' lw 1 dt 2 title \"95 %\"");
+    elements.push_back(data_ref(fig.add_data(ellipse(pl, 0.6827))) +
+                       " using 1:2 with lines lc rgb '#D55E00' lw 1.5 title \"68 %\"");
+    elements.push_back(data_ref(fig.add_data(ellipse(pl, 0.9545))) +
+                       " using 1:2 with lines lc rgb '#D55E00' lw 1 dt 2 title \"95 %\"");
   }
   DataBlock est{"the estimate", {pl.x_name, pl.y_name}, {{pl.x}, {pl.y}}, 0};
   elements.push_back(data_ref(fig.add_data(est)) + " using 1:2 with points lc rgb '#D55E00' pt 5 ps 0.8 title \"fit\"");
@@ -250,16 +265,18 @@ void dem_fit_report(const results::Run& run, const results::FitRecord& fit, cons
   }
   if (std::isfinite(tx) && std::isfinite(ty)) {
     DataBlock tr{"the right answer", {pl.x_name, pl.y_name}, {{tx}, {ty}}, 0};
-    elements.push_back(data_ref(fig.add_data(tr)) + " using 1:2 with points lc rgb '#009E73' pt 9 ps 1.1 title \"truth\"");
+    elements.push_back(data_ref(fig.add_data(tr)) +
+                       " using 1:2 with points lc rgb '#009E73' pt 9 ps 1.1 title \"truth\"");
   }
   fig.add("set xrange [" + num(xlo) + ":" + num(xhi) + "]\nset yrange [" + num(ylo) + ":" + num(yhi) + "]");
-  fig.add("set xlabel " + quote(coordinate_label(pl.x_name)) + " offset 0,0.4\nset ylabel " + quote(coordinate_label(pl.y_name)) +
-          "\nset format x \"%g\"\nset format y \"%g\"\nunset key");
+  fig.add("set xlabel " + quote(coordinate_label(pl.x_name)) + " offset 0,0.4\nset ylabel " +
+          quote(coordinate_label(pl.y_name)) + "\nset format x \"%g\"\nset format y \"%g\"\nunset key");
   // The plane's legend as a caption above it (a key does not fit beside a single-column plane).
-  const auto caption = detail::wrap_text(std::string("dots: design runs") + (any_excluded ? ", crosses: excluded" : "") +
-                                             "; square: the fit, lines: its 68 % and 95 % ellipses" +
-                                             (std::isfinite(tx) && std::isfinite(ty) ? "; triangle: the right answer" : ""),
-                                         fw - 1.2);
+  const auto caption =
+      detail::wrap_text(std::string("dots: design runs") + (any_excluded ? ", crosses: excluded" : "") +
+                            "; square: the fit, lines: its 68 % and 95 % ellipses" +
+                            (std::isfinite(tx) && std::isfinite(ty) ? "; triangle: the right answer" : ""),
+                        fw - 1.2);
   for (std::size_t i = 0; i < caption.size(); ++i)
     fig.add("set label " + std::to_string(20 + i) + " " + quote_label(caption[i]) + " at screen " + num(0.15 / fw) +
             ", screen " + num((ptop + 0.25 + line_cm * static_cast<double>(caption.size() - 1 - i)) / fh) + " left");
@@ -339,8 +356,7 @@ void fit_report(const FitReportOptions& o, const Output& out) {
     }
     lines.push_back(rest);
   };
-  add_wrapped("fit " + fit->name + " (" + results::to_string(fit->termination) + ")" +
-              (fit->model.empty() ? "" : ":"));
+  add_wrapped("fit " + fit->name + " (" + results::to_string(fit->termination) + ")" + (fit->model.empty() ? "" : ":"));
   if (!fit->model.empty()) add_wrapped("    " + fit->model);
   std::string params;
   for (const auto& p : fit->parameters) {
@@ -348,8 +364,8 @@ void fit_report(const FitReportOptions& o, const Output& out) {
     add_wrapped(p.name + " = " + with_error(p.value, p.std_error) + u + (p.fixed ? " (fixed)" : ""));
   }
   char tail[160];
-  std::snprintf(tail, sizeof tail, "%d iterations, %d residuals, final cost %.3g", fit->iterations,
-                fit->num_residuals, fit->final_cost);
+  std::snprintf(tail, sizeof tail, "%d iterations, %d residuals, final cost %.3g", fit->iterations, fit->num_residuals,
+                fit->final_cost);
   add_wrapped(tail);
 
   const double line_cm = 0.36;

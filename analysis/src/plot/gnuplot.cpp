@@ -109,8 +109,8 @@ std::string Figure::script(const std::string& data_file, const std::string& outp
   std::ostringstream g;
   g << "# silo figure: " << kind_ << "\n";
   if (!command_.empty()) g << "# made by: " << command_ << "\n";
-  g << "# To retouch: edit this file and run `gnuplot " << output_base << ".gp` in its folder; it reads "
-    << data_file << " and writes " << output_base << ".pdf and " << output_base << ".png.\n"
+  g << "# To retouch: edit this file and run `gnuplot " << output_base << ".gp` in its folder; it reads " << data_file
+    << " and writes " << output_base << ".pdf and " << output_base << ".png.\n"
     << "# Size: " << num(width_cm_) << " cm x " << num(height_cm_) << " cm; font " << s.font << " "
     << num(s.font_size_pt) << " pt (set below, in one place).\n"
     << "if (!exists(\"datafile\")) datafile = " << quote(data_file) << "\n"
@@ -118,12 +118,12 @@ std::string Figure::script(const std::string& data_file, const std::string& outp
     << "set encoding utf8\n"
     << "do for [fmt in \"pdf png\"] {\n"
     << "if (fmt eq \"pdf\") {\n"
-    << "  set terminal pdfcairo enhanced color size " << num(width_cm_) << "cm," << num(height_cm_)
-    << "cm font " << font << " linewidth 1\n"
+    << "  set terminal pdfcairo enhanced color size " << num(width_cm_) << "cm," << num(height_cm_) << "cm font "
+    << font << " linewidth 1\n"
     << "  set output outbase.\".pdf\"\n"
     << "} else {\n"
-    << "  set terminal pngcairo enhanced size " << px_w << "," << px_h << " font " << font
-    << " fontscale " << num(scale) << " linewidth " << num(scale) << "\n"
+    << "  set terminal pngcairo enhanced size " << px_w << "," << px_h << " font " << font << " fontscale "
+    << num(scale) << " linewidth " << num(scale) << "\n"
     << "  set output outbase.\".png\"\n"
     << "}\n"
     << "reset\n";
@@ -170,8 +170,7 @@ void write_text(const fs::path& p, const std::string& text) {
 
 }  // namespace
 
-void run_gnuplot(const fs::path& folder, const std::string& script_name,
-                 const std::vector<std::string>& define) {
+void run_gnuplot(const fs::path& folder, const std::string& script_name, const std::vector<std::string>& define) {
   const std::string exe = gnuplot_executable();
   int pipefd[2];
   if (::pipe(pipefd) != 0) throw Error("plot: cannot create a pipe for gnuplot");
@@ -214,16 +213,16 @@ void run_gnuplot(const fs::path& folder, const std::string& script_name,
     throw Error("plot: cannot enter " + folder.string() + " to run gnuplot");
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
     std::string line = first_error_line(err);
-    if (line.empty()) line = WIFEXITED(status) ? "exit status " + std::to_string(WEXITSTATUS(status))
-                                               : "killed by signal " + std::to_string(WTERMSIG(status));
+    if (line.empty())
+      line = WIFEXITED(status) ? "exit status " + std::to_string(WEXITSTATUS(status))
+                               : "killed by signal " + std::to_string(WTERMSIG(status));
     throw Error("plot: gnuplot failed on " + (folder / script_name).string() + ": " + line);
   }
 }
 
 void Figure::render(const fs::path& out_in) const {
   fs::path out = out_in;
-  if (out.extension() == ".pdf" || out.extension() == ".png" || out.extension() == ".gp" ||
-      out.extension() == ".dat")
+  if (out.extension() == ".pdf" || out.extension() == ".png" || out.extension() == ".gp" || out.extension() == ".dat")
     out.replace_extension();
   if (out.filename().empty()) throw ConfigError("plot: output name is empty");
   const fs::path folder = out.parent_path().empty() ? fs::path(".") : out.parent_path();

@@ -1,9 +1,9 @@
 #include "detail/h5.hpp"
 
-#include "detail/heap_guard.hpp"
-
 #include <algorithm>
 #include <cstring>
+
+#include "detail/heap_guard.hpp"
 
 namespace silo::results::detail {
 
@@ -36,19 +36,33 @@ void Where::fail(const std::string& what) const {
 }
 
 template <>
-hid_t native_type<double>() { return H5T_NATIVE_DOUBLE; }
+hid_t native_type<double>() {
+  return H5T_NATIVE_DOUBLE;
+}
 template <>
-hid_t native_type<float>() { return H5T_NATIVE_FLOAT; }
+hid_t native_type<float>() {
+  return H5T_NATIVE_FLOAT;
+}
 template <>
-hid_t native_type<std::int32_t>() { return H5T_NATIVE_INT32; }
+hid_t native_type<std::int32_t>() {
+  return H5T_NATIVE_INT32;
+}
 template <>
-hid_t native_type<std::int64_t>() { return H5T_NATIVE_INT64; }
+hid_t native_type<std::int64_t>() {
+  return H5T_NATIVE_INT64;
+}
 template <>
-hid_t native_type<std::uint64_t>() { return H5T_NATIVE_UINT64; }
+hid_t native_type<std::uint64_t>() {
+  return H5T_NATIVE_UINT64;
+}
 template <>
-hid_t native_type<std::uint32_t>() { return H5T_NATIVE_UINT32; }
+hid_t native_type<std::uint32_t>() {
+  return H5T_NATIVE_UINT32;
+}
 template <>
-hid_t native_type<std::uint8_t>() { return H5T_NATIVE_UINT8; }
+hid_t native_type<std::uint8_t>() {
+  return H5T_NATIVE_UINT8;
+}
 
 // A damaged header must not read as an absent group or dataset: the file would then be read
 // without it, silently.
@@ -167,8 +181,7 @@ void write_attr(hid_t obj, const std::string& name, const std::vector<std::strin
   hsize_t n = values.size();
   Handle space(n == 0 ? H5Screate(H5S_NULL) : H5Screate_simple(1, &n, nullptr));
   Handle a(H5Acreate2(obj, name.c_str(), type, space, H5P_DEFAULT, H5P_DEFAULT));
-  if (!a.valid() || (n > 0 && H5Awrite(a, type, ptrs.data()) < 0))
-    w.fail("cannot write attribute '" + name + "'");
+  if (!a.valid() || (n > 0 && H5Awrite(a, type, ptrs.data()) < 0)) w.fail("cannot write attribute '" + name + "'");
 }
 
 bool has_attr(hid_t obj, const std::string& name) {
@@ -178,8 +191,8 @@ bool has_attr(hid_t obj, const std::string& name) {
 
 namespace {
 // Reads a string attribute or dataset element set of any string flavour (fixed or variable).
-std::vector<std::string> read_string_object(hid_t obj, hid_t type, hid_t space, bool is_attr,
-                                            const std::string& name, const Where& w) {
+std::vector<std::string> read_string_object(hid_t obj, hid_t type, hid_t space, bool is_attr, const std::string& name,
+                                            const Where& w) {
   if (H5Tget_class(type) != H5T_STRING) w.fail("'" + name + "' is not text");
   hssize_t n = H5Sget_simple_extent_npoints(space);
   if (H5Sget_simple_extent_type(space) == H5S_NULL) n = 0;
@@ -191,8 +204,8 @@ std::vector<std::string> read_string_object(hid_t obj, hid_t type, hid_t space, 
     Handle mem(H5Tcopy(H5T_C_S1));
     H5Tset_size(mem, H5T_VARIABLE);
     H5Tset_cset(mem, H5Tget_cset(type));
-    herr_t st = is_attr ? H5Aread(obj, mem, ptrs.data())
-                        : H5Dread(obj, mem, H5S_ALL, H5S_ALL, H5P_DEFAULT, ptrs.data());
+    herr_t st =
+        is_attr ? H5Aread(obj, mem, ptrs.data()) : H5Dread(obj, mem, H5S_ALL, H5S_ALL, H5P_DEFAULT, ptrs.data());
     if (st < 0) w.fail("cannot read '" + name + "'");
     for (auto* p : ptrs) out.emplace_back(p ? p : "");
     H5Dvlen_reclaim(mem, space, H5P_DEFAULT, ptrs.data());
@@ -203,8 +216,7 @@ std::vector<std::string> read_string_object(hid_t obj, hid_t type, hid_t space, 
     Handle mem(H5Tcopy(H5T_C_S1));
     H5Tset_size(mem, len);
     H5Tset_cset(mem, H5Tget_cset(type));
-    herr_t st = is_attr ? H5Aread(obj, mem, buf.data())
-                        : H5Dread(obj, mem, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data());
+    herr_t st = is_attr ? H5Aread(obj, mem, buf.data()) : H5Dread(obj, mem, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data());
     if (st < 0) w.fail("cannot read '" + name + "'");
     for (hssize_t i = 0; i < n; ++i) {
       const char* p = &buf[static_cast<std::size_t>(i) * len];
@@ -271,8 +283,8 @@ Handle compact_dcpl(std::size_t bytes) {
 }  // namespace
 
 template <class T>
-void write_dataset(hid_t loc, const std::string& name, const std::vector<T>& data,
-                   const std::vector<hsize_t>& dims, const std::string& unit, const Where& w) {
+void write_dataset(hid_t loc, const std::string& name, const std::vector<T>& data, const std::vector<hsize_t>& dims,
+                   const std::string& unit, const Where& w) {
   QuietErrors quiet;
   hsize_t total = 1;
   for (auto d : dims) total *= d;
@@ -287,7 +299,8 @@ void write_dataset(hid_t loc, const std::string& name, const std::vector<T>& dat
     std::vector<hsize_t> chunk = dims;
     hsize_t per = 1;
     for (std::size_t i = 1; i < chunk.size(); ++i) per *= chunk[i];
-    chunk[0] = std::max<hsize_t>(1, std::min<hsize_t>(dims[0], std::max<hsize_t>(1, 65536 / std::max<hsize_t>(per, 1))));
+    chunk[0] =
+        std::max<hsize_t>(1, std::min<hsize_t>(dims[0], std::max<hsize_t>(1, 65536 / std::max<hsize_t>(per, 1))));
     H5Pset_chunk(dcpl, static_cast<int>(chunk.size()), chunk.data());
     H5Pset_shuffle(dcpl);
     H5Pset_deflate(dcpl, 4);
@@ -300,8 +313,8 @@ void write_dataset(hid_t loc, const std::string& name, const std::vector<T>& dat
   write_attr(d, "unit", unit, w);
 }
 
-template void write_dataset<double>(hid_t, const std::string&, const std::vector<double>&,
-                                    const std::vector<hsize_t>&, const std::string&, const Where&);
+template void write_dataset<double>(hid_t, const std::string&, const std::vector<double>&, const std::vector<hsize_t>&,
+                                    const std::string&, const Where&);
 template void write_dataset<std::int32_t>(hid_t, const std::string&, const std::vector<std::int32_t>&,
                                           const std::vector<hsize_t>&, const std::string&, const Where&);
 template void write_dataset<std::int64_t>(hid_t, const std::string&, const std::vector<std::int64_t>&,
@@ -323,8 +336,8 @@ void write_scalar(hid_t loc, const std::string& name, double value, const std::s
   write_attr(d, "unit", unit, w);
 }
 
-void write_fixed_strings(hid_t loc, const std::string& name, const std::vector<std::string>& values,
-                         std::size_t length, const Where& w) {
+void write_fixed_strings(hid_t loc, const std::string& name, const std::vector<std::string>& values, std::size_t length,
+                         const Where& w) {
   QuietErrors quiet;
   std::vector<char> buf(length * values.size() + 1, '\0');
   for (std::size_t i = 0; i < values.size(); ++i)

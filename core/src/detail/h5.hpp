@@ -82,16 +82,16 @@ std::vector<std::string> attr_names(hid_t obj, const Where& w);
 
 // Datasets. Every dataset gets a `unit` attribute. dims may have any rank; data is row-major.
 template <class T>
-void write_dataset(hid_t loc, const std::string& name, const std::vector<T>& data,
-                   const std::vector<hsize_t>& dims, const std::string& unit, const Where& w);
+void write_dataset(hid_t loc, const std::string& name, const std::vector<T>& data, const std::vector<hsize_t>& dims,
+                   const std::string& unit, const Where& w);
 template <class T>
 void write_vector(hid_t loc, const std::string& name, const std::vector<T>& data, const std::string& unit,
                   const Where& w) {
   write_dataset(loc, name, data, {static_cast<hsize_t>(data.size())}, unit, w);
 }
 void write_scalar(hid_t loc, const std::string& name, double value, const std::string& unit, const Where& w);
-void write_fixed_strings(hid_t loc, const std::string& name, const std::vector<std::string>& values,
-                         std::size_t length, const Where& w);
+void write_fixed_strings(hid_t loc, const std::string& name, const std::vector<std::string>& values, std::size_t length,
+                         const Where& w);
 
 struct DatasetInfo {
   std::vector<hsize_t> dims;

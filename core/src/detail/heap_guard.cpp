@@ -90,9 +90,7 @@ herr_t guard_write(H5FD_t* file, H5FD_mem_t type, hid_t dxpl, haddr_t addr, size
   return H5FDwrite(inner_of(file), type, dxpl, addr, size, buf);
 }
 herr_t guard_flush(H5FD_t* file, hid_t dxpl, hbool_t closing) { return H5FDflush(inner_of(file), dxpl, closing); }
-herr_t guard_truncate(H5FD_t* file, hid_t dxpl, hbool_t closing) {
-  return H5FDtruncate(inner_of(file), dxpl, closing);
-}
+herr_t guard_truncate(H5FD_t* file, hid_t dxpl, hbool_t closing) { return H5FDtruncate(inner_of(file), dxpl, closing); }
 herr_t guard_lock(H5FD_t* file, hbool_t rw) { return H5FDlock(inner_of(file), rw); }
 herr_t guard_unlock(H5FD_t* file) { return H5FDunlock(inner_of(file)); }
 

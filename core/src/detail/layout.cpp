@@ -1,7 +1,5 @@
 #include "detail/layout.hpp"
 
-#include "detail/heap_guard.hpp"
-
 #include <unistd.h>
 
 #include <algorithm>
@@ -14,6 +12,7 @@
 #include <ctime>
 #include <random>
 
+#include "detail/heap_guard.hpp"
 #include "silo/core/version.hpp"
 
 namespace silo::results::detail {
@@ -22,8 +21,7 @@ namespace fs = std::filesystem;
 
 void write_root_attributes(hid_t file, const Where& w) {
   write_attr(file, "format_name", std::string(format_name), w);
-  write_attr(file, "format_version",
-             std::to_string(format_major) + "." + std::to_string(format_minor), w);
+  write_attr(file, "format_version", std::to_string(format_major) + "." + std::to_string(format_minor), w);
   write_attr(file, "format_version_major", static_cast<long long>(format_major), w);
   write_attr(file, "format_version_minor", static_cast<long long>(format_minor), w);
   write_attr(file, "software", std::string("silo ") + silo::version + " (" + silo::git_revision + ")", w);
@@ -531,7 +529,8 @@ Handle open_for_reading(const fs::path& path, int* major, int* minor) {
   }
   if (!file.valid()) w.fail("cannot open the HDF5 file (truncated or damaged)");
   auto name = read_attr_string(file, "format_name", w);
-  if (!name || *name != format_name) w.fail("an HDF5 file, but not a silo results file (no format_name 'silo-results')");
+  if (!name || *name != format_name)
+    w.fail("an HDF5 file, but not a silo results file (no format_name 'silo-results')");
   auto ma = read_attr_int(file, "format_version_major", w);
   auto mi = read_attr_int(file, "format_version_minor", w);
   if (!ma) w.fail("silo results file without a format version");

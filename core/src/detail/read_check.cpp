@@ -174,7 +174,8 @@ void check_read_in_child(const std::filesystem::path& path, const std::function<
       if (!report.empty() && !g_repeat_failed) rethrow(report, name, bytes);
       return;  // the report was lost: the parent's own read will meet the error
     }
-    throw FormatError(name + ": damaged HDF5 file: reading it failed inside the HDF5 library (check process exit code " +
+    throw FormatError(name +
+                      ": damaged HDF5 file: reading it failed inside the HDF5 library (check process exit code " +
                       std::to_string(code) + "); nothing was read");
   }
   if (WIFSIGNALED(status)) {
@@ -190,8 +191,7 @@ void check_read_in_child(const std::filesystem::path& path, const std::function<
       case SIGABRT:
         throw FormatError(name + ": damaged HDF5 file: reading it crashed the HDF5 library (" + strsignal(sig) +
                           ", in a separate check process); nothing was read");
-      default:
-        throw FormatError(name + ": reading was stopped (" + std::string(strsignal(sig)) + ")");
+      default: throw FormatError(name + ": reading was stopped (" + std::string(strsignal(sig)) + ")");
     }
   }
 }

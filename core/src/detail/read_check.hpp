@@ -19,8 +19,7 @@ namespace silo::results::detail {
 // limit of `seconds` (0: read_check_seconds of the file's size). Throws FormatError naming the file
 // when the child crashed or timed out. Inside the child, and where fork fails, it does nothing.
 // With SILO_READ_CHECK_QUIET set, the child's stderr (a sanitizer's report) goes to /dev/null.
-void check_read_in_child(const std::filesystem::path& path, const std::function<void()>& read,
-                         unsigned seconds = 0);
+void check_read_in_child(const std::filesystem::path& path, const std::function<void()>& read, unsigned seconds = 0);
 
 // For the fuzz target (tests/fuzz/fuzz_results.cpp): the parent repeats a read that ended with
 // silo's own error in the child, as it does a good one, so that libFuzzer sees the coverage of

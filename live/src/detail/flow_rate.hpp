@@ -28,8 +28,8 @@ class LiveFlowRate {
 
   analysis::BartlettWindow window_;
   std::size_t stride_, margin_;
-  std::uint64_t offset_ = 0;     // sample index of time_[0]
-  std::uint64_t next_ = 0;       // next sample index to emit
+  std::uint64_t offset_ = 0;  // sample index of time_[0]
+  std::uint64_t next_ = 0;    // next sample index to emit
   std::vector<double> time_, mass_;
 };
 

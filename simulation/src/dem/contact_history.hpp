@@ -48,9 +48,7 @@ struct HistoryEntry {
   std::uint64_t key;
   double xi[3];
 };
-inline std::uint64_t pair_key(std::uint64_t a, std::uint64_t b) {
-  return a < b ? (a << 32) | b : (b << 32) | a;
-}
+inline std::uint64_t pair_key(std::uint64_t a, std::uint64_t b) { return a < b ? (a << 32) | b : (b << 32) | a; }
 
 class ContactHistory {
  public:

@@ -1,20 +1,20 @@
 #include "silo/simulation/dem.hpp"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <limits>
-#include <utility>
 #include <istream>
+#include <limits>
 #include <numbers>
 #include <numeric>
 #include <ostream>
-
-#include <omp.h>
+#include <utility>
 
 #include "../checkpoint_io.hpp"
-#include "hertz_mindlin.hpp"
 #include "contact_history.hpp"
+#include "hertz_mindlin.hpp"
 #include "integrator.hpp"
 #include "neighbour_list.hpp"
 #include "particles.hpp"
@@ -67,7 +67,7 @@ namespace {
 constexpr std::uint64_t magic = 0x324d454f4c495301ull;  // "\x01SILOEM2"
 using detail::NeighbourList;
 using detail::Top2;
-#pragma omp declare reduction(top2 : Top2 : omp_out.add(omp_in.a), omp_out.add(omp_in.b)) initializer(omp_priv = Top2{})
+#pragma omp declare reduction(top2:Top2 : omp_out.add(omp_in.a), omp_out.add(omp_in.b)) initializer(omp_priv = Top2{})
 }  // namespace
 
 // The engine: its parts (particles, neighbour list, pair slots and their history, walls) and the
@@ -176,8 +176,9 @@ struct Dem::Impl {
     history.reordering(order, n());
     // The packed copies and kick factors move with the grains, so they stay fresh.
     const bool keep_packed = !packed_stale();
-    std::vector<double>* const arrays[] = {&p.x, &p.y, &p.z, &p.vx, &p.vy, &p.vz, &p.wx, &p.wy, &p.wz, &p.fx,
-                                           &p.fy, &p.fz, &p.tx, &p.ty, &p.tz, &p.rad, &p.m, &p.kick_lin, &p.kick_rot};
+    std::vector<double>* const arrays[] = {&p.x,  &p.y,   &p.z,  &p.vx,       &p.vy,      &p.vz, &p.wx,
+                                           &p.wy, &p.wz,  &p.fx, &p.fy,       &p.fz,      &p.tx, &p.ty,
+                                           &p.tz, &p.rad, &p.m,  &p.kick_lin, &p.kick_rot};
     const auto n_arrays = static_cast<std::int64_t>(std::size(arrays)) - (keep_packed ? 0 : 2);
     const std::size_t nw = wall_slots.walls;
     // The arrays are independent: spread over the threads (a grain leaves through the outlet about
@@ -186,7 +187,10 @@ struct Dem::Impl {
     {
 #pragma omp for schedule(dynamic) nowait
       for (std::int64_t k = 0; k < n_arrays + 9; ++k) {
-        if (k < n_arrays) { detail::permute(*arrays[k], order, 1); continue; }
+        if (k < n_arrays) {
+          detail::permute(*arrays[k], order, 1);
+          continue;
+        }
         switch (k - n_arrays) {
           case 0: detail::permute(p.ids, order, 1); break;
           case 1: detail::permute(wall_slots.xi, order, 3 * nw); break;
@@ -195,8 +199,12 @@ struct Dem::Impl {
           case 4: detail::permute(wall_slots.delta, order, nw); break;
           case 5: detail::permute(wall_slots.part, order, nw); break;
           case 7: detail::permute(wall_slots.n_cross_ft, order, 3 * nw); break;
-          case 6: if (keep_packed) detail::permute(p.pk, order, 1); break;
-          case 8: if (keep_packed) detail::permute(p.mk, order, 1); break;
+          case 6:
+            if (keep_packed) detail::permute(p.pk, order, 1);
+            break;
+          case 8:
+            if (keep_packed) detail::permute(p.mk, order, 1);
+            break;
           default: break;
         }
       }
@@ -285,7 +293,10 @@ struct Dem::Impl {
     std::size_t lo = 0, hi = n();  // smallest i with own_start[i] + i >= target
     while (lo < hi) {
       const std::size_t mid = (lo + hi) / 2;
-      if (own_start[mid] + mid < target) lo = mid + 1; else hi = mid;
+      if (own_start[mid] + mid < target)
+        lo = mid + 1;
+      else
+        hi = mid;
     }
     return lo;
   }
@@ -305,13 +316,21 @@ struct Dem::Impl {
         const std::size_t slot = me.wall_slot[q];
         if (me.wall_fresh[q]) my_impact = std::max(my_impact, -b.vn[q]);
         double* xi = &ws.xi[3 * slot];
-        xi[0] = b.xix[q]; xi[1] = b.xiy[q]; xi[2] = b.xiz[q];
+        xi[0] = b.xix[q];
+        xi[1] = b.xiy[q];
+        xi[2] = b.xiz[q];
         double* fw = &ws.force[3 * slot];
-        fw[0] = b.fx[q]; fw[1] = b.fy[q]; fw[2] = b.fz[q];
+        fw[0] = b.fx[q];
+        fw[1] = b.fy[q];
+        fw[2] = b.fz[q];
         double* cw = &ws.n_cross_ft[3 * slot];
-        cw[0] = b.cx[q]; cw[1] = b.cy[q]; cw[2] = b.cz[q];
+        cw[0] = b.cx[q];
+        cw[1] = b.cy[q];
+        cw[2] = b.cz[q];
         double* nr = &ws.normal[3 * slot];
-        nr[0] = b.nx[q]; nr[1] = b.ny[q]; nr[2] = b.nz[q];
+        nr[0] = b.nx[q];
+        nr[1] = b.ny[q];
+        nr[2] = b.nz[q];
         ws.delta[slot] = b.delta[q];
         ws.part[slot] = me.wall_part[q];
       }
@@ -337,12 +356,20 @@ struct Dem::Impl {
         me.wall_part[k] = static_cast<std::uint8_t>(hit.part);
         my_ovl = std::max(my_ovl, hit.delta / r);
         b.delta[k] = hit.delta;
-        b.nx[k] = hit.normal[0]; b.ny[k] = hit.normal[1]; b.nz[k] = hit.normal[2];
-        b.vx[k] = p.vx[i]; b.vy[k] = p.vy[i]; b.vz[k] = p.vz[i];
-        b.wrx[k] = c * p.wx[i]; b.wry[k] = c * p.wy[i]; b.wrz[k] = c * p.wz[i];
+        b.nx[k] = hit.normal[0];
+        b.ny[k] = hit.normal[1];
+        b.nz[k] = hit.normal[2];
+        b.vx[k] = p.vx[i];
+        b.vy[k] = p.vy[i];
+        b.vz[k] = p.vz[i];
+        b.wrx[k] = c * p.wx[i];
+        b.wry[k] = c * p.wy[i];
+        b.wrz[k] = c * p.wz[i];
         b.r[k] = r;
         b.m[k] = p.m[i];
-        b.xix[k] = ws.xi[3 * slot]; b.xiy[k] = ws.xi[3 * slot + 1]; b.xiz[k] = ws.xi[3 * slot + 2];
+        b.xix[k] = ws.xi[3 * slot];
+        b.xiy[k] = ws.xi[3 * slot + 1];
+        b.xiz[k] = ws.xi[3 * slot + 2];
         if (++k == detail::WallBatch::size) {
           flush(k);
           k = 0;
@@ -435,16 +462,22 @@ struct Dem::Impl {
             t[a] -= c * wall_slots.n_cross_ft[3 * slot + a];
           }
         }
-        p.fx[i] = f[0]; p.fy[i] = f[1]; p.fz[i] = f[2];
-        p.tx[i] = t[0]; p.ty[i] = t[1]; p.tz[i] = t[2];
+        p.fx[i] = f[0];
+        p.fy[i] = f[1];
+        p.fz[i] = f[2];
+        p.tx[i] = t[0];
+        p.ty[i] = t[1];
+        p.tz[i] = t[2];
         if (kick_after) {
           detail::half_kick(p, i, f, t);
           if (kick_drift_next) {
             detail::half_kick(p, i, f, t);
             detail::drift(p, i, dt);
             const double dx = p.x[i] - list.x0[i], dy = p.y[i] - list.y0[i], dz = p.z[i] - list.z0[i];
-            if (p.z[i] < zout) my_out = 1;
-            else my_moved.add(dx * dx + dy * dy + dz * dz);
+            if (p.z[i] < zout)
+              my_out = 1;
+            else
+              my_moved.add(dx * dx + dy * dy + dz * dz);
           }
           p.store_packed(i);
         }
@@ -483,8 +516,8 @@ struct Dem::Impl {
   // The pairs owned by grains [ilo, ihi): a cheap distance test first; the pairs that touch are
   // gathered into a batch and go through the branch-free kernel together, their results to the
   // pair's slots (the per-grain sums add them in a fixed order).
-  void pair_pass(ThreadScratch& me, std::size_t ilo, std::size_t ihi, const detail::KernelConstants& kc,
-                 double dt, double& impact_out, double& ovl_out) {
+  void pair_pass(ThreadScratch& me, std::size_t ilo, std::size_t ihi, const detail::KernelConstants& kc, double dt,
+                 double& impact_out, double& ovl_out) {
     // The peaks in locals: through the references every pair would store and reload them.
     double my_impact = impact_out, my_ovl = ovl_out;
     // Raw pointers in locals: the byte stores to `touching` may alias anything, and would make the
@@ -508,11 +541,20 @@ struct Dem::Impl {
         const detail::Motion& mi = mkd[bown[q]];
         const detail::Motion& mj = mkd[p_j[pr]];
         bfresh[q] = static_cast<std::uint8_t>(!tch[pr]);
-        bt.mi[q] = mi.m; bt.mj[q] = mj.m;
-        bt.vx[q] = mi.vx - mj.vx; bt.vy[q] = mi.vy - mj.vy; bt.vz[q] = mi.vz - mj.vz;
-        bt.wix[q] = mi.wx; bt.wiy[q] = mi.wy; bt.wiz[q] = mi.wz;
-        bt.wjx[q] = mj.wx; bt.wjy[q] = mj.wy; bt.wjz[q] = mj.wz;
-        bt.xix[q] = xid[3 * pr]; bt.xiy[q] = xid[3 * pr + 1]; bt.xiz[q] = xid[3 * pr + 2];
+        bt.mi[q] = mi.m;
+        bt.mj[q] = mj.m;
+        bt.vx[q] = mi.vx - mj.vx;
+        bt.vy[q] = mi.vy - mj.vy;
+        bt.vz[q] = mi.vz - mj.vz;
+        bt.wix[q] = mi.wx;
+        bt.wiy[q] = mi.wy;
+        bt.wiz[q] = mi.wz;
+        bt.wjx[q] = mj.wx;
+        bt.wjy[q] = mj.wy;
+        bt.wjz[q] = mj.wz;
+        bt.xix[q] = xid[3 * pr];
+        bt.xiy[q] = xid[3 * pr + 1];
+        bt.xiz[q] = xid[3 * pr + 2];
       }
       detail::hertz_mindlin_batch(kc, dt, bt, k);
       for (std::size_t q = 0; q < k; ++q) {
@@ -520,10 +562,16 @@ struct Dem::Impl {
         if (bfresh[q]) my_impact = std::max(my_impact, -bt.vn[q]);
         my_ovl = std::max(my_ovl, bt.ovl[q]);
         tch[pr] = 1;
-        xid[3 * pr] = bt.xix[q]; xid[3 * pr + 1] = bt.xiy[q]; xid[3 * pr + 2] = bt.xiz[q];
+        xid[3 * pr] = bt.xix[q];
+        xid[3 * pr + 1] = bt.xiy[q];
+        xid[3 * pr + 2] = bt.xiz[q];
         detail::PairResult& out = prd[pr];
-        out.force[0] = bt.fx[q]; out.force[1] = bt.fy[q]; out.force[2] = bt.fz[q];
-        out.n_cross_ft[0] = bt.cx[q]; out.n_cross_ft[1] = bt.cy[q]; out.n_cross_ft[2] = bt.cz[q];
+        out.force[0] = bt.fx[q];
+        out.force[1] = bt.fy[q];
+        out.force[2] = bt.fz[q];
+        out.n_cross_ft[0] = bt.cx[q];
+        out.n_cross_ft[1] = bt.cy[q];
+        out.n_cross_ft[2] = bt.cz[q];
         out.overlap = bt.delta[q];
       }
     };
@@ -550,8 +598,12 @@ struct Dem::Impl {
         }
         bp[k] = q;
         bown[k] = static_cast<std::uint32_t>(i);
-        bt.dx[k] = d0; bt.dy[k] = d1; bt.dz[k] = d2; bt.r2[k] = r2;
-        bt.ri[k] = pi.r; bt.rj[k] = pj.r;
+        bt.dx[k] = d0;
+        bt.dy[k] = d1;
+        bt.dz[k] = d2;
+        bt.r2[k] = r2;
+        bt.ri[k] = pi.r;
+        bt.rj[k] = pj.r;
         k += static_cast<std::size_t>(now);
         if (k == detail::PairBatch::size) {
           flush(k);
@@ -611,8 +663,7 @@ Dem::Dem(const DemOptions& options, const Geometry& geometry) : impl_(std::make_
   impl_->opt = options;
   impl_->geo = geometry;
   impl_->cc_pp = contact_constants(options.particle, options.particle, options.restitution, options.friction);
-  impl_->cc_pw = contact_constants(options.particle, options.wall, options.wall_restitution,
-                                   options.wall_friction);
+  impl_->cc_pw = contact_constants(options.particle, options.wall, options.wall_restitution, options.wall_friction);
   impl_->set_threads();
   impl_->configure_walls();
 }
@@ -620,20 +671,28 @@ Dem::Dem(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Dem::~Dem() = default;
 
 std::uint64_t Dem::add_particle(const std::array<double, 3>& position, double radius,
-                                const std::array<double, 3>& velocity,
-                                const std::array<double, 3>& angular_velocity) {
+                                const std::array<double, 3>& velocity, const std::array<double, 3>& angular_velocity) {
   if (!(radius > 0)) throw ConfigError("dem: particle radius must be positive");
   auto& d = *impl_;
   auto& p = d.p;
   if (d.next_id >= (1ull << 32)) throw ConfigError("dem: too many particles");
   const double mass = d.opt.density * 4.0 / 3.0 * std::numbers::pi * radius * radius * radius;
-  p.x.push_back(position[0]); p.y.push_back(position[1]); p.z.push_back(position[2]);
-  p.vx.push_back(velocity[0]); p.vy.push_back(velocity[1]); p.vz.push_back(velocity[2]);
-  p.wx.push_back(angular_velocity[0]); p.wy.push_back(angular_velocity[1]); p.wz.push_back(angular_velocity[2]);
+  p.x.push_back(position[0]);
+  p.y.push_back(position[1]);
+  p.z.push_back(position[2]);
+  p.vx.push_back(velocity[0]);
+  p.vy.push_back(velocity[1]);
+  p.vz.push_back(velocity[2]);
+  p.wx.push_back(angular_velocity[0]);
+  p.wy.push_back(angular_velocity[1]);
+  p.wz.push_back(angular_velocity[2]);
   // Until the next force evaluation a new grain feels gravity only (it is placed without overlap).
-  p.fx.push_back(mass * d.opt.gravity[0]); p.fy.push_back(mass * d.opt.gravity[1]);
+  p.fx.push_back(mass * d.opt.gravity[0]);
+  p.fy.push_back(mass * d.opt.gravity[1]);
   p.fz.push_back(mass * d.opt.gravity[2]);
-  p.tx.push_back(0); p.ty.push_back(0); p.tz.push_back(0);
+  p.tx.push_back(0);
+  p.ty.push_back(0);
+  p.tz.push_back(0);
   p.rad.push_back(radius);
   p.m.push_back(mass);
   p.ids.push_back(d.next_id);
@@ -729,12 +788,16 @@ double Dem::mass(std::size_t i) const { return impl_->p.m[i]; }
 std::uint64_t Dem::id(std::size_t i) const { return impl_->p.ids[i]; }
 void Dem::set_velocity(std::size_t i, const std::array<double, 3>& v) {
   auto& p = impl_->p;
-  p.vx[i] = v[0]; p.vy[i] = v[1]; p.vz[i] = v[2];
+  p.vx[i] = v[0];
+  p.vy[i] = v[1];
+  p.vz[i] = v[2];
   p.packed_fresh = false;
 }
 void Dem::set_angular_velocity(std::size_t i, const std::array<double, 3>& w) {
   auto& p = impl_->p;
-  p.wx[i] = w[0]; p.wy[i] = w[1]; p.wz[i] = w[2];
+  p.wx[i] = w[0];
+  p.wy[i] = w[1];
+  p.wz[i] = w[2];
   p.packed_fresh = false;
 }
 void Dem::set_friction(double mu) {
@@ -767,7 +830,10 @@ void Dem::set_orifice_open(bool open) {
   impl_->geo.orifice_open = open;
   impl_->configure_walls();
 }
-void Dem::set_gravity(const std::array<double, 3>& g) { impl_->opt.gravity = g; impl_->forces_valid = false; }
+void Dem::set_gravity(const std::array<double, 3>& g) {
+  impl_->opt.gravity = g;
+  impl_->forces_valid = false;
+}
 void Dem::set_contact_parameters(const DemOptions& c) {
   auto o = impl_->opt;
   o.particle = c.particle;
@@ -887,17 +953,36 @@ void Dem::save(std::ostream& o) const {
   const auto& p = d.p;
   const auto& ws = d.wall_slots;
   put(o, magic);
-  put(o, d.opt.particle); put(o, d.opt.wall); put(o, d.opt.density); put(o, d.opt.restitution);
-  put(o, d.opt.friction); put(o, d.opt.wall_restitution); put(o, d.opt.wall_friction);
-  put(o, d.opt.gravity); put(o, d.opt.dt); put(o, d.opt.skin); put(o, d.opt.threads);
+  put(o, d.opt.particle);
+  put(o, d.opt.wall);
+  put(o, d.opt.density);
+  put(o, d.opt.restitution);
+  put(o, d.opt.friction);
+  put(o, d.opt.wall_restitution);
+  put(o, d.opt.wall_friction);
+  put(o, d.opt.gravity);
+  put(o, d.opt.dt);
+  put(o, d.opt.skin);
+  put(o, d.opt.threads);
   put(o, d.opt.resort_every);
-  put(o, d.geo.side); put(o, d.geo.silo_radius); put(o, d.geo.bottom); put(o, d.geo.bottom_z);
-  put(o, d.geo.orifice_radius); put(o, d.geo.orifice_open); put(o, d.geo.has_lid); put(o, d.geo.lid_z);
+  put(o, d.geo.side);
+  put(o, d.geo.silo_radius);
+  put(o, d.geo.bottom);
+  put(o, d.geo.bottom_z);
+  put(o, d.geo.orifice_radius);
+  put(o, d.geo.orifice_open);
+  put(o, d.geo.has_lid);
+  put(o, d.geo.lid_z);
   put(o, d.geo.hopper_half_angle);
-  put(o, d.stats); put(o, d.time); put(o, d.steps); put(o, d.next_id); put(o, d.skin);
-  for (const auto* v : {&p.x, &p.y, &p.z, &p.vx, &p.vy, &p.vz, &p.wx, &p.wy, &p.wz, &p.fx, &p.fy, &p.fz,
-                        &p.tx, &p.ty, &p.tz, &p.rad, &p.m, &d.list.x0, &d.list.y0, &d.list.z0, &ws.xi, &ws.force,
-                        &ws.n_cross_ft, &ws.normal, &ws.delta, &d.pairs.xi})
+  put(o, d.stats);
+  put(o, d.time);
+  put(o, d.steps);
+  put(o, d.next_id);
+  put(o, d.skin);
+  for (const auto* v :
+       {&p.x,       &p.y,       &p.z,   &p.vx,     &p.vy,          &p.vz,      &p.wx,     &p.wy,      &p.wz,
+        &p.fx,      &p.fy,      &p.fz,  &p.tx,     &p.ty,          &p.tz,      &p.rad,    &p.m,       &d.list.x0,
+        &d.list.y0, &d.list.z0, &ws.xi, &ws.force, &ws.n_cross_ft, &ws.normal, &ws.delta, &d.pairs.xi})
     put_vec(o, *v);
   put_vec(o, d.pairs.result);
   put_vec(o, ws.part);
@@ -907,7 +992,9 @@ void Dem::save(std::ostream& o) const {
   put_vec(o, d.pairs.touching);
   // Between a removal and the next build the history goes out keyed by ids (as a loaded one).
   const bool keyed = !d.lists_valid || d.history.pending;
-  put(o, d.lists_valid); put(o, d.forces_valid); put(o, keyed);
+  put(o, d.lists_valid);
+  put(o, d.forces_valid);
+  put(o, keyed);
   put_vec(o, keyed ? d.history.keyed_history(d.list, d.pairs, p.ids) : std::vector<detail::HistoryEntry>{});
   put(o, d.builds_since_resort);
   put(o, magic);
@@ -921,17 +1008,36 @@ std::unique_ptr<Dem> Dem::load(std::istream& in) {
   std::uint64_t mg = 0;
   get(in, mg);
   if (mg != magic) throw FormatError("dem checkpoint: not a silo DEM checkpoint of this version");
-  get(in, d->opt.particle); get(in, d->opt.wall); get(in, d->opt.density); get(in, d->opt.restitution);
-  get(in, d->opt.friction); get(in, d->opt.wall_restitution); get(in, d->opt.wall_friction);
-  get(in, d->opt.gravity); get(in, d->opt.dt); get(in, d->opt.skin); get(in, d->opt.threads);
+  get(in, d->opt.particle);
+  get(in, d->opt.wall);
+  get(in, d->opt.density);
+  get(in, d->opt.restitution);
+  get(in, d->opt.friction);
+  get(in, d->opt.wall_restitution);
+  get(in, d->opt.wall_friction);
+  get(in, d->opt.gravity);
+  get(in, d->opt.dt);
+  get(in, d->opt.skin);
+  get(in, d->opt.threads);
   get(in, d->opt.resort_every);
-  get(in, d->geo.side); get(in, d->geo.silo_radius); get(in, d->geo.bottom); get(in, d->geo.bottom_z);
-  get(in, d->geo.orifice_radius); get(in, d->geo.orifice_open); get(in, d->geo.has_lid); get(in, d->geo.lid_z);
+  get(in, d->geo.side);
+  get(in, d->geo.silo_radius);
+  get(in, d->geo.bottom);
+  get(in, d->geo.bottom_z);
+  get(in, d->geo.orifice_radius);
+  get(in, d->geo.orifice_open);
+  get(in, d->geo.has_lid);
+  get(in, d->geo.lid_z);
   get(in, d->geo.hopper_half_angle);
-  get(in, d->stats); get(in, d->time); get(in, d->steps); get(in, d->next_id); get(in, d->skin);
-  for (auto* v : {&p.x, &p.y, &p.z, &p.vx, &p.vy, &p.vz, &p.wx, &p.wy, &p.wz, &p.fx, &p.fy, &p.fz,
-                  &p.tx, &p.ty, &p.tz, &p.rad, &p.m, &d->list.x0, &d->list.y0, &d->list.z0, &ws.xi, &ws.force,
-                  &ws.n_cross_ft, &ws.normal, &ws.delta, &d->pairs.xi})
+  get(in, d->stats);
+  get(in, d->time);
+  get(in, d->steps);
+  get(in, d->next_id);
+  get(in, d->skin);
+  for (auto* v :
+       {&p.x,        &p.y,        &p.z,   &p.vx,     &p.vy,          &p.vz,      &p.wx,     &p.wy,       &p.wz,
+        &p.fx,       &p.fy,       &p.fz,  &p.tx,     &p.ty,          &p.tz,      &p.rad,    &p.m,        &d->list.x0,
+        &d->list.y0, &d->list.z0, &ws.xi, &ws.force, &ws.n_cross_ft, &ws.normal, &ws.delta, &d->pairs.xi})
     get_vec(in, *v);
   get_vec(in, d->pairs.result);
   get_vec(in, ws.part);
@@ -939,7 +1045,9 @@ std::unique_ptr<Dem> Dem::load(std::istream& in) {
   for (auto* v : {&d->list.pair_i, &d->list.pair_j, &d->list.own_start, &d->list.in_start, &d->list.in_pairs})
     get_vec(in, *v);
   get_vec(in, d->pairs.touching);
-  get(in, d->lists_valid); get(in, d->forces_valid); get(in, d->history.pending);
+  get(in, d->lists_valid);
+  get(in, d->forces_valid);
+  get(in, d->history.pending);
   get_vec(in, d->history.keyed);
   get(in, d->builds_since_resort);
   get(in, mg);
@@ -951,8 +1059,8 @@ std::unique_ptr<Dem> Dem::load(std::istream& in) {
   bool sizes = p.ids.size() == n && ws.delta.size() == n * nw && ws.part.size() == n * nw &&
                d->list.pair_j.size() == np && d->pairs.result.size() == np && d->pairs.touching.size() == np &&
                d->list.in_pairs.size() == np;
-  for (const auto* v : {&p.x, &p.y, &p.z, &p.vx, &p.vy, &p.vz, &p.wx, &p.wy, &p.wz, &p.fx, &p.fy,
-                        &p.fz, &p.tx, &p.ty, &p.tz, &p.m})
+  for (const auto* v :
+       {&p.x, &p.y, &p.z, &p.vx, &p.vy, &p.vz, &p.wx, &p.wy, &p.wz, &p.fx, &p.fy, &p.fz, &p.tx, &p.ty, &p.tz, &p.m})
     sizes = sizes && v->size() == n;
   for (const auto* v : {&ws.xi, &ws.force, &ws.n_cross_ft, &ws.normal}) sizes = sizes && v->size() == 3 * nw * n;
   sizes = sizes && d->pairs.xi.size() == 3 * np;
@@ -969,8 +1077,7 @@ std::unique_ptr<Dem> Dem::load(std::istream& in) {
            (l.x0.size() >= rows && l.y0.size() >= rows && l.z0.size() >= rows);
       for (std::size_t r = 0; ok && r < rows; ++r)
         ok = l.own_start[r] <= l.own_start[r + 1] && l.in_start[r] <= l.in_start[r + 1];
-      for (std::size_t q = 0; ok && q < np; ++q)
-        ok = l.pair_i[q] < rows && l.pair_j[q] < rows && l.in_pairs[q] < np;
+      for (std::size_t q = 0; ok && q < np; ++q) ok = l.pair_i[q] < rows && l.pair_j[q] < rows && l.in_pairs[q] < np;
     } else {
       ok = ok && np == 0 && !d->lists_valid;
     }

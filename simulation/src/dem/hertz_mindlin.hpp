@@ -25,9 +25,8 @@ struct KernelConstants {
 
 inline KernelConstants kernel_constants(const ContactConstants& cc) {
   const double damping = -2.0 * 0.91287092917527685576 * cc.beta;  // -2 sqrt(5/6) beta
-  return {(4.0 / 3.0) * cc.effective_youngs, 8 * cc.effective_shear,
-          damping * std::sqrt(2 * cc.effective_youngs), std::sqrt(4 * cc.effective_shear / cc.effective_youngs),
-          cc.friction};
+  return {(4.0 / 3.0) * cc.effective_youngs, 8 * cc.effective_shear, damping * std::sqrt(2 * cc.effective_youngs),
+          std::sqrt(4 * cc.effective_shear / cc.effective_youngs), cc.friction};
 }
 
 // n points from j (or the wall) to i; vrel = v_i - v_j; wr = c_i w_i + c_j w_j with the contact
@@ -36,8 +35,8 @@ inline KernelConstants kernel_constants(const ContactConstants& cc) {
 // gamma_n = -2 sqrt(5/6) beta sqrt(S_n m*), gamma_t = -2 sqrt(5/6) beta sqrt(S_t m*): four square
 // roots and a division less than the formulas as written (the rounding differs, not the law).
 inline ContactResult hertz_mindlin(const KernelConstants& kc, double r_eff, double m_eff, double delta,
-                                   const double n[3], const double vrel[3], const double wr[3],
-                                   double dt, double xi[3]) {
+                                   const double n[3], const double vrel[3], const double wr[3], double dt,
+                                   double xi[3]) {
   ContactResult out{};
   const double vn = vrel[0] * n[0] + vrel[1] * n[1] + vrel[2] * n[2];
   // v_t,rel = v_t - wr x n

@@ -1,9 +1,9 @@
 #include "neighbour_list.hpp"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cmath>
-
-#include <omp.h>
 
 namespace silo::simulation::detail {
 
@@ -21,7 +21,9 @@ void NeighbourList::clear() {
   own_start.assign(1, 0);
   in_start.assign(1, 0);
   in_pairs.clear();
-  x0.clear(); y0.clear(); z0.clear();
+  x0.clear();
+  y0.clear();
+  z0.clear();
 }
 
 void NeighbourList::bin(const Particles& p, double skin, int threads) {
@@ -31,9 +33,12 @@ void NeighbourList::bin(const Particles& p, double skin, int threads) {
   double lo[3] = {1e300, 1e300, 1e300}, hi[3] = {-1e300, -1e300, -1e300};
   for (std::size_t i = 0; i < n; ++i) {
     rmax = std::max(rmax, p.rad[i]);
-    lo[0] = std::min(lo[0], p.x[i]); hi[0] = std::max(hi[0], p.x[i]);
-    lo[1] = std::min(lo[1], p.y[i]); hi[1] = std::max(hi[1], p.y[i]);
-    lo[2] = std::min(lo[2], p.z[i]); hi[2] = std::max(hi[2], p.z[i]);
+    lo[0] = std::min(lo[0], p.x[i]);
+    hi[0] = std::max(hi[0], p.x[i]);
+    lo[1] = std::min(lo[1], p.y[i]);
+    hi[1] = std::max(hi[1], p.y[i]);
+    lo[2] = std::min(lo[2], p.z[i]);
+    hi[2] = std::max(hi[2], p.z[i]);
   }
   g.h = 2 * rmax + skin;
   const double max_cells = std::max(1000.0, 4.0 * static_cast<double>(n));
@@ -43,7 +48,9 @@ void NeighbourList::bin(const Particles& p, double skin, int threads) {
     if (cells <= max_cells) break;
     g.h *= 1.26;
   }
-  g.ox = lo[0]; g.oy = lo[1]; g.oz = lo[2];
+  g.ox = lo[0];
+  g.oy = lo[1];
+  g.oz = lo[2];
   g.nx = static_cast<std::int64_t>(std::floor((hi[0] - lo[0]) / g.h)) + 1;
   g.ny = static_cast<std::int64_t>(std::floor((hi[1] - lo[1]) / g.h)) + 1;
   g.nz = static_cast<std::int64_t>(std::floor((hi[2] - lo[2]) / g.h)) + 1;
@@ -105,14 +112,21 @@ void NeighbourList::build(const Particles& p, double skin, int threads) {
     const std::size_t x0c = static_cast<std::size_t>(std::max<std::int64_t>(cx - 1, 0));
     const std::size_t x1c = static_cast<std::size_t>(std::min(cx + 1, g.nx - 1));
     // the three cells along x of a row are consecutive in the cell order
-    const auto row = [&](std::int64_t kz, std::int64_t ky) { return static_cast<std::size_t>((kz * g.ny + ky) * g.nx); };
+    const auto row = [&](std::int64_t kz, std::int64_t ky) {
+      return static_cast<std::size_t>((kz * g.ny + ky) * g.nx);
+    };
     std::uint32_t seg[5][2];
     int nseg = 0;
-    seg[nseg][0] = rank_of_[i] + 1; seg[nseg++][1] = cstart_[row(cz, cy) + x1c + 1];
-    if (cy + 1 < g.ny) { seg[nseg][0] = cstart_[row(cz, cy + 1) + x0c]; seg[nseg++][1] = cstart_[row(cz, cy + 1) + x1c + 1]; }
+    seg[nseg][0] = rank_of_[i] + 1;
+    seg[nseg++][1] = cstart_[row(cz, cy) + x1c + 1];
+    if (cy + 1 < g.ny) {
+      seg[nseg][0] = cstart_[row(cz, cy + 1) + x0c];
+      seg[nseg++][1] = cstart_[row(cz, cy + 1) + x1c + 1];
+    }
     if (cz + 1 < g.nz)
       for (std::int64_t ky = std::max<std::int64_t>(cy - 1, 0); ky <= std::min(cy + 1, g.ny - 1); ++ky) {
-        seg[nseg][0] = cstart_[row(cz + 1, ky) + x0c]; seg[nseg++][1] = cstart_[row(cz + 1, ky) + x1c + 1];
+        seg[nseg][0] = cstart_[row(cz + 1, ky) + x0c];
+        seg[nseg++][1] = cstart_[row(cz + 1, ky) + x1c + 1];
       }
     std::size_t candidates = 0;
     for (int k = 0; k < nseg; ++k) candidates += seg[k][1] - seg[k][0];

@@ -25,7 +25,12 @@ struct Top2 {
   double a = 0, b = 0;  // a >= b
   void add(double v) {
     if (v > b) {
-      if (v > a) { b = a; a = v; } else { b = v; }
+      if (v > a) {
+        b = a;
+        a = v;
+      } else {
+        b = v;
+      }
     }
   }
   bool exceeds(double skin) const { return std::sqrt(a) + std::sqrt(b) > skin; }
@@ -38,7 +43,7 @@ class NeighbourList {
   // The half list: pair p joins pair_i[p] (its owner) and pair_j[p]; owner rows own_start; the
   // incoming pairs of grain j are in_pairs[in_start[j] .. in_start[j + 1]).
   std::vector<std::uint32_t> pair_i, pair_j, own_start, in_start, in_pairs;
-  std::vector<double> x0, y0, z0;  // positions at the build
+  std::vector<double> x0, y0, z0;      // positions at the build
   std::vector<std::uint32_t> cell_of;  // of bin()
 
   std::size_t rows() const { return own_start.empty() ? 0 : own_start.size() - 1; }

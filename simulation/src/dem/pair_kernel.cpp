@@ -11,7 +11,7 @@ namespace silo::simulation::detail {
 void hertz_mindlin_batch_baseline(const KernelConstants& kc, double dt, PairBatch& b, std::size_t count) {
 #include "pair_kernel_loop.inc"
 }
-void hertz_mindlin_wall_batch_baseline(const KernelConstants& kc, double dt, WallBatch& b, std::size_t count) {
+void hertz_mindlin_wall_batch_baseline(const KernelConstants& kc, double dt, WallBatch& b, std::size_t count){
 #include "wall_kernel_loop.inc"
 }
 
@@ -21,8 +21,7 @@ std::vector<PairKernelVariant> pair_kernel_variants() {
   __builtin_cpu_init();
   if (__builtin_cpu_supports("avx2"))
     out.push_back({"avx2", &hertz_mindlin_batch_avx2, &hertz_mindlin_wall_batch_avx2});
-  if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
-      __builtin_cpu_supports("avx512vl"))
+  if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl"))
     out.push_back({"avx512", &hertz_mindlin_batch_avx512, &hertz_mindlin_wall_batch_avx512});
 #endif
   return out;

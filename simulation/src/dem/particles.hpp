@@ -47,9 +47,15 @@ struct Particles {
   }
   bool packed_stale(double dt) const { return !packed_fresh || pk.size() != size() || kick_h != 0.5 * dt; }
   void store_packed(std::size_t i) {
-    pk[i].x = x[i]; pk[i].y = y[i]; pk[i].z = z[i];
-    mk[i].vx = vx[i]; mk[i].vy = vy[i]; mk[i].vz = vz[i];
-    mk[i].wx = wx[i]; mk[i].wy = wy[i]; mk[i].wz = wz[i];
+    pk[i].x = x[i];
+    pk[i].y = y[i];
+    pk[i].z = z[i];
+    mk[i].vx = vx[i];
+    mk[i].vy = vy[i];
+    mk[i].vz = vz[i];
+    mk[i].wx = wx[i];
+    mk[i].wy = wy[i];
+    mk[i].wz = wz[i];
   }
 };
 

@@ -27,8 +27,12 @@ class BottomPlate final : public WallType {
     const double dz = p[2] - z_;
     hit.delta = r - std::fabs(dz);
     if (hit.delta <= 0) return false;
-    hit.normal[0] = 0; hit.normal[1] = 0; hit.normal[2] = dz >= 0 ? 1.0 : -1.0;
-    hit.point[0] = p[0]; hit.point[1] = p[1]; hit.point[2] = z_;
+    hit.normal[0] = 0;
+    hit.normal[1] = 0;
+    hit.normal[2] = dz >= 0 ? 1.0 : -1.0;
+    hit.point[0] = p[0];
+    hit.point[1] = p[1];
+    hit.point[2] = z_;
     hit.part = bottom_plate;
     return true;
   }
@@ -40,9 +44,11 @@ class BottomPlate final : public WallType {
     if (rho >= orifice_) return false;
     double* q = hit.point;
     if (rho > 0) {
-      q[0] = p[0] / rho * orifice_; q[1] = p[1] / rho * orifice_;
+      q[0] = p[0] / rho * orifice_;
+      q[1] = p[1] / rho * orifice_;
     } else {
-      q[0] = orifice_; q[1] = 0;
+      q[0] = orifice_;
+      q[1] = 0;
     }
     q[2] = z_;
     const double d[3] = {p[0] - q[0], p[1] - q[1], p[2] - q[2]};

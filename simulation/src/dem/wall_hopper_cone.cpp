@@ -13,8 +13,12 @@ namespace {
 class HopperCone final : public WallType {
  public:
   HopperCone(double z_orifice, double orifice_radius, double silo_radius, double half_angle, bool open)
-      : z0_(z_orifice), r0_(orifice_radius), sin_(std::sin(half_angle)), cos_(std::cos(half_angle)),
-        slant_((silo_radius - orifice_radius) / std::sin(half_angle)), open_(open) {
+      : z0_(z_orifice),
+        r0_(orifice_radius),
+        sin_(std::sin(half_angle)),
+        cos_(std::cos(half_angle)),
+        slant_((silo_radius - orifice_radius) / std::sin(half_angle)),
+        open_(open) {
     z_top_ = z0_ + slant_ * cos_;
   }
   WallReach reach() const override {
@@ -40,7 +44,9 @@ class HopperCone final : public WallType {
     hit.normal[0] = d_rho / dist * ex;
     hit.normal[1] = d_rho / dist * ey;
     hit.normal[2] = d_z / dist;
-    hit.point[0] = rho_q * ex; hit.point[1] = rho_q * ey; hit.point[2] = z_q;
+    hit.point[0] = rho_q * ex;
+    hit.point[1] = rho_q * ey;
+    hit.point[2] = z_q;
     hit.part = hopper;
     return true;
   }

@@ -15,8 +15,12 @@ class Lid final : public WallType {
   bool contact(const double p[3], double r, WallHit& hit) const override {
     hit.delta = r - (z_ - p[2]);
     if (hit.delta <= 0) return false;
-    hit.normal[0] = 0; hit.normal[1] = 0; hit.normal[2] = -1;
-    hit.point[0] = p[0]; hit.point[1] = p[1]; hit.point[2] = z_;
+    hit.normal[0] = 0;
+    hit.normal[1] = 0;
+    hit.normal[2] = -1;
+    hit.point[0] = p[0];
+    hit.point[1] = p[1];
+    hit.point[2] = z_;
     hit.part = lid;
     return true;
   }

@@ -18,8 +18,12 @@ class SideCylinder final : public WallType {
     const double rho = std::sqrt(p[0] * p[0] + p[1] * p[1]);
     hit.delta = rho + r - radius_;
     if (hit.delta <= 0 || rho == 0) return false;
-    hit.normal[0] = -p[0] / rho; hit.normal[1] = -p[1] / rho; hit.normal[2] = 0;
-    hit.point[0] = p[0] / rho * radius_; hit.point[1] = p[1] / rho * radius_; hit.point[2] = p[2];
+    hit.normal[0] = -p[0] / rho;
+    hit.normal[1] = -p[1] / rho;
+    hit.normal[2] = 0;
+    hit.point[0] = p[0] / rho * radius_;
+    hit.point[1] = p[1] / rho * radius_;
+    hit.point[2] = p[2];
     hit.part = side_wall;
     return true;
   }

@@ -137,7 +137,8 @@ void write_text(const fs::path& path, const std::string& text) {
 std::optional<std::string> DeckOptions::validate() const {
   if (processes < 1 || processes > 100000) return "processes must lie in [1, 100000]";
   if (size_classes < 1 || size_classes > 50) return "size_classes must lie in [1, 50]";
-  if (mesh_segments != 0 && (mesh_segments < 8 || mesh_segments > 4096)) return "mesh_segments must be 0 or in [8, 4096]";
+  if (mesh_segments != 0 && (mesh_segments < 8 || mesh_segments > 4096))
+    return "mesh_segments must be 0 or in [8, 4096]";
   if (executable.empty()) return "executable must not be empty";
   if (thermo_steps < 0) return "thermo_steps must be >= 0";
   return std::nullopt;
@@ -165,7 +166,8 @@ std::vector<Triangle> annulus_mesh(double r_in, double r_out, double z, int segm
 std::vector<Triangle> disk_mesh(double r, double z, int segments) {
   std::vector<Triangle> mesh;
   const std::array<double, 3> centre{0, 0, z};
-  for (int k = 0; k < segments; ++k) mesh.push_back({centre, ring_point(r, z, k, segments), ring_point(r, z, k + 1, segments)});
+  for (int k = 0; k < segments; ++k)
+    mesh.push_back({centre, ring_point(r, z, k, segments), ring_point(r, z, k + 1, segments)});
   return mesh;
 }
 
@@ -263,7 +265,8 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   const std::int64_t chunk = divisor_at_most(sum.window_steps, sum.window_steps / 20);
   // Dumps every whole number of sample windows, so that they fall on window boundaries.
   if (is_given(c.snapshot_interval))
-    sum.snapshot_steps = sum.window_steps * std::max<std::int64_t>(1, std::llround(c.snapshot_interval / c.sample_interval));
+    sum.snapshot_steps =
+        sum.window_steps * std::max<std::int64_t>(1, std::llround(c.snapshot_interval / c.sample_interval));
   const std::int64_t align = sum.snapshot_steps > 0 ? sum.snapshot_steps : sum.window_steps;
   const std::int64_t thermo = options.thermo_steps > 0 ? options.thermo_steps : sum.window_steps;
   sum.radii = size_classes(c.grain_diameter, c.polydispersity, options.size_classes);
@@ -284,7 +287,8 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   // ---- write into a temporary folder, rename at the end (no half-written deck) ----
   fs::path target = fs::absolute(directory).lexically_normal();
   if (target.filename().empty()) target = target.parent_path();  // "deck/"
-  if (fs::exists(target) && !fs::is_directory(target)) throw ConfigError(target.string() + ": exists and is not a folder");
+  if (fs::exists(target) && !fs::is_directory(target))
+    throw ConfigError(target.string() + ": exists and is not a folder");
   if (fs::exists(target) && !fs::is_empty(target) && !fs::exists(target / "deck.toml"))
     throw ConfigError(target.string() + ": exists, is not empty and is not a silo deck; choose another folder");
   const fs::path tmp = target.parent_path() / (target.filename().string() + ".partial");
@@ -354,7 +358,8 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   line("timestep " + num(ts.dt));
   line("fix gravi all gravity " + num(c.gravity) + " vector 0.0 0.0 -1.0");
   line("");
-  line(std::string("# Walls (meshes written by silo). Mesh order = wall number of contacts: 0 side_wall, 1 bottom_plate") +
+  line(std::string(
+           "# Walls (meshes written by silo). Mesh order = wall number of contacts: 0 side_wall, 1 bottom_plate") +
        (hopper ? " (the hopper cone)." : "."));
   line("fix side all mesh/surface file side_wall.stl type 2");
   line("fix plate all mesh/surface/stress file bottom_plate.stl type 2");
@@ -430,8 +435,8 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   const std::string tops = "${h1} ${h2} ${h3} ${h4} ${h5} ${h6} ${h7} ${h8}";
   const auto check_steps = std::max<std::int64_t>(1, std::llround(0.05 / ts.dt));
   const auto max_checks = std::max<std::int64_t>(1, std::llround(c.max_settle_time / 0.05));
-  const auto fall_steps = std::max<std::int64_t>(
-      1, std::llround(1.2 * std::sqrt(2 * l.insert_z_hi / c.gravity) / ts.dt));
+  const auto fall_steps =
+      std::max<std::int64_t>(1, std::llround(1.2 * std::sqrt(2 * l.insert_z_hi / c.gravity) / ts.dt));
   auto settle = [&](const std::string& tag) {
     line("variable q" + tag + " loop " + std::to_string(max_checks));
     line("label settle" + tag);
@@ -442,7 +447,8 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
     line("label settled" + tag);
   };
   line("# ---- Filling: " + std::to_string(l.batch.size()) + " batches, each inserted at once and settled ----");
-  line("region ins cylinder z 0 0 " + num(l.insert_radius) + " " + num(l.insert_z_lo) + " " + num(l.insert_z_hi) + " units box");
+  line("region ins cylinder z 0 0 " + num(l.insert_radius) + " " + num(l.insert_z_lo) + " " + num(l.insert_z_hi) +
+       " units box");
   for (std::size_t b = 0; b < l.batch.size(); ++b) {
     const std::string tag = std::to_string(b + 1);
     line("fix ins" + tag + " all insert/pack seed " + std::to_string(seeds.next()) +
@@ -477,10 +483,13 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   if (sum.snapshot_steps > 0) {
     const std::string every = std::to_string(sum.snapshot_steps);
     line("# Snapshots: particles and contacts (pair/gran/local, wall/gran/local) every " + every + " steps.");
-    line("dump parts all custom " + every + " dump/particles.*.txt id type x y z vx vy vz omegax omegay omegaz radius mass");
-    line("dump pairs all local " + every + " dump/pairs.*.txt c_pc[1] c_pc[2] c_pc[3] c_pc[4] c_pc[5] c_pc[6] c_pc[7] "
+    line("dump parts all custom " + every +
+         " dump/particles.*.txt id type x y z vx vy vz omegax omegay omegaz radius mass");
+    line("dump pairs all local " + every +
+         " dump/pairs.*.txt c_pc[1] c_pc[2] c_pc[3] c_pc[4] c_pc[5] c_pc[6] c_pc[7] "
          "c_pc[8] c_pc[9] c_pc[10] c_pc[11] c_pc[12] c_pc[13]");
-    line("dump walls all local " + every + " dump/walls.*.txt c_wc[1] c_wc[2] c_wc[3] c_wc[4] c_wc[5] c_wc[6] c_wc[7] "
+    line("dump walls all local " + every +
+         " dump/walls.*.txt c_wc[1] c_wc[2] c_wc[3] c_wc[4] c_wc[5] c_wc[6] c_wc[7] "
          "c_wc[8] c_wc[9] c_wc[10] c_wc[11] c_wc[12] c_wc[13]");
   }
   line("");
@@ -506,7 +515,8 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
   line("variable nprev equal ${nnow}");
   line("variable quiet equal ${t}-${tlast}");
   line("if \"${natoms} == 0\" then \"variable reason string empty\" \"jump SELF finished\"");
-  line("if \"${quiet} > " + num(c.clog_time) + "\" then \"variable reason string flow_stopped\" \"jump SELF finished\"");
+  line("if \"${quiet} > " + num(c.clog_time) +
+       "\" then \"variable reason string flow_stopped\" \"jump SELF finished\"");
   line("next w");
   line("run " + std::to_string(sum.window_steps));
   line("jump SELF window");
@@ -535,7 +545,8 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
     if (hopper) {
       d << "hopper_half_angle = " << num(c.hopper_half_angle) << "\n";
       d << "hopper_height = " << num(l.hopper_height) << "\n";
-      d << "hopper_mesh_top = [" << num(l.cone_top_radius) << ", " << num(l.cone_top_z) << "]  # r, z (m): past the rim\n";
+      d << "hopper_mesh_top = [" << num(l.cone_top_radius) << ", " << num(l.cone_top_z)
+        << "]  # r, z (m): past the rim\n";
     }
     d << "column_height = \"" << column_height_name(c.column_height) << "\"\n";
     d << "soft_particles = " << (sum.soft_particles ? "true" : "false") << "\n";
@@ -548,21 +559,26 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
     write_text(tmp / "deck.toml", d.str());
   }
   const std::string root_flag = "$( [ \"$(id -u)\" = 0 ] && echo --allow-run-as-root )";
-  write_text(tmp / "run_mpi.sh",
-             "#!/bin/sh\n# Runs this deck on one machine: sh run_mpi.sh [ranks]. Output: log.liggghts, discharge.txt, dump/\n"
-             "cd \"$(dirname \"$0\")\" || exit 1\nNP=${1:-" + std::to_string(options.processes) + "}\n"
-             "exec mpirun " + root_flag + " -np \"$NP\" " + options.executable +
-             " -in in.silo -log log.liggghts -screen screen.txt\n");
-  std::string slurm = "#!/bin/bash\n#SBATCH --job-name=silo-" + target.filename().string() + "\n#SBATCH --ntasks=" +
-                      std::to_string(options.processes) + "\n#SBATCH --time=" + options.slurm_time +
-                      "\n#SBATCH --output=slurm-%j.out\n";
+  write_text(
+      tmp / "run_mpi.sh",
+      "#!/bin/sh\n# Runs this deck on one machine: sh run_mpi.sh [ranks]. Output: log.liggghts, discharge.txt, dump/\n"
+      "cd \"$(dirname \"$0\")\" || exit 1\nNP=${1:-" +
+          std::to_string(options.processes) +
+          "}\n"
+          "exec mpirun " +
+          root_flag + " -np \"$NP\" " + options.executable + " -in in.silo -log log.liggghts -screen screen.txt\n");
+  std::string slurm = "#!/bin/bash\n#SBATCH --job-name=silo-" + target.filename().string() +
+                      "\n#SBATCH --ntasks=" + std::to_string(options.processes) +
+                      "\n#SBATCH --time=" + options.slurm_time + "\n#SBATCH --output=slurm-%j.out\n";
   if (!options.slurm_partition.empty()) slurm += "#SBATCH --partition=" + options.slurm_partition + "\n";
   // Slurm runs a copy of the script in the folder sbatch was called from, so that folder must be the deck.
-  slurm += "# Submit from the deck folder: cd DECK && sbatch run_slurm.sh (the job runs where it was submitted).\n"
-           "cd \"${SLURM_SUBMIT_DIR:-.}\" || exit 1\n"
-           "[ -f in.silo ] || { echo \"run_slurm.sh: no in.silo in $PWD; submit from the deck folder\" >&2; exit 1; }\n"
-           "# Load your site's LIGGGHTS module here if it has one, e.g.: module load liggghts\n"
-           "srun " + options.executable + " -in in.silo -log log.liggghts -screen screen.txt\n";
+  slurm +=
+      "# Submit from the deck folder: cd DECK && sbatch run_slurm.sh (the job runs where it was submitted).\n"
+      "cd \"${SLURM_SUBMIT_DIR:-.}\" || exit 1\n"
+      "[ -f in.silo ] || { echo \"run_slurm.sh: no in.silo in $PWD; submit from the deck folder\" >&2; exit 1; }\n"
+      "# Load your site's LIGGGHTS module here if it has one, e.g.: module load liggghts\n"
+      "srun " +
+      options.executable + " -in in.silo -log log.liggghts -screen screen.txt\n";
   write_text(tmp / "run_slurm.sh", slurm);
   fs::permissions(tmp / "run_mpi.sh", fs::perms::owner_exec | fs::perms::group_exec | fs::perms::others_exec,
                   fs::perm_options::add);

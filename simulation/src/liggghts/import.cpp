@@ -1,4 +1,6 @@
 // LIGGGHTS logs, monitor files and dumps back into the results format (docs/liggghts.md, "Import").
+#include <toml++/toml.h>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -8,8 +10,6 @@
 #include <regex>
 #include <sstream>
 #include <unordered_map>
-
-#include <toml++/toml.h>
 
 #include "column_height.hpp"
 #include "config_metadata.hpp"
@@ -62,7 +62,8 @@ double mean_top(const double* tops) {
 
 struct DeckFacts {
   double dt = 0, contact_time = 0, impact_speed = 0, outlet_z = 0;
-  std::int64_t window_steps = 0, chunk_steps = 0, snapshot_steps = 0, thermo_steps = 0, processes = 0, mesh_segments = 0;
+  std::int64_t window_steps = 0, chunk_steps = 0, snapshot_steps = 0, thermo_steps = 0, processes = 0,
+               mesh_segments = 0;
   std::int64_t grains = 0;
   std::vector<double> radii;
   ColumnHeight column_height = ColumnHeight::grain_tops;  // decks without the key took z + r
@@ -270,8 +271,10 @@ DumpFrame read_dump(const fs::path& file) {
       // and must not reserve memory for it (the fuzzer's 4.4e17 rows asked for 1e19 bytes).
       std::error_code ec;
       const auto bytes = fs::file_size(file, ec);
-      if (!ec && static_cast<double>(count) > static_cast<double>(bytes) / (2.0 * static_cast<double>(f.columns.size())))
-        throw InputError(at(file, n) + ": the count says " + std::to_string(count) + " rows, more than the file can hold");
+      if (!ec &&
+          static_cast<double>(count) > static_cast<double>(bytes) / (2.0 * static_cast<double>(f.columns.size())))
+        throw InputError(at(file, n) + ": the count says " + std::to_string(count) +
+                         " rows, more than the file can hold");
       f.rows.reserve(static_cast<std::size_t>(count));
       for (long long r = 0; r < count; ++r) {
         const auto v = numbers(next("a data row"));
@@ -300,7 +303,8 @@ results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
   const SiloConfig c = load_silo_config(dir / "silo.toml");
   const DeckFacts f = read_facts(dir / "deck.toml");
   const LogRecord log = read_log(dir / "log.liggghts");
-  if (!log.opened) throw InputError((dir / "log.liggghts").string() + ": the run did not reach the opening (no SILO_OPEN line)");
+  if (!log.opened)
+    throw InputError((dir / "log.liggghts").string() + ": the run did not reach the opening (no SILO_OPEN line)");
   const double silo_radius = c.silo_diameter / 2;
   // The column's volume counts the hopper's (smaller than the cylinder of the same height).
   const double packing = log.open_volume / silo_volume_below(c, log.open_height);
@@ -323,8 +327,8 @@ results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
   dm.set("contact_model", "pair_style gran model hertz tangential history");
   dm.set("termination", log.termination);
   dm.set("walls", is_given(c.hopper_half_angle)
-                     ? "contact_j = -(wall+1): 0 side_wall, 1 bottom_plate (the plug), 4 hopper (the cone and its rim)"
-                     : "contact_j = -(wall+1): 0 side_wall, 1 bottom_plate, 2 orifice_rim");
+                      ? "contact_j = -(wall+1): 0 side_wall, 1 bottom_plate (the plug), 4 hopper (the cone and its rim)"
+                      : "contact_j = -(wall+1): 0 side_wall, 1 bottom_plate, 2 orifice_rim");
   dm.set("deck", deck_path);
   dm.set("time_step", f.dt, units::second);
   dm.set("dt_factor", f.dt / f.contact_time, units::dimensionless);
@@ -447,8 +451,8 @@ results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
       need(p, file, "y"), need(p, file, "z"), need(p, file, "vy"), need(p, file, "vz");
       need(p, file, "omegay"), need(p, file, "omegaz");
       // LIGGGHTS writes id x y z, vx vy vz, omegax omegay omegaz in that order (checked above).
-      if (p.column("y") != cx + 1 || p.column("z") != cx + 2 || p.column("vy") != cvx + 1 || p.column("vz") != cvx + 2 ||
-          p.column("omegay") != cwx + 1 || p.column("omegaz") != cwx + 2)
+      if (p.column("y") != cx + 1 || p.column("z") != cx + 2 || p.column("vy") != cvx + 1 ||
+          p.column("vz") != cvx + 2 || p.column("omegay") != cwx + 1 || p.column("omegaz") != cwx + 2)
         throw InputError(file.string() + ": expected the columns x y z, vx vy vz, omegax omegay omegaz together");
       std::unordered_map<std::int64_t, std::size_t> index;
       for (const auto& row : p.rows) {
@@ -474,13 +478,15 @@ results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
                            ", absent from " + particle_file.filename().string());
         return it->second;
       };
-      auto add = [&](std::size_t i, std::int64_t j, const double* force, const std::array<double, 3>& point, double delta) {
+      auto add = [&](std::size_t i, std::int64_t j, const double* force, const std::array<double, 3>& point,
+                     double delta) {
         s.contact_i.push_back(static_cast<std::int64_t>(i));
         s.contact_j.push_back(j);
         for (int a = 0; a < 3; ++a) {
           s.contact_force.push_back(force[a]);
           s.contact_point.push_back(point[static_cast<std::size_t>(a)]);
-          s.branch_vector.push_back(s.position[3 * i + static_cast<std::size_t>(a)] - point[static_cast<std::size_t>(a)]);
+          s.branch_vector.push_back(s.position[3 * i + static_cast<std::size_t>(a)] -
+                                    point[static_cast<std::size_t>(a)]);
         }
         s.contact_overlap.push_back(delta);
       };

@@ -1,10 +1,11 @@
 // Running a deck locally: mpirun -np N liggghts -in in.silo, in the deck folder.
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <chrono>
 #include <cstdlib>
 #include <fstream>
 #include <sstream>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include "silo/core/error.hpp"
 #include "silo/simulation/liggghts.hpp"

@@ -17,7 +17,7 @@ inline std::uint32_t now_us = 0;
 inline std::map<int, int> pin_level;  // pins driven by the sketch (chip selects)
 inline std::map<int, int> pin_input;  // pins driven by the "hardware" (DRDY)
 inline std::vector<std::uint8_t> serial_out;
-inline int serial_room = 1 << 20;     // availableForWrite()
+inline int serial_room = 1 << 20;  // availableForWrite()
 inline unsigned long serial_baud = 0;
 }  // namespace stub
 

@@ -22,7 +22,7 @@ struct Ads1220 {
   std::int32_t result = 0;             // next conversion result (24-bit)
   int shifted = 0;                     // bytes of the result already clocked out
   int last_mode = -1;
-  int register_bytes = 0;              // data bytes still expected after a WREG command
+  int register_bytes = 0;  // data bytes still expected after a WREG command
 };
 inline Ads1220 adc[2];
 }  // namespace stub

@@ -33,15 +33,15 @@ ColumnMap parse_column_map(const std::string& text);
 enum class TimeFormat { automatic, seconds, milliseconds, wall_clock };
 
 struct ImportOptions {
-  char delimiter = 0;                 // 0: detect among tab, ';', ',', whitespace
-  std::optional<bool> transposed;     // one series per line; nullopt: detect (few very long lines)
-  std::string time_column;            // name or 0-based index; empty: a column named *time*, else the first
+  char delimiter = 0;              // 0: detect among tab, ';', ',', whitespace
+  std::optional<bool> transposed;  // one series per line; nullopt: detect (few very long lines)
+  std::string time_column;         // name or 0-based index; empty: a column named *time*, else the first
   TimeFormat time_format = TimeFormat::automatic;
-  std::vector<ColumnMap> columns;     // empty: every other numeric column, named after its header
+  std::vector<ColumnMap> columns;                          // empty: every other numeric column, named after its header
   std::vector<std::pair<std::string, std::string>> where;  // keep rows whose text column equals a value
-  bool sort_by_time = false;          // order rows by time (digitized curves); reported
-  double gap_factor = 3.0;            // an interval above gap_factor x median interval is a gap
-  double max_backwards_fraction = 0.01;  // more intervals going backwards than this: refuse
+  bool sort_by_time = false;                               // order rows by time (digitized curves); reported
+  double gap_factor = 3.0;                                 // an interval above gap_factor x median interval is a gap
+  double max_backwards_fraction = 0.01;                    // more intervals going backwards than this: refuse
   // Empty, NaN, inf or "NA" cells in a channel are kept as missing values (NaN; counts: the
   // results::missing_count sentinel) and logged as "missing_value" events with their lines; the
   // analysis interpolates them up to its --max-gap. More than this fraction in a channel: refuse.
@@ -58,20 +58,20 @@ struct ImportReport {
   bool transposed = false;
   bool header = false;
   std::size_t banner_lines = 0;
-  std::size_t rows = 0;               // imported rows
+  std::size_t rows = 0;  // imported rows
   std::string time_column;
-  std::string time_format;            // "seconds", "milliseconds", "wall clock", "wall clock with date"
-  std::string start;                  // ISO date-time of the first row when the file has one
+  std::string time_format;  // "seconds", "milliseconds", "wall clock", "wall clock with date"
+  std::string start;        // ISO date-time of the first row when the file has one
   double duration_s = 0;
-  double median_interval_s = 0;       // of the positive intervals
-  double measured_rate_hz = 0;        // 1 / median positive interval
-  double row_rate_hz = 0;             // (rows - 1) / duration: counts duplicate stamps as rows
-  std::size_t duplicate_stamps = 0;   // rows whose time equals the previous row's
+  double median_interval_s = 0;      // of the positive intervals
+  double measured_rate_hz = 0;       // 1 / median positive interval
+  double row_rate_hz = 0;            // (rows - 1) / duration: counts duplicate stamps as rows
+  std::size_t duplicate_stamps = 0;  // rows whose time equals the previous row's
   std::size_t duplicate_runs = 0;
   std::size_t gaps = 0;
-  double gap_time_s = 0;              // total time inside gaps
+  double gap_time_s = 0;  // total time inside gaps
   double max_interval_s = 0;
-  std::size_t backwards = 0;          // intervals with time going backwards (kept, or sorted)
+  std::size_t backwards = 0;  // intervals with time going backwards (kept, or sorted)
   bool sorted = false;
   bool truncated_last_line = false;
   std::size_t malformed_lines = 0;    // skipped lines (wrong field count, unparsable number)

@@ -22,15 +22,15 @@ std::string to_string(RecordingPhase phase);
 
 struct LiveState {
   RecordingPhase phase = RecordingPhase::armed;
-  std::string trigger;                 // "immediate" | "threshold" | "command"
-  std::string device;                  // the source's description
-  std::string file;                    // `<out>.partial` while recording, the final name once closed
+  std::string trigger;  // "immediate" | "threshold" | "command"
+  std::string device;   // the source's description
+  std::string file;     // `<out>.partial` while recording, the final name once closed
   std::vector<std::string> channel_names;
   std::vector<std::string> channel_units;  // unit of the published values ("count" when uncalibrated)
   double nominal_rate_hz = 0;
-  double rate_hz = 0;                  // frames received per wall second, over the last second
-  std::uint64_t frames_received = 0;   // frames handed to the display (pre-trigger ones included)
-  std::uint64_t frames_written = 0;    // frames in the file
+  double rate_hz = 0;                     // frames received per wall second, over the last second
+  std::uint64_t frames_received = 0;      // frames handed to the display (pre-trigger ones included)
+  std::uint64_t frames_written = 0;       // frames in the file
   double file_time_offset_s = not_given;  // display time of the file's t = 0 (NaN before the trigger)
   ParserCounters counters;
   std::uint64_t display_frames_dropped = 0;

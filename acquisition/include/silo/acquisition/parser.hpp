@@ -52,7 +52,7 @@ struct Sample {
 };
 
 struct ParserEvent {
-  const char* kind = "";     // "sequence_gap", "crc_error", "resync", "truncated_frame", ...
+  const char* kind = "";          // "sequence_gap", "crc_error", "resync", "truncated_frame", ...
   std::uint64_t frame_index = 0;  // index of the next delivered frame at the time of the event
   std::int64_t time_us = -1;      // device time of the last good frame, -1 before the first
   std::int64_t count = 1;         // frames (gap) or bytes (resync) concerned

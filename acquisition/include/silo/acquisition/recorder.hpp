@@ -35,7 +35,7 @@ struct TriggerOptions {
 };
 
 struct StopOptions {
-  double duration_s = 0;        // device time after the trigger; 0: no limit
+  double duration_s = 0;  // device time after the trigger; 0: no limit
   // End of flow: the smoothed discharged mass stays within `end_of_flow_tolerance` for
   // `end_of_flow_s` seconds, after it has risen by at least 2 x tolerance. Soft grains can pause
   // and restart, so choose end_of_flow_s longer than their pauses. 0 disables it.
@@ -45,8 +45,8 @@ struct StopOptions {
 };
 
 struct RecorderOptions {
-  std::filesystem::path output;        // the final file; `<output>.partial` while recording
-  results::Metadata metadata;          // source, material, geometry, operator, notes ...
+  std::filesystem::path output;  // the final file; `<output>.partial` while recording
+  results::Metadata metadata;    // source, material, geometry, operator, notes ...
   ParserOptions parser;
   std::vector<std::string> channel_names{"basal_force", "discharged_mass"};
   std::vector<std::string> channel_quantities{"force", "mass"};
@@ -58,8 +58,8 @@ struct RecorderOptions {
   double silence_timeout_s = 2.0;  // no valid frame for this long: the device is gone
   double flush_interval_s = 0.5;   // <= 1 s: a crash loses at most this much
   double status_interval_s = 0.5;
-  std::filesystem::path raw_log;   // if set, every byte received is also written here (for replay)
-  bool overwrite = false;          // replace an existing output (and its .partial); else refuse
+  std::filesystem::path raw_log;  // if set, every byte received is also written here (for replay)
+  bool overwrite = false;         // replace an existing output (and its .partial); else refuse
   // If set, every frame (pre-trigger ones too) and the counters go here for a display, from the
   // recording loop, without waiting (acquisition/live_feed.hpp); the last state once the file is closed.
   std::shared_ptr<LiveFeed> live_feed;
@@ -78,11 +78,11 @@ enum class StopReason {
 std::string to_string(StopReason reason);
 
 struct LiveStatus {
-  double elapsed_s = 0;        // wall clock since start
-  std::uint64_t frames = 0;    // frames written (or buffered before the trigger)
-  double rate_hz = 0;          // measured over the last status interval (device frames per wall second)
+  double elapsed_s = 0;      // wall clock since start
+  std::uint64_t frames = 0;  // frames written (or buffered before the trigger)
+  double rate_hz = 0;        // measured over the last status interval (device frames per wall second)
   double nominal_rate_hz = 0;
-  std::uint64_t drops = 0;     // frames missing + truncated + CRC failures
+  std::uint64_t drops = 0;  // frames missing + truncated + CRC failures
   std::uint64_t crc_errors = 0;
   double basal_force = not_given;  // latest value (N, or counts when uncalibrated)
   double mass = not_given;         // latest discharged mass (kg, or counts)
@@ -94,14 +94,14 @@ std::string format_status(const LiveStatus& status);
 
 struct RecordSummary {
   StopReason reason = StopReason::end_of_input;
-  std::string message;              // one line: why it stopped
+  std::string message;  // one line: why it stopped
   bool triggered = false;
   std::uint64_t frames_written = 0;
-  double device_time_s = 0;         // span of the written frames
-  double elapsed_s = 0;             // wall clock
-  double measured_rate_hz = 0;      // frames / device time
+  double device_time_s = 0;     // span of the written frames
+  double elapsed_s = 0;         // wall clock
+  double measured_rate_hz = 0;  // frames / device time
   ParserCounters counters;
-  std::filesystem::path file;       // final file, or the .partial when closing failed; empty: none
+  std::filesystem::path file;  // final file, or the .partial when closing failed; empty: none
 };
 
 class Recorder {

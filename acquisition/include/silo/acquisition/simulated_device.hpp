@@ -57,25 +57,25 @@ struct DischargePlayback {
 DischargePlayback read_playback(const std::filesystem::path& results_file);
 
 struct DischargeModel {
-  double silo_mass = 3.0;          // m0 (kg) of grains filled
-  double flow_rate = 0.25;         // W_0 (kg/s) at the start of the discharge
-  double flow_rate_end = 0.25;     // W_end (kg/s) when the silo is empty (soft grains: < W_0)
-  double open_time = 2.0;          // t_open (s) after the first frame
+  double silo_mass = 3.0;       // m0 (kg) of grains filled
+  double flow_rate = 0.25;      // W_0 (kg/s) at the start of the discharge
+  double flow_rate_end = 0.25;  // W_end (kg/s) when the silo is empty (soft grains: < W_0)
+  double open_time = 2.0;       // t_open (s) after the first frame
   BasalModel basal_model = BasalModel::janssen;
-  double janssen_mass = 1.2;       // M_J (kg): F_b saturates at M_J g (basal_model janssen)
-  double dynamic_factor = 0.9;     // F_b while flowing / static F_b at the same mass
-  double basal_fluctuation = 0.02; // relative sd of F_b while flowing
-  double grain_mass = 2.0e-4;      // m_g (kg), one pea
-  double fall_speed = 2.0;         // v (m/s) of the grains hitting the scale
+  double janssen_mass = 1.2;        // M_J (kg): F_b saturates at M_J g (basal_model janssen)
+  double dynamic_factor = 0.9;      // F_b while flowing / static F_b at the same mass
+  double basal_fluctuation = 0.02;  // relative sd of F_b while flowing
+  double grain_mass = 2.0e-4;       // m_g (kg), one pea
+  double fall_speed = 2.0;          // v (m/s) of the grains hitting the scale
   std::optional<std::string> validate() const;
 };
 
 struct LoadCellModel {
-  double gain = 1e-5;              // unit per count (N or kg)
-  double offset = 0.0;             // unit at zero counts
-  double noise_counts = 30;        // white noise sd
-  double drift_counts_per_s = 2;   // linear drift
-  double mains_counts = 20;        // 50 Hz pick-up amplitude
+  double gain = 1e-5;             // unit per count (N or kg)
+  double offset = 0.0;            // unit at zero counts
+  double noise_counts = 30;       // white noise sd
+  double drift_counts_per_s = 2;  // linear drift
+  double mains_counts = 20;       // 50 Hz pick-up amplitude
   double mains_hz = 50;
 };
 
@@ -85,12 +85,12 @@ struct SimulationOptions {
   LoadCellModel basal{2.5e-5, 0.0, 30, 2, 20, 50};  // about 200 N full scale
   LoadCellModel scale{1.0e-6, 0.0, 30, 1, 20, 50};  // about 8 kg full scale
   std::uint64_t seed = 1;
-  bool realtime = true;       // pace frames by the clock; false: as fast as they are read
+  bool realtime = true;                       // pace frames by the clock; false: as fast as they are read
   std::optional<DischargePlayback> playback;  // play this discharge instead of the model's m(t), F_b(m)
-  double duration_s = 0;      // device time after which the source ends; 0: once the discharge is over
-  double end_tail_s = 2;      // with duration_s = 0: frames sent after the discharge is over (s)
-  bool silent_after_duration = false;  // then go silent (like an unplugged cable) instead of ending
-  bool ascii = false;         // emit the ASCII line form instead of binary frames
+  double duration_s = 0;                      // device time after which the source ends; 0: once the discharge is over
+  double end_tail_s = 2;                      // with duration_s = 0: frames sent after the discharge is over (s)
+  bool silent_after_duration = false;         // then go silent (like an unplugged cable) instead of ending
+  bool ascii = false;                         // emit the ASCII line form instead of binary frames
   std::optional<std::string> validate() const;
 };
 
@@ -102,9 +102,9 @@ class SimulatedRig {
   Frame next();
   double time() const { return static_cast<double>(sequence_) / options_.rate_hz; }  // s, of next()
   // Truth of the last frame (without ADC noise and drift).
-  double basal_force() const { return basal_force_; }   // N
-  double scale_mass() const { return scale_mass_; }     // kg, including impact forces
-  double silo_mass() const { return silo_mass_; }       // kg still in the silo
+  double basal_force() const { return basal_force_; }  // N
+  double scale_mass() const { return scale_mass_; }    // kg, including impact forces
+  double silo_mass() const { return silo_mass_; }      // kg still in the silo
   // True once nothing more will fall: the silo is empty (or the played discharge has ended) and
   // every grain that left the orifice has landed on the scale.
   bool discharge_over() const;
@@ -122,9 +122,9 @@ class SimulatedRig {
   double mains_phase_basal_, mains_phase_scale_;
   std::vector<double> fall_queue_;  // mass leaving the orifice, per sample, until it lands
   std::size_t fall_head_ = 0;
-  std::uint32_t last_outflow_ = 0;   // sequence of the last sample with mass leaving the orifice
+  std::uint32_t last_outflow_ = 0;                // sequence of the last sample with mass leaving the orifice
   std::size_t mass_index_ = 0, force_index_ = 0;  // playback segments holding the current time
-  double played_out_ = 0;            // kg that left the orifice by the current time (playback)
+  double played_out_ = 0;                         // kg that left the orifice by the current time (playback)
   double landed_ = 0;
   double basal_force_ = 0, scale_mass_ = 0;
   double fluctuation_ = 0;
@@ -144,8 +144,7 @@ struct FaultOptions {
 class FaultInjector {
  public:
   struct Tally {
-    std::uint64_t frames_sent = 0, garbage_bursts = 0, garbage_bytes = 0, bitflips = 0, truncations = 0,
-                  skipped = 0;
+    std::uint64_t frames_sent = 0, garbage_bursts = 0, garbage_bytes = 0, bitflips = 0, truncations = 0, skipped = 0;
   };
   explicit FaultInjector(FaultOptions options = {});
   // Appends the encoding of `frame` (with whatever fault strikes it) to `out`.

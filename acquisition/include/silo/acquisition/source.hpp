@@ -37,8 +37,8 @@ class ByteSource {
 };
 
 struct SerialOptions {
-  std::string port;          // /dev/ttyACM0, /dev/ttyUSB0, /dev/pts/N
-  unsigned baud = 921600;    // ignored by USB CDC devices and ptys
+  std::string port;        // /dev/ttyACM0, /dev/ttyUSB0, /dev/pts/N
+  unsigned baud = 921600;  // ignored by USB CDC devices and ptys
 };
 std::unique_ptr<ByteSource> open_serial(const SerialOptions& options);
 

@@ -1,7 +1,8 @@
 #pragma once
 // The paper's processing chain: smooth the discharged mass and the basal force with a Bartlett
 // window, differentiate the smoothed mass against the (equally smoothed) actual sample times,
-// smooth again -> Q (kg/s and grains/s); fill height from the mass in the silo; F_b / W(D_silo); start and end of discharge.
+// smooth again -> Q (kg/s and grains/s); fill height from the mass in the silo; F_b / W(D_silo); start and end of
+// discharge.
 #include <optional>
 #include <span>
 #include <string>
@@ -25,8 +26,8 @@ struct DischargeOptions {
   double unit_grain_mass = not_given;  // kg; flow_rate_grains is written when given
   double unit_grain_mass_sem = not_given;
   std::optional<calibration_record::MassHeight> mass_height;  // fill height, W(D_silo)
-  double silo_diameter = not_given;  // m, for W(D_silo) when the record does not carry it
-  double initial_mass = not_given;   // kg in the silo at the start; default: the total discharged
+  double silo_diameter = not_given;                           // m, for W(D_silo) when the record does not carry it
+  double initial_mass = not_given;  // kg in the silo at the start; default: the total discharged
   // The load-cell records, when given, add _err columns (1 sigma from the calibration fit): the
   // mass offset cancels in the tared mass and in Q, so only the gain error counts there.
   std::optional<calibration_record::LoadCell> mass_cell, force_cell;
@@ -34,13 +35,13 @@ struct DischargeOptions {
 };
 
 struct DischargeResult {
-  results::Table table;               // the /discharge columns (names.hpp)
-  std::vector<results::Event> events;  // repairs and the detected start and end
-  results::Attributes extra;           // smoothing definition, start/end, W(D_silo), tare, ...
+  results::Table table;                                 // the /discharge columns (names.hpp)
+  std::vector<results::Event> events;                   // repairs and the detected start and end
+  results::Attributes extra;                            // smoothing definition, start/end, W(D_silo), tare, ...
   double start_time = not_given, end_time = not_given;  // s
-  double tare = 0;                     // kg, discharged-mass reading before the start
-  double total_discharged = not_given; // kg
-  double column_weight = not_given;    // W(D_silo), N
+  double tare = 0;                                      // kg, discharged-mass reading before the start
+  double total_discharged = not_given;                  // kg
+  double column_weight = not_given;                     // W(D_silo), N
 };
 
 // `mass` (kg) and optionally `force` (N, may be empty) sampled at `time` (s), calibrated values.
@@ -54,8 +55,7 @@ struct DischargeWindow {
   double start_time = 0, end_time = 0;         // s, from line fits to the rise (sub-sample)
   double baseline = 0, plateau = 0;            // kg, before the start and after the end
 };
-DischargeWindow detect_discharge(std::span<const double> time, std::span<const double> smoothed_mass,
-                                 double noise_sd);
+DischargeWindow detect_discharge(std::span<const double> time, std::span<const double> smoothed_mass, double noise_sd);
 
 // Rows of a /discharge table (a run, a DEM run, an average) that are not part of the discharge:
 // flagged flag_before_start or flag_after_end, or later (by the time column, else the row order)

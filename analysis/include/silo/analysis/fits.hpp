@@ -56,7 +56,7 @@ results::FitRecord fit_beverloo(const BeverlooData& data, double C0 = 0.58, doub
 // a (N/m) is the hydrostatic slope g dm/dh; give it to fix it (e.g. rho_b g pi D_silo^2 / 4).
 struct JanssenData {
   std::vector<double> fill_height, basal_force, basal_force_err;  // m, N, N (err may be empty)
-  double hydrostatic_slope = not_given;  // N/m; fixed when given, fitted otherwise
+  double hydrostatic_slope = not_given;                           // N/m; fixed when given, fitted otherwise
 };
 results::FitRecord fit_janssen(const JanssenData& data);
 

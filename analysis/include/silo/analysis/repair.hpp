@@ -10,8 +10,8 @@
 namespace silo::analysis {
 
 struct RepairOptions {
-  double gap_factor = 1.5;    // an interval > gap_factor * median interval is a gap
-  double max_gap_s = 0.25;    // longer gaps (or NaN runs) are an error, not interpolated
+  double gap_factor = 1.5;  // an interval > gap_factor * median interval is a gap
+  double max_gap_s = 0.25;  // longer gaps (or NaN runs) are an error, not interpolated
   std::optional<std::string> validate() const;
 };
 

@@ -19,8 +19,8 @@ struct BartlettWindow {
   std::size_t half_length = 1;  // L
 
   static BartlettWindow from_width(double width_s, double rate_hz);  // throws ConfigError
-  std::size_t taps() const { return 2 * half_length + 1; }  // M, including the two zero end taps
-  std::size_t reach() const { return half_length - 1; }     // samples either side with non-zero weight
+  std::size_t taps() const { return 2 * half_length + 1; }           // M, including the two zero end taps
+  std::size_t reach() const { return half_length - 1; }              // samples either side with non-zero weight
   double width_s(double rate_hz) const { return static_cast<double>(2 * half_length) / rate_hz; }
   std::vector<double> coefficients() const;  // M taps, normalised to sum 1
 };
@@ -46,8 +46,7 @@ std::vector<double> smooth_triangle(std::span<const double> x, const BartlettWin
 std::vector<double> convolve_fft(std::span<const double> x, std::span<const double> kernel);
 
 // Dispatch on Method. Throws NumericalError if x is shorter than the window.
-std::vector<double> smooth(std::span<const double> x, const BartlettWindow& window,
-                           Method method = Method::automatic);
+std::vector<double> smooth(std::span<const double> x, const BartlettWindow& window, Method method = Method::automatic);
 
 // One line describing the definition, for Metadata::extra ("smoothing").
 std::string bartlett_definition(const BartlettWindow& window, double rate_hz);

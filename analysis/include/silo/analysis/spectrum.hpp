@@ -31,14 +31,14 @@ std::vector<SpectralPeak> spectral_peaks(const Spectrum& s, std::size_t how_many
 
 struct TimingReport {
   std::size_t frames = 0;
-  double duration = 0;           // s
-  double median_interval = 0;    // s
-  double measured_rate = 0;      // Hz, 1 / median interval
-  double mean_rate = 0;          // Hz, (frames - 1) / duration
-  std::size_t gaps = 0;          // intervals > 1.5 median interval
-  double longest_gap = 0;        // s
-  std::size_t duplicates = 0;    // equal consecutive time stamps
-  std::size_t backwards = 0;     // decreasing time stamps
+  double duration = 0;         // s
+  double median_interval = 0;  // s
+  double measured_rate = 0;    // Hz, 1 / median interval
+  double mean_rate = 0;        // Hz, (frames - 1) / duration
+  std::size_t gaps = 0;        // intervals > 1.5 median interval
+  double longest_gap = 0;      // s
+  std::size_t duplicates = 0;  // equal consecutive time stamps
+  std::size_t backwards = 0;   // decreasing time stamps
 };
 TimingReport inspect_timing(std::span<const double> time);
 
@@ -46,7 +46,7 @@ TimingReport inspect_timing(std::span<const double> time);
 // when the maximum (minimum) value occurs in a run of at least `min_run` consecutive samples.
 struct ClippingReport {
   double min = 0, max = 0;
-  std::size_t at_min = 0, at_max = 0;        // samples equal to the extreme value
+  std::size_t at_min = 0, at_max = 0;  // samples equal to the extreme value
   std::size_t longest_run_min = 0, longest_run_max = 0;
   bool clipped = false;
   std::size_t non_finite = 0;

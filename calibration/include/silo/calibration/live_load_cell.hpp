@@ -13,9 +13,9 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
-#include <span>
 #include <optional>
 #include <random>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -27,9 +27,9 @@
 namespace silo::calibration {
 
 struct SettleOptions {
-  std::size_t channel = 0;       // ADC channel of the frame (0: basal force, 1: discharged mass)
-  double rate_hz = 1000;         // nominal sample rate: turns the windows below into sample counts
-  double window_s = 0.5;         // sliding window watched for stability
+  std::size_t channel = 0;  // ADC channel of the frame (0: basal force, 1: discharged mass)
+  double rate_hz = 1000;    // nominal sample rate: turns the windows below into sample counts
+  double window_s = 0.5;    // sliding window watched for stability
   // Settled: the window's sd at most this, and the trend |mean(2nd half) - mean(1st half)| at most this
   // and at most 4 of its standard errors (4 * 2 sd / sqrt(n)): no significant movement left.
   double max_sd_counts = 100;
@@ -45,9 +45,9 @@ struct SettleOptions {
 // One settled, averaged reading.
 struct SettledReading {
   double mean_counts = 0;
-  double sd_counts = 0;       // of the averaged samples
+  double sd_counts = 0;  // of the averaged samples
   std::size_t samples = 0;
-  double settle_s = 0;        // device time from the go-ahead to the start of the averaging
+  double settle_s = 0;  // device time from the go-ahead to the start of the averaging
 };
 
 // Reads settled averages of one channel from a byte source. Throws DeviceError (one line) when the
@@ -76,8 +76,8 @@ class SettledReader {
 
 // The procedure: masses in the order they are placed, the go-ahead and the device.
 struct LiveLoadCellOptions {
-  std::vector<double> masses;   // kg, in order (e.g. 0, 0.2, 0.5, 1, 0.5, 0.2, 0)
-  std::string cell_name;        // "basal" / "scale", for the prompts
+  std::vector<double> masses;  // kg, in order (e.g. 0, 0.2, 0.5, 1, 0.5, 0.2, 0)
+  std::string cell_name;       // "basal" / "scale", for the prompts
   SettleOptions settle;
   std::optional<std::string> validate() const;
 };
@@ -105,18 +105,18 @@ void write_load_cell_csv(const std::filesystem::path& path, const std::vector<Lo
 // A simulated calibration bench: the rig's ADC frames, with a settable mass on one cell.
 struct BenchOptions {
   std::size_t channels = 2;
-  std::size_t channel = 0;        // the cell being calibrated
-  bool force = true;              // the cell reads m g (basal) or m (scale)
+  std::size_t channel = 0;  // the cell being calibrated
+  bool force = true;        // the cell reads m g (basal) or m (scale)
   double gravity = 9.80665;
-  double gain = 2.5e-5;           // record unit per count
-  double offset = -0.2;           // record unit at zero counts
-  double noise_counts = 30;       // white noise sd
-  double mains_counts = 20;       // 50 Hz pick-up
-  double settle_tau_s = 0.15;     // the plate rings after a placement: exp(-t/tau) cos(2 pi f t)
+  double gain = 2.5e-5;        // record unit per count
+  double offset = -0.2;        // record unit at zero counts
+  double noise_counts = 30;    // white noise sd
+  double mains_counts = 20;    // 50 Hz pick-up
+  double settle_tau_s = 0.15;  // the plate rings after a placement: exp(-t/tau) cos(2 pi f t)
   double ring_hz = 6;
-  double vibration_counts = 0;    // extra noise that never settles (a bench on a running pump)
+  double vibration_counts = 0;  // extra noise that never settles (a bench on a running pump)
   double rate_hz = 1000;
-  double speed = 1;               // device time per wall time (> 1: faster than real time, still paced)
+  double speed = 1;  // device time per wall time (> 1: faster than real time, still paced)
   bool ascii = false;
   std::uint64_t seed = 1;
   acquisition::FaultOptions faults;

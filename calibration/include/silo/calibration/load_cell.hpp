@@ -51,9 +51,9 @@ LoadCellPoints parse_load_cell_csv(std::istream& in, const std::string& source,
                                    const LoadCellReadOptions& options = {});
 
 struct LoadCellFitOptions {
-  std::string id;       // record identity; required
-  std::string channel;  // "basal_force" (fit in N) or "discharged_mass" (fit in kg); required
-  std::string date;     // ISO 8601; today (UTC) when empty
+  std::string id;            // record identity; required
+  std::string channel;       // "basal_force" (fit in N) or "discharged_mass" (fit in kg); required
+  std::string date;          // ISO 8601; today (UTC) when empty
   double gravity = 9.80665;  // m/s^2 used to turn the calibration masses into forces (basal_force)
   // Warn when the nonlinearity or the hysteresis exceeds this (% of full scale).
   double warn_nonlinearity_pct_fs = 0.1;
@@ -65,10 +65,10 @@ struct LoadCellFitOptions {
 
 // Deviation of the readings at one calibrated mass from the fitted line.
 struct LoadLevel {
-  double mass = 0.0;            // kg
-  double load = 0.0;            // the known value in the record's unit (N or kg)
+  double mass = 0.0;  // kg
+  double load = 0.0;  // the known value in the record's unit (N or kg)
   int points = 0;
-  double mean_deviation = 0.0;  // mean of (indicated - known) over all readings at this mass
+  double mean_deviation = 0.0;                      // mean of (indicated - known) over all readings at this mass
   double loading_mean = 0.0, unloading_mean = 0.0;  // per direction, NaN when none
 };
 

@@ -16,7 +16,7 @@ namespace silo::calibration {
 
 struct LinearMassHeightOptions {
   std::string id;
-  std::string date;  // today (UTC) when empty
+  std::string date;                     // today (UTC) when empty
   double silo_diameter = not_given;     // m (144 mm in the paper)
   double particle_density = not_given;  // kg/m^3
   double packing_fraction = not_given;  // 0 < phi < 1

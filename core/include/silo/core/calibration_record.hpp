@@ -17,17 +17,17 @@ namespace silo::calibration_record {
 
 // Load cell, linear: value = gain * counts + offset (value in N or kg).
 struct LoadCell {
-  std::string id;          // identity, e.g. "basal-2026-12-13-a"; cited by results files
-  std::string channel;     // raw channel: "basal_force" | "discharged_mass"
-  std::string date;        // ISO 8601
-  std::string quantity;    // "force" (unit N) or "mass" (unit kg)
-  std::string unit;        // "N" or "kg"
-  double gain = not_given;       // unit per count
-  double offset = not_given;     // unit (value at zero counts)
-  double gain_se = not_given;    // standard errors of the fit (1 sigma)
+  std::string id;              // identity, e.g. "basal-2026-12-13-a"; cited by results files
+  std::string channel;         // raw channel: "basal_force" | "discharged_mass"
+  std::string date;            // ISO 8601
+  std::string quantity;        // "force" (unit N) or "mass" (unit kg)
+  std::string unit;            // "N" or "kg"
+  double gain = not_given;     // unit per count
+  double offset = not_given;   // unit (value at zero counts)
+  double gain_se = not_given;  // standard errors of the fit (1 sigma)
   double offset_se = not_given;
-  double gain_offset_cov = not_given;  // covariance of gain and offset
-  double residual_sd = not_given;      // unit, scatter of the calibration points about the line
+  double gain_offset_cov = not_given;      // covariance of gain and offset
+  double residual_sd = not_given;          // unit, scatter of the calibration points about the line
   double nonlinearity_pct_fs = not_given;  // % of full scale
   double hysteresis_pct_fs = not_given;    // % of full scale
   double full_scale = not_given;           // unit, largest calibrated load
@@ -65,9 +65,9 @@ struct MassHeight {
   double packing_fraction = not_given;
   // cubic
   std::array<double, 4> coefficients{not_given, not_given, not_given, not_given};  // m, m/kg, m/kg^2, m/kg^3
-  std::vector<double> covariance;  // 4x4 row-major, may be empty
-  double mass_min = not_given, mass_max = not_given;  // kg, calibrated range
-  double residual_sd = not_given;                     // m
+  std::vector<double> covariance;                                                  // 4x4 row-major, may be empty
+  double mass_min = not_given, mass_max = not_given;                               // kg, calibrated range
+  double residual_sd = not_given;                                                  // m
   std::string notes;
 
   // Height for a mass in the silo; throws ConfigError outside the calibrated range unless

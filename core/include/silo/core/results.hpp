@@ -4,8 +4,8 @@
 // private to silo::core: no HDF5 type appears here.
 #include <cstddef>
 #include <cstdint>
-#include <limits>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <memory>
 #include <optional>
@@ -69,9 +69,9 @@ struct Table {
 inline constexpr std::int32_t missing_count = std::numeric_limits<std::int32_t>::min();
 
 struct RawChannel {
-  std::string name;      // names::basal_force_channel, names::discharged_mass_channel, ...
-  std::string quantity;  // "force" | "mass" | free text
-  std::string unit;      // unit of `values` (N, kg); counts are "count"
+  std::string name;                  // names::basal_force_channel, names::discharged_mass_channel, ...
+  std::string quantity;              // "force" | "mass" | free text
+  std::string unit;                  // unit of `values` (N, kg); counts are "count"
   std::vector<std::int32_t> counts;  // may be empty (imports of physical values)
   std::vector<double> values;        // may be empty (uncalibrated recording)
   std::string calibration_id;        // identity of the calibration record applied, or empty
@@ -80,8 +80,8 @@ struct RawChannel {
 // The recording as it came from the rig: one row per frame, all channels sampled together.
 struct RawRecording {
   double nominal_rate_hz = 0;
-  std::string device;                 // device description (port, firmware, simulated, file)
-  std::vector<double> time;           // s, device sample time relative to the first frame
+  std::string device;                   // device description (port, firmware, simulated, file)
+  std::vector<double> time;             // s, device sample time relative to the first frame
   std::vector<std::uint32_t> sequence;  // frame sequence numbers (may be empty for imports)
   std::vector<std::uint8_t> status;     // device status byte per frame (may be empty)
   std::vector<RawChannel> channels;
@@ -94,11 +94,11 @@ struct RawRecording {
 // Something that happened during recording or processing: a gap in sequence numbers, a CRC
 // failure, a resync, a timestamp jump, a repair made by the analysis, the trigger.
 struct Event {
-  double time = not_given;       // s (recording time), NaN when unknown
+  double time = not_given;         // s (recording time), NaN when unknown
   std::int64_t sample_index = -1;  // frame index, -1 when not tied to one
-  std::string kind;              // short identifier, e.g. "sequence_gap", "crc_error", "trigger"
-  std::int64_t count = 1;        // how many frames/samples it concerns
-  std::string detail;            // one line for humans
+  std::string kind;                // short identifier, e.g. "sequence_gap", "crc_error", "trigger"
+  std::int64_t count = 1;          // how many frames/samples it concerns
+  std::string detail;              // one line for humans
 };
 
 // Maximal stored lengths of Event::kind and Event::detail (fixed-length strings, so the event log
@@ -140,7 +140,7 @@ struct FieldSet {
 // Contact c acts on particle contact_i[c] from contact_j[c]; contact_j < 0 denotes a wall, wall
 // number -(contact_j + 1) (see docs/results-format.md for the wall numbering).
 struct Snapshot {
-  double time = 0;       // s
+  double time = 0;  // s
   std::int64_t step = 0;
   double fill_height = not_given;  // m
   std::vector<std::uint64_t> id;
@@ -150,10 +150,10 @@ struct Snapshot {
   std::vector<double> radius;            // m
   std::vector<double> mass;              // kg
   std::vector<std::int64_t> contact_i, contact_j;
-  std::vector<double> contact_force;     // N, force on i from j
-  std::vector<double> branch_vector;     // m, r_i - r_j (wall: r_i - contact point)
-  std::vector<double> contact_point;     // m
-  std::vector<double> contact_overlap;   // m
+  std::vector<double> contact_force;    // N, force on i from j
+  std::vector<double> branch_vector;    // m, r_i - r_j (wall: r_i - contact point)
+  std::vector<double> contact_point;    // m
+  std::vector<double> contact_overlap;  // m
 
   std::size_t particles() const { return radius.size(); }
   std::size_t contacts() const { return contact_i.size(); }
@@ -177,8 +177,8 @@ Termination termination_from_string(const std::string& s);  // throws FormatErro
 
 // The outcome of a fit.
 struct FitRecord {
-  std::string name;         // group name under /fits, e.g. "beverloo", "janssen", "dem"
-  std::string model;        // equation in words
+  std::string name;   // group name under /fits, e.g. "beverloo", "janssen", "dem"
+  std::string model;  // equation in words
   Termination termination = Termination::failure;
   std::string message;
   int iterations = 0;
@@ -196,41 +196,41 @@ struct FitRecord {
 
 // A calibration applied to this run (load cell, unit grain mass, mass-height), with its identity.
 struct CalibrationRef {
-  std::string id;       // identity of the calibration record (its "id" key)
-  std::string kind;     // "load_cell", "grain_mass", "mass_height_linear", "mass_height_cubic"
-  std::string channel;  // raw channel it applies to, or empty
-  std::string date;     // ISO 8601
-  std::string file;     // where the record was read from
+  std::string id;         // identity of the calibration record (its "id" key)
+  std::string kind;       // "load_cell", "grain_mass", "mass_height_linear", "mass_height_cubic"
+  std::string channel;    // raw channel it applies to, or empty
+  std::string date;       // ISO 8601
+  std::string file;       // where the record was read from
   Attributes parameters;  // gain, offset, their errors, coefficients, range, ...
 };
 
 // Run metadata. Quantities left NaN / strings left empty are "not given" and not written.
 struct Metadata {
   Source source = Source::experiment;
-  std::string run_id;          // unique; generated by write() when empty
+  std::string run_id;  // unique; generated by write() when empty
   std::string title;
   std::string operator_name;
-  std::string date;            // ISO 8601 date/time of the experiment or simulation
+  std::string date;  // ISO 8601 date/time of the experiment or simulation
   std::string notes;
   std::string software_version;  // filled by write()
   std::string created_utc;       // filled by write()
 
   // The grains
-  std::string material;  // "peas", "hydrogel", "glass beads", "dem spheres"
-  double grain_diameter = not_given;     // d (m), mean
-  double polydispersity = not_given;     // relative half-width of the size distribution (0.1 = +-10 %)
-  double particle_density = not_given;   // rho_p (kg/m^3)
-  double unit_grain_mass = not_given;    // kg, mean mass of one grain
+  std::string material;                    // "peas", "hydrogel", "glass beads", "dem spheres"
+  double grain_diameter = not_given;       // d (m), mean
+  double polydispersity = not_given;       // relative half-width of the size distribution (0.1 = +-10 %)
+  double particle_density = not_given;     // rho_p (kg/m^3)
+  double unit_grain_mass = not_given;      // kg, mean mass of one grain
   double unit_grain_mass_sem = not_given;  // kg, its standard error
-  double youngs_modulus = not_given;     // Y_m (Pa)
-  double poisson_ratio = not_given;      // nu
-  double restitution = not_given;        // e_n
-  double friction = not_given;           // mu, particle-particle
+  double youngs_modulus = not_given;       // Y_m (Pa)
+  double poisson_ratio = not_given;        // nu
+  double restitution = not_given;          // e_n
+  double friction = not_given;             // mu, particle-particle
 
   // The silo
-  double silo_diameter = not_given;   // D_silo (m)
+  double silo_diameter = not_given;     // D_silo (m)
   double orifice_diameter = not_given;  // D (m)
-  double silo_height = not_given;     // H (m)
+  double silo_height = not_given;       // H (m)
 
   // The filling
   std::string fill_protocol;            // "fast" | "slow" | "mu_F=0.5" | ...

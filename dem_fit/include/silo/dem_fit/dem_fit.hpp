@@ -36,10 +36,10 @@ simulation::SiloConfig with_parameters(const simulation::SiloConfig& base, const
                                        const std::vector<double>& values);
 
 struct DemObjectiveOptions {
-  std::size_t grid_points = 20;  // bins of h over the overlap of experiment and simulation
+  std::size_t grid_points = 20;                 // bins of h over the overlap of experiment and simulation
   double h_min = not_given, h_max = not_given;  // m, restrict the grid further
-  bool use_flow_rate = true;     // Q(h), column flow_rate (kg/s)
-  bool use_basal_force = true;   // F_b/W(D_silo)(h), column basal_force_normalized
+  bool use_flow_rate = true;                    // Q(h), column flow_rate (kg/s)
+  bool use_basal_force = true;                  // F_b/W(D_silo)(h), column basal_force_normalized
   // Error band floor: the band of a curve is at least relative_floor * rms of the measured curve, so
   // a single run (no bands) or a zero band does not give an infinite weight.
   double relative_floor = 0.01;
@@ -138,8 +138,8 @@ std::vector<double> residual_covariance(const ResponseSurface& surface, const st
 
 // The outcome of a least-squares fit in the fit coordinates.
 struct CoordinateFit {
-  std::vector<double> x;          // best fit (coordinates)
-  std::vector<double> covariance; // [p][p], scaled by 2 cost / (N - p); empty if not available
+  std::vector<double> x;           // best fit (coordinates)
+  std::vector<double> covariance;  // [p][p], scaled by 2 cost / (N - p); empty if not available
   results::Termination termination = results::Termination::failure;
   std::string message;
   int iterations = 0;
@@ -209,9 +209,9 @@ struct DemFitOptions {
   std::size_t design_points = 0;  // lhs: 0 means 2 (p+1)(p+2)/2; grid: 0 means 3 levels
   std::uint64_t design_seed = 1;
   std::filesystem::path work_dir = "demfit_runs";  // point_NNNN.h5 of the design, direct_NNNN.h5
-  int jobs = 0;                   // DEM runs at once (each single-threaded); 0: the cores available
-  int run_threads = 1;            // OpenMP threads of each design run (a cluster task's cores; 1 with jobs)
-  bool confirm = true;            // surrogate: one DEM run at the optimum
+  int jobs = 0;                                    // DEM runs at once (each single-threaded); 0: the cores available
+  int run_threads = 1;  // OpenMP threads of each design run (a cluster task's cores; 1 with jobs)
+  bool confirm = true;  // surrogate: one DEM run at the optimum
   // Common random numbers beyond the seed: every DEM run of the fit (design, confirmation, direct
   // evaluations) starts from this packing, re-settled with its own Y_m, e_n (SiloControl::
   // resettle_packing). Made from the base configuration first when the file does not exist.
@@ -231,7 +231,7 @@ struct DemFitOptions {
   // Surrogate outputs: "summary" (per curve the mean and the rise over the h window, summary_map) or
   // "bins" (every bin of every curve).
   std::string outputs = "summary";
-  int surface_order = 2;          // 2: quadratic response surface, 1: linear
+  int surface_order = 2;  // 2: quadratic response surface, 1: linear
   // Surrogate errors: the parametric bootstrap of the whole fit with this many replicates
   // (bootstrap_surrogate), widened by max(1, chi2 / bootstrap mean chi2) and by the t factor
   // dof / (dof - 2) of a noise estimated from dof design residuals. 0: the sandwich covariance.
@@ -261,8 +261,8 @@ std::size_t run_design(const simulation::SiloConfig& base, const DemFitOptions& 
                        std::size_t last);
 
 struct DemFitResult {
-  results::FitRecord fit;           // name "dem"; parameters, correlation, termination, residuals
-  results::Run best;                // the confirming run (or the direct path's best), fit in /fits/dem
+  results::FitRecord fit;  // name "dem"; parameters, correlation, termination, residuals
+  results::Run best;       // the confirming run (or the direct path's best), fit in /fits/dem
   std::vector<ExcludedRun> excluded;
   std::size_t runs_used = 0;
   double wall_seconds = 0;

@@ -24,8 +24,7 @@ struct ContactConstants {
 };
 
 // Y*, G* and beta from the two materials, the normal restitution e_n in (0, 1] and mu >= 0.
-ContactConstants contact_constants(const Material& a, const Material& b, double restitution,
-                                   double friction);
+ContactConstants contact_constants(const Material& a, const Material& b, double restitution, double friction);
 
 // Overlap-dependent coefficients of the Hertz-Mindlin law.
 struct HertzCoefficients {
@@ -36,13 +35,12 @@ struct HertzCoefficients {
   double gamma_n = 0;                 // -2 sqrt(5/6) beta sqrt(S_n m*) >= 0
   double gamma_t = 0;                 // -2 sqrt(5/6) beta sqrt(S_t m*) >= 0
 };
-HertzCoefficients hertz_coefficients(const ContactConstants& c, double effective_radius,
-                                     double effective_mass, double overlap);
+HertzCoefficients hertz_coefficients(const ContactConstants& c, double effective_radius, double effective_mass,
+                                     double overlap);
 
 // Duration of an undamped Hertzian collision (e = 1) at normal impact speed v (Landau & Lifshitz):
 // t_c = 2.868 (m*^2 / (R* Y*^2 v))^(1/5).
-double hertz_contact_time(double effective_mass, double effective_radius, double effective_youngs,
-                          double impact_speed);
+double hertz_contact_time(double effective_mass, double effective_radius, double effective_youngs, double impact_speed);
 
 // R* and m* of a pair (a wall has R* = R, m* = m).
 inline double effective(double a, double b) { return a * b / (a + b); }

@@ -33,8 +33,8 @@ struct Geometry {
   bool side = true;
   double silo_radius = 0.05;  // m
   bool bottom = true;
-  double bottom_z = 0;          // m
-  double orifice_radius = 0;    // m; the hole exists only while orifice_open
+  double bottom_z = 0;        // m
+  double orifice_radius = 0;  // m; the hole exists only while orifice_open
   bool orifice_open = false;
   bool has_lid = false;
   double lid_z = 0;  // m
@@ -50,25 +50,25 @@ struct Geometry {
 
 struct DemOptions {
   Material particle;
-  Material wall;  // same as the particles unless configured
-  double density = 1000;          // rho_p (kg/m^3)
-  double restitution = 0.5;       // e_n particle-particle
-  double friction = 0.3;          // mu particle-particle
-  double wall_restitution = 0.5;  // e_n particle-wall
-  double wall_friction = 0.3;     // mu particle-wall
+  Material wall;                               // same as the particles unless configured
+  double density = 1000;                       // rho_p (kg/m^3)
+  double restitution = 0.5;                    // e_n particle-particle
+  double friction = 0.3;                       // mu particle-particle
+  double wall_restitution = 0.5;               // e_n particle-wall
+  double wall_friction = 0.3;                  // mu particle-wall
   std::array<double, 3> gravity{0, 0, -9.81};  // m/s^2
-  double dt = 1e-5;           // s
-  double skin = 0.0;          // m, Verlet skin; 0: 0.2 * largest diameter
-  int threads = 1;            // OpenMP threads (0: all)
-  int resort_every = 50;      // spatial re-sort every so many neighbour rebuilds (0: never)
+  double dt = 1e-5;                            // s
+  double skin = 0.0;                           // m, Verlet skin; 0: 0.2 * largest diameter
+  int threads = 1;                             // OpenMP threads (0: all)
+  int resort_every = 50;                       // spatial re-sort every so many neighbour rebuilds (0: never)
 
   std::optional<std::string> validate() const;
 };
 
 // One contact of the current state, for snapshots: force on i from j (j < 0: wall -(j+1)).
 struct ContactRecord {
-  std::int64_t i = 0, j = 0;  // particle indices (j < 0: wall)
-  std::array<double, 3> force{};  // N, on i
+  std::int64_t i = 0, j = 0;       // particle indices (j < 0: wall)
+  std::array<double, 3> force{};   // N, on i
   std::array<double, 3> branch{};  // r_i - r_j (wall: r_i - contact point)
   std::array<double, 3> point{};   // contact point (pairs: middle of the overlap; walls: on the wall)
   double overlap = 0;
@@ -78,8 +78,8 @@ struct ContactRecord {
 struct DemStats {
   std::int64_t neighbour_builds = 0;
   std::int64_t resorts = 0;
-  double max_impact_speed = 0;        // largest normal approach speed at the first step of a contact
-  double max_relative_overlap = 0;    // max delta / R* seen
+  double max_impact_speed = 0;      // largest normal approach speed at the first step of a contact
+  double max_relative_overlap = 0;  // max delta / R* seen
 };
 
 // Wall-clock seconds per phase of step() (the profile of bench/dem_bench.cpp); not checkpointed.

@@ -16,13 +16,13 @@ namespace silo::simulation::liggghts {
 
 // How the deck is written (everything physical comes from SiloConfig).
 struct DeckOptions {
-  int processes = 2;              // MPI ranks of the job scripts; grid "processors P 1 1"
-  int size_classes = 5;           // discrete radii for polydispersity (LIGGGHTS radii are discrete)
-  int mesh_segments = 0;          // triangles around the circumference; 0: automatic (hole and wall round to 1 % of d)
+  int processes = 2;      // MPI ranks of the job scripts; grid "processors P 1 1"
+  int size_classes = 5;   // discrete radii for polydispersity (LIGGGHTS radii are discrete)
+  int mesh_segments = 0;  // triangles around the circumference; 0: automatic (hole and wall round to 1 % of d)
   std::string executable = "liggghts";
   std::string slurm_time = "24:00:00";  // #SBATCH --time
   std::string slurm_partition;          // #SBATCH --partition, omitted when empty
-  int thermo_steps = 0;           // thermo and check/timestep/gran interval; 0: one per sample window
+  int thermo_steps = 0;                 // thermo and check/timestep/gran interval; 0: one per sample window
 
   std::optional<std::string> validate() const;
 };
@@ -30,12 +30,12 @@ struct DeckOptions {
 // What write_deck() produced, for the user and the tests.
 struct DeckSummary {
   std::filesystem::path directory;
-  std::size_t grains = 0;          // grains inserted (before trimming to the fill height)
-  double dt = 0;                   // s
-  double contact_time = 0;         // s, t_c the time step was derived from
-  std::int64_t window_steps = 0;   // steps per sample window (0.1 s by default)
-  std::int64_t snapshot_steps = 0; // steps between dumps; 0: none
-  std::vector<double> radii;       // m, the discrete size classes (equal number fractions)
+  std::size_t grains = 0;           // grains inserted (before trimming to the fill height)
+  double dt = 0;                    // s
+  double contact_time = 0;          // s, t_c the time step was derived from
+  std::int64_t window_steps = 0;    // steps per sample window (0.1 s by default)
+  std::int64_t snapshot_steps = 0;  // steps between dumps; 0: none
+  std::vector<double> radii;        // m, the discrete size classes (equal number fractions)
   bool soft_particles = false, hard_particles = false;
   int mesh_segments = 0;
   // The side wall: LIGGGHTS' analytic zcylinder when no contacts are dumped, else (the dumps number

@@ -29,13 +29,13 @@ struct SiloConfig {
   // the flat plate.
   double hopper_half_angle = not_given;
   // The grains (the walls use the same material unless given)
-  double grain_diameter = 0.01;     // d (m), mean
-  double polydispersity = 0;        // diameters uniform in d (1 +- polydispersity)
-  double particle_density = 1000;   // rho_p (kg/m^3)
-  double youngs_modulus = 1.25e5;   // Y_m (Pa)
-  double poisson_ratio = 0.45;      // nu
-  double restitution = 0.5;         // e_n particle-particle
-  double friction = 0.3;            // mu particle-particle
+  double grain_diameter = 0.01;    // d (m), mean
+  double polydispersity = 0;       // diameters uniform in d (1 +- polydispersity)
+  double particle_density = 1000;  // rho_p (kg/m^3)
+  double youngs_modulus = 1.25e5;  // Y_m (Pa)
+  double poisson_ratio = 0.45;     // nu
+  double restitution = 0.5;        // e_n particle-particle
+  double friction = 0.3;           // mu particle-particle
   double wall_youngs_modulus = not_given, wall_poisson_ratio = not_given;
   double wall_restitution = not_given, wall_friction = not_given;
   // The filling: either a number of grains or a fill height h0
@@ -44,18 +44,18 @@ struct SiloConfig {
   double filling_friction = 0.5;   // mu_F: 0.5 fast filling, 0 slow filling (the paper)
   int fill_batches = 8;            // deposition in batches, each settled: the filling curve F_b(h)
   std::uint64_t seed = 1;
-  double settle_energy = 1e-6;     // rest when kinetic energy < settle_energy * N m g d
-  double max_settle_time = 5;      // s per batch
+  double settle_energy = 1e-6;  // rest when kinetic energy < settle_energy * N m g d
+  double max_settle_time = 5;   // s per batch
   // Running
-  double gravity = standard_gravity;  // m/s^2, along -z
-  double dt_factor = 1.0 / 40;        // dt = dt_factor * t_c(v_impact)
-  double dt = not_given;              // s, overrides dt_factor
-  double skin_factor = 0.2;           // Verlet skin / largest diameter (both engines; a packing's is replaced)
-  double sample_interval = 0.1;       // s, the flow-rate window of the paper
-  double snapshot_interval = not_given;  // s, no snapshots when not given
-  double max_discharge_time = 120;    // s
-  double clog_time = 2;               // s without any outflow ends the run (clogged)
-  int threads = 0;                    // 0: all cores
+  double gravity = standard_gravity;       // m/s^2, along -z
+  double dt_factor = 1.0 / 40;             // dt = dt_factor * t_c(v_impact)
+  double dt = not_given;                   // s, overrides dt_factor
+  double skin_factor = 0.2;                // Verlet skin / largest diameter (both engines; a packing's is replaced)
+  double sample_interval = 0.1;            // s, the flow-rate window of the paper
+  double snapshot_interval = not_given;    // s, no snapshots when not given
+  double max_discharge_time = 120;         // s
+  double clog_time = 2;                    // s without any outflow ends the run (clogged)
+  int threads = 0;                         // 0: all cores
   double checkpoint_interval = not_given;  // s of simulated time during the discharge
   // Grains leave once their centre is this far below the plate (m); default removal_depth_of().
   double removal_depth = not_given;
@@ -92,12 +92,12 @@ struct SiloProgress {
   std::string phase;  // "filling", "discharge"
   double time = 0;    // s, since the orifice opened (filling: simulated time)
   std::size_t grains_left = 0, grains_total = 0;
-  double flow_rate = 0;       // kg/s in the last window
+  double flow_rate = 0;  // kg/s in the last window
   double wall_seconds = 0;
 };
 
 struct SiloControl {
-  std::filesystem::path packing_in;   // reuse a filled packing (skips the filling)
+  std::filesystem::path packing_in;  // reuse a filled packing (skips the filling)
   // A packing_in made with other contact parameters (Y, nu, e_n, walls) is refused unless this is
   // set: then it takes this configuration's parameters and time step and settles again (filling
   // friction, max_settle_time) before the orifice opens. D_silo, rho_p and the grain sizes must
@@ -106,9 +106,9 @@ struct SiloControl {
   std::filesystem::path packing_out;  // save the packing after filling
   std::filesystem::path checkpoint;   // written every checkpoint_interval; resume with resume = true
   bool resume = false;
-  bool fill_only = false;             // stop after the filling
-  std::function<void(const SiloProgress&)> on_progress;        // about once per second
-  std::function<void(const results::Snapshot&)> on_snapshot;   // streamed; else kept in Run
+  bool fill_only = false;                                     // stop after the filling
+  std::function<void(const SiloProgress&)> on_progress;       // about once per second
+  std::function<void(const results::Snapshot&)> on_snapshot;  // streamed; else kept in Run
   // With resume: called once after the checkpoint is read, with the discharge time before which the
   // snapshots are neither in the checkpoint nor to be taken again (they were streamed elsewhere).
   std::function<void(double)> on_resume;
@@ -132,9 +132,9 @@ results::Run run_silo_streaming(const SiloConfig& config, SiloControl control, c
 
 // The time step the configuration leads to, with its contact time and characteristic speed.
 struct TimeStepReport {
-  double dt = 0;             // s
-  double contact_time = 0;   // t_c (s) at impact_speed, smallest grains
-  double impact_speed = 0;   // m/s
+  double dt = 0;            // s
+  double contact_time = 0;  // t_c (s) at impact_speed, smallest grains
+  double impact_speed = 0;  // m/s
 };
 TimeStepReport time_step(const SiloConfig& config);
 

@@ -33,7 +33,7 @@ struct CgOptions {
   // Defaults: the particle centres of the first snapshot, padded by d/2.
   double r_max = not_given;
   double z_min = not_given, z_max = not_given;
-  int line_points = 4;                 // Gauss-Legendre points along a branch vector (rz geometry)
+  int line_points = 4;  // Gauss-Legendre points along a branch vector (rz geometry)
   // rz: spacing of the mesh onto which the contact line points are deposited before the ring kernel is
   // applied (docs/coarse-graining.md); default spacing/2; 0 = direct summation (exact, ~3x slower).
   double contact_mesh_spacing = not_given;
@@ -43,8 +43,8 @@ struct CgOptions {
   // keeps its mass to ~2 %). true: A' at the source, each grain's mass exact (fields on the axis of a
   // homogeneous packing ~2 % low).
   bool conserve_source_mass = false;
-  double particle_density = not_given; // rho_p (kg/m^3); default from the masses and radii
-  double min_packing_fraction = 1e-3;  // velocity is NaN where phi is below this (no grains there)
+  double particle_density = not_given;  // rho_p (kg/m^3); default from the masses and radii
+  double min_packing_fraction = 1e-3;   // velocity is NaN where phi is below this (no grains there)
 
   std::optional<std::string> validate() const;
 };

@@ -35,9 +35,9 @@ struct OrificeOptions {
 };
 
 struct OrificeAnalysis {
-  results::Table orifice;        // one row per frame (columns in docs/coarse-graining.md)
-  results::Table axial_profile;  // long format: frame, z, packing_fraction, pressure, pressure_fit
-  double hydrostatic_pressure = not_given;  // p_h (Pa)
+  results::Table orifice;                             // one row per frame (columns in docs/coarse-graining.md)
+  results::Table axial_profile;                       // long format: frame, z, packing_fraction, pressure, pressure_fit
+  double hydrostatic_pressure = not_given;            // p_h (Pa)
   std::optional<results::FitRecord> flow_rate_model;  // when flow rates were given
 };
 

@@ -16,20 +16,20 @@ namespace fs = std::filesystem;
 
 // What every figure takes: where to write it, its size, and the command line for the script header.
 struct Output {
-  fs::path path;                       // <out> (extension optional)
+  fs::path path;  // <out> (extension optional)
   Width width = Width::single;
-  double height_cm = 0;                // 0: the kind's default
-  std::string command;                 // recorded in the .gp header
+  double height_cm = 0;  // 0: the kind's default
+  std::string command;   // recorded in the .gp header
   std::optional<std::string> validate() const;
 };
 
 // 1. Discharge: Q (grains/s) on top, F_b/W(D_silo) below, against h/D_silo or t.
 struct DischargeOptions {
-  std::vector<fs::path> files;       // experiments, simulations, averages: any number, overlaid
-  std::vector<std::string> labels;   // legend entries; empty: from the metadata (material, D, mu, runs)
+  std::vector<fs::path> files;           // experiments, simulations, averages: any number, overlaid
+  std::vector<std::string> labels;       // legend entries; empty: from the metadata (material, D, mu, runs)
   std::string abscissa = "fill_height";  // "fill_height" (h/D_silo) or "time" (t)
-  std::string band = "std";          // error band of averages: "std", "sem", "err" or "none"
-  bool hydrostatic = true;           // dashed F_b/W(D_silo) = h/D_silo
+  std::string band = "std";              // error band of averages: "std", "sem", "err" or "none"
+  bool hydrostatic = true;               // dashed F_b/W(D_silo) = h/D_silo
   std::optional<std::string> validate() const;
 };
 void discharge(const DischargeOptions& options, const Output& out);
@@ -57,8 +57,8 @@ void friction_sweep(const FrictionSweepOptions& options, const Output& out);
 
 // Choosing one frame of a field set: by index, or the frame whose column height is nearest.
 struct FrameChoice {
-  std::string field_set;                 // empty: the first rz field set
-  std::optional<std::size_t> frame;      // index
+  std::string field_set;                   // empty: the first rz field set
+  std::optional<std::size_t> frame;        // index
   std::optional<double> height_over_silo;  // h/D_silo; default 3 when heights are known, else frame 0
 };
 

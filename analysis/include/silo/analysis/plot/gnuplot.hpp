@@ -28,10 +28,10 @@ const Style& house_style();
 
 // One data block of <out>.dat, addressed in the script as `datafile index N`.
 struct DataBlock {
-  std::string comment;               // written as a '#' line above the block
-  std::vector<std::string> columns;  // column names (with units), the header line
+  std::string comment;                      // written as a '#' line above the block
+  std::vector<std::string> columns;         // column names (with units), the header line
   std::vector<std::vector<double>> values;  // column-major; equal lengths; NaN written as NaN
-  std::size_t scan_length = 0;       // >0: a blank line every scan_length rows (grids for image/pm3d)
+  std::size_t scan_length = 0;              // >0: a blank line every scan_length rows (grids for image/pm3d)
 };
 
 class Figure {
@@ -75,7 +75,7 @@ void run_gnuplot(const std::filesystem::path& folder, const std::string& script_
                  const std::vector<std::string>& define = {});
 
 // Text for gnuplot strings: quoted and escaped, with enhanced-text specials (_ ^ @ & { }) escaped.
-std::string quote(const std::string& text);       // plain string literal
+std::string quote(const std::string& text);        // plain string literal
 std::string quote_label(const std::string& text);  // label shown in enhanced text mode
 // A number for the script ("%.6g").
 std::string num(double x);
