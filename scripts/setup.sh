@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Installs exactly the Debian 12 packages silo needs. Idempotent and quiet when all are present.
-# Usage: scripts/setup.sh [--with-liggghts] [--with-browser]
+# Usage: scripts/setup.sh [--with-liggghts] [--with-browser] [--with-lint]
 set -euo pipefail
 
 packages=(
@@ -25,6 +25,7 @@ for arg in "$@"; do
   case $arg in
     --with-liggghts) packages+=(liggghts openmpi-bin) ;;
     --with-browser) packages+=(chromium) ;;  # the browser test of the live view (tests/live)
+    --with-lint) packages+=(clang-format clang-tidy) ;;  # lint.format (ctest) and scripts/lint.sh
   esac
 done
 

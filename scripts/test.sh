@@ -16,8 +16,8 @@ for arg in "$@"; do
     *) echo "scripts/test.sh: unknown option '$arg' (options: --sanitizers, --help)" >&2; exit 2 ;;
   esac
 done
-# LIGGGHTS and chromium too, so the comparison and browser tests run instead of skipping
-bash scripts/setup.sh --with-liggghts --with-browser
+# LIGGGHTS, chromium and clang-format too, so the comparison, browser and format tests run instead of skipping
+bash scripts/setup.sh --with-liggghts --with-browser --with-lint
 cmake --preset ci >/dev/null
 cmake --build --preset ci
 ctest --preset ci
