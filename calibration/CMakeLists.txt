@@ -3,7 +3,6 @@
 silo_add_module(calibration
   SOURCES
     src/csv.cpp
-    src/fit.cpp
     src/grain_mass.cpp
     src/live_load_cell.cpp
     src/load_cell.cpp

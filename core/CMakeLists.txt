@@ -14,6 +14,7 @@ configure_file(${PROJECT_SOURCE_DIR}/cmake/version.hpp.in
 silo_add_module(core
   SOURCES
     src/time_series.cpp
+    src/numerics.cpp
     src/results_types.cpp
     src/results_read.cpp
     src/results_write.cpp
@@ -23,5 +24,5 @@ silo_add_module(core
     src/detail/heap_guard.cpp
     src/detail/read_check.cpp
     src/detail/layout.cpp
-  PRIVATE_DEPS silo_hdf5 tomlplusplus::tomlplusplus)
+  PRIVATE_DEPS silo_hdf5 tomlplusplus::tomlplusplus PkgConfig::GSL)
 target_include_directories(silo_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/generated>)

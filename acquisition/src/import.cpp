@@ -13,6 +13,7 @@
 
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
+#include "silo/core/numerics.hpp"
 #include "silo/core/units.hpp"
 
 namespace silo::acquisition {
@@ -781,9 +782,7 @@ class Import {
       rep_.max_interval_s = std::max(rep_.max_interval_s, dt);
     }
     if (positive.empty()) throw InputError(where_ + ": all " + std::to_string(time.size()) + " time stamps are equal");
-    std::nth_element(positive.begin(), positive.begin() + static_cast<std::ptrdiff_t>(positive.size() / 2),
-                     positive.end());
-    const double median = positive[positive.size() / 2];
+    const double median = numerics::median(positive);
     rep_.median_interval_s = median;
     rep_.measured_rate_hz = 1.0 / median;
     rep_.duration_s = time.back() - time.front();

@@ -8,6 +8,7 @@
 
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
+#include "silo/core/numerics.hpp"
 #include "silo/core/results.hpp"
 #include "silo/core/units.hpp"
 
@@ -34,15 +35,6 @@ bool finite(const std::vector<double>& v) {
   return std::all_of(v.begin(), v.end(), [](double x) { return std::isfinite(x); });
 }
 
-// Linear interpolation on an increasing abscissa, holding the end values outside; `index` is the
-// segment of the previous call (times only grow, so the search is amortised O(1)).
-double interpolate(const std::vector<double>& x, const std::vector<double>& y, double t, std::size_t& index) {
-  if (t <= x.front()) return y.front();
-  if (t >= x.back()) return y.back();
-  while (index + 2 < x.size() && x[index + 1] <= t) ++index;
-  const double u = (t - x[index]) / (x[index + 1] - x[index]);
-  return y[index] + u * (y[index + 1] - y[index]);
-}
 }  // namespace
 
 std::optional<std::string> DischargePlayback::validate() const {
@@ -138,7 +130,7 @@ Frame SimulatedRig::next() {
   if (options_.playback) {
     if (t >= d.open_time) {
       const auto& p = *options_.playback;
-      const double played = interpolate(p.mass_time, p.discharged_mass, t - d.open_time, mass_index_);
+      const double played = numerics::interpolate_forward(p.mass_time, p.discharged_mass, t - d.open_time, mass_index_);
       out = std::clamp(played - played_out_, 0.0, silo_mass_);
       played_out_ = std::max(played_out_, played);
       silo_mass_ -= out;
@@ -176,7 +168,7 @@ Frame SimulatedRig::next() {
       const double u = tr / p.force_time.front();
       basal_force_ = p.static_basal_force + u * (p.basal_force.front() - p.static_basal_force);
     } else {
-      basal_force_ = interpolate(p.force_time, p.basal_force, tr, force_index_);
+      basal_force_ = numerics::interpolate_forward(p.force_time, p.basal_force, tr, force_index_);
     }
   } else {
     // Janssen saturation (or the hydrostatic weight) of the basal force; a first-order fluctuation

@@ -10,6 +10,7 @@
 
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
+#include "silo/core/numerics.hpp"
 
 namespace silo::analysis {
 namespace {
@@ -173,16 +174,13 @@ results::Run average_runs(const std::vector<results::Run>& runs, const std::vect
         per_run[r][g] = gsl_interp_eval(it.get(), prep[r].x.data(), ys.data(), x, acc.get());
       }
     }
-    std::vector<double> mean(ng), sd(ng), sem(ng);
+    std::vector<double> mean(ng), sd(ng), sem(ng), at(nr);
     for (std::size_t g = 0; g < ng; ++g) {
-      double s = 0;
-      for (std::size_t r = 0; r < nr; ++r) s += per_run[r][g];
-      const double m = s / static_cast<double>(nr);
-      double v = 0;
-      for (std::size_t r = 0; r < nr; ++r) v += (per_run[r][g] - m) * (per_run[r][g] - m);
-      mean[g] = m;
-      sd[g] = std::sqrt(v / static_cast<double>(nr - 1));
-      sem[g] = sd[g] / std::sqrt(static_cast<double>(nr));
+      for (std::size_t r = 0; r < nr; ++r) at[r] = per_run[r][g];
+      const numerics::MeanSpread m = numerics::mean_spread(at);
+      mean[g] = m.mean;
+      sd[g] = m.sd;
+      sem[g] = m.sem;
     }
     table.set(name, unit, std::move(mean));
     table.set(name + names::std_suffix, unit, std::move(sd));

@@ -7,6 +7,7 @@
 
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
+#include "silo/core/numerics.hpp"
 
 namespace silo::analysis {
 namespace {
@@ -15,12 +16,6 @@ std::string fmt(const char* f, double a, double b = 0) {
   char buf[256];
   std::snprintf(buf, sizeof buf, f, a, b);
   return buf;
-}
-
-double median_of(std::vector<double> v) {
-  auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
 }
 
 // Least-squares parabola through (t, y) over [a, b); returns the time nearest to `near` where it
@@ -88,8 +83,8 @@ DischargeWindow detect_discharge(std::span<const double> t, std::span<const doub
   if (n < 8) throw NumericalError("too few samples to find the start of the discharge");
   const std::size_t k = std::max<std::size_t>(n / 100, 1);
   DischargeWindow w;
-  w.baseline = median_of({m.begin(), m.begin() + static_cast<std::ptrdiff_t>(k)});
-  w.plateau = median_of({m.end() - static_cast<std::ptrdiff_t>(k), m.end()});
+  w.baseline = numerics::median({m.begin(), m.begin() + static_cast<std::ptrdiff_t>(k)});
+  w.plateau = numerics::median({m.end() - static_cast<std::ptrdiff_t>(k), m.end()});
   const double rise = w.plateau - w.baseline;
   if (!(rise > 10 * noise_sd))
     throw NumericalError("the discharged mass never rises clearly: " + fmt("%.4g kg from start to end", rise) +
@@ -160,7 +155,7 @@ DischargeResult analyze_discharge(std::span<const double> time, std::span<const 
   resid.reserve(n / stride + 1);
   for (std::size_t i = 0; i < n; i += stride) resid.push_back(std::fabs(rec.channels[0][i] - ms[i]));
   const double L = static_cast<double>(window.half_length);
-  const double noise_raw = 1.4826 * median_of(resid);
+  const double noise_raw = 1.4826 * numerics::median(resid);
   const double noise_smoothed = noise_raw * std::sqrt((2 * L * L + 1) / (3 * L * L * L));  // sqrt(sum w^2)
   const auto dw = detect_discharge(t, ms, std::max(noise_smoothed, 1e-12 * std::fabs(ms.back())));
   out.start_time = dw.start_time;
@@ -333,6 +328,18 @@ std::vector<bool> outside_discharge(const results::Table& d, double fraction) {
   for (std::size_t i = 0; i < n; ++i)
     if (when(i) > last) out[i] = true;
   return out;
+}
+
+double median_flowing_rate(std::span<const double> flow_rate) {
+  double q_max = 0;
+  for (double v : flow_rate)
+    if (std::isfinite(v)) q_max = std::max(q_max, v);
+  std::vector<double> flowing;
+  for (double v : flow_rate)
+    if (std::isfinite(v) && v > 0.1 * q_max) flowing.push_back(v);
+  if (flowing.size() < 4) return not_given;
+  return numerics::median({flowing.begin() + static_cast<std::ptrdiff_t>(flowing.size() / 4),
+                           flowing.begin() + static_cast<std::ptrdiff_t>(3 * flowing.size() / 4)});
 }
 
 }  // namespace silo::analysis

@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "silo/core/error.hpp"
+#include "silo/core/numerics.hpp"
 
 namespace silo::analysis {
 
@@ -13,7 +14,7 @@ HeightModel::HeightModel(calibration_record::MassHeight record) : record_(std::m
       throw ConfigError("mass-height record '" + r.id +
                         "' (linear) needs silo_diameter, particle_density and packing_fraction > 0");
     linear_ = true;
-    area_density_ = r.particle_density * r.packing_fraction * pi * r.silo_diameter * r.silo_diameter / 4;
+    area_density_ = numerics::mass_per_height(r.particle_density, r.packing_fraction, r.silo_diameter);
   } else if (r.kind == "cubic") {
     for (double c : r.coefficients)
       if (!std::isfinite(c)) throw ConfigError("mass-height record '" + r.id + "' (cubic) lacks a coefficient");

@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "silo/core/error.hpp"
+#include "silo/core/numerics.hpp"
 
 namespace silo::analysis {
 namespace {
@@ -13,13 +14,6 @@ std::string fmt(const char* f, double a, double b = 0, double c = 0) {
   char buf[256];
   std::snprintf(buf, sizeof buf, f, a, b, c);
   return buf;
-}
-
-double median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
 }
 
 }  // namespace
@@ -53,7 +47,7 @@ std::vector<results::Event> repair(Recording& rec, const RepairOptions& options)
     for (const auto& c : rec.channels)
       for (std::size_t i = 0; i < n0 && clean; ++i) clean = std::isfinite(c[i]);
     if (clean) {
-      const double dt = median(std::move(dts));
+      const double dt = numerics::median(std::move(dts));
       if (max_dt <= options.gap_factor * dt) {
         rec.interval = dt;
         rec.gap.assign(n0, false);
@@ -96,7 +90,7 @@ std::vector<results::Event> repair(Recording& rec, const RepairOptions& options)
 
   std::vector<double> dts(keep.size() - 1);
   for (std::size_t k = 1; k < keep.size(); ++k) dts[k - 1] = rec.time[keep[k]] - rec.time[keep[k - 1]];
-  const double dt = median(dts);
+  const double dt = numerics::median(std::move(dts));
   rec.interval = dt;
 
   // Rebuild on the kept frames, refilling gaps at the median interval.

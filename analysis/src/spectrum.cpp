@@ -7,6 +7,7 @@
 #include <memory>
 
 #include "silo/core/error.hpp"
+#include "silo/core/numerics.hpp"
 #include "silo/core/units.hpp"
 
 namespace silo::analysis {
@@ -17,12 +18,6 @@ struct FftwFree {
 struct PlanDestroy {
   void operator()(fftw_plan p) const { fftw_destroy_plan(p); }
 };
-double median_of(std::vector<double> v) {
-  if (v.empty()) return 0;
-  auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
-}
 }  // namespace
 
 std::optional<std::string> WelchOptions::validate() const {
@@ -73,7 +68,7 @@ Spectrum welch(std::span<const double> x, double rate_hz, const WelchOptions& op
 
 std::vector<SpectralPeak> spectral_peaks(const Spectrum& s, std::size_t how_many) {
   std::vector<SpectralPeak> peaks;
-  const double floor = std::max(median_of(s.psd), 1e-300);
+  const double floor = s.psd.empty() ? 1e-300 : std::max(numerics::median(s.psd), 1e-300);
   for (std::size_t f = 1; f + 1 < s.psd.size(); ++f)
     if (s.psd[f] > s.psd[f - 1] && s.psd[f] >= s.psd[f + 1])
       peaks.push_back({s.frequency[f], s.psd[f], s.psd[f] / floor});
@@ -93,7 +88,7 @@ TimingReport inspect_timing(std::span<const double> t) {
     if (dt[i - 1] == 0) ++r.duplicates;
     if (dt[i - 1] < 0) ++r.backwards;
   }
-  r.median_interval = median_of(dt);
+  r.median_interval = numerics::median(dt);
   r.measured_rate = r.median_interval > 0 ? 1.0 / r.median_interval : 0;
   r.mean_rate = r.duration > 0 ? static_cast<double>(t.size() - 1) / r.duration : 0;
   for (double d : dt)
@@ -132,9 +127,10 @@ double noise_level(std::span<const double> x) {
   d.reserve(x.size() - 1);
   for (std::size_t i = 1; i < x.size(); ++i)
     if (std::isfinite(x[i]) && std::isfinite(x[i - 1])) d.push_back(x[i] - x[i - 1]);
-  const double med = median_of(d);
+  if (d.empty()) return 0;
+  const double med = numerics::median(d);
   for (auto& v : d) v = std::fabs(v - med);
-  return 1.4826 * median_of(d) / std::sqrt(2.0);
+  return 1.4826 * numerics::median(d) / std::sqrt(2.0);
 }
 
 }  // namespace silo::analysis

@@ -17,6 +17,7 @@
 #include "silo/analysis/discharge.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
+#include "silo/core/numerics.hpp"
 #include "silo/core/results.hpp"
 
 namespace silo::app {
@@ -47,15 +48,6 @@ struct CgArgs {
   std::string kinetic_stress = "per-snapshot";
   std::string vtk_dir;
 };
-
-// Linear interpolation of (x, y) at t; NaN outside or when the table has no such columns.
-double interpolate(const std::vector<double>& x, const std::vector<double>& y, double t) {
-  if (x.size() < 2 || !std::isfinite(t) || t < x.front() || t > x.back()) return not_given;
-  const auto it = std::upper_bound(x.begin(), x.end(), t);
-  const std::size_t k = std::min<std::size_t>(static_cast<std::size_t>(it - x.begin()), x.size() - 1);
-  const double x0 = x[k - 1], x1 = x[k];
-  return x1 > x0 ? y[k - 1] + (y[k] - y[k - 1]) * (t - x0) / (x1 - x0) : y[k];
-}
 
 void run_cg(const CgArgs& a) {
   if (a.inputs.empty()) throw ConfigError("give at least one results file with snapshots");
@@ -174,38 +166,14 @@ void run_cg(const CgArgs& a) {
       oo.polynomial_order = a.polynomial_order;
       oo.fit_min_fill_height = a.fit_min_height;
       oo.reference_packing_fraction = m0.packing_fraction;
-      // Q at each frame's time, averaged over the runs' discharge curves (when every run has one),
-      // with its standard error over the runs (sd / sqrt(n), n >= 2).
-      std::vector<double> q, q_err;
-      bool have_q = true;
-      for (const auto& r : meta)
-        have_q = have_q && r.discharge && r.discharge->has(names::time) && r.discharge->has(names::flow_rate);
-      if (have_q) {
-        // Windows of column height: Q of each run at the frame's height (runs reach a height at
-        // different times, and the mean time of a window can lie after one run's flow stopped).
-        const bool by_height = wo.kind == cg::WindowKind::fill_height;
-        for (std::size_t f = 0; f < fields.frames(); ++f) {
-          const double t = fields.frame_time[f];
-          const double h = f < fields.frame_fill_height.size() ? fields.frame_fill_height[f] : not_given;
-          double sum = 0, sum_sq = 0;
-          int runs = 0;
-          for (const auto& r : meta) {
-            const double qr = by_height ? cg::flow_rate_at_height(*r.discharge, h)
-                                        : interpolate(r.discharge->at(names::time).values,
-                                                      r.discharge->at(names::flow_rate).values, t);
-            if (by_height && !std::isfinite(qr)) continue;  // this run never was at h
-            sum += qr;
-            sum_sq += qr * qr;
-            ++runs;
-          }
-          const double mean = runs > 0 ? sum / runs : not_given;
-          q.push_back(mean);
-          q_err.push_back(runs > 1 ? std::sqrt(std::max(0.0, (sum_sq - runs * mean * mean) / (runs - 1)) / runs)
-                                   : not_given);
-        }
-      } else {
-        std::printf("flow-rate model skipped: not every input has a discharge curve with flow_rate\n");
-      }
+      std::vector<const results::Table*> discharges;
+      for (const auto& r : meta) discharges.push_back(r.discharge ? &*r.discharge : nullptr);
+      const auto by =
+          wo.kind == cg::WindowKind::fill_height ? cg::FrameFlowRate::by_fill_height : cg::FrameFlowRate::by_time;
+      const std::optional<cg::FrameFlowRates> rates = cg::frame_flow_rates(fields, discharges, by);
+      if (!rates) std::printf("flow-rate model skipped: not every input has a discharge curve with flow_rate\n");
+      const std::vector<double> q = rates ? rates->mean : std::vector<double>{};
+      const std::vector<double> q_err = rates ? rates->sem : std::vector<double>{};
       orifice = cg::analyse_orifice(fields, oo, q);
       if (!q_err.empty() && a.inputs.size() > 1 && orifice->orifice.has("flow_rate"))
         orifice->orifice.set("flow_rate_err", units::kg_per_s, q_err);

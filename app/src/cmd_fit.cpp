@@ -9,6 +9,7 @@
 #include "silo/analysis/fits.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
+#include "silo/core/numerics.hpp"
 
 namespace silo::app {
 namespace {
@@ -159,7 +160,7 @@ void add_fit_command(CLI::App& app) {
           throw ConfigError(
               "--fix-hydrostatic needs particle_density, packing_fraction and silo_diameter in the metadata");
         data.hydrostatic_slope =
-            md.particle_density * md.packing_fraction * standard_gravity * pi * md.silo_diameter * md.silo_diameter / 4;
+            numerics::mass_per_height(md.particle_density, md.packing_fraction, md.silo_diameter) * standard_gravity;
       }
       auto rec = analysis::fit_janssen(data);
       print_fit(rec);

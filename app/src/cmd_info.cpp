@@ -9,6 +9,7 @@
 
 #include "commands.hpp"
 #include "format.hpp"
+#include "silo/analysis/discharge.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
 #include "silo/core/results.hpp"
@@ -26,23 +27,6 @@ struct RunDigest {
   double steady_q = not_given;         // kg/s
   double steady_q_grains = not_given;  // grains/s
 };
-
-// The steady flow rate for a quick look: the median of Q over the middle half of the discharge
-// (where Q > 10 % of its maximum). The analysis' own metric (silo fit steady) is stored as a
-// table attribute "steady_flow_rate" when present, and used instead.
-double middle_median(const std::vector<double>& q) {
-  double qmax = 0;
-  for (double v : q)
-    if (std::isfinite(v)) qmax = std::max(qmax, v);
-  std::vector<double> flowing;
-  for (double v : q)
-    if (std::isfinite(v) && v > 0.1 * qmax) flowing.push_back(v);
-  if (flowing.size() < 4) return not_given;
-  std::vector<double> mid(flowing.begin() + static_cast<std::ptrdiff_t>(flowing.size() / 4),
-                          flowing.begin() + static_cast<std::ptrdiff_t>(3 * flowing.size() / 4));
-  std::nth_element(mid.begin(), mid.begin() + static_cast<std::ptrdiff_t>(mid.size() / 2), mid.end());
-  return mid[mid.size() / 2];
-}
 
 RunDigest digest(const fs::path& p) {
   RunDigest d;
@@ -62,12 +46,12 @@ RunDigest digest(const fs::path& p) {
     if (auto q = t.attributes.get("steady_flow_rate")) {
       d.steady_q = *q;
     } else if (const auto* q_col = t.find(names::flow_rate)) {
-      d.steady_q = middle_median(q_col->values);
+      d.steady_q = analysis::median_flowing_rate(q_col->values);
     }
     if (auto qg = t.attributes.get("steady_flow_rate_grains")) {
       d.steady_q_grains = *qg;
     } else if (const auto* qg_col = t.find(names::flow_rate_grains)) {
-      d.steady_q_grains = middle_median(qg_col->values);
+      d.steady_q_grains = analysis::median_flowing_rate(qg_col->values);
     } else if (is_given(d.steady_q) && is_given(run.metadata.unit_grain_mass)) {
       d.steady_q_grains = d.steady_q / run.metadata.unit_grain_mass;
     }

@@ -6,6 +6,7 @@
 #include "detail/csv.hpp"
 #include "silo/calibration/load_cell.hpp"  // today_utc
 #include "silo/core/error.hpp"
+#include "silo/core/numerics.hpp"
 
 namespace silo::calibration {
 namespace {
@@ -50,10 +51,7 @@ GrainMassResult estimate_grain_mass(std::span<const double> weighings_kg, const 
     if (weighings_kg.size() == 2)
       out.warnings.push_back("two weighings: their scatter is a poor estimate of the uncertainty (take three or more)");
     // A weighing more than 3 % from the median: grains miscounted (6 in 200), or another batch.
-    std::vector<double> sorted(weighings_kg.begin(), weighings_kg.end());
-    std::sort(sorted.begin(), sorted.end());
-    const double median = sorted.size() % 2 ? sorted[sorted.size() / 2]
-                                            : 0.5 * (sorted[sorted.size() / 2 - 1] + sorted[sorted.size() / 2]);
+    const double median = numerics::median({weighings_kg.begin(), weighings_kg.end()});
     for (std::size_t i = 0; i < weighings_kg.size(); ++i)
       if (std::abs(weighings_kg[i] - median) > 0.03 * median)
         out.warnings.push_back("weighing " + std::to_string(i + 1) + " (" + fmt(weighings_kg[i]) +

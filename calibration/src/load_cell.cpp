@@ -7,9 +7,9 @@
 #include <fstream>
 
 #include "detail/csv.hpp"
-#include "detail/fit.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
+#include "silo/core/numerics.hpp"
 #include "silo/core/units.hpp"
 
 namespace silo::calibration {
@@ -195,7 +195,7 @@ LoadCellFit fit_load_cell(const LoadCellPoints& input, const LoadCellFitOptions&
   if (*cmin == *cmax)
     throw InputError(src + ": the counts are " + fmt(*cmin) + " at every mass: the channel does not respond");
 
-  const detail::LineFit line = detail::fit_line(counts, load);
+  const numerics::LineFit line = numerics::fit_line(counts, load);
   LoadCellFit fit;
   fit.points = pts;
   fit.warnings = input.warnings;

@@ -5,9 +5,9 @@
 #include <fstream>
 
 #include "detail/csv.hpp"
-#include "detail/fit.hpp"
 #include "silo/calibration/load_cell.hpp"  // today_utc
 #include "silo/core/error.hpp"
+#include "silo/core/numerics.hpp"
 
 namespace silo::calibration {
 namespace {
@@ -15,7 +15,7 @@ namespace {
 std::string fmt(double x) { return detail::number_text(x); }
 
 double cross_section_mass_per_height(const calibration_record::MassHeight& r) {
-  return r.particle_density * r.packing_fraction * pi * r.silo_diameter * r.silo_diameter / 4.0;  // kg/m
+  return numerics::mass_per_height(r.particle_density, r.packing_fraction, r.silo_diameter);  // kg/m
 }
 
 void require_kind(const calibration_record::MassHeight& r) {
@@ -125,7 +125,7 @@ CubicMassHeightFit fit_cubic_mass_height(const MassHeightPairs& input, const Cub
     throw InputError(src + ": " + std::to_string(m.size()) + " pairs at " + std::to_string(distinct.size()) +
                      " distinct masses: a cubic with an uncertainty needs at least 5 pairs at 4 distinct masses");
 
-  const detail::PolynomialFit poly = detail::fit_polynomial(m, h, 3);
+  const numerics::PolynomialFit poly = numerics::fit_polynomial(m, h, 3);
   CubicMassHeightFit fit;
   fit.pairs = input.pairs;
   fit.warnings = input.warnings;

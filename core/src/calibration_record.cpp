@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "silo/core/error.hpp"
+#include "silo/core/numerics.hpp"
 
 namespace silo::calibration_record {
 
@@ -212,8 +213,7 @@ double LoadCell::apply_sigma(double counts) const {
 
 double MassHeight::height(double mass_in_silo, bool allow_extrapolation) const {
   if (kind == "linear") {
-    const double area = pi * silo_diameter * silo_diameter / 4;
-    return mass_in_silo / (particle_density * packing_fraction * area);
+    return mass_in_silo / numerics::mass_per_height(particle_density, packing_fraction, silo_diameter);
   }
   if (kind == "cubic") {
     if (!allow_extrapolation && (mass_in_silo < mass_min || mass_in_silo > mass_max))

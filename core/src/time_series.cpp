@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "silo/core/numerics.hpp"
+
 namespace silo {
 
 std::optional<std::string> TimeSeries::problem() const {
@@ -22,9 +24,7 @@ double TimeSeries::median_interval() const {
   if (time.size() < 2) return 0;
   std::vector<double> dt(time.size() - 1);
   for (std::size_t i = 1; i < time.size(); ++i) dt[i - 1] = time[i] - time[i - 1];
-  auto mid = dt.begin() + static_cast<std::ptrdiff_t>(dt.size() / 2);
-  std::nth_element(dt.begin(), mid, dt.end());
-  return *mid;
+  return numerics::median(std::move(dt));
 }
 
 }  // namespace silo

@@ -16,6 +16,7 @@
 #include "silo/analysis/fits.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
+#include "silo/core/numerics.hpp"
 
 namespace silo::dem_fit {
 namespace {
@@ -67,15 +68,6 @@ Curve curve_of(const results::Table& t, const std::string& column, bool with_ban
   return c;
 }
 
-double interpolate(const std::vector<double>& x, const std::vector<double>& y, double at) {
-  if (at <= x.front()) return y.front();
-  if (at >= x.back()) return y.back();
-  const auto it = std::upper_bound(x.begin(), x.end(), at);
-  const auto j = static_cast<std::size_t>(it - x.begin());
-  const double t = (at - x[j - 1]) / (x[j] - x[j - 1]);
-  return x[j] > x[j - 1] ? y[j - 1] + t * (y[j] - y[j - 1]) : y[j];
-}
-
 // Each bin [edges[i], edges[i+1]) by a straight line through its samples, taken at the bin centre:
 // it averages the noise like a bin mean but is not biased by where in the bin the samples lie (the
 // experiment and the DEM sample h differently). One sample: its value; none: the interpolation at
@@ -96,7 +88,7 @@ std::vector<double> bin_means(const std::vector<double>& x, const std::vector<do
   for (std::size_t k = 0; k < n; ++k) {
     const double m = static_cast<double>(count[k]);
     if (count[k] == 0) {
-      out[k] = interpolate(x, y, 0.5 * (edges[k] + edges[k + 1]));
+      out[k] = numerics::interpolate(x, y, 0.5 * (edges[k] + edges[k + 1]));
       continue;
     }
     const double xbar = sx[k] / m, ybar = sy[k] / m, var = sxx[k] / m - xbar * xbar;

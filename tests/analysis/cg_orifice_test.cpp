@@ -124,19 +124,6 @@ TEST(CgOrifice, HydraulicCoefficientFitRecoversK) {
   EXPECT_EQ(none.termination, silo::results::Termination::failure);
 }
 
-TEST(CgOrifice, PolynomialFitIsExactOnAPolynomial) {
-  std::vector<double> x, y;
-  const std::vector<double> c{1, -2, 3, 0.5, -1, 0.25, 0.1};
-  for (int k = 0; k <= 50; ++k) {
-    x.push_back(k / 50.0);
-    y.push_back(cg::polynomial_value(c, x.back()));
-  }
-  const auto fit = cg::polynomial_fit(x, y, 6);
-  ASSERT_EQ(fit.size(), 7u);
-  for (std::size_t k = 0; k < 7; ++k) EXPECT_NEAR(fit[k], c[k], 1e-7);
-  EXPECT_TRUE(cg::polynomial_fit({0, 1}, {0, 1}, 6).empty());
-}
-
 TEST(CgVtk, WritesLegacyFilesParaViewReads) {
   namespace fs = std::filesystem;
   const fs::path dir = fs::temp_directory_path() / ("cg_vtk_" + std::to_string(::getpid()));

@@ -13,6 +13,7 @@
 #include "silo/analysis/fits.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
+#include "silo/core/numerics.hpp"
 
 namespace silo::analysis::cg {
 
@@ -99,36 +100,29 @@ double flow_rate_at_height(const results::Table& d, double h) {
   return qs[k - 1] + (qs[k] - qs[k - 1]) * (h - hs[k - 1]) / (hs[k] - hs[k - 1]);
 }
 
-std::vector<double> polynomial_fit(const std::vector<double>& x, const std::vector<double>& y, int order) {
-  const std::size_t n = x.size(), p = static_cast<std::size_t>(order) + 1;
-  if (n != y.size() || n < p + 1) return {};
-  gsl_matrix* X = gsl_matrix_alloc(n, p);
-  gsl_vector* Y = gsl_vector_alloc(n);
-  gsl_vector* c = gsl_vector_alloc(p);
-  gsl_matrix* cov = gsl_matrix_alloc(p, p);
-  gsl_multifit_linear_workspace* work = gsl_multifit_linear_alloc(n, p);
-  for (std::size_t i = 0; i < n; ++i) {
-    double xi = 1;
-    for (std::size_t k = 0; k < p; ++k, xi *= x[i]) gsl_matrix_set(X, i, k, xi);
-    gsl_vector_set(Y, i, y[i]);
+std::optional<FrameFlowRates> frame_flow_rates(const results::FieldSet& fields,
+                                               const std::vector<const results::Table*>& discharges, FrameFlowRate by) {
+  for (const auto* d : discharges)
+    if (!d || !d->has(names::time) || !d->has(names::flow_rate)) return std::nullopt;
+  FrameFlowRates out;
+  std::vector<double> at_frame;
+  for (std::size_t f = 0; f < fields.frames(); ++f) {
+    const double t = fields.frame_time[f];
+    const double h = f < fields.frame_fill_height.size() ? fields.frame_fill_height[f] : not_given;
+    at_frame.clear();
+    for (const auto* d : discharges) {
+      const double q = by == FrameFlowRate::by_fill_height
+                           ? flow_rate_at_height(*d, h)
+                           : numerics::interpolate(d->at(names::time).values, d->at(names::flow_rate).values, t,
+                                                   numerics::Outside::nan);
+      if (by == FrameFlowRate::by_fill_height && !std::isfinite(q)) continue;  // this run never was at h
+      at_frame.push_back(q);
+    }
+    const numerics::MeanSpread m = numerics::mean_spread(at_frame);
+    out.mean.push_back(m.n > 0 ? m.mean : not_given);
+    out.sem.push_back(m.n > 1 ? m.sem : not_given);
   }
-  double chisq = 0;
-  const int status = gsl_multifit_linear(X, Y, c, cov, &chisq, work);
-  std::vector<double> out;
-  if (status == 0)
-    for (std::size_t k = 0; k < p; ++k) out.push_back(gsl_vector_get(c, k));
-  gsl_multifit_linear_free(work);
-  gsl_matrix_free(cov);
-  gsl_vector_free(c);
-  gsl_vector_free(Y);
-  gsl_matrix_free(X);
   return out;
-}
-
-double polynomial_value(const std::vector<double>& c, double x) {
-  double s = 0;
-  for (std::size_t k = c.size(); k-- > 0;) s = s * x + c[k];
-  return s;
 }
 
 results::FitRecord fit_hydraulic_coefficient(const std::vector<double>& fill_height,
@@ -142,7 +136,7 @@ results::FitRecord fit_hydraulic_coefficient(const std::vector<double>& fill_hei
   fit.attributes.set("particle_density", rho_p, units::kg_per_m3);
   std::vector<double> h, q, a;
   for (std::size_t k = 0; k < flow_rate.size(); ++k) {
-    const double ak = rho_p * phi_orifice[k] * pi * D * D / 4 * (dp_over_L[k] + rho_p * phi_orifice[k] * g);
+    const double ak = numerics::mass_per_height(rho_p, phi_orifice[k], D) * (dp_over_L[k] + rho_p * phi_orifice[k] * g);
     if (!std::isfinite(ak) || !std::isfinite(flow_rate[k])) continue;
     h.push_back(k < fill_height.size() ? fill_height[k] : not_given);
     q.push_back(flow_rate[k]);
@@ -278,12 +272,17 @@ OrificeAnalysis analyse_orifice(const results::FieldSet& fs, const OrificeOption
         xs.push_back((Z[iz] - o.orifice_z) / span);
         ys.push_back(ap[iz]);
       }
-    const std::vector<double> c = polynomial_fit(xs, ys, o.polynomial_order);
+    // The profile needs one point more than the polynomial has coefficients; else no fit this frame.
+    std::vector<double> c;
+    if (xs.size() > static_cast<std::size_t>(o.polynomial_order) + 1) try {
+        c = numerics::fit_polynomial(xs, ys, o.polynomial_order).coefficients;
+      } catch (const NumericalError&) {
+      }
     double pm = not_given, L = not_given, p0 = not_given;
     if (!c.empty()) {
       double best = -1e300, xbest = 0;
       for (int k = 0; k <= 4000; ++k) {
-        const double x = k / 4000.0, v = polynomial_value(c, x);
+        const double x = k / 4000.0, v = numerics::polynomial_value(c, x);
         if (v > best) {
           best = v;
           xbest = x;
@@ -291,7 +290,7 @@ OrificeAnalysis analyse_orifice(const results::FieldSet& fs, const OrificeOption
       }
       pm = best;
       L = xbest * span;
-      p0 = polynomial_value(c, 0.0);
+      p0 = numerics::polynomial_value(c, 0.0);
     }
     col_t.push_back(fs.frame_time.size() > f ? fs.frame_time[f] : not_given);
     col_h.push_back(top);
@@ -308,7 +307,7 @@ OrificeAnalysis analyse_orifice(const results::FieldSet& fs, const OrificeOption
       pf_phi.push_back(aphi[iz]);
       pf_p.push_back(ap[iz]);
       const double x = span > 0 ? (Z[iz] - o.orifice_z) / span : not_given;
-      pf_fit.push_back(!c.empty() && x >= 0 && x <= 1 + 1e-9 ? polynomial_value(c, x) : not_given);
+      pf_fit.push_back(!c.empty() && x >= 0 && x <= 1 + 1e-9 ? numerics::polynomial_value(c, x) : not_given);
     }
   }
   // p_h = 4 W(D_silo) / (pi D_silo^2) = rho_p phi g D_silo.
@@ -361,7 +360,7 @@ OrificeAnalysis analyse_orifice(const results::FieldSet& fs, const OrificeOption
     const double K = fit.parameters.empty() ? not_given : fit.parameters[0].value;
     std::vector<double> model(nf);
     for (std::size_t f = 0; f < nf; ++f)
-      model[f] = rho_p * col_phi0[f] * pi * D * D / 4 * K * (col_grad[f] + rho_p * col_phi0[f] * o.gravity);
+      model[f] = numerics::mass_per_height(rho_p, col_phi0[f], D) * K * (col_grad[f] + rho_p * col_phi0[f] * o.gravity);
     t.set("flow_rate", units::kg_per_s, flow_rate);
     t.set("flow_rate_model", units::kg_per_s, model);
     // Net gradient <dQ/d sigma~_zz>: a straight line through (sigma~_zz, Q).

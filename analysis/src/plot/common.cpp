@@ -1,6 +1,5 @@
 #include "common.hpp"
 
-#include <Eigen/Dense>
 #include <algorithm>
 #include <cstdio>
 #include <limits>
@@ -298,36 +297,6 @@ std::string plot_command(const std::vector<std::string>& elements, const std::st
 }
 
 std::string data_ref(int index) { return "datafile index " + std::to_string(index); }
-
-std::vector<double> polynomial_fit(const std::vector<double>& x, const std::vector<double>& y, int order) {
-  std::vector<std::size_t> ok;
-  for (std::size_t i = 0; i < x.size(); ++i)
-    if (std::isfinite(x[i]) && std::isfinite(y[i])) ok.push_back(i);
-  const auto n_coef = static_cast<std::size_t>(order + 1);
-  if (ok.size() < n_coef) return {};
-  double x_scale = 0;
-  for (std::size_t i : ok) x_scale = std::max(x_scale, std::abs(x[i]));
-  if (x_scale == 0) x_scale = 1;
-  Eigen::MatrixXd a(static_cast<Eigen::Index>(ok.size()), static_cast<Eigen::Index>(n_coef));
-  Eigen::VectorXd b(static_cast<Eigen::Index>(ok.size()));
-  for (std::size_t r = 0; r < ok.size(); ++r) {
-    double p = 1;
-    const double t = x[ok[r]] / x_scale;
-    for (std::size_t c = 0; c < n_coef; ++c, p *= t) a(static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(c)) = p;
-    b(static_cast<Eigen::Index>(r)) = y[ok[r]];
-  }
-  const Eigen::VectorXd sol = a.colPivHouseholderQr().solve(b);
-  std::vector<double> c(n_coef);
-  double s = 1;
-  for (std::size_t k = 0; k < n_coef; ++k, s /= x_scale) c[k] = sol(static_cast<Eigen::Index>(k)) * s;
-  return c;
-}
-
-double polynomial_value(const std::vector<double>& c, double x) {
-  double v = 0;
-  for (std::size_t k = c.size(); k-- > 0;) v = v * x + c[k];
-  return v;
-}
 
 double headroom(double max) { return std::isfinite(max) && max > 0 ? 1.15 * max : 1.0; }
 

@@ -66,10 +66,6 @@ std::string plot_command(const std::vector<std::string>& elements, const std::st
 // `datafile index N`
 std::string data_ref(int index);
 
-// Least-squares polynomial coefficients c0..cn of y(x) (x rescaled internally for conditioning).
-std::vector<double> polynomial_fit(const std::vector<double>& x, const std::vector<double>& y, int order);
-double polynomial_value(const std::vector<double>& c, double x);
-
 // An upper range end with room above the data: 1.15 * max, or 1 when there is nothing.
 double headroom(double max);
 

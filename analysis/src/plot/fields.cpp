@@ -6,6 +6,7 @@
 #include "common.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
+#include "silo/core/numerics.hpp"
 
 namespace silo::analysis::plot {
 
@@ -270,7 +271,15 @@ void profiles(const ProfileOptions& o, const Output& out) {
       b.values[3].push_back(h);
     }
     x_max = std::max(x_max, b.values[0].back());
-    const auto coef = detail::polynomial_fit(b.values[0], b.values[2], o.order);
+    // The fit is drawn through the finite points where there are more of them than coefficients.
+    std::vector<double> coef, zs, pz;
+    for (std::size_t k = 0; k < b.values[0].size(); ++k)
+      if (std::isfinite(b.values[0][k]) && std::isfinite(b.values[2][k]))
+        zs.push_back(b.values[0][k]), pz.push_back(b.values[2][k]);
+    if (zs.size() > static_cast<std::size_t>(o.order)) try {
+        coef = numerics::fit_polynomial(zs, pz, o.order).coefficients;
+      } catch (const NumericalError&) {
+      }
     profile_blocks.push_back(fig.add_data(b));
     if (coef.empty()) continue;
     DataBlock fb{"polynomial fit of order " + std::to_string(o.order) + ", frame " + std::to_string(f),
@@ -280,7 +289,7 @@ void profiles(const ProfileOptions& o, const Output& out) {
     const double z0 = b.values[0].front(), z1 = b.values[0].back();
     double best = -INFINITY, best_z = z0;
     for (int k = 0; k <= 200; ++k) {
-      const double z = z0 + (z1 - z0) * k / 200.0, v = detail::polynomial_value(coef, z);
+      const double z = z0 + (z1 - z0) * k / 200.0, v = numerics::polynomial_value(coef, z);
       fb.values[0].push_back(z), fb.values[1].push_back(v), fb.values[2].push_back(h);
       if (v > best) best = v, best_z = z;
     }

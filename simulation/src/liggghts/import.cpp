@@ -16,6 +16,7 @@
 #include "liggghts_detail.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
+#include "silo/core/numerics.hpp"
 #include "silo/simulation/liggghts.hpp"
 
 namespace silo::simulation::liggghts {
@@ -308,8 +309,8 @@ results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
   const double silo_radius = c.silo_diameter / 2;
   // The column's volume counts the hopper's (smaller than the cylinder of the same height).
   const double packing = log.open_volume / silo_volume_below(c, log.open_height);
-  const double weight_scale = c.particle_density * packing * pi * c.silo_diameter * c.silo_diameter / 4 *
-                              c.silo_diameter * c.gravity;  // W(D_silo), as the built-in DEM
+  const double weight_scale =  // W(D_silo), as the built-in DEM
+      numerics::mass_per_height(c.particle_density, packing, c.silo_diameter) * c.silo_diameter * c.gravity;
 
   results::Run run = ::silo::simulation::detail::run_from_config(c, "LIGGGHTS silo discharge");
   auto& md = run.metadata;

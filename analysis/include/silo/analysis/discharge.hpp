@@ -64,4 +64,9 @@ DischargeWindow detect_discharge(std::span<const double> time, std::span<const d
 // partly empty bins), so fits over an h range and curves against h leave these rows out.
 std::vector<bool> outside_discharge(const results::Table& discharge, double fraction = 0.05);
 
+// A quick look at a flow-rate column that has no steady-flow fit (silo info): the median of Q over
+// the middle half of the samples where Q exceeds 10 % of its maximum. NaN below 4 such samples.
+// The analysis' own metric is steady_flow_rate (fits.hpp), over a range of fill heights.
+double median_flowing_rate(std::span<const double> flow_rate);
+
 }  // namespace silo::analysis

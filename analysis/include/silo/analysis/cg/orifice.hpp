@@ -88,8 +88,16 @@ double flow_end_time(const results::Table& discharge);
 // over runs need this, not Q at the window's mean time: the runs reach a height at different times.
 double flow_rate_at_height(const results::Table& discharge, double h);
 
-// Least-squares polynomial p(x) = sum c_k x^k (GSL); returns coefficients, empty if too few points.
-std::vector<double> polynomial_fit(const std::vector<double>& x, const std::vector<double>& y, int order);
-double polynomial_value(const std::vector<double>& c, double x);
+// Q at each frame of a field set, averaged over the runs' /discharge curves, with its standard error
+// over the runs (sd / sqrt(n), NaN below two runs). by_time: each run's Q at the frame's time;
+// by_fill_height: at the frame's column height (runs reach a height at different times, and a
+// window's mean time can lie after one run's flow stopped), runs never at that height left out.
+// nullopt when a run has no discharge curve with time and flow_rate.
+enum class FrameFlowRate { by_time, by_fill_height };
+struct FrameFlowRates {
+  std::vector<double> mean, sem;  // kg/s, per frame
+};
+std::optional<FrameFlowRates> frame_flow_rates(const results::FieldSet& fields,
+                                               const std::vector<const results::Table*>& discharges, FrameFlowRate by);
 
 }  // namespace silo::analysis::cg
