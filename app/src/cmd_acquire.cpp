@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "commands.hpp"
+#include "device_source.hpp"
 #include "format.hpp"
 #include "silo/acquisition/recorder.hpp"
 #include "silo/acquisition/run_metadata.hpp"
@@ -36,10 +37,8 @@ extern "C" void on_stop_signal(int) { stop_requested.store(true); }
 
 struct AcquireArgs {
   std::string output;
-  std::string port, tcp, replay;
-  bool simulate = false, list_ports = false;
-  unsigned baud = 921600;
-  double replay_rate = 0;
+  DeviceSource source;  // --port, --tcp, --replay, --simulate
+  bool list_ports = false;
   std::string format = "binary";
   double rate = 1000;
   std::vector<std::string> calibrations;
@@ -107,7 +106,7 @@ void run_acquire(const AcquireArgs& a) {
     for (const auto& p : ports) std::printf("%s\t%s\n", p.name.c_str(), p.description.c_str());
     return;
   }
-  const int sources = !a.port.empty() + !a.tcp.empty() + !a.replay.empty() + a.simulate;
+  const int sources = a.source.given();
   if (sources != 1) throw ConfigError("acquire: give exactly one of --port, --tcp, --replay, --simulate");
   if (a.output.empty()) throw ConfigError("acquire: an output file is required (-o FILE.h5)");
 
@@ -161,7 +160,7 @@ void run_acquire(const AcquireArgs& a) {
 
   acq::SimulationOptions sim;
   acq::FaultOptions faults;
-  if (a.simulate) {
+  if (a.source.simulate) {
     sim.rate_hz = a.rate;
     sim.discharge.silo_mass = a.sim_mass;
     sim.discharge.flow_rate = a.sim_flow;
@@ -204,14 +203,10 @@ void run_acquire(const AcquireArgs& a) {
   acq::Recorder recorder(o);  // validates the options before any device is opened
 
   std::unique_ptr<acq::ByteSource> source;
-  if (a.simulate) {
+  if (a.source.simulate) {
     source = acq::open_simulated(sim, faults);
-  } else if (!a.port.empty()) {
-    source = acq::open_serial({a.port, a.baud});
-  } else if (!a.tcp.empty()) {
-    source = acq::open_tcp(a.tcp);
   } else {
-    source = acq::open_replay(a.replay, a.replay_rate);
+    source = a.source.open();
   }
 
   stop_requested = false;
@@ -259,15 +254,15 @@ void run_acquire(const AcquireArgs& a) {
   if (summary.frames_written == 0 && !summary.file.empty()) {
     std::error_code ec;
     fs::remove(summary.file, ec);
-    const std::string from = !a.replay.empty() ? a.replay
-                             : !a.port.empty() ? a.port
-                             : !a.tcp.empty()  ? a.tcp
-                                               : "the device";
+    const std::string from = !a.source.replay.empty()   ? a.source.replay
+                             : !a.source.serial.empty() ? a.source.serial
+                             : !a.source.tcp.empty()    ? a.source.tcp
+                                                        : "the device";
     throw InputError(from + ": no frame received; nothing recorded in " + summary.file.string());
   }
   // The filling measurement that goes with a played discharge: the played run's /filling (F_b
   // against h while filling), added to the closed recording.
-  if (a.simulate && sim.playback && !summary.file.empty()) {
+  if (a.source.simulate && sim.playback && !summary.file.empty()) {
     const auto played = results::read(a.sim_playback, {.raw = false, .snapshots = false, .fields = false});
     if (played.filling && played.filling->rows() > 0) {
       auto recorded = results::read(summary.file);
@@ -310,13 +305,14 @@ void add_acquire_command(CLI::App& app) {
       "Example: silo acquire --simulate --sim-duration 10 -o demo.h5");
   cmd->add_option("-o,--output", args->output, "Results file to write (<file>.partial while recording)");
   auto* src = cmd->add_option_group("source", "Where the frames come from (one of)");
-  src->add_option("--port", args->port, "Serial device: /dev/ttyACM0, /dev/ttyUSB0, a pty");
-  src->add_option("--tcp", args->tcp, "TCP stream HOST:PORT");
-  src->add_option("--replay", args->replay, "Replay a raw byte log (from --raw-log)");
-  src->add_flag("--simulate", args->simulate, "Built-in simulated rig (no hardware)");
+  src->add_option("--port", args->source.serial, "Serial device: /dev/ttyACM0, /dev/ttyUSB0, a pty");
+  src->add_option("--tcp", args->source.tcp, "TCP stream HOST:PORT");
+  src->add_option("--replay", args->source.replay, "Replay a raw byte log (from --raw-log)");
+  src->add_flag("--simulate", args->source.simulate, "Built-in simulated rig (no hardware)");
   src->add_flag("--list-ports", args->list_ports, "List serial ports and exit");
-  cmd->add_option("--baud", args->baud, "Baud rate of --port (ignored by USB CDC and ptys)")->capture_default_str();
-  cmd->add_option("--replay-rate", args->replay_rate, "Replay pace in bytes/s (0: as fast as possible)");
+  cmd->add_option("--baud", args->source.baud, "Baud rate of --port (ignored by USB CDC and ptys)")
+      ->capture_default_str();
+  cmd->add_option("--replay-rate", args->source.replay_rate, "Replay pace in bytes/s (0: as fast as possible)");
   cmd->add_option("--format", args->format, "Wire format")
       ->check(CLI::IsMember({"binary", "ascii"}))
       ->capture_default_str();

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "commands.hpp"
+#include "device_source.hpp"
 #include "silo/acquisition/parser.hpp"
 #include "silo/acquisition/source.hpp"
 #include "silo/calibration/grain_mass.hpp"
@@ -22,6 +23,7 @@
 #include "silo/core/calibration_record.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
+#include "silo/core/numerics.hpp"
 
 namespace silo::app {
 namespace {
@@ -82,13 +84,10 @@ struct LoadCellArgs {
   bool residuals = false;
   Output out;
   // live from the rig
-  std::string device, tcp, replay;
-  bool simulate = false;
+  DeviceSource source = DeviceSource::paced(20000);  // --device, --tcp, --replay (paced), --simulate
   std::vector<double> masses;
   std::optional<std::size_t> adc_channel;
   std::string format = "binary";
-  unsigned baud = 921600;
-  double replay_rate = 20000;
   cal::SettleOptions settle;
   std::string save_points;
   // simulated bench
@@ -110,7 +109,7 @@ std::string default_points_path(const std::string& record) {
   return p.string() + ".points.csv";
 }
 
-bool live(const LoadCellArgs& a) { return !a.device.empty() || !a.tcp.empty() || !a.replay.empty() || a.simulate; }
+bool live(const LoadCellArgs& a) { return a.source.given() > 0; }
 
 // Reads the points from the rig: prompts on stderr, go-ahead lines from stdin, one settled average per mass.
 cal::LoadCellPoints read_points_live(const LoadCellArgs& a, const std::string& channel, const std::string& points_file,
@@ -128,7 +127,7 @@ cal::LoadCellPoints read_points_live(const LoadCellArgs& a, const std::string& c
 
   std::unique_ptr<acq::ByteSource> source;
   cal::SimulatedBench* bench = nullptr;
-  if (a.simulate) {
+  if (a.source.simulate) {
     cal::BenchOptions bo;
     bo.channel = lo.settle.channel;
     bo.force = force;
@@ -146,14 +145,10 @@ cal::LoadCellPoints read_points_live(const LoadCellArgs& a, const std::string& c
     auto b = std::make_unique<cal::SimulatedBench>(bo);
     bench = b.get();
     source = std::move(b);
-  } else if (!a.device.empty()) {
-    source = acq::open_serial({a.device, a.baud});
-  } else if (!a.tcp.empty()) {
-    source = acq::open_tcp(a.tcp);
   } else {
-    if (!(a.replay_rate > 0))
+    if (!a.source.replay.empty() && !(a.source.replay_rate > 0))
       throw ConfigError("calibrate load-cell: --replay needs a pace, --replay-rate > 0 bytes/s");
-    source = acq::open_replay(a.replay, a.replay_rate);
+    source = a.source.open();
   }
   device = source->describe();
   cal::SettledReader reader(*source, po, lo.settle);
@@ -192,7 +187,7 @@ cal::LoadCellPoints read_points_live(const LoadCellArgs& a, const std::string& c
 void run_load_cell(const LoadCellArgs& a) {
   a.out.check();
   const bool from_device = live(a);
-  const int sources = !a.device.empty() + !a.tcp.empty() + !a.replay.empty() + a.simulate;
+  const int sources = a.source.given();
   if (sources > 1) throw ConfigError("calibrate load-cell: give one of --device, --tcp, --replay, --simulate");
   if (from_device && !a.csv.empty())
     throw ConfigError(
@@ -320,10 +315,11 @@ void add_load_cell(CLI::App* parent) {
   cmd->add_flag("--residuals", args->residuals, "Print the residual of every reading");
   args->out.add_to(cmd, "basal.toml");
   auto* src = cmd->add_option_group("live", "Read the counts live from the rig instead of a CSV (one source)");
-  src->add_option("--device", args->device, "Serial device of the ADC board: /dev/ttyUSB0, /dev/ttyACM0, a pty");
-  src->add_option("--tcp", args->tcp, "TCP stream of the ADC board, HOST:PORT");
-  src->add_option("--replay", args->replay, "A raw byte log (silo acquire --raw-log), paced by --replay-rate");
-  src->add_flag("--simulate", args->simulate, "A simulated bench with a known gain and offset (--sim-*), no hardware");
+  src->add_option("--device", args->source.serial, "Serial device of the ADC board: /dev/ttyUSB0, /dev/ttyACM0, a pty");
+  src->add_option("--tcp", args->source.tcp, "TCP stream of the ADC board, HOST:PORT");
+  src->add_option("--replay", args->source.replay, "A raw byte log (silo acquire --raw-log), paced by --replay-rate");
+  src->add_flag("--simulate", args->source.simulate,
+                "A simulated bench with a known gain and offset (--sim-*), no hardware");
   src->add_option("--masses", args->masses,
                   "Masses to place, kg, in order: load and unload, e.g. 0,0.2,0.5,1,0.5,0.2,0 (repeat cycles to "
                   "see the scatter)")
@@ -334,8 +330,9 @@ void add_load_cell(CLI::App* parent) {
   src->add_option("--format", args->format, "Wire format")
       ->check(CLI::IsMember({"binary", "ascii"}))
       ->capture_default_str();
-  src->add_option("--baud", args->baud, "Baud rate of --device (ignored by USB CDC and ptys)")->capture_default_str();
-  src->add_option("--replay-rate", args->replay_rate, "Pace of --replay, bytes/s")->capture_default_str();
+  src->add_option("--baud", args->source.baud, "Baud rate of --device (ignored by USB CDC and ptys)")
+      ->capture_default_str();
+  src->add_option("--replay-rate", args->source.replay_rate, "Pace of --replay, bytes/s")->capture_default_str();
   src->add_option("--rate", args->settle.rate_hz, "Nominal sample rate of the board, Hz")->capture_default_str();
   src->add_option("--settle-window", args->settle.window_s, "Stability window, s")->capture_default_str();
   src->add_option("--settle-sd", args->settle.max_sd_counts,
@@ -457,7 +454,7 @@ void run_mass_height(MassHeightArgs a) {
     a.lin.date = date;
     a.lin.notes = a.notes;
     const auto r = cal::linear_mass_height(a.lin);
-    const double per_metre = r.particle_density * r.packing_fraction * pi * r.silo_diameter * r.silo_diameter / 4;
+    const double per_metre = numerics::mass_per_height(r.particle_density, r.packing_fraction, r.silo_diameter);
     std::printf("mass-height relation '%s': linear, %s\n", r.id.c_str(), r.date.c_str());
     std::printf("  h = m / (rho_p phi pi D^2/4): D_silo %.5g m, rho_p %.5g kg/m^3, phi %.4g\n", r.silo_diameter,
                 r.particle_density, r.packing_fraction);
