@@ -16,6 +16,7 @@
 #include "dem/hertz_mindlin.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
+#include "silo/core/numerics.hpp"
 #include "silo/simulation/contact_model.hpp"
 #include "silo/simulation/dem.hpp"
 #include "silo/simulation/deposition.hpp"
@@ -53,7 +54,7 @@ double estimated_fill_height(const SiloConfig& c, std::size_t n) {
   if (is_given(c.hopper_half_angle))  // the hopper holds less than the cylinder of its height
     return silo_height_holding(
         c, static_cast<double>(n) * grain_volume(c.grain_diameter) * (1 + c.polydispersity * c.polydispersity) / 0.6);
-  const double area = std::numbers::pi * c.silo_diameter * c.silo_diameter / 4;
+  const double area = numerics::cross_section_area(c.silo_diameter);
   return static_cast<double>(n) * grain_volume(c.grain_diameter) * (1 + c.polydispersity * c.polydispersity) /
          (0.6 * area);
 }
@@ -63,7 +64,7 @@ std::size_t target_grains(const SiloConfig& c) {
   if (is_given(c.hopper_half_angle))
     return static_cast<std::size_t>(
         std::ceil(1.15 * 0.64 * silo_volume_below(c, c.fill_height) / grain_volume(c.grain_diameter)));
-  const double area = std::numbers::pi * c.silo_diameter * c.silo_diameter / 4;
+  const double area = numerics::cross_section_area(c.silo_diameter);
   // 15 % more than a dense packing needs; the excess above h0 is removed after settling.
   return static_cast<std::size_t>(std::ceil(1.15 * 0.64 * area * c.fill_height / grain_volume(c.grain_diameter)));
 }
@@ -78,7 +79,7 @@ double column_height(const Dem& dem, double silo_radius, ColumnHeight definition
 // The silo's volume below the column height h0 (the hopper's counted), for the packing fraction.
 double filled_volume(const SiloConfig& c, double h0) {
   if (is_given(c.hopper_half_angle)) return silo_volume_below(c, h0);
-  return std::numbers::pi * (c.silo_diameter / 2) * (c.silo_diameter / 2) * h0;
+  return numerics::cross_section_area(c.silo_diameter) * h0;
 }
 
 double top_surface(const Dem& dem) {
@@ -295,19 +296,37 @@ TimeStepReport time_step(const SiloConfig& c) {
   return r;
 }
 
-results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
-  if (auto e = c.validate()) throw ConfigError(*e);
-  const auto wall_start = Clock::now();
-  auto wall_seconds = [&] { return std::chrono::duration<double>(Clock::now() - wall_start).count(); };
-  const TimeStepReport ts = time_step(c);
-  const double silo_radius = c.silo_diameter / 2;
-  const double mean_mass = c.particle_density * grain_volume(c.grain_diameter);
+namespace {
+
+// One run of run_silo: the configuration, the run's state and the engine, and a method a phase
+// (start from a checkpoint, a packing or a filling; open the orifice; one sample window of the
+// discharge; the results), so that each phase reads apart and the checkpoint holds all there is.
+struct SiloRunner {
+  const SiloConfig& c;
+  const SiloControl& control;
+  const Clock::time_point wall_start = Clock::now();
+  const TimeStepReport ts;
+  const double silo_radius, mean_mass;
   RunState st;
   std::unique_ptr<Dem> dem;
   bool resettled = false;  // a packing_in of other contact parameters, settled again
+  // A stop asked for while filling ends the run at once: settling a tall column of stiff grains
+  // takes minutes, too long to wait for a Ctrl-C (there is no checkpoint of a filling).
+  bool stopped_filling = false;
   double open_contacts_per_grain = -1, open_pairs_per_grain = -1;  // at the opening, when this call opens
+  double particle_steps = 0, discharge_wall = 0;                   // performance of this call's discharge
+  std::size_t windows_this_call = 0;
 
-  auto progress = [&](const char* phase, double t, double q) {
+  SiloRunner(const SiloConfig& config, const SiloControl& ctl)
+      : c(config),
+        control(ctl),
+        ts(time_step(config)),
+        silo_radius(config.silo_diameter / 2),
+        mean_mass(config.particle_density * grain_volume(config.grain_diameter)) {}
+
+  double wall_seconds() const { return std::chrono::duration<double>(Clock::now() - wall_start).count(); }
+
+  void progress(const char* phase, double t, double q) const {
     if (!control.on_progress) return;
     SiloProgress p;
     p.phase = phase;
@@ -317,12 +336,17 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
     p.flow_rate = q;
     p.wall_seconds = wall_seconds();
     control.on_progress(p);
-  };
-  // A stop asked for while filling ends the run at once: settling a tall column of stiff grains
-  // takes minutes, too long to wait for a Ctrl-C (there is no checkpoint of a filling).
-  bool stopped_filling = false;
+  }
+
+  void save_state(const std::filesystem::path& path) const {
+    write_atomically(path, [&](std::ostream& out) {
+      st.save(out);
+      dem->save(out);
+    });
+  }
+
   // Settles to rest: kinetic energy below settle_energy * N m g d for 5 checks in a row.
-  auto settle = [&](double max_time) {
+  void settle(double max_time) {
     const auto chunk = std::max<std::int64_t>(1, std::llround(0.01 / dem->options().dt));
     const double t_end = dem->time() + max_time;
     int quiet = 0;
@@ -341,9 +365,10 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
         progress("filling", dem->time(), 0);
       }
     }
-  };
+  }
 
-  if (control.resume) {
+  // A discharge interrupted with a checkpoint, continued.
+  void resume() {
     dem = read_state(control.checkpoint, st);
     if (!st.discharging) throw FormatError(control.checkpoint.string() + ": checkpoint is not of a discharge");
     if (control.on_snapshot) {
@@ -352,7 +377,10 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
       for (const auto& s : st.snapshots) control.on_snapshot(s);
       st.snapshots.clear();
     }
-  } else if (!control.packing_in.empty()) {
+  }
+
+  // A saved packing, re-settled when it was made with other contact parameters.
+  void load_packing() {
     dem = read_state(control.packing_in, st);
     check_same_grains(*dem, c, control.packing_in);
     if (!same_contact(*dem, c)) {
@@ -374,8 +402,10 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
     double volume = 0;
     for (std::size_t i = 0; i < dem->size(); ++i) volume += 4.0 / 3.0 * std::numbers::pi * std::pow(dem->radius(i), 3);
     st.packing_fraction = volume / filled_volume(c, st.h0);
-  } else {
-    // ---- filling: random sequential deposition in batches, each settled to rest ----
+  }
+
+  // Random sequential deposition in batches, each settled to rest. False when stopped.
+  bool fill() {
     Geometry geo;
     geo.silo_radius = silo_radius;
     geo.orifice_radius = c.orifice_diameter / 2;
@@ -409,12 +439,7 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
       st.fill_height.push_back(column_height(*dem, silo_radius, c.column_height));
       st.fill_grains.push_back(static_cast<double>(dem->size()));
     }
-    if (stopped_filling) {
-      results::Run stopped = ::silo::simulation::detail::run_from_config(c, "DEM silo discharge");
-      stopped.metadata.dem.set("termination", "interrupted");
-      stopped.metadata.dem.set("interrupted_in", "filling");
-      return stopped;
-    }
+    if (stopped_filling) return false;
     st.h0 = column_height(*dem, silo_radius, c.column_height);
     double volume = 0, mass = 0;
     for (std::size_t i = 0; i < dem->size(); ++i) {
@@ -429,63 +454,60 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
         st.save(out);
         dem->save(out);
       });
+    return true;
   }
 
-  dem->set_threads(c.threads);  // a packing or checkpoint was saved with its own thread count
-  {
-    // a packing was saved with its own skin (only the neighbour lists' reach: no physics)
+  // A packing or checkpoint was saved with its own thread count and skin (the neighbour lists'
+  // reach: no physics).
+  void match_threads_and_skin() {
+    dem->set_threads(c.threads);
     const double skin = c.skin_factor * c.grain_diameter * (1 + c.polydispersity);
     if (std::fabs(dem->skin() - skin) > 1e-12 * skin) dem->set_skin(skin);
   }
 
-  const double weight_scale = c.particle_density * st.packing_fraction * std::numbers::pi * c.silo_diameter *
-                              c.silo_diameter / 4 * c.silo_diameter * c.gravity;  // W(D_silo)
-  std::string termination = "filled";
-  double particle_steps = 0, discharge_wall = 0;  // performance of this call's discharge
-  if (!control.fill_only) {
-    // ---- discharge ----
+  void open_orifice() {
+    // Filling and discharge are reported apart: impacts of the deposited batches dominate the
+    // filling's peaks (docs/dem-model.md, "Overlaps").
+    st.fill_max_overlap = dem->stats().max_relative_overlap;
+    st.fill_max_impact = dem->stats().max_impact_speed;
+    std::tie(st.open_mean_overlap, st.open_max_overlap) = contact_overlaps(*dem);
+    // The work per grain of the force pass (bench/README-simulation.md, "Distance to the limit").
+    open_contacts_per_grain = static_cast<double>(dem->contact_count()) / static_cast<double>(dem->size());
+    open_pairs_per_grain = static_cast<double>(dem->neighbour_pairs()) / static_cast<double>(dem->size());
+    dem->reset_phase_stats();
+    dem->set_friction(c.friction);
+    dem->set_orifice_radius(c.orifice_diameter / 2);  // a packing may be discharged through any orifice
+    dem->set_orifice_open(true);
+    st.discharging = true;
+    st.t_open = dem->time();
+    st.last_outflow = 0;
+    st.next_snapshot = 0;
+    st.next_checkpoint = or_default(c.checkpoint_interval, 0);
+  }
+
+  // Snapshots are taken right after steps, before grains are removed (the pair list is then valid).
+  void maybe_snapshot() {
+    const double t_rel = dem->time() - st.t_open;
+    if (!is_given(c.snapshot_interval) || t_rel < st.next_snapshot - 1e-9) return;
+    auto snap = make_snapshot(*dem, t_rel, column_height(*dem, silo_radius, c.column_height));
+    if (control.on_snapshot)
+      control.on_snapshot(snap);
+    else
+      st.snapshots.push_back(std::move(snap));
+    st.next_snapshot += c.snapshot_interval;
+  }
+
+  // The discharge until the silo is empty, the flow stops, the time is up or a stop is asked for.
+  std::string discharge() {
     const auto window = std::max<std::int64_t>(1, std::llround(c.sample_interval / dem->options().dt));
     const std::int64_t chunk = std::max<std::int64_t>(1, window / 20);
-    if (!st.discharging) {
-      // Filling and discharge are reported apart: impacts of the deposited batches dominate the
-      // filling's peaks (docs/dem-model.md, "Overlaps").
-      st.fill_max_overlap = dem->stats().max_relative_overlap;
-      st.fill_max_impact = dem->stats().max_impact_speed;
-      std::tie(st.open_mean_overlap, st.open_max_overlap) = contact_overlaps(*dem);
-      // The work per grain of the force pass (bench/README-simulation.md, "Distance to the limit").
-      open_contacts_per_grain = static_cast<double>(dem->contact_count()) / static_cast<double>(dem->size());
-      open_pairs_per_grain = static_cast<double>(dem->neighbour_pairs()) / static_cast<double>(dem->size());
-      dem->reset_phase_stats();
-      dem->set_friction(c.friction);
-      dem->set_orifice_radius(c.orifice_diameter / 2);  // a packing may be discharged through any orifice
-      dem->set_orifice_open(true);
-      st.discharging = true;
-      st.t_open = dem->time();
-      st.last_outflow = 0;
-      st.next_snapshot = 0;
-      st.next_checkpoint = or_default(c.checkpoint_interval, 0);
-    }
+    if (!st.discharging) open_orifice();
     // Grains leave once their centre is removal.depth below the plate: d_max/2 without snapshots
     // (deeper, the grains in free fall below the orifice set the neighbour-rebuild rate;
     // docs/dem-model.md, "Engine"), deep enough for the coarse-graining kernel with them.
-    const RemovalDepth removal = removal_depth_of(c);
-    const double removal_depth = removal.depth;
-    const double z_remove = -removal_depth;
-    // Snapshots are taken right after steps, before grains are removed (the pair list is then valid).
-    auto maybe_snapshot = [&] {
-      const double t_rel = dem->time() - st.t_open;
-      if (!is_given(c.snapshot_interval) || t_rel < st.next_snapshot - 1e-9) return;
-      auto snap = make_snapshot(*dem, t_rel, column_height(*dem, silo_radius, c.column_height));
-      if (control.on_snapshot)
-        control.on_snapshot(snap);
-      else
-        st.snapshots.push_back(std::move(snap));
-      st.next_snapshot += c.snapshot_interval;
-    };
-    dem->set_outlet(z_remove);  // not part of the engine's checkpoint: set on every call
+    dem->set_outlet(-removal_depth_of(c).depth);  // not part of the engine's checkpoint: set on every call
     double last_report = wall_seconds();
-    std::size_t windows_this_call = 0;
-    termination = "max_time";
+    std::string termination = "max_time";
     for (;;) {
       const double t_rel = dem->time() - st.t_open;
       maybe_snapshot();
@@ -503,154 +525,143 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
         termination = "interrupted";
         break;
       }
-      // One sample window: F_b and the column height averaged over its chunks.
-      const double m_before = st.discharged_mass;
-      const std::uint64_t n_before = st.discharged;
-      double f_sum = 0, h_sum = 0;
-      int samples = 0;
-      const double wall_window = wall_seconds();
-      for (std::int64_t s = 0; s < window; s += chunk) {
-        const std::int64_t k = std::min(chunk, window - s);
-        particle_steps += static_cast<double>(k) * static_cast<double>(dem->size());
-        dem->step(k);
-        maybe_snapshot();
-        // The outlet removes grains after every drift, as LIGGGHTS' outlet mesh deletes them.
-        const auto r = dem->take_outflow();
-        st.discharged += r.count;
-        st.discharged_mass += r.mass;
-        if (r.count) st.last_outflow = dem->time() - st.t_open;
-        f_sum += dem->basal_force();
-        h_sum += column_height(*dem, silo_radius, c.column_height);
-        ++samples;
-      }
-      discharge_wall += wall_seconds() - wall_window;
-      const double dt_window = static_cast<double>(window) * dem->options().dt;
-      const double t_end = dem->time() - st.t_open;
-      st.time.push_back(t_end - dt_window / 2);
-      st.mass.push_back(0.5 * (m_before + st.discharged_mass));
-      st.rate.push_back((st.discharged_mass - m_before) / dt_window);
-      st.rate_grains.push_back(static_cast<double>(st.discharged - n_before) / dt_window);
-      st.force.push_back(f_sum / samples);
-      st.height.push_back(h_sum / samples);
-      st.grains.push_back(0.5 * static_cast<double>(n_before + st.discharged));
-      ++st.windows;
-      ++windows_this_call;
+      const double t_end = sample_window(window, chunk);
       if (wall_seconds() - last_report > 1) {
         last_report = wall_seconds();
         progress("discharge", t_end, st.rate.back());
       }
       if (is_given(c.checkpoint_interval) && !control.checkpoint.empty() && t_end >= st.next_checkpoint) {
         st.next_checkpoint += c.checkpoint_interval;
-        write_atomically(control.checkpoint, [&](std::ostream& out) {
-          st.save(out);
-          dem->save(out);
-        });
+        save_state(control.checkpoint);
       }
     }
-    if (termination == "interrupted" && !control.checkpoint.empty())
-      write_atomically(control.checkpoint, [&](std::ostream& out) {
-        st.save(out);
-        dem->save(out);
-      });
+    if (termination == "interrupted" && !control.checkpoint.empty()) save_state(control.checkpoint);
+    return termination;
   }
 
-  // ---- the results ----
-  results::Run run = ::silo::simulation::detail::run_from_config(c, "DEM silo discharge");
-  auto& md = run.metadata;
-  md.unit_grain_mass = st.grains_total ? st.total_mass / static_cast<double>(st.grains_total) : not_given;
-  md.fill_height = st.h0;
-  md.packing_fraction = st.packing_fraction;
-  auto& dm = md.dem;
-  const auto& o = dem->options();
-  dm.set("engine", "silo built-in DEM, LIGGGHTS 3.8 model hertz tangential history (docs/dem-model.md)");
-  dm.set("integrator", "velocity Verlet with rotation");
-  // the instruction set of the pair kernel (the same bits on every one; docs/dem-model.md)
-  dm.set("pair_kernel", detail::pair_kernel_name());
-  if (open_pairs_per_grain >= 0) {  // this call opened the orifice (not a resumed discharge)
-    dm.set("contacts_per_grain_at_opening", open_contacts_per_grain, units::dimensionless);
-    dm.set("neighbour_pairs_per_grain_at_opening", open_pairs_per_grain, units::dimensionless);
-  }
-  dm.set("termination", termination);
-  dm.set("walls", "contact_j = -(wall+1): 0 side_wall, 1 bottom_plate, 2 orifice_rim, 3 lid, 4 hopper");
-  dm.set("time_step", o.dt, units::second);
-  dm.set("dt_factor", is_given(c.dt) ? o.dt / ts.contact_time : c.dt_factor, units::dimensionless);
-  dm.set("contact_time", ts.contact_time, units::second);
-  dm.set("contact_time_impact_speed", ts.impact_speed, units::m_per_s);
-  // During the discharge (or the filling, for --fill-only) the engine's peaks are this phase's.
-  const bool opened = st.discharging;
-  const double fill_overlap = opened ? st.fill_max_overlap : dem->stats().max_relative_overlap;
-  const double fill_impact = opened ? st.fill_max_impact : dem->stats().max_impact_speed;
-  const double v_seen = std::max(fill_impact, opened ? dem->stats().max_impact_speed : 0.0);
-  if (v_seen > 0) {
-    const double d_min = c.grain_diameter * (1 - c.polydispersity);
-    const Material mp{c.youngs_modulus, c.poisson_ratio};
-    const double t_seen =
-        hertz_contact_time(c.particle_density * grain_volume(d_min) / 2, d_min / 4,
-                           contact_constants(mp, mp, c.restitution, c.friction).effective_youngs, v_seen);
-    dm.set("max_impact_speed_seen", v_seen, units::m_per_s);
-    dm.set("contact_time_at_max_impact", t_seen, units::second);
-    dm.set("dt_over_contact_time_seen", o.dt / t_seen, units::dimensionless);
-  }
-  dm.set("max_relative_overlap_seen", std::max(fill_overlap, opened ? dem->stats().max_relative_overlap : 0.0),
-         units::dimensionless);
-  dm.set("max_relative_overlap_filling", fill_overlap, units::dimensionless);
-  dm.set("max_impact_speed_filling", fill_impact, units::m_per_s);
-  if (opened) {
-    dm.set("max_relative_overlap_discharge", dem->stats().max_relative_overlap, units::dimensionless);
-    dm.set("max_impact_speed_discharge", dem->stats().max_impact_speed, units::m_per_s);
-    dm.set("mean_relative_overlap_at_opening", st.open_mean_overlap, units::dimensionless);
-    dm.set("max_relative_overlap_at_opening", st.open_max_overlap, units::dimensionless);
-  }
-  dm.set("seed", static_cast<double>(c.seed), units::dimensionless);
-  if (resettled) dm.set("packing_resettled", control.packing_in.string());
-  dm.set("grains_total", static_cast<double>(st.grains_total), units::dimensionless);
-  dm.set("wall_youngs_modulus", o.wall.youngs_modulus, units::pascal);
-  dm.set("wall_poisson_ratio", o.wall.poisson_ratio, units::dimensionless);
-  dm.set("wall_restitution", o.wall_restitution, units::dimensionless);
-  dm.set("wall_friction", o.wall_friction, units::dimensionless);
-  dm.set("filling_friction", c.filling_friction, units::dimensionless);
-  dm.set("fill_batches", static_cast<double>(c.fill_batches), units::dimensionless);
-  dm.set("settle_energy", c.settle_energy, units::dimensionless);
-  dm.set("gravity", c.gravity, "m/s^2");
-  dm.set("skin", o.skin, units::metre);
-  dm.set("sample_interval", c.sample_interval, units::second);
-  {
-    const RemovalDepth removal = removal_depth_of(c);
-    dm.set("removal_depth", removal.depth, units::metre);
-    dm.set("column_height", column_height_name(c.column_height));
-    dm.set("removal_depth_rule", removal.rule);
-    dm.set("cg_width", is_given(c.cg_width) ? c.cg_width : 0.5 * c.grain_diameter, units::metre);
-  }
-  dm.set("weight_scale", weight_scale, units::newton);
-  dm.set("threads", static_cast<double>(c.threads), units::dimensionless);
-  dm.set("neighbour_builds", static_cast<double>(dem->stats().neighbour_builds), units::dimensionless);
-  dm.set("wall_seconds", wall_seconds(), units::second);
-  // Where the engine's time went in the discharge (wall-clock seconds; the filling when not opened).
-  dm.set("profile_rebuild_seconds", dem->profile().rebuild_seconds, units::second);
-  dm.set("profile_pair_force_seconds", dem->profile().pair_seconds, units::second);
-  dm.set("profile_sum_wall_kick_seconds", dem->profile().sum_seconds, units::second);
-  dm.set("profile_kick_drift_seconds", dem->profile().integrate_seconds, units::second);
-  dm.set("profile_pair_wait_seconds", dem->profile().pair_wait_seconds, units::second);
-  dm.set("profile_sum_wait_seconds", dem->profile().sum_wait_seconds, units::second);
-  dm.set("profile_single_thread_evaluations", static_cast<double>(dem->profile().single_thread_evaluations),
-         units::dimensionless);
-  if (discharge_wall > 0) {
-    dm.set("discharge_particle_steps", particle_steps, units::dimensionless);
-    dm.set("discharge_wall_seconds", discharge_wall, units::second);
-    dm.set("particle_steps_per_second", particle_steps / discharge_wall, "1/s");
+  // One sample window: Q from the grains that left, F_b and the column height averaged over its
+  // chunks. Returns the window's end, in time since the opening.
+  double sample_window(std::int64_t window, std::int64_t chunk) {
+    const double m_before = st.discharged_mass;
+    const std::uint64_t n_before = st.discharged;
+    double f_sum = 0, h_sum = 0;
+    int samples = 0;
+    const double wall_window = wall_seconds();
+    for (std::int64_t s = 0; s < window; s += chunk) {
+      const std::int64_t k = std::min(chunk, window - s);
+      particle_steps += static_cast<double>(k) * static_cast<double>(dem->size());
+      dem->step(k);
+      maybe_snapshot();
+      // The outlet removes grains after every drift, as LIGGGHTS' outlet mesh deletes them.
+      const auto r = dem->take_outflow();
+      st.discharged += r.count;
+      st.discharged_mass += r.mass;
+      if (r.count) st.last_outflow = dem->time() - st.t_open;
+      f_sum += dem->basal_force();
+      h_sum += column_height(*dem, silo_radius, c.column_height);
+      ++samples;
+    }
+    discharge_wall += wall_seconds() - wall_window;
+    const double dt_window = static_cast<double>(window) * dem->options().dt;
+    const double t_end = dem->time() - st.t_open;
+    st.time.push_back(t_end - dt_window / 2);
+    st.mass.push_back(0.5 * (m_before + st.discharged_mass));
+    st.rate.push_back((st.discharged_mass - m_before) / dt_window);
+    st.rate_grains.push_back(static_cast<double>(st.discharged - n_before) / dt_window);
+    st.force.push_back(f_sum / samples);
+    st.height.push_back(h_sum / samples);
+    st.grains.push_back(0.5 * static_cast<double>(n_before + st.discharged));
+    ++st.windows;
+    ++windows_this_call;
+    return t_end;
   }
 
-  results::Table filling;
-  filling.set(names::time, units::second, st.fill_time);
-  filling.set(names::fill_height, units::metre, st.fill_height);
-  filling.set(names::basal_force, units::newton, st.fill_force);
-  std::vector<double> fill_norm;
-  for (double f : st.fill_force) fill_norm.push_back(f / weight_scale);
-  filling.set(names::basal_force_normalized, units::dimensionless, fill_norm);
-  filling.set("grains", units::dimensionless, st.fill_grains);
-  run.filling = std::move(filling);
+  results::Run results(const std::string& termination) {
+    const double weight_scale =  // W(D_silo)
+        numerics::mass_per_height(c.particle_density, st.packing_fraction, c.silo_diameter) * c.silo_diameter *
+        c.gravity;
+    results::Run run = ::silo::simulation::detail::run_from_config(c, "DEM silo discharge");
+    auto& md = run.metadata;
+    md.unit_grain_mass = st.grains_total ? st.total_mass / static_cast<double>(st.grains_total) : not_given;
+    md.fill_height = st.h0;
+    md.packing_fraction = st.packing_fraction;
+    auto& dm = md.dem;
+    const auto& o = dem->options();
+    dm.set("engine", "silo built-in DEM, LIGGGHTS 3.8 model hertz tangential history (docs/dem-model.md)");
+    dm.set("integrator", "velocity Verlet with rotation");
+    // the instruction set of the pair kernel (the same bits on every one; docs/dem-model.md)
+    dm.set("pair_kernel", detail::pair_kernel_name());
+    if (open_pairs_per_grain >= 0) {  // this call opened the orifice (not a resumed discharge)
+      dm.set("contacts_per_grain_at_opening", open_contacts_per_grain, units::dimensionless);
+      dm.set("neighbour_pairs_per_grain_at_opening", open_pairs_per_grain, units::dimensionless);
+    }
+    dm.set("termination", termination);
+    dm.set("walls", "contact_j = -(wall+1): 0 side_wall, 1 bottom_plate, 2 orifice_rim, 3 lid, 4 hopper");
+    dm.set("time_step", o.dt, units::second);
+    dm.set("dt_factor", is_given(c.dt) ? o.dt / ts.contact_time : c.dt_factor, units::dimensionless);
+    dm.set("contact_time", ts.contact_time, units::second);
+    dm.set("contact_time_impact_speed", ts.impact_speed, units::m_per_s);
+    describe_peaks(dm);
+    dm.set("seed", static_cast<double>(c.seed), units::dimensionless);
+    if (resettled) dm.set("packing_resettled", control.packing_in.string());
+    dm.set("grains_total", static_cast<double>(st.grains_total), units::dimensionless);
+    dm.set("wall_youngs_modulus", o.wall.youngs_modulus, units::pascal);
+    dm.set("wall_poisson_ratio", o.wall.poisson_ratio, units::dimensionless);
+    dm.set("wall_restitution", o.wall_restitution, units::dimensionless);
+    dm.set("wall_friction", o.wall_friction, units::dimensionless);
+    dm.set("filling_friction", c.filling_friction, units::dimensionless);
+    dm.set("fill_batches", static_cast<double>(c.fill_batches), units::dimensionless);
+    dm.set("settle_energy", c.settle_energy, units::dimensionless);
+    dm.set("gravity", c.gravity, "m/s^2");
+    dm.set("skin", o.skin, units::metre);
+    dm.set("sample_interval", c.sample_interval, units::second);
+    {
+      const RemovalDepth removal = removal_depth_of(c);
+      dm.set("removal_depth", removal.depth, units::metre);
+      dm.set("column_height", column_height_name(c.column_height));
+      dm.set("removal_depth_rule", removal.rule);
+      dm.set("cg_width", is_given(c.cg_width) ? c.cg_width : 0.5 * c.grain_diameter, units::metre);
+    }
+    dm.set("weight_scale", weight_scale, units::newton);
+    dm.set("threads", static_cast<double>(c.threads), units::dimensionless);
+    dm.set("neighbour_builds", static_cast<double>(dem->stats().neighbour_builds), units::dimensionless);
+    dm.set("wall_seconds", wall_seconds(), units::second);
+    // Where the engine's time went in the discharge (wall-clock seconds; the filling when not opened).
+    dm.set("profile_rebuild_seconds", dem->profile().rebuild_seconds, units::second);
+    dm.set("profile_pair_force_seconds", dem->profile().pair_seconds, units::second);
+    dm.set("profile_sum_wall_kick_seconds", dem->profile().sum_seconds, units::second);
+    dm.set("profile_kick_drift_seconds", dem->profile().integrate_seconds, units::second);
+    dm.set("profile_pair_wait_seconds", dem->profile().pair_wait_seconds, units::second);
+    dm.set("profile_sum_wait_seconds", dem->profile().sum_wait_seconds, units::second);
+    dm.set("profile_single_thread_evaluations", static_cast<double>(dem->profile().single_thread_evaluations),
+           units::dimensionless);
+    if (discharge_wall > 0) {
+      dm.set("discharge_particle_steps", particle_steps, units::dimensionless);
+      dm.set("discharge_wall_seconds", discharge_wall, units::second);
+      dm.set("particle_steps_per_second", particle_steps / discharge_wall, "1/s");
+    }
 
-  if (!st.time.empty() || st.discharging) {
+    run.filling = filling_table(weight_scale);
+    if (!st.time.empty() || st.discharging) run.discharge = discharge_table(weight_scale);
+    run.snapshots = std::move(st.snapshots);
+    return run;
+  }
+
+  // The filling curve F_b(h) of the batches (the paper's Janssen curve), F_b / W(D_silo) too.
+  results::Table filling_table(double weight_scale) const {
+    results::Table filling;
+    filling.set(names::time, units::second, st.fill_time);
+    filling.set(names::fill_height, units::metre, st.fill_height);
+    filling.set(names::basal_force, units::newton, st.fill_force);
+    std::vector<double> fill_norm;
+    for (double f : st.fill_force) fill_norm.push_back(f / weight_scale);
+    filling.set(names::basal_force_normalized, units::dimensionless, fill_norm);
+    filling.set("grains", units::dimensionless, st.fill_grains);
+    return filling;
+  }
+
+  // The discharge curves, one row a sample window.
+  results::Table discharge_table(double weight_scale) const {
     results::Table t;
     t.set(names::time, units::second, st.time);
     t.set(names::discharged_mass, units::kilogram, st.mass);
@@ -665,10 +676,59 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
     t.attributes.set("fill_height_source", c.column_height == ColumnHeight::grain_tops
                                                ? "mean over 8 radial bins of the highest grain top z + R"
                                                : "mean over 8 radial bins of the highest grain centre z");
-    run.discharge = std::move(t);
+    return t;
   }
-  run.snapshots = std::move(st.snapshots);
-  return run;
+
+  // The peaks of overlap and impact speed of the filling and the discharge, and the contact time
+  // at the fastest impact seen.
+  void describe_peaks(results::Attributes& dm) const {
+    const auto& o = dem->options();
+    // During the discharge (or the filling, for --fill-only) the engine's peaks are this phase's.
+    const bool opened = st.discharging;
+    const double fill_overlap = opened ? st.fill_max_overlap : dem->stats().max_relative_overlap;
+    const double fill_impact = opened ? st.fill_max_impact : dem->stats().max_impact_speed;
+    const double v_seen = std::max(fill_impact, opened ? dem->stats().max_impact_speed : 0.0);
+    if (v_seen > 0) {
+      const double d_min = c.grain_diameter * (1 - c.polydispersity);
+      const Material mp{c.youngs_modulus, c.poisson_ratio};
+      const double t_seen =
+          hertz_contact_time(c.particle_density * grain_volume(d_min) / 2, d_min / 4,
+                             contact_constants(mp, mp, c.restitution, c.friction).effective_youngs, v_seen);
+      dm.set("max_impact_speed_seen", v_seen, units::m_per_s);
+      dm.set("contact_time_at_max_impact", t_seen, units::second);
+      dm.set("dt_over_contact_time_seen", o.dt / t_seen, units::dimensionless);
+    }
+    dm.set("max_relative_overlap_seen", std::max(fill_overlap, opened ? dem->stats().max_relative_overlap : 0.0),
+           units::dimensionless);
+    dm.set("max_relative_overlap_filling", fill_overlap, units::dimensionless);
+    dm.set("max_impact_speed_filling", fill_impact, units::m_per_s);
+    if (opened) {
+      dm.set("max_relative_overlap_discharge", dem->stats().max_relative_overlap, units::dimensionless);
+      dm.set("max_impact_speed_discharge", dem->stats().max_impact_speed, units::m_per_s);
+      dm.set("mean_relative_overlap_at_opening", st.open_mean_overlap, units::dimensionless);
+      dm.set("max_relative_overlap_at_opening", st.open_max_overlap, units::dimensionless);
+    }
+  }
+};
+
+}  // namespace
+
+results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
+  if (auto e = c.validate()) throw ConfigError(*e);
+  SiloRunner r(c, control);
+  if (control.resume) {
+    r.resume();
+  } else if (!control.packing_in.empty()) {
+    r.load_packing();
+  } else if (!r.fill()) {
+    results::Run stopped = ::silo::simulation::detail::run_from_config(c, "DEM silo discharge");
+    stopped.metadata.dem.set("termination", "interrupted");
+    stopped.metadata.dem.set("interrupted_in", "filling");
+    return stopped;
+  }
+  r.match_threads_and_skin();
+  const std::string termination = control.fill_only ? "filled" : r.discharge();
+  return r.results(termination);
 }
 
 results::Run run_silo_streaming(const SiloConfig& c, SiloControl control, const std::filesystem::path& output) {
