@@ -250,194 +250,217 @@ std::string detail::friction_command(double particle, double wall) {
          num(wall) + " " + num(wall);
 }
 
-DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const DeckOptions& options) {
-  if (auto e = c.validate()) throw ConfigError(*e);
-  if (auto e = options.validate()) throw ConfigError("liggghts deck: " + *e);
-  const Layout l = layout_of(c);
-  const TimeStepReport ts = time_step(c);
+namespace {
+
+// A deck being written: the plan (layout, time step, windows, radii, materials) and the input
+// script, one method a section of it in the order LIGGGHTS reads them. The seeds are drawn in
+// that order too, so that a configuration always gives the same deck.
+struct DeckWriter {
+  const SiloConfig& c;
+  const DeckOptions& options;
+  const Layout l;
+  const TimeStepReport ts;
   DeckSummary sum;
-  sum.directory = directory;
-  sum.grains = l.grains;
-  sum.dt = ts.dt;
-  sum.contact_time = ts.contact_time;
-  sum.window_steps = std::max<std::int64_t>(1, std::llround(c.sample_interval / ts.dt));
-  // F_b and the column height are sampled about 20 times per window, as in the built-in DEM.
-  const std::int64_t chunk = divisor_at_most(sum.window_steps, sum.window_steps / 20);
-  // Dumps every whole number of sample windows, so that they fall on window boundaries.
-  if (is_given(c.snapshot_interval))
-    sum.snapshot_steps =
-        sum.window_steps * std::max<std::int64_t>(1, std::llround(c.snapshot_interval / c.sample_interval));
-  const std::int64_t align = sum.snapshot_steps > 0 ? sum.snapshot_steps : sum.window_steps;
-  const std::int64_t thermo = options.thermo_steps > 0 ? options.thermo_steps : sum.window_steps;
-  sum.radii = size_classes(c.grain_diameter, c.polydispersity, options.size_classes);
-  const auto materials = material_commands(c, c.filling_friction);
-  sum.soft_particles = std::find(materials.begin(), materials.end(), "soft_particles yes") != materials.end();
-  sum.hard_particles = std::find(materials.begin(), materials.end(), "hard_particles yes") != materials.end();
-  sum.mesh_segments = options.mesh_segments > 0 ? options.mesh_segments
-                                                : std::max(segments_for(l.orifice_radius, c.grain_diameter, 0.01),
-                                                           segments_for(l.silo_radius, c.grain_diameter, 0.01));
-  const int n_seg = sum.mesh_segments;
-  sum.side_wall_primitive = sum.snapshot_steps == 0;
-  sum.hopper_height = l.hopper_height;
-  const bool hopper = l.hopper_height > 0;
-  const double mean_mass = c.particle_density * grain_volume(c.grain_diameter);
-  const double mu_wall = or_default(c.wall_friction, c.friction);
-  SeedSource seeds(c.seed);
-
-  // ---- write into a temporary folder, rename at the end (no half-written deck) ----
-  fs::path target = fs::absolute(directory).lexically_normal();
-  if (target.filename().empty()) target = target.parent_path();  // "deck/"
-  if (fs::exists(target) && !fs::is_directory(target))
-    throw ConfigError(target.string() + ": exists and is not a folder");
-  if (fs::exists(target) && !fs::is_empty(target) && !fs::exists(target / "deck.toml"))
-    throw ConfigError(target.string() + ": exists, is not empty and is not a silo deck; choose another folder");
-  const fs::path tmp = target.parent_path() / (target.filename().string() + ".partial");
-  fs::remove_all(tmp);
-  std::error_code made;
-  fs::create_directories(tmp / "dump", made);
-  if (made) throw ConfigError(tmp.parent_path().string() + ": cannot create the deck folder: " + made.message());
-  // Anything failing below (a full disk) leaves no half-written deck behind.
-  struct RemoveUnlessDone {
-    const fs::path& folder;
-    bool done = false;
-    ~RemoveUnlessDone() {
-      std::error_code ec;
-      if (!done) fs::remove_all(folder, ec);
-    }
-  } partial{tmp};
-
-  // The side wall polygon circumscribes the cylinder: no face lies inside it (an inscribed one would
-  // sit up to its sagitta, 1 % of d, inside: more than hard grains' overlaps). With a hopper it still
-  // starts at z = 0, as the primitive zcylinder (unbounded in z) does: below z_h no grain inside the
-  // cone reaches it, so both side walls are the same wall.
-  const int side_segments = segments_for(l.silo_radius, c.grain_diameter, 0.01);
-  write_stl(tmp / "side_wall.stl", "side_wall",
-            cylinder_mesh(l.silo_radius / std::cos(pi / side_segments), 0, l.side_top, side_segments));
-  // The hopper cone takes the flat plate's place, file and role (wall 1, the basal force F_b).
-  write_stl(tmp / "bottom_plate.stl", hopper ? "hopper_cone" : "bottom_plate",
-            hopper ? cone_mesh(l.orifice_radius, l.cone_top_radius, 0, l.cone_top_z, n_seg)
-                   : annulus_mesh(l.orifice_radius, l.plate_radius, 0, n_seg));
-  write_stl(tmp / "plug.stl", "plug", disk_mesh(l.orifice_radius, 0, n_seg));
-  // The outlet counter must cover the whole cross-section: add its centre.
-  {
-    auto outlet = disk_mesh(0.25 * l.plate_radius, l.outlet_z, 32);
-    auto ring = annulus_mesh(0.25 * l.plate_radius, l.plate_radius, l.outlet_z, 32);
-    outlet.insert(outlet.end(), ring.begin(), ring.end());
-    write_stl(tmp / "outlet.stl", "outlet", outlet);
-  }
-
+  std::int64_t chunk = 1, align = 1, thermo = 1;
+  std::vector<std::string> materials;
+  int n_seg = 0;
+  bool hopper = false;
+  double mean_mass = 0, mu_wall = 0;
+  SeedSource seeds;
   std::ostringstream s;
-  auto line = [&](const std::string& x) { s << x << "\n"; };
-  line("# LIGGGHTS 3.8 deck written by silo (docs/liggghts.md): silo discharge, fill, settle, open, discharge.");
-  line("# Run: sh run_mpi.sh [N]   or   sbatch run_slurm.sh");
-  if (hopper)
-    line("# Bottom: a conical hopper, half-angle " + degrees(c.hopper_half_angle) + " from the vertical, orifice D = " +
-         num(c.orifice_diameter) + " m at its apex z = 0, meeting the cylinder at z_h = " + num(l.hopper_height) +
-         " m (bottom_plate.stl holds the cone).");
-  else
-    line("# Bottom: the flat plate z = 0 with the orifice D = " + num(c.orifice_diameter) + " m.");
-  line("atom_style granular");
-  line("atom_modify map array");
-  line("boundary f f f");
-  line("newton off");
-  line("communicate single vel yes");
-  line("units si");
-  line("# A tall silo: split across x only, else every grain sits on one rank.");
-  line("processors * 1 1");
-  line("region domain block " + num(-l.box_half) + " " + num(l.box_half) + " " + num(-l.box_half) + " " +
-       num(l.box_half) + " " + num(l.box_z_lo) + " " + num(l.box_z_hi) + " units box");
-  line("create_box 2 domain");
-  line("neighbor " + num(c.skin_factor * l.d_max) + " bin");
-  line("neigh_modify delay 0");
-  line("");
-  line("# Materials: type 1 grains, type 2 walls. Filling friction mu_F = " + num(c.filling_friction));
-  for (const auto& m : materials) line(m);
-  line("# Hertz-Mindlin no-slip; LIGGGHTS' default would have no tangential force.");
-  line("pair_style gran model hertz tangential history");
-  line("pair_coeff * *");
-  line("timestep " + num(ts.dt));
-  line("fix gravi all gravity " + num(c.gravity) + " vector 0.0 0.0 -1.0");
-  line("");
-  line(std::string(
-           "# Walls (meshes written by silo). Mesh order = wall number of contacts: 0 side_wall, 1 bottom_plate") +
-       (hopper ? " (the hopper cone)." : "."));
-  line("fix side all mesh/surface file side_wall.stl type 2");
-  line("fix plate all mesh/surface/stress file bottom_plate.stl type 2");
-  line("fix plug all mesh/surface file plug.stl type 2");
-  line("fix outlet all mesh/surface/planar file outlet.stl type 2");
-  line("# Only one mesh wall/gran may exist, and a wall/gran/local compute (defined before the first run) pins it:");
-  line("# the plug stays in it and is pulled down out of the way to open the orifice.");
-  if (sum.side_wall_primitive) {
-    // Without contact dumps the side wall is LIGGGHTS' exact cylinder, as in the built-in DEM.
-    line("fix walls all wall/gran model hertz tangential history mesh n_meshes 2 meshes plate plug");
-    line("fix cylinder all wall/gran model hertz tangential history primitive type 2 zcylinder " + num(l.silo_radius) +
-         " 0 0");
-  } else {
-    line("# The contact dumps number the meshes: the side wall is the circumscribing polygon of side_wall.stl.");
-    line("fix walls all wall/gran model hertz tangential history mesh n_meshes 3 meshes side plate plug");
-  }
-  line("");
-  line("# Grains: " + std::to_string(sum.radii.size()) + " discrete radii, equal number fractions (d (1 +- " +
-       num(c.polydispersity) + "))");
-  std::string dist = "fix pdd all particledistribution/discrete/numberbased " + std::to_string(seeds.next()) + " " +
-                     std::to_string(sum.radii.size());
-  for (std::size_t k = 0; k < sum.radii.size(); ++k) {
-    line("fix pts" + std::to_string(k + 1) + " all particletemplate/sphere " + std::to_string(seeds.next()) +
-         " atom_type 1 density constant " + num(c.particle_density) + " radius constant " + num(sum.radii[k]));
-    dist += " pts" + std::to_string(k + 1) + " " + num(1.0 / static_cast<double>(sum.radii.size()));
-  }
-  line(dist);
-  line("fix integr all nve/sphere");
-  line("fix ts all check/timestep/gran " + std::to_string(thermo) + " 0.1 0.1");
-  line("");
-  line(std::string("# Monitors: the ") + (hopper ? "hopper cone's" : "plate") +
-       " force, the kinetic energy, the grain volume and the tops of 8 radial bins.");
-  line("compute rad all property/atom radius");
-  line("compute kin all ke");
-  line("variable vol atom 4.18879020478639*c_rad^3");
-  line("compute vsum all reduce sum v_vol");
-  // The column height's definition (silo_run.hpp, ColumnHeight): the highest centre or top per bin.
-  line(c.column_height == ColumnHeight::grain_tops ? "variable top atom z+c_rad" : "variable top atom z");
-  for (int k = 0; k < 8; ++k) {
-    const double r_lo = l.silo_radius * k / 8, r_hi = k == 7 ? l.box_half : l.silo_radius * (k + 1) / 8;
-    const std::string id = std::to_string(k + 1);
-    // Only grains above the plate count; LIGGGHTS 3.8 takes no -INF bounds and no 1-region intersect.
-    line("region rin" + id + " cylinder z 0 0 " + num(r_hi) + " 0 " + num(l.box_z_hi) + " units box");
-    if (k == 0) {
-      line("region ring" + id + " cylinder z 0 0 " + num(r_hi) + " 0 " + num(l.box_z_hi) + " units box");
-    } else {
-      line("region rout" + id + " cylinder z 0 0 " + num(r_lo) + " " + num(l.box_z_lo) + " " + num(l.box_z_hi) +
-           " side out units box");
-      line("region ring" + id + " intersect 2 rin" + id + " rout" + id);
-    }
-    line("compute top" + id + " all reduce/region ring" + id + " max v_top");
-    line("variable h" + id + " equal c_top" + id);
-  }
-  if (sum.snapshot_steps > 0) {
-    line("# Contact computes must exist before the first run (dumped from the opening on).");
-    line("compute pc all pair/gran/local pos id force delta");
-    line("compute wc all wall/gran/local pos id force delta");
-  }
-  line("variable t equal step*" + num(ts.dt));
-  line("variable stepv equal step");
-  line("variable natoms equal atoms");
-  line("variable fz equal f_plate[3]");
-  line("variable ke equal c_kin");
-  line("variable gvol equal c_vsum");
-  line("variable mtot equal mass(all)");
-  line("variable lim equal " + num(c.settle_energy * mean_mass * c.gravity * c.grain_diameter) + "*atoms");
-  line("thermo_style custom step atoms c_kin v_fz c_vsum c_top1 c_top2 c_top3 c_top4 c_top5 c_top6 c_top7 c_top8 cpu");
-  line("# A new thermo_style resets thermo_modify: keep this after it.");
-  line("thermo_modify lost ignore norm no");
-  line("thermo " + std::to_string(thermo));
-  line("");
-
   const std::string tops = "${h1} ${h2} ${h3} ${h4} ${h5} ${h6} ${h7} ${h8}";
-  const auto check_steps = std::max<std::int64_t>(1, std::llround(0.05 / ts.dt));
-  const auto max_checks = std::max<std::int64_t>(1, std::llround(c.max_settle_time / 0.05));
-  const auto fall_steps =
-      std::max<std::int64_t>(1, std::llround(1.2 * std::sqrt(2 * l.insert_z_hi / c.gravity) / ts.dt));
-  auto settle = [&](const std::string& tag) {
+  std::int64_t check_steps = 1, max_checks = 1;
+
+  DeckWriter(const SiloConfig& config, const fs::path& directory, const DeckOptions& deck_options)
+      : c(config), options(deck_options), l(layout_of(config)), ts(time_step(config)), seeds(config.seed) {
+    sum.directory = directory;
+    sum.grains = l.grains;
+    sum.dt = ts.dt;
+    sum.contact_time = ts.contact_time;
+    sum.window_steps = std::max<std::int64_t>(1, std::llround(c.sample_interval / ts.dt));
+    // F_b and the column height are sampled about 20 times per window, as in the built-in DEM.
+    chunk = divisor_at_most(sum.window_steps, sum.window_steps / 20);
+    // Dumps every whole number of sample windows, so that they fall on window boundaries.
+    if (is_given(c.snapshot_interval))
+      sum.snapshot_steps =
+          sum.window_steps * std::max<std::int64_t>(1, std::llround(c.snapshot_interval / c.sample_interval));
+    align = sum.snapshot_steps > 0 ? sum.snapshot_steps : sum.window_steps;
+    thermo = options.thermo_steps > 0 ? options.thermo_steps : sum.window_steps;
+    sum.radii = size_classes(c.grain_diameter, c.polydispersity, options.size_classes);
+    materials = material_commands(c, c.filling_friction);
+    sum.soft_particles = std::find(materials.begin(), materials.end(), "soft_particles yes") != materials.end();
+    sum.hard_particles = std::find(materials.begin(), materials.end(), "hard_particles yes") != materials.end();
+    sum.mesh_segments = options.mesh_segments > 0 ? options.mesh_segments
+                                                  : std::max(segments_for(l.orifice_radius, c.grain_diameter, 0.01),
+                                                             segments_for(l.silo_radius, c.grain_diameter, 0.01));
+    n_seg = sum.mesh_segments;
+    sum.side_wall_primitive = sum.snapshot_steps == 0;
+    sum.hopper_height = l.hopper_height;
+    hopper = l.hopper_height > 0;
+    mean_mass = c.particle_density * grain_volume(c.grain_diameter);
+    mu_wall = or_default(c.wall_friction, c.friction);
+  }
+
+  void line(const std::string& x) { s << x << "\n"; }
+
+  // The meshes of the walls, the plug and the outlet counter, as STL files in `dir`.
+  void write_meshes(const fs::path& tmp) const {
+    // The side wall polygon circumscribes the cylinder: no face lies inside it (an inscribed one would
+    // sit up to its sagitta, 1 % of d, inside: more than hard grains' overlaps). With a hopper it still
+    // starts at z = 0, as the primitive zcylinder (unbounded in z) does: below z_h no grain inside the
+    // cone reaches it, so both side walls are the same wall.
+    const int side_segments = segments_for(l.silo_radius, c.grain_diameter, 0.01);
+    write_stl(tmp / "side_wall.stl", "side_wall",
+              cylinder_mesh(l.silo_radius / std::cos(pi / side_segments), 0, l.side_top, side_segments));
+    // The hopper cone takes the flat plate's place, file and role (wall 1, the basal force F_b).
+    write_stl(tmp / "bottom_plate.stl", hopper ? "hopper_cone" : "bottom_plate",
+              hopper ? cone_mesh(l.orifice_radius, l.cone_top_radius, 0, l.cone_top_z, n_seg)
+                     : annulus_mesh(l.orifice_radius, l.plate_radius, 0, n_seg));
+    write_stl(tmp / "plug.stl", "plug", disk_mesh(l.orifice_radius, 0, n_seg));
+    // The outlet counter must cover the whole cross-section: add its centre.
+    {
+      auto outlet = disk_mesh(0.25 * l.plate_radius, l.outlet_z, 32);
+      auto ring = annulus_mesh(0.25 * l.plate_radius, l.plate_radius, l.outlet_z, 32);
+      outlet.insert(outlet.end(), ring.begin(), ring.end());
+      write_stl(tmp / "outlet.stl", "outlet", outlet);
+    }
+  }
+
+  // The whole input script in.silo.
+  std::string input_script() {
+    header();
+    materials_and_contact();
+    walls();
+    grains();
+    monitors();
+    filling();
+    opening();
+    discharge();
+    return s.str();
+  }
+
+  void header() {
+    line("# LIGGGHTS 3.8 deck written by silo (docs/liggghts.md): silo discharge, fill, settle, open, discharge.");
+    line("# Run: sh run_mpi.sh [N]   or   sbatch run_slurm.sh");
+    if (hopper)
+      line("# Bottom: a conical hopper, half-angle " + degrees(c.hopper_half_angle) +
+           " from the vertical, orifice D = " + num(c.orifice_diameter) +
+           " m at its apex z = 0, meeting the cylinder at z_h = " + num(l.hopper_height) +
+           " m (bottom_plate.stl holds the cone).");
+    else
+      line("# Bottom: the flat plate z = 0 with the orifice D = " + num(c.orifice_diameter) + " m.");
+    line("atom_style granular");
+    line("atom_modify map array");
+    line("boundary f f f");
+    line("newton off");
+    line("communicate single vel yes");
+    line("units si");
+    line("# A tall silo: split across x only, else every grain sits on one rank.");
+    line("processors * 1 1");
+    line("region domain block " + num(-l.box_half) + " " + num(l.box_half) + " " + num(-l.box_half) + " " +
+         num(l.box_half) + " " + num(l.box_z_lo) + " " + num(l.box_z_hi) + " units box");
+    line("create_box 2 domain");
+    line("neighbor " + num(c.skin_factor * l.d_max) + " bin");
+    line("neigh_modify delay 0");
+  }
+
+  void materials_and_contact() {
+    line("");
+    line("# Materials: type 1 grains, type 2 walls. Filling friction mu_F = " + num(c.filling_friction));
+    for (const auto& m : materials) line(m);
+    line("# Hertz-Mindlin no-slip; LIGGGHTS' default would have no tangential force.");
+    line("pair_style gran model hertz tangential history");
+    line("pair_coeff * *");
+    line("timestep " + num(ts.dt));
+    line("fix gravi all gravity " + num(c.gravity) + " vector 0.0 0.0 -1.0");
+    line("");
+  }
+
+  void walls() {
+    line(std::string(
+             "# Walls (meshes written by silo). Mesh order = wall number of contacts: 0 side_wall, 1 bottom_plate") +
+         (hopper ? " (the hopper cone)." : "."));
+    line("fix side all mesh/surface file side_wall.stl type 2");
+    line("fix plate all mesh/surface/stress file bottom_plate.stl type 2");
+    line("fix plug all mesh/surface file plug.stl type 2");
+    line("fix outlet all mesh/surface/planar file outlet.stl type 2");
+    line("# Only one mesh wall/gran may exist, and a wall/gran/local compute (defined before the first run) pins it:");
+    line("# the plug stays in it and is pulled down out of the way to open the orifice.");
+    if (sum.side_wall_primitive) {
+      // Without contact dumps the side wall is LIGGGHTS' exact cylinder, as in the built-in DEM.
+      line("fix walls all wall/gran model hertz tangential history mesh n_meshes 2 meshes plate plug");
+      line("fix cylinder all wall/gran model hertz tangential history primitive type 2 zcylinder " +
+           num(l.silo_radius) + " 0 0");
+    } else {
+      line("# The contact dumps number the meshes: the side wall is the circumscribing polygon of side_wall.stl.");
+      line("fix walls all wall/gran model hertz tangential history mesh n_meshes 3 meshes side plate plug");
+    }
+    line("");
+  }
+
+  void grains() {
+    line("# Grains: " + std::to_string(sum.radii.size()) + " discrete radii, equal number fractions (d (1 +- " +
+         num(c.polydispersity) + "))");
+    std::string dist = "fix pdd all particledistribution/discrete/numberbased " + std::to_string(seeds.next()) + " " +
+                       std::to_string(sum.radii.size());
+    for (std::size_t k = 0; k < sum.radii.size(); ++k) {
+      line("fix pts" + std::to_string(k + 1) + " all particletemplate/sphere " + std::to_string(seeds.next()) +
+           " atom_type 1 density constant " + num(c.particle_density) + " radius constant " + num(sum.radii[k]));
+      dist += " pts" + std::to_string(k + 1) + " " + num(1.0 / static_cast<double>(sum.radii.size()));
+    }
+    line(dist);
+    line("fix integr all nve/sphere");
+    line("fix ts all check/timestep/gran " + std::to_string(thermo) + " 0.1 0.1");
+    line("");
+  }
+
+  void monitors() {
+    line(std::string("# Monitors: the ") + (hopper ? "hopper cone's" : "plate") +
+         " force, the kinetic energy, the grain volume and the tops of 8 radial bins.");
+    line("compute rad all property/atom radius");
+    line("compute kin all ke");
+    line("variable vol atom 4.18879020478639*c_rad^3");
+    line("compute vsum all reduce sum v_vol");
+    // The column height's definition (silo_run.hpp, ColumnHeight): the highest centre or top per bin.
+    line(c.column_height == ColumnHeight::grain_tops ? "variable top atom z+c_rad" : "variable top atom z");
+    for (int k = 0; k < 8; ++k) {
+      const double r_lo = l.silo_radius * k / 8, r_hi = k == 7 ? l.box_half : l.silo_radius * (k + 1) / 8;
+      const std::string id = std::to_string(k + 1);
+      // Only grains above the plate count; LIGGGHTS 3.8 takes no -INF bounds and no 1-region intersect.
+      line("region rin" + id + " cylinder z 0 0 " + num(r_hi) + " 0 " + num(l.box_z_hi) + " units box");
+      if (k == 0) {
+        line("region ring" + id + " cylinder z 0 0 " + num(r_hi) + " 0 " + num(l.box_z_hi) + " units box");
+      } else {
+        line("region rout" + id + " cylinder z 0 0 " + num(r_lo) + " " + num(l.box_z_lo) + " " + num(l.box_z_hi) +
+             " side out units box");
+        line("region ring" + id + " intersect 2 rin" + id + " rout" + id);
+      }
+      line("compute top" + id + " all reduce/region ring" + id + " max v_top");
+      line("variable h" + id + " equal c_top" + id);
+    }
+    if (sum.snapshot_steps > 0) {
+      line("# Contact computes must exist before the first run (dumped from the opening on).");
+      line("compute pc all pair/gran/local pos id force delta");
+      line("compute wc all wall/gran/local pos id force delta");
+    }
+    line("variable t equal step*" + num(ts.dt));
+    line("variable stepv equal step");
+    line("variable natoms equal atoms");
+    line("variable fz equal f_plate[3]");
+    line("variable ke equal c_kin");
+    line("variable gvol equal c_vsum");
+    line("variable mtot equal mass(all)");
+    line("variable lim equal " + num(c.settle_energy * mean_mass * c.gravity * c.grain_diameter) + "*atoms");
+    line(
+        "thermo_style custom step atoms c_kin v_fz c_vsum c_top1 c_top2 c_top3 c_top4 c_top5 c_top6 c_top7 c_top8 cpu");
+    line("# A new thermo_style resets thermo_modify: keep this after it.");
+    line("thermo_modify lost ignore norm no");
+    line("thermo " + std::to_string(thermo));
+    line("");
+  }
+
+  // Settles to rest: the kinetic energy below the limit, checked every 0.05 s.
+  void settle(const std::string& tag) {
     line("variable q" + tag + " loop " + std::to_string(max_checks));
     line("label settle" + tag);
     line("run " + std::to_string(check_steps));
@@ -445,87 +468,100 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
     line("next q" + tag);
     line("jump SELF settle" + tag);
     line("label settled" + tag);
-  };
-  line("# ---- Filling: " + std::to_string(l.batch.size()) + " batches, each inserted at once and settled ----");
-  line("region ins cylinder z 0 0 " + num(l.insert_radius) + " " + num(l.insert_z_lo) + " " + num(l.insert_z_hi) +
-       " units box");
-  for (std::size_t b = 0; b < l.batch.size(); ++b) {
-    const std::string tag = std::to_string(b + 1);
-    line("fix ins" + tag + " all insert/pack seed " + std::to_string(seeds.next()) +
-         " distributiontemplate pdd insert_every once overlapcheck yes all_in yes maxattempt 500 particles_in_region " +
-         std::to_string(l.batch[b]) + " region ins");
-    line("run 1");
-    line("unfix ins" + tag);
-    line("run " + std::to_string(fall_steps));
-    settle(tag);
-    if (b + 1 == l.batch.size() && is_given(c.fill_height)) {
-      line("# Trim to the fill height h0 = " + num(c.fill_height) + " m, as the built-in DEM does.");
-      const double trim = c.fill_height - (c.column_height == ColumnHeight::grain_tops ? 0.5 * c.grain_diameter : 0);
-      line("region above block INF INF INF INF " + num(trim) + " INF units box");
-      line("delete_atoms region above");
-      settle(tag + "trim");
-    }
-    line("print \"SILO_FILL ${stepv} ${t} ${fz} ${natoms} " + tops + "\"");
   }
-  line("");
-  line("# ---- Opening: align to the dump interval, switch to mu, pull the plug down below the outlet ----");
-  line("variable pad equal " + std::to_string(align) + "-step+floor(step/" + std::to_string(align) + ")*" +
-       std::to_string(align));
-  line("run ${pad}");
-  line("print \"SILO_OPEN ${stepv} ${t} ${natoms} ${mtot} ${gvol} ${fz} " + tops + "\"");
-  line(detail::friction_command(c.friction, mu_wall));
-  line("fix outflow all massflow/mesh mesh outlet vec_side 0.0 0.0 -1.0 count once delete_atoms yes screen no");
-  line("variable mout equal f_outflow[1]");
-  line("variable nout equal f_outflow[2]");
-  line("fix discharge all print " + std::to_string(chunk) + " \"${stepv} ${mout} ${nout} ${fz} ${natoms} " + tops +
-       "\" file discharge.txt screen no title \"# step discharged_mass grains_out plate_force_z atoms top1 top2 top3 "
-       "top4 top5 top6 top7 top8\"");
-  if (sum.snapshot_steps > 0) {
-    const std::string every = std::to_string(sum.snapshot_steps);
-    line("# Snapshots: particles and contacts (pair/gran/local, wall/gran/local) every " + every + " steps.");
-    line("dump parts all custom " + every +
-         " dump/particles.*.txt id type x y z vx vy vz omegax omegay omegaz radius mass");
-    line("dump pairs all local " + every +
-         " dump/pairs.*.txt c_pc[1] c_pc[2] c_pc[3] c_pc[4] c_pc[5] c_pc[6] c_pc[7] "
-         "c_pc[8] c_pc[9] c_pc[10] c_pc[11] c_pc[12] c_pc[13]");
-    line("dump walls all local " + every +
-         " dump/walls.*.txt c_wc[1] c_wc[2] c_wc[3] c_wc[4] c_wc[5] c_wc[6] c_wc[7] "
-         "c_wc[8] c_wc[9] c_wc[10] c_wc[11] c_wc[12] c_wc[13]");
-  }
-  line("");
-  const auto windows = static_cast<std::int64_t>(std::ceil(c.max_discharge_time / c.sample_interval - 1e-9));
-  line("# ---- Discharge: windows of " + num(c.sample_interval) + " s until empty, clogged (" + num(c.clog_time) +
-       " s without outflow) or " + num(c.max_discharge_time) + " s ----");
-  line("variable reason string max_time");
-  line("variable tlast equal ${t}");
-  line("variable nprev equal 0");
-  // The plug drops at 2 m/s, faster than grains can follow (g t << 2 m/s), to 2.5 d_max below the
-  // outlet plane where every grain is deleted before it could reach the plug.
-  const double plug_speed = 2.0;
-  const auto plug_steps = std::min<std::int64_t>(
-      sum.window_steps - 1, std::max<std::int64_t>(1, std::llround(l.plug_drop / plug_speed / ts.dt)));
-  line("fix opening all move/mesh mesh plug linear 0.0 0.0 " + num(-plug_speed));
-  line("run " + std::to_string(plug_steps));
-  line("unfix opening");
-  line("run " + std::to_string(sum.window_steps - plug_steps));
-  line("variable w loop " + std::to_string(std::max<std::int64_t>(1, windows - 1)));
-  line("label window");
-  line("variable nnow equal ${nout}");
-  line("if \"${nnow} > ${nprev}\" then \"variable tlast equal ${t}\"");
-  line("variable nprev equal ${nnow}");
-  line("variable quiet equal ${t}-${tlast}");
-  line("if \"${natoms} == 0\" then \"variable reason string empty\" \"jump SELF finished\"");
-  line("if \"${quiet} > " + num(c.clog_time) +
-       "\" then \"variable reason string flow_stopped\" \"jump SELF finished\"");
-  line("next w");
-  line("run " + std::to_string(sum.window_steps));
-  line("jump SELF window");
-  line("label finished");
-  line("print \"SILO_END ${stepv} ${t} ${natoms} ${nout} ${reason}\"");
-  write_text(tmp / "in.silo", s.str());
 
-  write_text(tmp / "silo.toml", config_to_toml(c));
-  {
+  void filling() {
+    check_steps = std::max<std::int64_t>(1, std::llround(0.05 / ts.dt));
+    max_checks = std::max<std::int64_t>(1, std::llround(c.max_settle_time / 0.05));
+    const auto fall_steps =
+        std::max<std::int64_t>(1, std::llround(1.2 * std::sqrt(2 * l.insert_z_hi / c.gravity) / ts.dt));
+    line("# ---- Filling: " + std::to_string(l.batch.size()) + " batches, each inserted at once and settled ----");
+    line("region ins cylinder z 0 0 " + num(l.insert_radius) + " " + num(l.insert_z_lo) + " " + num(l.insert_z_hi) +
+         " units box");
+    for (std::size_t b = 0; b < l.batch.size(); ++b) {
+      const std::string tag = std::to_string(b + 1);
+      line("fix ins" + tag + " all insert/pack seed " + std::to_string(seeds.next()) +
+           " distributiontemplate pdd insert_every once overlapcheck yes all_in yes maxattempt 500 "
+           "particles_in_region " +
+           std::to_string(l.batch[b]) + " region ins");
+      line("run 1");
+      line("unfix ins" + tag);
+      line("run " + std::to_string(fall_steps));
+      settle(tag);
+      if (b + 1 == l.batch.size() && is_given(c.fill_height)) {
+        line("# Trim to the fill height h0 = " + num(c.fill_height) + " m, as the built-in DEM does.");
+        const double trim = c.fill_height - (c.column_height == ColumnHeight::grain_tops ? 0.5 * c.grain_diameter : 0);
+        line("region above block INF INF INF INF " + num(trim) + " INF units box");
+        line("delete_atoms region above");
+        settle(tag + "trim");
+      }
+      line("print \"SILO_FILL ${stepv} ${t} ${fz} ${natoms} " + tops + "\"");
+    }
+    line("");
+  }
+
+  void opening() {
+    line("# ---- Opening: align to the dump interval, switch to mu, pull the plug down below the outlet ----");
+    line("variable pad equal " + std::to_string(align) + "-step+floor(step/" + std::to_string(align) + ")*" +
+         std::to_string(align));
+    line("run ${pad}");
+    line("print \"SILO_OPEN ${stepv} ${t} ${natoms} ${mtot} ${gvol} ${fz} " + tops + "\"");
+    line(detail::friction_command(c.friction, mu_wall));
+    line("fix outflow all massflow/mesh mesh outlet vec_side 0.0 0.0 -1.0 count once delete_atoms yes screen no");
+    line("variable mout equal f_outflow[1]");
+    line("variable nout equal f_outflow[2]");
+    line("fix discharge all print " + std::to_string(chunk) + " \"${stepv} ${mout} ${nout} ${fz} ${natoms} " + tops +
+         "\" file discharge.txt screen no title \"# step discharged_mass grains_out plate_force_z atoms top1 top2 top3 "
+         "top4 top5 top6 top7 top8\"");
+    if (sum.snapshot_steps > 0) {
+      const std::string every = std::to_string(sum.snapshot_steps);
+      line("# Snapshots: particles and contacts (pair/gran/local, wall/gran/local) every " + every + " steps.");
+      line("dump parts all custom " + every +
+           " dump/particles.*.txt id type x y z vx vy vz omegax omegay omegaz radius mass");
+      line("dump pairs all local " + every +
+           " dump/pairs.*.txt c_pc[1] c_pc[2] c_pc[3] c_pc[4] c_pc[5] c_pc[6] c_pc[7] "
+           "c_pc[8] c_pc[9] c_pc[10] c_pc[11] c_pc[12] c_pc[13]");
+      line("dump walls all local " + every +
+           " dump/walls.*.txt c_wc[1] c_wc[2] c_wc[3] c_wc[4] c_wc[5] c_wc[6] c_wc[7] "
+           "c_wc[8] c_wc[9] c_wc[10] c_wc[11] c_wc[12] c_wc[13]");
+    }
+    line("");
+  }
+
+  void discharge() {
+    const auto windows = static_cast<std::int64_t>(std::ceil(c.max_discharge_time / c.sample_interval - 1e-9));
+    line("# ---- Discharge: windows of " + num(c.sample_interval) + " s until empty, clogged (" + num(c.clog_time) +
+         " s without outflow) or " + num(c.max_discharge_time) + " s ----");
+    line("variable reason string max_time");
+    line("variable tlast equal ${t}");
+    line("variable nprev equal 0");
+    // The plug drops at 2 m/s, faster than grains can follow (g t << 2 m/s), to 2.5 d_max below the
+    // outlet plane where every grain is deleted before it could reach the plug.
+    const double plug_speed = 2.0;
+    const auto plug_steps = std::min<std::int64_t>(
+        sum.window_steps - 1, std::max<std::int64_t>(1, std::llround(l.plug_drop / plug_speed / ts.dt)));
+    line("fix opening all move/mesh mesh plug linear 0.0 0.0 " + num(-plug_speed));
+    line("run " + std::to_string(plug_steps));
+    line("unfix opening");
+    line("run " + std::to_string(sum.window_steps - plug_steps));
+    line("variable w loop " + std::to_string(std::max<std::int64_t>(1, windows - 1)));
+    line("label window");
+    line("variable nnow equal ${nout}");
+    line("if \"${nnow} > ${nprev}\" then \"variable tlast equal ${t}\"");
+    line("variable nprev equal ${nnow}");
+    line("variable quiet equal ${t}-${tlast}");
+    line("if \"${natoms} == 0\" then \"variable reason string empty\" \"jump SELF finished\"");
+    line("if \"${quiet} > " + num(c.clog_time) +
+         "\" then \"variable reason string flow_stopped\" \"jump SELF finished\"");
+    line("next w");
+    line("run " + std::to_string(sum.window_steps));
+    line("jump SELF window");
+    line("label finished");
+    line("print \"SILO_END ${stepv} ${t} ${natoms} ${nout} ${reason}\"");
+  }
+
+  // deck.toml: the facts of the deck that silo import liggghts reads back.
+  std::string facts() const {
     std::ostringstream d;
     d << "# Facts of this LIGGGHTS deck, read back by `silo import liggghts`.\n[deck]\n";
     d << "format = 1\n";
@@ -556,39 +592,79 @@ DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const Dec
     d << "]\n";
     d << "walls = \"contact_j = -(wall+1): 0 side_wall, 1 bottom_plate" << (hopper ? " (the hopper cone)" : "")
       << ", 2 orifice_rim (LIGGGHTS mesh 0 side, 1 plate)\"\n";
-    write_text(tmp / "deck.toml", d.str());
+    return d.str();
   }
-  const std::string root_flag = "$( [ \"$(id -u)\" = 0 ] && echo --allow-run-as-root )";
-  write_text(
-      tmp / "run_mpi.sh",
-      "#!/bin/sh\n# Runs this deck on one machine: sh run_mpi.sh [ranks]. Output: log.liggghts, discharge.txt, dump/\n"
-      "cd \"$(dirname \"$0\")\" || exit 1\nNP=${1:-" +
-          std::to_string(options.processes) +
-          "}\n"
-          "exec mpirun " +
-          root_flag + " -np \"$NP\" " + options.executable + " -in in.silo -log log.liggghts -screen screen.txt\n");
-  std::string slurm = "#!/bin/bash\n#SBATCH --job-name=silo-" + target.filename().string() +
-                      "\n#SBATCH --ntasks=" + std::to_string(options.processes) +
-                      "\n#SBATCH --time=" + options.slurm_time + "\n#SBATCH --output=slurm-%j.out\n";
-  if (!options.slurm_partition.empty()) slurm += "#SBATCH --partition=" + options.slurm_partition + "\n";
-  // Slurm runs a copy of the script in the folder sbatch was called from, so that folder must be the deck.
-  slurm +=
-      "# Submit from the deck folder: cd DECK && sbatch run_slurm.sh (the job runs where it was submitted).\n"
-      "cd \"${SLURM_SUBMIT_DIR:-.}\" || exit 1\n"
-      "[ -f in.silo ] || { echo \"run_slurm.sh: no in.silo in $PWD; submit from the deck folder\" >&2; exit 1; }\n"
-      "# Load your site's LIGGGHTS module here if it has one, e.g.: module load liggghts\n"
-      "srun " +
-      options.executable + " -in in.silo -log log.liggghts -screen screen.txt\n";
-  write_text(tmp / "run_slurm.sh", slurm);
-  fs::permissions(tmp / "run_mpi.sh", fs::perms::owner_exec | fs::perms::group_exec | fs::perms::others_exec,
-                  fs::perm_options::add);
-  fs::permissions(tmp / "run_slurm.sh", fs::perms::owner_exec | fs::perms::group_exec | fs::perms::others_exec,
-                  fs::perm_options::add);
+
+  // run_mpi.sh and run_slurm.sh, written into `tmp`; `target` names the Slurm job.
+  void write_run_scripts(const fs::path& tmp, const fs::path& target) const {
+    const std::string root_flag = "$( [ \"$(id -u)\" = 0 ] && echo --allow-run-as-root )";
+    write_text(tmp / "run_mpi.sh",
+               "#!/bin/sh\n# Runs this deck on one machine: sh run_mpi.sh [ranks]. Output: log.liggghts, "
+               "discharge.txt, dump/\n"
+               "cd \"$(dirname \"$0\")\" || exit 1\nNP=${1:-" +
+                   std::to_string(options.processes) +
+                   "}\n"
+                   "exec mpirun " +
+                   root_flag + " -np \"$NP\" " + options.executable +
+                   " -in in.silo -log log.liggghts -screen screen.txt\n");
+    std::string slurm = "#!/bin/bash\n#SBATCH --job-name=silo-" + target.filename().string() +
+                        "\n#SBATCH --ntasks=" + std::to_string(options.processes) +
+                        "\n#SBATCH --time=" + options.slurm_time + "\n#SBATCH --output=slurm-%j.out\n";
+    if (!options.slurm_partition.empty()) slurm += "#SBATCH --partition=" + options.slurm_partition + "\n";
+    // Slurm runs a copy of the script in the folder sbatch was called from, so that folder must be the deck.
+    slurm +=
+        "# Submit from the deck folder: cd DECK && sbatch run_slurm.sh (the job runs where it was submitted).\n"
+        "cd \"${SLURM_SUBMIT_DIR:-.}\" || exit 1\n"
+        "[ -f in.silo ] || { echo \"run_slurm.sh: no in.silo in $PWD; submit from the deck folder\" >&2; exit 1; }\n"
+        "# Load your site's LIGGGHTS module here if it has one, e.g.: module load liggghts\n"
+        "srun " +
+        options.executable + " -in in.silo -log log.liggghts -screen screen.txt\n";
+    write_text(tmp / "run_slurm.sh", slurm);
+    for (const char* script : {"run_mpi.sh", "run_slurm.sh"})
+      fs::permissions(tmp / script, fs::perms::owner_exec | fs::perms::group_exec | fs::perms::others_exec,
+                      fs::perm_options::add);
+  }
+};
+
+}  // namespace
+
+DeckSummary write_deck(const SiloConfig& c, const fs::path& directory, const DeckOptions& options) {
+  if (auto e = c.validate()) throw ConfigError(*e);
+  if (auto e = options.validate()) throw ConfigError("liggghts deck: " + *e);
+  DeckWriter deck(c, directory, options);
+
+  // ---- write into a temporary folder, rename at the end (no half-written deck) ----
+  fs::path target = fs::absolute(directory).lexically_normal();
+  if (target.filename().empty()) target = target.parent_path();  // "deck/"
+  if (fs::exists(target) && !fs::is_directory(target))
+    throw ConfigError(target.string() + ": exists and is not a folder");
+  if (fs::exists(target) && !fs::is_empty(target) && !fs::exists(target / "deck.toml"))
+    throw ConfigError(target.string() + ": exists, is not empty and is not a silo deck; choose another folder");
+  const fs::path tmp = target.parent_path() / (target.filename().string() + ".partial");
+  fs::remove_all(tmp);
+  std::error_code made;
+  fs::create_directories(tmp / "dump", made);
+  if (made) throw ConfigError(tmp.parent_path().string() + ": cannot create the deck folder: " + made.message());
+  // Anything failing below (a full disk) leaves no half-written deck behind.
+  struct RemoveUnlessDone {
+    const fs::path& folder;
+    bool done = false;
+    ~RemoveUnlessDone() {
+      std::error_code ec;
+      if (!done) fs::remove_all(folder, ec);
+    }
+  } partial{tmp};
+
+  deck.write_meshes(tmp);
+  write_text(tmp / "in.silo", deck.input_script());
+  write_text(tmp / "silo.toml", config_to_toml(c));
+  write_text(tmp / "deck.toml", deck.facts());
+  deck.write_run_scripts(tmp, target);
 
   if (fs::exists(target)) fs::remove_all(target);
   fs::rename(tmp, target);
   partial.done = true;
-  return sum;
+  return deck.sum;
 }
 
 }  // namespace silo::simulation::liggghts
