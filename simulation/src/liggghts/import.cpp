@@ -298,30 +298,11 @@ double column_height(const std::vector<double>& position, const std::vector<doub
       silo_radius, definition == ColumnHeight::grain_tops);
 }
 
-results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
-  if (!fs::is_directory(dir)) throw InputError(dir.string() + ": not a folder");
-  if (!fs::exists(dir / "deck.toml")) throw InputError(dir.string() + ": no deck.toml (not a deck written by silo)");
-  const SiloConfig c = load_silo_config(dir / "silo.toml");
-  const DeckFacts f = read_facts(dir / "deck.toml");
-  const LogRecord log = read_log(dir / "log.liggghts");
-  if (!log.opened)
-    throw InputError((dir / "log.liggghts").string() + ": the run did not reach the opening (no SILO_OPEN line)");
-  const double silo_radius = c.silo_diameter / 2;
-  // The column's volume counts the hopper's (smaller than the cylinder of the same height).
-  const double packing = log.open_volume / silo_volume_below(c, log.open_height);
-  const double weight_scale =  // W(D_silo), as the built-in DEM
-      numerics::mass_per_height(c.particle_density, packing, c.silo_diameter) * c.silo_diameter * c.gravity;
+namespace {
 
-  results::Run run = ::silo::simulation::detail::run_from_config(c, "LIGGGHTS silo discharge");
-  auto& md = run.metadata;
-  md.unit_grain_mass = log.open_grains > 0 ? log.open_mass / log.open_grains : not_given;
-  md.fill_height = log.open_height;
-  md.packing_fraction = packing;
-  fs::path deck_dir = fs::absolute(dir).lexically_normal();
-  if (deck_dir.filename().empty()) deck_dir = deck_dir.parent_path();  // "deck/"
-  const std::string deck_path = deck_dir.string();
-  md.derived_from.push_back(deck_path);
-  auto& dm = md.dem;
+// The engine's facts of a LIGGGHTS run in /metadata/dem, as the built-in DEM writes its own.
+void describe_liggghts_run(results::Attributes& dm, const SiloConfig& c, const DeckFacts& f, const LogRecord& log,
+                           const std::string& deck_path, double weight_scale) {
   auto or_default = [](double v, double fallback) { return is_given(v) ? v : fallback; };
   dm.set("engine", "liggghts");
   dm.set("engine_version", log.version.empty() ? std::string("unknown") : log.version);
@@ -367,195 +348,243 @@ results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
   for (double r : f.radii) radii += (radii.empty() ? "" : " ") + detail::num(r);
   dm.set("size_classes_radii_m", radii);
   dm.set("liggghts_warnings", static_cast<double>(log.warnings), units::dimensionless);
+}
+
+// The filling curve: one row a batch, settled.
+results::Table liggghts_filling(const LogRecord& log, double weight_scale) {
+  results::Table t;
+  std::vector<double> time, h, force, norm, grains;
+  for (const auto& r : log.fill) {
+    time.push_back(r.time);
+    h.push_back(r.height);
+    force.push_back(r.force);
+    norm.push_back(r.force / weight_scale);
+    grains.push_back(r.grains);
+  }
+  t.set(names::time, units::second, time);
+  t.set(names::fill_height, units::metre, h);
+  t.set(names::basal_force, units::newton, force);
+  t.set(names::basal_force_normalized, units::dimensionless, norm);
+  t.set("grains", units::dimensionless, grains);
+  return t;
+}
+
+// The discharge: windows of window_steps from the opening, sampled every chunk_steps.
+results::Table liggghts_discharge(const fs::path& dir, const DeckFacts& f, const LogRecord& log, double weight_scale) {
+  const auto rows = read_discharge(dir / "discharge.txt");
+  std::vector<double> time, mass, rate, rate_grains, force, height, grains;
+  double m_before = 0, n_before = 0, f_sum = 0, h_sum = 0;
+  int samples = 0;
+  const double window = static_cast<double>(f.window_steps) * f.dt;
+  for (const auto& r : rows) {
+    if (r.step <= log.open_step) continue;
+    f_sum += r.force;
+    h_sum += r.height;
+    ++samples;
+    if ((r.step - log.open_step) % f.window_steps != 0) continue;
+    const double t_end = static_cast<double>(r.step - log.open_step) * f.dt;
+    time.push_back(t_end - window / 2);
+    mass.push_back(0.5 * (m_before + r.mass));
+    rate.push_back((r.mass - m_before) / window);
+    rate_grains.push_back((r.grains - n_before) / window);
+    force.push_back(f_sum / samples);
+    height.push_back(h_sum / samples);
+    grains.push_back(0.5 * (n_before + r.grains));
+    m_before = r.mass;
+    n_before = r.grains;
+    f_sum = h_sum = 0;
+    samples = 0;
+  }
+  results::Table t;
+  t.set(names::time, units::second, time);
+  t.set(names::discharged_mass, units::kilogram, mass);
+  t.set(names::flow_rate, units::kg_per_s, rate);
+  t.set(names::flow_rate_grains, units::grains_per_s, rate_grains);
+  t.set(names::basal_force, units::newton, force);
+  std::vector<double> norm;
+  for (double x : force) norm.push_back(x / weight_scale);
+  t.set(names::basal_force_normalized, units::dimensionless, norm);
+  t.set(names::fill_height, units::metre, height);
+  t.set(names::grains_discharged, units::dimensionless, grains);
+  t.attributes.set("fill_height_source", f.column_height == ColumnHeight::grain_tops
+                                             ? "LIGGGHTS compute reduce/region max z+r in 8 radial bins"
+                                             : "LIGGGHTS compute reduce/region max z in 8 radial bins");
+  return t;
+}
+
+// The grain of a contact's particle id in a snapshot.
+std::size_t particle_index(const std::unordered_map<std::int64_t, std::size_t>& index, double id, const fs::path& where,
+                           const fs::path& particle_file) {
+  const auto it = index.find(std::llround(id));
+  if (it == index.end())
+    throw InputError(where.string() + ": contact names particle " + std::to_string(std::llround(id)) +
+                     ", absent from " + particle_file.filename().string());
+  return it->second;
+}
+
+// The grains of a particle dump at `step`, indexed by their LIGGGHTS id.
+results::Snapshot read_particles(const fs::path& file, std::int64_t step, const LogRecord& log, const DeckFacts& f,
+                                 double silo_radius, std::unordered_map<std::int64_t, std::size_t>& index) {
+  const DumpFrame p = read_dump(file);
+  results::Snapshot s;
+  s.step = step;
+  s.time = static_cast<double>(step - log.open_step) * f.dt;
+  const int cid = need(p, file, "id"), cx = need(p, file, "x"), cvx = need(p, file, "vx"),
+            cwx = need(p, file, "omegax"), cr = need(p, file, "radius"), cm = need(p, file, "mass");
+  need(p, file, "y"), need(p, file, "z"), need(p, file, "vy"), need(p, file, "vz");
+  need(p, file, "omegay"), need(p, file, "omegaz");
+  // LIGGGHTS writes id x y z, vx vy vz, omegax omegay omegaz in that order (checked above).
+  if (p.column("y") != cx + 1 || p.column("z") != cx + 2 || p.column("vy") != cvx + 1 || p.column("vz") != cvx + 2 ||
+      p.column("omegay") != cwx + 1 || p.column("omegaz") != cwx + 2)
+    throw InputError(file.string() + ": expected the columns x y z, vx vy vz, omegax omegay omegaz together");
+  for (const auto& row : p.rows) {
+    const auto id = std::llround(row[static_cast<std::size_t>(cid)]);
+    if (id <= 0) throw InputError(file.string() + ": particle id " + std::to_string(id) + " is not positive");
+    if (!index.emplace(id, s.id.size()).second)
+      throw InputError(file.string() + ": particle id " + std::to_string(id) + " appears twice");
+    s.id.push_back(static_cast<std::uint64_t>(id));
+    for (int a = 0; a < 3; ++a) {
+      s.position.push_back(row[static_cast<std::size_t>(cx + a)]);
+      s.velocity.push_back(row[static_cast<std::size_t>(cvx + a)]);
+      s.angular_velocity.push_back(row[static_cast<std::size_t>(cwx + a)]);
+    }
+    s.radius.push_back(row[static_cast<std::size_t>(cr)]);
+    s.mass.push_back(row[static_cast<std::size_t>(cm)]);
+  }
+  s.fill_height = column_height(s.position, s.radius, silo_radius, f.column_height);
+  return s;
+}
+
+// Grain-grain contacts of a pair/gran/local dump. c_pc: x_i(3) x_j(3) id_i id_j periodic force(3)
+// delta; the force acts on i.
+void add_pair_contacts(results::Snapshot& s, const fs::path& pf,
+                       const std::unordered_map<std::int64_t, std::size_t>& index, const fs::path& particle_file) {
+  const DumpFrame d = read_dump(pf);
+  if (d.columns.size() != 13) throw InputError(pf.string() + ": 13 columns expected (pos id force delta)");
+  for (const auto& row : d.rows) {
+    const std::size_t i = particle_index(index, row[6], pf, particle_file),
+                      j = particle_index(index, row[7], pf, particle_file);
+    const double* xi = &s.position[3 * i];
+    const double* xj = &s.position[3 * j];
+    const std::array<double, 3> b{xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]};
+    const double dist = std::sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
+    const double lever = dist > 0 ? (s.radius[i] - 0.5 * row[12]) / dist : 0;
+    const std::array<double, 3> point{xi[0] - lever * b[0], xi[1] - lever * b[1], xi[2] - lever * b[2]};
+    // The pair i-j (branch r_i - r_j to the other grain, as the built-in DEM stores pairs).
+    s.contact_i.push_back(static_cast<std::int64_t>(i));
+    s.contact_j.push_back(static_cast<std::int64_t>(j));
+    for (int a = 0; a < 3; ++a) {
+      s.contact_force.push_back(row[static_cast<std::size_t>(9 + a)]);
+      s.contact_point.push_back(point[static_cast<std::size_t>(a)]);
+      s.branch_vector.push_back(b[static_cast<std::size_t>(a)]);
+    }
+    s.contact_overlap.push_back(row[12]);
+  }
+}
+
+// Grain-wall contacts of a wall/gran/local dump, numbered by the built-in DEM's walls. c_wc: x_i(3)
+// contact point(3) mesh triangle id_i force(3) delta.
+void add_wall_contacts(results::Snapshot& s, const fs::path& wf, const SiloConfig& c, double silo_radius,
+                       const std::unordered_map<std::int64_t, std::size_t>& index, const fs::path& particle_file) {
+  auto add = [&](std::size_t i, std::int64_t j, const double* force, const std::array<double, 3>& point, double delta) {
+    s.contact_i.push_back(static_cast<std::int64_t>(i));
+    s.contact_j.push_back(j);
+    for (int a = 0; a < 3; ++a) {
+      s.contact_force.push_back(force[a]);
+      s.contact_point.push_back(point[static_cast<std::size_t>(a)]);
+      s.branch_vector.push_back(s.position[3 * i + static_cast<std::size_t>(a)] - point[static_cast<std::size_t>(a)]);
+    }
+    s.contact_overlap.push_back(delta);
+  };
+  const DumpFrame d = read_dump(wf);
+  if (d.columns.size() != 13) throw InputError(wf.string() + ": 13 columns expected (pos id force delta)");
+  const double r0 = c.orifice_diameter / 2;
+  // The hopper's generatrix in the (r, z) half-plane: from the rim (r0, 0) along (sin, cos) theta.
+  const bool hopper = is_given(c.hopper_half_angle);
+  const double theta = hopper ? c.hopper_half_angle * pi / 180 : 0;
+  for (const auto& row : d.rows) {
+    const std::size_t i = particle_index(index, row[8], wf, particle_file);
+    const double* x = &s.position[3 * i];
+    const auto mesh = std::llround(row[6]);
+    const double r = std::hypot(x[0], x[1]);
+    std::array<double, 3> point{};
+    std::int64_t wall = 0;
+    if (mesh == 0) {  // side wall: the nearest point of the cylinder
+      wall = 0;
+      point = {x[0] * silo_radius / r, x[1] * silo_radius / r, x[2]};
+    } else if (mesh == 2) {  // the plug (closed orifice, before it is pulled away): part of the bottom
+      wall = 1;
+      point = {x[0], x[1], x[2] - (s.radius[i] - row[12])};
+    } else if (hopper && (r - r0) * std::sin(theta) + x[2] * std::cos(theta) > 0) {
+      wall = 4;  // the cone's face (the built-in DEM's hopper): the foot of the perpendicular on the generatrix
+      const double s_along = (r - r0) * std::sin(theta) + x[2] * std::cos(theta);
+      const double rc = r0 + s_along * std::sin(theta);
+      point = {r > 0 ? x[0] * rc / r : rc, r > 0 ? x[1] * rc / r : 0, s_along * std::cos(theta)};
+    } else if (!hopper && r >= r0) {  // the plate's face
+      wall = 1;
+      point = {x[0], x[1], 0};
+    } else {  // the orifice rim (of the hopper: its lower edge): its point nearest to the centre
+      wall = hopper ? 4 : 2;
+      point = {r > 0 ? x[0] * r0 / r : r0, r > 0 ? x[1] * r0 / r : 0, 0};
+    }
+    add(i, -(wall + 1), &row[9], point, row[12]);
+  }
+}
+
+// The snapshots from the opening on: particles, and their contacts when asked for.
+std::vector<results::Snapshot> liggghts_snapshots(const fs::path& dir, const ImportOptions& options,
+                                                  const SiloConfig& c, const DeckFacts& f, const LogRecord& log) {
+  std::vector<results::Snapshot> out;
+  const auto particles = dumps(dir / "dump", "particles");
+  const auto pairs = dumps(dir / "dump", "pairs");
+  const auto walls = dumps(dir / "dump", "walls");
+  const double silo_radius = c.silo_diameter / 2;
+  for (const auto& [step, file] : particles) {
+    if (step < log.open_step) continue;
+    std::unordered_map<std::int64_t, std::size_t> index;
+    results::Snapshot s = read_particles(file, step, log, f, silo_radius, index);
+    if (options.contacts && pairs.count(step)) add_pair_contacts(s, pairs.at(step), index, file);
+    if (options.contacts && walls.count(step)) add_wall_contacts(s, walls.at(step), c, silo_radius, index, file);
+    s.validate(file.string());
+    out.push_back(std::move(s));
+  }
+  return out;
+}
+
+}  // namespace
+
+results::Run import_deck(const fs::path& dir, const ImportOptions& options) {
+  if (!fs::is_directory(dir)) throw InputError(dir.string() + ": not a folder");
+  if (!fs::exists(dir / "deck.toml")) throw InputError(dir.string() + ": no deck.toml (not a deck written by silo)");
+  const SiloConfig c = load_silo_config(dir / "silo.toml");
+  const DeckFacts f = read_facts(dir / "deck.toml");
+  const LogRecord log = read_log(dir / "log.liggghts");
+  if (!log.opened)
+    throw InputError((dir / "log.liggghts").string() + ": the run did not reach the opening (no SILO_OPEN line)");
+  // The column's volume counts the hopper's (smaller than the cylinder of the same height).
+  const double packing = log.open_volume / silo_volume_below(c, log.open_height);
+  const double weight_scale =  // W(D_silo), as the built-in DEM
+      numerics::mass_per_height(c.particle_density, packing, c.silo_diameter) * c.silo_diameter * c.gravity;
+
+  results::Run run = ::silo::simulation::detail::run_from_config(c, "LIGGGHTS silo discharge");
+  auto& md = run.metadata;
+  md.unit_grain_mass = log.open_grains > 0 ? log.open_mass / log.open_grains : not_given;
+  md.fill_height = log.open_height;
+  md.packing_fraction = packing;
+  fs::path deck_dir = fs::absolute(dir).lexically_normal();
+  if (deck_dir.filename().empty()) deck_dir = deck_dir.parent_path();  // "deck/"
+  const std::string deck_path = deck_dir.string();
+  md.derived_from.push_back(deck_path);
+  describe_liggghts_run(md.dem, c, f, log, deck_path, weight_scale);
   for (const auto& w : log.warning_lines) {
     results::Event e;
     e.kind = "liggghts_warning";
     e.detail = w.substr(0, results::event_detail_length);
     run.events.push_back(e);
   }
-
-  // ---- filling curve ----
-  {
-    results::Table t;
-    std::vector<double> time, h, force, norm, grains;
-    for (const auto& r : log.fill) {
-      time.push_back(r.time);
-      h.push_back(r.height);
-      force.push_back(r.force);
-      norm.push_back(r.force / weight_scale);
-      grains.push_back(r.grains);
-    }
-    t.set(names::time, units::second, time);
-    t.set(names::fill_height, units::metre, h);
-    t.set(names::basal_force, units::newton, force);
-    t.set(names::basal_force_normalized, units::dimensionless, norm);
-    t.set("grains", units::dimensionless, grains);
-    run.filling = std::move(t);
-  }
-
-  // ---- discharge: windows of window_steps from the opening, sampled every chunk_steps ----
-  {
-    const auto rows = read_discharge(dir / "discharge.txt");
-    std::vector<double> time, mass, rate, rate_grains, force, height, grains;
-    double m_before = 0, n_before = 0, f_sum = 0, h_sum = 0;
-    int samples = 0;
-    const double window = static_cast<double>(f.window_steps) * f.dt;
-    for (const auto& r : rows) {
-      if (r.step <= log.open_step) continue;
-      f_sum += r.force;
-      h_sum += r.height;
-      ++samples;
-      if ((r.step - log.open_step) % f.window_steps != 0) continue;
-      const double t_end = static_cast<double>(r.step - log.open_step) * f.dt;
-      time.push_back(t_end - window / 2);
-      mass.push_back(0.5 * (m_before + r.mass));
-      rate.push_back((r.mass - m_before) / window);
-      rate_grains.push_back((r.grains - n_before) / window);
-      force.push_back(f_sum / samples);
-      height.push_back(h_sum / samples);
-      grains.push_back(0.5 * (n_before + r.grains));
-      m_before = r.mass;
-      n_before = r.grains;
-      f_sum = h_sum = 0;
-      samples = 0;
-    }
-    results::Table t;
-    t.set(names::time, units::second, time);
-    t.set(names::discharged_mass, units::kilogram, mass);
-    t.set(names::flow_rate, units::kg_per_s, rate);
-    t.set(names::flow_rate_grains, units::grains_per_s, rate_grains);
-    t.set(names::basal_force, units::newton, force);
-    std::vector<double> norm;
-    for (double x : force) norm.push_back(x / weight_scale);
-    t.set(names::basal_force_normalized, units::dimensionless, norm);
-    t.set(names::fill_height, units::metre, height);
-    t.set(names::grains_discharged, units::dimensionless, grains);
-    t.attributes.set("fill_height_source", f.column_height == ColumnHeight::grain_tops
-                                               ? "LIGGGHTS compute reduce/region max z+r in 8 radial bins"
-                                               : "LIGGGHTS compute reduce/region max z in 8 radial bins");
-    run.discharge = std::move(t);
-  }
-
-  // ---- snapshots ----
-  if (options.snapshots) {
-    const auto particles = dumps(dir / "dump", "particles");
-    const auto pairs = dumps(dir / "dump", "pairs");
-    const auto walls = dumps(dir / "dump", "walls");
-    for (const auto& [step, file] : particles) {
-      if (step < log.open_step) continue;
-      const DumpFrame p = read_dump(file);
-      results::Snapshot s;
-      s.step = step;
-      s.time = static_cast<double>(step - log.open_step) * f.dt;
-      const int cid = need(p, file, "id"), cx = need(p, file, "x"), cvx = need(p, file, "vx"),
-                cwx = need(p, file, "omegax"), cr = need(p, file, "radius"), cm = need(p, file, "mass");
-      need(p, file, "y"), need(p, file, "z"), need(p, file, "vy"), need(p, file, "vz");
-      need(p, file, "omegay"), need(p, file, "omegaz");
-      // LIGGGHTS writes id x y z, vx vy vz, omegax omegay omegaz in that order (checked above).
-      if (p.column("y") != cx + 1 || p.column("z") != cx + 2 || p.column("vy") != cvx + 1 ||
-          p.column("vz") != cvx + 2 || p.column("omegay") != cwx + 1 || p.column("omegaz") != cwx + 2)
-        throw InputError(file.string() + ": expected the columns x y z, vx vy vz, omegax omegay omegaz together");
-      std::unordered_map<std::int64_t, std::size_t> index;
-      for (const auto& row : p.rows) {
-        const auto id = std::llround(row[static_cast<std::size_t>(cid)]);
-        if (id <= 0) throw InputError(file.string() + ": particle id " + std::to_string(id) + " is not positive");
-        if (!index.emplace(id, s.id.size()).second)
-          throw InputError(file.string() + ": particle id " + std::to_string(id) + " appears twice");
-        s.id.push_back(static_cast<std::uint64_t>(id));
-        for (int a = 0; a < 3; ++a) {
-          s.position.push_back(row[static_cast<std::size_t>(cx + a)]);
-          s.velocity.push_back(row[static_cast<std::size_t>(cvx + a)]);
-          s.angular_velocity.push_back(row[static_cast<std::size_t>(cwx + a)]);
-        }
-        s.radius.push_back(row[static_cast<std::size_t>(cr)]);
-        s.mass.push_back(row[static_cast<std::size_t>(cm)]);
-      }
-      s.fill_height = column_height(s.position, s.radius, silo_radius, f.column_height);
-      const fs::path& particle_file = file;  // clang 14 cannot capture a structured binding
-      auto lookup = [&](double id, const fs::path& where) {
-        const auto it = index.find(std::llround(id));
-        if (it == index.end())
-          throw InputError(where.string() + ": contact names particle " + std::to_string(std::llround(id)) +
-                           ", absent from " + particle_file.filename().string());
-        return it->second;
-      };
-      auto add = [&](std::size_t i, std::int64_t j, const double* force, const std::array<double, 3>& point,
-                     double delta) {
-        s.contact_i.push_back(static_cast<std::int64_t>(i));
-        s.contact_j.push_back(j);
-        for (int a = 0; a < 3; ++a) {
-          s.contact_force.push_back(force[a]);
-          s.contact_point.push_back(point[static_cast<std::size_t>(a)]);
-          s.branch_vector.push_back(s.position[3 * i + static_cast<std::size_t>(a)] -
-                                    point[static_cast<std::size_t>(a)]);
-        }
-        s.contact_overlap.push_back(delta);
-      };
-      if (options.contacts && pairs.count(step)) {
-        // c_pc: x_i(3) x_j(3) id_i id_j periodic force(3) delta; the force acts on i.
-        const fs::path& pf = pairs.at(step);
-        const DumpFrame d = read_dump(pf);
-        if (d.columns.size() != 13) throw InputError(pf.string() + ": 13 columns expected (pos id force delta)");
-        for (const auto& row : d.rows) {
-          const std::size_t i = lookup(row[6], pf), j = lookup(row[7], pf);
-          const double* xi = &s.position[3 * i];
-          const double* xj = &s.position[3 * j];
-          const std::array<double, 3> b{xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]};
-          const double dist = std::sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
-          const double lever = dist > 0 ? (s.radius[i] - 0.5 * row[12]) / dist : 0;
-          const std::array<double, 3> point{xi[0] - lever * b[0], xi[1] - lever * b[1], xi[2] - lever * b[2]};
-          // The pair i-j (branch r_i - r_j to the other grain, as the built-in DEM stores pairs).
-          s.contact_i.push_back(static_cast<std::int64_t>(i));
-          s.contact_j.push_back(static_cast<std::int64_t>(j));
-          for (int a = 0; a < 3; ++a) {
-            s.contact_force.push_back(row[static_cast<std::size_t>(9 + a)]);
-            s.contact_point.push_back(point[static_cast<std::size_t>(a)]);
-            s.branch_vector.push_back(b[static_cast<std::size_t>(a)]);
-          }
-          s.contact_overlap.push_back(row[12]);
-        }
-      }
-      if (options.contacts && walls.count(step)) {
-        // c_wc: x_i(3) contact point(3) mesh triangle id_i force(3) delta.
-        const fs::path& wf = walls.at(step);
-        const DumpFrame d = read_dump(wf);
-        if (d.columns.size() != 13) throw InputError(wf.string() + ": 13 columns expected (pos id force delta)");
-        const double r0 = c.orifice_diameter / 2;
-        // The hopper's generatrix in the (r, z) half-plane: from the rim (r0, 0) along (sin, cos) theta.
-        const bool hopper = is_given(c.hopper_half_angle);
-        const double theta = hopper ? c.hopper_half_angle * pi / 180 : 0;
-        for (const auto& row : d.rows) {
-          const std::size_t i = lookup(row[8], wf);
-          const double* x = &s.position[3 * i];
-          const auto mesh = std::llround(row[6]);
-          const double r = std::hypot(x[0], x[1]);
-          std::array<double, 3> point{};
-          std::int64_t wall = 0;
-          if (mesh == 0) {  // side wall: the nearest point of the cylinder
-            wall = 0;
-            point = {x[0] * silo_radius / r, x[1] * silo_radius / r, x[2]};
-          } else if (mesh == 2) {  // the plug (closed orifice, before it is pulled away): part of the bottom
-            wall = 1;
-            point = {x[0], x[1], x[2] - (s.radius[i] - row[12])};
-          } else if (hopper && (r - r0) * std::sin(theta) + x[2] * std::cos(theta) > 0) {
-            wall = 4;  // the cone's face (the built-in DEM's hopper): the foot of the perpendicular on the generatrix
-            const double s_along = (r - r0) * std::sin(theta) + x[2] * std::cos(theta);
-            const double rc = r0 + s_along * std::sin(theta);
-            point = {r > 0 ? x[0] * rc / r : rc, r > 0 ? x[1] * rc / r : 0, s_along * std::cos(theta)};
-          } else if (!hopper && r >= r0) {  // the plate's face
-            wall = 1;
-            point = {x[0], x[1], 0};
-          } else {  // the orifice rim (of the hopper: its lower edge): its point nearest to the centre
-            wall = hopper ? 4 : 2;
-            point = {r > 0 ? x[0] * r0 / r : r0, r > 0 ? x[1] * r0 / r : 0, 0};
-          }
-          add(i, -(wall + 1), &row[9], point, row[12]);
-        }
-      }
-      s.validate(file.string());
-      run.snapshots.push_back(std::move(s));
-    }
-  }
+  run.filling = liggghts_filling(log, weight_scale);
+  run.discharge = liggghts_discharge(dir, f, log, weight_scale);
+  if (options.snapshots) run.snapshots = liggghts_snapshots(dir, options, c, f, log);
   return run;
 }
 
