@@ -34,226 +34,268 @@ void write_script(const fs::path& path, const std::string& text) {
                            fs::perms::others_exec);
   fs::rename(tmp, path);
 }
-}  // namespace
 
-void add_fit_dem_subcommand(CLI::App& fit) {
-  struct Args {
-    std::string experiment, config, fit = "youngs_modulus,restitution", output = "dem_fit.h5", work = "demfit_runs";
-    std::string design = "lhs", points, packing, outputs = "summary";
-    std::size_t design_points = 0, grid_points = 20, bootstrap = 400;
-    int surface_order = 2;
-    std::uint64_t seed = 1;
-    int jobs = 0, max_iterations = 30;
-    double h_min = not_given, h_max = not_given, floor = 0.01, run_noise = 1.0, shrinkage = 0.0;
-    bool direct = false, design_only = false, merge = false, no_flow_rate = false, no_basal_force = false;
-    bool no_confirm = false;
-    std::string slurm, slurm_time = "24:00:00", slurm_partition;
-    int threads_per_run = 1;
+struct FitDemArgs {
+  std::string experiment, config, fit = "youngs_modulus,restitution", output = "dem_fit.h5", work = "demfit_runs";
+  std::string design = "lhs", points, packing, outputs = "summary";
+  std::size_t design_points = 0, grid_points = 20, bootstrap = 400;
+  int surface_order = 2;
+  std::uint64_t seed = 1;
+  int jobs = 0, max_iterations = 30;
+  double h_min = not_given, h_max = not_given, floor = 0.01, run_noise = 1.0, shrinkage = 0.0;
+  bool direct = false, design_only = false, merge = false, no_flow_rate = false, no_basal_force = false;
+  bool no_confirm = false;
+  std::string slurm, slurm_time = "24:00:00", slurm_partition;
+  int threads_per_run = 1;
+};
+
+// The options every Slurm task shares (they fix the design), for the command line of each task.
+std::string slurm_design_options(const FitDemArgs& sa) {
+  // The options every task shares (the design), then those of the fit.
+  std::ostringstream design;
+  design << " --config " << shell_word(absolute(sa.config)) << " --fit " << shell_word(sa.fit) << " --work-dir "
+         << shell_word(absolute(sa.work)) << " --design " << sa.design << " --design-points " << sa.design_points
+         << " --seed " << sa.seed << " --threads-per-run " << sa.threads_per_run;
+  if (!sa.packing.empty()) design << " --packing " << shell_word(absolute(sa.packing));
+  return design.str();
+}
+
+// The options of the fit itself, for the merge job's command line.
+std::string slurm_fit_options(const FitDemArgs& sa) {
+  std::ostringstream fit_opts;
+  fit_opts.precision(17);  // h_min, h_max and the floors as given
+  fit_opts << " --experiment " << shell_word(absolute(sa.experiment)) << " -o " << shell_word(absolute(sa.output))
+           << " --grid-points " << sa.grid_points << " --band-floor " << sa.floor << " --run-noise " << sa.run_noise
+           << " --noise-shrinkage " << sa.shrinkage << " --outputs " << sa.outputs << " --surface-order "
+           << sa.surface_order << " --bootstrap " << sa.bootstrap << " --max-iterations " << sa.max_iterations << " -j "
+           << sa.threads_per_run;
+  if (is_given(sa.h_min)) fit_opts << " --h-min " << sa.h_min;
+  if (is_given(sa.h_max)) fit_opts << " --h-max " << sa.h_max;
+  if (sa.no_flow_rate) fit_opts << " --no-flow-rate";
+  if (sa.no_basal_force) fit_opts << " --no-basal-force";
+  return fit_opts.str();
+}
+
+// The design as a Slurm job array and the fit as a job after it: every task runs this silo on the
+// shared file system with the same options, so the design (deterministic for them) is the same.
+void write_slurm_scripts(const FitDemArgs& sa, const dem_fit::DemFitOptions& o) {
+  const fs::path dir = fs::absolute(sa.slurm);
+  fs::create_directories(dir / "logs");
+  const std::size_t n = dem_fit::make_design(o).size();
+  const std::string design = slurm_design_options(sa), fit_opts = slurm_fit_options(sa);
+  std::string silo = "silo";
+  std::error_code ec;
+  if (auto self = fs::read_symlink("/proc/self/exe", ec); !ec) silo = self.string();
+  const auto header = [&](const std::string& name, int cpus) {
+    std::string h = "#!/bin/bash\n#SBATCH --job-name=" + name + "\n#SBATCH --cpus-per-task=" + std::to_string(cpus) +
+                    "\n#SBATCH --time=" + sa.slurm_time + "\n";
+    if (!sa.slurm_partition.empty()) h += "#SBATCH --partition=" + sa.slurm_partition + "\n";
+    return h;
   };
-  auto a = std::make_shared<Args>();
-  // The design as a Slurm job array and the fit as a job after it: every task runs this silo on the
-  // shared file system with the same options, so the design (deterministic for them) is the same.
-  const auto write_slurm = [](const Args& sa, const dem_fit::DemFitOptions& o) {
-    const fs::path dir = fs::absolute(sa.slurm);
-    fs::create_directories(dir / "logs");
-    const std::size_t n = dem_fit::make_design(o).size();
-    std::string silo = "silo";
-    std::error_code ec;
-    if (auto self = fs::read_symlink("/proc/self/exe", ec); !ec) silo = self.string();
-    // The options every task shares (the design), then those of the fit.
-    std::ostringstream design;
-    design << " --config " << shell_word(absolute(sa.config)) << " --fit " << shell_word(sa.fit) << " --work-dir "
-           << shell_word(absolute(sa.work)) << " --design " << sa.design << " --design-points " << sa.design_points
-           << " --seed " << sa.seed << " --threads-per-run " << sa.threads_per_run;
-    if (!sa.packing.empty()) design << " --packing " << shell_word(absolute(sa.packing));
-    std::ostringstream fit_opts;
-    fit_opts.precision(17);  // h_min, h_max and the floors as given
-    fit_opts << " --experiment " << shell_word(absolute(sa.experiment)) << " -o " << shell_word(absolute(sa.output))
-             << " --grid-points " << sa.grid_points << " --band-floor " << sa.floor << " --run-noise " << sa.run_noise
-             << " --noise-shrinkage " << sa.shrinkage << " --outputs " << sa.outputs << " --surface-order "
-             << sa.surface_order << " --bootstrap " << sa.bootstrap << " --max-iterations " << sa.max_iterations
-             << " -j " << sa.threads_per_run;
-    if (is_given(sa.h_min)) fit_opts << " --h-min " << sa.h_min;
-    if (is_given(sa.h_max)) fit_opts << " --h-max " << sa.h_max;
-    if (sa.no_flow_rate) fit_opts << " --no-flow-rate";
-    if (sa.no_basal_force) fit_opts << " --no-basal-force";
-    const auto header = [&](const std::string& name, int cpus) {
-      std::string h = "#!/bin/bash\n#SBATCH --job-name=" + name + "\n#SBATCH --cpus-per-task=" + std::to_string(cpus) +
-                      "\n#SBATCH --time=" + sa.slurm_time + "\n";
-      if (!sa.slurm_partition.empty()) h += "#SBATCH --partition=" + sa.slurm_partition + "\n";
-      return h;
-    };
-    const std::string env = "set -euo pipefail\nexport OMP_NUM_THREADS=" + std::to_string(sa.threads_per_run) +
-                            " OMP_WAIT_POLICY=PASSIVE GOMP_SPINCOUNT=30000\ncd " +
-                            shell_word(fs::current_path().string()) + "\nsilo=${SILO:-" + shell_word(silo) + "}\n";
-    std::string packing_job;
-    if (!sa.packing.empty())  // filled once before the array: the tasks would race to fill it
-      packing_job = header("silo-fit-dem-packing", sa.threads_per_run) +
-                    "#SBATCH --output=" + (dir / "logs/packing.out").string() + "\n" + env + "\"$silo\" simulate " +
-                    shell_word(absolute(sa.config)) + " --fill-only --packing-out " + shell_word(absolute(sa.packing)) +
-                    " --threads " + std::to_string(sa.threads_per_run) + " -q\n";
-    write_script(dir / "design.sbatch",
-                 header("silo-fit-dem-design", sa.threads_per_run) + "#SBATCH --array=0-" + std::to_string(n - 1) +
-                     "\n#SBATCH --output=" + (dir / "logs/point_%a.out").string() + "\n" +
-                     "# One design point per task: " + std::to_string(n) + " points (silo fit dem --slurm).\n" + env +
-                     "\"$silo\" fit dem" + design.str() +
-                     " --design-only --points \"${SLURM_ARRAY_TASK_ID}..${SLURM_ARRAY_TASK_ID}\" -j 1\n");
-    write_script(dir / "merge.sbatch", header("silo-fit-dem-merge", sa.threads_per_run) +
-                                           "#SBATCH --output=" + (dir / "logs/merge.out").string() + "\n" + env +
-                                           "\"$silo\" fit dem" + design.str() + fit_opts.str() + " --merge\n");
-    std::string submit = "#!/bin/bash\n# Submits the design array";
-    submit += sa.packing.empty() ? "" : " after the shared packing";
-    submit += " and the fit after it (silo fit dem --slurm).\nset -euo pipefail\ncd " + shell_word(dir.string()) + "\n";
-    std::string dep;
-    if (!packing_job.empty()) {
-      write_script(dir / "packing.sbatch", packing_job);
-      submit += "packing=$(sbatch --parsable packing.sbatch)\n";
-      dep = " --dependency=afterok:${packing}";
+  const std::string env = "set -euo pipefail\nexport OMP_NUM_THREADS=" + std::to_string(sa.threads_per_run) +
+                          " OMP_WAIT_POLICY=PASSIVE GOMP_SPINCOUNT=30000\ncd " +
+                          shell_word(fs::current_path().string()) + "\nsilo=${SILO:-" + shell_word(silo) + "}\n";
+  std::string packing_job;
+  if (!sa.packing.empty())  // filled once before the array: the tasks would race to fill it
+    packing_job = header("silo-fit-dem-packing", sa.threads_per_run) +
+                  "#SBATCH --output=" + (dir / "logs/packing.out").string() + "\n" + env + "\"$silo\" simulate " +
+                  shell_word(absolute(sa.config)) + " --fill-only --packing-out " + shell_word(absolute(sa.packing)) +
+                  " --threads " + std::to_string(sa.threads_per_run) + " -q\n";
+  write_script(dir / "design.sbatch",
+               header("silo-fit-dem-design", sa.threads_per_run) + "#SBATCH --array=0-" + std::to_string(n - 1) +
+                   "\n#SBATCH --output=" + (dir / "logs/point_%a.out").string() + "\n" +
+                   "# One design point per task: " + std::to_string(n) + " points (silo fit dem --slurm).\n" + env +
+                   "\"$silo\" fit dem" + design +
+                   " --design-only --points \"${SLURM_ARRAY_TASK_ID}..${SLURM_ARRAY_TASK_ID}\" -j 1\n");
+  write_script(dir / "merge.sbatch", header("silo-fit-dem-merge", sa.threads_per_run) +
+                                         "#SBATCH --output=" + (dir / "logs/merge.out").string() + "\n" + env +
+                                         "\"$silo\" fit dem" + design + fit_opts + " --merge\n");
+  std::string submit = "#!/bin/bash\n# Submits the design array";
+  submit += sa.packing.empty() ? "" : " after the shared packing";
+  submit += " and the fit after it (silo fit dem --slurm).\nset -euo pipefail\ncd " + shell_word(dir.string()) + "\n";
+  std::string dep;
+  if (!packing_job.empty()) {
+    write_script(dir / "packing.sbatch", packing_job);
+    submit += "packing=$(sbatch --parsable packing.sbatch)\n";
+    dep = " --dependency=afterok:${packing}";
+  }
+  submit += "design=$(sbatch --parsable" + dep + " design.sbatch)\n";
+  submit += "merge=$(sbatch --parsable --dependency=afterok:${design} merge.sbatch)\n";
+  submit +=
+      "echo \"design array ${design} (" + std::to_string(n) + " tasks), fit ${merge}: " + absolute(sa.output) + "\"\n";
+  write_script(dir / "submit.sh", submit);
+  std::printf("Slurm scripts for %zu design points in %s: bash %s/submit.sh\n", n, dir.string().c_str(),
+              dir.string().c_str());
+}
+
+// --points i..j (inclusive) as the half-open range [first, last); everything when empty.
+std::pair<std::size_t, std::size_t> design_point_range(const std::string& points) {
+  std::size_t first = 0, last = static_cast<std::size_t>(-1);
+  if (!points.empty()) {
+    const auto dots = points.find("..");
+    try {
+      if (dots == std::string::npos) throw std::invalid_argument("");
+      first = std::stoul(points.substr(0, dots));
+      last = std::stoul(points.substr(dots + 2)) + 1;
+    } catch (const std::exception&) {
+      throw InputError("--points must read i..j, got '" + points + "'");
     }
-    submit += "design=$(sbatch --parsable" + dep + " design.sbatch)\n";
-    submit += "merge=$(sbatch --parsable --dependency=afterok:${design} merge.sbatch)\n";
-    submit += "echo \"design array ${design} (" + std::to_string(n) + " tasks), fit ${merge}: " + absolute(sa.output) +
-              "\"\n";
-    write_script(dir / "submit.sh", submit);
-    std::printf("Slurm scripts for %zu design points in %s: bash %s/submit.sh\n", n, dir.string().c_str(),
-                dir.string().c_str());
-  };
-  auto* cmd =
-      fit.add_subcommand("dem", "the DEM's Y_m, e_n, mu fitted to a measured discharge (docs/dem-calibration.md)");
-  cmd->add_option("--experiment", a->experiment,
+  }
+  return {first, last};
+}
+
+dem_fit::DemFitOptions fit_dem_options(const FitDemArgs& a) {
+  dem_fit::DemFitOptions o;
+  o.parameters = dem_fit::parse_dem_parameters(a.fit);
+  o.design = a.design;
+  o.design_points = a.design_points;
+  o.design_seed = a.seed;
+  o.work_dir = a.work;
+  o.packing = a.packing;
+  o.jobs = a.jobs;
+  o.run_threads = a.threads_per_run;
+  o.max_iterations = a.max_iterations;
+  o.objective.grid_points = a.grid_points;
+  o.objective.h_min = a.h_min;
+  o.objective.h_max = a.h_max;
+  o.objective.relative_floor = a.floor;
+  o.noise.run_noise = a.run_noise;
+  o.noise.shrinkage = a.shrinkage;
+  o.outputs = a.outputs;
+  o.surface_order = a.surface_order;
+  o.bootstrap = a.bootstrap;
+  o.objective.use_flow_rate = !a.no_flow_rate;
+  o.objective.use_basal_force = !a.no_basal_force;
+  o.confirm = !a.no_confirm;
+  o.on_message = [](const std::string& m) { std::fprintf(stderr, "%s\n", m.c_str()); };
+  return o;
+}
+
+void run_fit_dem(const FitDemArgs& a) {
+  const auto base = simulation::load_silo_config(a.config);
+  const dem_fit::DemFitOptions o = fit_dem_options(a);
+  if (auto e = o.validate()) throw InputError("fit dem: " + *e);
+  if (!a.slurm.empty()) {
+    if (a.experiment.empty()) throw InputError("fit dem --slurm: --experiment is needed for the merge job");
+    if (a.design_only || a.merge || a.direct)
+      throw InputError("fit dem --slurm excludes --design-only, --merge and --direct");
+    write_slurm_scripts(a, o);
+    return;
+  }
+  if (a.design_only) {
+    const auto [first, last] = design_point_range(a.points);
+    const auto n = dem_fit::run_design(base, o, first, last);
+    std::printf("%zu design runs written to %s\n", n, o.work_dir.string().c_str());
+    return;
+  }
+  if (a.experiment.empty()) throw InputError("fit dem: --experiment is needed to fit");
+  const auto experiment = results::read(a.experiment, {.raw = false, .snapshots = false, .fields = false});
+  dem_fit::DemFitResult r;
+  if (a.direct) {
+    r = dem_fit::fit_dem_direct(experiment, base, o);
+  } else {
+    if (!a.merge) dem_fit::run_design(base, o, 0, static_cast<std::size_t>(-1));
+    r = dem_fit::fit_dem_surrogate(experiment, base, o);
+  }
+  r.best.metadata.derived_from.push_back(experiment.metadata.run_id.empty() ? a.experiment
+                                                                            : experiment.metadata.run_id);
+  r.best.metadata.extra.set("dem_fit_experiment", a.experiment);
+  results::write(a.output, r.best);
+  std::printf("%s", dem_fit::summarize(r).c_str());
+  std::printf("best run with /fits/dem: %s\n", a.output.c_str());
+}
+
+// What the design is: the parameters and their box, the points, where the runs go.
+void add_design_options(CLI::App* cmd, FitDemArgs& a) {
+  cmd->add_option("--experiment", a.experiment,
                   "measured run or average with /discharge (fill_height, flow_rate, "
                   "basal_force_normalized, optional _sem/_std bands)")
       ->check(CLI::ExistingFile);
-  cmd->add_option("--config", a->config, "DEM configuration (TOML, docs/dem-model.md); reduced sizes are fine")
+  cmd->add_option("--config", a.config, "DEM configuration (TOML, docs/dem-model.md); reduced sizes are fine")
       ->required()
       ->check(CLI::ExistingFile);
-  cmd->add_option("--fit", a->fit,
+  cmd->add_option("--fit", a.fit,
                   "parameters to fit, with optional bounds: youngs_modulus[=lo:hi],restitution,friction")
       ->capture_default_str();
-  cmd->add_option("-o,--output", a->output, "results file of the best run with the fit in /fits/dem")
+  cmd->add_option("-o,--output", a.output, "results file of the best run with the fit in /fits/dem")
       ->capture_default_str();
-  cmd->add_option("--work-dir", a->work, "where the design runs are kept (point_NNNN.h5)")->capture_default_str();
-  cmd->add_option("--design", a->design, "lhs (Latin hypercube) or grid")
+  cmd->add_option("--work-dir", a.work, "where the design runs are kept (point_NNNN.h5)")->capture_default_str();
+  cmd->add_option("--design", a.design, "lhs (Latin hypercube) or grid")
       ->capture_default_str()
       ->check(CLI::IsMember({"lhs", "grid"}));
-  cmd->add_option("--design-points", a->design_points, "lhs points (0: 2 (p+1)(p+2)/2) or grid levels (0: 3)")
+  cmd->add_option("--design-points", a.design_points, "lhs points (0: 2 (p+1)(p+2)/2) or grid levels (0: 3)")
       ->check(CLI::Range(0, 10000))
       ->capture_default_str();
-  cmd->add_option("--seed", a->seed, "seed of the Latin hypercube")->capture_default_str();
-  cmd->add_option("--points", a->points, "with --design-only: run only design points i..j (inclusive)");
-  cmd->add_option("--packing", a->packing,
+  cmd->add_option("--seed", a.seed, "seed of the Latin hypercube")->capture_default_str();
+  cmd->add_option("--points", a.points, "with --design-only: run only design points i..j (inclusive)");
+  cmd->add_option("--packing", a.packing,
                   "start every DEM run from this packing, re-settled with the run's Y_m, e_n (common random numbers); "
                   "filled from --config first if absent");
-  cmd->add_flag("--design-only", a->design_only, "run the design points (or --points) and stop");
-  cmd->add_flag("--merge", a->merge, "fit from the design runs already in --work-dir (no design runs made)");
-  cmd->add_flag("--direct", a->direct, "Ceres with the DEM in the loop instead of the surrogate");
+  cmd->add_flag("--design-only", a.design_only, "run the design points (or --points) and stop");
+  cmd->add_flag("--merge", a.merge, "fit from the design runs already in --work-dir (no design runs made)");
+  cmd->add_flag("--direct", a.direct, "Ceres with the DEM in the loop instead of the surrogate");
   cmd->add_flag(
-      "--no-confirm", a->no_confirm,
+      "--no-confirm", a.no_confirm,
       "surrogate: no DEM run at the optimum (the best design run is written; to try windows or outputs on a design)");
-  cmd->add_option("-j,--jobs", a->jobs, "DEM runs at once, each single-threaded (0: all cores)")
+}
+
+// What is compared, how the surrogate is built and how its errors are estimated.
+void add_objective_options(CLI::App* cmd, FitDemArgs& a) {
+  cmd->add_option("-j,--jobs", a.jobs, "DEM runs at once, each single-threaded (0: all cores)")
       ->check(CLI::Range(0, 1024))
       ->capture_default_str();
-  cmd->add_option("--grid-points", a->grid_points, "bins of h")->check(CLI::Range(1, 100000))->capture_default_str();
-  cmd->add_option("--h-min", a->h_min, "lower end of the compared h range (m)");
-  cmd->add_option("--h-max", a->h_max, "upper end of the compared h range (m)");
-  cmd->add_option("--band-floor", a->floor, "error band floor, relative to the rms of each measured curve")
+  cmd->add_option("--grid-points", a.grid_points, "bins of h")->check(CLI::Range(1, 100000))->capture_default_str();
+  cmd->add_option("--h-min", a.h_min, "lower end of the compared h range (m)");
+  cmd->add_option("--h-max", a.h_max, "upper end of the compared h range (m)");
+  cmd->add_option("--band-floor", a.floor, "error band floor, relative to the rms of each measured curve")
       ->capture_default_str();
-  cmd->add_option("--run-noise", a->run_noise,
+  cmd->add_option("--run-noise", a.run_noise,
                   "surrogate: how many DEM runs' noise the measured curve carries (1: like one run, 0: the surface "
                   "error only)")
       ->capture_default_str();
-  cmd->add_option("--noise-shrinkage", a->shrinkage,
+  cmd->add_option("--noise-shrinkage", a.shrinkage,
                   "surrogate: shrink the bin-to-bin correlation of the DEM noise toward none by this fraction")
       ->capture_default_str();
-  cmd->add_option("--outputs", a->outputs,
+  cmd->add_option("--outputs", a.outputs,
                   "surrogate: what the response surface models: summary (per curve the mean and the rise over the h "
                   "window) or bins (every bin)")
       ->capture_default_str()
       ->check(CLI::IsMember({"summary", "bins"}));
-  cmd->add_option("--surface-order", a->surface_order, "surrogate: response surface order, 2 (quadratic) or 1 (linear)")
+  cmd->add_option("--surface-order", a.surface_order, "surrogate: response surface order, 2 (quadratic) or 1 (linear)")
       ->capture_default_str()
       ->check(CLI::IsMember({1, 2}));
-  cmd->add_option("--bootstrap", a->bootstrap,
+  cmd->add_option("--bootstrap", a.bootstrap,
                   "surrogate: parametric bootstrap replicates of the whole fit for the errors (0: sandwich errors)")
       ->check(CLI::Range(0, 100000))  // a negative count would wrap to 2^64 replicates
       ->capture_default_str();
-  cmd->add_flag("--no-flow-rate", a->no_flow_rate, "leave Q(h) out of the objective");
-  cmd->add_flag("--no-basal-force", a->no_basal_force, "leave F_b/W(h) out of the objective");
-  cmd->add_option("--max-iterations", a->max_iterations, "Ceres iterations")->capture_default_str();
-  cmd->add_option("--threads-per-run", a->threads_per_run, "OpenMP threads of each design run (a cluster task's cores)")
+  cmd->add_flag("--no-flow-rate", a.no_flow_rate, "leave Q(h) out of the objective");
+  cmd->add_flag("--no-basal-force", a.no_basal_force, "leave F_b/W(h) out of the objective");
+  cmd->add_option("--max-iterations", a.max_iterations, "Ceres iterations")->capture_default_str();
+}
+
+// Where the design runs: threads per run, and a Slurm cluster.
+void add_cluster_options(CLI::App* cmd, FitDemArgs& a) {
+  cmd->add_option("--threads-per-run", a.threads_per_run, "OpenMP threads of each design run (a cluster task's cores)")
       ->check(CLI::Range(1, 1024))
       ->capture_default_str();
-  cmd->add_option("--slurm", a->slurm,
+  cmd->add_option("--slurm", a.slurm,
                   "write Slurm scripts to DIR instead of running: a job array of the design (one point per task, "
                   "--threads-per-run cores each), the merge and fit after it, and submit.sh");
-  cmd->add_option("--slurm-time", a->slurm_time, "#SBATCH --time of each design task and of the merge")
+  cmd->add_option("--slurm-time", a.slurm_time, "#SBATCH --time of each design task and of the merge")
       ->capture_default_str();
-  cmd->add_option("--slurm-partition", a->slurm_partition, "#SBATCH --partition");
-  cmd->callback([a, write_slurm] {
-    const auto base = simulation::load_silo_config(a->config);
-    dem_fit::DemFitOptions o;
-    o.parameters = dem_fit::parse_dem_parameters(a->fit);
-    o.design = a->design;
-    o.design_points = a->design_points;
-    o.design_seed = a->seed;
-    o.work_dir = a->work;
-    o.packing = a->packing;
-    o.jobs = a->jobs;
-    o.run_threads = a->threads_per_run;
-    o.max_iterations = a->max_iterations;
-    o.objective.grid_points = a->grid_points;
-    o.objective.h_min = a->h_min;
-    o.objective.h_max = a->h_max;
-    o.objective.relative_floor = a->floor;
-    o.noise.run_noise = a->run_noise;
-    o.noise.shrinkage = a->shrinkage;
-    o.outputs = a->outputs;
-    o.surface_order = a->surface_order;
-    o.bootstrap = a->bootstrap;
-    o.objective.use_flow_rate = !a->no_flow_rate;
-    o.objective.use_basal_force = !a->no_basal_force;
-    o.confirm = !a->no_confirm;
-    o.on_message = [](const std::string& m) { std::fprintf(stderr, "%s\n", m.c_str()); };
-    if (auto e = o.validate()) throw InputError("fit dem: " + *e);
-    if (!a->slurm.empty()) {
-      if (a->experiment.empty()) throw InputError("fit dem --slurm: --experiment is needed for the merge job");
-      if (a->design_only || a->merge || a->direct)
-        throw InputError("fit dem --slurm excludes --design-only, --merge and --direct");
-      write_slurm(*a, o);
-      return;
-    }
-    if (a->design_only) {
-      std::size_t first = 0, last = static_cast<std::size_t>(-1);
-      if (!a->points.empty()) {
-        const auto dots = a->points.find("..");
-        try {
-          if (dots == std::string::npos) throw std::invalid_argument("");
-          first = std::stoul(a->points.substr(0, dots));
-          last = std::stoul(a->points.substr(dots + 2)) + 1;
-        } catch (const std::exception&) {
-          throw InputError("--points must read i..j, got '" + a->points + "'");
-        }
-      }
-      const auto n = dem_fit::run_design(base, o, first, last);
-      std::printf("%zu design runs written to %s\n", n, o.work_dir.string().c_str());
-      return;
-    }
-    if (a->experiment.empty()) throw InputError("fit dem: --experiment is needed to fit");
-    const auto experiment = results::read(a->experiment, {.raw = false, .snapshots = false, .fields = false});
-    dem_fit::DemFitResult r;
-    if (a->direct) {
-      r = dem_fit::fit_dem_direct(experiment, base, o);
-    } else {
-      if (!a->merge) dem_fit::run_design(base, o, 0, static_cast<std::size_t>(-1));
-      r = dem_fit::fit_dem_surrogate(experiment, base, o);
-    }
-    r.best.metadata.derived_from.push_back(experiment.metadata.run_id.empty() ? a->experiment
-                                                                              : experiment.metadata.run_id);
-    r.best.metadata.extra.set("dem_fit_experiment", a->experiment);
-    results::write(a->output, r.best);
-    std::printf("%s", dem_fit::summarize(r).c_str());
-    std::printf("best run with /fits/dem: %s\n", a->output.c_str());
-  });
+  cmd->add_option("--slurm-partition", a.slurm_partition, "#SBATCH --partition");
+}
+
+}  // namespace
+
+void add_fit_dem_subcommand(CLI::App& fit) {
+  auto a = std::make_shared<FitDemArgs>();
+  auto* cmd =
+      fit.add_subcommand("dem", "the DEM's Y_m, e_n, mu fitted to a measured discharge (docs/dem-calibration.md)");
+  add_design_options(cmd, *a);
+  add_objective_options(cmd, *a);
+  add_cluster_options(cmd, *a);
+  cmd->callback([a] { run_fit_dem(*a); });
 }
 
 }  // namespace silo::app
