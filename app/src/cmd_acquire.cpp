@@ -99,38 +99,17 @@ void linger(live::Server& server, double seconds, bool quiet) {
   server.stop();
 }
 
-void run_acquire(const AcquireArgs& a) {
-  if (a.list_ports) {
-    const auto ports = acq::list_serial_ports();
-    if (ports.empty()) std::printf("no serial ports found\n");
-    for (const auto& p : ports) std::printf("%s\t%s\n", p.name.c_str(), p.description.c_str());
-    return;
-  }
-  const int sources = a.source.given();
-  if (sources != 1) throw ConfigError("acquire: give exactly one of --port, --tcp, --replay, --simulate");
-  if (a.output.empty()) throw ConfigError("acquire: an output file is required (-o FILE.h5)");
+void list_ports() {
+  const auto ports = acq::list_serial_ports();
+  if (ports.empty()) std::printf("no serial ports found\n");
+  for (const auto& p : ports) std::printf("%s\t%s\n", p.name.c_str(), p.description.c_str());
+}
 
-  acq::RecorderOptions o;
-  o.output = a.output;
-  if (!a.metadata_file.empty()) o.metadata = acq::read_run_metadata(a.metadata_file);
-  o.metadata.source = results::Source::experiment;
-  auto set_text = [](std::string& field, const std::string& v) {
-    if (!v.empty()) field = v;
-  };
-  set_text(o.metadata.material, a.material);
-  set_text(o.metadata.fill_protocol, a.fill_protocol);
-  set_text(o.metadata.operator_name, a.operator_name);
-  set_text(o.metadata.notes, a.notes);
-  set_text(o.metadata.title, a.title);
-  if (is_given(a.grain_diameter)) o.metadata.grain_diameter = a.grain_diameter;
-  if (is_given(a.orifice_diameter)) o.metadata.orifice_diameter = a.orifice_diameter;
-  if (is_given(a.silo_diameter)) o.metadata.silo_diameter = a.silo_diameter;
-
-  o.parser.format = a.format == "ascii" ? acq::WireFormat::ascii : acq::WireFormat::binary;
-  o.parser.nominal_rate_hz = a.rate;
+// Each load-cell record on the channel it names.
+void place_calibrations(const std::vector<std::string>& files, acq::RecorderOptions& o) {
   o.calibrations.resize(o.channel_names.size());
   o.calibration_files.resize(o.channel_names.size());
-  for (const auto& file : a.calibrations) {
+  for (const auto& file : files) {
     const auto cal = calibration_record::read_load_cell(file);
     bool placed = false;
     for (std::size_t c = 0; c < o.channel_names.size(); ++c) {
@@ -145,6 +124,35 @@ void run_acquire(const AcquireArgs& a) {
                         "', but the recording has basal_force and discharged_mass");
     }
   }
+}
+
+// The run's metadata: the --metadata file, overridden by the options given.
+results::Metadata run_metadata(const AcquireArgs& a) {
+  results::Metadata md;
+  if (!a.metadata_file.empty()) md = acq::read_run_metadata(a.metadata_file);
+  md.source = results::Source::experiment;
+  auto set_text = [](std::string& field, const std::string& v) {
+    if (!v.empty()) field = v;
+  };
+  set_text(md.material, a.material);
+  set_text(md.fill_protocol, a.fill_protocol);
+  set_text(md.operator_name, a.operator_name);
+  set_text(md.notes, a.notes);
+  set_text(md.title, a.title);
+  if (is_given(a.grain_diameter)) md.grain_diameter = a.grain_diameter;
+  if (is_given(a.orifice_diameter)) md.orifice_diameter = a.orifice_diameter;
+  if (is_given(a.silo_diameter)) md.silo_diameter = a.silo_diameter;
+  return md;
+}
+
+// The recorder's options from the command line: metadata, wire format, calibrations, trigger, stop.
+acq::RecorderOptions recorder_options(const AcquireArgs& a) {
+  acq::RecorderOptions o;
+  o.output = a.output;
+  o.metadata = run_metadata(a);
+  o.parser.format = a.format == "ascii" ? acq::WireFormat::ascii : acq::WireFormat::binary;
+  o.parser.nominal_rate_hz = a.rate;
+  place_calibrations(a.calibrations, o);
   o.trigger.mode = a.trigger == "threshold" ? acq::TriggerOptions::Mode::threshold
                    : a.trigger == "enter"   ? acq::TriggerOptions::Mode::external
                                             : acq::TriggerOptions::Mode::immediate;
@@ -157,43 +165,106 @@ void run_acquire(const AcquireArgs& a) {
   o.flush_interval_s = a.flush_interval;
   o.raw_log = a.raw_log;
   o.overwrite = a.overwrite;
+  return o;
+}
 
+// The built-in simulated rig (--simulate, --sim-*). Without calibration files the recording
+// applies the simulated rig's exact inverse (its identity says so).
+acq::SimulationOptions simulated_rig(const AcquireArgs& a, acq::RecorderOptions& o) {
   acq::SimulationOptions sim;
-  acq::FaultOptions faults;
-  if (a.source.simulate) {
-    sim.rate_hz = a.rate;
-    sim.discharge.silo_mass = a.sim_mass;
-    sim.discharge.flow_rate = a.sim_flow;
-    sim.discharge.flow_rate_end = a.sim_flow_end > 0 ? a.sim_flow_end : a.sim_flow;
-    sim.discharge.open_time = a.sim_open;
-    sim.duration_s = a.sim_duration;
-    sim.end_tail_s = a.sim_tail;
-    sim.discharge.basal_model = a.sim_basal == "hydrostatic" ? acq::BasalModel::hydrostatic : acq::BasalModel::janssen;
-    sim.discharge.janssen_mass = a.sim_janssen_mass;
-    sim.discharge.fall_speed = a.sim_fall_speed;
-    // The ADC of each cell: value = gain (counts - zero).
-    sim.basal.gain = a.sim_basal_gain;
-    sim.basal.offset = -a.sim_basal_zero * a.sim_basal_gain;
-    sim.scale.gain = a.sim_scale_gain;
-    sim.scale.offset = -a.sim_scale_zero * a.sim_scale_gain;
-    if (!a.sim_playback.empty()) {
-      sim.playback = acq::read_playback(a.sim_playback);
-      if (sim.playback->unit_grain_mass > 0) sim.discharge.grain_mass = sim.playback->unit_grain_mass;
-      o.metadata.extra.set("simulated_playback", a.sim_playback);
-    }
-    if (is_given(a.sim_grain_mass)) sim.discharge.grain_mass = a.sim_grain_mass;
-    sim.seed = a.sim_seed;
-    sim.realtime = !a.sim_fast;
-    sim.ascii = o.parser.format == acq::WireFormat::ascii;
-    faults.garbage_probability = a.sim_garbage;
-    faults.bitflip_probability = a.sim_bitflips;
-    if (auto e = sim.validate()) throw ConfigError("acquire: simulated rig: " + *e);
-    // Without calibration files, apply the simulated rig's exact inverse (its identity says so).
-    acq::SimulatedRig rig(sim);
-    if (!o.calibrations[0]) o.calibrations[0] = rig.basal_calibration();
-    if (!o.calibrations[1]) o.calibrations[1] = rig.scale_calibration();
-    if (o.metadata.material.empty()) o.metadata.material = "simulated";
+  sim.rate_hz = a.rate;
+  sim.discharge.silo_mass = a.sim_mass;
+  sim.discharge.flow_rate = a.sim_flow;
+  sim.discharge.flow_rate_end = a.sim_flow_end > 0 ? a.sim_flow_end : a.sim_flow;
+  sim.discharge.open_time = a.sim_open;
+  sim.duration_s = a.sim_duration;
+  sim.end_tail_s = a.sim_tail;
+  sim.discharge.basal_model = a.sim_basal == "hydrostatic" ? acq::BasalModel::hydrostatic : acq::BasalModel::janssen;
+  sim.discharge.janssen_mass = a.sim_janssen_mass;
+  sim.discharge.fall_speed = a.sim_fall_speed;
+  // The ADC of each cell: value = gain (counts - zero).
+  sim.basal.gain = a.sim_basal_gain;
+  sim.basal.offset = -a.sim_basal_zero * a.sim_basal_gain;
+  sim.scale.gain = a.sim_scale_gain;
+  sim.scale.offset = -a.sim_scale_zero * a.sim_scale_gain;
+  if (!a.sim_playback.empty()) {
+    sim.playback = acq::read_playback(a.sim_playback);
+    if (sim.playback->unit_grain_mass > 0) sim.discharge.grain_mass = sim.playback->unit_grain_mass;
+    o.metadata.extra.set("simulated_playback", a.sim_playback);
   }
+  if (is_given(a.sim_grain_mass)) sim.discharge.grain_mass = a.sim_grain_mass;
+  sim.seed = a.sim_seed;
+  sim.realtime = !a.sim_fast;
+  sim.ascii = o.parser.format == acq::WireFormat::ascii;
+  if (auto e = sim.validate()) throw ConfigError("acquire: simulated rig: " + *e);
+  acq::SimulatedRig rig(sim);
+  if (!o.calibrations[0]) o.calibrations[0] = rig.basal_calibration();
+  if (!o.calibrations[1]) o.calibrations[1] = rig.scale_calibration();
+  if (o.metadata.material.empty()) o.metadata.material = "simulated";
+  return sim;
+}
+
+// The status line: rewritten in place on a terminal, one line a report otherwise.
+std::function<void(const acq::LiveStatus&)> status_printer(bool tty) {
+  return [tty](const acq::LiveStatus& s) {
+    const std::string line = acq::format_status(s);
+    if (tty) {
+      std::fprintf(stderr, "\r%s\033[K", line.c_str());
+    } else {
+      std::fprintf(stderr, "%s\n", line.c_str());
+    }
+    std::fflush(stderr);
+  };
+}
+
+// --trigger enter: the operator presses Enter as the orifice opens (the pre-trigger buffer keeps
+// the seconds before). The reading thread is detached: it may stay blocked on stdin until exit.
+const std::atomic<bool>* start_on_enter() {
+  static std::atomic<bool> start_requested{false};
+  start_requested = false;
+  std::fprintf(stderr, "press Enter to start recording\n");
+  std::thread([] {
+    std::string line;
+    std::getline(std::cin, line);
+    start_requested = true;
+  }).detach();
+  return &start_requested;
+}
+
+// The filling measurement that goes with a played discharge: the played run's /filling (F_b
+// against h while filling), added to the closed recording.
+void add_played_filling(const std::string& playback, const fs::path& file) {
+  const auto played = results::read(playback, {.raw = false, .snapshots = false, .fields = false});
+  if (!played.filling || played.filling->rows() == 0) return;
+  auto recorded = results::read(file);
+  recorded.filling = played.filling;
+  recorded.filling->attributes.set("source", "played with the discharge from " + playback);
+  results::write(file, recorded);
+}
+
+void print_summary(const acq::RecordSummary& summary, double nominal_rate_hz) {
+  const auto& c = summary.counters;
+  std::printf("%s: %llu frames, %s s, %s Hz measured (nominal %s); stop: %s (%s)\n",
+              summary.file.empty() ? "(no file)" : summary.file.string().c_str(),
+              static_cast<unsigned long long>(summary.frames_written), fmt(summary.device_time_s, 6).c_str(),
+              fmt(summary.measured_rate_hz, 6).c_str(), fmt(nominal_rate_hz, 6).c_str(),
+              acq::to_string(summary.reason).c_str(), summary.message.c_str());
+  std::printf(
+      "  frames missing %llu in %llu gaps, CRC errors %llu, truncated %llu, resyncs %llu, duplicates %llu, "
+      "timestamp jumps %llu\n",
+      static_cast<unsigned long long>(c.frames_missing), static_cast<unsigned long long>(c.sequence_gaps),
+      static_cast<unsigned long long>(c.crc_errors), static_cast<unsigned long long>(c.truncated_frames),
+      static_cast<unsigned long long>(c.resyncs), static_cast<unsigned long long>(c.duplicates),
+      static_cast<unsigned long long>(c.timestamp_jumps));
+}
+
+void run_acquire(const AcquireArgs& a) {
+  if (a.list_ports) return list_ports();
+  if (a.source.given() != 1) throw ConfigError("acquire: give exactly one of --port, --tcp, --replay, --simulate");
+  if (a.output.empty()) throw ConfigError("acquire: an output file is required (-o FILE.h5)");
+  acq::RecorderOptions o = recorder_options(a);
+  acq::SimulationOptions sim;
+  if (a.source.simulate) sim = simulated_rig(a, o);
   // --serve: the page starts before the device is opened, so a taken port fails before recording.
   std::unique_ptr<live::Server> server;
   if (a.serve) {
@@ -201,13 +272,11 @@ void run_acquire(const AcquireArgs& a) {
     server = start_live_server(a.serve_address, o.live_feed);
   }
   acq::Recorder recorder(o);  // validates the options before any device is opened
-
-  std::unique_ptr<acq::ByteSource> source;
-  if (a.source.simulate) {
-    source = acq::open_simulated(sim, faults);
-  } else {
-    source = a.source.open();
-  }
+  acq::FaultOptions faults;
+  faults.garbage_probability = a.sim_garbage;
+  faults.bitflip_probability = a.sim_bitflips;
+  const std::unique_ptr<acq::ByteSource> source =
+      a.source.simulate ? acq::open_simulated(sim, faults) : a.source.open();
 
   stop_requested = false;
   struct sigaction sa {};
@@ -220,31 +289,13 @@ void run_acquire(const AcquireArgs& a) {
   const bool show = !a.quiet && (tty || a.status);
   std::function<void(const acq::LiveStatus&)> on_status;
   if (show) {
-    on_status = [tty](const acq::LiveStatus& s) {
-      const std::string line = acq::format_status(s);
-      if (tty) {
-        std::fprintf(stderr, "\r%s\033[K", line.c_str());
-      } else {
-        std::fprintf(stderr, "%s\n", line.c_str());
-      }
-      std::fflush(stderr);
-    };
+    on_status = status_printer(tty);
     std::fprintf(stderr, "recording from %s to %s (Ctrl-C stops cleanly)\n", source->describe().c_str(),
                  results::partial_path_for(o.output).string().c_str());
   }
-  // --trigger enter: the operator presses Enter as the orifice opens (the pre-trigger buffer keeps
-  // the seconds before). The reading thread is detached: it may stay blocked on stdin until exit.
-  static std::atomic<bool> start_requested{false};
-  start_requested = false;
-  if (o.trigger.mode == acq::TriggerOptions::Mode::external) {
-    std::fprintf(stderr, "press Enter to start recording\n");
-    std::thread([] {
-      std::string line;
-      std::getline(std::cin, line);
-      start_requested = true;
-    }).detach();
-  }
-  const auto summary = recorder.run(*source, stop_requested, on_status, &start_requested);
+  static const std::atomic<bool> never{false};
+  const std::atomic<bool>* start = o.trigger.mode == acq::TriggerOptions::Mode::external ? start_on_enter() : &never;
+  const auto summary = recorder.run(*source, stop_requested, on_status, start);
   if (show && tty) std::fprintf(stderr, "\n");
   if (server) linger(*server, a.serve_linger, a.quiet);
   signal(SIGINT, SIG_DFL);
@@ -260,32 +311,8 @@ void run_acquire(const AcquireArgs& a) {
                                                         : "the device";
     throw InputError(from + ": no frame received; nothing recorded in " + summary.file.string());
   }
-  // The filling measurement that goes with a played discharge: the played run's /filling (F_b
-  // against h while filling), added to the closed recording.
-  if (a.source.simulate && sim.playback && !summary.file.empty()) {
-    const auto played = results::read(a.sim_playback, {.raw = false, .snapshots = false, .fields = false});
-    if (played.filling && played.filling->rows() > 0) {
-      auto recorded = results::read(summary.file);
-      recorded.filling = played.filling;
-      recorded.filling->attributes.set("source", "played with the discharge from " + a.sim_playback);
-      results::write(summary.file, recorded);
-    }
-  }
-  const auto& c = summary.counters;
-  if (!a.quiet) {
-    std::printf("%s: %llu frames, %s s, %s Hz measured (nominal %s); stop: %s (%s)\n",
-                summary.file.empty() ? "(no file)" : summary.file.string().c_str(),
-                static_cast<unsigned long long>(summary.frames_written), fmt(summary.device_time_s, 6).c_str(),
-                fmt(summary.measured_rate_hz, 6).c_str(), fmt(a.rate, 6).c_str(),
-                acq::to_string(summary.reason).c_str(), summary.message.c_str());
-    std::printf(
-        "  frames missing %llu in %llu gaps, CRC errors %llu, truncated %llu, resyncs %llu, duplicates %llu, "
-        "timestamp jumps %llu\n",
-        static_cast<unsigned long long>(c.frames_missing), static_cast<unsigned long long>(c.sequence_gaps),
-        static_cast<unsigned long long>(c.crc_errors), static_cast<unsigned long long>(c.truncated_frames),
-        static_cast<unsigned long long>(c.resyncs), static_cast<unsigned long long>(c.duplicates),
-        static_cast<unsigned long long>(c.timestamp_jumps));
-  }
+  if (a.source.simulate && sim.playback && !summary.file.empty()) add_played_filling(a.sim_playback, summary.file);
+  if (!a.quiet) print_summary(summary, a.rate);
   if (summary.reason == acq::StopReason::device_silent || summary.reason == acq::StopReason::device_error) {
     throw DeviceError(summary.message + (summary.file.empty()
                                              ? std::string("; nothing was recorded")
