@@ -49,14 +49,12 @@ struct CgArgs {
   std::string vtk_dir;
 };
 
-void run_cg(const CgArgs& a) {
+// The metadata of every input; they must describe the same silo (averaging over runs).
+std::vector<results::Run> read_inputs(const CgArgs& a, const fs::path& out) {
   if (a.inputs.empty()) throw ConfigError("give at least one results file with snapshots");
-  const fs::path out(a.output);
   for (const auto& in : a.inputs)
     if (fs::weakly_canonical(fs::path(in)) == fs::weakly_canonical(out))
       throw ConfigError(out.string() + ": the output must not be one of the inputs");
-
-  // Metadata of every input; they must describe the same silo (averaging over runs).
   std::vector<results::Run> meta;
   for (const auto& in : a.inputs) {
     results::ReadOptions lean;
@@ -71,9 +69,10 @@ void run_cg(const CgArgs& a) {
       throw ConfigError(a.inputs[k] + ": orifice diameter " + fmt(Dk) + " m differs from " + fmt(D0) + " m of " +
                         a.inputs[0] + " (average runs of one orifice size)");
   }
-  const double D = is_given(a.orifice_diameter) ? a.orifice_diameter : m0.orifice_diameter;
-  const double D_silo = is_given(a.silo_diameter) ? a.silo_diameter : m0.silo_diameter;
+  return meta;
+}
 
+cg::CgOptions cg_options(const CgArgs& a, const results::Metadata& m0, double D_silo) {
   cg::CgOptions o;
   o.geometry = a.geometry == "xyz" ? cg::Geometry::xyz : cg::Geometry::rz;
   o.width = a.width;
@@ -89,18 +88,22 @@ void run_cg(const CgArgs& a) {
   o.particle_density = is_given(a.particle_density) ? a.particle_density : m0.particle_density;
   if (auto e = o.validate()) throw ConfigError(*e);
 
+  return o;
+}
+
+cg::WindowOptions window_options(const CgArgs& a) {
   cg::WindowOptions wo;
   wo.kind = a.window == "time"     ? cg::WindowKind::time
             : a.window == "height" ? cg::WindowKind::fill_height
                                    : cg::WindowKind::snapshot;
   wo.size = a.window_size;
   if (auto e = wo.validate()) throw ConfigError(*e + " (--window-size)");
+  return wo;
+}
 
-  const results::Snapshot first = results::read_snapshot(a.inputs[0], 0);
-  const cg::CgSettings settings = cg::resolve(o, first);
-  const cg::CoarseGrainer grainer(settings);
-  // The nodes at the bottom of the grid see grain centres down to z_min - cutoff; a run that removed
-  // its grains higher up reads phi and p at the orifice low (docs/coarse-graining.md, "Definitions").
+// The nodes at the bottom of the grid see grain centres down to z_min - cutoff; a run that removed
+// its grains higher up reads phi and p at the orifice low (docs/coarse-graining.md, "Definitions").
+void warn_shallow_removal(const CgArgs& a, const std::vector<results::Run>& meta, const cg::CgSettings& settings) {
   for (std::size_t i = 0; i < a.inputs.size(); ++i) {
     const auto depth = meta[i].metadata.dem.get("removal_depth");
     const double reach = settings.cutoff - settings.grid.z.front();
@@ -110,8 +113,16 @@ void run_cg(const CgArgs& a) {
           "phi and p near the orifice read low (run.removal_depth, run.cg_width)\n",
           a.inputs[i].c_str(), fmt(*depth).c_str(), fmt(reach).c_str());
   }
-  cg::FrameAverager averager(wo);
+}
+
+struct SnapshotCount {
   std::size_t used = 0, skipped = 0, after_flow = 0, held = 0;
+};
+
+// Every --every-th snapshot of every input, coarse-grained into the averager's frames.
+SnapshotCount accumulate_inputs(const CgArgs& a, const std::vector<results::Run>& meta,
+                                const cg::CoarseGrainer& grainer, cg::FrameAverager& averager) {
+  SnapshotCount n_snap;
   for (std::size_t i = 0; i < a.inputs.size(); ++i) {
     const auto& in = a.inputs[i];
     const std::size_t n = results::snapshot_count(in);
@@ -123,22 +134,19 @@ void run_cg(const CgArgs& a) {
       s.fill_height = column.height(s.time, s.fill_height);
       const std::string where = in + " snapshot " + std::to_string(k);
       if (averager.add(grainer.accumulate(s, where), k / a.every, s.time, s.fill_height))
-        ++used;
+        ++n_snap.used;
       else
-        ++skipped;
+        ++n_snap.skipped;
     }
-    after_flow += column.after_flow();
-    held += column.held();
+    n_snap.after_flow += column.after_flow();
+    n_snap.held += column.held();
   }
-  if (averager.size() == 0) throw InputError("no snapshot has a fill height: use --window snapshot or --window time");
-  results::FieldSet fields = cg::make_field_set(settings, averager.frames(), "cg");
-  fields.attributes.set("window", a.window);
-  if (wo.kind != cg::WindowKind::snapshot)
-    fields.attributes.set("window_size", wo.size, wo.kind == cg::WindowKind::time ? units::second : units::metre);
-  fields.attributes.set("runs_averaged", static_cast<double>(a.inputs.size()), units::dimensionless);
+  return n_snap;
+}
 
-  // Output metadata: the first input's, citing every input.
-  results::Metadata md = m0;
+// The output's metadata: the first input's, citing every input.
+results::Metadata output_metadata(const CgArgs& a, const std::vector<results::Run>& meta) {
+  results::Metadata md = meta.front().metadata;
   md.run_id.clear();
   md.software_version.clear();
   md.created_utc.clear();
@@ -151,35 +159,40 @@ void run_cg(const CgArgs& a) {
   }
   md.extra.set("coarse_graining", "silo cg: fields in /fields/cg, orifice quantities in /tables/orifice");
 
-  std::optional<cg::OrificeAnalysis> orifice;
-  if (!a.no_orifice && o.geometry == cg::Geometry::rz) {
-    if (!is_given(D) || !is_given(D_silo)) {
-      std::printf("orifice analysis skipped: orifice or silo diameter unknown (--orifice-diameter, --silo-diameter)\n");
-    } else {
-      cg::OrificeOptions oo;
-      oo.orifice_diameter = D;
-      oo.silo_diameter = D_silo;
-      oo.particle_density = settings.particle_density;
-      oo.grain_diameter = settings.mean_diameter;
-      oo.cylinder_height = a.cylinder_height;
-      oo.profile_radius = a.profile_radius;
-      oo.polynomial_order = a.polynomial_order;
-      oo.fit_min_fill_height = a.fit_min_height;
-      oo.reference_packing_fraction = m0.packing_fraction;
-      std::vector<const results::Table*> discharges;
-      for (const auto& r : meta) discharges.push_back(r.discharge ? &*r.discharge : nullptr);
-      const auto by =
-          wo.kind == cg::WindowKind::fill_height ? cg::FrameFlowRate::by_fill_height : cg::FrameFlowRate::by_time;
-      const std::optional<cg::FrameFlowRates> rates = cg::frame_flow_rates(fields, discharges, by);
-      if (!rates) std::printf("flow-rate model skipped: not every input has a discharge curve with flow_rate\n");
-      const std::vector<double> q = rates ? rates->mean : std::vector<double>{};
-      const std::vector<double> q_err = rates ? rates->sem : std::vector<double>{};
-      orifice = cg::analyse_orifice(fields, oo, q);
-      if (!q_err.empty() && a.inputs.size() > 1 && orifice->orifice.has("flow_rate"))
-        orifice->orifice.set("flow_rate_err", units::kg_per_s, q_err);
-    }
-  }
+  return md;
+}
 
+// The pressure at the orifice, its gradient and the flow-rate model of K(D) on the rz fields, with
+// Q of each frame averaged over the runs' discharge curves.
+cg::OrificeAnalysis orifice_analysis(const CgArgs& a, const std::vector<results::Run>& meta,
+                                     const results::FieldSet& fields, const cg::CgSettings& settings,
+                                     const cg::WindowOptions& wo, double D, double D_silo) {
+  cg::OrificeOptions oo;
+  oo.orifice_diameter = D;
+  oo.silo_diameter = D_silo;
+  oo.particle_density = settings.particle_density;
+  oo.grain_diameter = settings.mean_diameter;
+  oo.cylinder_height = a.cylinder_height;
+  oo.profile_radius = a.profile_radius;
+  oo.polynomial_order = a.polynomial_order;
+  oo.fit_min_fill_height = a.fit_min_height;
+  oo.reference_packing_fraction = meta.front().metadata.packing_fraction;
+  std::vector<const results::Table*> discharges;
+  for (const auto& r : meta) discharges.push_back(r.discharge ? &*r.discharge : nullptr);
+  const auto by =
+      wo.kind == cg::WindowKind::fill_height ? cg::FrameFlowRate::by_fill_height : cg::FrameFlowRate::by_time;
+  const std::optional<cg::FrameFlowRates> rates = cg::frame_flow_rates(fields, discharges, by);
+  if (!rates) std::printf("flow-rate model skipped: not every input has a discharge curve with flow_rate\n");
+  const std::vector<double> q = rates ? rates->mean : std::vector<double>{};
+  const std::vector<double> q_err = rates ? rates->sem : std::vector<double>{};
+  cg::OrificeAnalysis orifice = cg::analyse_orifice(fields, oo, q);
+  if (!q_err.empty() && a.inputs.size() > 1 && orifice.orifice.has("flow_rate"))
+    orifice.orifice.set("flow_rate_err", units::kg_per_s, q_err);
+  return orifice;
+}
+
+void write_cg_output(const fs::path& out, const results::Metadata& md, const std::vector<results::Run>& meta,
+                     const results::FieldSet& fields, const std::optional<cg::OrificeAnalysis>& orifice) {
   results::Writer w(out);
   w.write_metadata(md);
   if (meta.size() == 1) {
@@ -193,28 +206,32 @@ void run_cg(const CgArgs& a) {
     if (orifice->flow_rate_model) w.write_fit(*orifice->flow_rate_model);
   }
   w.commit();
+}
 
-  if (!a.vtk_dir.empty()) {
-    const fs::path dir(a.vtk_dir);
-    std::error_code ec;
-    fs::create_directories(dir, ec);
-    if (ec) throw InputError(dir.string() + ": cannot create the folder: " + ec.message());
-    for (std::size_t f = 0; f < fields.frames(); ++f) {
-      char name[32];
-      std::snprintf(name, sizeof name, "fields_%04zu.vtk", f);
-      cg::write_vtk_fields(dir / name, fields, f);
-    }
-    cg::write_vtk_particles(dir / "particles_0000.vtk", first);
+// One legacy VTK file a frame of the fields, and the first snapshot's grains (ParaView).
+void write_vtk(const fs::path& dir, const results::FieldSet& fields, const results::Snapshot& first) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) throw InputError(dir.string() + ": cannot create the folder: " + ec.message());
+  for (std::size_t f = 0; f < fields.frames(); ++f) {
+    char name[32];
+    std::snprintf(name, sizeof name, "fields_%04zu.vtk", f);
+    cg::write_vtk_fields(dir / name, fields, f);
   }
+  cg::write_vtk_particles(dir / "particles_0000.vtk", first);
+}
 
+void print_cg_report(const CgArgs& a, const SnapshotCount& n_snap, const results::FieldSet& fields,
+                     const cg::CgSettings& settings, const std::optional<cg::OrificeAnalysis>& orifice) {
   const auto& g = settings.grid;
-  std::printf("coarse-grained %zu snapshot(s) of %zu run(s) into %zu frame(s)%s\n", used, a.inputs.size(),
-              fields.frames(),
-              skipped ? (" (" + std::to_string(skipped) + " without a column height skipped)").c_str() : "");
-  if (after_flow || held)
+  std::printf(
+      "coarse-grained %zu snapshot(s) of %zu run(s) into %zu frame(s)%s\n", n_snap.used, a.inputs.size(),
+      fields.frames(),
+      n_snap.skipped ? (" (" + std::to_string(n_snap.skipped) + " without a column height skipped)").c_str() : "");
+  if (n_snap.after_flow || n_snap.held)
     std::printf(
         "column height: %zu snapshot(s) after the flow stopped have none; %zu held at their run's lowest so far\n",
-        after_flow, held);
+        n_snap.after_flow, n_snap.held);
   std::printf("kernel: Gaussian w = %s m, cutoff %s m; grid %s, spacing %s m, %zu nodes\n", fmt(settings.width).c_str(),
               fmt(settings.cutoff).c_str(), a.geometry.c_str(), fmt(settings.spacing).c_str(), g.points());
   if (orifice) {
@@ -227,6 +244,39 @@ void run_cg(const CgArgs& a) {
                   orifice->flow_rate_model->num_residuals);
     }
   }
+}
+
+void run_cg(const CgArgs& a) {
+  const fs::path out(a.output);
+  const std::vector<results::Run> meta = read_inputs(a, out);
+  const auto& m0 = meta.front().metadata;
+  const double D = is_given(a.orifice_diameter) ? a.orifice_diameter : m0.orifice_diameter;
+  const double D_silo = is_given(a.silo_diameter) ? a.silo_diameter : m0.silo_diameter;
+  const cg::CgOptions o = cg_options(a, m0, D_silo);
+  const cg::WindowOptions wo = window_options(a);
+  const results::Snapshot first = results::read_snapshot(a.inputs[0], 0);
+  const cg::CgSettings settings = cg::resolve(o, first);
+  const cg::CoarseGrainer grainer(settings);
+  warn_shallow_removal(a, meta, settings);
+  cg::FrameAverager averager(wo);
+  const SnapshotCount n_snap = accumulate_inputs(a, meta, grainer, averager);
+  if (averager.size() == 0) throw InputError("no snapshot has a fill height: use --window snapshot or --window time");
+  results::FieldSet fields = cg::make_field_set(settings, averager.frames(), "cg");
+  fields.attributes.set("window", a.window);
+  if (wo.kind != cg::WindowKind::snapshot)
+    fields.attributes.set("window_size", wo.size, wo.kind == cg::WindowKind::time ? units::second : units::metre);
+  fields.attributes.set("runs_averaged", static_cast<double>(a.inputs.size()), units::dimensionless);
+
+  std::optional<cg::OrificeAnalysis> orifice;
+  if (!a.no_orifice && o.geometry == cg::Geometry::rz) {
+    if (!is_given(D) || !is_given(D_silo))
+      std::printf("orifice analysis skipped: orifice or silo diameter unknown (--orifice-diameter, --silo-diameter)\n");
+    else
+      orifice = orifice_analysis(a, meta, fields, settings, wo, D, D_silo);
+  }
+  write_cg_output(out, output_metadata(a, meta), meta, fields, orifice);
+  if (!a.vtk_dir.empty()) write_vtk(a.vtk_dir, fields, first);
+  print_cg_report(a, n_snap, fields, settings, orifice);
   std::printf("wrote %s\n", out.string().c_str());
 }
 
