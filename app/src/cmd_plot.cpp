@@ -73,100 +73,110 @@ std::vector<fs::path> paths(const std::vector<std::string>& v) { return {v.begin
 
 }  // namespace
 
-void add_plot_command(CLI::App& app) {
-  auto* plot_cmd = app.add_subcommand("plot", "Publication figures (PDF + PNG + retouchable gnuplot script)");
-  plot_cmd->require_subcommand(1);
+namespace {
 
-  {  // discharge
-    auto out = std::make_shared<OutputArgs>();
-    auto files = std::make_shared<std::vector<std::string>>();
-    auto opt = std::make_shared<plot::DischargeOptions>();
-    auto* cmd = kind(*plot_cmd, "discharge",
-                     "Q (grains/s) on top, F_b/W(D_silo) below, against h/D_silo or t; files overlaid", out);
-    cmd->add_option("files", *files, "Results files with /discharge (runs or averages)")->required();
-    cmd->add_option("--label", opt->labels, "Legend entry per file (default: from the metadata)");
-    cmd->add_option("--abscissa", opt->abscissa, "fill_height (h/D_silo) or time (t)")
-        ->check(CLI::IsMember({"fill_height", "time"}))
-        ->capture_default_str();
-    cmd->add_option("--band", opt->band, "Error band of averages: std, sem, err or none")
-        ->check(CLI::IsMember({"std", "sem", "err", "none"}))
-        ->capture_default_str();
-    cmd->add_flag("!--no-hydrostatic", opt->hydrostatic, "Leave out the dashed hydrostatic line");
-    cmd->callback([=] {
-      opt->files = paths(*files);
-      plot::discharge(*opt, out->make());
-    });
-  }
-  {  // filling
-    auto out = std::make_shared<OutputArgs>();
-    auto files = std::make_shared<std::vector<std::string>>();
-    auto opt = std::make_shared<plot::FillingOptions>();
-    auto* cmd = kind(*plot_cmd, "filling", "F_b/W(H) against h/D_silo with the Janssen fit", out);
-    cmd->add_option("files", *files, "Results files with /filling (and /fits/janssen)")->required();
-    cmd->add_option("--label", opt->labels, "Legend entry per file");
-    cmd->add_flag("!--no-hydrostatic", opt->hydrostatic, "Leave out the dashed hydrostatic line");
-    cmd->callback([=] {
-      opt->files = paths(*files);
-      plot::filling(*opt, out->make());
-    });
-  }
-  {  // friction sweep
-    auto out = std::make_shared<OutputArgs>();
-    auto files = std::make_shared<std::vector<std::string>>();
-    auto opt = std::make_shared<plot::FrictionSweepOptions>();
-    auto* cmd = kind(*plot_cmd, "friction",
-                     "Friction sweep: Q(h), F_b(h) per mu for hard and soft grains, Q_0 and <dQ/dh> D_silo vs mu", out,
-                     "double");
-    cmd->add_option("files", *files, "DEM results files (metadata friction and youngs_modulus)")->required();
-    cmd->add_option("--steady-window", opt->steady_window, "Q_0 is the mean Q over h0 - W D_silo < h < h0 - 0.1 D_silo")
-        ->capture_default_str();
-    cmd->callback([=] {
-      opt->files = paths(*files);
-      plot::friction_sweep(*opt, out->make());
-    });
-  }
-  {  // field maps
-    auto out = std::make_shared<OutputArgs>();
-    auto file = std::make_shared<std::string>();
-    auto opt = std::make_shared<plot::FieldMapOptions>();
-    auto frame = std::make_shared<long>(-1);
-    auto height = std::make_shared<double>(-1);
-    auto* cmd = kind(*plot_cmd, "fields", "Colour maps of phi, |v| and p in the (r, z) plane", out);
-    cmd->add_option("file", *file, "Results file with an rz field set under /fields")->required();
-    cmd->add_option("--field-set", opt->choice.field_set, "Field set name (default: the first rz one)");
-    auto* fr = cmd->add_option("--frame", *frame, "Frame index")->check(CLI::NonNegativeNumber);
-    cmd->add_option("--at-height", *height, "Frame nearest this h/D_silo (default 3)")
-        ->check(CLI::PositiveNumber)
-        ->excludes(fr);
-    cmd->add_option("--empty-below", opt->empty_below, "White where phi is below this")->capture_default_str();
-    cmd->callback([=] {
-      opt->file = *file;
-      if (*frame >= 0) opt->choice.frame = static_cast<std::size_t>(*frame);
-      if (*height > 0) opt->choice.height_over_silo = *height;
-      plot::field_maps(*opt, out->make());
-    });
-  }
-  {  // vertical profiles
-    auto out = std::make_shared<OutputArgs>();
-    auto file = std::make_shared<std::string>();
-    auto opt = std::make_shared<plot::ProfileOptions>();
-    auto* cmd = kind(*plot_cmd, "profiles",
-                     "Axial profiles of phi and p per frame, polynomial fits of p and their maxima", out);
-    cmd->add_option("file", *file, "Results file with an rz field set")->required();
-    cmd->add_option("--field-set", opt->field_set, "Field set name (default: the first rz one)");
-    cmd->add_option("--order", opt->order, "Order of the polynomial fits of p(z)")->capture_default_str();
-    cmd->add_option("--empty-below", opt->empty_below, "The column ends where phi drops below this")
-        ->capture_default_str();
-    cmd->callback([=] {
-      opt->file = *file;
-      plot::profiles(*opt, out->make());
-    });
-  }
+// Q and F_b/W against h/D_silo or t, files overlaid.
+void add_discharge_figure(CLI::App& plot_cmd) {
+  auto out = std::make_shared<OutputArgs>();
+  auto files = std::make_shared<std::vector<std::string>>();
+  auto opt = std::make_shared<plot::DischargeOptions>();
+  auto* cmd = kind(plot_cmd, "discharge",
+                   "Q (grains/s) on top, F_b/W(D_silo) below, against h/D_silo or t; files overlaid", out);
+  cmd->add_option("files", *files, "Results files with /discharge (runs or averages)")->required();
+  cmd->add_option("--label", opt->labels, "Legend entry per file (default: from the metadata)");
+  cmd->add_option("--abscissa", opt->abscissa, "fill_height (h/D_silo) or time (t)")
+      ->check(CLI::IsMember({"fill_height", "time"}))
+      ->capture_default_str();
+  cmd->add_option("--band", opt->band, "Error band of averages: std, sem, err or none")
+      ->check(CLI::IsMember({"std", "sem", "err", "none"}))
+      ->capture_default_str();
+  cmd->add_flag("!--no-hydrostatic", opt->hydrostatic, "Leave out the dashed hydrostatic line");
+  cmd->callback([=] {
+    opt->files = paths(*files);
+    plot::discharge(*opt, out->make());
+  });
+}
+
+// The filling curve with its Janssen fit.
+void add_filling_figure(CLI::App& plot_cmd) {
+  auto out = std::make_shared<OutputArgs>();
+  auto files = std::make_shared<std::vector<std::string>>();
+  auto opt = std::make_shared<plot::FillingOptions>();
+  auto* cmd = kind(plot_cmd, "filling", "F_b/W(H) against h/D_silo with the Janssen fit", out);
+  cmd->add_option("files", *files, "Results files with /filling (and /fits/janssen)")->required();
+  cmd->add_option("--label", opt->labels, "Legend entry per file");
+  cmd->add_flag("!--no-hydrostatic", opt->hydrostatic, "Leave out the dashed hydrostatic line");
+  cmd->callback([=] {
+    opt->files = paths(*files);
+    plot::filling(*opt, out->make());
+  });
+}
+
+// The friction sweep of hard and soft grains.
+void add_friction_figure(CLI::App& plot_cmd) {
+  auto out = std::make_shared<OutputArgs>();
+  auto files = std::make_shared<std::vector<std::string>>();
+  auto opt = std::make_shared<plot::FrictionSweepOptions>();
+  auto* cmd =
+      kind(plot_cmd, "friction",
+           "Friction sweep: Q(h), F_b(h) per mu for hard and soft grains, Q_0 and <dQ/dh> D_silo vs mu", out, "double");
+  cmd->add_option("files", *files, "DEM results files (metadata friction and youngs_modulus)")->required();
+  cmd->add_option("--steady-window", opt->steady_window, "Q_0 is the mean Q over h0 - W D_silo < h < h0 - 0.1 D_silo")
+      ->capture_default_str();
+  cmd->callback([=] {
+    opt->files = paths(*files);
+    plot::friction_sweep(*opt, out->make());
+  });
+}
+
+// Colour maps of the coarse-grained fields.
+void add_field_map_figure(CLI::App& plot_cmd) {
+  auto out = std::make_shared<OutputArgs>();
+  auto file = std::make_shared<std::string>();
+  auto opt = std::make_shared<plot::FieldMapOptions>();
+  auto frame = std::make_shared<long>(-1);
+  auto height = std::make_shared<double>(-1);
+  auto* cmd = kind(plot_cmd, "fields", "Colour maps of phi, |v| and p in the (r, z) plane", out);
+  cmd->add_option("file", *file, "Results file with an rz field set under /fields")->required();
+  cmd->add_option("--field-set", opt->choice.field_set, "Field set name (default: the first rz one)");
+  auto* fr = cmd->add_option("--frame", *frame, "Frame index")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--at-height", *height, "Frame nearest this h/D_silo (default 3)")
+      ->check(CLI::PositiveNumber)
+      ->excludes(fr);
+  cmd->add_option("--empty-below", opt->empty_below, "White where phi is below this")->capture_default_str();
+  cmd->callback([=] {
+    opt->file = *file;
+    if (*frame >= 0) opt->choice.frame = static_cast<std::size_t>(*frame);
+    if (*height > 0) opt->choice.height_over_silo = *height;
+    plot::field_maps(*opt, out->make());
+  });
+}
+
+// Axial profiles of phi and p with the fits of p.
+void add_profile_figure(CLI::App& plot_cmd) {
+  auto out = std::make_shared<OutputArgs>();
+  auto file = std::make_shared<std::string>();
+  auto opt = std::make_shared<plot::ProfileOptions>();
+  auto* cmd =
+      kind(plot_cmd, "profiles", "Axial profiles of phi and p per frame, polynomial fits of p and their maxima", out);
+  cmd->add_option("file", *file, "Results file with an rz field set")->required();
+  cmd->add_option("--field-set", opt->field_set, "Field set name (default: the first rz one)");
+  cmd->add_option("--order", opt->order, "Order of the polynomial fits of p(z)")->capture_default_str();
+  cmd->add_option("--empty-below", opt->empty_below, "The column ends where phi drops below this")
+      ->capture_default_str();
+  cmd->callback([=] {
+    opt->file = *file;
+    plot::profiles(*opt, out->make());
+  });
+}
+
+// Q against the stress above the orifice, and dp/L against h.
+void add_orifice_figures(CLI::App& plot_cmd) {
   for (const std::string which : {"stress", "pressure-gradient"}) {
     auto out = std::make_shared<OutputArgs>();
     auto files = std::make_shared<std::vector<std::string>>();
     auto opt = std::make_shared<plot::OrificeOptions>();
-    auto* cmd = kind(*plot_cmd, which,
+    auto* cmd = kind(plot_cmd, which,
                      which == "stress" ? "Q against the normalised vertical stress above the orifice"
                                        : "dp/L against h/D_silo (with L/D_silo below)",
                      out);
@@ -180,48 +190,67 @@ void add_plot_command(CLI::App& app) {
         plot::pressure_gradient(*opt, out->make());
     });
   }
-  {  // K(D)
-    auto out = std::make_shared<OutputArgs>();
-    auto files = std::make_shared<std::vector<std::string>>();
-    auto opt = std::make_shared<plot::HydraulicOptions>();
-    auto* cmd = kind(*plot_cmd, "hydraulic", "The hydraulic coefficient K against D/d, one point per file", out);
-    cmd->add_option("files", *files, "Results files of `silo cg` (/fits/flow_rate_model)")->required();
-    cmd->add_option("--fit", opt->fit, "Fit name (default: flow_rate_model, else hydraulic_coefficient)");
-    cmd->callback([=] {
-      opt->files = paths(*files);
-      plot::hydraulic_coefficient(*opt, out->make());
-    });
-  }
-  {  // fit report
-    auto out = std::make_shared<OutputArgs>();
-    auto file = std::make_shared<std::string>();
-    auto opt = std::make_shared<plot::FitReportOptions>();
-    auto* cmd = kind(*plot_cmd, "fit", "Fit report: data, best fit, residuals and the parameters", out);
-    cmd->add_option("file", *file, "Results file with /fits/<name>")->required();
-    cmd->add_option("--fit", opt->fit, "Fit name (default: the only one)");
-    auto truth = std::make_shared<std::vector<std::string>>();
-    cmd->add_option(
-        "--truth", *truth,
-        "DEM fit: the right answer to mark, name=value (youngs_modulus=1.25e5 restitution=0.5); repeatable");
-    cmd->callback([=] {
-      opt->file = *file;
-      opt->truth.clear();
-      for (const auto& t : *truth) {
-        const auto eq = t.find('=');
-        double v = 0;
-        std::size_t used = 0;
-        try {
-          if (eq != std::string::npos) v = std::stod(t.substr(eq + 1), &used);
-        } catch (const std::exception&) {
-          used = 0;
-        }
-        if (eq == std::string::npos || eq == 0 || used == 0 || used != t.size() - eq - 1)
-          throw silo::ConfigError("--truth " + t + ": expected name=value, e.g. youngs_modulus=1.25e5");
-        opt->truth.emplace_back(t.substr(0, eq), v);
+}
+
+// The hydraulic coefficient K against D/d.
+void add_hydraulic_figure(CLI::App& plot_cmd) {
+  auto out = std::make_shared<OutputArgs>();
+  auto files = std::make_shared<std::vector<std::string>>();
+  auto opt = std::make_shared<plot::HydraulicOptions>();
+  auto* cmd = kind(plot_cmd, "hydraulic", "The hydraulic coefficient K against D/d, one point per file", out);
+  cmd->add_option("files", *files, "Results files of `silo cg` (/fits/flow_rate_model)")->required();
+  cmd->add_option("--fit", opt->fit, "Fit name (default: flow_rate_model, else hydraulic_coefficient)");
+  cmd->callback([=] {
+    opt->files = paths(*files);
+    plot::hydraulic_coefficient(*opt, out->make());
+  });
+}
+
+// The report of a fit; a DEM fit with its parameter plane.
+void add_fit_report_figure(CLI::App& plot_cmd) {
+  auto out = std::make_shared<OutputArgs>();
+  auto file = std::make_shared<std::string>();
+  auto opt = std::make_shared<plot::FitReportOptions>();
+  auto* cmd = kind(plot_cmd, "fit", "Fit report: data, best fit, residuals and the parameters", out);
+  cmd->add_option("file", *file, "Results file with /fits/<name>")->required();
+  cmd->add_option("--fit", opt->fit, "Fit name (default: the only one)");
+  auto truth = std::make_shared<std::vector<std::string>>();
+  cmd->add_option("--truth", *truth,
+                  "DEM fit: the right answer to mark, name=value (youngs_modulus=1.25e5 restitution=0.5); repeatable");
+  cmd->callback([=] {
+    opt->file = *file;
+    opt->truth.clear();
+    for (const auto& t : *truth) {
+      const auto eq = t.find('=');
+      double v = 0;
+      std::size_t used = 0;
+      try {
+        if (eq != std::string::npos) v = std::stod(t.substr(eq + 1), &used);
+      } catch (const std::exception&) {
+        used = 0;
       }
-      plot::fit_report(*opt, out->make());
-    });
-  }
+      if (eq == std::string::npos || eq == 0 || used == 0 || used != t.size() - eq - 1)
+        throw silo::ConfigError("--truth " + t + ": expected name=value, e.g. youngs_modulus=1.25e5");
+      opt->truth.emplace_back(t.substr(0, eq), v);
+    }
+    plot::fit_report(*opt, out->make());
+  });
+}
+
+}  // namespace
+
+void add_plot_command(CLI::App& app) {
+  auto* plot_cmd = app.add_subcommand("plot", "Publication figures (PDF + PNG + retouchable gnuplot script)");
+  plot_cmd->require_subcommand(1);
+
+  add_discharge_figure(*plot_cmd);
+  add_filling_figure(*plot_cmd);
+  add_friction_figure(*plot_cmd);
+  add_field_map_figure(*plot_cmd);
+  add_profile_figure(*plot_cmd);
+  add_orifice_figures(*plot_cmd);
+  add_hydraulic_figure(*plot_cmd);
+  add_fit_report_figure(*plot_cmd);
 }
 
 }  // namespace silo::app
