@@ -76,6 +76,144 @@ std::string duration(double s) {
 }
 }  // namespace
 
+namespace {
+
+// The options of the built-in engine only: --engine liggghts refuses them.
+std::vector<CLI::Option*> add_builtin_options(CLI::App* cmd, SimulateArgs& a) {
+  const std::string builtin = "Built-in DEM (--engine builtin)";
+  std::vector<CLI::Option*> builtin_only;
+  builtin_only.push_back(cmd->add_option("--threads", a.threads, "OpenMP threads (overrides run.threads; 0: all cores)")
+                             ->check(CLI::Range(0, 1024))
+                             ->group(builtin));
+  builtin_only.push_back(
+      cmd->add_option("--packing-out", a.packing_out, "Save the filled packing here (reuse with --packing-in)")
+          ->group(builtin));
+  builtin_only.push_back(cmd->add_option("--packing-in", a.packing_in, "Start from a saved packing instead of filling")
+                             ->check(CLI::ExistingFile)
+                             ->group(builtin));
+  builtin_only.push_back(
+      cmd->add_flag("--fill-only", a.fill_only, "Stop after the filling (with --packing-out)")->group(builtin));
+  builtin_only.push_back(cmd->add_option("--checkpoint", a.checkpoint,
+                                         "Checkpoint file, written every run.checkpoint_interval and on Ctrl-C")
+                             ->group(builtin));
+  builtin_only.push_back(
+      cmd->add_flag("--resume", a.resume, "Continue from --checkpoint exactly where it stopped")->group(builtin));
+  return builtin_only;
+}
+
+// The configuration file with the command line's overrides, and the options checked together.
+simulation::SiloConfig checked_config(const SimulateArgs& a) {
+  if (!std::filesystem::is_regular_file(a.config)) throw InputError(a.config + ": no such file");
+  simulation::SiloConfig config = simulation::load_silo_config(a.config);
+  if (a.threads >= 0) config.threads = a.threads;
+  if (a.resume && a.checkpoint.empty()) throw ConfigError("--resume needs --checkpoint FILE");
+  if (a.resume && !a.packing_in.empty()) throw ConfigError("--resume and --packing-in exclude each other");
+  if (a.fill_only && a.packing_out.empty() && a.output.empty())
+    throw ConfigError("--fill-only without --packing-out or --output would throw the packing away");
+  if (!a.dry_run && a.output.empty() && !a.fill_only) throw ConfigError("give -o OUT.h5");
+  if (!a.output.empty()) {
+    const auto dir = fs::absolute(a.output).parent_path();
+    if (!fs::is_directory(dir)) throw InputError(a.output + ": folder does not exist");
+    if (::access(dir.c_str(), W_OK) != 0) throw InputError(a.output + ": folder is not writable");
+  }
+  return config;
+}
+
+// The progress line: rewritten in place on a terminal, every 10 s otherwise; the ETA from the rate
+// at which grains have left since the opening.
+std::function<void(const simulation::SiloProgress&)> progress_printer() {
+  const bool tty = ::isatty(STDERR_FILENO) != 0;
+  struct State {
+    double last_line = -1e9, wall_at_open = -1;
+    std::size_t left_at_open = 0;
+  };
+  auto st = std::make_shared<State>();
+  return [tty, st](const simulation::SiloProgress& p) {
+    if (!tty && p.wall_seconds - st->last_line < 10) return;
+    st->last_line = p.wall_seconds;
+    std::string eta = "?";
+    if (p.phase == "discharge") {
+      if (st->wall_at_open < 0) {
+        st->wall_at_open = p.wall_seconds;
+        st->left_at_open = p.grains_left;
+      } else if (st->left_at_open > p.grains_left) {
+        const double rate = static_cast<double>(st->left_at_open - p.grains_left) / (p.wall_seconds - st->wall_at_open);
+        eta = duration(static_cast<double>(p.grains_left) / rate);
+      }
+    }
+    // While filling, the grains counted are those deposited so far; in the discharge, those left.
+    std::fprintf(stderr, "%s[%s] t = %.2f s  grains %s %zu/%zu  Q = %.4g kg/s  ETA %s   %s", tty ? "\r" : "",
+                 p.phase.c_str(), p.time, p.phase == "filling" ? "in" : "left", p.grains_left, p.grains_total,
+                 p.flow_rate, eta.c_str(), tty ? "" : "\n");
+    std::fflush(stderr);
+  };
+}
+
+// The end of a run: an interruption says what was kept (and exits), else the run's summary.
+void report_run(const SimulateArgs& a, const simulation::SiloConfig& config, const results::Run& run) {
+  const auto termination = run.metadata.dem.get_text("termination").value_or("?");
+  if (termination == "interrupted") {
+    if (run.metadata.dem.get_text("interrupted_in").value_or("") == "filling")
+      std::fprintf(stderr, "silo simulate: interrupted while filling; no results file or checkpoint written\n");
+    else if (a.checkpoint.empty() || a.output.empty())
+      std::fprintf(stderr, "silo simulate: interrupted%s; no results file written\n",
+                   a.checkpoint.empty() ? "" : ", checkpoint saved (continue with --resume)");
+    else
+      std::fprintf(
+          stderr,
+          "silo simulate: interrupted, checkpoint saved (continue with --resume -o %s); the run so far is in %s\n",
+          a.output.c_str(), a.output.c_str());
+    std::exit(exit_interrupted);
+  }
+  const auto& md = run.metadata;
+  std::fprintf(
+      stderr, "silo simulate: %s; phi = %.4f, h0 = %.4g m, %zu discharge rows, %zu snapshots, %s wall%s%s\n",
+      termination.c_str(), md.packing_fraction, md.fill_height, run.discharge ? run.discharge->rows() : std::size_t{0},
+      static_cast<std::size_t>(md.dem.get("snapshots_written").value_or(static_cast<double>(run.snapshots.size()))),
+      duration(md.dem.get("wall_seconds").value_or(0)).c_str(), a.output.empty() ? "" : " -> ", a.output.c_str());
+  if (auto r = md.dem.get("dt_over_contact_time_seen"); r && *r > config.dt_factor * 1.25)
+    std::fprintf(stderr,
+                 "silo simulate: warning: the fastest impact seen gives dt/t_c = %.3g > %.3g; lower run.dt_factor\n",
+                 *r, config.dt_factor);
+}
+
+void run_builtin(const SimulateArgs& a) {
+  const simulation::SiloConfig config = checked_config(a);
+  if (!a.dry_run && config.threads != 1) prefer_passive_openmp();
+  const auto ts = simulation::time_step(config);
+  std::fprintf(stderr, "silo simulate: dt = %.4g s (t_c = %.4g s at %.3g m/s, dt/t_c = 1/%.1f)\n", ts.dt,
+               ts.contact_time, ts.impact_speed, ts.contact_time / ts.dt);
+  if (a.dry_run) return;
+
+  simulation::SiloControl control;
+  control.packing_in = a.packing_in;
+  control.packing_out = a.packing_out;
+  control.checkpoint = a.checkpoint;
+  control.resume = a.resume;
+  control.fill_only = a.fill_only;
+  interrupted = false;
+  auto old_int = std::signal(SIGINT, on_signal);
+  auto old_term = std::signal(SIGTERM, on_signal);
+  control.should_stop = [] { return interrupted.load(); };
+  if (!a.quiet) control.on_progress = progress_printer();
+  results::Run run;
+  try {
+    // With an output file the snapshots go to it as they are taken (bounded memory).
+    run = a.output.empty() ? simulation::run_silo(config, control)
+                           : simulation::run_silo_streaming(config, control, a.output);
+  } catch (...) {
+    std::signal(SIGINT, old_int);
+    std::signal(SIGTERM, old_term);
+    throw;
+  }
+  std::signal(SIGINT, old_int);
+  std::signal(SIGTERM, old_term);
+  if (!a.quiet && ::isatty(STDERR_FILENO) != 0) std::fprintf(stderr, "\n");
+  report_run(a, config, run);
+}
+
+}  // namespace
+
 void add_simulate_command(CLI::App& app) {
   auto args = std::make_shared<SimulateArgs>();
   auto engine_args = std::make_shared<liggghts_cli::EngineArgs>();
@@ -88,26 +226,7 @@ void add_simulate_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("-o,--output", args->output,
                   "Results file to write (HDF5, the shared results format); liggghts: the deck folder");
-  const std::string builtin = "Built-in DEM (--engine builtin)";
-  std::vector<CLI::Option*> builtin_only;
-  builtin_only.push_back(
-      cmd->add_option("--threads", args->threads, "OpenMP threads (overrides run.threads; 0: all cores)")
-          ->check(CLI::Range(0, 1024))
-          ->group(builtin));
-  builtin_only.push_back(
-      cmd->add_option("--packing-out", args->packing_out, "Save the filled packing here (reuse with --packing-in)")
-          ->group(builtin));
-  builtin_only.push_back(
-      cmd->add_option("--packing-in", args->packing_in, "Start from a saved packing instead of filling")
-          ->check(CLI::ExistingFile)
-          ->group(builtin));
-  builtin_only.push_back(
-      cmd->add_flag("--fill-only", args->fill_only, "Stop after the filling (with --packing-out)")->group(builtin));
-  builtin_only.push_back(cmd->add_option("--checkpoint", args->checkpoint,
-                                         "Checkpoint file, written every run.checkpoint_interval and on Ctrl-C")
-                             ->group(builtin));
-  builtin_only.push_back(
-      cmd->add_flag("--resume", args->resume, "Continue from --checkpoint exactly where it stopped")->group(builtin));
+  const auto builtin_only = add_builtin_options(cmd, *args);
   cmd->add_flag("-q,--quiet", args->quiet, "No progress line");
   cmd->add_flag("--dry-run", args->dry_run, "Check the configuration, print the time step and exit");
   const auto liggghts_only = liggghts_cli::add_engine_options(*cmd, *engine_args);
@@ -127,98 +246,7 @@ void add_simulate_command(CLI::App& app) {
     }
     for (const auto* o : liggghts_only)
       if (o->count() > 0) throw ConfigError(o->get_name() + " is an option of --engine liggghts");
-    if (!std::filesystem::is_regular_file(args->config)) throw InputError(args->config + ": no such file");
-    auto config = simulation::load_silo_config(args->config);
-    if (args->threads >= 0) config.threads = args->threads;
-    if (args->resume && args->checkpoint.empty()) throw ConfigError("--resume needs --checkpoint FILE");
-    if (args->resume && !args->packing_in.empty()) throw ConfigError("--resume and --packing-in exclude each other");
-    if (args->fill_only && args->packing_out.empty() && args->output.empty())
-      throw ConfigError("--fill-only without --packing-out or --output would throw the packing away");
-    if (!args->dry_run && args->output.empty() && !args->fill_only) throw ConfigError("give -o OUT.h5");
-    if (!args->output.empty()) {
-      const auto dir = fs::absolute(args->output).parent_path();
-      if (!fs::is_directory(dir)) throw InputError(args->output + ": folder does not exist");
-      if (::access(dir.c_str(), W_OK) != 0) throw InputError(args->output + ": folder is not writable");
-    }
-    if (!args->dry_run && config.threads != 1) prefer_passive_openmp();
-    const auto ts = simulation::time_step(config);
-    std::fprintf(stderr, "silo simulate: dt = %.4g s (t_c = %.4g s at %.3g m/s, dt/t_c = 1/%.1f)\n", ts.dt,
-                 ts.contact_time, ts.impact_speed, ts.contact_time / ts.dt);
-    if (args->dry_run) return;
-
-    simulation::SiloControl control;
-    control.packing_in = args->packing_in;
-    control.packing_out = args->packing_out;
-    control.checkpoint = args->checkpoint;
-    control.resume = args->resume;
-    control.fill_only = args->fill_only;
-    interrupted = false;
-    auto old_int = std::signal(SIGINT, on_signal);
-    auto old_term = std::signal(SIGTERM, on_signal);
-    control.should_stop = [] { return interrupted.load(); };
-    const bool tty = ::isatty(STDERR_FILENO) != 0;
-    double last_line = -1e9;
-    std::size_t left_at_open = 0;
-    double wall_at_open = -1;
-    if (!args->quiet)
-      control.on_progress = [&](const simulation::SiloProgress& p) {
-        if (!tty && p.wall_seconds - last_line < 10) return;
-        last_line = p.wall_seconds;
-        std::string eta = "?";
-        if (p.phase == "discharge") {
-          if (wall_at_open < 0) {
-            wall_at_open = p.wall_seconds;
-            left_at_open = p.grains_left;
-          } else if (left_at_open > p.grains_left) {
-            const double rate = static_cast<double>(left_at_open - p.grains_left) / (p.wall_seconds - wall_at_open);
-            eta = duration(static_cast<double>(p.grains_left) / rate);
-          }
-        }
-        // While filling, the grains counted are those deposited so far; in the discharge, those left.
-        std::fprintf(stderr, "%s[%s] t = %.2f s  grains %s %zu/%zu  Q = %.4g kg/s  ETA %s   %s", tty ? "\r" : "",
-                     p.phase.c_str(), p.time, p.phase == "filling" ? "in" : "left", p.grains_left, p.grains_total,
-                     p.flow_rate, eta.c_str(), tty ? "" : "\n");
-        std::fflush(stderr);
-      };
-    results::Run run;
-    try {
-      // With an output file the snapshots go to it as they are taken (bounded memory).
-      run = args->output.empty() ? simulation::run_silo(config, control)
-                                 : simulation::run_silo_streaming(config, control, args->output);
-    } catch (...) {
-      std::signal(SIGINT, old_int);
-      std::signal(SIGTERM, old_term);
-      throw;
-    }
-    std::signal(SIGINT, old_int);
-    std::signal(SIGTERM, old_term);
-    if (!args->quiet && tty) std::fprintf(stderr, "\n");
-    const auto termination = run.metadata.dem.get_text("termination").value_or("?");
-    if (termination == "interrupted") {
-      if (run.metadata.dem.get_text("interrupted_in").value_or("") == "filling")
-        std::fprintf(stderr, "silo simulate: interrupted while filling; no results file or checkpoint written\n");
-      else if (args->checkpoint.empty() || args->output.empty())
-        std::fprintf(stderr, "silo simulate: interrupted%s; no results file written\n",
-                     args->checkpoint.empty() ? "" : ", checkpoint saved (continue with --resume)");
-      else
-        std::fprintf(
-            stderr,
-            "silo simulate: interrupted, checkpoint saved (continue with --resume -o %s); the run so far is in %s\n",
-            args->output.c_str(), args->output.c_str());
-      std::exit(exit_interrupted);
-    }
-    const auto& md = run.metadata;
-    std::fprintf(
-        stderr, "silo simulate: %s; phi = %.4f, h0 = %.4g m, %zu discharge rows, %zu snapshots, %s wall%s%s\n",
-        termination.c_str(), md.packing_fraction, md.fill_height,
-        run.discharge ? run.discharge->rows() : std::size_t{0},
-        static_cast<std::size_t>(md.dem.get("snapshots_written").value_or(static_cast<double>(run.snapshots.size()))),
-        duration(md.dem.get("wall_seconds").value_or(0)).c_str(), args->output.empty() ? "" : " -> ",
-        args->output.c_str());
-    if (auto r = md.dem.get("dt_over_contact_time_seen"); r && *r > config.dt_factor * 1.25)
-      std::fprintf(stderr,
-                   "silo simulate: warning: the fastest impact seen gives dt/t_c = %.3g > %.3g; lower run.dt_factor\n",
-                   *r, config.dt_factor);
+    run_builtin(*args);
   });
 }
 
