@@ -197,6 +197,164 @@ results::FitRecord fit_hydraulic_coefficient(const std::vector<double>& fill_hei
   return fit;
 }
 
+namespace {
+
+// The (z, r) grid of an rz field set and the orifice analysis' lengths on it.
+struct OrificeGrid {
+  const std::vector<double>& Z;
+  const std::vector<double>& R;
+  double hz = 0, hr = 0;
+  std::size_t nz = 0, nr = 0, z0_node = 0;
+  double orifice_z = 0, D = 0, cylinder_height = 0, profile_radius = 0;
+  std::size_t at(std::size_t frame, std::size_t iz, std::size_t ir) const { return (frame * nz + iz) * nr + ir; }
+};
+
+// sigma_zz, volume average over the cylinder r < D/2, z0 <= z <= z0 + cylinder_height.
+double cylinder_stress(const OrificeGrid& g, const std::vector<double>& szz, std::size_t f) {
+  double sw = 0, ss = 0;
+  for (std::size_t iz = 0; iz < g.nz; ++iz) {
+    if (g.Z[iz] < g.orifice_z - 1e-12 || g.Z[iz] > g.orifice_z + g.cylinder_height + 1e-12) continue;
+    for (std::size_t ir = 0; ir < g.nr; ++ir) {
+      const double w = annulus(g.R[ir], g.hr, g.D / 2);
+      const double v = szz[g.at(f, iz, ir)];
+      if (w > 0 && std::isfinite(v)) {
+        sw += w;
+        ss += w * v;
+      }
+    }
+  }
+  return sw > 0 ? ss / sw : not_given;
+}
+
+// Axial profiles of phi and p, averaged over r < profile_radius.
+struct AxialProfile {
+  std::vector<double> phi, p;
+};
+AxialProfile axial_profile(const OrificeGrid& g, const std::vector<double>& phi, const std::vector<double>& p,
+                           std::size_t f) {
+  AxialProfile a{std::vector<double>(g.nz, not_given), std::vector<double>(g.nz, not_given)};
+  for (std::size_t iz = 0; iz < g.nz; ++iz) {
+    double w_sum = 0, f_sum = 0, p_sum = 0;
+    for (std::size_t ir = 0; ir < g.nr; ++ir) {
+      const double w = annulus(g.R[ir], g.hr, g.profile_radius);
+      if (w <= 0) continue;
+      w_sum += w;
+      f_sum += w * phi[g.at(f, iz, ir)];
+      p_sum += w * p[g.at(f, iz, ir)];
+    }
+    if (w_sum > 0) {
+      a.phi[iz] = f_sum / w_sum;
+      a.p[iz] = p_sum / w_sum;
+    }
+  }
+  return a;
+}
+
+// Top of the column: the frame's fill height, else where the axial phi falls below half its maximum.
+double column_top(const OrificeGrid& g, const results::FieldSet& fs, std::size_t f, const std::vector<double>& aphi) {
+  double top = fs.frame_fill_height.size() > f ? fs.frame_fill_height[f] : not_given;
+  if (is_given(top)) return top;
+  double pmax = 0;
+  for (double v : aphi)
+    if (std::isfinite(v)) pmax = std::max(pmax, v);
+  for (std::size_t iz = g.z0_node; iz < g.nz; ++iz)
+    if (std::isfinite(aphi[iz]) && aphi[iz] > 0.5 * pmax) top = g.Z[iz];
+  return top;
+}
+
+// The polynomial p(x) of the axial pressure in x = (z - z0) / (top - z0), its maximum p_m at the
+// height L above the orifice, and its value p_0 at the orifice.
+struct PressureFit {
+  std::vector<double> coefficients;  // empty: no fit this frame
+  double span = 0, p_max = not_given, L = not_given, p_orifice = not_given;
+  double at(double z, double orifice_z) const {
+    const double x = span > 0 ? (z - orifice_z) / span : not_given;
+    return !coefficients.empty() && x >= 0 && x <= 1 + 1e-9 ? numerics::polynomial_value(coefficients, x) : not_given;
+  }
+};
+PressureFit fit_pressure(const OrificeGrid& g, const std::vector<double>& ap, double top, int order) {
+  PressureFit pf;
+  pf.span = top - g.orifice_z;
+  std::vector<double> xs, ys;
+  for (std::size_t iz = g.z0_node; iz < g.nz && pf.span > 0; ++iz)
+    if (g.Z[iz] <= top + 1e-12 && std::isfinite(ap[iz])) {
+      xs.push_back((g.Z[iz] - g.orifice_z) / pf.span);
+      ys.push_back(ap[iz]);
+    }
+  // The profile needs one point more than the polynomial has coefficients; else no fit this frame.
+  if (xs.size() > static_cast<std::size_t>(order) + 1) try {
+      pf.coefficients = numerics::fit_polynomial(xs, ys, order).coefficients;
+    } catch (const NumericalError&) {
+    }
+  if (pf.coefficients.empty()) return pf;
+  double best = -1e300, xbest = 0;
+  for (int k = 0; k <= 4000; ++k) {
+    const double x = k / 4000.0, v = numerics::polynomial_value(pf.coefficients, x);
+    if (v > best) {
+      best = v;
+      xbest = x;
+    }
+  }
+  pf.p_max = best;
+  pf.L = xbest * pf.span;
+  pf.p_orifice = numerics::polynomial_value(pf.coefficients, 0.0);
+  return pf;
+}
+
+// phi of the first frame's column over the silo's cross-section, for p_h when none is given.
+double column_packing_fraction(const OrificeGrid& g, const std::vector<double>& phi, double top, double silo_diameter) {
+  double w_sum = 0, f_sum = 0;
+  for (std::size_t iz = g.z0_node; iz < g.nz; ++iz) {
+    if (g.Z[iz] > top) break;
+    for (std::size_t ir = 0; ir < g.nr; ++ir) {
+      const double w = annulus(g.R[ir], g.hr, silo_diameter / 2);
+      w_sum += w;
+      f_sum += w * phi[g.at(0, iz, ir)];
+    }
+  }
+  return w_sum > 0 ? f_sum / w_sum : not_given;
+}
+
+// The slope <dQ/d sigma~_zz> of a straight line through (sigma~_zz, Q); NaN below two points.
+double flow_rate_per_normalized_stress(const std::vector<double>& stress, const std::vector<double>& flow_rate) {
+  std::vector<double> xs, ys;
+  for (std::size_t f = 0; f < stress.size(); ++f)
+    if (std::isfinite(stress[f]) && std::isfinite(flow_rate[f])) {
+      xs.push_back(stress[f]);
+      ys.push_back(flow_rate[f]);
+    }
+  if (xs.size() < 2) return not_given;
+  double c0 = 0, c1 = 0, c00 = 0, c01 = 0, c11 = 0, sumsq = 0;
+  gsl_fit_linear(xs.data(), 1, ys.data(), 1, xs.size(), &c0, &c1, &c00, &c01, &c11, &sumsq);
+  return c1;
+}
+
+// K(D) fitted to Q of each frame, the model's Q per frame, and <dQ/d sigma~_zz>, into the table.
+results::FitRecord add_flow_rate_model(results::Table& t, const OrificeOptions& o, const std::vector<double>& flow_rate,
+                                       const std::vector<double>& col_h, const std::vector<double>& col_phi0,
+                                       const std::vector<double>& col_grad, const std::vector<double>& col_sn,
+                                       double rho_p) {
+  const std::size_t nf = flow_rate.size();
+  const double D = o.orifice_diameter;
+  std::vector<double> fit_q = flow_rate;
+  if (is_given(o.fit_min_fill_height))
+    for (std::size_t f = 0; f < nf; ++f)
+      if (!(col_h[f] >= o.fit_min_fill_height)) fit_q[f] = not_given;
+  results::FitRecord fit = fit_hydraulic_coefficient(col_h, fit_q, col_phi0, col_grad, D, rho_p, o.gravity);
+  if (is_given(o.fit_min_fill_height)) fit.attributes.set("min_fill_height", o.fit_min_fill_height, units::metre);
+  const double K = fit.parameters.empty() ? not_given : fit.parameters[0].value;
+  std::vector<double> model(nf);
+  for (std::size_t f = 0; f < nf; ++f)
+    model[f] = numerics::mass_per_height(rho_p, col_phi0[f], D) * K * (col_grad[f] + rho_p * col_phi0[f] * o.gravity);
+  t.set("flow_rate", units::kg_per_s, flow_rate);
+  t.set("flow_rate_model", units::kg_per_s, model);
+  if (const double slope = flow_rate_per_normalized_stress(col_sn, flow_rate); is_given(slope))
+    t.attributes.set("flow_rate_per_normalized_stress", slope, units::kg_per_s);
+  return fit;
+}
+
+}  // namespace
+
 OrificeAnalysis analyse_orifice(const results::FieldSet& fs, const OrificeOptions& o,
                                 const std::vector<double>& flow_rate) {
   if (auto e = o.validate()) throw ConfigError(*e);
@@ -205,7 +363,6 @@ OrificeAnalysis analyse_orifice(const results::FieldSet& fs, const OrificeOption
   const auto& Z = fs.axes[0].values;
   const auto& R = fs.axes[1].values;
   if (Z.size() < 2 || R.size() < 2) throw InputError("field set '" + fs.name + "' has a degenerate grid");
-  const double hz = Z[1] - Z[0], hr = R[1] - R[0];
   const auto& phi = need(fs, "packing_fraction").data;
   const auto& p = need(fs, "pressure").data;
   const auto& szz = need(fs, "stress_zz").data;
@@ -215,115 +372,46 @@ OrificeAnalysis analyse_orifice(const results::FieldSet& fs, const OrificeOption
       is_given(o.particle_density) ? o.particle_density : fs.attributes.get("particle_density").value_or(not_given);
   if (!(d > 0)) throw ConfigError("the grain diameter is unknown: give it");
   if (!(rho_p > 0)) throw ConfigError("the particle density is unknown: give it");
-  const double D = o.orifice_diameter;
-  const double cyl_h = is_given(o.cylinder_height) ? o.cylinder_height : D;
-  const double prof_r = is_given(o.profile_radius) ? o.profile_radius : d / 2;
-  const std::size_t nz = Z.size(), nr = R.size(), np = nz * nr, nf = fs.frames();
-  const auto z0_node =
-      static_cast<std::size_t>(std::clamp(std::lround((o.orifice_z - Z[0]) / hz), 0L, static_cast<long>(nz) - 1));
+  OrificeGrid g{Z, R};
+  g.hz = Z[1] - Z[0];
+  g.hr = R[1] - R[0];
+  g.nz = Z.size();
+  g.nr = R.size();
+  g.z0_node =
+      static_cast<std::size_t>(std::clamp(std::lround((o.orifice_z - Z[0]) / g.hz), 0L, static_cast<long>(g.nz) - 1));
+  g.orifice_z = o.orifice_z;
+  g.D = o.orifice_diameter;
+  g.cylinder_height = is_given(o.cylinder_height) ? o.cylinder_height : g.D;
+  g.profile_radius = is_given(o.profile_radius) ? o.profile_radius : d / 2;
+  const std::size_t nf = fs.frames();
 
   OrificeAnalysis out;
   std::vector<double> col_t, col_h, col_s, col_sn, col_phi0, col_p0, col_p0d, col_pm, col_L, col_grad;
   std::vector<double> pf_frame, pf_z, pf_phi, pf_p, pf_fit;
   for (std::size_t f = 0; f < nf; ++f) {
-    const std::size_t base = f * np;
-    // sigma_zz, volume average over the cylinder r < D/2, z0 <= z <= z0 + cyl_h.
-    double sw = 0, ss = 0;
-    for (std::size_t iz = 0; iz < nz; ++iz) {
-      if (Z[iz] < o.orifice_z - 1e-12 || Z[iz] > o.orifice_z + cyl_h + 1e-12) continue;
-      for (std::size_t ir = 0; ir < nr; ++ir) {
-        const double w = annulus(R[ir], hr, D / 2);
-        const double v = szz[base + iz * nr + ir];
-        if (w > 0 && std::isfinite(v)) {
-          sw += w;
-          ss += w * v;
-        }
-      }
-    }
-    // Axial profiles averaged over r < prof_r.
-    std::vector<double> aphi(nz, not_given), ap(nz, not_given);
-    for (std::size_t iz = 0; iz < nz; ++iz) {
-      double w_sum = 0, f_sum = 0, p_sum = 0;
-      for (std::size_t ir = 0; ir < nr; ++ir) {
-        const double w = annulus(R[ir], hr, prof_r);
-        if (w <= 0) continue;
-        w_sum += w;
-        f_sum += w * phi[base + iz * nr + ir];
-        p_sum += w * p[base + iz * nr + ir];
-      }
-      if (w_sum > 0) {
-        aphi[iz] = f_sum / w_sum;
-        ap[iz] = p_sum / w_sum;
-      }
-    }
-    // Top of the column: the frame's fill height, else where the axial phi falls below half its maximum.
-    double top = fs.frame_fill_height.size() > f ? fs.frame_fill_height[f] : not_given;
-    if (!is_given(top)) {
-      double pmax = 0;
-      for (double v : aphi)
-        if (std::isfinite(v)) pmax = std::max(pmax, v);
-      for (std::size_t iz = z0_node; iz < nz; ++iz)
-        if (std::isfinite(aphi[iz]) && aphi[iz] > 0.5 * pmax) top = Z[iz];
-    }
-    std::vector<double> xs, ys;
-    const double span = top - o.orifice_z;
-    for (std::size_t iz = z0_node; iz < nz && span > 0; ++iz)
-      if (Z[iz] <= top + 1e-12 && std::isfinite(ap[iz])) {
-        xs.push_back((Z[iz] - o.orifice_z) / span);
-        ys.push_back(ap[iz]);
-      }
-    // The profile needs one point more than the polynomial has coefficients; else no fit this frame.
-    std::vector<double> c;
-    if (xs.size() > static_cast<std::size_t>(o.polynomial_order) + 1) try {
-        c = numerics::fit_polynomial(xs, ys, o.polynomial_order).coefficients;
-      } catch (const NumericalError&) {
-      }
-    double pm = not_given, L = not_given, p0 = not_given;
-    if (!c.empty()) {
-      double best = -1e300, xbest = 0;
-      for (int k = 0; k <= 4000; ++k) {
-        const double x = k / 4000.0, v = numerics::polynomial_value(c, x);
-        if (v > best) {
-          best = v;
-          xbest = x;
-        }
-      }
-      pm = best;
-      L = xbest * span;
-      p0 = numerics::polynomial_value(c, 0.0);
-    }
+    const AxialProfile a = axial_profile(g, phi, p, f);
+    const double top = column_top(g, fs, f, a.phi);
+    const PressureFit fit = fit_pressure(g, a.p, top, o.polynomial_order);
     col_t.push_back(fs.frame_time.size() > f ? fs.frame_time[f] : not_given);
     col_h.push_back(top);
-    col_s.push_back(sw > 0 ? ss / sw : not_given);
-    col_phi0.push_back(aphi[z0_node]);
-    col_p0.push_back(p0);
-    col_p0d.push_back(ap[z0_node]);
-    col_pm.push_back(pm);
-    col_L.push_back(L);
-    col_grad.push_back(L > 0 ? (pm - p0) / L : not_given);
-    for (std::size_t iz = 0; iz < nz; ++iz) {
+    col_s.push_back(cylinder_stress(g, szz, f));
+    col_phi0.push_back(a.phi[g.z0_node]);
+    col_p0.push_back(fit.p_orifice);
+    col_p0d.push_back(a.p[g.z0_node]);
+    col_pm.push_back(fit.p_max);
+    col_L.push_back(fit.L);
+    col_grad.push_back(fit.L > 0 ? (fit.p_max - fit.p_orifice) / fit.L : not_given);
+    for (std::size_t iz = 0; iz < g.nz; ++iz) {
       pf_frame.push_back(static_cast<double>(f));
       pf_z.push_back(Z[iz]);
-      pf_phi.push_back(aphi[iz]);
-      pf_p.push_back(ap[iz]);
-      const double x = span > 0 ? (Z[iz] - o.orifice_z) / span : not_given;
-      pf_fit.push_back(!c.empty() && x >= 0 && x <= 1 + 1e-9 ? numerics::polynomial_value(c, x) : not_given);
+      pf_phi.push_back(a.phi[iz]);
+      pf_p.push_back(a.p[iz]);
+      pf_fit.push_back(fit.at(Z[iz], o.orifice_z));
     }
   }
   // p_h = 4 W(D_silo) / (pi D_silo^2) = rho_p phi g D_silo.
   double phi_ref = o.reference_packing_fraction;
-  if (!is_given(phi_ref) && nf > 0) {
-    double w_sum = 0, f_sum = 0;
-    for (std::size_t iz = z0_node; iz < nz; ++iz) {
-      if (Z[iz] > col_h[0]) break;
-      for (std::size_t ir = 0; ir < nr; ++ir) {
-        const double w = annulus(R[ir], hr, o.silo_diameter / 2);
-        w_sum += w;
-        f_sum += w * phi[iz * nr + ir];
-      }
-    }
-    phi_ref = w_sum > 0 ? f_sum / w_sum : not_given;
-  }
+  if (!is_given(phi_ref) && nf > 0) phi_ref = column_packing_fraction(g, phi, col_h[0], o.silo_diameter);
   const double p_h = rho_p * phi_ref * o.gravity * o.silo_diameter;
   out.hydrostatic_pressure = p_h;
   for (double s : col_s) col_sn.push_back(s / p_h);
@@ -341,41 +429,17 @@ OrificeAnalysis analyse_orifice(const results::FieldSet& fs, const OrificeOption
   t.set("pressure_gradient", units::pa_per_m, col_grad);
   t.attributes.set("hydrostatic_pressure", p_h, units::pascal);
   t.attributes.set("reference_packing_fraction", phi_ref, units::dimensionless);
-  t.attributes.set("orifice_diameter", D, units::metre);
+  t.attributes.set("orifice_diameter", g.D, units::metre);
   t.attributes.set("silo_diameter", o.silo_diameter, units::metre);
-  t.attributes.set("cylinder_radius", D / 2, units::metre);
-  t.attributes.set("cylinder_height", cyl_h, units::metre);
-  t.attributes.set("profile_radius", prof_r, units::metre);
+  t.attributes.set("cylinder_radius", g.D / 2, units::metre);
+  t.attributes.set("cylinder_height", g.cylinder_height, units::metre);
+  t.attributes.set("profile_radius", g.profile_radius, units::metre);
   t.attributes.set("polynomial_order", o.polynomial_order, units::dimensionless);
   t.attributes.set("abscissa", "fill_height");
 
   if (!flow_rate.empty()) {
     if (flow_rate.size() != nf) throw ConfigError("flow rates must be given per frame");
-    std::vector<double> fit_q = flow_rate;
-    if (is_given(o.fit_min_fill_height))
-      for (std::size_t f = 0; f < nf; ++f)
-        if (!(col_h[f] >= o.fit_min_fill_height)) fit_q[f] = not_given;
-    results::FitRecord fit = fit_hydraulic_coefficient(col_h, fit_q, col_phi0, col_grad, D, rho_p, o.gravity);
-    if (is_given(o.fit_min_fill_height)) fit.attributes.set("min_fill_height", o.fit_min_fill_height, units::metre);
-    const double K = fit.parameters.empty() ? not_given : fit.parameters[0].value;
-    std::vector<double> model(nf);
-    for (std::size_t f = 0; f < nf; ++f)
-      model[f] = numerics::mass_per_height(rho_p, col_phi0[f], D) * K * (col_grad[f] + rho_p * col_phi0[f] * o.gravity);
-    t.set("flow_rate", units::kg_per_s, flow_rate);
-    t.set("flow_rate_model", units::kg_per_s, model);
-    // Net gradient <dQ/d sigma~_zz>: a straight line through (sigma~_zz, Q).
-    std::vector<double> xs, ys;
-    for (std::size_t f = 0; f < nf; ++f)
-      if (std::isfinite(col_sn[f]) && std::isfinite(flow_rate[f])) {
-        xs.push_back(col_sn[f]);
-        ys.push_back(flow_rate[f]);
-      }
-    if (xs.size() >= 2) {
-      double c0 = 0, c1 = 0, c00 = 0, c01 = 0, c11 = 0, sumsq = 0;
-      gsl_fit_linear(xs.data(), 1, ys.data(), 1, xs.size(), &c0, &c1, &c00, &c01, &c11, &sumsq);
-      t.attributes.set("flow_rate_per_normalized_stress", c1, units::kg_per_s);
-    }
-    out.flow_rate_model = std::move(fit);
+    out.flow_rate_model = add_flow_rate_model(t, o, flow_rate, col_h, col_phi0, col_grad, col_sn, rho_p);
   }
 
   auto& ap_t = out.axial_profile;
@@ -384,7 +448,7 @@ OrificeAnalysis analyse_orifice(const results::FieldSet& fs, const OrificeOption
   ap_t.set("packing_fraction", units::dimensionless, pf_phi);
   ap_t.set("pressure", units::pascal, pf_p);
   ap_t.set("pressure_fit", units::pascal, pf_fit);
-  ap_t.attributes.set("profile_radius", prof_r, units::metre);
+  ap_t.attributes.set("profile_radius", g.profile_radius, units::metre);
   return out;
 }
 
