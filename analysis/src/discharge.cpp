@@ -122,6 +122,160 @@ DischargeWindow detect_discharge(std::span<const double> t, std::span<const doub
   return w;
 }
 
+namespace {
+
+// Q and the discharged mass, with their errors from the mass cell's gain, and Q in grains/s.
+void set_mass_and_flow(results::Table& tab, results::Attributes& extra, const DischargeOptions& options,
+                       const std::vector<double>& discharged, const std::vector<double>& q) {
+  const std::size_t n = q.size();
+  tab.set(names::discharged_mass, units::kilogram, discharged);
+  tab.set(names::flow_rate, units::kg_per_s, q);
+  const double gm = gain_rel(options.mass_cell);
+  if (options.mass_cell) {
+    std::vector<double> em(n), eq(n);
+    for (std::size_t i = 0; i < n; ++i) em[i] = gm * std::fabs(discharged[i]), eq[i] = gm * std::fabs(q[i]);
+    tab.set(std::string(names::discharged_mass) + names::err_suffix, units::kilogram, std::move(em));
+    tab.set(std::string(names::flow_rate) + names::err_suffix, units::kg_per_s, std::move(eq));
+  }
+  if (is_given(options.unit_grain_mass)) {
+    std::vector<double> qg(n);
+    for (std::size_t i = 0; i < n; ++i) qg[i] = q[i] / options.unit_grain_mass;
+    const double rg = is_given(options.unit_grain_mass_sem) ? options.unit_grain_mass_sem / options.unit_grain_mass : 0;
+    if (options.mass_cell || rg > 0) {
+      std::vector<double> e(n);
+      for (std::size_t i = 0; i < n; ++i) e[i] = std::fabs(qg[i]) * std::hypot(gm, rg);
+      tab.set(names::flow_rate_grains, units::grains_per_s, std::move(qg));
+      tab.set(std::string(names::flow_rate_grains) + names::err_suffix, units::grains_per_s, std::move(e));
+    } else {
+      tab.set(names::flow_rate_grains, units::grains_per_s, std::move(qg));
+    }
+    extra.set("unit_grain_mass", options.unit_grain_mass, units::kilogram);
+  }
+}
+
+// The smoothed basal force with its error from the force cell's calibration, and F_b / W(D_silo)
+// with the hydrostatic line when a mass-height record gives W.
+void set_basal_force(results::Table& tab, DischargeResult& out, const DischargeOptions& options,
+                     const std::vector<double>& fs, const std::vector<double>& m_in,
+                     const std::optional<HeightModel>& model) {
+  const std::size_t n = fs.size();
+  tab.set(names::basal_force, units::newton, fs);
+  std::vector<double> ef;
+  if (options.force_cell) {
+    const auto& c = *options.force_cell;
+    ef.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      const double counts = (fs[i] - c.offset) / c.gain;  // the smoothed reading in counts
+      const double gs = is_given(c.gain_se) ? c.gain_se : 0, os = is_given(c.offset_se) ? c.offset_se : 0;
+      const double cov = is_given(c.gain_offset_cov) ? c.gain_offset_cov : 0;
+      ef[i] = std::sqrt(std::max(0.0, counts * counts * gs * gs + os * os + 2 * counts * cov));
+    }
+    tab.set(std::string(names::basal_force) + names::err_suffix, units::newton, ef);
+  }
+  if (!model) return;
+  const double W = model->column_weight(options.silo_diameter);
+  out.column_weight = W;
+  std::vector<double> fn(n), hyd(n);
+  for (std::size_t i = 0; i < n; ++i) fn[i] = fs[i] / W, hyd[i] = standard_gravity * m_in[i] / W;
+  tab.set(names::basal_force_normalized, units::dimensionless, std::move(fn));
+  if (!ef.empty()) {
+    for (auto& e : ef) e /= W;
+    tab.set(std::string(names::basal_force_normalized) + names::err_suffix, units::dimensionless, std::move(ef));
+  }
+  tab.set("basal_force_hydrostatic_normalized", units::dimensionless, std::move(hyd));
+  out.extra.set("column_weight", W, units::newton);
+}
+
+// The fill height from the mass in the silo, with its error; samples outside the calibrated range
+// are flagged extrapolated and counted in one event.
+void set_fill_height(results::Table& tab, DischargeResult& out, const HeightModel& model,
+                     const std::vector<double>& m_in, std::vector<double>& flags) {
+  const std::size_t n = m_in.size();
+  std::vector<double> h(n);
+  std::size_t n_extra = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    bool ex = false;
+    h[i] = model.height(m_in[i], &ex);
+    if (ex) flags[i] = static_cast<double>(static_cast<unsigned>(flags[i]) | flag_extrapolated), ++n_extra;
+  }
+  tab.set(names::fill_height, units::metre, std::move(h));
+  if (model.record().covariance.size() == 16) {
+    std::vector<double> eh(n);
+    for (std::size_t i = 0; i < n; ++i) eh[i] = model.height_sigma(m_in[i]);
+    tab.set(std::string(names::fill_height) + names::err_suffix, units::metre, std::move(eh));
+  }
+  if (n_extra > 0) {
+    results::Event e;
+    e.kind = "height_extrapolated";
+    e.count = static_cast<std::int64_t>(n_extra);
+    e.detail = std::to_string(n_extra) + " samples outside the calibrated mass-height range (flagged)";
+    out.events.push_back(e);
+  }
+}
+
+// Flags: edges of the twice-smoothed, differentiated curve; gaps; before start / after end.
+std::vector<double> sample_flags(const std::vector<double>& t, const std::vector<bool>& gap, std::size_t edge,
+                                 const DischargeWindow& dw) {
+  const std::size_t n = t.size();
+  std::vector<double> flags(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    unsigned f = 0;
+    if (i < edge || i + edge >= n) f |= flag_edge;
+    if (gap[i]) f |= flag_gap;
+    if (t[i] < dw.start_time) f |= flag_before_start;
+    if (t[i] > dw.end_time) f |= flag_after_end;
+    flags[i] = static_cast<double>(f);
+  }
+  return flags;
+}
+
+// How the curves were made, in the table's attributes, and the start and end as events.
+void describe_discharge(DischargeResult& out, const BartlettWindow& window, double rate, std::size_t edge,
+                        const DischargeWindow& dw, double noise_raw) {
+  out.extra.set("smoothing", bartlett_definition(window, rate));
+  out.extra.set("smoothing_width", window.width_s(rate), units::second);
+  out.extra.set("smoothing_taps", static_cast<double>(window.taps()), units::dimensionless);
+  out.extra.set("smoothing_edges", "renormalised; " + std::to_string(edge) +
+                                       " samples at each end flagged edge (twice smoothed, differentiated)");
+  out.extra.set("flow_rate_definition",
+                "Q = smooth(d smooth(m) / d smooth(t)): three-point derivative on the smoothed sample times");
+  out.extra.set("sample_rate", rate, units::hertz);
+  out.extra.set("discharge_start", dw.start_time, units::second);
+  out.extra.set("discharge_end", dw.end_time, units::second);
+  out.extra.set("tare", dw.baseline, units::kilogram);
+  out.extra.set("total_discharged_mass", out.total_discharged, units::kilogram);
+  out.extra.set("mass_noise_sd", noise_raw, units::kilogram);
+  results::Event start;
+  start.kind = "discharge_start";
+  start.time = dw.start_time;
+  start.sample_index = static_cast<std::int64_t>(dw.start_index);
+  start.detail = fmt("orifice opened at t = %.4f s (tare %.6g kg)", dw.start_time, dw.baseline);
+  out.events.push_back(start);
+  results::Event end;
+  end.kind = "discharge_end";
+  end.time = dw.end_time;
+  end.sample_index = static_cast<std::int64_t>(dw.end_index);
+  end.detail = fmt("discharge ended at t = %.4f s, %.6g kg discharged", dw.end_time, out.total_discharged);
+  out.events.push_back(end);
+}
+
+// The noise of the raw mass (robust: 1.4826 MAD of the residual to the smoothed one) and what is
+// left of it after the smoothing, sqrt(sum w^2) of the Bartlett weights.
+std::pair<double, double> mass_noise(const std::vector<double>& raw, const std::vector<double>& smoothed,
+                                     const BartlettWindow& window) {
+  const std::size_t n = raw.size();
+  // (every k-th sample is plenty for a median over hours of data)
+  const std::size_t stride = std::max<std::size_t>(1, n / 100000);
+  std::vector<double> resid;
+  resid.reserve(n / stride + 1);
+  for (std::size_t i = 0; i < n; i += stride) resid.push_back(std::fabs(raw[i] - smoothed[i]));
+  const double L = static_cast<double>(window.half_length);
+  const double noise_raw = 1.4826 * numerics::median(resid);
+  return {noise_raw, noise_raw * std::sqrt((2 * L * L + 1) / (3 * L * L * L))};
+}
+
+}  // namespace
+
 DischargeResult analyze_discharge(std::span<const double> time, std::span<const double> mass,
                                   std::span<const double> force, const DischargeOptions& options) {
   if (auto p = options.validate()) throw ConfigError(*p);
@@ -147,16 +301,9 @@ DischargeResult analyze_discharge(std::span<const double> time, std::span<const 
         " (needs at least two windows)");
   const Method method = options.smoothing.method;
 
-  // Smoothed mass, its noise (robust: MAD of the residual), start and end.
+  // Smoothed mass, its noise, start and end.
   const auto ms = smooth(rec.channels[0], window, method);
-  // (every k-th sample is plenty for a median over hours of data)
-  const std::size_t stride = std::max<std::size_t>(1, n / 100000);
-  std::vector<double> resid;
-  resid.reserve(n / stride + 1);
-  for (std::size_t i = 0; i < n; i += stride) resid.push_back(std::fabs(rec.channels[0][i] - ms[i]));
-  const double L = static_cast<double>(window.half_length);
-  const double noise_raw = 1.4826 * numerics::median(resid);
-  const double noise_smoothed = noise_raw * std::sqrt((2 * L * L + 1) / (3 * L * L * L));  // sqrt(sum w^2)
+  const auto [noise_raw, noise_smoothed] = mass_noise(rec.channels[0], ms, window);
   const auto dw = detect_discharge(t, ms, std::max(noise_smoothed, 1e-12 * std::fabs(ms.back())));
   out.start_time = dw.start_time;
   out.end_time = dw.end_time;
@@ -174,131 +321,23 @@ DischargeResult analyze_discharge(std::span<const double> time, std::span<const 
       throw NumericalError("smoothed sample times not increasing at sample " + std::to_string(i));
   const auto q = smooth(derivative(ts, ms), window, method);
 
-  // Flags: edges of the twice-smoothed, differentiated curve; gaps; before start / after end.
   const std::size_t edge = 2 * window.reach() + 1;
-  std::vector<double> flags(n);
-  std::size_t n_edge = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    unsigned f = 0;
-    if (i < edge || i + edge >= n) f |= flag_edge, ++n_edge;
-    if (rec.gap[i]) f |= flag_gap;
-    if (t[i] < dw.start_time) f |= flag_before_start;
-    if (t[i] > dw.end_time) f |= flag_after_end;
-    flags[i] = static_cast<double>(f);
-  }
-
+  std::vector<double> flags = sample_flags(t, rec.gap, edge, dw);
   auto& tab = out.table;
   tab.set(names::time, units::second, t);
-  tab.set(names::discharged_mass, units::kilogram, discharged);
-  tab.set(names::flow_rate, units::kg_per_s, q);
-  const double gm = gain_rel(options.mass_cell);
-  if (options.mass_cell) {
-    std::vector<double> em(n), eq(n);
-    for (std::size_t i = 0; i < n; ++i) em[i] = gm * std::fabs(discharged[i]), eq[i] = gm * std::fabs(q[i]);
-    tab.set(std::string(names::discharged_mass) + names::err_suffix, units::kilogram, std::move(em));
-    tab.set(std::string(names::flow_rate) + names::err_suffix, units::kg_per_s, std::move(eq));
-  }
-  if (is_given(options.unit_grain_mass)) {
-    std::vector<double> qg(n);
-    for (std::size_t i = 0; i < n; ++i) qg[i] = q[i] / options.unit_grain_mass;
-    const double rg = is_given(options.unit_grain_mass_sem) ? options.unit_grain_mass_sem / options.unit_grain_mass : 0;
-    if (options.mass_cell || rg > 0) {
-      std::vector<double> e(n);
-      for (std::size_t i = 0; i < n; ++i) e[i] = std::fabs(qg[i]) * std::hypot(gm, rg);
-      tab.set(names::flow_rate_grains, units::grains_per_s, std::move(qg));
-      tab.set(std::string(names::flow_rate_grains) + names::err_suffix, units::grains_per_s, std::move(e));
-    } else {
-      tab.set(names::flow_rate_grains, units::grains_per_s, std::move(qg));
-    }
-    out.extra.set("unit_grain_mass", options.unit_grain_mass, units::kilogram);
-  }
-
   std::optional<HeightModel> model;
   if (options.mass_height) model.emplace(*options.mass_height);
   const double m0 = is_given(options.initial_mass) ? options.initial_mass : out.total_discharged;
   std::vector<double> m_in(n);
   for (std::size_t i = 0; i < n; ++i) m_in[i] = m0 - discharged[i];
-  if (have_force) {
-    const auto fs = smooth(rec.channels[1], window, method);
-    tab.set(names::basal_force, units::newton, fs);
-    std::vector<double> ef;
-    if (options.force_cell) {
-      const auto& c = *options.force_cell;
-      ef.resize(n);
-      for (std::size_t i = 0; i < n; ++i) {
-        const double counts = (fs[i] - c.offset) / c.gain;  // the smoothed reading in counts
-        const double gs = is_given(c.gain_se) ? c.gain_se : 0, os = is_given(c.offset_se) ? c.offset_se : 0;
-        const double cov = is_given(c.gain_offset_cov) ? c.gain_offset_cov : 0;
-        ef[i] = std::sqrt(std::max(0.0, counts * counts * gs * gs + os * os + 2 * counts * cov));
-      }
-      tab.set(std::string(names::basal_force) + names::err_suffix, units::newton, ef);
-    }
-    if (model) {
-      const double W = model->column_weight(options.silo_diameter);
-      out.column_weight = W;
-      std::vector<double> fn(n), hyd(n);
-      for (std::size_t i = 0; i < n; ++i) fn[i] = fs[i] / W, hyd[i] = standard_gravity * m_in[i] / W;
-      tab.set(names::basal_force_normalized, units::dimensionless, std::move(fn));
-      if (!ef.empty()) {
-        for (auto& e : ef) e /= W;
-        tab.set(std::string(names::basal_force_normalized) + names::err_suffix, units::dimensionless, std::move(ef));
-      }
-      tab.set("basal_force_hydrostatic_normalized", units::dimensionless, std::move(hyd));
-      out.extra.set("column_weight", W, units::newton);
-    }
-  }
+  set_mass_and_flow(tab, out.extra, options, discharged, q);
+  if (have_force) set_basal_force(tab, out, options, smooth(rec.channels[1], window, method), m_in, model);
   if (model) {
-    std::vector<double> h(n);
-    std::size_t n_extra = 0;
-    for (std::size_t i = 0; i < n; ++i) {
-      bool ex = false;
-      h[i] = model->height(m_in[i], &ex);
-      if (ex) flags[i] = static_cast<double>(static_cast<unsigned>(flags[i]) | flag_extrapolated), ++n_extra;
-    }
-    tab.set(names::fill_height, units::metre, std::move(h));
-    if (model->record().covariance.size() == 16) {
-      std::vector<double> eh(n);
-      for (std::size_t i = 0; i < n; ++i) eh[i] = model->height_sigma(m_in[i]);
-      tab.set(std::string(names::fill_height) + names::err_suffix, units::metre, std::move(eh));
-    }
-    if (n_extra > 0) {
-      results::Event e;
-      e.kind = "height_extrapolated";
-      e.count = static_cast<std::int64_t>(n_extra);
-      e.detail = std::to_string(n_extra) + " samples outside the calibrated mass-height range (flagged)";
-      out.events.push_back(e);
-    }
+    set_fill_height(tab, out, *model, m_in, flags);
     out.extra.set("initial_mass", m0, units::kilogram);
   }
   tab.set(names::flags, units::dimensionless, std::move(flags));
-
-  out.extra.set("smoothing", bartlett_definition(window, rate));
-  out.extra.set("smoothing_width", window.width_s(rate), units::second);
-  out.extra.set("smoothing_taps", static_cast<double>(window.taps()), units::dimensionless);
-  out.extra.set("smoothing_edges", "renormalised; " + std::to_string(edge) +
-                                       " samples at each end flagged edge (twice smoothed, differentiated)");
-  out.extra.set("flow_rate_definition",
-                "Q = smooth(d smooth(m) / d smooth(t)): three-point derivative on the smoothed sample times");
-  out.extra.set("sample_rate", rate, units::hertz);
-  out.extra.set("discharge_start", dw.start_time, units::second);
-  out.extra.set("discharge_end", dw.end_time, units::second);
-  out.extra.set("tare", dw.baseline, units::kilogram);
-  out.extra.set("total_discharged_mass", out.total_discharged, units::kilogram);
-  out.extra.set("mass_noise_sd", noise_raw, units::kilogram);
-  (void)n_edge;
-
-  results::Event start;
-  start.kind = "discharge_start";
-  start.time = dw.start_time;
-  start.sample_index = static_cast<std::int64_t>(dw.start_index);
-  start.detail = fmt("orifice opened at t = %.4f s (tare %.6g kg)", dw.start_time, dw.baseline);
-  out.events.push_back(start);
-  results::Event end;
-  end.kind = "discharge_end";
-  end.time = dw.end_time;
-  end.sample_index = static_cast<std::int64_t>(dw.end_index);
-  end.detail = fmt("discharge ended at t = %.4f s, %.6g kg discharged", dw.end_time, out.total_discharged);
-  out.events.push_back(end);
+  describe_discharge(out, window, rate, edge, dw, noise_raw);
   tab.validate("discharge");
   return out;
 }
