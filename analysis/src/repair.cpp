@@ -24,39 +24,34 @@ std::optional<std::string> RepairOptions::validate() const {
   return std::nullopt;
 }
 
-std::vector<results::Event> repair(Recording& rec, const RepairOptions& options) {
-  if (auto p = options.validate()) throw ConfigError(*p);
-  std::vector<results::Event> events;
+namespace {
+
+// The usual case: finite increasing time stamps without gaps, finite values. True when `rec` is so
+// (its interval set and no gap marked), false when it needs the repairs below.
+bool already_clean(Recording& rec, const RepairOptions& options) {
   const std::size_t n0 = rec.time.size();
-  for (std::size_t c = 0; c < rec.channels.size(); ++c)
-    if (rec.channels[c].size() != n0)
-      throw InputError("channel '" + rec.names[c] + "' has " + std::to_string(rec.channels[c].size()) +
-                       " samples for " + std::to_string(n0) + " time stamps");
-  if (n0 < 3) throw InputError("recording has " + std::to_string(n0) + " samples, too few to analyse");
-
-  // Fast path, the usual case: finite increasing time stamps without gaps, finite values.
-  {
-    bool clean = std::isfinite(rec.time[0]);
-    std::vector<double> dts(n0 - 1);
-    double max_dt = 0;
-    for (std::size_t i = 1; i < n0 && clean; ++i) {
-      dts[i - 1] = rec.time[i] - rec.time[i - 1];
-      clean = std::isfinite(rec.time[i]) && dts[i - 1] > 0;
-      max_dt = std::max(max_dt, dts[i - 1]);
-    }
-    for (const auto& c : rec.channels)
-      for (std::size_t i = 0; i < n0 && clean; ++i) clean = std::isfinite(c[i]);
-    if (clean) {
-      const double dt = numerics::median(std::move(dts));
-      if (max_dt <= options.gap_factor * dt) {
-        rec.interval = dt;
-        rec.gap.assign(n0, false);
-        return events;
-      }
-    }
+  bool clean = std::isfinite(rec.time[0]);
+  std::vector<double> dts(n0 - 1);
+  double max_dt = 0;
+  for (std::size_t i = 1; i < n0 && clean; ++i) {
+    dts[i - 1] = rec.time[i] - rec.time[i - 1];
+    clean = std::isfinite(rec.time[i]) && dts[i - 1] > 0;
+    max_dt = std::max(max_dt, dts[i - 1]);
   }
+  for (const auto& c : rec.channels)
+    for (std::size_t i = 0; i < n0 && clean; ++i) clean = std::isfinite(c[i]);
+  if (!clean) return false;
+  const double dt = numerics::median(std::move(dts));
+  if (max_dt > options.gap_factor * dt) return false;
+  rec.interval = dt;
+  rec.gap.assign(n0, false);
+  return true;
+}
 
-  // Time stamps: finite, non-decreasing; equal consecutive stamps are duplicates (dropped).
+// The frames to keep: time stamps must be finite and non-decreasing; equal consecutive stamps are
+// duplicates, dropped with one event.
+std::vector<std::size_t> distinct_stamps(const Recording& rec, std::vector<results::Event>& events) {
+  const std::size_t n0 = rec.time.size();
   std::vector<std::size_t> keep;
   keep.reserve(n0);
   std::size_t duplicates = 0;
@@ -86,21 +81,26 @@ std::vector<results::Event> repair(Recording& rec, const RepairOptions& options)
                std::to_string(first_dup) + ")";
     events.push_back(e);
   }
-  if (keep.size() < 3) throw InputError("recording has fewer than 3 distinct time stamps");
+  return keep;
+}
 
-  std::vector<double> dts(keep.size() - 1);
-  for (std::size_t k = 1; k < keep.size(); ++k) dts[k - 1] = rec.time[keep[k]] - rec.time[keep[k - 1]];
-  const double dt = numerics::median(std::move(dts));
-  rec.interval = dt;
-
-  // Rebuild on the kept frames, refilling gaps at the median interval.
+// The kept frames again, with the gaps longer than gap_factor median intervals refilled at the
+// median interval by linear interpolation (one event a gap); `original` is each frame's index in
+// the input, -1 for a refilled one.
+struct Rebuilt {
+  std::vector<double> time;
+  std::vector<std::vector<double>> channels;
+  std::vector<bool> gap;
+  std::vector<std::int64_t> original;
+};
+Rebuilt refill_gaps(const Recording& rec, const std::vector<std::size_t>& keep, double dt, const RepairOptions& options,
+                    std::vector<results::Event>& events) {
   std::vector<double> time;
   std::vector<std::vector<double>> ch(rec.channels.size());
   std::vector<bool> gap;
   std::vector<std::int64_t> original;  // frame index in the input, -1 for refilled frames
   time.reserve(keep.size());
   for (auto& c : ch) c.reserve(keep.size());
-  std::size_t gaps = 0, gap_frames = 0;
   for (std::size_t k = 0; k < keep.size(); ++k) {
     const std::size_t i = keep[k];
     if (k > 0) {
@@ -120,8 +120,6 @@ std::vector<results::Event> repair(Recording& rec, const RepairOptions& options)
           gap.push_back(true);
           original.push_back(-1);
         }
-        ++gaps;
-        gap_frames += missing;
         results::Event e;
         e.kind = "gap_interpolated";
         e.time = t0;
@@ -137,10 +135,18 @@ std::vector<results::Event> repair(Recording& rec, const RepairOptions& options)
     gap.push_back(false);
     original.push_back(static_cast<std::int64_t>(i));
   }
-  (void)gaps;
-  (void)gap_frames;
 
-  // Non-finite values: interpolate linearly between the finite neighbours.
+  return {std::move(time), std::move(ch), std::move(gap), std::move(original)};
+}
+
+// Non-finite values: interpolated linearly between the finite neighbours (held at the ends), one
+// event a run; a run longer than max_gap_s is an error.
+void interpolate_non_finite(Rebuilt& r, const std::vector<std::string>& names, const RepairOptions& options,
+                            std::vector<results::Event>& events) {
+  const auto& time = r.time;
+  auto& ch = r.channels;
+  auto& gap = r.gap;
+  const auto& original = r.original;
   const std::size_t n = time.size();
   for (std::size_t c = 0; c < ch.size(); ++c) {
     auto& v = ch[c];
@@ -153,9 +159,9 @@ std::vector<results::Event> repair(Recording& rec, const RepairOptions& options)
       std::size_t j = i;
       while (j < n && !std::isfinite(v[j])) ++j;  // [i, j) is a bad run
       const double t_lo = i > 0 ? time[i - 1] : time[i], t_hi = j < n ? time[j] : time[j - 1];
-      if (i == 0 && j == n) throw InputError("channel '" + rec.names[c] + "' has no finite value");
+      if (i == 0 && j == n) throw InputError("channel '" + names[c] + "' has no finite value");
       if (t_hi - t_lo > options.max_gap_s)
-        throw InputError("channel '" + rec.names[c] + "' is not finite for " +
+        throw InputError("channel '" + names[c] + "' is not finite for " +
                          fmt("%.6g s from t = %.9g s", t_hi - t_lo, time[i]) + " (frame " +
                          std::to_string(original[i]) + "), longer than the maximal gap to interpolate");
       for (std::size_t q = i; q < j; ++q) {
@@ -172,14 +178,38 @@ std::vector<results::Event> repair(Recording& rec, const RepairOptions& options)
       e.time = time[i];
       e.sample_index = original[i];
       e.count = static_cast<std::int64_t>(j - i);
-      e.detail = std::to_string(j - i) + " non-finite values of '" + rec.names[c] + "' interpolated";
+      e.detail = std::to_string(j - i) + " non-finite values of '" + names[c] + "' interpolated";
       events.push_back(e);
       i = j;
     }
   }
-  rec.time = std::move(time);
-  rec.channels = std::move(ch);
-  rec.gap = std::move(gap);
+}
+
+}  // namespace
+
+std::vector<results::Event> repair(Recording& rec, const RepairOptions& options) {
+  if (auto p = options.validate()) throw ConfigError(*p);
+  std::vector<results::Event> events;
+  const std::size_t n0 = rec.time.size();
+  for (std::size_t c = 0; c < rec.channels.size(); ++c)
+    if (rec.channels[c].size() != n0)
+      throw InputError("channel '" + rec.names[c] + "' has " + std::to_string(rec.channels[c].size()) +
+                       " samples for " + std::to_string(n0) + " time stamps");
+  if (n0 < 3) throw InputError("recording has " + std::to_string(n0) + " samples, too few to analyse");
+  if (already_clean(rec, options)) return events;
+
+  const std::vector<std::size_t> keep = distinct_stamps(rec, events);
+  if (keep.size() < 3) throw InputError("recording has fewer than 3 distinct time stamps");
+  std::vector<double> dts(keep.size() - 1);
+  for (std::size_t k = 1; k < keep.size(); ++k) dts[k - 1] = rec.time[keep[k]] - rec.time[keep[k - 1]];
+  const double dt = numerics::median(std::move(dts));
+  rec.interval = dt;
+
+  Rebuilt r = refill_gaps(rec, keep, dt, options, events);
+  interpolate_non_finite(r, rec.names, options, events);
+  rec.time = std::move(r.time);
+  rec.channels = std::move(r.channels);
+  rec.gap = std::move(r.gap);
   return events;
 }
 
