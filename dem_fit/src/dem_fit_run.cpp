@@ -435,19 +435,21 @@ SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std:
   return out;
 }
 
-DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation::SiloConfig& base,
-                               const DemFitOptions& o) {
-  const auto t0 = std::chrono::steady_clock::now();
-  const auto design = make_design(o);
+namespace {
+
+// The design runs read back, the clogged ones excluded (and said so).
+struct DesignRuns {
+  std::vector<results::Run> runs;
+  std::vector<const DesignPoint*> used;
+};
+DesignRuns read_design_runs(const std::vector<DesignPoint>& design, double h_clog, const DemFitOptions& o,
+                            std::vector<ExcludedRun>& excluded) {
   std::string missing;
   for (const auto& pt : design)
     if (!fs::exists(pt.file)) missing += (missing.empty() ? "" : ", ") + std::to_string(pt.index);
   if (!missing.empty())
     throw InputError(o.work_dir.string() + ": design points missing: " + missing + " (run them with --design-only)");
-  DemFitResult out;
-  const double h_clog = clog_height(experiment, o.objective);
-  std::vector<results::Run> runs;
-  std::vector<const DesignPoint*> used;
+  DesignRuns d;
   for (const auto& pt : design) {
     results::Run r;
     {
@@ -455,57 +457,96 @@ DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation:
       r = results::read(pt.file, {.raw = false, .snapshots = false, .fields = false});
     }
     if (auto why = clog_reason(r, h_clog)) {
-      out.excluded.push_back({pt.index, pt.file, *why});
+      excluded.push_back({pt.index, pt.file, *why});
       say(o, "excluded design point " + std::to_string(pt.index) + " (" + describe(o.parameters, pt.values) + ", " +
                  pt.file.string() + "): " + *why);
       continue;
     }
-    runs.push_back(std::move(r));
-    used.push_back(&pt);
+    d.runs.push_back(std::move(r));
+    d.used.push_back(&pt);
   }
-  const auto p = o.parameters.size();
-  const std::size_t need = ResponseSurface::terms_of(p, o.surface_order);
-  if (runs.size() < need)
-    throw InputError("only " + std::to_string(runs.size()) + " usable design runs of " + std::to_string(design.size()) +
-                     " (" + std::to_string(out.excluded.size()) + " clogged), the response surface needs " +
-                     std::to_string(need));
-  std::vector<const results::Run*> ptrs;
-  for (const auto& r : runs) ptrs.push_back(&r);
-  const DemObjective obj(experiment, ptrs, o.objective);
+  return d;
+}
+
+// Each used run in the fit coordinates, its compared outputs and its chi2; the best of them.
+struct DesignData {
   std::vector<std::vector<double>> x, y;
-  std::vector<double> used_chi2;
+  std::vector<double> chi2;
   std::size_t best = 0;
+};
+DesignData design_data(const DesignRuns& d, const DemObjective& obj, const DemFitOptions& o) {
+  DesignData data;
   double best_chi2 = INFINITY;
-  for (std::size_t k = 0; k < runs.size(); ++k) {
+  for (std::size_t k = 0; k < d.runs.size(); ++k) {
     std::vector<double> c;
-    for (std::size_t i = 0; i < p; ++i) c.push_back(to_coordinate(o.parameters[i], used[k]->values[i]));
-    x.push_back(c);
-    y.push_back(obj.simulated(runs[k]));
-    used_chi2.push_back(chi2_of(obj.residuals(runs[k])));
-    if (used_chi2.back() < best_chi2) best_chi2 = used_chi2.back(), best = k;
+    for (std::size_t i = 0; i < o.parameters.size(); ++i)
+      c.push_back(to_coordinate(o.parameters[i], d.used[k]->values[i]));
+    data.x.push_back(c);
+    data.y.push_back(obj.simulated(d.runs[k]));
+    data.chi2.push_back(chi2_of(obj.residuals(d.runs[k])));
+    if (data.chi2.back() < best_chi2) best_chi2 = data.chi2.back(), data.best = k;
   }
-  const auto sf = fit_surrogate(x, y, obj, o, x[best]);
-  const CoordinateFit& f = sf.fit;
-  const auto& boot = sf.bootstrap;
-  const auto rows = sf.outputs;
-  // Per-bin bands of the residual curves in the record: the bins' own surface and noise
+  return data;
+}
+
+// Per-bin bands of the residual curves in the record: the bins' own surface and noise.
+std::vector<double> record_band(const DesignData& data, const DemObjective& obj, const CoordinateFit& f,
+                                const DemFitOptions& o) {
   std::vector<double> band = obj.band();
-  if (o.surface_scatter_in_band) {
-    const ResponseSurface bins(x, y, o.surface_order);
-    if (bins.scatter_dof() >= 1) {
-      const auto c = residual_covariance(bins, obj.band(), f.x, o.noise);
-      for (std::size_t k = 0; k < band.size(); ++k) band[k] = std::sqrt(c[k * band.size() + k]);
-    }
+  if (!o.surface_scatter_in_band) return band;
+  const ResponseSurface bins(data.x, data.y, o.surface_order);
+  if (bins.scatter_dof() >= 1) {
+    const auto c = residual_covariance(bins, obj.band(), f.x, o.noise);
+    for (std::size_t k = 0; k < band.size(); ++k) band[k] = std::sqrt(c[k * band.size() + k]);
   }
-  out.runs_used = runs.size();
+  return band;
+}
+
+// What the record says of the surrogate: outputs, order, how the covariance was made, the design.
+void describe_surrogate(results::FitRecord& rec, const SurrogateFit& sf, const DemFitOptions& o,
+                        std::size_t design_points, std::size_t excluded) {
+  rec.num_residuals = static_cast<int>(sf.outputs);  // the outputs fitted (summary features or bins)
+  rec.attributes.set("outputs", o.outputs);
+  rec.attributes.set("surface_order", static_cast<double>(o.surface_order), units::dimensionless);
+  if (sf.bootstrap) {
+    rec.attributes.set("covariance",
+                       "parametric bootstrap of the whole surrogate fit (" + std::to_string(sf.bootstrap->replicates) +
+                           " replicates) in (log10 Y_m, e_n, mu), times dof / (dof - 2) and max(1, chi2 / "
+                           "bootstrap mean chi2)");
+    rec.attributes.set("bootstrap_mean_chi2", sf.bootstrap->mean_chi2, units::dimensionless);
+  }
+  rec.attributes.set("surrogate_chi2", 2 * sf.fit.final_cost, units::dimensionless);
+  rec.attributes.set("design_points", static_cast<double>(design_points), units::dimensionless);
+  rec.attributes.set("design_runs_excluded", static_cast<double>(excluded), units::dimensionless);
+  rec.attributes.set("noise_dof", static_cast<double>(sf.noise_dof), units::dimensionless);
+}
+
+}  // namespace
+
+DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation::SiloConfig& base,
+                               const DemFitOptions& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto design = make_design(o);
+  DemFitResult out;
+  const double h_clog = clog_height(experiment, o.objective);
+  DesignRuns d = read_design_runs(design, h_clog, o, out.excluded);
+  const std::size_t need = ResponseSurface::terms_of(o.parameters.size(), o.surface_order);
+  if (d.runs.size() < need)
+    throw InputError("only " + std::to_string(d.runs.size()) + " usable design runs of " +
+                     std::to_string(design.size()) + " (" + std::to_string(out.excluded.size()) +
+                     " clogged), the response surface needs " + std::to_string(need));
+  std::vector<const results::Run*> ptrs;
+  for (const auto& r : d.runs) ptrs.push_back(&r);
+  const DemObjective obj(experiment, ptrs, o.objective);
+  const DesignData data = design_data(d, obj, o);
+  const auto sf = fit_surrogate(data.x, data.y, obj, o, data.x[data.best]);
+  const CoordinateFit& f = sf.fit;
+  const std::vector<double> band = record_band(data, obj, f, o);
+  out.runs_used = d.runs.size();
   std::vector<double> values;
-  for (std::size_t i = 0; i < p; ++i) values.push_back(from_coordinate(o.parameters[i], f.x[i]));
+  for (std::size_t i = 0; i < o.parameters.size(); ++i) values.push_back(from_coordinate(o.parameters[i], f.x[i]));
   say(o, "surrogate optimum: " + describe(o.parameters, values) + " (" + results::to_string(f.termination) + ")");
-  std::vector<double> model;
-  {
-    const ResponseSurface bins(x, y, o.surface_order);
-    model = bins.evaluate(f.x);
-  }
+  std::vector<double> model = ResponseSurface(data.x, data.y, o.surface_order).evaluate(f.x);
   std::optional<std::string> confirm_clogged;
   if (o.confirm) {
     prepare_packing(base, o);  // deterministic: the same packing another machine made for the design
@@ -520,31 +561,18 @@ DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation:
     }
   }
   auto rec = make_record(o, f, obj, model, band, "surrogate");
-  rec.num_residuals = static_cast<int>(rows);  // the outputs fitted (summary features or bins)
-  rec.attributes.set("outputs", o.outputs);
-  rec.attributes.set("surface_order", static_cast<double>(o.surface_order), units::dimensionless);
-  if (boot) {
-    rec.attributes.set("covariance",
-                       "parametric bootstrap of the whole surrogate fit (" + std::to_string(boot->replicates) +
-                           " replicates) in (log10 Y_m, e_n, mu), times dof / (dof - 2) and max(1, chi2 / "
-                           "bootstrap mean chi2)");
-    rec.attributes.set("bootstrap_mean_chi2", boot->mean_chi2, units::dimensionless);
-  }
-  rec.attributes.set("surrogate_chi2", 2 * f.final_cost, units::dimensionless);
-  rec.attributes.set("design_points", static_cast<double>(design.size()), units::dimensionless);
-  rec.attributes.set("design_runs_excluded", static_cast<double>(out.excluded.size()), units::dimensionless);
-  rec.attributes.set("noise_dof", static_cast<double>(sf.noise_dof), units::dimensionless);
-  rec.tables.emplace_back("design", design_table(design, used, used_chi2, o));
+  describe_surrogate(rec, sf, o, design.size(), out.excluded.size());
+  rec.tables.emplace_back("design", design_table(design, d.used, data.chi2, o));
   if (sf.chi2_map.rows() > 0) rec.tables.emplace_back("surface", sf.chi2_map);
   if (o.confirm && !confirm_clogged) {
     double chi2 = 0;  // diagonal: a quick look at the residual curves, not the whitened chi2
     for (std::size_t k = 0; k < model.size(); ++k) chi2 += std::pow((model[k] - obj.measured()[k]) / band[k], 2);
     say(o, "confirming DEM run: chi2 = " + num(chi2) + " on the diagonal of the weights (surrogate " +
-               num(2 * f.final_cost) + ", best design point " + num(best_chi2) + ")");
+               num(2 * f.final_cost) + ", best design point " + num(data.chi2[data.best]) + ")");
     rec.attributes.set("confirm_chi2", chi2, units::dimensionless);
   } else {
     if (confirm_clogged) rec.attributes.set("confirm_excluded", *confirm_clogged);
-    out.best = runs[best];
+    out.best = d.runs[data.best];
   }
   out.fit = std::move(rec);
   out.best.fits.push_back(out.fit);
