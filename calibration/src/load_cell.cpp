@@ -48,8 +48,13 @@ std::string today_utc() {
   return buf;
 }
 
-LoadCellPoints parse_load_cell_csv(std::istream& in, const std::string& source, const LoadCellReadOptions& options) {
-  const detail::CsvTable table = detail::parse_csv(in, source);
+namespace {
+
+// The columns of a calibration table: mass_kg and counts, optionally direction (and note).
+struct HeaderColumns {
+  std::optional<std::size_t> mass, counts, direction;
+};
+HeaderColumns header_columns(const detail::CsvTable& table) {
   const auto hint_for_header = [&]() -> std::string {
     const std::string& first = table.header.front();
     if (first.find(';') != std::string::npos || first.find('\t') != std::string::npos)
@@ -62,13 +67,40 @@ LoadCellPoints parse_load_cell_csv(std::istream& in, const std::string& source, 
     if (name != "mass_kg" && name != "counts" && name != "direction" && name != "note")
       throw InputError(detail::where(table, table.header_line) + "unknown column '" + name +
                        "' (expected mass_kg, counts and optionally direction, note)" + hint_for_header());
-  const auto mass_col = table.column("mass_kg");
-  const auto counts_col = table.column("counts");
-  const auto dir_col = table.column("direction");
-  if (!mass_col || !counts_col)
+  HeaderColumns c{table.column("mass_kg"), table.column("counts"), table.column("direction")};
+  if (!c.mass || !c.counts)
     throw InputError(detail::where(table, table.header_line) + "the header must name the columns mass_kg and counts" +
                      hint_for_header());
 
+  return c;
+}
+
+// Rows "0,0" beside real zero-load readings (say 7000 counts) are unfilled template rows, not a
+// tared zero: they would pull the line's offset to 0.
+void drop_unfilled_zero_rows(const detail::CsvTable& table, const LoadCellReadOptions& options, LoadCellPoints& out) {
+  const auto blank = [](const LoadCellPoint& p) { return p.mass == 0.0 && p.counts == 0.0; };
+  const auto real_zero = std::find_if(out.points.begin(), out.points.end(),
+                                      [](const LoadCellPoint& p) { return p.mass == 0.0 && p.counts != 0.0; });
+  if (real_zero != out.points.end()) {
+    for (const auto& p : out.points)
+      if (blank(p)) {
+        if (!options.skip_incomplete_rows)
+          throw InputError(detail::where(table, p.line) +
+                           "mass 0 and counts exactly 0, while the zero-load reading at line " +
+                           std::to_string(real_zero->line) + " is " + fmt(real_zero->counts) +
+                           " counts (an unfilled row? delete it, or skip incomplete rows with --skip-incomplete)");
+        out.warnings.push_back(detail::where(table, p.line) + "row skipped: mass 0 and counts exactly 0");
+      }
+    out.points.erase(std::remove_if(out.points.begin(), out.points.end(), blank), out.points.end());
+  }
+}
+
+}  // namespace
+
+LoadCellPoints parse_load_cell_csv(std::istream& in, const std::string& source, const LoadCellReadOptions& options) {
+  const detail::CsvTable table = detail::parse_csv(in, source);
+  const HeaderColumns cols = header_columns(table);
+  const auto mass_col = cols.mass, counts_col = cols.counts, dir_col = cols.direction;
   LoadCellPoints out;
   out.source = source;
   bool inferred = false;
@@ -131,23 +163,7 @@ LoadCellPoints parse_load_cell_csv(std::istream& in, const std::string& source, 
     have_previous = true;
     out.points.push_back(p);
   }
-  // Rows "0,0" beside real zero-load readings (say 7000 counts) are unfilled template rows, not a
-  // tared zero: they would pull the line's offset to 0.
-  const auto blank = [](const LoadCellPoint& p) { return p.mass == 0.0 && p.counts == 0.0; };
-  const auto real_zero = std::find_if(out.points.begin(), out.points.end(),
-                                      [](const LoadCellPoint& p) { return p.mass == 0.0 && p.counts != 0.0; });
-  if (real_zero != out.points.end()) {
-    for (const auto& p : out.points)
-      if (blank(p)) {
-        if (!options.skip_incomplete_rows)
-          throw InputError(detail::where(table, p.line) +
-                           "mass 0 and counts exactly 0, while the zero-load reading at line " +
-                           std::to_string(real_zero->line) + " is " + fmt(real_zero->counts) +
-                           " counts (an unfilled row? delete it, or skip incomplete rows with --skip-incomplete)");
-        out.warnings.push_back(detail::where(table, p.line) + "row skipped: mass 0 and counts exactly 0");
-      }
-    out.points.erase(std::remove_if(out.points.begin(), out.points.end(), blank), out.points.end());
-  }
+  drop_unfilled_zero_rows(table, options, out);
   if (inferred) out.warnings.push_back(source + ": loading/unloading inferred from the row order (no direction given)");
   return out;
 }
@@ -167,6 +183,78 @@ std::optional<std::string> LoadCellFitOptions::validate() const {
   if (!(warn_hysteresis_pct_fs >= 0.0)) return "the hysteresis warning threshold must be >= 0 (% of full scale)";
   return std::nullopt;
 }
+
+namespace {
+
+// Per distinct mass: the mean deviation from the line, and per direction; from them the
+// nonlinearity, the hysteresis and the spread of the zero-load readings. Returns how many
+// readings are at zero load.
+std::size_t set_levels(LoadCellFit& fit, const std::vector<double>& masses, double scale) {
+  const auto& pts = fit.points;
+  auto& r = fit.record;
+  double nonlinearity = 0.0, hysteresis = -1.0;
+  std::vector<double> zero_residuals;
+  for (double m : masses) {
+    LoadLevel lv;
+    lv.mass = m;
+    lv.load = m * scale;
+    double sum = 0.0, sum_up = 0.0, sum_down = 0.0;
+    int n_up = 0, n_down = 0;
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+      if (pts[i].mass != m) continue;
+      ++lv.points;
+      sum += fit.residuals[i];
+      if (pts[i].direction == Direction::unloading) {
+        sum_down += fit.residuals[i];
+        ++n_down;
+      } else {
+        sum_up += fit.residuals[i];
+        ++n_up;
+      }
+      if (m == 0.0) zero_residuals.push_back(fit.residuals[i]);
+    }
+    lv.mean_deviation = sum / lv.points;
+    lv.loading_mean = n_up ? sum_up / n_up : not_given;
+    lv.unloading_mean = n_down ? sum_down / n_down : not_given;
+    nonlinearity = std::max(nonlinearity, std::abs(lv.mean_deviation));
+    if (n_up && n_down) hysteresis = std::max(hysteresis, std::abs(lv.unloading_mean - lv.loading_mean));
+    fit.levels.push_back(lv);
+  }
+  r.nonlinearity_pct_fs = 100.0 * nonlinearity / r.full_scale;
+  r.hysteresis_pct_fs = hysteresis >= 0.0 ? 100.0 * hysteresis / r.full_scale : not_given;
+  if (zero_residuals.size() >= 2) {
+    const auto [zlo, zhi] = std::minmax_element(zero_residuals.begin(), zero_residuals.end());
+    fit.zero_return = *zhi - *zlo;
+  } else {
+    fit.zero_return = not_given;
+  }
+
+  return zero_residuals.size();
+}
+
+// Warnings a lab would want before trusting the record.
+void add_quality_warnings(LoadCellFit& fit, const LoadCellFitOptions& options, std::size_t zero_readings) {
+  const auto& r = fit.record;
+  const std::size_t n = fit.points.size();
+  const auto pct = [&](double x) { return fmt(x) + " % of full scale"; };
+  if (r.nonlinearity_pct_fs > options.warn_nonlinearity_pct_fs)
+    fit.warnings.push_back("nonlinearity " + pct(r.nonlinearity_pct_fs) + " exceeds the threshold " +
+                           pct(options.warn_nonlinearity_pct_fs));
+  if (!is_given(r.hysteresis_pct_fs))
+    fit.warnings.push_back("no mass was read both loading and unloading: hysteresis not measured");
+  else if (r.hysteresis_pct_fs > options.warn_hysteresis_pct_fs)
+    fit.warnings.push_back("hysteresis " + pct(r.hysteresis_pct_fs) + " exceeds the threshold " +
+                           pct(options.warn_hysteresis_pct_fs));
+  if (is_given(fit.zero_return) && 100.0 * fit.zero_return / r.full_scale > options.warn_hysteresis_pct_fs)
+    fit.warnings.push_back("the zero-load readings spread over " + pct(100.0 * fit.zero_return / r.full_scale) +
+                           " (zero drift or creep)");
+  if (2 * zero_readings > n)
+    fit.warnings.push_back(std::to_string(zero_readings) + " of " + std::to_string(n) +
+                           " readings are at zero load: the zero dominates the fit");
+  if (r.gain < 0.0) fit.warnings.push_back("negative gain: the counts decrease with the load (inverted amplifier?)");
+}
+
+}  // namespace
 
 LoadCellFit fit_load_cell(const LoadCellPoints& input, const LoadCellFitOptions& options) {
   if (auto err = options.validate()) throw ConfigError(*err);
@@ -221,60 +309,8 @@ LoadCellFit fit_load_cell(const LoadCellPoints& input, const LoadCellFitOptions&
   for (std::size_t i = 0; i < pts.size(); ++i) fit.residuals[i] = r.gain * counts[i] + r.offset - load[i];
   fit.zero_counts = -r.offset / r.gain;
 
-  // Per distinct mass: the mean deviation, and per direction.
-  double nonlinearity = 0.0, hysteresis = -1.0;
-  std::vector<double> zero_residuals;
-  for (double m : masses) {
-    LoadLevel lv;
-    lv.mass = m;
-    lv.load = m * scale;
-    double sum = 0.0, sum_up = 0.0, sum_down = 0.0;
-    int n_up = 0, n_down = 0;
-    for (std::size_t i = 0; i < pts.size(); ++i) {
-      if (pts[i].mass != m) continue;
-      ++lv.points;
-      sum += fit.residuals[i];
-      if (pts[i].direction == Direction::unloading) {
-        sum_down += fit.residuals[i];
-        ++n_down;
-      } else {
-        sum_up += fit.residuals[i];
-        ++n_up;
-      }
-      if (m == 0.0) zero_residuals.push_back(fit.residuals[i]);
-    }
-    lv.mean_deviation = sum / lv.points;
-    lv.loading_mean = n_up ? sum_up / n_up : not_given;
-    lv.unloading_mean = n_down ? sum_down / n_down : not_given;
-    nonlinearity = std::max(nonlinearity, std::abs(lv.mean_deviation));
-    if (n_up && n_down) hysteresis = std::max(hysteresis, std::abs(lv.unloading_mean - lv.loading_mean));
-    fit.levels.push_back(lv);
-  }
-  r.nonlinearity_pct_fs = 100.0 * nonlinearity / r.full_scale;
-  r.hysteresis_pct_fs = hysteresis >= 0.0 ? 100.0 * hysteresis / r.full_scale : not_given;
-  if (zero_residuals.size() >= 2) {
-    const auto [zlo, zhi] = std::minmax_element(zero_residuals.begin(), zero_residuals.end());
-    fit.zero_return = *zhi - *zlo;
-  } else {
-    fit.zero_return = not_given;
-  }
-
-  const auto pct = [&](double x) { return fmt(x) + " % of full scale"; };
-  if (r.nonlinearity_pct_fs > options.warn_nonlinearity_pct_fs)
-    fit.warnings.push_back("nonlinearity " + pct(r.nonlinearity_pct_fs) + " exceeds the threshold " +
-                           pct(options.warn_nonlinearity_pct_fs));
-  if (!is_given(r.hysteresis_pct_fs))
-    fit.warnings.push_back("no mass was read both loading and unloading: hysteresis not measured");
-  else if (r.hysteresis_pct_fs > options.warn_hysteresis_pct_fs)
-    fit.warnings.push_back("hysteresis " + pct(r.hysteresis_pct_fs) + " exceeds the threshold " +
-                           pct(options.warn_hysteresis_pct_fs));
-  if (is_given(fit.zero_return) && 100.0 * fit.zero_return / r.full_scale > options.warn_hysteresis_pct_fs)
-    fit.warnings.push_back("the zero-load readings spread over " + pct(100.0 * fit.zero_return / r.full_scale) +
-                           " (zero drift or creep)");
-  if (2 * zero_residuals.size() > pts.size())
-    fit.warnings.push_back(std::to_string(zero_residuals.size()) + " of " + std::to_string(pts.size()) +
-                           " readings are at zero load: the zero dominates the fit");
-  if (r.gain < 0.0) fit.warnings.push_back("negative gain: the counts decrease with the load (inverted amplifier?)");
+  const std::size_t zero_readings = set_levels(fit, masses, scale);
+  add_quality_warnings(fit, options, zero_readings);
 
   r.notes = options.notes;
   if (!r.notes.empty()) r.notes += "; ";
