@@ -105,6 +105,85 @@ RemovalDepth removal_depth_of(const SiloConfig& c) {
   return {3 * w + 0.5 * d_max, "3 cg_width + d_max/2"};
 }
 
+namespace {
+
+using RealKeys = std::map<std::string, std::map<std::string, double*>>;
+using IntKeys = std::map<std::string, std::map<std::string, std::int64_t*>>;
+
+// table -> key -> where the value goes in c
+RealKeys real_keys(SiloConfig& c) {
+  return {{"silo",
+           {{"diameter", &c.silo_diameter},
+            {"height", &c.silo_height},
+            {"orifice_diameter", &c.orifice_diameter},
+            {"hopper_half_angle", &c.hopper_half_angle}}},
+          {"grains",
+           {{"diameter", &c.grain_diameter},
+            {"polydispersity", &c.polydispersity},
+            {"density", &c.particle_density},
+            {"youngs_modulus", &c.youngs_modulus},
+            {"poisson_ratio", &c.poisson_ratio},
+            {"restitution", &c.restitution},
+            {"friction", &c.friction}}},
+          {"walls",
+           {{"youngs_modulus", &c.wall_youngs_modulus},
+            {"poisson_ratio", &c.wall_poisson_ratio},
+            {"restitution", &c.wall_restitution},
+            {"friction", &c.wall_friction}}},
+          {"filling",
+           {{"fill_height", &c.fill_height},
+            {"friction", &c.filling_friction},
+            {"settle_energy", &c.settle_energy},
+            {"max_settle_time", &c.max_settle_time}}},
+          {"run",
+           {{"gravity", &c.gravity},
+            {"dt_factor", &c.dt_factor},
+            {"dt", &c.dt},
+            {"skin_factor", &c.skin_factor},
+            {"sample_interval", &c.sample_interval},
+            {"snapshot_interval", &c.snapshot_interval},
+            {"max_time", &c.max_discharge_time},
+            {"clog_time", &c.clog_time},
+            {"checkpoint_interval", &c.checkpoint_interval},
+            {"removal_depth", &c.removal_depth},
+            {"cg_width", &c.cg_width}}}};
+}
+
+// One key of the file into the configuration: the two text keys, then the numbers by table.
+void read_key(const std::string& tname, const std::string& key, const toml::node& v, const std::string& where,
+              SiloConfig& c, RealKeys& reals, IntKeys& ints, std::string& protocol) {
+  if (tname == "filling" && key == "protocol") {
+    auto s = v.value<std::string>();
+    if (!s || (*s != "fast" && *s != "slow")) throw ConfigError(where + " must be \"fast\" or \"slow\"");
+    protocol = *s;
+    return;
+  }
+  if (tname == "run" && key == "column_height") {
+    auto s = v.value<std::string>();
+    const auto def = s ? column_height_from_name(*s) : std::nullopt;
+    if (!def) throw ConfigError(where + " must be \"grain_centres\" or \"grain_tops\"");
+    c.column_height = *def;
+    return;
+  }
+  if (reals.count(tname) && reals[tname].count(key)) {
+    auto x = v.value<double>();
+    // nan is SiloConfig's "not given": a TOML nan would silently drop an optional key.
+    if (!x || std::isnan(*x)) throw ConfigError(where + " must be a number");
+    *reals[tname][key] = *x;
+  } else if (ints.count(tname) && ints[tname].count(key)) {
+    // is_integer() first: toml++'s value<int64_t>() of a float casts it unchecked (undefined
+    // behaviour for 5.5e21; the fuzzer found it).
+    if (!v.is_integer()) throw ConfigError(where + " must be an integer");
+    auto x = v.value<std::int64_t>();
+    if (!x) throw ConfigError(where + " must be an integer");
+    *ints[tname][key] = *x;
+  } else {
+    throw ConfigError(where + ": unknown key");
+  }
+}
+
+}  // namespace
+
 SiloConfig load_silo_config(const std::filesystem::path& path) {
   toml::table root;
   try {
@@ -115,45 +194,10 @@ SiloConfig load_silo_config(const std::filesystem::path& path) {
   }
   SiloConfig c;
   const std::string file = path.string();
-  // table -> key -> where the value goes
-  std::map<std::string, std::map<std::string, double*>> reals = {{"silo",
-                                                                  {{"diameter", &c.silo_diameter},
-                                                                   {"height", &c.silo_height},
-                                                                   {"orifice_diameter", &c.orifice_diameter},
-                                                                   {"hopper_half_angle", &c.hopper_half_angle}}},
-                                                                 {"grains",
-                                                                  {{"diameter", &c.grain_diameter},
-                                                                   {"polydispersity", &c.polydispersity},
-                                                                   {"density", &c.particle_density},
-                                                                   {"youngs_modulus", &c.youngs_modulus},
-                                                                   {"poisson_ratio", &c.poisson_ratio},
-                                                                   {"restitution", &c.restitution},
-                                                                   {"friction", &c.friction}}},
-                                                                 {"walls",
-                                                                  {{"youngs_modulus", &c.wall_youngs_modulus},
-                                                                   {"poisson_ratio", &c.wall_poisson_ratio},
-                                                                   {"restitution", &c.wall_restitution},
-                                                                   {"friction", &c.wall_friction}}},
-                                                                 {"filling",
-                                                                  {{"fill_height", &c.fill_height},
-                                                                   {"friction", &c.filling_friction},
-                                                                   {"settle_energy", &c.settle_energy},
-                                                                   {"max_settle_time", &c.max_settle_time}}},
-                                                                 {"run",
-                                                                  {{"gravity", &c.gravity},
-                                                                   {"dt_factor", &c.dt_factor},
-                                                                   {"dt", &c.dt},
-                                                                   {"skin_factor", &c.skin_factor},
-                                                                   {"sample_interval", &c.sample_interval},
-                                                                   {"snapshot_interval", &c.snapshot_interval},
-                                                                   {"max_time", &c.max_discharge_time},
-                                                                   {"clog_time", &c.clog_time},
-                                                                   {"checkpoint_interval", &c.checkpoint_interval},
-                                                                   {"removal_depth", &c.removal_depth},
-                                                                   {"cg_width", &c.cg_width}}}};
+  RealKeys reals = real_keys(c);
   std::int64_t grains = 0, batches = c.fill_batches, threads = c.threads, seed = static_cast<std::int64_t>(c.seed);
-  std::map<std::string, std::map<std::string, std::int64_t*>> ints = {
-      {"filling", {{"grains", &grains}, {"batches", &batches}, {"seed", &seed}}}, {"run", {{"threads", &threads}}}};
+  IntKeys ints = {{"filling", {{"grains", &grains}, {"batches", &batches}, {"seed", &seed}}},
+                  {"run", {{"threads", &threads}}}};
   std::string protocol;
 
   for (auto&& [tkey, node] : root) {
@@ -165,34 +209,7 @@ SiloConfig load_silo_config(const std::filesystem::path& path) {
     for (auto&& [k, v] : *tbl) {
       const std::string key(k.str());
       const std::string where = file + ":" + std::to_string(v.source().begin.line) + ": " + tname + "." + key;
-      if (tname == "filling" && key == "protocol") {
-        auto s = v.value<std::string>();
-        if (!s || (*s != "fast" && *s != "slow")) throw ConfigError(where + " must be \"fast\" or \"slow\"");
-        protocol = *s;
-        continue;
-      }
-      if (tname == "run" && key == "column_height") {
-        auto s = v.value<std::string>();
-        const auto def = s ? column_height_from_name(*s) : std::nullopt;
-        if (!def) throw ConfigError(where + " must be \"grain_centres\" or \"grain_tops\"");
-        c.column_height = *def;
-        continue;
-      }
-      if (reals.count(tname) && reals[tname].count(key)) {
-        auto x = v.value<double>();
-        // nan is SiloConfig's "not given": a TOML nan would silently drop an optional key.
-        if (!x || std::isnan(*x)) throw ConfigError(where + " must be a number");
-        *reals[tname][key] = *x;
-      } else if (ints.count(tname) && ints[tname].count(key)) {
-        // is_integer() first: toml++'s value<int64_t>() of a float casts it unchecked (undefined
-        // behaviour for 5.5e21; the fuzzer found it).
-        if (!v.is_integer()) throw ConfigError(where + " must be an integer");
-        auto x = v.value<std::int64_t>();
-        if (!x) throw ConfigError(where + " must be an integer");
-        *ints[tname][key] = *x;
-      } else {
-        throw ConfigError(where + ": unknown key");
-      }
+      read_key(tname, key, v, where, c, reals, ints, protocol);
     }
   }
   if (grains < 0) throw ConfigError(file + ": filling.grains must be positive");
