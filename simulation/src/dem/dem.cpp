@@ -384,7 +384,8 @@ struct Dem::Impl {
   // The force pass. kick_after: finish the velocity-Verlet step (second half kick) in the same pass;
   // kick_drift_next: also the first half kick and the drift of the next step (the same operations as
   // kick_drift(), in the same order). Returns whether the two largest displacements since the last
-  // build add up to more than the skin (Top2).
+  // build add up to more than the skin (Top2). One function on purpose: it is the engine's hot loop,
+  // one OpenMP region whose phases share the threads' blocks and barriers (docs/dem-model.md).
   bool compute_forces(bool kick_after = false, bool kick_drift_next = false, bool* below = nullptr) {
     if (!lists_valid) rebuild();
     if (packed_stale()) refresh_packed();

@@ -78,6 +78,9 @@ void NeighbourList::index_incoming() {
   for (std::size_t q = 0; q < npairs; ++q) in_pairs[cfill_[pair_j[q]]++] = static_cast<std::uint32_t>(q);
 }
 
+// One function on purpose: the rebuild is a hot loop (cell sort, pair count, prefix sum, fill) whose
+// parallel phases share the sorted cells and the per-thread ranges (split, they would pass a dozen
+// arrays between them).
 void NeighbourList::build(const Particles& p, double skin, int threads) {
   const std::size_t np = p.size();
   const Grid& g = grid_;
