@@ -123,7 +123,9 @@ int main(int argc, char** argv) try {
   o.jobs = jobs;
   o.design_points = points;
   o.objective.grid_points = 10;
-  o.outputs = outputs;
+  const auto parsed_outputs = cal::parse_surrogate_outputs(outputs);
+  if (!parsed_outputs) throw silo::ConfigError("--outputs must be summary or bins, got '" + outputs + "'");
+  o.outputs = *parsed_outputs;
   o.bootstrap = bootstrap;
   o.surface_order = order;
   if (packing) o.packing = std::string(work) + "/packing.bin";

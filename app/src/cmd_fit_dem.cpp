@@ -147,7 +147,7 @@ std::pair<std::size_t, std::size_t> design_point_range(const std::string& points
 dem_fit::DemFitOptions fit_dem_options(const FitDemArgs& a) {
   dem_fit::DemFitOptions o;
   o.parameters = dem_fit::parse_dem_parameters(a.fit);
-  o.design = a.design;
+  o.design = dem_fit::parse_design(a.design).value();  // CLI11 checked the word
   o.design_points = a.design_points;
   o.design_seed = a.seed;
   o.work_dir = a.work;
@@ -161,7 +161,7 @@ dem_fit::DemFitOptions fit_dem_options(const FitDemArgs& a) {
   o.objective.relative_floor = a.floor;
   o.noise.run_noise = a.run_noise;
   o.noise.shrinkage = a.shrinkage;
-  o.outputs = a.outputs;
+  o.outputs = dem_fit::parse_surrogate_outputs(a.outputs).value();
   o.surface_order = a.surface_order;
   o.bootstrap = a.bootstrap;
   o.objective.use_flow_rate = !a.no_flow_rate;

@@ -152,7 +152,7 @@ std::function<void(const simulation::SiloProgress&)> progress_printer() {
 // The end of a run: an interruption says what was kept (and exits), else the run's summary.
 void report_run(const SimulateArgs& a, const simulation::SiloConfig& config, const results::Run& run) {
   const auto termination = run.metadata.dem.get_text("termination").value_or("?");
-  if (termination == "interrupted") {
+  if (simulation::run_termination(run) == simulation::RunTermination::interrupted) {
     if (run.metadata.dem.get_text("interrupted_in").value_or("") == "filling")
       std::fprintf(stderr, "silo simulate: interrupted while filling; no results file or checkpoint written\n");
     else if (a.checkpoint.empty() || a.output.empty())

@@ -193,15 +193,26 @@ double chi2_of(const std::vector<double>& r) {
 
 }  // namespace
 
+std::string to_string(Design d) { return d == Design::grid ? "grid" : "lhs"; }
+std::string to_string(SurrogateOutputs o) { return o == SurrogateOutputs::bins ? "bins" : "summary"; }
+std::optional<Design> parse_design(const std::string& word) {
+  if (word == "lhs") return Design::lhs;
+  if (word == "grid") return Design::grid;
+  return std::nullopt;
+}
+std::optional<SurrogateOutputs> parse_surrogate_outputs(const std::string& word) {
+  if (word == "summary") return SurrogateOutputs::summary;
+  if (word == "bins") return SurrogateOutputs::bins;
+  return std::nullopt;
+}
+
 std::optional<std::string> DemFitOptions::validate() const {
   if (parameters.empty()) return "no DEM parameter to fit";
   if (auto e = objective.validate()) return e;
-  if (design != "lhs" && design != "grid") return "design must be lhs or grid, got '" + design + "'";
   if (work_dir.empty()) return "no work directory for the design runs";
   if (max_iterations < 1) return "max_iterations must be at least 1";
   if (run_threads < 1) return "run_threads must be at least 1";
   if (auto e = noise.validate()) return e;
-  if (outputs != "summary" && outputs != "bins") return "outputs must be summary or bins, got '" + outputs + "'";
   if (surface_order != 1 && surface_order != 2) return "the response surface order must be 1 or 2";
   if (bootstrap > 100000) return "at most 100000 bootstrap replicates, got " + std::to_string(bootstrap);
   if (!(step_log_youngs > 0) || !(step_linear > 0)) return "finite-difference steps must be positive";
@@ -213,7 +224,7 @@ std::vector<DesignPoint> make_design(const DemFitOptions& o) {
   const auto p = o.parameters.size();
   const auto lo = lower_coordinates(o.parameters), hi = upper_coordinates(o.parameters);
   std::vector<std::vector<double>> u;  // unit cube
-  if (o.design == "grid") {
+  if (o.design == Design::grid) {
     const std::size_t levels = o.design_points ? o.design_points : 3;
     if (levels < 3) throw InputError("a grid design needs at least 3 levels for a quadratic");
     std::size_t total = 1;
@@ -300,7 +311,7 @@ std::optional<std::string> clog_reason(const results::Run& sim, double h_min) {
   if (!any) return "clogged: no outflow";
   const auto term = sim.metadata.dem.get_text("termination");
   const auto [lo, hi] = h_range(sim);
-  if (term && *term == "flow_stopped" && lo > h_min)
+  if (simulation::run_termination(sim) == simulation::RunTermination::flow_stopped && lo > h_min)
     return "clogged: the flow stopped at h = " + num(lo) + " m, above h = " + num(h_min) + " m";
   // a run that stalled (intermittent clogs) and ran out of time before draining is no better
   if (lo > h_min)
@@ -362,7 +373,7 @@ SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std:
   const auto p = o.parameters.size();
   // The outputs the surface models: every bin, or two summary features per curve (mean and rise
   // over the h window), which carry the DEM's correlated run noise in a few numbers.
-  const bool summary = o.outputs == "summary";
+  const bool summary = o.outputs == SurrogateOutputs::summary;
   const auto ncurves = obj.curve_names().size();
   std::vector<double> tmap;
   std::size_t rows = obj.size();
@@ -506,7 +517,7 @@ std::vector<double> record_band(const DesignData& data, const DemObjective& obj,
 void describe_surrogate(results::FitRecord& rec, const SurrogateFit& sf, const DemFitOptions& o,
                         std::size_t design_points, std::size_t excluded) {
   rec.num_residuals = static_cast<int>(sf.outputs);  // the outputs fitted (summary features or bins)
-  rec.attributes.set("outputs", o.outputs);
+  rec.attributes.set("outputs", to_string(o.outputs));
   rec.attributes.set("surface_order", static_cast<double>(o.surface_order), units::dimensionless);
   if (sf.bootstrap) {
     rec.attributes.set("covariance",

@@ -498,7 +498,7 @@ struct SiloRunner {
   }
 
   // The discharge until the silo is empty, the flow stops, the time is up or a stop is asked for.
-  std::string discharge() {
+  RunTermination discharge() {
     const auto window = std::max<std::int64_t>(1, std::llround(c.sample_interval / dem->options().dt));
     const std::int64_t chunk = std::max<std::int64_t>(1, window / 20);
     if (!st.discharging) open_orifice();
@@ -507,22 +507,22 @@ struct SiloRunner {
     // docs/dem-model.md, "Engine"), deep enough for the coarse-graining kernel with them.
     dem->set_outlet(-removal_depth_of(c).depth);  // not part of the engine's checkpoint: set on every call
     double last_report = wall_seconds();
-    std::string termination = "max_time";
+    RunTermination termination = RunTermination::max_time;
     for (;;) {
       const double t_rel = dem->time() - st.t_open;
       maybe_snapshot();
       if (dem->size() == 0) {
-        termination = "empty";
+        termination = RunTermination::empty;
         break;
       }
       if (t_rel - st.last_outflow > c.clog_time) {
-        termination = "flow_stopped";
+        termination = RunTermination::flow_stopped;
         break;
       }
       if (static_cast<double>(st.windows) * c.sample_interval >= c.max_discharge_time * (1 - 1e-12)) break;
       if ((control.stop_after_windows && windows_this_call == control.stop_after_windows) ||
           (control.should_stop && control.should_stop())) {
-        termination = "interrupted";
+        termination = RunTermination::interrupted;
         break;
       }
       const double t_end = sample_window(window, chunk);
@@ -535,7 +535,7 @@ struct SiloRunner {
         save_state(control.checkpoint);
       }
     }
-    if (termination == "interrupted" && !control.checkpoint.empty()) save_state(control.checkpoint);
+    if (termination == RunTermination::interrupted && !control.checkpoint.empty()) save_state(control.checkpoint);
     return termination;
   }
 
@@ -576,7 +576,7 @@ struct SiloRunner {
     return t_end;
   }
 
-  results::Run results(const std::string& termination) {
+  results::Run results(RunTermination termination) {
     const double weight_scale =  // W(D_silo)
         numerics::mass_per_height(c.particle_density, st.packing_fraction, c.silo_diameter) * c.silo_diameter *
         c.gravity;
@@ -595,7 +595,7 @@ struct SiloRunner {
       dm.set("contacts_per_grain_at_opening", open_contacts_per_grain, units::dimensionless);
       dm.set("neighbour_pairs_per_grain_at_opening", open_pairs_per_grain, units::dimensionless);
     }
-    dm.set("termination", termination);
+    dm.set("termination", to_string(termination));
     dm.set("walls", "contact_j = -(wall+1): 0 side_wall, 1 bottom_plate, 2 orifice_rim, 3 lid, 4 hopper");
     dm.set("time_step", o.dt, units::second);
     dm.set("dt_factor", is_given(c.dt) ? o.dt / ts.contact_time : c.dt_factor, units::dimensionless);
@@ -713,6 +713,29 @@ struct SiloRunner {
 
 }  // namespace
 
+std::string to_string(RunTermination t) {
+  switch (t) {
+    case RunTermination::filled: return "filled";
+    case RunTermination::max_time: return "max_time";
+    case RunTermination::empty: return "empty";
+    case RunTermination::flow_stopped: return "flow_stopped";
+    case RunTermination::interrupted: return "interrupted";
+  }
+  return "unknown";
+}
+
+std::optional<RunTermination> parse_run_termination(const std::string& word) {
+  for (auto t : {RunTermination::filled, RunTermination::max_time, RunTermination::empty, RunTermination::flow_stopped,
+                 RunTermination::interrupted})
+    if (word == to_string(t)) return t;
+  return std::nullopt;
+}
+
+std::optional<RunTermination> run_termination(const results::Run& run) {
+  const auto word = run.metadata.dem.get_text("termination");
+  return word ? parse_run_termination(*word) : std::nullopt;
+}
+
 results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
   if (auto e = c.validate()) throw ConfigError(*e);
   SiloRunner r(c, control);
@@ -722,12 +745,12 @@ results::Run run_silo(const SiloConfig& c, const SiloControl& control) {
     r.load_packing();
   } else if (!r.fill()) {
     results::Run stopped = ::silo::simulation::detail::run_from_config(c, "DEM silo discharge");
-    stopped.metadata.dem.set("termination", "interrupted");
+    stopped.metadata.dem.set("termination", to_string(RunTermination::interrupted));
     stopped.metadata.dem.set("interrupted_in", "filling");
     return stopped;
   }
   r.match_threads_and_skin();
-  const std::string termination = control.fill_only ? "filled" : r.discharge();
+  const RunTermination termination = control.fill_only ? RunTermination::filled : r.discharge();
   return r.results(termination);
 }
 
@@ -758,9 +781,9 @@ results::Run run_silo_streaming(const SiloConfig& c, SiloControl control, const 
     };
   }
   auto run = run_silo(c, control);
-  const auto termination = run.metadata.dem.get_text("termination").value_or("");
+  const auto termination = run_termination(run);
   const bool in_filling = run.metadata.dem.get_text("interrupted_in").value_or("") == "filling";
-  if (termination == "interrupted" && (control.checkpoint.empty() || in_filling))
+  if (termination == RunTermination::interrupted && (control.checkpoint.empty() || in_filling))
     return run;  // the writer discards its file
   run.metadata.dem.set("snapshots_written", static_cast<double>(written), units::dimensionless);
   writer.write_metadata(run.metadata);

@@ -75,6 +75,16 @@ cal::DemFitOptions two_parameter_options() {
 
 }  // namespace
 
+TEST(DemFitInput, DesignAndOutputWordsRoundTrip) {
+  for (auto d : {cal::Design::lhs, cal::Design::grid}) EXPECT_EQ(cal::parse_design(cal::to_string(d)), d);
+  for (auto o : {cal::SurrogateOutputs::summary, cal::SurrogateOutputs::bins})
+    EXPECT_EQ(cal::parse_surrogate_outputs(cal::to_string(o)), o);
+  EXPECT_EQ(cal::to_string(cal::Design::lhs), "lhs");
+  EXPECT_EQ(cal::to_string(cal::SurrogateOutputs::summary), "summary");
+  EXPECT_FALSE(cal::parse_design("latin").has_value());
+  EXPECT_FALSE(cal::parse_surrogate_outputs("bin").has_value());
+}
+
 TEST(DemFitInput, ParametersByNameWithBounds) {
   const auto ps = cal::parse_dem_parameters("restitution,youngs_modulus=1e5:1e6");
   ASSERT_EQ(ps.size(), 2u);

@@ -48,6 +48,26 @@ sim::SiloConfig tiny() {
 const std::vector<double>& col(const silo::results::Run& r, const char* name) { return r.discharge->at(name).values; }
 }  // namespace
 
+TEST(SiloRun, TerminationWordsRoundTripAndOthersAreRefused) {
+  // The words results files carry (format version 1): the enum must keep them.
+  const std::vector<std::pair<sim::RunTermination, std::string>> words = {
+      {sim::RunTermination::filled, "filled"},
+      {sim::RunTermination::max_time, "max_time"},
+      {sim::RunTermination::empty, "empty"},
+      {sim::RunTermination::flow_stopped, "flow_stopped"},
+      {sim::RunTermination::interrupted, "interrupted"}};
+  for (const auto& [t, word] : words) {
+    EXPECT_EQ(sim::to_string(t), word);
+    EXPECT_EQ(sim::parse_run_termination(word), t) << word;
+  }
+  EXPECT_FALSE(sim::parse_run_termination("Empty").has_value());
+  EXPECT_FALSE(sim::parse_run_termination("").has_value());
+  silo::results::Run run;
+  EXPECT_FALSE(sim::run_termination(run).has_value());
+  run.metadata.dem.set("termination", "flow_stopped");
+  EXPECT_EQ(sim::run_termination(run), sim::RunTermination::flow_stopped);
+}
+
 TEST(SiloRun, FillsDischargesAndRestartsExactly) {
   const auto dir = temp_dir();
   auto c = tiny();

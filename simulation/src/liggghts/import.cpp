@@ -175,6 +175,9 @@ LogRecord read_log(const fs::path& file) {
       r.ended = true;
       r.end_time = std::strtod(w[2].c_str(), nullptr);
       r.termination = w[5];
+      if (!parse_run_termination(r.termination))
+        throw InputError(at(file, n) + ": SILO_END termination '" + r.termination +
+                         "' is not one of max_time, empty, flow_stopped");
     }
   }
   return r;

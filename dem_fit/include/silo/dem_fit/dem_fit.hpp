@@ -201,11 +201,22 @@ double to_coordinate(const DemParameter& p, double value);
 std::string coordinate_name(const DemParameter& p);
 double from_coordinate(const DemParameter& p, double coordinate);
 
+// The surrogate's design: a seeded Latin hypercube, or a grid of levels^p points.
+enum class Design { lhs, grid };
+// What the response surface models: per curve the mean and the rise over the h window
+// (summary_map), or every bin of every curve.
+enum class SurrogateOutputs { summary, bins };
+// The words of the command line and of the results' attributes; parse_* return nullopt for
+// anything else.
+std::string to_string(Design d);
+std::string to_string(SurrogateOutputs o);
+std::optional<Design> parse_design(const std::string& word);
+std::optional<SurrogateOutputs> parse_surrogate_outputs(const std::string& word);
+
 struct DemFitOptions {
   std::vector<DemParameter> parameters;
   DemObjectiveOptions objective;
-  // Surrogate design: "lhs" (Latin hypercube, seeded) or "grid" (levels^p points).
-  std::string design = "lhs";
+  Design design = Design::lhs;
   std::size_t design_points = 0;  // lhs: 0 means 2 (p+1)(p+2)/2; grid: 0 means 3 levels
   std::uint64_t design_seed = 1;
   std::filesystem::path work_dir = "demfit_runs";  // point_NNNN.h5 of the design, direct_NNNN.h5
@@ -228,9 +239,7 @@ struct DemFitOptions {
   // independent (kept for comparison).
   bool surface_scatter_in_band = true;
   SurfaceNoise noise;
-  // Surrogate outputs: "summary" (per curve the mean and the rise over the h window, summary_map) or
-  // "bins" (every bin of every curve).
-  std::string outputs = "summary";
+  SurrogateOutputs outputs = SurrogateOutputs::summary;
   int surface_order = 2;  // 2: quadratic response surface, 1: linear
   // Surrogate errors: the parametric bootstrap of the whole fit with this many replicates
   // (bootstrap_surrogate), widened by max(1, chi2 / bootstrap mean chi2) and by the t factor

@@ -118,6 +118,15 @@ struct SiloControl {
   std::size_t stop_after_windows = 0;
 };
 
+// Why a run ended, stored as metadata.dem termination (the same words for LIGGGHTS runs):
+// filled (fill_only), max_time (run.max_time reached), empty, flow_stopped (no outflow for
+// run.clog_time), interrupted (should_stop, a stop_after_windows limit, Ctrl-C).
+enum class RunTermination { filled, max_time, empty, flow_stopped, interrupted };
+std::string to_string(RunTermination t);
+std::optional<RunTermination> parse_run_termination(const std::string& word);  // nullopt: not one of them
+// The termination of a run's metadata; nullopt when absent or not one of the words.
+std::optional<RunTermination> run_termination(const results::Run& run);
+
 // Runs the whole simulation; the returned Run has metadata, /discharge, /filling and (without
 // on_snapshot) the snapshots.
 results::Run run_silo(const SiloConfig& config, const SiloControl& control = {});
