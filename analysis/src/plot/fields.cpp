@@ -116,35 +116,31 @@ struct Scale {
 Scale pressure_scale(double max) { return max >= 2e3 ? Scale{1e-3, "kPa"} : Scale{1, "Pa"}; }
 Scale velocity_scale(double max) { return max < 0.2 ? Scale{100, "cm/s"} : Scale{1, "m/s"}; }
 
-}  // namespace
+// ---- the colour maps ---------------------------------------------------------------------------
 
-void field_maps(const FieldMapOptions& o, const Output& out) {
-  detail::check(o.validate());
-  detail::check(out.validate());
-  const auto run = detail::load(o.file, true);
-  const auto g = rz_grid(run, o.file, o.choice.field_set);
-  const double ds = detail::silo_diameter(run, o.file);
-  const std::size_t f = choose_frame(g, o.choice, ds, o.file);
+// A colour map: its title and its value per cell (iz, ir) of the frame.
+struct MapPanel {
+  std::string title;
+  std::vector<double> value;  // per (iz, ir) of this frame; NaN where phi < empty_below (drawn white)
+};
+
+// The maps of frame f: phi, and |v| and p when the field set has them, in units that keep tic labels short.
+std::vector<MapPanel> map_panels(const RzGrid& g, std::size_t f, double empty_below) {
   const auto& phi = *g.field("packing_fraction");
   const auto* vr = g.field("velocity_r");
   const auto* vz = g.field("velocity_z");
   const auto* pr = g.field("pressure");
-
-  struct Panel {
-    std::string title;
-    std::vector<double> value;  // per (iz, ir) of this frame
-  };
-  std::vector<Panel> panels;
   const std::size_t nz = g.z.size(), nr = g.r.size();
   auto collect = [&](auto&& value_at) {
     std::vector<double> v(nz * nr);
     for (std::size_t iz = 0; iz < nz; ++iz)
       for (std::size_t ir = 0; ir < nr; ++ir) {
         const std::size_t k = g.at(f, iz, ir);
-        v[iz * nr + ir] = phi[k] < o.empty_below ? not_given : value_at(k);
+        v[iz * nr + ir] = phi[k] < empty_below ? not_given : value_at(k);
       }
     return v;
   };
+  std::vector<MapPanel> panels;
   panels.push_back({"φ", collect([&](std::size_t k) { return phi[k]; })});
   if (vr && vz) {
     auto speed = collect([&](std::size_t k) { return std::hypot((*vr)[k], (*vz)[k]); });
@@ -156,73 +152,258 @@ void field_maps(const FieldMapOptions& o, const Output& out) {
     const Scale s = pressure_scale(detail::finite_max(p));
     panels.push_back({"p (" + s.unit + ")", detail::scaled(p, s.factor)});
   }
+  return panels;
+}
 
-  // Mirror about the axis: -r ... r (r = 0 once when on the grid).
-  std::vector<std::size_t> cols;
-  std::vector<double> xr;
-  for (std::size_t k = nr; k-- > 0;)
-    if (g.r[k] > 0) cols.push_back(k), xr.push_back(-g.r[k] / ds);
-  for (std::size_t k = 0; k < nr; ++k) cols.push_back(k), xr.push_back(g.r[k] / ds);
+// The maps' columns mirrored about the axis, -r ... r (r = 0 once when on the grid): the field is
+// axisymmetric, and the mirrored map reads as a cut through the silo.
+struct MirroredColumns {
+  std::vector<std::size_t> index;  // into the grid's r
+  std::vector<double> r_over_silo;
+};
 
-  double z_top = 0;  // top of the material, to crop the empty part of the grid
-  for (std::size_t iz = 0; iz < nz; ++iz)
-    for (std::size_t ir = 0; ir < nr; ++ir)
-      if (phi[g.at(f, iz, ir)] >= o.empty_below) z_top = std::max(z_top, g.z[iz]);
-  const double z_max = std::min(detail::finite_max(g.z), z_top + 0.15 * ds) / ds;
+MirroredColumns mirrored_columns(const std::vector<double>& r, double ds) {
+  MirroredColumns m;
+  for (std::size_t k = r.size(); k-- > 0;)
+    if (r[k] > 0) m.index.push_back(k), m.r_over_silo.push_back(-r[k] / ds);
+  for (std::size_t k = 0; k < r.size(); ++k) m.index.push_back(k), m.r_over_silo.push_back(r[k] / ds);
+  return m;
+}
 
-  // Layout in cm: heading and panel titles above, x tics, x label and a horizontal colour box below
-  // each panel. The figure height follows from the panel width so that r and z share one scale.
-  const double fw = width_cm(out.width), left = 1.45, gap = 0.5, right = 0.25;
-  const double top_room = 1.25, bottom_room = 2.1;
-  const double np = static_cast<double>(panels.size());
-  const double pw = (fw - left - right - gap * (np - 1)) / np;
-  const double r_half = 0.5;  // the wall, in units of D_silo
-  const double ph_natural = pw * z_max / (2 * r_half);
-  const bool fixed = out.height_cm > 0;
-  Figure fig("field maps", out.width, fixed ? out.height_cm : ph_natural + top_room + bottom_room);
-  fig.set_command(out.command);
-  const double fh = fig.height_cm(), ph = fh - top_room - bottom_room;
+// The maps' top (z/D_silo): a little above the material, to crop the empty part of the grid.
+double map_top_over_silo(const RzGrid& g, std::size_t f, double empty_below, double ds) {
+  const auto& phi = *g.field("packing_fraction");
+  double z_top = 0;  // top of the material
+  for (std::size_t iz = 0; iz < g.z.size(); ++iz)
+    for (std::size_t ir = 0; ir < g.r.size(); ++ir)
+      if (phi[g.at(f, iz, ir)] >= empty_below) z_top = std::max(z_top, g.z[iz]);
+  return std::min(detail::finite_max(g.z), z_top + 0.15 * ds) / ds;
+}
+
+// Layout in cm: heading and panel titles above, x tics, x label and a horizontal colour box below
+// each panel. The natural panel height follows from the panel width so that r and z share one scale.
+struct MapLayout {
+  static constexpr double left = 1.45, gap = 0.5, right = 0.25;
+  static constexpr double top_room = 1.25, bottom_room = 2.1;
+  static constexpr double r_half = 0.5;  // the wall, in units of D_silo
+  double fw, pw, ph_natural;
+
+  MapLayout(Width width, std::size_t panels, double z_max)
+      : fw(width_cm(width)),
+        pw((fw - left - right - gap * (static_cast<double>(panels) - 1)) / static_cast<double>(panels)),
+        ph_natural(pw * z_max / (2 * r_half)) {}
+};
+
+// The heading says which frame the maps show: its fill height when known, and its time.
+std::string frame_heading(const RzGrid& g, std::size_t f, double ds) {
   std::string heading = "t = " + num(g.set->frame_time[f]) + " s";
   if (f < g.set->frame_fill_height.size() && std::isfinite(g.set->frame_fill_height[f]))
     heading = "h/D_{silo} = " + num(std::round(g.set->frame_fill_height[f] / ds * 100) / 100) + ", " + heading;
+  return heading;
+}
+
+// What all panels share: the heading, the palette, the axes in units of D_silo (r and z on one scale).
+void add_map_axes(Figure& fig, const std::string& heading, bool fixed, double z_max) {
+  const double fh = fig.height_cm();
   fig.add("set multiplot\nset label 10 " + quote(heading) + " at screen 0.5, screen " + num((fh - 0.35) / fh) +
           " center");
   fig.add("set palette defined (0 '#440154', 1 '#3b528b', 2 '#21918c', 3 '#5ec962', 4 '#fde725')");
   fig.add("set style fill solid 1 noborder");  // an opaque colour box
   if (fixed) fig.add("set size ratio -1");
-  fig.add("set xrange [" + num(-r_half) + ":" + num(r_half) + "]\nset yrange [0:" + num(z_max) +
+  fig.add("set xrange [" + num(-MapLayout::r_half) + ":" + num(MapLayout::r_half) + "]\nset yrange [0:" + num(z_max) +
           "]\nset xtics (\"-0.3\" -0.3, \"0\" 0, \"0.3\" 0.3)\nset xtics add (\"\" -0.5 1, \"\" 0.5 1)\nset xlabel "
           "\"r/D_{silo}\" offset 0,0.3");
-  for (std::size_t i = 0; i < panels.size(); ++i) {
-    DataBlock b;
-    b.comment = panels[i].title + " at frame " + std::to_string(f);
-    b.columns = {"r/D_silo", "z/D_silo", "value"};
-    b.values.resize(3);
-    b.scan_length = cols.size();
-    for (std::size_t iz = 0; iz < nz; ++iz)
-      for (std::size_t c = 0; c < cols.size(); ++c) {
-        b.values[0].push_back(xr[c]);
-        b.values[1].push_back(g.z[iz] / ds);
-        b.values[2].push_back(panels[i].value[iz * nr + cols[c]]);
-      }
-    const int idx = fig.add_data(b);
-    const double l = left + static_cast<double>(i) * (pw + gap);
-    // phi spans its own range (the dilation near the orifice is a few per cent); |v| and p start at 0.
-    const double lo = i == 0 ? std::floor(detail::finite_min(panels[i].value) * 50) / 50
-                             : std::min(0.0, detail::finite_min(panels[i].value));
-    const double hi = detail::finite_max(panels[i].value);
-    const double step = detail::nice_step(lo, hi, 3);
-    fig.add(detail::place(fig, {l, l + pw, bottom_room, bottom_room + ph}));
-    fig.add("set colorbox horizontal user origin screen " + num((l + 0.1 * pw) / fw) + ", screen " + num(0.62 / fh) +
-            " size screen " + num(0.8 * pw / fw) + ", screen " + num(0.18 / fh) + "\nset cbtics " + num(step) +
-            " offset 0,0.4 scale 0.5\nset mcbtics 2\nset format cb \"%g\"");
-    fig.add("set cbrange [" + num(lo) + ":" + num(hi > lo ? hi : lo + 1) + "]");
-    fig.add("set label 1 " + quote_label(panels[i].title) + " at screen " + num((l + 0.5 * pw) / fw) + ", screen " +
-            num((fh - 0.9) / fh) + " center");
-    fig.add(i == 0 ? "set ylabel \"z/D_{silo}\"\nset format y \"%g\"" : "set ylabel \"\"\nset format y \"\"");
-    fig.add("plot " + data_ref(idx) + " using 1:2:3 with image");
-    if (i == 0) fig.add("unset label 10");
+}
+
+// A map's cells as an image: rows of z, each from -r to r.
+DataBlock map_block(const MapPanel& panel, std::size_t f, const RzGrid& g, const MirroredColumns& cols, double ds) {
+  const std::size_t nr = g.r.size();
+  DataBlock b;
+  b.comment = panel.title + " at frame " + std::to_string(f);
+  b.columns = {"r/D_silo", "z/D_silo", "value"};
+  b.values.resize(3);
+  b.scan_length = cols.index.size();
+  for (std::size_t iz = 0; iz < g.z.size(); ++iz)
+    for (std::size_t c = 0; c < cols.index.size(); ++c) {
+      b.values[0].push_back(cols.r_over_silo[c]);
+      b.values[1].push_back(g.z[iz] / ds);
+      b.values[2].push_back(panel.value[iz * nr + cols.index[c]]);
+    }
+  return b;
+}
+
+// Panel i of height ph (cm), its title above and its colour box below; only the first labels z.
+void add_map_panel(Figure& fig, std::size_t i, const MapPanel& panel, int idx, const MapLayout& lay, double ph) {
+  const double fw = lay.fw, fh = fig.height_cm(), pw = lay.pw;
+  const double l = MapLayout::left + static_cast<double>(i) * (pw + MapLayout::gap);
+  // phi spans its own range (the dilation near the orifice is a few per cent); |v| and p start at 0.
+  const double lo =
+      i == 0 ? std::floor(detail::finite_min(panel.value) * 50) / 50 : std::min(0.0, detail::finite_min(panel.value));
+  const double hi = detail::finite_max(panel.value);
+  const double step = detail::nice_step(lo, hi, 3);
+  fig.add(detail::place(fig, {l, l + pw, MapLayout::bottom_room, MapLayout::bottom_room + ph}));
+  fig.add("set colorbox horizontal user origin screen " + num((l + 0.1 * pw) / fw) + ", screen " + num(0.62 / fh) +
+          " size screen " + num(0.8 * pw / fw) + ", screen " + num(0.18 / fh) + "\nset cbtics " + num(step) +
+          " offset 0,0.4 scale 0.5\nset mcbtics 2\nset format cb \"%g\"");
+  fig.add("set cbrange [" + num(lo) + ":" + num(hi > lo ? hi : lo + 1) + "]");
+  fig.add("set label 1 " + quote_label(panel.title) + " at screen " + num((l + 0.5 * pw) / fw) + ", screen " +
+          num((fh - 0.9) / fh) + " center");
+  fig.add(i == 0 ? "set ylabel \"z/D_{silo}\"\nset format y \"%g\"" : "set ylabel \"\"\nset format y \"\"");
+  fig.add("plot " + data_ref(idx) + " using 1:2:3 with image");
+  if (i == 0) fig.add("unset label 10");  // the heading once: later panels would draw it again
+}
+
+// ---- the vertical profiles ---------------------------------------------------------------------
+
+// The r column nearest the axis: the middle vertical slice.
+std::size_t axis_column(const std::vector<double>& r) {
+  std::size_t axis = 0;
+  for (std::size_t k = 0; k < r.size(); ++k)
+    if (std::abs(r[k]) < std::abs(r[axis])) axis = k;
+  return axis;
+}
+
+// The largest pressure on the axis where there is material, over all frames: it sets the unit.
+double axis_pressure_max(const RzGrid& g, const std::vector<double>& pressure, std::size_t axis, double empty_below) {
+  const auto& phi = *g.field("packing_fraction");
+  double p_max = 0;
+  for (std::size_t f = 0; f < g.set->frames(); ++f)
+    for (std::size_t iz = 0; iz < g.z.size(); ++iz)
+      if (phi[g.at(f, iz, axis)] >= empty_below) p_max = std::max(p_max, pressure[g.at(f, iz, axis)]);
+  return p_max;
+}
+
+// The frames' profiles as data blocks, the maxima of their fits, and the ranges the panels show.
+struct AxialProfiles {
+  std::vector<int> profile_blocks, fit_blocks;
+  DataBlock maxima{"maxima of the polynomial fits", {"z_m/D_silo", "p_m", "h/D_silo"}, {{}, {}, {}}, 0};
+  double x_max = 0, h_min = INFINITY, h_max = -INFINITY;
+  double phi_lo = INFINITY, phi_hi = -INFINITY;  // the <phi> panel's range, with room above the plateau
+};
+
+// The polynomial fit of p(z), drawn through the finite points where there are more of them than
+// coefficients; none when there are too few or the fit fails (the profile is drawn without it).
+std::vector<double> pressure_fit(const DataBlock& profile, int order) {
+  std::vector<double> zs, pz;
+  for (std::size_t k = 0; k < profile.values[0].size(); ++k)
+    if (std::isfinite(profile.values[0][k]) && std::isfinite(profile.values[2][k]))
+      zs.push_back(profile.values[0][k]), pz.push_back(profile.values[2][k]);
+  if (zs.size() <= static_cast<std::size_t>(order)) return {};
+  try {
+    return numerics::fit_polynomial(zs, pz, order).coefficients;
+  } catch (const NumericalError&) {
+    return {};
   }
+}
+
+// The fit over the profile's z range, and its maximum: the height above the orifice where p peaks.
+void add_pressure_fit(Figure& fig, const std::vector<double>& coef, const DataBlock& profile, std::size_t f, double h,
+                      int order, AxialProfiles& prof) {
+  DataBlock fb{"polynomial fit of order " + std::to_string(order) + ", frame " + std::to_string(f),
+               {"z/D_silo", "p_fit", "h/D_silo"},
+               {{}, {}, {}},
+               0};
+  const double z0 = profile.values[0].front(), z1 = profile.values[0].back();
+  double best = -INFINITY, best_z = z0;
+  for (int k = 0; k <= 200; ++k) {
+    const double z = z0 + (z1 - z0) * k / 200.0, v = numerics::polynomial_value(coef, z);
+    fb.values[0].push_back(z), fb.values[1].push_back(v), fb.values[2].push_back(h);
+    if (v > best) best = v, best_z = z;
+  }
+  prof.fit_blocks.push_back(fig.add_data(fb));
+  prof.maxima.values[0].push_back(best_z), prof.maxima.values[1].push_back(best), prof.maxima.values[2].push_back(h);
+}
+
+// Frame f's profile on the axis, from the orifice up to the last z with material, coloured by the
+// frame's fill height; and its fit. A frame without material on the axis is left out.
+void add_frame_profile(Figure& fig, const RzGrid& g, const std::vector<double>& pressure, std::size_t f,
+                       std::size_t axis, const Scale& ps, double ds, const ProfileOptions& o, AxialProfiles& prof) {
+  const auto& phi = *g.field("packing_fraction");
+  double h = f < g.set->frame_fill_height.size() ? g.set->frame_fill_height[f] / ds : not_given;
+  if (!std::isfinite(h)) h = static_cast<double>(f);  // colour by frame when heights are unknown
+  prof.h_min = std::min(prof.h_min, h), prof.h_max = std::max(prof.h_max, h);
+  std::size_t last = 0;  // the column ends at the last z with material
+  bool any = false;
+  for (std::size_t iz = 0; iz < g.z.size(); ++iz)
+    if (phi[g.at(f, iz, axis)] >= o.empty_below) last = iz, any = true;
+  if (!any) return;
+  DataBlock b{"frame " + std::to_string(f), {"z/D_silo", "phi", "p[" + ps.unit + "]", "h/D_silo"}, {{}, {}, {}, {}}, 0};
+  for (std::size_t iz = 0; iz <= last; ++iz) {
+    b.values[0].push_back(g.z[iz] / ds);
+    b.values[1].push_back(phi[g.at(f, iz, axis)]);
+    prof.phi_lo = std::min(prof.phi_lo, b.values[1].back());
+    prof.phi_hi = std::max(prof.phi_hi, b.values[1].back());
+    b.values[2].push_back(pressure[g.at(f, iz, axis)] * ps.factor);
+    b.values[3].push_back(h);
+  }
+  prof.x_max = std::max(prof.x_max, b.values[0].back());
+  const auto coef = pressure_fit(b, o.order);
+  prof.profile_blocks.push_back(fig.add_data(b));
+  if (!coef.empty()) add_pressure_fit(fig, coef, b, f, h, o.order, prof);
+}
+
+// `for [k=first:last]`: the frames' blocks are consecutive, so one plot element draws them all.
+std::string block_range(const std::vector<int>& blocks) {
+  return "[k=" + std::to_string(blocks.front()) + ":" + std::to_string(blocks.back()) + "]";
+}
+
+// <phi>(z) on top and <p>(z) below, the frames coloured by fill height with the colour box on the right.
+void add_profile_panels(Figure& fig, const AxialProfiles& prof, int max_idx, const Scale& ps, double p_max,
+                        bool heights, int order) {
+  fig.add("set palette defined (0 '#440154', 1 '#3b528b', 2 '#21918c', 3 '#5ec962', 4 '#e0c000')");
+  fig.add("set cbrange [" + num(prof.h_min) + ":" + num(prof.h_max > prof.h_min ? prof.h_max : prof.h_min + 1) + "]");
+  const double fw = fig.width_cm(), fh = fig.height_cm();
+  const double left = detail::left_margin_cm + 0.2, right = fw - 2.0, bottom = detail::bottom_margin_cm, top = fh - 0.6;
+  const double mid = bottom + (top - bottom - 0.15) * 0.58;
+  fig.add("set colorbox user origin screen " + num((right + 0.2) / fw) + ", screen " + num(bottom / fh) +
+          " size screen " + num(0.2 / fw) + ", screen " + num((top - bottom) / fh));
+  fig.add(std::string("set cblabel ") + (heights ? "\"h/D_{silo}\"" : "\"frame\"") + " offset -0.6,0");
+  fig.add("set label 20 " + quote("dashed: order-" + std::to_string(order) + " fits; dots: their maxima") +
+          " at screen 0.5, screen " + num((fh - 0.3) / fh) + " center");
+  fig.add("set multiplot\nset xrange [0:" + num(prof.x_max * 1.02) + "]");
+  // <phi> has a plateau at its maximum: autoscaling would put it on the panel's top border.
+  const double phi_span = prof.phi_hi > prof.phi_lo ? prof.phi_hi - prof.phi_lo : 0.1;
+  const double phi_step = detail::nice_step(prof.phi_lo, prof.phi_hi, 4);
+  fig.add(detail::place(fig, {left, right, mid + 0.15, top}) + "set format x \"\"\nset ylabel \"<φ>\"\nunset colorbox" +
+          "\nset yrange [" + num(std::max(0.0, prof.phi_lo - 0.08 * phi_span)) + ":" +
+          num(prof.phi_hi + 0.15 * phi_span) + "]\nset ytics " + num(phi_step));
+  fig.add("plot for " + block_range(prof.profile_blocks) +
+          " datafile index k using 1:2:4 with lines lc palette lw 1.2");
+  fig.add("unset label 20\n" + detail::place(fig, {left, right, bottom, mid}) +
+          "set format x \"%g\"\nset xlabel \"z/D_{silo}\"\nset ylabel " + quote("<p> (" + ps.unit + ")") +
+          "\nset yrange [0:" + num(detail::headroom(p_max * ps.factor)) + "]\nset ytics " +
+          num(detail::nice_step(0, p_max * ps.factor, 5)) + "\nset colorbox");
+  std::vector<std::string> elems{"for " + block_range(prof.profile_blocks) +
+                                 " datafile index k using 1:3:4 with lines lc palette lw 1.2"};
+  if (!prof.fit_blocks.empty()) {
+    elems.push_back("for " + block_range(prof.fit_blocks) +
+                    " datafile index k using 1:2:3 with lines lc palette dt 2 lw 1");
+    elems.push_back(data_ref(max_idx) + " using 1:2 with points pt 7 ps 0.5 lc rgb \"#E00000\"");
+  }
+  fig.add(plot_command(elems));
+}
+
+}  // namespace
+
+void field_maps(const FieldMapOptions& o, const Output& out) {
+  detail::check(o.validate());
+  detail::check(out.validate());
+  const auto run = detail::load(o.file, true);
+  const auto g = rz_grid(run, o.file, o.choice.field_set);
+  const double ds = detail::silo_diameter(run, o.file);
+  const std::size_t f = choose_frame(g, o.choice, ds, o.file);
+  const auto panels = map_panels(g, f, o.empty_below);
+  const auto cols = mirrored_columns(g.r, ds);
+  const double z_max = map_top_over_silo(g, f, o.empty_below, ds);
+  const MapLayout lay(out.width, panels.size(), z_max);
+  const bool fixed = out.height_cm > 0;
+  Figure fig("field maps", out.width,
+             fixed ? out.height_cm : lay.ph_natural + MapLayout::top_room + MapLayout::bottom_room);
+  fig.set_command(out.command);
+  const double ph = fig.height_cm() - MapLayout::top_room - MapLayout::bottom_room;
+  add_map_axes(fig, frame_heading(g, f, ds), fixed, z_max);
+  for (std::size_t i = 0; i < panels.size(); ++i)
+    add_map_panel(fig, i, panels[i], fig.add_data(map_block(panels[i], f, g, cols, ds)), lay, ph);
   fig.render(out.path);
 }
 
@@ -232,105 +413,20 @@ void profiles(const ProfileOptions& o, const Output& out) {
   const auto run = detail::load(o.file, true);
   const auto g = rz_grid(run, o.file, o.field_set);
   const double ds = detail::silo_diameter(run, o.file);
-  const auto& phi = *g.field("packing_fraction");
   const auto* pr = g.field("pressure");
   if (!pr) throw InputError(o.file.string() + ": /fields/" + g.set->name + " has no pressure field");
-  std::size_t axis = 0;  // the r column nearest the axis: the middle vertical slice
-  for (std::size_t k = 0; k < g.r.size(); ++k)
-    if (std::abs(g.r[k]) < std::abs(g.r[axis])) axis = k;
-  const std::size_t nf = g.set->frames();
-  double p_max = 0;
-  for (std::size_t f = 0; f < nf; ++f)
-    for (std::size_t iz = 0; iz < g.z.size(); ++iz)
-      if (phi[g.at(f, iz, axis)] >= o.empty_below) p_max = std::max(p_max, (*pr)[g.at(f, iz, axis)]);
+  const std::size_t axis = axis_column(g.r);
+  const double p_max = axis_pressure_max(g, *pr, axis, o.empty_below);
   const Scale ps = pressure_scale(p_max);
 
   Figure fig("vertical profiles", out.width, detail::height_or(out, 9.0));
   fig.set_command(out.command);
-  std::vector<int> profile_blocks, fit_blocks;
-  DataBlock maxima{"maxima of the polynomial fits", {"z_m/D_silo", "p_m", "h/D_silo"}, {{}, {}, {}}, 0};
-  double x_max = 0, h_min = INFINITY, h_max = -INFINITY;
-  double phi_lo = INFINITY, phi_hi = -INFINITY;  // the <phi> panel's range, with room above the plateau
-  for (std::size_t f = 0; f < nf; ++f) {
-    double h = f < g.set->frame_fill_height.size() ? g.set->frame_fill_height[f] / ds : not_given;
-    if (!std::isfinite(h)) h = static_cast<double>(f);  // colour by frame when heights are unknown
-    h_min = std::min(h_min, h), h_max = std::max(h_max, h);
-    std::size_t last = 0;  // the column ends at the last z with material
-    bool any = false;
-    for (std::size_t iz = 0; iz < g.z.size(); ++iz)
-      if (phi[g.at(f, iz, axis)] >= o.empty_below) last = iz, any = true;
-    if (!any) continue;
-    DataBlock b{
-        "frame " + std::to_string(f), {"z/D_silo", "phi", "p[" + ps.unit + "]", "h/D_silo"}, {{}, {}, {}, {}}, 0};
-    for (std::size_t iz = 0; iz <= last; ++iz) {
-      b.values[0].push_back(g.z[iz] / ds);
-      b.values[1].push_back(phi[g.at(f, iz, axis)]);
-      phi_lo = std::min(phi_lo, b.values[1].back());
-      phi_hi = std::max(phi_hi, b.values[1].back());
-      b.values[2].push_back((*pr)[g.at(f, iz, axis)] * ps.factor);
-      b.values[3].push_back(h);
-    }
-    x_max = std::max(x_max, b.values[0].back());
-    // The fit is drawn through the finite points where there are more of them than coefficients.
-    std::vector<double> coef, zs, pz;
-    for (std::size_t k = 0; k < b.values[0].size(); ++k)
-      if (std::isfinite(b.values[0][k]) && std::isfinite(b.values[2][k]))
-        zs.push_back(b.values[0][k]), pz.push_back(b.values[2][k]);
-    if (zs.size() > static_cast<std::size_t>(o.order)) try {
-        coef = numerics::fit_polynomial(zs, pz, o.order).coefficients;
-      } catch (const NumericalError&) {
-      }
-    profile_blocks.push_back(fig.add_data(b));
-    if (coef.empty()) continue;
-    DataBlock fb{"polynomial fit of order " + std::to_string(o.order) + ", frame " + std::to_string(f),
-                 {"z/D_silo", "p_fit", "h/D_silo"},
-                 {{}, {}, {}},
-                 0};
-    const double z0 = b.values[0].front(), z1 = b.values[0].back();
-    double best = -INFINITY, best_z = z0;
-    for (int k = 0; k <= 200; ++k) {
-      const double z = z0 + (z1 - z0) * k / 200.0, v = numerics::polynomial_value(coef, z);
-      fb.values[0].push_back(z), fb.values[1].push_back(v), fb.values[2].push_back(h);
-      if (v > best) best = v, best_z = z;
-    }
-    fit_blocks.push_back(fig.add_data(fb));
-    maxima.values[0].push_back(best_z), maxima.values[1].push_back(best), maxima.values[2].push_back(h);
-  }
-  if (profile_blocks.empty()) throw InputError(o.file.string() + ": no frame has material on the axis");
-  const int max_idx = fig.add_data(maxima);
-  auto range_of = [](const std::vector<int>& v) {
-    return "[k=" + std::to_string(v.front()) + ":" + std::to_string(v.back()) + "]";
-  };
+  AxialProfiles prof;
+  for (std::size_t f = 0; f < g.set->frames(); ++f) add_frame_profile(fig, g, *pr, f, axis, ps, ds, o, prof);
+  if (prof.profile_blocks.empty()) throw InputError(o.file.string() + ": no frame has material on the axis");
+  const int max_idx = fig.add_data(prof.maxima);
   const bool heights = std::isfinite(g.set->frame_fill_height.empty() ? not_given : g.set->frame_fill_height[0]);
-  fig.add("set palette defined (0 '#440154', 1 '#3b528b', 2 '#21918c', 3 '#5ec962', 4 '#e0c000')");
-  fig.add("set cbrange [" + num(h_min) + ":" + num(h_max > h_min ? h_max : h_min + 1) + "]");
-  const double fw = fig.width_cm(), fh = fig.height_cm();
-  const double left = detail::left_margin_cm + 0.2, right = fw - 2.0, bottom = detail::bottom_margin_cm, top = fh - 0.6;
-  const double mid = bottom + (top - bottom - 0.15) * 0.58;
-  fig.add("set colorbox user origin screen " + num((right + 0.2) / fw) + ", screen " + num(bottom / fh) +
-          " size screen " + num(0.2 / fw) + ", screen " + num((top - bottom) / fh));
-  fig.add(std::string("set cblabel ") + (heights ? "\"h/D_{silo}\"" : "\"frame\"") + " offset -0.6,0");
-  fig.add("set label 20 " + quote("dashed: order-" + std::to_string(o.order) + " fits; dots: their maxima") +
-          " at screen 0.5, screen " + num((fh - 0.3) / fh) + " center");
-  fig.add("set multiplot\nset xrange [0:" + num(x_max * 1.02) + "]");
-  // <phi> has a plateau at its maximum: autoscaling would put it on the panel's top border.
-  const double phi_span = phi_hi > phi_lo ? phi_hi - phi_lo : 0.1;
-  const double phi_step = detail::nice_step(phi_lo, phi_hi, 4);
-  fig.add(detail::place(fig, {left, right, mid + 0.15, top}) + "set format x \"\"\nset ylabel \"<φ>\"\nunset colorbox" +
-          "\nset yrange [" + num(std::max(0.0, phi_lo - 0.08 * phi_span)) + ":" + num(phi_hi + 0.15 * phi_span) +
-          "]\nset ytics " + num(phi_step));
-  fig.add("plot for " + range_of(profile_blocks) + " datafile index k using 1:2:4 with lines lc palette lw 1.2");
-  fig.add("unset label 20\n" + detail::place(fig, {left, right, bottom, mid}) +
-          "set format x \"%g\"\nset xlabel \"z/D_{silo}\"\nset ylabel " + quote("<p> (" + ps.unit + ")") +
-          "\nset yrange [0:" + num(detail::headroom(p_max * ps.factor)) + "]\nset ytics " +
-          num(detail::nice_step(0, p_max * ps.factor, 5)) + "\nset colorbox");
-  std::vector<std::string> elems{"for " + range_of(profile_blocks) +
-                                 " datafile index k using 1:3:4 with lines lc palette lw 1.2"};
-  if (!fit_blocks.empty()) {
-    elems.push_back("for " + range_of(fit_blocks) + " datafile index k using 1:2:3 with lines lc palette dt 2 lw 1");
-    elems.push_back(data_ref(max_idx) + " using 1:2 with points pt 7 ps 0.5 lc rgb \"#E00000\"");
-  }
-  fig.add(plot_command(elems));
+  add_profile_panels(fig, prof, max_idx, ps, p_max, heights, o.order);
   fig.render(out.path);
 }
 
