@@ -32,9 +32,10 @@ if [ "${SILO_PAPER_HARD:-0}" = 1 ] && [ ! -f dem/runs/hard_1.h5 ]; then
   mkdir -p "$work_hard"
   [ -f "$work_hard/packing.h5" ] || "$silo" simulate dem/hard.toml --fill-only \
     --packing-out "$work_hard/packing.h5" -o "$work_hard/fill.h5" -q --threads 1
-  resume=(); [ -f "$work_hard/hard_1.ckpt" ] && resume=(--resume)
-  "$silo" simulate dem/hard.toml --packing-in "$work_hard/packing.h5" -o dem/runs/hard_1.h5 \
-    --checkpoint "$work_hard/hard_1.ckpt" "${resume[@]}" -q --threads 1
+  # A checkpoint holds the packing too: resume from it, else start from the packing.
+  start=(--packing-in "$work_hard/packing.h5"); [ -f "$work_hard/hard_1.ckpt" ] && start=(--resume)
+  "$silo" simulate dem/hard.toml "${start[@]}" -o dem/runs/hard_1.h5 \
+    --checkpoint "$work_hard/hard_1.ckpt" -q --threads "${SILO_PAPER_HARD_THREADS:-1}"
 fi
 
 # 3. Calibrations: the rig's load cells are the demo's (data_samples/calibration/*_points.csv, the
