@@ -37,6 +37,17 @@ bool finite(const std::vector<double>& v) {
 
 }  // namespace
 
+ReadResult PendingBytes::hand_out(std::span<std::uint8_t> buffer) {
+  const std::size_t n = std::min(buffer.size(), waiting());
+  std::copy_n(bytes_.begin() + static_cast<std::ptrdiff_t>(head_), n, buffer.begin());
+  head_ += n;
+  if (head_ == bytes_.size()) {
+    bytes_.clear();
+    head_ = 0;
+  }
+  return {ReadStatus::data, n, {}};
+}
+
 std::optional<std::string> DischargePlayback::validate() const {
   if (mass_time.size() < 2 || mass_time.size() != discharged_mass.size())
     return "playback needs >= 2 (time, discharged mass) points of equal count";
@@ -282,7 +293,7 @@ class SimulatedSource : public ByteSource {
         options.duration_s > 0 ? static_cast<std::uint64_t>(options.duration_s * options.rate_hz) : UINT64_MAX;
   }
   ReadResult read(std::span<std::uint8_t> buffer, std::chrono::milliseconds timeout) override {
-    while (pending_.size() - head_ < buffer.size()) {
+    while (pending_.waiting() < buffer.size()) {
       // Without a duration the device ends by itself a short tail after the discharge is over.
       if (options_.duration_s == 0 && last_frames_ == UINT64_MAX && rig_.discharge_over()) {
         last_frames_ = produced_ + static_cast<std::uint64_t>(std::llround(options_.end_tail_s * options_.rate_hz));
@@ -292,10 +303,10 @@ class SimulatedSource : public ByteSource {
         const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
         if (static_cast<double>(produced_) >= elapsed * options_.rate_hz) break;
       }
-      faults_.emit(rig_.next(), pending_, options_.ascii);
+      faults_.emit(rig_.next(), pending_.bytes(), options_.ascii);
       ++produced_;
     }
-    if (pending_.size() == head_) {
+    if (pending_.waiting() == 0) {
       if (produced_ >= last_frames_ && !options_.silent_after_duration) {
         return {ReadStatus::end, 0, "simulated run finished"};
       }
@@ -307,14 +318,7 @@ class SimulatedSource : public ByteSource {
       std::this_thread::sleep_until(produced_ >= last_frames_ ? limit : std::min(wake, limit));
       return {ReadStatus::timeout, 0, {}};
     }
-    const std::size_t n = std::min(buffer.size(), pending_.size() - head_);
-    std::copy_n(pending_.begin() + static_cast<std::ptrdiff_t>(head_), n, buffer.begin());
-    head_ += n;
-    if (head_ == pending_.size()) {
-      pending_.clear();
-      head_ = 0;
-    }
-    return {ReadStatus::data, n, {}};
+    return pending_.hand_out(buffer);
   }
   std::string describe() const override {
     char buf[96];
@@ -330,8 +334,7 @@ class SimulatedSource : public ByteSource {
   SimulatedRig rig_;
   FaultInjector faults_;
   std::chrono::steady_clock::time_point start_;
-  std::vector<std::uint8_t> pending_;
-  std::size_t head_ = 0;
+  PendingBytes pending_;
   std::uint64_t produced_ = 0;
   std::uint64_t last_frames_ = 0;
 };

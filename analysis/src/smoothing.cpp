@@ -9,19 +9,15 @@
 #include <memory>
 
 #include "compensated.hpp"
+#include "fftw_handles.hpp"
 #include "silo/core/error.hpp"
 
 namespace silo::analysis {
 namespace {
 
-// RAII over FFTW's aligned buffers and plans.
-struct FftwFree {
-  void operator()(void* p) const { fftw_free(p); }
-};
-struct PlanDestroy {
-  void operator()(fftw_plan p) const { fftw_destroy_plan(p); }
-};
-using Plan = std::unique_ptr<std::remove_pointer_t<fftw_plan>, PlanDestroy>;
+using detail::FftwFree;
+using detail::Plan;
+using detail::PlanDestroy;
 
 std::size_t next_pow2(std::size_t v) {
   std::size_t p = 1;

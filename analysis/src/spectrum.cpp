@@ -6,19 +6,15 @@
 #include <cmath>
 #include <memory>
 
+#include "fftw_handles.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/numerics.hpp"
 #include "silo/core/units.hpp"
 
 namespace silo::analysis {
-namespace {
-struct FftwFree {
-  void operator()(void* p) const { fftw_free(p); }
-};
-struct PlanDestroy {
-  void operator()(fftw_plan p) const { fftw_destroy_plan(p); }
-};
-}  // namespace
+using detail::FftwFree;
+using detail::Plan;
+using detail::PlanDestroy;
 
 std::optional<std::string> WelchOptions::validate() const {
   if (segment < 8) return "Welch segment must be at least 8 samples";

@@ -335,25 +335,18 @@ acq::Frame SimulatedBench::next() {
 
 acq::ReadResult SimulatedBench::read(std::span<std::uint8_t> buffer, std::chrono::milliseconds timeout) {
   const double frame_rate = options_.rate_hz * options_.speed;  // frames per wall second
-  while (pending_.size() - head_ < buffer.size()) {
+  while (pending_.waiting() < buffer.size()) {
     const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
     if (static_cast<double>(produced_) >= elapsed * frame_rate) break;
-    faults_.emit(next(), pending_, options_.ascii);
+    faults_.emit(next(), pending_.bytes(), options_.ascii);
   }
-  if (pending_.size() == head_) {
+  if (pending_.waiting() == 0) {
     const auto wake = start_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
                                    std::chrono::duration<double>(static_cast<double>(produced_ + 1) / frame_rate));
     std::this_thread::sleep_until(std::min(wake, std::chrono::steady_clock::now() + timeout));
     return {acq::ReadStatus::timeout, 0, {}};
   }
-  const std::size_t n = std::min(buffer.size(), pending_.size() - head_);
-  std::copy_n(pending_.begin() + static_cast<std::ptrdiff_t>(head_), n, buffer.begin());
-  head_ += n;
-  if (head_ == pending_.size()) {
-    pending_.clear();
-    head_ = 0;
-  }
-  return {acq::ReadStatus::data, n, {}};
+  return pending_.hand_out(buffer);
 }
 
 std::string SimulatedBench::describe() const {

@@ -158,6 +158,20 @@ class FaultInjector {
   std::vector<std::uint8_t> scratch_;
 };
 
+// The bytes a simulated device has produced ahead of its reader, handed out in order: the buffer
+// of the rig's and the calibration bench's read().
+class PendingBytes {
+ public:
+  std::vector<std::uint8_t>& bytes() { return bytes_; }  // append here (FaultInjector::emit)
+  std::size_t waiting() const { return bytes_.size() - head_; }
+  // Copies up to buffer.size() waiting bytes into `buffer`: a data result (needs waiting() > 0).
+  ReadResult hand_out(std::span<std::uint8_t> buffer);
+
+ private:
+  std::vector<std::uint8_t> bytes_;
+  std::size_t head_ = 0;
+};
+
 // The simulated rig as a byte source.
 std::unique_ptr<ByteSource> open_simulated(const SimulationOptions& options, const FaultOptions& faults = {});
 

@@ -144,8 +144,7 @@ class SimulatedBench : public acquisition::ByteSource {
   std::uint64_t produced_ = 0;
   double target_ = 0, previous_ = 0;  // counts
   std::uint64_t placed_at_ = 0;       // frame index of the last placement
-  std::vector<std::uint8_t> pending_;
-  std::size_t head_ = 0;
+  acquisition::PendingBytes pending_;
 };
 
 }  // namespace silo::calibration
