@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "hertz_theory.hpp"
 #include "silo/simulation/contact_model.hpp"
 #include "silo/simulation/dem.hpp"
 
@@ -59,10 +60,9 @@ Collision run(sim::Dem& dem, double t_c, Gap gap, Speed normal_speed, double v_i
 }
 
 Collision two_grains(double youngs, double e, double v, double dt_fraction) {
-  const sim::Material mat{youngs, 0.45};
-  const auto cc = sim::contact_constants(mat, mat, 1.0, 0.0);
   const double m_eff = 0.5 * mass(), r_eff = 0.5 * radius;
-  const double t_c = sim::hertz_contact_time(m_eff, r_eff, cc.effective_youngs, v);
+  const double t_c =
+      silo::test::hertz_contact_time(m_eff, r_eff, silo::test::hertz_effective_modulus(youngs, 0.45, youngs, 0.45), v);
   sim::Geometry geo;
   geo.side = geo.bottom = false;
   sim::Dem dem(options(youngs, e, 0.3, t_c * dt_fraction), geo);
@@ -77,9 +77,9 @@ Collision two_grains(double youngs, double e, double v, double dt_fraction) {
 }
 
 Collision grain_on_plate(double youngs, double e, double v, double dt_fraction) {
-  const sim::Material mat{youngs, 0.45};
-  const auto cc = sim::contact_constants(mat, mat, 1.0, 0.0);
-  const double t_c = sim::hertz_contact_time(mass(), radius, cc.effective_youngs, v);
+  // The plate: infinite mass and radius, the grain's material (walls take the grains' parameters).
+  const double t_c = silo::test::hertz_contact_time(mass(), radius,
+                                                    silo::test::hertz_effective_modulus(youngs, 0.45, youngs, 0.45), v);
   sim::Geometry geo;
   geo.side = false;
   sim::Dem dem(options(youngs, e, 0.3, t_c * dt_fraction), geo);
@@ -99,6 +99,18 @@ const Case cases[] = {
     {"soft slow", 1.25e5, 0.3}, {"soft fast", 1.25e5, 2.0}, {"hard slow", 5e8, 0.3}, {"hard fast", 5e8, 2.0}};
 
 }  // namespace
+
+TEST(HertzTheory, TheModelsContactTimeAndModulusAreHertzs) {
+  // The library's 2.868 is 2 (15/16)^(2/5) (2/5) B(2/5, 1/2) rounded to 4 digits.
+  for (const double youngs : {1.25e5, 5e8})
+    for (const double v : {0.3, 2.0}) {
+      const sim::Material mat{youngs, 0.45};
+      const double e_star = silo::test::hertz_effective_modulus(youngs, 0.45, youngs, 0.45);
+      EXPECT_NEAR(sim::contact_constants(mat, mat, 1.0, 0.0).effective_youngs, e_star, 1e-12 * e_star);
+      const double theory = silo::test::hertz_contact_time(0.5 * mass(), 0.5 * radius, e_star, v);
+      EXPECT_NEAR(sim::hertz_contact_time(0.5 * mass(), 0.5 * radius, e_star, v), theory, 2e-4 * theory);
+    }
+}
 
 TEST(Collision, ElasticDurationMatchesHertzTheory) {
   for (const auto& k : cases) {

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <random>
 
+#include "hertz_theory.hpp"
 #include "silo/simulation/contact_model.hpp"
 #include "silo/simulation/dem.hpp"
 #include "silo/simulation/deposition.hpp"
@@ -16,9 +17,9 @@ constexpr double g = 9.81;
 
 double hertz_dt(double youngs, double radius, double v) {
   const double m = 1000 * 4.0 / 3.0 * M_PI * radius * radius * radius;
-  const sim::Material mat{youngs, 0.45};
-  const auto cc = sim::contact_constants(mat, mat, 1.0, 0.0);
-  return sim::hertz_contact_time(0.5 * m, 0.5 * radius, cc.effective_youngs, v) / 40;
+  return silo::test::hertz_contact_time(0.5 * m, 0.5 * radius,
+                                        silo::test::hertz_effective_modulus(youngs, 0.45, youngs, 0.45), v) /
+         40;
 }
 
 sim::DemOptions options(double youngs, double e, double mu, double dt) {
