@@ -135,16 +135,6 @@ TEST_F(PlotTest, DischargeDataFileHoldsTheCurvesInPlottingUnits) {
   EXPECT_NEAR(q, t.at("flow_rate_grains").values[0], 1e-4 * q);
 }
 
-TEST_F(PlotTest, FillingWithJanssenFit) {
-  plot::FillingOptions o;
-  o.files = {file("filling.h5", filling(80))};
-  plot::filling(o, output("filling"));
-  expect_figure("filling", 8.6);
-  std::ifstream gp(dir.path / "filling.gp");
-  const std::string script((std::istreambuf_iterator<char>(gp)), std::istreambuf_iterator<char>());
-  EXPECT_NE(script.find("Janssen fit, λ/D_{silo} = 0.55"), std::string::npos);
-}
-
 TEST_F(PlotTest, FrictionSweepHardAndSoft) {
   plot::FrictionSweepOptions o;
   for (double mu : {0.03, 0.3, 0.9}) {
@@ -224,23 +214,6 @@ TEST_F(PlotTest, VerticalProfilesWithPolynomialMaxima) {
   EXPECT_EQ(n, 4);
 }
 
-TEST_F(PlotTest, FlowRateAgainstStressAndPressureGradient) {
-  plot::OrificeOptions o;
-  o.files = {file("soft.h5", fields(true, 4, 20)), file("hard.h5", fields(false, 4, 20))};
-  plot::flow_rate_stress(o, output("stress"));
-  expect_figure("stress", 8.6);
-  plot::pressure_gradient(o, output("gradient"));
-  expect_figure("gradient", 8.6);
-}
-
-TEST_F(PlotTest, HydraulicCoefficientAgainstOrificeSize) {
-  plot::HydraulicOptions o;
-  o.files = {file("a.h5", hydraulic(3.04, 6.2e-4, 3e-5)), file("b.h5", hydraulic(5, 7.6e-4, 3e-5)),
-             file("c.h5", hydraulic(6.5, 8e-4, 3e-5))};
-  plot::hydraulic_coefficient(o, output("k"));
-  expect_figure("k", 8.6, 6);
-}
-
 TEST_F(PlotTest, FitReportWithResidualsAndParameters) {
   plot::FitReportOptions o;
   o.file = file("bev.h5", beverloo(10));
@@ -276,6 +249,81 @@ std::vector<std::vector<double>> dat_block(const fs::path& dat, const std::strin
   return rows;
 }
 }  // namespace
+
+// The figures' data read back from the .dat against the input curves: a wrong column, scale or
+// order fails here, not only a missing figure.
+TEST_F(PlotTest, FillingWithJanssenFit) {
+  plot::FillingOptions o;
+  const auto run = filling(80);
+  o.files = {file("filling.h5", run)};
+  plot::filling(o, output("filling"));
+  expect_figure("filling", 8.6);
+  std::ifstream gp(dir.path / "filling.gp");
+  const std::string script((std::istreambuf_iterator<char>(gp)), std::istreambuf_iterator<char>());
+  EXPECT_NE(script.find("Janssen fit, λ/D_{silo} = 0.55"), std::string::npos);
+  const auto dat = dir.path / "filling.dat";
+  const auto& t = *run.filling;
+  const double w_full = *t.attributes.get("weight_full");
+  const auto data = dat_block(dat, "index 0:");
+  ASSERT_EQ(data.size(), 80u);
+  const auto& fit = run.fits.front();
+  const auto model = dat_block(dat, "Janssen fit");
+  ASSERT_EQ(model.size(), 80u);
+  for (const std::size_t k : {0ul, 41ul, 79ul}) {
+    EXPECT_NEAR(data[k][0], t.at("fill_height").values[k] / silo_diameter, 1e-6) << k;
+    EXPECT_NEAR(data[k][1], t.at("basal_force").values[k] / w_full, 1e-6) << k;
+    EXPECT_NEAR(model[k][0], fit.residuals.at("fill_height").values[k] / silo_diameter, 1e-6) << k;
+    EXPECT_NEAR(model[k][1], fit.residuals.at("model").values[k] / w_full, 1e-6) << k;
+  }
+}
+
+TEST_F(PlotTest, FlowRateAgainstStressAndPressureGradient) {
+  plot::OrificeOptions o;
+  const auto soft = fields(true, 4, 20), hard = fields(false, 4, 20);
+  o.files = {file("soft.h5", soft), file("hard.h5", hard)};
+  plot::flow_rate_stress(o, output("stress"));
+  expect_figure("stress", 8.6);
+  plot::pressure_gradient(o, output("gradient"));
+  expect_figure("gradient", 8.6);
+  // One block a file, in the files' order: Q in grains/s against sigma~_zz, dp/L against h/D_silo.
+  for (std::size_t i = 0; i < 2; ++i) {
+    const auto& run = i == 0 ? soft : hard;
+    const auto& t = run.tables.at("orifice");
+    const auto stress = dat_block(dir.path / "stress.dat", "index " + std::to_string(i) + ":");
+    const auto gradient = dat_block(dir.path / "gradient.dat", "index " + std::to_string(i) + ":");
+    ASSERT_EQ(stress.size(), t.rows());
+    ASSERT_EQ(gradient.size(), t.rows());
+    const double g_max =
+        *std::max_element(t.at("pressure_gradient").values.begin(), t.at("pressure_gradient").values.end());
+    const double scale = g_max >= 2e3 ? 1e-3 : 1.0;  // kPa/m above 2 kPa/m
+    for (std::size_t k = 0; k < t.rows(); ++k) {
+      EXPECT_NEAR(stress[k][0], t.at("stress_zz_normalized").values[k], 1e-6);
+      EXPECT_NEAR(stress[k][1], t.at("flow_rate").values[k] / run.metadata.unit_grain_mass, 1e-4 * stress[k][1]);
+      EXPECT_NEAR(gradient[k][0], t.at("fill_height").values[k] / silo_diameter, 1e-6);
+      EXPECT_NEAR(gradient[k][1], t.at("pressure_gradient").values[k] * scale, 1e-5 * std::fabs(gradient[k][1]));
+    }
+  }
+}
+
+TEST_F(PlotTest, HydraulicCoefficientAgainstOrificeSize) {
+  plot::HydraulicOptions o;
+  o.files = {file("a.h5", hydraulic(3.04, 6.2e-4, 3e-5)), file("b.h5", hydraulic(5, 7.6e-4, 3e-5)),
+             file("c.h5", hydraulic(6.5, 8e-4, 3e-5))};
+  plot::hydraulic_coefficient(o, output("k"));
+  expect_figure("k", 8.6, 6);
+  // One point a file: (D/d, K, its error) as recorded, K in units of 1e-4 (the column says so).
+  const auto k = dat_block(dir.path / "k.dat", "hydraulic coefficient per file");
+  ASSERT_EQ(k.size(), 3u);
+  const double d_over[] = {3.04, 5, 6.5}, kk[] = {6.2e-4, 7.6e-4, 8e-4};
+  for (std::size_t i = 0; i < 3; ++i) {
+    EXPECT_NEAR(k[i][0], d_over[i], 1e-6);
+    EXPECT_NEAR(k[i][1], kk[i] * 1e4, 1e-6);
+    EXPECT_NEAR(k[i][2], 3e-5 * 1e4, 1e-7);
+  }
+  std::ifstream dat(dir.path / "k.dat");
+  const std::string text((std::istreambuf_iterator<char>(dat)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("K[1e-4 m^3 s/kg]"), std::string::npos) << text.substr(0, 400);
+}
 
 TEST_F(PlotTest, DemFitReportDrawsTheCurvesTheDesignTheChi2MapAndTheEllipses) {
   plot::FitReportOptions o;

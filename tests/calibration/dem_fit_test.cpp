@@ -531,13 +531,17 @@ TEST(DemFitTwin, RecoversYoungsModulusAndRestitution) {
   const auto& e = r.fit.parameters[1];
   EXPECT_TRUE(std::isfinite(y.std_error) && std::isfinite(e.std_error));
   EXPECT_EQ(r.fit.termination, silo::results::Termination::converged);
-  EXPECT_GT(e.std_error,
-            0.05);  // weakly identified at this size: a large error bar, not the independent-bin weights' 0.04
+  // The errors are what the fit achieves at this size over the bench's experiment seeds 2..6
+  // (bench/README-demfit.md): se(log10 Y_m) 0.31..0.42, se(e_n) 0.17..0.19. Too small an error is a
+  // failure too (the independent-bin weights gave se(e_n) 0.04 with a pull of -17 for Y_m).
+  EXPECT_GT(e.std_error, 0.1);
+  EXPECT_LT(e.std_error, 0.25);
   EXPECT_NEAR(e.value, e_true, 2 * e.std_error);
   const double l = *r.fit.attributes.get("log10_youngs_modulus");
   const double sl = *r.fit.attributes.get("log10_youngs_modulus_std_error");
   EXPECT_NEAR(l, std::log10(y_true), 2 * sl);
-  EXPECT_LT(sl, 0.6);  // an error bar narrower than the design's box (1.2 decades): Y_m is measured
+  EXPECT_GT(sl, 0.25);
+  EXPECT_LT(sl, 0.45);  // 2 sigma = 0.9 decades, within a factor 8 of the truth
   std::printf("pulls: log10 Y_m %.2f (se %.3f), e_n %.2f (se %.3f)\n", (l - std::log10(y_true)) / sl, sl,
               (e.value - e_true) / e.std_error, e.std_error);
   ASSERT_TRUE(r.best.discharge.has_value());
