@@ -8,6 +8,8 @@
 #include <fstream>
 #include <limits>
 #include <sstream>
+#include <variant>
+#include <vector>
 
 #include "silo/core/error.hpp"
 #include "silo/core/numerics.hpp"
@@ -119,51 +121,88 @@ toml::table parse(const fs::path& path) {
   }
 }
 
+// The keys of a record and the members they fill, in the order they are read and written: one
+// list serves the reader and the writer. Checks across keys stay with each record's reader.
+template <class T>
+struct Field {
+  const char* key;
+  std::variant<std::string T::*, double T::*, int T::*> member;
+  bool required = false;
+};
+
+template <class T>
+void read_fields(const Reader& r, const std::vector<Field<T>>& fields, T& rec) {
+  for (const auto& f : fields) {
+    if (auto* text = std::get_if<std::string T::*>(&f.member))
+      rec.*(*text) = r.text(f.key, f.required);
+    else if (auto* number = std::get_if<double T::*>(&f.member))
+      rec.*(*number) = r.number(f.key, f.required);
+    else
+      rec.*(std::get<int T::*>(f.member)) = r.integer(f.key);
+  }
+}
+
+const std::vector<Field<LoadCell>>& load_cell_fields() {
+  static const std::vector<Field<LoadCell>> f = {{"id", &LoadCell::id, true},
+                                                 {"channel", &LoadCell::channel, true},
+                                                 {"date", &LoadCell::date},
+                                                 {"quantity", &LoadCell::quantity, true},
+                                                 {"unit", &LoadCell::unit, true},
+                                                 {"gain", &LoadCell::gain, true},
+                                                 {"offset", &LoadCell::offset, true},
+                                                 {"gain_se", &LoadCell::gain_se},
+                                                 {"offset_se", &LoadCell::offset_se},
+                                                 {"gain_offset_cov", &LoadCell::gain_offset_cov},
+                                                 {"residual_sd", &LoadCell::residual_sd},
+                                                 {"nonlinearity_pct_fs", &LoadCell::nonlinearity_pct_fs},
+                                                 {"hysteresis_pct_fs", &LoadCell::hysteresis_pct_fs},
+                                                 {"full_scale", &LoadCell::full_scale},
+                                                 {"points", &LoadCell::points},
+                                                 {"notes", &LoadCell::notes}};
+  return f;
+}
+
+const std::vector<Field<GrainMass>>& grain_mass_fields() {
+  static const std::vector<Field<GrainMass>> f = {{"id", &GrainMass::id, true},
+                                                  {"date", &GrainMass::date},
+                                                  {"material", &GrainMass::material},
+                                                  {"mass", &GrainMass::mass, true},
+                                                  {"sem", &GrainMass::sem},
+                                                  {"grains_per_weighing", &GrainMass::grains_per_weighing},
+                                                  {"weighings", &GrainMass::weighings},
+                                                  {"notes", &GrainMass::notes}};
+  return f;
+}
+
+// The keys every mass-height record has; the linear and cubic ones are read by type.
+const std::vector<Field<MassHeight>>& mass_height_fields() {
+  static const std::vector<Field<MassHeight>> f = {{"id", &MassHeight::id, true},
+                                                   {"date", &MassHeight::date},
+                                                   {"type", &MassHeight::kind, true},
+                                                   {"notes", &MassHeight::notes}};
+  return f;
+}
+
 LoadCell load_cell_from(const Reader& r) {
   LoadCell c;
-  c.id = r.text("id", true);
-  c.channel = r.text("channel", true);
-  c.date = r.text("date");
-  c.quantity = r.text("quantity", true);
-  c.unit = r.text("unit", true);
+  read_fields(r, load_cell_fields(), c);
   if (c.quantity != "force" && c.quantity != "mass") r.fail("quantity", "must be \"force\" or \"mass\"");
   if ((c.quantity == "force" && c.unit != "N") || (c.quantity == "mass" && c.unit != "kg"))
     r.fail("unit", "must be \"N\" for a force and \"kg\" for a mass");
-  c.gain = r.number("gain", true);
-  c.offset = r.number("offset", true);
   if (c.gain == 0) r.fail("gain", "must not be zero");
-  c.gain_se = r.number("gain_se");
-  c.offset_se = r.number("offset_se");
-  c.gain_offset_cov = r.number("gain_offset_cov");
-  c.residual_sd = r.number("residual_sd");
-  c.nonlinearity_pct_fs = r.number("nonlinearity_pct_fs");
-  c.hysteresis_pct_fs = r.number("hysteresis_pct_fs");
-  c.full_scale = r.number("full_scale");
-  c.points = r.integer("points");
-  c.notes = r.text("notes");
   return c;
 }
 
 GrainMass grain_mass_from(const Reader& r) {
   GrainMass g;
-  g.id = r.text("id", true);
-  g.date = r.text("date");
-  g.material = r.text("material");
-  g.mass = r.number("mass", true);
+  read_fields(r, grain_mass_fields(), g);
   if (!(g.mass > 0)) r.fail("mass", "must be positive (kg per grain)");
-  g.sem = r.number("sem");
-  g.grains_per_weighing = r.integer("grains_per_weighing");
-  g.weighings = r.integer("weighings");
-  g.notes = r.text("notes");
   return g;
 }
 
 MassHeight mass_height_from(const Reader& r) {
   MassHeight m;
-  m.id = r.text("id", true);
-  m.date = r.text("date");
-  m.kind = r.text("type", true);
-  m.notes = r.text("notes");
+  read_fields(r, mass_height_fields(), m);
   if (m.kind == "linear") {
     m.silo_diameter = r.number("silo_diameter", true);
     m.particle_density = r.number("particle_density", true);
@@ -194,6 +233,19 @@ void put_num(toml::table& t, const char* key, double v) {
 }
 void put_text(toml::table& t, const char* key, const std::string& v) {
   if (!v.empty()) t.insert_or_assign(key, v);
+}
+
+// Texts only when not empty, numbers only when given, integers always (as the reader expects).
+template <class T>
+void write_fields(toml::table& t, const std::vector<Field<T>>& fields, const T& rec) {
+  for (const auto& f : fields) {
+    if (auto* text = std::get_if<std::string T::*>(&f.member))
+      put_text(t, f.key, rec.*(*text));
+    else if (auto* number = std::get_if<double T::*>(&f.member))
+      put_num(t, f.key, rec.*(*number));
+    else
+      put(t, f.key, static_cast<int64_t>(rec.*(std::get<int T::*>(f.member))));
+  }
 }
 
 toml::array to_array(const double* v, std::size_t n) {
@@ -263,37 +315,13 @@ void write(const fs::path& path, const Record& record) {
         using T = std::decay_t<decltype(rec)>;
         if constexpr (std::is_same_v<T, LoadCell>) {
           put(t, "kind", std::string("load_cell"));
-          put_text(t, "id", rec.id);
-          put_text(t, "channel", rec.channel);
-          put_text(t, "date", rec.date);
-          put_text(t, "quantity", rec.quantity);
-          put_text(t, "unit", rec.unit);
-          put_num(t, "gain", rec.gain);
-          put_num(t, "offset", rec.offset);
-          put_num(t, "gain_se", rec.gain_se);
-          put_num(t, "offset_se", rec.offset_se);
-          put_num(t, "gain_offset_cov", rec.gain_offset_cov);
-          put_num(t, "residual_sd", rec.residual_sd);
-          put_num(t, "nonlinearity_pct_fs", rec.nonlinearity_pct_fs);
-          put_num(t, "hysteresis_pct_fs", rec.hysteresis_pct_fs);
-          put_num(t, "full_scale", rec.full_scale);
-          put(t, "points", static_cast<int64_t>(rec.points));
-          put_text(t, "notes", rec.notes);
+          write_fields(t, load_cell_fields(), rec);
         } else if constexpr (std::is_same_v<T, GrainMass>) {
           put(t, "kind", std::string("grain_mass"));
-          put_text(t, "id", rec.id);
-          put_text(t, "date", rec.date);
-          put_text(t, "material", rec.material);
-          put_num(t, "mass", rec.mass);
-          put_num(t, "sem", rec.sem);
-          put(t, "grains_per_weighing", static_cast<int64_t>(rec.grains_per_weighing));
-          put(t, "weighings", static_cast<int64_t>(rec.weighings));
-          put_text(t, "notes", rec.notes);
+          write_fields(t, grain_mass_fields(), rec);
         } else {
           put(t, "kind", std::string("mass_height"));
-          put_text(t, "id", rec.id);
-          put_text(t, "date", rec.date);
-          put_text(t, "type", rec.kind);
+          write_fields(t, mass_height_fields(), rec);
           put_num(t, "silo_diameter", rec.silo_diameter);
           put_num(t, "particle_density", rec.particle_density);
           put_num(t, "packing_fraction", rec.packing_fraction);
@@ -304,7 +332,6 @@ void write(const fs::path& path, const Record& record) {
           put_num(t, "mass_min", rec.mass_min);
           put_num(t, "mass_max", rec.mass_max);
           put_num(t, "residual_sd", rec.residual_sd);
-          put_text(t, "notes", rec.notes);
         }
       },
       record);
