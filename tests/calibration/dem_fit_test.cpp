@@ -504,8 +504,8 @@ silo::simulation::SiloConfig tiny_silo() {
 // Y_m (in log10, where its error is symmetric) and e_n within 2 reported sigma. The experiment seed
 // is 2, the one per-bin sandwich errors failed on (pull -17 for Y_m), not chosen after the fact; the bench's
 // coverage at this size over 6 experiment seeds is in bench/README-demfit.md (within 2 sigma: 6/6 for
-// both). Measured: Y_m = 2.13e5 +- 1.83e5 (pull of log10 Y_m 0.07, se 0.37), e_n = 0.39 +- 0.17
-// (pull -0.61); 56 + 2 CPU s on 2 threads.
+// both). Measured 2026-12-23: Y_m = 5.0e4 +- 4.0e4 at the box's lower bound (pull of log10 Y_m
+// -1.72, se 0.35), e_n = 0.49 +- 0.18 (pull -0.04); about a minute on 2 threads.
 TEST(DemFitTwin, RecoversYoungsModulusAndRestitution) {
   const auto t0 = std::chrono::steady_clock::now();
   auto base = tiny_silo();
