@@ -11,6 +11,7 @@
 #include "silo/analysis/discharge.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
+#include "silo/core/numerics.hpp"
 
 namespace silo::analysis {
 
@@ -205,6 +206,26 @@ double integrated_autocorrelation(std::span<const double> r) {
   return tau;
 }
 
+namespace {
+// A straight line through (x, y) for a metric's record: the fit, or why it failed (the record's
+// termination says failure then, with the reason as its message).
+struct LineOrFailure {
+  numerics::LineFit line;
+  bool ok = false;
+  std::string message;
+};
+LineOrFailure line_through(const std::vector<double>& x, const std::vector<double>& y) {
+  LineOrFailure f;
+  try {
+    f.line = numerics::fit_line(x, y);
+    f.ok = true;
+  } catch (const NumericalError& e) {
+    f.message = e.what();
+  }
+  return f;
+}
+}  // namespace
+
 results::FitRecord steady_flow_rate(const results::Table& d, double silo_diameter, HeightRange range) {
   double lo = 0, hi = 0;
   const auto idx = select(d, silo_diameter, range, &lo, &hi);
@@ -213,18 +234,16 @@ results::FitRecord steady_flow_rate(const results::Table& d, double silo_diamete
   // a derivative, has anticorrelated noise and would get a far too large error.
   std::vector<double> t, m;
   for (auto i : idx) t.push_back(d.at(names::time).values[i]), m.push_back(d.at(names::discharged_mass).values[i]);
-  double c0 = 0, c1 = 0, cov00 = 0, cov01 = 0, cov11 = 0, sumsq = 0;
-  gsl_error_handler_t* old = gsl_set_error_handler_off();
-  const int st = gsl_fit_linear(t.data(), 1, m.data(), 1, t.size(), &c0, &c1, &cov00, &cov01, &cov11, &sumsq);
-  gsl_set_error_handler(old);
+  const LineOrFailure fit = line_through(t, m);
+  const double c0 = fit.line.intercept, c1 = fit.line.slope, cov11 = fit.line.var_slope, sumsq = fit.line.sum_sq;
   std::vector<double> res(t.size());
   for (std::size_t k = 0; k < t.size(); ++k) res[k] = m[k] - (c0 + c1 * t[k]);
   const double tau = integrated_autocorrelation(res);
   results::FitRecord rec;
   rec.name = "steady_flow_rate";
   rec.model = "m(t) = m0 + Q t over h_min < h < h_max (the mean flow rate of that range)";
-  rec.termination = st == GSL_SUCCESS ? results::Termination::converged : results::Termination::failure;
-  rec.message = st == GSL_SUCCESS ? "GSL gsl_fit_linear of the discharged mass" : gsl_strerror(st);
+  rec.termination = fit.ok ? results::Termination::converged : results::Termination::failure;
+  rec.message = fit.ok ? "GSL gsl_fit_linear of the discharged mass" : fit.message;
   rec.iterations = 1;
   rec.num_residuals = static_cast<int>(t.size());
   rec.final_cost = 0.5 * sumsq;
@@ -266,15 +285,14 @@ results::FitRecord net_gradient(const results::Table& d, double silo_diameter, H
   const auto idx = select(d, silo_diameter, range, &lo, &hi);
   std::vector<double> h, q;
   for (auto i : idx) h.push_back(d.at(names::fill_height).values[i]), q.push_back(d.at(names::flow_rate).values[i]);
-  double c0 = 0, c1 = 0, cov00 = 0, cov01 = 0, cov11 = 0, sumsq = 0;
-  gsl_error_handler_t* old = gsl_set_error_handler_off();
-  const int st = gsl_fit_linear(h.data(), 1, q.data(), 1, h.size(), &c0, &c1, &cov00, &cov01, &cov11, &sumsq);
-  gsl_set_error_handler(old);
+  const LineOrFailure fit = line_through(h, q);
+  const double c0 = fit.line.intercept, c1 = fit.line.slope, sumsq = fit.line.sum_sq;
+  const double cov00 = fit.line.var_intercept, cov01 = fit.line.cov_intercept_slope, cov11 = fit.line.var_slope;
   results::FitRecord rec;
   rec.name = "net_gradient";
   rec.model = "Q = Q0 + (dQ/dh) h over h_min < h < h_max; net_gradient = <dQ/dh> D_silo";
-  rec.termination = st == GSL_SUCCESS ? results::Termination::converged : results::Termination::failure;
-  rec.message = st == GSL_SUCCESS ? "GSL gsl_fit_linear" : gsl_strerror(st);
+  rec.termination = fit.ok ? results::Termination::converged : results::Termination::failure;
+  rec.message = fit.ok ? "GSL gsl_fit_linear" : fit.message;
   rec.iterations = 1;
   rec.num_residuals = static_cast<int>(h.size());
   rec.final_cost = 0.5 * sumsq;
