@@ -369,6 +369,15 @@ std::vector<bool> outside_discharge(const results::Table& d, double fraction) {
   return out;
 }
 
+double time_span(const results::Table& table) {
+  const auto* time = table.find(names::time);
+  if (!time) return not_given;
+  double lo = INFINITY, hi = -INFINITY;
+  for (double v : time->values)
+    if (std::isfinite(v)) lo = std::min(lo, v), hi = std::max(hi, v);
+  return hi >= lo ? hi - lo : not_given;
+}
+
 double median_flowing_rate(std::span<const double> flow_rate) {
   double q_max = 0;
   for (double v : flow_rate)

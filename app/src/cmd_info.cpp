@@ -36,13 +36,7 @@ RunDigest digest(const fs::path& p) {
     lean.raw = lean.snapshots = lean.fields = false;
     auto run = results::read(p, lean);
     const auto& t = *run.discharge;
-    // Span of the time column; averages on an h grid run backwards in time.
-    if (const auto* time = t.find(names::time); time && !time->values.empty()) {
-      double lo = time->values.front(), hi = lo;
-      for (double v : time->values)
-        if (std::isfinite(v)) lo = std::min(lo, v), hi = std::max(hi, v);
-      d.duration = hi - lo;
-    }
+    d.duration = analysis::time_span(t);
     if (auto q = t.attributes.get("steady_flow_rate")) {
       d.steady_q = *q;
     } else if (const auto* q_col = t.find(names::flow_rate)) {

@@ -64,6 +64,10 @@ DischargeWindow detect_discharge(std::span<const double> time, std::span<const d
 // partly empty bins), so fits over an h range and curves against h leave these rows out.
 std::vector<bool> outside_discharge(const results::Table& discharge, double fraction = 0.05);
 
+// The span of a table's time column over its finite values (an average on an h grid runs
+// backwards in time); NaN without a time column or finite times.
+double time_span(const results::Table& table);
+
 // A quick look at a flow-rate column that has no steady-flow fit (silo info): the median of Q over
 // the middle half of the samples where Q exceeds 10 % of its maximum. NaN below 4 such samples.
 // The analysis' own metric is steady_flow_rate (fits.hpp), over a range of fill heights.
