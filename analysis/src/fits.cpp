@@ -224,6 +224,20 @@ LineOrFailure line_through(const std::vector<double>& x, const std::vector<doubl
   }
   return f;
 }
+
+// The record of a metric fitted as a straight line: its name and model, and the fit's outcome.
+results::FitRecord line_record(const char* name, const char* model, const LineOrFailure& fit, std::size_t points,
+                               const char* how) {
+  results::FitRecord rec;
+  rec.name = name;
+  rec.model = model;
+  rec.termination = fit.ok ? results::Termination::converged : results::Termination::failure;
+  rec.message = fit.ok ? how : fit.message;
+  rec.iterations = 1;
+  rec.num_residuals = static_cast<int>(points);
+  rec.final_cost = 0.5 * fit.line.sum_sq;
+  return rec;
+}
 }  // namespace
 
 results::FitRecord steady_flow_rate(const results::Table& d, double silo_diameter, HeightRange range) {
@@ -235,18 +249,13 @@ results::FitRecord steady_flow_rate(const results::Table& d, double silo_diamete
   std::vector<double> t, m;
   for (auto i : idx) t.push_back(d.at(names::time).values[i]), m.push_back(d.at(names::discharged_mass).values[i]);
   const LineOrFailure fit = line_through(t, m);
-  const double c0 = fit.line.intercept, c1 = fit.line.slope, cov11 = fit.line.var_slope, sumsq = fit.line.sum_sq;
+  const double c0 = fit.line.intercept, c1 = fit.line.slope, cov11 = fit.line.var_slope;
   std::vector<double> res(t.size());
   for (std::size_t k = 0; k < t.size(); ++k) res[k] = m[k] - (c0 + c1 * t[k]);
   const double tau = integrated_autocorrelation(res);
-  results::FitRecord rec;
-  rec.name = "steady_flow_rate";
-  rec.model = "m(t) = m0 + Q t over h_min < h < h_max (the mean flow rate of that range)";
-  rec.termination = fit.ok ? results::Termination::converged : results::Termination::failure;
-  rec.message = fit.ok ? "GSL gsl_fit_linear of the discharged mass" : fit.message;
-  rec.iterations = 1;
-  rec.num_residuals = static_cast<int>(t.size());
-  rec.final_cost = 0.5 * sumsq;
+  results::FitRecord rec =
+      line_record("steady_flow_rate", "m(t) = m0 + Q t over h_min < h < h_max (the mean flow rate of that range)", fit,
+                  t.size(), "GSL gsl_fit_linear of the discharged mass");
   results::FitParameter p;
   p.name = "Q";
   p.unit = units::kg_per_s;
@@ -286,16 +295,11 @@ results::FitRecord net_gradient(const results::Table& d, double silo_diameter, H
   std::vector<double> h, q;
   for (auto i : idx) h.push_back(d.at(names::fill_height).values[i]), q.push_back(d.at(names::flow_rate).values[i]);
   const LineOrFailure fit = line_through(h, q);
-  const double c0 = fit.line.intercept, c1 = fit.line.slope, sumsq = fit.line.sum_sq;
+  const double c0 = fit.line.intercept, c1 = fit.line.slope;
   const double cov00 = fit.line.var_intercept, cov01 = fit.line.cov_intercept_slope, cov11 = fit.line.var_slope;
-  results::FitRecord rec;
-  rec.name = "net_gradient";
-  rec.model = "Q = Q0 + (dQ/dh) h over h_min < h < h_max; net_gradient = <dQ/dh> D_silo";
-  rec.termination = fit.ok ? results::Termination::converged : results::Termination::failure;
-  rec.message = fit.ok ? "GSL gsl_fit_linear" : fit.message;
-  rec.iterations = 1;
-  rec.num_residuals = static_cast<int>(h.size());
-  rec.final_cost = 0.5 * sumsq;
+  results::FitRecord rec =
+      line_record("net_gradient", "Q = Q0 + (dQ/dh) h over h_min < h < h_max; net_gradient = <dQ/dh> D_silo", fit,
+                  h.size(), "GSL gsl_fit_linear");
   std::vector<double> model(h.size()), res(h.size());
   for (std::size_t k = 0; k < h.size(); ++k) model[k] = c0 + c1 * h[k], res[k] = q[k] - model[k];
   // GSL scales the covariance by the residual variance for independent points; correlated

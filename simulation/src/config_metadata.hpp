@@ -2,8 +2,11 @@
 // The run metadata a silo configuration determines (grains, materials, silo, filling protocol), the
 // same for the built-in DEM and the LIGGGHTS import; each engine adds what its run measured.
 #include <string>
+#include <vector>
 
+#include "silo/core/names.hpp"
 #include "silo/core/results.hpp"
+#include "silo/core/units.hpp"
 #include "silo/simulation/silo_run.hpp"
 
 namespace silo::simulation::detail {
@@ -34,6 +37,15 @@ inline results::Run run_from_config(const SiloConfig& c, const std::string& titl
   md.fill_protocol = c.filling_friction > 0 ? "fast" : "slow";
   md.filling_friction = c.filling_friction;
   return run;
+}
+
+// F_b and F_b / W(D_silo) as the two columns of a filling or discharge table (both engines).
+inline void set_basal_force(results::Table& t, const std::vector<double>& force, double weight_scale) {
+  t.set(names::basal_force, units::newton, force);
+  std::vector<double> normalized;
+  normalized.reserve(force.size());
+  for (double f : force) normalized.push_back(f / weight_scale);
+  t.set(names::basal_force_normalized, units::dimensionless, std::move(normalized));
 }
 
 }  // namespace silo::simulation::detail

@@ -652,10 +652,7 @@ struct SiloRunner {
     results::Table filling;
     filling.set(names::time, units::second, st.fill_time);
     filling.set(names::fill_height, units::metre, st.fill_height);
-    filling.set(names::basal_force, units::newton, st.fill_force);
-    std::vector<double> fill_norm;
-    for (double f : st.fill_force) fill_norm.push_back(f / weight_scale);
-    filling.set(names::basal_force_normalized, units::dimensionless, fill_norm);
+    detail::set_basal_force(filling, st.fill_force, weight_scale);
     filling.set("grains", units::dimensionless, st.fill_grains);
     return filling;
   }
@@ -667,10 +664,7 @@ struct SiloRunner {
     t.set(names::discharged_mass, units::kilogram, st.mass);
     t.set(names::flow_rate, units::kg_per_s, st.rate);
     t.set(names::flow_rate_grains, units::grains_per_s, st.rate_grains);
-    t.set(names::basal_force, units::newton, st.force);
-    std::vector<double> norm;
-    for (double f : st.force) norm.push_back(f / weight_scale);
-    t.set(names::basal_force_normalized, units::dimensionless, norm);
+    detail::set_basal_force(t, st.force, weight_scale);
     t.set(names::fill_height, units::metre, st.height);
     t.set(names::grains_discharged, units::dimensionless, st.grains);
     t.attributes.set("fill_height_source", c.column_height == ColumnHeight::grain_tops

@@ -356,18 +356,16 @@ void describe_liggghts_run(results::Attributes& dm, const SiloConfig& c, const D
 // The filling curve: one row a batch, settled.
 results::Table liggghts_filling(const LogRecord& log, double weight_scale) {
   results::Table t;
-  std::vector<double> time, h, force, norm, grains;
+  std::vector<double> time, h, force, grains;
   for (const auto& r : log.fill) {
     time.push_back(r.time);
     h.push_back(r.height);
     force.push_back(r.force);
-    norm.push_back(r.force / weight_scale);
     grains.push_back(r.grains);
   }
   t.set(names::time, units::second, time);
   t.set(names::fill_height, units::metre, h);
-  t.set(names::basal_force, units::newton, force);
-  t.set(names::basal_force_normalized, units::dimensionless, norm);
+  ::silo::simulation::detail::set_basal_force(t, force, weight_scale);
   t.set("grains", units::dimensionless, grains);
   return t;
 }
@@ -403,10 +401,7 @@ results::Table liggghts_discharge(const fs::path& dir, const DeckFacts& f, const
   t.set(names::discharged_mass, units::kilogram, mass);
   t.set(names::flow_rate, units::kg_per_s, rate);
   t.set(names::flow_rate_grains, units::grains_per_s, rate_grains);
-  t.set(names::basal_force, units::newton, force);
-  std::vector<double> norm;
-  for (double x : force) norm.push_back(x / weight_scale);
-  t.set(names::basal_force_normalized, units::dimensionless, norm);
+  ::silo::simulation::detail::set_basal_force(t, force, weight_scale);
   t.set(names::fill_height, units::metre, height);
   t.set(names::grains_discharged, units::dimensionless, grains);
   t.attributes.set("fill_height_source", f.column_height == ColumnHeight::grain_tops
