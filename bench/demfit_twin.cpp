@@ -26,6 +26,7 @@
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
 #include "silo/dem_fit/dem_fit.hpp"
+#include "silo/dem_fit/detail/surrogate.hpp"
 
 namespace cal = silo::dem_fit;
 namespace sim = silo::simulation;
@@ -194,22 +195,22 @@ int main(int argc, char** argv) try {
     for (const auto& r : runs) ptrs.push_back(&r);
     const cal::DemObjective obj(exps[0], ptrs, o.objective);
     const auto nc = obj.curve_names().size();
-    const auto t = cal::summary_map(obj.grid(), nc);
+    const auto t = cal::detail::summary_map(obj.grid(), nc);
     std::vector<std::vector<double>> yb, yf;
     for (const auto& r : runs) {
       yb.push_back(obj.simulated(r));
-      yf.push_back(cal::apply_map(t, 2 * nc, yb.back()));
+      yf.push_back(cal::detail::apply_map(t, 2 * nc, yb.back()));
     }
     for (int pass = 0; pass < 2; ++pass) {
       const auto& yy = pass == 0 ? yf : yb;
-      const cal::ResponseSurface s(x, yy, order);
+      const cal::detail::ResponseSurface s(x, yy, order);
       const std::vector<double> xt{std::log10(y_true), e_true};
       const auto at = s.evaluate(xt);
       const auto jac = s.jacobian(xt);
       const auto m = s.outputs();
       std::vector<double> spread(m, 0.0);
       for (const auto& e : exps) {
-        const auto v = pass == 0 ? cal::apply_map(t, 2 * nc, obj.simulated(e)) : obj.simulated(e);
+        const auto v = pass == 0 ? cal::detail::apply_map(t, 2 * nc, obj.simulated(e)) : obj.simulated(e);
         for (std::size_t k = 0; k < m; ++k)
           spread[k] += (v[k] - at[k]) * (v[k] - at[k]) / static_cast<double>(exps.size());
       }

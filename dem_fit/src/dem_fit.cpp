@@ -277,6 +277,14 @@ std::vector<double> DemObjective::residuals(const results::Run& simulation) cons
 
 // ---- response surface ----
 
+std::optional<std::string> SurfaceNoise::validate() const {
+  if (!(run_noise >= 0)) return "run_noise must be >= 0";
+  if (!(shrinkage >= 0 && shrinkage <= 1)) return "the noise shrinkage must lie in [0, 1]";
+  return std::nullopt;
+}
+
+namespace detail {
+
 ResponseSurface::ResponseSurface(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y,
                                  int order)
     : order_(order) {
@@ -405,12 +413,6 @@ class SurfaceCost final : public ceres::CostFunction {
 
 }  // namespace
 
-std::optional<std::string> SurfaceNoise::validate() const {
-  if (!(run_noise >= 0)) return "run_noise must be >= 0";
-  if (!(shrinkage >= 0 && shrinkage <= 1)) return "the noise shrinkage must lie in [0, 1]";
-  return std::nullopt;
-}
-
 std::vector<double> residual_covariance(const ResponseSurface& surface, const std::vector<double>& band,
                                         const std::vector<double>& x, const SurfaceNoise& noise) {
   if (auto e = noise.validate()) throw InputError("surface noise: " + *e);
@@ -425,7 +427,6 @@ std::vector<double> residual_covariance(const ResponseSurface& surface, const st
   return c;
 }
 
-namespace detail {
 results::Termination termination_of(const ceres::Solver::Summary& s) {
   return analysis::termination_from_ceres(s.termination_type);
 }
@@ -471,7 +472,6 @@ CoordinateFit solve_bounded(ceres::Problem& problem, std::vector<double>& x, con
   }
   return f;
 }
-}  // namespace detail
 
 CoordinateFit fit_surface(const ResponseSurface& surface, const std::vector<double>& measured,
                           const std::vector<double>& band, const std::vector<double>& lower,
@@ -662,5 +662,7 @@ BootstrapResult bootstrap_surrogate(const std::vector<std::vector<double>>& desi
   r.mean_chi2 = chi2 / n;
   return r;
 }
+
+}  // namespace detail
 
 }  // namespace silo::dem_fit

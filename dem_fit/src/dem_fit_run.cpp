@@ -16,6 +16,20 @@
 #include "silo/dem_fit/dem_fit.hpp"
 
 namespace silo::dem_fit {
+// The surrogate's internals (silo/dem_fit/detail/surrogate.hpp), used throughout this file.
+using detail::apply_map;
+using detail::bootstrap_surrogate;
+using detail::BootstrapResult;
+using detail::CoordinateFit;
+using detail::fit_surface;
+using detail::fit_surface_correlated;
+using detail::fit_surrogate;
+using detail::residual_covariance;
+using detail::ResponseSurface;
+using detail::summary_map;
+using detail::surrogate_chi2;
+using detail::SurrogateFit;
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -368,6 +382,8 @@ results::Table design_table(const std::vector<DesignPoint>& design, const std::v
 }
 }  // namespace
 
+namespace detail {
+
 SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y,
                            const DemObjective& obj, const DemFitOptions& o, const std::vector<double>& start) {
   const auto p = o.parameters.size();
@@ -445,6 +461,8 @@ SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std:
   out.noise_dof = surface.scatter_dof();
   return out;
 }
+
+}  // namespace detail
 
 namespace {
 

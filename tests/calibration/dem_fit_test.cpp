@@ -17,6 +17,7 @@
 #include "calibration_test_util.hpp"
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
+#include "silo/dem_fit/detail/surrogate.hpp"
 
 namespace cal = silo::dem_fit;
 namespace res = silo::results;
@@ -207,12 +208,12 @@ TEST(DemFitSurrogate, RecoversAnalyticStandInWithHonestCoverage) {
     x.push_back({std::log10(design[k].values[0]), design[k].values[1]});
     y.push_back(obj0.simulated(runs[k]));
   }
-  const cal::ResponseSurface surface(x, y);
+  const cal::detail::ResponseSurface surface(x, y);
   for (int t = 0; t < trials; ++t) {
     const auto exp = curve_run(u_true, e_true, 0.02, 0.3, 2e-4, 2e-3, &rng);
     const cal::DemObjective obj(exp, ptrs, o.objective);
-    const auto f = cal::fit_surface(surface, obj.measured(), obj.band(), {std::log10(5e4), 0.2}, {std::log10(5e5), 0.8},
-                                    {5.0, 0.5});
+    const auto f = cal::detail::fit_surface(surface, obj.measured(), obj.band(), {std::log10(5e4), 0.2},
+                                            {std::log10(5e5), 0.8}, {5.0, 0.5});
     converged += f.termination == silo::results::Termination::converged;
     ASSERT_EQ(f.covariance.size(), 4u);
     mean_u += f.x[0] / trials;
@@ -298,14 +299,14 @@ Coverage stand_in_coverage(bool correlated, int trials) {
     const auto& obj = *trial->objective;
     const auto& x = trial->x;
     const auto& y = trial->y;
-    const cal::ResponseSurface surface(x, y);
-    cal::CoordinateFit f;
+    const cal::detail::ResponseSurface surface(x, y);
+    cal::detail::CoordinateFit f;
     if (correlated) {
-      f = cal::fit_surface_correlated(surface, obj.measured(), obj.band(), o.noise, lo, hi, {5.0, 0.5});
+      f = cal::detail::fit_surface_correlated(surface, obj.measured(), obj.band(), o.noise, lo, hi, {5.0, 0.5});
     } else {  // independent bins: the rms scatter in quadrature with the band
       auto band = obj.band();
       for (std::size_t k = 0; k < band.size(); ++k) band[k] = std::hypot(band[k], surface.rms_residual(k));
-      f = cal::fit_surface(surface, obj.measured(), band, lo, hi, {5.0, 0.5});
+      f = cal::detail::fit_surface(surface, obj.measured(), band, lo, hi, {5.0, 0.5});
     }
     c.converged += f.termination == silo::results::Termination::converged;
     if (f.covariance.size() != 4) continue;
@@ -338,7 +339,7 @@ TEST(DemFitSurrogate, SummaryFeaturesWithBootstrapGiveHonestCoverage) {
     const auto& obj = *trial->objective;
     const auto& x = trial->x;
     const auto& y = trial->y;
-    const auto sf = cal::fit_surrogate(x, y, obj, o, {5.0, 0.5});
+    const auto sf = cal::detail::fit_surrogate(x, y, obj, o, {5.0, 0.5});
     ASSERT_EQ(sf.outputs, 4u);
     ASSERT_EQ(sf.fit.covariance.size(), 4u);
     boot += sf.bootstrap.has_value();
@@ -371,7 +372,7 @@ TEST(DemFitSurrogate, SurfaceScatterCovarianceAndLeverage) {
     x.push_back({xs[i]});
     y.push_back({1 + 2 * xs[i] + noise[i], 3 - xs[i] - noise[i]});
   }
-  const cal::ResponseSurface s(x, y);
+  const cal::detail::ResponseSurface s(x, y);
   EXPECT_EQ(s.scatter_dof(), 5u);
   const auto& c = s.scatter_covariance();
   ASSERT_EQ(c.size(), 4u);
@@ -387,14 +388,14 @@ TEST(DemFitSurrogate, SurfaceScatterCovarianceAndLeverage) {
   cal::SurfaceNoise n;
   n.run_noise = 1;
   n.shrinkage = 0.5;
-  const auto cov = cal::residual_covariance(s, {0.1, 0.2}, {3.5}, n);
+  const auto cov = cal::detail::residual_covariance(s, {0.1, 0.2}, {3.5}, n);
   const double k = 1 + s.leverage({3.5});
   EXPECT_NEAR(cov[0], 0.01 + k * c[0], 1e-12);
   EXPECT_NEAR(cov[1], 0.5 * k * c[1], 1e-12);
   EXPECT_NEAR(cov[3], 0.04 + k * c[3], 1e-12);
   n.shrinkage = 1.5;
   EXPECT_NE(message_of([&] {
-              cal::residual_covariance(s, {0.1, 0.2}, {3.5}, n);
+              cal::detail::residual_covariance(s, {0.1, 0.2}, {3.5}, n);
             }).find("shrinkage"),
             std::string::npos);
 }

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "silo/dem_fit/dem_fit.hpp"
+#include "silo/dem_fit/detail/surrogate.hpp"
 
 namespace silo::dem_fit::detail {
 
