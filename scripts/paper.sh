@@ -65,7 +65,7 @@ step "6. Figures (PDF, PNG and a retouchable gnuplot script each)"
   --label "rig, mean of 4 (band: sem)" --label "DEM at the fitted Y_m, e_n" -o "$out/figures/hydrogel"
 if [ -f "$paper/dem/runs/hard_1.h5" ]; then
   "$silo" plot discharge "$out/soft_average.h5" "$paper/dem/runs/hard_1.h5" --band sem \
-    --label "soft (Y_m = 1.25e5 Pa, mu = 0.03), rig mean of 4" --label "hard (Y_m = 5e8 Pa, mu = 0.3), DEM" \
+    --label "soft, mu = 0.03 (rig, 4 runs)" --label "hard, mu = 0.3 (DEM)" \
     -o "$out/figures/soft_vs_hard"
 else
   echo "no bundled hard run ($paper/dem/runs/hard_1.h5): the soft-against-hard figure is left out"

@@ -4,9 +4,10 @@
 # mass-height record, and the hard contrast (README.md, "The paper at full size", says how and what
 # the right answers are).
 #   bash data_samples/paper/make_samples.sh [SILO_BINARY]     (default: build/release/app/silo)
-# The soft DEM runs take 3.6 min each on 2 threads; the hard run (dem/hard.toml) about 2 h of one
-# core, so it is made only when SILO_PAPER_HARD=1 (resumable: its discharge checkpoints to
-# $work_hard/hard_1.ckpt). Existing runs are kept. Needs /usr/bin/python3 (numpy, h5py).
+# The soft DEM runs take 3.6 min each on 2 threads; the hard run (dem/hard.toml) 85 min of one core
+# (25 min filling, 60 min discharge; 2026-12-23), so it is made only when SILO_PAPER_HARD=1
+# (resumable: its discharge checkpoints to $work_hard/hard_1.ckpt; SILO_PAPER_HARD_THREADS sets its
+# threads). Existing runs are kept. Needs /usr/bin/python3 (numpy, h5py).
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 silo=$(realpath "${1:-$here/../../build/release/app/silo}")
