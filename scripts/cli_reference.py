@@ -51,7 +51,10 @@ def main():
         sys.exit(__doc__.strip())
     silo = args[0]
     doc = args[1] if len(args) > 1 else "docs/cli.md"
-    text = open(doc, encoding="utf-8").read()
+    try:
+        text = open(doc, encoding="utf-8").read()
+    except OSError as e:
+        sys.exit(f"{doc}: cannot read: {e.strerror}")
     head, sep, tail = text.partition(HEADING)
     if not sep:
         sys.exit(f"{doc}: no line '{HEADING}'")
