@@ -203,7 +203,7 @@ int main(int argc, char** argv) try {
     }
     for (int pass = 0; pass < 2; ++pass) {
       const auto& yy = pass == 0 ? yf : yb;
-      const cal::detail::ResponseSurface s(x, yy, order);
+      const cal::detail::ResponseSurface s(x, yy, order, cal::detail::surface_axes(o));
       const std::vector<double> xt{std::log10(y_true), e_true};
       const auto at = s.evaluate(xt);
       const auto jac = s.jacobian(xt);

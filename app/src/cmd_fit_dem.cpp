@@ -37,9 +37,9 @@ void write_script(const fs::path& path, const std::string& text) {
 
 struct FitDemArgs {
   std::string experiment, config, fit = "youngs_modulus,restitution", output = "dem_fit.h5", work = "demfit_runs";
-  std::string design = "lhs", points, packing, outputs = "summary";
+  std::string design = "lhs", points, packing, outputs = "summary", youngs_basis = "log10";
   std::string engine = "builtin", liggghts = "liggghts", mpirun = "mpirun";
-  std::size_t design_points = 0, grid_points = 20, bootstrap = 400;
+  std::size_t design_points = 0, design_levels = 4, grid_points = 20, bootstrap = 400;
   int surface_order = 2;
   std::uint64_t seed = 1;
   int jobs = 0, max_iterations = 30;
@@ -56,7 +56,8 @@ std::string slurm_design_options(const FitDemArgs& sa) {
   std::ostringstream design;
   design << " --config " << shell_word(absolute(sa.config)) << " --fit " << shell_word(sa.fit) << " --work-dir "
          << shell_word(absolute(sa.work)) << " --design " << sa.design << " --design-points " << sa.design_points
-         << " --seed " << sa.seed << " --threads-per-run " << sa.threads_per_run << " --engine " << sa.engine;
+         << " --design-levels " << sa.design_levels << " --seed " << sa.seed << " --threads-per-run "
+         << sa.threads_per_run << " --engine " << sa.engine;
   if (sa.engine == "liggghts")
     design << " --liggghts " << shell_word(sa.liggghts) << " --mpirun " << shell_word(sa.mpirun);
   if (!sa.packing.empty()) design << " --packing " << shell_word(absolute(sa.packing));
@@ -70,8 +71,8 @@ std::string slurm_fit_options(const FitDemArgs& sa) {
   fit_opts << " --experiment " << shell_word(absolute(sa.experiment)) << " -o " << shell_word(absolute(sa.output))
            << " --grid-points " << sa.grid_points << " --band-floor " << sa.floor << " --run-noise " << sa.run_noise
            << " --noise-shrinkage " << sa.shrinkage << " --outputs " << sa.outputs << " --surface-order "
-           << sa.surface_order << " --bootstrap " << sa.bootstrap << " --max-iterations " << sa.max_iterations << " -j "
-           << sa.threads_per_run;
+           << sa.surface_order << " --youngs-basis " << sa.youngs_basis << " --bootstrap " << sa.bootstrap
+           << " --max-iterations " << sa.max_iterations << " -j " << sa.threads_per_run;
   if (is_given(sa.h_min)) fit_opts << " --h-min " << sa.h_min;
   if (is_given(sa.h_max)) fit_opts << " --h-max " << sa.h_max;
   if (sa.no_flow_rate) fit_opts << " --no-flow-rate";
@@ -84,7 +85,8 @@ std::string slurm_fit_options(const FitDemArgs& sa) {
 void write_slurm_scripts(const FitDemArgs& sa, const dem_fit::DemFitOptions& o) {
   const fs::path dir = fs::absolute(sa.slurm);
   fs::create_directories(dir / "logs");
-  const std::size_t n = dem_fit::make_design(o).size();
+  const auto points = dem_fit::make_design(o);
+  const std::size_t n = points.size();
   const std::string design = slurm_design_options(sa), fit_opts = slurm_fit_options(sa);
   std::string silo = "silo";
   std::error_code ec;
@@ -104,6 +106,16 @@ void write_slurm_scripts(const FitDemArgs& sa, const dem_fit::DemFitOptions& o) 
                   "#SBATCH --output=" + (dir / "logs/packing.out").string() + "\n" + env + "\"$silo\" simulate " +
                   shell_word(absolute(sa.config)) + " --fill-only --packing-out " + shell_word(absolute(sa.packing)) +
                   " --threads " + std::to_string(sa.threads_per_run) + " -q\n";
+  if (o.design == dem_fit::Design::levels) {
+    // One task per level before the array: the level's first point, which fills the level's
+    // packing first (the array's tasks would race to fill it).
+    const std::size_t levels = points.back().level + 1, per_level = n / levels;
+    packing_job = header("silo-fit-dem-levels", sa.threads_per_run) + "#SBATCH --array=0-" +
+                  std::to_string(levels - 1) + "\n#SBATCH --output=" + (dir / "logs/level_%a.out").string() + "\n" +
+                  "# The packing of each Y_m level and the level's first point (silo fit dem --slurm).\n" + env +
+                  "first=$((SLURM_ARRAY_TASK_ID * " + std::to_string(per_level) + "))\n\"$silo\" fit dem" + design +
+                  " --design-only --points \"${first}..${first}\" -j 1\n";
+  }
   write_script(dir / "design.sbatch",
                header("silo-fit-dem-design", sa.threads_per_run) + "#SBATCH --array=0-" + std::to_string(n - 1) +
                    "\n#SBATCH --output=" + (dir / "logs/point_%a.out").string() + "\n" +
@@ -114,12 +126,13 @@ void write_slurm_scripts(const FitDemArgs& sa, const dem_fit::DemFitOptions& o) 
                                          "#SBATCH --output=" + (dir / "logs/merge.out").string() + "\n" + env +
                                          "\"$silo\" fit dem" + design + fit_opts + " --merge\n");
   std::string submit = "#!/bin/bash\n# Submits the design array";
-  submit += sa.packing.empty() ? "" : " after the shared packing";
+  submit += packing_job.empty() ? "" : sa.packing.empty() ? " after the levels' packings" : " after the shared packing";
   submit += " and the fit after it (silo fit dem --slurm).\nset -euo pipefail\ncd " + shell_word(dir.string()) + "\n";
   std::string dep;
   if (!packing_job.empty()) {
-    write_script(dir / "packing.sbatch", packing_job);
-    submit += "packing=$(sbatch --parsable packing.sbatch)\n";
+    const std::string name = o.design == dem_fit::Design::levels ? "levels.sbatch" : "packing.sbatch";
+    write_script(dir / name, packing_job);
+    submit += "packing=$(sbatch --parsable " + name + ")\n";
     dep = " --dependency=afterok:${packing}";
   }
   submit += "design=$(sbatch --parsable" + dep + " design.sbatch)\n";
@@ -152,6 +165,7 @@ dem_fit::DemFitOptions fit_dem_options(const FitDemArgs& a) {
   o.parameters = dem_fit::parse_dem_parameters(a.fit);
   o.design = dem_fit::parse_design(a.design).value();  // CLI11 checked the word
   o.design_points = a.design_points;
+  o.design_levels = a.design_levels;
   o.design_seed = a.seed;
   o.work_dir = a.work;
   o.packing = a.packing;
@@ -169,6 +183,7 @@ dem_fit::DemFitOptions fit_dem_options(const FitDemArgs& a) {
   o.noise.shrinkage = a.shrinkage;
   o.outputs = dem_fit::parse_surrogate_outputs(a.outputs).value();
   o.surface_order = a.surface_order;
+  o.youngs_basis = dem_fit::parse_youngs_basis(a.youngs_basis).value();
   o.bootstrap = a.bootstrap;
   o.objective.use_flow_rate = !a.no_flow_rate;
   o.objective.use_basal_force = !a.no_basal_force;
@@ -224,11 +239,18 @@ void add_design_options(CLI::App* cmd, FitDemArgs& a) {
   cmd->add_option("-o,--output", a.output, "results file of the best run with the fit in /fits/dem")
       ->capture_default_str();
   cmd->add_option("--work-dir", a.work, "where the design runs are kept (point_NNNN.h5)")->capture_default_str();
-  cmd->add_option("--design", a.design, "lhs (Latin hypercube) or grid")
+  cmd->add_option("--design", a.design,
+                  "lhs (Latin hypercube), grid, or levels (levels of Y_m, one filling each, shared by the level's "
+                  "points: a packing's compaction depends on Y_m alone)")
       ->capture_default_str()
-      ->check(CLI::IsMember({"lhs", "grid"}));
-  cmd->add_option("--design-points", a.design_points, "lhs points (0: 2 (p+1)(p+2)/2) or grid levels (0: 3)")
+      ->check(CLI::IsMember({"lhs", "grid", "levels"}));
+  cmd->add_option("--design-points", a.design_points,
+                  "lhs points (0: 2 (p+1)(p+2)/2), grid levels (0: 3), or levels: all points, a multiple of "
+                  "--design-levels (0: 5 a level)")
       ->check(CLI::Range(0, 10000))
+      ->capture_default_str();
+  cmd->add_option("--design-levels", a.design_levels, "levels design: the levels of Y_m, the box's ends included")
+      ->check(CLI::Range(1, 1000))
       ->capture_default_str();
   cmd->add_option("--seed", a.seed, "seed of the Latin hypercube")->capture_default_str();
   cmd->add_option("--points", a.points, "with --design-only: run only design points i..j (inclusive)");
@@ -275,6 +297,11 @@ void add_objective_options(CLI::App* cmd, FitDemArgs& a) {
   cmd->add_option("--surface-order", a.surface_order, "surrogate: response surface order, 2 (quadratic) or 1 (linear)")
       ->capture_default_str()
       ->check(CLI::IsMember({1, 2}));
+  cmd->add_option("--youngs-basis", a.youngs_basis,
+                  "surrogate: Y_m enters the surface as log10 Y_m (log10) or as the Hertz overlap scale Y_m^(-2/3) "
+                  "(overlap: a deep soft column's compaction); the fit and its errors are in log10 Y_m either way")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"overlap", "log10"}));
   cmd->add_option("--bootstrap", a.bootstrap,
                   "surrogate: parametric bootstrap replicates of the whole fit for the errors (0: sandwich errors)")
       ->check(CLI::Range(0, 100000))  // a negative count would wrap to 2^64 replicates

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numbers>
 #include <numeric>
 #include <random>
 #include <sstream>
@@ -286,12 +287,16 @@ std::optional<std::string> SurfaceNoise::validate() const {
 
 namespace detail {
 
+double SurfaceAxis::of(double x) const { return overlap ? std::pow(10.0, -2.0 / 3.0 * (x - centre)) : x; }
+double SurfaceAxis::slope(double x) const { return overlap ? -2.0 / 3.0 * std::numbers::ln10 * of(x) : 1.0; }
+
 ResponseSurface::ResponseSurface(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y,
-                                 int order)
-    : order_(order) {
+                                 int order, std::vector<SurfaceAxis> axes)
+    : order_(order), axes_(std::move(axes)) {
   if (order != 1 && order != 2) throw InputError("response surface: order must be 1 or 2");
   if (x.empty() || x.size() != y.size()) throw InputError("response surface: design and responses differ in count");
   p_ = x.front().size();
+  if (!axes_.empty() && axes_.size() != p_) throw InputError("response surface: one axis per coordinate");
   m_ = y.front().size();
   terms_ = terms_of(p_, order);
   if (x.size() < terms_)
@@ -349,14 +354,22 @@ double ResponseSurface::leverage(const std::vector<double>& x) const {
   return h;
 }
 
+std::vector<double> ResponseSurface::axis_values(const std::vector<double>& x) const {
+  if (axes_.empty()) return x;
+  std::vector<double> u(p_);
+  for (std::size_t i = 0; i < p_; ++i) u[i] = axes_[i].of(x[i]);
+  return u;
+}
+
 std::vector<double> ResponseSurface::features(const std::vector<double>& x) const {
+  const auto u = axis_values(x);
   std::vector<double> f;
   f.reserve(terms_);
   f.push_back(1.0);
-  for (std::size_t i = 0; i < p_; ++i) f.push_back(x[i]);
+  for (std::size_t i = 0; i < p_; ++i) f.push_back(u[i]);
   if (order_ == 2)
     for (std::size_t i = 0; i < p_; ++i)
-      for (std::size_t j = i; j < p_; ++j) f.push_back(x[i] * x[j]);
+      for (std::size_t j = i; j < p_; ++j) f.push_back(u[i] * u[j]);
   return f;
 }
 
@@ -369,7 +382,8 @@ std::vector<double> ResponseSurface::evaluate(const std::vector<double>& x) cons
 }
 
 std::vector<double> ResponseSurface::jacobian(const std::vector<double>& x) const {
-  std::vector<double> jac(m_ * p_, 0.0);
+  const auto u = axis_values(x);
+  std::vector<double> jac(m_ * p_, 0.0);  // d y / d u first, then the chain rule
   for (std::size_t k = 0; k < m_; ++k) {
     const double* c = &coef_[k * terms_];
     for (std::size_t i = 0; i < p_; ++i) jac[k * p_ + i] = c[1 + i];
@@ -377,10 +391,15 @@ std::vector<double> ResponseSurface::jacobian(const std::vector<double>& x) cons
     std::size_t t = 1 + p_;
     for (std::size_t i = 0; i < p_; ++i)
       for (std::size_t j = i; j < p_; ++j, ++t) {
-        jac[k * p_ + i] += c[t] * x[j];
-        jac[k * p_ + j] += c[t] * x[i];
+        jac[k * p_ + i] += c[t] * u[j];
+        jac[k * p_ + j] += c[t] * u[i];
       }
   }
+  if (!axes_.empty())
+    for (std::size_t i = 0; i < p_; ++i) {
+      const double s = axes_[i].slope(x[i]);
+      for (std::size_t k = 0; k < m_; ++k) jac[k * p_ + i] *= s;
+    }
   return jac;
 }
 
@@ -639,7 +658,7 @@ BootstrapResult bootstrap_surrogate(const std::vector<std::vector<double>>& desi
     const auto d = draw(le);
     for (std::size_t k = 0; k < m; ++k) meas[k] += d(static_cast<Eigen::Index>(k));
     try {
-      const ResponseSurface s(design_x, y, surface.order());
+      const ResponseSurface s(design_x, y, surface.order(), surface.axes());
       const auto f = s.scatter_dof() >= 2
                          ? fit_surface_correlated(s, meas, band, noise, lower, upper, x_hat, max_iterations)
                          : fit_surface(s, meas, band, lower, upper, x_hat, max_iterations);

@@ -93,16 +93,18 @@ results::Run run_liggghts(const simulation::SiloConfig& c, const DemFitOptions& 
   return lg::import_deck(deck, {.snapshots = false, .contacts = false});
 }
 
-// One DEM run at `values`; the LIGGGHTS engine keeps its deck in `deck`.
+// One DEM run at `values`, from `packing` when one is given (a levels design), else from the shared
+// packing when there is one; the LIGGGHTS engine keeps its deck in `deck`.
 results::Run run_point(const simulation::SiloConfig& base, const DemFitOptions& o, const std::vector<double>& values,
-                       int threads, const fs::path& deck) {
+                       int threads, const fs::path& deck, const fs::path& packing = {}) {
   auto c = with_parameters(base, o.parameters, values);
   c.threads = threads;
   if (o.engine == Engine::liggghts) return run_liggghts(c, o, deck, threads);
   simulation::SiloControl control;
-  if (!o.packing.empty()) {
-    if (!fs::exists(o.packing)) throw InputError(o.packing.string() + ": no such packing (prepare_packing makes it)");
-    control.packing_in = o.packing;
+  const fs::path& start = packing.empty() ? o.packing : packing;
+  if (!start.empty()) {
+    if (!fs::exists(start)) throw InputError(start.string() + ": no such packing (run_design makes it)");
+    control.packing_in = start;
     control.resettle_packing = true;
   }
   return simulation::run_silo(c, control);
@@ -238,10 +240,11 @@ double chi2_of(const std::vector<double>& r) {
 }  // namespace
 
 namespace {
-constexpr Words<Design, 2> design_words = {{Design::lhs, "lhs"}, {Design::grid, "grid"}};
+constexpr Words<Design, 3> design_words = {{Design::lhs, "lhs"}, {Design::grid, "grid"}, {Design::levels, "levels"}};
 constexpr Words<Engine, 2> engine_words = {{Engine::builtin, "builtin"}, {Engine::liggghts, "liggghts"}};
 constexpr Words<SurrogateOutputs, 2> outputs_words = {{SurrogateOutputs::summary, "summary"},
                                                       {SurrogateOutputs::bins, "bins"}};
+constexpr Words<YoungsBasis, 2> basis_words = {{YoungsBasis::log10, "log10"}, {YoungsBasis::overlap, "overlap"}};
 }  // namespace
 
 std::string to_string(Design d) { return word_of(design_words, d); }
@@ -249,6 +252,8 @@ std::string to_string(SurrogateOutputs o) { return word_of(outputs_words, o); }
 std::string to_string(Engine e) { return word_of(engine_words, e); }
 std::optional<Design> parse_design(const std::string& word) { return parse_word(design_words, word); }
 std::optional<Engine> parse_engine(const std::string& word) { return parse_word(engine_words, word); }
+std::string to_string(YoungsBasis b) { return word_of(basis_words, b); }
+std::optional<YoungsBasis> parse_youngs_basis(const std::string& word) { return parse_word(basis_words, word); }
 std::optional<SurrogateOutputs> parse_surrogate_outputs(const std::string& word) {
   return parse_word(outputs_words, word);
 }
@@ -263,14 +268,68 @@ std::optional<std::string> DemFitOptions::validate() const {
     return "a shared packing is the built-in DEM's; with the LIGGGHTS engine every run fills its own";
   if (auto e = noise.validate()) return e;
   if (surface_order != 1 && surface_order != 2) return "the response surface order must be 1 or 2";
+  if (design == Design::levels) {
+    if (!packing.empty()) return "a levels design fills a packing per level of Y_m; no shared packing with it";
+    if (engine == Engine::liggghts) return "a levels design shares fillings, the built-in DEM's; not with LIGGGHTS";
+    const bool youngs_fitted = std::any_of(parameters.begin(), parameters.end(),
+                                           [](const DemParameter& q) { return q.name == "youngs_modulus"; });
+    if (youngs_fitted && design_levels < 3) return "a levels design needs at least 3 levels of Y_m for a quadratic";
+    if (!youngs_fitted && design_levels != 1) return "a levels design without Y_m has one level (--design-levels 1)";
+    if (design_points && design_points % design_levels)
+      return "a levels design needs the design points (" + std::to_string(design_points) +
+             ") to be a multiple of the levels (" + std::to_string(design_levels) + ")";
+  }
   if (bootstrap > 100000) return "at most 100000 bootstrap replicates, got " + std::to_string(bootstrap);
   if (!(step_log_youngs > 0) || !(step_linear > 0)) return "finite-difference steps must be positive";
   return std::nullopt;
 }
 
+namespace {
+// Design::levels: the index of Y_m among the parameters (p when it is not fitted: one level).
+std::size_t youngs_index(const DemFitOptions& o) {
+  std::size_t i = 0;
+  while (i < o.parameters.size() && o.parameters[i].name != "youngs_modulus") ++i;
+  return i;
+}
+std::size_t level_count(const DemFitOptions& o, std::size_t youngs) {
+  return youngs < o.parameters.size() ? o.design_levels : 1;
+}
+
+// The unit-cube points of a levels design, level by level: Y_m on equally spaced levels with the
+// box's ends; the first other coordinate (e_n) on a lattice that gives every level the whole range
+// and the n points n distinct strata (point j of level l in stratum j L + l); further ones (mu) a
+// seeded Latin hypercube.
+std::vector<std::vector<double>> level_design(const DemFitOptions& o, std::size_t youngs) {
+  const auto p = o.parameters.size();
+  const std::size_t levels = level_count(o, youngs);
+  const std::size_t n = o.design_points ? o.design_points : 5 * levels;
+  const std::size_t per_level = n / levels;
+  std::vector<std::vector<double>> u(n, std::vector<double>(p, 0.5));
+  std::mt19937_64 gen(o.design_seed);
+  bool lattice_used = false;
+  for (std::size_t i = 0; i < p; ++i) {
+    if (i == youngs) {
+      for (std::size_t k = 0; k < n; ++k)
+        u[k][i] = static_cast<double>(k / per_level) / static_cast<double>(levels - 1);
+    } else if (!lattice_used) {
+      lattice_used = true;
+      for (std::size_t k = 0; k < n; ++k)
+        u[k][i] = (static_cast<double>((k % per_level) * levels + k / per_level) + 0.5) / static_cast<double>(n);
+    } else {
+      std::vector<std::size_t> perm(n);
+      for (std::size_t k = 0; k < n; ++k) perm[k] = k;
+      for (std::size_t k = n; k > 1; --k) std::swap(perm[k - 1], perm[gen() % k]);
+      for (std::size_t k = 0; k < n; ++k) u[k][i] = (static_cast<double>(perm[k]) + 0.5) / static_cast<double>(n);
+    }
+  }
+  return u;
+}
+}  // namespace
+
 std::vector<DesignPoint> make_design(const DemFitOptions& o) {
   if (auto e = o.validate()) throw InputError("DEM fit: " + *e);
   const auto p = o.parameters.size();
+  const std::size_t youngs = youngs_index(o);
   const auto lo = lower_coordinates(o.parameters), hi = upper_coordinates(o.parameters);
   std::vector<std::vector<double>> u;  // unit cube
   if (o.design == Design::grid) {
@@ -284,6 +343,8 @@ std::vector<DesignPoint> make_design(const DemFitOptions& o) {
         x[i] = static_cast<double>(r % levels) / static_cast<double>(levels - 1);
       u.push_back(x);
     }
+  } else if (o.design == Design::levels) {
+    u = level_design(o, youngs);
   } else {
     const std::size_t n = o.design_points ? o.design_points : (p + 1) * (p + 2);
     std::mt19937_64 gen(o.design_seed);
@@ -297,12 +358,18 @@ std::vector<DesignPoint> make_design(const DemFitOptions& o) {
     }
   }
   std::vector<DesignPoint> d;
+  const std::size_t per_level = o.design == Design::levels ? u.size() / level_count(o, youngs) : 0;
   for (std::size_t k = 0; k < u.size(); ++k) {
     DesignPoint pt;
     pt.index = k;
     for (std::size_t i = 0; i < p; ++i)
       pt.values.push_back(from_coordinate(o.parameters[i], lo[i] + u[k][i] * (hi[i] - lo[i])));
     pt.file = o.work_dir / point_name("point", k);
+    if (per_level) {
+      pt.level = k / per_level;
+      pt.packing =
+          o.work_dir / ("level_" + std::string(pt.level < 10 ? "0" : "") + std::to_string(pt.level) + ".packing");
+    }
     d.push_back(pt);
   }
   return d;
@@ -321,6 +388,39 @@ bool prepare_packing(const simulation::SiloConfig& base, const DemFitOptions& o)
   return true;
 }
 
+namespace {
+// Design::levels: the packings the points to run need and that are not on disk, filled first
+// (`jobs` at once), each at its level's Y_m with the configuration's other parameters.
+void fill_levels(const simulation::SiloConfig& base, const DemFitOptions& o, const std::vector<DesignPoint>& design,
+                 const std::vector<DesignPoint>& todo) {
+  std::vector<const DesignPoint*> firsts;  // the level's first point carries its Y_m
+  for (const auto& pt : todo) {
+    if (pt.packing.empty() || fs::exists(pt.packing)) continue;
+    if (std::none_of(firsts.begin(), firsts.end(), [&](const DesignPoint* f) { return f->level == pt.level; }))
+      firsts.push_back(
+          &*std::find_if(design.begin(), design.end(), [&](const DesignPoint& d) { return d.level == pt.level; }));
+  }
+  const std::size_t youngs = youngs_index(o);
+  std::atomic<std::size_t> done{0};
+  parallel_for(firsts.size(), job_count(o.jobs), [&](std::size_t i) {
+    const auto& pt = *firsts[i];
+    const auto t0 = std::chrono::steady_clock::now();
+    auto c = base;
+    if (youngs < o.parameters.size()) c = with_parameters(base, {o.parameters[youngs]}, {pt.values[youngs]});
+    c.seed = base.seed + 1000 + pt.level;
+    c.threads = o.run_threads;
+    simulation::SiloControl control;
+    control.fill_only = true;
+    control.packing_out = pt.packing;  // written atomically by run_silo
+    (void)simulation::run_silo(c, control);
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    say(o, "level " + std::to_string(pt.level) + " filled (youngs_modulus = " + num(c.youngs_modulus) + ", " +
+               pt.packing.string() + "): " + std::to_string(++done) + "/" + std::to_string(firsts.size()) + ", " +
+               num(s) + " s");
+  });
+}
+}  // namespace
+
 std::size_t run_design(const simulation::SiloConfig& base, const DemFitOptions& o, std::size_t first,
                        std::size_t last) {
   const auto design = make_design(o);
@@ -335,13 +435,15 @@ std::size_t run_design(const simulation::SiloConfig& base, const DemFitOptions& 
   std::vector<DesignPoint> todo;
   for (std::size_t k = first; k < last; ++k)
     if (!fs::exists(design[k].file)) todo.push_back(design[k]);
+  fill_levels(base, o, design, todo);
   std::atomic<std::size_t> done{0};
   parallel_for(todo.size(), job_count(o.jobs), [&](std::size_t i) {
     const auto& pt = todo[i];
     const auto t0 = std::chrono::steady_clock::now();
     auto point_base = base;
     if (o.independent_design_seeds && o.packing.empty()) point_base.seed = base.seed + 1000 + pt.index;
-    auto run = run_point(point_base, o, pt.values, o.run_threads, fs::path(pt.file).replace_extension(".deck"));
+    auto run =
+        run_point(point_base, o, pt.values, o.run_threads, fs::path(pt.file).replace_extension(".deck"), pt.packing);
     run.metadata.extra.set("dem_fit_design_point", static_cast<double>(pt.index), units::dimensionless);
     {
       std::lock_guard<std::mutex> l(hdf5_mutex());
@@ -420,6 +522,17 @@ results::Table design_table(const std::vector<DesignPoint>& design, const std::v
 
 namespace detail {
 
+std::vector<SurfaceAxis> surface_axes(const DemFitOptions& o) {
+  std::vector<SurfaceAxis> axes(o.parameters.size());
+  for (std::size_t i = 0; i < axes.size(); ++i)
+    if (o.youngs_basis == YoungsBasis::overlap && o.parameters[i].name == "youngs_modulus") {
+      axes[i].overlap = true;
+      axes[i].centre = 0.5 * (to_coordinate(o.parameters[i], o.parameters[i].lower) +
+                              to_coordinate(o.parameters[i], o.parameters[i].upper));
+    }
+  return axes;
+}
+
 SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y,
                            const DemObjective& obj, const DemFitOptions& o, const std::vector<double>& start) {
   const auto p = o.parameters.size();
@@ -447,7 +560,7 @@ SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std:
     throw InputError("only " + std::to_string(x.size()) + " usable design runs, a response surface of order " +
                      std::to_string(o.surface_order) + " needs " +
                      std::to_string(ResponseSurface::terms_of(p, o.surface_order)));
-  const ResponseSurface surface(x, yf, o.surface_order);
+  const ResponseSurface surface(x, yf, o.surface_order, surface_axes(o));
   // The DEM's run-to-run scatter (what the surface does not follow, correlated between outputs)
   // and the surface's own prediction error enter the weights: the surface predicts a mean curve
   // from noisy runs; the measured curve scatters about it like run_noise runs (docs/dem-calibration.md).
@@ -559,7 +672,7 @@ std::vector<double> record_band(const DesignData& data, const DemObjective& obj,
                                 const DemFitOptions& o) {
   std::vector<double> band = obj.band();
   if (!o.surface_scatter_in_band) return band;
-  const ResponseSurface bins(data.x, data.y, o.surface_order);
+  const ResponseSurface bins(data.x, data.y, o.surface_order, detail::surface_axes(o));
   if (bins.scatter_dof() >= 1) {
     const auto c = residual_covariance(bins, obj.band(), f.x, o.noise);
     for (std::size_t k = 0; k < band.size(); ++k) band[k] = std::sqrt(c[k * band.size() + k]);
@@ -574,6 +687,7 @@ void describe_surrogate(results::FitRecord& rec, const SurrogateFit& sf, const D
   rec.attributes.set("outputs", to_string(o.outputs));
   rec.attributes.set("engine", to_string(o.engine));
   rec.attributes.set("surface_order", static_cast<double>(o.surface_order), units::dimensionless);
+  rec.attributes.set("youngs_basis", to_string(o.youngs_basis));
   if (sf.bootstrap) {
     rec.attributes.set("covariance",
                        "parametric bootstrap of the whole surrogate fit (" + std::to_string(sf.bootstrap->replicates) +
@@ -612,7 +726,7 @@ DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation:
   std::vector<double> values;
   for (std::size_t i = 0; i < o.parameters.size(); ++i) values.push_back(from_coordinate(o.parameters[i], f.x[i]));
   say(o, "surrogate optimum: " + describe(o.parameters, values) + " (" + results::to_string(f.termination) + ")");
-  std::vector<double> model = ResponseSurface(data.x, data.y, o.surface_order).evaluate(f.x);
+  std::vector<double> model = ResponseSurface(data.x, data.y, o.surface_order, detail::surface_axes(o)).evaluate(f.x);
   std::optional<std::string> confirm_clogged;
   if (o.confirm) {
     prepare_packing(base, o);  // deterministic: the same packing another machine made for the design

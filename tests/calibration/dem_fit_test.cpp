@@ -13,6 +13,7 @@
 #include <functional>
 #include <memory>
 #include <random>
+#include <set>
 
 #include "calibration_test_util.hpp"
 #include "silo/analysis/discharge.hpp"
@@ -79,7 +80,12 @@ cal::DemFitOptions two_parameter_options() {
 }  // namespace
 
 TEST(DemFitInput, DesignAndOutputWordsRoundTrip) {
-  for (auto d : {cal::Design::lhs, cal::Design::grid}) EXPECT_EQ(cal::parse_design(cal::to_string(d)), d);
+  for (auto d : {cal::Design::lhs, cal::Design::grid, cal::Design::levels})
+    EXPECT_EQ(cal::parse_design(cal::to_string(d)), d);
+  for (auto b : {cal::YoungsBasis::log10, cal::YoungsBasis::overlap})
+    EXPECT_EQ(cal::parse_youngs_basis(cal::to_string(b)), b);
+  EXPECT_EQ(cal::to_string(cal::Design::levels), "levels");
+  EXPECT_FALSE(cal::parse_youngs_basis("log").has_value());
   for (auto o : {cal::SurrogateOutputs::summary, cal::SurrogateOutputs::bins})
     EXPECT_EQ(cal::parse_surrogate_outputs(cal::to_string(o)), o);
   EXPECT_EQ(cal::to_string(cal::Design::lhs), "lhs");
@@ -478,6 +484,77 @@ TEST(DemFitSurrogate, ClampedDesignFilesMergedAndClogReported) {
   EXPECT_NE(msg.find("design points missing: 5"), std::string::npos) << msg;
 }
 
+// A levels design: Y_m on its levels (the box's ends included, equally spaced in log10), each level
+// the whole e_n range, every e_n value once, one packing file per level; bad shapes are refused.
+TEST(DemFitDesign, LevelsShareYoungsModulusAndSpanRestitution) {
+  auto o = two_parameter_options();
+  o.design = cal::Design::levels;
+  o.design_levels = 4;
+  o.design_points = 20;
+  o.work_dir = "w";
+  const auto d = cal::make_design(o);
+  ASSERT_EQ(d.size(), 20u);
+  std::set<double> restitutions;
+  for (std::size_t level = 0; level < 4; ++level) {
+    const double log_y = std::log10(5e4) + static_cast<double>(level) / 3.0;
+    double e_lo = 1, e_hi = 0;
+    for (std::size_t j = 0; j < 5; ++j) {
+      const auto& pt = d[level * 5 + j];
+      EXPECT_EQ(pt.level, level);
+      EXPECT_NEAR(std::log10(pt.values[0]), log_y, 1e-12);
+      EXPECT_EQ(pt.packing, std::filesystem::path("w") / ("level_0" + std::to_string(level) + ".packing"));
+      e_lo = std::min(e_lo, pt.values[1]);
+      e_hi = std::max(e_hi, pt.values[1]);
+      restitutions.insert(pt.values[1]);
+    }
+    EXPECT_GT(e_hi - e_lo, 0.75 * 0.6) << "level " << level << " spans e_n";
+  }
+  EXPECT_EQ(restitutions.size(), 20u);
+  EXPECT_GT(*restitutions.begin(), 0.2);
+  EXPECT_LT(*restitutions.rbegin(), 0.8);
+  auto bad = o;
+  bad.design_points = 18;
+  EXPECT_NE(bad.validate().value_or("").find("multiple of the levels"), std::string::npos);
+  bad = o;
+  bad.design_levels = 2;
+  EXPECT_NE(bad.validate().value_or("").find("at least 3 levels"), std::string::npos);
+  bad = o;
+  bad.packing = "p.bin";
+  EXPECT_NE(bad.validate().value_or("").find("no shared packing"), std::string::npos);
+}
+
+// The overlap basis: a response linear and quadratic in u = (Y_m / Y_c)^(-2/3) is one the surface
+// represents exactly (the log10 basis does not), and its Jacobian in log10 Y_m is the chain rule's.
+TEST(DemFitSurrogate, OverlapAxisRepresentsHertzScaling) {
+  const double centre = 5.0;
+  auto response = [&](double log_y, double e) {
+    const double u = std::pow(10.0, -2.0 / 3.0 * (log_y - centre));
+    return std::vector<double>{1.1 + 0.4 * u - 0.05 * u * u + 0.06 * e, 1.7 - 0.1 * u + 0.02 * u * e};
+  };
+  std::vector<std::vector<double>> x, y;
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 3; ++j) {
+      x.push_back({4.6 + 0.37 * i, 0.2 + 0.3 * j});
+      y.push_back(response(x.back()[0], x.back()[1]));
+    }
+  const std::vector<cal::detail::SurfaceAxis> axes{{.overlap = true, .centre = centre}, {}};
+  const cal::detail::ResponseSurface overlap(x, y, 2, axes), log10(x, y, 2);
+  for (std::size_t k = 0; k < 2; ++k) {
+    EXPECT_LT(overlap.rms_residual(k), 1e-12);
+    EXPECT_GT(log10.rms_residual(k), 1e-4);
+  }
+  const std::vector<double> at{5.2, 0.45};
+  const auto jac = overlap.jacobian(at);
+  for (std::size_t i = 0; i < 2; ++i) {
+    auto up = at, down = at;
+    up[i] += 1e-6;
+    down[i] -= 1e-6;
+    const auto a = overlap.evaluate(up), b = overlap.evaluate(down);
+    for (std::size_t k = 0; k < 2; ++k) EXPECT_NEAR(jac[k * 2 + i], (a[k] - b[k]) / 2e-6, 1e-6);
+  }
+  EXPECT_NEAR(overlap.evaluate(at)[0], response(at[0], at[1])[0], 1e-12);
+}
+
 namespace {
 silo::simulation::SiloConfig tiny_silo() {
   silo::simulation::SiloConfig c;
@@ -614,6 +691,38 @@ TEST(DemFitPacking, OtherContactParametersResettledOtherGrainsRefused) {
   EXPECT_NE(m2.find("another silo"), std::string::npos) << m2;
 }
 
+// A levels design runs each level's filling once: every point of a level starts from its level's
+// packing (re-settled with its own e_n), with the level's grains and column.
+TEST(DemFitDesign, LevelsRunFromOneFillingPerLevel) {
+  auto base = tiny_silo();
+  base.grains = 150;
+  base.fill_batches = 1;
+  base.max_discharge_time = 0.2;
+  auto o = two_parameter_options();
+  o.design = cal::Design::levels;
+  o.design_levels = 3;
+  o.design_points = 6;
+  o.jobs = 2;
+  o.work_dir = silo::calibration::test::temp_path("levels");
+  EXPECT_EQ(cal::run_design(base, o, 0, 1000), 6u);
+  const auto d = cal::make_design(o);
+  std::vector<double> h0;
+  for (const auto& pt : d) {
+    ASSERT_TRUE(std::filesystem::exists(pt.packing)) << pt.packing;
+    const auto r = res::read(pt.file);
+    EXPECT_EQ(r.metadata.dem.get_text("packing_resettled").value_or(""), pt.packing.string()) << pt.index;
+    EXPECT_DOUBLE_EQ(r.metadata.youngs_modulus, pt.values[0]);
+    EXPECT_DOUBLE_EQ(r.metadata.restitution, pt.values[1]);
+    if (pt.index % 2 == 1) {  // the level's second point: its first one's packing
+      EXPECT_NEAR(r.metadata.fill_height, h0.back(), 0.01 * base.grain_diameter) << pt.index;
+      EXPECT_EQ(r.metadata.dem.get("grains_total"), res::read(d[pt.index - 1].file).metadata.dem.get("grains_total"));
+    } else {
+      h0.push_back(r.metadata.fill_height);
+    }
+  }
+  EXPECT_EQ(cal::run_design(base, o, 0, 1000), 0u) << "a rerun reuses the points and the packings";
+}
+
 // A real DEM run through an orifice of 1.5 d clogs: clog_reason names it (the surrogate then
 // excludes and reports such a design point, DemFitSurrogate.ClampedDesignFilesMergedAndClogReported).
 TEST(DemFitInput, DemRunThatClogsIsNamed) {
@@ -744,6 +853,43 @@ TEST(DemFitCli, SlurmArrayAndMergeGiveTheOneShotFit) {
   // (250 grains pin e_n down poorly: the value may sit at a bound; the test is about the split.)
   EXPECT_GE(a.value, 0.3);
   EXPECT_LE(a.value, 0.8);
+}
+
+// A levels design on Slurm: an array of one task per level (its packing and its first point) before
+// the design array; the tasks leave the packings and every point, and the merge fits them.
+TEST(DemFitCli, SlurmLevelsFillEachLevelBeforeTheArray) {
+  if (!std::filesystem::exists(SILO_CLI)) GTEST_SKIP() << "build the silo target first";
+  namespace fs = std::filesystem;
+  const auto [config, exp] = toy_fit("slurm_levels");
+  const auto dir = silo::calibration::test::temp_path("slurm_levels");
+  const auto w =
+      silo_cli("fit dem --config " + config.string() + " --experiment " + exp.string() +
+               " --fit youngs_modulus=5e4:5e5,restitution=0.3:0.8 --design levels --design-levels 3"
+               " --design-points 6 --bootstrap 0 --grid-points 6 --youngs-basis overlap --work-dir " +
+               (dir / "runs").string() + " -o " + (dir / "fit.h5").string() + " --slurm " + (dir / "jobs").string());
+  ASSERT_EQ(w.status, 0) << w.output;
+  const std::string levels = silo::calibration::test::slurp(dir / "jobs/levels.sbatch");
+  EXPECT_NE(levels.find("#SBATCH --array=0-2\n"), std::string::npos) << levels;
+  const std::string submit = silo::calibration::test::slurp(dir / "jobs/submit.sh");
+  EXPECT_NE(submit.find("--dependency=afterok:${packing} design.sbatch"), std::string::npos) << submit;
+  for (const char* f : {"levels.sbatch", "design.sbatch", "merge.sbatch", "submit.sh"})
+    EXPECT_EQ(run_shell("bash -n " + (dir / "jobs" / f).string()).status, 0) << f;
+  for (int task : {1, 0, 2}) {
+    const auto r = run_shell("SLURM_ARRAY_TASK_ID=" + std::to_string(task) + " SILO=" + SILO_CLI + " bash " +
+                             (dir / "jobs/levels.sbatch").string());
+    ASSERT_EQ(r.status, 0) << r.output;
+    EXPECT_TRUE(fs::exists(dir / "runs" / ("level_0" + std::to_string(task) + ".packing"))) << task;
+    EXPECT_TRUE(fs::exists(dir / "runs" / ("point_000" + std::to_string(2 * task) + ".h5"))) << task;
+  }
+  for (int task = 0; task < 6; ++task)
+    ASSERT_EQ(run_shell("SLURM_ARRAY_TASK_ID=" + std::to_string(task) + " SILO=" + SILO_CLI + " bash " +
+                        (dir / "jobs/design.sbatch").string())
+                  .status,
+              0)
+        << task;
+  const auto m = run_shell(std::string("SILO=") + SILO_CLI + " bash " + (dir / "jobs/merge.sbatch").string());
+  ASSERT_EQ(m.status, 0) << m.output;
+  EXPECT_EQ(res::read(dir / "fit.h5").fits.at(0).attributes.get_text("youngs_basis"), "overlap");
 }
 
 // --engine liggghts: every DEM run of the fit is a LIGGGHTS deck, written, run and read back; its

@@ -104,11 +104,18 @@ double to_coordinate(const DemParameter& p, double value);
 std::string coordinate_name(const DemParameter& p);
 double from_coordinate(const DemParameter& p, double coordinate);
 
-// The surrogate's design: a seeded Latin hypercube, or a grid of levels^p points.
-enum class Design { lhs, grid };
+// The surrogate's design: a seeded Latin hypercube, a grid of levels^p points, or levels of Y_m
+// that each share one filling (Design::levels: a soft packing's compaction depends on Y_m alone,
+// phi to 1e-4 the same for any e_n, and e_n and mu act only after the filling; so each level's
+// packing is filled once and every point of the level discharges from it with its own e_n, mu).
+enum class Design { lhs, grid, levels };
 // What the response surface models: per curve the mean and the rise over the h window
 // (summary_map), or every bin of every curve.
 enum class SurrogateOutputs { summary, bins };
+// How Y_m enters the response surface: its quadratic in log10 Y_m, or in the Hertz overlap scale
+// (Y_m / Y_c)^(-2/3) that a soft packing's compaction follows (detail::SurfaceAxis). The fit
+// coordinate, its bounds and its error stay log10 Y_m either way.
+enum class YoungsBasis { log10, overlap };
 // Which DEM runs the fit's points: the built-in one in this process, or LIGGGHTS through mpirun
 // (a deck per run beside its results file, written, run and imported: docs/liggghts.md).
 enum class Engine { builtin, liggghts };
@@ -117,15 +124,18 @@ enum class Engine { builtin, liggghts };
 std::string to_string(Design d);
 std::string to_string(SurrogateOutputs o);
 std::string to_string(Engine e);
+std::string to_string(YoungsBasis b);
 std::optional<Design> parse_design(const std::string& word);
 std::optional<SurrogateOutputs> parse_surrogate_outputs(const std::string& word);
 std::optional<Engine> parse_engine(const std::string& word);
+std::optional<YoungsBasis> parse_youngs_basis(const std::string& word);
 
 struct DemFitOptions {
   std::vector<DemParameter> parameters;
   DemObjectiveOptions objective;
   Design design = Design::lhs;
-  std::size_t design_points = 0;  // lhs: 0 means 2 (p+1)(p+2)/2; grid: 0 means 3 levels
+  std::size_t design_points = 0;  // lhs: 0 means 2 (p+1)(p+2)/2; grid: 0 means 3 levels; levels: 0 means 5 a level
+  std::size_t design_levels = 4;  // levels: the Y_m levels (the box's ends included), one filling each
   std::uint64_t design_seed = 1;
   std::filesystem::path work_dir = "demfit_runs";  // point_NNNN.h5 of the design, direct_NNNN.h5
   int jobs = 0;                                    // DEM runs at once (each single-threaded); 0: the cores available
@@ -153,6 +163,7 @@ struct DemFitOptions {
   SurfaceNoise noise;
   SurrogateOutputs outputs = SurrogateOutputs::summary;
   int surface_order = 2;  // 2: quadratic response surface, 1: linear
+  YoungsBasis youngs_basis = YoungsBasis::log10;
   // Surrogate errors: the parametric bootstrap of the whole fit with this many replicates
   // (bootstrap_surrogate), widened by max(1, chi2 / bootstrap mean chi2) and by the t factor
   // dof / (dof - 2) of a noise estimated from dof design residuals. 0: the sandwich covariance.
@@ -168,6 +179,10 @@ struct DesignPoint {
   std::size_t index = 0;
   std::vector<double> values;  // parameter values, same order as DemFitOptions::parameters
   std::filesystem::path file;  // work_dir/point_NNNN.h5
+  // Design::levels: the level and its packing (work_dir/level_NN.packing), filled at the level's
+  // Y_m with the configuration's e_n and mu and seed base.seed + 1000 + level.
+  std::size_t level = 0;
+  std::filesystem::path packing;
 };
 
 // Makes options.packing from `base` (fill only) when it is set and absent; returns whether it did.

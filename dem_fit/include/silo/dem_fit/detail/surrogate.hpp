@@ -13,15 +13,30 @@
 
 namespace silo::dem_fit::detail {
 
-// Quadratic response surface per output: y_k(x) = c0 + sum c_i x_i + sum_{i<=j} c_ij x_i x_j in the
-// fit coordinates (log10 Y_m, e_n, mu), by linear least squares (Eigen, column-pivoted QR); order 1:
-// the linear part only (small designs in a narrow box).
+// How a fit coordinate x enters the surface's polynomial: as itself, or (log10 Y_m) as the Hertz
+// overlap scale u = (Y_m / Y_c)^(-2/3) = 10^(-2/3 (x - x_c)). A soft packing's compaction, and with it
+// Q and F_b/W, follows the grains' relative overlap, delta/d ~ (p / Y_m)^(2/3): over a decade of Y_m
+// the features are close to linear in u and far from quadratic in log10 Y_m (docs/dem-calibration.md).
+struct SurfaceAxis {
+  bool overlap = false;
+  double centre = 0;             // x_c, log10 of the reference Y_c (the box's centre)
+  double of(double x) const;     // u(x)
+  double slope(double x) const;  // du/dx
+};
+
+// Quadratic response surface per output: y_k(x) = c0 + sum c_i u_i + sum_{i<=j} c_ij u_i u_j in the
+// fit coordinates (log10 Y_m, e_n, mu), each through its SurfaceAxis (u_i = x_i without one), by
+// linear least squares (Eigen, column-pivoted QR); order 1: the linear part only (small designs in a
+// narrow box).
 class ResponseSurface {
  public:
   // x: n points of p coordinates; y: n rows of m outputs. Needs n >= terms: (p+1)(p+2)/2, order 1: p+1.
-  ResponseSurface(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y, int order = 2);
+  // axes: empty (every coordinate as itself) or one per coordinate.
+  ResponseSurface(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y, int order = 2,
+                  std::vector<SurfaceAxis> axes = {});
   static std::size_t terms_of(std::size_t p, int order) { return order == 1 ? p + 1 : (p + 1) * (p + 2) / 2; }
   int order() const { return order_; }
+  const std::vector<SurfaceAxis>& axes() const { return axes_; }
   std::size_t dimension() const { return p_; }
   std::size_t outputs() const { return m_; }
   std::vector<double> evaluate(const std::vector<double>& x) const;
@@ -40,13 +55,18 @@ class ResponseSurface {
 
  private:
   std::vector<double> features(const std::vector<double>& x) const;
+  std::vector<double> axis_values(const std::vector<double>& x) const;  // u(x)
   int order_ = 2;
+  std::vector<SurfaceAxis> axes_;
   std::size_t p_ = 0, m_ = 0, terms_ = 0, dof_ = 0;
   std::vector<double> coef_;  // [k][term]
   std::vector<double> rms_;
   std::vector<double> scatter_;  // [m][m]
   std::vector<double> ata_inv_;  // [terms][terms]
 };
+
+// The axes of the fit's surface: the overlap scale for Y_m (centred in its box) when the options ask.
+std::vector<SurfaceAxis> surface_axes(const DemFitOptions& options);
 
 std::vector<double> residual_covariance(const ResponseSurface& surface, const std::vector<double>& band,
                                         const std::vector<double>& x, const SurfaceNoise& noise);
