@@ -5,7 +5,7 @@ summary features of the design runs and of the experiments' single discharges (Q
 fit's h window: mean and rise), their derivatives on a quadratic through the design, the run noise of
 the design (about the quadratic) and of the experiments (independent fillings), and the response to
 0.1 in log10 Y_m and in e_n in units of one discharge's noise.
-    demfit_paper_twin.py WORK DESIGN [--h-min 0.1 --h-max 0.45 --bins 20]"""
+    demfit_paper_twin.py WORK DESIGN [--h-min 0.1 --h-max 0.45 --bins 20 --basis log10|overlap]"""
 import argparse, glob, math, os
 import numpy as np
 import h5py
@@ -16,6 +16,7 @@ ap.add_argument("design")
 ap.add_argument("--h-min", type=float, default=0.1)
 ap.add_argument("--h-max", type=float, default=0.45)
 ap.add_argument("--bins", type=int, default=20)
+ap.add_argument("--basis", choices=("log10", "overlap"), default="log10", help="the fit's --youngs-basis")
 a = ap.parse_args()
 
 
@@ -98,17 +99,31 @@ for pth in pts:
         x.append([math.log10(float(md["youngs_modulus"][()])), float(md["restitution"][()])])
     y.append(features(pth))
 x, y = np.array(x), np.array(y)
+centre = 0.5 * (x[:, 0].min() + x[:, 0].max())  # silo fit dem centres the overlap scale in its box
+bases = {"log10": (lambda ly: ly, lambda ly: 1.0),
+         "overlap": (lambda ly: 10 ** (-2 / 3 * (ly - centre)), lambda ly: -2 / 3 * math.log(10) * 10 ** (-2 / 3 * (ly - centre)))}
 if len(x) >= 7:
-    def phi(v):
-        return np.array([1, v[0], v[1], v[0] ** 2, v[0] * v[1], v[1] ** 2])
-    A = np.array([phi(v) for v in x])
-    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
-    resid = y - A @ coef
-    design_sd = np.sqrt((resid ** 2).sum(axis=0) / (len(x) - 6))
-    def grad(v):
-        dx = np.array([0, 1, 0, 2 * v[0], v[1], 0])
-        de = np.array([0, 0, 1, 0, v[0], 2 * v[1]])
-        return dx @ coef, de @ coef
+    def surface(basis):
+        u_of, du = bases[basis]
+        def phi(v):
+            u = u_of(v[0])
+            return np.array([1, u, v[1], u ** 2, u * v[1], v[1] ** 2])
+        A = np.array([phi(v) for v in x])
+        coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+        resid = y - A @ coef
+        sd = np.sqrt((resid ** 2).sum(axis=0) / (len(x) - 6))
+        loo = []  # leave-one-out prediction errors
+        for i in range(len(x)):
+            keep = np.arange(len(x)) != i
+            c, *_ = np.linalg.lstsq(A[keep], y[keep], rcond=None)
+            loo.append(y[i] - A[i] @ c)
+        def grad(v):
+            u = u_of(v[0])
+            dx = np.array([0, 1, 0, 2 * u, v[1], 0]) * du(v[0])
+            de = np.array([0, 0, 1, 0, u, 2 * v[1]])
+            return dx @ coef, de @ coef
+        return phi, coef, resid, sd, np.sqrt(np.mean(np.array(loo) ** 2, axis=0)), grad
+    phi, coef, resid, design_sd, loo_sd, grad = surface(a.basis)
     # the experiments' single discharges: noise from the spread of each experiment's repeats
     diffs, bias = [], []
     for r in rows:
@@ -128,6 +143,21 @@ if len(x) >= 7:
     for k, nm in enumerate(names):
         print(f"| {nm} | {phi(v0) @ coef[:, k]:.4g} | {gy[k]:+.4g} | {ge[k]:+.4g} | {design_sd[k]:.3g} | {exp_sd[k]:.3g} | "
               f"{0.1 * abs(gy[k]) / exp_sd[k]:.2f} | {0.1 * abs(ge[k]) / exp_sd[k]:.2f} |")
+    print(f"the surface's basis for Y_m, by its fit to the design (in units of one discharge's sd): "
+          "scatter about it (n - 6 dof) and leave-one-out prediction error")
+    for basis in bases:
+        _, _, _, sd_b, loo_b, _ = surface(basis)
+        print(f"  {basis:8s} scatter " + ", ".join(f"{v:.1f}" for v in sd_b / exp_sd) +
+              "; leave-one-out " + ", ".join(f"{v:.1f}" for v in loo_b / exp_sd))
+    levels = np.unique(np.round(x[:, 0], 9))
+    if len(levels) < len(x):
+        # A levels design: points of a level share their packing. Their mean residual scatters by
+        # sd / sqrt(m) if the packing adds nothing to the noise; the ratio says how much more it does.
+        m = len(x) / len(levels)
+        means = np.array([resid[np.isclose(x[:, 0], lv)].mean(axis=0) for lv in levels])
+        ratio = np.sqrt((means ** 2).mean(axis=0) * m) / design_sd
+        print(f"shared packings: {len(levels)} levels of {m:.0f} points; rms of the level means of the residuals "
+              f"over sd / sqrt({m:.0f}) (1: the packing adds no noise of its own): " + ", ".join(f"{v:.2f}" for v in ratio))
     if bias:
         b = np.array(bias)
         print("experiment means about the design's surface at their truths (in units of one discharge's sd / sqrt(repeats)):")

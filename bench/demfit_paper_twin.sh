@@ -59,4 +59,5 @@ for truth in $truths; do
   i=$((i + 1))
 done
 echo "load after: $(uptime)"
-/usr/bin/python3 "$here/demfit_paper_twin.py" "$work" "$design"
+basis=$(sed -n 's/^--youngs-basis=//p' "$paper/fit_dem.args")
+/usr/bin/python3 "$here/demfit_paper_twin.py" "$work" "$design" --basis "${basis:-log10}"

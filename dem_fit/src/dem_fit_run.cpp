@@ -307,14 +307,17 @@ std::vector<std::vector<double>> level_design(const DemFitOptions& o, std::size_
   std::vector<std::vector<double>> u(n, std::vector<double>(p, 0.5));
   std::mt19937_64 gen(o.design_seed);
   bool lattice_used = false;
+  std::vector<std::size_t> level_of(n), stratum_of(n);  // point k: level k / m, e_n stratum j L + l
+  for (std::size_t k = 0; k < n; ++k) {
+    level_of[k] = k / per_level;
+    stratum_of[k] = (k % per_level) * levels + level_of[k];
+  }
   for (std::size_t i = 0; i < p; ++i) {
     if (i == youngs) {
-      for (std::size_t k = 0; k < n; ++k)
-        u[k][i] = static_cast<double>(k / per_level) / static_cast<double>(levels - 1);
+      for (std::size_t k = 0; k < n; ++k) u[k][i] = static_cast<double>(level_of[k]) / static_cast<double>(levels - 1);
     } else if (!lattice_used) {
       lattice_used = true;
-      for (std::size_t k = 0; k < n; ++k)
-        u[k][i] = (static_cast<double>((k % per_level) * levels + k / per_level) + 0.5) / static_cast<double>(n);
+      for (std::size_t k = 0; k < n; ++k) u[k][i] = (static_cast<double>(stratum_of[k]) + 0.5) / static_cast<double>(n);
     } else {
       std::vector<std::size_t> perm(n);
       for (std::size_t k = 0; k < n; ++k) perm[k] = k;
