@@ -276,7 +276,7 @@ std::string add_chi2_map(Figure& fig, const results::Table& surface, const Plane
   std::string element = data_ref(fig.add_data(b)) + " using 1:2:3 with image notitle";
   fig.add("set palette defined (0 '#08306b', 0.1 '#2171b5', 0.3 '#6baed6', 0.6 '#c6dbef', 1 '#f7fbff')");
   fig.add(
-      "set cbrange [0:25]\nset cbtics 5 scale 0.5\nset cblabel \"Δχ^2 (surrogate)\" offset -0.5,0\nset colorbox user "
+      "set cbrange [0:25]\nset cbtics 5 scale 0.5\nset cblabel \"Δχ^2 (surrogate)\" offset 0.8,0\nset colorbox user "
       "origin screen " +
       num((plane.right + 0.25) / fw) + ", screen " + num(plane.bottom / fh) + " size screen " + num(0.25 / fw) +
       ", screen " + num((plane.top - plane.bottom) / fh));
