@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The full-size twin benchmark of the DEM fit (bench/README-demfit.md, "The paper at full size"): the
-# paper's soft silo (data_samples/paper/dem/soft.toml, 17,500 grains), one shared design of 10 full-size
-# DEM fillings and discharges (the one scripts/paper.sh makes: the same fit_soft.toml and fit_dem.args), and
+# paper's soft silo (data_samples/paper/dem/soft.toml, 17,500 grains), one shared design of 20 full-size
+# discharges from 4 fillings, one a level of Y_m (the one scripts/paper.sh makes: the same fit_soft.toml
+# and fit_dem.args), and
 # twin experiments at several true (Y_m, e_n), each the average of TWIN_REPEATS full-size DEM
 # discharges with their own fillings (seeds 200 + 10 i + r; the paper's truth uses the bundled
 # data_samples/paper/dem/runs/soft_r.h5, seeds 1..4). Each is fitted as scripts/paper.sh fits
@@ -12,7 +13,7 @@
 # TWIN_DESIGN a dem_fit_runs folder of scripts/paper.sh to reuse (default: made in TWIN_WORK/design)
 # TWIN_TRUTHS "Y_m:e_n ..." (default "1.25e5:0.5 6e4:0.7 2.5e5:0.35 8e4:0.3 3.5e5:0.75")
 # TWIN_REPEATS discharges per experiment (default 2)
-# Cost on 2 cores: about 4 min per experiment discharge (2 threads), and about 32 min for the design
+# Cost on 2 cores: about 4.5 min per experiment discharge (2 threads), and about 31 min for the design
 # when it is not reused (a fit without its confirming run takes a second).
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)

@@ -237,7 +237,14 @@ void add_curve_panels(Figure& fig, const results::FitRecord& fit, const DemCurve
     const bool lowest = ci + 1 == present.size();
     const std::string name =
         fit.attributes.get_text("curve_" + std::to_string(c)).value_or("curve " + std::to_string(c));
-    const int bi = fig.add_data(dem_curve_block(curves, c, name, ds));
+    const auto block = dem_curve_block(curves, c, name, ds);
+    // A panel 3 cm tall holds about 5 labelled ticks (gnuplot's own choice packed 12 into 0.6..1.7).
+    double lo = INFINITY, hi = -INFINITY;
+    for (std::size_t k = 0; k < block.values[1].size(); ++k)
+      for (double v :
+           {block.values[1][k] - block.values[2][k], block.values[1][k] + block.values[2][k], block.values[3][k]})
+        if (std::isfinite(v)) lo = std::min(lo, v), hi = std::max(hi, v);
+    const int bi = fig.add_data(block);
     const double bottom = top - DemReportLayout::curve_cm * lay.scale + (lowest ? 0.9 : 0.15);
     fig.add(detail::place(fig, {lay.left, lay.right, bottom, top - 0.15}));
     const std::string ylabel = name == names::flow_rate                ? "Q (kg/s)"
@@ -245,13 +252,14 @@ void add_curve_panels(Figure& fig, const results::FitRecord& fit, const DemCurve
                                                                        : name;
     fig.add("set xlabel " + quote(lowest ? hlabel : "") + " offset 0,0.4\nset format x " + quote(lowest ? "%g" : "") +
             "\nset ylabel " + quote(ylabel) +
-            "\nset key top left Left reverse samplen 2\nset autoscale\nset offsets 0, 0, graph 0.1, graph 0.1");
+            "\nset key top left Left reverse samplen 2\nset autoscale\nset offsets 0, 0, graph 0.1, graph 0.1" +
+            (hi > lo ? "\nset ytics " + num(detail::nice_step(lo, hi, 5)) : "\nset ytics autofreq"));
     fig.add("plot " + data_ref(bi) + " using 1:2:3 with yerrorbars lt 1 pt 7 ps 0.45 lw 0.8 title \"measured\", " +
             data_ref(bi) + " using 1:4 with linespoints lt 2 pt 6 ps 0.45 lw 1.5 title \"DEM at the fit\"");
     top = bottom;
   }
   // The plane is drawn without the curves' offsets and without the text, which the panels repeated.
-  fig.add("set offsets 0, 0, 0, 0\nunset label");
+  fig.add("set offsets 0, 0, 0, 0\nunset label\nset ytics autofreq");
 }
 
 // The range the plane shows: the design's box, widened to the surrogate's map.
