@@ -48,9 +48,10 @@ std::string num(double v) {
   return s.str();
 }
 
-std::string point_name(const char* prefix, std::size_t i) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%s_%04zu.h5", prefix, i);
+// work_dir's numbered files: point_0007.h5, direct_0003.h5, level_02.packing.
+std::string numbered_name(const char* prefix, std::size_t i, const char* extension = ".h5", int digits = 4) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%s_%0*zu%s", prefix, digits, i, extension);
   return buf;
 }
 
@@ -258,6 +259,15 @@ std::optional<SurrogateOutputs> parse_surrogate_outputs(const std::string& word)
   return parse_word(outputs_words, word);
 }
 
+namespace {
+// The index of Y_m among the parameters (p when it is not fitted: a levels design has one level).
+std::size_t youngs_index(const DemFitOptions& o) {
+  std::size_t i = 0;
+  while (i < o.parameters.size() && o.parameters[i].name != "youngs_modulus") ++i;
+  return i;
+}
+}  // namespace
+
 std::optional<std::string> DemFitOptions::validate() const {
   if (parameters.empty()) return "no DEM parameter to fit";
   if (auto e = objective.validate()) return e;
@@ -271,8 +281,7 @@ std::optional<std::string> DemFitOptions::validate() const {
   if (design == Design::levels) {
     if (!packing.empty()) return "a levels design fills a packing per level of Y_m; no shared packing with it";
     if (engine == Engine::liggghts) return "a levels design shares fillings, the built-in DEM's; not with LIGGGHTS";
-    const bool youngs_fitted = std::any_of(parameters.begin(), parameters.end(),
-                                           [](const DemParameter& q) { return q.name == "youngs_modulus"; });
+    const bool youngs_fitted = youngs_index(*this) < parameters.size();
     if (youngs_fitted && design_levels < 3) return "a levels design needs at least 3 levels of Y_m for a quadratic";
     if (!youngs_fitted && design_levels != 1) return "a levels design without Y_m has one level (--design-levels 1)";
     if (design_points && design_points % design_levels)
@@ -285,12 +294,6 @@ std::optional<std::string> DemFitOptions::validate() const {
 }
 
 namespace {
-// Design::levels: the index of Y_m among the parameters (p when it is not fitted: one level).
-std::size_t youngs_index(const DemFitOptions& o) {
-  std::size_t i = 0;
-  while (i < o.parameters.size() && o.parameters[i].name != "youngs_modulus") ++i;
-  return i;
-}
 std::size_t level_count(const DemFitOptions& o, std::size_t youngs) {
   return youngs < o.parameters.size() ? o.design_levels : 1;
 }
@@ -367,11 +370,10 @@ std::vector<DesignPoint> make_design(const DemFitOptions& o) {
     pt.index = k;
     for (std::size_t i = 0; i < p; ++i)
       pt.values.push_back(from_coordinate(o.parameters[i], lo[i] + u[k][i] * (hi[i] - lo[i])));
-    pt.file = o.work_dir / point_name("point", k);
+    pt.file = o.work_dir / numbered_name("point", k);
     if (per_level) {
       pt.level = k / per_level;
-      pt.packing =
-          o.work_dir / ("level_" + std::string(pt.level < 10 ? "0" : "") + std::to_string(pt.level) + ".packing");
+      pt.packing = o.work_dir / numbered_name("level", pt.level, ".packing", 2);
     }
     d.push_back(pt);
   }
@@ -821,7 +823,7 @@ class DirectCost final : public ceres::CostFunction {
       v.push_back(from_coordinate(o_.parameters[i], std::clamp(x[i], lo_[i], hi_[i])));
     static std::atomic<std::size_t> decks{0};
     auto run =
-        run_point(base_, o_, v, 1, fs::path(o_.work_dir / point_name("direct", decks++)).replace_extension(".deck"));
+        run_point(base_, o_, v, 1, fs::path(o_.work_dir / numbered_name("direct", decks++)).replace_extension(".deck"));
     std::lock_guard<std::mutex> l(m_);
     const auto index = runs++;
     std::optional<std::vector<double>> res;
