@@ -1,5 +1,6 @@
 // silo fit dem: the DEM's soft-grain parameters (Y_m, e_n, mu) fitted to a measured discharge
 // (docs/dem-calibration.md). Thin over silo::calibration's dem_fit.
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -36,7 +37,8 @@ void write_script(const fs::path& path, const std::string& text) {
 }
 
 struct FitDemArgs {
-  std::string experiment, config, fit = "youngs_modulus,restitution", output = "dem_fit.h5", work = "demfit_runs";
+  std::vector<std::string> experiments;  // one per orifice: the config's first, then the extra ones
+  std::string config, fit = "youngs_modulus,restitution", output = "dem_fit.h5", work = "demfit_runs";
   std::string design = "lhs", points, packing, outputs = "summary", youngs_basis = "log10";
   std::string engine = "builtin", liggghts = "liggghts", mpirun = "mpirun";
   std::size_t design_points = 0, design_levels = 4, grid_points = 20, bootstrap = 400;
@@ -61,6 +63,8 @@ std::string slurm_design_options(const FitDemArgs& sa) {
   if (sa.engine == "liggghts")
     design << " --liggghts " << shell_word(sa.liggghts) << " --mpirun " << shell_word(sa.mpirun);
   if (!sa.packing.empty()) design << " --packing " << shell_word(absolute(sa.packing));
+  if (sa.experiments.size() > 1)  // the experiments' orifices are the design's
+    for (const auto& e : sa.experiments) design << " --experiment " << shell_word(absolute(e));
   return design.str();
 }
 
@@ -68,11 +72,12 @@ std::string slurm_design_options(const FitDemArgs& sa) {
 std::string slurm_fit_options(const FitDemArgs& sa) {
   std::ostringstream fit_opts;
   fit_opts.precision(17);  // h_min, h_max and the floors as given
-  fit_opts << " --experiment " << shell_word(absolute(sa.experiment)) << " -o " << shell_word(absolute(sa.output))
-           << " --grid-points " << sa.grid_points << " --band-floor " << sa.floor << " --run-noise " << sa.run_noise
-           << " --noise-shrinkage " << sa.shrinkage << " --outputs " << sa.outputs << " --surface-order "
-           << sa.surface_order << " --youngs-basis " << sa.youngs_basis << " --bootstrap " << sa.bootstrap
-           << " --max-iterations " << sa.max_iterations << " -j " << sa.threads_per_run;
+  if (sa.experiments.size() == 1) fit_opts << " --experiment " << shell_word(absolute(sa.experiments[0]));
+  fit_opts << " -o " << shell_word(absolute(sa.output)) << " --grid-points " << sa.grid_points << " --band-floor "
+           << sa.floor << " --run-noise " << sa.run_noise << " --noise-shrinkage " << sa.shrinkage << " --outputs "
+           << sa.outputs << " --surface-order " << sa.surface_order << " --youngs-basis " << sa.youngs_basis
+           << " --bootstrap " << sa.bootstrap << " --max-iterations " << sa.max_iterations << " -j "
+           << sa.threads_per_run;
   if (is_given(sa.h_min)) fit_opts << " --h-min " << sa.h_min;
   if (is_given(sa.h_max)) fit_opts << " --h-max " << sa.h_max;
   if (sa.no_flow_rate) fit_opts << " --no-flow-rate";
@@ -192,12 +197,44 @@ dem_fit::DemFitOptions fit_dem_options(const FitDemArgs& a) {
   return o;
 }
 
+std::string millimetres(double metres) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.1f mm", metres * 1e3);
+  return buf;
+}
+
+// The experiments read back, and the orifices of the design: the second and further experiments'
+// (each must record its orifice diameter).
+std::vector<results::Run> read_experiments(const FitDemArgs& a, const simulation::SiloConfig& base,
+                                           dem_fit::DemFitOptions& o) {
+  std::vector<results::Run> runs;
+  for (std::size_t j = 0; j < a.experiments.size(); ++j) {
+    runs.push_back(results::read(a.experiments[j], {.raw = false, .snapshots = false, .fields = false}));
+    if (a.experiments.size() == 1) break;
+    const double d = runs.back().metadata.orifice_diameter;
+    if (!is_given(d))
+      throw InputError(a.experiments[j] +
+                       ": no metadata orifice_diameter: with several experiments each must say its "
+                       "orifice");
+    if (j == 0 && std::abs(d - base.orifice_diameter) > 1e-4)
+      throw InputError(a.experiments[j] + ": recorded through D = " + millimetres(d) + ", " + a.config +
+                       " has D = " + millimetres(base.orifice_diameter) +
+                       " (the first experiment goes with the configuration's orifice)");
+    if (j > 0) o.extra_orifice_diameters.push_back(d);
+  }
+  return runs;
+}
+
 void run_fit_dem(const FitDemArgs& a) {
   const auto base = simulation::load_silo_config(a.config);
-  const dem_fit::DemFitOptions o = fit_dem_options(a);
+  dem_fit::DemFitOptions o = fit_dem_options(a);
+  if (auto e = o.validate()) throw InputError("fit dem: " + *e);
+  if (a.direct && a.experiments.size() > 1)
+    throw InputError("fit dem --direct fits one experiment; several orifices need the surrogate");
+  const auto experiments = read_experiments(a, base, o);
   if (auto e = o.validate()) throw InputError("fit dem: " + *e);
   if (!a.slurm.empty()) {
-    if (a.experiment.empty()) throw InputError("fit dem --slurm: --experiment is needed for the merge job");
+    if (a.experiments.empty()) throw InputError("fit dem --slurm: --experiment is needed for the merge job");
     if (a.design_only || a.merge || a.direct)
       throw InputError("fit dem --slurm excludes --design-only, --merge and --direct");
     write_slurm_scripts(a, o);
@@ -209,28 +246,45 @@ void run_fit_dem(const FitDemArgs& a) {
     std::printf("%zu design runs written to %s\n", n, o.work_dir.string().c_str());
     return;
   }
-  if (a.experiment.empty()) throw InputError("fit dem: --experiment is needed to fit");
-  const auto experiment = results::read(a.experiment, {.raw = false, .snapshots = false, .fields = false});
+  if (experiments.empty()) throw InputError("fit dem: --experiment is needed to fit");
   dem_fit::DemFitResult r;
   if (a.direct) {
-    r = dem_fit::fit_dem_direct(experiment, base, o);
+    r = dem_fit::fit_dem_direct(experiments[0], base, o);
   } else {
     if (!a.merge) dem_fit::run_design(base, o, 0, static_cast<std::size_t>(-1));
-    r = dem_fit::fit_dem_surrogate(experiment, base, o);
+    std::vector<const results::Run*> ptrs;
+    ptrs.reserve(experiments.size());
+    for (const auto& e : experiments) ptrs.push_back(&e);
+    r = dem_fit::fit_dem_surrogate(ptrs, base, o);
   }
-  r.best.metadata.derived_from.push_back(experiment.metadata.run_id.empty() ? a.experiment
-                                                                            : experiment.metadata.run_id);
-  r.best.metadata.extra.set("dem_fit_experiment", a.experiment);
+  std::string names;
+  for (std::size_t j = 0; j < experiments.size(); ++j) {
+    const auto& id = experiments[j].metadata.run_id;
+    r.best.metadata.derived_from.push_back(id.empty() ? a.experiments[j] : id);
+    names += (j ? ", " : "") + a.experiments[j];
+  }
+  r.best.metadata.extra.set("dem_fit_experiment", names);
   results::write(a.output, r.best);
   std::printf("%s", dem_fit::summarize(r).c_str());
   std::printf("best run with /fits/dem: %s\n", a.output.c_str());
+  // The other orifices' confirming runs beside it: dem_fit_orifice_46.0mm.h5
+  for (std::size_t j = 0; j < r.orifice_runs.size(); ++j) {
+    const fs::path out(a.output);
+    const auto file =
+        out.parent_path() /
+        (out.stem().string() + "_" + dem_fit::orifice_directory(o, o.extra_orifice_diameters[j]).filename().string() +
+         out.extension().string());
+    results::write(file, r.orifice_runs[j]);
+    std::printf("its run through the orifice of %s: %s\n", a.experiments[j + 1].c_str(), file.string().c_str());
+  }
 }
 
 // What the design is: the parameters and their box, the points, where the runs go.
 void add_design_options(CLI::App* cmd, FitDemArgs& a) {
-  cmd->add_option("--experiment", a.experiment,
-                  "measured run or average with /discharge (fill_height, flow_rate, "
-                  "basal_force_normalized, optional _sem/_std bands)")
+  cmd->add_option("--experiment", a.experiments,
+                  "measured run or average with /discharge (fill_height, flow_rate, basal_force_normalized, optional "
+                  "_sem/_std bands); repeat for a second orifice: the first goes with --config's orifice, each further "
+                  "one with the orifice its metadata records (its design runs in --work-dir/orifice_<D>mm)")
       ->check(CLI::ExistingFile);
   add_inputs(cmd, "--config", a.config, "DEM configuration (TOML, docs/dem-model.md); reduced sizes are fine");
   cmd->add_option("--fit", a.fit,

@@ -96,8 +96,10 @@ results::Run run_liggghts(const simulation::SiloConfig& c, const DemFitOptions& 
 
 // One DEM run at `values`, from `packing` when one is given (a levels design), else from the shared
 // packing when there is one; the LIGGGHTS engine keeps its deck in `deck`.
+// `packing_out`: the filling is saved there too (the confirming run of several orifices).
 results::Run run_point(const simulation::SiloConfig& base, const DemFitOptions& o, const std::vector<double>& values,
-                       int threads, const fs::path& deck, const fs::path& packing = {}) {
+                       int threads, const fs::path& deck, const fs::path& packing = {},
+                       const fs::path& packing_out = {}) {
   auto c = with_parameters(base, o.parameters, values);
   c.threads = threads;
   if (o.engine == Engine::liggghts) return run_liggghts(c, o, deck, threads);
@@ -108,6 +110,7 @@ results::Run run_point(const simulation::SiloConfig& base, const DemFitOptions& 
     control.packing_in = start;
     control.resettle_packing = true;
   }
+  control.packing_out = packing_out;
   return simulation::run_silo(c, control);
 }
 
@@ -164,7 +167,10 @@ std::vector<double> upper_coordinates(const std::vector<DemParameter>& ps) {
   return v;
 }
 
-results::FitRecord make_record(const DemFitOptions& o, const CoordinateFit& f, const DemObjective& obj,
+// The fit record; `parts` are the compared experiments (one per orifice, `orifices` in m: the curve
+// names say which when there are several), `model` and `bands` their bins end to end.
+results::FitRecord make_record(const DemFitOptions& o, const CoordinateFit& f,
+                               const std::vector<const DemObjective*>& parts, const std::vector<double>& orifices,
                                const std::vector<double>& model, const std::vector<double>& bands,
                                const std::string& path) {
   results::FitRecord rec;
@@ -173,7 +179,9 @@ results::FitRecord make_record(const DemFitOptions& o, const CoordinateFit& f, c
   rec.termination = f.termination;
   rec.message = f.message;
   rec.iterations = f.iterations;
-  rec.num_residuals = static_cast<int>(obj.size());
+  std::size_t bins = 0;
+  for (const auto* part : parts) bins += part->size();
+  rec.num_residuals = static_cast<int>(bins);
   rec.initial_cost = f.initial_cost;
   rec.final_cost = f.final_cost;
   const auto p = o.parameters.size();
@@ -209,20 +217,27 @@ results::FitRecord make_record(const DemFitOptions& o, const CoordinateFit& f, c
                          ? "(J^T C^-1 J)^-1 in (log10 Y_m, e_n, mu), C = bands + DEM run noise + surface error, "
                            "scaled by max(1, chi2 / (N - p))"
                          : "Ceres covariance in (log10 Y_m, e_n, mu) scaled by 2 cost / (N - p)");
-  const auto curves = obj.curve_names();
-  for (std::size_t c = 0; c < curves.size(); ++c) rec.attributes.set("curve_" + std::to_string(c), curves[c]);
-  const auto n = obj.grid().size();
   std::vector<double> h, curve, data, mod, band, res;
-  for (std::size_t c = 0; c < curves.size(); ++c)
-    for (std::size_t k = 0; k < n; ++k) {
-      const auto j = c * n + k;
-      h.push_back(obj.grid()[k]);
-      curve.push_back(static_cast<double>(c));
-      data.push_back(obj.measured()[j]);
-      mod.push_back(model[j]);
-      band.push_back(bands[j]);
-      res.push_back((model[j] - obj.measured()[j]) / bands[j]);
+  std::size_t c0 = 0, j = 0;
+  for (std::size_t q = 0; q < parts.size(); ++q) {
+    const auto& obj = *parts[q];
+    const auto curves = obj.curve_names();
+    const auto n = obj.grid().size();
+    for (std::size_t c = 0; c < curves.size(); ++c) {
+      std::string name = curves[c];
+      if (parts.size() > 1) name += " (D = " + num(orifices[q] * 1e3) + " mm)";
+      rec.attributes.set("curve_" + std::to_string(c0 + c), name);
+      for (std::size_t k = 0; k < n; ++k, ++j) {
+        h.push_back(obj.grid()[k]);
+        curve.push_back(static_cast<double>(c0 + c));
+        data.push_back(obj.measured()[c * n + k]);
+        mod.push_back(model[j]);
+        band.push_back(bands[j]);
+        res.push_back((model[j] - obj.measured()[c * n + k]) / bands[j]);
+      }
     }
+    c0 += curves.size();
+  }
   rec.residuals.set(names::fill_height, units::metre, std::move(h));
   rec.residuals.set("curve", units::dimensionless, std::move(curve));
   rec.residuals.set("data", "mixed", std::move(data));  // curve 0: kg/s, curve 1: F_b/W (attributes)
@@ -287,6 +302,14 @@ std::optional<std::string> DemFitOptions::validate() const {
     if (design_points && design_points % design_levels)
       return "a levels design needs the design points (" + std::to_string(design_points) +
              ") to be a multiple of the levels (" + std::to_string(design_levels) + ")";
+  }
+  for (std::size_t k = 0; k < extra_orifice_diameters.size(); ++k) {
+    const double d = extra_orifice_diameters[k];
+    if (!(d > 0) || !std::isfinite(d))
+      return "an extra orifice diameter must be positive, got " + std::to_string(d) + " m";
+    for (std::size_t j = 0; j < k; ++j)
+      if (std::abs(extra_orifice_diameters[j] - d) < 1e-5)
+        return "the extra orifice diameter " + std::to_string(d) + " m is given twice";
   }
   if (bootstrap > 100000) return "at most 100000 bootstrap replicates, got " + std::to_string(bootstrap);
   if (!(step_log_youngs > 0) || !(step_linear > 0)) return "finite-difference steps must be positive";
@@ -371,6 +394,8 @@ std::vector<DesignPoint> make_design(const DemFitOptions& o) {
     for (std::size_t i = 0; i < p; ++i)
       pt.values.push_back(from_coordinate(o.parameters[i], lo[i] + u[k][i] * (hi[i] - lo[i])));
     pt.file = o.work_dir / numbered_name("point", k);
+    for (double dk : o.extra_orifice_diameters)
+      pt.orifice_files.push_back(orifice_directory(o, dk) / pt.file.filename());
     if (per_level) {
       pt.level = k / per_level;
       pt.packing = o.work_dir / numbered_name("level", pt.level, ".packing", 2);
@@ -378,6 +403,12 @@ std::vector<DesignPoint> make_design(const DemFitOptions& o) {
     d.push_back(pt);
   }
   return d;
+}
+
+fs::path orifice_directory(const DemFitOptions& o, double diameter) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "orifice_%.1fmm", diameter * 1e3);
+  return o.work_dir / buf;
 }
 
 bool prepare_packing(const simulation::SiloConfig& base, const DemFitOptions& o) {
@@ -437,28 +468,47 @@ std::size_t run_design(const simulation::SiloConfig& base, const DemFitOptions& 
                      " are empty (the design has " + std::to_string(design.size()) + " points, 0.." +
                      std::to_string(design.size() - 1) + ")");
   fs::create_directories(o.work_dir);
-  std::vector<DesignPoint> todo;
-  for (std::size_t k = first; k < last; ++k)
-    if (!fs::exists(design[k].file)) todo.push_back(design[k]);
-  fill_levels(base, o, design, todo);
+  for (double dk : o.extra_orifice_diameters) fs::create_directories(orifice_directory(o, dk));
+  // Each point through each orifice (0: the configuration's, k: extra_orifice_diameters[k - 1]).
+  struct Job {
+    const DesignPoint* point;
+    std::size_t orifice;
+    fs::path file;
+  };
+  std::vector<DesignPoint> todo_points;
+  std::vector<Job> jobs;
+  for (std::size_t k = first; k < last; ++k) {
+    const auto& pt = design[k];
+    bool any = false;
+    for (std::size_t j = 0; j <= pt.orifice_files.size(); ++j) {
+      const fs::path& file = j == 0 ? pt.file : pt.orifice_files[j - 1];
+      if (!fs::exists(file)) jobs.push_back({&pt, j, file}), any = true;
+    }
+    if (any) todo_points.push_back(pt);
+  }
+  fill_levels(base, o, design, todo_points);
   std::atomic<std::size_t> done{0};
-  parallel_for(todo.size(), job_count(o.jobs), [&](std::size_t i) {
-    const auto& pt = todo[i];
+  parallel_for(jobs.size(), job_count(o.jobs), [&](std::size_t i) {
+    const auto& job = jobs[i];
+    const auto& pt = *job.point;
     const auto t0 = std::chrono::steady_clock::now();
     auto point_base = base;
     if (o.independent_design_seeds && o.packing.empty()) point_base.seed = base.seed + 1000 + pt.index;
+    if (job.orifice > 0) point_base.orifice_diameter = o.extra_orifice_diameters[job.orifice - 1];
     auto run =
-        run_point(point_base, o, pt.values, o.run_threads, fs::path(pt.file).replace_extension(".deck"), pt.packing);
+        run_point(point_base, o, pt.values, o.run_threads, fs::path(job.file).replace_extension(".deck"), pt.packing);
     run.metadata.extra.set("dem_fit_design_point", static_cast<double>(pt.index), units::dimensionless);
     {
       std::lock_guard<std::mutex> l(hdf5_mutex());
-      results::write(pt.file, run);
+      results::write(job.file, run);
     }
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    say(o, "design point " + std::to_string(pt.index) + " (" + describe(o.parameters, pt.values) +
-               "): " + std::to_string(++done) + "/" + std::to_string(todo.size()) + ", " + num(s) + " s");
+    const std::string where =
+        job.orifice > 0 ? ", D = " + num(point_base.orifice_diameter * 1e3) + " mm" : std::string();
+    say(o, "design point " + std::to_string(pt.index) + " (" + describe(o.parameters, pt.values) + where +
+               "): " + std::to_string(++done) + "/" + std::to_string(jobs.size()) + ", " + num(s) + " s");
   });
-  return todo.size();
+  return jobs.size();
 }
 
 std::optional<std::string> clog_reason(const results::Run& sim, double h_min) {
@@ -540,23 +590,44 @@ std::vector<SurfaceAxis> surface_axes(const DemFitOptions& o) {
 
 SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y,
                            const DemObjective& obj, const DemFitOptions& o, const std::vector<double>& start) {
+  return fit_surrogate(x, y, std::vector<const DemObjective*>{&obj}, o, start);
+}
+
+SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y,
+                           const std::vector<const DemObjective*>& objectives, const DemFitOptions& o,
+                           const std::vector<double>& start) {
   const auto p = o.parameters.size();
   // The outputs the surface models: every bin, or two summary features per curve (mean and rise
-  // over the h window), which carry the DEM's correlated run noise in a few numbers.
+  // over the h window), which carry the DEM's correlated run noise in a few numbers. Several
+  // experiments (one per orifice): their outputs end to end, one block of the map each.
   const bool summary = o.outputs == SurrogateOutputs::summary;
-  const auto ncurves = obj.curve_names().size();
+  std::vector<double> bin_measured, bin_band;
+  for (const auto* obj : objectives) {
+    bin_measured.insert(bin_measured.end(), obj->measured().begin(), obj->measured().end());
+    bin_band.insert(bin_band.end(), obj->band().begin(), obj->band().end());
+  }
+  const std::size_t bins = bin_measured.size();
   std::vector<double> tmap;
-  std::size_t rows = obj.size();
-  std::vector<double> measured = obj.measured(), fband = obj.band();
+  std::size_t rows = bins;
+  std::vector<double> measured = bin_measured, fband = bin_band;
   std::vector<std::vector<double>> yf = y;
   if (summary) {
-    tmap = summary_map(obj.grid(), ncurves);
-    rows = 2 * ncurves;
-    measured = apply_map(tmap, rows, obj.measured());
+    rows = 0;
+    for (const auto* obj : objectives) rows += 2 * obj->curve_names().size();
+    tmap.assign(rows * bins, 0.0);
+    std::size_t r0 = 0, c0 = 0;
+    for (const auto* obj : objectives) {
+      const auto nc = obj->curve_names().size(), cols = obj->size();
+      const auto block = summary_map(obj->grid(), nc);
+      for (std::size_t r = 0; r < 2 * nc; ++r)
+        for (std::size_t c = 0; c < cols; ++c) tmap[(r0 + r) * bins + c0 + c] = block[r * cols + c];
+      r0 += 2 * nc, c0 += cols;
+    }
+    measured = apply_map(tmap, rows, bin_measured);
     fband.assign(rows, 0.0);
     for (std::size_t r = 0; r < rows; ++r) {
       double v = 0;  // the bins' bands taken as independent
-      for (std::size_t k = 0; k < obj.size(); ++k) v += std::pow(tmap[r * obj.size() + k] * obj.band()[k], 2);
+      for (std::size_t k = 0; k < bins; ++k) v += std::pow(tmap[r * bins + k] * bin_band[k], 2);
       fband[r] = std::sqrt(v);
     }
     for (auto& row : yf) row = apply_map(tmap, rows, row);
@@ -620,36 +691,85 @@ SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std:
 
 namespace {
 
-// The design runs read back, the clogged ones excluded (and said so).
+// The design runs read back, the clogged ones excluded (and said so): runs[j][k] is the k-th used
+// point's run through orifice j (0: the configuration's); a point is used only when all its runs are.
 struct DesignRuns {
-  std::vector<results::Run> runs;
+  std::vector<std::vector<results::Run>> runs;
   std::vector<const DesignPoint*> used;
 };
-DesignRuns read_design_runs(const std::vector<DesignPoint>& design, double h_clog, const DemFitOptions& o,
-                            std::vector<ExcludedRun>& excluded) {
+const fs::path& run_file(const DesignPoint& pt, std::size_t orifice) {
+  return orifice == 0 ? pt.file : pt.orifice_files[orifice - 1];
+}
+DesignRuns read_design_runs(const std::vector<DesignPoint>& design, const std::vector<double>& h_clog,
+                            const DemFitOptions& o, std::vector<ExcludedRun>& excluded) {
+  const std::size_t orifices = h_clog.size();
   std::string missing;
   for (const auto& pt : design)
-    if (!fs::exists(pt.file)) missing += (missing.empty() ? "" : ", ") + std::to_string(pt.index);
+    for (std::size_t j = 0; j < orifices; ++j)
+      if (!fs::exists(run_file(pt, j))) {
+        missing += (missing.empty() ? "" : ", ") + std::to_string(pt.index);
+        if (j > 0) missing += " (" + run_file(pt, j).parent_path().filename().string() + ")";
+      }
   if (!missing.empty())
     throw InputError(o.work_dir.string() + ": design points missing: " + missing + " (run them with --design-only)");
   DesignRuns d;
+  d.runs.resize(orifices);
   for (const auto& pt : design) {
-    results::Run r;
-    {
-      std::lock_guard<std::mutex> l(hdf5_mutex());
-      r = results::read(pt.file, {.raw = false, .snapshots = false, .fields = false});
+    std::vector<results::Run> r(orifices);
+    std::optional<std::string> why;
+    for (std::size_t j = 0; j < orifices && !why; ++j) {
+      {
+        std::lock_guard<std::mutex> l(hdf5_mutex());
+        r[j] = results::read(run_file(pt, j), {.raw = false, .snapshots = false, .fields = false});
+      }
+      if ((why = clog_reason(r[j], h_clog[j]))) {
+        excluded.push_back({pt.index, run_file(pt, j), *why});
+        say(o, "excluded design point " + std::to_string(pt.index) + " (" + describe(o.parameters, pt.values) + ", " +
+                   run_file(pt, j).string() + "): " + *why);
+      }
     }
-    if (auto why = clog_reason(r, h_clog)) {
-      excluded.push_back({pt.index, pt.file, *why});
-      say(o, "excluded design point " + std::to_string(pt.index) + " (" + describe(o.parameters, pt.values) + ", " +
-                 pt.file.string() + "): " + *why);
-      continue;
-    }
-    d.runs.push_back(std::move(r));
+    if (why) continue;
+    for (std::size_t j = 0; j < orifices; ++j) d.runs[j].push_back(std::move(r[j]));
     d.used.push_back(&pt);
   }
   return d;
 }
+
+// The experiments compared at once, one per orifice: their objectives' outputs end to end.
+struct Comparison {
+  std::vector<DemObjective> parts;
+  std::vector<double> orifices;  // m, one per part (the names of the record's curves)
+  std::size_t size() const {
+    std::size_t n = 0;
+    for (const auto& p : parts) n += p.size();
+    return n;
+  }
+  std::vector<const DemObjective*> pointers() const {
+    std::vector<const DemObjective*> v;
+    for (const auto& p : parts) v.push_back(&p);
+    return v;
+  }
+  std::vector<double> measured() const {
+    return joined([](const DemObjective& p) { return p.measured(); });
+  }
+  std::vector<double> band() const {
+    return joined([](const DemObjective& p) { return p.band(); });
+  }
+  // runs: one per part, in order
+  std::vector<double> simulated(const std::vector<const results::Run*>& runs) const {
+    std::size_t j = 0;
+    return joined([&](const DemObjective& p) { return p.simulated(*runs[j++]); });
+  }
+  template <class F>
+  std::vector<double> joined(F f) const {
+    std::vector<double> v;
+    for (const auto& p : parts) {
+      const auto part = f(p);
+      v.insert(v.end(), part.begin(), part.end());
+    }
+    return v;
+  }
+};
 
 // Each used run in the fit coordinates, its compared outputs and its chi2; the best of them.
 struct DesignData {
@@ -657,29 +777,34 @@ struct DesignData {
   std::vector<double> chi2;
   std::size_t best = 0;
 };
-DesignData design_data(const DesignRuns& d, const DemObjective& obj, const DemFitOptions& o) {
+DesignData design_data(const DesignRuns& d, const Comparison& cmp, const DemFitOptions& o) {
   DesignData data;
   double best_chi2 = INFINITY;
-  for (std::size_t k = 0; k < d.runs.size(); ++k) {
+  const auto measured = cmp.measured(), band = cmp.band();
+  for (std::size_t k = 0; k < d.used.size(); ++k) {
     std::vector<double> c;
     for (std::size_t i = 0; i < o.parameters.size(); ++i)
       c.push_back(to_coordinate(o.parameters[i], d.used[k]->values[i]));
     data.x.push_back(c);
-    data.y.push_back(obj.simulated(d.runs[k]));
-    data.chi2.push_back(chi2_of(obj.residuals(d.runs[k])));
+    std::vector<const results::Run*> runs;
+    for (const auto& orifice : d.runs) runs.push_back(&orifice[k]);
+    data.y.push_back(cmp.simulated(runs));
+    double chi2 = 0;
+    for (std::size_t b = 0; b < measured.size(); ++b) chi2 += std::pow((data.y.back()[b] - measured[b]) / band[b], 2);
+    data.chi2.push_back(chi2);
     if (data.chi2.back() < best_chi2) best_chi2 = data.chi2.back(), data.best = k;
   }
   return data;
 }
 
 // Per-bin bands of the residual curves in the record: the bins' own surface and noise.
-std::vector<double> record_band(const DesignData& data, const DemObjective& obj, const CoordinateFit& f,
+std::vector<double> record_band(const DesignData& data, const Comparison& cmp, const CoordinateFit& f,
                                 const DemFitOptions& o) {
-  std::vector<double> band = obj.band();
+  std::vector<double> band = cmp.band();
   if (!o.surface_scatter_in_band) return band;
   const ResponseSurface bins(data.x, data.y, o.surface_order, detail::surface_axes(o));
   if (bins.scatter_dof() >= 1) {
-    const auto c = residual_covariance(bins, obj.band(), f.x, o.noise);
+    const auto c = residual_covariance(bins, cmp.band(), f.x, o.noise);
     for (std::size_t k = 0; k < band.size(); ++k) band[k] = std::sqrt(c[k * band.size() + k]);
   }
   return band;
@@ -710,54 +835,103 @@ void describe_surrogate(results::FitRecord& rec, const SurrogateFit& sf, const D
 
 DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation::SiloConfig& base,
                                const DemFitOptions& o) {
+  return fit_dem_surrogate(std::vector<const results::Run*>{&experiment}, base, o);
+}
+
+DemFitResult fit_dem_surrogate(const std::vector<const results::Run*>& experiments, const simulation::SiloConfig& base,
+                               const DemFitOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
+  const std::size_t orifices = 1 + o.extra_orifice_diameters.size();
+  if (experiments.size() != orifices)
+    throw InputError("DEM fit: " + std::to_string(experiments.size()) + " experiments for " + std::to_string(orifices) +
+                     " orifices (the configuration's and " + std::to_string(o.extra_orifice_diameters.size()) +
+                     " extra): one experiment per orifice");
+  std::vector<double> diameters{base.orifice_diameter};
+  diameters.insert(diameters.end(), o.extra_orifice_diameters.begin(), o.extra_orifice_diameters.end());
+  if (orifices > 1)  // which experiment goes with which orifice: each must say
+    for (std::size_t j = 0; j < orifices; ++j) {
+      const double recorded = experiments[j]->metadata.orifice_diameter;
+      if (!is_given(recorded) || std::abs(recorded - diameters[j]) > 1e-4)
+        throw InputError("DEM fit: experiment " + std::to_string(j + 1) + " records the orifice D = " +
+                         (is_given(recorded) ? num(recorded * 1e3) + " mm" : std::string("(none)")) +
+                         ", its design runs have D = " + num(diameters[j] * 1e3) + " mm");
+    }
   const auto design = make_design(o);
   DemFitResult out;
-  const double h_clog = clog_height(experiment, o.objective);
+  std::vector<double> h_clog;
+  h_clog.reserve(orifices);
+  for (const auto* e : experiments) h_clog.push_back(clog_height(*e, o.objective));
   DesignRuns d = read_design_runs(design, h_clog, o, out.excluded);
   const std::size_t need = ResponseSurface::terms_of(o.parameters.size(), o.surface_order);
-  if (d.runs.size() < need)
-    throw InputError("only " + std::to_string(d.runs.size()) + " usable design runs of " +
+  if (d.used.size() < need)
+    throw InputError("only " + std::to_string(d.used.size()) + " usable design runs of " +
                      std::to_string(design.size()) + " (" + std::to_string(out.excluded.size()) +
                      " clogged), the response surface needs " + std::to_string(need));
-  std::vector<const results::Run*> ptrs;
-  for (const auto& r : d.runs) ptrs.push_back(&r);
-  const DemObjective obj(experiment, ptrs, o.objective);
-  const DesignData data = design_data(d, obj, o);
-  const auto sf = fit_surrogate(data.x, data.y, obj, o, data.x[data.best]);
+  Comparison cmp;
+  cmp.orifices = diameters;
+  for (std::size_t j = 0; j < orifices; ++j) {
+    std::vector<const results::Run*> ptrs;
+    for (const auto& r : d.runs[j]) ptrs.push_back(&r);
+    cmp.parts.emplace_back(*experiments[j], ptrs, o.objective);
+  }
+  const DesignData data = design_data(d, cmp, o);
+  const auto sf = fit_surrogate(data.x, data.y, cmp.pointers(), o, data.x[data.best]);
   const CoordinateFit& f = sf.fit;
-  const std::vector<double> band = record_band(data, obj, f, o);
-  out.runs_used = d.runs.size();
+  const std::vector<double> band = record_band(data, cmp, f, o);
+  out.runs_used = d.used.size();
   std::vector<double> values;
   for (std::size_t i = 0; i < o.parameters.size(); ++i) values.push_back(from_coordinate(o.parameters[i], f.x[i]));
   say(o, "surrogate optimum: " + describe(o.parameters, values) + " (" + results::to_string(f.termination) + ")");
   std::vector<double> model = ResponseSurface(data.x, data.y, o.surface_order, detail::surface_axes(o)).evaluate(f.x);
   std::optional<std::string> confirm_clogged;
+  std::vector<results::Run> confirm;
   if (o.confirm) {
     prepare_packing(base, o);  // deterministic: the same packing another machine made for the design
-    auto run = run_point(base, o, values, static_cast<int>(job_count(o.jobs)), o.work_dir / "confirm.deck");
-    confirm_clogged = clog_reason(run, h_clog);
+    // Several orifices: one filling, saved, then discharged through each (a filling sees a closed orifice).
+    const fs::path shared = orifices > 1 && o.packing.empty() ? o.work_dir / "confirm.packing" : fs::path();
+    for (std::size_t j = 0; j < orifices && !confirm_clogged; ++j) {
+      auto c = base;
+      c.orifice_diameter = diameters[j];
+      const fs::path deck = j == 0 ? o.work_dir / "confirm.deck" : orifice_directory(o, diameters[j]) / "confirm.deck";
+      auto run = j == 0 ? run_point(c, o, values, static_cast<int>(job_count(o.jobs)), deck, {}, shared)
+                        : run_point(c, o, values, static_cast<int>(job_count(o.jobs)), deck, shared);
+      confirm_clogged = clog_reason(run, h_clog[j]);
+      if (confirm_clogged && orifices > 1) *confirm_clogged += " (D = " + num(diameters[j] * 1e3) + " mm)";
+      confirm.push_back(std::move(run));
+    }
+    if (!shared.empty()) fs::remove(shared);
     if (confirm_clogged) {
       // reported, never used: the record keeps the surface's curves, the best design run is written
       say(o, "the confirming DEM run at the optimum " + *confirm_clogged + ": not used");
     } else {
-      out.best = std::move(run);
-      model = obj.simulated(out.best);
+      std::vector<const results::Run*> runs;
+      runs.reserve(confirm.size());
+      for (const auto& r : confirm) runs.push_back(&r);
+      model = cmp.simulated(runs);
     }
   }
-  auto rec = make_record(o, f, obj, model, band, "surrogate");
+  auto rec = make_record(o, f, cmp.pointers(), diameters, model, band, "surrogate");
   describe_surrogate(rec, sf, o, design.size(), out.excluded.size());
+  if (orifices > 1) {
+    std::string list;
+    for (double dj : diameters) list += (list.empty() ? "" : ", ") + num(dj);
+    rec.attributes.set("orifice_diameters", list);  // m, the experiments' order
+  }
   rec.tables.emplace_back("design", design_table(design, d.used, data.chi2, o));
   if (sf.chi2_map.rows() > 0) rec.tables.emplace_back("surface", sf.chi2_map);
+  const auto measured = cmp.measured();
   if (o.confirm && !confirm_clogged) {
     double chi2 = 0;  // diagonal: a quick look at the residual curves, not the whitened chi2
-    for (std::size_t k = 0; k < model.size(); ++k) chi2 += std::pow((model[k] - obj.measured()[k]) / band[k], 2);
+    for (std::size_t k = 0; k < model.size(); ++k) chi2 += std::pow((model[k] - measured[k]) / band[k], 2);
     say(o, "confirming DEM run: chi2 = " + num(chi2) + " on the diagonal of the weights (surrogate " +
                num(2 * f.final_cost) + ", best design point " + num(data.chi2[data.best]) + ")");
     rec.attributes.set("confirm_chi2", chi2, units::dimensionless);
+    out.best = std::move(confirm[0]);
+    for (std::size_t j = 1; j < orifices; ++j) out.orifice_runs.push_back(std::move(confirm[j]));
   } else {
     if (confirm_clogged) rec.attributes.set("confirm_excluded", *confirm_clogged);
-    out.best = d.runs[data.best];
+    out.best = d.runs[0][data.best];
+    for (std::size_t j = 1; j < orifices; ++j) out.orifice_runs.push_back(d.runs[j][data.best]);
   }
   out.fit = std::move(rec);
   out.best.fits.push_back(out.fit);
@@ -856,6 +1030,8 @@ class DirectCost final : public ceres::CostFunction {
 DemFitResult fit_dem_direct(const results::Run& experiment, const simulation::SiloConfig& base,
                             const DemFitOptions& o) {
   if (auto e = o.validate()) throw InputError("DEM fit: " + *e);
+  if (!o.extra_orifice_diameters.empty())
+    throw InputError("DEM fit: the direct path fits one experiment; several orifices need the surrogate");
   const auto t0 = std::chrono::steady_clock::now();
   const auto p = o.parameters.size();
   std::vector<double> start;
@@ -888,7 +1064,7 @@ DemFitResult fit_dem_direct(const results::Run& experiment, const simulation::Si
   out.runs_used = cost->runs;
   out.best = cost->best;
   const auto model = obj.simulated(out.best);
-  out.fit = make_record(o, f, obj, model, obj.band(), "direct");
+  out.fit = make_record(o, f, {&obj}, {base.orifice_diameter}, model, obj.band(), "direct");
   out.fit.attributes.set("dem_runs", static_cast<double>(cost->runs), units::dimensionless);
   out.best.fits.push_back(out.fit);
   out.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -555,6 +555,88 @@ TEST(DemFitSurrogate, OverlapAxisRepresentsHertzScaling) {
   EXPECT_NEAR(overlap.evaluate(at)[0], response(at[0], at[1])[0], 1e-12);
 }
 
+// A second orifice (DemFitOptions::extra_orifice_diameters): through one orifice the stand-in's
+// curves depend on (log10 Y_m, e_n) nearly through one combination (a softer and a more elastic
+// grain flow alike, as the full-size DEM does), so e_n is barely pinned down and strongly
+// correlated with Y_m; through a second orifice the ratio differs. The joint fit of both
+// experiments (one surface, one noise covariance) must shrink se(e_n) by at least half and still
+// cover the truth.
+namespace {
+res::Run orifice_run(double u, double e, double ratio, std::mt19937_64* noise, double sigma) {
+  std::normal_distribution<double> g(0, 1);
+  const double s = -0.25 * (u - 5) + 0.25 * e / ratio;  // ratio: d/du over d/de, in the Q exponent
+  std::vector<double> h, q, f, qs, fs;
+  const double offset_q = noise ? sigma * g(*noise) : 0.0, offset_f = noise ? sigma * g(*noise) : 0.0;
+  for (int i = 0; i < 100; ++i) {
+    const double hi = 0.3 - 0.3 * i / 99.0;
+    h.push_back(hi);
+    q.push_back(0.05 * (1 + h.back()) * std::exp(s) * (1 + offset_q));
+    f.push_back((1 - std::exp(-3 * hi)) * (1 + 0.4 * s) * (1 + offset_f));
+    qs.push_back(sigma * 0.05);
+    fs.push_back(sigma);
+  }
+  res::Run r;
+  r.discharge.emplace();
+  r.discharge->set(silo::names::fill_height, "m", h);
+  r.discharge->set(silo::names::flow_rate, "kg/s", q);
+  r.discharge->set(silo::names::basal_force_normalized, "1", f);
+  return r;
+}
+}  // namespace
+
+TEST(DemFitSurrogate, SecondOrificeSeparatesStiffnessFromRestitution) {
+  auto o = two_parameter_options();
+  o.design_points = 20;
+  o.bootstrap = 0;
+  o.noise.run_noise = 0.5;
+  const double u_true = std::log10(1.6e5), e_true = 0.45, sigma = 0.003;
+  const double ratio_a = 5.0, ratio_b = 1.2;  // the orifices' d/dlog10 Y_m : d/de_n
+  std::mt19937_64 rng(11);
+  const auto design = cal::make_design(o);
+  std::vector<res::Run> runs_a, runs_b;
+  std::vector<std::vector<double>> x;
+  for (const auto& pt : design) {
+    const double u = std::log10(pt.values[0]), e = pt.values[1];
+    x.push_back({u, e});
+    runs_a.push_back(orifice_run(u, e, ratio_a, &rng, sigma));
+    runs_b.push_back(orifice_run(u, e, ratio_b, &rng, sigma));
+  }
+  std::vector<const res::Run*> pa, pb;
+  for (std::size_t k = 0; k < design.size(); ++k) pa.push_back(&runs_a[k]), pb.push_back(&runs_b[k]);
+  int covered = 0, trials = 40;
+  double se_single = 0, se_joint = 0, corr_single = 0, corr_joint = 0;
+  for (int t = 0; t < trials; ++t) {
+    const auto exp_a = orifice_run(u_true, e_true, ratio_a, &rng, sigma * std::sqrt(0.5));
+    const auto exp_b = orifice_run(u_true, e_true, ratio_b, &rng, sigma * std::sqrt(0.5));
+    const cal::DemObjective a(exp_a, pa, o.objective), b(exp_b, pb, o.objective);
+    std::vector<std::vector<double>> ya, yab;
+    for (std::size_t k = 0; k < design.size(); ++k) {
+      ya.push_back(a.simulated(runs_a[k]));
+      auto both = ya.back();
+      const auto yb = b.simulated(runs_b[k]);
+      both.insert(both.end(), yb.begin(), yb.end());
+      yab.push_back(both);
+    }
+    const auto single = cal::detail::fit_surrogate(x, ya, a, o, {5.0, 0.5});
+    const auto joint = cal::detail::fit_surrogate(x, yab, {&a, &b}, o, {5.0, 0.5});
+    ASSERT_EQ(single.outputs, 4u);
+    ASSERT_EQ(joint.outputs, 8u);  // the mean and rise of two curves through each orifice
+    const auto& cs = single.fit.covariance;
+    const auto& cj = joint.fit.covariance;
+    ASSERT_EQ(cj.size(), 4u);
+    se_single += std::sqrt(cs[3]) / trials;
+    se_joint += std::sqrt(cj[3]) / trials;
+    corr_single += cs[1] / std::sqrt(cs[0] * cs[3]) / trials;
+    corr_joint += cj[1] / std::sqrt(cj[0] * cj[3]) / trials;
+    covered += std::fabs(joint.fit.x[1] - e_true) < 2 * std::sqrt(cj[3]);
+  }
+  std::printf("se(e_n): one orifice %.3f, two %.3f; correlation %.2f, %.2f; joint 2-sigma coverage %d/%d\n", se_single,
+              se_joint, corr_single, corr_joint, covered, trials);
+  EXPECT_GT(se_single, 0.15);  // one orifice: e_n to +-0.15 at best over a box of 0.6
+  EXPECT_LT(se_joint, 0.5 * se_single);
+  EXPECT_GE(covered, 34);  // 95 % of 40 is 38; binomial 3 sigma below
+}
+
 namespace {
 silo::simulation::SiloConfig tiny_silo() {
   silo::simulation::SiloConfig c;
@@ -721,6 +803,50 @@ TEST(DemFitDesign, LevelsRunFromOneFillingPerLevel) {
     }
   }
   EXPECT_EQ(cal::run_design(base, o, 0, 1000), 0u) << "a rerun reuses the points and the packings";
+}
+
+// A second orifice: every point of a levels design discharged again through it from the same level
+// packing (into work_dir/orifice_30.0mm), the same column; the fit wants one experiment per
+// orifice, each recording its own.
+TEST(DemFitDesign, SecondOrificeRunsFromTheSameFillings) {
+  auto base = tiny_silo();
+  base.grains = 150;
+  base.fill_batches = 1;
+  base.max_discharge_time = 0.2;
+  auto o = two_parameter_options();
+  o.design = cal::Design::levels;
+  o.design_levels = 3;
+  o.design_points = 6;
+  o.jobs = 2;
+  o.extra_orifice_diameters = {0.03};
+  o.work_dir = silo::calibration::test::temp_path("orifices");
+  EXPECT_EQ(cal::run_design(base, o, 0, 1000), 12u);
+  const auto d = cal::make_design(o);
+  const auto dir = cal::orifice_directory(o, 0.03);
+  EXPECT_EQ(dir.filename(), "orifice_30.0mm");
+  for (const auto& pt : d) {
+    ASSERT_EQ(pt.orifice_files.size(), 1u);
+    EXPECT_EQ(pt.orifice_files[0], dir / pt.file.filename());
+    const auto first = res::read(pt.file), second = res::read(pt.orifice_files[0]);
+    EXPECT_DOUBLE_EQ(first.metadata.orifice_diameter, base.orifice_diameter);
+    EXPECT_DOUBLE_EQ(second.metadata.orifice_diameter, 0.03);
+    EXPECT_EQ(second.metadata.dem.get_text("packing_resettled").value_or(""), pt.packing.string()) << pt.index;
+    EXPECT_DOUBLE_EQ(second.metadata.restitution, pt.values[1]);
+    EXPECT_NEAR(second.metadata.fill_height, first.metadata.fill_height, 0.01 * base.grain_diameter) << pt.index;
+  }
+  EXPECT_EQ(cal::run_design(base, o, 0, 1000), 0u) << "a rerun reuses both orifices' runs";
+  const auto one = res::read(d[0].file), other = res::read(d[0].orifice_files[0]);
+  EXPECT_NE(message_of([&] { (void)cal::fit_dem_surrogate(one, base, o); }).find("1 experiments for 2 orifices"),
+            std::string::npos);
+  const auto swapped = message_of([&] { (void)cal::fit_dem_surrogate({&other, &one}, base, o); });
+  EXPECT_NE(swapped.find("experiment 1 records the orifice D = 30 mm, its design runs have D = 40 mm"),
+            std::string::npos)
+      << swapped;
+  auto bad = o;
+  bad.extra_orifice_diameters = {0.03, 0.03};
+  EXPECT_NE(bad.validate().value_or("").find("given twice"), std::string::npos);
+  bad.extra_orifice_diameters = {-0.03};
+  EXPECT_NE(bad.validate().value_or("").find("must be positive"), std::string::npos);
 }
 
 // A real DEM run through an orifice of 1.5 d clogs: clog_reason names it (the surrogate then
@@ -890,6 +1016,54 @@ TEST(DemFitCli, SlurmLevelsFillEachLevelBeforeTheArray) {
   const auto m = run_shell(std::string("SILO=") + SILO_CLI + " bash " + (dir / "jobs/merge.sbatch").string());
   ASSERT_EQ(m.status, 0) << m.output;
   EXPECT_EQ(res::read(dir / "fit.h5").fits.at(0).attributes.get_text("youngs_basis"), "overlap");
+}
+
+// Two experiments through two orifices on the command line: the design runs through both, the
+// confirming run fills once and discharges through each, both are written, and the record names
+// the orifice of every curve; the Slurm tasks carry both experiments (they fix the orifices).
+TEST(DemFitCli, SecondOrificeFitsBothExperiments) {
+  if (!std::filesystem::exists(SILO_CLI)) GTEST_SKIP() << "build the silo target first";
+  namespace fs = std::filesystem;
+  const auto [config, exp] = toy_fit("orifice2");
+  auto truth = silo::simulation::load_silo_config(config);
+  truth.restitution = 0.6;
+  truth.seed = 3;
+  truth.orifice_diameter = 0.05;
+  const auto exp2 = silo::calibration::test::temp_path("orifice2_exp_d50.h5");
+  res::write(exp2, silo::simulation::run_silo(truth));
+  const auto dir = silo::calibration::test::temp_path("orifice2");
+  const std::string opts = " --config " + config.string() + " --experiment " + exp.string() + " --experiment " +
+                           exp2.string() + " --fit restitution=0.3:0.8 --design grid --design-points 3 --bootstrap 0" +
+                           " --grid-points 6 --work-dir " + (dir / "runs").string();
+  const auto swapped =
+      silo_cli("fit dem --config " + config.string() + " --experiment " + exp2.string() + " --experiment " +
+               exp.string() + " --fit restitution=0.3:0.8 --work-dir " + (dir / "never").string());
+  EXPECT_EQ(swapped.status, 1);
+  EXPECT_NE(swapped.output.find("recorded through D = 50.0 mm"), std::string::npos) << swapped.output;
+  EXPECT_FALSE(fs::exists(dir / "never")) << "refused before any DEM run";
+  const auto r = silo_cli("fit dem" + opts + " -j 2 -o " + (dir / "fit.h5").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_TRUE(fs::exists(dir / "runs" / ("point_000" + std::to_string(k) + ".h5"))) << k;
+    EXPECT_TRUE(fs::exists(dir / "runs/orifice_50.0mm" / ("point_000" + std::to_string(k) + ".h5"))) << k;
+  }
+  EXPECT_FALSE(fs::exists(dir / "runs/confirm.packing")) << "the confirming runs' shared filling is removed";
+  const auto fit = res::read(dir / "fit.h5");
+  const auto other = res::read(dir / "fit_orifice_50.0mm.h5");
+  EXPECT_DOUBLE_EQ(fit.metadata.orifice_diameter, 0.04);
+  EXPECT_DOUBLE_EQ(other.metadata.orifice_diameter, 0.05);
+  EXPECT_EQ(fit.metadata.dem.get("grains_total"), other.metadata.dem.get("grains_total")) << "one filling";
+  ASSERT_EQ(fit.fits.size(), 1u);
+  const auto& rec = fit.fits[0];
+  EXPECT_EQ(rec.num_residuals, 8);  // 2 curves x (mean, rise) x 2 orifices
+  EXPECT_NE(rec.attributes.get_text("curve_3").value_or("").find("(D = 50 mm)"), std::string::npos);
+  EXPECT_NE(r.output.find("fit_orifice_50.0mm.h5"), std::string::npos) << r.output;
+  const auto w =
+      silo_cli("fit dem" + opts + " -o " + (dir / "slurm_fit.h5").string() + " --slurm " + (dir / "jobs").string());
+  ASSERT_EQ(w.status, 0) << w.output;
+  const std::string design = silo::calibration::test::slurp(dir / "jobs/design.sbatch");
+  EXPECT_NE(design.find(exp2.string()), std::string::npos) << design;
+  EXPECT_EQ(run_shell("bash -n " + (dir / "jobs/design.sbatch").string()).status, 0);
 }
 
 // --engine liggghts: every DEM run of the fit is a LIGGGHTS deck, written, run and read back; its

@@ -161,6 +161,13 @@ struct DemFitOptions {
   // independent (kept for comparison).
   bool surface_scatter_in_band = true;
   SurfaceNoise noise;
+  // A second (third, ...) orifice of the same silo: every design point is run again with each of
+  // these orifice diameters (m), from the same filling (a filling sees a closed orifice), into
+  // work_dir/orifice_<D in mm>mm/ (orifice_directory). The surrogate then fits one experiment per
+  // orifice at once: the configuration's orifice first, then these in order. Why: Q(h) through one
+  // orifice cannot tell a softer grain from a more elastic one (both flow faster, in nearly the same
+  // ratio at every h); the flow rate's dependence on D/d can (docs/dem-calibration.md).
+  std::vector<double> extra_orifice_diameters;
   SurrogateOutputs outputs = SurrogateOutputs::summary;
   int surface_order = 2;  // 2: quadratic response surface, 1: linear
   YoungsBasis youngs_basis = YoungsBasis::log10;
@@ -183,7 +190,12 @@ struct DesignPoint {
   // Y_m with the configuration's e_n and mu and seed base.seed + 1000 + level.
   std::size_t level = 0;
   std::filesystem::path packing;
+  // The point's runs through DemFitOptions::extra_orifice_diameters, in order.
+  std::vector<std::filesystem::path> orifice_files;
 };
+
+// Where the design runs through an extra orifice of `diameter` (m) go: work_dir/orifice_46.0mm.
+std::filesystem::path orifice_directory(const DemFitOptions& options, double diameter);
 
 // Makes options.packing from `base` (fill only) when it is set and absent; returns whether it did.
 bool prepare_packing(const simulation::SiloConfig& base, const DemFitOptions& options);
@@ -191,14 +203,15 @@ bool prepare_packing(const simulation::SiloConfig& base, const DemFitOptions& op
 // The design (deterministic for the options, so every machine computes the same one).
 std::vector<DesignPoint> make_design(const DemFitOptions& options);
 
-// Runs design points [first, last) not yet on disk, `jobs` at once, each written to its file.
-// Returns the number of runs made.
+// Runs design points [first, last) not yet on disk, `jobs` at once, each written to its file
+// (through every orifice: the configuration's and the extra ones). Returns the number of runs made.
 std::size_t run_design(const simulation::SiloConfig& base, const DemFitOptions& options, std::size_t first,
                        std::size_t last);
 
 struct DemFitResult {
-  results::FitRecord fit;  // name "dem"; parameters, correlation, termination, residuals
-  results::Run best;       // the confirming run (or the direct path's best), fit in /fits/dem
+  results::FitRecord fit;                  // name "dem"; parameters, correlation, termination, residuals
+  results::Run best;                       // the confirming run (or the direct path's best), fit in /fits/dem
+  std::vector<results::Run> orifice_runs;  // extra orifices: the confirming runs (or best design runs)
   std::vector<ExcludedRun> excluded;
   std::size_t runs_used = 0;
   double wall_seconds = 0;
@@ -208,6 +221,14 @@ struct DemFitResult {
 // fits the response surface and minimises it, then confirms with one DEM run at the optimum.
 // Throws InputError when a design file is missing or too few usable runs remain.
 DemFitResult fit_dem_surrogate(const results::Run& experiment, const simulation::SiloConfig& base,
+                               const DemFitOptions& options);
+// Several experiments at once, one per orifice: experiments[0] through the configuration's orifice,
+// experiments[k] through options.extra_orifice_diameters[k - 1] (its design runs in
+// orifice_directory). The features of all of them enter one surface and one noise covariance (the
+// design runs of a point share its filling). The confirming run fills once and discharges through
+// every orifice; DemFitResult::best is the first orifice's, the others are in `orifice_runs`.
+// Throws InputError when the counts do not match or an experiment records another orifice.
+DemFitResult fit_dem_surrogate(const std::vector<const results::Run*>& experiments, const simulation::SiloConfig& base,
                                const DemFitOptions& options);
 
 // Direct path: Ceres with the DEM in the loop (central differences, the same seed for every run).

@@ -145,5 +145,9 @@ struct SurrogateFit {
 };
 SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y,
                            const DemObjective& obj, const DemFitOptions& options, const std::vector<double>& start);
+// Several experiments (one per orifice): y's rows hold each objective's bins end to end, in order.
+SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y,
+                           const std::vector<const DemObjective*>& objectives, const DemFitOptions& options,
+                           const std::vector<double>& start);
 
 }  // namespace silo::dem_fit::detail
