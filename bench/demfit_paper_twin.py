@@ -5,7 +5,11 @@ summary features of the design runs and of the experiments' single discharges (Q
 fit's h window: mean and rise), their derivatives on a quadratic through the design, the run noise of
 the design (about the quadratic) and of the experiments (independent fillings), and the response to
 0.1 in log10 Y_m and in e_n in units of one discharge's noise.
-    demfit_paper_twin.py WORK DESIGN [--h-min 0.1 --h-max 0.45 --bins 20 --basis log10|overlap]"""
+With --second WORK2 DESIGN2 (the experiments' and the design's runs through a second orifice), the
+diagnosis of that orifice too, and what each orifice and both together pin down on the experiments'
+own noise: the degeneracy of Y_m and e_n through one orifice, and how a second one breaks it.
+    demfit_paper_twin.py WORK DESIGN [--h-min 0.1 --h-max 0.45 --bins 20 --basis log10|overlap]
+                         [--second WORK2 DESIGN2]"""
 import argparse, glob, math, os
 import numpy as np
 import h5py
@@ -17,6 +21,7 @@ ap.add_argument("--h-min", type=float, default=0.1)
 ap.add_argument("--h-max", type=float, default=0.45)
 ap.add_argument("--bins", type=int, default=20)
 ap.add_argument("--basis", choices=("log10", "overlap"), default="log10", help="the fit's --youngs-basis")
+ap.add_argument("--second", nargs=2, metavar=("WORK2", "DESIGN2"), help="runs through a second orifice")
 a = ap.parse_args()
 
 
@@ -91,18 +96,33 @@ if rows:
           f"se(e_n): {min(r['se'] for r in rows):.3f} .. {max(r['se'] for r in rows):.3f} (goal <= 0.1)")
 
 # ---- the diagnosis
-pts = sorted(glob.glob(os.path.join(a.design, "point_*.h5")))
-x, y = [], []
-for pth in pts:
-    with h5py.File(pth, "r") as f:
-        md = f["metadata"]
-        x.append([math.log10(float(md["youngs_modulus"][()])), float(md["restitution"][()])])
-    y.append(features(pth))
-x, y = np.array(x), np.array(y)
-centre = 0.5 * (x[:, 0].min() + x[:, 0].max())  # silo fit dem centres the overlap scale in its box
-bases = {"log10": (lambda ly: ly, lambda ly: 1.0),
-         "overlap": (lambda ly: 10 ** (-2 / 3 * (ly - centre)), lambda ly: -2 / 3 * math.log(10) * 10 ** (-2 / 3 * (ly - centre)))}
-if len(x) >= 7:
+def experiments(work):
+    """(true log10 Y_m, e_n, run files) of every twin experiment in work."""
+    out = []
+    for dirname in sorted(glob.glob(os.path.join(work, "truth_*")), key=lambda s: int(s.rsplit("_", 1)[1])):
+        if os.path.exists(os.path.join(dirname, "truth.txt")):
+            ty, te = map(float, open(os.path.join(dirname, "truth.txt")).read().split())
+            out.append((ty, te, sorted(glob.glob(os.path.join(dirname, "run_*.h5")))))
+    return out
+
+
+def diagnose(work, design, label):
+    """The features' response and noise through one orifice; returns (gradients at the paper's truth
+    [feature][log10 Y_m, e_n], one discharge's sd per feature) or None."""
+    pts = sorted(glob.glob(os.path.join(design, "point_*.h5")))
+    x, y = [], []
+    for pth in pts:
+        with h5py.File(pth, "r") as f:
+            md = f["metadata"]
+            x.append([math.log10(float(md["youngs_modulus"][()])), float(md["restitution"][()])])
+        y.append(features(pth))
+    x, y = np.array(x), np.array(y)
+    if len(x) < 7:
+        return None
+    centre = 0.5 * (x[:, 0].min() + x[:, 0].max())  # silo fit dem centres the overlap scale in its box
+    bases = {"log10": (lambda ly: ly, lambda ly: 1.0),
+             "overlap": (lambda ly: 10 ** (-2 / 3 * (ly - centre)), lambda ly: -2 / 3 * math.log(10) * 10 ** (-2 / 3 * (ly - centre)))}
+
     def surface(basis):
         u_of, du = bases[basis]
         def phi(v):
@@ -125,18 +145,19 @@ if len(x) >= 7:
         return phi, coef, resid, sd, np.sqrt(np.mean(np.array(loo) ** 2, axis=0)), grad
     phi, coef, resid, design_sd, loo_sd, grad = surface(a.basis)
     # the experiments' single discharges: noise from the spread of each experiment's repeats
+    exps = experiments(work)
     diffs, bias = [], []
-    for r in rows:
-        f = np.array([features(p) for p in r["runs"]])
+    for ty, te, runs in exps:
+        f = np.array([features(p) for p in runs])
         if len(f) >= 2:
             diffs.append(f - f.mean(axis=0))
-        v = np.array([math.log10(r["ty"]), r["te"]])
+        v = np.array([math.log10(ty), te])
         bias.append((f.mean(axis=0) - phi(v) @ coef))
     dof = sum(len(d) - 1 for d in diffs)
     exp_sd = np.sqrt(sum((d ** 2).sum(axis=0) for d in diffs) / dof) if dof > 0 else np.full(4, np.nan)
     v0 = np.array([math.log10(1.25e5), 0.5])
     gy, ge = grad(v0)
-    print(f"\nDiagnosis at the paper's (1.25e5 Pa, 0.5): {len(x)} design runs, "
+    print(f"\nDiagnosis {label} at the paper's (1.25e5 Pa, 0.5): {len(x)} design runs, "
           f"{sum(len(d) for d in diffs)} experiment discharges (own fillings, {dof} dof)")
     print("| feature | surface | d/dlog10 Y_m | d/de_n | design sd | experiment sd (one discharge) | 0.1 in log10 Y_m / exp sd | 0.1 in e_n / exp sd |")
     print("|---|---|---|---|---|---|---|---|")
@@ -160,7 +181,30 @@ if len(x) >= 7:
               f"over sd / sqrt({m:.0f}) (1: the packing adds no noise of its own): " + ", ".join(f"{v:.2f}" for v in ratio))
     if bias:
         b = np.array(bias)
+        rep = max(1, len(exps[0][2]))
         print("experiment means about the design's surface at their truths (in units of one discharge's sd / sqrt(repeats)):")
         for k, nm in enumerate(names):
-            rep = max(1, len(rows[0]["runs"]))
             print(f"  {nm}: " + ", ".join(f"{v / (exp_sd[k] / math.sqrt(rep)):+.1f}" for v in b[:, k]))
+    return np.column_stack([gy, ge]), exp_sd
+
+
+def pinned(blocks):
+    """se(log10 Y_m), se(e_n) and their correlation from the features' responses over one
+    discharge's noise (independent features, no surface error): what the physics allows."""
+    J = np.vstack([g / sd[:, None] for g, sd in blocks])
+    cov = np.linalg.inv(J.T @ J)
+    se = np.sqrt(np.diag(cov))
+    return se[0], se[1], cov[0, 1] / (se[0] * se[1])
+
+
+first = diagnose(a.work, a.design, "through the first orifice")
+if a.second and first:
+    second = diagnose(a.second[0], a.second[1], "through the second orifice")
+    if second:
+        print("\nwhat one discharge per orifice pins down on the experiments' own noise (the 4 features each, taken as"
+              " independent; no surface error): se(log10 Y_m), se(e_n), their correlation")
+        for label, blocks in (("first orifice", [first]), ("second orifice", [second]), ("both", [first, second])):
+            sy, se, rho = pinned(blocks)
+            print(f"  {label:15s} {sy:.4f}  {se:.4f}  {rho:+.2f}")
+        print("  the ratio of the mean flow rate's responses, d/dlog10 Y_m over d/de_n (one orifice's direction of"
+              f" degeneracy): first {first[0][0, 0] / first[0][0, 1]:+.2f}, second {second[0][0, 0] / second[0][0, 1]:+.2f}")

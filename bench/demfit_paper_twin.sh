@@ -13,6 +13,11 @@
 # TWIN_DESIGN a dem_fit_runs folder of scripts/paper.sh to reuse (default: made in TWIN_WORK/design)
 # TWIN_TRUTHS "Y_m:e_n ..." (default "1.25e5:0.5 6e4:0.7 2.5e5:0.35 8e4:0.3 3.5e5:0.75")
 # TWIN_REPEATS discharges per experiment (default 2)
+# TWIN_ORIFICE2 a second orifice diameter in m (e.g. 0.046, D = 5 d): every twin experiment is also
+#             discharged through it (TWIN_REPEATS more runs with their own fillings, seeds 300 + 10 i + r,
+#             in TWIN_WORK/orifice_<D>mm), the design's points too (from the same level packings, in
+#             TWIN_DESIGN/orifice_<D>mm, made by the fit), and each truth is fitted to both experiments
+#             at once (TWIN_WORK/joint_<D>mm); the tables of the one-orifice and of the joint fits follow.
 # Cost on 2 cores: about 4.5 min per experiment discharge (2 threads), and about 31 min for the design
 # when it is not reused (a fit without its confirming run takes a second).
 set -euo pipefail
@@ -59,6 +64,47 @@ for truth in $truths; do
   echo "$youngs $restitution" >"$dir/truth.txt"
   i=$((i + 1))
 done
-echo "load after: $(uptime)"
 basis=$(sed -n 's/^--youngs-basis=//p' "$paper/fit_dem.args")
+if [ -n "${TWIN_ORIFICE2:-}" ]; then
+  tag=$(/usr/bin/python3 -c "print(f'orifice_{$TWIN_ORIFICE2 * 1e3:.1f}mm')")
+  i=0
+  for truth in $truths; do
+    youngs=${truth%%:*} restitution=${truth##*:}
+    dir="$work/$tag/truth_$i" joint="$work/joint_${tag#orifice_}/truth_$i"
+    mkdir -p "$dir" "$joint"
+    runs=()
+    for r in $(seq 1 "$repeats"); do
+      seed=$((300 + 10 * i + r))
+      sed -e "s/^youngs_modulus = [^ ]*/youngs_modulus = $youngs/" -e "s/^restitution = [^ ]*/restitution = $restitution/" \
+        -e "s/^seed = 1$/seed = $seed/" -e "s/^orifice_diameter = .*/orifice_diameter = $TWIN_ORIFICE2  # the second orifice/" \
+        "$paper/soft.toml" >"$dir/run_$r.toml"
+      grep -q "^orifice_diameter = $TWIN_ORIFICE2 " "$dir/run_$r.toml"
+      if [ ! -f "$dir/run_$r.h5" ]; then
+        /usr/bin/time -f "truth $i run $r through D = $TWIN_ORIFICE2 m: %e s wall" -o "$dir/run_$r.time" \
+          "$silo" simulate "$dir/run_$r.toml" -o "$dir/run_$r.h5" -q --threads 2
+        cat "$dir/run_$r.time"
+      fi
+      runs+=("$dir/run_$r.h5")
+      ln -sf "$(realpath "$work/truth_$i/run_$r.h5")" "$joint/run_$r.h5"  # the diagnosis of the first orifice
+    done
+    echo "$youngs $restitution" >"$dir/truth.txt"
+    cp "$dir/truth.txt" "$joint/truth.txt"
+    "$silo" average "${runs[@]}" -o "$dir/average.h5" --grid h >/dev/null
+    if [ ! -f "$joint/fit.h5" ]; then
+      noise=$(/usr/bin/python3 -c "print(1 / $repeats)")
+      /usr/bin/time -f "%e" -o "$joint/fit.time" \
+        "$silo" fit dem --experiment "$work/truth_$i/average.h5" --experiment "$dir/average.h5" \
+        --config "$paper/fit_soft.toml" "${fit_options[@]}" -j 2 --run-noise "$noise" --no-confirm \
+        --work-dir "$design" -o "$joint/fit.h5" >"$joint/fit.txt" 2>"$joint/fit.log"
+    fi
+    i=$((i + 1))
+  done
+fi
+echo "load after: $(uptime)"
+echo; echo "== through one orifice (D = 6.5 d)"
 /usr/bin/python3 "$here/demfit_paper_twin.py" "$work" "$design" --basis "${basis:-log10}"
+if [ -n "${TWIN_ORIFICE2:-}" ]; then
+  echo; echo "== both orifices at once (D = 6.5 d and $TWIN_ORIFICE2 m)"
+  /usr/bin/python3 "$here/demfit_paper_twin.py" "$work/joint_${tag#orifice_}" "$design" --basis "${basis:-log10}" \
+    --second "$work/$tag" "$design/$tag"
+fi

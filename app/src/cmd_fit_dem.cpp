@@ -348,9 +348,11 @@ void add_objective_options(CLI::App* cmd, FitDemArgs& a) {
                   "window) or bins (every bin)")
       ->capture_default_str()
       ->check(CLI::IsMember({"summary", "bins"}));
-  cmd->add_option("--surface-order", a.surface_order, "surrogate: response surface order, 2 (quadratic) or 1 (linear)")
+  cmd->add_option("--surface-order", a.surface_order,
+                  "surrogate: response surface order, 2 (quadratic), 1 (linear) or 3 (cubic: a wide box, 10 terms in "
+                  "two parameters)")
       ->capture_default_str()
-      ->check(CLI::IsMember({1, 2}));
+      ->check(CLI::IsMember({1, 2, 3}));
   cmd->add_option("--youngs-basis", a.youngs_basis,
                   "surrogate: Y_m enters the surface as log10 Y_m (log10) or as the Hertz overlap scale Y_m^(-2/3) "
                   "(overlap: a deep soft column's compaction); the fit and its errors are in log10 Y_m either way")

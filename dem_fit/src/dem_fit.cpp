@@ -293,7 +293,7 @@ double SurfaceAxis::slope(double x) const { return overlap ? -2.0 / 3.0 * std::n
 ResponseSurface::ResponseSurface(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y,
                                  int order, std::vector<SurfaceAxis> axes)
     : order_(order), axes_(std::move(axes)) {
-  if (order != 1 && order != 2) throw InputError("response surface: order must be 1 or 2");
+  if (order < 1 || order > 3) throw InputError("response surface: order must be 1, 2 or 3");
   if (x.empty() || x.size() != y.size()) throw InputError("response surface: design and responses differ in count");
   p_ = x.front().size();
   if (!axes_.empty() && axes_.size() != p_) throw InputError("response surface: one axis per coordinate");
@@ -301,8 +301,10 @@ ResponseSurface::ResponseSurface(const std::vector<std::vector<double>>& x, cons
   terms_ = terms_of(p_, order);
   if (x.size() < terms_)
     throw InputError("response surface: " + std::to_string(x.size()) + " usable design points, a " +
-                     (order == 1 ? "linear function" : "quadratic") + " in " + std::to_string(p_) +
-                     " parameters needs at least " + std::to_string(terms_));
+                     (order == 1   ? "linear function"
+                      : order == 2 ? "quadratic"
+                                   : "cubic") +
+                     " in " + std::to_string(p_) + " parameters needs at least " + std::to_string(terms_));
   const auto n = x.size();
   Eigen::MatrixXd a(static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(terms_));
   for (std::size_t i = 0; i < n; ++i) {
@@ -312,7 +314,7 @@ ResponseSurface::ResponseSurface(const std::vector<std::vector<double>>& x, cons
   }
   const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(a);
   if (qr.rank() < static_cast<Eigen::Index>(terms_))
-    throw NumericalError("response surface: the design points do not determine a quadratic (rank " +
+    throw NumericalError("response surface: the design points do not determine the polynomial (rank " +
                          std::to_string(qr.rank()) + " of " + std::to_string(terms_) + ")");
   coef_.assign(m_ * terms_, 0.0);
   rms_.assign(m_, 0.0);
@@ -367,9 +369,13 @@ std::vector<double> ResponseSurface::features(const std::vector<double>& x) cons
   f.reserve(terms_);
   f.push_back(1.0);
   for (std::size_t i = 0; i < p_; ++i) f.push_back(u[i]);
-  if (order_ == 2)
+  if (order_ >= 2)
     for (std::size_t i = 0; i < p_; ++i)
       for (std::size_t j = i; j < p_; ++j) f.push_back(u[i] * u[j]);
+  if (order_ == 3)
+    for (std::size_t i = 0; i < p_; ++i)
+      for (std::size_t j = i; j < p_; ++j)
+        for (std::size_t l = j; l < p_; ++l) f.push_back(u[i] * u[j] * u[l]);
   return f;
 }
 
@@ -387,13 +393,21 @@ std::vector<double> ResponseSurface::jacobian(const std::vector<double>& x) cons
   for (std::size_t k = 0; k < m_; ++k) {
     const double* c = &coef_[k * terms_];
     for (std::size_t i = 0; i < p_; ++i) jac[k * p_ + i] = c[1 + i];
-    if (order_ != 2) continue;
+    if (order_ < 2) continue;
     std::size_t t = 1 + p_;
     for (std::size_t i = 0; i < p_; ++i)
       for (std::size_t j = i; j < p_; ++j, ++t) {
         jac[k * p_ + i] += c[t] * u[j];
         jac[k * p_ + j] += c[t] * u[i];
       }
+    if (order_ < 3) continue;
+    for (std::size_t i = 0; i < p_; ++i)  // u_i u_j u_l: the product rule over its three factors
+      for (std::size_t j = i; j < p_; ++j)
+        for (std::size_t l = j; l < p_; ++l, ++t) {
+          jac[k * p_ + i] += c[t] * u[j] * u[l];
+          jac[k * p_ + j] += c[t] * u[i] * u[l];
+          jac[k * p_ + l] += c[t] * u[i] * u[j];
+        }
   }
   if (!axes_.empty())
     for (std::size_t i = 0; i < p_; ++i) {

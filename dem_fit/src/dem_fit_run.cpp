@@ -292,7 +292,7 @@ std::optional<std::string> DemFitOptions::validate() const {
   if (engine == Engine::liggghts && !packing.empty())
     return "a shared packing is the built-in DEM's; with the LIGGGHTS engine every run fills its own";
   if (auto e = noise.validate()) return e;
-  if (surface_order != 1 && surface_order != 2) return "the response surface order must be 1 or 2";
+  if (surface_order < 1 || surface_order > 3) return "the response surface order must be 1, 2 or 3";
   if (design == Design::levels) {
     if (!packing.empty()) return "a levels design fills a packing per level of Y_m; no shared packing with it";
     if (engine == Engine::liggghts) return "a levels design shares fillings, the built-in DEM's; not with LIGGGHTS";
@@ -1088,6 +1088,8 @@ std::string summarize(const DemFitResult& r) {
         s << " " << f.parameters[a].name << "/" << f.parameters[b].name << " = " << num(f.correlation[a * n + b]);
     s << "\n";
   }
+  if (auto d = f.attributes.get_text("orifice_diameters"))
+    s << "  experiments through the orifices D = " << *d << " m, fitted at once\n";
   if (auto c = f.attributes.get("confirm_chi2")) s << "  confirming DEM run: chi2 = " << num(*c) << "\n";
   if (auto c = f.attributes.get_text("confirm_excluded")) s << "  confirming DEM run not used: " << *c << "\n";
   for (const auto& e : r.excluded)

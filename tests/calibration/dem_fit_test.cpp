@@ -525,6 +525,43 @@ TEST(DemFitDesign, LevelsShareYoungsModulusAndSpanRestitution) {
 
 // The overlap basis: a response linear and quadratic in u = (Y_m / Y_c)^(-2/3) is one the surface
 // represents exactly (the log10 basis does not), and its Jacobian in log10 Y_m is the chain rule's.
+// --surface-order 3: a response cubic in both coordinates (the mean flow rate's bend at the stiff
+// end of a wide box) is fitted exactly by the cubic surface and not by the quadratic; 10 terms in
+// two parameters; the Jacobian matches central differences.
+TEST(DemFitSurrogate, CubicSurfaceFollowsACubicResponse) {
+  auto response = [](double log_y, double e) {
+    const double v = log_y - 5;
+    return std::vector<double>{1.1 - 0.7 * v + 0.3 * v * v - 0.4 * v * v * v + 0.15 * e - 0.05 * v * e * e,
+                               1.7 + 0.1 * v + 0.02 * e * e * e + 0.03 * v * v * e};
+  };
+  std::vector<std::vector<double>> x, y;
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 5; ++j) {
+      x.push_back({4.6 + 0.37 * i, 0.2 + 0.13 * j + 0.02 * i});
+      y.push_back(response(x.back()[0], x.back()[1]));
+    }
+  EXPECT_EQ(cal::detail::ResponseSurface::terms_of(2, 3), 10u);
+  const cal::detail::ResponseSurface cubic(x, y, 3), quadratic(x, y, 2);
+  EXPECT_EQ(cubic.scatter_dof(), 10u);
+  for (std::size_t k = 0; k < 2; ++k) {
+    EXPECT_LT(cubic.rms_residual(k), 1e-9) << k;
+    EXPECT_GT(quadratic.rms_residual(k), 1e-4) << k;
+  }
+  const std::vector<double> at{5.2, 0.45};
+  const auto jac = cubic.jacobian(at);
+  for (std::size_t i = 0; i < 2; ++i) {
+    auto up = at, down = at;
+    up[i] += 1e-6;
+    down[i] -= 1e-6;
+    const auto a = cubic.evaluate(up), b = cubic.evaluate(down);
+    for (std::size_t k = 0; k < 2; ++k) EXPECT_NEAR(jac[k * 2 + i], (a[k] - b[k]) / 2e-6, 1e-6) << k << i;
+  }
+  EXPECT_NEAR(cubic.evaluate(at)[0], response(at[0], at[1])[0], 1e-9);
+  auto o = two_parameter_options();
+  o.surface_order = 4;
+  EXPECT_NE(o.validate().value_or("").find("1, 2 or 3"), std::string::npos);
+}
+
 TEST(DemFitSurrogate, OverlapAxisRepresentsHertzScaling) {
   const double centre = 5.0;
   auto response = [&](double log_y, double e) {
@@ -1058,6 +1095,7 @@ TEST(DemFitCli, SecondOrificeFitsBothExperiments) {
   EXPECT_EQ(rec.num_residuals, 8);  // 2 curves x (mean, rise) x 2 orifices
   EXPECT_NE(rec.attributes.get_text("curve_3").value_or("").find("(D = 50 mm)"), std::string::npos);
   EXPECT_NE(r.output.find("fit_orifice_50.0mm.h5"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("experiments through the orifices D = 0.04, 0.05 m"), std::string::npos) << r.output;
   const auto w =
       silo_cli("fit dem" + opts + " -o " + (dir / "slurm_fit.h5").string() + " --slurm " + (dir / "jobs").string());
   ASSERT_EQ(w.status, 0) << w.output;

@@ -169,7 +169,7 @@ struct DemFitOptions {
   // ratio at every h); the flow rate's dependence on D/d can (docs/dem-calibration.md).
   std::vector<double> extra_orifice_diameters;
   SurrogateOutputs outputs = SurrogateOutputs::summary;
-  int surface_order = 2;  // 2: quadratic response surface, 1: linear
+  int surface_order = 2;  // 2: quadratic response surface, 1: linear, 3: cubic
   YoungsBasis youngs_basis = YoungsBasis::log10;
   // Surrogate errors: the parametric bootstrap of the whole fit with this many replicates
   // (bootstrap_surrogate), widened by max(1, chi2 / bootstrap mean chi2) and by the t factor

@@ -27,14 +27,17 @@ struct SurfaceAxis {
 // Quadratic response surface per output: y_k(x) = c0 + sum c_i u_i + sum_{i<=j} c_ij u_i u_j in the
 // fit coordinates (log10 Y_m, e_n, mu), each through its SurfaceAxis (u_i = x_i without one), by
 // linear least squares (Eigen, column-pivoted QR); order 1: the linear part only (small designs in a
-// narrow box).
+// narrow box); order 3: the cubic terms too (a wide box whose stiff end changes regime: the column
+// capped by the fill height; bench/README-demfit.md).
 class ResponseSurface {
  public:
   // x: n points of p coordinates; y: n rows of m outputs. Needs n >= terms: (p+1)(p+2)/2, order 1: p+1.
   // axes: empty (every coordinate as itself) or one per coordinate.
   ResponseSurface(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y, int order = 2,
                   std::vector<SurfaceAxis> axes = {});
-  static std::size_t terms_of(std::size_t p, int order) { return order == 1 ? p + 1 : (p + 1) * (p + 2) / 2; }
+  static std::size_t terms_of(std::size_t p, int order) {
+    return order == 1 ? p + 1 : order == 2 ? (p + 1) * (p + 2) / 2 : (p + 1) * (p + 2) * (p + 3) / 6;
+  }
   int order() const { return order_; }
   const std::vector<SurfaceAxis>& axes() const { return axes_; }
   std::size_t dimension() const { return p_; }
@@ -43,7 +46,7 @@ class ResponseSurface {
   // d y_k / d x_i, row-major [k][i].
   std::vector<double> jacobian(const std::vector<double>& x) const;
   double rms_residual(std::size_t output) const { return rms_[output]; }  // fit quality per output
-  // Degrees of freedom of the scatter about the surface: design points minus quadratic terms.
+  // Degrees of freedom of the scatter about the surface: design points minus the polynomial's terms.
   std::size_t scatter_dof() const { return dof_; }
   // [m][m] covariance of the design runs about the surface, R^T R / (n - terms): the run-to-run
   // noise of one DEM run between the outputs (h bins are correlated), plus any lack of fit.
