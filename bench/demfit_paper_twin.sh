@@ -30,6 +30,13 @@ design=${TWIN_DESIGN:-$work/design}
 truths=${TWIN_TRUTHS:-"1.25e5:0.5 6e4:0.7 2.5e5:0.35 8e4:0.3 3.5e5:0.75"}
 repeats=${TWIN_REPEATS:-2}
 mkdir -p "$work" "$design"
+# twin_config Y_m e_n SEED [D]: soft.toml with the truth, the seed and (given) another orifice
+twin_config() {
+  local orifice=()
+  [ -n "${4:-}" ] && orifice=(-e "s/^orifice_diameter = .*/orifice_diameter = $4  # the second orifice/")
+  sed -e "s/^youngs_modulus = [^ ]*/youngs_modulus = $1/" -e "s/^restitution = [^ ]*/restitution = $2/" \
+    -e "s/^seed = 1$/seed = $3/" "${orifice[@]}" "$paper/soft.toml"
+}
 mapfile -t fit_options < <(grep -v '^#' "$paper/fit_dem.args")
 echo "design runs in $design; experiments in $work; load before: $(uptime)"
 i=0
@@ -43,8 +50,7 @@ for truth in $truths; do
       ln -s "$paper/runs/soft_$r.h5" "$dir/run_$r.h5"  # the paper's truth: the bundled DEM runs (seeds 1..4)
     fi
     seed=$((200 + 10 * i + r))
-    sed -e "s/^youngs_modulus = [^ ]*/youngs_modulus = $youngs/" -e "s/^restitution = [^ ]*/restitution = $restitution/" \
-      -e "s/^seed = 1$/seed = $seed/" "$paper/soft.toml" >"$dir/run_$r.toml"
+    twin_config "$youngs" "$restitution" "$seed" >"$dir/run_$r.toml"
     grep -q "^seed = $seed$" "$dir/run_$r.toml"
     if [ ! -f "$dir/run_$r.h5" ]; then
       /usr/bin/time -f "truth $i run $r: %e s wall" -o "$dir/run_$r.time" \
@@ -75,9 +81,7 @@ if [ -n "${TWIN_ORIFICE2:-}" ]; then
     runs=()
     for r in $(seq 1 "$repeats"); do
       seed=$((300 + 10 * i + r))
-      sed -e "s/^youngs_modulus = [^ ]*/youngs_modulus = $youngs/" -e "s/^restitution = [^ ]*/restitution = $restitution/" \
-        -e "s/^seed = 1$/seed = $seed/" -e "s/^orifice_diameter = .*/orifice_diameter = $TWIN_ORIFICE2  # the second orifice/" \
-        "$paper/soft.toml" >"$dir/run_$r.toml"
+      twin_config "$youngs" "$restitution" "$seed" "$TWIN_ORIFICE2" >"$dir/run_$r.toml"
       grep -q "^orifice_diameter = $TWIN_ORIFICE2 " "$dir/run_$r.toml"
       if [ ! -f "$dir/run_$r.h5" ]; then
         /usr/bin/time -f "truth $i run $r through D = $TWIN_ORIFICE2 m: %e s wall" -o "$dir/run_$r.time" \

@@ -812,17 +812,28 @@ TEST(DemFitPacking, OtherContactParametersResettledOtherGrainsRefused) {
 
 // A levels design runs each level's filling once: every point of a level starts from its level's
 // packing (re-settled with its own e_n), with the level's grains and column.
+namespace {
+// A levels design of 3 levels x 2 points on 150 grains discharged for 0.2 s, in work dir `name`.
+struct LevelsCase {
+  silo::simulation::SiloConfig base;
+  cal::DemFitOptions o;
+};
+LevelsCase small_levels(const std::string& name) {
+  LevelsCase c{tiny_silo(), two_parameter_options()};
+  c.base.grains = 150;
+  c.base.fill_batches = 1;
+  c.base.max_discharge_time = 0.2;
+  c.o.design = cal::Design::levels;
+  c.o.design_levels = 3;
+  c.o.design_points = 6;
+  c.o.jobs = 2;
+  c.o.work_dir = silo::calibration::test::temp_path(name);
+  return c;
+}
+}  // namespace
+
 TEST(DemFitDesign, LevelsRunFromOneFillingPerLevel) {
-  auto base = tiny_silo();
-  base.grains = 150;
-  base.fill_batches = 1;
-  base.max_discharge_time = 0.2;
-  auto o = two_parameter_options();
-  o.design = cal::Design::levels;
-  o.design_levels = 3;
-  o.design_points = 6;
-  o.jobs = 2;
-  o.work_dir = silo::calibration::test::temp_path("levels");
+  auto [base, o] = small_levels("levels");
   EXPECT_EQ(cal::run_design(base, o, 0, 1000), 6u);
   const auto d = cal::make_design(o);
   std::vector<double> h0;
@@ -846,17 +857,8 @@ TEST(DemFitDesign, LevelsRunFromOneFillingPerLevel) {
 // packing (into work_dir/orifice_30.0mm), the same column; the fit wants one experiment per
 // orifice, each recording its own.
 TEST(DemFitDesign, SecondOrificeRunsFromTheSameFillings) {
-  auto base = tiny_silo();
-  base.grains = 150;
-  base.fill_batches = 1;
-  base.max_discharge_time = 0.2;
-  auto o = two_parameter_options();
-  o.design = cal::Design::levels;
-  o.design_levels = 3;
-  o.design_points = 6;
-  o.jobs = 2;
+  auto [base, o] = small_levels("orifices");
   o.extra_orifice_diameters = {0.03};
-  o.work_dir = silo::calibration::test::temp_path("orifices");
   EXPECT_EQ(cal::run_design(base, o, 0, 1000), 12u);
   const auto d = cal::make_design(o);
   const auto dir = cal::orifice_directory(o, 0.03);
