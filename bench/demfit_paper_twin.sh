@@ -37,6 +37,12 @@ twin_config() {
   sed -e "s/^youngs_modulus = [^ ]*/youngs_modulus = $1/" -e "s/^restitution = [^ ]*/restitution = $2/" \
     -e "s/^seed = 1$/seed = $3/" "${orifice[@]}" "$paper/soft.toml"
 }
+# twin_run TOML OUT LABEL: one full-size discharge unless OUT exists (2 threads, timed)
+twin_run() {
+  [ -f "$2" ] && return
+  /usr/bin/time -f "$3: %e s wall" -o "${2%.h5}.time" "$silo" simulate "$1" -o "$2" -q --threads 2
+  cat "${2%.h5}.time"
+}
 mapfile -t fit_options < <(grep -v '^#' "$paper/fit_dem.args")
 echo "design runs in $design; experiments in $work; load before: $(uptime)"
 i=0
@@ -52,11 +58,7 @@ for truth in $truths; do
     seed=$((200 + 10 * i + r))
     twin_config "$youngs" "$restitution" "$seed" >"$dir/run_$r.toml"
     grep -q "^seed = $seed$" "$dir/run_$r.toml"
-    if [ ! -f "$dir/run_$r.h5" ]; then
-      /usr/bin/time -f "truth $i run $r: %e s wall" -o "$dir/run_$r.time" \
-        "$silo" simulate "$dir/run_$r.toml" -o "$dir/run_$r.h5" -q --threads 2
-      cat "$dir/run_$r.time"
-    fi
+    twin_run "$dir/run_$r.toml" "$dir/run_$r.h5" "truth $i run $r"
     runs+=("$dir/run_$r.h5")
   done
   "$silo" average "${runs[@]}" -o "$dir/average.h5" --grid h >/dev/null
@@ -83,11 +85,7 @@ if [ -n "${TWIN_ORIFICE2:-}" ]; then
       seed=$((300 + 10 * i + r))
       twin_config "$youngs" "$restitution" "$seed" "$TWIN_ORIFICE2" >"$dir/run_$r.toml"
       grep -q "^orifice_diameter = $TWIN_ORIFICE2 " "$dir/run_$r.toml"
-      if [ ! -f "$dir/run_$r.h5" ]; then
-        /usr/bin/time -f "truth $i run $r through D = $TWIN_ORIFICE2 m: %e s wall" -o "$dir/run_$r.time" \
-          "$silo" simulate "$dir/run_$r.toml" -o "$dir/run_$r.h5" -q --threads 2
-        cat "$dir/run_$r.time"
-      fi
+      twin_run "$dir/run_$r.toml" "$dir/run_$r.h5" "truth $i run $r through D = $TWIN_ORIFICE2 m"
       runs+=("$dir/run_$r.h5")
       ln -sf "$(realpath "$work/truth_$i/run_$r.h5")" "$joint/run_$r.h5"  # the diagnosis of the first orifice
     done

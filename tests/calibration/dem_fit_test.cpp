@@ -525,6 +525,21 @@ TEST(DemFitDesign, LevelsShareYoungsModulusAndSpanRestitution) {
 
 // The overlap basis: a response linear and quadratic in u = (Y_m / Y_c)^(-2/3) is one the surface
 // represents exactly (the log10 basis does not), and its Jacobian in log10 Y_m is the chain rule's.
+namespace {
+// A surface's Jacobian at `at` against central differences of its evaluation (two outputs).
+void expect_jacobian_matches_differences(const cal::detail::ResponseSurface& surface, const std::vector<double>& at) {
+  const auto jac = surface.jacobian(at);
+  for (std::size_t i = 0; i < at.size(); ++i) {
+    auto up = at, down = at;
+    up[i] += 1e-6;
+    down[i] -= 1e-6;
+    const auto a = surface.evaluate(up), b = surface.evaluate(down);
+    for (std::size_t k = 0; k < a.size(); ++k)
+      EXPECT_NEAR(jac[k * at.size() + i], (a[k] - b[k]) / 2e-6, 1e-6) << "output " << k << ", coordinate " << i;
+  }
+}
+}  // namespace
+
 // --surface-order 3: a response cubic in both coordinates (the mean flow rate's bend at the stiff
 // end of a wide box) is fitted exactly by the cubic surface and not by the quadratic; 10 terms in
 // two parameters; the Jacobian matches central differences.
@@ -548,14 +563,7 @@ TEST(DemFitSurrogate, CubicSurfaceFollowsACubicResponse) {
     EXPECT_GT(quadratic.rms_residual(k), 1e-4) << k;
   }
   const std::vector<double> at{5.2, 0.45};
-  const auto jac = cubic.jacobian(at);
-  for (std::size_t i = 0; i < 2; ++i) {
-    auto up = at, down = at;
-    up[i] += 1e-6;
-    down[i] -= 1e-6;
-    const auto a = cubic.evaluate(up), b = cubic.evaluate(down);
-    for (std::size_t k = 0; k < 2; ++k) EXPECT_NEAR(jac[k * 2 + i], (a[k] - b[k]) / 2e-6, 1e-6) << k << i;
-  }
+  expect_jacobian_matches_differences(cubic, at);
   EXPECT_NEAR(cubic.evaluate(at)[0], response(at[0], at[1])[0], 1e-9);
   auto o = two_parameter_options();
   o.surface_order = 4;
@@ -581,14 +589,7 @@ TEST(DemFitSurrogate, OverlapAxisRepresentsHertzScaling) {
     EXPECT_GT(log10.rms_residual(k), 1e-4);
   }
   const std::vector<double> at{5.2, 0.45};
-  const auto jac = overlap.jacobian(at);
-  for (std::size_t i = 0; i < 2; ++i) {
-    auto up = at, down = at;
-    up[i] += 1e-6;
-    down[i] -= 1e-6;
-    const auto a = overlap.evaluate(up), b = overlap.evaluate(down);
-    for (std::size_t k = 0; k < 2; ++k) EXPECT_NEAR(jac[k * 2 + i], (a[k] - b[k]) / 2e-6, 1e-6);
-  }
+  expect_jacobian_matches_differences(overlap, at);
   EXPECT_NEAR(overlap.evaluate(at)[0], response(at[0], at[1])[0], 1e-12);
 }
 
