@@ -325,6 +325,21 @@ TEST_F(PlotTest, HydraulicCoefficientAgainstOrificeSize) {
   EXPECT_NE(text.find("K[1e-4 m^3 s/kg]"), std::string::npos) << text.substr(0, 400);
 }
 
+// A fit to two orifices names its curves with their orifice: the panel's axis still says the
+// quantity, the measured points' key the orifice.
+TEST_F(PlotTest, DemFitReportOfTwoOrificesLabelsQuantityAndOrifice) {
+  auto run = dem_fit_record();
+  run.fits.front().attributes.set("curve_0", "flow_rate (D = 46 mm)");
+  plot::FitReportOptions o;
+  o.file = file("dem2.h5", run);
+  plot::fit_report(o, output("dem2"));
+  std::ifstream in(dir.path / "dem2.gp");
+  const std::string gp((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(gp.find("set ylabel \"Q (kg/s)\""), std::string::npos) << gp.substr(0, 2000);
+  EXPECT_NE(gp.find("title \"measured (D = 46 mm)\""), std::string::npos);
+  EXPECT_EQ(gp.find("ylabel \"flow_rate"), std::string::npos);
+}
+
 TEST_F(PlotTest, DemFitReportDrawsTheCurvesTheDesignTheChi2MapAndTheEllipses) {
   plot::FitReportOptions o;
   o.file = file("dem.h5", dem_fit_record());

@@ -247,15 +247,21 @@ void add_curve_panels(Figure& fig, const results::FitRecord& fit, const DemCurve
     const int bi = fig.add_data(block);
     const double bottom = top - DemReportLayout::curve_cm * lay.scale + (lowest ? 0.9 : 0.15);
     fig.add(detail::place(fig, {lay.left, lay.right, bottom, top - 0.15}));
-    const std::string ylabel = name == names::flow_rate                ? "Q (kg/s)"
-                               : name == names::basal_force_normalized ? "F_{b}/W(D_{silo})"
-                                                                       : name;
+    // A fit to several orifices names its curves "flow_rate (D = 46 mm)": the quantity labels the
+    // axis, the orifice the measured points' key.
+    const auto at = name.find(" (D = ");
+    const std::string quantity = name.substr(0, at);
+    const std::string orifice = at == std::string::npos ? "" : name.substr(at);
+    const std::string ylabel = quantity == names::flow_rate                ? "Q (kg/s)"
+                               : quantity == names::basal_force_normalized ? "F_{b}/W(D_{silo})"
+                                                                           : quantity;
     fig.add("set xlabel " + quote(lowest ? hlabel : "") + " offset 0,0.4\nset format x " + quote(lowest ? "%g" : "") +
             "\nset ylabel " + quote(ylabel) +
             "\nset key top left Left reverse samplen 2\nset autoscale\nset offsets 0, 0, graph 0.1, graph 0.1" +
             (hi > lo ? "\nset ytics " + num(detail::nice_step(lo, hi, 5)) : "\nset ytics autofreq"));
-    fig.add("plot " + data_ref(bi) + " using 1:2:3 with yerrorbars lt 1 pt 7 ps 0.45 lw 0.8 title \"measured\", " +
-            data_ref(bi) + " using 1:4 with linespoints lt 2 pt 6 ps 0.45 lw 1.5 title \"DEM at the fit\"");
+    fig.add("plot " + data_ref(bi) + " using 1:2:3 with yerrorbars lt 1 pt 7 ps 0.45 lw 0.8 title " +
+            quote("measured" + orifice) + ", " + data_ref(bi) +
+            " using 1:4 with linespoints lt 2 pt 6 ps 0.45 lw 1.5 title \"DEM at the fit\"");
     top = bottom;
   }
   // The plane is drawn without the curves' offsets and without the text, which the panels repeated.
