@@ -18,6 +18,9 @@
 #             in TWIN_WORK/orifice_<D>mm), the design's points too (from the same level packings, in
 #             TWIN_DESIGN/orifice_<D>mm, made by the fit), and each truth is fitted to both experiments
 #             at once (TWIN_WORK/joint_<D>mm); the tables of the one-orifice and of the joint fits follow.
+# TWIN_FIT_DROP  a grep -E pattern of fit_dem.args lines to leave out (e.g. packing-fraction: the
+#             curves alone); TWIN_FIT_EXTRA words added to the fit's options. A fit made with other
+#             options than these is made again (its options are kept in fit.args beside it).
 # Cost on 2 cores: about 4.5 min per experiment discharge (2 threads), and about 31 min for the design
 # when it is not reused (a fit without its confirming run takes a second).
 set -euo pipefail
@@ -43,7 +46,13 @@ twin_run() {
   /usr/bin/time -f "$3: %e s wall" -o "${2%.h5}.time" "$silo" simulate "$1" -o "$2" -q --threads 2
   cat "${2%.h5}.time"
 }
-mapfile -t fit_options < <(grep -v '^#' "$paper/fit_dem.args")
+mapfile -t fit_options < <(grep -v '^#' "$paper/fit_dem.args" | grep -Ev "${TWIN_FIT_DROP:-^$}")
+# shellcheck disable=SC2206  # TWIN_FIT_EXTRA: words added to the fit's options
+fit_options+=(${TWIN_FIT_EXTRA:-})
+# fit_is_current DIR: the fit in DIR was made with these options (else it is made again: 1 s)
+fit_is_current() {
+  [ -f "$1/fit.h5" ] && [ "$(cat "$1/fit.args" 2>/dev/null)" = "${fit_options[*]}" ]
+}
 echo "design runs in $design; experiments in $work; load before: $(uptime)"
 i=0
 for truth in $truths; do
@@ -62,12 +71,13 @@ for truth in $truths; do
     runs+=("$dir/run_$r.h5")
   done
   "$silo" average "${runs[@]}" -o "$dir/average.h5" --grid h >/dev/null
-  if [ ! -f "$dir/fit.h5" ]; then
+  if ! fit_is_current "$dir"; then
     noise=$(/usr/bin/python3 -c "print(1 / $repeats)")
     /usr/bin/time -f "%e" -o "$dir/fit.time" \
       "$silo" fit dem --experiment "$dir/average.h5" --config "$paper/fit_soft.toml" "${fit_options[@]}" -j 2 \
       --run-noise "$noise" --no-confirm --work-dir "$design" -o "$dir/fit.h5" \
       >"$dir/fit.txt" 2>"$dir/fit.log"
+    echo "${fit_options[*]}" >"$dir/fit.args"
   fi
   echo "$youngs $restitution" >"$dir/truth.txt"
   i=$((i + 1))
@@ -92,12 +102,13 @@ if [ -n "${TWIN_ORIFICE2:-}" ]; then
     echo "$youngs $restitution" >"$dir/truth.txt"
     cp "$dir/truth.txt" "$joint/truth.txt"
     "$silo" average "${runs[@]}" -o "$dir/average.h5" --grid h >/dev/null
-    if [ ! -f "$joint/fit.h5" ]; then
+    if ! fit_is_current "$joint"; then
       noise=$(/usr/bin/python3 -c "print(1 / $repeats)")
       /usr/bin/time -f "%e" -o "$joint/fit.time" \
         "$silo" fit dem --experiment "$work/truth_$i/average.h5" --experiment "$dir/average.h5" \
         --config "$paper/fit_soft.toml" "${fit_options[@]}" -j 2 --run-noise "$noise" --no-confirm \
         --work-dir "$design" -o "$joint/fit.h5" >"$joint/fit.txt" 2>"$joint/fit.log"
+      echo "${fit_options[*]}" >"$joint/fit.args"
     fi
     i=$((i + 1))
   done

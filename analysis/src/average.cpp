@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <tuple>
 
 #include "silo/core/error.hpp"
 #include "silo/core/names.hpp"
@@ -147,6 +148,23 @@ results::Run average_runs(const std::vector<results::Run>& runs, const std::vect
     out.metadata.derived_from.push_back(runs[r].metadata.run_id.empty() ? label(r) : runs[r].metadata.run_id);
   out.metadata.extra.set("average_grid", grid_col);
   out.metadata.extra.set("average_runs", static_cast<double>(nr), units::dimensionless);
+  // The filling of each repeat differs (phi to a few 1e-4 at full size): the average's is the mean of
+  // the runs that record it, with their scatter beside it, not the first run's.
+  for (auto [field, name, unit] :
+       {std::tuple{&results::Metadata::packing_fraction, "packing_fraction", units::dimensionless},
+        std::tuple{&results::Metadata::fill_height, "fill_height", units::metre}}) {
+    std::vector<double> v;
+    for (const auto& r : runs)
+      if (is_given(r.metadata.*field)) v.push_back(r.metadata.*field);
+    if (v.empty()) continue;
+    const double n = static_cast<double>(v.size());
+    double mean = 0, var = 0;
+    for (double x : v) mean += x / n;
+    out.metadata.*field = mean;
+    if (v.size() < 2) continue;
+    for (double x : v) var += (x - mean) * (x - mean) / (n - 1);
+    out.metadata.extra.set(std::string(name) + "_std", std::sqrt(var), unit);
+  }
   out.metadata.extra.set("average_interpolation", "linear (GSL) onto the common range of all runs");
   if (!mixed.empty()) out.metadata.extra.set("average_mixed", "metadata of " + label(0) + ", runs differ: " + mixed);
 

@@ -46,6 +46,7 @@ struct FitDemArgs {
   std::uint64_t seed = 1;
   int jobs = 0, max_iterations = 30;
   double h_min = not_given, h_max = not_given, floor = 0.01, run_noise = 1.0, shrinkage = 0.0;
+  double packing_fraction = not_given, packing_fraction_sigma = not_given;
   bool direct = false, design_only = false, merge = false, no_flow_rate = false, no_basal_force = false;
   bool no_confirm = false;
   std::string slurm, slurm_time = "24:00:00", slurm_partition;
@@ -80,6 +81,8 @@ std::string slurm_fit_options(const FitDemArgs& sa) {
            << sa.threads_per_run;
   if (is_given(sa.h_min)) fit_opts << " --h-min " << sa.h_min;
   if (is_given(sa.h_max)) fit_opts << " --h-max " << sa.h_max;
+  if (is_given(sa.packing_fraction_sigma)) fit_opts << " --packing-fraction-sigma " << sa.packing_fraction_sigma;
+  if (is_given(sa.packing_fraction)) fit_opts << " --packing-fraction " << sa.packing_fraction;
   if (sa.no_flow_rate) fit_opts << " --no-flow-rate";
   if (sa.no_basal_force) fit_opts << " --no-basal-force";
   return fit_opts.str();
@@ -193,6 +196,7 @@ dem_fit::DemFitOptions fit_dem_options(const FitDemArgs& a) {
   o.objective.use_flow_rate = !a.no_flow_rate;
   o.objective.use_basal_force = !a.no_basal_force;
   o.confirm = !a.no_confirm;
+  o.packing_fraction_sigma = a.packing_fraction_sigma;
   o.on_message = [](const std::string& m) { std::fprintf(stderr, "%s\n", m.c_str()); };
   return o;
 }
@@ -210,6 +214,10 @@ std::vector<results::Run> read_experiments(const FitDemArgs& a, const simulation
   std::vector<results::Run> runs;
   for (std::size_t j = 0; j < a.experiments.size(); ++j) {
     runs.push_back(results::read(a.experiments[j], {.raw = false, .snapshots = false, .fields = false}));
+    if (j == 0 && is_given(a.packing_fraction)) runs.back().metadata.packing_fraction = a.packing_fraction;
+    if (j == 0 && is_given(a.packing_fraction_sigma) && !is_given(runs.back().metadata.packing_fraction))
+      throw InputError(a.experiments[j] +
+                       ": no metadata packing_fraction for --packing-fraction-sigma (give it with --packing-fraction)");
     if (a.experiments.size() == 1) break;
     const double d = runs.back().metadata.orifice_diameter;
     if (!is_given(d))
@@ -231,6 +239,12 @@ void run_fit_dem(const FitDemArgs& a) {
   if (auto e = o.validate()) throw InputError("fit dem: " + *e);
   if (a.direct && a.experiments.size() > 1)
     throw InputError("fit dem --direct fits one experiment; several orifices need the surrogate");
+  if (a.direct && is_given(a.packing_fraction_sigma))
+    throw InputError("fit dem --direct fits the curves only; --packing-fraction-sigma needs the surrogate");
+  if (is_given(a.packing_fraction) && !is_given(a.packing_fraction_sigma))
+    throw InputError(
+        "fit dem: --packing-fraction is the experiment's measured phi, fitted only with its error "
+        "--packing-fraction-sigma");
   const auto experiments = read_experiments(a, base, o);
   if (auto e = o.validate()) throw InputError("fit dem: " + *e);
   if (!a.slurm.empty()) {
@@ -362,6 +376,14 @@ void add_objective_options(CLI::App* cmd, FitDemArgs& a) {
                   "surrogate: parametric bootstrap replicates of the whole fit for the errors (0: sandwich errors)")
       ->check(CLI::Range(0, 100000))  // a negative count would wrap to 2^64 replicates
       ->capture_default_str();
+  cmd->add_option("--packing-fraction-sigma", a.packing_fraction_sigma,
+                  "surrogate: fit the first experiment's initial packing fraction too (metadata packing_fraction), "
+                  "measured to +- this: the filling's compaction follows Y_m, not e_n, and so separates them")
+      ->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--packing-fraction", a.packing_fraction,
+                  "the first experiment's measured initial packing fraction, where its metadata has none (or "
+                  "another): grains' volume over pi D_silo^2 / 4 h0")
+      ->check(CLI::Range(0.0, 1.0));
   cmd->add_flag("--no-flow-rate", a.no_flow_rate, "leave Q(h) out of the objective");
   cmd->add_flag("--no-basal-force", a.no_basal_force, "leave F_b/W(h) out of the objective");
   cmd->add_option("--max-iterations", a.max_iterations, "Ceres iterations")->capture_default_str();

@@ -8,6 +8,7 @@
 #include <mutex>
 #include <random>
 #include <sstream>
+#include <stdexcept>
 #include <thread>
 
 #include "detail/dem_fit.hpp"
@@ -311,6 +312,8 @@ std::optional<std::string> DemFitOptions::validate() const {
       if (std::abs(extra_orifice_diameters[j] - d) < 1e-5)
         return "the extra orifice diameter " + std::to_string(d) + " m is given twice";
   }
+  if (is_given(packing_fraction_sigma) && !(packing_fraction_sigma > 0 && packing_fraction_sigma < 1))
+    return "the packing fraction's error must lie in (0, 1), got " + std::to_string(packing_fraction_sigma);
   if (bootstrap > 100000) return "at most 100000 bootstrap replicates, got " + std::to_string(bootstrap);
   if (!(step_log_youngs > 0) || !(step_linear > 0)) return "finite-difference steps must be positive";
   return std::nullopt;
@@ -595,7 +598,7 @@ SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std:
 
 SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y,
                            const std::vector<const DemObjective*>& objectives, const DemFitOptions& o,
-                           const std::vector<double>& start) {
+                           const std::vector<double>& start, const std::vector<ScalarOutput>& scalars) {
   const auto p = o.parameters.size();
   // The outputs the surface models: every bin, or two summary features per curve (mean and rise
   // over the h window), which carry the DEM's correlated run noise in a few numbers. Several
@@ -607,10 +610,15 @@ SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std:
     bin_band.insert(bin_band.end(), obj->band().begin(), obj->band().end());
   }
   const std::size_t bins = bin_measured.size();
+  for (const auto& row : y)
+    if (row.size() != bins + scalars.size())
+      throw std::logic_error("fit_surrogate: a design row of " + std::to_string(row.size()) + " outputs, expected " +
+                             std::to_string(bins + scalars.size()));
   std::vector<double> tmap;
   std::size_t rows = bins;
   std::vector<double> measured = bin_measured, fband = bin_band;
   std::vector<std::vector<double>> yf = y;
+  for (auto& row : yf) row.resize(bins);  // the scalars join after the curves' outputs, below
   if (summary) {
     rows = 0;
     for (const auto* obj : objectives) rows += 2 * obj->curve_names().size();
@@ -632,6 +640,12 @@ SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std:
     }
     for (auto& row : yf) row = apply_map(tmap, rows, row);
   }
+  for (std::size_t k = 0; k < scalars.size(); ++k) {
+    measured.push_back(scalars[k].measured);
+    fband.push_back(scalars[k].band);
+    for (std::size_t i = 0; i < yf.size(); ++i) yf[i].push_back(y[i][bins + k]);
+  }
+  rows += scalars.size();
   if (x.size() < ResponseSurface::terms_of(p, o.surface_order))
     throw InputError("only " + std::to_string(x.size()) + " usable design runs, a response surface of order " +
                      std::to_string(o.surface_order) + " needs " +
@@ -875,7 +889,26 @@ DemFitResult fit_dem_surrogate(const std::vector<const results::Run*>& experimen
     cmp.parts.emplace_back(*experiments[j], ptrs, o.objective);
   }
   const DesignData data = design_data(d, cmp, o);
-  const auto sf = fit_surrogate(data.x, data.y, cmp.pointers(), o, data.x[data.best]);
+  // The filling as a measurement: the experiment's phi and each design run's, after the curves
+  std::vector<detail::ScalarOutput> scalars;
+  std::vector<std::vector<double>> y_fit = data.y;
+  std::vector<double> design_phi;
+  if (is_given(o.packing_fraction_sigma)) {
+    const double phi = experiments[0]->metadata.packing_fraction;
+    if (!is_given(phi) || !(phi > 0 && phi < 1))
+      throw InputError(
+          "DEM fit: the experiment records no packing fraction (metadata packing_fraction), which "
+          "--packing-fraction-sigma fits: give it in the run's metadata or with --packing-fraction");
+    scalars.push_back({"packing_fraction", phi, o.packing_fraction_sigma});
+    for (std::size_t k = 0; k < d.used.size(); ++k) {
+      const double v = d.runs[0][k].metadata.packing_fraction;
+      if (!is_given(v))
+        throw InputError(d.used[k]->file.string() + ": the design run records no packing fraction after filling");
+      design_phi.push_back(v);
+      y_fit[k].push_back(v);
+    }
+  }
+  const auto sf = fit_surrogate(data.x, y_fit, cmp.pointers(), o, data.x[data.best], scalars);
   const CoordinateFit& f = sf.fit;
   const std::vector<double> band = record_band(data, cmp, f, o);
   out.runs_used = d.used.size();
@@ -916,6 +949,18 @@ DemFitResult fit_dem_surrogate(const std::vector<const results::Run*>& experimen
     std::string list;
     for (double dj : diameters) list += (list.empty() ? "" : ", ") + num(dj);
     rec.attributes.set("orifice_diameters", list);  // m, the experiments' order
+  }
+  if (!scalars.empty()) {
+    std::vector<std::vector<double>> phi_rows;
+    phi_rows.reserve(design_phi.size());
+    for (double v : design_phi) phi_rows.push_back({v});
+    const double surface_phi =
+        ResponseSurface(data.x, phi_rows, o.surface_order, detail::surface_axes(o)).evaluate(f.x)[0];
+    rec.attributes.set("packing_fraction_measured", scalars[0].measured, units::dimensionless);
+    rec.attributes.set("packing_fraction_sigma", scalars[0].band, units::dimensionless);
+    rec.attributes.set("packing_fraction_surface", surface_phi, units::dimensionless);
+    if (o.confirm && !confirm_clogged && is_given(confirm[0].metadata.packing_fraction))
+      rec.attributes.set("packing_fraction_confirm", confirm[0].metadata.packing_fraction, units::dimensionless);
   }
   rec.tables.emplace_back("design", design_table(design, d.used, data.chi2, o));
   if (sf.chi2_map.rows() > 0) rec.tables.emplace_back("surface", sf.chi2_map);
@@ -1032,6 +1077,8 @@ DemFitResult fit_dem_direct(const results::Run& experiment, const simulation::Si
   if (auto e = o.validate()) throw InputError("DEM fit: " + *e);
   if (!o.extra_orifice_diameters.empty())
     throw InputError("DEM fit: the direct path fits one experiment; several orifices need the surrogate");
+  if (is_given(o.packing_fraction_sigma))
+    throw InputError("DEM fit: the direct path fits the curves only; the packing fraction needs the surrogate");
   const auto t0 = std::chrono::steady_clock::now();
   const auto p = o.parameters.size();
   std::vector<double> start;
@@ -1090,6 +1137,13 @@ std::string summarize(const DemFitResult& r) {
   }
   if (auto d = f.attributes.get_text("orifice_diameters"))
     s << "  experiments through the orifices D = " << *d << " m, fitted at once\n";
+  if (auto m = f.attributes.get("packing_fraction_measured")) {
+    s << "  packing fraction after filling: measured " << num(*m) << " +- "
+      << num(f.attributes.get("packing_fraction_sigma").value_or(NAN)) << ", surface at the optimum "
+      << num(f.attributes.get("packing_fraction_surface").value_or(NAN));
+    if (auto c = f.attributes.get("packing_fraction_confirm")) s << ", confirming run " << num(*c);
+    s << "\n";
+  }
   if (auto c = f.attributes.get("confirm_chi2")) s << "  confirming DEM run: chi2 = " << num(*c) << "\n";
   if (auto c = f.attributes.get_text("confirm_excluded")) s << "  confirming DEM run not used: " << *c << "\n";
   for (const auto& e : r.excluded)

@@ -67,6 +67,24 @@ TEST(Average, OnFillHeightGrid) {
   EXPECT_NEAR(d.at(sn::time).values.front(), 40.0, 0.02);  // h = 0 at the end of every run
 }
 
+// Each repeat has its own filling: the average's packing fraction and fill height are the runs'
+// mean (of the runs that record them), with their scatter beside it, not the first run's.
+TEST(Average, PackingFractionIsTheRunsMean) {
+  std::vector<silo::results::Run> runs{curve(0.10, 0.8, 2.0, "a"), curve(0.12, 0.8, 3.0, "b"),
+                                       curve(0.11, 0.7, 4.0, "c")};
+  const double phi[] = {0.728, 0.731, 0.730}, h0[] = {0.60, 0.59, 0.61};
+  for (int r = 0; r < 3; ++r) runs[r].metadata.packing_fraction = phi[r], runs[r].metadata.fill_height = h0[r];
+  const auto out = sa::average_runs(runs, {}, {.grid = sa::Grid::fill_height, .points = 50});
+  EXPECT_NEAR(out.metadata.packing_fraction, 0.729666666666667, 1e-12);
+  EXPECT_NEAR(out.metadata.extra.get("packing_fraction_std").value_or(0), std::sqrt(2.33333333333e-6), 1e-9);
+  EXPECT_NEAR(out.metadata.fill_height, 0.60, 1e-12);
+  EXPECT_NEAR(out.metadata.extra.get("fill_height_std").value_or(0), 0.01, 1e-12);
+  runs[1].metadata.packing_fraction = silo::not_given;  // the runs that record it
+  const auto partial = sa::average_runs(runs, {}, {.grid = sa::Grid::fill_height, .points = 50});
+  EXPECT_NEAR(partial.metadata.packing_fraction, 0.729, 1e-12);
+  EXPECT_NEAR(partial.metadata.extra.get("packing_fraction_std").value_or(0), std::sqrt(2e-6), 1e-9);
+}
+
 TEST(Average, OnTimeGridSinceTheStart) {
   const std::vector<silo::results::Run> runs{curve(0.10, 0.8, 2.0, "a"), curve(0.12, 0.8, 3.0, "b")};
   const auto out = sa::average_runs(runs, {}, {.grid = sa::Grid::time, .points = 101});

@@ -675,6 +675,71 @@ TEST(DemFitSurrogate, SecondOrificeSeparatesStiffnessFromRestitution) {
   EXPECT_GE(covered, 34);  // 95 % of 40 is 38; binomial 3 sigma below
 }
 
+// The filling as a measurement: the curves respond to (log10 Y_m, e_n) in one ratio (5 : 1, as Q
+// does at full size, here exactly), the packing fraction after filling to log10 Y_m alone (-0.2 a
+// decade, as the paper-size levels design measures). The curves alone leave the pair undetermined;
+// phi beside them must pin log10 Y_m down and with it e_n, and still cover the truth.
+TEST(DemFitSurrogate, PackingFractionSeparatesStiffnessFromRestitution) {
+  auto o = two_parameter_options();
+  o.design_points = 20;
+  o.bootstrap = 0;
+  o.noise.run_noise = 0.5;
+  const double u_true = std::log10(1.6e5), e_true = 0.45, sigma = 0.003, phi_sigma = 0.002;
+  const auto phi_of = [](double u) { return 0.73 - 0.2 * (u - 5.1) + 0.05 * (u - 5.1) * (u - 5.1); };
+  std::mt19937_64 rng(12);
+  std::normal_distribution<double> g(0, 1);
+  const auto design = cal::make_design(o);
+  std::vector<res::Run> runs;
+  std::vector<double> design_phi;
+  std::vector<std::vector<double>> x;
+  for (const auto& pt : design) {
+    const double u = std::log10(pt.values[0]), e = pt.values[1];
+    x.push_back({u, e});
+    runs.push_back(orifice_run(u, e, 5.0, &rng, sigma));
+    design_phi.push_back(phi_of(u) + 5e-4 * g(rng));  // a filling's own scatter
+  }
+  std::vector<const res::Run*> ptrs;
+  for (const auto& r : runs) ptrs.push_back(&r);
+  int covered_u = 0, covered_e = 0;
+  const int trials = 40;
+  double se_u_curves = 0, se_u_both = 0, se_e_curves = 0, se_e_both = 0;
+  for (int t = 0; t < trials; ++t) {
+    const auto experiment = orifice_run(u_true, e_true, 5.0, &rng, sigma * std::sqrt(0.5));
+    const double measured_phi = phi_of(u_true) + phi_sigma * g(rng);
+    const cal::DemObjective obj(experiment, ptrs, o.objective);
+    std::vector<std::vector<double>> y, y_phi;
+    for (std::size_t k = 0; k < runs.size(); ++k) {
+      y.push_back(obj.simulated(runs[k]));
+      y_phi.push_back(y.back());
+      y_phi.back().push_back(design_phi[k]);
+    }
+    const auto curves = cal::detail::fit_surrogate(x, y, obj, o, {5.0, 0.5});
+    const auto both =
+        cal::detail::fit_surrogate(x, y_phi, {&obj}, o, {5.0, 0.5}, {{"packing_fraction", measured_phi, phi_sigma}});
+    ASSERT_EQ(curves.outputs, 4u);
+    ASSERT_EQ(both.outputs, 5u);  // the mean and rise of two curves, and phi
+    const auto& cc = curves.fit.covariance;
+    const auto& cb = both.fit.covariance;
+    ASSERT_EQ(cb.size(), 4u);
+    se_u_curves += std::sqrt(cc[0]) / trials, se_e_curves += std::sqrt(cc[3]) / trials;
+    se_u_both += std::sqrt(cb[0]) / trials, se_e_both += std::sqrt(cb[3]) / trials;
+    covered_u += std::fabs(both.fit.x[0] - u_true) < 2 * std::sqrt(cb[0]);
+    covered_e += std::fabs(both.fit.x[1] - e_true) < 2 * std::sqrt(cb[3]);
+  }
+  std::printf("se(log10 Y_m): curves %.4f, with phi %.4f; se(e_n): %.3f, %.3f; 2-sigma coverage %d/%d, %d/%d\n",
+              se_u_curves, se_u_both, se_e_curves, se_e_both, covered_u, trials, covered_e, trials);
+  EXPECT_GT(se_e_curves, 0.15);  // the curves alone cannot tell the two apart
+  EXPECT_LT(se_u_both, 0.02);    // phi: 0.002 on a slope of 0.2 a decade, 0.01
+  EXPECT_LT(se_e_both, 0.1);
+  EXPECT_GE(covered_u, 34);  // 95 % of 40 is 38; binomial 3 sigma below
+  EXPECT_GE(covered_e, 34);
+  // a design row without the scalar is a programming error, said so
+  std::vector<std::vector<double>> short_rows(x.size(), std::vector<double>(20, 0.0));
+  const cal::DemObjective obj(runs[0], ptrs, o.objective);
+  EXPECT_THROW(cal::detail::fit_surrogate(x, short_rows, {&obj}, o, {5.0, 0.5}, {{"packing_fraction", 0.7, 0.01}}),
+               std::logic_error);
+}
+
 namespace {
 silo::simulation::SiloConfig tiny_silo() {
   silo::simulation::SiloConfig c;
@@ -1105,6 +1170,64 @@ TEST(DemFitCli, SecondOrificeFitsBothExperiments) {
   const std::string design = silo::calibration::test::slurp(dir / "jobs/design.sbatch");
   EXPECT_NE(design.find(exp2.string()), std::string::npos) << design;
   EXPECT_EQ(run_shell("bash -n " + (dir / "jobs/design.sbatch").string()).status, 0);
+}
+
+// --packing-fraction-sigma on the command line: the experiment's phi after filling is one more
+// output beside the curves' features, named in the summary and the record, carried to the Slurm
+// merge job; an experiment without phi, phi without its error and the direct path are refused with
+// one line before any DEM run.
+TEST(DemFitCli, PackingFractionIsFittedBesideTheCurves) {
+  if (!std::filesystem::exists(SILO_CLI)) GTEST_SKIP() << "build the silo target first";
+  namespace fs = std::filesystem;
+  const auto [config, exp] = toy_fit("packing");
+  const auto dir = silo::calibration::test::temp_path("packing");
+  const double phi = res::read(exp).metadata.packing_fraction;
+  ASSERT_TRUE(phi > 0.4 && phi < 0.8) << phi;  // the DEM writes its filling's phi
+  auto bare = res::read(exp);
+  bare.metadata.packing_fraction = silo::not_given;
+  const auto no_phi = silo::calibration::test::temp_path("packing_no_phi.h5");
+  res::write(no_phi, bare);
+  const std::string opts = " --config " + config.string() +
+                           " --fit restitution=0.3:0.8 --design grid --design-points 3 --bootstrap 0 --grid-points 6";
+  const auto refused = [&](const std::string& args, const std::string& words) {
+    const auto r = silo_cli("fit dem" + opts + args + " --work-dir " + (dir / "never").string());
+    EXPECT_EQ(r.status, 1) << args << ": " << r.output;
+    EXPECT_NE(r.output.find(words), std::string::npos) << args << ": " << r.output;
+    const auto last = r.output.substr(r.output.rfind("silo: error:"));
+    EXPECT_EQ(last.find('\n'), last.size() - 1) << r.output;  // one line
+    EXPECT_FALSE(fs::exists(dir / "never")) << args << ": refused before any DEM run";
+  };
+  refused(" --experiment " + no_phi.string() + " --packing-fraction-sigma 0.01",
+          no_phi.string() + ": no metadata packing_fraction");
+  refused(" --experiment " + exp.string() + " --packing-fraction 0.6", "fitted only with its error");
+  refused(" --experiment " + exp.string() + " --packing-fraction-sigma 0.01 --direct", "needs the surrogate");
+  const auto r = silo_cli("fit dem" + opts + " --experiment " + no_phi.string() +
+                          " --packing-fraction 0.61 --packing-fraction-sigma 0.01 -j 2 --work-dir " +
+                          (dir / "runs").string() + " -o " + (dir / "fit.h5").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("packing fraction after filling: measured 0.61 +- 0.01, surface at the optimum"),
+            std::string::npos)
+      << r.output;
+  const auto rec = res::read(dir / "fit.h5").fits.at(0);
+  EXPECT_EQ(rec.num_residuals, 5);  // 2 curves x (mean, rise), and phi
+  EXPECT_DOUBLE_EQ(rec.attributes.get("packing_fraction_measured").value_or(0), 0.61);
+  // the surface's phi at the optimum is the design runs' (one parameter, e_n: a filling's phi barely
+  // depends on it), and the confirming run's is its own filling's
+  const double surface = rec.attributes.get("packing_fraction_surface").value_or(0);
+  double lo = 1, hi = 0;
+  for (int k = 0; k < 3; ++k) {
+    const double v = res::read(dir / "runs" / ("point_000" + std::to_string(k) + ".h5")).metadata.packing_fraction;
+    lo = std::min(lo, v), hi = std::max(hi, v);
+  }
+  EXPECT_GE(surface, lo - 0.02);
+  EXPECT_LE(surface, hi + 0.02);
+  EXPECT_TRUE(rec.attributes.get("packing_fraction_confirm").has_value());
+  const auto w = silo_cli("fit dem" + opts + " --experiment " + exp.string() +
+                          " --packing-fraction-sigma 0.01 --work-dir " + (dir / "runs").string() + " -o " +
+                          (dir / "slurm_fit.h5").string() + " --slurm " + (dir / "jobs").string());
+  ASSERT_EQ(w.status, 0) << w.output;
+  const std::string merge = silo::calibration::test::slurp(dir / "jobs/merge.sbatch");
+  EXPECT_NE(merge.find("--packing-fraction-sigma 0.01"), std::string::npos) << merge;
 }
 
 // --engine liggghts: every DEM run of the fit is a LIGGGHTS deck, written, run and read back; its

@@ -168,6 +168,13 @@ struct DemFitOptions {
   // orifice cannot tell a softer grain from a more elastic one (both flow faster, in nearly the same
   // ratio at every h); the flow rate's dependence on D/d can (docs/dem-calibration.md).
   std::vector<double> extra_orifice_diameters;
+  // The filling as a measurement (surrogate path): when given, the first experiment's initial
+  // packing fraction (metadata packing_fraction: the grains' volume over pi D_silo^2 / 4 h0, what
+  // the paper's setup table gives as phi_fast) is one more output of the surface, beside the
+  // curves' features, measured to +- this (absolute, the lab's error on phi). Why: a soft packing's
+  // compaction follows Y_m (phi 0.89 at 4e4 Pa, 0.64 at 5e5) and hardly e_n (about 0.01 per unit),
+  // where Q(h) responds to both in one ratio (docs/dem-calibration.md). Not given: not used.
+  double packing_fraction_sigma = not_given;
   SurrogateOutputs outputs = SurrogateOutputs::summary;
   int surface_order = 2;  // 2: quadratic response surface, 1: linear, 3: cubic
   YoungsBasis youngs_basis = YoungsBasis::log10;

@@ -149,8 +149,14 @@ struct SurrogateFit {
 SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y,
                            const DemObjective& obj, const DemFitOptions& options, const std::vector<double>& start);
 // Several experiments (one per orifice): y's rows hold each objective's bins end to end, in order.
+// `scalars`: outputs that are one number per run (the packing fraction after filling), fitted as
+// they are; y's rows end with them, in order, after the bins.
+struct ScalarOutput {
+  std::string name;
+  double measured = 0, band = 0;
+};
 SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y,
                            const std::vector<const DemObjective*>& objectives, const DemFitOptions& options,
-                           const std::vector<double>& start);
+                           const std::vector<double>& start, const std::vector<ScalarOutput>& scalars = {});
 
 }  // namespace silo::dem_fit::detail
