@@ -52,10 +52,12 @@ step "4. Average the four repeats on a common grid of h; steady Q, <dQ/dh> D_sil
 "$silo" fit gradient "$out/soft_average.h5" "${steady[@]}" | tee "$out/gradient.txt"
 "$silo" fit janssen "$out/curves/soft_1.h5" -o "$out/filling_janssen.h5" | tee "$out/janssen.txt"
 
-# Full-size DEM runs in the design (dem/fit_dem.args): 4 levels of Y_m, each filled once in 16 batches
-# and discharged at 5 values of e_n, two runs at a time, then one run at the optimum with its own
-# filling. The average of 4 discharges carries a quarter of one run's noise (--run-noise 0.25).
-step "5. Fit the DEM's Y_m and e_n: 4 full-size fillings (17,500 grains each) and 20 discharges, 2 at a time, then the confirming run"
+# Full-size DEM runs in the design (dem/fit_dem.args): the box's two ends of Y_m filled once each to
+# read the recordings' packing fraction off between them, then 3 levels of Y_m about where it falls,
+# each filled once in 16 batches and discharged at 5 values of e_n, two runs at a time, then one run
+# at the optimum with its own filling. The average of 4 discharges carries a quarter of one run's
+# noise (--run-noise 0.25).
+step "5. Fit the DEM's Y_m and e_n: 2 + 3 full-size fillings (17,500 grains each) and 15 discharges, 2 at a time, then the confirming run"
 mapfile -t fit_options < <(grep -v '^#' "$paper/dem/fit_dem.args")  # shared with bench/demfit_paper_twin.sh
 "$silo" fit dem --experiment "$out/soft_average.h5" --config "$paper/dem/fit_soft.toml" "${fit_options[@]}" \
   -j 2 --run-noise 0.25 --work-dir "$out/dem_fit_runs" -o "$out/dem_fit.h5" | tee "$out/dem_fit.txt"

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <optional>
 #include <sstream>
 
 #include "commands.hpp"
@@ -46,7 +47,7 @@ struct FitDemArgs {
   std::uint64_t seed = 1;
   int jobs = 0, max_iterations = 30;
   double h_min = not_given, h_max = not_given, floor = 0.01, run_noise = 1.0, shrinkage = 0.0;
-  double packing_fraction = not_given, packing_fraction_sigma = not_given;
+  double packing_fraction = not_given, packing_fraction_sigma = not_given, locate = not_given;
   bool direct = false, design_only = false, merge = false, no_flow_rate = false, no_basal_force = false;
   bool no_confirm = false;
   std::string slurm, slurm_time = "24:00:00", slurm_partition;
@@ -197,6 +198,7 @@ dem_fit::DemFitOptions fit_dem_options(const FitDemArgs& a) {
   o.objective.use_basal_force = !a.no_basal_force;
   o.confirm = !a.no_confirm;
   o.packing_fraction_sigma = a.packing_fraction_sigma;
+  o.locate_half_width = a.locate;
   o.on_message = [](const std::string& m) { std::fprintf(stderr, "%s\n", m.c_str()); };
   return o;
 }
@@ -247,6 +249,17 @@ void run_fit_dem(const FitDemArgs& a) {
         "--packing-fraction-sigma");
   const auto experiments = read_experiments(a, base, o);
   if (auto e = o.validate()) throw InputError("fit dem: " + *e);
+  std::optional<dem_fit::PackingLocation> located;
+  if (is_given(a.locate)) {
+    if (!a.slurm.empty() || a.direct)
+      throw InputError(
+          "fit dem --locate-by-packing fills the box's ends before the design: not with --slurm or "
+          "--direct");
+    if (experiments.empty())
+      throw InputError("fit dem --locate-by-packing: --experiment is needed (its packing fraction places the design)");
+    located = dem_fit::locate_by_packing(base, o, experiments[0].metadata.packing_fraction, !a.merge);
+    o = dem_fit::located_options(o, *located);
+  }
   if (!a.slurm.empty()) {
     if (a.experiments.empty()) throw InputError("fit dem --slurm: --experiment is needed for the merge job");
     if (a.design_only || a.merge || a.direct)
@@ -271,6 +284,16 @@ void run_fit_dem(const FitDemArgs& a) {
     for (const auto& e : experiments) ptrs.push_back(&e);
     r = dem_fit::fit_dem_surrogate(ptrs, base, o);
   }
+  if (located)  // the record says where the filling put the design
+    for (auto* rec : {&r.fit, &r.best.fits.back()}) {
+      rec->attributes.set("located_youngs_modulus", located->youngs_modulus, units::pascal);
+      rec->attributes.set("located_lower", located->lower, units::pascal);
+      rec->attributes.set("located_upper", located->upper, units::pascal);
+      char text[160];
+      std::snprintf(text, sizeof text, "phi %.4f at %.3g Pa, %.4f at %.3g Pa", located->fill_phi[0],
+                    located->fill_youngs[0], located->fill_phi[1], located->fill_youngs[1]);
+      rec->attributes.set("locating_fillings", text);
+    }
   std::string names;
   for (std::size_t j = 0; j < experiments.size(); ++j) {
     const auto& id = experiments[j].metadata.run_id;
@@ -380,6 +403,11 @@ void add_objective_options(CLI::App* cmd, FitDemArgs& a) {
                   "surrogate: fit the first experiment's initial packing fraction too (metadata packing_fraction), "
                   "measured to +- this: the filling's compaction follows Y_m, not e_n, and so separates them")
       ->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--locate-by-packing", a.locate,
+                  "surrogate, levels design: fill the box's two ends of Y_m first, read the experiment's packing "
+                  "fraction off between them, and make the design in log10 Y_m = that +- this many decades (its runs "
+                  "in --work-dir/located_<lo>_<hi>Pa); needs --packing-fraction-sigma")
+      ->check(CLI::Range(0.0, 2.0));
   cmd->add_option("--packing-fraction", a.packing_fraction,
                   "the first experiment's measured initial packing fraction, where its metadata has none (or "
                   "another): grains' volume over pi D_silo^2 / 4 h0")

@@ -3,6 +3,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <cstdio>
 #include <map>
 #include <mutex>
@@ -314,6 +315,15 @@ std::optional<std::string> DemFitOptions::validate() const {
   }
   if (is_given(packing_fraction_sigma) && !(packing_fraction_sigma > 0 && packing_fraction_sigma < 1))
     return "the packing fraction's error must lie in (0, 1), got " + std::to_string(packing_fraction_sigma);
+  if (is_given(locate_half_width)) {
+    if (!(locate_half_width > 0 && locate_half_width < 2))
+      return "the located box's half width must lie in (0, 2) decades, got " + std::to_string(locate_half_width);
+    if (design != Design::levels || youngs_index(*this) >= parameters.size())
+      return "locating Y_m by the filling makes a levels design of Y_m: fit youngs_modulus with --design levels";
+    if (!is_given(packing_fraction_sigma))
+      return "locating Y_m by the filling needs the experiment's packing fraction and its error "
+             "(--packing-fraction-sigma)";
+  }
   if (bootstrap > 100000) return "at most 100000 bootstrap replicates, got " + std::to_string(bootstrap);
   if (!(step_log_youngs > 0) || !(step_linear > 0)) return "finite-difference steps must be positive";
   return std::nullopt;
@@ -428,36 +438,60 @@ bool prepare_packing(const simulation::SiloConfig& base, const DemFitOptions& o)
 }
 
 namespace {
-// Design::levels: the packings the points to run need and that are not on disk, filled first
-// (`jobs` at once), each at its level's Y_m with the configuration's other parameters.
-void fill_levels(const simulation::SiloConfig& base, const DemFitOptions& o, const std::vector<DesignPoint>& design,
-                 const std::vector<DesignPoint>& todo) {
-  std::vector<const DesignPoint*> firsts;  // the level's first point carries its Y_m
+// Design::levels: the levels whose packings the points to run need and that are not on disk (the
+// level's first point carries its Y_m).
+std::vector<const DesignPoint*> levels_to_fill(const std::vector<DesignPoint>& design,
+                                               const std::vector<DesignPoint>& todo) {
+  std::vector<const DesignPoint*> firsts;
   for (const auto& pt : todo) {
     if (pt.packing.empty() || fs::exists(pt.packing)) continue;
     if (std::none_of(firsts.begin(), firsts.end(), [&](const DesignPoint* f) { return f->level == pt.level; }))
       firsts.push_back(
           &*std::find_if(design.begin(), design.end(), [&](const DesignPoint& d) { return d.level == pt.level; }));
   }
-  const std::size_t youngs = youngs_index(o);
-  std::atomic<std::size_t> done{0};
-  parallel_for(firsts.size(), job_count(o.jobs), [&](std::size_t i) {
-    const auto& pt = *firsts[i];
-    const auto t0 = std::chrono::steady_clock::now();
-    auto c = base;
-    if (youngs < o.parameters.size()) c = with_parameters(base, {o.parameters[youngs]}, {pt.values[youngs]});
-    c.seed = base.seed + 1000 + pt.level;
-    c.threads = o.run_threads;
-    simulation::SiloControl control;
-    control.fill_only = true;
-    control.packing_out = pt.packing;  // written atomically by run_silo
-    (void)simulation::run_silo(c, control);
-    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    say(o, "level " + std::to_string(pt.level) + " filled (youngs_modulus = " + num(c.youngs_modulus) + ", " +
-               pt.packing.string() + "): " + std::to_string(++done) + "/" + std::to_string(firsts.size()) + ", " +
-               num(s) + " s");
-  });
+  return firsts;
 }
+
+// One level's packing, at its Y_m with the configuration's other parameters.
+void fill_level(const simulation::SiloConfig& base, const DemFitOptions& o, const DesignPoint& pt) {
+  const std::size_t youngs = youngs_index(o);
+  auto c = base;
+  if (youngs < o.parameters.size()) c = with_parameters(base, {o.parameters[youngs]}, {pt.values[youngs]});
+  c.seed = base.seed + 1000 + pt.level;
+  c.threads = o.run_threads;
+  simulation::SiloControl control;
+  control.fill_only = true;
+  control.packing_out = pt.packing;  // written atomically by run_silo
+  (void)simulation::run_silo(c, control);
+}
+
+// Which levels are filled, for the discharges that wait on them: the fillings go first in the
+// task order, so a discharge waits only on a filling that a worker is running.
+class LevelFillings {
+ public:
+  explicit LevelFillings(const std::vector<const DesignPoint*>& firsts) {
+    for (const auto* pt : firsts) state_[pt->level] = pending;
+  }
+  void finish(std::size_t level, bool ok) {
+    {
+      std::lock_guard<std::mutex> l(m_);
+      state_[level] = ok ? filled : failed;
+    }
+    cv_.notify_all();
+  }
+  void wait(std::size_t level) {
+    std::unique_lock<std::mutex> l(m_);
+    cv_.wait(l, [&] { return !state_.count(level) || state_[level] != pending; });
+    if (state_.count(level) && state_[level] == failed)
+      throw InputError("the packing of level " + std::to_string(level) + " was not filled");
+  }
+
+ private:
+  enum State { pending, filled, failed };
+  std::map<std::size_t, State> state_;
+  std::mutex m_;
+  std::condition_variable cv_;
+};
 }  // namespace
 
 std::size_t run_design(const simulation::SiloConfig& base, const DemFitOptions& o, std::size_t first,
@@ -489,10 +523,31 @@ std::size_t run_design(const simulation::SiloConfig& base, const DemFitOptions& 
     }
     if (any) todo_points.push_back(pt);
   }
-  fill_levels(base, o, design, todo_points);
-  std::atomic<std::size_t> done{0};
-  parallel_for(jobs.size(), job_count(o.jobs), [&](std::size_t i) {
-    const auto& job = jobs[i];
+  // The levels' fillings first, then the discharges, in one pool: a discharge starts as soon as its
+  // level is filled, while the other levels still fill (no core idles for the last filling).
+  const auto firsts = levels_to_fill(design, todo_points);
+  LevelFillings fillings(firsts);
+  std::atomic<std::size_t> filled{0}, done{0};
+  parallel_for(firsts.size() + jobs.size(), job_count(o.jobs), [&](std::size_t task) {
+    if (task < firsts.size()) {
+      const auto& pt = *firsts[task];
+      const auto t0 = std::chrono::steady_clock::now();
+      try {
+        fill_level(base, o, pt);
+      } catch (...) {
+        fillings.finish(pt.level, false);
+        throw;
+      }
+      fillings.finish(pt.level, true);
+      const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      const std::size_t y = youngs_index(o);
+      const std::string at = y < o.parameters.size() ? describe({o.parameters[y]}, {pt.values[y]}) + ", " : "";
+      say(o, "level " + std::to_string(pt.level) + " filled (" + at + pt.packing.string() +
+                 "): " + std::to_string(++filled) + "/" + std::to_string(firsts.size()) + ", " + num(s) + " s");
+      return;
+    }
+    const auto& job = jobs[task - firsts.size()];
+    if (!job.point->packing.empty()) fillings.wait(job.point->level);
     const auto& pt = *job.point;
     const auto t0 = std::chrono::steady_clock::now();
     auto point_base = base;
@@ -512,6 +567,95 @@ std::size_t run_design(const simulation::SiloConfig& base, const DemFitOptions& 
                "): " + std::to_string(++done) + "/" + std::to_string(jobs.size()) + ", " + num(s) + " s");
   });
   return jobs.size();
+}
+
+namespace detail {
+PackingLocation locate_between(const std::vector<double>& youngs, const std::vector<double>& phi, double measured,
+                               double lower, double upper, double half_width) {
+  if (youngs.size() != 2 || phi.size() != 2) throw std::logic_error("locate_between: two fillings");
+  const auto u = [](double y) { return std::pow(y, -2.0 / 3.0); };
+  const double lo_phi = std::min(phi[0], phi[1]), hi_phi = std::max(phi[0], phi[1]);
+  if (!(measured >= lo_phi && measured <= hi_phi))
+    throw InputError("the experiment's packing fraction " + num(measured) + " lies outside what the box's ends fill (" +
+                     num(phi[0]) + " at " + num(youngs[0]) + " Pa, " + num(phi[1]) + " at " + num(youngs[1]) +
+                     " Pa): its Y_m is outside the box; widen --fit youngs_modulus=lo:hi");
+  PackingLocation loc;
+  loc.fill_youngs = youngs;
+  loc.fill_phi = phi;
+  // a soft packing's compaction follows the relative overlap, (p / Y_m)^(2/3): phi is close to
+  // linear in u over a decade (the chord is 0.002-0.004 below it in between, 0.01-0.02 in log10 Y_m)
+  const double t = phi[1] == phi[0] ? 0.5 : (measured - phi[0]) / (phi[1] - phi[0]);
+  loc.youngs_modulus = std::pow(u(youngs[0]) + t * (u(youngs[1]) - u(youngs[0])), -1.5);
+  const double box_lo = std::log10(lower), box_hi = std::log10(upper);
+  const double width = std::min(2 * half_width, box_hi - box_lo);
+  double lo = std::log10(loc.youngs_modulus) - width / 2;
+  lo = std::clamp(lo, box_lo, box_hi - width);
+  loc.lower = std::pow(10.0, lo);
+  loc.upper = std::pow(10.0, lo + width);
+  return loc;
+}
+}  // namespace detail
+
+PackingLocation locate_by_packing(const simulation::SiloConfig& base, const DemFitOptions& o, double measured_phi,
+                                  bool fill_missing) {
+  if (auto e = o.validate()) throw InputError("DEM fit: " + *e);
+  if (!is_given(o.locate_half_width)) throw InputError("DEM fit: no half width to locate Y_m by the filling");
+  const auto& youngs = o.parameters[youngs_index(o)];
+  const std::vector<double> ends{youngs.lower, youngs.upper};
+  const fs::path dir = o.work_dir / "locate";
+  std::vector<double> phi(2, not_given);
+  std::vector<std::size_t> todo;
+  for (std::size_t k = 0; k < 2; ++k) {
+    const fs::path file = dir / numbered_name("fill", k, ".h5", 1);
+    if (fs::exists(file)) {
+      std::lock_guard<std::mutex> l(hdf5_mutex());
+      phi[k] = results::read(file, {.raw = false, .snapshots = false, .fields = false}).metadata.packing_fraction;
+      if (!is_given(phi[k])) throw InputError(file.string() + ": a locating filling without its packing fraction");
+    } else {
+      todo.push_back(k);
+    }
+  }
+  if (!todo.empty() && !fill_missing)
+    throw InputError(dir.string() + ": the locating fillings are missing (run without --merge to make them)");
+  if (!todo.empty()) {
+    fs::create_directories(dir);
+    say(o, "locating Y_m by the filling: the box's ends " + num(ends[0]) + " and " + num(ends[1]) +
+               " Pa, filled once each (no discharge)");
+  }
+  std::atomic<std::size_t> done{0};
+  parallel_for(todo.size(), job_count(o.jobs), [&](std::size_t i) {
+    const std::size_t k = todo[i];
+    const auto t0 = std::chrono::steady_clock::now();
+    auto c = with_parameters(base, {youngs}, {ends[k]});
+    c.seed = base.seed + 2000 + k;  // not a level's seed: its own filling
+    c.threads = o.run_threads;
+    simulation::SiloControl control;
+    control.fill_only = true;
+    auto run = simulation::run_silo(c, control);
+    phi[k] = run.metadata.packing_fraction;
+    {
+      std::lock_guard<std::mutex> l(hdf5_mutex());
+      results::write(dir / numbered_name("fill", k, ".h5", 1), run);
+    }
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    say(o, "locating filling at " + num(ends[k]) + " Pa: phi = " + num(phi[k]) + ", " + std::to_string(++done) + "/" +
+               std::to_string(todo.size()) + ", " + num(s) + " s");
+  });
+  auto loc = detail::locate_between(ends, phi, measured_phi, youngs.lower, youngs.upper, o.locate_half_width);
+  say(o, "the experiment's phi " + num(measured_phi) + " puts Y_m at " + num(loc.youngs_modulus) +
+             " Pa: the design's box of Y_m is " + num(loc.lower) + " .. " + num(loc.upper) + " Pa");
+  return loc;
+}
+
+DemFitOptions located_options(const DemFitOptions& o, const PackingLocation& loc) {
+  DemFitOptions l = o;
+  auto& youngs = l.parameters[youngs_index(l)];
+  youngs.lower = loc.lower;
+  youngs.upper = loc.upper;
+  char name[96];
+  std::snprintf(name, sizeof name, "located_%.3g_%.3gPa", loc.lower, loc.upper);
+  l.work_dir = o.work_dir / name;
+  return l;
 }
 
 std::optional<std::string> clog_reason(const results::Run& sim, double h_min) {
@@ -1137,6 +1281,11 @@ std::string summarize(const DemFitResult& r) {
   }
   if (auto d = f.attributes.get_text("orifice_diameters"))
     s << "  experiments through the orifices D = " << *d << " m, fitted at once\n";
+  if (auto y = f.attributes.get("located_youngs_modulus"))
+    s << "  Y_m located by the filling at " << num(*y) << " Pa ("
+      << f.attributes.get_text("locating_fillings").value_or("") << "): the design's box "
+      << num(f.attributes.get("located_lower").value_or(NAN)) << " .. "
+      << num(f.attributes.get("located_upper").value_or(NAN)) << " Pa\n";
   if (auto m = f.attributes.get("packing_fraction_measured")) {
     s << "  packing fraction after filling: measured " << num(*m) << " +- "
       << num(f.attributes.get("packing_fraction_sigma").value_or(NAN)) << ", surface at the optimum "

@@ -740,6 +740,29 @@ TEST(DemFitSurrogate, PackingFractionSeparatesStiffnessFromRestitution) {
                std::logic_error);
 }
 
+// locate_by_packing's arithmetic: phi linear in Y_m^(-2/3) through the box's two fillings, read
+// off at the experiment's phi; the box about it keeps its width inside the fit's box.
+TEST(DemFitLocate, ReadsYoungsModulusOffBetweenTheFillings) {
+  const std::vector<double> ends{4e4, 5e5}, phi{0.89165, 0.63605};  // the paper-size levels' fillings
+  const auto u = [](double y) { return std::pow(y, -2.0 / 3.0); };
+  const auto chord = [&](double y) {
+    return phi[0] + (phi[1] - phi[0]) * (u(y) - u(ends[0])) / (u(ends[1]) - u(ends[0]));
+  };
+  const auto mid = cal::detail::locate_between(ends, phi, chord(1.25e5), 4e4, 5e5, 0.3);
+  EXPECT_NEAR(mid.youngs_modulus, 1.25e5, 1e-6 * 1.25e5);
+  EXPECT_NEAR(std::log10(mid.lower), std::log10(1.25e5) - 0.3, 1e-12);
+  EXPECT_NEAR(std::log10(mid.upper), std::log10(1.25e5) + 0.3, 1e-12);
+  const auto soft = cal::detail::locate_between(ends, phi, chord(5e4), 4e4, 5e5, 0.3);  // near the box's end
+  EXPECT_NEAR(soft.lower, 4e4, 1e-6);
+  EXPECT_NEAR(std::log10(soft.upper / soft.lower), 0.6, 1e-12) << "shifted, not narrowed";
+  const auto wide = cal::detail::locate_between(ends, phi, chord(2e5), 4e4, 5e5, 1.0);  // wider than the box
+  EXPECT_NEAR(wide.lower, 4e4, 1e-6);
+  EXPECT_NEAR(wide.upper, 5e5, 1e-6);
+  const auto m = message_of([&] { cal::detail::locate_between(ends, phi, 0.95, 4e4, 5e5, 0.3); });
+  EXPECT_NE(m.find("the experiment's packing fraction 0.95 lies outside what the box's ends fill"), std::string::npos)
+      << m;
+}
+
 namespace {
 silo::simulation::SiloConfig tiny_silo() {
   silo::simulation::SiloConfig c;
@@ -1228,6 +1251,64 @@ TEST(DemFitCli, PackingFractionIsFittedBesideTheCurves) {
   ASSERT_EQ(w.status, 0) << w.output;
   const std::string merge = silo::calibration::test::slurp(dir / "jobs/merge.sbatch");
   EXPECT_NE(merge.find("--packing-fraction-sigma 0.01"), std::string::npos) << merge;
+}
+
+// --locate-by-packing on the command line: the box's ends filled once (kept), an experiment's phi
+// outside them refused with one line, the design made in the located box (its own folder), the
+// record and summary saying where; --merge fits it again without a DEM run; the refusals.
+TEST(DemFitCli, LocateByPackingMakesTheDesignWhereTheFillingSays) {
+  if (!std::filesystem::exists(SILO_CLI)) GTEST_SKIP() << "build the silo target first";
+  namespace fs = std::filesystem;
+  const auto [config, exp] = toy_fit("locate");
+  const auto dir = silo::calibration::test::temp_path("locate");
+  const std::string opts = " --config " + config.string() + " --experiment " + exp.string() +
+                           " --fit youngs_modulus=5e4:5e5,restitution=0.3:0.8 --design levels --design-levels 3"
+                           " --design-points 9 --bootstrap 0 --grid-points 6 --no-confirm -j 2 --work-dir " +
+                           (dir / "runs").string() + " -o " + (dir / "fit.h5").string();
+  for (const char* bad : {" --locate-by-packing 0.2",  // no phi error
+                          " --locate-by-packing 0.2 --packing-fraction-sigma 0.01 --direct",
+                          " --locate-by-packing 0.2 --packing-fraction-sigma 0.01 --slurm jobs"}) {
+    const auto r = silo_cli("fit dem" + opts + bad);
+    EXPECT_EQ(r.status, 1) << bad << ": " << r.output;
+    EXPECT_FALSE(fs::exists(dir / "runs")) << bad << ": refused before any DEM run";
+  }
+  const auto outside =
+      silo_cli("fit dem" + opts + " --locate-by-packing 0.2 --packing-fraction-sigma 0.01 --packing-fraction 0.99");
+  EXPECT_EQ(outside.status, 1) << outside.output;
+  EXPECT_NE(outside.output.find("silo: error: the experiment's packing fraction 0.99 lies outside"), std::string::npos)
+      << outside.output;
+  double phi[2];
+  for (int k = 0; k < 2; ++k) {
+    const auto f = dir / "runs/locate" / ("fill_" + std::to_string(k) + ".h5");
+    ASSERT_TRUE(fs::exists(f)) << "the locating fillings are kept";
+    phi[k] = res::read(f).metadata.packing_fraction;
+  }
+  const double between = 0.5 * (phi[0] + phi[1]);
+  char given[64];
+  std::snprintf(given, sizeof given, " --packing-fraction %.6f", between);
+  const auto r = silo_cli("fit dem" + opts + " --locate-by-packing 0.2 --packing-fraction-sigma 0.01" + given);
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_EQ(r.output.find("locating filling at"), std::string::npos) << "the fillings were reused: " << r.output;
+  EXPECT_NE(r.output.find("Y_m located by the filling at"), std::string::npos) << r.output;
+  const auto rec = res::read(dir / "fit.h5").fits.at(0);
+  const double lo = rec.attributes.get("located_lower").value_or(0),
+               hi = rec.attributes.get("located_upper").value_or(0);
+  EXPECT_NEAR(std::log10(hi / lo), 0.4, 1e-9);
+  EXPECT_GE(lo, 5e4 * (1 - 1e-12));
+  EXPECT_LE(hi, 5e5 * (1 + 1e-12));
+  EXPECT_GE(rec.parameters[0].value, lo * (1 - 1e-9)) << "the fit's box is the located one";
+  EXPECT_LE(rec.parameters[0].value, hi * (1 + 1e-9));
+  std::size_t points = 0;
+  for (const auto& e : fs::directory_iterator(dir / "runs"))
+    if (e.path().filename().string().rfind("located_", 0) == 0)
+      for (const auto& f : fs::directory_iterator(e.path()))
+        points += f.path().filename().string().rfind("point_", 0) == 0;
+  EXPECT_EQ(points, 9u);
+  const auto again =
+      silo_cli("fit dem" + opts + " --locate-by-packing 0.2 --packing-fraction-sigma 0.01 --merge" + given);
+  ASSERT_EQ(again.status, 0) << again.output;
+  EXPECT_EQ(again.output.find("design point"), std::string::npos) << "no DEM run: " << again.output;
+  EXPECT_DOUBLE_EQ(res::read(dir / "fit.h5").fits.at(0).parameters[0].value, rec.parameters[0].value);
 }
 
 // --engine liggghts: every DEM run of the fit is a LIGGGHTS deck, written, run and read back; its

@@ -175,6 +175,12 @@ struct DemFitOptions {
   // compaction follows Y_m (phi 0.89 at 4e4 Pa, 0.64 at 5e5) and hardly e_n (about 0.01 per unit),
   // where Q(h) responds to both in one ratio (docs/dem-calibration.md). Not given: not used.
   double packing_fraction_sigma = not_given;
+  // Locating Y_m by the filling first (locate_by_packing; levels design, with
+  // packing_fraction_sigma): the box's two ends of Y_m are filled once each, the experiment's
+  // phi is read off between them, and the levels design is made in log10 Y_m = that value +- this
+  // (decades) within the box. Why: over a decade of Y_m the quadratic misses the DEM's Q by several
+  // run sigmas (the column changes regime at the stiff end); over a few tenths it follows it.
+  double locate_half_width = not_given;
   SurrogateOutputs outputs = SurrogateOutputs::summary;
   int surface_order = 2;  // 2: quadratic response surface, 1: linear, 3: cubic
   YoungsBasis youngs_basis = YoungsBasis::log10;
@@ -214,6 +220,23 @@ std::vector<DesignPoint> make_design(const DemFitOptions& options);
 // (through every orifice: the configuration's and the extra ones). Returns the number of runs made.
 std::size_t run_design(const simulation::SiloConfig& base, const DemFitOptions& options, std::size_t first,
                        std::size_t last);
+
+// Where the filling puts Y_m (DemFitOptions::locate_half_width; docs/dem-calibration.md, "Locating
+// Y_m by the filling"): the box's two ends filled once each (no discharge; work_dir/locate/
+// fill_0.h5 and fill_1.h5, kept and reused), phi taken linear in the Hertz overlap scale
+// Y_m^(-2/3) between them, and the design's box about where the experiment's phi falls.
+struct PackingLocation {
+  double youngs_modulus = not_given;            // Pa, where the experiment's phi falls
+  double lower = not_given, upper = not_given;  // Pa, the located design's box of Y_m
+  std::vector<double> fill_youngs, fill_phi;    // the box's ends and their fillings' phi
+};
+// Fills what is missing (fill_missing false: throws InputError instead, for --merge), then
+// locates. Throws InputError when the experiment's phi lies outside what the box's ends fill.
+PackingLocation locate_by_packing(const simulation::SiloConfig& base, const DemFitOptions& options, double measured_phi,
+                                  bool fill_missing = true);
+// The options of the located design: Y_m's box replaced, its runs in work_dir/located_<lo>_<hi>Pa
+// (a design is deterministic for its box: another experiment's box has its own runs).
+DemFitOptions located_options(const DemFitOptions& options, const PackingLocation& location);
 
 struct DemFitResult {
   results::FitRecord fit;                  // name "dem"; parameters, correlation, termination, residuals

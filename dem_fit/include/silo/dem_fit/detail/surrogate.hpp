@@ -159,4 +159,10 @@ SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std:
                            const std::vector<const DemObjective*>& objectives, const DemFitOptions& options,
                            const std::vector<double>& start, const std::vector<ScalarOutput>& scalars = {});
 
+// locate_by_packing's arithmetic: phi linear in u = Y_m^(-2/3) through the two fillings (youngs,
+// phi), inverted at measured_phi; the box log10 Y = located +- half_width, shifted (never widened)
+// to stay within [lower, upper]. Throws InputError when measured_phi lies outside the fillings'.
+PackingLocation locate_between(const std::vector<double>& youngs, const std::vector<double>& phi, double measured_phi,
+                               double lower, double upper, double half_width);
+
 }  // namespace silo::dem_fit::detail
