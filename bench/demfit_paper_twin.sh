@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The full-size twin benchmark of the DEM fit (bench/README-demfit.md, "The paper at full size"): the
-# paper's soft silo (data_samples/paper/dem/soft.toml, 17,500 grains), one shared design of 20 full-size
-# discharges from 4 fillings, one a level of Y_m (the one scripts/paper.sh makes: the same fit_soft.toml
-# and fit_dem.args), and
+# paper's soft silo (data_samples/paper/dem/soft.toml, 17,500 grains), the design of scripts/paper.sh
+# (the same fit_soft.toml and fit_dem.args: with --locate-by-packing each experiment's phi places its
+# own design of 15 discharges from 3 fillings in TWIN_DESIGN/located_<lo>_<hi>Pa, and the 2 locating
+# fillings in TWIN_DESIGN/locate are shared; without it, one design for all), and
 # twin experiments at several true (Y_m, e_n), each the average of TWIN_REPEATS full-size DEM
 # discharges with their own fillings (seeds 200 + 10 i + r; the paper's truth uses the bundled
 # data_samples/paper/dem/runs/soft_r.h5, seeds 1..4). Each is fitted as scripts/paper.sh fits
@@ -21,8 +22,9 @@
 # TWIN_FIT_DROP  a grep -E pattern of fit_dem.args lines to leave out (e.g. packing-fraction: the
 #             curves alone); TWIN_FIT_EXTRA words added to the fit's options. A fit made with other
 #             options than these is made again (its options are kept in fit.args beside it).
-# Cost on 2 cores: about 4.5 min per experiment discharge (2 threads), and about 31 min for the design
-# when it is not reused (a fit without its confirming run takes a second).
+# Cost on 2 cores: about 4.5 min per experiment discharge (2 threads), and for each design not on disk
+# about 20 min (located, 3 x 5) or 31 min (the whole decade, 4 x 5); the fillings that locate Y_m take
+# 5 min once. A fit without its confirming run takes a second.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/.." && pwd)

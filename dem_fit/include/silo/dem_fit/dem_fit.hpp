@@ -105,8 +105,8 @@ std::string coordinate_name(const DemParameter& p);
 double from_coordinate(const DemParameter& p, double coordinate);
 
 // The surrogate's design: a seeded Latin hypercube, a grid of levels^p points, or levels of Y_m
-// that each share one filling (Design::levels: a soft packing's compaction depends on Y_m alone,
-// phi to 1e-4 the same for any e_n, and e_n and mu act only after the filling; so each level's
+// that each share one filling (Design::levels: a soft packing's compaction depends on Y_m, hardly
+// on e_n (phi 1e-3 per 0.1), and e_n and mu act on the discharge after the filling; so each level's
 // packing is filled once and every point of the level discharges from it with its own e_n, mu).
 enum class Design { lhs, grid, levels };
 // What the response surface models: per curve the mean and the rise over the h window
