@@ -78,18 +78,22 @@ for dirname in sorted(glob.glob(os.path.join(a.work, "truth_*")), key=lambda s: 
         chi2, cchi2 = q("surrogate_chi2"), q("confirm_chi2")
         outputs = int(g.attrs.get("num_residuals", 0))
         phi, phi_surface = q("packing_fraction_measured"), q("packing_fraction_surface")
+        drop, drop_sigma = q("prior_restitution"), q("prior_restitution_sigma")
     wall = float(open(os.path.join(dirname, "fit.time")).read().split()[-1]) if os.path.exists(os.path.join(dirname, "fit.time")) else float("nan")
     runs = sorted(glob.glob(os.path.join(dirname, "run_*.h5")))
     rows.append(dict(ty=ty, te=te, ly=ly, sly=sly, e=e, se=se, rho=corr[0, 1], chi2=chi2, cchi2=cchi2, wall=wall,
-                     outputs=outputs, phi=phi, phi_surface=phi_surface,
+                     outputs=outputs, phi=phi, phi_surface=phi_surface, drop=drop, drop_sigma=drop_sigma,
                      runs=runs, py=(ly - math.log10(ty)) / sly, pe=(e - te) / se))
 
 with_phi = any(math.isfinite(r["phi"]) for r in rows)
+with_drop = any(math.isfinite(r["drop"]) for r in rows)
 print("\n| truth Y_m (Pa) | truth e_n | fitted Y_m (Pa) | log10 Y_m +- se | pull log10 Y_m | fitted e_n +- se | pull e_n | corr | chi2 (surrogate) / outputs | "
-      + ("phi measured, surface | " if with_phi else "") + "confirm chi2 | fit wall (s) |")
-print("|---|---|---|---|---|---|---|---|---|" + ("---|" if with_phi else "") + "---|---|")
+      + ("phi measured, surface | " if with_phi else "") + ("drop test e_n | " if with_drop else "")
+      + "confirm chi2 | fit wall (s) |")
+print("|---|---|---|---|---|---|---|---|---|" + ("---|" if with_phi else "") + ("---|" if with_drop else "") + "---|---|")
 for r in rows:
     phi = f" {r['phi']:.4f}, {r['phi_surface']:.4f} |" if with_phi else ""
+    phi += f" {r['drop']:.3f} +- {r['drop_sigma']:.2f} |" if with_drop else ""
     print(f"| {r['ty']:.3g} | {r['te']:.2f} | {10 ** r['ly']:.3g} | {r['ly']:.3f} +- {r['sly']:.3f} | {r['py']:+.2f} | "
           f"{r['e']:.3f} +- {r['se']:.3f} | {r['pe']:+.2f} | {r['rho']:+.2f} | {r['chi2']:.2f} / {r['outputs']} |{phi} "
           f"{r['cchi2']:.1f} | {r['wall']:.0f} |")

@@ -22,6 +22,9 @@
 # TWIN_FIT_DROP  a grep -E pattern of fit_dem.args lines to leave out (e.g. packing-fraction: the
 #             curves alone); TWIN_FIT_EXTRA words added to the fit's options. A fit made with other
 #             options than these is made again (its options are kept in fit.args beside it).
+# TWIN_DROP_SIGMA a drop and bouncing test of e_n beside each experiment, as the paper measured e_n:
+#             its result drawn as the truth + this * N(0, 1) (seed 700 + i, kept in drop.txt) and fitted
+#             with --prior restitution=<drop>:<this>. The flow alone hardly sees e_n for stiff grains.
 # Cost on 2 cores: about 4.5 min per experiment discharge (2 threads), and for each design not on disk
 # about 20 min (located, 3 x 5) or 31 min (the whole decade, 4 x 5); the fillings that locate Y_m take
 # 5 min once. A fit without its confirming run takes a second.
@@ -51,9 +54,19 @@ twin_run() {
 mapfile -t fit_options < <(grep -v '^#' "$paper/fit_dem.args" | grep -Ev "${TWIN_FIT_DROP:-^$}")
 # shellcheck disable=SC2206  # TWIN_FIT_EXTRA: words added to the fit's options
 fit_options+=(${TWIN_FIT_EXTRA:-})
-# fit_is_current DIR: the fit in DIR was made with these options (else it is made again: 1 s)
+# fit_is_current DIR WORDS...: the fit in DIR was made with these options (else it is made again: 1 s)
 fit_is_current() {
-  [ -f "$1/fit.h5" ] && [ "$(cat "$1/fit.args" 2>/dev/null)" = "${fit_options[*]}" ]
+  local dir=$1
+  shift
+  [ -f "$dir/fit.h5" ] && [ "$(cat "$dir/fit.args" 2>/dev/null)" = "$*" ]
+}
+# drop_test I E_N: truth I's drop test of e_n (TWIN_DROP_SIGMA), as --prior words; none without it
+drop_test() {
+  [ -n "${TWIN_DROP_SIGMA:-}" ] || return 0
+  /usr/bin/python3 -c "
+import numpy as np
+e = $2 + $TWIN_DROP_SIGMA * np.random.default_rng(700 + $1).standard_normal()
+print(f'--prior=restitution={min(max(e, 0.05), 0.95):.4f}:$TWIN_DROP_SIGMA')"
 }
 echo "design runs in $design; experiments in $work; load before: $(uptime)"
 i=0
@@ -73,13 +86,17 @@ for truth in $truths; do
     runs+=("$dir/run_$r.h5")
   done
   "$silo" average "${runs[@]}" -o "$dir/average.h5" --grid h >/dev/null
-  if ! fit_is_current "$dir"; then
+  opts=("${fit_options[@]}")
+  drop=$(drop_test "$i" "$restitution")
+  [ -n "$drop" ] && opts+=("$drop")
+  echo "${drop#--prior=restitution=}" >"$dir/drop.txt"
+  if ! fit_is_current "$dir" "${opts[@]}"; then
     noise=$(/usr/bin/python3 -c "print(1 / $repeats)")
     /usr/bin/time -f "%e" -o "$dir/fit.time" \
-      "$silo" fit dem --experiment "$dir/average.h5" --config "$paper/fit_soft.toml" "${fit_options[@]}" -j 2 \
+      "$silo" fit dem --experiment "$dir/average.h5" --config "$paper/fit_soft.toml" "${opts[@]}" -j 2 \
       --run-noise "$noise" --no-confirm --work-dir "$design" -o "$dir/fit.h5" \
       >"$dir/fit.txt" 2>"$dir/fit.log"
-    echo "${fit_options[*]}" >"$dir/fit.args"
+    echo "${opts[*]}" >"$dir/fit.args"
   fi
   echo "$youngs $restitution" >"$dir/truth.txt"
   i=$((i + 1))
@@ -104,13 +121,16 @@ if [ -n "${TWIN_ORIFICE2:-}" ]; then
     echo "$youngs $restitution" >"$dir/truth.txt"
     cp "$dir/truth.txt" "$joint/truth.txt"
     "$silo" average "${runs[@]}" -o "$dir/average.h5" --grid h >/dev/null
-    if ! fit_is_current "$joint"; then
+    opts=("${fit_options[@]}")
+    drop=$(drop_test "$i" "$restitution")
+    [ -n "$drop" ] && opts+=("$drop")
+    if ! fit_is_current "$joint" "${opts[@]}"; then
       noise=$(/usr/bin/python3 -c "print(1 / $repeats)")
       /usr/bin/time -f "%e" -o "$joint/fit.time" \
         "$silo" fit dem --experiment "$work/truth_$i/average.h5" --experiment "$dir/average.h5" \
-        --config "$paper/fit_soft.toml" "${fit_options[@]}" -j 2 --run-noise "$noise" --no-confirm \
+        --config "$paper/fit_soft.toml" "${opts[@]}" -j 2 --run-noise "$noise" --no-confirm \
         --work-dir "$design" -o "$joint/fit.h5" >"$joint/fit.txt" 2>"$joint/fit.log"
-      echo "${fit_options[*]}" >"$joint/fit.args"
+      echo "${opts[*]}" >"$joint/fit.args"
     fi
     i=$((i + 1))
   done

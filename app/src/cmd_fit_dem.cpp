@@ -48,6 +48,7 @@ struct FitDemArgs {
   int jobs = 0, max_iterations = 30;
   double h_min = not_given, h_max = not_given, floor = 0.01, run_noise = 1.0, shrinkage = 0.0;
   double packing_fraction = not_given, packing_fraction_sigma = not_given, locate = not_given;
+  std::vector<std::string> priors;  // name=value:sigma
   bool direct = false, design_only = false, merge = false, no_flow_rate = false, no_basal_force = false;
   bool no_confirm = false;
   std::string slurm, slurm_time = "24:00:00", slurm_partition;
@@ -84,6 +85,7 @@ std::string slurm_fit_options(const FitDemArgs& sa) {
   if (is_given(sa.h_max)) fit_opts << " --h-max " << sa.h_max;
   if (is_given(sa.packing_fraction_sigma)) fit_opts << " --packing-fraction-sigma " << sa.packing_fraction_sigma;
   if (is_given(sa.packing_fraction)) fit_opts << " --packing-fraction " << sa.packing_fraction;
+  for (const auto& p : sa.priors) fit_opts << " --prior " << shell_word(p);
   if (sa.no_flow_rate) fit_opts << " --no-flow-rate";
   if (sa.no_basal_force) fit_opts << " --no-basal-force";
   return fit_opts.str();
@@ -199,6 +201,7 @@ dem_fit::DemFitOptions fit_dem_options(const FitDemArgs& a) {
   o.confirm = !a.no_confirm;
   o.packing_fraction_sigma = a.packing_fraction_sigma;
   o.locate_half_width = a.locate;
+  for (const auto& p : a.priors) o.priors.push_back(dem_fit::parse_parameter_prior(p));
   o.on_message = [](const std::string& m) { std::fprintf(stderr, "%s\n", m.c_str()); };
   return o;
 }
@@ -243,6 +246,8 @@ void run_fit_dem(const FitDemArgs& a) {
     throw InputError("fit dem --direct fits one experiment; several orifices need the surrogate");
   if (a.direct && is_given(a.packing_fraction_sigma))
     throw InputError("fit dem --direct fits the curves only; --packing-fraction-sigma needs the surrogate");
+  if (a.direct && !a.priors.empty())
+    throw InputError("fit dem --direct fits the curves only; --prior needs the surrogate");
   if (is_given(a.packing_fraction) && !is_given(a.packing_fraction_sigma))
     throw InputError(
         "fit dem: --packing-fraction is the experiment's measured phi, fitted only with its error "
@@ -408,6 +413,11 @@ void add_objective_options(CLI::App* cmd, FitDemArgs& a) {
                   "fraction off between them, and make the design in log10 Y_m = that +- this many decades (its runs "
                   "in --work-dir/located_<lo>_<hi>Pa); needs --packing-fraction-sigma")
       ->check(CLI::Range(0.0, 2.0));
+  cmd->add_option("--prior", a.priors,
+                  "surrogate: an independent measurement of a fitted parameter, NAME=VALUE:SIGMA in its own unit "
+                  "(restitution=0.5:0.1 from a drop and bouncing test, as the paper took e_n), fitted beside the "
+                  "curves; repeat for another parameter")
+      ->type_name("NAME=V:S");
   cmd->add_option("--packing-fraction", a.packing_fraction,
                   "the first experiment's measured initial packing fraction, where its metadata has none (or "
                   "another): grains' volume over pi D_silo^2 / 4 h0")

@@ -161,6 +161,34 @@ std::vector<DemParameter> parse_dem_parameters(const std::string& list) {
   return out;
 }
 
+ParameterPrior parse_parameter_prior(const std::string& text) {
+  ParameterPrior p;
+  const auto eq = text.find('=');
+  p.name = text.substr(0, eq);
+  bool known = false;
+  for (const auto& kp : known_parameters) known = known || p.name == kp.name;
+  if (!known) throw InputError("unknown DEM parameter '" + p.name + "' in the prior '" + text + "'");
+  const auto rest = eq == std::string::npos ? std::string() : text.substr(eq + 1);
+  const auto colon = rest.find(':');
+  try {
+    if (colon == std::string::npos) throw std::invalid_argument("no colon");
+    std::size_t used = 0;
+    p.value = std::stod(rest.substr(0, colon), &used);
+    if (used != colon) throw std::invalid_argument("trailing text");
+    const auto tail = rest.substr(colon + 1);
+    p.sigma = std::stod(tail, &used);
+    if (used != tail.size()) throw std::invalid_argument("trailing text");
+  } catch (const std::exception&) {
+    throw InputError("a prior must read name=value:sigma, got '" + text + "'");
+  }
+  const bool ok = std::isfinite(p.value) && (p.name != "youngs_modulus" || p.value > 0) &&
+                  (p.name != "restitution" || (p.value > 0 && p.value < 1)) && (p.name != "friction" || p.value >= 0);
+  if (!ok) throw InputError("the prior's " + p.name + " = " + num(p.value) + " is not a value it can take");
+  if (!(p.sigma > 0) || !std::isfinite(p.sigma))
+    throw InputError("the prior's error on " + p.name + " must be positive, got " + num(p.sigma));
+  return p;
+}
+
 simulation::SiloConfig with_parameters(const simulation::SiloConfig& base, const std::vector<DemParameter>& parameters,
                                        const std::vector<double>& values) {
   if (values.size() != parameters.size()) throw InputError("DEM fit: parameter count and value count differ");

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <map>
 #include <mutex>
+#include <numbers>
 #include <random>
 #include <sstream>
 #include <stdexcept>
@@ -35,6 +36,10 @@ using detail::surrogate_chi2;
 using detail::SurrogateFit;
 
 namespace {
+// The unit a parameter's value and error are given in.
+std::string parameter_unit(const std::string& name) {
+  return name == "youngs_modulus" ? units::pascal : units::dimensionless;
+}
 
 namespace fs = std::filesystem;
 
@@ -192,7 +197,7 @@ results::FitRecord make_record(const DemFitOptions& o, const CoordinateFit& f,
     const auto& dp = o.parameters[i];
     results::FitParameter fp;
     fp.name = dp.name;
-    fp.unit = dp.name == "youngs_modulus" ? units::pascal : units::dimensionless;
+    fp.unit = parameter_unit(dp.name);
     fp.value = from_coordinate(dp, f.x[i]);
     fp.lower = dp.lower;
     fp.upper = dp.upper;
@@ -283,6 +288,13 @@ std::size_t youngs_index(const DemFitOptions& o) {
   while (i < o.parameters.size() && o.parameters[i].name != "youngs_modulus") ++i;
   return i;
 }
+// The index of a fitted parameter by name (validate() has checked that it is fitted).
+std::size_t parameter_index(const DemFitOptions& o, const std::string& name) {
+  std::size_t i = 0;
+  while (i < o.parameters.size() && o.parameters[i].name != name) ++i;
+  if (i == o.parameters.size()) throw std::logic_error("parameter_index: " + name + " is not fitted");
+  return i;
+}
 }  // namespace
 
 std::optional<std::string> DemFitOptions::validate() const {
@@ -323,6 +335,17 @@ std::optional<std::string> DemFitOptions::validate() const {
     if (!is_given(packing_fraction_sigma))
       return "locating Y_m by the filling needs the experiment's packing fraction and its error "
              "(--packing-fraction-sigma)";
+  }
+  for (std::size_t k = 0; k < priors.size(); ++k) {
+    const auto& pr = priors[k];
+    bool fitted = false;
+    for (const auto& q : parameters) fitted = fitted || q.name == pr.name;
+    if (!fitted) return "a prior on " + pr.name + ", which is not fitted (--fit)";
+    if (!(pr.sigma > 0) || !std::isfinite(pr.sigma) || !std::isfinite(pr.value))
+      return "the prior on " + pr.name + " needs a finite value and a positive error";
+    if (pr.name == "youngs_modulus" && !(pr.value > 0)) return "the prior's Y_m must be positive";
+    for (std::size_t j = 0; j < k; ++j)
+      if (priors[j].name == pr.name) return "two priors on " + pr.name;
   }
   if (bootstrap > 100000) return "at most 100000 bootstrap replicates, got " + std::to_string(bootstrap);
   if (!(step_log_youngs > 0) || !(step_linear > 0)) return "finite-difference steps must be positive";
@@ -735,6 +758,14 @@ std::vector<SurfaceAxis> surface_axes(const DemFitOptions& o) {
   return axes;
 }
 
+ScalarOutput prior_output(const DemParameter& parameter, const ParameterPrior& prior) {
+  const double c = to_coordinate(parameter, prior.value);
+  // log10 Y_m: the error propagated to the coordinate, sigma / (Y ln 10)
+  const double band =
+      parameter.name == "youngs_modulus" ? prior.sigma / (prior.value * std::numbers::ln10) : prior.sigma;
+  return {"prior_" + parameter.name, c, band};
+}
+
 SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y,
                            const DemObjective& obj, const DemFitOptions& o, const std::vector<double>& start) {
   return fit_surrogate(x, y, std::vector<const DemObjective*>{&obj}, o, start);
@@ -1052,6 +1083,12 @@ DemFitResult fit_dem_surrogate(const std::vector<const results::Run*>& experimen
       y_fit[k].push_back(v);
     }
   }
+  // Independent measurements of the parameters: the surface's output is the point's own coordinate
+  for (const auto& pr : o.priors) {
+    const auto i = parameter_index(o, pr.name);
+    scalars.push_back(detail::prior_output(o.parameters[i], pr));
+    for (std::size_t k = 0; k < d.used.size(); ++k) y_fit[k].push_back(data.x[k][i]);
+  }
   const auto sf = fit_surrogate(data.x, y_fit, cmp.pointers(), o, data.x[data.best], scalars);
   const CoordinateFit& f = sf.fit;
   const std::vector<double> band = record_band(data, cmp, f, o);
@@ -1094,7 +1131,7 @@ DemFitResult fit_dem_surrogate(const std::vector<const results::Run*>& experimen
     for (double dj : diameters) list += (list.empty() ? "" : ", ") + num(dj);
     rec.attributes.set("orifice_diameters", list);  // m, the experiments' order
   }
-  if (!scalars.empty()) {
+  if (is_given(o.packing_fraction_sigma)) {
     std::vector<std::vector<double>> phi_rows;
     phi_rows.reserve(design_phi.size());
     for (double v : design_phi) phi_rows.push_back({v});
@@ -1105,6 +1142,10 @@ DemFitResult fit_dem_surrogate(const std::vector<const results::Run*>& experimen
     rec.attributes.set("packing_fraction_surface", surface_phi, units::dimensionless);
     if (o.confirm && !confirm_clogged && is_given(confirm[0].metadata.packing_fraction))
       rec.attributes.set("packing_fraction_confirm", confirm[0].metadata.packing_fraction, units::dimensionless);
+  }
+  for (const auto& pr : o.priors) {  // in the parameter's own unit, as given
+    rec.attributes.set("prior_" + pr.name, pr.value, parameter_unit(pr.name));
+    rec.attributes.set("prior_" + pr.name + "_sigma", pr.sigma, parameter_unit(pr.name));
   }
   rec.tables.emplace_back("design", design_table(design, d.used, data.chi2, o));
   if (sf.chi2_map.rows() > 0) rec.tables.emplace_back("surface", sf.chi2_map);
@@ -1223,6 +1264,8 @@ DemFitResult fit_dem_direct(const results::Run& experiment, const simulation::Si
     throw InputError("DEM fit: the direct path fits one experiment; several orifices need the surrogate");
   if (is_given(o.packing_fraction_sigma))
     throw InputError("DEM fit: the direct path fits the curves only; the packing fraction needs the surrogate");
+  if (!o.priors.empty())
+    throw InputError("DEM fit: the direct path fits the curves only; a prior on a parameter needs the surrogate");
   const auto t0 = std::chrono::steady_clock::now();
   const auto p = o.parameters.size();
   std::vector<double> start;
@@ -1293,6 +1336,11 @@ std::string summarize(const DemFitResult& r) {
     if (auto c = f.attributes.get("packing_fraction_confirm")) s << ", confirming run " << num(*c);
     s << "\n";
   }
+  for (const auto& p : f.parameters)
+    if (auto v = f.attributes.get("prior_" + p.name))
+      s << "  " << p.name << " measured apart (prior): " << num(*v) << " +- "
+        << num(f.attributes.get("prior_" + p.name + "_sigma").value_or(NAN)) << " " << p.unit
+        << ", fitted beside the curves\n";
   if (auto c = f.attributes.get("confirm_chi2")) s << "  confirming DEM run: chi2 = " << num(*c) << "\n";
   if (auto c = f.attributes.get_text("confirm_excluded")) s << "  confirming DEM run not used: " << *c << "\n";
   for (const auto& e : r.excluded)

@@ -740,6 +740,98 @@ TEST(DemFitSurrogate, PackingFractionSeparatesStiffnessFromRestitution) {
                std::logic_error);
 }
 
+// A drop test's e_n beside the curves of two orifices (the stand-in above, where the curves alone
+// pin both parameters): the fitted errors are those of two independent Gaussian measurements
+// combined, (Sigma_curves^-1 + P)^-1 with P = diag(0, 1 / sigma_drop^2), and the truth stays within
+// 2 sigma.
+TEST(DemFitSurrogate, PriorCombinesWithTheCurvesAsAnIndependentMeasurement) {
+  auto o = two_parameter_options();
+  o.design_points = 20;
+  o.bootstrap = 0;
+  o.noise.run_noise = 0.5;
+  const double u_true = std::log10(1.6e5), e_true = 0.45, sigma = 0.003, drop_sigma = 0.05;
+  const double ratio_a = 5.0, ratio_b = 1.2;
+  std::mt19937_64 rng(21);
+  std::normal_distribution<double> g(0, 1);
+  std::vector<res::Run> runs_a, runs_b;
+  std::vector<std::vector<double>> x;
+  for (const auto& pt : cal::make_design(o)) {
+    x.push_back({std::log10(pt.values[0]), pt.values[1]});
+    runs_a.push_back(orifice_run(x.back()[0], x.back()[1], ratio_a, &rng, sigma));
+    runs_b.push_back(orifice_run(x.back()[0], x.back()[1], ratio_b, &rng, sigma));
+  }
+  std::vector<const res::Run*> pa, pb;
+  for (std::size_t k = 0; k < x.size(); ++k) pa.push_back(&runs_a[k]), pb.push_back(&runs_b[k]);
+  const auto& restitution = o.parameters[1];
+  int covered_u = 0, covered_e = 0;
+  const int trials = 40;
+  double se_e_curves = 0, se_e_prior = 0, se_e_combined = 0, se_u_prior = 0, se_u_combined = 0;
+  for (int t = 0; t < trials; ++t) {
+    const auto exp_a = orifice_run(u_true, e_true, ratio_a, &rng, sigma * std::sqrt(0.5));
+    const auto exp_b = orifice_run(u_true, e_true, ratio_b, &rng, sigma * std::sqrt(0.5));
+    const double drop = e_true + drop_sigma * g(rng);
+    const cal::DemObjective a(exp_a, pa, o.objective), b(exp_b, pb, o.objective);
+    std::vector<std::vector<double>> y, y_prior;
+    for (std::size_t k = 0; k < x.size(); ++k) {
+      y.push_back(a.simulated(runs_a[k]));
+      const auto yb = b.simulated(runs_b[k]);
+      y.back().insert(y.back().end(), yb.begin(), yb.end());
+      y_prior.push_back(y.back());
+      y_prior.back().push_back(x[k][1]);  // the surface's output is the point's own e_n
+    }
+    const auto prior = cal::detail::prior_output(restitution, {"restitution", drop, drop_sigma});
+    const auto curves = cal::detail::fit_surrogate(x, y, {&a, &b}, o, {5.0, 0.5});
+    const auto both = cal::detail::fit_surrogate(x, y_prior, {&a, &b}, o, {5.0, 0.5}, {prior});
+    ASSERT_EQ(both.outputs, 9u);  // the mean and rise of two curves through two orifices, and e_n
+    const auto& cc = curves.fit.covariance;
+    const auto& cb = both.fit.covariance;
+    ASSERT_EQ(cc.size(), 4u);
+    ASSERT_EQ(cb.size(), 4u);
+    // the independent combination: invert the curves' covariance, add the prior's information
+    const double det = cc[0] * cc[3] - cc[1] * cc[2];
+    const double i00 = cc[3] / det, i01 = -cc[1] / det, i11 = cc[0] / det + 1 / (drop_sigma * drop_sigma);
+    const double det2 = i00 * i11 - i01 * i01;
+    se_u_combined += std::sqrt(i11 / det2) / trials, se_e_combined += std::sqrt(i00 / det2) / trials;
+    se_e_curves += std::sqrt(cc[3]) / trials;
+    se_u_prior += std::sqrt(cb[0]) / trials, se_e_prior += std::sqrt(cb[3]) / trials;
+    covered_u += std::fabs(both.fit.x[0] - u_true) < 2 * std::sqrt(cb[0]);
+    covered_e += std::fabs(both.fit.x[1] - e_true) < 2 * std::sqrt(cb[3]);
+  }
+  std::printf(
+      "se(e_n): curves %.3f, with the drop test %.3f (combined by hand %.3f); se(log10 Y_m) %.4f (by hand %.4f); "
+      "2-sigma coverage %d/%d, %d/%d\n",
+      se_e_curves, se_e_prior, se_e_combined, se_u_prior, se_u_combined, covered_u, trials, covered_e, trials);
+  EXPECT_LT(se_e_prior, std::min(se_e_curves, drop_sigma));  // better than either alone
+  EXPECT_NEAR(se_e_prior, se_e_combined, 0.1 * se_e_combined);
+  EXPECT_NEAR(se_u_prior, se_u_combined, 0.1 * se_u_combined);  // Y_m better too, through the correlation
+  EXPECT_GE(covered_u, 34);                                     // 95 % of 40 is 38; binomial 3 sigma below
+  EXPECT_GE(covered_e, 34);
+  // Y_m's prior is given in Pa and fitted in log10 Y_m
+  const auto yp = cal::detail::prior_output(o.parameters[0], {"youngs_modulus", 2e5, 2e4});
+  EXPECT_NEAR(yp.measured, std::log10(2e5), 1e-12);
+  EXPECT_NEAR(yp.band, 0.1 / std::log(10.0), 1e-12);
+}
+
+TEST(DemFitInput, PriorsReadAndRefused) {
+  const auto p = cal::parse_parameter_prior("restitution=0.62:0.08");
+  EXPECT_EQ(p.name, "restitution");
+  EXPECT_DOUBLE_EQ(p.value, 0.62);
+  EXPECT_DOUBLE_EQ(p.sigma, 0.08);
+  const auto msg = [](const std::string& text) { return message_of([&] { cal::parse_parameter_prior(text); }); };
+  EXPECT_NE(msg("stiffness=1:2").find("unknown DEM parameter 'stiffness'"), std::string::npos);
+  EXPECT_NE(msg("restitution=0.6").find("must read name=value:sigma, got 'restitution=0.6'"), std::string::npos);
+  EXPECT_NE(msg("restitution=0.6:0.1x").find("must read name=value:sigma"), std::string::npos);
+  EXPECT_NE(msg("restitution=1.2:0.1").find("restitution = 1.2 is not a value it can take"), std::string::npos);
+  EXPECT_NE(msg("restitution=0.6:0").find("must be positive"), std::string::npos);
+  auto o = two_parameter_options();
+  o.priors = {cal::parse_parameter_prior("friction=0.3:0.05")};
+  EXPECT_NE(o.validate().value_or("").find("a prior on friction, which is not fitted"), std::string::npos);
+  o.priors = {p, p};
+  EXPECT_NE(o.validate().value_or("").find("two priors on restitution"), std::string::npos);
+  o.priors = {p};
+  EXPECT_FALSE(o.validate().has_value());
+}
+
 // locate_by_packing's arithmetic: phi linear in Y_m^(-2/3) through the box's two fillings, read
 // off at the experiment's phi; the box about it keeps its width inside the fit's box.
 TEST(DemFitLocate, ReadsYoungsModulusOffBetweenTheFillings) {
@@ -1251,6 +1343,28 @@ TEST(DemFitCli, PackingFractionIsFittedBesideTheCurves) {
   ASSERT_EQ(w.status, 0) << w.output;
   const std::string merge = silo::calibration::test::slurp(dir / "jobs/merge.sbatch");
   EXPECT_NE(merge.find("--packing-fraction-sigma 0.01"), std::string::npos) << merge;
+  // a drop test's e_n beside the curves and phi: refused where it cannot apply, else one more output
+  refused(" --experiment " + exp.string() + " --prior youngs_modulus=1e5:1e4",
+          "a prior on youngs_modulus, which is not fitted");
+  refused(" --experiment " + exp.string() + " --prior restitution=0.5", "must read name=value:sigma");
+  refused(" --experiment " + exp.string() + " --prior restitution=0.5:0.1 --direct", "--prior needs the surrogate");
+  const auto p = silo_cli("fit dem" + opts + " --experiment " + no_phi.string() +
+                          " --packing-fraction 0.61 --packing-fraction-sigma 0.01 --prior restitution=0.55:0.05"
+                          " --merge --no-confirm --work-dir " +
+                          (dir / "runs").string() + " -o " + (dir / "prior.h5").string());
+  ASSERT_EQ(p.status, 0) << p.output;
+  EXPECT_NE(p.output.find("restitution measured apart (prior): 0.55 +- 0.05"), std::string::npos) << p.output;
+  const auto prec = res::read(dir / "prior.h5").fits.at(0);
+  EXPECT_EQ(prec.num_residuals, 6);  // 2 curves x (mean, rise), phi and e_n
+  EXPECT_DOUBLE_EQ(prec.attributes.get("prior_restitution").value_or(0), 0.55);
+  EXPECT_DOUBLE_EQ(prec.attributes.get("packing_fraction_measured").value_or(0), 0.61);  // still phi's
+  EXPECT_LT(prec.parameters.at(0).std_error, 0.05);  // no worse than the drop test alone
+  const auto ws = silo_cli("fit dem" + opts + " --experiment " + exp.string() +
+                           " --prior restitution=0.55:0.05 --work-dir " + (dir / "runs").string() + " -o " +
+                           (dir / "slurm_prior.h5").string() + " --slurm " + (dir / "jobs_prior").string());
+  ASSERT_EQ(ws.status, 0) << ws.output;
+  const std::string merge_prior = silo::calibration::test::slurp(dir / "jobs_prior/merge.sbatch");
+  EXPECT_NE(merge_prior.find("--prior 'restitution=0.55:0.05'"), std::string::npos) << merge_prior;
 }
 
 // --locate-by-packing on the command line: the box's ends filled once (kept), an experiment's phi

@@ -30,6 +30,18 @@ struct DemParameter {
 // bounds that are not lo < hi (Y_m > 0, e_n in (0, 1), mu >= 0).
 std::vector<DemParameter> parse_dem_parameters(const std::string& list);
 
+// An independent measurement of a fitted parameter, fitted beside the curves as one more output
+// (DemFitOptions::priors): the paper's drop and bouncing test of e_n, a compression test of Y_m.
+// value and sigma in the parameter's own unit (Pa for Y_m, fitted as log10 Y_m +- sigma / (value ln 10)).
+struct ParameterPrior {
+  std::string name;
+  double value = not_given, sigma = not_given;
+};
+// Parses "restitution=0.62:0.08" (name=value:sigma). Throws InputError for an unknown name, a
+// missing value or error, sigma <= 0, or a value the parameter cannot take (Y_m <= 0, e_n outside
+// (0, 1), mu < 0).
+ParameterPrior parse_parameter_prior(const std::string& text);
+
 // The configuration with the parameters set to `values` (same order). Throws InputError naming the
 // parameter when a value lies outside its bounds.
 simulation::SiloConfig with_parameters(const simulation::SiloConfig& base, const std::vector<DemParameter>& parameters,
@@ -181,6 +193,11 @@ struct DemFitOptions {
   // (decades) within the box. Why: over a decade of Y_m the quadratic misses the DEM's Q by several
   // run sigmas (the column changes regime at the stiff end); over a few tenths it follows it.
   double locate_half_width = not_given;
+  // Independent measurements of fitted parameters (surrogate path): each is one more output of the
+  // surface, the parameter itself, measured to +- its sigma. Why: where the column's flow hardly
+  // responds to e_n (stiff grains, e_n above 0.5: bench/README-demfit.md), Q(h) and phi leave e_n
+  // to +- 0.13-0.15, and the paper took e_n from drop and bouncing experiments. At most one each.
+  std::vector<ParameterPrior> priors;
   SurrogateOutputs outputs = SurrogateOutputs::summary;
   int surface_order = 2;  // 2: quadratic response surface, 1: linear, 3: cubic
   YoungsBasis youngs_basis = YoungsBasis::log10;

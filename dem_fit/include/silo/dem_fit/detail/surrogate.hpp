@@ -158,6 +158,9 @@ struct ScalarOutput {
 SurrogateFit fit_surrogate(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& y,
                            const std::vector<const DemObjective*>& objectives, const DemFitOptions& options,
                            const std::vector<double>& start, const std::vector<ScalarOutput>& scalars = {});
+// A prior on a parameter as a scalar output (DemFitOptions::priors): measured in the fit
+// coordinate (log10 Y_m), its band the prior's sigma there; a design run's value is its own coordinate.
+ScalarOutput prior_output(const DemParameter& parameter, const ParameterPrior& prior);
 
 // locate_by_packing's arithmetic: phi linear in u = Y_m^(-2/3) through the two fillings (youngs,
 // phi), inverted at measured_phi; the box log10 Y = located +- half_width, shifted (never widened)
