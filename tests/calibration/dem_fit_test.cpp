@@ -600,6 +600,15 @@ TEST(DemFitSurrogate, OverlapAxisRepresentsHertzScaling) {
 // experiments (one surface, one noise covariance) must shrink se(e_n) by at least half and still
 // cover the truth.
 namespace {
+// The stand-ins' fit: 20 design points, sandwich errors, an experiment of 2 discharges.
+cal::DemFitOptions stand_in_options() {
+  auto o = two_parameter_options();
+  o.design_points = 20;
+  o.bootstrap = 0;
+  o.noise.run_noise = 0.5;
+  return o;
+}
+
 res::Run orifice_run(double u, double e, double ratio, std::mt19937_64* noise, double sigma) {
   std::normal_distribution<double> g(0, 1);
   const double s = -0.25 * (u - 5) + 0.25 * e / ratio;  // ratio: d/du over d/de, in the Q exponent
@@ -623,10 +632,7 @@ res::Run orifice_run(double u, double e, double ratio, std::mt19937_64* noise, d
 }  // namespace
 
 TEST(DemFitSurrogate, SecondOrificeSeparatesStiffnessFromRestitution) {
-  auto o = two_parameter_options();
-  o.design_points = 20;
-  o.bootstrap = 0;
-  o.noise.run_noise = 0.5;
+  const auto o = stand_in_options();
   const double u_true = std::log10(1.6e5), e_true = 0.45, sigma = 0.003;
   const double ratio_a = 5.0, ratio_b = 1.2;  // the orifices' d/dlog10 Y_m : d/de_n
   std::mt19937_64 rng(11);
@@ -680,10 +686,7 @@ TEST(DemFitSurrogate, SecondOrificeSeparatesStiffnessFromRestitution) {
 // decade, as the paper-size levels design measures). The curves alone leave the pair undetermined;
 // phi beside them must pin log10 Y_m down and with it e_n, and still cover the truth.
 TEST(DemFitSurrogate, PackingFractionSeparatesStiffnessFromRestitution) {
-  auto o = two_parameter_options();
-  o.design_points = 20;
-  o.bootstrap = 0;
-  o.noise.run_noise = 0.5;
+  const auto o = stand_in_options();
   const double u_true = std::log10(1.6e5), e_true = 0.45, sigma = 0.003, phi_sigma = 0.002;
   const auto phi_of = [](double u) { return 0.73 - 0.2 * (u - 5.1) + 0.05 * (u - 5.1) * (u - 5.1); };
   std::mt19937_64 rng(12);
@@ -745,10 +748,7 @@ TEST(DemFitSurrogate, PackingFractionSeparatesStiffnessFromRestitution) {
 // combined, (Sigma_curves^-1 + P)^-1 with P = diag(0, 1 / sigma_drop^2), and the truth stays within
 // 2 sigma.
 TEST(DemFitSurrogate, PriorCombinesWithTheCurvesAsAnIndependentMeasurement) {
-  auto o = two_parameter_options();
-  o.design_points = 20;
-  o.bootstrap = 0;
-  o.noise.run_noise = 0.5;
+  const auto o = stand_in_options();
   const double u_true = std::log10(1.6e5), e_true = 0.45, sigma = 0.003, drop_sigma = 0.05;
   const double ratio_a = 5.0, ratio_b = 1.2;
   std::mt19937_64 rng(21);
