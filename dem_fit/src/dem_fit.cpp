@@ -152,8 +152,8 @@ std::vector<DemParameter> parse_dem_parameters(const std::string& list) {
         throw InputError("bounds of " + p.name + " must read lo:hi, got '" + bounds + "'");
       }
     }
-    const bool ok = p.lower < p.upper && (p.name != "youngs_modulus" || p.lower > 0) &&
-                    (p.name != "restitution" || (p.lower > 0 && p.upper < 1)) && (p.name != "friction" || p.lower >= 0);
+    const bool ok =
+        p.lower < p.upper && detail::admissible_value(p.name, p.lower) && detail::admissible_value(p.name, p.upper);
     if (!ok) throw InputError("bounds of " + p.name + " are not valid: " + num(p.lower) + ":" + num(p.upper));
     out.push_back(p);
   }
@@ -181,9 +181,8 @@ ParameterPrior parse_parameter_prior(const std::string& text) {
   } catch (const std::exception&) {
     throw InputError("a prior must read name=value:sigma, got '" + text + "'");
   }
-  const bool ok = std::isfinite(p.value) && (p.name != "youngs_modulus" || p.value > 0) &&
-                  (p.name != "restitution" || (p.value > 0 && p.value < 1)) && (p.name != "friction" || p.value >= 0);
-  if (!ok) throw InputError("the prior's " + p.name + " = " + num(p.value) + " is not a value it can take");
+  if (!detail::admissible_value(p.name, p.value))
+    throw InputError("the prior's " + p.name + " = " + num(p.value) + " is not a value it can take");
   if (!(p.sigma > 0) || !std::isfinite(p.sigma))
     throw InputError("the prior's error on " + p.name + " must be positive, got " + num(p.sigma));
   return p;
@@ -314,6 +313,13 @@ std::optional<std::string> SurfaceNoise::validate() const {
 }
 
 namespace detail {
+
+bool admissible_value(const std::string& name, double value) {
+  if (!std::isfinite(value)) return false;
+  if (name == "youngs_modulus") return value > 0;
+  if (name == "restitution") return value > 0 && value < 1;
+  return value >= 0;  // friction
+}
 
 double SurfaceAxis::of(double x) const { return overlap ? std::pow(10.0, -2.0 / 3.0 * (x - centre)) : x; }
 double SurfaceAxis::slope(double x) const { return overlap ? -2.0 / 3.0 * std::numbers::ln10 * of(x) : 1.0; }

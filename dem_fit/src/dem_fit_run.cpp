@@ -282,16 +282,17 @@ std::optional<SurrogateOutputs> parse_surrogate_outputs(const std::string& word)
 }
 
 namespace {
-// The index of Y_m among the parameters (p when it is not fitted: a levels design has one level).
-std::size_t youngs_index(const DemFitOptions& o) {
-  std::size_t i = 0;
-  while (i < o.parameters.size() && o.parameters[i].name != "youngs_modulus") ++i;
-  return i;
-}
-// The index of a fitted parameter by name (validate() has checked that it is fitted).
-std::size_t parameter_index(const DemFitOptions& o, const std::string& name) {
+// The index of a parameter among the fitted ones, p when it is not fitted.
+std::size_t find_parameter(const DemFitOptions& o, const std::string& name) {
   std::size_t i = 0;
   while (i < o.parameters.size() && o.parameters[i].name != name) ++i;
+  return i;
+}
+// The index of Y_m among the parameters (p when it is not fitted: a levels design has one level).
+std::size_t youngs_index(const DemFitOptions& o) { return find_parameter(o, "youngs_modulus"); }
+// The index of a fitted parameter by name (validate() has checked that it is fitted).
+std::size_t parameter_index(const DemFitOptions& o, const std::string& name) {
+  const auto i = find_parameter(o, name);
   if (i == o.parameters.size()) throw std::logic_error("parameter_index: " + name + " is not fitted");
   return i;
 }
@@ -338,12 +339,10 @@ std::optional<std::string> DemFitOptions::validate() const {
   }
   for (std::size_t k = 0; k < priors.size(); ++k) {
     const auto& pr = priors[k];
-    bool fitted = false;
-    for (const auto& q : parameters) fitted = fitted || q.name == pr.name;
-    if (!fitted) return "a prior on " + pr.name + ", which is not fitted (--fit)";
-    if (!(pr.sigma > 0) || !std::isfinite(pr.sigma) || !std::isfinite(pr.value))
-      return "the prior on " + pr.name + " needs a finite value and a positive error";
-    if (pr.name == "youngs_modulus" && !(pr.value > 0)) return "the prior's Y_m must be positive";
+    if (find_parameter(*this, pr.name) == parameters.size())
+      return "a prior on " + pr.name + ", which is not fitted (--fit)";
+    if (!(pr.sigma > 0) || !std::isfinite(pr.sigma) || !detail::admissible_value(pr.name, pr.value))
+      return "the prior on " + pr.name + " needs a value it can take and a positive error";
     for (std::size_t j = 0; j < k; ++j)
       if (priors[j].name == pr.name) return "two priors on " + pr.name;
   }

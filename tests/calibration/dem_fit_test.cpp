@@ -828,6 +828,8 @@ TEST(DemFitInput, PriorsReadAndRefused) {
   EXPECT_NE(o.validate().value_or("").find("a prior on friction, which is not fitted"), std::string::npos);
   o.priors = {p, p};
   EXPECT_NE(o.validate().value_or("").find("two priors on restitution"), std::string::npos);
+  o.priors = {{"restitution", 1.5, 0.1}};  // made in code, not parsed: validate() says so too
+  EXPECT_NE(o.validate().value_or("").find("needs a value it can take"), std::string::npos);
   o.priors = {p};
   EXPECT_FALSE(o.validate().has_value());
 }

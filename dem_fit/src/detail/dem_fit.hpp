@@ -10,6 +10,10 @@
 
 namespace silo::dem_fit::detail {
 
+// Whether a parameter can take this value at all: Y_m > 0, e_n in (0, 1), mu >= 0 (a bound's or a
+// prior's; bounds narrow it further).
+bool admissible_value(const std::string& name, double value);
+
 results::Termination termination_of(const ceres::Solver::Summary& s);
 
 // Solves within [lower, upper], then the covariance scaled by max(min_scale, 2 cost / (N - p)).
